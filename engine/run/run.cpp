@@ -1,0 +1,418 @@
+#include "run/run.hpp"
+
+#include <algorithm>
+// odeint's steppers copy their (not yet sized) temporaries when a controlled stepper is built;
+// GCC 12 flags that copy as use of uninitialised members. It is harmless: they are resized
+// and written before any read.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <boost/numeric/odeint.hpp>
+#pragma GCC diagnostic pop
+#include <chrono>
+#include <cmath>
+
+namespace basin {
+
+namespace odeint = boost::numeric::odeint;
+
+const char* outcome_name(Outcome o) { return outcome_name(static_cast<int>(o)); }
+
+const char* outcome_name(int code) {
+  switch (code) {
+    case 0: return "converged";
+    case 1: return "spurious_equilibrium";
+    case 2: return "not_settled";
+    case 3: return "diverged";
+    case 4: return "integrator_failure";
+    case 5: return "timeout";
+    default: return "unknown";
+  }
+}
+
+const char* method_name(Method m) {
+  switch (m) {
+    case Method::dopri5: return "dopri5";
+    case Method::rkf78: return "rkf78";
+    case Method::cash_karp54: return "cash_karp54";
+    case Method::rk4: return "rk4";
+  }
+  return "?";
+}
+
+bool parse_method(const std::string& name, Method& out) {
+  for (Method m : {Method::dopri5, Method::rkf78, Method::cash_karp54, Method::rk4}) {
+    if (name == method_name(m)) {
+      out = m;
+      return true;
+    }
+  }
+  return false;
+}
+
+double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv,
+                         bool exact_model) {
+  // For full_state and gyrostat with an exact model, V' = −kd|ω1|² ≤ 0, so every sublevel
+  // set {V ≤ c} is forward invariant. Since 2V ≥ 2U ≥ c_a|α−n|² + c_b|β−m|² and
+  // |α−n| = 2 sin(err_n/2), the level c = ½ min(c_a, c_b) (2 sin(tol/2))² lies inside
+  // {err_n < tol, err_m < tol}: once V < c the run can never leave the tolerance again, which
+  // is the definition of `converged`, and the last tolerance crossing (t_settle) is already
+  // behind it. We stop at half that level to leave room for the integrator's error in V.
+  //
+  // rate_free (1.21) does not qualify for early stopping by a *convergence* argument in
+  // general: its V' = −kd|ω1×β|² vanishes whenever ω1 ∥ β, not only at equilibria, so it
+  // only controls rotation about axes normal to β. The sublevel-set argument above still
+  // holds for it (V' ≤ 0 is all it needs), so the certificate is valid there too; what
+  // rate_free lacks is the LaSalle step from "stays" to "converges", which `converged`
+  // does not require. We nevertheless keep rate_free out, to follow the seed's caution.
+  if (!exact_model) return 0.0;
+  const Law law = loop.controller().law;
+  if (law != Law::full_state && law != Law::gyrostat) return 0.0;
+  if (!(loop.controller().kd >= 0.0)) return 0.0;
+  const auto [ca, cb] = loop.potential_bound_coefficients();
+  const double c = std::min(ca, cb);
+  if (!(c > 0.0)) return 0.0;  // condition (1.6) fails: U is not positive definite
+  const double s = 2.0 * std::sin(0.5 * conv.angle_tol);
+  return 0.25 * c * s * s;  // ½ · ½ c s²
+}
+
+namespace {
+
+// Counts right-hand side evaluations; the closed loop itself stays a pure const function.
+struct CountingSystem {
+  const ClosedLoop* loop;
+  std::int64_t* count;
+  void operator()(const State& x, State& dxdt, double t) const {
+    ++*count;
+    (*loop)(x, dxdt, t);
+  }
+};
+
+bool all_finite(const State& x) {
+  for (double v : x)
+    if (!std::isfinite(v)) return false;
+  return true;
+}
+
+struct Errors {
+  double n, m;
+  double max() const { return std::max(n, m); }
+};
+
+Errors angle_errors(const State& x, const Controller& c) {
+  return {angle_between(alpha_of(x), c.n), angle_between(beta_of(x), c.m)};
+}
+
+double invariant_drift_of(const State& x) {
+  const Vec3 a = alpha_of(x), b = beta_of(x);
+  return std::max({std::abs(a.norm() - 1.0), std::abs(b.norm() - 1.0), std::abs(a.dot(b))});
+}
+
+// Watches the accepted steps of a run and decides its outcome (SPEC §2).
+class Monitor {
+ public:
+  Monitor(const RunInput& in, const ClosedLoop& loop)
+      : in_(in), loop_(loop), conv_(in.convergence),
+        cert_level_(certificate_level(loop, in.convergence, in.exact_model)) {}
+
+  // Returns true when the run's outcome is decided and integration should stop.
+  bool observe(double t_prev, const State& x_prev, double t, const State& x) {
+    drift_ = std::max(drift_, invariant_drift_of(x));
+    const double rate = omega_rel_of(x).norm();
+    if (!(rate <= conv_.rate_bound) || !(wheel_momentum_of(x).norm() <= conv_.momentum_bound)) {
+      outcome_ = Outcome::diverged;
+      return true;
+    }
+    const Errors e = angle_errors(x, in_.control);
+    const bool inside = e.max() < conv_.angle_tol;
+    if (!inside) {
+      last_above_ = t;
+      crossing_valid_ = false;
+    } else if (!was_inside_) {
+      // The last crossing lies in (t_prev, t]; remember the step to refine it later.
+      crossing_valid_ = true;
+      cross_t0_ = t_prev;
+      cross_x0_ = x_prev;
+      cross_dt_ = t - t_prev;
+    }
+    was_inside_ = inside;
+
+    const bool at_rest = rate < conv_.rate_tol;
+    if (!at_rest) rest_since_ = kNaN;
+    else if (std::isnan(rest_since_)) rest_since_ = t;
+    if (!(inside && at_rest)) target_since_ = kNaN;
+    else if (std::isnan(target_since_)) target_since_ = t;
+
+    if (cert_level_ > 0.0 && inside && loop_.lyapunov(x) < cert_level_) certified_ = true;
+    if (certified_ && conv_.stop_on_certificate) {
+      outcome_ = Outcome::converged;
+      return true;
+    }
+    if (conv_.stop_on_dwell && !std::isnan(rest_since_) && t - rest_since_ >= conv_.dwell) {
+      if (!std::isnan(target_since_) && t - target_since_ >= conv_.dwell) {
+        outcome_ = Outcome::converged;
+        return true;
+      }
+      if (!inside) {
+        outcome_ = Outcome::spurious_equilibrium;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // Classification at the horizon, for a run that was not stopped early.
+  void classify_at_horizon(double t) {
+    if (certified_) {
+      outcome_ = Outcome::converged;
+    } else if (!std::isnan(target_since_) && t - target_since_ >= conv_.dwell) {
+      outcome_ = Outcome::converged;
+    } else if (!std::isnan(rest_since_) && t - rest_since_ >= conv_.dwell && !was_inside_) {
+      outcome_ = Outcome::spurious_equilibrium;
+    } else {
+      outcome_ = Outcome::not_settled;
+    }
+  }
+
+  void start(const State& x0) {
+    drift_ = invariant_drift_of(x0);
+    const Errors e = angle_errors(x0, in_.control);
+    was_inside_ = e.max() < conv_.angle_tol;
+    last_above_ = was_inside_ ? kNaN : 0.0;
+    const double rate = omega_rel_of(x0).norm();
+    if (rate < conv_.rate_tol) rest_since_ = 0.0;
+    if (was_inside_ && rate < conv_.rate_tol) target_since_ = 0.0;
+    if (cert_level_ > 0.0 && was_inside_ && loop_.lyapunov(x0) < cert_level_) certified_ = true;
+  }
+
+  Outcome outcome() const { return outcome_; }
+  void set_outcome(Outcome o) { outcome_ = o; }
+  bool certified() const { return certified_ && outcome_ == Outcome::converged; }
+  bool certificate_holds() const { return certified_; }
+  double drift() const { return drift_; }
+  double last_above() const { return last_above_; }
+  bool crossing_valid() const { return crossing_valid_; }
+  double cross_t0() const { return cross_t0_; }
+  double cross_dt() const { return cross_dt_; }
+  const State& cross_x0() const { return cross_x0_; }
+
+ private:
+  const RunInput& in_;
+  const ClosedLoop& loop_;
+  const ConvergenceOptions& conv_;
+  double cert_level_;
+  Outcome outcome_ = Outcome::not_settled;
+  bool certified_ = false;
+  bool was_inside_ = false;
+  double drift_ = 0.0;
+  double last_above_ = kNaN;  // last step end with err ≥ tol
+  double rest_since_ = kNaN, target_since_ = kNaN;
+  bool crossing_valid_ = false;
+  double cross_t0_ = 0.0, cross_dt_ = 0.0;
+  State cross_x0_{};
+};
+
+// Locates the last tolerance crossing inside the step [t0, t0+dt] by bisection, with every
+// trial point computed by one step of the base method from the step's start, so that the
+// located time is as accurate as the integration itself (a "dense output" for any stepper).
+template <class Stepper>
+double refine_crossing(Stepper& stepper, const CountingSystem& sys, const Controller& c,
+                       double tol, double t0, const State& x0, double dt) {
+  double lo = 0.0, hi = dt;  // err(lo) ≥ tol, err(hi) < tol
+  State x{};
+  for (int it = 0; it < 60 && hi - lo > 1e-13 * std::max(1.0, t0 + dt); ++it) {
+    const double mid = 0.5 * (lo + hi);
+    stepper.do_step(sys, x0, t0, x, mid);
+    if (angle_errors(x, c).max() >= tol) lo = mid;
+    else hi = mid;
+  }
+  return t0 + lo;
+}
+
+// Drops the cached first-same-as-last derivative of an FSAL stepper after a rejected state.
+template <class C>
+void reset_fsal(C& controlled) {
+  if constexpr (requires { controlled.reset(); }) controlled.reset();
+}
+
+template <class ErrorStepper>
+RunResult integrate_adaptive_guarded(const RunInput& in, const StepObserver& observer) {
+  const ClosedLoop loop(in.plant, in.control);
+  RunResult r;
+  std::int64_t rhs_count = 0;
+  const CountingSystem sys{&loop, &rhs_count};
+  const IntegratorOptions& opt = in.integrator;
+  const double t_final = opt.t_final;
+  const double min_step = opt.min_step > 0.0 ? opt.min_step : 1e-12 * std::max(1.0, t_final);
+  const double max_step = std::min(opt.max_step, t_final);
+
+  State x = in.x0;
+  r.V0 = loop.lyapunov(x);
+  Monitor mon(in, loop);
+  mon.start(x);
+  if (observer) observer(0.0, x);
+
+  auto controlled = odeint::make_controlled(opt.atol, opt.rtol, ErrorStepper());
+  double t = 0.0;
+  double dt = std::min({max_step, 1e-3 * t_final, 0.1});
+  std::int64_t attempts = 0;
+  const auto wall_start = std::chrono::steady_clock::now();
+  State x_prev{};
+  bool decided = false;
+
+  if (!all_finite(x)) {
+    mon.set_outcome(Outcome::integrator_failure);
+    decided = true;
+  }
+  // A run that already satisfies the certificate at t = 0 is decided before any step.
+  if (!decided && in.convergence.stop_on_certificate && mon.certificate_holds()) {
+    mon.set_outcome(Outcome::converged);
+    decided = true;
+  }
+
+  while (!decided && t < t_final) {
+    if (attempts >= opt.max_steps) {
+      mon.set_outcome(Outcome::integrator_failure);  // step budget exhausted
+      break;
+    }
+    if ((attempts & 255) == 255 && std::isfinite(opt.max_wall_seconds)) {
+      const std::chrono::duration<double> el = std::chrono::steady_clock::now() - wall_start;
+      if (el.count() > opt.max_wall_seconds) {
+        mon.set_outcome(Outcome::timeout);
+        break;
+      }
+    }
+    ++attempts;
+    dt = std::min({dt, max_step, t_final - t});
+    x_prev = x;
+    const double t_prev = t;
+    const auto res = controlled.try_step(sys, x, t, dt);
+    if (res == odeint::fail) {
+      if (!(dt >= min_step) || !std::isfinite(dt)) {
+        mon.set_outcome(Outcome::integrator_failure);  // step size collapse
+        break;
+      }
+      continue;
+    }
+    if (!all_finite(x)) {
+      // odeint accepts a step whose error estimate is NaN; reject it ourselves.
+      x = x_prev;
+      t = t_prev;
+      dt *= 0.25;
+      reset_fsal(controlled);
+      if (!(dt >= min_step)) {
+        mon.set_outcome(Outcome::integrator_failure);  // non-finite state
+        break;
+      }
+      continue;
+    }
+    ++r.n_steps;
+    if (observer) observer(t, x);
+    if (mon.observe(t_prev, x_prev, t, x)) decided = true;
+    if (!std::isfinite(dt) || dt <= 0.0) {
+      mon.set_outcome(Outcome::integrator_failure);
+      break;
+    }
+  }
+  if (!decided && mon.outcome() == Outcome::not_settled && t >= t_final) mon.classify_at_horizon(t);
+
+  r.outcome = mon.outcome();
+  r.certified = mon.certified();
+  r.t_end = t;
+  r.x_final = x;
+  r.invariant_drift = mon.drift();
+  const Errors e = angle_errors(x, in.control);
+  r.err_n_final = e.n;
+  r.err_m_final = e.m;
+  r.V_final = loop.lyapunov(x);
+  if (r.outcome == Outcome::converged) {
+    if (std::isnan(mon.last_above())) {
+      r.t_settle = 0.0;
+    } else if (mon.crossing_valid()) {
+      ErrorStepper base;
+      r.t_settle = refine_crossing(base, sys, in.control, in.convergence.angle_tol,
+                                   mon.cross_t0(), mon.cross_x0(), mon.cross_dt());
+    } else {
+      r.t_settle = mon.last_above();
+    }
+  }
+  r.n_rhs = rhs_count;
+  return r;
+}
+
+RunResult integrate_fixed_rk4(const RunInput& in, const StepObserver& observer) {
+  const ClosedLoop loop(in.plant, in.control);
+  RunResult r;
+  std::int64_t rhs_count = 0;
+  const CountingSystem sys{&loop, &rhs_count};
+  const double h = in.integrator.fixed_step > 0.0 ? in.integrator.fixed_step : 1e-2;
+  odeint::runge_kutta4<State> stepper;
+  State x = in.x0, x_prev{};
+  r.V0 = loop.lyapunov(x);
+  Monitor mon(in, loop);
+  mon.start(x);
+  if (observer) observer(0.0, x);
+  double t = 0.0;
+  bool decided = false;
+  const auto n = static_cast<std::int64_t>(std::ceil(in.integrator.t_final / h - 1e-9));
+  for (std::int64_t k = 0; k < n && !decided; ++k) {
+    if (k >= in.integrator.max_steps) {
+      mon.set_outcome(Outcome::integrator_failure);
+      decided = true;
+      break;
+    }
+    const double step = std::min(h, in.integrator.t_final - t);
+    x_prev = x;
+    stepper.do_step(sys, x, t, step);
+    const double t_prev = t;
+    t = (k + 1 == n) ? in.integrator.t_final : t + step;
+    if (!all_finite(x)) {
+      mon.set_outcome(Outcome::integrator_failure);
+      x = x_prev;
+      decided = true;
+      break;
+    }
+    ++r.n_steps;
+    if (observer) observer(t, x);
+    decided = mon.observe(t_prev, x_prev, t, x);
+  }
+  if (!decided) mon.classify_at_horizon(t);
+  r.outcome = mon.outcome();
+  r.certified = mon.certified();
+  r.t_end = t;
+  r.x_final = x;
+  r.invariant_drift = mon.drift();
+  const Errors e = angle_errors(x, in.control);
+  r.err_n_final = e.n;
+  r.err_m_final = e.m;
+  r.V_final = loop.lyapunov(x);
+  if (r.outcome == Outcome::converged) {
+    r.t_settle = std::isnan(mon.last_above()) ? 0.0
+                 : mon.crossing_valid()
+                     ? refine_crossing(stepper, sys, in.control, in.convergence.angle_tol,
+                                       mon.cross_t0(), mon.cross_x0(), mon.cross_dt())
+                     : mon.last_above();
+  }
+  r.n_rhs = rhs_count;
+  return r;
+}
+
+}  // namespace
+
+RunResult integrate_run(const RunInput& in, const StepObserver& observer) {
+  switch (in.integrator.method) {
+    case Method::dopri5:
+      return integrate_adaptive_guarded<odeint::runge_kutta_dopri5<State>>(in, observer);
+    case Method::rkf78:
+      return integrate_adaptive_guarded<odeint::runge_kutta_fehlberg78<State>>(in, observer);
+    case Method::cash_karp54:
+      return integrate_adaptive_guarded<odeint::runge_kutta_cash_karp54<State>>(in, observer);
+    case Method::rk4:
+      return integrate_fixed_rk4(in, observer);
+  }
+  RunResult r;
+  r.outcome = Outcome::integrator_failure;
+  return r;
+}
+
+}  // namespace basin

@@ -1,0 +1,39 @@
+# Each tests/**/test_*.cpp is its own Catch2 executable, so that one broken test file does not
+# stop the others from building. Test cases are registered with ctest one by one.
+include(Catch)
+add_library(basin_catch_main OBJECT catch_main.cpp)
+target_link_libraries(basin_catch_main PUBLIC Catch2::Catch2)
+
+file(GLOB_RECURSE BASIN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src ${BASIN_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src} $<TARGET_OBJECTS:basin_catch_main>)
+  target_link_libraries(${name} PRIVATE basin_engine Catch2::Catch2)
+  target_compile_definitions(${name} PRIVATE BASIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+                                             BASIN_EXE="$<TARGET_FILE:basin>")
+  add_dependencies(${name} basin)
+  # Test files whose name contains "statistical" carry the `statistical` label.
+  if(name MATCHES "statistical")
+    catch_discover_tests(${name} PROPERTIES LABELS "statistical")
+  else()
+    catch_discover_tests(${name})
+  endif()
+endforeach()
+
+# Script tests: tests/**/*_test.sh get the basin executable and a scratch directory;
+# tests/**/*_test.py run under Debian's /usr/bin/python3 (numpy, h5py live there).
+file(GLOB_RECURSE BASIN_SH_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.sh)
+foreach(script ${BASIN_SH_TESTS})
+  get_filename_component(name ${script} NAME_WE)
+  add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  if(name MATCHES "statistical")
+    set_tests_properties(${name} PROPERTIES LABELS "statistical")
+  endif()
+endforeach()
+file(GLOB_RECURSE BASIN_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.py)
+foreach(script ${BASIN_PY_TESTS})
+  get_filename_component(name ${script} NAME_WE)
+  add_test(NAME ${name} COMMAND /usr/bin/python3 ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+endforeach()
