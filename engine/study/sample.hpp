@@ -1,0 +1,29 @@
+// One sample of a study: draw its parameters and initial state from (config, seed, index)
+// alone, and run it. `run_sample` is the pure function a study maps over (STYLE §1).
+#pragma once
+
+#include <cstdint>
+
+#include "run/run.hpp"
+#include "study/config.hpp"
+#include "study/record.hpp"
+
+namespace basin {
+
+// The configuration of sweep row `sweep_index` (the study itself without a sweep).
+StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index);
+std::size_t sweep_count(const StudyConfig& cfg);  // 1 without a sweep
+
+// The nominal configuration: every distribution at its nominal value, the target attitude,
+// no misalignment. It is what `basin equilibria` analyses.
+RunInput nominal_input(const StudyConfig& cfg);
+
+// Draws sample `index` of `cfg` (already specialised to one sweep row). Fills the input
+// fields of `record` too when it is given.
+RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
+
+// Draws and runs sample `index` of sweep row `sweep_index`.
+RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint64_t index,
+                     const StepObserver& observer = nullptr);
+
+}  // namespace basin
