@@ -1,1 +1,46 @@
-int main() { return 0; }
+// `basin`: the command line of SPEC §4. Thin: each subcommand lives in its own file and calls
+// the engine. This file maps failures to exit codes and messages.
+#include <fmt/core.h>
+
+#include <CLI/CLI.hpp>
+#include <exception>
+
+#include "cli/commands.hpp"
+#include "study/config.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "basin — Monte Carlo robustness studies of the attitude control laws of Saakyan (1979).\n"
+      "Runs a study config on all cores, stores per-run records and basin-of-attraction\n"
+      "statistics in HDF5, and tests results statistically. See README.md."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("basin ") + BASIN_VERSION);
+  int exit_code = 0;
+  basin::cli::add_run_command(app, exit_code);
+  basin::cli::add_validate_command(app, exit_code);
+  basin::cli::add_inspect_command(app, exit_code);
+  basin::cli::add_replay_command(app, exit_code);
+  basin::cli::add_equilibria_command(app, exit_code);
+  basin::cli::add_compare_command(app, exit_code);
+  basin::cli::add_check_command(app, exit_code);
+  basin::cli::add_plan_command(app, exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;  // --help is success; any usage error is exit 2
+  } catch (const basin::ConfigError& e) {
+    fmt::print(stderr, "basin: error: {}\n", e.what());
+    return 2;
+  } catch (const basin::cli::UsageError& e) {
+    fmt::print(stderr, "basin: error: {}\n", e.what());
+    return 2;
+  } catch (const basin::cli::RuntimeFailure& e) {
+    fmt::print(stderr, "basin: error: {}\n", e.what());
+    return 3;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "basin: error: {}\n", e.what());
+    return 3;
+  }
+  return exit_code;
+}

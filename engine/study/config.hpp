@@ -127,7 +127,11 @@ struct StudyConfig {
   }();
 
   // [integrator], [convergence]
-  IntegratorOptions integrator;
+  IntegratorOptions integrator = [] {
+    IntegratorOptions o;
+    o.max_wall_seconds = 60.0;  // a study's per-run limit unless the config sets another
+    return o;
+  }();
   ConvergenceOptions convergence;
 
   std::optional<SweepSpec> sweep;

@@ -1,0 +1,314 @@
+// `basin inspect` and `basin replay`.
+#include <fmt/core.h>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <memory>
+
+#include "cli/commands.hpp"
+#include "cli/inspect.hpp"
+#include "io/config_reader.hpp"
+#include "io/results_file.hpp"
+#include "study/runner.hpp"
+#include "study/sample.hpp"
+
+namespace basin::cli {
+
+namespace {
+
+ResultsReader open_results(const std::string& path) {
+  try {
+    return ResultsReader(path);
+  } catch (const std::exception& e) {
+    throw RuntimeFailure(e.what());
+  }
+}
+
+// A number for JSON: NaN and infinities become null.
+std::string jnum(double v) {
+  if (!std::isfinite(v)) return "null";
+  return fmt::format("{:.17g}", v);
+}
+
+std::string jstr(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) out += fmt::format("\\u{:04x}", c);
+        else out += c;
+    }
+  }
+  return out + "\"";
+}
+
+std::string jvec(const std::vector<double>& v, std::size_t first, std::size_t n) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < n; ++i) s += (i ? "," : "") + jnum(v[first + i]);
+  return s + "]";
+}
+
+std::string fmt_or_dash(double v, const char* spec = "{:.4g}") {
+  return std::isfinite(v) ? fmt::format(fmt::runtime(spec), v) : std::string("-");
+}
+
+struct TableView {
+  const ResultsReader& r;
+  std::string group;
+  bool has(const std::string& c) const { return r.exists(group + "/" + c); }
+  std::vector<double> f(const std::string& c) const {
+    return has(c) ? r.read_f64(group + "/" + c) : std::vector<double>{};
+  }
+  std::vector<std::int64_t> i(const std::string& c) const {
+    return has(c) ? r.read_i64(group + "/" + c) : std::vector<std::int64_t>{};
+  }
+};
+
+void inspect_text(const ResultsReader& r) {
+  fmt::print("file: {} ({}, format_version {}, engine {}, created {})\n", r.path(),
+             r.complete() ? "complete" : "INCOMPLETE", r.attr_int("/", "format_version"),
+             r.attr_string("/", "engine_version"), r.attr_string("/", "created_utc"));
+  const std::string s = "/summary";
+  const auto n = r.attr_int(s, "n");
+  fmt::print("runs: {}  seed: {}\n\noutcomes:\n", n, r.attr_int("/", "seed"));
+  for (int k = 0; k < kOutcomeCount; ++k) {
+    const auto c = r.attr_int(s, std::string("count_") + outcome_name(k));
+    fmt::print("  {} {:<22}{:>10}  {:6.2f}%\n", k, outcome_name(k), c,
+               n ? 100.0 * static_cast<double>(c) / static_cast<double>(n) : 0.0);
+  }
+  const double conf = r.attr_double(s, "confidence");
+  fmt::print("\nP(converged) = {:.5f}   {:.0f}% Wilson [{:.5f}, {:.5f}]   Clopper-Pearson [{:.5f}, {:.5f}]\n",
+             r.attr_double(s, "p_converged"), 100 * conf, r.attr_double(s, "ci_low"),
+             r.attr_double(s, "ci_high"), r.attr_double(s, "cp_low"), r.attr_double(s, "cp_high"));
+  fmt::print("certified by the Lyapunov bound: {} of {} converged\n",
+             r.attr_int(s, "count_certified"), r.attr_int(s, "count_converged"));
+  fmt::print("settle time [s]: p50 {}  p90 {}  p95 {}  p99 {}  max {}\n",
+             fmt_or_dash(r.attr_double(s, "t_settle_p50")), fmt_or_dash(r.attr_double(s, "t_settle_p90")),
+             fmt_or_dash(r.attr_double(s, "t_settle_p95")), fmt_or_dash(r.attr_double(s, "t_settle_p99")),
+             fmt_or_dash(r.attr_double(s, "t_settle_max")));
+  fmt::print("cost: {:.0f} RHS evaluations, {:.0f} steps per run (mean)\n",
+             r.attr_double(s, "mean_n_rhs"), r.attr_double(s, "mean_n_steps"));
+
+  if (r.exists("/sweep")) {
+    TableView t{r, "/sweep"};
+    const auto v = t.f("values");
+    const auto nn = t.i("n");
+    const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"), p50 = t.f("t_settle_p50");
+    const auto counts = t.i("counts");
+    fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..5\n",
+               r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]");
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      std::string cs;
+      for (int o = 0; o < kOutcomeCount; ++o)
+        cs += fmt::format("{:>7}", counts[k * kOutcomeCount + static_cast<std::size_t>(o)]);
+      fmt::print("  {:>10.4g} {:>7} {:>9.4f}   [{:.4f}, {:.4f}] {:>9}  {}\n", v[k], nn[k], p[k],
+                 lo[k], hi[k], fmt_or_dash(p50[k]), cs);
+    }
+  }
+  if (r.exists("/equilibria")) {
+    TableView t{r, "/equilibria"};
+    const auto a = t.f("alpha"), b = t.f("beta"), U = t.f("U");
+    const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
+               sw = t.i("sweep_index");
+    fmt::print("\nrelative equilibria of the nominal configuration{}:\n", r.exists("/sweep") ? "s (per sweep row)" : "");
+    fmt::print("  {:>3} {:>5} {:>26} {:>26} {:>10} {:>6} {:>9}\n", "#", "sweep", "alpha", "beta", "U [J]",
+               "index", "unstable");
+    for (std::size_t k = 0; k < U.size(); ++k)
+      fmt::print("  {:>3} {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>10.4f} {:>6} {:>9}{}\n",
+                 k, sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2],
+                 U[k], mi[k], nu[k], tg[k] ? "  target" : "");
+    if (r.has_attr("/equilibria", "morse_ok") && r.attr_int("/equilibria", "morse_ok") == 0)
+      fmt::print("  WARNING: Morse inequalities fail: {}\n", r.attr_string("/equilibria", "morse_message"));
+  }
+  if (r.exists("/attractors")) {
+    TableView t{r, "/attractors"};
+    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"), hi = t.f("ci_high");
+    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"), sw = t.i("sweep_index");
+    fmt::print("\nattractors (where runs came to rest):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} {:>5}\n",
+               "sweep", "alpha", "beta", "count", "fraction", "CI", "eq#");
+    for (std::size_t k = 0; k < c.size(); ++k)
+      fmt::print("  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} [{:.5f},{:.5f}] {:>5}{}\n",
+                 sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], c[k],
+                 fr[k], lo[k], hi[k], eq[k], tg[k] ? "  target" : "  SPURIOUS");
+  }
+}
+
+void inspect_json(const ResultsReader& r) {
+  const std::string s = "/summary";
+  std::string o = "{";
+  o += "\"file\":" + jstr(r.path());
+  o += ",\"complete\":" + std::string(r.complete() ? "true" : "false");
+  o += fmt::format(",\"format_version\":{}", r.attr_int("/", "format_version"));
+  o += ",\"engine_version\":" + jstr(r.attr_string("/", "engine_version"));
+  o += fmt::format(",\"seed\":{},\"n_samples\":{}", r.attr_int("/", "seed"), r.attr_int("/", "n_samples"));
+  o += ",\"counts\":{";
+  for (int k = 0; k < kOutcomeCount; ++k)
+    o += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k),
+                     r.attr_int(s, std::string("count_") + outcome_name(k)));
+  o += "}";
+  for (const char* key : {"p_converged", "ci_low", "ci_high", "cp_low", "cp_high", "confidence",
+                          "t_settle_p50", "t_settle_p90", "t_settle_p95", "t_settle_p99",
+                          "t_settle_max", "mean_n_rhs", "mean_n_steps"})
+    o += fmt::format(",\"{}\":{}", key, jnum(r.attr_double(s, key)));
+  o += ",\"ci_method\":" + jstr(r.attr_string(s, "ci_method"));
+  o += fmt::format(",\"count_certified\":{}", r.attr_int(s, "count_certified"));
+  if (r.exists("/sweep")) {
+    TableView t{r, "/sweep"};
+    const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
+    const auto n = t.i("n"), counts = t.i("counts");
+    o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      std::string cs;
+      for (int q = 0; q < kOutcomeCount; ++q)
+        cs += fmt::format("{}{}", q ? "," : "", counts[k * kOutcomeCount + static_cast<std::size_t>(q)]);
+      o += fmt::format("{}{{\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},\"ci_low\":{},\"ci_high\":{}}}",
+                       k ? "," : "", jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]));
+    }
+    o += "]}";
+  }
+  if (r.exists("/equilibria")) {
+    TableView t{r, "/equilibria"};
+    const auto a = t.f("alpha"), b = t.f("beta"), U = t.f("U");
+    const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"), sw = t.i("sweep_index");
+    o += ",\"equilibria\":[";
+    for (std::size_t k = 0; k < U.size(); ++k)
+      o += fmt::format("{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"U\":{},\"morse_index\":{},\"n_unstable\":{},\"is_target\":{}}}",
+                       k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), jnum(U[k]), mi[k], nu[k],
+                       tg[k] ? "true" : "false");
+    o += "]";
+  }
+  if (r.exists("/attractors")) {
+    TableView t{r, "/attractors"};
+    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"), hi = t.f("ci_high");
+    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"), sw = t.i("sweep_index");
+    o += ",\"attractors\":[";
+    for (std::size_t k = 0; k < c.size(); ++k)
+      o += fmt::format("{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"count\":{},\"fraction\":{},\"ci_low\":{},\"ci_high\":{},\"equilibrium\":{},\"is_target\":{}}}",
+                       k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), c[k], jnum(fr[k]),
+                       jnum(lo[k]), jnum(hi[k]), eq[k], tg[k] ? "true" : "false");
+    o += "]";
+  }
+  o += "}\n";
+  fmt::print("{}", o);
+}
+
+bool same_double(double a, double b) {
+  return (std::isnan(a) && std::isnan(b)) || std::memcmp(&a, &b, sizeof a) == 0;
+}
+
+// Compares every stored field of two records bit for bit; returns the names that differ.
+std::vector<std::string> record_differences(const RunRecord& a, const RunRecord& b, bool gyrostat) {
+  std::vector<std::string> diff;
+  for (const SampleField& f : sample_fields()) {
+    if (std::string(f.group) != "samples") continue;
+    if (f.when == SampleField::When::gyrostat && !gyrostat) continue;
+    const auto* pa = reinterpret_cast<const unsigned char*>(&a) + f.offset;
+    const auto* pb = reinterpret_cast<const unsigned char*>(&b) + f.offset;
+    bool same = true;
+    for (std::size_t k = 0; k < f.width && same; ++k) {
+      if (f.mem == SampleField::MemType::f64) {
+        double x, y;
+        std::memcpy(&x, pa + k * sizeof(double), sizeof x);
+        std::memcpy(&y, pb + k * sizeof(double), sizeof y);
+        same = same_double(x, y);
+      } else {
+        const std::size_t w = f.mem == SampleField::MemType::i32 ? 4 : 8;
+        same = std::memcmp(pa + k * w, pb + k * w, w) == 0;
+      }
+    }
+    if (!same) diff.emplace_back(f.name);
+  }
+  return diff;
+}
+
+}  // namespace
+
+void print_inspect(const std::string& path, bool json) {
+  const ResultsReader r = open_results(path);
+  try {
+    if (json) inspect_json(r);
+    else inspect_text(r);
+  } catch (const RuntimeFailure&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw RuntimeFailure(fmt::format("{}: cannot read the summary: {}", path, e.what()));
+  }
+}
+
+void add_inspect_command(CLI::App& app, int& exit_code) {
+  auto path = std::make_shared<std::string>();
+  auto json = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand(
+      "inspect", "Summarise a results file: outcome counts, P(converged) with CI, settle-time "
+                 "quantiles, equilibria, attractors, sweep.");
+  cmd->add_option("file", *path, "results file (HDF5)")->required();
+  cmd->add_flag("--json", *json, "stable JSON on stdout");
+  cmd->callback([path, json, &exit_code] {
+    print_inspect(*path, *json);
+    exit_code = 0;
+  });
+}
+
+void add_replay_command(CLI::App& app, int& exit_code) {
+  struct Args {
+    std::string file, trajectory;
+    std::uint64_t row = 0;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "replay", "Re-run one stored sample, check that it reproduces its record bit for bit "
+                "(exit 1 if not), and optionally write its trajectory as CSV.");
+  cmd->add_option("file", args->file, "results file (HDF5)")->required();
+  cmd->add_option("index", args->row, "row of /samples")->required();
+  cmd->add_option("--trajectory", args->trajectory, "write t, omega_rel, alpha, beta, H, V, errors as CSV");
+  cmd->callback([args, &exit_code] {
+    const ResultsReader r = open_results(args->file);
+    if (args->row >= r.n_rows())
+      throw UsageError(fmt::format("{}: index {} out of range: the file has {} rows", args->file,
+                                   args->row, r.n_rows()));
+    const StudyConfig cfg = parse_study_config(r.attr_string("/", "config"), args->file + ":config");
+    const RunRecord stored = r.read_record(args->row);
+    const std::size_t s = static_cast<std::size_t>(stored.sweep_index);
+    const StudyConfig row_cfg = config_for_sweep(cfg, s);
+    std::unique_ptr<std::ofstream> csv;
+    StepObserver obs;
+    const RunInput in = draw_sample(row_cfg, stored.index);
+    const ClosedLoop loop(in.plant, in.control);
+    if (!args->trajectory.empty()) {
+      csv = std::make_unique<std::ofstream>(args->trajectory);
+      if (!*csv) throw RuntimeFailure(args->trajectory + ": cannot open for writing");
+      *csv << "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
+              "H_x,H_y,H_z,V,err_n,err_m\n";
+      obs = [&](double t, const State& x) {
+        std::string line = fmt::format("{:.17g}", t);
+        for (double v : x) line += fmt::format(",{:.17g}", v);
+        line += fmt::format(",{:.17g},{:.17g},{:.17g}\n", loop.lyapunov(x),
+                            angle_between(alpha_of(x), in.control.n), angle_between(beta_of(x), in.control.m));
+        *csv << line;
+      };
+    }
+    const RunRecord again = run_sample(row_cfg, s, stored.index, obs);
+    const auto diff = record_differences(stored, again, cfg.gyrostat);
+    fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", args->row,
+               stored.index, s, outcome_name(again.outcome), fmt_or_dash(again.t_settle, "{:.6g}"),
+               again.n_steps);
+    if (diff.empty()) {
+      fmt::print("reproduced: every stored field is bit-identical\n");
+      exit_code = 0;
+    } else {
+      std::string names;
+      for (const auto& d : diff) names += " " + d;
+      fmt::print(stderr, "basin: replay of row {} did NOT reproduce the stored record; differing fields:{}\n",
+                 args->row, names);
+      exit_code = 1;
+    }
+  });
+}
+
+}  // namespace basin::cli

@@ -1,0 +1,108 @@
+// `basin run` and `basin validate`.
+#include <fmt/core.h>
+
+#include <atomic>
+#include <csignal>
+#include <filesystem>
+
+#include "cli/commands.hpp"
+#include "cli/inspect.hpp"
+#include "io/config_reader.hpp"
+#include "study/runner.hpp"
+#include "study/sample.hpp"
+
+namespace basin::cli {
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void on_interrupt(int) {
+  g_stop.store(true);
+  // A second Ctrl-C falls back to the default action and ends the process at once; the
+  // journal then still holds every row that was appended.
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+
+struct RunArgs {
+  std::string study, output;
+  int threads = 0;
+  std::uint64_t samples = 0;
+  bool resume = false, overwrite = false, quiet = false;
+};
+
+}  // namespace
+
+void add_run_command(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<RunArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "run",
+      "Run a study: samples initial conditions and parameters, integrates every closed loop on a "
+      "thread pool and writes results/<name>.h5 (or -o). Progress with rate and ETA goes to "
+      "stderr; the summary to stdout. Ctrl-C stops cleanly; `--resume` finishes the run later.");
+  cmd->add_option("study", args->study, "study config (TOML)")->required();
+  cmd->add_option("-o,--output", args->output, "results file (default results/<name>.h5)");
+  cmd->add_option("--threads", args->threads, "worker threads (default: all cores)")
+      ->check(CLI::Range(1, 4096));
+  cmd->add_option("--samples", args->samples, "override [study] samples")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+  cmd->add_flag("--resume", args->resume, "finish an interrupted run of the same study");
+  cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
+  cmd->add_flag("--quiet", args->quiet, "no progress output");
+  cmd->callback([args, &exit_code] {
+    const StudyConfig cfg = read_study_config(args->study);
+    RunnerOptions opt;
+    opt.output = args->output;
+    opt.threads = args->threads;
+    if (args->samples) opt.samples = args->samples;
+    opt.resume = args->resume;
+    opt.overwrite = args->overwrite;
+    opt.quiet = args->quiet;
+    opt.stop = &g_stop;
+    std::signal(SIGINT, on_interrupt);
+    std::signal(SIGTERM, on_interrupt);
+    const RunnerReport rep = run_study(cfg, opt);
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    if (rep.interrupted) {
+      fmt::print(stderr,
+                 "basin: interrupted after {} of {} runs; {} holds them. Finish with:\n"
+                 "  basin run {} --resume{}\n",
+                 rep.rows_done, rep.rows_total, rep.partial, args->study,
+                 args->output.empty() ? "" : " -o " + args->output);
+      exit_code = 130;
+      return;
+    }
+    if (!args->quiet)
+      fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_total,
+                 rep.rows_run_now, rep.seconds, rep.output);
+    print_inspect(rep.output, false);
+    exit_code = 0;
+  });
+}
+
+void add_validate_command(CLI::App& app, int& exit_code) {
+  auto study = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand(
+      "validate", "Check a study config and print what it would run; exit 2 if invalid.");
+  cmd->add_option("study", *study, "study config (TOML)")->required();
+  cmd->callback([study, &exit_code] {
+    const StudyConfig cfg = read_study_config(*study);
+    fmt::print("{}", describe_study(cfg));
+    const std::size_t s = sweep_count(cfg);
+    fmt::print("runs: {} ({} samples × {} sweep value{})\noutput: {}\n", cfg.samples * s,
+               cfg.samples, s, s == 1 ? "" : "s", default_output_path(cfg));
+    const RunInput nom = nominal_input(cfg);
+    const ClosedLoop loop(nom.plant, nom.control);
+    const double level = certificate_level(loop, cfg.convergence, nom.exact_model);
+    fmt::print("certified early stop: {}\n",
+               level > 0.0 ? fmt::format("yes at the nominal configuration (V < {:.3g} J)", level)
+                           : std::string("no (needs full_state or gyrostat, an exact model and "
+                                         "K > max principal moment)"));
+    fmt::print("valid\n");
+    exit_code = 0;
+  });
+}
+
+}  // namespace basin::cli

@@ -1,0 +1,170 @@
+#include "study/runner.hpp"
+
+#include <fmt/core.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_pipeline.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <vector>
+
+#include "io/journal.hpp"
+#include "io/results_file.hpp"
+#include "study/progress.hpp"
+#include "study/sample.hpp"
+#include "study/tables.hpp"
+
+namespace basin {
+
+namespace fs = std::filesystem;
+
+std::string default_output_path(const StudyConfig& cfg) { return "results/" + cfg.name + ".h5"; }
+
+namespace {
+
+struct RowRange {
+  std::uint64_t begin = 0, end = 0;
+};
+struct Batch {
+  std::vector<RunRecord> records;
+};
+
+// Opens the journal to append to, applying the rules of SPEC §7: never overwrite without
+// --overwrite, resume only a journal of the same study.
+ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
+                            const std::string& partial, std::uint64_t rows_total) {
+  JournalHeader want;
+  want.config_text = cfg.source_text;
+  want.seed = cfg.seed;
+  want.rows_total = rows_total;
+  want.engine_version = BASIN_VERSION;
+  if (fs::exists(partial)) {
+    if (opt.resume) {
+      JournalHeader have;
+      ResultsJournal j = ResultsJournal::open_existing(partial, have);
+      if (have.config_text != want.config_text || have.seed != want.seed)
+        throw ConfigError(fmt::format(
+            "{}: this unfinished run was started from a different config or seed than {}; "
+            "resume it with the original config, or pass --overwrite to start over",
+            partial, cfg.source_path));
+      if (have.rows_total != rows_total) {
+        // Rows are sweep-major, so only a study without a sweep can grow in place.
+        if (cfg.sweep || rows_total < j.rows())
+          throw ConfigError(fmt::format(
+              "{}: the unfinished run has {} rows, this invocation asks for {}; resume with "
+              "the original --samples{}",
+              partial, have.rows_total, rows_total, cfg.sweep ? " (the study has a sweep)" : ""));
+        j.set_rows_total(rows_total);
+      }
+      return j;
+    }
+    if (!opt.overwrite)
+      throw ConfigError(fmt::format(
+          "{}: an unfinished run of this output exists; pass --resume to finish it or "
+          "--overwrite to start over",
+          partial));
+    fs::remove(partial);
+  }
+  if (!partial.empty() && fs::path(partial).has_parent_path())
+    fs::create_directories(fs::path(partial).parent_path());
+  return ResultsJournal::create(partial, want);
+}
+
+}  // namespace
+
+RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  StudyConfig cfg = cfg_in;
+  if (opt.samples) cfg.samples = *opt.samples;
+  const std::uint64_t samples = cfg.samples;
+  const std::size_t n_sweep = sweep_count(cfg);
+  const std::uint64_t rows_total = samples * n_sweep;
+
+  RunnerReport rep;
+  rep.output = opt.output.empty() ? default_output_path(cfg) : opt.output;
+  rep.partial = rep.output + ".partial";
+  rep.rows_total = rows_total;
+  if (fs::exists(rep.output) && !opt.overwrite)
+    throw ConfigError(fmt::format(
+        "{}: output file exists; pass --overwrite to replace it, or -o to write elsewhere",
+        rep.output));
+
+  ResultsJournal journal = open_journal(cfg, opt, rep.partial, rows_total);
+  const std::uint64_t first_row = journal.rows();
+
+  // Each sweep row's configuration, made once (not per sample).
+  std::vector<StudyConfig> row_cfg;
+  row_cfg.reserve(n_sweep);
+  for (std::size_t s = 0; s < n_sweep; ++s) row_cfg.push_back(config_for_sweep(cfg, s));
+
+  const int threads =
+      opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
+  oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
+                                 static_cast<std::size_t>(threads));
+  const std::uint64_t chunk = opt.chunk ? opt.chunk : 8;
+
+  Progress progress(cfg.name, rows_total, first_row, !opt.quiet);
+  std::uint64_t next = first_row;
+  // Three stages: hand out row ranges in order; run them on any thread; append the finished
+  // ranges to the journal strictly in row order. The token count bounds the rows in flight,
+  // so memory stays flat however many samples the study has.
+  oneapi::tbb::parallel_pipeline(
+      static_cast<std::size_t>(4 * threads),
+      oneapi::tbb::make_filter<void, RowRange>(
+          oneapi::tbb::filter_mode::serial_in_order,
+          [&](oneapi::tbb::flow_control& fc) -> RowRange {
+            if (next >= rows_total || (opt.stop && opt.stop->load())) {
+              fc.stop();
+              return {};
+            }
+            const RowRange r{next, std::min(next + chunk, rows_total)};
+            next = r.end;
+            return r;
+          }) &
+          oneapi::tbb::make_filter<RowRange, Batch>(
+              oneapi::tbb::filter_mode::parallel,
+              [&](RowRange r) {
+                Batch b;
+                b.records.reserve(r.end - r.begin);
+                for (std::uint64_t row = r.begin; row < r.end; ++row) {
+                  const std::size_t s = sweep_of_row(row, samples);
+                  b.records.push_back(run_sample(row_cfg[s], s, index_of_row(row, samples)));
+                }
+                return b;
+              }) &
+          oneapi::tbb::make_filter<Batch, void>(
+              oneapi::tbb::filter_mode::serial_in_order, [&](const Batch& b) {
+                journal.append(b.records.data(), b.records.size());
+                progress.update(journal.rows());
+              }));
+  progress.finish(journal.rows());
+
+  rep.rows_done = journal.rows();
+  rep.rows_run_now = rep.rows_done - first_row;
+  if (rep.rows_done < rows_total) {
+    rep.interrupted = true;
+    rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return rep;
+  }
+
+  // Complete: derive the tables from the journal, write the HDF5 file beside the output and
+  // rename it into place, so that the output name only ever holds a complete file.
+  ResultsMeta meta;
+  meta.config_text = cfg.source_text;
+  meta.seed = cfg.seed;
+  meta.n_samples = rows_total;
+  meta.engine_version = BASIN_VERSION;
+  meta.gyrostat = cfg.gyrostat;
+  meta.sweep = cfg.sweep.has_value();
+  const std::vector<Table> tables = build_tables(cfg, journal, opt.quiet);
+  const std::string tmp = rep.output + ".tmp";
+  write_results_file(tmp, meta, journal, tables);
+  fs::rename(tmp, rep.output);
+  fs::remove(rep.partial);
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+}  // namespace basin

@@ -1,0 +1,227 @@
+#include "study/sample.hpp"
+
+#include <chrono>
+#include <stdexcept>
+
+#include "sampling/distributions.hpp"
+#include "sampling/rng.hpp"
+#include "sampling/so3.hpp"
+
+namespace basin {
+
+namespace {
+
+// Multiplies a distribution by a positive factor (an inertia scale sweep).
+Distribution scaled(Distribution d, double f) {
+  d.value *= f;
+  d.low *= f;
+  d.high *= f;
+  d.mean *= f;
+  d.sigma *= f;
+  d.median *= f;
+  for (double& v : d.values) v *= f;
+  return d;
+}
+
+bool physical(const Vec3& p) {
+  return p.minCoeff() > 0.0 && p[0] + p[1] >= p[2] && p[1] + p[2] >= p[0] && p[0] + p[2] >= p[1];
+}
+
+// Principal moments drawn until physical (positive, triangle inequality; SPEC §1).
+Vec3 draw_principal(const VectorParam& p, Rng& rng, const char* what) {
+  for (int attempt = 0; attempt < 100000; ++attempt) {
+    const Vec3 v = draw(p, rng);
+    if (physical(v)) return v;
+  }
+  throw std::runtime_error(std::string("could not draw a physical ") + what +
+                           " in 100000 attempts: its distribution almost never satisfies the "
+                           "triangle inequality; narrow it");
+}
+
+double max_eigenvalue(const Mat3& S) {
+  Eigen::SelfAdjointEigenSolver<Mat3> es(S, Eigen::EigenvaluesOnly);
+  return es.eigenvalues().maxCoeff();
+}
+
+double gain_K(const StudyConfig& cfg, Rng& rng, const Mat3& model_inertia) {
+  if (cfg.K_rel) return draw(*cfg.K_rel, rng) * max_eigenvalue(model_inertia);  // K_rel = K/max
+  if (cfg.K) return draw(*cfg.K, rng);
+  return 13.0;
+}
+
+void store(const Vec3& v, double* out) {
+  for (int i = 0; i < 3; ++i) out[i] = v[i];
+}
+
+void store(const Mat3& M, double* out) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[3 * r + c] = M(r, c);
+}
+
+RunInput base_input(const StudyConfig& cfg) {
+  RunInput in;
+  in.plant.omega0 = cfg.omega0;
+  in.plant.has_wheels = cfg.gyrostat;
+  in.control.law = cfg.law;
+  in.control.n = cfg.n;
+  in.control.m = cfg.m;
+  in.integrator = cfg.integrator;
+  in.convergence = cfg.convergence;
+  return in;
+}
+
+}  // namespace
+
+std::size_t sweep_count(const StudyConfig& cfg) {
+  return cfg.sweep ? cfg.sweep->values.size() : 1;
+}
+
+StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index) {
+  StudyConfig c = cfg;
+  if (!cfg.sweep) return c;
+  const std::string& p = cfg.sweep->parameter;
+  const double v = cfg.sweep->values.at(sweep_index);
+  if (p == "control.K") {
+    c.K = Distribution::literal_of(v);
+    c.K_rel.reset();
+  } else if (p == "control.K_rel") {
+    c.K_rel = Distribution::literal_of(v);
+    c.K.reset();
+  } else if (p == "control.kd") {
+    c.kd = Distribution::literal_of(v);
+  } else if (p == "plant.inertia_scale") {
+    // Scales the plant only: an exact or nominal controller model follows it, a given one
+    // stays where it was (that mismatch is what such a sweep is for).
+    for (auto& d : c.inertia.comp) d = scaled(d, v);
+  } else if (p == "orbit.omega0") {
+    c.omega0 = v;
+  } else {
+    throw std::logic_error("unknown sweep parameter " + p);  // the config reader rejects it
+  }
+  return c;
+}
+
+RunInput nominal_input(const StudyConfig& cfg) {
+  RunInput in = base_input(cfg);
+  const Vec3 principal = cfg.inertia.nominal();
+  in.plant.inertia = principal.asDiagonal();
+  in.plant.wheel_inertia = cfg.gyrostat ? cfg.wheel_inertia.nominal() : Vec3::Zero();
+  switch (cfg.model_inertia.kind) {
+    case ModelInertiaSpec::Kind::exact:
+    case ModelInertiaSpec::Kind::nominal: in.control.model_inertia = in.plant.inertia; break;
+    case ModelInertiaSpec::Kind::given:
+      in.control.model_inertia = cfg.model_inertia.principal.nominal().asDiagonal();
+      break;
+  }
+  double K = 13.0;
+  if (cfg.K_rel) K = cfg.K_rel->nominal() * max_eigenvalue(in.control.model_inertia);
+  else if (cfg.K) K = cfg.K->nominal();
+  in.control.lambda = K * cfg.omega0 * cfg.omega0;
+  in.control.kd = cfg.kd.nominal();
+  const Vec3 H0 = cfg.gyrostat ? cfg.wheel_momentum0.nominal() : Vec3::Zero();
+  in.x0 = make_state(Vec3::Zero(), cfg.n, cfg.m, H0);
+  in.exact_model = in.control.model_inertia == in.plant.inertia;
+  return in;
+}
+
+RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record) {
+  RunInput in = base_input(cfg);
+  const std::uint64_t seed = cfg.seed;
+
+  // Plant inertia: principal moments, then an optional misalignment of the principal axes.
+  Rng r_inertia = make_rng(seed, index, Stream::inertia);
+  const Vec3 principal = draw_principal(cfg.inertia, r_inertia, "plant inertia");
+  Mat3 theta = principal.asDiagonal();
+  if (cfg.inertia_misalignment_deg) {
+    Rng r = make_rng(seed, index, Stream::misalignment);
+    const double angle = draw(*cfg.inertia_misalignment_deg, r) * kPi / 180.0;
+    const Mat3 Rm = axis_angle(uniform_unit_vector(r), angle);
+    theta = Rm * theta * Rm.transpose();
+    theta = 0.5 * (theta + theta.transpose()).eval();  // exactly symmetric
+  }
+  in.plant.inertia = theta;
+
+  Vec3 H0 = Vec3::Zero();
+  if (cfg.gyrostat) {
+    Rng r_wi = make_rng(seed, index, Stream::wheel_inertia);
+    in.plant.wheel_inertia = draw(cfg.wheel_inertia, r_wi);
+    Rng r_wm = make_rng(seed, index, Stream::wheel_momentum);
+    H0 = draw(cfg.wheel_momentum0, r_wm);
+  }
+
+  // The controller's model Θ̂ of the inertia.
+  switch (cfg.model_inertia.kind) {
+    case ModelInertiaSpec::Kind::exact: in.control.model_inertia = theta; break;
+    case ModelInertiaSpec::Kind::nominal:
+      in.control.model_inertia = cfg.inertia.nominal().asDiagonal();
+      break;
+    case ModelInertiaSpec::Kind::given: {
+      Rng r = make_rng(seed, index, Stream::model_inertia);
+      in.control.model_inertia =
+          draw_principal(cfg.model_inertia.principal, r, "model inertia").asDiagonal();
+      break;
+    }
+  }
+  in.exact_model = in.control.model_inertia == in.plant.inertia;
+
+  Rng r_K = make_rng(seed, index, Stream::gain_K);
+  const double K = gain_K(cfg, r_K, in.control.model_inertia);
+  in.control.lambda = K * cfg.omega0 * cfg.omega0;  // λ = K ω0²
+  Rng r_kd = make_rng(seed, index, Stream::gain_kd);
+  in.control.kd = draw(cfg.kd, r_kd);
+
+  // Initial attitude: α0 = R n, β0 = R m, so that R = I is the target and the rotation angle
+  // of R is the geodesic distance from it.
+  Rng r_att = make_rng(seed, index, Stream::attitude);
+  const Mat3 R = cfg.attitude.kind == AttitudeSpec::Kind::uniform
+                     ? uniform_rotation(r_att)
+                     : ball_rotation(r_att, cfg.attitude.max_angle);
+  const Vec3 alpha0 = R * cfg.n;
+  const Vec3 beta0 = R * cfg.m;
+  Rng r_w = make_rng(seed, index, Stream::omega_rel);
+  const Vec3 omega0 = draw(cfg.omega_rel, r_w);
+  in.x0 = make_state(omega0, alpha0, beta0, H0);
+
+  if (record) {
+    record->index = index;
+    store(alpha0, record->alpha0);
+    store(beta0, record->beta0);
+    store(omega0, record->omega_rel0);
+    store(theta, record->inertia);
+    store(in.control.model_inertia, record->model_inertia);
+    record->K = K;
+    record->kd = in.control.kd;
+    store(in.plant.wheel_inertia, record->wheel_inertia);
+    store(H0, record->wheel_momentum0);
+  }
+  return in;
+}
+
+RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint64_t index,
+                     const StepObserver& observer) {
+  RunRecord rec;
+  rec.sweep_index = static_cast<std::int32_t>(sweep_index);
+  const auto start = std::chrono::steady_clock::now();
+  const RunInput in = draw_sample(cfg, index, &rec);
+  const RunResult r = integrate_run(in, observer);
+  rec.outcome = static_cast<std::int32_t>(r.outcome);
+  rec.certified = r.certified ? 1 : 0;
+  rec.t_settle = r.t_settle;
+  rec.t_end = r.t_end;
+  rec.err_n_final = r.err_n_final;
+  rec.err_m_final = r.err_m_final;
+  rec.V0 = r.V0;
+  rec.V_final = r.V_final;
+  rec.invariant_drift = r.invariant_drift;
+  store(Vec3(omega_rel_of(r.x_final)), rec.omega_rel_final);
+  store(Vec3(alpha_of(r.x_final)), rec.alpha_final);
+  store(Vec3(beta_of(r.x_final)), rec.beta_final);
+  store(Vec3(wheel_momentum_of(r.x_final)), rec.wheel_momentum_final);
+  rec.n_steps = r.n_steps;
+  rec.n_rhs = r.n_rhs;
+  rec.wall_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return rec;
+}
+
+}  // namespace basin

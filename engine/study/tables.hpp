@@ -1,0 +1,28 @@
+// The tables of a results file derived from its per-run records: /summary, /sweep,
+// /equilibria, /attractors and /basin_maps (SPEC §5). Built by streaming the journal in
+// blocks, so memory stays flat in the number of samples (apart from the settle times of
+// converged runs, which the quantiles need: 8 bytes a run).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "io/journal.hpp"
+#include "io/results_file.hpp"
+#include "study/config.hpp"
+
+namespace basin {
+
+// Per-sample quantities a basin map can be binned over; "" when unknown.
+// err_n0, err_m0, angle0 [deg]; omega0_norm [rad/s]; K_rel [-].
+double map_quantity(const std::string& name, const RunRecord& rec, const StudyConfig& cfg);
+const char* map_quantity_units(const std::string& name);
+bool is_map_quantity(const std::string& name);
+
+// The maps a study gets when it configures none.
+std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omega_max,
+                                             double K_rel_min, double K_rel_max);
+
+std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet);
+
+}  // namespace basin
