@@ -17,6 +17,8 @@ namespace basin {
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
+inline constexpr double kPi = 3.14159265358979323846;
+
 // State layout: [0..2] omega_rel [rad/s], [3..5] alpha, [6..8] beta, [9..11] wheel momentum H
 // relative to the body [N*m*s] (always zero for a rigid plant).
 inline constexpr std::size_t kStateSize = 12;

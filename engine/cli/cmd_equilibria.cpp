@@ -1,0 +1,185 @@
+// `basin equilibria STUDY.toml [--json] [--starts N] [--seed S] [--sweep-row I]`: all relative
+// equilibria of the nominal configuration with Morse index and linearised stability (SPEC §4).
+// The work is engine/dynamics/equilibria.hpp; this file only reads the study and prints.
+#include <fmt/core.h>
+#include <fmt/format.h>
+
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "cli/commands.hpp"
+#include "dynamics/equilibria.hpp"
+#include "io/config_reader.hpp"
+#include "study/sample.hpp"
+
+namespace basin::cli {
+
+namespace {
+
+// A number for JSON: NaN and infinities become null (JSON has neither).
+std::string jnum(double v) {
+  if (!std::isfinite(v)) return "null";
+  return fmt::format("{:.17g}", v);
+}
+
+std::string jvec3(const Vec3& v) {
+  return fmt::format("[{},{},{}]", jnum(v[0]), jnum(v[1]), jnum(v[2]));
+}
+
+std::string jstr(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          out += fmt::format("\\u{:04x}", static_cast<int>(c));
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+std::string vec3_text(const Vec3& v) {
+  // Rounding noise like −1e-17 would print as "-0.00000"; print it as zero.
+  auto c = [](double x) { return std::abs(x) < 5e-13 ? 0.0 : x; };
+  return fmt::format("[{:8.5f},{:8.5f},{:8.5f}]", c(v[0]), c(v[1]), c(v[2]));
+}
+
+std::string eigen_text(const std::complex<double>& z) {
+  if (z.imag() == 0.0) return fmt::format("{:.4f}", z.real());
+  return fmt::format("{:.4f}{:+.4f}i", z.real(), z.imag());
+}
+
+void print_json(const EquilibriaReport& r) {
+  std::string s = "{\"equilibria\":[";
+  for (std::size_t i = 0; i < r.equilibria.size(); ++i) {
+    const Equilibrium& e = r.equilibria[i];
+    std::string ev = "[";
+    for (std::size_t k = 0; k < e.eigenvalues.size(); ++k) {
+      ev += fmt::format("{}[{},{}]", k ? "," : "", jnum(e.eigenvalues[k].real()),
+                        jnum(e.eigenvalues[k].imag()));
+    }
+    ev += "]";
+    s += fmt::format(
+        "{}{{\"alpha\":{},\"beta\":{},\"U\":{},\"morse_index\":{},\"n_unstable\":{},"
+        "\"n_stable\":{},\"n_neutral\":{},\"eigenvalues\":{},\"is_target\":{},\"residual\":{},"
+        "\"degenerate\":{}}}",
+        i ? "," : "", jvec3(e.alpha), jvec3(e.beta), jnum(e.U), e.morse_index, e.n_unstable,
+        e.n_stable, e.n_neutral, ev, e.is_target ? "true" : "false", jnum(e.residual),
+        e.degenerate ? "true" : "false");
+  }
+  const auto& c = r.index_counts;
+  s += fmt::format(
+      "],\"index_counts\":[{},{},{},{}],\"morse_ok\":{},\"morse_message\":{},\"c_star\":{},"
+      "\"exact_model\":{}}}\n",
+      c[0], c[1], c[2], c[3], r.morse_ok ? "true" : "false", jstr(r.morse_message), jnum(r.c_star),
+      r.exact_model ? "true" : "false");
+  fmt::print("{}", s);
+}
+
+void print_table(const RunInput& in, const EquilibriaReport& r, int starts, double seconds) {
+  const Controller& c = in.control;
+  fmt::print("law {}  lambda {:.6g}  kd {:.6g}  omega0 {:.6g}  plant {}  model {}\n",
+             law_name(c.law), c.lambda, c.kd, in.plant.omega0,
+             in.plant.has_wheels ? "gyrostat" : "rigid",
+             r.exact_model ? "exact (Theta_hat = Theta)" : "inexact (Theta_hat != Theta)");
+  fmt::print("{} equilibria from {} Newton starts ({} converged) in {:.3f} s\n\n",
+             r.equilibria.size(), 24 + starts, r.newton_converged, seconds);
+  fmt::print("{:>3}  {:<28} {:<28} {:>12} {:>5}  {:>3} {:>3} {:>3}  {:<6}  eigenvalues\n", "#",
+             "alpha", "beta", "U [J]", "Morse", "st", "un", "ne", "target");
+  for (std::size_t i = 0; i < r.equilibria.size(); ++i) {
+    const Equilibrium& e = r.equilibria[i];
+    std::string ev;
+    for (std::size_t k = 0; k < e.eigenvalues.size(); ++k) {
+      ev += (k ? "  " : "") + eigen_text(e.eigenvalues[k]);
+    }
+    fmt::print("{:>3}  {:<28} {:<28} {:>12.6g} {:>5}{} {:>3} {:>3} {:>3}  {:<6}  {}\n", i,
+               vec3_text(e.alpha), vec3_text(e.beta), std::abs(e.U) < 5e-13 ? 0.0 : e.U,
+               e.morse_index, e.degenerate ? "*" : " ", e.n_stable, e.n_unstable, e.n_neutral,
+               e.is_target ? "yes" : "", ev);
+  }
+  const auto& k = r.index_counts;
+  fmt::print("\nMorse index counts c0..c3: {} {} {} {}   c0-c1+c2-c3 = {}   check: {}\n", k[0],
+             k[1], k[2], k[3], k[0] - k[1] + k[2] - k[3], r.morse_ok ? "ok" : "FAILED");
+  if (std::isfinite(r.c_star)) {
+    fmt::print("c* = min U over the other equilibria = {:.6g} J\n", r.c_star);
+  } else {
+    fmt::print("c* = inf (no other equilibrium found)\n");
+  }
+  if (!r.exact_model) {
+    fmt::print(
+        "note: with an inexact model there is no potential; Morse index = number of Re<0 "
+        "eigenvalues of the stiffness S = d(torque)/d(theta)\n");
+  }
+}
+
+}  // namespace
+
+void add_equilibria_command(CLI::App& app, int& exit_code) {
+  struct Args {
+    std::string study;
+    bool json = false;
+    int starts = EquilibriaOptions{}.starts;
+    std::uint64_t seed = EquilibriaOptions{}.seed;
+    std::optional<std::size_t> sweep_row;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "equilibria",
+      "all relative equilibria of the nominal configuration with Morse index and stability");
+  cmd->add_option("study", args->study, "study config (TOML)")->required();
+  cmd->add_flag("--json", args->json, "stable JSON on stdout");
+  cmd->add_option("--starts", args->starts, "random Newton starts besides the 24 axis rotations")
+      ->check(CLI::Range(0, 100000000));
+  cmd->add_option("--seed", args->seed, "seed of the random starts");
+  cmd->add_option("--sweep-row", args->sweep_row,
+                  "analyse this row of the study's [sweep] instead of the study itself");
+  cmd->callback([args, &exit_code] {
+    StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
+    if (args->sweep_row) {
+      const std::size_t rows = sweep_count(cfg);
+      if (!cfg.sweep || *args->sweep_row >= rows) {
+        throw UsageError(fmt::format("{}: --sweep-row {} is out of range: the study has {} {}",
+                                     args->study, *args->sweep_row, rows,
+                                     cfg.sweep ? "sweep rows" : "row (no [sweep])"));
+      }
+      cfg = config_for_sweep(cfg, *args->sweep_row);
+    }
+    const RunInput in = nominal_input(cfg);
+    EquilibriaOptions opt;
+    opt.starts = args->starts;
+    opt.seed = args->seed;
+    const auto t0 = std::chrono::steady_clock::now();
+    const EquilibriaReport r = find_equilibria(in.plant, in.control, opt);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (args->json) {
+      print_json(r);
+    } else {
+      print_table(in, r, opt.starts, seconds);
+    }
+    if (!r.morse_ok)
+      fmt::print(stderr, "basin: WARNING: Morse check failed: {}\n", r.morse_message);
+    exit_code = 0;
+  });
+}
+
+}  // namespace basin::cli
