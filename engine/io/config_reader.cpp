@@ -1,0 +1,1330 @@
+// The study-config reader (SPEC §3). Every check of user input lives here, so that the inner
+// layers can trust a StudyConfig (STYLE principle 6). Each error names the file, the line and
+// column of the offending key or value, the full dotted key, what is wrong and what to do.
+#include "io/config_reader.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <tuple>
+#include <toml++/toml.h>
+#include <utility>
+#include <vector>
+
+namespace basin {
+namespace {
+
+constexpr double kDegPerRad = 180.0 / kPi;
+
+// Tolerances for the target axes: n and m must be unit and orthogonal to this accuracy, so
+// that a typed-in vector such as [0.6, 0.8, 0] passes and [0.7, 0.7, 0] does not.
+constexpr double kUnitTol = 1e-9;
+
+// A normal distribution truncated to [low, high] is sampled by redrawing. When the interval
+// keeps less than this probability the redraw loop would practically never end, so such a
+// truncation is rejected (it is about 4.75 sigma out on one side).
+constexpr double kMinTruncatedMass = 1e-6;
+
+using Keys = std::vector<std::string_view>;
+
+const char* type_phrase(toml::node_type t) {
+  switch (t) {
+    case toml::node_type::none: return "nothing";
+    case toml::node_type::table: return "a table";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a floating-point number";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::date: return "a date";
+    case toml::node_type::time: return "a time";
+    case toml::node_type::date_time: return "a date-time";
+  }
+  return "an unknown value";
+}
+
+std::string join(const Keys& words) {
+  std::string out;
+  for (std::size_t i = 0; i < words.size(); ++i) {
+    if (i > 0) out += ", ";
+    out += words[i];
+  }
+  return out;
+}
+
+std::string quoted_list(const Keys& words) {
+  std::string out;
+  for (std::size_t i = 0; i < words.size(); ++i) {
+    if (i > 0) out += (i + 1 == words.size()) ? " or " : ", ";
+    out += fmt::format("\"{}\"", words[i]);
+  }
+  return out;
+}
+
+// Levenshtein distance, for "did you mean" hints on misspelt keys and names.
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      const std::size_t cost = (a[i - 1] == b[j - 1]) ? 0 : 1;
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + cost});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// " did you mean `x`?" when one of `allowed` is close to `word`, else "".
+std::string suggestion(std::string_view word, const Keys& allowed) {
+  std::string_view best;
+  std::size_t best_d = 3;  // at most two edits away
+  for (std::string_view a : allowed) {
+    const std::size_t d = edit_distance(word, a);
+    if (d < best_d) {
+      best_d = d;
+      best = a;
+    }
+  }
+  return best.empty() ? std::string() : fmt::format(" did you mean `{}`?", best);
+}
+
+std::string dotted(const std::string& prefix, std::string_view key) {
+  return prefix.empty() ? std::string(key) : fmt::format("{}.{}", prefix, key);
+}
+
+bool earlier(const toml::source_position& a, const toml::source_position& b) {
+  return a.line < b.line || (a.line == b.line && a.column < b.column);
+}
+
+// The position of a node. Tables that toml++ created implicitly (the `a` of `[a.b]`) may carry
+// no position; then the earliest position among their children stands in for it.
+toml::source_position position_of(const toml::node& n) {
+  if (n.source().begin) return n.source().begin;
+  toml::source_position best{};
+  auto consider = [&](const toml::node& child) {
+    const toml::source_position p = position_of(child);
+    if (p && (!best || earlier(p, best))) best = p;
+  };
+  if (const toml::table* t = n.as_table()) {
+    for (auto&& [k, v] : *t) {
+      if (k.source().begin && (!best || earlier(k.source().begin, best))) best = k.source().begin;
+      consider(v);
+    }
+  } else if (const toml::array* a = n.as_array()) {
+    for (const toml::node& v : *a) consider(v);
+  }
+  return best;
+}
+
+std::string fmt_num(double v) { return fmt::format("{:g}", v); }
+
+std::string fmt_vec(const Vec3& v) {
+  return fmt::format("[{:g}, {:g}, {:g}]", v[0], v[1], v[2]);
+}
+
+// An interval of allowed values, with the words to describe it in a message.
+struct Range {
+  double lo = -kInf;
+  double hi = kInf;
+  bool lo_open = false;
+  bool hi_open = false;
+
+  bool contains(double v) const {
+    const bool above = lo_open ? v > lo : v >= lo;
+    const bool below = hi_open ? v < hi : v <= hi;
+    return above && below;
+  }
+  std::string describe() const {
+    if (std::isinf(hi)) return fmt::format("{} {:g}", lo_open ? ">" : ">=", lo);
+    if (std::isinf(lo)) return fmt::format("{} {:g}", hi_open ? "<" : "<=", hi);
+    return fmt::format("in {}{:g}, {:g}{}", lo_open ? "(" : "[", lo, hi, hi_open ? ")" : "]");
+  }
+};
+
+constexpr Range kPositive{0.0, kInf, true, false};
+constexpr Range kNonNegative{0.0, kInf, false, false};
+constexpr Range kOpenUnit{0.0, 1.0, true, true};
+constexpr Range kClosedUnit{0.0, 1.0, false, false};
+
+// The smallest interval holding every value a distribution can draw.
+struct Support {
+  double lo;
+  double hi;
+};
+
+Support support_of(const Distribution& d) {
+  switch (d.kind) {
+    case Distribution::Kind::literal: return {d.value, d.value};
+    case Distribution::Kind::uniform: return {d.low, d.high};
+    case Distribution::Kind::normal: return {d.low, d.high};
+    case Distribution::Kind::lognormal:
+      return d.sigma_log > 0.0 ? Support{0.0, kInf} : Support{d.median, d.median};
+    case Distribution::Kind::choice: {
+      const auto [lo, hi] = std::minmax_element(d.values.begin(), d.values.end());
+      return {*lo, *hi};
+    }
+  }
+  return {-kInf, kInf};
+}
+
+// Probability that N(mean, sigma) falls in [low, high]. The tails are computed with erfc on
+// the side away from the mean so that a far-out interval is not lost to cancellation.
+double normal_mass(double mean, double sigma, double low, double high) {
+  const double a = (low - mean) / sigma;
+  const double b = (high - mean) / sigma;
+  auto upper_tail = [](double z) { return 0.5 * std::erfc(z / std::sqrt(2.0)); };
+  if (a >= 0.0) return upper_tail(a) - upper_tail(b);
+  if (b <= 0.0) return upper_tail(-b) - upper_tail(-a);
+  return 1.0 - upper_tail(b) - upper_tail(-a);
+}
+
+std::string describe_distribution(const Distribution& d) {
+  switch (d.kind) {
+    case Distribution::Kind::literal: return fmt_num(d.value);
+    case Distribution::Kind::uniform: return fmt::format("uniform({:g}, {:g})", d.low, d.high);
+    case Distribution::Kind::normal: {
+      std::string s = fmt::format("normal(mean {:g}, sigma {:g}", d.mean, d.sigma);
+      if (std::isfinite(d.low) || std::isfinite(d.high)) {
+        s += fmt::format(", truncated to [{:g}, {:g}]", d.low, d.high);
+      }
+      return s + ")";
+    }
+    case Distribution::Kind::lognormal:
+      return fmt::format("lognormal(median {:g}, sigma_log {:g})", d.median, d.sigma_log);
+    case Distribution::Kind::choice: {
+      std::string s = "choice{";
+      for (std::size_t i = 0; i < d.values.size(); ++i) {
+        s += (i > 0 ? ", " : "") + fmt_num(d.values[i]);
+      }
+      return s + "}";
+    }
+  }
+  return "?";
+}
+
+std::string describe_vector(const VectorParam& p) {
+  if (p.is_literal()) {
+    return fmt::format("[{:g}, {:g}, {:g}]", p.comp[0].value, p.comp[1].value, p.comp[2].value);
+  }
+  const bool same = describe_distribution(p.comp[0]) == describe_distribution(p.comp[1]) &&
+                    describe_distribution(p.comp[1]) == describe_distribution(p.comp[2]);
+  if (same) return describe_distribution(p.comp[0]) + " per component";
+  return fmt::format("[{}, {}, {}]", describe_distribution(p.comp[0]),
+                     describe_distribution(p.comp[1]), describe_distribution(p.comp[2]));
+}
+
+// Names must be usable as file names and HDF5 group names.
+bool is_plain_name(const std::string& s) {
+  if (s.empty()) return false;
+  return std::all_of(s.begin(), s.end(), [](char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+           c == '_' || c == '.' || c == '-';
+  });
+}
+
+// A [table] of the document (possibly absent) and its dotted prefix, for lookups and messages.
+struct Section {
+  const toml::table* table = nullptr;
+  std::string prefix;
+
+  const toml::node* get(std::string_view k) const { return table ? table->get(k) : nullptr; }
+  std::string key(std::string_view k) const { return dotted(prefix, k); }
+};
+
+const Keys kTopLevel = {"study",  "orbit",       "plant", "control",      "initial",
+                        "integrator", "convergence", "sweep", "requirements", "basin_map"};
+const Keys kLaws = {"full_state", "rate_free", "gyrostat"};
+const Keys kMethods = {"dopri5", "rkf78", "cash_karp54", "rk4"};
+const Keys kSweepParameters = {"control.K", "control.K_rel", "control.kd", "plant.inertia_scale",
+                               "orbit.omega0"};
+const Keys kMapVariables = {"err_n0", "err_m0", "omega0_norm", "K_rel", "angle0"};
+
+class Reader {
+ public:
+  explicit Reader(std::string path) : path_(std::move(path)) {}
+
+  [[noreturn]] void fail(toml::source_position pos, std::string_view key,
+                         std::string_view what) const {
+    if (!pos) pos = toml::source_position{1, 1};
+    throw ConfigError(fmt::format("{}:{}:{}: key `{}`: {}", path_, pos.line, pos.column, key, what));
+  }
+  [[noreturn]] void fail(const toml::node& at, std::string_view key, std::string_view what) const {
+    fail(position_of(at), key, what);
+  }
+
+  // Rejects the first (in document order) key of `t` that is not in `allowed`.
+  void check_keys(const toml::table& t, const std::string& prefix, const Keys& allowed,
+                  std::string_view where) const {
+    const toml::key* first = nullptr;
+    for (auto&& [k, v] : t) {
+      if (std::find(allowed.begin(), allowed.end(), k.str()) != allowed.end()) continue;
+      if (first == nullptr || earlier(k.source().begin, first->source().begin)) first = &k;
+    }
+    if (first == nullptr) return;
+    const std::string hint = suggestion(first->str(), allowed);
+    fail(first->source().begin, dotted(prefix, first->str()),
+         fmt::format("unknown key in {};{} the keys there are: {}", where,
+                     hint.empty() ? std::string(" remove it or fix its spelling;") : hint,
+                     join(allowed)));
+  }
+
+  Section section(const toml::table& root, std::string_view name, const Keys& allowed) const {
+    Section s;
+    s.prefix = std::string(name);
+    if (const toml::node* n = root.get(name)) {
+      s.table = n->as_table();
+      if (s.table == nullptr) {
+        fail(*n, name,
+             fmt::format("expected a table, got {}; write the keys under a [{}] header",
+                         type_phrase(n->type()), name));
+      }
+      check_keys(*s.table, s.prefix, allowed, fmt::format("[{}]", name));
+    }
+    return s;
+  }
+
+  // ---- Typed values. Integers are accepted wherever a number is expected.
+
+  double number(const toml::node& n, const std::string& key, bool allow_inf = false) const {
+    double v = 0.0;
+    if (const auto* i = n.as_integer()) {
+      v = static_cast<double>(i->get());
+    } else if (const auto* f = n.as_floating_point()) {
+      v = f->get();
+    } else {
+      fail(n, key,
+           fmt::format("expected a number, got {}; {}", type_phrase(n.type()),
+                       n.is_string() ? "write it without quotes" : "write a number such as 1.0"));
+    }
+    if (std::isnan(v)) fail(n, key, "expected a number, got nan; give a finite value");
+    if (!allow_inf && std::isinf(v)) {
+      fail(n, key, fmt::format("expected a finite number, got {:g}; give a finite value", v));
+    }
+    return v;
+  }
+
+  double number_in(const toml::node& n, const std::string& key, const Range& r,
+                   std::string_view hint, bool allow_inf = false) const {
+    const double v = number(n, key, allow_inf);
+    if (!r.contains(v)) {
+      fail(n, key, fmt::format("must be {}, got {:g}; {}", r.describe(), v, hint));
+    }
+    return v;
+  }
+
+  std::int64_t integer(const toml::node& n, const std::string& key) const {
+    if (const auto* i = n.as_integer()) return i->get();
+    if (const auto* f = n.as_floating_point()) {
+      fail(n, key,
+           fmt::format("expected an integer, got a floating-point number ({:g}); write it "
+                       "without a decimal point or exponent",
+                       f->get()));
+    }
+    fail(n, key,
+         fmt::format("expected an integer, got {}; {}", type_phrase(n.type()),
+                     n.is_string() ? "write it without quotes" : "write an integer such as 10"));
+  }
+
+  std::int64_t integer_in(const toml::node& n, const std::string& key, std::int64_t lo,
+                          std::int64_t hi, std::string_view hint) const {
+    const std::int64_t v = integer(n, key);
+    if (v < lo || v > hi) {
+      const std::string range = hi == std::numeric_limits<std::int64_t>::max()
+                                    ? fmt::format(">= {}", lo)
+                                    : fmt::format("in [{}, {}]", lo, hi);
+      fail(n, key, fmt::format("must be {}, got {}; {}", range, v, hint));
+    }
+    return v;
+  }
+
+  std::string string(const toml::node& n, const std::string& key) const {
+    if (const auto* s = n.as_string()) return s->get();
+    fail(n, key,
+         fmt::format("expected a string, got {}; put the value in double quotes",
+                     type_phrase(n.type())));
+  }
+
+  // A string that must be one of `choices`.
+  std::string one_of(const toml::node& n, const std::string& key, const Keys& choices,
+                     std::string_view what) const {
+    const std::string s = string(n, key);
+    if (std::find(choices.begin(), choices.end(), s) != choices.end()) return s;
+    const std::string hint = suggestion(s, choices);
+    fail(n, key,
+         fmt::format("unknown {} \"{}\";{} use {}", what, s, hint.empty() ? "" : hint,
+                     quoted_list(choices)));
+  }
+
+  bool boolean(const toml::node& n, const std::string& key) const {
+    if (const auto* b = n.as_boolean()) return b->get();
+    fail(n, key,
+         fmt::format("expected a boolean, got {}; write true or false (without quotes)",
+                     type_phrase(n.type())));
+  }
+
+  // A literal 3-vector of numbers, such as the target axes n and m.
+  Vec3 literal_vec3(const toml::node& n, const std::string& key) const {
+    const toml::array* a = n.as_array();
+    if (a == nullptr) {
+      fail(n, key,
+           fmt::format("expected an array of 3 numbers, got {}; write e.g. [0.0, 0.0, 1.0]",
+                       type_phrase(n.type())));
+    }
+    if (a->size() != 3) {
+      fail(n, key, fmt::format("expected 3 components, got {}; write [x, y, z]", a->size()));
+    }
+    Vec3 v;
+    for (std::size_t i = 0; i < 3; ++i) {
+      v[static_cast<Eigen::Index>(i)] = number((*a)[i], fmt::format("{}[{}]", key, i));
+    }
+    return v;
+  }
+
+  // [lo, hi] with lo < hi, for basin-map axes.
+  std::pair<double, double> interval(const toml::node& n, const std::string& key) const {
+    const toml::array* a = n.as_array();
+    if (a == nullptr || a->size() != 2) {
+      fail(n, key,
+           fmt::format("expected an array [lo, hi] of 2 numbers, got {}; write e.g. [0.0, 3.14]",
+                       a ? fmt::format("{} elements", a->size()) : type_phrase(n.type())));
+    }
+    const double lo = number((*a)[0], key + "[0]");
+    const double hi = number((*a)[1], key + "[1]");
+    if (!(lo < hi)) {
+      fail(n, key, fmt::format("needs lo < hi, got [{:g}, {:g}]; swap or widen them", lo, hi));
+    }
+    return {lo, hi};
+  }
+
+  // ---- Parameters (SPEC §3): a literal or a distribution table.
+
+  // `must`, when given, is the set every drawn value must lie in. It is for parameters that
+  // are not redrawn by the sampler (gains, wheel inertias), so the whole support of the
+  // distribution has to be inside it, not just part of it.
+  Distribution scalar_param(const toml::node& n, const std::string& key,
+                            const Range* must = nullptr, std::string_view hint = {}) const {
+    Distribution d;
+    if (n.is_integer() || n.is_floating_point()) {
+      d = Distribution::literal_of(number(n, key));
+    } else if (const toml::table* t = n.as_table()) {
+      d = distribution(*t, key);
+    } else {
+      fail(n, key,
+           fmt::format("expected a number or a distribution table, got {}; write e.g. 1.0 or "
+                       "{{ dist = \"uniform\", low = 0.5, high = 1.5 }}",
+                       type_phrase(n.type())));
+    }
+    if (must != nullptr) check_support(d, n, key, *must, hint);
+    return d;
+  }
+
+  Distribution distribution(const toml::table& t, const std::string& key) const {
+    const Keys kinds = {"uniform", "normal", "lognormal", "choice"};
+    const toml::node* dn = t.get("dist");
+    if (dn == nullptr) {
+      fail(t, key,
+           fmt::format("a distribution table needs `dist`; add dist = {}", quoted_list(kinds)));
+    }
+    const std::string kind = one_of(*dn, key + ".dist", kinds, "distribution");
+    auto need = [&](std::string_view field, std::string_view all) -> const toml::node& {
+      const toml::node* f = t.get(field);
+      if (f == nullptr) {
+        fail(t, key,
+             fmt::format("a {} distribution needs `{}`; give {}", kind, field, all));
+      }
+      return *f;
+    };
+    Distribution d;
+    if (kind == "uniform") {
+      check_keys(t, key, {"dist", "low", "high"}, "a uniform distribution");
+      d.kind = Distribution::Kind::uniform;
+      d.low = number(need("low", "low and high"), key + ".low");
+      d.high = number(need("high", "low and high"), key + ".high");
+      if (!(d.low < d.high)) {
+        fail(*t.get("high"), key + ".high",
+             fmt::format("a uniform distribution needs low < high, got low = {:g} and high = "
+                         "{:g}; swap them, or write a literal for a fixed value",
+                         d.low, d.high));
+      }
+    } else if (kind == "normal") {
+      check_keys(t, key, {"dist", "mean", "sigma", "low", "high"}, "a normal distribution");
+      d.kind = Distribution::Kind::normal;
+      d.mean = number(need("mean", "mean and sigma"), key + ".mean");
+      d.sigma = number_in(need("sigma", "mean and sigma"), key + ".sigma", kPositive,
+                          "a normal distribution needs sigma > 0; write a literal for a fixed value");
+      if (const toml::node* lo = t.get("low")) d.low = number(*lo, key + ".low", true);
+      if (const toml::node* hi = t.get("high")) d.high = number(*hi, key + ".high", true);
+      if (!(d.low < d.high)) {
+        const bool has_high = t.get("high") != nullptr;
+        fail(has_high ? *t.get("high") : *t.get("low"), key + (has_high ? ".high" : ".low"),
+             fmt::format("the truncation bounds need low < high, got low = {:g} and high = {:g}; "
+                         "swap them",
+                         d.low, d.high));
+      }
+      const double mass = normal_mass(d.mean, d.sigma, d.low, d.high);
+      if (mass < kMinTruncatedMass) {
+        fail(t, key,
+             fmt::format("truncating normal(mean {:g}, sigma {:g}) to [{:g}, {:g}] keeps only "
+                         "probability {:.2g}, so drawing by redrawing would never end; move the "
+                         "bounds towards the mean (or the mean into the bounds)",
+                         d.mean, d.sigma, d.low, d.high, mass));
+      }
+    } else if (kind == "lognormal") {
+      check_keys(t, key, {"dist", "median", "sigma_log"}, "a lognormal distribution");
+      d.kind = Distribution::Kind::lognormal;
+      d.median = number_in(need("median", "median and sigma_log"), key + ".median", kPositive,
+                           "the median of a lognormal distribution is positive");
+      d.sigma_log = number_in(need("sigma_log", "median and sigma_log"), key + ".sigma_log",
+                              kNonNegative, "sigma_log is the standard deviation of ln(x)");
+    } else {
+      check_keys(t, key, {"dist", "values"}, "a choice distribution");
+      d.kind = Distribution::Kind::choice;
+      const toml::node& vn = need("values", "values = [a, b, ...]");
+      const toml::array* a = vn.as_array();
+      if (a == nullptr) {
+        fail(vn, key + ".values",
+             fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
+                         type_phrase(vn.type())));
+      }
+      if (a->empty()) {
+        fail(vn, key + ".values",
+             "a choice distribution needs at least one value; write values = [1.0, 2.0]");
+      }
+      for (std::size_t i = 0; i < a->size(); ++i) {
+        d.values.push_back(number((*a)[i], fmt::format("{}.values[{}]", key, i)));
+      }
+    }
+    return d;
+  }
+
+  // Every value `d` can draw must lie in `r` (see scalar_param). A bound of a uniform or
+  // truncated normal may touch an open end of `r`: it is drawn with probability zero.
+  void check_support(const Distribution& d, const toml::node& n, const std::string& key,
+                     const Range& r, std::string_view hint) const {
+    const toml::table* t = n.as_table();
+    auto field = [&](std::string_view f) -> const toml::node& {
+      const toml::node* x = t ? t->get(f) : nullptr;
+      return x ? *x : n;
+    };
+    switch (d.kind) {
+      case Distribution::Kind::literal:
+        if (!r.contains(d.value)) {
+          fail(n, key, fmt::format("must be {}, got {:g}; {}", r.describe(), d.value, hint));
+        }
+        return;
+      case Distribution::Kind::uniform:
+      case Distribution::Kind::normal: {
+        if (d.low < r.lo) {
+          if (std::isinf(d.low)) {
+            fail(n, key,
+                 fmt::format("a normal distribution without `low` can draw values that are not "
+                             "{}; add low = {:g} to truncate it (values are redrawn, never "
+                             "clipped)",
+                             r.describe(), r.lo));
+          }
+          fail(field("low"), key + ".low",
+               fmt::format("low = {:g} lets the distribution draw values that are not {}; raise "
+                           "low to at least {:g}",
+                           d.low, r.describe(), r.lo));
+        }
+        if (d.high > r.hi) {
+          if (std::isinf(d.high)) {
+            fail(n, key,
+                 fmt::format("a normal distribution without `high` can draw values that are not "
+                             "{}; add high = {:g} to truncate it",
+                             r.describe(), r.hi));
+          }
+          fail(field("high"), key + ".high",
+               fmt::format("high = {:g} lets the distribution draw values that are not {}; lower "
+                           "high to at most {:g}",
+                           d.high, r.describe(), r.hi));
+        }
+        return;
+      }
+      case Distribution::Kind::lognormal: {
+        const Support s = support_of(d);
+        if (s.lo < r.lo || s.hi > r.hi) {
+          fail(n, key,
+               fmt::format("a lognormal distribution draws values in (0, inf), which are not all "
+                           "{}; use a uniform or truncated normal distribution",
+                           r.describe()));
+        }
+        return;
+      }
+      case Distribution::Kind::choice: {
+        const toml::array* a = field("values").as_array();
+        for (std::size_t i = 0; i < d.values.size(); ++i) {
+          if (!r.contains(d.values[i])) {
+            fail(a != nullptr && a->get(i) != nullptr ? *a->get(i) : n, fmt::format("{}.values[{}]", key, i),
+                 fmt::format("must be {}, got {:g}; {}", r.describe(), d.values[i], hint));
+          }
+        }
+        return;
+      }
+    }
+  }
+
+  // A 3-vector parameter: [x, y, z] whose items are numbers or distribution tables, or one
+  // distribution table that every component draws from independently.
+  VectorParam vector_param(const toml::node& n, const std::string& key,
+                           const Range* must = nullptr, std::string_view hint = {}) const {
+    VectorParam p;
+    if (const toml::array* a = n.as_array()) {
+      if (a->size() != 3) {
+        fail(n, key, fmt::format("expected 3 components, got {}; write [x, y, z]", a->size()));
+      }
+      for (std::size_t i = 0; i < 3; ++i) {
+        p.comp[i] = scalar_param((*a)[i], fmt::format("{}[{}]", key, i), must, hint);
+      }
+      return p;
+    }
+    if (n.is_table()) {
+      const Distribution d = scalar_param(n, key, must, hint);
+      p.comp = {d, d, d};
+      return p;
+    }
+    fail(n, key,
+         fmt::format("expected an array of 3 components or a distribution table, got {}; write "
+                     "e.g. [1.0, 2.0, 3.0], or {{ dist = \"normal\", mean = 0.0, sigma = 0.1 }} "
+                     "for every component",
+                     type_phrase(n.type())));
+  }
+
+  // Principal moments must be positive and obey the triangle inequality (SPEC §1). Literals
+  // are checked exactly. Distributions are redrawn by the sampler until physical, so here
+  // they only need a support that can ever be physical: with box [lo_i, hi_i], a physical
+  // point exists iff every hi_i > 0 and max(lo_i, 0) <= hi_j + hi_k for each i (lower the
+  // largest coordinate of the corner hi until its inequality holds).
+  void check_physical_inertia(const VectorParam& p, const toml::node& n,
+                              const std::string& key) const {
+    static constexpr int kOthers[3][2] = {{1, 2}, {0, 2}, {0, 1}};
+    if (p.is_literal()) {
+      const Vec3 v(p.comp[0].value, p.comp[1].value, p.comp[2].value);
+      for (int i = 0; i < 3; ++i) {
+        if (!(v[i] > 0.0)) {
+          fail(n, key,
+               fmt::format("principal moment [{}] = {:g}, but every principal moment must be > 0 "
+                           "[kg*m^2]; give positive moments",
+                           i, v[i]));
+        }
+      }
+      for (int i = 0; i < 3; ++i) {
+        const double a = v[kOthers[i][0]], b = v[kOthers[i][1]];
+        if (a + b < v[i]) {
+          fail(n, key,
+               fmt::format("the principal moments {} violate the triangle inequality ({:g} + {:g} "
+                           "< {:g}), so no rigid body has them; make each moment at most the sum "
+                           "of the other two",
+                           fmt_vec(v), a, b, v[i]));
+        }
+      }
+      return;
+    }
+    Support s[3];
+    for (std::size_t i = 0; i < 3; ++i) s[i] = support_of(p.comp[i]);
+    for (int i = 0; i < 3; ++i) {
+      if (!(s[i].hi > 0.0)) {
+        fail(n, key,
+             fmt::format("component [{}] can never be positive (its values end at {:g}); the "
+                         "sampler redraws inertias until they are physical, so every component "
+                         "must be able to draw positive values",
+                         i, s[i].hi));
+      }
+    }
+    for (int i = 0; i < 3; ++i) {
+      const double lo = std::max(s[i].lo, 0.0);
+      const double a = s[kOthers[i][0]].hi, b = s[kOthers[i][1]].hi;
+      if (a + b < lo) {
+        fail(n, key,
+             fmt::format("these distributions can never obey the triangle inequality: even the "
+                         "largest other moments ({:g} + {:g}) are below the smallest moment [{}] "
+                         "({:g}); move or widen them",
+                         a, b, i, lo));
+      }
+    }
+  }
+
+ private:
+  std::string path_;
+};
+
+// The later of two nodes in the document, to point at the second of two conflicting keys.
+const toml::node& later_of(const toml::node& a, const toml::node& b) {
+  return earlier(position_of(a), position_of(b)) ? b : a;
+}
+
+// The parse itself, section by section in the order of SPEC §3. Sections that depend on
+// others (control on plant, sweep on control and integrator) come after them.
+StudyConfig parse_root(const toml::table& root, const Reader& r) {
+  StudyConfig cfg;
+  r.check_keys(root, "", kTopLevel, "the top level");
+
+  // [study]
+  {
+    const Section s = r.section(root, "study", {"name", "samples", "seed", "confidence"});
+    if (const toml::node* n = s.get("name")) {
+      cfg.name = r.string(*n, s.key("name"));
+      if (!is_plain_name(cfg.name)) {
+        r.fail(*n, s.key("name"),
+               fmt::format("\"{}\" is not a plain name (it names the output file); use only "
+                           "letters, digits, '_', '.' and '-'",
+                           cfg.name));
+      }
+    }
+    if (const toml::node* n = s.get("samples")) {
+      cfg.samples = static_cast<std::uint64_t>(
+          r.integer_in(*n, s.key("samples"), 1, std::numeric_limits<std::int64_t>::max(),
+                       "a study needs at least one sample"));
+    }
+    if (const toml::node* n = s.get("seed")) {
+      cfg.seed = static_cast<std::uint64_t>(
+          r.integer_in(*n, s.key("seed"), 0, std::numeric_limits<std::int64_t>::max(),
+                       "the seed is a non-negative integer"));
+    }
+    if (const toml::node* n = s.get("confidence")) {
+      cfg.confidence = r.number_in(*n, s.key("confidence"), kOpenUnit,
+                                   "a confidence level such as 0.95");
+    }
+  }
+
+  // [orbit]
+  {
+    const Section s = r.section(root, "orbit", {"omega0"});
+    if (const toml::node* n = s.get("omega0")) {
+      cfg.omega0 = r.number_in(*n, s.key("omega0"), kNonNegative,
+                               "the orbital rate [rad/s] is >= 0 (0 gives a torque-free case)");
+    }
+  }
+
+  // [plant]
+  const Section plant = r.section(
+      root, "plant",
+      {"model", "inertia", "inertia_misalignment_deg", "wheel_inertia", "wheel_momentum0"});
+  const toml::node* model_node = plant.get("model");
+  if (model_node != nullptr) {
+    cfg.gyrostat =
+        r.one_of(*model_node, plant.key("model"), {"rigid", "gyrostat"}, "plant model") ==
+        "gyrostat";
+  }
+  const Section control = r.section(
+      root, "control", {"law", "n", "m", "K", "K_rel", "kd", "model_inertia"});
+  const toml::node* law_node = control.get("law");
+  if (law_node != nullptr) {
+    const std::string law = r.one_of(*law_node, control.key("law"), kLaws, "control law");
+    cfg.law = law == "full_state" ? Law::full_state
+              : law == "rate_free" ? Law::rate_free
+                                   : Law::gyrostat;
+  }
+  // The gyrostat law of seed §2 needs the wheels, and a gyrostat plant is only controlled by
+  // that law. When only one of the two is given the other follows from it.
+  if (model_node == nullptr && law_node != nullptr) cfg.gyrostat = cfg.law == Law::gyrostat;
+  if (law_node == nullptr && model_node != nullptr && cfg.gyrostat) cfg.law = Law::gyrostat;
+  if (cfg.gyrostat != (cfg.law == Law::gyrostat)) {
+    r.fail(*law_node, control.key("law"),
+           cfg.gyrostat
+               ? fmt::format("law \"{}\" is for a rigid satellite but [plant] model = "
+                             "\"gyrostat\"; use law = \"gyrostat\" or model = \"rigid\"",
+                             law_name(cfg.law))
+               : std::string("law \"gyrostat\" needs a plant with wheels but [plant] model = "
+                             "\"rigid\"; set model = \"gyrostat\" or choose law = \"full_state\" "
+                             "or \"rate_free\""));
+  }
+
+  if (const toml::node* n = plant.get("inertia")) {
+    cfg.inertia = r.vector_param(*n, plant.key("inertia"));
+    r.check_physical_inertia(cfg.inertia, *n, plant.key("inertia"));
+  }
+  if (const toml::node* n = plant.get("inertia_misalignment_deg")) {
+    cfg.inertia_misalignment_deg = r.scalar_param(*n, plant.key("inertia_misalignment_deg"));
+  }
+  for (const char* wheel_key : {"wheel_inertia", "wheel_momentum0"}) {
+    const toml::node* n = plant.get(wheel_key);
+    if (n != nullptr && !cfg.gyrostat) {
+      r.fail(*n, plant.key(wheel_key),
+             fmt::format("{} applies only to a gyrostat; set model = \"gyrostat\" (and law = "
+                         "\"gyrostat\") or remove it",
+                         wheel_key));
+    }
+  }
+  if (const toml::node* n = plant.get("wheel_inertia")) {
+    const std::string key = plant.key("wheel_inertia");
+    cfg.wheel_inertia =
+        r.vector_param(*n, key, &kNonNegative, "a wheel's axial inertia is >= 0 [kg*m^2]");
+    // Θ* − I must stay positive definite (seed §2: it multiplies ω1' in the equations of
+    // motion), so each wheel's axial inertia must be below the principal moment of its axis.
+    for (std::size_t i = 0; i < 3; ++i) {
+      const Support w = support_of(cfg.wheel_inertia.comp[i]);
+      const Support b = support_of(cfg.inertia.comp[i]);
+      if (cfg.wheel_inertia.comp[i].is_literal() && cfg.inertia.comp[i].is_literal()) {
+        if (!(w.lo < b.lo)) {
+          r.fail(*n, key,
+                 fmt::format("wheel inertia [{}] = {:g} is not smaller than the principal moment "
+                             "[{}] = {:g}, so Theta* - I is not positive definite; the total "
+                             "inertia includes the wheel, make it larger than the wheel's",
+                             i, w.lo, i, b.lo));
+        }
+      } else if (!(w.lo < b.hi)) {
+        r.fail(*n, key,
+               fmt::format("wheel inertia [{}] (at least {:g}) can never be smaller than the "
+                           "principal moment [{}] (at most {:g}); make the wheel smaller",
+                           i, w.lo, i, b.hi));
+      }
+    }
+  }
+  if (const toml::node* n = plant.get("wheel_momentum0")) {
+    cfg.wheel_momentum0 = r.vector_param(*n, plant.key("wheel_momentum0"));
+  }
+
+  // [control]
+  const toml::node* n_node = control.get("n");
+  const toml::node* m_node = control.get("m");
+  if (n_node != nullptr) cfg.n = r.literal_vec3(*n_node, control.key("n"));
+  if (m_node != nullptr) cfg.m = r.literal_vec3(*m_node, control.key("m"));
+  auto check_unit = [&](const toml::node* node, const char* name, const Vec3& v) {
+    if (node == nullptr) return;
+    const double norm = v.norm();
+    if (norm == 0.0) r.fail(*node, control.key(name), "is the zero vector; give a unit vector");
+    if (std::abs(norm - 1.0) > kUnitTol) {
+      const Vec3 u = v / norm;
+      r.fail(*node, control.key(name),
+             fmt::format("|{}| = {:.12g}, but the target axes must be unit vectors (to {:g}); "
+                         "normalise it: {} = [{:.17g}, {:.17g}, {:.17g}]",
+                         name, norm, kUnitTol, name, u[0], u[1], u[2]));
+    }
+  };
+  check_unit(n_node, "n", cfg.n);
+  check_unit(m_node, "m", cfg.m);
+  if (const double dot = cfg.n.dot(cfg.m); std::abs(dot) > kUnitTol) {
+    const toml::node* at = m_node != nullptr ? m_node : n_node;
+    r.fail(*at, control.key(at == m_node ? "m" : "n"),
+           fmt::format("n·m = {:.3g}, but n and m must be orthogonal (to {:g}); make m "
+                       "perpendicular to n, e.g. normalise m - (n·m) n",
+                       dot, kUnitTol));
+  }
+  const toml::node* K_node = control.get("K");
+  const toml::node* Krel_node = control.get("K_rel");
+  if (K_node != nullptr && Krel_node != nullptr) {
+    const toml::node& second = later_of(*K_node, *Krel_node);
+    r.fail(second, control.key(&second == K_node ? "K" : "K_rel"),
+           "give either K or K_rel, not both (K_rel = K / max principal moment of the model "
+           "inertia); remove one");
+  }
+  if (K_node != nullptr) {
+    cfg.K = r.scalar_param(*K_node, control.key("K"), &kPositive,
+                           "the gain K (lambda = K omega0^2) is positive");
+  } else if (Krel_node != nullptr) {
+    cfg.K_rel = r.scalar_param(*Krel_node, control.key("K_rel"), &kPositive,
+                               "the gain K_rel = K / max principal moment is positive");
+  } else {
+    cfg.K = Distribution::literal_of(13.0);
+  }
+  if (const toml::node* n = control.get("kd")) {
+    cfg.kd = r.scalar_param(*n, control.key("kd"), &kNonNegative,
+                            "the damping gain kd is >= 0 (0 is undamped)");
+  }
+  if (const toml::node* n = control.get("model_inertia")) {
+    const std::string key = control.key("model_inertia");
+    if (n->is_string()) {
+      const std::string s = r.one_of(*n, key, {"exact", "nominal"}, "model_inertia");
+      cfg.model_inertia.kind =
+          s == "exact" ? ModelInertiaSpec::Kind::exact : ModelInertiaSpec::Kind::nominal;
+    } else if (n->is_array() || n->is_table()) {
+      cfg.model_inertia.kind = ModelInertiaSpec::Kind::given;
+      cfg.model_inertia.principal = r.vector_param(*n, key);
+      r.check_physical_inertia(cfg.model_inertia.principal, *n, key);
+    } else {
+      r.fail(*n, key,
+             fmt::format("expected \"exact\", \"nominal\", principal moments [A, B, C] or a "
+                         "distribution table, got {}; write e.g. model_inertia = \"exact\"",
+                         type_phrase(n->type())));
+    }
+  }
+
+  // [initial]
+  {
+    const Section s = r.section(root, "initial", {"attitude", "omega_rel"});
+    if (const toml::node* n = s.get("attitude")) {
+      const std::string key = s.key("attitude");
+      if (n->is_string()) {
+        r.one_of(*n, key, {"uniform"}, "attitude distribution");
+        cfg.attitude.kind = AttitudeSpec::Kind::uniform;
+      } else if (const toml::table* t = n->as_table()) {
+        const toml::node* dn = t->get("dist");
+        if (dn == nullptr) {
+          r.fail(*n, key, "an attitude table needs dist = \"ball\"; write { dist = \"ball\", "
+                          "max_angle_deg = 30 }");
+        }
+        r.one_of(*dn, key + ".dist", {"ball"}, "attitude distribution");
+        r.check_keys(*t, key, {"dist", "max_angle_deg"}, "a ball attitude distribution");
+        const toml::node* an = t->get("max_angle_deg");
+        if (an == nullptr) {
+          r.fail(*n, key, "a ball attitude distribution needs `max_angle_deg`; add e.g. "
+                          "max_angle_deg = 30");
+        }
+        cfg.attitude.kind = AttitudeSpec::Kind::ball;
+        cfg.attitude.max_angle =
+            r.number_in(*an, key + ".max_angle_deg", Range{0.0, 180.0, true, false},
+                        "it is the largest rotation angle from the target [deg]; 180 covers all "
+                        "attitudes") /
+            kDegPerRad;
+      } else {
+        r.fail(*n, key,
+               fmt::format("expected \"uniform\" or {{ dist = \"ball\", max_angle_deg = ... }}, "
+                           "got {}",
+                           type_phrase(n->type())));
+      }
+    }
+    if (const toml::node* n = s.get("omega_rel")) {
+      cfg.omega_rel = r.vector_param(*n, s.key("omega_rel"));
+    }
+  }
+
+  // [integrator]
+  bool horizon_in_orbits = false;
+  {
+    const Section s = r.section(root, "integrator",
+                                {"method", "rtol", "atol", "t_final", "orbits", "max_steps",
+                                 "min_step", "max_step", "fixed_step", "max_wall_seconds"});
+    IntegratorOptions& o = cfg.integrator;
+    if (const toml::node* n = s.get("method")) {
+      parse_method(r.one_of(*n, s.key("method"), kMethods, "integration method"), o.method);
+    }
+    if (const toml::node* n = s.get("rtol")) {
+      o.rtol = r.number_in(*n, s.key("rtol"), kPositive, "a relative tolerance such as 1e-9");
+    }
+    if (const toml::node* n = s.get("atol")) {
+      o.atol = r.number_in(*n, s.key("atol"), kPositive, "an absolute tolerance such as 1e-12");
+    }
+    const toml::node* tf = s.get("t_final");
+    const toml::node* orbits = s.get("orbits");
+    if (tf != nullptr && orbits != nullptr) {
+      const toml::node& second = later_of(*tf, *orbits);
+      r.fail(second, s.key(&second == tf ? "t_final" : "orbits"),
+             "give either t_final [s] or orbits, not both; remove one");
+    }
+    if (tf != nullptr) {
+      o.t_final = r.number_in(*tf, s.key("t_final"), kPositive, "the horizon in seconds");
+    }
+    if (orbits != nullptr) {
+      const double k = r.number_in(*orbits, s.key("orbits"), kPositive, "the horizon in orbits");
+      if (!(cfg.omega0 > 0.0)) {
+        r.fail(*orbits, s.key("orbits"),
+               "an orbit has no duration when [orbit] omega0 = 0; give t_final in seconds");
+      }
+      o.t_final = k * 2.0 * kPi / cfg.omega0;  // one orbit lasts 2π/ω0
+      horizon_in_orbits = true;
+    }
+    if (const toml::node* n = s.get("max_steps")) {
+      o.max_steps = r.integer_in(*n, s.key("max_steps"), 1, std::numeric_limits<std::int64_t>::max(),
+                                 "the step budget of one run");
+    }
+    if (const toml::node* n = s.get("min_step")) {
+      o.min_step = r.number_in(*n, s.key("min_step"), kNonNegative,
+                               "the smallest step [s] before a run is an integrator_failure (0: "
+                               "1e-12 t_final)");
+    }
+    if (const toml::node* n = s.get("max_step")) {
+      o.max_step = r.number_in(*n, s.key("max_step"), kPositive, "the largest step [s]", true);
+      if (o.min_step > o.max_step) {
+        r.fail(*n, s.key("max_step"),
+               fmt::format("max_step = {:g} is below min_step = {:g}; raise max_step or lower "
+                           "min_step",
+                           o.max_step, o.min_step));
+      }
+    }
+    if (const toml::node* n = s.get("fixed_step")) {
+      if (o.method != Method::rk4) {
+        r.fail(*n, s.key("fixed_step"),
+               fmt::format("fixed_step applies only to method = \"rk4\", but the method is \"{}\"; "
+                           "remove it or set method = \"rk4\"",
+                           method_name(o.method)));
+      }
+      o.fixed_step = r.number_in(*n, s.key("fixed_step"), kPositive, "the rk4 step [s]");
+    }
+    if (const toml::node* n = s.get("max_wall_seconds")) {
+      o.max_wall_seconds = r.number_in(*n, s.key("max_wall_seconds"), kPositive,
+                                       "the wall-clock limit of one run [s]", true);
+    }
+  }
+
+  // [convergence]
+  {
+    const Section s = r.section(root, "convergence",
+                                {"angle_tol_deg", "rate_tol", "dwell", "rate_bound",
+                                 "momentum_bound", "early_stop"});
+    ConvergenceOptions& c = cfg.convergence;
+    if (const toml::node* n = s.get("angle_tol_deg")) {
+      c.angle_tol = r.number_in(*n, s.key("angle_tol_deg"), Range{0.0, 180.0, true, true},
+                                "the angle tolerance on err_n and err_m [deg], e.g. 0.1") /
+                    kDegPerRad;
+    }
+    if (const toml::node* n = s.get("rate_tol")) {
+      c.rate_tol = r.number_in(*n, s.key("rate_tol"), kPositive,
+                               "the rate below which a run is at rest [rad/s], e.g. 1e-4");
+    }
+    if (const toml::node* n = s.get("dwell")) {
+      c.dwell = r.number_in(*n, s.key("dwell"), kNonNegative,
+                            "how long [s] a run must stay at rest");
+    }
+    if (const toml::node* n = s.get("rate_bound")) {
+      c.rate_bound = r.number_in(*n, s.key("rate_bound"), kPositive,
+                                 "above this rate [rad/s] a run is diverged", true);
+    }
+    if (const toml::node* n = s.get("momentum_bound")) {
+      c.momentum_bound = r.number_in(*n, s.key("momentum_bound"), kPositive,
+                                     "above this wheel momentum [N*m*s] a run is diverged", true);
+    }
+    if (const toml::node* n = s.get("early_stop")) {
+      c.stop_on_certificate = c.stop_on_dwell = r.boolean(*n, s.key("early_stop"));
+    }
+  }
+
+  // [sweep]
+  {
+    const Section s = r.section(root, "sweep", {"parameter", "values", "range"});
+    if (s.table != nullptr) {
+      SweepSpec sw;
+      const toml::node* pn = s.get("parameter");
+      if (pn == nullptr) {
+        r.fail(*s.table, s.key("parameter"),
+               fmt::format("a sweep needs `parameter`; add parameter = one of {}",
+                           quoted_list(kSweepParameters)));
+      }
+      sw.parameter = r.one_of(*pn, s.key("parameter"), kSweepParameters, "sweep parameter");
+      if (sw.parameter == "control.K" && cfg.K_rel) {
+        r.fail(*pn, s.key("parameter"),
+               "the study sets control.K_rel, so sweeping control.K would leave two gains; sweep "
+               "\"control.K_rel\" or give K instead of K_rel");
+      }
+      if (sw.parameter == "control.K_rel" && K_node != nullptr) {
+        r.fail(*pn, s.key("parameter"),
+               "the study sets control.K, so sweeping control.K_rel would leave two gains; sweep "
+               "\"control.K\" or give K_rel instead of K");
+      }
+      if (sw.parameter == "orbit.omega0" && horizon_in_orbits) {
+        r.fail(*pn, s.key("parameter"),
+               "sweeping orbit.omega0 with [integrator] orbits would change the horizon with "
+               "every value; give t_final in seconds instead");
+      }
+      const toml::node* vn = s.get("values");
+      const toml::node* rn = s.get("range");
+      if (vn != nullptr && rn != nullptr) {
+        const toml::node& second = later_of(*vn, *rn);
+        r.fail(second, s.key(&second == vn ? "values" : "range"),
+               "give either values or range, not both; remove one");
+      }
+      if (vn == nullptr && rn == nullptr) {
+        r.fail(*s.table, s.key("values"),
+               "a sweep needs `values = [...]` or `range = { from = ..., to = ..., count = ... }`; "
+               "add one");
+      }
+      // Each swept value must be valid for its parameter, as the literal would be.
+      const Range allowed = (sw.parameter == "control.kd" || sw.parameter == "orbit.omega0")
+                                ? kNonNegative
+                                : kPositive;
+      const std::string why = fmt::format("every value of {} must be {}", sw.parameter,
+                                          allowed.describe());
+      if (vn != nullptr) {
+        const toml::array* a = vn->as_array();
+        if (a == nullptr) {
+          r.fail(*vn, s.key("values"),
+                 fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
+                             type_phrase(vn->type())));
+        }
+        if (a->empty()) {
+          r.fail(*vn, s.key("values"),
+                 "a sweep needs at least one value; list them, e.g. values = [0.5, 1.0, 2.0]");
+        }
+        for (std::size_t i = 0; i < a->size(); ++i) {
+          sw.values.push_back(r.number_in((*a)[i], fmt::format("{}[{}]", s.key("values"), i),
+                                          allowed, why));
+        }
+      } else {
+        const std::string key = s.key("range");
+        const toml::table* t = rn->as_table();
+        if (t == nullptr) {
+          r.fail(*rn, key,
+                 fmt::format("expected a table, got {}; write range = {{ from = 0.5, to = 2.5, "
+                             "count = 5 }}",
+                             type_phrase(rn->type())));
+        }
+        r.check_keys(*t, key, {"from", "to", "count"}, "a sweep range");
+        for (const char* f : {"from", "to", "count"}) {
+          if (t->get(f) == nullptr) {
+            r.fail(*rn, key,
+                   fmt::format("a sweep range needs `{}`; give from, to and count", f));
+          }
+        }
+        const double from = r.number_in(*t->get("from"), key + ".from", allowed, why);
+        const double to = r.number_in(*t->get("to"), key + ".to", allowed, why);
+        const std::int64_t count = r.integer_in(*t->get("count"), key + ".count", 2, 1000000,
+                                                "a range has at least its two end points");
+        if (from == to) {
+          r.fail(*t->get("to"), key + ".to",
+                 "from and to are equal, which would repeat one value; use values = [x] for a "
+                 "single value");
+        }
+        // Linear and inclusive of both ends; the last value is set exactly to `to` so that it
+        // does not carry the rounding of the step.
+        for (std::int64_t i = 0; i < count; ++i) {
+          sw.values.push_back(from + (to - from) * static_cast<double>(i) /
+                                         static_cast<double>(count - 1));
+        }
+        sw.values.back() = to;
+      }
+      // A study without an explicit gain sweeping K_rel has K_rel as its gain, so that the
+      // base configuration states the swept quantity and exactly one gain is set.
+      if (sw.parameter == "control.K_rel" && K_node == nullptr && Krel_node == nullptr) {
+        cfg.K.reset();
+        cfg.K_rel = Distribution::literal_of(sw.values.front());
+      } else if (sw.parameter == "control.K" && K_node == nullptr) {
+        cfg.K = Distribution::literal_of(sw.values.front());
+      }
+      cfg.sweep = std::move(sw);
+    }
+  }
+
+  // [requirements]
+  {
+    const Section s = r.section(root, "requirements",
+                                {"p_converged_min", "confidence", "t_settle_quantile",
+                                 "t_settle_max"});
+    RequirementsSpec& q = cfg.requirements;
+    if (const toml::node* n = s.get("p_converged_min")) {
+      q.p_converged_min = r.number_in(*n, s.key("p_converged_min"), kClosedUnit,
+                                      "the least acceptable probability of convergence");
+    }
+    if (const toml::node* n = s.get("confidence")) {
+      q.confidence = r.number_in(*n, s.key("confidence"), kOpenUnit,
+                                 "the confidence of the requirement check, e.g. 0.95");
+    }
+    const toml::node* qn = s.get("t_settle_quantile");
+    const toml::node* mn = s.get("t_settle_max");
+    if (qn != nullptr) {
+      q.t_settle_quantile = r.number_in(*qn, s.key("t_settle_quantile"), kOpenUnit,
+                                        "the quantile of the settling time, e.g. 0.95");
+    }
+    if (mn != nullptr) {
+      q.t_settle_max = r.number_in(*mn, s.key("t_settle_max"), kPositive,
+                                   "the largest acceptable settling time [s]");
+    }
+    // A settling-time requirement reads "quantile q of t_settle <= t_settle_max"; one half of
+    // it means nothing.
+    if ((qn == nullptr) != (mn == nullptr)) {
+      const bool has_q = qn != nullptr;
+      r.fail(has_q ? *qn : *mn, s.key(has_q ? "t_settle_quantile" : "t_settle_max"),
+             fmt::format("needs {} as well (the requirement is: quantile t_settle_quantile of the "
+                         "settling time <= t_settle_max); add it",
+                         has_q ? "t_settle_max" : "t_settle_quantile"));
+    }
+  }
+
+  // [[basin_map]]
+  if (const toml::node* bn = root.get("basin_map")) {
+    const toml::array* maps = bn->as_array();
+    if (maps == nullptr || !maps->is_array_of_tables()) {
+      r.fail(*bn, "basin_map",
+             fmt::format("expected an array of tables, got {}; write each map under its own "
+                         "[[basin_map]] header",
+                         maps ? "an array of other values" : type_phrase(bn->type())));
+    }
+    std::map<std::string, const toml::node*> seen;
+    for (std::size_t i = 0; i < maps->size(); ++i) {
+      const toml::table& t = *maps->get(i)->as_table();
+      const std::string prefix = fmt::format("basin_map[{}]", i);
+      r.check_keys(t, prefix, {"name", "x", "x_range", "x_bins", "y", "y_range", "y_bins"},
+                   "a [[basin_map]]");
+      auto need = [&](std::string_view f) -> const toml::node& {
+        const toml::node* x = t.get(f);
+        if (x == nullptr) {
+          r.fail(t, dotted(prefix, f),
+                 fmt::format("a basin map needs `{}`; give name, x and x_range", f));
+        }
+        return *x;
+      };
+      BasinMapSpec m;
+      const toml::node& name_node = need("name");
+      m.name = r.string(name_node, prefix + ".name");
+      if (!is_plain_name(m.name)) {
+        r.fail(name_node, prefix + ".name",
+               fmt::format("\"{}\" is not a plain name; use only letters, digits, '_', '.' and "
+                           "'-'",
+                           m.name));
+      }
+      if (auto it = seen.find(m.name); it != seen.end()) {
+        r.fail(name_node, prefix + ".name",
+               fmt::format("duplicate basin map name \"{}\" (first used at line {}); give each "
+                           "map its own name",
+                           m.name, position_of(*it->second).line));
+      }
+      seen.emplace(m.name, &name_node);
+      m.x = r.one_of(need("x"), prefix + ".x", kMapVariables, "basin map variable");
+      std::tie(m.x_low, m.x_high) = r.interval(need("x_range"), prefix + ".x_range");
+      if (const toml::node* n = t.get("x_bins")) {
+        m.x_bins = static_cast<int>(
+            r.integer_in(*n, prefix + ".x_bins", 1, 1000, "the number of bins along x"));
+      }
+      if (const toml::node* yn = t.get("y")) {
+        m.y = r.one_of(*yn, prefix + ".y", kMapVariables, "basin map variable");
+        if (m.y == m.x) {
+          r.fail(*yn, prefix + ".y",
+                 fmt::format("y is the same variable as x (\"{}\"); choose another variable or "
+                             "remove y for a 1-D map",
+                             m.x));
+        }
+        const toml::node* yr = t.get("y_range");
+        if (yr == nullptr) {
+          r.fail(*yn, prefix + ".y_range", "a 2-D basin map needs y_range = [lo, hi]; add it");
+        }
+        std::tie(m.y_low, m.y_high) = r.interval(*yr, prefix + ".y_range");
+        if (const toml::node* n = t.get("y_bins")) {
+          m.y_bins = static_cast<int>(
+              r.integer_in(*n, prefix + ".y_bins", 1, 1000, "the number of bins along y"));
+        }
+      } else {
+        for (const char* f : {"y_range", "y_bins"}) {
+          if (const toml::node* n = t.get(f)) {
+            r.fail(*n, dotted(prefix, f),
+                   fmt::format("{} is given without y; add y = one of {} or remove it", f,
+                               quoted_list(kMapVariables)));
+          }
+        }
+      }
+      cfg.basin_maps.push_back(std::move(m));
+    }
+  }
+  return cfg;
+}
+
+}  // namespace
+
+StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path) {
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, std::string_view(source_path));
+  } catch (const toml::parse_error& e) {
+    const toml::source_position p = e.source().begin ? e.source().begin : toml::source_position{1, 1};
+    throw ConfigError(fmt::format("{}:{}:{}: invalid TOML: {}; fix the syntax there", source_path,
+                                  p.line, p.column, e.description()));
+  }
+  const Reader reader(source_path);
+  StudyConfig cfg = parse_root(root, reader);
+  cfg.source_path = source_path;
+  cfg.source_text = std::string(toml_text);
+  return cfg;
+}
+
+StudyConfig read_study_config(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    throw ConfigError(fmt::format("{}: cannot open the study config ({}); check the path", path,
+                                  std::strerror(errno)));
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) {
+    throw ConfigError(fmt::format("{}: cannot read the study config; check the file", path));
+  }
+  return parse_study_config(text.str(), path);
+}
+
+std::string describe_study(const StudyConfig& cfg) {
+  std::string out;
+  auto line = [&](std::string_view label, const std::string& text) {
+    out += fmt::format("{:<13}{}\n", label, text);
+  };
+  line("study", fmt::format("{} (from {})", cfg.name, cfg.source_path));
+  line("samples", fmt::format("{} per sweep row, seed {}, confidence {:g}", cfg.samples, cfg.seed,
+                              cfg.confidence));
+  line("orbit", fmt::format("omega0 = {:g} rad/s{}", cfg.omega0,
+                            cfg.omega0 > 0.0
+                                ? fmt::format(" (one orbit = {:g} s)", 2.0 * kPi / cfg.omega0)
+                                : std::string(" (torque-free: no orbital motion)")));
+  line("plant", fmt::format("{}, principal moments {} kg*m^2", cfg.gyrostat ? "gyrostat" : "rigid",
+                            describe_vector(cfg.inertia)));
+  if (cfg.inertia_misalignment_deg) {
+    line("", fmt::format("principal-axis misalignment {} deg about a random axis",
+                         describe_distribution(*cfg.inertia_misalignment_deg)));
+  }
+  if (cfg.gyrostat) {
+    line("", fmt::format("wheel inertia {} kg*m^2, initial wheel momentum {} N*m*s",
+                         describe_vector(cfg.wheel_inertia), describe_vector(cfg.wheel_momentum0)));
+  }
+  const std::string gain = cfg.K ? fmt::format("K = {}", describe_distribution(*cfg.K))
+                                 : fmt::format("K_rel = {} (K = K_rel * max principal moment)",
+                                               describe_distribution(*cfg.K_rel));
+  line("control", fmt::format("law {}, n = {}, m = {}", law_name(cfg.law), fmt_vec(cfg.n),
+                              fmt_vec(cfg.m)));
+  line("", fmt::format("{}, lambda = K omega0^2, kd = {}", gain, describe_distribution(cfg.kd)));
+  switch (cfg.model_inertia.kind) {
+    case ModelInertiaSpec::Kind::exact: line("", "model inertia: exact (the plant's)"); break;
+    case ModelInertiaSpec::Kind::nominal: line("", "model inertia: the nominal plant"); break;
+    case ModelInertiaSpec::Kind::given:
+      line("", fmt::format("model inertia: principal moments {} kg*m^2",
+                           describe_vector(cfg.model_inertia.principal)));
+      break;
+  }
+  line("initial", cfg.attitude.kind == AttitudeSpec::Kind::uniform
+                      ? std::string("attitude uniform on SO(3)")
+                      : fmt::format("attitude within {:g} deg of the target",
+                                    cfg.attitude.max_angle * kDegPerRad));
+  line("", fmt::format("omega_rel {} rad/s", describe_vector(cfg.omega_rel)));
+  const IntegratorOptions& o = cfg.integrator;
+  line("integrator",
+       fmt::format("{}, rtol {:g}, atol {:g}, t_final {:g} s, max_steps {}", method_name(o.method),
+                   o.rtol, o.atol, o.t_final, o.max_steps));
+  if (o.method == Method::rk4) {
+    line("", fmt::format("fixed step {}", o.fixed_step > 0.0 ? fmt::format("{:g} s", o.fixed_step)
+                                                            : std::string("default")));
+  }
+  if (o.min_step > 0.0 || std::isfinite(o.max_step) || std::isfinite(o.max_wall_seconds)) {
+    line("", fmt::format("min_step {:g} s, max_step {:g} s, max_wall_seconds {:g}", o.min_step,
+                         o.max_step, o.max_wall_seconds));
+  }
+  const ConvergenceOptions& c = cfg.convergence;
+  line("convergence",
+       fmt::format("angle_tol {:g} deg, rate_tol {:g} rad/s, dwell {:g} s, rate_bound {:g} rad/s",
+                   c.angle_tol * kDegPerRad, c.rate_tol, c.dwell, c.rate_bound));
+  line("", fmt::format("momentum_bound {:g} N*m*s, early stop {}", c.momentum_bound,
+                       c.stop_on_certificate || c.stop_on_dwell ? "on" : "off"));
+  std::size_t rows = 1;
+  if (cfg.sweep) {
+    rows = cfg.sweep->values.size();
+    std::string vals;
+    for (std::size_t i = 0; i < rows; ++i) vals += (i > 0 ? ", " : "") + fmt_num(cfg.sweep->values[i]);
+    line("sweep", fmt::format("{} over {} values: {}", cfg.sweep->parameter, rows, vals));
+  }
+  const RequirementsSpec& q = cfg.requirements;
+  if (q.p_converged_min || q.t_settle_max) {
+    std::string text;
+    if (q.p_converged_min) text += fmt::format("P(converged) >= {:g}", *q.p_converged_min);
+    if (q.t_settle_max) {
+      text += fmt::format("{}t_settle quantile {:g} <= {:g} s", text.empty() ? "" : ", ",
+                          *q.t_settle_quantile, *q.t_settle_max);
+    }
+    line("requirements", fmt::format("{} at confidence {:g}", text, q.confidence));
+  }
+  for (const BasinMapSpec& m : cfg.basin_maps) {
+    std::string text = fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, m.x, m.x_low,
+                                   m.x_high, m.x_bins);
+    if (!m.y.empty()) {
+      text += fmt::format(" x {} in [{:g}, {:g}] ({} bins)", m.y, m.y_low, m.y_high, m.y_bins);
+    }
+    line("basin map", text);
+  }
+  line("would run", fmt::format("{} run(s) = {} sweep row(s) x {} samples",
+                                static_cast<std::uint64_t>(rows) * cfg.samples, rows, cfg.samples));
+  return out;
+}
+
+}  // namespace basin

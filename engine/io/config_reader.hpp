@@ -1,0 +1,18 @@
+// The study-config reader (SPEC §3): TOML text → a validated StudyConfig. This is the edge
+// where user input is checked once (STYLE principle 6); everything inside trusts its result.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "study/config.hpp"
+
+namespace basin {
+
+// Parses and validates a study. Throws ConfigError (engine/study/config.hpp) whose what() is
+// "FILE:LINE:COLUMN: key `a.b`: what is wrong; what to do".
+StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path);
+StudyConfig read_study_config(const std::string& path);  // reads the file (I/O error → ConfigError naming the file)
+std::string describe_study(const StudyConfig& cfg);      // human-readable multi-line summary for `basin validate`
+
+}  // namespace basin

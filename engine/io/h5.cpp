@@ -1,0 +1,352 @@
+#include "io/h5.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+
+namespace basin::h5 {
+namespace {
+
+// The variable-length UTF-8 string type; the caller owns the returned handle.
+Handle vlen_string_type() {
+  Handle t(check(H5Tcopy(H5T_C_S1), "H5Tcopy"));
+  check(H5Tset_size(t.get(), H5T_VARIABLE), "H5Tset_size");
+  check(H5Tset_cset(t.get(), H5T_CSET_UTF8), "H5Tset_cset");
+  return t;
+}
+
+Handle scalar_space() {
+  return Handle(check(H5Screate(H5S_SCALAR), "H5Screate"));
+}
+
+// Opens attribute `name` of `obj`, throwing a message that names both.
+Handle open_attr(hid_t obj, const std::string& name) {
+  if (H5Aexists(obj, name.c_str()) <= 0) {
+    throw std::runtime_error("attribute '" + name + "' is missing");
+  }
+  return Handle(check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "cannot open attribute " + name));
+}
+
+// Replaces attribute `name` of `obj` (deleting any previous one, which may have another type)
+// with a scalar of file type `ftype` holding *value in memory type `mtype`.
+void replace_attr(hid_t obj, const std::string& name, hid_t ftype, hid_t mtype, const void* value) {
+  if (H5Aexists(obj, name.c_str()) > 0) {
+    check(H5Adelete(obj, name.c_str()), "cannot replace attribute " + name);
+  }
+  Handle space = scalar_space();
+  Handle a(check(H5Acreate2(obj, name.c_str(), ftype, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+                 "cannot create attribute " + name));
+  check(H5Awrite(a.get(), mtype, value), "cannot write attribute " + name);
+}
+
+herr_t collect_attr_name(hid_t, const char* name, const H5A_info_t*, void* op) {
+  static_cast<std::vector<std::string>*>(op)->emplace_back(name);
+  return 0;
+}
+
+// Selects rows [first, first + n) of a dataset's file space and returns the matching memory
+// space: both describe n * (product of trailing dims) elements.
+std::pair<Handle, Handle> row_selection(hid_t dset, hsize_t first, hsize_t n) {
+  Handle fspace(check(H5Dget_space(dset), "H5Dget_space"));
+  const int nd = check(H5Sget_simple_extent_ndims(fspace.get()), "H5Sget_simple_extent_ndims");
+  if (nd < 1) throw std::runtime_error("row access to a scalar dataset");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(nd));
+  H5Sget_simple_extent_dims(fspace.get(), dims.data(), nullptr);
+  if (first > dims[0] || n > dims[0] - first) {
+    throw std::out_of_range("rows [" + std::to_string(first) + ", " + std::to_string(first + n) +
+                            ") past the dataset's " + std::to_string(dims[0]) + " rows");
+  }
+  std::vector<hsize_t> start(dims.size(), 0), count = dims;
+  start[0] = first;
+  count[0] = n;
+  check(H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(),
+                            nullptr),
+        "H5Sselect_hyperslab");
+  Handle mspace(check(H5Screate_simple(nd, count.data(), nullptr), "H5Screate_simple"));
+  return {std::move(fspace), std::move(mspace)};
+}
+
+}  // namespace
+
+void Handle::reset() {
+  if (id_ < 0) return;
+  switch (H5Iget_type(id_)) {
+    case H5I_FILE:
+      H5Fclose(id_);
+      break;
+    case H5I_GROUP:
+      H5Gclose(id_);
+      break;
+    case H5I_DATASET:
+      H5Dclose(id_);
+      break;
+    case H5I_DATASPACE:
+      H5Sclose(id_);
+      break;
+    case H5I_DATATYPE:
+      H5Tclose(id_);
+      break;
+    case H5I_ATTR:
+      H5Aclose(id_);
+      break;
+    case H5I_GENPROP_LST:
+      H5Pclose(id_);
+      break;
+    default:
+      H5Idec_ref(id_);
+      break;
+  }
+  id_ = H5I_INVALID_HID;
+}
+
+void Handle::close(const std::string& what) {
+  if (id_ < 0) return;
+  const hid_t id = std::exchange(id_, H5I_INVALID_HID);
+  herr_t s = 0;
+  switch (H5Iget_type(id)) {
+    case H5I_FILE:
+      s = H5Fclose(id);
+      break;
+    case H5I_GROUP:
+      s = H5Gclose(id);
+      break;
+    case H5I_DATASET:
+      s = H5Dclose(id);
+      break;
+    default:
+      s = H5Idec_ref(id) < 0 ? -1 : 0;
+      break;
+  }
+  check(s, what);
+}
+
+ErrorSilencer::ErrorSilencer() {
+  H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+}
+ErrorSilencer::~ErrorSilencer() {
+  H5Eset_auto2(H5E_DEFAULT, func_, data_);
+}
+
+std::string last_error() {
+  std::string msg;
+  // Walking upward visits the innermost error first: the one that says what went wrong
+  // (e.g. "unable to open file: ... No such file or directory") rather than which API failed.
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned n, const H5E_error2_t* e, void* out) -> herr_t {
+        if (n == 0 && e->desc != nullptr) *static_cast<std::string*>(out) = e->desc;
+        return 0;
+      },
+      &msg);
+  return msg;
+}
+
+hid_t check(hid_t id, const std::string& what) {
+  if (id < 0) {
+    const std::string e = last_error();
+    throw std::runtime_error(e.empty() ? what : what + ": " + e);
+  }
+  return id;
+}
+
+int check(int status, const std::string& what) {
+  if (status < 0) {
+    const std::string e = last_error();
+    throw std::runtime_error(e.empty() ? what : what + ": " + e);
+  }
+  return status;
+}
+
+Handle create_file(const std::string& path) {
+  return Handle(check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
+                      "cannot create HDF5 file"));
+}
+
+Handle open_file_readonly(const std::string& path) {
+  return Handle(check(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "cannot open HDF5 file"));
+}
+
+Handle create_group(hid_t loc, const std::string& path) {
+  if (link_exists(loc, path)) return open_group(loc, path);
+  Handle lcpl(check(H5Pcreate(H5P_LINK_CREATE), "H5Pcreate"));
+  check(H5Pset_create_intermediate_group(lcpl.get(), 1), "H5Pset_create_intermediate_group");
+  return Handle(check(H5Gcreate2(loc, path.c_str(), lcpl.get(), H5P_DEFAULT, H5P_DEFAULT),
+                      "cannot create group " + path));
+}
+
+Handle open_group(hid_t loc, const std::string& path) {
+  return Handle(check(H5Gopen2(loc, path.c_str(), H5P_DEFAULT), "cannot open group " + path));
+}
+
+Handle open_dataset(hid_t loc, const std::string& path) {
+  return Handle(check(H5Dopen2(loc, path.c_str(), H5P_DEFAULT), "cannot open dataset " + path));
+}
+
+Handle open_object(hid_t loc, const std::string& path) {
+  return Handle(check(H5Oopen(loc, path.c_str(), H5P_DEFAULT), "cannot open " + path));
+}
+
+bool link_exists(hid_t loc, const std::string& path) {
+  // H5Lexists fails (rather than returning false) when an intermediate group is missing, so
+  // every prefix is checked in turn.
+  std::size_t pos = path.empty() || path[0] != '/' ? 0 : 1;
+  if (path.size() <= pos) return true;  // "/" or ""
+  while (true) {
+    const std::size_t next = path.find('/', pos);
+    const std::string prefix = path.substr(0, next);
+    if (!prefix.empty() && prefix != "/" && H5Lexists(loc, prefix.c_str(), H5P_DEFAULT) <= 0) {
+      return false;
+    }
+    if (next == std::string::npos) return true;
+    pos = next + 1;
+  }
+}
+
+Handle create_dataset(hid_t loc, const std::string& name, hid_t ftype,
+                      const std::vector<hsize_t>& shape, const DatasetOptions& opt) {
+  Handle space(check(H5Screate_simple(static_cast<int>(shape.size()), shape.data(), nullptr),
+                     "H5Screate_simple"));
+  Handle dcpl(check(H5Pcreate(H5P_DATASET_CREATE), "H5Pcreate"));
+  // Every element is written, so filling the dataset first would only cost time. Object
+  // modification times are left out so that two runs of one study give identical datasets.
+  check(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), "H5Pset_fill_time");
+  check(H5Pset_obj_track_times(dcpl.get(), 0), "H5Pset_obj_track_times");
+  // A chunked dataset needs at least one row: chunk dims may not exceed fixed dims.
+  if (opt.chunk_rows > 0 && !shape.empty() && shape[0] > 0) {
+    std::vector<hsize_t> chunk = shape;
+    chunk[0] = std::min<hsize_t>(opt.chunk_rows, shape[0]);
+    for (std::size_t i = 1; i < chunk.size(); ++i) chunk[i] = std::max<hsize_t>(chunk[i], 1);
+    check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "H5Pset_chunk");
+    if (opt.deflate_level >= 0) {
+      // Shuffle first: grouping the bytes of each significance together lets deflate find
+      // the runs in exponents and high bytes of similar doubles.
+      check(H5Pset_shuffle(dcpl.get()), "H5Pset_shuffle");
+      check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(opt.deflate_level)), "H5Pset_deflate");
+    }
+  }
+  return Handle(
+      check(H5Dcreate2(loc, name.c_str(), ftype, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+            "cannot create dataset " + name));
+}
+
+std::vector<hsize_t> dataset_shape(hid_t dset) {
+  Handle space(check(H5Dget_space(dset), "H5Dget_space"));
+  const int nd = check(H5Sget_simple_extent_ndims(space.get()), "H5Sget_simple_extent_ndims");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(nd));
+  if (nd > 0) H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+  return dims;
+}
+
+void write_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, const void* buf) {
+  if (n == 0) return;
+  auto [fspace, mspace] = row_selection(dset, first, n);
+  check(H5Dwrite(dset, mtype, mspace.get(), fspace.get(), H5P_DEFAULT, buf), "H5Dwrite");
+}
+
+void read_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, void* buf) {
+  if (n == 0) return;
+  auto [fspace, mspace] = row_selection(dset, first, n);
+  check(H5Dread(dset, mtype, mspace.get(), fspace.get(), H5P_DEFAULT, buf), "H5Dread");
+}
+
+void write_attr(hid_t obj, const std::string& name, std::int64_t v) {
+  replace_attr(obj, name, H5T_STD_I64LE, H5T_NATIVE_INT64, &v);
+}
+
+void write_attr(hid_t obj, const std::string& name, double v) {
+  replace_attr(obj, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &v);
+}
+
+void write_attr_u64(hid_t obj, const std::string& name, std::uint64_t v) {
+  replace_attr(obj, name, H5T_STD_U64LE, H5T_NATIVE_UINT64, &v);
+}
+
+void write_attr(hid_t obj, const std::string& name, const std::string& v) {
+  Handle t = vlen_string_type();
+  const char* p = v.c_str();
+  replace_attr(obj, name, t.get(), t.get(), &p);
+}
+
+bool attr_exists(hid_t obj, const std::string& name) {
+  return H5Aexists(obj, name.c_str()) > 0;
+}
+
+H5T_class_t attr_class(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  Handle t(check(H5Aget_type(a.get()), "H5Aget_type"));
+  return H5Tget_class(t.get());
+}
+
+std::int64_t read_attr_int(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  Handle t(check(H5Aget_type(a.get()), "H5Aget_type"));
+  if (H5Tget_class(t.get()) != H5T_INTEGER) {
+    throw std::runtime_error("attribute '" + name + "' is not an integer");
+  }
+  std::int64_t v = 0;
+  check(H5Aread(a.get(), H5T_NATIVE_INT64, &v), "cannot read attribute " + name);
+  return v;
+}
+
+double read_attr_double(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  Handle t(check(H5Aget_type(a.get()), "H5Aget_type"));
+  const H5T_class_t c = H5Tget_class(t.get());
+  if (c != H5T_FLOAT && c != H5T_INTEGER) {
+    throw std::runtime_error("attribute '" + name + "' is not a number");
+  }
+  double v = 0.0;
+  check(H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v), "cannot read attribute " + name);
+  return v;
+}
+
+std::string read_attr_string(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  Handle t(check(H5Aget_type(a.get()), "H5Aget_type"));
+  if (H5Tget_class(t.get()) != H5T_STRING) {
+    throw std::runtime_error("attribute '" + name + "' is not a string");
+  }
+  if (H5Tis_variable_str(t.get()) > 0) {
+    Handle mt = vlen_string_type();
+    char* p = nullptr;
+    check(H5Aread(a.get(), mt.get(), &p), "cannot read attribute " + name);
+    std::string s = p != nullptr ? std::string(p) : std::string();
+    H5free_memory(p);
+    return s;
+  }
+  // Fixed-length strings (as other tools may write them) are read with their own size and cut
+  // at the first NUL.
+  const std::size_t n = H5Tget_size(t.get());
+  std::string s(n, '\0');
+  check(H5Aread(a.get(), t.get(), s.data()), "cannot read attribute " + name);
+  const std::size_t nul = s.find('\0');
+  if (nul != std::string::npos) s.resize(nul);
+  return s;
+}
+
+std::vector<std::string> attr_names(hid_t obj) {
+  std::vector<std::string> names;
+  hsize_t idx = 0;
+  check(H5Aiterate2(obj, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_attr_name, &names),
+        "H5Aiterate2");
+  return names;
+}
+
+std::vector<std::string> member_names(hid_t group) {
+  H5G_info_t info{};
+  check(H5Gget_info(group, &info), "H5Gget_info");
+  std::vector<std::string> names;
+  names.reserve(static_cast<std::size_t>(info.nlinks));
+  for (hsize_t i = 0; i < info.nlinks; ++i) {
+    const ssize_t len =
+        H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
+    if (len < 0) check(-1, "H5Lget_name_by_idx");
+    std::string s(static_cast<std::size_t>(len) + 1, '\0');
+    H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, i, s.data(), s.size(), H5P_DEFAULT);
+    s.resize(static_cast<std::size_t>(len));
+    names.push_back(std::move(s));
+  }
+  return names;
+}
+
+}  // namespace basin::h5

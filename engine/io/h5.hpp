@@ -1,0 +1,102 @@
+// A thin RAII layer over the HDF5 C API: one owning handle type, checked calls that throw
+// std::runtime_error, and the few helpers the results file needs. Everything else is the C
+// API itself (`#include <hdf5.h>`), so its documentation applies unchanged.
+//
+// HDF5 prints an error stack to stderr on every failed call by default; basin reports errors
+// itself, with the file name, so every public entry point of the results file holds an
+// ErrorSilencer, which turns that printing off for its scope.
+#pragma once
+
+#include <hdf5.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace basin::h5 {
+
+// Owns one hid_t and closes it with the matching H5?close (chosen by H5Iget_type).
+class Handle {
+ public:
+  Handle() = default;
+  explicit Handle(hid_t id) : id_(id) {}
+  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, H5I_INVALID_HID)) {}
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = std::exchange(o.id_, H5I_INVALID_HID);
+    }
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  ~Handle() { reset(); }
+
+  hid_t get() const { return id_; }
+  bool valid() const { return id_ >= 0; }
+  void reset();                         // closes, ignoring errors (destructors must not throw)
+  void close(const std::string& what);  // closes, throwing on error (a file's final flush)
+
+ private:
+  hid_t id_ = H5I_INVALID_HID;
+};
+
+// Turns HDF5's automatic error printing off for its lifetime and restores it afterwards.
+class ErrorSilencer {
+ public:
+  ErrorSilencer();
+  ~ErrorSilencer();
+  ErrorSilencer(const ErrorSilencer&) = delete;
+  ErrorSilencer& operator=(const ErrorSilencer&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+// Throw std::runtime_error("<what>: <innermost HDF5 message>") when the id or status is
+// negative; else return it. (herr_t and the int counts some calls return take the second.)
+hid_t check(hid_t id, const std::string& what);
+int check(int status, const std::string& what);
+// The innermost message of HDF5's current error stack ("" if none).
+std::string last_error();
+
+// Files, groups, datasets.
+Handle create_file(const std::string& path);  // H5F_ACC_TRUNC
+Handle open_file_readonly(const std::string& path);
+Handle create_group(hid_t loc, const std::string& path);  // creates intermediate groups
+Handle open_group(hid_t loc, const std::string& path);
+Handle open_dataset(hid_t loc, const std::string& path);
+Handle open_object(hid_t loc, const std::string& path);  // group or dataset
+bool link_exists(hid_t loc, const std::string& path);    // every component of the path
+
+struct DatasetOptions {
+  std::size_t chunk_rows = 0;  // 0 → contiguous layout (and no filters)
+  int deflate_level = 4;       // with shuffle; < 0 → no compression
+};
+// Creates a dataset of file type `ftype` and `shape` (first dim = rows); with
+// chunk_rows > 0 it is chunked as {min(chunk_rows, rows), rest of shape}.
+Handle create_dataset(hid_t loc, const std::string& name, hid_t ftype,
+                      const std::vector<hsize_t>& shape, const DatasetOptions& opt);
+std::vector<hsize_t> dataset_shape(hid_t dset);
+// Writes / reads rows [first, first + n) of a dataset whose trailing dims are whole, with
+// memory type `mtype` (HDF5 converts between memory and file types).
+void write_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, const void* buf);
+void read_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, void* buf);
+
+// Scalar attributes. Strings are variable-length UTF-8, which h5py reads as `str`.
+void write_attr(hid_t obj, const std::string& name, std::int64_t v);
+void write_attr(hid_t obj, const std::string& name, double v);
+void write_attr(hid_t obj, const std::string& name, const std::string& v);
+void write_attr_u64(hid_t obj, const std::string& name, std::uint64_t v);
+bool attr_exists(hid_t obj, const std::string& name);
+H5T_class_t attr_class(hid_t obj, const std::string& name);
+std::int64_t read_attr_int(hid_t obj, const std::string& name);
+double read_attr_double(hid_t obj, const std::string& name);
+std::string read_attr_string(hid_t obj, const std::string& name);
+std::vector<std::string> attr_names(hid_t obj);
+std::vector<std::string> member_names(hid_t group);
+
+}  // namespace basin::h5

@@ -1,0 +1,260 @@
+#include "io/journal.hpp"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+namespace basin {
+namespace {
+
+constexpr char kMagic[8] = {'B', 'A', 'S', 'I', 'N', 'J', 'N', 'L'};
+constexpr std::size_t kFixedHeaderBytes = 48;
+constexpr off_t kRowsTotalOffset = 24;
+constexpr std::uint64_t kRecordBytes = sizeof(RunRecord);
+
+// A string longer than this in the header is taken as corruption rather than allocated.
+constexpr std::uint64_t kMaxHeaderString = std::uint64_t{1} << 30;
+
+[[noreturn]] void fail(const std::string& path, const std::string& what, int err) {
+  throw std::runtime_error("results journal " + path + ": " + what +
+                           (err != 0 ? std::string(": ") + std::strerror(err) : std::string()));
+}
+
+// write(2) until every byte is written; a short write (a full disk, a signal) is retried.
+void write_all(int fd, const void* buf, std::size_t n, const std::string& path) {
+  const char* p = static_cast<const char*>(buf);
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      fail(path, "write failed", errno);
+    }
+    p += w;
+    n -= static_cast<std::size_t>(w);
+  }
+}
+
+void pwrite_all(int fd, const void* buf, std::size_t n, off_t off, const std::string& path) {
+  const char* p = static_cast<const char*>(buf);
+  while (n > 0) {
+    const ssize_t w = ::pwrite(fd, p, n, off);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      fail(path, "write failed", errno);
+    }
+    p += w;
+    off += static_cast<off_t>(w);
+    n -= static_cast<std::size_t>(w);
+  }
+}
+
+// Reads exactly n bytes at off; returns false at end of file before n bytes.
+bool pread_all(int fd, void* buf, std::size_t n, off_t off, const std::string& path) {
+  char* p = static_cast<char*>(buf);
+  while (n > 0) {
+    const ssize_t r = ::pread(fd, p, n, off);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      fail(path, "read failed", errno);
+    }
+    if (r == 0) return false;
+    p += r;
+    off += static_cast<off_t>(r);
+    n -= static_cast<std::size_t>(r);
+  }
+  return true;
+}
+
+void put_u32(unsigned char* p, std::uint32_t v) {
+  std::memcpy(p, &v, sizeof v);
+}
+void put_u64(unsigned char* p, std::uint64_t v) {
+  std::memcpy(p, &v, sizeof v);
+}
+std::uint32_t get_u32(const unsigned char* p) {
+  std::uint32_t v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+std::uint64_t get_u64(const unsigned char* p) {
+  std::uint64_t v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+std::uint64_t padded8(std::uint64_t n) {
+  return (n + 7) / 8 * 8;
+}
+
+}  // namespace
+
+ResultsJournal::ResultsJournal(std::string path, int fd, std::uint64_t data_offset,
+                               std::uint64_t rows, std::uint64_t rows_total)
+    : path_(std::move(path)),
+      fd_(fd),
+      data_offset_(data_offset),
+      rows_(rows),
+      rows_total_(rows_total) {}
+
+ResultsJournal::ResultsJournal(ResultsJournal&& o) noexcept
+    : path_(std::move(o.path_)),
+      fd_(std::exchange(o.fd_, -1)),
+      data_offset_(o.data_offset_),
+      rows_(o.rows_),
+      rows_total_(o.rows_total_) {}
+
+ResultsJournal& ResultsJournal::operator=(ResultsJournal&& o) noexcept {
+  if (this != &o) {
+    if (fd_ >= 0) ::close(fd_);
+    path_ = std::move(o.path_);
+    fd_ = std::exchange(o.fd_, -1);
+    data_offset_ = o.data_offset_;
+    rows_ = o.rows_;
+    rows_total_ = o.rows_total_;
+  }
+  return *this;
+}
+
+ResultsJournal::~ResultsJournal() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+ResultsJournal ResultsJournal::create(const std::string& path, const JournalHeader& h) {
+  // O_EXCL makes "the file must not exist" atomic: two studies racing for one output cannot
+  // both succeed. O_APPEND makes every write(2) land at the end of the file whatever the
+  // descriptor's offset, so append() needs no seek.
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    if (errno == EEXIST) {
+      fail(path, "already exists (use --resume to continue it or --overwrite to start over)", 0);
+    }
+    fail(path, "cannot create", errno);
+  }
+  const std::uint64_t nc = h.config_text.size(), nv = h.engine_version.size();
+  const std::uint64_t data_offset = padded8(kFixedHeaderBytes + nc + nv);
+  std::vector<unsigned char> buf(static_cast<std::size_t>(data_offset), 0);
+  std::memcpy(buf.data(), kMagic, sizeof kMagic);
+  put_u32(buf.data() + 8, kJournalVersion);
+  put_u32(buf.data() + 12, static_cast<std::uint32_t>(kRecordBytes));
+  put_u64(buf.data() + 16, h.seed);
+  put_u64(buf.data() + 24, h.rows_total);
+  put_u64(buf.data() + 32, nc);
+  put_u64(buf.data() + 40, nv);
+  std::memcpy(buf.data() + kFixedHeaderBytes, h.config_text.data(), nc);
+  std::memcpy(buf.data() + kFixedHeaderBytes + nc, h.engine_version.data(), nv);
+  try {
+    write_all(fd, buf.data(), buf.size(), path);
+    // The header is written once; syncing it now means a journal that exists after a crash
+    // always has a readable header.
+    if (::fsync(fd) != 0) fail(path, "fsync failed", errno);
+  } catch (...) {
+    ::close(fd);
+    ::unlink(path.c_str());
+    throw;
+  }
+  return ResultsJournal(path, fd, data_offset, 0, h.rows_total);
+}
+
+ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHeader& h) {
+  const int fd = ::open(path.c_str(), O_RDWR | O_APPEND | O_CLOEXEC);
+  if (fd < 0) fail(path, "cannot open", errno);
+  try {
+    unsigned char fixed[kFixedHeaderBytes];
+    if (!pread_all(fd, fixed, sizeof fixed, 0, path) ||
+        std::memcmp(fixed, kMagic, sizeof kMagic) != 0) {
+      fail(path, "not a basin results journal (bad or truncated header)", 0);
+    }
+    const std::uint32_t version = get_u32(fixed + 8);
+    if (version != kJournalVersion) {
+      fail(path,
+           "journal format version " + std::to_string(version) + " is not " +
+               std::to_string(kJournalVersion) + "; rerun the study with --overwrite",
+           0);
+    }
+    const std::uint32_t rec = get_u32(fixed + 12);
+    if (rec != kRecordBytes) {
+      fail(path,
+           "written by a build with " + std::to_string(rec) + "-byte records, this build has " +
+               std::to_string(kRecordBytes) + "; rerun the study with --overwrite",
+           0);
+    }
+    h.seed = get_u64(fixed + 16);
+    h.rows_total = get_u64(fixed + 24);
+    const std::uint64_t nc = get_u64(fixed + 32), nv = get_u64(fixed + 40);
+    if (nc > kMaxHeaderString || nv > kMaxHeaderString) fail(path, "corrupt header", 0);
+    h.config_text.assign(static_cast<std::size_t>(nc), '\0');
+    h.engine_version.assign(static_cast<std::size_t>(nv), '\0');
+    if (!pread_all(fd, h.config_text.data(), h.config_text.size(),
+                   static_cast<off_t>(kFixedHeaderBytes), path) ||
+        !pread_all(fd, h.engine_version.data(), h.engine_version.size(),
+                   static_cast<off_t>(kFixedHeaderBytes + nc), path)) {
+      fail(path, "truncated header", 0);
+    }
+    const std::uint64_t data_offset = padded8(kFixedHeaderBytes + nc + nv);
+
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) fail(path, "fstat failed", errno);
+    const auto size = static_cast<std::uint64_t>(st.st_size);
+    if (size < data_offset) fail(path, "truncated header", 0);
+    // A SIGKILL in the middle of append() can leave part of a record at the end. Its bytes are
+    // not a record, so they are cut off; the sample is simply run again on resume.
+    const std::uint64_t rows = (size - data_offset) / kRecordBytes;
+    const std::uint64_t whole = data_offset + rows * kRecordBytes;
+    if (whole != size && ::ftruncate(fd, static_cast<off_t>(whole)) != 0) {
+      fail(path, "cannot truncate the torn last record", errno);
+    }
+    return ResultsJournal(path, fd, data_offset, rows, h.rows_total);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+}
+
+void ResultsJournal::append(const RunRecord* recs, std::size_t n) {
+  if (n == 0) return;
+  write_all(fd_, recs, n * sizeof(RunRecord), path_);
+  rows_ += n;
+}
+
+void ResultsJournal::read(std::uint64_t first, std::size_t n, RunRecord* out) const {
+  if (first > rows_ || n > rows_ - first) {
+    throw std::out_of_range("results journal " + path_ + ": rows [" + std::to_string(first) + ", " +
+                            std::to_string(first + n) + ") past its " + std::to_string(rows_) +
+                            " rows");
+  }
+  if (n == 0) return;
+  const auto off = static_cast<off_t>(data_offset_ + first * kRecordBytes);
+  if (!pread_all(fd_, out, n * sizeof(RunRecord), off, path_)) {
+    fail(path_, "shorter than its row count (was it truncated by another process?)", 0);
+  }
+}
+
+void ResultsJournal::set_rows_total(std::uint64_t n) {
+  unsigned char b[8];
+  put_u64(b, n);
+  // On Linux a pwrite through an O_APPEND descriptor appends whatever the offset (pwrite(2),
+  // BUGS), so the header is rewritten through a second descriptor opened without O_APPEND.
+  const int fd = ::open(path_.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) fail(path_, "cannot open to update the header", errno);
+  try {
+    pwrite_all(fd, b, sizeof b, kRowsTotalOffset, path_);
+    if (::fsync(fd) != 0) fail(path_, "fsync failed", errno);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  ::close(fd);
+  rows_total_ = n;
+}
+
+void ResultsJournal::sync() {
+  if (::fsync(fd_) != 0) fail(path_, "fsync failed", errno);
+}
+
+}  // namespace basin

@@ -1,0 +1,528 @@
+#include "io/results_file.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstddef>
+#include <cstring>
+#include <ctime>
+#include <functional>
+#include <numeric>
+#include <stdexcept>
+#include <type_traits>
+
+#include "io/h5.hpp"
+
+namespace basin {
+namespace {
+
+using MemType = SampleField::MemType;
+using FileType = SampleField::FileType;
+using When = SampleField::When;
+
+constexpr const char* kFormat = "basin-results";
+
+hid_t mem_h5type(MemType t) {
+  switch (t) {
+    case MemType::f64:
+      return H5T_NATIVE_DOUBLE;
+    case MemType::i32:
+      return H5T_NATIVE_INT32;
+    case MemType::i64:
+      return H5T_NATIVE_INT64;
+    case MemType::u64:
+      return H5T_NATIVE_UINT64;
+  }
+  return H5T_NATIVE_DOUBLE;
+}
+
+std::size_t mem_size(MemType t) {
+  return t == MemType::i32 ? 4 : 8;
+}
+
+// The file types are fixed little-endian types rather than NATIVE ones, so that a file has
+// the same layout whichever machine wrote it.
+hid_t file_h5type(FileType t) {
+  switch (t) {
+    case FileType::f64:
+      return H5T_IEEE_F64LE;
+    case FileType::i8:
+      return H5T_STD_I8LE;
+    case FileType::i32:
+      return H5T_STD_I32LE;
+    case FileType::i64:
+      return H5T_STD_I64LE;
+  }
+  return H5T_IEEE_F64LE;
+}
+
+bool stored(const SampleField& f, const ResultsMeta& meta) {
+  switch (f.when) {
+    case When::always:
+      return true;
+    case When::gyrostat:
+      return meta.gyrostat;
+    case When::sweep:
+      return meta.sweep;
+  }
+  return true;
+}
+
+std::string dataset_path(const SampleField& f) {
+  return std::string("/") + f.group + "/" + f.name;
+}
+
+// The dataset shape of a field over `rows` rows: a 9-wide field is a 3×3 matrix per row.
+std::vector<hsize_t> field_shape(const SampleField& f, std::uint64_t rows) {
+  if (f.width == 1) return {rows};
+  if (f.width == 9) return {rows, 3, 3};
+  return {rows, static_cast<hsize_t>(f.width)};
+}
+
+std::string utc_now_iso8601() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+void write_attr_value(hid_t obj, const Attr& a) {
+  std::visit([&](const auto& v) { h5::write_attr(obj, a.name, v); }, a.value);
+}
+
+void write_column(hid_t group, const std::string& table, const Column& c) {
+  const bool integer = c.is_integer();
+  if (!c.i64.empty() && !c.f64.empty()) {
+    throw std::invalid_argument("table " + table + " column " + c.name +
+                                " has both f64 and i64 data");
+  }
+  const std::size_t size = integer ? c.i64.size() : c.f64.size();
+  std::vector<hsize_t> shape(c.shape.begin(), c.shape.end());
+  if (shape.empty()) shape = {size};
+  const hsize_t product =
+      std::accumulate(shape.begin(), shape.end(), hsize_t{1}, std::multiplies<hsize_t>());
+  if (product != size) {
+    throw std::invalid_argument("table " + table + " column " + c.name + " has " +
+                                std::to_string(size) + " values but its shape holds " +
+                                std::to_string(product));
+  }
+  h5::Handle d = h5::create_dataset(group, c.name, integer ? H5T_STD_I64LE : H5T_IEEE_F64LE, shape,
+                                    {kChunkRows, 4});
+  if (size > 0) {
+    const void* data = integer ? static_cast<const void*>(c.i64.data()) : c.f64.data();
+    h5::check(H5Dwrite(d.get(), integer ? H5T_NATIVE_INT64 : H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
+                       H5P_DEFAULT, data),
+              "cannot write " + table + "/" + c.name);
+  }
+  if (!c.units.empty()) h5::write_attr(d.get(), "units", c.units);
+  if (!c.description.empty()) h5::write_attr(d.get(), "description", c.description);
+}
+
+void fsync_path(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0)
+    throw std::runtime_error(std::string("cannot reopen to sync: ") + std::strerror(errno));
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) throw std::runtime_error(std::string("fsync failed: ") + std::strerror(err));
+}
+
+}  // namespace
+
+static_assert(std::is_standard_layout_v<RunRecord>, "sample_fields() relies on offsetof");
+
+const std::vector<SampleField>& sample_fields() {
+  // The one place that says which RunRecord member goes to which dataset. offsetof is valid
+  // because RunRecord is standard-layout plain data (record.hpp).
+#define BASIN_FIELD(group, member, mem, file, width, units, desc, when)                            \
+  SampleField {                                                                                    \
+    group, #member, offsetof(RunRecord, member), MemType::mem, FileType::file, width, units, desc, \
+        When::when                                                                                 \
+  }
+  static const std::vector<SampleField> fields = {
+      // Identity and inputs.
+      BASIN_FIELD("samples", index, u64, i64, 1, "",
+                  "sample index within its sweep row; (config, seed, sweep_index, index) "
+                  "determine the sample",
+                  always),
+      BASIN_FIELD("samples", sweep_index, i32, i32, 1, "", "row of /sweep this sample belongs to",
+                  sweep),
+      BASIN_FIELD("samples", alpha0, f64, f64, 3, "",
+                  "initial alpha: unit vector of the orbital z axis (radius line), body frame",
+                  always),
+      BASIN_FIELD("samples", beta0, f64, f64, 3, "",
+                  "initial beta: unit vector of the orbital y axis (orbit normal), body frame",
+                  always),
+      BASIN_FIELD("samples", omega_rel0, f64, f64, 3, "rad/s",
+                  "initial angular velocity relative to the orbital frame, body frame", always),
+      BASIN_FIELD("samples", inertia, f64, f64, 9, "kg*m^2",
+                  "plant inertia tensor Theta (total Theta* for a gyrostat), body frame", always),
+      BASIN_FIELD("samples", model_inertia, f64, f64, 9, "kg*m^2",
+                  "the controller's model of the inertia tensor, body frame", always),
+      BASIN_FIELD("samples", K, f64, f64, 1, "kg*m^2", "gain K, lambda = K omega0^2", always),
+      BASIN_FIELD("samples", kd, f64, f64, 1, "N*m*s", "damping gain kd", always),
+      BASIN_FIELD("samples", wheel_inertia, f64, f64, 3, "kg*m^2",
+                  "axial inertias of the three wheels on the body axes", gyrostat),
+      BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
+                  "initial wheel angular momentum H relative to the body", gyrostat),
+      // Outputs.
+      BASIN_FIELD("samples", outcome, i32, i8, 1, "",
+                  "outcome code: 0 converged, 1 spurious_equilibrium, 2 not_settled, "
+                  "3 diverged, 4 integrator_failure, 5 timeout",
+                  always),
+      BASIN_FIELD("samples", certified, i32, i8, 1, "",
+                  "1 when convergence was decided by the Lyapunov-level certificate", always),
+      BASIN_FIELD("samples", t_settle, f64, f64, 1, "s",
+                  "last time max(err_n, err_m) >= the angle tolerance; NaN unless converged",
+                  always),
+      BASIN_FIELD("samples", t_end, f64, f64, 1, "s", "time at which the run stopped", always),
+      BASIN_FIELD("samples", err_n_final, f64, f64, 1, "rad",
+                  "final angle between alpha and n, atan2(|alpha x n|, alpha . n)", always),
+      BASIN_FIELD("samples", err_m_final, f64, f64, 1, "rad",
+                  "final angle between beta and m, atan2(|beta x m|, beta . m)", always),
+      BASIN_FIELD("samples", V0, f64, f64, 1, "J", "Lyapunov function V at t = 0", always),
+      BASIN_FIELD("samples", V_final, f64, f64, 1, "J", "Lyapunov function V at t_end", always),
+      BASIN_FIELD("samples", invariant_drift, f64, f64, 1, "",
+                  "max over the run of ||alpha|-1|, ||beta|-1|, |alpha . beta|", always),
+      BASIN_FIELD("samples", alpha_final, f64, f64, 3, "", "alpha at t_end, body frame", always),
+      BASIN_FIELD("samples", beta_final, f64, f64, 3, "", "beta at t_end, body frame", always),
+      BASIN_FIELD("samples", omega_rel_final, f64, f64, 3, "rad/s",
+                  "angular velocity relative to the orbital frame at t_end, body frame", always),
+      BASIN_FIELD("samples", wheel_momentum_final, f64, f64, 3, "N*m*s",
+                  "wheel angular momentum H relative to the body at t_end", gyrostat),
+      BASIN_FIELD("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
+      BASIN_FIELD("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
+      // Not reproducible, hence kept out of /samples.
+      BASIN_FIELD("diagnostics", wall_seconds, f64, f64, 1, "s", "wall-clock time of the run",
+                  always),
+  };
+#undef BASIN_FIELD
+  return fields;
+}
+
+void write_results_file(const std::string& path, const ResultsMeta& meta,
+                        const ResultsJournal& journal, const std::vector<Table>& tables) {
+  h5::ErrorSilencer quiet;
+  try {
+    const std::uint64_t rows = journal.rows();
+    h5::Handle file = h5::create_file(path);
+    const hid_t root = file.get();
+
+    // complete = 0 goes in first: a reader that finds a file cut short (the process killed
+    // while writing) sees an incomplete file, never a plausible short one.
+    h5::write_attr(root, "format", std::string(kFormat));
+    h5::write_attr(root, "format_version", std::int64_t{kFormatVersion});
+    h5::write_attr(root, "engine_version", meta.engine_version);
+    h5::write_attr(root, "created_utc", utc_now_iso8601());
+    h5::write_attr(root, "config", meta.config_text);
+    h5::write_attr_u64(root, "seed", meta.seed);
+    h5::write_attr_u64(root, "n_samples", meta.n_samples);
+    h5::write_attr(root, "complete", std::int64_t{0});
+
+    h5::Handle samples = h5::create_group(root, "/samples");
+    h5::write_attr(samples.get(), "description",
+                   std::string("one dataset per field of a run, first dimension = row"));
+    h5::Handle diagnostics = h5::create_group(root, "/diagnostics");
+    h5::write_attr(diagnostics.get(), "description",
+                   std::string("per-run values that are not reproducible (timings)"));
+
+    struct Open {
+      const SampleField* field;
+      h5::Handle dset;
+    };
+    std::vector<Open> open;
+    for (const SampleField& f : sample_fields()) {
+      if (!stored(f, meta)) continue;
+      const hid_t group = std::strcmp(f.group, "samples") == 0 ? samples.get() : diagnostics.get();
+      h5::Handle d = h5::create_dataset(group, f.name, file_h5type(f.file), field_shape(f, rows),
+                                        {kChunkRows, 4});
+      if (f.units[0] != '\0') h5::write_attr(d.get(), "units", std::string(f.units));
+      h5::write_attr(d.get(), "description", std::string(f.description));
+      open.push_back({&f, std::move(d)});
+    }
+
+    // Stream the journal through in blocks: one block of records and one column buffer are
+    // all the memory this needs, whatever the number of rows.
+    const std::size_t block =
+        static_cast<std::size_t>(std::min<std::uint64_t>(kWriteBlockRows, rows));
+    std::vector<RunRecord> recs(block);
+    std::vector<unsigned char> column(block * 9 * sizeof(double));
+    for (std::uint64_t first = 0; first < rows; first += block) {
+      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
+      journal.read(first, n, recs.data());
+      for (const Open& o : open) {
+        const SampleField& f = *o.field;
+        const std::size_t bytes = f.width * mem_size(f.mem);
+        for (std::size_t r = 0; r < n; ++r) {
+          std::memcpy(column.data() + r * bytes,
+                      reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+        }
+        h5::write_rows(o.dset.get(), mem_h5type(f.mem), first, n, column.data());
+      }
+    }
+    open.clear();
+
+    for (const Table& t : tables) {
+      if (t.group.empty() || t.group[0] != '/' || t.group == "/" || t.group == "/samples" ||
+          t.group == "/diagnostics") {
+        throw std::invalid_argument("table group '" + t.group +
+                                    "' must be an absolute path outside /samples, /diagnostics");
+      }
+      h5::Handle g = h5::create_group(root, t.group);
+      for (const Attr& a : t.attrs) write_attr_value(g.get(), a);
+      for (const Column& c : t.columns) write_column(g.get(), t.group, c);
+    }
+
+    h5::write_attr(root, "complete", std::int64_t{1});
+    h5::check(H5Fflush(root, H5F_SCOPE_GLOBAL), "H5Fflush");
+    samples.reset();
+    diagnostics.reset();
+    file.close("closing the file");
+    // The caller renames the temporary into place; syncing first means that after a power
+    // loss the final name holds either the old file or the whole new one.
+    fsync_path(path);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("cannot write results file " + path + ": " + e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct ResultsReader::Impl {
+  std::string path;
+  h5::Handle file;
+
+  // Runs fn, prefixing any runtime error with the file's name; range errors pass unchanged.
+  template <class Fn>
+  auto guard(const std::string& what, Fn&& fn) const {
+    h5::ErrorSilencer quiet;
+    try {
+      return fn();
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error("results file " + path + ": " + what + ": " + e.what());
+    }
+  }
+
+  h5::Handle open_obj(const std::string& obj) const {
+    if (!h5::link_exists(file.get(), obj)) throw std::runtime_error("no such object");
+    return h5::open_object(file.get(), obj);
+  }
+
+  h5::Handle open_dset(const std::string& ds) const {
+    if (!h5::link_exists(file.get(), ds)) throw std::runtime_error("no such dataset");
+    return h5::open_dataset(file.get(), ds);
+  }
+
+  static std::size_t elements(const std::vector<hsize_t>& shape) {
+    return static_cast<std::size_t>(
+        std::accumulate(shape.begin(), shape.end(), hsize_t{1}, std::multiplies<hsize_t>()));
+  }
+
+  static bool is_integer(hid_t dset) {
+    h5::Handle t(h5::check(H5Dget_type(dset), "H5Dget_type"));
+    return H5Tget_class(t.get()) == H5T_INTEGER;
+  }
+
+  template <class T>
+  std::vector<T> read_all(const std::string& ds, hid_t mtype, bool need_integer) const {
+    h5::Handle d = open_dset(ds);
+    if (need_integer && !is_integer(d.get())) throw std::runtime_error("not an integer dataset");
+    std::vector<T> out(elements(h5::dataset_shape(d.get())));
+    if (!out.empty()) {
+      h5::check(H5Dread(d.get(), mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), "H5Dread");
+    }
+    return out;
+  }
+
+  template <class T>
+  std::vector<T> read_rows(const std::string& ds, hid_t mtype, bool need_integer,
+                           std::uint64_t first, std::size_t n) const {
+    h5::Handle d = open_dset(ds);
+    if (need_integer && !is_integer(d.get())) throw std::runtime_error("not an integer dataset");
+    std::vector<hsize_t> shape = h5::dataset_shape(d.get());
+    if (shape.empty()) throw std::runtime_error("scalar dataset has no rows");
+    if (first > shape[0] || n > shape[0] - first) {
+      throw std::out_of_range("results file " + path + ": " + ds + " rows [" +
+                              std::to_string(first) + ", " + std::to_string(first + n) +
+                              ") past its " + std::to_string(shape[0]) + " rows");
+    }
+    shape[0] = n;
+    std::vector<T> out(elements(shape));
+    h5::read_rows(d.get(), mtype, first, n, out.data());
+    return out;
+  }
+};
+
+ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
+  impl_->path = path;
+  impl_->guard("cannot read", [&] {
+    if (::access(path.c_str(), R_OK) != 0) {
+      throw std::runtime_error(std::strerror(errno));
+    }
+    if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error("not an HDF5 file");
+    impl_->file = h5::open_file_readonly(path);
+    const hid_t root = impl_->file.get();
+    if (!h5::attr_exists(root, "format") || h5::attr_class(root, "format") != H5T_STRING ||
+        h5::read_attr_string(root, "format") != kFormat) {
+      throw std::runtime_error("not a basin results file (no root attribute format = \"" +
+                               std::string(kFormat) + "\")");
+    }
+    const std::int64_t v = h5::read_attr_int(root, "format_version");
+    if (v > kFormatVersion) {
+      throw std::runtime_error("written in results format " + std::to_string(v) +
+                               ", newer than this basin understands (" +
+                               std::to_string(kFormatVersion) + "); upgrade basin");
+    }
+    return 0;
+  });
+}
+
+ResultsReader::~ResultsReader() {
+  if (impl_) {
+    h5::ErrorSilencer quiet;
+    impl_->file.reset();
+  }
+}
+ResultsReader::ResultsReader(ResultsReader&&) noexcept = default;
+ResultsReader& ResultsReader::operator=(ResultsReader&&) noexcept = default;
+
+const std::string& ResultsReader::path() const {
+  return impl_->path;
+}
+
+bool ResultsReader::complete() const {
+  return impl_->guard("attribute complete", [&] {
+    return h5::attr_exists(impl_->file.get(), "complete") &&
+           h5::read_attr_int(impl_->file.get(), "complete") == 1;
+  });
+}
+
+std::string ResultsReader::attr_string(const std::string& obj, const std::string& name) const {
+  return impl_->guard(obj + " attribute " + name, [&] {
+    h5::Handle o = impl_->open_obj(obj);
+    return h5::read_attr_string(o.get(), name);
+  });
+}
+
+std::int64_t ResultsReader::attr_int(const std::string& obj, const std::string& name) const {
+  return impl_->guard(obj + " attribute " + name, [&] {
+    h5::Handle o = impl_->open_obj(obj);
+    return h5::read_attr_int(o.get(), name);
+  });
+}
+
+double ResultsReader::attr_double(const std::string& obj, const std::string& name) const {
+  return impl_->guard(obj + " attribute " + name, [&] {
+    h5::Handle o = impl_->open_obj(obj);
+    return h5::read_attr_double(o.get(), name);
+  });
+}
+
+bool ResultsReader::has_attr(const std::string& obj, const std::string& name) const {
+  return impl_->guard(obj + " attribute " + name, [&] {
+    if (!h5::link_exists(impl_->file.get(), obj)) return false;
+    h5::Handle o = impl_->open_obj(obj);
+    return h5::attr_exists(o.get(), name);
+  });
+}
+
+std::vector<std::string> ResultsReader::list_attrs(const std::string& obj) const {
+  return impl_->guard(obj + " attributes", [&] {
+    h5::Handle o = impl_->open_obj(obj);
+    return h5::attr_names(o.get());
+  });
+}
+
+bool ResultsReader::exists(const std::string& p) const {
+  return impl_->guard(p, [&] { return h5::link_exists(impl_->file.get(), p); });
+}
+
+std::vector<std::string> ResultsReader::list(const std::string& group) const {
+  return impl_->guard(group, [&] {
+    if (!h5::link_exists(impl_->file.get(), group)) throw std::runtime_error("no such group");
+    h5::Handle g = h5::open_group(impl_->file.get(), group);
+    return h5::member_names(g.get());
+  });
+}
+
+std::vector<std::size_t> ResultsReader::shape(const std::string& dataset) const {
+  return impl_->guard(dataset, [&] {
+    h5::Handle d = impl_->open_dset(dataset);
+    const std::vector<hsize_t> s = h5::dataset_shape(d.get());
+    return std::vector<std::size_t>(s.begin(), s.end());
+  });
+}
+
+std::vector<double> ResultsReader::read_f64(const std::string& dataset) const {
+  return impl_->guard(dataset,
+                      [&] { return impl_->read_all<double>(dataset, H5T_NATIVE_DOUBLE, false); });
+}
+
+std::vector<std::int64_t> ResultsReader::read_i64(const std::string& dataset) const {
+  return impl_->guard(
+      dataset, [&] { return impl_->read_all<std::int64_t>(dataset, H5T_NATIVE_INT64, true); });
+}
+
+std::vector<double> ResultsReader::read_rows_f64(const std::string& dataset, std::uint64_t first,
+                                                 std::size_t n) const {
+  return impl_->guard(dataset, [&] {
+    return impl_->read_rows<double>(dataset, H5T_NATIVE_DOUBLE, false, first, n);
+  });
+}
+
+std::vector<std::int64_t> ResultsReader::read_rows_i64(const std::string& dataset,
+                                                       std::uint64_t first, std::size_t n) const {
+  return impl_->guard(dataset, [&] {
+    return impl_->read_rows<std::int64_t>(dataset, H5T_NATIVE_INT64, true, first, n);
+  });
+}
+
+std::uint64_t ResultsReader::n_rows() const {
+  return impl_->guard("/samples/index", [&] {
+    h5::Handle d = impl_->open_dset("/samples/index");
+    const std::vector<hsize_t> s = h5::dataset_shape(d.get());
+    if (s.size() != 1) throw std::runtime_error("is not one-dimensional");
+    return static_cast<std::uint64_t>(s[0]);
+  });
+}
+
+RunRecord ResultsReader::read_record(std::uint64_t row) const {
+  RunRecord r{};
+  read_records(row, 1, &r);
+  return r;
+}
+
+void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* out) const {
+  const std::uint64_t rows = n_rows();
+  if (first > rows || n > rows - first) {
+    throw std::out_of_range("results file " + impl_->path + ": rows [" + std::to_string(first) +
+                            ", " + std::to_string(first + n) + ") past its " +
+                            std::to_string(rows) + " rows");
+  }
+  for (std::size_t i = 0; i < n; ++i) out[i] = RunRecord{};
+  if (n == 0) return;
+  impl_->guard("reading records", [&] {
+    std::vector<unsigned char> column;
+    for (const SampleField& f : sample_fields()) {
+      const std::string ds = dataset_path(f);
+      if (!h5::link_exists(impl_->file.get(), ds)) continue;
+      h5::Handle d = h5::open_dataset(impl_->file.get(), ds);
+      const std::size_t bytes = f.width * mem_size(f.mem);
+      column.resize(n * bytes);
+      // HDF5 converts the file type to the member's type (e.g. int8 outcome → int32); doubles
+      // are read without conversion, so they come back bit for bit.
+      h5::read_rows(d.get(), mem_h5type(f.mem), first, n, column.data());
+      for (std::size_t i = 0; i < n; ++i) {
+        std::memcpy(reinterpret_cast<unsigned char*>(&out[i]) + f.offset, column.data() + i * bytes,
+                    bytes);
+      }
+    }
+    return 0;
+  });
+}
+
+}  // namespace basin

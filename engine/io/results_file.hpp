@@ -1,0 +1,139 @@
+// The HDF5 results file (SPEC §5). write_results_file turns a complete journal plus the
+// analysis tables into one self-describing file; ResultsReader reads it back for `inspect`,
+// `replay`, `compare` and the tests. The layout is documented for users in docs/RESULTS.md.
+//
+// The per-sample fields live in ONE table (sample_fields()) that both the writer and the
+// reader walk, so that a field added to RunRecord is stored and read back by adding one row.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "io/journal.hpp"
+#include "study/record.hpp"
+
+namespace basin {
+
+using AttrValue = std::variant<std::int64_t, double, std::string>;
+struct Attr {
+  std::string name;
+  AttrValue value;
+};
+
+// One dataset of a table; exactly one of f64 / i64 is used (i64 when it is non-empty; a
+// column with no rows is stored as f64 unless `integer` is set).
+struct Column {
+  std::string name;
+  std::vector<double> f64;
+  std::vector<std::int64_t> i64;
+  std::vector<std::size_t> shape;  // full shape, first dim = rows; empty → {size}
+  std::string units;               // "" → no units attribute
+  std::string description;         // "" → no description attribute
+  bool integer = false;            // dtype of an empty column
+
+  bool is_integer() const { return integer || !i64.empty(); }
+};
+
+// A group of columns and/or attributes, e.g. "/equilibria", "/summary" (attrs only),
+// "/basin_maps/err_n0" (intermediate groups are created).
+struct Table {
+  std::string group;
+  std::vector<Column> columns;
+  std::vector<Attr> attrs;
+};
+
+struct ResultsMeta {
+  std::string config_text;
+  std::uint64_t seed = 0;
+  std::uint64_t n_samples = 0;
+  std::string engine_version;
+  bool gyrostat = false;  // store wheel_inertia, wheel_momentum0, wheel_momentum_final
+  bool sweep = false;     // store sweep_index
+};
+
+inline constexpr int kFormatVersion = 1;
+inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time
+inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the sample axis
+
+// One per-sample field of /samples (or /diagnostics): where it lives in a RunRecord, how it is
+// stored, and what it means.
+struct SampleField {
+  enum class MemType : std::uint8_t { f64, i32, i64, u64 };  // the RunRecord member's type
+  enum class FileType : std::uint8_t { f64, i8, i32, i64 };  // the dataset's dtype
+  enum class When : std::uint8_t { always, gyrostat, sweep };
+  const char* group;   // "samples" or "diagnostics"
+  const char* name;    // dataset name
+  std::size_t offset;  // offsetof(RunRecord, member)
+  MemType mem;
+  FileType file;
+  std::size_t width;  // elements per row: 1, 3 or 9
+  const char* units;  // "" → none
+  const char* description;
+  When when;
+};
+// Every stored RunRecord field, in file order. RunRecord::pad_ is the only member not listed.
+const std::vector<SampleField>& sample_fields();
+
+// Writes a complete results file at PATH (overwrites PATH, which the caller names as a
+// temporary): root attrs format="basin-results", format_version, engine_version, created_utc
+// (ISO 8601 Z), config, seed, n_samples, complete=0; /samples/* from the journal's rows in
+// row order, read and written in blocks of at most kWriteBlockRows rows (memory stays flat
+// for 10^6 rows); every table; /diagnostics/wall_seconds; then sets complete=1, flushes,
+// closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O error.
+void write_results_file(const std::string& path, const ResultsMeta& meta,
+                        const ResultsJournal& journal, const std::vector<Table>& tables);
+
+// Reads a results file. Use a reader from one thread at a time; Debian's HDF5 is built
+// thread-safe, so separate readers on separate threads are safe but serialised by its lock.
+class ResultsReader {
+ public:
+  // Throws std::runtime_error naming the file if it cannot be opened, is not a basin results
+  // file, or has a newer format_version than this build understands.
+  explicit ResultsReader(const std::string& path);
+  ~ResultsReader();
+  ResultsReader(ResultsReader&&) noexcept;
+  ResultsReader& operator=(ResultsReader&&) noexcept;
+  ResultsReader(const ResultsReader&) = delete;
+  ResultsReader& operator=(const ResultsReader&) = delete;
+
+  const std::string& path() const;
+  bool complete() const;  // root attribute complete == 1
+
+  // obj is a group or dataset path, "/" for root. Throw std::runtime_error if the attribute
+  // is missing or of another kind (attr_double accepts integer attributes).
+  std::string attr_string(const std::string& obj, const std::string& name) const;
+  std::int64_t attr_int(const std::string& obj, const std::string& name) const;
+  double attr_double(const std::string& obj, const std::string& name) const;
+  bool has_attr(const std::string& obj, const std::string& name) const;
+  std::vector<std::string> list_attrs(const std::string& obj) const;
+
+  bool exists(const std::string& path) const;                     // group or dataset
+  std::vector<std::string> list(const std::string& group) const;  // member names, sorted
+  std::vector<std::size_t> shape(const std::string& dataset) const;
+  // Whole dataset, flattened row-major. read_f64 converts integer datasets; read_i64 throws
+  // for a floating-point dataset.
+  std::vector<double> read_f64(const std::string& dataset) const;
+  std::vector<std::int64_t> read_i64(const std::string& dataset) const;
+  // Rows [first, first + n) of a dataset, flattened row-major: for streaming 10^6-row files.
+  std::vector<double> read_rows_f64(const std::string& dataset, std::uint64_t first,
+                                    std::size_t n) const;
+  std::vector<std::int64_t> read_rows_i64(const std::string& dataset, std::uint64_t first,
+                                          std::size_t n) const;
+
+  std::uint64_t n_rows() const;  // rows in /samples
+  // One row of /samples (and /diagnostics) back into a RunRecord, bit-exact, by hyperslab
+  // reads; fields the file does not store stay default. Throws std::out_of_range past n_rows().
+  RunRecord read_record(std::uint64_t row) const;
+  // Rows [first, first + n) into out[0..n).
+  void read_records(std::uint64_t first, std::size_t n, RunRecord* out) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace basin
