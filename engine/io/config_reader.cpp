@@ -4,6 +4,7 @@
 #include "io/config_reader.hpp"
 
 #include <fmt/format.h>
+#include <toml++/toml.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -13,7 +14,6 @@
 #include <map>
 #include <sstream>
 #include <tuple>
-#include <toml++/toml.h>
 #include <utility>
 #include <vector>
 
@@ -35,16 +35,26 @@ using Keys = std::vector<std::string_view>;
 
 const char* type_phrase(toml::node_type t) {
   switch (t) {
-    case toml::node_type::none: return "nothing";
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a floating-point number";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
+    case toml::node_type::none:
+      return "nothing";
+    case toml::node_type::table:
+      return "a table";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a floating-point number";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::date:
+      return "a date";
+    case toml::node_type::time:
+      return "a time";
+    case toml::node_type::date_time:
+      return "a date-time";
   }
   return "an unknown value";
 }
@@ -126,7 +136,9 @@ toml::source_position position_of(const toml::node& n) {
   return best;
 }
 
-std::string fmt_num(double v) { return fmt::format("{:g}", v); }
+std::string fmt_num(double v) {
+  return fmt::format("{:g}", v);
+}
 
 std::string fmt_vec(const Vec3& v) {
   return fmt::format("[{:g}, {:g}, {:g}]", v[0], v[1], v[2]);
@@ -164,9 +176,12 @@ struct Support {
 
 Support support_of(const Distribution& d) {
   switch (d.kind) {
-    case Distribution::Kind::literal: return {d.value, d.value};
-    case Distribution::Kind::uniform: return {d.low, d.high};
-    case Distribution::Kind::normal: return {d.low, d.high};
+    case Distribution::Kind::literal:
+      return {d.value, d.value};
+    case Distribution::Kind::uniform:
+      return {d.low, d.high};
+    case Distribution::Kind::normal:
+      return {d.low, d.high};
     case Distribution::Kind::lognormal:
       return d.sigma_log > 0.0 ? Support{0.0, kInf} : Support{d.median, d.median};
     case Distribution::Kind::choice: {
@@ -190,8 +205,10 @@ double normal_mass(double mean, double sigma, double low, double high) {
 
 std::string describe_distribution(const Distribution& d) {
   switch (d.kind) {
-    case Distribution::Kind::literal: return fmt_num(d.value);
-    case Distribution::Kind::uniform: return fmt::format("uniform({:g}, {:g})", d.low, d.high);
+    case Distribution::Kind::literal:
+      return fmt_num(d.value);
+    case Distribution::Kind::uniform:
+      return fmt::format("uniform({:g}, {:g})", d.low, d.high);
     case Distribution::Kind::normal: {
       std::string s = fmt::format("normal(mean {:g}, sigma {:g}", d.mean, d.sigma);
       if (std::isfinite(d.low) || std::isfinite(d.high)) {
@@ -227,8 +244,8 @@ std::string describe_vector(const VectorParam& p) {
 bool is_plain_name(const std::string& s) {
   if (s.empty()) return false;
   return std::all_of(s.begin(), s.end(), [](char c) {
-    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
-           c == '_' || c == '.' || c == '-';
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
+           c == '.' || c == '-';
   });
 }
 
@@ -241,7 +258,46 @@ struct Section {
   std::string key(std::string_view k) const { return dotted(prefix, k); }
 };
 
-const Keys kTopLevel = {"study",  "orbit",       "plant", "control",      "initial",
+// The keys of each [section]; also used to tell a user who put a key under the wrong header
+// where it belongs.
+const Keys kStudyKeys = {"name", "samples", "seed", "confidence"};
+const Keys kOrbitKeys = {"omega0"};
+const Keys kPlantKeys = {"model", "inertia", "inertia_misalignment_deg", "wheel_inertia",
+                         "wheel_momentum0"};
+const Keys kControlKeys = {"law", "n", "m", "K", "K_rel", "kd", "model_inertia"};
+const Keys kInitialKeys = {"attitude", "omega_rel"};
+const Keys kIntegratorKeys = {
+    "method",    "rtol",     "atol",     "t_final",    "orbits",
+    "max_steps", "min_step", "max_step", "fixed_step", "max_wall_seconds"};
+const Keys kConvergenceKeys = {"angle_tol_deg", "rate_tol",       "dwell",
+                               "rate_bound",    "momentum_bound", "early_stop"};
+const Keys kSweepKeys = {"parameter", "values", "range"};
+const Keys kRequirementsKeys = {"p_converged_min", "confidence", "t_settle_quantile",
+                                "t_settle_max"};
+
+const std::vector<std::pair<std::string_view, const Keys*>> kSections = {
+    {"study", &kStudyKeys},
+    {"orbit", &kOrbitKeys},
+    {"plant", &kPlantKeys},
+    {"control", &kControlKeys},
+    {"initial", &kInitialKeys},
+    {"integrator", &kIntegratorKeys},
+    {"convergence", &kConvergenceKeys},
+    {"sweep", &kSweepKeys},
+    {"requirements", &kRequirementsKeys}};
+
+// " it belongs in [x];" when `word` is a key of another section than `prefix`, else "".
+std::string home_of(std::string_view word, const std::string& prefix) {
+  std::string homes;
+  for (const auto& [name, keys] : kSections) {
+    if (name == prefix) continue;
+    if (std::find(keys->begin(), keys->end(), word) == keys->end()) continue;
+    homes += fmt::format("{}[{}]", homes.empty() ? "" : " or ", name);
+  }
+  return homes.empty() ? homes : fmt::format(" it belongs in {};", homes);
+}
+
+const Keys kTopLevel = {"study",      "orbit",       "plant", "control",      "initial",
                         "integrator", "convergence", "sweep", "requirements", "basin_map"};
 const Keys kLaws = {"full_state", "rate_free", "gyrostat"};
 const Keys kMethods = {"dopri5", "rkf78", "cash_karp54", "rk4"};
@@ -256,7 +312,8 @@ class Reader {
   [[noreturn]] void fail(toml::source_position pos, std::string_view key,
                          std::string_view what) const {
     if (!pos) pos = toml::source_position{1, 1};
-    throw ConfigError(fmt::format("{}:{}:{}: key `{}`: {}", path_, pos.line, pos.column, key, what));
+    throw ConfigError(
+        fmt::format("{}:{}:{}: key `{}`: {}", path_, pos.line, pos.column, key, what));
   }
   [[noreturn]] void fail(const toml::node& at, std::string_view key, std::string_view what) const {
     fail(position_of(at), key, what);
@@ -271,11 +328,11 @@ class Reader {
       if (first == nullptr || earlier(k.source().begin, first->source().begin)) first = &k;
     }
     if (first == nullptr) return;
-    const std::string hint = suggestion(first->str(), allowed);
+    std::string hint = suggestion(first->str(), allowed);
+    if (hint.empty()) hint = home_of(first->str(), prefix);
+    if (hint.empty()) hint = " remove it or fix its spelling;";
     fail(first->source().begin, dotted(prefix, first->str()),
-         fmt::format("unknown key in {};{} the keys there are: {}", where,
-                     hint.empty() ? std::string(" remove it or fix its spelling;") : hint,
-                     join(allowed)));
+         fmt::format("unknown key in {};{} the keys there are: {}", where, hint, join(allowed)));
   }
 
   Section section(const toml::table& root, std::string_view name, const Keys& allowed) const {
@@ -439,8 +496,7 @@ class Reader {
     auto need = [&](std::string_view field, std::string_view all) -> const toml::node& {
       const toml::node* f = t.get(field);
       if (f == nullptr) {
-        fail(t, key,
-             fmt::format("a {} distribution needs `{}`; give {}", kind, field, all));
+        fail(t, key, fmt::format("a {} distribution needs `{}`; give {}", kind, field, all));
       }
       return *f;
     };
@@ -460,8 +516,9 @@ class Reader {
       check_keys(t, key, {"dist", "mean", "sigma", "low", "high"}, "a normal distribution");
       d.kind = Distribution::Kind::normal;
       d.mean = number(need("mean", "mean and sigma"), key + ".mean");
-      d.sigma = number_in(need("sigma", "mean and sigma"), key + ".sigma", kPositive,
-                          "a normal distribution needs sigma > 0; write a literal for a fixed value");
+      d.sigma =
+          number_in(need("sigma", "mean and sigma"), key + ".sigma", kPositive,
+                    "a normal distribution needs sigma > 0; write a literal for a fixed value");
       if (const toml::node* lo = t.get("low")) d.low = number(*lo, key + ".low", true);
       if (const toml::node* hi = t.get("high")) d.high = number(*hi, key + ".high", true);
       if (!(d.low < d.high)) {
@@ -565,7 +622,8 @@ class Reader {
         const toml::array* a = field("values").as_array();
         for (std::size_t i = 0; i < d.values.size(); ++i) {
           if (!r.contains(d.values[i])) {
-            fail(a != nullptr && a->get(i) != nullptr ? *a->get(i) : n, fmt::format("{}.values[{}]", key, i),
+            fail(a != nullptr && a->get(i) != nullptr ? *a->get(i) : n,
+                 fmt::format("{}.values[{}]", key, i),
                  fmt::format("must be {}, got {:g}; {}", r.describe(), d.values[i], hint));
           }
         }
@@ -576,8 +634,8 @@ class Reader {
 
   // A 3-vector parameter: [x, y, z] whose items are numbers or distribution tables, or one
   // distribution table that every component draws from independently.
-  VectorParam vector_param(const toml::node& n, const std::string& key,
-                           const Range* must = nullptr, std::string_view hint = {}) const {
+  VectorParam vector_param(const toml::node& n, const std::string& key, const Range* must = nullptr,
+                           std::string_view hint = {}) const {
     VectorParam p;
     if (const toml::array* a = n.as_array()) {
       if (a->size() != 3) {
@@ -671,7 +729,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
 
   // [study]
   {
-    const Section s = r.section(root, "study", {"name", "samples", "seed", "confidence"});
+    const Section s = r.section(root, "study", kStudyKeys);
     if (const toml::node* n = s.get("name")) {
       cfg.name = r.string(*n, s.key("name"));
       if (!is_plain_name(cfg.name)) {
@@ -687,19 +745,19 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
                        "a study needs at least one sample"));
     }
     if (const toml::node* n = s.get("seed")) {
-      cfg.seed = static_cast<std::uint64_t>(
-          r.integer_in(*n, s.key("seed"), 0, std::numeric_limits<std::int64_t>::max(),
-                       "the seed is a non-negative integer"));
+      cfg.seed = static_cast<std::uint64_t>(r.integer_in(*n, s.key("seed"), 0,
+                                                         std::numeric_limits<std::int64_t>::max(),
+                                                         "the seed is a non-negative integer"));
     }
     if (const toml::node* n = s.get("confidence")) {
-      cfg.confidence = r.number_in(*n, s.key("confidence"), kOpenUnit,
-                                   "a confidence level such as 0.95");
+      cfg.confidence =
+          r.number_in(*n, s.key("confidence"), kOpenUnit, "a confidence level such as 0.95");
     }
   }
 
   // [orbit]
   {
-    const Section s = r.section(root, "orbit", {"omega0"});
+    const Section s = r.section(root, "orbit", kOrbitKeys);
     if (const toml::node* n = s.get("omega0")) {
       cfg.omega0 = r.number_in(*n, s.key("omega0"), kNonNegative,
                                "the orbital rate [rad/s] is >= 0 (0 gives a torque-free case)");
@@ -707,21 +765,17 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
   }
 
   // [plant]
-  const Section plant = r.section(
-      root, "plant",
-      {"model", "inertia", "inertia_misalignment_deg", "wheel_inertia", "wheel_momentum0"});
+  const Section plant = r.section(root, "plant", kPlantKeys);
   const toml::node* model_node = plant.get("model");
   if (model_node != nullptr) {
-    cfg.gyrostat =
-        r.one_of(*model_node, plant.key("model"), {"rigid", "gyrostat"}, "plant model") ==
-        "gyrostat";
+    cfg.gyrostat = r.one_of(*model_node, plant.key("model"), {"rigid", "gyrostat"},
+                            "plant model") == "gyrostat";
   }
-  const Section control = r.section(
-      root, "control", {"law", "n", "m", "K", "K_rel", "kd", "model_inertia"});
+  const Section control = r.section(root, "control", kControlKeys);
   const toml::node* law_node = control.get("law");
   if (law_node != nullptr) {
     const std::string law = r.one_of(*law_node, control.key("law"), kLaws, "control law");
-    cfg.law = law == "full_state" ? Law::full_state
+    cfg.law = law == "full_state"  ? Law::full_state
               : law == "rate_free" ? Law::rate_free
                                    : Law::gyrostat;
   }
@@ -852,7 +906,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
 
   // [initial]
   {
-    const Section s = r.section(root, "initial", {"attitude", "omega_rel"});
+    const Section s = r.section(root, "initial", kInitialKeys);
     if (const toml::node* n = s.get("attitude")) {
       const std::string key = s.key("attitude");
       if (n->is_string()) {
@@ -861,15 +915,17 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
       } else if (const toml::table* t = n->as_table()) {
         const toml::node* dn = t->get("dist");
         if (dn == nullptr) {
-          r.fail(*n, key, "an attitude table needs dist = \"ball\"; write { dist = \"ball\", "
-                          "max_angle_deg = 30 }");
+          r.fail(*n, key,
+                 "an attitude table needs dist = \"ball\"; write { dist = \"ball\", "
+                 "max_angle_deg = 30 }");
         }
         r.one_of(*dn, key + ".dist", {"ball"}, "attitude distribution");
         r.check_keys(*t, key, {"dist", "max_angle_deg"}, "a ball attitude distribution");
         const toml::node* an = t->get("max_angle_deg");
         if (an == nullptr) {
-          r.fail(*n, key, "a ball attitude distribution needs `max_angle_deg`; add e.g. "
-                          "max_angle_deg = 30");
+          r.fail(*n, key,
+                 "a ball attitude distribution needs `max_angle_deg`; add e.g. "
+                 "max_angle_deg = 30");
         }
         cfg.attitude.kind = AttitudeSpec::Kind::ball;
         cfg.attitude.max_angle =
@@ -892,9 +948,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
   // [integrator]
   bool horizon_in_orbits = false;
   {
-    const Section s = r.section(root, "integrator",
-                                {"method", "rtol", "atol", "t_final", "orbits", "max_steps",
-                                 "min_step", "max_step", "fixed_step", "max_wall_seconds"});
+    const Section s = r.section(root, "integrator", kIntegratorKeys);
     IntegratorOptions& o = cfg.integrator;
     if (const toml::node* n = s.get("method")) {
       parse_method(r.one_of(*n, s.key("method"), kMethods, "integration method"), o.method);
@@ -925,8 +979,9 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
       horizon_in_orbits = true;
     }
     if (const toml::node* n = s.get("max_steps")) {
-      o.max_steps = r.integer_in(*n, s.key("max_steps"), 1, std::numeric_limits<std::int64_t>::max(),
-                                 "the step budget of one run");
+      o.max_steps =
+          r.integer_in(*n, s.key("max_steps"), 1, std::numeric_limits<std::int64_t>::max(),
+                       "the step budget of one run");
     }
     if (const toml::node* n = s.get("min_step")) {
       o.min_step = r.number_in(*n, s.key("min_step"), kNonNegative,
@@ -959,9 +1014,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
 
   // [convergence]
   {
-    const Section s = r.section(root, "convergence",
-                                {"angle_tol_deg", "rate_tol", "dwell", "rate_bound",
-                                 "momentum_bound", "early_stop"});
+    const Section s = r.section(root, "convergence", kConvergenceKeys);
     ConvergenceOptions& c = cfg.convergence;
     if (const toml::node* n = s.get("angle_tol_deg")) {
       c.angle_tol = r.number_in(*n, s.key("angle_tol_deg"), Range{0.0, 180.0, true, true},
@@ -973,8 +1026,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
                                "the rate below which a run is at rest [rad/s], e.g. 1e-4");
     }
     if (const toml::node* n = s.get("dwell")) {
-      c.dwell = r.number_in(*n, s.key("dwell"), kNonNegative,
-                            "how long [s] a run must stay at rest");
+      c.dwell =
+          r.number_in(*n, s.key("dwell"), kNonNegative, "how long [s] a run must stay at rest");
     }
     if (const toml::node* n = s.get("rate_bound")) {
       c.rate_bound = r.number_in(*n, s.key("rate_bound"), kPositive,
@@ -991,7 +1044,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
 
   // [sweep]
   {
-    const Section s = r.section(root, "sweep", {"parameter", "values", "range"});
+    const Section s = r.section(root, "sweep", kSweepKeys);
     if (s.table != nullptr) {
       SweepSpec sw;
       const toml::node* pn = s.get("parameter");
@@ -1001,16 +1054,6 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
                            quoted_list(kSweepParameters)));
       }
       sw.parameter = r.one_of(*pn, s.key("parameter"), kSweepParameters, "sweep parameter");
-      if (sw.parameter == "control.K" && cfg.K_rel) {
-        r.fail(*pn, s.key("parameter"),
-               "the study sets control.K_rel, so sweeping control.K would leave two gains; sweep "
-               "\"control.K_rel\" or give K instead of K_rel");
-      }
-      if (sw.parameter == "control.K_rel" && K_node != nullptr) {
-        r.fail(*pn, s.key("parameter"),
-               "the study sets control.K, so sweeping control.K_rel would leave two gains; sweep "
-               "\"control.K\" or give K_rel instead of K");
-      }
       if (sw.parameter == "orbit.omega0" && horizon_in_orbits) {
         r.fail(*pn, s.key("parameter"),
                "sweeping orbit.omega0 with [integrator] orbits would change the horizon with "
@@ -1032,8 +1075,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
       const Range allowed = (sw.parameter == "control.kd" || sw.parameter == "orbit.omega0")
                                 ? kNonNegative
                                 : kPositive;
-      const std::string why = fmt::format("every value of {} must be {}", sw.parameter,
-                                          allowed.describe());
+      const std::string why =
+          fmt::format("every value of {} must be {}", sw.parameter, allowed.describe());
       if (vn != nullptr) {
         const toml::array* a = vn->as_array();
         if (a == nullptr) {
@@ -1046,8 +1089,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
                  "a sweep needs at least one value; list them, e.g. values = [0.5, 1.0, 2.0]");
         }
         for (std::size_t i = 0; i < a->size(); ++i) {
-          sw.values.push_back(r.number_in((*a)[i], fmt::format("{}[{}]", s.key("values"), i),
-                                          allowed, why));
+          sw.values.push_back(
+              r.number_in((*a)[i], fmt::format("{}[{}]", s.key("values"), i), allowed, why));
         }
       } else {
         const std::string key = s.key("range");
@@ -1061,8 +1104,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
         r.check_keys(*t, key, {"from", "to", "count"}, "a sweep range");
         for (const char* f : {"from", "to", "count"}) {
           if (t->get(f) == nullptr) {
-            r.fail(*rn, key,
-                   fmt::format("a sweep range needs `{}`; give from, to and count", f));
+            r.fail(*rn, key, fmt::format("a sweep range needs `{}`; give from, to and count", f));
           }
         }
         const double from = r.number_in(*t->get("from"), key + ".from", allowed, why);
@@ -1082,12 +1124,14 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
         }
         sw.values.back() = to;
       }
-      // A study without an explicit gain sweeping K_rel has K_rel as its gain, so that the
-      // base configuration states the swept quantity and exactly one gain is set.
-      if (sw.parameter == "control.K_rel" && K_node == nullptr && Krel_node == nullptr) {
+      // A swept gain replaces the study's own gain, of either kind (SPEC §3's example sets
+      // K = 13 and sweeps control.K_rel): the base configuration then states the swept
+      // quantity at its first value and exactly one gain is set.
+      if (sw.parameter == "control.K_rel") {
         cfg.K.reset();
         cfg.K_rel = Distribution::literal_of(sw.values.front());
-      } else if (sw.parameter == "control.K" && K_node == nullptr) {
+      } else if (sw.parameter == "control.K") {
+        cfg.K_rel.reset();
         cfg.K = Distribution::literal_of(sw.values.front());
       }
       cfg.sweep = std::move(sw);
@@ -1096,9 +1140,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
 
   // [requirements]
   {
-    const Section s = r.section(root, "requirements",
-                                {"p_converged_min", "confidence", "t_settle_quantile",
-                                 "t_settle_max"});
+    const Section s = r.section(root, "requirements", kRequirementsKeys);
     RequirementsSpec& q = cfg.requirements;
     if (const toml::node* n = s.get("p_converged_min")) {
       q.p_converged_min = r.number_in(*n, s.key("p_converged_min"), kClosedUnit,
@@ -1213,7 +1255,8 @@ StudyConfig parse_study_config(std::string_view toml_text, const std::string& so
   try {
     root = toml::parse(toml_text, std::string_view(source_path));
   } catch (const toml::parse_error& e) {
-    const toml::source_position p = e.source().begin ? e.source().begin : toml::source_position{1, 1};
+    const toml::source_position p =
+        e.source().begin ? e.source().begin : toml::source_position{1, 1};
     throw ConfigError(fmt::format("{}:{}:{}: invalid TOML: {}; fix the syntax there", source_path,
                                   p.line, p.column, e.description()));
   }
@@ -1246,12 +1289,18 @@ std::string describe_study(const StudyConfig& cfg) {
   line("study", fmt::format("{} (from {})", cfg.name, cfg.source_path));
   line("samples", fmt::format("{} per sweep row, seed {}, confidence {:g}", cfg.samples, cfg.seed,
                               cfg.confidence));
-  line("orbit", fmt::format("omega0 = {:g} rad/s{}", cfg.omega0,
-                            cfg.omega0 > 0.0
-                                ? fmt::format(" (one orbit = {:g} s)", 2.0 * kPi / cfg.omega0)
-                                : std::string(" (torque-free: no orbital motion)")));
-  line("plant", fmt::format("{}, principal moments {} kg*m^2", cfg.gyrostat ? "gyrostat" : "rigid",
-                            describe_vector(cfg.inertia)));
+  const std::string swept = cfg.sweep ? cfg.sweep->parameter : std::string();
+  if (swept == "orbit.omega0") {
+    line("orbit", "omega0 swept (see below)");
+  } else {
+    line("orbit",
+         fmt::format("omega0 = {:g} rad/s{}", cfg.omega0,
+                     cfg.omega0 > 0.0 ? fmt::format(" (one orbit = {:g} s)", 2.0 * kPi / cfg.omega0)
+                                      : std::string(" (torque-free: no orbital motion)")));
+  }
+  line("plant", fmt::format("{}, principal moments {} kg*m^2{}",
+                            cfg.gyrostat ? "gyrostat" : "rigid", describe_vector(cfg.inertia),
+                            swept == "plant.inertia_scale" ? ", times the swept scale" : ""));
   if (cfg.inertia_misalignment_deg) {
     line("", fmt::format("principal-axis misalignment {} deg about a random axis",
                          describe_distribution(*cfg.inertia_misalignment_deg)));
@@ -1260,15 +1309,23 @@ std::string describe_study(const StudyConfig& cfg) {
     line("", fmt::format("wheel inertia {} kg*m^2, initial wheel momentum {} N*m*s",
                          describe_vector(cfg.wheel_inertia), describe_vector(cfg.wheel_momentum0)));
   }
-  const std::string gain = cfg.K ? fmt::format("K = {}", describe_distribution(*cfg.K))
+  auto value_or_swept = [&](const char* parameter, const Distribution& d) {
+    return swept == parameter ? std::string("swept (see below)") : describe_distribution(d);
+  };
+  const std::string gain = cfg.K ? fmt::format("K = {}", value_or_swept("control.K", *cfg.K))
                                  : fmt::format("K_rel = {} (K = K_rel * max principal moment)",
-                                               describe_distribution(*cfg.K_rel));
-  line("control", fmt::format("law {}, n = {}, m = {}", law_name(cfg.law), fmt_vec(cfg.n),
-                              fmt_vec(cfg.m)));
-  line("", fmt::format("{}, lambda = K omega0^2, kd = {}", gain, describe_distribution(cfg.kd)));
+                                               value_or_swept("control.K_rel", *cfg.K_rel));
+  line("control",
+       fmt::format("law {}, n = {}, m = {}", law_name(cfg.law), fmt_vec(cfg.n), fmt_vec(cfg.m)));
+  line("",
+       fmt::format("{}, lambda = K omega0^2, kd = {}", gain, value_or_swept("control.kd", cfg.kd)));
   switch (cfg.model_inertia.kind) {
-    case ModelInertiaSpec::Kind::exact: line("", "model inertia: exact (the plant's)"); break;
-    case ModelInertiaSpec::Kind::nominal: line("", "model inertia: the nominal plant"); break;
+    case ModelInertiaSpec::Kind::exact:
+      line("", "model inertia: exact (the plant's)");
+      break;
+    case ModelInertiaSpec::Kind::nominal:
+      line("", "model inertia: the nominal plant");
+      break;
     case ModelInertiaSpec::Kind::given:
       line("", fmt::format("model inertia: principal moments {} kg*m^2",
                            describe_vector(cfg.model_inertia.principal)));
@@ -1280,12 +1337,11 @@ std::string describe_study(const StudyConfig& cfg) {
                                     cfg.attitude.max_angle * kDegPerRad));
   line("", fmt::format("omega_rel {} rad/s", describe_vector(cfg.omega_rel)));
   const IntegratorOptions& o = cfg.integrator;
-  line("integrator",
-       fmt::format("{}, rtol {:g}, atol {:g}, t_final {:g} s, max_steps {}", method_name(o.method),
-                   o.rtol, o.atol, o.t_final, o.max_steps));
+  line("integrator", fmt::format("{}, rtol {:g}, atol {:g}, t_final {:g} s, max_steps {}",
+                                 method_name(o.method), o.rtol, o.atol, o.t_final, o.max_steps));
   if (o.method == Method::rk4) {
     line("", fmt::format("fixed step {}", o.fixed_step > 0.0 ? fmt::format("{:g} s", o.fixed_step)
-                                                            : std::string("default")));
+                                                             : std::string("default")));
   }
   if (o.min_step > 0.0 || std::isfinite(o.max_step) || std::isfinite(o.max_wall_seconds)) {
     line("", fmt::format("min_step {:g} s, max_step {:g} s, max_wall_seconds {:g}", o.min_step,
@@ -1301,7 +1357,8 @@ std::string describe_study(const StudyConfig& cfg) {
   if (cfg.sweep) {
     rows = cfg.sweep->values.size();
     std::string vals;
-    for (std::size_t i = 0; i < rows; ++i) vals += (i > 0 ? ", " : "") + fmt_num(cfg.sweep->values[i]);
+    for (std::size_t i = 0; i < rows; ++i)
+      vals += (i > 0 ? ", " : "") + fmt_num(cfg.sweep->values[i]);
     line("sweep", fmt::format("{} over {} values: {}", cfg.sweep->parameter, rows, vals));
   }
   const RequirementsSpec& q = cfg.requirements;
@@ -1315,8 +1372,8 @@ std::string describe_study(const StudyConfig& cfg) {
     line("requirements", fmt::format("{} at confidence {:g}", text, q.confidence));
   }
   for (const BasinMapSpec& m : cfg.basin_maps) {
-    std::string text = fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, m.x, m.x_low,
-                                   m.x_high, m.x_bins);
+    std::string text =
+        fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, m.x, m.x_low, m.x_high, m.x_bins);
     if (!m.y.empty()) {
       text += fmt::format(" x {} in [{:g}, {:g}] ({} bins)", m.y, m.y_low, m.y_high, m.y_bins);
     }

@@ -12,7 +12,11 @@ namespace basin {
 // Parses and validates a study. Throws ConfigError (engine/study/config.hpp) whose what() is
 // "FILE:LINE:COLUMN: key `a.b`: what is wrong; what to do".
 StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path);
-StudyConfig read_study_config(const std::string& path);  // reads the file (I/O error → ConfigError naming the file)
-std::string describe_study(const StudyConfig& cfg);      // human-readable multi-line summary for `basin validate`
+
+// Reads the file and parses it; an I/O error is a ConfigError naming the file.
+StudyConfig read_study_config(const std::string& path);
+
+// A human-readable multi-line summary of what the study would run, for `basin validate`.
+std::string describe_study(const StudyConfig& cfg);
 
 }  // namespace basin

@@ -194,6 +194,10 @@ const std::vector<SampleField>& sample_fields() {
                   "angular velocity relative to the orbital frame at t_end, body frame", always),
       BASIN_FIELD("samples", wheel_momentum_final, f64, f64, 3, "N*m*s",
                   "wheel angular momentum H relative to the body at t_end", gyrostat),
+      BASIN_FIELD("samples", wheel_momentum_max, f64, f64, 1, "N*m*s",
+                  "max over the accepted steps of |H|, the wheel momentum the run needed", gyrostat),
+      BASIN_FIELD("samples", omega_rel_max, f64, f64, 1, "rad/s",
+                  "max over the accepted steps of |omega_rel|", always),
       BASIN_FIELD("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
       BASIN_FIELD("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
       // Not reproducible, hence kept out of /samples.

@@ -119,7 +119,10 @@ class Monitor {
   bool observe(double t_prev, const State& x_prev, double t, const State& x) {
     drift_ = std::max(drift_, invariant_drift_of(x));
     const double rate = omega_rel_of(x).norm();
-    if (!(rate <= conv_.rate_bound) || !(wheel_momentum_of(x).norm() <= conv_.momentum_bound)) {
+    const double momentum = wheel_momentum_of(x).norm();
+    rate_max_ = std::max(rate_max_, rate);
+    momentum_max_ = std::max(momentum_max_, momentum);
+    if (!(rate <= conv_.rate_bound) || !(momentum <= conv_.momentum_bound)) {
       outcome_ = Outcome::diverged;
       return true;
     }
@@ -176,6 +179,8 @@ class Monitor {
 
   void start(const State& x0) {
     drift_ = invariant_drift_of(x0);
+    rate_max_ = omega_rel_of(x0).norm();
+    momentum_max_ = wheel_momentum_of(x0).norm();
     const Errors e = angle_errors(x0, in_.control);
     was_inside_ = e.max() < conv_.angle_tol;
     last_above_ = was_inside_ ? kNaN : 0.0;
@@ -190,6 +195,8 @@ class Monitor {
   bool certified() const { return certified_ && outcome_ == Outcome::converged; }
   bool certificate_holds() const { return certified_; }
   double drift() const { return drift_; }
+  double rate_max() const { return rate_max_; }
+  double momentum_max() const { return momentum_max_; }
   double last_above() const { return last_above_; }
   bool crossing_valid() const { return crossing_valid_; }
   double cross_t0() const { return cross_t0_; }
@@ -204,13 +211,46 @@ class Monitor {
   Outcome outcome_ = Outcome::not_settled;
   bool certified_ = false;
   bool was_inside_ = false;
-  double drift_ = 0.0;
+  double drift_ = 0.0, rate_max_ = 0.0, momentum_max_ = 0.0;
   double last_above_ = kNaN;  // last step end with err ≥ tol
   double rest_since_ = kNaN, target_since_ = kNaN;
   bool crossing_valid_ = false;
   double cross_t0_ = 0.0, cross_dt_ = 0.0;
   State cross_x0_{};
 };
+
+// Fills the result of a finished run from its monitor and final state; `stepper` (the run's
+// base method) locates the settling time inside its step.
+template <class Stepper>
+void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunInput& in,
+            double t, const State& x, Stepper& stepper, const CountingSystem& sys,
+            const std::int64_t& rhs_count) {
+  r.outcome = mon.outcome();
+  r.certified = mon.certified();
+  r.t_end = t;
+  r.x_final = x;
+  r.invariant_drift = mon.drift();
+  r.omega_rel_max = mon.rate_max();
+  r.wheel_momentum_max = mon.momentum_max();
+  const Errors e = angle_errors(x, in.control);
+  r.err_n_final = e.n;
+  r.err_m_final = e.m;
+  r.V_final = loop.lyapunov(x);
+  if (r.outcome == Outcome::converged) {
+    if (std::isnan(mon.last_above())) r.t_settle = 0.0;
+    else if (mon.crossing_valid())
+      r.t_settle = refine_crossing(stepper, sys, in.control, in.convergence.angle_tol,
+                                   mon.cross_t0(), mon.cross_x0(), mon.cross_dt());
+    else r.t_settle = mon.last_above();
+  }
+  r.n_rhs = rhs_count;  // after the refinement, which evaluates the RHS too
+}
+
+// Drops the cached first-same-as-last derivative of an FSAL stepper after a rejected state.
+template <class C>
+void reset_fsal(C& controlled) {
+  if constexpr (requires { controlled.reset(); }) controlled.reset();
+}
 
 // Locates the last tolerance crossing inside the step [t0, t0+dt] by bisection, with every
 // trial point computed by one step of the base method from the step's start, so that the
@@ -222,17 +262,14 @@ double refine_crossing(Stepper& stepper, const CountingSystem& sys, const Contro
   State x{};
   for (int it = 0; it < 60 && hi - lo > 1e-13 * std::max(1.0, t0 + dt); ++it) {
     const double mid = 0.5 * (lo + hi);
+    // An FSAL stepper (dopri5) caches the derivative at the end of its last step and would use
+    // it as the derivative at x0 of the next trial step; every trial must start afresh from x0.
+    reset_fsal(stepper);
     stepper.do_step(sys, x0, t0, x, mid);
     if (angle_errors(x, c).max() >= tol) lo = mid;
     else hi = mid;
   }
   return t0 + lo;
-}
-
-// Drops the cached first-same-as-last derivative of an FSAL stepper after a rejected state.
-template <class C>
-void reset_fsal(C& controlled) {
-  if constexpr (requires { controlled.reset(); }) controlled.reset();
 }
 
 template <class ErrorStepper>
@@ -316,27 +353,8 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const StepObserver& obs
   }
   if (!decided && mon.outcome() == Outcome::not_settled && t >= t_final) mon.classify_at_horizon(t);
 
-  r.outcome = mon.outcome();
-  r.certified = mon.certified();
-  r.t_end = t;
-  r.x_final = x;
-  r.invariant_drift = mon.drift();
-  const Errors e = angle_errors(x, in.control);
-  r.err_n_final = e.n;
-  r.err_m_final = e.m;
-  r.V_final = loop.lyapunov(x);
-  if (r.outcome == Outcome::converged) {
-    if (std::isnan(mon.last_above())) {
-      r.t_settle = 0.0;
-    } else if (mon.crossing_valid()) {
-      ErrorStepper base;
-      r.t_settle = refine_crossing(base, sys, in.control, in.convergence.angle_tol,
-                                   mon.cross_t0(), mon.cross_x0(), mon.cross_dt());
-    } else {
-      r.t_settle = mon.last_above();
-    }
-  }
-  r.n_rhs = rhs_count;
+  ErrorStepper base;
+  finish(r, mon, loop, in, t, x, base, sys, rhs_count);
   return r;
 }
 
@@ -354,6 +372,15 @@ RunResult integrate_fixed_rk4(const RunInput& in, const StepObserver& observer) 
   if (observer) observer(0.0, x);
   double t = 0.0;
   bool decided = false;
+  // As in the adaptive path: a non-finite initial state fails before any step, and a run that
+  // already satisfies the certificate at t = 0 is decided there (t_end = 0).
+  if (!all_finite(x)) {
+    mon.set_outcome(Outcome::integrator_failure);
+    decided = true;
+  } else if (in.convergence.stop_on_certificate && mon.certificate_holds()) {
+    mon.set_outcome(Outcome::converged);
+    decided = true;
+  }
   const auto n = static_cast<std::int64_t>(std::ceil(in.integrator.t_final / h - 1e-9));
   for (std::int64_t k = 0; k < n && !decided; ++k) {
     if (k >= in.integrator.max_steps) {
@@ -377,23 +404,7 @@ RunResult integrate_fixed_rk4(const RunInput& in, const StepObserver& observer) 
     decided = mon.observe(t_prev, x_prev, t, x);
   }
   if (!decided) mon.classify_at_horizon(t);
-  r.outcome = mon.outcome();
-  r.certified = mon.certified();
-  r.t_end = t;
-  r.x_final = x;
-  r.invariant_drift = mon.drift();
-  const Errors e = angle_errors(x, in.control);
-  r.err_n_final = e.n;
-  r.err_m_final = e.m;
-  r.V_final = loop.lyapunov(x);
-  if (r.outcome == Outcome::converged) {
-    r.t_settle = std::isnan(mon.last_above()) ? 0.0
-                 : mon.crossing_valid()
-                     ? refine_crossing(stepper, sys, in.control, in.convergence.angle_tol,
-                                       mon.cross_t0(), mon.cross_x0(), mon.cross_dt())
-                     : mon.last_above();
-  }
-  r.n_rhs = rhs_count;
+  finish(r, mon, loop, in, t, x, stepper, sys, rhs_count);
   return r;
 }
 

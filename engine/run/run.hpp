@@ -72,6 +72,8 @@ struct RunResult {
   double err_n_final = kNaN, err_m_final = kNaN;  // [rad]
   double V0 = kNaN, V_final = kNaN;                // [J]
   double invariant_drift = 0.0;  // max over the run of ||α|−1|, ||β|−1|, |α·β|
+  double wheel_momentum_max = 0.0;  // max |H| over the accepted steps [N*m*s]
+  double omega_rel_max = 0.0;       // max |ω1| over the accepted steps [rad/s]
   State x_final{};
   std::int64_t n_steps = 0;  // accepted steps
   std::int64_t n_rhs = 0;    // right-hand side evaluations

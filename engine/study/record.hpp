@@ -32,6 +32,8 @@ struct RunRecord {
   double invariant_drift = 0.0;                 // [-]
   double alpha_final[3] = {}, beta_final[3] = {}, omega_rel_final[3] = {};
   double wheel_momentum_final[3] = {};  // [N*m*s]
+  double wheel_momentum_max = 0.0;      // max |H| over the run [N*m*s]
+  double omega_rel_max = 0.0;           // max |omega_rel| over the run [rad/s]
   std::int64_t n_steps = 0, n_rhs = 0;
   double wall_seconds = 0.0;  // not part of the reproducible record
 };

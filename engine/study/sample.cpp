@@ -213,6 +213,8 @@ RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint6
   rec.V0 = r.V0;
   rec.V_final = r.V_final;
   rec.invariant_drift = r.invariant_drift;
+  rec.wheel_momentum_max = r.wheel_momentum_max;
+  rec.omega_rel_max = r.omega_rel_max;
   store(Vec3(omega_rel_of(r.x_final)), rec.omega_rel_final);
   store(Vec3(alpha_of(r.x_final)), rec.alpha_final);
   store(Vec3(beta_of(r.x_final)), rec.beta_final);

@@ -1,9 +1,8 @@
 // Tests of the study-config reader (SPEC §3, §7): valid studies parse into the fields they
 // state and the defaults they omit; every invalid study in tests/data/invalid_configs is
 // rejected with a message that names the file, the line and the key.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -22,7 +21,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string data_path(const std::string& rel) { return std::string(BASIN_TEST_DATA) + "/" + rel; }
+std::string data_path(const std::string& rel) {
+  return std::string(BASIN_TEST_DATA) + "/" + rel;
+}
 
 // The message of the ConfigError that parsing `text` throws, or "" if it does not throw.
 std::string error_of(const std::string& text, const std::string& path = "inline.toml") {
@@ -156,8 +157,7 @@ TEST_CASE("gyrostat.toml: wheels, K_rel, nominal model", "[config]") {
   CHECK_FALSE(c.sweep.has_value());
 }
 
-TEST_CASE("sweep.toml: a range expands linearly and inclusively; the rest is default",
-          "[config]") {
+TEST_CASE("sweep.toml: a range expands linearly and inclusively; the rest is default", "[config]") {
   const StudyConfig c = basin::read_study_config(data_path("valid_configs/sweep.toml"));
   REQUIRE(c.sweep.has_value());
   CHECK(c.sweep->parameter == "control.K_rel");
@@ -226,8 +226,7 @@ TEST_CASE("small rules: inference, integers as floats, shared distributions", "[
     }
   }
   SECTION("early_stop = true sets both stopping rules") {
-    const StudyConfig c =
-        basin::parse_study_config("[convergence]\nearly_stop = true\n", "a.toml");
+    const StudyConfig c = basin::parse_study_config("[convergence]\nearly_stop = true\n", "a.toml");
     CHECK(c.convergence.stop_on_certificate);
     CHECK(c.convergence.stop_on_dwell);
   }
@@ -257,6 +256,13 @@ TEST_CASE("messages name file, line, column and key, and suggest a fix", "[confi
   CHECK(msg.rfind("s.toml:2:1: key `plant.inertai`: unknown key", 0) == 0);
   CHECK(msg.find("did you mean `inertia`?") != std::string::npos);
 
+  // A key under the wrong header is pointed to its section.
+  CHECK(error_of("[convergence]\nrtol = 1e-9\n").find("it belongs in [integrator]") !=
+        std::string::npos);
+  CHECK(error_of("samples = 10\n").find("it belongs in [study]") != std::string::npos);
+  CHECK(error_of("[requirements]\nconfidence = 2\n").find("must be in (0, 1)") !=
+        std::string::npos);
+
   const std::string col = error_of("[control]\nkd =    -1.0\n", "s.toml");
   CHECK(col.rfind("s.toml:2:9: key `control.kd`: must be >= 0, got -1", 0) == 0);
 
@@ -284,6 +290,7 @@ TEST_CASE("describe_study summarises what would run", "[config]") {
   CHECK(text.find("full-study_1.v2") != std::string::npos);
   CHECK(text.find("rate_free") != std::string::npos);
   CHECK(text.find("control.kd over 3 values: 0.5, 1, 2") != std::string::npos);
+  CHECK(text.find("kd = swept (see below)") != std::string::npos);
   CHECK(text.find("7500 run(s) = 3 sweep row(s) x 2500 samples") != std::string::npos);
   CHECK(text.find("within 30 deg") != std::string::npos);
   CHECK(text.find("angle_rate") != std::string::npos);
@@ -291,8 +298,7 @@ TEST_CASE("describe_study summarises what would run", "[config]") {
 
 // Each file's first line is `# expect: FRAGMENT`, its second `# line: N`, the line that the
 // error must point at. The message must contain the fragment and start with "PATH:N:COL: ".
-TEST_CASE("every config in tests/data/invalid_configs is rejected at the right line",
-          "[config]") {
+TEST_CASE("every config in tests/data/invalid_configs is rejected at the right line", "[config]") {
   std::vector<fs::path> files;
   for (const auto& entry : fs::directory_iterator(data_path("invalid_configs"))) {
     if (entry.path().extension() == ".toml") files.push_back(entry.path());
@@ -322,9 +328,25 @@ TEST_CASE("every config in tests/data/invalid_configs is rejected at the right l
     INFO("message: " << message);
     REQUIRE_FALSE(message.empty());  // it must throw ConfigError
     CHECK(message.find(fragment) != std::string::npos);
-    const std::regex head("^" + std::regex_replace(file.string(), std::regex(R"([.^$|()\[\]{}*+?\\])"),
-                                                   R"(\$&)") +
-                          ":" + std::to_string(line) + ":[1-9][0-9]*: ");
+    const std::regex head(
+        "^" + std::regex_replace(file.string(), std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)") +
+        ":" + std::to_string(line) + ":[1-9][0-9]*: ");
     CHECK(std::regex_search(message, head));
   }
+}
+
+TEST_CASE("the example config of SPEC §3 is valid as written", "[config]") {
+  // tests/data/valid_configs/spec_example.toml is SPEC §3's example, verbatim. It sets K = 13
+  // and sweeps control.K_rel: the swept gain replaces the study's own.
+  const StudyConfig cfg =
+      basin::read_study_config(std::string(BASIN_TEST_DATA) + "/valid_configs/spec_example.toml");
+  REQUIRE(cfg.sweep);
+  CHECK(cfg.sweep->parameter == "control.K_rel");
+  CHECK(cfg.sweep->values == std::vector<double>{0.5, 1.0, 1.5, 2.0, 2.5});
+  CHECK_FALSE(cfg.K);
+  REQUIRE(cfg.K_rel);
+  CHECK(cfg.K_rel->value == 0.5);
+  CHECK(cfg.samples == 10000);
+  CHECK(cfg.integrator.method == basin::Method::dopri5);
+  CHECK(cfg.convergence.angle_tol == Approx(0.1 * basin::kPi / 180.0));
 }
