@@ -1,0 +1,149 @@
+// Per-sample random streams (SPEC §6, STYLE §3). A sample's draws must depend only on
+// (seed, sample index, which quantity is being drawn): never on the thread that runs it, the
+// order in which samples complete, the total number of samples or an interruption. A
+// counter-based generator gives exactly that, because its output is a pure function of a key
+// and a counter; there is no shared state to advance and no state to save for a resume.
+//
+// Generator: Philox4x64-10 of Salmon, Moraes, Dror & Shaw, "Parallel random numbers: as easy
+// as 1, 2, 3" (SC11, 2011), the `philox4x64_R(10, ...)` of their Random123 library, whose
+// known-answer vectors tests/sampling/test_sampling.cpp checks. Philox is a keyed bijection of
+// a 256-bit counter; for a fixed key, distinct counters give distinct 256-bit output blocks,
+// and different keys give (to the extent it is a good pseudo-random permutation family, which
+// BigCrush supports) independent streams. We use
+//
+//     key     = (seed, stream)
+//     counter = (block, index, 0, 0),   block = 0, 1, 2, ...
+//
+// so every (seed, index, stream) owns its own 2^64 blocks of 4 words, and the mapping from
+// (seed, index, stream, position) to the output is injective by construction. No hashing of
+// the inputs into a shorter seed is involved, so no two samples can collide.
+//
+// Thread safety: an Rng is a small value (no heap, 80 bytes); make one per sample and per
+// stream on the stack. It is not meant to be shared between threads.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+namespace basin {
+
+class Rng {
+ public:
+  Rng(std::uint64_t seed, std::uint64_t index, std::uint64_t stream)
+      : key0_(seed), key1_(stream), index_(index) {}
+
+  // The next 64 random bits: the words of block 0, then of block 1, and so on, in order.
+  std::uint64_t next_u64() {
+    if (pos_ == 4) refill();
+    return buf_[pos_++];
+  }
+
+  // In [0, 1): the top 53 bits of a word, scaled by 2^-53, so every value is a multiple of
+  // 2^-53 and is produced with probability 2^-53.
+  double uniform01() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+
+  // In (0, 1): (k + 1/2) 2^-52 with k the top 52 bits. (2k + 1) < 2^53 is exact in a double,
+  // so the result can never round to 0 or 1 (the 53-bit variant would round 1 − 2^-54 to 1).
+  double uniform_open01() { return (static_cast<double>(next_u64() >> 12) + 0.5) * 0x1.0p-52; }
+
+  // Standard normal by the Box–Muller transform. It consumes two uniforms per pair of
+  // normals and returns the second of the pair on the next call, so the sequence of normals
+  // is a fixed function of the stream. std::normal_distribution is deliberately not used:
+  // its algorithm is implementation-defined, so results would differ between libstdc++ and
+  // libc++. The transform is exact (not an approximation); reproducibility across machines
+  // then rests only on std::log/std::sqrt/std::sin/std::cos, which are identical on one libm.
+  double normal() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    // u1 in (0, 1) keeps the logarithm finite; the radius is at most sqrt(2·52 ln 2) ≈ 8.5.
+    const double r = std::sqrt(-2.0 * std::log(uniform_open01()));
+    const double phi = kTwoPi * uniform01();
+    spare_ = r * std::sin(phi);
+    has_spare_ = true;
+    return r * std::cos(phi);
+  }
+
+  // Uniform integer in [0, n), n >= 1, without modulo bias (rejection of the top partial
+  // block of 2^64 mod n values; the expected number of words is below 2).
+  std::uint64_t uniform_index(std::uint64_t n) {
+    // 2^64 mod n, computed in 64-bit arithmetic as (2^64 − n) mod n.
+    const std::uint64_t reject_below = (0 - n) % n;
+    for (;;) {
+      const std::uint64_t r = next_u64();
+      if (r >= reject_below) return r % n;
+    }
+  }
+
+  // The raw Philox4x64-10 bijection, exposed for the known-answer test.
+  static void philox4x64_10(const std::uint64_t ctr_in[4], const std::uint64_t key_in[2],
+                            std::uint64_t out[4]) {
+    std::uint64_t c0 = ctr_in[0], c1 = ctr_in[1], c2 = ctr_in[2], c3 = ctr_in[3];
+    std::uint64_t k0 = key_in[0], k1 = key_in[1];
+    for (int round = 0; round < 10; ++round) {
+      if (round > 0) {
+        // The Weyl key schedule: golden ratio and sqrt(3) − 1, as in Random123.
+        k0 += 0x9E3779B97F4A7C15ULL;
+        k1 += 0xBB67AE8584CAA73BULL;
+      }
+      std::uint64_t hi0, lo0, hi1, lo1;
+      mulhilo(0xD2E7470EE14C6C93ULL, c0, hi0, lo0);
+      mulhilo(0xCA5A826395121157ULL, c2, hi1, lo1);
+      c0 = hi1 ^ c1 ^ k0;
+      c1 = lo1;
+      c2 = hi0 ^ c3 ^ k1;
+      c3 = lo0;
+    }
+    out[0] = c0;
+    out[1] = c1;
+    out[2] = c2;
+    out[3] = c3;
+  }
+
+ private:
+  static constexpr double kTwoPi = 6.283185307179586476925286766559;
+
+  static void mulhilo(std::uint64_t a, std::uint64_t b, std::uint64_t& hi, std::uint64_t& lo) {
+    __extension__ typedef unsigned __int128 u128;  // GCC/Clang; one 64x64→128 multiply
+    const u128 p = static_cast<u128>(a) * b;
+    hi = static_cast<std::uint64_t>(p >> 64);
+    lo = static_cast<std::uint64_t>(p);
+  }
+
+  void refill() {
+    const std::uint64_t ctr[4] = {block_, index_, 0, 0};
+    const std::uint64_t key[2] = {key0_, key1_};
+    philox4x64_10(ctr, key, buf_);
+    ++block_;
+    pos_ = 0;
+  }
+
+  std::uint64_t key0_, key1_, index_;
+  std::uint64_t block_ = 0;
+  std::uint64_t buf_[4] = {0, 0, 0, 0};
+  unsigned pos_ = 4;  // 4 = buffer empty
+  bool has_spare_ = false;
+  double spare_ = 0.0;
+};
+
+// Stream identifiers: each drawn quantity of a sample has its own stream, so adding a new
+// randomised parameter never changes the draws of the others. Never renumber these: stored
+// results are replayed from them. Add new quantities with new numbers.
+enum class Stream : std::uint64_t {
+  inertia = 1,
+  misalignment = 2,
+  model_inertia = 3,
+  gain_K = 4,
+  gain_kd = 5,
+  attitude = 6,
+  omega_rel = 7,
+  wheel_inertia = 8,
+  wheel_momentum = 9
+};
+
+inline Rng make_rng(std::uint64_t seed, std::uint64_t index, Stream s) {
+  return Rng(seed, index, static_cast<std::uint64_t>(s));
+}
+
+}  // namespace basin
