@@ -9,14 +9,16 @@ foreach(src ${BASIN_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src} $<TARGET_OBJECTS:basin_catch_main>)
   target_link_libraries(${name} PRIVATE basin_engine Catch2::Catch2)
+  target_compile_options(${name} PRIVATE ${BASIN_WARNINGS})
   target_compile_definitions(${name} PRIVATE BASIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                                              BASIN_EXE="$<TARGET_FILE:basin>")
   add_dependencies(${name} basin)
-  # Test files whose name contains "statistical" carry the `statistical` label.
+  # Test files whose name contains "statistical" carry the `statistical` label. `-w NoTests`
+  # makes a registered name that matches no test case (Catch reads `[` as a tag) fail loudly.
   if(name MATCHES "statistical")
-    catch_discover_tests(${name} PROPERTIES LABELS "statistical")
+    catch_discover_tests(${name} EXTRA_ARGS -w NoTests PROPERTIES LABELS "statistical")
   else()
-    catch_discover_tests(${name})
+    catch_discover_tests(${name} EXTRA_ARGS -w NoTests)
   endif()
 endforeach()
 
