@@ -1,0 +1,658 @@
+// `basin compare` and `basin check` over results files (issue 5). See compare.hpp for the
+// contracts and docs/STATISTICS.md for the decisions.
+#include "analysis/compare.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "io/config_reader.hpp"
+#include "io/results_file.hpp"
+
+namespace basin {
+namespace {
+
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+constexpr double kNotANumber = std::numeric_limits<double>::quiet_NaN();
+constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
+
+// ---- Text forms of config values, for the list of differences ----------------------------
+// Two values differ exactly when their text forms differ: `{}` prints the shortest decimal
+// that reads back to the same double.
+
+std::string num(double v) {
+  return fmt::format("{}", v);
+}
+
+std::string dist_text(const Distribution& d) {
+  switch (d.kind) {
+    case Distribution::Kind::literal:
+      return num(d.value);
+    case Distribution::Kind::uniform:
+      return fmt::format("uniform({}, {})", d.low, d.high);
+    case Distribution::Kind::normal:
+      return fmt::format("normal(mean {}, sigma {}, in [{}, {}])", d.mean, d.sigma, d.low, d.high);
+    case Distribution::Kind::lognormal:
+      return fmt::format("lognormal(median {}, sigma_log {})", d.median, d.sigma_log);
+    case Distribution::Kind::choice:
+      return fmt::format("choice[{}]", fmt::join(d.values, ", "));
+  }
+  return "?";
+}
+
+std::string dist_text(const std::optional<Distribution>& d) {
+  return d ? dist_text(*d) : std::string("(unset)");
+}
+
+std::string vector_text(const VectorParam& p) {
+  const std::string c0 = dist_text(p.comp[0]), c1 = dist_text(p.comp[1]), c2 = dist_text(p.comp[2]);
+  if (!p.is_literal() && c0 == c1 && c1 == c2) return c0 + " per component";
+  return fmt::format("[{}, {}, {}]", c0, c1, c2);
+}
+
+std::string vec3_text(const Vec3& v) {
+  return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]);
+}
+
+std::string attitude_text(const AttitudeSpec& a) {
+  if (a.kind == AttitudeSpec::Kind::uniform) return "uniform";
+  return fmt::format("ball(max_angle_deg = {})", a.max_angle * kDegPerRad);
+}
+
+std::string model_inertia_text(const ModelInertiaSpec& m) {
+  switch (m.kind) {
+    case ModelInertiaSpec::Kind::exact:
+      return "exact";
+    case ModelInertiaSpec::Kind::nominal:
+      return "nominal";
+    case ModelInertiaSpec::Kind::given:
+      return vector_text(m.principal);
+  }
+  return "?";
+}
+
+std::string opt_text(const std::optional<double>& v) {
+  return v ? num(*v) : std::string("(unset)");
+}
+
+// ---- JSON ---------------------------------------------------------------------------------
+
+std::string jnum(double v) {
+  if (!std::isfinite(v)) return "null";  // JSON has no NaN or infinity
+  return fmt::format("{}", v);           // the shortest text that reads back to the same double
+}
+
+std::string jstr(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          out += fmt::format("\\u{:04x}", static_cast<unsigned>(c));
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+const char* jbool(bool b) {
+  return b ? "true" : "false";
+}
+
+// ---- Per sweep row data -------------------------------------------------------------------
+
+struct Row {
+  std::array<std::uint64_t, 6> counts{};
+  std::vector<double> t_converged;  // t_settle of the converged runs
+  std::vector<double> t_all;        // t_settle, +inf for runs that did not converge
+  std::uint64_t n() const {
+    std::uint64_t s = 0;
+    for (auto c : counts) s += c;
+    return s;
+  }
+};
+
+std::vector<Row> split_rows(const StudyData& d) {
+  const std::size_t rows = std::max<std::size_t>(1, d.sweep_values.size());
+  std::vector<Row> out(rows);
+  for (std::size_t i = 0; i < d.outcome.size(); ++i) {
+    Row& r = out[static_cast<std::size_t>(d.sweep_index[i])];
+    const auto code = static_cast<std::size_t>(d.outcome[i]);
+    ++r.counts[code];
+    const bool converged = code == 0 && std::isfinite(d.t_settle[i]);
+    if (converged) r.t_converged.push_back(d.t_settle[i]);
+    r.t_all.push_back(converged ? d.t_settle[i] : kInfinity);
+  }
+  return out;
+}
+
+// "K_rel = 1.5" for a row of a sweep over "control.K_rel"; "" without a sweep.
+std::string row_label(const std::string& parameter, int sweep_index, double value) {
+  if (sweep_index < 0) return "";
+  const auto dot = parameter.rfind('.');
+  const std::string name = dot == std::string::npos ? parameter : parameter.substr(dot + 1);
+  return fmt::format("{} = {}", name, value);
+}
+
+}  // namespace
+
+// ---- Loading ------------------------------------------------------------------------------
+
+StudyData load_study_data(const std::string& h5_path) {
+  const ResultsReader reader(h5_path);
+  if (!reader.complete()) {
+    throw std::runtime_error(fmt::format(
+        "{}: the results file is incomplete (root attribute complete = 0: its run was "
+        "interrupted while writing); finish it with `basin run --resume` or run it again",
+        h5_path));
+  }
+  StudyData d;
+  d.path = h5_path;
+  d.config = parse_study_config(reader.attr_string("/", "config"), h5_path + " (stored config)");
+  d.outcome = reader.read_i64("/samples/outcome");
+  d.t_settle = reader.read_f64("/samples/t_settle");
+  const std::size_t n = d.outcome.size();
+  if (d.t_settle.size() != n) {
+    throw std::runtime_error(fmt::format(
+        "{}: /samples/outcome has {} rows but /samples/t_settle has {}; the file is damaged",
+        h5_path, n, d.t_settle.size()));
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (d.outcome[i] < 0 || d.outcome[i] >= kOutcomeCount) {
+      throw std::runtime_error(fmt::format("{}: sample {} has outcome code {}, not one of 0..5",
+                                           h5_path, i, d.outcome[i]));
+    }
+  }
+  if (d.config.sweep) {
+    d.sweep_values =
+        reader.exists("/sweep/values") ? reader.read_f64("/sweep/values") : d.config.sweep->values;
+    if (!reader.exists("/samples/sweep_index")) {
+      throw std::runtime_error(fmt::format(
+          "{}: the study has a [sweep] but the file has no /samples/sweep_index", h5_path));
+    }
+    d.sweep_index = reader.read_i64("/samples/sweep_index");
+    if (d.sweep_index.size() != n) {
+      throw std::runtime_error(fmt::format("{}: /samples/sweep_index has {} rows, expected {}",
+                                           h5_path, d.sweep_index.size(), n));
+    }
+    const auto rows = static_cast<std::int64_t>(d.sweep_values.size());
+    for (std::size_t i = 0; i < n; ++i) {
+      if (d.sweep_index[i] < 0 || d.sweep_index[i] >= rows) {
+        throw std::runtime_error(
+            fmt::format("{}: sample {} has sweep_index {}, but /sweep has {} rows", h5_path, i,
+                        d.sweep_index[i], rows));
+      }
+    }
+  } else {
+    d.sweep_index.assign(n, 0);
+  }
+  return d;
+}
+
+// ---- Config differences -------------------------------------------------------------------
+
+std::vector<Difference> config_differences(const StudyConfig& a, const StudyConfig& b) {
+  std::vector<Difference> out;
+  auto add = [&](const char* key, const std::string& va, const std::string& vb, bool fatal) {
+    if (va != vb) out.push_back({key, va, vb, fatal, false});
+  };
+  // What a run means and what it is drawn from: a difference here changes the hypothesis, so
+  // the comparison is refused (fatal).
+  add("plant.model", a.gyrostat ? "gyrostat" : "rigid", b.gyrostat ? "gyrostat" : "rigid", true);
+  add("control.law", law_name(a.law), law_name(b.law), true);
+  add("control.n", vec3_text(a.n), vec3_text(b.n), true);
+  add("control.m", vec3_text(a.m), vec3_text(b.m), true);
+  add("orbit.omega0", num(a.omega0), num(b.omega0), true);
+  add("plant.inertia", vector_text(a.inertia), vector_text(b.inertia), true);
+  add("plant.inertia_misalignment_deg", dist_text(a.inertia_misalignment_deg),
+      dist_text(b.inertia_misalignment_deg), true);
+  if (a.gyrostat || b.gyrostat) {
+    add("plant.wheel_inertia", vector_text(a.wheel_inertia), vector_text(b.wheel_inertia), true);
+    add("plant.wheel_momentum0", vector_text(a.wheel_momentum0), vector_text(b.wheel_momentum0),
+        true);
+  }
+  add("control.K", dist_text(a.K), dist_text(b.K), true);
+  add("control.K_rel", dist_text(a.K_rel), dist_text(b.K_rel), true);
+  add("control.kd", dist_text(a.kd), dist_text(b.kd), true);
+  add("control.model_inertia", model_inertia_text(a.model_inertia),
+      model_inertia_text(b.model_inertia), true);
+  add("initial.attitude", attitude_text(a.attitude), attitude_text(b.attitude), true);
+  add("initial.omega_rel", vector_text(a.omega_rel), vector_text(b.omega_rel), true);
+  add("integrator.t_final", num(a.integrator.t_final), num(b.integrator.t_final), true);
+  add("convergence.angle_tol_deg", num(a.convergence.angle_tol * kDegPerRad),
+      num(b.convergence.angle_tol * kDegPerRad), true);
+  add("convergence.rate_tol", num(a.convergence.rate_tol), num(b.convergence.rate_tol), true);
+  add("convergence.dwell", num(a.convergence.dwell), num(b.convergence.dwell), true);
+  add("convergence.rate_bound", num(a.convergence.rate_bound), num(b.convergence.rate_bound), true);
+  add("convergence.momentum_bound", num(a.convergence.momentum_bound),
+      num(b.convergence.momentum_bound), true);
+
+  // The sweep: rows are paired by position, so a different parameter or number of values
+  // leaves nothing to pair (structural); different values of the same length are fatal.
+  const std::string pa = a.sweep ? a.sweep->parameter : "(none)";
+  const std::string pb = b.sweep ? b.sweep->parameter : "(none)";
+  const std::size_t sa = a.sweep ? a.sweep->values.size() : 0;
+  const std::size_t sb = b.sweep ? b.sweep->values.size() : 0;
+  if (pa != pb) out.push_back({"sweep.parameter", pa, pb, true, true});
+  // With one sweep missing, the parameter line above already says so.
+  if (a.sweep && b.sweep) {
+    if (sa != sb) {
+      out.push_back(
+          {"sweep.values", fmt::format("{} values", sa), fmt::format("{} values", sb), true, true});
+    } else {
+      add("sweep.values", fmt::format("[{}]", fmt::join(a.sweep->values, ", ")),
+          fmt::format("[{}]", fmt::join(b.sweep->values, ", ")), true);
+    }
+  }
+
+  // How the runs were computed and reported: if the engine is right these leave the
+  // distribution of outcomes unchanged, and testing that is what a regression test is for.
+  add("study.name", a.name, b.name, false);
+  add("study.samples", fmt::format("{}", a.samples), fmt::format("{}", b.samples), false);
+  add("study.seed", fmt::format("{}", a.seed), fmt::format("{}", b.seed), false);
+  add("study.confidence", num(a.confidence), num(b.confidence), false);
+  add("integrator.method", method_name(a.integrator.method), method_name(b.integrator.method),
+      false);
+  add("integrator.rtol", num(a.integrator.rtol), num(b.integrator.rtol), false);
+  add("integrator.atol", num(a.integrator.atol), num(b.integrator.atol), false);
+  add("integrator.max_steps", fmt::format("{}", a.integrator.max_steps),
+      fmt::format("{}", b.integrator.max_steps), false);
+  add("integrator.min_step", num(a.integrator.min_step), num(b.integrator.min_step), false);
+  add("integrator.max_step", num(a.integrator.max_step), num(b.integrator.max_step), false);
+  add("integrator.fixed_step", num(a.integrator.fixed_step), num(b.integrator.fixed_step), false);
+  add("integrator.max_wall_seconds", num(a.integrator.max_wall_seconds),
+      num(b.integrator.max_wall_seconds), false);
+  auto early = [](const ConvergenceOptions& c) {
+    return fmt::format("certificate {}, dwell {}", c.stop_on_certificate, c.stop_on_dwell);
+  };
+  add("convergence.early_stop", early(a.convergence), early(b.convergence), false);
+  add("requirements.p_converged_min", opt_text(a.requirements.p_converged_min),
+      opt_text(b.requirements.p_converged_min), false);
+  add("requirements.confidence", num(a.requirements.confidence), num(b.requirements.confidence),
+      false);
+  add("requirements.t_settle_quantile", opt_text(a.requirements.t_settle_quantile),
+      opt_text(b.requirements.t_settle_quantile), false);
+  add("requirements.t_settle_max", opt_text(a.requirements.t_settle_max),
+      opt_text(b.requirements.t_settle_max), false);
+  add("basin_map", fmt::format("{} maps", a.basin_maps.size()),
+      fmt::format("{} maps", b.basin_maps.size()), false);
+  return out;
+}
+
+// ---- compare ------------------------------------------------------------------------------
+
+CompareReport compare_studies(const StudyData& neu, const StudyData& base, double alpha,
+                              bool force) {
+  if (!(alpha > 0.0 && alpha < 1.0)) {
+    throw std::invalid_argument(
+        fmt::format("compare_studies: alpha must be in (0, 1), got {}", alpha));
+  }
+  CompareReport rep;
+  rep.new_path = neu.path;
+  rep.base_path = base.path;
+  rep.alpha = alpha;
+  rep.confidence = 1.0 - alpha;
+  rep.forced = force;
+  rep.differences = config_differences(neu.config, base.config);
+  bool fatal = false, structural = false;
+  for (const Difference& d : rep.differences) {
+    fatal = fatal || d.fatal;
+    structural = structural || d.structural;
+  }
+  // Data that disagrees with its own config (e.g. sweep rows) is as incomparable as a
+  // structural config difference.
+  if (neu.sweep_values.size() != base.sweep_values.size()) structural = true;
+  rep.compatible = !structural && (!fatal || force);
+  if (neu.config.sweep) rep.sweep_parameter = neu.config.sweep->parameter;
+  if (!rep.compatible) return rep;
+
+  const std::vector<Row> rn = split_rows(neu), rb = split_rows(base);
+  const bool sweep = !neu.sweep_values.empty();
+  for (std::size_t s = 0; s < rn.size(); ++s) {
+    const int idx = sweep ? static_cast<int>(s) : -1;
+    const double value = sweep ? neu.sweep_values[s] : kNotANumber;
+    const Row& a = rn[s];
+    const Row& b = rb[s];
+    const std::uint64_t na = a.n(), nb = b.n();
+
+    ProportionRow pr;
+    pr.sweep_index = idx;
+    pr.sweep_value = value;
+    pr.k_new = a.counts[0];
+    pr.n_new = na;
+    pr.k_base = b.counts[0];
+    pr.n_base = nb;
+    pr.ci_new = stats::clopper_pearson(pr.k_new, na, rep.confidence);
+    pr.ci_base = stats::clopper_pearson(pr.k_base, nb, rep.confidence);
+    pr.ci_diff = stats::newcombe_difference(pr.k_new, na, pr.k_base, nb, rep.confidence);
+    rep.proportions.push_back(pr);
+
+    auto push = [&](const char* test, const stats::TestResult& r) {
+      CompareTest t;
+      t.test = test;
+      t.method = r.name;
+      t.sweep_index = idx;
+      t.sweep_value = value;
+      t.statistic = r.statistic;
+      t.p_value = r.p_value;
+      t.detail = r.detail;
+      rep.tests.push_back(t);
+    };
+    auto skip = [&](const char* test, const char* method, std::string why) {
+      CompareTest t;
+      t.test = test;
+      t.method = method;
+      t.sweep_index = idx;
+      t.sweep_value = value;
+      t.statistic = kNotANumber;
+      t.p_value = kNotANumber;  // not a hypothesis: Holm does not count it
+      t.detail = std::move(why);
+      rep.tests.push_back(t);
+    };
+
+    if (na == 0 || nb == 0) {
+      const std::string why = "no runs in one of the studies";
+      skip("p_converged", "fisher_exact", why);
+      skip("outcomes", "outcome_homogeneity", why);
+      skip("t_settle", "ks_two_sample", why);
+      continue;
+    }
+    // Conditional exact test of P(converged); conservative, so its false-alarm rate is at
+    // most alpha (measured in tests/analysis/test_stats_statistical.cpp).
+    push("p_converged", stats::fisher_exact(pr.k_new, na, pr.k_base, nb));
+    // The distribution over all six outcomes. With a single outcome seen in both studies
+    // there is nothing beyond what the P(converged) test already said.
+    int categories = 0;
+    for (std::size_t c = 0; c < a.counts.size(); ++c) categories += (a.counts[c] + b.counts[c]) > 0;
+    if (categories >= 2) {
+      push("outcomes", stats::outcome_homogeneity(a.counts, b.counts));
+    } else {
+      skip("outcomes", "outcome_homogeneity",
+           "a single outcome in both studies; the P(converged) test covers it");
+    }
+    // The settling time of the converged runs.
+    if (!a.t_converged.empty() && !b.t_converged.empty()) {
+      push("t_settle", stats::ks_two_sample(a.t_converged, b.t_converged));
+    } else {
+      skip("t_settle", "ks_two_sample", "no converged runs in one of the studies");
+    }
+  }
+
+  // Holm over every p-value of the comparison (all tests × all sweep rows) keeps the
+  // probability of any false "different" verdict at most alpha.
+  std::vector<double> p;
+  for (const CompareTest& t : rep.tests) p.push_back(t.p_value);
+  const std::vector<double> adj = stats::holm(p);
+  for (std::size_t i = 0; i < rep.tests.size(); ++i) {
+    rep.tests[i].p_adjusted = adj[i];
+    rep.tests[i].significant = !std::isnan(adj[i]) && adj[i] <= alpha;
+    rep.significant_any = rep.significant_any || rep.tests[i].significant;
+  }
+  return rep;
+}
+
+std::string format_report(const CompareReport& rep) {
+  std::string out =
+      fmt::format("basin compare\n  new:      {}\n  baseline: {}\n", rep.new_path, rep.base_path);
+  std::vector<const Difference*> fatal, warn;
+  for (const Difference& d : rep.differences) (d.fatal ? fatal : warn).push_back(&d);
+  if (!fatal.empty()) {
+    out += rep.compatible
+               ? "\nconfig differences that change the study (--force: compared anyway):\n"
+               : "\nconfig differences that change the study:\n";
+    for (const Difference* d : fatal) {
+      out += fmt::format("  {}: new {}, baseline {}{}\n", d->key, d->new_value, d->base_value,
+                         d->structural ? "  (rows cannot be paired)" : "");
+    }
+  }
+  if (!warn.empty()) {
+    out += "\nconfig differences that should not change the results (warning):\n";
+    for (const Difference* d : warn) {
+      out += fmt::format("  {}: new {}, baseline {}\n", d->key, d->new_value, d->base_value);
+    }
+  }
+  if (!rep.compatible) {
+    out +=
+        "\nverdict: INCOMPATIBLE — the studies differ in what they test, so a statistical "
+        "difference would prove nothing.\n  Rerun the baseline with the new config";
+    bool structural = false;
+    for (const Difference* d : fatal) structural = structural || d->structural;
+    out += structural ? ".\n" : ", or pass --force to compare the two configurations anyway.\n";
+    return out;
+  }
+
+  const int pct = static_cast<int>(std::lround(rep.confidence * 100.0));
+  out += fmt::format(
+      "\nP(converged), {}% Clopper-Pearson intervals; difference new - baseline "
+      "with its {}% Newcombe interval:\n",
+      pct, pct);
+  for (const ProportionRow& r : rep.proportions) {
+    const std::string label = row_label(rep.sweep_parameter, r.sweep_index, r.sweep_value);
+    const double pn = r.n_new ? double(r.k_new) / double(r.n_new) : kNotANumber;
+    const double pb = r.n_base ? double(r.k_base) / double(r.n_base) : kNotANumber;
+    if (!label.empty()) out += fmt::format("  [{}]\n", label);
+    out += fmt::format("    new      {:.4f} [{:.4f}, {:.4f}]  ({}/{})\n", pn, r.ci_new.low,
+                       r.ci_new.high, r.k_new, r.n_new);
+    out += fmt::format("    baseline {:.4f} [{:.4f}, {:.4f}]  ({}/{})\n", pb, r.ci_base.low,
+                       r.ci_base.high, r.k_base, r.n_base);
+    out += fmt::format("    diff    {:+.4f} [{:+.4f}, {:+.4f}]\n", pn - pb, r.ci_diff.low,
+                       r.ci_diff.high);
+  }
+
+  std::size_t m = 0;
+  for (const CompareTest& t : rep.tests) m += !std::isnan(t.p_value);
+  out += fmt::format("\ntests (Holm-adjusted over {} p-values, alpha = {}):\n", m, rep.alpha);
+  for (const CompareTest& t : rep.tests) {
+    const std::string label = row_label(rep.sweep_parameter, t.sweep_index, t.sweep_value);
+    const std::string head =
+        fmt::format("  {:<12}{}", t.test, label.empty() ? "" : fmt::format(" [{}]", label));
+    if (std::isnan(t.p_value)) {
+      out += fmt::format("{}  not tested: {}\n", head, t.detail);
+      continue;
+    }
+    const char* stat_name = t.method == "fisher_exact"          ? "diff"
+                            : t.method == "outcome_homogeneity" ? "X2"
+                                                                : "D";
+    out += fmt::format("{}  {} = {:.4g}  p = {:.3g}  p_holm = {:.3g}  {}\n", head, stat_name,
+                       t.statistic, t.p_value, t.p_adjusted,
+                       t.significant ? "DIFFERENT" : "no significant difference");
+    out += fmt::format("      {}: {}\n", t.method, t.detail);
+  }
+  out += rep.significant_any
+             ? fmt::format(
+                   "\nverdict: DIFFERENT — at least one test is significant at alpha = {} "
+                   "after Holm correction.\n",
+                   rep.alpha)
+             : fmt::format(
+                   "\nverdict: compatible — no test is significant at alpha = {} after "
+                   "Holm correction.\n",
+                   rep.alpha);
+  return out;
+}
+
+std::string report_json(const CompareReport& rep) {
+  std::string o = "{";
+  o += fmt::format("\"new\":{},\"baseline\":{},\"alpha\":{},\"confidence\":{},", jstr(rep.new_path),
+                   jstr(rep.base_path), jnum(rep.alpha), jnum(rep.confidence));
+  o += fmt::format("\"compatible\":{},\"forced\":{},", jbool(rep.compatible), jbool(rep.forced));
+  o += "\"differences\":[";
+  for (std::size_t i = 0; i < rep.differences.size(); ++i) {
+    const Difference& d = rep.differences[i];
+    o += fmt::format("{}{{\"key\":{},\"new\":{},\"baseline\":{},\"fatal\":{},\"structural\":{}}}",
+                     i ? "," : "", jstr(d.key), jstr(d.new_value), jstr(d.base_value),
+                     jbool(d.fatal), jbool(d.structural));
+  }
+  o += "],";
+  o += fmt::format("\"sweep_parameter\":{},",
+                   rep.sweep_parameter.empty() ? "null" : jstr(rep.sweep_parameter));
+  auto side = [](std::uint64_t k, std::uint64_t n, const stats::Interval& ci) {
+    return fmt::format("{{\"k\":{},\"n\":{},\"p\":{},\"ci_low\":{},\"ci_high\":{}}}", k, n,
+                       jnum(n ? double(k) / double(n) : kNotANumber), jnum(ci.low), jnum(ci.high));
+  };
+  o += "\"p_converged\":[";
+  for (std::size_t i = 0; i < rep.proportions.size(); ++i) {
+    const ProportionRow& r = rep.proportions[i];
+    const double d = (r.n_new && r.n_base)
+                         ? double(r.k_new) / double(r.n_new) - double(r.k_base) / double(r.n_base)
+                         : kNotANumber;
+    o += fmt::format(
+        "{}{{\"sweep_index\":{},\"sweep_value\":{},\"new\":{},\"baseline\":{},"
+        "\"difference\":{{\"estimate\":{},\"ci_low\":{},\"ci_high\":{}}}}}",
+        i ? "," : "", r.sweep_index < 0 ? "null" : fmt::format("{}", r.sweep_index),
+        r.sweep_index < 0 ? "null" : jnum(r.sweep_value), side(r.k_new, r.n_new, r.ci_new),
+        side(r.k_base, r.n_base, r.ci_base), jnum(d), jnum(r.ci_diff.low), jnum(r.ci_diff.high));
+  }
+  o += "],\"tests\":[";
+  for (std::size_t i = 0; i < rep.tests.size(); ++i) {
+    const CompareTest& t = rep.tests[i];
+    o += fmt::format(
+        "{}{{\"test\":{},\"method\":{},\"sweep_index\":{},\"sweep_value\":{},\"statistic\":{},"
+        "\"p_value\":{},\"p_adjusted\":{},\"tested\":{},\"significant\":{},\"detail\":{}}}",
+        i ? "," : "", jstr(t.test), jstr(t.method),
+        t.sweep_index < 0 ? "null" : fmt::format("{}", t.sweep_index),
+        t.sweep_index < 0 ? "null" : jnum(t.sweep_value), jnum(t.statistic), jnum(t.p_value),
+        jnum(t.p_adjusted), jbool(!std::isnan(t.p_value)), jbool(t.significant), jstr(t.detail));
+  }
+  const char* verdict =
+      !rep.compatible ? "incompatible" : (rep.significant_any ? "different" : "compatible");
+  o += fmt::format("],\"significant_any\":{},\"verdict\":{}}}", jbool(rep.significant_any),
+                   jstr(verdict));
+  return o + "\n";
+}
+
+// ---- check --------------------------------------------------------------------------------
+
+CheckReport check_requirements(const StudyData& data, const RequirementsSpec& req) {
+  CheckReport rep;
+  rep.path = data.path;
+  rep.confidence = req.confidence;
+  rep.has_requirements = req.p_converged_min.has_value() || req.t_settle_max.has_value();
+  if (data.config.sweep) rep.sweep_parameter = data.config.sweep->parameter;
+  if (!rep.has_requirements) return rep;
+  const std::vector<Row> rows = split_rows(data);
+  const bool sweep = !data.sweep_values.empty();
+  rep.pass_all = true;
+  for (std::size_t s = 0; s < rows.size(); ++s) {
+    const Row& r = rows[s];
+    RequirementVerdict base;
+    base.sweep_index = sweep ? static_cast<int>(s) : -1;
+    base.sweep_value = sweep ? data.sweep_values[s] : kNotANumber;
+    base.n = r.n();
+    base.k = r.counts[0];
+    if (req.p_converged_min) {
+      // Pass when the one-sided exact lower bound is ≥ the requirement: if the true
+      // P(converged) were below it, this would happen with probability ≤ 1 − confidence.
+      RequirementVerdict v = base;
+      v.requirement = "p_converged_min";
+      v.required = *req.p_converged_min;
+      v.estimate = v.n ? double(v.k) / double(v.n) : kNotANumber;
+      v.bound = stats::clopper_pearson_lower(v.k, v.n, req.confidence);
+      v.pass = v.n > 0 && v.bound >= v.required;
+      rep.verdicts.push_back(v);
+      rep.pass_all = rep.pass_all && v.pass;
+    }
+    if (req.t_settle_max) {
+      // A run that did not converge never settled: its t_settle counts as +inf, so the
+      // requirement is on the settling time of all runs, not only of the converged ones.
+      RequirementVerdict v = base;
+      v.requirement = "t_settle_max";
+      v.required = *req.t_settle_max;
+      v.quantile_q = req.t_settle_quantile.value_or(0.95);
+      v.estimate = stats::quantile(r.t_all, v.quantile_q);
+      v.bound = stats::quantile_upper_bound(r.t_all, v.quantile_q, req.confidence);
+      v.pass = v.bound <= v.required;
+      rep.verdicts.push_back(v);
+      rep.pass_all = rep.pass_all && v.pass;
+    }
+  }
+  return rep;
+}
+
+std::string format_check(const CheckReport& rep) {
+  std::string out = fmt::format("basin check {}\n", rep.path);
+  if (!rep.has_requirements) {
+    return out + "  the study states no [requirements]; nothing to check.\n";
+  }
+  const std::string conf = fmt::format("{:g}%", rep.confidence * 100.0);
+  out += fmt::format("requirements verified with one-sided exact bounds at confidence {}:\n",
+                     rep.confidence);
+  int last_row = -2;
+  for (const RequirementVerdict& v : rep.verdicts) {
+    if (v.sweep_index != last_row && v.sweep_index >= 0) {
+      out += fmt::format("  [{}]\n", row_label(rep.sweep_parameter, v.sweep_index, v.sweep_value));
+    }
+    last_row = v.sweep_index;
+    const char* verdict = v.pass ? "PASS" : "FAIL";
+    if (v.requirement == "p_converged_min") {
+      out += fmt::format(
+          "    P(converged) >= {}: estimate {:.4f} ({}/{}), {} lower bound {:.4f}  {}\n",
+          v.required, v.estimate, v.k, v.n, conf, v.bound, verdict);
+      if (!v.pass && v.n > 0 && v.estimate >= v.required && v.required > 0.0 && v.required < 1.0) {
+        // The estimate meets the requirement but n is too small to show it: say how many runs
+        // would, if the failures stayed at their present number (`basin plan --failures`).
+        const std::uint64_t failures = v.n - v.k;
+        out += fmt::format(
+            "      (the estimate meets it, the bound does not: {} runs with at most {} failures "
+            "would show it; see `basin plan`)\n",
+            stats::plan_runs(v.required, rep.confidence, failures), failures);
+      }
+    } else {
+      auto seconds = [](double t) {
+        return std::isfinite(t) ? fmt::format("{:.4g} s", t) : std::string("inf");
+      };
+      out += fmt::format("    t_settle quantile {} <= {} s: estimate {}, {} upper bound {}  {}\n",
+                         v.quantile_q, v.required, seconds(v.estimate), conf, seconds(v.bound),
+                         verdict);
+      if (std::isinf(v.bound)) {
+        out += fmt::format(
+            "      (infinite: too few runs settled, or n = {} is too small to "
+            "bound this quantile at this confidence)\n",
+            v.n);
+      }
+    }
+  }
+  out += rep.pass_all ? "verdict: all requirements met.\n"
+                      : "verdict: FAILED — at least one requirement is not demonstrated.\n";
+  return out;
+}
+
+std::string check_json(const CheckReport& rep) {
+  std::string o = fmt::format(
+      "{{\"file\":{},\"has_requirements\":{},\"confidence\":{},\"sweep_parameter\":{},"
+      "\"verdicts\":[",
+      jstr(rep.path), jbool(rep.has_requirements), jnum(rep.confidence),
+      rep.sweep_parameter.empty() ? "null" : jstr(rep.sweep_parameter));
+  for (std::size_t i = 0; i < rep.verdicts.size(); ++i) {
+    const RequirementVerdict& v = rep.verdicts[i];
+    o += fmt::format(
+        "{}{{\"requirement\":{},\"sweep_index\":{},\"sweep_value\":{},\"n\":{},\"converged\":{},"
+        "\"required\":{},\"quantile\":{},\"estimate\":{},\"bound\":{},\"pass\":{}}}",
+        i ? "," : "", jstr(v.requirement),
+        v.sweep_index < 0 ? "null" : fmt::format("{}", v.sweep_index),
+        v.sweep_index < 0 ? "null" : jnum(v.sweep_value), v.n, v.k, jnum(v.required),
+        v.requirement == "t_settle_max" ? jnum(v.quantile_q) : "null", jnum(v.estimate),
+        // null: no finite value (an estimate or bound of +inf, i.e. the quantile is not bounded).
+        jnum(v.bound), jbool(v.pass));
+  }
+  o += fmt::format("],\"pass\":{}}}\n", jbool(rep.pass_all));
+  return o;
+}
+
+}  // namespace basin

@@ -1,0 +1,121 @@
+// Statistical regression tests over results files (issue 5): `basin compare` tests whether two
+// studies' results differ, `basin check` verifies a study's [requirements]. The statistics are
+// in analysis/stats.hpp; docs/STATISTICS.md explains the decisions for users.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "analysis/stats.hpp"
+#include "study/config.hpp"
+
+namespace basin {
+
+// What `compare` and `check` need from a results file: the stored config and the per-sample
+// outcome and settling time, with the sweep row of every sample.
+struct StudyData {
+  std::string path;
+  StudyConfig config;
+  std::vector<std::int64_t> outcome;      // SPEC §2 codes, one per sample
+  std::vector<double> t_settle;           // [s], NaN unless converged
+  std::vector<std::int64_t> sweep_index;  // row of /sweep per sample; all 0 without a sweep
+  std::vector<double> sweep_values;       // /sweep/values; empty without a sweep
+};
+
+// Reads a complete results file. Throws std::runtime_error naming the file if it cannot be
+// read, is incomplete (complete = 0) or is inconsistent; ConfigError if its stored config no
+// longer parses.
+StudyData load_study_data(const std::string& h5_path);
+
+// One difference between two configs. `fatal` differences change the distribution the runs
+// are drawn from or what an outcome means (law, plant, target, initial conditions, inertia,
+// gains, horizon, tolerances, sweep), so a statistical difference would be expected and the
+// comparison is refused. Non-fatal ones (name, samples, seed, the integrator's method,
+// tolerances and budgets, early stopping, reporting options) leave the distribution of the
+// outcome unchanged if the engine is right, which is exactly what a regression test tests;
+// they are reported as warnings.
+struct Difference {
+  std::string key;  // TOML key, e.g. "control.K"
+  std::string new_value, base_value;
+  bool fatal = false;
+  // Differences that make the studies structurally incomparable even when forced: the
+  // sweep's parameter or number of values (there is no pairing of rows).
+  bool structural = false;
+};
+std::vector<Difference> config_differences(const StudyConfig& neu, const StudyConfig& base);
+
+// One hypothesis test of a comparison.
+struct CompareTest {
+  std::string test;          // "p_converged", "outcomes", "t_settle"
+  std::string method;        // "fisher_exact", "outcome_homogeneity", "ks_two_sample"
+  int sweep_index = -1;      // -1 without a sweep
+  double sweep_value = 0.0;  // meaningful only with a sweep
+  double statistic = 0.0;
+  double p_value = 1.0;      // NaN when the test could not be run (no data); then not counted
+  double p_adjusted = 1.0;   // Holm over every test of the comparison
+  bool significant = false;  // p_adjusted ≤ alpha
+  std::string detail;
+};
+
+// P(converged) of both studies in one sweep row, with exact CIs and the CI of the difference.
+struct ProportionRow {
+  int sweep_index = -1;
+  double sweep_value = 0.0;
+  std::uint64_t k_new = 0, n_new = 0, k_base = 0, n_base = 0;
+  stats::Interval ci_new, ci_base;  // Clopper–Pearson at `confidence`
+  stats::Interval ci_diff;          // Newcombe hybrid score of p_new − p_base at `confidence`
+};
+
+struct CompareReport {
+  std::string new_path, base_path;
+  double alpha = 0.01;
+  double confidence = 0.99;  // of the intervals: 1 − alpha
+  bool forced = false;       // fatal differences were overridden
+  std::vector<Difference> differences;
+  bool compatible = true;  // no fatal difference (or forced and no structural one)
+  std::string sweep_parameter;
+  std::vector<ProportionRow> proportions;
+  std::vector<CompareTest> tests;
+  bool significant_any = false;
+};
+
+// Runs every test of the comparison on compatible data. With incompatible configs (a fatal
+// difference and not `force`, or a structural one) it returns the report with
+// compatible = false and no tests. alpha in (0, 1).
+CompareReport compare_studies(const StudyData& neu, const StudyData& base, double alpha,
+                              bool force = false);
+std::string format_report(const CompareReport& report);  // the readable verdict
+std::string report_json(const CompareReport& report);    // stable JSON, one object
+
+// One verified requirement of one sweep row.
+struct RequirementVerdict {
+  std::string requirement;  // "p_converged_min" or "t_settle_max"
+  int sweep_index = -1;
+  double sweep_value = 0.0;
+  std::uint64_t n = 0;      // runs
+  std::uint64_t k = 0;      // converged runs
+  double required = 0.0;    // p_converged_min or t_settle_max
+  double quantile_q = 0.0;  // t_settle_quantile (t_settle_max only)
+  double estimate = 0.0;    // the point estimate: k/n, or the sample q-quantile
+  double bound = 0.0;       // one-sided bound at `confidence` that the verdict compares
+  bool pass = false;
+};
+
+struct CheckReport {
+  std::string path;
+  bool has_requirements = false;
+  double confidence = 0.95;
+  std::string sweep_parameter;
+  std::vector<RequirementVerdict> verdicts;
+  bool pass_all = false;
+};
+
+// Verifies `req` on the data, per sweep row: p_converged_min against the one-sided
+// Clopper–Pearson lower bound, the t_settle quantile against the order-statistic upper bound
+// with non-converged runs counted as t_settle = +inf.
+CheckReport check_requirements(const StudyData& data, const RequirementsSpec& req);
+std::string format_check(const CheckReport& report);
+std::string check_json(const CheckReport& report);
+
+}  // namespace basin

@@ -1,0 +1,170 @@
+// `basin compare`, `basin check` and `basin plan` (issue 5). Thin: the statistics live in
+// analysis/stats and analysis/compare; this file parses arguments and maps verdicts to exit
+// codes (SPEC §4: 0 success, 1 a check failed, 2 bad usage or invalid input, 3 I/O error).
+#include <fmt/core.h>
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "analysis/compare.hpp"
+#include "analysis/stats.hpp"
+#include "cli/commands.hpp"
+
+namespace basin::cli {
+
+namespace {
+
+// Reads a results file for compare/check. A stored config that no longer parses is invalid
+// input (ConfigError, exit 2); anything else that goes wrong reading the file is an I/O error.
+StudyData load_or_fail(const std::string& path) {
+  try {
+    return load_study_data(path);
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw RuntimeFailure(e.what());
+  }
+}
+
+struct CompareArgs {
+  std::string neu, base;
+  double alpha = 0.01;
+  bool json = false, force = false;
+};
+
+struct CheckArgs {
+  std::string file;
+  bool json = false;
+};
+
+struct PlanArgs {
+  double p = 0.0;
+  double confidence = 0.95;
+  std::uint64_t failures = 0;
+  bool json = false;
+};
+
+}  // namespace
+
+void add_compare_command(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<CompareArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "compare",
+      "Statistical regression test of NEW.h5 against BASELINE.h5: P(converged) (Fisher exact), "
+      "the outcome distribution (chi-squared / Monte Carlo) and the settling time of converged "
+      "runs (Kolmogorov-Smirnov), per sweep value, Holm-corrected. Exit 0 compatible, 1 a "
+      "significant difference at --alpha, 2 incompatible studies or bad usage, 3 I/O error. "
+      "See docs/STATISTICS.md.");
+  cmd->add_option("new", args->neu, "results file under test")->required();
+  cmd->add_option("baseline", args->base, "baseline results file")->required();
+  cmd->add_option("--alpha", args->alpha,
+                  "family-wise significance level of the comparison (default 0.01)");
+  cmd->add_flag("--json", args->json, "print the report as JSON on stdout");
+  cmd->add_flag("--force", args->force,
+                "compare even when the configs differ in law, distributions, gains, horizon or "
+                "tolerances (then the test asks whether the two configurations behave "
+                "differently)");
+  cmd->callback([args, &exit_code] {
+    if (!(args->alpha > 0.0 && args->alpha < 1.0)) {
+      throw UsageError(
+          fmt::format("compare: --alpha must be in (0, 1), got {}; e.g. 0.01", args->alpha));
+    }
+    const StudyData neu = load_or_fail(args->neu);
+    const StudyData base = load_or_fail(args->base);
+    const CompareReport rep = compare_studies(neu, base, args->alpha, args->force);
+    if (args->json) {
+      fmt::print("{}", report_json(rep));
+      for (const Difference& d : rep.differences) {
+        fmt::print(stderr, "basin: {}: config key `{}` differs: new {}, baseline {}\n",
+                   d.fatal && !rep.compatible ? "error" : "warning", d.key, d.new_value,
+                   d.base_value);
+      }
+    } else {
+      fmt::print("{}", format_report(rep));
+    }
+    if (!rep.compatible) {
+      bool structural = false;
+      for (const Difference& d : rep.differences) structural = structural || d.structural;
+      fmt::print(stderr,
+                 "basin: error: {} and {} ran different studies (see the differences above); "
+                 "rerun the baseline with the new config{}\n",
+                 args->neu, args->base,
+                 args->force || structural
+                     ? ""
+                     : ", or pass --force to compare the configurations anyway");
+      exit_code = 2;
+      return;
+    }
+    exit_code = rep.significant_any ? 1 : 0;
+  });
+}
+
+void add_check_command(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<CheckArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "check",
+      "Verify the [requirements] stored in a results file: P(converged) >= p_converged_min by "
+      "the one-sided Clopper-Pearson lower bound, and quantile t_settle_quantile of the settling "
+      "time <= t_settle_max by the order-statistic upper bound (runs that did not converge count "
+      "as never settling), at `confidence`, per sweep value. Exit 0 all pass, 1 any fails, 2 no "
+      "requirements.");
+  cmd->add_option("file", args->file, "results file")->required();
+  cmd->add_flag("--json", args->json, "print the verdicts as JSON on stdout");
+  cmd->callback([args, &exit_code] {
+    const StudyData data = load_or_fail(args->file);
+    const CheckReport rep = check_requirements(data, data.config.requirements);
+    if (!rep.has_requirements) {
+      if (args->json) fmt::print("{}", check_json(rep));
+      fmt::print(stderr,
+                 "basin: error: {}: its study states no [requirements]; add e.g.\n"
+                 "  [requirements]\n  p_converged_min = 0.99\n  confidence = 0.95\n"
+                 "to the study config and run it again\n",
+                 args->file);
+      exit_code = 2;
+      return;
+    }
+    fmt::print("{}", args->json ? check_json(rep) : format_check(rep));
+    exit_code = rep.pass_all ? 0 : 1;
+  });
+}
+
+void add_plan_command(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<PlanArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "plan",
+      "How many runs demonstrate P(converged) >= P at a confidence, when at most K of them may "
+      "fail (one-sided Clopper-Pearson): 59 runs for 0.95/0.95, 299 for 0.99/0.95 with K = 0.");
+  cmd->add_option("--p", args->p, "required success probability, in (0, 1)")->required();
+  cmd->add_option("--confidence", args->confidence, "confidence, in (0, 1) (default 0.95)");
+  cmd->add_option("--failures", args->failures, "failures allowed among the runs (default 0)");
+  cmd->add_flag("--json", args->json, "print the result as JSON on stdout");
+  cmd->callback([args, &exit_code] {
+    if (!(args->p > 0.0 && args->p < 1.0)) {
+      throw UsageError(fmt::format("plan: --p must be in (0, 1), got {}; e.g. --p 0.99", args->p));
+    }
+    if (!(args->confidence > 0.0 && args->confidence < 1.0)) {
+      throw UsageError(
+          fmt::format("plan: --confidence must be in (0, 1), got {}; e.g. --confidence 0.95",
+                      args->confidence));
+    }
+    std::uint64_t n = 0;
+    try {
+      n = stats::plan_runs(args->p, args->confidence, args->failures);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(fmt::format("plan: {}", e.what()));
+    }
+    if (args->json) {
+      fmt::print("{{\"p\":{},\"confidence\":{},\"failures\":{},\"runs\":{}}}\n", args->p,
+                 args->confidence, args->failures, n);
+    } else {
+      fmt::print(
+          "{} runs: if at most {} of them fail, P(converged) >= {} is demonstrated at "
+          "confidence {} (one-sided Clopper-Pearson bound).\n",
+          n, args->failures, args->p, args->confidence);
+    }
+    exit_code = 0;
+  });
+}
+
+}  // namespace basin::cli
