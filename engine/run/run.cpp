@@ -323,6 +323,7 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const StepObserver& obs
     dt = std::min({dt, max_step, t_final - t});
     x_prev = x;
     const double t_prev = t;
+    const double dt_tried = dt;
     const auto res = controlled.try_step(sys, x, t, dt);
     if (res == odeint::fail) {
       if (!(dt >= min_step) || !std::isfinite(dt)) {
@@ -332,10 +333,13 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const StepObserver& obs
       continue;
     }
     if (!all_finite(x)) {
-      // odeint accepts a step whose error estimate is NaN; reject it ourselves.
+      // odeint accepts a step whose error estimate is NaN; reject it ourselves. Shrink the step
+      // that was tried, not odeint's new suggestion: odeint's error norm drops the NaN, so it
+      // takes the step for an exact one and suggests a 4.5 times larger step, and a quarter of
+      // that would grow the step on every rejection instead of letting it collapse.
       x = x_prev;
       t = t_prev;
-      dt *= 0.25;
+      dt = 0.25 * dt_tried;
       reset_fsal(controlled);
       if (!(dt >= min_step)) {
         mon.set_outcome(Outcome::integrator_failure);  // non-finite state

@@ -70,10 +70,11 @@ SAMPLES = {
     "alpha_final": ((3,), "f", None),
     "beta_final": ((3,), "f", None),
     "omega_rel_final": ((3,), "f", "rad/s"),
+    "omega_rel_max": ((), "f", "rad/s"),
     "n_steps": ((), "i", None),
     "n_rhs": ((), "i", None),
 }
-GYROSTAT_ONLY = ["wheel_inertia", "wheel_momentum0", "wheel_momentum_final"]
+GYROSTAT_ONLY = ["wheel_inertia", "wheel_momentum0", "wheel_momentum_final", "wheel_momentum_max"]
 SWEEP_ONLY = ["sweep_index"]
 
 

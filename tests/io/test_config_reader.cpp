@@ -157,7 +157,7 @@ TEST_CASE("gyrostat.toml: wheels, K_rel, nominal model", "[config]") {
   CHECK_FALSE(c.sweep.has_value());
 }
 
-TEST_CASE("sweep.toml: a range expands linearly and inclusively; the rest is default", "[config]") {
+TEST_CASE("sweep.toml: a range expands linearly and inclusively and the rest is default", "[config]") {
   const StudyConfig c = basin::read_study_config(data_path("valid_configs/sweep.toml"));
   REQUIRE(c.sweep.has_value());
   CHECK(c.sweep->parameter == "control.K_rel");
