@@ -15,5 +15,8 @@ for s in "${studies[@]}"; do
   ./build/basin run "studies/$s.toml" -o "results/$s.h5" --overwrite --quiet > "results/$s.txt"
   /usr/bin/python3 analysis/basin_plots.py "results/$s.h5" -o docs/figures --prefix "$s" >/dev/null
 done
-/usr/bin/python3 analysis/findings_tables.py results docs/findings_tables.md "${studies[@]}"
+# The tables cover every study whose results exist, not only the ones just run.
+all=()
+for f in studies/*.toml; do all+=("$(basename "$f" .toml)"); done
+/usr/bin/python3 analysis/findings_tables.py results docs/findings_tables.md "${all[@]}"
 echo "wrote docs/findings_tables.md and docs/figures/" >&2
