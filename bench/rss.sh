@@ -7,7 +7,9 @@
 # Usage: bench/rss.sh [BASIN_EXE] [SAMPLE_COUNTS...]
 #   BASIN_EXE      default: build/basin
 #   SAMPLE_COUNTS  default: 100000 1000000 (1e6 takes a few minutes on 2 cores)
-# Environment: THREADS (default 2), KEEP=1 keeps the scratch directory.
+# Environment: THREADS (default 2), KEEP=1 keeps the scratch directory, CONVERGING=1 starts
+#   every run within 1 deg of the target at rest, so that every run converges (most within a
+#   few steps) and the memory the summary keeps per converged run (its settling time) shows.
 # Needs GNU time (/usr/bin/time, Debian package `time`; scripts/setup.sh installs it).
 set -euo pipefail
 
@@ -49,8 +51,8 @@ K = 13.0
 kd = 1.0
 
 [initial]
-attitude = "uniform"
-omega_rel = { dist = "normal", mean = 0.0, sigma = 0.1 }
+attitude = ATTITUDE
+omega_rel = { dist = "normal", mean = 0.0, sigma = OMEGA_SIGMA }
 
 [integrator]
 method = "dopri5"
@@ -63,6 +65,13 @@ angle_tol_deg = 0.5
 rate_tol = 1e-3
 dwell = 5.0
 EOF
+
+if [[ ${CONVERGING:-0} == 1 ]]; then
+  sed -i -e 's/ATTITUDE/{ dist = "ball", max_angle_deg = 1.0 }/' -e 's/OMEGA_SIGMA/0.0001/' \
+    "$work/rss.toml"
+else
+  sed -i -e 's/ATTITUDE/"uniform"/' -e 's/OMEGA_SIGMA/0.1/' "$work/rss.toml"
+fi
 
 printf '%-10s %8s %14s %12s %14s %12s\n' \
   samples threads "peak RSS [MB]" "wall [s]" "runs/s" "file [MB]"
@@ -81,5 +90,10 @@ for n in "${counts[@]}"; do
   size=$(stat -c %s "$out")
   awk -v n="$n" -v th="$threads" -v kb="$rss_kb" -v s="$secs" -v b="$size" 'BEGIN {
     printf "%-10s %8s %14.1f %12.1f %14.0f %12.1f\n", n, th, kb / 1024, s, n / s, b / 1048576 }'
+  # The outcome mix, so that what the study exercised is on record with its memory.
+  "$basin" inspect "$out" --json | /usr/bin/python3 -c '
+import json, sys
+d = json.load(sys.stdin)
+print("           outcomes:", ", ".join(f"{k} {v}" for k, v in d["counts"].items() if v))' || true
   rm -f "$out"
 done

@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libboost-dev libboost-math-dev libtbb-dev
-  libhdf5-dev hdf5-tools catch2
+  libhdf5-dev hdf5-tools catch2 time
   libtomlplusplus-dev libcli11-dev libfmt-dev
   python3-numpy python3-h5py python3-matplotlib python3-scipy
 )

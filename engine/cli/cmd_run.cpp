@@ -16,8 +16,10 @@ namespace basin::cli {
 namespace {
 
 std::atomic<bool> g_stop{false};
+std::atomic<int> g_signal{0};
 
-extern "C" void on_interrupt(int) {
+extern "C" void on_interrupt(int sig) {
+  g_signal.store(sig);
   g_stop.store(true);
   // A second Ctrl-C falls back to the default action and ends the process at once; the
   // journal then still holds every row that was appended.
@@ -71,7 +73,7 @@ void add_run_command(CLI::App& app, int& exit_code) {
                  "  basin run {} --resume{}\n",
                  rep.rows_done, rep.rows_total, rep.partial, args->study,
                  args->output.empty() ? "" : " -o " + args->output);
-      exit_code = 130;
+      exit_code = 128 + (g_signal.load() ? g_signal.load() : SIGINT);  // 130 SIGINT, 143 SIGTERM
       return;
     }
     if (!args->quiet)

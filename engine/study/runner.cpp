@@ -44,6 +44,11 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
     if (opt.resume) {
       JournalHeader have;
       ResultsJournal j = ResultsJournal::open_existing(partial, have);
+      if (have.engine_version != want.engine_version)
+        throw ConfigError(fmt::format(
+            "{}: this unfinished run was written by basin {}, this is basin {}; finish it with "
+            "that version, or pass --overwrite to start over",
+            partial, have.engine_version, want.engine_version));
       if (have.config_text != want.config_text || have.seed != want.seed)
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started from a different config or seed than {}; "

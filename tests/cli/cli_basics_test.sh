@@ -8,6 +8,15 @@ set -uo pipefail
 
 basin=${1:?usage: cli_basics_test.sh BASIN_EXE SCRATCH_DIR}
 scratch=${2:?usage: cli_basics_test.sh BASIN_EXE SCRATCH_DIR}
+# The tests change into the scratch directory: make the executable's path absolute first.
+if [[ $basin == */* ]]; then
+  basin="$(cd "$(dirname "$basin")" 2>/dev/null && pwd)/$(basename "$basin")"
+fi
+if ! command -v "$basin" >/dev/null; then
+  echo "$1: not an executable"
+  echo "0 passed, 1 failed"
+  exit 1
+fi
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 data="$here/../data"

@@ -10,6 +10,15 @@ set -uo pipefail
 
 basin=${1:?usage: kill_resume_test.sh BASIN_EXE SCRATCH_DIR}
 scratch=${2:?usage: kill_resume_test.sh BASIN_EXE SCRATCH_DIR}
+# The tests change into the scratch directory: make the executable's path absolute first.
+if [[ $basin == */* ]]; then
+  basin="$(cd "$(dirname "$basin")" 2>/dev/null && pwd)/$(basename "$basin")"
+fi
+if ! command -v "$basin" >/dev/null; then
+  echo "$1: not an executable"
+  echo "0 passed, 1 failed"
+  exit 1
+fi
 here=$(cd "$(dirname "$0")" && pwd)
 study="$here/../data/studies/kill.toml"
 py=/usr/bin/python3
@@ -116,13 +125,15 @@ check "uninterrupted run leaves no partial or temporary file" \
   test ! -e ref.h5.partial -a ! -e ref.h5.tmp
 
 # SIGKILL at three moments, spread over the run with some randomness: early, middle, late.
-# The third case is killed twice before it is finished, and resumed with another thread count.
-for frac in 10 45 80; do
+# The middle case is killed twice before it is finished; the late one resumes on 1 thread.
+for frac in 10 45 75; do
   out=kill$frac.h5
   target=$((total * frac / 100 + RANDOM % (total / 10)))
   run_until "$out" "$target" KILL --threads 2
   check "SIGKILL near row $target (journal had $rows_at_signal rows): process died by the signal" \
     test "$rc" -eq 137
+  check "SIGKILL came mid-run, after the journal had grown ($rows_at_signal rows)" \
+    test "$rows_at_signal" -gt 0
   check "SIGKILL at row $rows_at_signal: no final file" test ! -e "$out"
   check "SIGKILL at row $rows_at_signal: the partial file remains" test -s "$out.partial"
   journal_rows "$out.partial"
@@ -138,7 +149,7 @@ for frac in 10 45 80; do
     check "second SIGKILL: no final file" test ! -e "$out"
   fi
   threads=2
-  ((frac == 80)) && threads=1
+  ((frac == 75)) && threads=1
   "$basin" run "$study" -o "$out" --resume --quiet --threads $threads >"$out.resume.log" 2>&1
   rc=$?
   check "resume after SIGKILL (kill at ${frac}%, --threads $threads) exits 0 (rc $rc)" \
@@ -186,7 +197,7 @@ check "resume after SIGINT: /samples identical to the uninterrupted run" same_sa
 # SIGTERM is handled like SIGINT: a resumable partial file, not a lost run.
 out=term.h5
 run_until "$out" $((total / 4)) TERM --threads 2
-check "SIGTERM exits non-zero (rc $rc)" test "$rc" -ne 0
+check "SIGTERM exits 143 (rc $rc)" test "$rc" -eq 143
 check "SIGTERM: the partial file remains, no final file" test -s "$out.partial" -a ! -e "$out"
 
 # Then the resumed run is SIGKILLed once every row is journaled: while the results file is
