@@ -1,5 +1,6 @@
 // `basin compare` and `basin check` over results files (issue 5). See compare.hpp for the
 // contracts and docs/STATISTICS.md for the decisions.
+#include "io/json.hpp"
 #include "analysis/compare.hpp"
 
 #include <fmt/format.h>
@@ -14,6 +15,9 @@
 
 namespace basin {
 namespace {
+
+constexpr auto jnum = &json::number;
+constexpr auto jstr = &json::string;
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 constexpr double kNotANumber = std::numeric_limits<double>::quiet_NaN();
@@ -79,38 +83,6 @@ std::string opt_text(const std::optional<double>& v) {
 }
 
 // ---- JSON ---------------------------------------------------------------------------------
-
-std::string jnum(double v) {
-  if (!std::isfinite(v)) return "null";  // JSON has no NaN or infinity
-  return fmt::format("{}", v);           // the shortest text that reads back to the same double
-}
-
-std::string jstr(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          out += fmt::format("\\u{:04x}", static_cast<unsigned>(c));
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
 
 const char* jbool(bool b) {
   return b ? "true" : "false";

@@ -11,6 +11,7 @@
 #include <optional>
 #include <string>
 
+#include "io/json.hpp"
 #include "cli/commands.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
@@ -20,41 +21,12 @@ namespace basin::cli {
 
 namespace {
 
-// A number for JSON: NaN and infinities become null (JSON has neither).
-std::string jnum(double v) {
-  if (!std::isfinite(v)) return "null";
-  return fmt::format("{:.17g}", v);
-}
+constexpr auto jnum = &json::number;
+constexpr auto jstr = &json::string;
 
+// A number for JSON: NaN and infinities become null (JSON has neither).
 std::string jvec3(const Vec3& v) {
   return fmt::format("[{},{},{}]", jnum(v[0]), jnum(v[1]), jnum(v[2]));
-}
-
-std::string jstr(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          out += fmt::format("\\u{:04x}", static_cast<int>(c));
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
 }
 
 std::string vec3_text(const Vec3& v) {

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <memory>
 
+#include "io/json.hpp"
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "io/config_reader.hpp"
@@ -18,6 +19,9 @@ namespace basin::cli {
 
 namespace {
 
+constexpr auto jnum = &json::number;
+constexpr auto jstr = &json::string;
+
 ResultsReader open_results(const std::string& path) {
   try {
     return ResultsReader(path);
@@ -27,27 +31,6 @@ ResultsReader open_results(const std::string& path) {
 }
 
 // A number for JSON: NaN and infinities become null.
-std::string jnum(double v) {
-  if (!std::isfinite(v)) return "null";
-  return fmt::format("{:.17g}", v);
-}
-
-std::string jstr(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) out += fmt::format("\\u{:04x}", c);
-        else out += c;
-    }
-  }
-  return out + "\"";
-}
-
 std::string jvec(const std::vector<double>& v, std::size_t first, std::size_t n) {
   std::string s = "[";
   for (std::size_t i = 0; i < n; ++i) s += (i ? "," : "") + jnum(v[first + i]);
