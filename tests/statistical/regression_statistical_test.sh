@@ -14,7 +14,7 @@
 # afresh whenever a change legitimately alters the random draws or the numerics (the new runs
 # are then a new independent sample). So when the suite fails after a change that should not
 # alter the results, look at the size of the difference (compare prints its CI) and at the
-# Holm p-values: a false alarm is one p-value just below 0.01, a regression usually is not.
+# Holm p-values: a false alarm is typically one p-value just below 0.01, a regression is not.
 #
 # The suite must be able to fail, so it also runs negative controls that compare must detect:
 #   1. quickstart with K = 5 < max(A, B, C) = 6: condition (1.6) fails and about half of the
@@ -26,8 +26,8 @@
 #      compare classes as harmless (a warning), so it is compared without --force, and it
 #      stands for an integrator regression. The loose integration shifts the settling times
 #      (and misclassifies a few runs); compare must say "different".
-# A missed negative control (a false negative) happens with a probability far below 1e-6 at
-# the measured p-values (reported in data/README.md).
+# With the fixed seeds the controls are deterministic too; their decisive p-values (data/
+# README.md) are below 1e-11 against the 0.01 needed, so they have a wide margin.
 #
 # Usage: regression_statistical_test.sh BASIN_EXE SCRATCH_DIR   (env BASIN_SOURCE_DIR: the
 # source tree, for data/; default: two levels up from this script)
