@@ -224,8 +224,14 @@ Handle create_dataset(hid_t loc, const std::string& name, hid_t ftype,
       check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(opt.deflate_level)), "H5Pset_deflate");
     }
   }
+  // The writer writes whole chunks in order, so a chunk cache (1 MiB per open dataset by
+  // default, about 28 MB for /samples) would only hold memory: with none, HDF5 filters and
+  // writes each chunk straight from the caller's buffer.
+  Handle dapl(check(H5Pcreate(H5P_DATASET_ACCESS), "H5Pcreate"));
+  check(H5Pset_chunk_cache(dapl.get(), H5D_CHUNK_CACHE_NSLOTS_DEFAULT, 0, H5D_CHUNK_CACHE_W0_DEFAULT),
+        "H5Pset_chunk_cache");
   return Handle(
-      check(H5Dcreate2(loc, name.c_str(), ftype, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+      check(H5Dcreate2(loc, name.c_str(), ftype, space.get(), H5P_DEFAULT, dcpl.get(), dapl.get()),
             "cannot create dataset " + name));
 }
 

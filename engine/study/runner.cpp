@@ -72,6 +72,9 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
           partial));
     fs::remove(partial);
   }
+  if (opt.resume && !opt.quiet)
+    fmt::print(stderr, "basin: nothing to resume at {}; starting the study from the beginning\n",
+               partial);
   if (!partial.empty() && fs::path(partial).has_parent_path())
     fs::create_directories(fs::path(partial).parent_path());
   return ResultsJournal::create(partial, want);
