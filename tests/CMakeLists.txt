@@ -10,6 +10,7 @@ foreach(src ${BASIN_TEST_SOURCES})
   add_executable(${name} ${src} $<TARGET_OBJECTS:basin_catch_main>)
   target_link_libraries(${name} PRIVATE basin_engine Catch2::Catch2)
   target_compile_options(${name} PRIVATE ${BASIN_WARNINGS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE BASIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                                              BASIN_EXE="$<TARGET_FILE:basin>")
   add_dependencies(${name} basin)

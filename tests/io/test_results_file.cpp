@@ -18,6 +18,7 @@
 #include <utility>
 #include <vector>
 
+#include "support/scratch.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 
@@ -26,20 +27,8 @@ using namespace basin;
 
 namespace {
 
-struct Scratch {
-  fs::path dir;
-  Scratch() {
-    static int counter = 0;
-    dir = fs::temp_directory_path() /
-          ("basin_results_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~Scratch() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-  std::string file(const std::string& name) const { return (dir / name).string(); }
+struct Scratch : test::Scratch {
+  Scratch() : test::Scratch("basin_results") {}
 };
 
 // splitmix64: a fixed, portable generator, so the synthetic records are the same everywhere.

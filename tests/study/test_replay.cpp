@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "support/scratch.hpp"
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
 #include "study/runner.hpp"
@@ -28,20 +29,8 @@ using namespace basin;
 
 namespace {
 
-struct Scratch {
-  fs::path dir;
-  Scratch() {
-    static int counter = 0;
-    dir = fs::temp_directory_path() /
-          ("basin_replay_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~Scratch() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-  std::string file(const std::string& name) const { return (dir / name).string(); }
+struct Scratch : test::Scratch {
+  Scratch() : test::Scratch("basin_replay") {}
 };
 
 // Runs a study of tests/data/studies once per process into a scratch file and returns its
