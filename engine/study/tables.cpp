@@ -52,12 +52,13 @@ struct Counts {
   std::array<std::uint64_t, kOutcomeCount> by_outcome{};
   std::uint64_t n = 0, certified = 0;
   double sum_rhs = 0.0, sum_steps = 0.0;
-  std::vector<double> t_settle;  // converged runs
+  std::vector<double> t_settle;  // converged runs, when keep_t_settle
+  bool keep_t_settle = true;
   void add(const RunRecord& r) {
     ++n;
     if (r.outcome >= 0 && r.outcome < kOutcomeCount) ++by_outcome[static_cast<std::size_t>(r.outcome)];
     if (r.certified) ++certified;
-    if (r.outcome == 0) t_settle.push_back(r.t_settle);
+    if (r.outcome == 0 && keep_t_settle) t_settle.push_back(r.t_settle);
     sum_rhs += static_cast<double>(r.n_rhs);
     sum_steps += static_cast<double>(r.n_steps);
   }
@@ -438,8 +439,12 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
 
 std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet) {
   const std::size_t n_sweep = sweep_count(cfg);
+  // Settle times are the one per-run quantity kept in memory (for the quantiles): keep each
+  // once, in the per-row counts of a sweep or in the overall counts without one.
   Counts all;
   std::vector<Counts> per_sweep(n_sweep);
+  all.keep_t_settle = !cfg.sweep;
+  for (Counts& c : per_sweep) c.keep_t_settle = cfg.sweep.has_value();
   AttractorCensus census;
   double omega_max = 0.0, K_rel_min = kInf, K_rel_max = -kInf;
   for_each_record(journal, [&](const RunRecord& r) {
@@ -452,7 +457,12 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
     K_rel_max = std::max(K_rel_max, kr);
   });
   std::vector<Table> tables;
+  if (cfg.sweep) {
+    for (const Counts& c : per_sweep)
+      all.t_settle.insert(all.t_settle.end(), c.t_settle.begin(), c.t_settle.end());
+  }
   tables.push_back(summary_table(all, cfg.confidence));
+  all.t_settle = std::vector<double>();
   if (cfg.sweep) tables.push_back(sweep_table(cfg, per_sweep));
   EquilibriaTables eq = equilibria_table(cfg, quiet);
   tables.push_back(eq.table);
