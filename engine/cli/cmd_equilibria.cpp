@@ -116,7 +116,7 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
       "equilibria",
-      "all relative equilibria of the nominal configuration with Morse index and stability");
+      "List all relative equilibria of the nominal configuration, with their Morse index, linearised eigenvalues and stability, and check them against the Morse inequalities of SO(3).");
   cmd->add_option("study", args->study, "study config (TOML)")->required();
   cmd->add_flag("--json", args->json, "stable JSON on stdout");
   cmd->add_option("--starts", args->starts, "random Newton starts besides the 24 axis rotations")
