@@ -12,11 +12,7 @@
 // (the machine may be shared).
 //
 //   basin_bench [--runs N] [--threads T] [--repeat R] [--seed S] [--omega-sigma SIGMA]
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#include <boost/numeric/odeint.hpp>
-#pragma GCC diagnostic pop
+#include "run/odeint.hpp"
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>

@@ -1,14 +1,8 @@
 #include "run/run.hpp"
 
+#include "run/odeint.hpp"
+
 #include <algorithm>
-// odeint's steppers copy their (not yet sized) temporaries when a controlled stepper is built;
-// GCC 12 flags that copy as use of uninitialised members. It is harmless: they are resized
-// and written before any read.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#include <boost/numeric/odeint.hpp>
-#pragma GCC diagnostic pop
 #include <chrono>
 #include <cmath>
 

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "support/test_rng.hpp"
 #include "run/run.hpp"
 
 namespace {
@@ -25,22 +26,7 @@ using basin::RunInput;
 using basin::State;
 using basin::Vec3;
 
-class TestRng {
- public:
-  explicit TestRng(std::uint64_t seed) : gen_(seed) {}
-  double normal(double sigma) { return std::normal_distribution<double>(0.0, sigma)(gen_); }
-  Vec3 normal3(double sigma) { return {normal(sigma), normal(sigma), normal(sigma)}; }
-  Mat3 rotation() {  // Haar-uniform: a normalised Gaussian quaternion is uniform on S³
-    // Drawn one by one: the evaluation order of constructor arguments is unspecified.
-    const double w = normal(1.0), x = normal(1.0), y = normal(1.0), z = normal(1.0);
-    Eigen::Quaterniond q(w, x, y, z);
-    q.normalize();
-    return q.toRotationMatrix();
-  }
-
- private:
-  std::mt19937_64 gen_;
-};
+using basin::test::TestRng;
 
 // The nominal case of issue 2 (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3, m = e2), as a
 // rigid full_state loop or as a gyrostat with Θ* = diag(4,5,6) and 0.1 axial inertia per wheel.

@@ -10,13 +10,10 @@
 #include <random>
 #include <vector>
 
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#include <boost/numeric/odeint.hpp>
-#pragma GCC diagnostic pop
+#include "run/odeint.hpp"
 
 #include "dynamics/closed_loop.hpp"
+#include "support/test_rng.hpp"
 #include "dynamics/equilibria.hpp"
 #include "run/run.hpp"
 
@@ -32,22 +29,7 @@ using basin::RunInput;
 using basin::State;
 using basin::Vec3;
 
-class TestRng {
- public:
-  explicit TestRng(std::uint64_t seed) : gen_(seed) {}
-  double normal(double sigma) { return std::normal_distribution<double>(0.0, sigma)(gen_); }
-  Vec3 normal3(double sigma) { return {normal(sigma), normal(sigma), normal(sigma)}; }
-  Mat3 rotation() {  // Haar-uniform: a normalised Gaussian quaternion is uniform on S³
-    // Drawn one by one: the evaluation order of constructor arguments is unspecified.
-    const double w = normal(1.0), x = normal(1.0), y = normal(1.0), z = normal(1.0);
-    Eigen::Quaterniond q(w, x, y, z);
-    q.normalize();
-    return q.toRotationMatrix();
-  }
-
- private:
-  std::mt19937_64 gen_;
-};
+using basin::test::TestRng;
 
 const Vec3 kN = Vec3::UnitZ(), kM = Vec3::UnitY();
 
