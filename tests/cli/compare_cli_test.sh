@@ -20,29 +20,10 @@ src=${BASIN_SOURCE_DIR:-$(cd "$here/../.." && pwd)}
 demo="$src/studies/requirements_demo.toml"
 py=/usr/bin/python3
 
-mkdir -p "$scratch"
-rm -rf "${scratch:?}"/*
-cd "$scratch" || exit 3
+source "$(cd "$(dirname "$0")" && pwd)/../support/harness.sh"
+enter_scratch "$scratch"
 
-passed=0
-failed=0
-ok() { passed=$((passed + 1)); echo "PASS: $*"; }
-bad() { failed=$((failed + 1)); echo "FAIL: $*"; }
 
-# expect CODE DESCRIPTION ARGS...: runs basin ARGS with stdout in out.txt and stderr in
-# err.txt and checks its exit code.
-expect() {
-  local want=$1 what=$2
-  shift 2
-  "$basin" "$@" >out.txt 2>err.txt
-  local rc=$?
-  if ((rc == want)); then
-    ok "$what (exit $rc)"
-  else
-    bad "$what: exit $rc, expected $want; stdout: $(head -c 300 out.txt); stderr:" \
-      "$(head -c 300 err.txt)"
-  fi
-}
 # has FILE PATTERN DESCRIPTION: the file contains the (extended regular expression) pattern.
 has() {
   if grep -Eq -- "$2" "$1"; then ok "$3"; else bad "$3: no /$2/ in $1: $(head -c 300 "$1")"; fi
@@ -194,5 +175,4 @@ for bad_args in "--p 0" "--p 1" "--p 1.5" "--p 0.99 --confidence 1" "--p 0.99 --
   expect 2 "plan $bad_args" plan $bad_args
 done
 
-echo "$passed passed, $failed failed"
-((failed == 0))
+finish

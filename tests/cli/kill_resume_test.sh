@@ -25,19 +25,9 @@ py=/usr/bin/python3
 RANDOM=${KILL_SEED:-$$}
 echo "kill moments drawn with KILL_SEED=${KILL_SEED:-$$}"
 
-mkdir -p "$scratch"
-rm -rf "${scratch:?}"/*
-cd "$scratch" || exit 3
+source "$(cd "$(dirname "$0")" && pwd)/../support/harness.sh"
+enter_scratch "$scratch"
 
-passed=0
-failed=0
-ok() { passed=$((passed + 1)); echo "PASS: $*"; }
-bad() { failed=$((failed + 1)); echo "FAIL: $*"; }
-check() {  # check DESCRIPTION COMMAND...: passes when the command succeeds
-  local what=$1
-  shift
-  if "$@"; then ok "$what"; else bad "$what"; fi
-}
 
 # Sets `jrows` to the rows stored in a journal (.partial) file, from the header layout
 # documented in engine/io/journal.hpp: u32 record size at byte 12, u64 lengths of the config
@@ -232,5 +222,4 @@ rc=$?
 check "--resume does not overwrite a complete output either (exit 2, rc $rc)" test "$rc" -eq 2
 check "the complete output is still unchanged" test "$(md5sum <ref.h5)" = "$sum_before"
 
-echo "$passed passed, $failed failed"
-((failed == 0))
+finish

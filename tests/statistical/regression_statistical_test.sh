@@ -40,14 +40,9 @@ src=${BASIN_SOURCE_DIR:-$(cd "$here/../.." && pwd)}
 data="$src/data"
 py=/usr/bin/python3
 
-mkdir -p "$scratch"
-rm -rf "${scratch:?}"/*
-cd "$scratch" || exit 3
+source "$(cd "$(dirname "$0")" && pwd)/../support/harness.sh"
+enter_scratch "$scratch"
 
-passed=0
-failed=0
-ok() { passed=$((passed + 1)); echo "PASS: $*"; }
-bad() { failed=$((failed + 1)); echo "FAIL: $*"; }
 
 # derive SRC DST KEY=VALUE...: copies a study config and sets each top-level-style line
 # `KEY = ...` to `KEY = VALUE`. Each key must occur on exactly one line of SRC (so that `K`
@@ -200,5 +195,4 @@ if derive "$data/studies/quickstart.toml" loose.toml "seed=20236" "rtol=1e-3" "a
     "differences=integrator.atol,integrator.rtol,study.seed" "significant=t_settle"
 fi
 
-echo "$passed passed, $failed failed"
-((failed == 0))
+finish
