@@ -8,6 +8,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 option(BASIN_WERROR "Treat warnings as errors" OFF)
+option(BASIN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Boost 1.74 REQUIRED)
@@ -23,20 +24,78 @@ set(BASIN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conv
 if(BASIN_WERROR)
   list(APPEND BASIN_WARNINGS -Werror)
 endif()
+if(BASIN_SANITIZE)
+  # Every target, tests included: the sanitizers must see all code that touches memory.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
-# The engine library: every .cpp below engine/ and analysis/ except the executable's main.
-# analysis/ holds pure statistics over results; the study layer uses it for summaries.
-file(GLOB_RECURSE BASIN_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.cpp
-     ${CMAKE_SOURCE_DIR}/analysis/*.cpp)
-list(FILTER BASIN_ENGINE_SOURCES EXCLUDE REGEX ".*/cli/main\\.cpp$")
-add_library(basin_engine STATIC ${BASIN_ENGINE_SOURCES})
-target_include_directories(basin_engine PUBLIC ${CMAKE_SOURCE_DIR}/engine ${CMAKE_SOURCE_DIR})
-target_include_directories(basin_engine SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
-target_link_libraries(basin_engine PUBLIC Eigen3::Eigen Boost::boost TBB::tbb ${HDF5_C_LIBRARIES}
-                                          tomlplusplus::tomlplusplus CLI11::CLI11 fmt::fmt Threads::Threads)
-target_compile_options(basin_engine PRIVATE ${BASIN_WARNINGS})
-target_compile_definitions(basin_engine PUBLIC BASIN_VERSION="${PROJECT_VERSION}"
-                                               BASIN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# ---- The engine, one library per layer (docs/ARCHITECTURE.md) ------------------------------
+# Each layer compiles against an include view that holds only itself and the layers below it
+# (symbolic links under build/layers/<layer>/), so an #include that runs upward does not
+# compile, and each links only the layers below it.
+#
+#   model → dynamics, sampling, stats → run, perturb → io → study → compare → cli → basin
+#
+# basin_layer(NAME [SOURCES file...] [FILES header...] [DEPS layer...] [LIBS target...])
+# builds engine/NAME/*.cpp (or the given SOURCES) into basin_NAME; FILES are headers of
+# analysis/ that belong to the layer (its view links them one by one).
+function(basin_layer name)
+  cmake_parse_arguments(L "" "" "SOURCES;FILES;DEPS;LIBS" ${ARGN})
+  set(view ${CMAKE_BINARY_DIR}/layers/${name})
+  file(MAKE_DIRECTORY ${view})
+  set(dirs ${name})
+  foreach(f ${L_FILES})
+    list(APPEND dirs analysis/${f})
+  endforeach()
+  foreach(dep ${L_DEPS})
+    get_property(dep_dirs GLOBAL PROPERTY BASIN_LAYER_DIRS_${dep})
+    list(APPEND dirs ${dep_dirs})
+  endforeach()
+  list(REMOVE_DUPLICATES dirs)
+  set_property(GLOBAL PROPERTY BASIN_LAYER_DIRS_${name} ${dirs})
+  foreach(d ${dirs})
+    if(d MATCHES "^analysis/")
+      get_filename_component(base ${d} NAME)
+      file(MAKE_DIRECTORY ${view}/analysis)
+      file(CREATE_LINK ${CMAKE_SOURCE_DIR}/${d} ${view}/analysis/${base} SYMBOLIC)
+    elseif(EXISTS ${CMAKE_SOURCE_DIR}/engine/${d})
+      file(CREATE_LINK ${CMAKE_SOURCE_DIR}/engine/${d} ${view}/${d} SYMBOLIC)
+    endif()
+  endforeach()
+  if(NOT L_SOURCES)
+    file(GLOB L_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/${name}/*.cpp)
+  endif()
+  add_library(basin_${name} STATIC ${L_SOURCES})
+  target_include_directories(basin_${name} PUBLIC ${view})
+  target_include_directories(basin_${name} SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
+  foreach(dep ${L_DEPS})
+    target_link_libraries(basin_${name} PUBLIC basin_${dep})
+  endforeach()
+  target_link_libraries(basin_${name} PUBLIC ${L_LIBS})
+  target_compile_options(basin_${name} PRIVATE ${BASIN_WARNINGS})
+  target_compile_definitions(basin_${name} PUBLIC BASIN_VERSION="${PROJECT_VERSION}")
+endfunction()
+
+basin_layer(model LIBS Eigen3::Eigen fmt::fmt)
+basin_layer(dynamics DEPS model)
+basin_layer(sampling DEPS model)
+basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp FILES stats.hpp DEPS model)
+basin_layer(run DEPS dynamics LIBS Boost::boost)
+basin_layer(perturb DEPS dynamics sampling)
+basin_layer(io DEPS perturb LIBS ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
+basin_layer(study DEPS run perturb io stats LIBS TBB::tbb Threads::Threads)
+basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp FILES compare.hpp
+            DEPS io stats study)
+file(GLOB BASIN_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/cli/*.cpp)
+list(FILTER BASIN_CLI_SOURCES EXCLUDE REGEX ".*/cli/main\\.cpp$")
+basin_layer(cli SOURCES ${BASIN_CLI_SOURCES} DEPS compare LIBS CLI11::CLI11)
+target_compile_definitions(basin_cli PUBLIC BASIN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+# The whole engine, for the executable, the tests and the benchmark.
+add_library(basin_engine INTERFACE)
+target_link_libraries(basin_engine INTERFACE basin_cli)
 
 add_executable(basin engine/cli/main.cpp)
 target_link_libraries(basin PRIVATE basin_engine)
@@ -44,6 +103,7 @@ target_compile_options(basin PRIVATE ${BASIN_WARNINGS})
 
 add_executable(basin_bench bench/bench_run.cpp)
 target_link_libraries(basin_bench PRIVATE basin_engine)
+target_compile_options(basin_bench PRIVATE ${BASIN_WARNINGS})
 
 enable_testing()
 add_subdirectory(tests)

@@ -1,13 +1,13 @@
 #!/usr/bin/python3
-"""Plots of a basin results file (SPEC §5): basin maps, the sweep curve, settle-time CDFs and
-the attractor census, written as PNG files.
+"""Plots of a basin results file (docs/RESULTS.md): basin maps, the sweep curve, settle-time
+CDFs and the attractor census, written as PNG files.
 
 Usage: basin_plots.py FILE.h5 [-o OUTDIR] [--prefix NAME]
 
 OUTDIR defaults to the directory of FILE.h5 and NAME to its stem, so results/theorem1.h5 gives
 results/theorem1_sweep.png and so on. The list of files written goes to stdout, one per line.
-Exit codes follow SPEC §4: 0 success, 2 a missing or invalid input file, 3 a runtime or I/O
-error (for instance an output directory that cannot be created).
+Exit codes follow docs/MODEL.md#exit-codes: 0 success, 2 a missing or invalid input file, 3 a
+runtime or I/O error (for instance an output directory that cannot be created).
 """
 
 import os

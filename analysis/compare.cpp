@@ -10,6 +10,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "io/config_fields.hpp"
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
 
@@ -21,66 +22,6 @@ constexpr auto jstr = &json::string;
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 constexpr double kNotANumber = std::numeric_limits<double>::quiet_NaN();
-constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
-
-// ---- Text forms of config values, for the list of differences ----------------------------
-// Two values differ exactly when their text forms differ: `{}` prints the shortest decimal
-// that reads back to the same double.
-
-std::string num(double v) {
-  return fmt::format("{}", v);
-}
-
-std::string dist_text(const Distribution& d) {
-  switch (d.kind) {
-    case Distribution::Kind::literal:
-      return num(d.value);
-    case Distribution::Kind::uniform:
-      return fmt::format("uniform({}, {})", d.low, d.high);
-    case Distribution::Kind::normal:
-      return fmt::format("normal(mean {}, sigma {}, in [{}, {}])", d.mean, d.sigma, d.low, d.high);
-    case Distribution::Kind::lognormal:
-      return fmt::format("lognormal(median {}, sigma_log {})", d.median, d.sigma_log);
-    case Distribution::Kind::choice:
-      return fmt::format("choice[{}]", fmt::join(d.values, ", "));
-  }
-  return "?";
-}
-
-std::string dist_text(const std::optional<Distribution>& d) {
-  return d ? dist_text(*d) : std::string("(unset)");
-}
-
-std::string vector_text(const VectorParam& p) {
-  const std::string c0 = dist_text(p.comp[0]), c1 = dist_text(p.comp[1]), c2 = dist_text(p.comp[2]);
-  if (!p.is_literal() && c0 == c1 && c1 == c2) return c0 + " per component";
-  return fmt::format("[{}, {}, {}]", c0, c1, c2);
-}
-
-std::string vec3_text(const Vec3& v) {
-  return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]);
-}
-
-std::string attitude_text(const AttitudeSpec& a) {
-  if (a.kind == AttitudeSpec::Kind::uniform) return "uniform";
-  return fmt::format("ball(max_angle_deg = {})", a.max_angle * kDegPerRad);
-}
-
-std::string model_inertia_text(const ModelInertiaSpec& m) {
-  switch (m.kind) {
-    case ModelInertiaSpec::Kind::exact:
-      return "exact";
-    case ModelInertiaSpec::Kind::nominal:
-      return "nominal";
-    case ModelInertiaSpec::Kind::given:
-      return vector_text(m.principal);
-  }
-  return "?";
-}
-
-std::string opt_text(const std::optional<double>& v) {
-  return v ? num(*v) : std::string("(unset)");
-}
 
 // ---- JSON ---------------------------------------------------------------------------------
 
@@ -182,89 +123,35 @@ StudyData load_study_data(const std::string& h5_path) {
 
 std::vector<Difference> config_differences(const StudyConfig& a, const StudyConfig& b) {
   std::vector<Difference> out;
-  auto add = [&](const char* key, const std::string& va, const std::string& vb, bool fatal) {
-    if (va != vb) out.push_back({key, va, vb, fatal, false});
-  };
-  // What a run means and what it is drawn from: a difference here changes the hypothesis, so
-  // the comparison is refused (fatal).
-  add("plant.model", a.gyrostat ? "gyrostat" : "rigid", b.gyrostat ? "gyrostat" : "rigid", true);
-  add("control.law", law_name(a.law), law_name(b.law), true);
-  add("control.n", vec3_text(a.n), vec3_text(b.n), true);
-  add("control.m", vec3_text(a.m), vec3_text(b.m), true);
-  add("orbit.omega0", num(a.omega0), num(b.omega0), true);
-  add("plant.inertia", vector_text(a.inertia), vector_text(b.inertia), true);
-  add("plant.inertia_misalignment_deg", dist_text(a.inertia_misalignment_deg),
-      dist_text(b.inertia_misalignment_deg), true);
-  if (a.gyrostat || b.gyrostat) {
-    add("plant.wheel_inertia", vector_text(a.wheel_inertia), vector_text(b.wheel_inertia), true);
-    add("plant.wheel_momentum0", vector_text(a.wheel_momentum0), vector_text(b.wheel_momentum0),
-        true);
-  }
-  add("control.K", dist_text(a.K), dist_text(b.K), true);
-  add("control.K_rel", dist_text(a.K_rel), dist_text(b.K_rel), true);
-  add("control.kd", dist_text(a.kd), dist_text(b.kd), true);
-  add("control.model_inertia", model_inertia_text(a.model_inertia),
-      model_inertia_text(b.model_inertia), true);
-  add("initial.attitude", attitude_text(a.attitude), attitude_text(b.attitude), true);
-  add("initial.omega_rel", vector_text(a.omega_rel), vector_text(b.omega_rel), true);
-  add("integrator.t_final", num(a.integrator.t_final), num(b.integrator.t_final), true);
-  add("convergence.angle_tol_deg", num(a.convergence.angle_tol * kDegPerRad),
-      num(b.convergence.angle_tol * kDegPerRad), true);
-  add("convergence.rate_tol", num(a.convergence.rate_tol), num(b.convergence.rate_tol), true);
-  add("convergence.dwell", num(a.convergence.dwell), num(b.convergence.dwell), true);
-  add("convergence.rate_bound", num(a.convergence.rate_bound), num(b.convergence.rate_bound), true);
-  add("convergence.momentum_bound", num(a.convergence.momentum_bound),
-      num(b.convergence.momentum_bound), true);
-
   // The sweep: rows are paired by position, so a different parameter or number of values
   // leaves nothing to pair (structural); different values of the same length are fatal.
-  const std::string pa = a.sweep ? a.sweep->parameter : "(none)";
-  const std::string pb = b.sweep ? b.sweep->parameter : "(none)";
-  const std::size_t sa = a.sweep ? a.sweep->values.size() : 0;
-  const std::size_t sb = b.sweep ? b.sweep->values.size() : 0;
-  if (pa != pb) out.push_back({"sweep.parameter", pa, pb, true, true});
-  // With one sweep missing, the parameter line above already says so.
-  if (a.sweep && b.sweep) {
-    if (sa != sb) {
-      out.push_back(
-          {"sweep.values", fmt::format("{} values", sa), fmt::format("{} values", sb), true, true});
+  const bool sweep_structural =
+      a.sweep.has_value() != b.sweep.has_value() ||
+      (a.sweep && b.sweep &&
+       (a.sweep->parameter != b.sweep->parameter || a.sweep->values.size() != b.sweep->values.size()));
+  // Every field of the one list (io/config_fields.hpp): a difference in the hypothesis
+  // changes what is tested, so the comparison is refused (fatal); one in how the runs were
+  // computed and reported should leave the outcome distribution unchanged, which is what a
+  // regression test is for.
+  for (const ConfigField& f : config_fields()) {
+    const std::string va = f.text(a), vb = f.text(b);
+    if (va == vb) continue;
+    const bool fatal = f.role == FieldRole::hypothesis;
+    if (f.key == "sweep.parameter") {
+      out.push_back({f.key, va, vb, true, true});
+    } else if (f.key == "sweep.values") {
+      // With one sweep missing, the parameter line already says so.
+      if (!(a.sweep && b.sweep)) continue;
+      if (a.sweep->values.size() != b.sweep->values.size()) {
+        out.push_back({f.key, fmt::format("{} values", a.sweep->values.size()),
+                       fmt::format("{} values", b.sweep->values.size()), true, true});
+      } else {
+        out.push_back({f.key, va, vb, fatal, sweep_structural});
+      }
     } else {
-      add("sweep.values", fmt::format("[{}]", fmt::join(a.sweep->values, ", ")),
-          fmt::format("[{}]", fmt::join(b.sweep->values, ", ")), true);
+      out.push_back({f.key, va, vb, fatal, false});
     }
   }
-
-  // How the runs were computed and reported: if the engine is right these leave the
-  // distribution of outcomes unchanged, and testing that is what a regression test is for.
-  add("study.name", a.name, b.name, false);
-  add("study.samples", fmt::format("{}", a.samples), fmt::format("{}", b.samples), false);
-  add("study.seed", fmt::format("{}", a.seed), fmt::format("{}", b.seed), false);
-  add("study.confidence", num(a.confidence), num(b.confidence), false);
-  add("integrator.method", method_name(a.integrator.method), method_name(b.integrator.method),
-      false);
-  add("integrator.rtol", num(a.integrator.rtol), num(b.integrator.rtol), false);
-  add("integrator.atol", num(a.integrator.atol), num(b.integrator.atol), false);
-  add("integrator.max_steps", fmt::format("{}", a.integrator.max_steps),
-      fmt::format("{}", b.integrator.max_steps), false);
-  add("integrator.min_step", num(a.integrator.min_step), num(b.integrator.min_step), false);
-  add("integrator.max_step", num(a.integrator.max_step), num(b.integrator.max_step), false);
-  add("integrator.fixed_step", num(a.integrator.fixed_step), num(b.integrator.fixed_step), false);
-  add("integrator.max_wall_seconds", num(a.integrator.max_wall_seconds),
-      num(b.integrator.max_wall_seconds), false);
-  auto early = [](const ConvergenceOptions& c) {
-    return fmt::format("certificate {}, dwell {}", c.stop_on_certificate, c.stop_on_dwell);
-  };
-  add("convergence.early_stop", early(a.convergence), early(b.convergence), false);
-  add("requirements.p_converged_min", opt_text(a.requirements.p_converged_min),
-      opt_text(b.requirements.p_converged_min), false);
-  add("requirements.confidence", num(a.requirements.confidence), num(b.requirements.confidence),
-      false);
-  add("requirements.t_settle_quantile", opt_text(a.requirements.t_settle_quantile),
-      opt_text(b.requirements.t_settle_quantile), false);
-  add("requirements.t_settle_max", opt_text(a.requirements.t_settle_max),
-      opt_text(b.requirements.t_settle_max), false);
-  add("basin_map", fmt::format("{} maps", a.basin_maps.size()),
-      fmt::format("{} maps", b.basin_maps.size()), false);
   return out;
 }
 
@@ -292,7 +179,7 @@ CompareReport compare_studies(const StudyData& neu, const StudyData& base, doubl
   // structural config difference.
   if (neu.sweep_values.size() != base.sweep_values.size()) structural = true;
   rep.compatible = !structural && (!fatal || force);
-  if (neu.config.sweep) rep.sweep_parameter = neu.config.sweep->parameter;
+  if (neu.config.sweep) rep.sweep_parameter = neu.config.sweep->parameter_name();
   if (!rep.compatible) return rep;
 
   const std::vector<Row> rn = split_rows(neu), rb = split_rows(base);
@@ -516,7 +403,7 @@ CheckReport check_requirements(const StudyData& data, const RequirementsSpec& re
   rep.path = data.path;
   rep.confidence = req.confidence;
   rep.has_requirements = req.p_converged_min.has_value() || req.t_settle_max.has_value();
-  if (data.config.sweep) rep.sweep_parameter = data.config.sweep->parameter;
+  if (data.config.sweep) rep.sweep_parameter = data.config.sweep->parameter_name();
   if (!rep.has_requirements) return rep;
   const std::vector<Row> rows = split_rows(data);
   const bool sweep = !data.sweep_values.empty();

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "analysis/stats.hpp"
-#include "study/config.hpp"
+#include "model/config.hpp"
 
 namespace basin {
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Peak resident memory of `basin run` as the number of samples grows (issue 3: "memory stays
-# flat as samples grow"). Runs one short study (law 1.4, t_final = 20 s, so each run is cheap
-# and the per-sample bookkeeping dominates) at each sample count on 2 threads, under GNU time,
-# and prints the peak RSS, the wall time and the size of the results file.
+# Peak resident memory of `basin run` as the number of samples grows (the requirement: "memory
+# stays flat as samples grow"; results in docs/TESTING.md). Runs one short study (law 1.4,
+# t_final = 20 s, so each run is cheap and the per-sample bookkeeping dominates) at each sample
+# count on 2 threads, under GNU time, and prints the peak RSS, the wall time and the size of
+# the results file.
 #
 # Usage: bench/rss.sh [BASIN_EXE] [SAMPLE_COUNTS...]
 #   BASIN_EXE      default: build/basin

@@ -140,7 +140,7 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
     opt.starts = args->starts;
     opt.seed = args->seed;
     const auto t0 = std::chrono::steady_clock::now();
-    const EquilibriaReport r = find_equilibria(in.plant, in.control, opt);
+    const EquilibriaReport r = find_equilibria(in.plant, in.control, opt, in.perturbations);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (args->json) {

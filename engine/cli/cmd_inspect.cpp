@@ -186,9 +186,12 @@ bool same_double(double a, double b) {
 }
 
 // Compares every stored field of two records bit for bit; returns the names that differ.
-std::vector<std::string> record_differences(const RunRecord& a, const RunRecord& b, bool gyrostat) {
+std::vector<std::string> record_differences(const RunRecord& a, const RunRecord& b, bool gyrostat,
+                                            const std::vector<SampleField>& perturbation) {
   std::vector<std::string> diff;
-  for (const SampleField& f : sample_fields()) {
+  std::vector<SampleField> fields = sample_fields();
+  fields.insert(fields.end(), perturbation.begin(), perturbation.end());
+  for (const SampleField& f : fields) {
     if (std::string(f.group) != "samples") continue;
     if (f.when == SampleField::When::gyrostat && !gyrostat) continue;
     const auto* pa = reinterpret_cast<const unsigned char*>(&a) + f.offset;
@@ -256,13 +259,14 @@ void add_replay_command(CLI::App& app, int& exit_code) {
       throw UsageError(fmt::format("{}: index {} out of range: the file has {} rows", args->file,
                                    args->row, r.n_rows()));
     const StudyConfig cfg = parse_study_config(r.attr_string("/", "config"), args->file + ":config");
-    const RunRecord stored = r.read_record(args->row);
+    const std::vector<SampleField> pfields = perturbation_fields(cfg);
+    const RunRecord stored = r.read_record(args->row, pfields);
     const std::size_t s = static_cast<std::size_t>(stored.sweep_index);
     const StudyConfig row_cfg = config_for_sweep(cfg, s);
     std::unique_ptr<std::ofstream> csv;
     StepObserver obs;
     const RunInput in = draw_sample(row_cfg, stored.index);
-    const ClosedLoop loop(in.plant, in.control);
+    const ClosedLoop loop(in.plant, in.control, in.perturbations);
     if (!args->trajectory.empty()) {
       csv = std::make_unique<std::ofstream>(args->trajectory);
       if (!*csv) throw RuntimeFailure(args->trajectory + ": cannot open for writing");
@@ -277,10 +281,10 @@ void add_replay_command(CLI::App& app, int& exit_code) {
       };
     }
     const RunRecord again = run_sample(row_cfg, s, stored.index, obs);
-    const auto diff = record_differences(stored, again, cfg.gyrostat);
+    const auto diff = record_differences(stored, again, cfg.gyrostat, pfields);
     fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", args->row,
-               stored.index, s, outcome_name(again.outcome), fmt_or_dash(again.t_settle, "{:.6g}"),
-               again.n_steps);
+               stored.index, s, outcome_name(again.out.outcome),
+               fmt_or_dash(again.out.t_settle, "{:.6g}"), again.out.n_steps);
     if (diff.empty()) {
       fmt::print("reproduced: every stored field is bit-identical\n");
       exit_code = 0;

@@ -96,12 +96,13 @@ void add_validate_command(CLI::App& app, int& exit_code) {
     fmt::print("runs: {} ({} samples × {} sweep value{})\noutput: {}\n", cfg.samples * s,
                cfg.samples, s, s == 1 ? "" : "s", default_output_path(cfg));
     const RunInput nom = nominal_input(cfg);
-    const ClosedLoop loop(nom.plant, nom.control);
-    const double level = certificate_level(loop, cfg.convergence, nom.exact_model);
+    const ClosedLoop loop(nom.plant, nom.control, nom.perturbations);
+    const double level = certificate_level(loop, cfg.convergence);
     fmt::print("certified early stop: {}\n",
                level > 0.0 ? fmt::format("yes at the nominal configuration (V < {:.3g} J)", level)
-                           : std::string("no (needs full_state or gyrostat, an exact model and "
-                                         "K > max principal moment)"));
+                           : std::string("no (needs a law with a certificate (full_state or "
+                                         "gyrostat), an exact model, no perturbation that "
+                                         "breaks V' <= 0, and K > max principal moment)"));
     fmt::print("valid\n");
     exit_code = 0;
   });

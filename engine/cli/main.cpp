@@ -6,7 +6,7 @@
 #include <exception>
 
 #include "cli/commands.hpp"
-#include "study/config.hpp"
+#include "model/config.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{

@@ -12,14 +12,6 @@ namespace basin {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-Mat3 skew(const Vec3& v) {
-  Mat3 S;
-  S << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return S;
-}
-
 // Re-orthonormalises a rotation matrix that has accumulated rounding drift from many products
 // (Gram–Schmidt on the columns keeps it within a few ulps of SO(3)).
 Mat3 orthonormalise(const Mat3& R) {
@@ -193,36 +185,6 @@ std::vector<std::complex<double>> sorted_eigenvalues(const Eigen::Matrix<double,
 
 }  // namespace
 
-Mat3 rotation_exp(const Vec3& delta) {
-  const double theta = delta.norm();
-  const Mat3 K = skew(delta);
-  // Rodrigues: exp(K) = I + (sin θ/θ) K + ((1 − cos θ)/θ²) K²; Taylor series near θ = 0.
-  double a, b;
-  if (theta < 1e-4) {
-    const double t2 = theta * theta;
-    a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0;
-    b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0;
-  } else {
-    a = std::sin(theta) / theta;
-    b = (1.0 - std::cos(theta)) / (theta * theta);
-  }
-  return Mat3::Identity() + a * K + b * K * K;
-}
-
-Mat3 attitude_matrix(const Vec3& alpha, const Vec3& beta, const Vec3& n, const Vec3& m) {
-  Mat3 A, B;
-  A << alpha, beta, alpha.cross(beta);
-  B << n, m, n.cross(m);
-  return A * B.transpose();
-}
-
-double geodesic_distance(const Mat3& R1, const Mat3& R2) {
-  // The angle of Q = R1ᵀR2 from atan2(|axis·2 sin θ|, trace − 1), robust near 0 and π.
-  const Mat3 Q = R1.transpose() * R2;
-  const Vec3 v(Q(2, 1) - Q(1, 2), Q(0, 2) - Q(2, 0), Q(1, 0) - Q(0, 1));
-  return std::atan2(v.norm(), Q.trace() - 1.0);
-}
-
 Eigen::Matrix<double, 6, 6> linearise(const ClosedLoop& loop, const Vec3& alpha, const Vec3& beta,
                                       const Vec3& H) {
   // Steps: attitude perturbations are angles; the rate step is scaled by ω0 so that it is small
@@ -268,12 +230,17 @@ Eigen::Matrix<double, 6, 6> linearise(const ClosedLoop& loop, const Vec3& alpha,
 }
 
 EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
-                                 const EquilibriaOptions& opt) {
-  const ClosedLoop loop(plant, control);
+                                 const EquilibriaOptions& opt,
+                                 const PerturbationSet& perturbations) {
+  const ClosedLoop loop(plant, control, perturbations);
   const RestResidual g(loop);
   EquilibriaReport report;
   report.exact_model =
       (control.model_inertia - plant.inertia).norm() <= 1e-12 * plant.inertia.norm();
+  // Whether the rest points are critical points of U is the law's and the perturbations' to
+  // say (dynamics/laws/, dynamics/perturbation.hpp), not an assumption of this file.
+  report.potential = report.exact_model && law_traits(control.law).potential_equilibria &&
+                     perturbations.keeps_potential(control.law);
 
   // The scale of ω1' that makes the tolerance relative (see EquilibriaOptions::tol).
   const Eigen::SelfAdjointEigenSolver<Mat3> es_theta(plant.inertia, Eigen::EigenvaluesOnly);
@@ -315,7 +282,7 @@ EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
     e.U = loop.potential(e.alpha, e.beta);
     e.residual = f.residual;
     e.target_distance = geodesic_distance(Mat3::Identity(), f.R);
-    if (report.exact_model) {
+    if (report.potential) {
       const Eigen::SelfAdjointEigenSolver<Mat3> es(potential_hessian(loop, f.R),
                                                    Eigen::EigenvaluesOnly);
       e.hessian_eigenvalues = es.eigenvalues();  // ascending
@@ -386,7 +353,7 @@ EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
   }
   if (!counts_ok) {
     msg << "an equilibrium was probably missed: raise the number of starts";
-    if (!report.exact_model) {
+    if (!report.potential) {
       msg << " (with an inexact model only the alternating sum is a theorem, by Poincare-Hopf)";
     }
     msg << ". ";

@@ -1,6 +1,7 @@
 // Relative equilibria of the closed loop (ω1 = 0, attitude at rest in the orbital frame), their
-// Morse indices and the linearised stability of each (SPEC §1: "any smooth function on SO(3)
-// has at least four critical points, so other relative equilibria always exist").
+// Morse indices and the linearised stability of each (docs/MODEL.md#stability-conditions: any
+// smooth function on SO(3) has at least four critical points, so other relative equilibria
+// always exist).
 //
 // Attitude convention, used throughout this file. An attitude is R ∈ SO(3) with
 //   α = R n,   β = R m,
@@ -32,10 +33,12 @@
 // bifurcation value of K) and continua of equilibria are not handled: they are flagged, the
 // Morse check then fails on purpose.
 //
-// Morse index. With an exact model (Θ̂ = Θ, or Θ̂* = Θ* for the gyrostat) morse_index is the
+// Morse index. When the equilibria are critical points of U (EquilibriaReport::potential: an
+// exact model Θ̂ = Θ, or Θ̂* = Θ* for the gyrostat, a law that says so, and no perturbation
+// that moves the rest points) morse_index is the
 // number of negative eigenvalues of the Riemannian Hessian of U at the point, computed by
 // second differences of U∘exp in exponential coordinates (at a critical point it is
-// coordinate-free). With Θ̂ ≠ Θ there is no potential; morse_index is then the number of
+// coordinate-free). Otherwise there is no potential; morse_index is then the number of
 // eigenvalues with negative real part of the 3×3 stiffness S = ∂τ/∂δθ, τ = J g the torque
 // balance, i.e. the number of unstable directions of the gradient-like attitude flow
 // δθ' = −S δθ. S equals the Hessian of U in the exact case, so both definitions agree there.
@@ -52,6 +55,7 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "model/so3.hpp"
 
 namespace basin {
 
@@ -98,13 +102,17 @@ struct EquilibriaReport {
   bool morse_ok = true;
   std::string morse_message;  // why not, and that an equilibrium was probably missed
   double c_star = std::numeric_limits<double>::infinity();  // min U over non-target equilibria
-  bool exact_model = true;   // Θ̂ = Θ: the equilibria are the critical points of U
+  bool exact_model = true;   // Θ̂ = Θ (to 1e-12 relative)
+  // The equilibria are the critical points of U: exact model, a law whose rest points are
+  // (dynamics/laws/), and no perturbation that moves them. Morse indices are then U's.
+  bool potential = true;
   int newton_converged = 0;  // starts that converged (out of 24 + starts)
 };
 
 // All relative equilibria found from the starts above. Pure function of its arguments.
 EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
-                                 const EquilibriaOptions& opt = {});
+                                 const EquilibriaOptions& opt = {},
+                                 const PerturbationSet& perturbations = {});
 
 // Linearisation of the closed loop at a relative equilibrium (ω1 = 0) in minimal coordinates
 // x = (δθ, δω1): state α = exp([δθ]×)α, β = exp([δθ]×)β, ω1 = δω1, H held at `H`. Central
@@ -114,10 +122,5 @@ EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
 Eigen::Matrix<double, 6, 6> linearise(const ClosedLoop& loop, const Vec3& alpha, const Vec3& beta,
                                       const Vec3& H = Vec3::Zero());
 
-// Helpers of the convention above, exposed for tests and for matching attractors.
-Mat3 rotation_exp(const Vec3& delta);                      // exp([δ]×), Rodrigues
-Mat3 attitude_matrix(const Vec3& alpha, const Vec3& beta,  // R with α = R n, β = R m
-                     const Vec3& n, const Vec3& m);
-double geodesic_distance(const Mat3& R1, const Mat3& R2);  // rotation angle of R1ᵀR2 [rad]
 
 }  // namespace basin

@@ -17,10 +17,10 @@
 #include <utility>
 #include <vector>
 
+#include "perturb/registry.hpp"
+
 namespace basin {
 namespace {
-
-constexpr double kDegPerRad = 180.0 / kPi;
 
 // Tolerances for the target axes: n and m must be unit and orthogonal to this accuracy, so
 // that a typed-in vector such as [0.6, 0.8, 0] passes and [0.7, 0.7, 0] does not.
@@ -203,43 +203,6 @@ double normal_mass(double mean, double sigma, double low, double high) {
   return 1.0 - upper_tail(b) - upper_tail(-a);
 }
 
-std::string describe_distribution(const Distribution& d) {
-  switch (d.kind) {
-    case Distribution::Kind::literal:
-      return fmt_num(d.value);
-    case Distribution::Kind::uniform:
-      return fmt::format("uniform({:g}, {:g})", d.low, d.high);
-    case Distribution::Kind::normal: {
-      std::string s = fmt::format("normal(mean {:g}, sigma {:g}", d.mean, d.sigma);
-      if (std::isfinite(d.low) || std::isfinite(d.high)) {
-        s += fmt::format(", truncated to [{:g}, {:g}]", d.low, d.high);
-      }
-      return s + ")";
-    }
-    case Distribution::Kind::lognormal:
-      return fmt::format("lognormal(median {:g}, sigma_log {:g})", d.median, d.sigma_log);
-    case Distribution::Kind::choice: {
-      std::string s = "choice{";
-      for (std::size_t i = 0; i < d.values.size(); ++i) {
-        s += (i > 0 ? ", " : "") + fmt_num(d.values[i]);
-      }
-      return s + "}";
-    }
-  }
-  return "?";
-}
-
-std::string describe_vector(const VectorParam& p) {
-  if (p.is_literal()) {
-    return fmt::format("[{:g}, {:g}, {:g}]", p.comp[0].value, p.comp[1].value, p.comp[2].value);
-  }
-  const bool same = describe_distribution(p.comp[0]) == describe_distribution(p.comp[1]) &&
-                    describe_distribution(p.comp[1]) == describe_distribution(p.comp[2]);
-  if (same) return describe_distribution(p.comp[0]) + " per component";
-  return fmt::format("[{}, {}, {}]", describe_distribution(p.comp[0]),
-                     describe_distribution(p.comp[1]), describe_distribution(p.comp[2]));
-}
-
 // Names must be usable as file names and HDF5 group names.
 bool is_plain_name(const std::string& s) {
   if (s.empty()) return false;
@@ -297,13 +260,21 @@ std::string home_of(std::string_view word, const std::string& prefix) {
   return homes.empty() ? homes : fmt::format(" it belongs in {};", homes);
 }
 
-const Keys kTopLevel = {"study",      "orbit",       "plant", "control",      "initial",
-                        "integrator", "convergence", "sweep", "requirements", "basin_map"};
-const Keys kLaws = {"full_state", "rate_free", "gyrostat"};
-const Keys kMethods = {"dopri5", "rkf78", "cash_karp54", "rk4"};
-const Keys kSweepParameters = {"control.K", "control.K_rel", "control.kd", "plant.inertia_scale",
-                               "orbit.omega0"};
-const Keys kMapVariables = {"err_n0", "err_m0", "omega0_norm", "K_rel", "angle0"};
+// The top-level tables: the fixed sections, then one per perturbation (perturb/registry.cpp).
+const Keys kTopLevel = [] {
+  Keys k = {"study",      "orbit",       "plant", "control",      "initial",
+            "integrator", "convergence", "sweep", "requirements", "basin_map"};
+  for (const PerturbationKind* p : perturbation_kinds()) k.emplace_back(p->section());
+  return k;
+}();
+// The words of a keyword enum, from its one table in model/keywords.hpp.
+template <class E>
+Keys words_of() {
+  Keys out;
+  for (const auto& k : keywords<E>()) out.emplace_back(k.name);
+  return out;
+}
+const Keys kMapVariables = words_of<MapVariable>();
 
 class Reader {
  public:
@@ -420,6 +391,13 @@ class Reader {
     fail(n, key,
          fmt::format("unknown {} \"{}\";{} use {}", what, s, hint.empty() ? "" : hint,
                      quoted_list(choices)));
+  }
+
+  // A word of the keyword enum E (model/keywords.hpp); the message lists the allowed words.
+  template <class E>
+  E keyword(const toml::node& n, const std::string& key, std::string_view what) const {
+    const std::string word = one_of(n, key, words_of<E>(), what);
+    return *parse_keyword<E>(word);
   }
 
   bool boolean(const toml::node& n, const std::string& key) const {
@@ -768,16 +746,13 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
   const Section plant = r.section(root, "plant", kPlantKeys);
   const toml::node* model_node = plant.get("model");
   if (model_node != nullptr) {
-    cfg.gyrostat = r.one_of(*model_node, plant.key("model"), {"rigid", "gyrostat"},
-                            "plant model") == "gyrostat";
+    cfg.gyrostat =
+        r.keyword<PlantModel>(*model_node, plant.key("model"), "plant model") == PlantModel::gyrostat;
   }
   const Section control = r.section(root, "control", kControlKeys);
   const toml::node* law_node = control.get("law");
   if (law_node != nullptr) {
-    const std::string law = r.one_of(*law_node, control.key("law"), kLaws, "control law");
-    cfg.law = law == "full_state"  ? Law::full_state
-              : law == "rate_free" ? Law::rate_free
-                                   : Law::gyrostat;
+    cfg.law = r.keyword<Law>(*law_node, control.key("law"), "control law");
   }
   // The gyrostat law of seed §2 needs the wheels, and a gyrostat plant is only controlled by
   // that law. When only one of the two is given the other follows from it.
@@ -880,7 +855,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     cfg.K_rel = r.scalar_param(*Krel_node, control.key("K_rel"), &kPositive,
                                "the gain K_rel = K / max principal moment is positive");
   } else {
-    cfg.K = Distribution::literal_of(13.0);
+    cfg.K = Distribution::literal_of(kDefaultGainK);
   }
   if (const toml::node* n = control.get("kd")) {
     cfg.kd = r.scalar_param(*n, control.key("kd"), &kNonNegative,
@@ -951,7 +926,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     const Section s = r.section(root, "integrator", kIntegratorKeys);
     IntegratorOptions& o = cfg.integrator;
     if (const toml::node* n = s.get("method")) {
-      parse_method(r.one_of(*n, s.key("method"), kMethods, "integration method"), o.method);
+      o.method = r.keyword<Method>(*n, s.key("method"), "integration method");
     }
     if (const toml::node* n = s.get("rtol")) {
       o.rtol = r.number_in(*n, s.key("rtol"), kPositive, "a relative tolerance such as 1e-9");
@@ -1042,6 +1017,27 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
+  // The perturbations' sections, each with the keys its PerturbationKind declares.
+  for (const PerturbationKind* kind : perturbation_kinds()) {
+    const std::vector<ParamDecl> decls = kind->params();
+    Keys allowed;
+    for (const ParamDecl& d : decls) allowed.emplace_back(d.key);
+    const Section s = r.section(root, kind->section(), allowed);
+    for (const ParamDecl& d : decls) {
+      const toml::node* n = s.get(d.key);
+      if (n == nullptr) continue;
+      PerturbationParam p;
+      p.key = s.key(d.key);
+      p.is_vector = d.is_vector;
+      if (d.is_vector) {
+        p.value = r.vector_param(*n, p.key);
+      } else {
+        p.value.comp[0] = r.scalar_param(*n, p.key);
+      }
+      cfg.perturbation_params.push_back(std::move(p));
+    }
+  }
+
   // [sweep]
   {
     const Section s = r.section(root, "sweep", kSweepKeys);
@@ -1051,10 +1047,10 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
       if (pn == nullptr) {
         r.fail(*s.table, s.key("parameter"),
                fmt::format("a sweep needs `parameter`; add parameter = one of {}",
-                           quoted_list(kSweepParameters)));
+                           quoted_list(words_of<SweepParameter>())));
       }
-      sw.parameter = r.one_of(*pn, s.key("parameter"), kSweepParameters, "sweep parameter");
-      if (sw.parameter == "orbit.omega0" && horizon_in_orbits) {
+      sw.parameter = r.keyword<SweepParameter>(*pn, s.key("parameter"), "sweep parameter");
+      if (sw.parameter == SweepParameter::omega0 && horizon_in_orbits) {
         r.fail(*pn, s.key("parameter"),
                "sweeping orbit.omega0 with [integrator] orbits would change the horizon with "
                "every value; give t_final in seconds instead");
@@ -1072,11 +1068,12 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
                "add one");
       }
       // Each swept value must be valid for its parameter, as the literal would be.
-      const Range allowed = (sw.parameter == "control.kd" || sw.parameter == "orbit.omega0")
-                                ? kNonNegative
-                                : kPositive;
+      const Range allowed =
+          (sw.parameter == SweepParameter::kd || sw.parameter == SweepParameter::omega0)
+              ? kNonNegative
+              : kPositive;
       const std::string why =
-          fmt::format("every value of {} must be {}", sw.parameter, allowed.describe());
+          fmt::format("every value of {} must be {}", sw.parameter_name(), allowed.describe());
       if (vn != nullptr) {
         const toml::array* a = vn->as_array();
         if (a == nullptr) {
@@ -1127,10 +1124,10 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
       // A swept gain replaces the study's own gain, of either kind (SPEC §3's example sets
       // K = 13 and sweeps control.K_rel): the base configuration then states the swept
       // quantity at its first value and exactly one gain is set.
-      if (sw.parameter == "control.K_rel") {
+      if (sw.parameter == SweepParameter::K_rel) {
         cfg.K.reset();
         cfg.K_rel = Distribution::literal_of(sw.values.front());
-      } else if (sw.parameter == "control.K") {
+      } else if (sw.parameter == SweepParameter::K) {
         cfg.K_rel.reset();
         cfg.K = Distribution::literal_of(sw.values.front());
       }
@@ -1210,19 +1207,19 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
                            m.name, position_of(*it->second).line));
       }
       seen.emplace(m.name, &name_node);
-      m.x = r.one_of(need("x"), prefix + ".x", kMapVariables, "basin map variable");
+      m.x = r.keyword<MapVariable>(need("x"), prefix + ".x", "basin map variable");
       std::tie(m.x_low, m.x_high) = r.interval(need("x_range"), prefix + ".x_range");
       if (const toml::node* n = t.get("x_bins")) {
         m.x_bins = static_cast<int>(
             r.integer_in(*n, prefix + ".x_bins", 1, 1000, "the number of bins along x"));
       }
       if (const toml::node* yn = t.get("y")) {
-        m.y = r.one_of(*yn, prefix + ".y", kMapVariables, "basin map variable");
+        m.y = r.keyword<MapVariable>(*yn, prefix + ".y", "basin map variable");
         if (m.y == m.x) {
           r.fail(*yn, prefix + ".y",
                  fmt::format("y is the same variable as x (\"{}\"); choose another variable or "
                              "remove y for a 1-D map",
-                             m.x));
+                             name_of(m.x)));
         }
         const toml::node* yr = t.get("y_range");
         if (yr == nullptr) {
@@ -1289,7 +1286,7 @@ std::string describe_study(const StudyConfig& cfg) {
   line("study", fmt::format("{} (from {})", cfg.name, cfg.source_path));
   line("samples", fmt::format("{} per sweep row, seed {}, confidence {:g}", cfg.samples, cfg.seed,
                               cfg.confidence));
-  const std::string swept = cfg.sweep ? cfg.sweep->parameter : std::string();
+  const std::string swept = cfg.sweep ? cfg.sweep->parameter_name() : std::string();
   if (swept == "orbit.omega0") {
     line("orbit", "omega0 swept (see below)");
   } else {
@@ -1299,18 +1296,18 @@ std::string describe_study(const StudyConfig& cfg) {
                                       : std::string(" (torque-free: no orbital motion)")));
   }
   line("plant", fmt::format("{}, principal moments {} kg*m^2{}",
-                            cfg.gyrostat ? "gyrostat" : "rigid", describe_vector(cfg.inertia),
+                            cfg.gyrostat ? "gyrostat" : "rigid", cfg.inertia.describe(),
                             swept == "plant.inertia_scale" ? ", times the swept scale" : ""));
   if (cfg.inertia_misalignment_deg) {
     line("", fmt::format("principal-axis misalignment {} deg about a random axis",
-                         describe_distribution(*cfg.inertia_misalignment_deg)));
+                         cfg.inertia_misalignment_deg->describe()));
   }
   if (cfg.gyrostat) {
     line("", fmt::format("wheel inertia {} kg*m^2, initial wheel momentum {} N*m*s",
-                         describe_vector(cfg.wheel_inertia), describe_vector(cfg.wheel_momentum0)));
+                         cfg.wheel_inertia.describe(), cfg.wheel_momentum0.describe()));
   }
   auto value_or_swept = [&](const char* parameter, const Distribution& d) {
-    return swept == parameter ? std::string("swept (see below)") : describe_distribution(d);
+    return swept == parameter ? std::string("swept (see below)") : d.describe();
   };
   const std::string gain = cfg.K ? fmt::format("K = {}", value_or_swept("control.K", *cfg.K))
                                  : fmt::format("K_rel = {} (K = K_rel * max principal moment)",
@@ -1328,14 +1325,14 @@ std::string describe_study(const StudyConfig& cfg) {
       break;
     case ModelInertiaSpec::Kind::given:
       line("", fmt::format("model inertia: principal moments {} kg*m^2",
-                           describe_vector(cfg.model_inertia.principal)));
+                           cfg.model_inertia.principal.describe()));
       break;
   }
   line("initial", cfg.attitude.kind == AttitudeSpec::Kind::uniform
                       ? std::string("attitude uniform on SO(3)")
                       : fmt::format("attitude within {:g} deg of the target",
                                     cfg.attitude.max_angle * kDegPerRad));
-  line("", fmt::format("omega_rel {} rad/s", describe_vector(cfg.omega_rel)));
+  line("", fmt::format("omega_rel {} rad/s", cfg.omega_rel.describe()));
   const IntegratorOptions& o = cfg.integrator;
   line("integrator", fmt::format("{}, rtol {:g}, atol {:g}, t_final {:g} s, max_steps {}",
                                  method_name(o.method), o.rtol, o.atol, o.t_final, o.max_steps));
@@ -1359,7 +1356,7 @@ std::string describe_study(const StudyConfig& cfg) {
     std::string vals;
     for (std::size_t i = 0; i < rows; ++i)
       vals += (i > 0 ? ", " : "") + fmt_num(cfg.sweep->values[i]);
-    line("sweep", fmt::format("{} over {} values: {}", cfg.sweep->parameter, rows, vals));
+    line("sweep", fmt::format("{} over {} values: {}", cfg.sweep->parameter_name(), rows, vals));
   }
   const RequirementsSpec& q = cfg.requirements;
   if (q.p_converged_min || q.t_settle_max) {
@@ -1373,9 +1370,11 @@ std::string describe_study(const StudyConfig& cfg) {
   }
   for (const BasinMapSpec& m : cfg.basin_maps) {
     std::string text =
-        fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, m.x, m.x_low, m.x_high, m.x_bins);
-    if (!m.y.empty()) {
-      text += fmt::format(" x {} in [{:g}, {:g}] ({} bins)", m.y, m.y_low, m.y_high, m.y_bins);
+        fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, name_of(m.x), m.x_low, m.x_high,
+                    m.x_bins);
+    if (m.y) {
+      text += fmt::format(" x {} in [{:g}, {:g}] ({} bins)", name_of(*m.y), m.y_low, m.y_high,
+                          m.y_bins);
     }
     line("basin map", text);
   }

@@ -5,7 +5,7 @@
 #include <string>
 #include <string_view>
 
-#include "study/config.hpp"
+#include "model/config.hpp"
 
 namespace basin {
 

@@ -26,7 +26,7 @@
 #include <cstdint>
 #include <string>
 
-#include "study/record.hpp"
+#include "model/record.hpp"
 
 namespace basin {
 

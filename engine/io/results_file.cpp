@@ -13,6 +13,7 @@
 #include <type_traits>
 
 #include "io/h5.hpp"
+#include "perturb/registry.hpp"
 
 namespace basin {
 namespace {
@@ -143,6 +144,12 @@ const std::vector<SampleField>& sample_fields() {
     group, #member, offsetof(RunRecord, member), MemType::mem, FileType::file, width, units, desc, \
         When::when                                                                                 \
   }
+  // An output: a member of RunRecord::out, stored under the member's own name.
+#define BASIN_OUT(group, member, mem, file, width, units, desc, when)                     \
+  SampleField {                                                                            \
+    group, #member, offsetof(RunRecord, out.member), MemType::mem, FileType::file, width, \
+        units, desc, When::when                                                            \
+  }
   static const std::vector<SampleField> fields = {
       // Identity and inputs.
       BASIN_FIELD("samples", index, u64, i64, 1, "",
@@ -170,36 +177,36 @@ const std::vector<SampleField>& sample_fields() {
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
                   "initial wheel angular momentum H relative to the body", gyrostat),
       // Outputs.
-      BASIN_FIELD("samples", outcome, i32, i8, 1, "",
+      BASIN_OUT("samples", outcome, i32, i8, 1, "",
                   "outcome code: 0 converged, 1 spurious_equilibrium, 2 not_settled, "
                   "3 diverged, 4 integrator_failure, 5 timeout",
                   always),
-      BASIN_FIELD("samples", certified, i32, i8, 1, "",
+      BASIN_OUT("samples", certified, i32, i8, 1, "",
                   "1 when convergence was decided by the Lyapunov-level certificate", always),
-      BASIN_FIELD("samples", t_settle, f64, f64, 1, "s",
+      BASIN_OUT("samples", t_settle, f64, f64, 1, "s",
                   "last time max(err_n, err_m) >= the angle tolerance; NaN unless converged",
                   always),
-      BASIN_FIELD("samples", t_end, f64, f64, 1, "s", "time at which the run stopped", always),
-      BASIN_FIELD("samples", err_n_final, f64, f64, 1, "rad",
+      BASIN_OUT("samples", t_end, f64, f64, 1, "s", "time at which the run stopped", always),
+      BASIN_OUT("samples", err_n_final, f64, f64, 1, "rad",
                   "final angle between alpha and n, atan2(|alpha x n|, alpha . n)", always),
-      BASIN_FIELD("samples", err_m_final, f64, f64, 1, "rad",
+      BASIN_OUT("samples", err_m_final, f64, f64, 1, "rad",
                   "final angle between beta and m, atan2(|beta x m|, beta . m)", always),
-      BASIN_FIELD("samples", V0, f64, f64, 1, "J", "Lyapunov function V at t = 0", always),
-      BASIN_FIELD("samples", V_final, f64, f64, 1, "J", "Lyapunov function V at t_end", always),
-      BASIN_FIELD("samples", invariant_drift, f64, f64, 1, "",
+      BASIN_OUT("samples", V0, f64, f64, 1, "J", "Lyapunov function V at t = 0", always),
+      BASIN_OUT("samples", V_final, f64, f64, 1, "J", "Lyapunov function V at t_end", always),
+      BASIN_OUT("samples", invariant_drift, f64, f64, 1, "",
                   "max over the run of ||alpha|-1|, ||beta|-1|, |alpha . beta|", always),
-      BASIN_FIELD("samples", alpha_final, f64, f64, 3, "", "alpha at t_end, body frame", always),
-      BASIN_FIELD("samples", beta_final, f64, f64, 3, "", "beta at t_end, body frame", always),
-      BASIN_FIELD("samples", omega_rel_final, f64, f64, 3, "rad/s",
+      BASIN_OUT("samples", alpha_final, f64, f64, 3, "", "alpha at t_end, body frame", always),
+      BASIN_OUT("samples", beta_final, f64, f64, 3, "", "beta at t_end, body frame", always),
+      BASIN_OUT("samples", omega_rel_final, f64, f64, 3, "rad/s",
                   "angular velocity relative to the orbital frame at t_end, body frame", always),
-      BASIN_FIELD("samples", wheel_momentum_final, f64, f64, 3, "N*m*s",
+      BASIN_OUT("samples", wheel_momentum_final, f64, f64, 3, "N*m*s",
                   "wheel angular momentum H relative to the body at t_end", gyrostat),
-      BASIN_FIELD("samples", wheel_momentum_max, f64, f64, 1, "N*m*s",
+      BASIN_OUT("samples", wheel_momentum_max, f64, f64, 1, "N*m*s",
                   "max over the accepted steps of |H|, the wheel momentum the run needed", gyrostat),
-      BASIN_FIELD("samples", omega_rel_max, f64, f64, 1, "rad/s",
+      BASIN_OUT("samples", omega_rel_max, f64, f64, 1, "rad/s",
                   "max over the accepted steps of |omega_rel|", always),
-      BASIN_FIELD("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
-      BASIN_FIELD("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
+      BASIN_OUT("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
+      BASIN_OUT("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
       // Not reproducible, hence kept out of /samples.
       BASIN_FIELD("diagnostics", wall_seconds, f64, f64, 1, "s", "wall-clock time of the run",
                   always),
@@ -239,7 +246,9 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       h5::Handle dset;
     };
     std::vector<Open> open;
-    for (const SampleField& f : sample_fields()) {
+    std::vector<SampleField> fields = sample_fields();
+    fields.insert(fields.end(), meta.perturbation_fields.begin(), meta.perturbation_fields.end());
+    for (const SampleField& f : fields) {
       if (!stored(f, meta)) continue;
       const hid_t group = std::strcmp(f.group, "samples") == 0 ? samples.get() : diagnostics.get();
       h5::Handle d = h5::create_dataset(group, f.name, file_h5type(f.file), field_shape(f, rows),
@@ -494,13 +503,26 @@ std::uint64_t ResultsReader::n_rows() const {
   });
 }
 
-RunRecord ResultsReader::read_record(std::uint64_t row) const {
+RunRecord ResultsReader::read_record(std::uint64_t row,
+                                     const std::vector<SampleField>& perturbation) const {
   RunRecord r{};
-  read_records(row, 1, &r);
+  read_records(row, 1, &r, perturbation);
   return r;
 }
 
-void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* out) const {
+std::vector<SampleField> perturbation_fields(const StudyConfig& cfg) {
+  std::vector<SampleField> out;
+  for (const RecordedSlot& s : recorded_slots(cfg)) {
+    out.push_back({"samples", s.field.name,
+                   offsetof(RunRecord, perturbation) + s.offset * sizeof(double),
+                   SampleField::MemType::f64, SampleField::FileType::f64, s.field.width,
+                   s.field.units, s.field.description, SampleField::When::always});
+  }
+  return out;
+}
+
+void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* out,
+                                 const std::vector<SampleField>& perturbation) const {
   const std::uint64_t rows = n_rows();
   if (first > rows || n > rows - first) {
     throw std::out_of_range("results file " + impl_->path + ": rows [" + std::to_string(first) +
@@ -511,7 +533,9 @@ void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* 
   if (n == 0) return;
   impl_->guard("reading records", [&] {
     std::vector<unsigned char> column;
-    for (const SampleField& f : sample_fields()) {
+    std::vector<SampleField> fields = sample_fields();
+    fields.insert(fields.end(), perturbation.begin(), perturbation.end());
+    for (const SampleField& f : fields) {
       const std::string ds = dataset_path(f);
       if (!h5::link_exists(impl_->file.get(), ds)) continue;
       h5::Handle d = h5::open_dataset(impl_->file.get(), ds);

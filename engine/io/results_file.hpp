@@ -14,46 +14,12 @@
 #include <vector>
 
 #include "io/journal.hpp"
-#include "study/record.hpp"
+#include "model/record.hpp"
+#include "model/config.hpp"
+#include "model/table.hpp"
 
 namespace basin {
 
-using AttrValue = std::variant<std::int64_t, double, std::string>;
-struct Attr {
-  std::string name;
-  AttrValue value;
-};
-
-// One dataset of a table; exactly one of f64 / i64 is used (i64 when it is non-empty; a
-// column with no rows is stored as f64 unless `integer` is set).
-struct Column {
-  std::string name;
-  std::vector<double> f64;
-  std::vector<std::int64_t> i64;
-  std::vector<std::size_t> shape;  // full shape, first dim = rows; empty → {size}
-  std::string units;               // "" → no units attribute
-  std::string description;         // "" → no description attribute
-  bool integer = false;            // dtype of an empty column
-
-  bool is_integer() const { return integer || !i64.empty(); }
-};
-
-// A group of columns and/or attributes, e.g. "/equilibria", "/summary" (attrs only),
-// "/basin_maps/err_n0" (intermediate groups are created).
-struct Table {
-  std::string group;
-  std::vector<Column> columns;
-  std::vector<Attr> attrs;
-};
-
-struct ResultsMeta {
-  std::string config_text;
-  std::uint64_t seed = 0;
-  std::uint64_t n_samples = 0;
-  std::string engine_version;
-  bool gyrostat = false;  // store wheel_inertia, wheel_momentum0, wheel_momentum_final
-  bool sweep = false;     // store sweep_index
-};
 
 inline constexpr int kFormatVersion = 1;
 inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time
@@ -75,8 +41,24 @@ struct SampleField {
   const char* description;
   When when;
 };
-// Every stored RunRecord field, in file order. RunRecord::pad_ is the only member not listed.
+// Every stored RunRecord field, in file order. RunRecord::pad_ and RunRecord::perturbation are
+// the only members not listed: the perturbation slots are stored by the fields below.
 const std::vector<SampleField>& sample_fields();
+
+// The /samples fields the active perturbations of `cfg` record (perturb/registry.hpp), each
+// at its place in RunRecord::perturbation.
+std::vector<SampleField> perturbation_fields(const StudyConfig& cfg);
+
+struct ResultsMeta {
+  std::string config_text;
+  std::uint64_t seed = 0;
+  std::uint64_t n_samples = 0;
+  std::string engine_version;
+  bool gyrostat = false;  // store wheel_inertia, wheel_momentum0, wheel_momentum_final
+  bool sweep = false;     // store sweep_index
+  // The fields the study's active perturbations record (perturbation_fields below).
+  std::vector<SampleField> perturbation_fields;
+};
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a
 // temporary): root attrs format="basin-results", format_version, engine_version, created_utc
@@ -127,9 +109,12 @@ class ResultsReader {
   std::uint64_t n_rows() const;  // rows in /samples
   // One row of /samples (and /diagnostics) back into a RunRecord, bit-exact, by hyperslab
   // reads; fields the file does not store stay default. Throws std::out_of_range past n_rows().
-  RunRecord read_record(std::uint64_t row) const;
+  // `perturbation` names the study's perturbation fields (perturbation_fields(config)), which
+  // live in RunRecord::perturbation; without it they stay zero.
+  RunRecord read_record(std::uint64_t row, const std::vector<SampleField>& perturbation = {}) const;
   // Rows [first, first + n) into out[0..n).
-  void read_records(std::uint64_t first, std::size_t n, RunRecord* out) const;
+  void read_records(std::uint64_t first, std::size_t n, RunRecord* out,
+                    const std::vector<SampleField>& perturbation = {}) const;
 
  private:
   struct Impl;

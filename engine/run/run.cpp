@@ -1,8 +1,9 @@
 #include "run/run.hpp"
 
-#include "run/odeint.hpp"
+#include "run/steppers.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 
@@ -10,42 +11,7 @@ namespace basin {
 
 namespace odeint = boost::numeric::odeint;
 
-const char* outcome_name(Outcome o) { return outcome_name(static_cast<int>(o)); }
-
-const char* outcome_name(int code) {
-  switch (code) {
-    case 0: return "converged";
-    case 1: return "spurious_equilibrium";
-    case 2: return "not_settled";
-    case 3: return "diverged";
-    case 4: return "integrator_failure";
-    case 5: return "timeout";
-    default: return "unknown";
-  }
-}
-
-const char* method_name(Method m) {
-  switch (m) {
-    case Method::dopri5: return "dopri5";
-    case Method::rkf78: return "rkf78";
-    case Method::cash_karp54: return "cash_karp54";
-    case Method::rk4: return "rk4";
-  }
-  return "?";
-}
-
-bool parse_method(const std::string& name, Method& out) {
-  for (Method m : {Method::dopri5, Method::rkf78, Method::cash_karp54, Method::rk4}) {
-    if (name == method_name(m)) {
-      out = m;
-      return true;
-    }
-  }
-  return false;
-}
-
-double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv,
-                         bool exact_model) {
+double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv) {
   // For full_state and gyrostat with an exact model, V' = −kd|ω1|² ≤ 0, so every sublevel
   // set {V ≤ c} is forward invariant. Since 2V ≥ 2U ≥ c_a|α−n|² + c_b|β−m|² and
   // |α−n| = 2 sin(err_n/2), the level c = ½ min(c_a, c_b) (2 sin(tol/2))² lies inside
@@ -53,15 +19,11 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv,
   // is the definition of `converged`, and the last tolerance crossing (t_settle) is already
   // behind it. We stop at half that level to leave room for the integrator's error in V.
   //
-  // rate_free (1.21) does not qualify for early stopping by a *convergence* argument in
-  // general: its V' = −kd|ω1×β|² vanishes whenever ω1 ∥ β, not only at equilibria, so it
-  // only controls rotation about axes normal to β. The sublevel-set argument above still
-  // holds for it (V' ≤ 0 is all it needs), so the certificate is valid there too; what
-  // rate_free lacks is the LaSalle step from "stays" to "converges", which `converged`
-  // does not require. We nevertheless keep rate_free out, to follow the seed's caution.
-  if (!exact_model) return 0.0;
-  const Law law = loop.controller().law;
-  if (law != Law::full_state && law != Law::gyrostat) return 0.0;
+  //
+  // Whether the argument holds is the loop's to say: the law must have the certificate (its
+  // file in dynamics/laws/ says why or why not), the model must be exact, and every active
+  // perturbation must keep the law's V' (dynamics/perturbation.hpp).
+  if (!loop.certificate_applies()) return 0.0;
   if (!(loop.controller().kd >= 0.0)) return 0.0;
   const auto [ca, cb] = loop.potential_bound_coefficients();
   const double c = std::min(ca, cb);
@@ -73,14 +35,19 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv,
 namespace {
 
 // Counts right-hand side evaluations; the closed loop itself stays a pure const function.
+template <class System>
 struct CountingSystem {
-  const ClosedLoop* loop;
+  System system;
   std::int64_t* count;
   void operator()(const State& x, State& dxdt, double t) const {
     ++*count;
-    (*loop)(x, dxdt, t);
+    system(x, dxdt, t);
   }
 };
+
+void store(const Vec3& v, double* out) {
+  for (int i = 0; i < 3; ++i) out[i] = v[i];
+}
 
 bool all_finite(const State& x) {
   for (double v : x)
@@ -107,7 +74,7 @@ class Monitor {
  public:
   Monitor(const RunInput& in, const ClosedLoop& loop)
       : in_(in), loop_(loop), conv_(in.convergence),
-        cert_level_(certificate_level(loop, in.convergence, in.exact_model)) {}
+        cert_level_(certificate_level(loop, in.convergence)) {}
 
   // Returns true when the run's outcome is decided and integration should stop.
   bool observe(double t_prev, const State& x_prev, double t, const State& x) {
@@ -215,14 +182,18 @@ class Monitor {
 
 // Fills the result of a finished run from its monitor and final state; `stepper` (the run's
 // base method) locates the settling time inside its step.
-template <class Stepper>
+template <class Stepper, class Sys>
 void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunInput& in,
-            double t, const State& x, Stepper& stepper, const CountingSystem& sys,
+            double t, const State& x, Stepper& stepper, const Sys& sys,
             const std::int64_t& rhs_count) {
   r.outcome = mon.outcome();
-  r.certified = mon.certified();
+  r.certified = mon.certified() ? 1 : 0;
   r.t_end = t;
   r.x_final = x;
+  store(Vec3(omega_rel_of(x)), r.omega_rel_final);
+  store(Vec3(alpha_of(x)), r.alpha_final);
+  store(Vec3(beta_of(x)), r.beta_final);
+  store(Vec3(wheel_momentum_of(x)), r.wheel_momentum_final);
   r.invariant_drift = mon.drift();
   r.omega_rel_max = mon.rate_max();
   r.wheel_momentum_max = mon.momentum_max();
@@ -249,8 +220,8 @@ void reset_fsal(C& controlled) {
 // Locates the last tolerance crossing inside the step [t0, t0+dt] by bisection, with every
 // trial point computed by one step of the base method from the step's start, so that the
 // located time is as accurate as the integration itself (a "dense output" for any stepper).
-template <class Stepper>
-double refine_crossing(Stepper& stepper, const CountingSystem& sys, const Controller& c,
+template <class Stepper, class Sys>
+double refine_crossing(Stepper& stepper, const Sys& sys, const Controller& c,
                        double tol, double t0, const State& x0, double dt) {
   double lo = 0.0, hi = dt;  // err(lo) ≥ tol, err(hi) < tol
   State x{};
@@ -266,12 +237,12 @@ double refine_crossing(Stepper& stepper, const CountingSystem& sys, const Contro
   return t0 + lo;
 }
 
-template <class ErrorStepper>
-RunResult integrate_adaptive_guarded(const RunInput& in, const StepObserver& observer) {
-  const ClosedLoop loop(in.plant, in.control);
+template <class ErrorStepper, class System>
+RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
+                                     const System& system, const StepObserver& observer) {
   RunResult r;
   std::int64_t rhs_count = 0;
-  const CountingSystem sys{&loop, &rhs_count};
+  const CountingSystem<System> sys{system, &rhs_count};
   const IntegratorOptions& opt = in.integrator;
   const double t_final = opt.t_final;
   const double min_step = opt.min_step > 0.0 ? opt.min_step : 1e-12 * std::max(1.0, t_final);
@@ -356,11 +327,12 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const StepObserver& obs
   return r;
 }
 
-RunResult integrate_fixed_rk4(const RunInput& in, const StepObserver& observer) {
-  const ClosedLoop loop(in.plant, in.control);
+template <class System>
+RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const System& system,
+                              const StepObserver& observer) {
   RunResult r;
   std::int64_t rhs_count = 0;
-  const CountingSystem sys{&loop, &rhs_count};
+  const CountingSystem<System> sys{system, &rhs_count};
   const double h = in.integrator.fixed_step > 0.0 ? in.integrator.fixed_step : 1e-2;
   odeint::runge_kutta4<State> stepper;
   State x = in.x0, x_prev{};
@@ -406,22 +378,33 @@ RunResult integrate_fixed_rk4(const RunInput& in, const StepObserver& observer) 
   return r;
 }
 
+// Integrates with the law's right-hand side `system` by the configured method.
+template <class System>
+RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const System& system,
+                         const StepObserver& observer) {
+  if (is_fixed_step(in.integrator.method)) return integrate_fixed_rk4(in, loop, system, observer);
+  RunResult r;
+  const bool known = with_adaptive_method(in.integrator.method, [&]<class M>(M) {
+    r = integrate_adaptive_guarded<typename M::stepper>(in, loop, system, observer);
+  });
+  assert(known && "the config reader accepts only registered methods");
+  if (!known) r.outcome = Outcome::integrator_failure;
+  return r;
+}
+
 }  // namespace
 
 RunResult integrate_run(const RunInput& in, const StepObserver& observer) {
-  switch (in.integrator.method) {
-    case Method::dopri5:
-      return integrate_adaptive_guarded<odeint::runge_kutta_dopri5<State>>(in, observer);
-    case Method::rkf78:
-      return integrate_adaptive_guarded<odeint::runge_kutta_fehlberg78<State>>(in, observer);
-    case Method::cash_karp54:
-      return integrate_adaptive_guarded<odeint::runge_kutta_cash_karp54<State>>(in, observer);
-    case Method::rk4:
-      return integrate_fixed_rk4(in, observer);
-  }
-  RunResult r;
-  r.outcome = Outcome::integrator_failure;
-  return r;
+  const ClosedLoop loop(in.plant, in.control, in.perturbations);
+  // The law (and whether any perturbation acts) is fixed here, once per run: the right-hand
+  // side below is a separate instantiation for each, with no switch inside.
+  return with_law(in.control.law, [&]<class L>(L) {
+    if (in.perturbations.empty()) {
+      return integrate_with(in, loop, LoopSystem<L, false>{&loop.constants(), nullptr}, observer);
+    }
+    return integrate_with(in, loop, LoopSystem<L, true>{&loop.constants(), &loop.perturbations()},
+                          observer);
+  });
 }
 
 }  // namespace basin

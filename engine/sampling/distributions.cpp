@@ -64,24 +64,4 @@ Vec3 draw(const VectorParam& p, Rng& rng) {
   return {x, y, z};
 }
 
-double Distribution::nominal() const {
-  switch (kind) {
-    case Kind::literal:
-      return value;
-    case Kind::uniform:
-      return 0.5 * (low + high);
-    case Kind::normal:
-      // The mean may lie outside an asymmetric truncation window; the nominal value must be
-      // a value the distribution can produce.
-      return std::clamp(mean, low, high);
-    case Kind::lognormal:
-      return median;
-    case Kind::choice:
-      assert(!values.empty());
-      return values.front();
-  }
-  assert(false && "unknown distribution kind");
-  return value;
-}
-
 }  // namespace basin

@@ -1,9 +1,10 @@
-// Draws of the study config's scalar and vector parameters (SPEC §3). The Distribution and
-// VectorParam types live in study/config.hpp; this file gives them their meaning.
+// Draws of the study config's scalar and vector parameters (docs/MODEL.md#study-config). The
+// Distribution and VectorParam types live in model/config.hpp; this file gives them their
+// meaning.
 #pragma once
 
 #include "sampling/rng.hpp"
-#include "study/config.hpp"
+#include "model/config.hpp"
 
 namespace basin {
 
@@ -20,8 +21,5 @@ double draw(const Distribution& d, Rng& rng);
 // Components 0, 1, 2 in that order, all from the same rng.
 Vec3 draw(const VectorParam& p, Rng& rng);
 
-// Distribution::nominal() (declared in config.hpp) is defined in distributions.cpp:
-// literal → value, uniform → midpoint, normal → mean clamped into [low, high],
-// lognormal → median, choice → first value.
 
 }  // namespace basin

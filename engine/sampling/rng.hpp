@@ -25,6 +25,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "model/math.hpp"
+
 namespace basin {
 
 class Rng {
@@ -102,7 +104,6 @@ class Rng {
   }
 
  private:
-  static constexpr double kTwoPi = 6.283185307179586476925286766559;
 
   static void mulhilo(std::uint64_t a, std::uint64_t b, std::uint64_t& hi, std::uint64_t& lo) {
     __extension__ typedef unsigned __int128 u128;  // GCC/Clang; one 64x64→128 multiply

@@ -6,48 +6,6 @@
 
 namespace basin {
 
-namespace {
-
-// kPi comes from dynamics/closed_loop.hpp.
-constexpr double kTwoPi = 2.0 * kPi;
-
-// The cross-product matrix [u]×, with [u]× v = u × v.
-Mat3 hat(const Vec3& u) {
-  Mat3 K;
-  K << 0.0, -u.z(), u.y(),  //
-      u.z(), 0.0, -u.x(),   //
-      -u.y(), u.x(), 0.0;
-  return K;
-}
-
-}  // namespace
-
-Mat3 rotation_from_quaternion(const Eigen::Vector4d& q) {
-  const double w = q[0], x = q[1], y = q[2], z = q[3];
-  // With s = 2/|q|² this is R(q/|q|) exactly (the formula is homogeneous of degree 0 in q),
-  // so rounding in q never makes R non-orthogonal beyond the rounding of R itself.
-  const double s = 2.0 / q.squaredNorm();
-  Mat3 R;
-  R << 1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y),  //
-      s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x),   //
-      s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y);
-  return R;
-}
-
-Mat3 axis_angle(const Vec3& unit_axis, double angle) {
-  const Mat3 K = hat(unit_axis);
-  const double sh = std::sin(0.5 * angle);
-  // 1 − cos θ = 2 sin²(θ/2) has no cancellation at small θ.
-  return Mat3::Identity() + std::sin(angle) * K + (2.0 * sh * sh) * (K * K);
-}
-
-double rotation_angle(const Mat3& R) {
-  // R − Rᵀ = 2 sin θ [u]×, so |vee(R − Rᵀ)|/2 = sin θ; tr R = 1 + 2 cos θ. atan2 of the pair
-  // is accurate where either is (sin near 0 and π, cos near π/2), unlike acos of the trace.
-  const Vec3 v(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));
-  return std::atan2(0.5 * v.norm(), 0.5 * (R.trace() - 1.0));
-}
-
 Eigen::Vector4d uniform_quaternion(Rng& rng) {
   // Shoemake: with u1 uniform, (sqrt(1 − u1), sqrt(u1)) are the radii of the two orthogonal
   // planes of R⁴, and the two phases are uniform; this is exactly the uniform measure on S³.

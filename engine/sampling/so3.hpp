@@ -1,10 +1,5 @@
-// Rotations and their sampling (SPEC §3 [initial].attitude, [plant] misalignment).
-//
-// Quaternion convention, the one used everywhere in basin: q = (w, x, y, z) stored in an
-// Eigen::Vector4d in that order (w = scalar part first, NOT Eigen::Quaterniond's coefficient
-// order), Hamilton product (i² = j² = k² = ijk = −1), unit norm, and active rotation
-// R(q) v = q v q*. The quaternion of a rotation by angle θ about unit axis u is
-// q = (cos θ/2, sin θ/2 · u), and R(q) = axis_angle(u, θ).
+// Sampling of rotations ([initial].attitude, [plant] misalignment). The conventions and the
+// deterministic geometry (quaternions, axis-angle, rotation angle) are in model/so3.hpp.
 //
 // Haar measure on SO(3) in axis–angle form: the axis is uniform on S² and the angle θ has
 // density (1 − cos θ)/π on [0, π], CDF (θ − sin θ)/π. tests/sampling/test_so3_statistical.cpp
@@ -13,23 +8,10 @@
 
 #include <Eigen/Dense>
 
-#include "dynamics/closed_loop.hpp"
+#include "model/so3.hpp"
 #include "sampling/rng.hpp"
 
 namespace basin {
-
-// R(q) for q = (w, x, y, z). q is normalised here (by the factor 2/|q|²), so the result is a
-// rotation matrix to rounding for any nonzero q.
-Mat3 rotation_from_quaternion(const Eigen::Vector4d& q);
-
-// Rodrigues: R = I + sin θ [u]× + (1 − cos θ) [u]×², with 1 − cos θ = 2 sin²(θ/2) for accuracy
-// at small θ. `unit_axis` must have unit norm.
-Mat3 axis_angle(const Vec3& unit_axis, double angle);
-
-// The rotation angle in [0, π]: atan2(|vee(R − Rᵀ)|/2, (tr R − 1)/2). Both arguments are
-// well-conditioned somewhere in [0, π], so unlike acos((tr R − 1)/2) it is accurate near 0
-// and near π.
-double rotation_angle(const Mat3& R);
 
 // A uniform unit quaternion (w, x, y, z) by Shoemake's method (Graphics Gems III, 1992):
 // three uniforms, exact, no rejection. Consumes 3 words.

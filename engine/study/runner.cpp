@@ -166,6 +166,7 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   meta.engine_version = BASIN_VERSION;
   meta.gyrostat = cfg.gyrostat;
   meta.sweep = cfg.sweep.has_value();
+  meta.perturbation_fields = perturbation_fields(cfg);
   const std::vector<Table> tables = build_tables(cfg, journal, opt.quiet);
   const std::string tmp = rep.output + ".tmp";
   write_results_file(tmp, meta, journal, tables);

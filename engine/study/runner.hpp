@@ -7,7 +7,7 @@
 #include <optional>
 #include <string>
 
-#include "study/config.hpp"
+#include "model/config.hpp"
 
 namespace basin {
 

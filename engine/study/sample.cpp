@@ -6,22 +6,11 @@
 #include "sampling/distributions.hpp"
 #include "sampling/rng.hpp"
 #include "sampling/so3.hpp"
+#include "perturb/registry.hpp"
 
 namespace basin {
 
 namespace {
-
-// Multiplies a distribution by a positive factor (an inertia scale sweep).
-Distribution scaled(Distribution d, double f) {
-  d.value *= f;
-  d.low *= f;
-  d.high *= f;
-  d.mean *= f;
-  d.sigma *= f;
-  d.median *= f;
-  for (double& v : d.values) v *= f;
-  return d;
-}
 
 bool physical(const Vec3& p) {
   return p.minCoeff() > 0.0 && p[0] + p[1] >= p[2] && p[1] + p[2] >= p[0] && p[0] + p[2] >= p[1];
@@ -43,10 +32,13 @@ double max_eigenvalue(const Mat3& S) {
   return es.eigenvalues().maxCoeff();
 }
 
-double gain_K(const StudyConfig& cfg, Rng& rng, const Mat3& model_inertia) {
-  if (cfg.K_rel) return draw(*cfg.K_rel, rng) * max_eigenvalue(model_inertia);  // K_rel = K/max
-  if (cfg.K) return draw(*cfg.K, rng);
-  return 13.0;
+// The gain K of a sample: K_rel × the largest principal moment of the controller's model, or
+// K itself, or the default. `value` turns a Distribution into a number (a draw or its nominal).
+template <class Value>
+double gain_K(const StudyConfig& cfg, const Mat3& model_inertia, Value&& value) {
+  if (cfg.K_rel) return value(*cfg.K_rel) * max_eigenvalue(model_inertia);  // K_rel = K/max
+  if (cfg.K) return value(*cfg.K);
+  return kDefaultGainK;
 }
 
 void store(const Vec3& v, double* out) {
@@ -79,24 +71,27 @@ std::size_t sweep_count(const StudyConfig& cfg) {
 StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index) {
   StudyConfig c = cfg;
   if (!cfg.sweep) return c;
-  const std::string& p = cfg.sweep->parameter;
   const double v = cfg.sweep->values.at(sweep_index);
-  if (p == "control.K") {
-    c.K = Distribution::literal_of(v);
-    c.K_rel.reset();
-  } else if (p == "control.K_rel") {
-    c.K_rel = Distribution::literal_of(v);
-    c.K.reset();
-  } else if (p == "control.kd") {
-    c.kd = Distribution::literal_of(v);
-  } else if (p == "plant.inertia_scale") {
-    // Scales the plant only: an exact or nominal controller model follows it, a given one
-    // stays where it was (that mismatch is what such a sweep is for).
-    for (auto& d : c.inertia.comp) d = scaled(d, v);
-  } else if (p == "orbit.omega0") {
-    c.omega0 = v;
-  } else {
-    throw std::logic_error("unknown sweep parameter " + p);  // the config reader rejects it
+  switch (cfg.sweep->parameter) {  // no default: a new SweepParameter must be handled here
+    case SweepParameter::K:
+      c.K = Distribution::literal_of(v);
+      c.K_rel.reset();
+      break;
+    case SweepParameter::K_rel:
+      c.K_rel = Distribution::literal_of(v);
+      c.K.reset();
+      break;
+    case SweepParameter::kd:
+      c.kd = Distribution::literal_of(v);
+      break;
+    case SweepParameter::inertia_scale:
+      // Scales the plant only: an exact or nominal controller model follows it, a given one
+      // stays where it was (that mismatch is what such a sweep is for).
+      for (auto& d : c.inertia.comp) d = d.scaled(v);
+      break;
+    case SweepParameter::omega0:
+      c.omega0 = v;
+      break;
   }
   return c;
 }
@@ -113,14 +108,13 @@ RunInput nominal_input(const StudyConfig& cfg) {
       in.control.model_inertia = cfg.model_inertia.principal.nominal().asDiagonal();
       break;
   }
-  double K = 13.0;
-  if (cfg.K_rel) K = cfg.K_rel->nominal() * max_eigenvalue(in.control.model_inertia);
-  else if (cfg.K) K = cfg.K->nominal();
+  const double K =
+      gain_K(cfg, in.control.model_inertia, [](const Distribution& d) { return d.nominal(); });
   in.control.lambda = K * cfg.omega0 * cfg.omega0;
   in.control.kd = cfg.kd.nominal();
   const Vec3 H0 = cfg.gyrostat ? cfg.wheel_momentum0.nominal() : Vec3::Zero();
   in.x0 = make_state(Vec3::Zero(), cfg.n, cfg.m, H0);
-  in.exact_model = in.control.model_inertia == in.plant.inertia;
+  in.perturbations = nominal_perturbations(cfg);
   return in;
 }
 
@@ -162,10 +156,9 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
       break;
     }
   }
-  in.exact_model = in.control.model_inertia == in.plant.inertia;
-
   Rng r_K = make_rng(seed, index, Stream::gain_K);
-  const double K = gain_K(cfg, r_K, in.control.model_inertia);
+  const double K = gain_K(cfg, in.control.model_inertia,
+                          [&](const Distribution& d) { return draw(d, r_K); });
   in.control.lambda = K * cfg.omega0 * cfg.omega0;  // λ = K ω0²
   Rng r_kd = make_rng(seed, index, Stream::gain_kd);
   in.control.kd = draw(cfg.kd, r_kd);
@@ -181,6 +174,10 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   Rng r_w = make_rng(seed, index, Stream::omega_rel);
   const Vec3 omega0 = draw(cfg.omega_rel, r_w);
   in.x0 = make_state(omega0, alpha0, beta0, H0);
+
+  // Perturbations draw from streams of their own (perturb/registry.cpp).
+  RunRecord scratch;
+  in.perturbations = make_perturbations(cfg, index, (record ? record : &scratch)->perturbation);
 
   if (record) {
     record->index = index;
@@ -204,23 +201,7 @@ RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint6
   const auto start = std::chrono::steady_clock::now();
   const RunInput in = draw_sample(cfg, index, &rec);
   const RunResult r = integrate_run(in, observer);
-  rec.outcome = static_cast<std::int32_t>(r.outcome);
-  rec.certified = r.certified ? 1 : 0;
-  rec.t_settle = r.t_settle;
-  rec.t_end = r.t_end;
-  rec.err_n_final = r.err_n_final;
-  rec.err_m_final = r.err_m_final;
-  rec.V0 = r.V0;
-  rec.V_final = r.V_final;
-  rec.invariant_drift = r.invariant_drift;
-  rec.wheel_momentum_max = r.wheel_momentum_max;
-  rec.omega_rel_max = r.omega_rel_max;
-  store(Vec3(omega_rel_of(r.x_final)), rec.omega_rel_final);
-  store(Vec3(alpha_of(r.x_final)), rec.alpha_final);
-  store(Vec3(beta_of(r.x_final)), rec.beta_final);
-  store(Vec3(wheel_momentum_of(r.x_final)), rec.wheel_momentum_final);
-  rec.n_steps = r.n_steps;
-  rec.n_rhs = r.n_rhs;
+  rec.out = r;  // the outputs part of the result
   rec.wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return rec;

@@ -5,8 +5,8 @@
 #include <cstdint>
 
 #include "run/run.hpp"
-#include "study/config.hpp"
-#include "study/record.hpp"
+#include "model/config.hpp"
+#include "model/record.hpp"
 
 namespace basin {
 

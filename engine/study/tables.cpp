@@ -56,11 +56,12 @@ struct Counts {
   bool keep_t_settle = true;
   void add(const RunRecord& r) {
     ++n;
-    if (r.outcome >= 0 && r.outcome < kOutcomeCount) ++by_outcome[static_cast<std::size_t>(r.outcome)];
-    if (r.certified) ++certified;
-    if (r.outcome == 0 && keep_t_settle) t_settle.push_back(r.t_settle);
-    sum_rhs += static_cast<double>(r.n_rhs);
-    sum_steps += static_cast<double>(r.n_steps);
+    const int code = static_cast<int>(r.out.outcome);
+    if (code >= 0 && code < kOutcomeCount) ++by_outcome[static_cast<std::size_t>(code)];
+    if (r.out.certified) ++certified;
+    if (r.out.outcome == Outcome::converged && keep_t_settle) t_settle.push_back(r.out.t_settle);
+    sum_rhs += static_cast<double>(r.out.n_rhs);
+    sum_steps += static_cast<double>(r.out.n_steps);
   }
   std::uint64_t converged() const { return by_outcome[0]; }
 };
@@ -125,7 +126,7 @@ void push3(std::vector<double>& v, const Vec3& x) {
 Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
   Table t;
   t.group = "/sweep";
-  t.attrs.push_back({"parameter", cfg.sweep->parameter});
+  t.attrs.push_back({"parameter", std::string(cfg.sweep->parameter_name())});
   const std::size_t s = rows.size();
   std::vector<double> p(s), lo(s), hi(s), cplo(s), cphi(s), p50(s), p95(s);
   std::vector<std::int64_t> n(s), counts(s * kOutcomeCount);
@@ -182,7 +183,7 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
   double c_star0 = kInf;
   for (std::size_t s = 0; s < sweep_count(cfg); ++s) {
     const RunInput nom = nominal_input(config_for_sweep(cfg, s));
-    const EquilibriaReport r = find_equilibria(nom.plant, nom.control);
+    const EquilibriaReport r = find_equilibria(nom.plant, nom.control, {}, nom.perturbations);
     if (s == 0) c_star0 = r.c_star;
     if (!r.morse_ok) {
       all_ok = false;
@@ -236,19 +237,20 @@ struct Cluster {
 class AttractorCensus {
  public:
   void add(const RunRecord& r) {
-    if (r.outcome != 0 && r.outcome != 1) return;  // only runs that came to rest
-    const Vec3 a = vec(r.alpha_final), b = vec(r.beta_final);
+    const int outcome = static_cast<int>(r.out.outcome);
+    if (outcome != 0 && outcome != 1) return;  // only runs that came to rest
+    const Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
     const auto s = static_cast<std::size_t>(r.sweep_index);
     for (Cluster& c : clusters_) {
-      if (c.sweep == s && c.outcome == r.outcome &&
-          (r.outcome == 0 || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
+      if (c.sweep == s && c.outcome == outcome &&
+          (outcome == 0 || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
         c.alpha_sum += a;
         c.beta_sum += b;
         ++c.count;
         return;
       }
     }
-    clusters_.push_back({s, r.outcome, a, b, a, b, 1});
+    clusters_.push_back({s, outcome, a, b, a, b, 1});
   }
 
   Table table(const std::vector<EquilibriumRow>& eq, const std::vector<std::uint64_t>& n_per_sweep,
@@ -317,18 +319,18 @@ class BasinMap {
   }
   void add(const RunRecord& r, const StudyConfig& cfg) {
     const int ix = bin(map_quantity(s_.x, r, cfg), s_.x_low, s_.x_high, s_.x_bins);
-    const int iy = s_.y.empty() ? 0 : bin(map_quantity(s_.y, r, cfg), s_.y_low, s_.y_high, s_.y_bins);
+    const int iy = !s_.y ? 0 : bin(map_quantity(*s_.y, r, cfg), s_.y_low, s_.y_high, s_.y_bins);
     if (ix < 0 || iy < 0) return;
     const auto cell = static_cast<std::size_t>(ix) * static_cast<std::size_t>(ybins()) +
                       static_cast<std::size_t>(iy);
     ++n_[cell];
-    if (r.outcome == 0) ++conv_[cell];
+    if (r.out.outcome == Outcome::converged) ++conv_[cell];
   }
   Table table(double confidence) const {
     Table t;
     t.group = "/basin_maps/" + s_.name;
     const auto xb = static_cast<std::size_t>(s_.x_bins), yb = static_cast<std::size_t>(ybins());
-    std::vector<std::size_t> shape = s_.y.empty() ? std::vector<std::size_t>{xb}
+    std::vector<std::size_t> shape = !s_.y ? std::vector<std::size_t>{xb}
                                                   : std::vector<std::size_t>{xb, yb};
     std::vector<double> p(n_.size()), lo(n_.size()), hi(n_.size());
     std::vector<std::int64_t> n(n_.size()), c(n_.size());
@@ -341,23 +343,25 @@ class BasinMap {
       hi[i] = n_[i] ? w.high : kNaN;
     }
     t.columns.push_back(f64_column("x_edges", edges(s_.x_low, s_.x_high, s_.x_bins), {xb + 1},
-                                   map_quantity_units(s_.x), "bin edges of " + s_.x));
-    if (!s_.y.empty())
+                                   map_quantity_units(s_.x),
+                                   std::string("bin edges of ") + name_of(s_.x)));
+    if (s_.y)
       t.columns.push_back(f64_column("y_edges", edges(s_.y_low, s_.y_high, s_.y_bins), {yb + 1},
-                                     map_quantity_units(s_.y), "bin edges of " + s_.y));
+                                     map_quantity_units(*s_.y),
+                                     std::string("bin edges of ") + name_of(*s_.y)));
     t.columns.push_back(i64_column("n", n, shape, "runs in the bin"));
     t.columns.push_back(i64_column("converged", c, shape, "converged runs in the bin"));
     t.columns.push_back(f64_column("p_converged", p, shape, "", "converged fraction (NaN if empty)"));
     t.columns.push_back(f64_column("ci_low", lo, shape, "", "Wilson interval, lower"));
     t.columns.push_back(f64_column("ci_high", hi, shape, "", "Wilson interval, upper"));
-    t.attrs.push_back({"x", s_.x});
-    t.attrs.push_back({"y", s_.y});
+    t.attrs.push_back({"x", std::string(name_of(s_.x))});
+    t.attrs.push_back({"y", std::string(s_.y ? name_of(*s_.y) : "")});
     t.attrs.push_back({"confidence", confidence});
     return t;
   }
 
  private:
-  int ybins() const { return s_.y.empty() ? 1 : s_.y_bins; }
+  int ybins() const { return !s_.y ? 1 : s_.y_bins; }
   static int bin(double v, double lo, double hi, int bins) {
     if (!(v >= lo) || !(v <= hi)) return -1;
     const int i = static_cast<int>((v - lo) / (hi - lo) * bins);
@@ -374,32 +378,30 @@ class BasinMap {
 
 }  // namespace
 
-bool is_map_quantity(const std::string& name) {
-  return name == "err_n0" || name == "err_m0" || name == "angle0" || name == "omega0_norm" ||
-         name == "K_rel";
-}
-
-const char* map_quantity_units(const std::string& name) {
-  if (name == "omega0_norm") return "rad/s";
-  if (name == "K_rel") return "";
-  return "deg";
-}
-
-double map_quantity(const std::string& name, const RunRecord& r, const StudyConfig& cfg) {
-  const Vec3 a = vec(r.alpha0), b = vec(r.beta0);
-  if (name == "err_n0") return angle_between(a, cfg.n) * kDeg;
-  if (name == "err_m0") return angle_between(b, cfg.m) * kDeg;
-  if (name == "angle0") {
-    // The initial attitude R0 maps the target triad (n, m, n×m) onto (α0, β0, α0×β0).
-    Mat3 body, target;
-    body << a, b, a.cross(b);
-    target << cfg.n, cfg.m, cfg.n.cross(cfg.m);
-    return rotation_angle(body * target.transpose()) * kDeg;
+const char* map_quantity_units(MapVariable v) {
+  switch (v) {
+    case MapVariable::omega_rel0_norm: return "rad/s";
+    case MapVariable::K_rel: return "";
+    case MapVariable::err_n0:
+    case MapVariable::err_m0:
+    case MapVariable::angle0: return "deg";
   }
-  if (name == "omega0_norm") return vec(r.omega_rel0).norm();
-  if (name == "K_rel") {
-    Eigen::SelfAdjointEigenSolver<Mat3> es(mat(r.model_inertia), Eigen::EigenvaluesOnly);
-    return r.K / es.eigenvalues().maxCoeff();
+  return "";
+}
+
+double map_quantity(MapVariable v, const RunRecord& r, const StudyConfig& cfg) {
+  const Vec3 a = vec(r.alpha0), b = vec(r.beta0);
+  switch (v) {
+    case MapVariable::err_n0: return angle_between(a, cfg.n) * kDeg;
+    case MapVariable::err_m0: return angle_between(b, cfg.m) * kDeg;
+    case MapVariable::angle0:
+      // The initial attitude R0 maps the target triad (n, m, n×m) onto (α0, β0, α0×β0).
+      return rotation_angle(attitude_matrix(a, b, cfg.n, cfg.m)) * kDeg;
+    case MapVariable::omega_rel0_norm: return vec(r.omega_rel0).norm();
+    case MapVariable::K_rel: {
+      Eigen::SelfAdjointEigenSolver<Mat3> es(mat(r.model_inertia), Eigen::EigenvaluesOnly);
+      return r.K / es.eigenvalues().maxCoeff();
+    }
   }
   return kNaN;
 }
@@ -407,9 +409,9 @@ double map_quantity(const std::string& name, const RunRecord& r, const StudyConf
 std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omega_max,
                                              double K_rel_min, double K_rel_max) {
   std::vector<BasinMapSpec> maps;
-  auto one = [&](const char* x, double lo, double hi, int bins) {
+  auto one = [&](MapVariable x, double lo, double hi, int bins) {
     BasinMapSpec s;
-    s.name = x;
+    s.name = name_of(x);
     s.x = x;
     s.x_low = lo;
     s.x_high = hi;
@@ -418,18 +420,18 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
   };
   const double amax = cfg.attitude.kind == AttitudeSpec::Kind::ball ? cfg.attitude.max_angle * kDeg
                                                                     : 180.0;
-  one("err_n0", 0.0, std::min(180.0, amax), 18);
-  one("err_m0", 0.0, std::min(180.0, amax), 18);
-  one("angle0", 0.0, amax, 18);
-  if (omega_max > 0.0) one("omega0_norm", 0.0, omega_max, 16);
-  if (K_rel_max > K_rel_min) one("K_rel", K_rel_min, K_rel_max, 16);
+  one(MapVariable::err_n0, 0.0, std::min(180.0, amax), 18);
+  one(MapVariable::err_m0, 0.0, std::min(180.0, amax), 18);
+  one(MapVariable::angle0, 0.0, amax, 18);
+  if (omega_max > 0.0) one(MapVariable::omega_rel0_norm, 0.0, omega_max, 16);
+  if (K_rel_max > K_rel_min) one(MapVariable::K_rel, K_rel_min, K_rel_max, 16);
   BasinMapSpec two;
   two.name = "err_n0_err_m0";
-  two.x = "err_n0";
+  two.x = MapVariable::err_n0;
   two.x_low = 0.0;
   two.x_high = std::min(180.0, amax);
   two.x_bins = 18;
-  two.y = "err_m0";
+  two.y = MapVariable::err_m0;
   two.y_low = 0.0;
   two.y_high = std::min(180.0, amax);
   two.y_bins = 18;
@@ -451,8 +453,8 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
     all.add(r);
     per_sweep[static_cast<std::size_t>(r.sweep_index)].add(r);
     census.add(r);
-    omega_max = std::max(omega_max, map_quantity("omega0_norm", r, cfg));
-    const double kr = map_quantity("K_rel", r, cfg);
+    omega_max = std::max(omega_max, map_quantity(MapVariable::omega_rel0_norm, r, cfg));
+    const double kr = map_quantity(MapVariable::K_rel, r, cfg);
     K_rel_min = std::min(K_rel_min, kr);
     K_rel_max = std::max(K_rel_max, kr);
   });

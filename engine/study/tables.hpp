@@ -9,15 +9,14 @@
 
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
-#include "study/config.hpp"
+#include "model/config.hpp"
 
 namespace basin {
 
-// Per-sample quantities a basin map can be binned over; "" when unknown.
-// err_n0, err_m0, angle0 [deg]; omega0_norm [rad/s]; K_rel [-].
-double map_quantity(const std::string& name, const RunRecord& rec, const StudyConfig& cfg);
-const char* map_quantity_units(const std::string& name);
-bool is_map_quantity(const std::string& name);
+// Per-sample quantities a basin map can be binned over: err_n0, err_m0, angle0 [deg];
+// omega0_norm = |ω1(0)| [rad/s]; K_rel [-].
+double map_quantity(MapVariable v, const RunRecord& rec, const StudyConfig& cfg);
+const char* map_quantity_units(MapVariable v);
 
 // The maps a study gets when it configures none.
 std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omega_max,

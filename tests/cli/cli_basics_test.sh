@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The command line of SPEC §4: help texts, exit codes (0 success, 1 a check failed, 2 bad
-# usage or invalid input, 3 runtime or I/O error), messages that name the file, and
-# `inspect --json` output that parses as JSON on stdout.
+# The command line (docs/MODEL.md#command-line): help texts, exit codes (0 success, 1 a check
+# failed, 2 bad usage or invalid input, 3 runtime or I/O error), messages that name the file,
+# and `inspect --json` output that parses as JSON on stdout.
 #
 # Usage: cli_basics_test.sh BASIN_EXE SCRATCH_DIR
 set -uo pipefail

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The command line of `basin compare`, `basin check` and `basin plan` (issue 5, SPEC §4):
-# exit codes (0 success, 1 a significant difference or a failed requirement, 2 bad usage or
-# incompatible studies or no requirements, 3 a file that cannot be read), --json output that
-# parses, and the run counts of `plan`.
+# The command line of `basin compare`, `basin check` and `basin plan` (docs/STATISTICS.md,
+# docs/MODEL.md#command-line): exit codes (0 success, 1 a significant difference or a failed
+# requirement, 2 bad usage or incompatible studies or no requirements, 3 a file that cannot be
+# read), --json output that parses, and the run counts of `plan`.
 #
 # False-alarm rate: one comparison here expects "compatible" for the same study run with two
 # fixed seeds; a correct engine fails it with probability <= 0.01 (Holm at alpha = 0.01) over

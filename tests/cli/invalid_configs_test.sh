@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Invalid input is rejected before any work (SPEC §7): for every study in
-# tests/data/invalid_configs, `basin run` and `basin validate` exit with code 2, print a message
-# on stderr that contains the file's expected fragment (its first line, `# expect: ...`) and
-# names FILE:LINE: (its second line, `# line: N`), and create or touch no output file.
+# Invalid input is rejected before any work (docs/MODEL.md#failure-behaviour): for every study
+# in tests/data/invalid_configs, `basin run` and `basin validate` exit with code 2, print a
+# message on stderr that contains the file's expected fragment (its first line,
+# `# expect: ...`) and names FILE:LINE: (its second line, `# line: N`), and create or touch no
+# output file.
 #
 # Usage: invalid_configs_test.sh BASIN_EXE SCRATCH_DIR   (BASIN_SOURCE_DIR locates the data)
 set -u

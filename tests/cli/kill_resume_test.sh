@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Never lose data (SPEC §7): a `basin run` killed with SIGKILL at any moment loses at most the
-# runs in flight, and `basin run --resume` finishes it with /samples bit-identical to an
-# uninterrupted run; SIGINT stops cleanly (exit 130) and leaves a resumable partial file; an
-# existing output or partial file is never replaced without --overwrite.
+# Never lose data (docs/MODEL.md#failure-behaviour): a `basin run` killed with SIGKILL at any
+# moment loses at most the runs in flight, and `basin run --resume` finishes it with /samples
+# bit-identical to an uninterrupted run; SIGINT stops cleanly (exit 130) and leaves a resumable
+# partial file; an existing output or partial file is never replaced without --overwrite.
 #
 # Usage: kill_resume_test.sh BASIN_EXE SCRATCH_DIR
 # The kill moments are drawn from $RANDOM; set KILL_SEED to repeat a failing sequence.

@@ -144,7 +144,6 @@ basin::RunInput run_input(const Case& c, basin::Method method) {
   // No early stopping: every run goes to the full horizon, so the whole trajectory is checked.
   in.convergence.stop_on_certificate = false;
   in.convergence.stop_on_dwell = false;
-  in.exact_model = true;
   return in;
 }
 

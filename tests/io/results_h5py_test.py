@@ -1,4 +1,5 @@
-"""Independent reader check of the results file layout (SPEC section 5, docs/RESULTS.md).
+"""Independent reader check of the results file layout (docs/MODEL.md#results-file,
+docs/RESULTS.md).
 
 Runs `basin run studies/quickstart.toml --samples 40` and reads the file with h5py alone (not
 with basin's own reader), checking field by field what docs/RESULTS.md promises a user:

@@ -108,7 +108,7 @@ TEST_CASE("full.toml: every key of a rigid study is read", "[config]") {
   CHECK_FALSE(c.convergence.stop_on_dwell);
 
   REQUIRE(c.sweep.has_value());
-  CHECK(c.sweep->parameter == "control.kd");
+  CHECK(c.sweep->parameter == basin::SweepParameter::kd);
   CHECK(c.sweep->values == std::vector<double>{0.5, 1.0, 2.0});
 
   REQUIRE(c.requirements.p_converged_min.has_value());
@@ -121,14 +121,14 @@ TEST_CASE("full.toml: every key of a rigid study is read", "[config]") {
 
   REQUIRE(c.basin_maps.size() == 2);
   CHECK(c.basin_maps[0].name == "by_angle");
-  CHECK(c.basin_maps[0].x == "angle0");
+  CHECK(c.basin_maps[0].x == basin::MapVariable::angle0);
   CHECK(c.basin_maps[0].x_low == 0.0);
   CHECK(c.basin_maps[0].x_high == 3.14159);
   CHECK(c.basin_maps[0].x_bins == 12);
-  CHECK(c.basin_maps[0].y.empty());
+  CHECK_FALSE(c.basin_maps[0].y.has_value());
   CHECK(c.basin_maps[1].name == "angle_rate");
   CHECK(c.basin_maps[1].x_bins == 10);  // default
-  CHECK(c.basin_maps[1].y == "omega0_norm");
+  CHECK(c.basin_maps[1].y == basin::MapVariable::omega_rel0_norm);
   CHECK(c.basin_maps[1].y_high == 0.3);
   CHECK(c.basin_maps[1].y_bins == 8);
 }
@@ -160,7 +160,7 @@ TEST_CASE("gyrostat.toml: wheels, K_rel, nominal model", "[config]") {
 TEST_CASE("sweep.toml: a range expands linearly and inclusively and the rest is default", "[config]") {
   const StudyConfig c = basin::read_study_config(data_path("valid_configs/sweep.toml"));
   REQUIRE(c.sweep.has_value());
-  CHECK(c.sweep->parameter == "control.K_rel");
+  CHECK(c.sweep->parameter == basin::SweepParameter::K_rel);
   REQUIRE(c.sweep->values.size() == 5);
   const double expected[5] = {0.5, 1.0, 1.5, 2.0, 2.5};
   for (std::size_t i = 0; i < 5; ++i) CHECK(c.sweep->values[i] == Approx(expected[i]));
@@ -341,7 +341,7 @@ TEST_CASE("the example config of SPEC §3 is valid as written", "[config]") {
   const StudyConfig cfg =
       basin::read_study_config(std::string(BASIN_TEST_DATA) + "/valid_configs/spec_example.toml");
   REQUIRE(cfg.sweep);
-  CHECK(cfg.sweep->parameter == "control.K_rel");
+  CHECK(cfg.sweep->parameter == basin::SweepParameter::K_rel);
   CHECK(cfg.sweep->values == std::vector<double>{0.5, 1.0, 1.5, 2.0, 2.5});
   CHECK_FALSE(cfg.K);
   REQUIRE(cfg.K_rel);

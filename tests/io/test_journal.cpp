@@ -53,13 +53,13 @@ RunRecord make_record(std::uint64_t row) {
   r.sweep_index = static_cast<std::int32_t>(row % 7);
   for (int k = 0; k < 3; ++k) {
     r.alpha0[k] = std::sin(static_cast<double>(row) + k);
-    r.omega_rel_final[k] = static_cast<double>(row) * 1e-3 + k;
+    r.out.omega_rel_final[k] = static_cast<double>(row) * 1e-3 + k;
   }
   for (int k = 0; k < 9; ++k) r.inertia[k] = static_cast<double>(row + static_cast<unsigned>(k));
-  r.outcome = static_cast<std::int32_t>(row % 6);
-  r.t_settle = r.outcome == 0 ? 0.5 * static_cast<double>(row) : std::nan("");
-  r.n_steps = static_cast<std::int64_t>(row) * 3 + 1;
-  r.n_rhs = static_cast<std::int64_t>(row) * 13 + 7;
+  r.out.outcome = static_cast<basin::Outcome>(row % 6);
+  r.out.t_settle = r.out.outcome == basin::Outcome::converged ? 0.5 * static_cast<double>(row) : std::nan("");
+  r.out.n_steps = static_cast<std::int64_t>(row) * 3 + 1;
+  r.out.n_rhs = static_cast<std::int64_t>(row) * 13 + 7;
   r.wall_seconds = 1.0 / (1.0 + static_cast<double>(row));
   return r;
 }

@@ -21,6 +21,7 @@
 #include "support/scratch.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
+#include "perturb/registry.hpp"
 
 namespace fs = std::filesystem;
 using namespace basin;
@@ -80,21 +81,21 @@ RunRecord synthetic(std::uint64_t row, Rng& g) {
   r.kd = g.tricky();
   for (double& x : r.wheel_inertia) x = g.tricky();
   for (double& x : r.wheel_momentum0) x = g.tricky();
-  r.outcome = static_cast<std::int32_t>(g.next() % 6);
-  r.certified = r.outcome == 0 ? static_cast<std::int32_t>(g.next() % 2) : 0;
-  r.t_settle = r.outcome == 0 ? g.uniform(0.0, 200.0) : std::numeric_limits<double>::quiet_NaN();
-  r.t_end = g.tricky();
-  r.err_n_final = g.tricky();
-  r.err_m_final = g.tricky();
-  r.V0 = g.tricky();
-  r.V_final = g.tricky();
-  r.invariant_drift = g.tricky();
-  for (double& x : r.alpha_final) x = g.tricky();
-  for (double& x : r.beta_final) x = g.tricky();
-  for (double& x : r.omega_rel_final) x = g.tricky();
-  for (double& x : r.wheel_momentum_final) x = g.tricky();
-  r.n_steps = static_cast<std::int64_t>(g.next() >> 20);
-  r.n_rhs = static_cast<std::int64_t>(g.next() >> 1);  // up to 2^63 - 1
+  r.out.outcome = static_cast<basin::Outcome>(g.next() % 6);
+  r.out.certified = r.out.outcome == basin::Outcome::converged ? static_cast<std::int32_t>(g.next() % 2) : 0;
+  r.out.t_settle = r.out.outcome == basin::Outcome::converged ? g.uniform(0.0, 200.0) : std::numeric_limits<double>::quiet_NaN();
+  r.out.t_end = g.tricky();
+  r.out.err_n_final = g.tricky();
+  r.out.err_m_final = g.tricky();
+  r.out.V0 = g.tricky();
+  r.out.V_final = g.tricky();
+  r.out.invariant_drift = g.tricky();
+  for (double& x : r.out.alpha_final) x = g.tricky();
+  for (double& x : r.out.beta_final) x = g.tricky();
+  for (double& x : r.out.omega_rel_final) x = g.tricky();
+  for (double& x : r.out.wheel_momentum_final) x = g.tricky();
+  r.out.n_steps = static_cast<std::int64_t>(g.next() >> 20);
+  r.out.n_rhs = static_cast<std::int64_t>(g.next() >> 1);  // up to 2^63 - 1
   r.wall_seconds = g.uniform(0.0, 1.0);
   return r;
 }
@@ -124,22 +125,22 @@ void check_record(const RunRecord& got, const RunRecord& want, bool gyrostat, bo
   CHECK(same_bits(got.kd, want.kd));
   CHECK(same_bits(got.wheel_inertia, gyrostat ? want.wheel_inertia : def.wheel_inertia));
   CHECK(same_bits(got.wheel_momentum0, gyrostat ? want.wheel_momentum0 : def.wheel_momentum0));
-  CHECK(got.outcome == want.outcome);
-  CHECK(got.certified == want.certified);
-  CHECK(same_bits(got.t_settle, want.t_settle));
-  CHECK(same_bits(got.t_end, want.t_end));
-  CHECK(same_bits(got.err_n_final, want.err_n_final));
-  CHECK(same_bits(got.err_m_final, want.err_m_final));
-  CHECK(same_bits(got.V0, want.V0));
-  CHECK(same_bits(got.V_final, want.V_final));
-  CHECK(same_bits(got.invariant_drift, want.invariant_drift));
-  CHECK(same_bits(got.alpha_final, want.alpha_final));
-  CHECK(same_bits(got.beta_final, want.beta_final));
-  CHECK(same_bits(got.omega_rel_final, want.omega_rel_final));
-  CHECK(same_bits(got.wheel_momentum_final,
-                  gyrostat ? want.wheel_momentum_final : def.wheel_momentum_final));
-  CHECK(got.n_steps == want.n_steps);
-  CHECK(got.n_rhs == want.n_rhs);
+  CHECK(got.out.outcome == want.out.outcome);
+  CHECK(got.out.certified == want.out.certified);
+  CHECK(same_bits(got.out.t_settle, want.out.t_settle));
+  CHECK(same_bits(got.out.t_end, want.out.t_end));
+  CHECK(same_bits(got.out.err_n_final, want.out.err_n_final));
+  CHECK(same_bits(got.out.err_m_final, want.out.err_m_final));
+  CHECK(same_bits(got.out.V0, want.out.V0));
+  CHECK(same_bits(got.out.V_final, want.out.V_final));
+  CHECK(same_bits(got.out.invariant_drift, want.out.invariant_drift));
+  CHECK(same_bits(got.out.alpha_final, want.out.alpha_final));
+  CHECK(same_bits(got.out.beta_final, want.out.beta_final));
+  CHECK(same_bits(got.out.omega_rel_final, want.out.omega_rel_final));
+  CHECK(same_bits(got.out.wheel_momentum_final,
+                  gyrostat ? want.out.wheel_momentum_final : def.out.wheel_momentum_final));
+  CHECK(got.out.n_steps == want.out.n_steps);
+  CHECK(got.out.n_rhs == want.out.n_rhs);
   CHECK(same_bits(got.wall_seconds, want.wall_seconds));
 }
 
@@ -347,27 +348,27 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
     rows_f64(
         "wheel_momentum0", [](const RunRecord& x) { return x.wheel_momentum0; }, 3);
     rows_f64(
-        "t_settle", [](const RunRecord& x) { return &x.t_settle; }, 1);
+        "t_settle", [](const RunRecord& x) { return &x.out.t_settle; }, 1);
     rows_f64(
-        "t_end", [](const RunRecord& x) { return &x.t_end; }, 1);
+        "t_end", [](const RunRecord& x) { return &x.out.t_end; }, 1);
     rows_f64(
-        "err_n_final", [](const RunRecord& x) { return &x.err_n_final; }, 1);
+        "err_n_final", [](const RunRecord& x) { return &x.out.err_n_final; }, 1);
     rows_f64(
-        "err_m_final", [](const RunRecord& x) { return &x.err_m_final; }, 1);
+        "err_m_final", [](const RunRecord& x) { return &x.out.err_m_final; }, 1);
     rows_f64(
-        "V0", [](const RunRecord& x) { return &x.V0; }, 1);
+        "V0", [](const RunRecord& x) { return &x.out.V0; }, 1);
     rows_f64(
-        "V_final", [](const RunRecord& x) { return &x.V_final; }, 1);
+        "V_final", [](const RunRecord& x) { return &x.out.V_final; }, 1);
     rows_f64(
-        "invariant_drift", [](const RunRecord& x) { return &x.invariant_drift; }, 1);
+        "invariant_drift", [](const RunRecord& x) { return &x.out.invariant_drift; }, 1);
     rows_f64(
-        "alpha_final", [](const RunRecord& x) { return x.alpha_final; }, 3);
+        "alpha_final", [](const RunRecord& x) { return x.out.alpha_final; }, 3);
     rows_f64(
-        "beta_final", [](const RunRecord& x) { return x.beta_final; }, 3);
+        "beta_final", [](const RunRecord& x) { return x.out.beta_final; }, 3);
     rows_f64(
-        "omega_rel_final", [](const RunRecord& x) { return x.omega_rel_final; }, 3);
+        "omega_rel_final", [](const RunRecord& x) { return x.out.omega_rel_final; }, 3);
     rows_f64(
-        "wheel_momentum_final", [](const RunRecord& x) { return x.wheel_momentum_final; }, 3);
+        "wheel_momentum_final", [](const RunRecord& x) { return x.out.wheel_momentum_final; }, 3);
 
     const std::vector<double> wall = r.read_f64("/diagnostics/wall_seconds");
     REQUIRE(wall.size() == n);
@@ -384,14 +385,14 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
     };
     rows_i64("index", [](const RunRecord& x) { return static_cast<std::int64_t>(x.index); });
     rows_i64("sweep_index", [](const RunRecord& x) { return std::int64_t{x.sweep_index}; });
-    rows_i64("outcome", [](const RunRecord& x) { return std::int64_t{x.outcome}; });
-    rows_i64("certified", [](const RunRecord& x) { return std::int64_t{x.certified}; });
-    rows_i64("n_steps", [](const RunRecord& x) { return x.n_steps; });
-    rows_i64("n_rhs", [](const RunRecord& x) { return x.n_rhs; });
+    rows_i64("outcome", [](const RunRecord& x) { return static_cast<std::int64_t>(x.out.outcome); });
+    rows_i64("certified", [](const RunRecord& x) { return std::int64_t{x.out.certified}; });
+    rows_i64("n_steps", [](const RunRecord& x) { return x.out.n_steps; });
+    rows_i64("n_rhs", [](const RunRecord& x) { return x.out.n_rhs; });
     CHECK_THROWS_AS(r.read_i64("/samples/t_settle"), std::runtime_error);  // not integer
     // read_f64 converts integer datasets.
     const std::vector<double> oc = r.read_f64("/samples/outcome");
-    for (std::size_t i = 0; i < n; i += 101) CHECK(oc[i] == recs[i].outcome);
+    for (std::size_t i = 0; i < n; i += 101) CHECK(oc[i] == static_cast<std::int64_t>(recs[i].out.outcome));
 
     using V = std::vector<std::size_t>;
     CHECK(r.shape("/samples/index") == V{n});
@@ -517,7 +518,8 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
 
 TEST_CASE("results file: the field table covers every byte of RunRecord but pad_") {
   // A member added to RunRecord without a row in sample_fields() would silently not be
-  // stored; this catches it.
+  // stored; this catches it. The perturbation slots are stored by perturbation_fields(), which
+  // the next test checks.
   std::vector<int> owner(sizeof(RunRecord), 0);
   auto claim = [&](std::size_t off, std::size_t bytes) {
     for (std::size_t b = off; b < off + bytes; ++b) ++owner[b];
@@ -528,6 +530,7 @@ TEST_CASE("results file: the field table covers every byte of RunRecord but pad_
     claim(f.offset, f.width * elem);
   }
   claim(offsetof(RunRecord, pad_), sizeof(RunRecord::pad_));
+  claim(offsetof(RunRecord, perturbation), sizeof(RunRecord::perturbation));
   std::size_t unowned = 0, shared = 0;
   for (int c : owner) {
     unowned += c == 0 ? 1 : 0;
@@ -535,6 +538,29 @@ TEST_CASE("results file: the field table covers every byte of RunRecord but pad_
   }
   CHECK(unowned == 0);
   CHECK(shared == 0);
+}
+
+TEST_CASE("results file: every perturbation, all active at once, fits the record's slots") {
+  // A study with every registered perturbation switched on: their recorded fields must lie
+  // inside RunRecord::perturbation without overlapping.
+  basin::StudyConfig cfg;
+  for (const basin::PerturbationKind* k : basin::perturbation_kinds()) {
+    for (const basin::ParamDecl& d : k->params()) {
+      cfg.perturbation_params.push_back({k->key(d.key), basin::VectorParam{}, d.is_vector});
+    }
+  }
+  std::vector<int> owner(basin::kPerturbationSlots * sizeof(double), 0);
+  const std::size_t base = offsetof(RunRecord, perturbation);
+  std::size_t n_fields = 0;
+  for (const SampleField& f : basin::perturbation_fields(cfg)) {
+    REQUIRE(f.offset >= base);
+    REQUIRE(f.offset + f.width * sizeof(double) <= base + sizeof(RunRecord::perturbation));
+    for (std::size_t b = f.offset - base; b < f.offset - base + f.width * sizeof(double); ++b)
+      ++owner[b];
+    ++n_fields;
+  }
+  CHECK(n_fields >= 2);
+  for (int c : owner) CHECK(c <= 1);
 }
 
 TEST_CASE("results file: gyrostat and sweep datasets only when the study has them") {

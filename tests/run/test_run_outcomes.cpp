@@ -173,7 +173,7 @@ TEST_CASE("an undamped libration (kd = 0) is not_settled", "[run]") {
       const double V_in =
           0.5 * 6.0 * std::pow(in.convergence.rate_tol, 2) + 0.5 * (3.0 * 6.0 + 13.0 - 4.0) * s * s;
       REQUIRE(V0 > 1e3 * V_in);
-      REQUIRE(V0 > 1e3 * basin::certificate_level(loop, in.convergence, true));
+      REQUIRE(V0 > 1e3 * basin::certificate_level(loop, in.convergence));
       REQUIRE(V0 < c_star);
       const auto r = basin::integrate_run(in);
       INFO(basin::method_name(method) << ", early stop " << early);

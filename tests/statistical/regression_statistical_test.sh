@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# The statistical regression suite (issue 5): every baseline study in data/studies/ is run
-# again with a different seed and `basin compare`d with its stored baseline data/NAME.h5. A
-# correct engine draws the new runs from the same distribution as the baseline's, so compare
-# must answer "compatible" (exit 0). A regression of the engine (dynamics, integrator, outcome
-# rules, sampling) that changes P(converged), the outcome distribution or the settling time
-# makes it answer "different" (exit 1).
+# The statistical regression suite (docs/MODEL.md#statistical-regression-tests): every baseline
+# study in data/studies/ is run again with a different seed and `basin compare`d with its
+# stored baseline data/NAME.h5. A correct engine draws the new runs from the same distribution
+# as the baseline's, so compare must answer "compatible" (exit 0). A regression of the engine
+# (dynamics, integrator, outcome rules, sampling) that changes P(converged), the outcome
+# distribution or the settling time makes it answer "different" (exit 1).
 #
 # False-alarm rate. Each comparison is Holm-corrected at alpha = 0.01 over all its tests and
 # sweep rows, so for a correct engine it says "different" with probability <= 0.01 (Fisher's

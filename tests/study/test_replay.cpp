@@ -193,11 +193,11 @@ TEST_CASE("every stored record is reproduced bit for bit from the stored config"
       REQUIRE(s < n_sweep);
       const RunRecord again = run_sample(config_for_sweep(cfg, s), s, stored.index);
       INFO("row " << row << " (sample " << stored.index << " of sweep row " << s << ", outcome "
-                  << outcome_name(stored.outcome) << ")");
+                  << outcome_name(stored.out.outcome) << ")");
       const auto diff = differing_fields(stored, again, cfg.gyrostat, cfg.sweep.has_value());
       CHECK(diff.empty());
       for (const auto& d : diff) UNSCOPED_INFO("differs: " << d);
-      ++seen[static_cast<std::size_t>(stored.outcome)];
+      ++seen[static_cast<std::size_t>(stored.out.outcome)];
     }
     // The file holds non-converged rows too, so replay is tested beyond the easy case.
     CHECK(seen[0] > 0);
@@ -214,8 +214,8 @@ TEST_CASE("basin replay reproduces rows and writes their trajectory", "[study][r
   bool non_converged = false, undamped = false;
   for (const std::uint64_t row : rows) {
     const RunRecord rec = r.read_record(row);
-    INFO("row " << row << ", outcome " << outcome_name(rec.outcome) << ", kd " << rec.kd);
-    non_converged = non_converged || rec.outcome != 0;
+    INFO("row " << row << ", outcome " << outcome_name(rec.out.outcome) << ", kd " << rec.kd);
+    non_converged = non_converged || rec.out.outcome != basin::Outcome::converged;
     const std::string csv = tmp.file("traj" + std::to_string(row) + ".csv");
     const std::string err = tmp.file("err" + std::to_string(row) + ".txt");
     const int rc = shell(quoted(BASIN_EXE) + " replay " + quoted(file) + " " + std::to_string(row) +
@@ -225,7 +225,7 @@ TEST_CASE("basin replay reproduces rows and writes their trajectory", "[study][r
 
     const Csv c = read_csv(csv);
     // One row at t = 0 and one after every accepted step.
-    REQUIRE(c.rows.size() == static_cast<std::size_t>(rec.n_steps) + 1);
+    REQUIRE(c.rows.size() == static_cast<std::size_t>(rec.out.n_steps) + 1);
     const std::size_t t = c.col("t");
     for (std::size_t k = 1; k < c.rows.size(); ++k) REQUIRE(c.rows[k][t] > c.rows[k - 1][t]);
     const char* axes[3] = {"_x", "_y", "_z"};
@@ -233,20 +233,20 @@ TEST_CASE("basin replay reproduces rows and writes their trajectory", "[study][r
     const auto& last = c.rows.back();
     // Written with 17 significant digits, so a double survives the round trip exactly.
     CHECK(first[t] == 0.0);
-    CHECK(last[t] == rec.t_end);
+    CHECK(last[t] == rec.out.t_end);
     for (int i = 0; i < 3; ++i) {
       INFO("component " << i);
       CHECK(first[c.col(std::string("omega_rel") + axes[i])] == rec.omega_rel0[i]);
       CHECK(first[c.col(std::string("alpha") + axes[i])] == rec.alpha0[i]);
       CHECK(first[c.col(std::string("beta") + axes[i])] == rec.beta0[i]);
-      CHECK(last[c.col(std::string("omega_rel") + axes[i])] == rec.omega_rel_final[i]);
-      CHECK(last[c.col(std::string("alpha") + axes[i])] == rec.alpha_final[i]);
-      CHECK(last[c.col(std::string("beta") + axes[i])] == rec.beta_final[i]);
+      CHECK(last[c.col(std::string("omega_rel") + axes[i])] == rec.out.omega_rel_final[i]);
+      CHECK(last[c.col(std::string("alpha") + axes[i])] == rec.out.alpha_final[i]);
+      CHECK(last[c.col(std::string("beta") + axes[i])] == rec.out.beta_final[i]);
     }
-    CHECK(first[c.col("V")] == rec.V0);
-    CHECK(last[c.col("V")] == rec.V_final);
-    CHECK(last[c.col("err_n")] == Approx(rec.err_n_final).margin(1e-12));
-    CHECK(last[c.col("err_m")] == Approx(rec.err_m_final).margin(1e-12));
+    CHECK(first[c.col("V")] == rec.out.V0);
+    CHECK(last[c.col("V")] == rec.out.V_final);
+    CHECK(last[c.col("err_n")] == Approx(rec.out.err_n_final).margin(1e-12));
+    CHECK(last[c.col("err_m")] == Approx(rec.out.err_m_final).margin(1e-12));
   }
   CHECK(non_converged);
 
@@ -257,7 +257,7 @@ TEST_CASE("basin replay reproduces rows and writes their trajectory", "[study][r
     undamped = true;
     const RunRecord rec = r.read_record(row);
     INFO("undamped row " << row);
-    CHECK(rec.outcome == static_cast<int>(Outcome::not_settled));
+    CHECK(rec.out.outcome == Outcome::not_settled);
     CHECK(shell(quoted(BASIN_EXE) + " replay " + quoted(file) + " " + std::to_string(row) +
                 " >/dev/null 2>&1") == 0);
   }

@@ -1,0 +1,38 @@
+// The state vector of every closed loop. All vectors are body-frame components: alpha = unit
+// vector of the orbital z axis (radius vector), beta = unit vector of the orbital y axis (orbit
+// normal), omega_rel = body rate relative to the orbital frame (absolute rate
+// omega = omega_rel + omega0 beta), H = wheel momentum relative to the body.
+#pragma once
+
+#include <array>
+#include <cstddef>
+
+#include "model/math.hpp"
+
+namespace basin {
+
+// Layout: [0..2] omega_rel [rad/s], [3..5] alpha, [6..8] beta, [9..11] wheel momentum H
+// relative to the body [N*m*s] (always zero for a rigid plant).
+inline constexpr std::size_t kStateSize = 12;
+using State = std::array<double, kStateSize>;
+
+inline Eigen::Map<const Vec3> omega_rel_of(const State& x) { return Eigen::Map<const Vec3>(&x[0]); }
+inline Eigen::Map<const Vec3> alpha_of(const State& x) { return Eigen::Map<const Vec3>(&x[3]); }
+inline Eigen::Map<const Vec3> beta_of(const State& x) { return Eigen::Map<const Vec3>(&x[6]); }
+inline Eigen::Map<const Vec3> wheel_momentum_of(const State& x) {
+  return Eigen::Map<const Vec3>(&x[9]);
+}
+
+inline State make_state(const Vec3& omega_rel, const Vec3& alpha, const Vec3& beta,
+                        const Vec3& H = Vec3::Zero()) {
+  State x{};
+  for (int i = 0; i < 3; ++i) {
+    x[static_cast<std::size_t>(i)] = omega_rel[i];
+    x[static_cast<std::size_t>(3 + i)] = alpha[i];
+    x[static_cast<std::size_t>(6 + i)] = beta[i];
+    x[static_cast<std::size_t>(9 + i)] = H[i];
+  }
+  return x;
+}
+
+}  // namespace basin

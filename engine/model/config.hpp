@@ -1,0 +1,211 @@
+// A study configuration: what a study file says, with every default filled in. Produced and
+// validated at the edge (io/config_reader.cpp reads TOML, config/validate.cpp checks values);
+// the inner layers trust it. The meaning of each key is documented in README.md ("Study
+// configs") and docs/MODEL.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "model/keywords.hpp"
+#include "model/math.hpp"
+
+namespace basin {
+
+// The gain K (λ = K ω0²) of a study that gives neither K nor K_rel: 13 satisfies the seed's
+// condition (1.19) for the reference plant Θ = diag(4, 5, 6).
+inline constexpr double kDefaultGainK = 13.0;
+
+// A scalar parameter: a literal or a distribution table.
+struct Distribution {
+  using Kind = DistKind;
+  Kind kind = Kind::literal;
+  double value = 0.0;                    // literal
+  double low = -kInf, high = kInf;       // uniform bounds; normal truncation bounds (redraw)
+  double mean = 0.0, sigma = 0.0;        // normal
+  double median = 1.0, sigma_log = 0.0;  // lognormal
+  std::vector<double> values;            // choice
+
+  static Distribution literal_of(double v) {
+    Distribution d;
+    d.value = v;
+    return d;
+  }
+  bool is_literal() const { return kind == Kind::literal; }
+  // The nominal value: the literal, the uniform midpoint, the normal mean (clamped into its
+  // truncation), the lognormal median, or the first choice.
+  double nominal() const;
+  // The same distribution multiplied by a positive factor (an inertia-scale sweep).
+  Distribution scaled(double factor) const;
+  // One line for messages and `basin validate`, e.g. "uniform(0.5, 1.5)". With `exact` the
+  // numbers are the shortest decimals that read back to the same doubles, so two parameters
+  // are equal exactly when their exact descriptions are (the compatibility check uses that).
+  std::string describe(bool exact = false) const;
+};
+
+// A 3-vector parameter: one distribution per component (a literal vector is three literals).
+struct VectorParam {
+  std::array<Distribution, 3> comp{};
+  static VectorParam literal_of(const Vec3& v) {
+    VectorParam p;
+    for (int i = 0; i < 3; ++i) p.comp[static_cast<std::size_t>(i)] = Distribution::literal_of(v[i]);
+    return p;
+  }
+  Vec3 nominal() const { return {comp[0].nominal(), comp[1].nominal(), comp[2].nominal()}; }
+  bool is_literal() const {
+    return comp[0].is_literal() && comp[1].is_literal() && comp[2].is_literal();
+  }
+  std::string describe(bool exact = false) const;  // "[1, 2, 3]", "<dist> per component"
+};
+
+struct AttitudeSpec {
+  using Kind = AttitudeKind;
+  Kind kind = Kind::uniform;
+  double max_angle = 0.0;  // [rad], ball only
+};
+
+struct ModelInertiaSpec {
+  using Kind = ModelInertiaKind;
+  Kind kind = Kind::exact;
+  VectorParam principal;  // given: principal moments (literal or distribution) [kg*m^2]
+};
+
+struct SweepSpec {
+  SweepParameter parameter = SweepParameter::K;
+  std::vector<double> values;
+  const char* parameter_name() const { return name_of(parameter); }
+};
+
+// Optional: what a study requires of its results (`basin check`).
+struct RequirementsSpec {
+  std::optional<double> p_converged_min;
+  double confidence = 0.95;
+  std::optional<double> t_settle_quantile;  // e.g. 0.95
+  std::optional<double> t_settle_max;       // [s]
+};
+
+// One basin map: converged fraction binned over one or two per-sample quantities.
+struct BasinMapSpec {
+  std::string name;
+  MapVariable x = MapVariable::err_n0;
+  double x_low = 0.0, x_high = 0.0;
+  int x_bins = 10;
+  std::optional<MapVariable> y;  // none for a 1-D map
+  double y_low = 0.0, y_high = 0.0;
+  int y_bins = 10;
+};
+
+// A parameter of a perturbation (perturb/): its full dotted key, e.g.
+// "disturbance.torque_body", and its value. A scalar parameter uses comp[0] only.
+struct PerturbationParam {
+  std::string key;
+  VectorParam value;
+  bool is_vector = true;
+};
+
+struct IntegratorOptions {
+  Method method = Method::dopri5;
+  double rtol = 1e-9;
+  double atol = 1e-12;
+  double t_final = 200.0;            // horizon [s]
+  std::int64_t max_steps = 2000000;  // budget of attempted steps (accepted + rejected)
+  double min_step = 0.0;             // [s]; 0 → 1e-12·t_final. Below it: integrator_failure
+  double max_step = kInf;            // [s]
+  double fixed_step = 0.0;           // [s]; rk4 only
+  double max_wall_seconds = kInf;    // per-run wall-clock limit → timeout
+};
+
+struct ConvergenceOptions {
+  double angle_tol = 0.1 * kPi / 180.0;  // [rad]
+  double rate_tol = 1e-4;               // [rad/s]
+  double dwell = 10.0;                  // [s]
+  double rate_bound = 1e3;              // [rad/s]
+  double momentum_bound = kInf;         // [N*m*s]
+  // Early stopping. With both off a run always goes to the horizon and is classified there.
+  bool stop_on_certificate = true;  // stop once V certifies the outcome (run/monitor.hpp)
+  bool stop_on_dwell = true;        // stop once at rest for `dwell`
+};
+
+struct StudyConfig {
+  // [study]
+  std::string name = "study";
+  std::uint64_t samples = 1000;
+  std::uint64_t seed = 1;
+  double confidence = 0.95;  // for the summary's intervals
+
+  // [orbit]
+  double omega0 = 1.0;  // [rad/s]
+
+  // [plant]
+  bool gyrostat = false;                                           // model = "gyrostat"
+  VectorParam inertia = VectorParam::literal_of({4.0, 5.0, 6.0});  // principal moments
+  std::optional<Distribution> inertia_misalignment_deg;  // angle of a random principal-axis
+                                                          // rotation about a random axis [deg]
+  VectorParam wheel_inertia = VectorParam::literal_of(Vec3::Zero());
+  VectorParam wheel_momentum0 = VectorParam::literal_of(Vec3::Zero());
+
+  // [control]
+  Law law = Law::full_state;
+  Vec3 n = Vec3::UnitZ();
+  Vec3 m = Vec3::UnitY();
+  std::optional<Distribution> K;      // λ = K ω0²
+  std::optional<Distribution> K_rel;  // K = K_rel · max principal moment of the model inertia
+  Distribution kd = Distribution::literal_of(1.0);
+  ModelInertiaSpec model_inertia;
+
+  // [initial]
+  AttitudeSpec attitude;
+  VectorParam omega_rel = [] {
+    VectorParam p;
+    for (auto& c : p.comp) {
+      c.kind = Distribution::Kind::normal;
+      c.sigma = 0.1;
+    }
+    return p;
+  }();
+
+  // [integrator], [convergence]
+  IntegratorOptions integrator = [] {
+    IntegratorOptions o;
+    o.max_wall_seconds = 60.0;  // a study's per-run limit unless the config sets another
+    return o;
+  }();
+  ConvergenceOptions convergence;
+
+  // Perturbations of the seed's ideal loop: every parameter a study sets, in the order of the
+  // perturbation registry (perturb/registry.cpp) and of each perturbation's declared keys. A
+  // perturbation is active when any of its parameters is set.
+  std::vector<PerturbationParam> perturbation_params;
+  const PerturbationParam* find_param(const std::string& key) const {
+    for (const auto& p : perturbation_params)
+      if (p.key == key) return &p;
+    return nullptr;
+  }
+
+  std::optional<SweepSpec> sweep;
+  RequirementsSpec requirements;
+  std::vector<BasinMapSpec> basin_maps;
+
+  // Where it came from: the full TOML text is stored in every results file.
+  std::string source_path;
+  std::string source_text;
+};
+
+// One problem of a config: the dotted key it concerns and a complete message for the user
+// (what is wrong and what to do). The reader turns the key into file:line:column.
+struct ConfigIssue {
+  std::string key;
+  std::string message;
+};
+
+// Thrown for invalid user input. `what()` is a complete message for the user, naming the
+// file, line and column and the key.
+struct ConfigError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+}  // namespace basin

@@ -1,0 +1,163 @@
+// Keyword enums and their names. Every enum that a user writes as a word (in a config, on the
+// command line) or that a file stores as a code has exactly one {value, name} table here.
+// Printing, parsing, the reader's list of allowed words and dispatch all read that table, so a
+// value cannot be printable but unparsable, and an unknown word is an error everywhere.
+//
+// To add a keyword: add the enumerator and one row to its table. Dispatch code that switches
+// over the enum (for example the law registry in dynamics/laws.hpp) static_asserts or tests
+// that it covers every row.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace basin {
+
+template <class E>
+struct Keyword {
+  E value;
+  const char* name;
+};
+
+// The table of an enum E: specialise `keywords<E>()` to return a std::array of Keyword<E>.
+template <class E>
+constexpr auto keywords();
+
+template <class E>
+constexpr const char* name_of(E value) {
+  for (const auto& k : keywords<E>())
+    if (k.value == value) return k.name;
+  return "?";
+}
+
+template <class E>
+std::optional<E> parse_keyword(std::string_view word) {
+  for (const auto& k : keywords<E>())
+    if (word == k.name) return k.value;
+  return std::nullopt;
+}
+
+template <class E>
+std::vector<std::string> keyword_names() {
+  std::vector<std::string> out;
+  for (const auto& k : keywords<E>()) out.emplace_back(k.name);
+  return out;
+}
+
+// Run outcomes: the code stored per run in /samples/outcome. Never renumber: stored files
+// hold these codes. docs/MODEL.md#outcomes says when each is decided.
+enum class Outcome : std::int32_t {
+  converged = 0,
+  spurious_equilibrium = 1,
+  not_settled = 2,
+  diverged = 3,
+  integrator_failure = 4,
+  timeout = 5,
+};
+template <>
+constexpr auto keywords<Outcome>() {
+  return std::array{Keyword<Outcome>{Outcome::converged, "converged"},
+                    Keyword<Outcome>{Outcome::spurious_equilibrium, "spurious_equilibrium"},
+                    Keyword<Outcome>{Outcome::not_settled, "not_settled"},
+                    Keyword<Outcome>{Outcome::diverged, "diverged"},
+                    Keyword<Outcome>{Outcome::integrator_failure, "integrator_failure"},
+                    Keyword<Outcome>{Outcome::timeout, "timeout"}};
+}
+inline constexpr int kOutcomeCount = static_cast<int>(keywords<Outcome>().size());
+// The name of a stored outcome code, "unknown" for a code no outcome has.
+inline const char* outcome_name(int code) {
+  for (const auto& k : keywords<Outcome>())
+    if (static_cast<int>(k.value) == code) return k.name;
+  return "unknown";
+}
+inline const char* outcome_name(Outcome o) { return outcome_name(static_cast<int>(o)); }
+
+// Control laws (`control.law`). The implementation of each is one type in dynamics/laws/.
+enum class Law : std::uint8_t { full_state = 0, rate_free = 1, gyrostat = 2 };
+template <>
+constexpr auto keywords<Law>() {
+  return std::array{Keyword<Law>{Law::full_state, "full_state"},
+                    Keyword<Law>{Law::rate_free, "rate_free"},
+                    Keyword<Law>{Law::gyrostat, "gyrostat"}};
+}
+inline const char* law_name(Law law) { return name_of(law); }
+
+// Integration methods (`integrator.method`). The steppers are registered in run/steppers.hpp.
+enum class Method : std::uint8_t { dopri5 = 0, rkf78 = 1, cash_karp54 = 2, rk4 = 3 };
+template <>
+constexpr auto keywords<Method>() {
+  return std::array{Keyword<Method>{Method::dopri5, "dopri5"},
+                    Keyword<Method>{Method::rkf78, "rkf78"},
+                    Keyword<Method>{Method::cash_karp54, "cash_karp54"},
+                    Keyword<Method>{Method::rk4, "rk4"}};
+}
+inline const char* method_name(Method m) { return name_of(m); }
+
+// Plant models (`plant.model`).
+enum class PlantModel : std::uint8_t { rigid = 0, gyrostat = 1 };
+template <>
+constexpr auto keywords<PlantModel>() {
+  return std::array{Keyword<PlantModel>{PlantModel::rigid, "rigid"},
+                    Keyword<PlantModel>{PlantModel::gyrostat, "gyrostat"}};
+}
+
+// Distribution kinds of a parameter table (`dist = ...`); a bare number is `literal`, which
+// has no word of its own.
+enum class DistKind : std::uint8_t { literal, uniform, normal, lognormal, choice };
+template <>
+constexpr auto keywords<DistKind>() {
+  return std::array{Keyword<DistKind>{DistKind::uniform, "uniform"},
+                    Keyword<DistKind>{DistKind::normal, "normal"},
+                    Keyword<DistKind>{DistKind::lognormal, "lognormal"},
+                    Keyword<DistKind>{DistKind::choice, "choice"}};
+}
+
+// Initial attitude samplers (`initial.attitude`): "uniform", or a table with dist = "ball".
+enum class AttitudeKind : std::uint8_t { uniform, ball };
+template <>
+constexpr auto keywords<AttitudeKind>() {
+  return std::array{Keyword<AttitudeKind>{AttitudeKind::uniform, "uniform"},
+                    Keyword<AttitudeKind>{AttitudeKind::ball, "ball"}};
+}
+
+// The controller's model of the inertia (`control.model_inertia`): the words; a vector or a
+// distribution table is `given`, which has no word.
+enum class ModelInertiaKind : std::uint8_t { exact, nominal, given };
+template <>
+constexpr auto keywords<ModelInertiaKind>() {
+  return std::array{Keyword<ModelInertiaKind>{ModelInertiaKind::exact, "exact"},
+                    Keyword<ModelInertiaKind>{ModelInertiaKind::nominal, "nominal"}};
+}
+
+// Parameters a [sweep] can vary. How each is applied is in study/sample.cpp (config_for_sweep),
+// which switches over this enum without a default, so a new row that is not applied there
+// fails to compile with -Werror=switch (and warns without it).
+enum class SweepParameter : std::uint8_t { K, K_rel, kd, inertia_scale, omega0 };
+template <>
+constexpr auto keywords<SweepParameter>() {
+  return std::array{Keyword<SweepParameter>{SweepParameter::K, "control.K"},
+                    Keyword<SweepParameter>{SweepParameter::K_rel, "control.K_rel"},
+                    Keyword<SweepParameter>{SweepParameter::kd, "control.kd"},
+                    Keyword<SweepParameter>{SweepParameter::inertia_scale, "plant.inertia_scale"},
+                    Keyword<SweepParameter>{SweepParameter::omega0, "orbit.omega0"}};
+}
+
+// Per-sample quantities a basin map can be binned over. `omega_rel0_norm` is |ω1(0)|, the
+// initial relative rate (not the orbital rate ω0); `omega0_norm` is its older name, kept so that
+// existing configs and files keep working.
+enum class MapVariable : std::uint8_t { err_n0, err_m0, omega_rel0_norm, K_rel, angle0 };
+template <>
+constexpr auto keywords<MapVariable>() {
+  return std::array{Keyword<MapVariable>{MapVariable::err_n0, "err_n0"},
+                    Keyword<MapVariable>{MapVariable::err_m0, "err_m0"},
+                    Keyword<MapVariable>{MapVariable::omega_rel0_norm, "omega0_norm"},
+                    Keyword<MapVariable>{MapVariable::K_rel, "K_rel"},
+                    Keyword<MapVariable>{MapVariable::angle0, "angle0"}};
+}
+
+}  // namespace basin

@@ -1,0 +1,73 @@
+// The declaration side of a perturbation: what a study writes to switch it on (its [section]
+// and keys), what it draws per sample (from its own random stream), what it records, and the
+// run-time object that acts on the loop (dynamics/perturbation.hpp). One perturbation is one
+// PerturbationKind in one file of perturb/, listed once in perturb/registry.cpp.
+//
+// Everything generic is done from these declarations: the config reader parses the declared
+// keys (scalar or 3-vector parameters, literal or distribution), `basin validate` prints them,
+// `basin compare` compares them, the results file stores the recorded fields under their
+// names in /samples, and replay checks them bit for bit.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dynamics/perturbation.hpp"
+#include "model/config.hpp"
+#include "sampling/rng.hpp"
+
+namespace basin {
+
+struct ParamDecl {
+  const char* key;     // within the section, e.g. "torque_body"
+  bool is_vector;      // a 3-vector parameter (else a scalar)
+  const char* units;   // e.g. "N*m"
+  const char* meaning; // one line for docs and messages
+};
+
+// One per-sample field a perturbation records: `width` doubles of RunRecord::perturbation.
+struct RecordedField {
+  const char* name;  // dataset name in /samples
+  std::size_t width;
+  const char* units;
+  const char* description;
+};
+
+class PerturbationKind {
+ public:
+  virtual ~PerturbationKind() = default;
+  // Its table in a study file, e.g. "disturbance" for [disturbance].
+  virtual const char* section() const = 0;
+  virtual std::vector<ParamDecl> params() const = 0;
+  // Its Philox stream (sampling/rng.hpp): a number of its own, never reused, so that adding
+  // or removing the perturbation never changes another quantity's draws. 100 and up.
+  virtual std::uint64_t stream() const = 0;
+  // What it records per sample, in slot order.
+  virtual std::vector<RecordedField> recorded() const = 0;
+  // Checks beyond the generic ones (a parameter's allowed range, combinations).
+  virtual std::vector<ConfigIssue> validate(const StudyConfig& /*cfg*/) const { return {}; }
+  // The run-time perturbation of one sample. With `rng` it draws from it (the sample's own
+  // stream) and writes what it records into `slots`; without, it uses nominal values (what
+  // `basin equilibria` analyses).
+  virtual std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, Rng* rng,
+                                                   double* slots) const = 0;
+
+  // The dotted key of a declared parameter, e.g. "disturbance.torque_body".
+  std::string key(const char* param) const { return std::string(section()) + "." + param; }
+  // Active when the study sets any of its parameters.
+  bool active(const StudyConfig& cfg) const {
+    for (const ParamDecl& p : params())
+      if (cfg.find_param(key(p.key)) != nullptr) return true;
+    return false;
+  }
+  std::size_t recorded_width() const {
+    std::size_t w = 0;
+    for (const RecordedField& f : recorded()) w += f.width;
+    return w;
+  }
+};
+
+}  // namespace basin

@@ -1,0 +1,61 @@
+#include "perturb/registry.hpp"
+
+#include <stdexcept>
+
+#include "model/record.hpp"
+
+#include "perturb/disturbance.hpp"
+
+namespace basin {
+
+const std::vector<const PerturbationKind*>& perturbation_kinds() {
+  static const DisturbanceKind disturbance;
+  static const std::vector<const PerturbationKind*> kinds = {&disturbance};
+  return kinds;
+}
+
+const PerturbationKind* find_perturbation_kind(const std::string& section) {
+  for (const PerturbationKind* k : perturbation_kinds())
+    if (section == k->section()) return k;
+  return nullptr;
+}
+
+std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg) {
+  std::vector<RecordedSlot> out;
+  std::size_t offset = 0;
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    if (!k->active(cfg)) continue;
+    for (const RecordedField& f : k->recorded()) {
+      out.push_back({f, offset});
+      offset += f.width;
+    }
+  }
+  if (offset > kPerturbationSlots) {
+    throw std::logic_error("the active perturbations record more values than "
+                           "RunRecord::perturbation holds; raise kPerturbationSlots");
+  }
+  return out;
+}
+
+PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
+                                   double* record_slots) {
+  PerturbationSet set;
+  std::size_t offset = 0;
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    if (!k->active(cfg)) continue;
+    Rng rng(cfg.seed, index, k->stream());
+    set.items.push_back(k->make(cfg, &rng, record_slots + offset));
+    offset += k->recorded_width();
+  }
+  return set;
+}
+
+PerturbationSet nominal_perturbations(const StudyConfig& cfg) {
+  PerturbationSet set;
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    if (k->active(cfg)) set.items.push_back(k->make(cfg, nullptr, nullptr));
+  }
+  return set;
+}
+
+}  // namespace basin
