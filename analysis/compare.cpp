@@ -1,5 +1,5 @@
-// `basin compare` and `basin check` over results files (issue 5). See compare.hpp for the
-// contracts and docs/STATISTICS.md for the decisions.
+// `basin compare` and `basin check` over results files. See compare.hpp for the contracts and
+// docs/STATISTICS.md for the decisions.
 #include "io/json.hpp"
 #include "analysis/compare.hpp"
 

@@ -1,6 +1,7 @@
-// Statistical regression tests over results files (issue 5): `basin compare` tests whether two
-// studies' results differ, `basin check` verifies a study's [requirements]. The statistics are
-// in analysis/stats.hpp; docs/STATISTICS.md explains the decisions for users.
+// Statistical regression tests over results files (docs/MODEL.md#statistical-regression-tests):
+// `basin compare` tests whether two studies' results differ, `basin check` verifies a study's
+// [requirements]. The statistics are in analysis/stats.hpp; docs/STATISTICS.md explains the
+// decisions for users.
 #pragma once
 
 #include <cstdint>
@@ -17,7 +18,7 @@ namespace basin {
 struct StudyData {
   std::string path;
   StudyConfig config;
-  std::vector<std::int64_t> outcome;      // SPEC §2 codes, one per sample
+  std::vector<std::int64_t> outcome;      // outcome codes (docs/MODEL.md#outcomes), per sample
   std::vector<double> t_settle;           // [s], NaN unless converged
   std::vector<std::int64_t> sweep_index;  // row of /sweep per sample; all 0 without a sweep
   std::vector<double> sweep_values;       // /sweep/values; empty without a sweep

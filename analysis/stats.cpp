@@ -1,5 +1,5 @@
-// Statistics over run results (issue 5). See stats.hpp for the contracts and
-// docs/STATISTICS.md for the user-facing description of every test.
+// Statistics over run results. See stats.hpp for the contracts and docs/STATISTICS.md for the
+// user-facing description of every test.
 #include "analysis/stats.hpp"
 
 #include <fmt/format.h>

@@ -1,6 +1,6 @@
 // Statistics over run results: binomial confidence intervals, quantiles, two-sample tests,
-// multiple-testing correction and run planning (issue 5). Pure functions of their arguments,
-// no I/O and no global state, safe to call from any thread.
+// multiple-testing correction and run planning. Pure functions of their arguments, no I/O and
+// no global state, safe to call from any thread.
 //
 // The distributions come from Boost.Math (binomial, beta via ibeta_inv, hypergeometric,
 // chi-squared, normal). Boost 1.74 has no Kolmogorov distribution, so kolmogorov_q below

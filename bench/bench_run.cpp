@@ -1,7 +1,7 @@
-// basin_bench: the cost of one run in the nominal case of issue 2 (Θ = diag(4,5,6), ω0 = 1,
-// kd = 1, K = 13, n = e3, m = e2, law full_state), from uniformly random attitudes with
-// ω1 ~ N(0, σ²) per component (σ = 0.1 rad/s by default, as in SPEC §3; --omega-sigma 0 starts
-// at rest), τ = 200, rtol 1e-10, atol 1e-12.
+// basin_bench: the cost of one run in the reference case of docs/MODEL.md#reference-case
+// (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3, m = e2, law full_state), from uniformly
+// random attitudes with ω1 ~ N(0, σ²) per component (σ = 0.1 rad/s by default, the default of
+// initial.omega_rel; --omega-sigma 0 starts at rest), τ = 200, rtol 1e-10, atol 1e-12.
 //
 // It times integrate_run for dopri5 and rkf78, each (a) to the full horizon with early
 // stopping off and (b) with both early-stop rules on, against the baseline of the speed goal: a
@@ -153,7 +153,7 @@ Measured measure(const Variant& v, const std::vector<State>& xs, int threads, in
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"basin_bench: cost of one closed-loop run (nominal full_state case of issue 2)"};
+  CLI::App app{"basin_bench: cost of one closed-loop run (the reference full_state case of docs/MODEL.md)"};
   int runs = 1000, threads = 1, repeat = 1;
   std::uint64_t seed = 1979;
   double omega_sigma = 0.1;

@@ -1,6 +1,7 @@
-// `basin compare`, `basin check` and `basin plan` (issue 5). Thin: the statistics live in
-// analysis/stats and analysis/compare; this file parses arguments and maps verdicts to exit
-// codes (SPEC §4: 0 success, 1 a check failed, 2 bad usage or invalid input, 3 I/O error).
+// `basin compare`, `basin check` and `basin plan`. Thin: the statistics live in analysis/stats
+// and analysis/compare; this file parses arguments and maps verdicts to exit codes
+// (docs/MODEL.md#exit-codes: 0 success, 1 a check failed, 2 bad usage or invalid input,
+// 3 runtime or I/O error).
 #include <fmt/core.h>
 
 #include <memory>

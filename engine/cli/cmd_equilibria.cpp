@@ -1,5 +1,6 @@
 // `basin equilibria STUDY.toml [--json] [--starts N] [--seed S] [--sweep-row I]`: all relative
-// equilibria of the nominal configuration with Morse index and linearised stability (SPEC §4).
+// equilibria of the nominal configuration with Morse index and linearised stability
+// (docs/MODEL.md#command-line).
 // The work is engine/dynamics/equilibria.hpp; this file only reads the study and prints.
 #include <fmt/core.h>
 #include <fmt/format.h>
@@ -24,7 +25,7 @@ namespace {
 constexpr auto jnum = &json::number;
 constexpr auto jstr = &json::string;
 
-// A number for JSON: NaN and infinities become null (JSON has neither).
+// A 3-vector as a JSON array; NaN and infinities become null (json::number).
 std::string jvec3(const Vec3& v) {
   return fmt::format("[{},{},{}]", jnum(v[0]), jnum(v[1]), jnum(v[2]));
 }
@@ -61,9 +62,9 @@ void print_json(const EquilibriaReport& r) {
   const auto& c = r.index_counts;
   s += fmt::format(
       "],\"index_counts\":[{},{},{},{}],\"morse_ok\":{},\"morse_message\":{},\"c_star\":{},"
-      "\"exact_model\":{}}}\n",
+      "\"exact_model\":{},\"potential\":{}}}\n",
       c[0], c[1], c[2], c[3], r.morse_ok ? "true" : "false", jstr(r.morse_message), jnum(r.c_star),
-      r.exact_model ? "true" : "false");
+      r.exact_model ? "true" : "false", r.potential ? "true" : "false");
   fmt::print("{}", s);
 }
 
@@ -96,10 +97,12 @@ void print_table(const RunInput& in, const EquilibriaReport& r, int starts, doub
   } else {
     fmt::print("c* = inf (no other equilibrium found)\n");
   }
-  if (!r.exact_model) {
+  if (!r.potential) {
     fmt::print(
-        "note: with an inexact model there is no potential; Morse index = number of Re<0 "
-        "eigenvalues of the stiffness S = d(torque)/d(theta)\n");
+        "note: {} the rest points are not critical points of U (U and c* above are the seed's "
+        "potential evaluated there); Morse index = number of Re<0 eigenvalues of the stiffness "
+        "S = d(torque)/d(theta)\n",
+        !r.exact_model ? "with an inexact model" : "with a perturbation active,");
   }
 }
 

@@ -30,7 +30,8 @@ ResultsReader open_results(const std::string& path) {
   }
 }
 
-// A number for JSON: NaN and infinities become null.
+// Elements [first, first + n) of v as a JSON array; NaN and infinities become null
+// (json::number).
 std::string jvec(const std::vector<double>& v, std::size_t first, std::size_t n) {
   std::string s = "[";
   for (std::size_t i = 0; i < n; ++i) s += (i ? "," : "") + jnum(v[first + i]);

@@ -1,6 +1,7 @@
 // The `basin` subcommands. Each `add_*` registers one subcommand on the CLI11 app; when the
-// user selects it, its callback does the work and stores the process exit code (SPEC §4:
-// 0 success, 1 a check failed, 2 bad usage or invalid input, 3 runtime or I/O error).
+// user selects it, its callback does the work and stores the process exit code
+// (docs/MODEL.md#exit-codes: 0 success, 1 a check failed, 2 bad usage or invalid input,
+// 3 runtime or I/O error).
 // Invalid input is reported by throwing basin::ConfigError (exit 2); other failures by
 // throwing basin::cli::RuntimeFailure (exit 3). main.cpp turns them into messages.
 #pragma once

@@ -1,5 +1,6 @@
-// `basin`: the command line of SPEC §4. Thin: each subcommand lives in its own file and calls
-// the engine. This file maps failures to exit codes and messages.
+// `basin`: the command line of docs/MODEL.md#command-line. Thin: each subcommand lives in its
+// own file and calls the engine. This file maps failures to exit codes and messages
+// (docs/MODEL.md#exit-codes).
 #include <fmt/core.h>
 
 #include <CLI/CLI.hpp>

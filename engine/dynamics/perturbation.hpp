@@ -3,8 +3,9 @@
 // its config keys, its per-sample draws, what it records and how it acts; this interface is
 // how it acts, and all the dynamics and the run know of it.
 //
-// Perturbed loops are a separate instantiation of the right-hand side (ClosedLoop::System with
-// kPerturbed = true), so the seed's ideal loop pays nothing for the extension point.
+// Perturbed loops are a separate instantiation of the right-hand side (LoopSystem with
+// kPerturbed = true, dynamics/closed_loop.hpp), so the seed's ideal loop pays nothing for the
+// extension point.
 #pragma once
 
 #include <memory>

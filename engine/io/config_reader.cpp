@@ -1,5 +1,5 @@
-// The study-config reader (SPEC §3). Every check of user input lives here, so that the inner
-// layers can trust a StudyConfig (STYLE principle 6). Each error names the file, the line and
+// The study-config reader (docs/MODEL.md#study-config). Every check of user input lives here, so that the inner
+// layers can trust a StudyConfig. Each error names the file, the line and
 // column of the offending key or value, the full dotted key, what is wrong and what to do.
 #include "io/config_reader.hpp"
 
@@ -17,20 +17,14 @@
 #include <utility>
 #include <vector>
 
+#include "io/validate.hpp"
+#include "io/value_checks.hpp"
 #include "perturb/registry.hpp"
 
 namespace basin {
 namespace {
 
-// Tolerances for the target axes: n and m must be unit and orthogonal to this accuracy, so
-// that a typed-in vector such as [0.6, 0.8, 0] passes and [0.7, 0.7, 0] does not.
-constexpr double kUnitTol = 1e-9;
-
-// A normal distribution truncated to [low, high] is sampled by redrawing. When the interval
-// keeps less than this probability the redraw loop would practically never end, so such a
-// truncation is rejected (it is about 4.75 sigma out on one side).
-constexpr double kMinTruncatedMass = 1e-6;
-
+using namespace checks;
 using Keys = std::vector<std::string_view>;
 
 const char* type_phrase(toml::node_type t) {
@@ -140,69 +134,6 @@ std::string fmt_num(double v) {
   return fmt::format("{:g}", v);
 }
 
-std::string fmt_vec(const Vec3& v) {
-  return fmt::format("[{:g}, {:g}, {:g}]", v[0], v[1], v[2]);
-}
-
-// An interval of allowed values, with the words to describe it in a message.
-struct Range {
-  double lo = -kInf;
-  double hi = kInf;
-  bool lo_open = false;
-  bool hi_open = false;
-
-  bool contains(double v) const {
-    const bool above = lo_open ? v > lo : v >= lo;
-    const bool below = hi_open ? v < hi : v <= hi;
-    return above && below;
-  }
-  std::string describe() const {
-    if (std::isinf(hi)) return fmt::format("{} {:g}", lo_open ? ">" : ">=", lo);
-    if (std::isinf(lo)) return fmt::format("{} {:g}", hi_open ? "<" : "<=", hi);
-    return fmt::format("in {}{:g}, {:g}{}", lo_open ? "(" : "[", lo, hi, hi_open ? ")" : "]");
-  }
-};
-
-constexpr Range kPositive{0.0, kInf, true, false};
-constexpr Range kNonNegative{0.0, kInf, false, false};
-constexpr Range kOpenUnit{0.0, 1.0, true, true};
-constexpr Range kClosedUnit{0.0, 1.0, false, false};
-
-// The smallest interval holding every value a distribution can draw.
-struct Support {
-  double lo;
-  double hi;
-};
-
-Support support_of(const Distribution& d) {
-  switch (d.kind) {
-    case Distribution::Kind::literal:
-      return {d.value, d.value};
-    case Distribution::Kind::uniform:
-      return {d.low, d.high};
-    case Distribution::Kind::normal:
-      return {d.low, d.high};
-    case Distribution::Kind::lognormal:
-      return d.sigma_log > 0.0 ? Support{0.0, kInf} : Support{d.median, d.median};
-    case Distribution::Kind::choice: {
-      const auto [lo, hi] = std::minmax_element(d.values.begin(), d.values.end());
-      return {*lo, *hi};
-    }
-  }
-  return {-kInf, kInf};
-}
-
-// Probability that N(mean, sigma) falls in [low, high]. The tails are computed with erfc on
-// the side away from the mean so that a far-out interval is not lost to cancellation.
-double normal_mass(double mean, double sigma, double low, double high) {
-  const double a = (low - mean) / sigma;
-  const double b = (high - mean) / sigma;
-  auto upper_tail = [](double z) { return 0.5 * std::erfc(z / std::sqrt(2.0)); };
-  if (a >= 0.0) return upper_tail(a) - upper_tail(b);
-  if (b <= 0.0) return upper_tail(-b) - upper_tail(-a);
-  return 1.0 - upper_tail(b) - upper_tail(-a);
-}
-
 // Names must be usable as file names and HDF5 group names.
 bool is_plain_name(const std::string& s) {
   if (s.empty()) return false;
@@ -290,6 +221,26 @@ class Reader {
     fail(position_of(at), key, what);
   }
 
+  // Remembers where `key` was written, so that validate()'s issues, which name keys, can be
+  // reported at their line and column. The first node read under a key wins.
+  void note(const toml::node& n, const std::string& key) const {
+    positions_.emplace(key, position_of(n));
+  }
+
+  // Fails at the position of the issue's key, or of its nearest written parent key (a
+  // defaulted key has no position of its own).
+  [[noreturn]] void fail(const ConfigIssue& issue) const {
+    std::string key = issue.key;
+    while (!key.empty()) {
+      if (auto it = positions_.find(key); it != positions_.end()) {
+        fail(it->second, issue.key, issue.message);
+      }
+      const auto cut = key.find_last_of(".[");
+      key = cut == std::string::npos ? std::string() : key.substr(0, cut);
+    }
+    fail(toml::source_position{1, 1}, issue.key, issue.message);
+  }
+
   // Rejects the first (in document order) key of `t` that is not in `allowed`.
   void check_keys(const toml::table& t, const std::string& prefix, const Keys& allowed,
                   std::string_view where) const {
@@ -324,6 +275,7 @@ class Reader {
   // ---- Typed values. Integers are accepted wherever a number is expected.
 
   double number(const toml::node& n, const std::string& key, bool allow_inf = false) const {
+    note(n, key);
     double v = 0.0;
     if (const auto* i = n.as_integer()) {
       v = static_cast<double>(i->get());
@@ -351,6 +303,7 @@ class Reader {
   }
 
   std::int64_t integer(const toml::node& n, const std::string& key) const {
+    note(n, key);
     if (const auto* i = n.as_integer()) return i->get();
     if (const auto* f = n.as_floating_point()) {
       fail(n, key,
@@ -376,6 +329,7 @@ class Reader {
   }
 
   std::string string(const toml::node& n, const std::string& key) const {
+    note(n, key);
     if (const auto* s = n.as_string()) return s->get();
     fail(n, key,
          fmt::format("expected a string, got {}; put the value in double quotes",
@@ -401,6 +355,7 @@ class Reader {
   }
 
   bool boolean(const toml::node& n, const std::string& key) const {
+    note(n, key);
     if (const auto* b = n.as_boolean()) return b->get();
     fail(n, key,
          fmt::format("expected a boolean, got {}; write true or false (without quotes)",
@@ -409,6 +364,7 @@ class Reader {
 
   // A literal 3-vector of numbers, such as the target axes n and m.
   Vec3 literal_vec3(const toml::node& n, const std::string& key) const {
+    note(n, key);
     const toml::array* a = n.as_array();
     if (a == nullptr) {
       fail(n, key,
@@ -441,13 +397,14 @@ class Reader {
     return {lo, hi};
   }
 
-  // ---- Parameters (SPEC §3): a literal or a distribution table.
+  // ---- Parameters (docs/MODEL.md#study-config): a literal or a distribution table.
 
   // `must`, when given, is the set every drawn value must lie in. It is for parameters that
   // are not redrawn by the sampler (gains, wheel inertias), so the whole support of the
   // distribution has to be inside it, not just part of it.
   Distribution scalar_param(const toml::node& n, const std::string& key,
                             const Range* must = nullptr, std::string_view hint = {}) const {
+    note(n, key);
     Distribution d;
     if (n.is_integer() || n.is_floating_point()) {
       d = Distribution::literal_of(number(n, key));
@@ -614,6 +571,7 @@ class Reader {
   // distribution table that every component draws from independently.
   VectorParam vector_param(const toml::node& n, const std::string& key, const Range* must = nullptr,
                            std::string_view hint = {}) const {
+    note(n, key);
     VectorParam p;
     if (const toml::array* a = n.as_array()) {
       if (a->size() != 3) {
@@ -636,62 +594,9 @@ class Reader {
                      type_phrase(n.type())));
   }
 
-  // Principal moments must be positive and obey the triangle inequality (SPEC §1). Literals
-  // are checked exactly. Distributions are redrawn by the sampler until physical, so here
-  // they only need a support that can ever be physical: with box [lo_i, hi_i], a physical
-  // point exists iff every hi_i > 0 and max(lo_i, 0) <= hi_j + hi_k for each i (lower the
-  // largest coordinate of the corner hi until its inequality holds).
-  void check_physical_inertia(const VectorParam& p, const toml::node& n,
-                              const std::string& key) const {
-    static constexpr int kOthers[3][2] = {{1, 2}, {0, 2}, {0, 1}};
-    if (p.is_literal()) {
-      const Vec3 v(p.comp[0].value, p.comp[1].value, p.comp[2].value);
-      for (int i = 0; i < 3; ++i) {
-        if (!(v[i] > 0.0)) {
-          fail(n, key,
-               fmt::format("principal moment [{}] = {:g}, but every principal moment must be > 0 "
-                           "[kg*m^2]; give positive moments",
-                           i, v[i]));
-        }
-      }
-      for (int i = 0; i < 3; ++i) {
-        const double a = v[kOthers[i][0]], b = v[kOthers[i][1]];
-        if (a + b < v[i]) {
-          fail(n, key,
-               fmt::format("the principal moments {} violate the triangle inequality ({:g} + {:g} "
-                           "< {:g}), so no rigid body has them; make each moment at most the sum "
-                           "of the other two",
-                           fmt_vec(v), a, b, v[i]));
-        }
-      }
-      return;
-    }
-    Support s[3];
-    for (std::size_t i = 0; i < 3; ++i) s[i] = support_of(p.comp[i]);
-    for (int i = 0; i < 3; ++i) {
-      if (!(s[i].hi > 0.0)) {
-        fail(n, key,
-             fmt::format("component [{}] can never be positive (its values end at {:g}); the "
-                         "sampler redraws inertias until they are physical, so every component "
-                         "must be able to draw positive values",
-                         i, s[i].hi));
-      }
-    }
-    for (int i = 0; i < 3; ++i) {
-      const double lo = std::max(s[i].lo, 0.0);
-      const double a = s[kOthers[i][0]].hi, b = s[kOthers[i][1]].hi;
-      if (a + b < lo) {
-        fail(n, key,
-             fmt::format("these distributions can never obey the triangle inequality: even the "
-                         "largest other moments ({:g} + {:g}) are below the smallest moment [{}] "
-                         "({:g}); move or widen them",
-                         a, b, i, lo));
-      }
-    }
-  }
-
  private:
   std::string path_;
+  mutable std::map<std::string, toml::source_position> positions_;
 };
 
 // The later of two nodes in the document, to point at the second of two conflicting keys.
@@ -699,14 +604,33 @@ const toml::node& later_of(const toml::node& a, const toml::node& b) {
   return earlier(position_of(a), position_of(b)) ? b : a;
 }
 
-// The parse itself, section by section in the order of SPEC §3. Sections that depend on
-// others (control on plant, sweep on control and integrator) come after them.
-StudyConfig parse_root(const toml::table& root, const Reader& r) {
-  StudyConfig cfg;
-  r.check_keys(root, "", kTopLevel, "the top level");
+// The parse itself: one parser per section, called in the order of a study file. Sections that
+// depend on others (control on plant, sweep on control and integrator) come after them.
+class StudyParser {
+ public:
+  StudyParser(const toml::table& document, const Reader& reader) : root(document), r(reader) {}
 
-  // [study]
-  {
+  StudyConfig parse() {
+    r.check_keys(root, "", kTopLevel, "the top level");
+    parse_study();
+    parse_orbit();
+    parse_plant();
+    parse_control();
+    parse_initial();
+    parse_integrator();
+    parse_convergence();
+    parse_perturbations();
+    parse_sweep();
+    parse_requirements();
+    parse_basin_maps();
+    // The checks that need more than one value, or the sampler: io/validate.cpp.
+    if (const std::vector<ConfigIssue> issues = validate(cfg); !issues.empty()) r.fail(issues.front());
+    return std::move(cfg);
+  }
+
+ private:
+  // The [study] table: name, samples, seed, confidence.
+  void parse_study() {
     const Section s = r.section(root, "study", kStudyKeys);
     if (const toml::node* n = s.get("name")) {
       cfg.name = r.string(*n, s.key("name"));
@@ -733,8 +657,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
-  // [orbit]
-  {
+  // The [orbit] table.
+  void parse_orbit() {
     const Section s = r.section(root, "orbit", kOrbitKeys);
     if (const toml::node* n = s.get("omega0")) {
       cfg.omega0 = r.number_in(*n, s.key("omega0"), kNonNegative,
@@ -742,145 +666,101 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
-  // [plant]
-  const Section plant = r.section(root, "plant", kPlantKeys);
-  const toml::node* model_node = plant.get("model");
-  if (model_node != nullptr) {
-    cfg.gyrostat =
-        r.keyword<PlantModel>(*model_node, plant.key("model"), "plant model") == PlantModel::gyrostat;
-  }
-  const Section control = r.section(root, "control", kControlKeys);
-  const toml::node* law_node = control.get("law");
-  if (law_node != nullptr) {
-    cfg.law = r.keyword<Law>(*law_node, control.key("law"), "control law");
-  }
-  // The gyrostat law of seed §2 needs the wheels, and a gyrostat plant is only controlled by
-  // that law. When only one of the two is given the other follows from it.
-  if (model_node == nullptr && law_node != nullptr) cfg.gyrostat = cfg.law == Law::gyrostat;
-  if (law_node == nullptr && model_node != nullptr && cfg.gyrostat) cfg.law = Law::gyrostat;
-  if (cfg.gyrostat != (cfg.law == Law::gyrostat)) {
-    r.fail(*law_node, control.key("law"),
-           cfg.gyrostat
-               ? fmt::format("law \"{}\" is for a rigid satellite but [plant] model = "
-                             "\"gyrostat\"; use law = \"gyrostat\" or model = \"rigid\"",
-                             law_name(cfg.law))
-               : std::string("law \"gyrostat\" needs a plant with wheels but [plant] model = "
-                             "\"rigid\"; set model = \"gyrostat\" or choose law = \"full_state\" "
-                             "or \"rate_free\""));
-  }
+  // The [plant] table, and the law of [control] with it: the gyrostat law needs the wheels
+  // and a gyrostat plant is only controlled by that law.
+  void parse_plant() {
+    const Section plant = r.section(root, "plant", kPlantKeys);
+    const toml::node* model_node = plant.get("model");
+    if (model_node != nullptr) {
+      cfg.gyrostat =
+          r.keyword<PlantModel>(*model_node, plant.key("model"), "plant model") == PlantModel::gyrostat;
+    }
+    const Section control = r.section(root, "control", kControlKeys);
+    const toml::node* law_node = control.get("law");
+    if (law_node != nullptr) {
+      cfg.law = r.keyword<Law>(*law_node, control.key("law"), "control law");
+    }
+    // The gyrostat law of seed §2 needs the wheels, and a gyrostat plant is only controlled by
+    // that law. When only one of the two is given the other follows from it.
+    if (model_node == nullptr && law_node != nullptr) cfg.gyrostat = cfg.law == Law::gyrostat;
+    if (law_node == nullptr && model_node != nullptr && cfg.gyrostat) cfg.law = Law::gyrostat;
+    // Whether law and plant fit each other is validate()'s to say (io/validate.cpp).
 
-  if (const toml::node* n = plant.get("inertia")) {
-    cfg.inertia = r.vector_param(*n, plant.key("inertia"));
-    r.check_physical_inertia(cfg.inertia, *n, plant.key("inertia"));
-  }
-  if (const toml::node* n = plant.get("inertia_misalignment_deg")) {
-    cfg.inertia_misalignment_deg = r.scalar_param(*n, plant.key("inertia_misalignment_deg"));
-  }
-  for (const char* wheel_key : {"wheel_inertia", "wheel_momentum0"}) {
-    const toml::node* n = plant.get(wheel_key);
-    if (n != nullptr && !cfg.gyrostat) {
-      r.fail(*n, plant.key(wheel_key),
-             fmt::format("{} applies only to a gyrostat; set model = \"gyrostat\" (and law = "
-                         "\"gyrostat\") or remove it",
-                         wheel_key));
+    if (const toml::node* n = plant.get("inertia")) {
+      cfg.inertia = r.vector_param(*n, plant.key("inertia"));
+    }
+    if (const toml::node* n = plant.get("inertia_misalignment_deg")) {
+      cfg.inertia_misalignment_deg = r.scalar_param(*n, plant.key("inertia_misalignment_deg"));
+    }
+    for (const char* wheel_key : {"wheel_inertia", "wheel_momentum0"}) {
+      const toml::node* n = plant.get(wheel_key);
+      if (n != nullptr && !cfg.gyrostat) {
+        r.fail(*n, plant.key(wheel_key),
+               fmt::format("{} applies only to a gyrostat; set model = \"gyrostat\" (and law = "
+                           "\"gyrostat\") or remove it",
+                           wheel_key));
+      }
+    }
+    if (const toml::node* n = plant.get("wheel_inertia")) {
+      const std::string key = plant.key("wheel_inertia");
+      cfg.wheel_inertia =
+          r.vector_param(*n, key, &kNonNegative, "a wheel's axial inertia is >= 0 [kg*m^2]");
+      // That each wheel fits inside the body is validate()'s to check.
+    }
+    if (const toml::node* n = plant.get("wheel_momentum0")) {
+      cfg.wheel_momentum0 = r.vector_param(*n, plant.key("wheel_momentum0"));
     }
   }
-  if (const toml::node* n = plant.get("wheel_inertia")) {
-    const std::string key = plant.key("wheel_inertia");
-    cfg.wheel_inertia =
-        r.vector_param(*n, key, &kNonNegative, "a wheel's axial inertia is >= 0 [kg*m^2]");
-    // Θ* − I must stay positive definite (seed §2: it multiplies ω1' in the equations of
-    // motion), so each wheel's axial inertia must be below the principal moment of its axis.
-    for (std::size_t i = 0; i < 3; ++i) {
-      const Support w = support_of(cfg.wheel_inertia.comp[i]);
-      const Support b = support_of(cfg.inertia.comp[i]);
-      if (cfg.wheel_inertia.comp[i].is_literal() && cfg.inertia.comp[i].is_literal()) {
-        if (!(w.lo < b.lo)) {
-          r.fail(*n, key,
-                 fmt::format("wheel inertia [{}] = {:g} is not smaller than the principal moment "
-                             "[{}] = {:g}, so Theta* - I is not positive definite; the total "
-                             "inertia includes the wheel, make it larger than the wheel's",
-                             i, w.lo, i, b.lo));
-        }
-      } else if (!(w.lo < b.hi)) {
+
+  // The rest of [control]: target axes, gains, the controller's model.
+  void parse_control() {
+    const Section control = r.section(root, "control", kControlKeys);
+    const toml::node* n_node = control.get("n");
+    const toml::node* m_node = control.get("m");
+    if (n_node != nullptr) cfg.n = r.literal_vec3(*n_node, control.key("n"));
+    if (m_node != nullptr) cfg.m = r.literal_vec3(*m_node, control.key("m"));
+    // That n and m are orthonormal is validate()'s to check.
+    const toml::node* K_node = control.get("K");
+    const toml::node* Krel_node = control.get("K_rel");
+    if (K_node != nullptr && Krel_node != nullptr) {
+      const toml::node& second = later_of(*K_node, *Krel_node);
+      r.fail(second, control.key(&second == K_node ? "K" : "K_rel"),
+             "give either K or K_rel, not both (K_rel = K / max principal moment of the model "
+             "inertia); remove one");
+    }
+    if (K_node != nullptr) {
+      cfg.K = r.scalar_param(*K_node, control.key("K"), &kPositive,
+                             "the gain K (lambda = K omega0^2) is positive");
+    } else if (Krel_node != nullptr) {
+      cfg.K_rel = r.scalar_param(*Krel_node, control.key("K_rel"), &kPositive,
+                                 "the gain K_rel = K / max principal moment is positive");
+    } else {
+      cfg.K = Distribution::literal_of(kDefaultGainK);
+    }
+    if (const toml::node* n = control.get("kd")) {
+      cfg.kd = r.scalar_param(*n, control.key("kd"), &kNonNegative,
+                              "the damping gain kd is >= 0 (0 is undamped)");
+    }
+    if (const toml::node* n = control.get("model_inertia")) {
+      const std::string key = control.key("model_inertia");
+      if (n->is_string()) {
+        const std::string s = r.one_of(*n, key, {"exact", "nominal"}, "model_inertia");
+        cfg.model_inertia.kind =
+            s == "exact" ? ModelInertiaSpec::Kind::exact : ModelInertiaSpec::Kind::nominal;
+      } else if (n->is_array() || n->is_table()) {
+        cfg.model_inertia.kind = ModelInertiaSpec::Kind::given;
+        cfg.model_inertia.principal = r.vector_param(*n, key);
+      } else {
         r.fail(*n, key,
-               fmt::format("wheel inertia [{}] (at least {:g}) can never be smaller than the "
-                           "principal moment [{}] (at most {:g}); make the wheel smaller",
-                           i, w.lo, i, b.hi));
+               fmt::format("expected \"exact\", \"nominal\", principal moments [A, B, C] or a "
+                           "distribution table, got {}; write e.g. model_inertia = \"exact\"",
+                           type_phrase(n->type())));
       }
     }
   }
-  if (const toml::node* n = plant.get("wheel_momentum0")) {
-    cfg.wheel_momentum0 = r.vector_param(*n, plant.key("wheel_momentum0"));
-  }
 
-  // [control]
-  const toml::node* n_node = control.get("n");
-  const toml::node* m_node = control.get("m");
-  if (n_node != nullptr) cfg.n = r.literal_vec3(*n_node, control.key("n"));
-  if (m_node != nullptr) cfg.m = r.literal_vec3(*m_node, control.key("m"));
-  auto check_unit = [&](const toml::node* node, const char* name, const Vec3& v) {
-    if (node == nullptr) return;
-    const double norm = v.norm();
-    if (norm == 0.0) r.fail(*node, control.key(name), "is the zero vector; give a unit vector");
-    if (std::abs(norm - 1.0) > kUnitTol) {
-      const Vec3 u = v / norm;
-      r.fail(*node, control.key(name),
-             fmt::format("|{}| = {:.12g}, but the target axes must be unit vectors (to {:g}); "
-                         "normalise it: {} = [{:.17g}, {:.17g}, {:.17g}]",
-                         name, norm, kUnitTol, name, u[0], u[1], u[2]));
-    }
-  };
-  check_unit(n_node, "n", cfg.n);
-  check_unit(m_node, "m", cfg.m);
-  if (const double dot = cfg.n.dot(cfg.m); std::abs(dot) > kUnitTol) {
-    const toml::node* at = m_node != nullptr ? m_node : n_node;
-    r.fail(*at, control.key(at == m_node ? "m" : "n"),
-           fmt::format("n·m = {:.3g}, but n and m must be orthogonal (to {:g}); make m "
-                       "perpendicular to n, e.g. normalise m - (n·m) n",
-                       dot, kUnitTol));
-  }
-  const toml::node* K_node = control.get("K");
-  const toml::node* Krel_node = control.get("K_rel");
-  if (K_node != nullptr && Krel_node != nullptr) {
-    const toml::node& second = later_of(*K_node, *Krel_node);
-    r.fail(second, control.key(&second == K_node ? "K" : "K_rel"),
-           "give either K or K_rel, not both (K_rel = K / max principal moment of the model "
-           "inertia); remove one");
-  }
-  if (K_node != nullptr) {
-    cfg.K = r.scalar_param(*K_node, control.key("K"), &kPositive,
-                           "the gain K (lambda = K omega0^2) is positive");
-  } else if (Krel_node != nullptr) {
-    cfg.K_rel = r.scalar_param(*Krel_node, control.key("K_rel"), &kPositive,
-                               "the gain K_rel = K / max principal moment is positive");
-  } else {
-    cfg.K = Distribution::literal_of(kDefaultGainK);
-  }
-  if (const toml::node* n = control.get("kd")) {
-    cfg.kd = r.scalar_param(*n, control.key("kd"), &kNonNegative,
-                            "the damping gain kd is >= 0 (0 is undamped)");
-  }
-  if (const toml::node* n = control.get("model_inertia")) {
-    const std::string key = control.key("model_inertia");
-    if (n->is_string()) {
-      const std::string s = r.one_of(*n, key, {"exact", "nominal"}, "model_inertia");
-      cfg.model_inertia.kind =
-          s == "exact" ? ModelInertiaSpec::Kind::exact : ModelInertiaSpec::Kind::nominal;
-    } else if (n->is_array() || n->is_table()) {
-      cfg.model_inertia.kind = ModelInertiaSpec::Kind::given;
-      cfg.model_inertia.principal = r.vector_param(*n, key);
-      r.check_physical_inertia(cfg.model_inertia.principal, *n, key);
-    } else {
-      r.fail(*n, key,
-             fmt::format("expected \"exact\", \"nominal\", principal moments [A, B, C] or a "
-                         "distribution table, got {}; write e.g. model_inertia = \"exact\"",
-                         type_phrase(n->type())));
-    }
-  }
-
-  // [initial]
-  {
+  // The [initial] table.
+  void parse_initial() {
     const Section s = r.section(root, "initial", kInitialKeys);
     if (const toml::node* n = s.get("attitude")) {
       const std::string key = s.key("attitude");
@@ -920,9 +800,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
-  // [integrator]
-  bool horizon_in_orbits = false;
-  {
+  // The [integrator] table.
+  void parse_integrator() {
     const Section s = r.section(root, "integrator", kIntegratorKeys);
     IntegratorOptions& o = cfg.integrator;
     if (const toml::node* n = s.get("method")) {
@@ -987,8 +866,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
-  // [convergence]
-  {
+  // The [convergence] table.
+  void parse_convergence() {
     const Section s = r.section(root, "convergence", kConvergenceKeys);
     ConvergenceOptions& c = cfg.convergence;
     if (const toml::node* n = s.get("angle_tol_deg")) {
@@ -1018,28 +897,30 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
   }
 
   // The perturbations' sections, each with the keys its PerturbationKind declares.
-  for (const PerturbationKind* kind : perturbation_kinds()) {
-    const std::vector<ParamDecl> decls = kind->params();
-    Keys allowed;
-    for (const ParamDecl& d : decls) allowed.emplace_back(d.key);
-    const Section s = r.section(root, kind->section(), allowed);
-    for (const ParamDecl& d : decls) {
-      const toml::node* n = s.get(d.key);
-      if (n == nullptr) continue;
-      PerturbationParam p;
-      p.key = s.key(d.key);
-      p.is_vector = d.is_vector;
-      if (d.is_vector) {
-        p.value = r.vector_param(*n, p.key);
-      } else {
-        p.value.comp[0] = r.scalar_param(*n, p.key);
+  void parse_perturbations() {
+    for (const PerturbationKind* kind : perturbation_kinds()) {
+      const std::vector<ParamDecl> decls = kind->params();
+      Keys allowed;
+      for (const ParamDecl& d : decls) allowed.emplace_back(d.key);
+      const Section s = r.section(root, kind->section(), allowed);
+      for (const ParamDecl& d : decls) {
+        const toml::node* n = s.get(d.key);
+        if (n == nullptr) continue;
+        PerturbationParam p;
+        p.key = s.key(d.key);
+        p.is_vector = d.is_vector;
+        if (d.is_vector) {
+          p.value = r.vector_param(*n, p.key);
+        } else {
+          p.value.comp[0] = r.scalar_param(*n, p.key);
+        }
+        cfg.perturbation_params.push_back(std::move(p));
       }
-      cfg.perturbation_params.push_back(std::move(p));
     }
   }
 
-  // [sweep]
-  {
+  // The [sweep] table; after [control] and [integrator], whose values it replaces or depends on.
+  void parse_sweep() {
     const Section s = r.section(root, "sweep", kSweepKeys);
     if (s.table != nullptr) {
       SweepSpec sw;
@@ -1121,7 +1002,7 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
         }
         sw.values.back() = to;
       }
-      // A swept gain replaces the study's own gain, of either kind (SPEC §3's example sets
+      // A swept gain replaces the study's own gain, of either kind (the example of docs/MODEL.md#study-config sets
       // K = 13 and sweeps control.K_rel): the base configuration then states the swept
       // quantity at its first value and exactly one gain is set.
       if (sw.parameter == SweepParameter::K_rel) {
@@ -1135,8 +1016,8 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
-  // [requirements]
-  {
+  // The [requirements] table.
+  void parse_requirements() {
     const Section s = r.section(root, "requirements", kRequirementsKeys);
     RequirementsSpec& q = cfg.requirements;
     if (const toml::node* n = s.get("p_converged_min")) {
@@ -1168,82 +1049,88 @@ StudyConfig parse_root(const toml::table& root, const Reader& r) {
     }
   }
 
-  // [[basin_map]]
-  if (const toml::node* bn = root.get("basin_map")) {
-    const toml::array* maps = bn->as_array();
-    if (maps == nullptr || !maps->is_array_of_tables()) {
-      r.fail(*bn, "basin_map",
-             fmt::format("expected an array of tables, got {}; write each map under its own "
-                         "[[basin_map]] header",
-                         maps ? "an array of other values" : type_phrase(bn->type())));
-    }
-    std::map<std::string, const toml::node*> seen;
-    for (std::size_t i = 0; i < maps->size(); ++i) {
-      const toml::table& t = *maps->get(i)->as_table();
-      const std::string prefix = fmt::format("basin_map[{}]", i);
-      r.check_keys(t, prefix, {"name", "x", "x_range", "x_bins", "y", "y_range", "y_bins"},
-                   "a [[basin_map]]");
-      auto need = [&](std::string_view f) -> const toml::node& {
-        const toml::node* x = t.get(f);
-        if (x == nullptr) {
-          r.fail(t, dotted(prefix, f),
-                 fmt::format("a basin map needs `{}`; give name, x and x_range", f));
-        }
-        return *x;
-      };
-      BasinMapSpec m;
-      const toml::node& name_node = need("name");
-      m.name = r.string(name_node, prefix + ".name");
-      if (!is_plain_name(m.name)) {
-        r.fail(name_node, prefix + ".name",
-               fmt::format("\"{}\" is not a plain name; use only letters, digits, '_', '.' and "
-                           "'-'",
-                           m.name));
+  // The [[basin_map]] array of tables.
+  void parse_basin_maps() {
+    if (const toml::node* bn = root.get("basin_map")) {
+      const toml::array* maps = bn->as_array();
+      if (maps == nullptr || !maps->is_array_of_tables()) {
+        r.fail(*bn, "basin_map",
+               fmt::format("expected an array of tables, got {}; write each map under its own "
+                           "[[basin_map]] header",
+                           maps ? "an array of other values" : type_phrase(bn->type())));
       }
-      if (auto it = seen.find(m.name); it != seen.end()) {
-        r.fail(name_node, prefix + ".name",
-               fmt::format("duplicate basin map name \"{}\" (first used at line {}); give each "
-                           "map its own name",
-                           m.name, position_of(*it->second).line));
-      }
-      seen.emplace(m.name, &name_node);
-      m.x = r.keyword<MapVariable>(need("x"), prefix + ".x", "basin map variable");
-      std::tie(m.x_low, m.x_high) = r.interval(need("x_range"), prefix + ".x_range");
-      if (const toml::node* n = t.get("x_bins")) {
-        m.x_bins = static_cast<int>(
-            r.integer_in(*n, prefix + ".x_bins", 1, 1000, "the number of bins along x"));
-      }
-      if (const toml::node* yn = t.get("y")) {
-        m.y = r.keyword<MapVariable>(*yn, prefix + ".y", "basin map variable");
-        if (m.y == m.x) {
-          r.fail(*yn, prefix + ".y",
-                 fmt::format("y is the same variable as x (\"{}\"); choose another variable or "
-                             "remove y for a 1-D map",
-                             name_of(m.x)));
+      std::map<std::string, const toml::node*> seen;
+      for (std::size_t i = 0; i < maps->size(); ++i) {
+        const toml::table& t = *maps->get(i)->as_table();
+        const std::string prefix = fmt::format("basin_map[{}]", i);
+        r.check_keys(t, prefix, {"name", "x", "x_range", "x_bins", "y", "y_range", "y_bins"},
+                     "a [[basin_map]]");
+        auto need = [&](std::string_view f) -> const toml::node& {
+          const toml::node* x = t.get(f);
+          if (x == nullptr) {
+            r.fail(t, dotted(prefix, f),
+                   fmt::format("a basin map needs `{}`; give name, x and x_range", f));
+          }
+          return *x;
+        };
+        BasinMapSpec m;
+        const toml::node& name_node = need("name");
+        m.name = r.string(name_node, prefix + ".name");
+        if (!is_plain_name(m.name)) {
+          r.fail(name_node, prefix + ".name",
+                 fmt::format("\"{}\" is not a plain name; use only letters, digits, '_', '.' and "
+                             "'-'",
+                             m.name));
         }
-        const toml::node* yr = t.get("y_range");
-        if (yr == nullptr) {
-          r.fail(*yn, prefix + ".y_range", "a 2-D basin map needs y_range = [lo, hi]; add it");
+        if (auto it = seen.find(m.name); it != seen.end()) {
+          r.fail(name_node, prefix + ".name",
+                 fmt::format("duplicate basin map name \"{}\" (first used at line {}); give each "
+                             "map its own name",
+                             m.name, position_of(*it->second).line));
         }
-        std::tie(m.y_low, m.y_high) = r.interval(*yr, prefix + ".y_range");
-        if (const toml::node* n = t.get("y_bins")) {
-          m.y_bins = static_cast<int>(
-              r.integer_in(*n, prefix + ".y_bins", 1, 1000, "the number of bins along y"));
+        seen.emplace(m.name, &name_node);
+        m.x = r.keyword<MapVariable>(need("x"), prefix + ".x", "basin map variable");
+        std::tie(m.x_low, m.x_high) = r.interval(need("x_range"), prefix + ".x_range");
+        if (const toml::node* n = t.get("x_bins")) {
+          m.x_bins = static_cast<int>(
+              r.integer_in(*n, prefix + ".x_bins", 1, 1000, "the number of bins along x"));
         }
-      } else {
-        for (const char* f : {"y_range", "y_bins"}) {
-          if (const toml::node* n = t.get(f)) {
-            r.fail(*n, dotted(prefix, f),
-                   fmt::format("{} is given without y; add y = one of {} or remove it", f,
-                               quoted_list(kMapVariables)));
+        if (const toml::node* yn = t.get("y")) {
+          m.y = r.keyword<MapVariable>(*yn, prefix + ".y", "basin map variable");
+          if (m.y == m.x) {
+            r.fail(*yn, prefix + ".y",
+                   fmt::format("y is the same variable as x (\"{}\"); choose another variable or "
+                               "remove y for a 1-D map",
+                               name_of(m.x)));
+          }
+          const toml::node* yr = t.get("y_range");
+          if (yr == nullptr) {
+            r.fail(*yn, prefix + ".y_range", "a 2-D basin map needs y_range = [lo, hi]; add it");
+          }
+          std::tie(m.y_low, m.y_high) = r.interval(*yr, prefix + ".y_range");
+          if (const toml::node* n = t.get("y_bins")) {
+            m.y_bins = static_cast<int>(
+                r.integer_in(*n, prefix + ".y_bins", 1, 1000, "the number of bins along y"));
+          }
+        } else {
+          for (const char* f : {"y_range", "y_bins"}) {
+            if (const toml::node* n = t.get(f)) {
+              r.fail(*n, dotted(prefix, f),
+                     fmt::format("{} is given without y; add y = one of {} or remove it", f,
+                                 quoted_list(kMapVariables)));
+            }
           }
         }
+        cfg.basin_maps.push_back(std::move(m));
       }
-      cfg.basin_maps.push_back(std::move(m));
     }
   }
-  return cfg;
-}
+
+  const toml::table& root;
+  const Reader& r;
+  StudyConfig cfg;
+  bool horizon_in_orbits = false;
+};
 
 }  // namespace
 
@@ -1258,7 +1145,7 @@ StudyConfig parse_study_config(std::string_view toml_text, const std::string& so
                                   p.line, p.column, e.description()));
   }
   const Reader reader(source_path);
-  StudyConfig cfg = parse_root(root, reader);
+  StudyConfig cfg = StudyParser(root, reader).parse();
   cfg.source_path = source_path;
   cfg.source_text = std::string(toml_text);
   return cfg;
@@ -1276,6 +1163,18 @@ StudyConfig read_study_config(const std::string& path) {
     throw ConfigError(fmt::format("{}: cannot read the study config; check the file", path));
   }
   return parse_study_config(text.str(), path);
+}
+
+std::vector<std::string> config_reader_keys() {
+  std::vector<std::string> out;
+  for (const auto& [section, keys] : kSections) {
+    for (std::string_view k : *keys) out.push_back(fmt::format("{}.{}", section, k));
+  }
+  for (const PerturbationKind* kind : perturbation_kinds()) {
+    for (const ParamDecl& d : kind->params()) out.push_back(kind->key(d.key));
+  }
+  out.emplace_back("basin_map");
+  return out;
 }
 
 std::string describe_study(const StudyConfig& cfg) {
@@ -1350,6 +1249,16 @@ std::string describe_study(const StudyConfig& cfg) {
                    c.angle_tol * kDegPerRad, c.rate_tol, c.dwell, c.rate_bound));
   line("", fmt::format("momentum_bound {:g} N*m*s, early stop {}", c.momentum_bound,
                        c.stop_on_certificate || c.stop_on_dwell ? "on" : "off"));
+  for (const PerturbationKind* kind : perturbation_kinds()) {
+    if (!kind->active(cfg)) continue;
+    for (const ParamDecl& d : kind->params()) {
+      const PerturbationParam* p = cfg.find_param(kind->key(d.key));
+      if (p == nullptr) continue;
+      line(kind->section(), fmt::format("{} = {} {}", d.key,
+                                        p->is_vector ? p->value.describe() : p->value.comp[0].describe(),
+                                        d.units));
+    }
+  }
   std::size_t rows = 1;
   if (cfg.sweep) {
     rows = cfg.sweep->values.size();

@@ -1,20 +1,27 @@
-// The study-config reader (SPEC §3): TOML text → a validated StudyConfig. This is the edge
-// where user input is checked once (STYLE principle 6); everything inside trusts its result.
+// The study-config reader (docs/MODEL.md#study-config): TOML text → a validated StudyConfig.
+// This is the edge where user input is checked once; everything inside trusts its result.
+// Syntax, types and each value's own range are checked here as the text is read, one parser
+// per section; what needs more than one value or the sampler is io/validate.hpp's.
 #pragma once
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "model/config.hpp"
 
 namespace basin {
 
-// Parses and validates a study. Throws ConfigError (engine/study/config.hpp) whose what() is
+// Parses and validates a study. Throws ConfigError (model/config.hpp) whose what() is
 // "FILE:LINE:COLUMN: key `a.b`: what is wrong; what to do".
 StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path);
 
 // Reads the file and parses it; an I/O error is a ConfigError naming the file.
 StudyConfig read_study_config(const std::string& path);
+
+// Every dotted key the reader accepts ("study.name", ..., the perturbations' keys, and
+// "basin_map" for the array of map tables); io/config_fields.hpp must have a row for each.
+std::vector<std::string> config_reader_keys();
 
 // A human-readable multi-line summary of what the study would run, for `basin validate`.
 std::string describe_study(const StudyConfig& cfg);

@@ -1,8 +1,8 @@
 // The results journal: an append-only binary file of RunRecords, the crash-safe "partial"
-// file of a study (SPEC §7). A study appends each finished block of records with write(2),
-// so a SIGKILL loses only the records still in flight, and `basin run --resume` reopens the
-// journal, drops a torn trailing record, and continues. The HDF5 results file is written
-// from the journal once the study is complete (results_file.hpp).
+// file of a study (docs/MODEL.md#failure-behaviour). A study appends each finished block of
+// records with write(2), so a SIGKILL loses only the records still in flight, and
+// `basin run --resume` reopens the journal, drops a torn trailing record, and continues. The
+// HDF5 results file is written from the journal once the study is complete (results_file.hpp).
 //
 // File layout (little-endian, native to every platform basin builds on; the journal is a
 // scratch file of one machine, never an exchange format):

@@ -1,5 +1,6 @@
-// The little JSON the commands write with --json: numbers and strings. One place, so every
-// command's output escapes and rounds the same way.
+// The little JSON the commands write with --json: numbers and strings (arrays, objects and
+// booleans are written inline by the callers). One place, so that inspect, equilibria, compare
+// and check escape and round the same way (`basin plan --json` formats its numbers itself).
 #pragma once
 
 #include <fmt/core.h>

@@ -1,6 +1,7 @@
-// The HDF5 results file (SPEC §5). write_results_file turns a complete journal plus the
-// analysis tables into one self-describing file; ResultsReader reads it back for `inspect`,
-// `replay`, `compare` and the tests. The layout is documented for users in docs/RESULTS.md.
+// The HDF5 results file (docs/MODEL.md#results-file). write_results_file turns a complete
+// journal plus the analysis tables into one self-describing file; ResultsReader reads it back
+// for `inspect`, `replay`, `compare` and the tests. The layout is documented for users in
+// docs/RESULTS.md.
 //
 // The per-sample fields live in ONE table (sample_fields()) that both the writer and the
 // reader walk, so that a field added to RunRecord is stored and read back by adding one row.

@@ -1,7 +1,8 @@
 // A study configuration: what a study file says, with every default filled in. Produced and
-// validated at the edge (io/config_reader.cpp reads TOML, config/validate.cpp checks values);
-// the inner layers trust it. The meaning of each key is documented in README.md ("Study
-// configs") and docs/MODEL.md.
+// validated once, at the edge (io/config_reader.cpp reads the TOML and checks each value,
+// io/validate.cpp checks what involves several values); the inner layers trust it. The
+// meaning of each key is documented in README.md ("Study configs") and
+// docs/MODEL.md#study-config.
 #pragma once
 
 #include <array>
@@ -19,6 +20,12 @@ namespace basin {
 // The gain K (λ = K ω0²) of a study that gives neither K nor K_rel: 13 satisfies the seed's
 // condition (1.19) for the reference plant Θ = diag(4, 5, 6).
 inline constexpr double kDefaultGainK = 13.0;
+
+// Principal moments a rigid body can have: positive, and each at most the sum of the other two
+// (the triangle inequality). The sampler redraws inertias until this holds.
+inline bool physical_principal_moments(const Vec3& p) {
+  return p.minCoeff() > 0.0 && p[0] + p[1] >= p[2] && p[1] + p[2] >= p[0] && p[0] + p[2] >= p[1];
+}
 
 // A scalar parameter: a literal or a distribution table.
 struct Distribution {
@@ -126,7 +133,7 @@ struct ConvergenceOptions {
   double rate_bound = 1e3;              // [rad/s]
   double momentum_bound = kInf;         // [N*m*s]
   // Early stopping. With both off a run always goes to the horizon and is classified there.
-  bool stop_on_certificate = true;  // stop once V certifies the outcome (run/monitor.hpp)
+  bool stop_on_certificate = true;  // stop once V certifies the outcome (Monitor, run/run.cpp)
   bool stop_on_dwell = true;        // stop once at rest for `dwell`
 };
 

@@ -148,8 +148,8 @@ constexpr auto keywords<SweepParameter>() {
 }
 
 // Per-sample quantities a basin map can be binned over. `omega_rel0_norm` is |ω1(0)|, the
-// initial relative rate (not the orbital rate ω0); `omega0_norm` is its older name, kept so that
-// existing configs and files keep working.
+// initial relative rate (not the orbital rate ω0); its only word is the older "omega0_norm",
+// kept so that existing configs and files keep working.
 enum class MapVariable : std::uint8_t { err_n0, err_m0, omega_rel0_norm, K_rel, angle0 };
 template <>
 constexpr auto keywords<MapVariable>() {

@@ -1,5 +1,6 @@
 #include "perturb/registry.hpp"
 
+#include <cassert>
 #include <stdexcept>
 
 #include "model/record.hpp"
@@ -39,6 +40,7 @@ std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg) {
 
 PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
                                    double* record_slots) {
+  assert(record_slots != nullptr);
   PerturbationSet set;
   std::size_t offset = 0;
   for (const PerturbationKind* k : perturbation_kinds()) {

@@ -26,10 +26,12 @@ struct RecordedSlot {
 // that all of them together fit).
 std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg);
 
-// The run-time perturbations of sample `index` (drawn from each kind's stream), or of the
-// nominal configuration when `record` is null and `nominal` is set.
+// The run-time perturbations of sample `index`, each drawn from its kind's own stream; what
+// they record goes to `record_slots` (RunRecord::perturbation, kPerturbationSlots doubles).
 PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
                                    double* record_slots);
+// The perturbations of the nominal configuration (every parameter at its nominal value), for
+// `basin equilibria` and `basin validate`.
 PerturbationSet nominal_perturbations(const StudyConfig& cfg);
 
 }  // namespace basin

@@ -69,7 +69,7 @@ double invariant_drift_of(const State& x) {
   return std::max({std::abs(a.norm() - 1.0), std::abs(b.norm() - 1.0), std::abs(a.dot(b))});
 }
 
-// Watches the accepted steps of a run and decides its outcome (SPEC §2).
+// Watches the accepted steps of a run and decides its outcome (docs/MODEL.md#outcomes).
 class Monitor {
  public:
   Monitor(const RunInput& in, const ClosedLoop& loop)

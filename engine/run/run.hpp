@@ -29,7 +29,8 @@ struct RunResult : RunOutputs {
 using StepObserver = std::function<void(double, const State&)>;
 
 // The V-level below which a run provably stays within the angle tolerance forever; 0 when no
-// certificate applies to the loop (ClosedLoop::certificate_applies, run/monitor.hpp).
+// certificate applies to the loop (ClosedLoop::certificate_applies;
+// docs/MODEL.md#certified-convergence).
 double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv);
 
 RunResult integrate_run(const RunInput& in, const StepObserver& observer = nullptr);

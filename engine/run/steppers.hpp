@@ -1,6 +1,6 @@
 // The registry of integration methods: each Method keyword of model/keywords.hpp and the
-// odeint stepper that implements it. `with_method` turns the run-time Method into the stepper
-// type once per run.
+// odeint stepper that implements it. `with_adaptive_method` turns the run-time Method into the
+// stepper type once per run.
 //
 // To add an adaptive method: add its enumerator and name to model/keywords.hpp and a row to
 // `AdaptiveSteppers` (any odeint error stepper for State works with the guarded loop of

@@ -1,5 +1,5 @@
-// Per-sample random streams (SPEC §6, STYLE §3). A sample's draws must depend only on
-// (seed, sample index, which quantity is being drawn): never on the thread that runs it, the
+// Per-sample random streams (docs/MODEL.md#reproducibility). A sample's draws must depend only
+// on (seed, sample index, which quantity is being drawn): never on the thread that runs it, the
 // order in which samples complete, the total number of samples or an interruption. A
 // counter-based generator gives exactly that, because its output is a pure function of a key
 // and a counter; there is no shared state to advance and no state to save for a resume.

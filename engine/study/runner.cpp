@@ -31,8 +31,8 @@ struct Batch {
   std::vector<RunRecord> records;
 };
 
-// Opens the journal to append to, applying the rules of SPEC §7: never overwrite without
-// --overwrite, resume only a journal of the same study.
+// Opens the journal to append to, applying the rules of docs/MODEL.md#failure-behaviour: never
+// overwrite without --overwrite, resume only a journal of the same study.
 ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
                             const std::string& partial, std::uint64_t rows_total) {
   JournalHeader want;

@@ -1,5 +1,6 @@
-// A study is a map of run_sample over its rows (STYLE §1), on a TBB pool, streaming records in
-// index order to a crash-safe journal (the `.partial` file), then written as HDF5 (SPEC §5).
+// A study is a map of run_sample over its rows, on a TBB pool, streaming records in row order
+// to a crash-safe journal (the `.partial` file), then written as HDF5 (docs/RESULTS.md). The
+// only parallel code of the engine (docs/ARCHITECTURE.md).
 #pragma once
 
 #include <atomic>
@@ -18,7 +19,7 @@ struct RunnerOptions {
   bool resume = false;
   bool overwrite = false;
   bool quiet = false;        // no progress on stderr
-  std::size_t chunk = 0;     // rows per task; 0 → chosen from the thread count
+  std::size_t chunk = 0;     // rows per task; 0 → 8 (at most 4 tasks per thread in flight)
   // Set from a signal handler (SIGINT/SIGTERM): no new rows start, in-flight rows finish and
   // are journaled, and the partial file stays resumable.
   std::atomic<bool>* stop = nullptr;

@@ -12,15 +12,11 @@ namespace basin {
 
 namespace {
 
-bool physical(const Vec3& p) {
-  return p.minCoeff() > 0.0 && p[0] + p[1] >= p[2] && p[1] + p[2] >= p[0] && p[0] + p[2] >= p[1];
-}
-
-// Principal moments drawn until physical (positive, triangle inequality; SPEC §1).
+// Principal moments drawn until physical (positive, triangle inequality; docs/MODEL.md#physics).
 Vec3 draw_principal(const VectorParam& p, Rng& rng, const char* what) {
   for (int attempt = 0; attempt < 100000; ++attempt) {
     const Vec3 v = draw(p, rng);
-    if (physical(v)) return v;
+    if (physical_principal_moments(v)) return v;
   }
   throw std::runtime_error(std::string("could not draw a physical ") + what +
                            " in 100000 attempts: its distribution almost never satisfies the "

@@ -1,5 +1,5 @@
 // One sample of a study: draw its parameters and initial state from (config, seed, index)
-// alone, and run it. `run_sample` is the pure function a study maps over (STYLE §1).
+// alone, and run it. `run_sample` is the pure function a study maps over.
 #pragma once
 
 #include <cstdint>

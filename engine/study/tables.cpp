@@ -149,7 +149,7 @@ Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
   t.columns.push_back(f64_column("values", cfg.sweep->values, {s}, "", "swept parameter value"));
   t.columns.push_back(i64_column("n", n, {s}, "runs at this value"));
   t.columns.push_back(i64_column("counts", counts, {s, kOutcomeCount},
-                                 "runs per outcome code 0..5 (SPEC §2)"));
+                                 "runs per outcome code 0..5 (docs/MODEL.md#outcomes)"));
   t.columns.push_back(f64_column("p_converged", p, {s}, "", "fraction converged"));
   t.columns.push_back(f64_column("ci_low", lo, {s}, "", "Wilson interval, lower"));
   t.columns.push_back(f64_column("ci_high", hi, {s}, "", "Wilson interval, upper"));

@@ -1,5 +1,5 @@
 // The tables of a results file derived from its per-run records: /summary, /sweep,
-// /equilibria, /attractors and /basin_maps (SPEC §5). Built by streaming the journal in
+// /equilibria, /attractors and /basin_maps (docs/RESULTS.md). Built by streaming the journal in
 // blocks, so memory stays flat in the number of samples (apart from the settle times of
 // converged runs, which the quantiles need: 8 bytes a run).
 #pragma once

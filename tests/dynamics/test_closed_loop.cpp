@@ -1,8 +1,8 @@
-// Physics of the closed loops of the three laws (SPEC §1, issue 2): the Lyapunov function V
+// Physics of the closed loops of the three laws (docs/MODEL.md#physics): the Lyapunov function V
 // decreases along integrated trajectories, its numerical rate equals the seed's claimed V',
 // the kinematic invariants |α| = |β| = 1, α·β = 0 are kept, and the target is an equilibrium.
 //
-// Everything the test compares against is computed here from the SPEC's formulas, not taken
+// Everything the test compares against is computed here from the formulas of docs/MODEL.md, not taken
 // from the code under test: V and its gradient are written out again below, and the random
 // initial conditions come from the test's own fixed-seed generator.
 #include <Eigen/Geometry>
@@ -84,14 +84,14 @@ Vec3 seg(const State& x, int k) {
   return {x[3 * k], x[3 * k + 1], x[3 * k + 2]};
 }
 
-// The inertia ω1 sees: Θ for a rigid plant, Θ* − I for the gyrostat (SPEC §1).
+// The inertia ω1 sees: Θ for a rigid plant, Θ* − I for the gyrostat (docs/MODEL.md#physics).
 Mat3 rate_inertia(const Plant& p) {
   Mat3 J = p.inertia;
   if (p.has_wheels) J.diagonal() -= p.wheel_inertia;
   return J;
 }
 
-// V of SPEC §1, written out independently of ClosedLoop::lyapunov:
+// V of docs/MODEL.md#physics, written out independently of ClosedLoop::lyapunov:
 //   rigid:     2V = ω1ᵀΘω1 + 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|²
 //   gyrostat:  2V = ω1ᵀ(Θ*−I)ω1 + 3ω0²(α−n)ᵀΘ*(α−n) + (β−m)ᵀ(λE − ω0²Θ*)(β−m)
 // (the same expression with Θ* in place of Θ and Θ* − I for the kinetic term).
@@ -173,7 +173,7 @@ void check_lyapunov_along_runs(Law law, std::uint64_t seed) {
     REQUIRE(r.t_end == Approx(200.0));
     REQUIRE(traj.size() > 100);
 
-    // The code's V is the SPEC's V (checked at every point, to rounding).
+    // The code's V is docs/MODEL.md's V (checked at every point, to rounding).
     const double V0 = V_spec(c, c.x0);
     REQUIRE(V0 > 0.0);
     REQUIRE(r.V0 == Approx(V0).epsilon(1e-13));
@@ -200,7 +200,7 @@ void check_lyapunov_along_runs(Law law, std::uint64_t seed) {
     // Damping must actually dissipate: the runs start far from the target (uniform attitude).
     if (law != Law::rate_free) REQUIRE(loop.lyapunov(traj.back().x) < 0.5 * V0);
 
-    // dV/dt = ∇V·f, with the gradient of the SPEC's V above and f the code's right-hand side,
+    // dV/dt = ∇V·f, with the gradient of docs/MODEL.md's V above and f the code's right-hand side,
     // equals the claimed V' to 1e-6 relative. The floor of the relative scale: ∇V·f is a sum
     // of power terms |ω1|·(torque) that cancel to leave kd|ω1|²; the torques are computed with
     // rounding error ~ ε·torque_scale, so ∇V·f is only defined to ~ ε·|ω1|·torque_scale.
@@ -285,7 +285,7 @@ TEST_CASE("gyrostat: V non-increasing and V' = -kd|w1|^2 and invariants kept", "
 TEST_CASE("torque and right-hand side obey the control laws and Euler's laws", "[dynamics]") {
   // At random states (not on trajectories), with a controller model Θ̂ ≠ Θ so that the torque
   // must use the model and the dynamics the plant:
-  //  * the torque is the SPEC's expression of eq. (1.4), (1.21) or (2.5), written out here;
+  //  * the torque is docs/MODEL.md's expression of eq. (1.4), (1.21) or (2.5), written out here;
   //  * Euler's law for the whole satellite holds with ω = ω1 + ω0β, ω' = ω1' + ω0β': rigid,
   //    Θω' + ω×Θω = M + 3ω0²α×Θα; gyrostat, where the motor torque is internal,
   //    d/dt(Θ*ω + H) + ω×(Θ*ω + H) = 3ω0²α×Θ*α (gravity gradient only);

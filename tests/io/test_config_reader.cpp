@@ -1,4 +1,4 @@
-// Tests of the study-config reader (SPEC §3, §7): valid studies parse into the fields they
+// Tests of the study-config reader (docs/MODEL.md#study-config, docs/MODEL.md#failure-behaviour): valid studies parse into the fields they
 // state and the defaults they omit; every invalid study in tests/data/invalid_configs is
 // rejected with a message that names the file, the line and the key.
 #include <algorithm>
@@ -335,8 +335,8 @@ TEST_CASE("every config in tests/data/invalid_configs is rejected at the right l
   }
 }
 
-TEST_CASE("the example config of SPEC §3 is valid as written", "[config]") {
-  // tests/data/valid_configs/spec_example.toml is SPEC §3's example, verbatim. It sets K = 13
+TEST_CASE("the example config of docs/MODEL.md#study-config is valid as written", "[config]") {
+  // tests/data/valid_configs/spec_example.toml is the example of docs/MODEL.md#study-config, verbatim. It sets K = 13
   // and sweeps control.K_rel: the swept gain replaces the study's own.
   const StudyConfig cfg =
       basin::read_study_config(std::string(BASIN_TEST_DATA) + "/valid_configs/spec_example.toml");

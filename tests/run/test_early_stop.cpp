@@ -28,7 +28,7 @@ using basin::Vec3;
 
 using basin::test::TestRng;
 
-// The nominal case of issue 2 (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3, m = e2), as a
+// The reference case of docs/MODEL.md#reference-case (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3, m = e2), as a
 // rigid full_state loop or as a gyrostat with Θ* = diag(4,5,6) and 0.1 axial inertia per wheel.
 // Uniform attitudes, ω1 ~ N(0, 0.1²) per component, gyrostat H ~ N(0, 0.1²) per component.
 RunInput sample(Law law, TestRng& rng) {

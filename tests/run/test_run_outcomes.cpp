@@ -1,4 +1,4 @@
-// Outcome classification of one run (SPEC §2) on constructed cases whose right answer is known
+// Outcome classification of one run (docs/MODEL.md#outcomes) on constructed cases whose right answer is known
 // from the physics, in the nominal case: Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13,
 // n = e3, m = e2, law full_state.
 #include <Eigen/Geometry>

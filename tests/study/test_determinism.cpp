@@ -1,4 +1,4 @@
-// Reproducibility of a study (SPEC §6): a sample's draws and its run depend only on (config,
+// Reproducibility of a study (docs/MODEL.md#reproducibility): a sample's draws and its run depend only on (config,
 // seed, index), so /samples must be bit-identical whatever the thread count, the rows per task
 // (which changes the completion order) or the total number of samples. Every dataset of
 // /samples is compared as raw bytes, so NaN payloads and signed zeros count too.
@@ -91,7 +91,7 @@ std::map<std::string, Dataset> read_samples(const std::string& path) {
   return out;
 }
 
-// The datasets SPEC §5 requires of every study (and of a sweep), so that a comparison of
+// The datasets docs/RESULTS.md requires of every study (and of a sweep), so that a comparison of
 // "every dataset" cannot pass by comparing none.
 void require_layout(const std::map<std::string, Dataset>& s, bool sweep) {
   std::vector<std::string> want = {

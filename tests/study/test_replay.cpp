@@ -1,4 +1,4 @@
-// `basin replay` reproduces a stored record exactly (SPEC §4, §6). In process: every row of a
+// `basin replay` reproduces a stored record exactly (docs/MODEL.md#command-line, docs/MODEL.md#reproducibility). In process: every row of a
 // results file, re-run from the config text stored in the file, gives a bit-identical record.
 // Through the executable: replay exits 0 for converged and non-converged rows, its trajectory
 // CSV starts at the stored initial state and ends at the stored final state, and a file

@@ -11,7 +11,8 @@ struct FullStateLaw {
   static constexpr const char* equation = "(1.4)";
   static constexpr bool needs_wheels = false;
   // With an exact model the seed's V has V' = −kd|ω1|² ≤ 0 everywhere, so a sublevel set of V
-  // inside the tolerance is never left: the V-certificate of run/monitor.hpp applies.
+  // inside the tolerance is never left: the V-certificate (run/run.cpp, certificate_level)
+  // applies (docs/MODEL.md#certified-convergence).
   static constexpr bool has_lyapunov = true;
   static constexpr bool certificate = true;
   // With an exact model the relative equilibria are the critical points of U, so their Morse

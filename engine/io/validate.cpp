@@ -1,0 +1,186 @@
+#include "io/validate.hpp"
+
+#include <fmt/format.h>
+
+#include <limits>
+#include <optional>
+
+#include "dynamics/laws.hpp"
+#include "io/value_checks.hpp"
+#include "perturb/registry.hpp"
+#include "sampling/distributions.hpp"
+
+namespace basin {
+
+namespace {
+
+using namespace checks;
+
+// Draw feasibility. The sampler redraws principal moments until they are physical, giving up
+// after 100000 attempts (study/sample.cpp). A box that is physical with probability p fails a
+// sample with probability (1 − p)^1e5; at p = 1e-3 that is e^-100. This many pilot draws from
+// a fixed stream estimate p, and fewer than kPilotAccepted physical ones (p below about 1e-3)
+// reject the config. The pilot stream is fixed, so the verdict is the same on every run.
+constexpr int kPilotDraws = 20000;
+constexpr int kPilotAccepted = 20;
+constexpr std::uint64_t kPilotStream = 0xfea51b1e;
+
+// Literal moments are checked exactly. Distributions are redrawn by the sampler until
+// physical, so they need a support that can ever be physical: with box [lo_i, hi_i], a
+// physical point exists iff every hi_i > 0 and max(lo_i, 0) <= hi_j + hi_k for each i (lower
+// the largest coordinate of the corner hi until its inequality holds); and then enough mass
+// there that the redraw ends (the pilot above).
+std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
+  static constexpr int kOthers[3][2] = {{1, 2}, {0, 2}, {0, 1}};
+  if (p.is_literal()) {
+    const Vec3 v(p.comp[0].value, p.comp[1].value, p.comp[2].value);
+    for (int i = 0; i < 3; ++i) {
+      if (!(v[i] > 0.0)) {
+        return fmt::format("principal moment [{}] = {:g}, but every principal moment must be > 0 "
+                           "[kg*m^2]; give positive moments",
+                           i, v[i]);
+      }
+    }
+    for (int i = 0; i < 3; ++i) {
+      const double a = v[kOthers[i][0]], b = v[kOthers[i][1]];
+      if (a + b < v[i]) {
+        return fmt::format("the principal moments {} violate the triangle inequality ({:g} + {:g} "
+                           "< {:g}), so no rigid body has them; make each moment at most the sum "
+                           "of the other two",
+                           fmt_vec(v), a, b, v[i]);
+      }
+    }
+    return std::nullopt;
+  }
+  Support s[3];
+  for (std::size_t i = 0; i < 3; ++i) s[i] = support_of(p.comp[i]);
+  for (int i = 0; i < 3; ++i) {
+    if (!(s[i].hi > 0.0)) {
+      return fmt::format("component [{}] can never be positive (its values end at {:g}); the "
+                         "sampler redraws inertias until they are physical, so every component "
+                         "must be able to draw positive values",
+                         i, s[i].hi);
+    }
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double lo = std::max(s[i].lo, 0.0);
+    const double a = s[kOthers[i][0]].hi, b = s[kOthers[i][1]].hi;
+    if (a + b < lo) {
+      return fmt::format("these distributions can never obey the triangle inequality: even the "
+                         "largest other moments ({:g} + {:g}) are below the smallest moment [{}] "
+                         "({:g}); move or widen them",
+                         a, b, i, lo);
+    }
+  }
+  Rng rng(0, 0, kPilotStream);
+  int accepted = 0;
+  for (int k = 0; k < kPilotDraws && accepted < kPilotAccepted; ++k) {
+    if (physical_principal_moments(draw(p, rng))) ++accepted;
+  }
+  if (accepted < kPilotAccepted) {
+    return fmt::format("these distributions are almost never physical: only {} of {} trial "
+                       "draws are positive and obey the triangle inequality (at least {} are "
+                       "needed, so that redrawing always ends); narrow or move them",
+                       accepted, kPilotDraws, kPilotAccepted);
+  }
+  return std::nullopt;
+}
+
+void check_law_and_plant(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  // A law that needs the wheels needs a gyrostat plant, and a gyrostat plant is only
+  // controlled by such a law (dynamics/laws/).
+  if (cfg.gyrostat == law_traits(cfg.law).needs_wheels) return;
+  out.push_back({"control.law",
+                 cfg.gyrostat
+                     ? fmt::format("law \"{}\" is for a rigid satellite but [plant] model = "
+                                   "\"gyrostat\"; use law = \"gyrostat\" or model = \"rigid\"",
+                                   law_name(cfg.law))
+                     : std::string("law \"gyrostat\" needs a plant with wheels but [plant] model "
+                                   "= \"rigid\"; set model = \"gyrostat\" or choose law = "
+                                   "\"full_state\" or \"rate_free\"")});
+}
+
+void check_wheels(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  if (!cfg.gyrostat) return;
+  // Θ* − I must stay positive definite (it multiplies ω1' in the equations of motion), so
+  // each wheel's axial inertia must be below the principal moment of its axis.
+  for (std::size_t i = 0; i < 3; ++i) {
+    const Support w = support_of(cfg.wheel_inertia.comp[i]);
+    const Support b = support_of(cfg.inertia.comp[i]);
+    if (cfg.wheel_inertia.comp[i].is_literal() && cfg.inertia.comp[i].is_literal()) {
+      if (!(w.lo < b.lo)) {
+        out.push_back({"plant.wheel_inertia",
+                       fmt::format("wheel inertia [{}] = {:g} is not smaller than the principal "
+                                   "moment [{}] = {:g}, so Theta* - I is not positive definite; "
+                                   "the total inertia includes the wheel, make it larger than "
+                                   "the wheel's",
+                                   i, w.lo, i, b.lo)});
+        return;
+      }
+    } else if (!(w.lo < b.hi)) {
+      out.push_back({"plant.wheel_inertia",
+                     fmt::format("wheel inertia [{}] (at least {:g}) can never be smaller than "
+                                 "the principal moment [{}] (at most {:g}); make the wheel smaller",
+                                 i, w.lo, i, b.hi)});
+      return;
+    }
+  }
+}
+
+void check_target(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  for (const auto& [name, v] : {std::pair{"n", cfg.n}, std::pair{"m", cfg.m}}) {
+    const double norm = v.norm();
+    if (norm == 0.0) {
+      out.push_back({fmt::format("control.{}", name), "is the zero vector; give a unit vector"});
+      return;
+    }
+    if (std::abs(norm - 1.0) > kUnitTol) {
+      const Vec3 u = v / norm;
+      out.push_back({fmt::format("control.{}", name),
+                     fmt::format("|{}| = {:.12g}, but the target axes must be unit vectors (to "
+                                 "{:g}); normalise it: {} = [{:.17g}, {:.17g}, {:.17g}]",
+                                 name, norm, kUnitTol, name, u[0], u[1], u[2])});
+      return;
+    }
+  }
+  if (const double dot = cfg.n.dot(cfg.m); std::abs(dot) > kUnitTol) {
+    out.push_back({"control.m",
+                   fmt::format("n·m = {:.3g}, but n and m must be orthogonal (to {:g}); make m "
+                               "perpendicular to n, e.g. normalise m - (n·m) n",
+                               dot, kUnitTol)});
+  }
+}
+
+void check_size(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  const std::uint64_t rows = cfg.sweep ? cfg.sweep->values.size() : 1;
+  constexpr auto kMax = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+  if (rows > 0 && cfg.samples > kMax / rows) {
+    out.push_back({"study.samples",
+                   fmt::format("{} samples x {} sweep rows is more runs than fit in 63 bits; "
+                               "lower samples",
+                               cfg.samples, rows)});
+  }
+}
+
+}  // namespace
+
+std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
+  std::vector<ConfigIssue> out;
+  check_law_and_plant(cfg, out);
+  if (auto p = physical_inertia_problem(cfg.inertia)) out.push_back({"plant.inertia", *p});
+  check_wheels(cfg, out);
+  check_target(cfg, out);
+  if (cfg.model_inertia.kind == ModelInertiaSpec::Kind::given) {
+    if (auto p = physical_inertia_problem(cfg.model_inertia.principal)) {
+      out.push_back({"control.model_inertia", *p});
+    }
+  }
+  check_size(cfg, out);
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    if (!k->active(cfg)) continue;
+    for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));
+  }
+  return out;
+}
+
+}  // namespace basin
