@@ -2,6 +2,8 @@
 // user-facing description of every test.
 #include "analysis/stats.hpp"
 
+#include "model/random_bits.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -47,12 +49,9 @@ double ratio(std::uint64_t k, std::uint64_t n) {
   return static_cast<double>(k) / static_cast<double>(n);
 }
 
-// A uniform double in [0, 1) from the top 53 bits of a 64-bit draw. Written out rather than
-// std::uniform_real_distribution, whose algorithm differs between standard libraries, so that
-// a seeded Monte Carlo p-value is the same on every platform.
-double uniform01(std::mt19937_64& rng) {
-  return static_cast<double>(rng() >> 11) * 0x1.0p-53;
-}
+// A uniform double in [0, 1) (model/random_bits.hpp), so that a seeded Monte Carlo p-value is
+// the same on every platform.
+double uniform01(std::mt19937_64& rng) { return unit_interval(rng()); }
 
 // One draw of Hypergeom(successes K in a population of N, n drawn) by inversion with the
 // probabilities visited outward from the mode (m, m+1, m−1, m+2, …): any fixed order of the

@@ -2,6 +2,8 @@
 // linearised stability. The method and its limits are documented in equilibria.hpp.
 #include "dynamics/equilibria.hpp"
 
+#include "model/random_bits.hpp"
+
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -25,28 +27,18 @@ Mat3 orthonormalise(const Mat3& R) {
   return Q;
 }
 
-// A uniform double in the open interval (0, 1) from the top 53 bits of one draw.
-double open_uniform(std::mt19937_64& gen) {
-  return (static_cast<double>(gen() >> 11) + 0.5) * 0x1.0p-53;
-}
-
-// A Haar-random rotation: a unit quaternion from four independent standard normals (drawn by
-// our own Box–Muller transform so that the sequence does not depend on the standard library).
+// A Haar-random rotation: a unit quaternion from four independent standard normals, drawn by
+// the shared Box–Muller transform of model/random_bits.hpp so that the starts do not depend on
+// the standard library.
 Mat3 random_rotation(std::mt19937_64& gen) {
-  double q[4];
+  Eigen::Vector4d q;
   for (int k = 0; k < 4; k += 2) {
-    const double r = std::sqrt(-2.0 * std::log(open_uniform(gen)));
-    const double phi = 2.0 * kPi * open_uniform(gen);
-    q[k] = r * std::cos(phi);
-    q[k + 1] = r * std::sin(phi);
+    const double u_open = open_unit_interval(gen());
+    const auto [z0, z1] = box_muller(u_open, unit_interval(gen()));
+    q[k] = z0;
+    q[k + 1] = z1;
   }
-  const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-  const double w = q[0] / norm, x = q[1] / norm, y = q[2] / norm, z = q[3] / norm;
-  Mat3 R;
-  R << 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),  //
-      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),   //
-      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y);
-  return R;
+  return rotation_from_quaternion(q);
 }
 
 // The 24 rotations that map the coordinate axes to ± coordinate axes (signed permutation

@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "dynamics/laws.hpp"
 #include "io/validate.hpp"
 #include "io/value_checks.hpp"
 #include "perturb/registry.hpp"
@@ -682,7 +683,7 @@ class StudyParser {
     }
     // The gyrostat law of seed §2 needs the wheels, and a gyrostat plant is only controlled by
     // that law. When only one of the two is given the other follows from it.
-    if (model_node == nullptr && law_node != nullptr) cfg.gyrostat = cfg.law == Law::gyrostat;
+    if (model_node == nullptr && law_node != nullptr) cfg.gyrostat = law_traits(cfg.law).needs_wheels;
     if (law_node == nullptr && model_node != nullptr && cfg.gyrostat) cfg.law = Law::gyrostat;
     // Whether law and plant fit each other is validate()'s to say (io/validate.cpp).
 

@@ -352,11 +352,21 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
     decided = true;
   }
   const auto n = static_cast<std::int64_t>(std::ceil(in.integrator.t_final / h - 1e-9));
+  const auto wall_start = std::chrono::steady_clock::now();
   for (std::int64_t k = 0; k < n && !decided; ++k) {
     if (k >= in.integrator.max_steps) {
       mon.set_outcome(Outcome::integrator_failure);
       decided = true;
       break;
+    }
+    // The per-run wall-clock limit, checked as often as in the adaptive loop.
+    if ((k & 255) == 255 && std::isfinite(in.integrator.max_wall_seconds)) {
+      const std::chrono::duration<double> el = std::chrono::steady_clock::now() - wall_start;
+      if (el.count() > in.integrator.max_wall_seconds) {
+        mon.set_outcome(Outcome::timeout);
+        decided = true;
+        break;
+      }
     }
     const double step = std::min(h, in.integrator.t_final - t);
     x_prev = x;

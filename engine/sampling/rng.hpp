@@ -25,7 +25,7 @@
 #include <cmath>
 #include <cstdint>
 
-#include "model/math.hpp"
+#include "model/random_bits.hpp"
 
 namespace basin {
 
@@ -40,13 +40,9 @@ class Rng {
     return buf_[pos_++];
   }
 
-  // In [0, 1): the top 53 bits of a word, scaled by 2^-53, so every value is a multiple of
-  // 2^-53 and is produced with probability 2^-53.
-  double uniform01() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
-
-  // In (0, 1): (k + 1/2) 2^-52 with k the top 52 bits. (2k + 1) < 2^53 is exact in a double,
-  // so the result can never round to 0 or 1 (the 53-bit variant would round 1 − 2^-54 to 1).
-  double uniform_open01() { return (static_cast<double>(next_u64() >> 12) + 0.5) * 0x1.0p-52; }
+  // In [0, 1) and in (0, 1): model/random_bits.hpp.
+  double uniform01() { return unit_interval(next_u64()); }
+  double uniform_open01() { return open_unit_interval(next_u64()); }
 
   // Standard normal by the Box–Muller transform. It consumes two uniforms per pair of
   // normals and returns the second of the pair on the next call, so the sequence of normals
@@ -59,12 +55,11 @@ class Rng {
       has_spare_ = false;
       return spare_;
     }
-    // u1 in (0, 1) keeps the logarithm finite; the radius is at most sqrt(2·52 ln 2) ≈ 8.5.
-    const double r = std::sqrt(-2.0 * std::log(uniform_open01()));
-    const double phi = kTwoPi * uniform01();
-    spare_ = r * std::sin(phi);
+    const double u_open = uniform_open01();
+    const auto [z0, z1] = box_muller(u_open, uniform01());
+    spare_ = z1;
     has_spare_ = true;
-    return r * std::cos(phi);
+    return z0;
   }
 
   // Uniform integer in [0, n), n >= 1, without modulo bias (rejection of the top partial

@@ -326,3 +326,23 @@ TEST_CASE("t_settle is the last tolerance crossing located as accurately as the 
   }
   std::printf("max |t_settle - reference| = %.3g s\n", worst);
 }
+
+TEST_CASE("the per-run wall-clock limit applies to every method (rk4 too)", "[run]") {
+  // An undamped run (kd = 0 never settles) with a tiny step would take minutes; a limit of
+  // 1 ms must end it as `timeout` long before its horizon.
+  TestRng rng(7);
+  for (Method method : {Method::dopri5, Method::rkf78, Method::rk4}) {
+    INFO("method " << basin::method_name(method));
+    RunInput in = nominal(random_state(rng, 0.1), method, false);
+    in.control.kd = 0.0;
+    in.integrator.t_final = 1e6;
+    in.integrator.fixed_step = 1e-3;
+    in.integrator.rtol = 1e-13;
+    in.integrator.atol = 1e-15;
+    in.integrator.max_steps = std::int64_t{1} << 40;
+    in.integrator.max_wall_seconds = 1e-3;
+    const basin::RunResult r = basin::integrate_run(in);
+    CHECK(r.outcome == Outcome::timeout);
+    CHECK(r.t_end < in.integrator.t_final);
+  }
+}
