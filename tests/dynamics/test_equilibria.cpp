@@ -5,30 +5,15 @@
 #include <cmath>
 #include <random>
 
+#include "support/reference_case.hpp"
 #include "dynamics/equilibria.hpp"
 
 using namespace basin;
 
 namespace {
 
-// Reference case of the issue: Θ = diag(4,5,6), ω0 = 1, K = 13 (λ = 13), kd = 1, n = e3, m = e2.
-Plant reference_plant() {
-  Plant p;
-  p.omega0 = 1.0;
-  p.inertia = Vec3(4.0, 5.0, 6.0).asDiagonal();
-  return p;
-}
-
-Controller reference_control(Law law = Law::full_state, double K = 13.0) {
-  Controller c;
-  c.law = law;
-  c.n = Vec3::UnitZ();
-  c.m = Vec3::UnitY();
-  c.lambda = K;  // ω0 = 1
-  c.kd = 1.0;
-  c.model_inertia = reference_plant().inertia;
-  return c;
-}
+using basin::test::reference_control;
+using basin::test::reference_plant;
 
 // |ω1'| at rest, evaluated directly with the closed loop (independent of the solver's residual).
 double rest_residual(const ClosedLoop& loop, const Vec3& a, const Vec3& b,

@@ -7,6 +7,7 @@
 #include <complex>
 #include <vector>
 
+#include "support/reference_case.hpp"
 #include "dynamics/equilibria.hpp"
 
 using namespace basin;
@@ -15,23 +16,8 @@ namespace {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-Plant reference_plant() {
-  Plant p;
-  p.omega0 = 1.0;
-  p.inertia = Vec3(4.0, 5.0, 6.0).asDiagonal();
-  return p;
-}
-
-Controller reference_control(Law law) {
-  Controller c;
-  c.law = law;
-  c.n = Vec3::UnitZ();
-  c.m = Vec3::UnitY();
-  c.lambda = 13.0;
-  c.kd = 1.0;
-  c.model_inertia = reference_plant().inertia;
-  return c;
-}
+using basin::test::reference_control;
+using basin::test::reference_plant;
 
 std::vector<std::complex<double>> eigenvalues_of(const Mat6& A) {
   const Eigen::EigenSolver<Mat6> es(A, false);

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "support/reference_case.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
@@ -85,24 +86,8 @@ early_stop = )" + (early_stop ? "true" : "false") + "\n" + extra;
 
 StudyConfig parse(const std::string& text) { return parse_study_config(text, "inline.toml"); }
 
-// The reference case: Θ = diag(4, 5, 6), ω0 = 1, K = 13, kd = 1, n = e3, m = e2, exact model.
-Plant reference_plant() {
-  Plant p;
-  p.omega0 = 1.0;
-  p.inertia = Vec3(4.0, 5.0, 6.0).asDiagonal();
-  return p;
-}
-
-Controller reference_control() {
-  Controller c;
-  c.law = Law::full_state;
-  c.n = Vec3::UnitZ();
-  c.m = Vec3::UnitY();
-  c.lambda = 13.0;
-  c.kd = 1.0;
-  c.model_inertia = reference_plant().inertia;
-  return c;
-}
+using basin::test::reference_control;
+using basin::test::reference_plant;
 
 const Vec3 kTorque(1e-2, 2e-2, -1.5e-2);  // [N*m], body frame
 
