@@ -1,6 +1,5 @@
 // `basin compare` and `basin check` over results files. See compare.hpp for the contracts and
 // docs/STATISTICS.md for the decisions.
-#include "io/json.hpp"
 #include "analysis/compare.hpp"
 
 #include <fmt/format.h>
@@ -12,6 +11,7 @@
 
 #include "io/config_fields.hpp"
 #include "io/config_reader.hpp"
+#include "io/json.hpp"
 #include "io/results_file.hpp"
 
 namespace basin {
@@ -125,10 +125,10 @@ std::vector<Difference> config_differences(const StudyConfig& a, const StudyConf
   std::vector<Difference> out;
   // The sweep: rows are paired by position, so a different parameter or number of values
   // leaves nothing to pair (structural); different values of the same length are fatal.
-  const bool sweep_structural =
-      a.sweep.has_value() != b.sweep.has_value() ||
-      (a.sweep && b.sweep &&
-       (a.sweep->parameter != b.sweep->parameter || a.sweep->values.size() != b.sweep->values.size()));
+  const bool sweep_structural = a.sweep.has_value() != b.sweep.has_value() ||
+                                (a.sweep && b.sweep &&
+                                 (a.sweep->parameter != b.sweep->parameter ||
+                                  a.sweep->values.size() != b.sweep->values.size()));
   // Every field of the one list (io/config_fields.hpp): a difference in the hypothesis
   // changes what is tested, so the comparison is refused (fatal); one in how the runs were
   // computed and reported should leave the outcome distribution unchanged, which is what a

@@ -2,8 +2,6 @@
 // user-facing description of every test.
 #include "analysis/stats.hpp"
 
-#include "model/random_bits.hpp"
-
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -18,6 +16,8 @@
 #include <numeric>
 #include <random>
 #include <stdexcept>
+
+#include "model/random_bits.hpp"
 
 namespace basin::stats {
 namespace {
@@ -51,7 +51,9 @@ double ratio(std::uint64_t k, std::uint64_t n) {
 
 // A uniform double in [0, 1) (model/random_bits.hpp), so that a seeded Monte Carlo p-value is
 // the same on every platform.
-double uniform01(std::mt19937_64& rng) { return unit_interval(rng()); }
+double uniform01(std::mt19937_64& rng) {
+  return unit_interval(rng());
+}
 
 // One draw of Hypergeom(successes K in a population of N, n drawn) by inversion with the
 // probabilities visited outward from the mode (m, m+1, m−1, m+2, …): any fixed order of the

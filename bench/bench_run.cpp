@@ -12,7 +12,6 @@
 // (the machine may be shared).
 //
 //   basin_bench [--runs N] [--threads T] [--repeat R] [--seed S] [--omega-sigma SIGMA]
-#include "run/odeint.hpp"
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -31,6 +30,7 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "run/odeint.hpp"
 #include "run/run.hpp"
 
 namespace {
@@ -153,7 +153,8 @@ Measured measure(const Variant& v, const std::vector<State>& xs, int threads, in
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"basin_bench: cost of one closed-loop run (the reference full_state case of docs/MODEL.md)"};
+  CLI::App app{
+      "basin_bench: cost of one closed-loop run (the reference full_state case of docs/MODEL.md)"};
   int runs = 1000, threads = 1, repeat = 1;
   std::uint64_t seed = 1979;
   double omega_sigma = 0.1;

@@ -12,10 +12,10 @@
 #include <optional>
 #include <string>
 
-#include "io/json.hpp"
 #include "cli/commands.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
+#include "io/json.hpp"
 #include "study/sample.hpp"
 
 namespace basin::cli {
@@ -117,9 +117,11 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
     std::optional<std::size_t> sweep_row;
   };
   auto args = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand(
-      "equilibria",
-      "List all relative equilibria of the nominal configuration, with their Morse index, linearised eigenvalues and stability, and check them against the Morse inequalities of SO(3).");
+  CLI::App* cmd =
+      app.add_subcommand("equilibria",
+                         "List all relative equilibria of the nominal configuration, with their "
+                         "Morse index, linearised eigenvalues and stability, and check them "
+                         "against the Morse inequalities of SO(3).");
   cmd->add_option("study", args->study, "study config (TOML)")->required();
   cmd->add_flag("--json", args->json, "stable JSON on stdout");
   cmd->add_option("--starts", args->starts, "random Newton starts besides the 24 axis rotations")

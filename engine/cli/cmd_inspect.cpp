@@ -7,10 +7,10 @@
 #include <fstream>
 #include <memory>
 
-#include "io/json.hpp"
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "io/config_reader.hpp"
+#include "io/json.hpp"
 #include "io/results_file.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -67,15 +67,18 @@ void inspect_text(const ResultsReader& r) {
                n ? 100.0 * static_cast<double>(c) / static_cast<double>(n) : 0.0);
   }
   const double conf = r.attr_double(s, "confidence");
-  fmt::print("\nP(converged) = {:.5f}   {:.0f}% Wilson [{:.5f}, {:.5f}]   Clopper-Pearson [{:.5f}, {:.5f}]\n",
-             r.attr_double(s, "p_converged"), 100 * conf, r.attr_double(s, "ci_low"),
-             r.attr_double(s, "ci_high"), r.attr_double(s, "cp_low"), r.attr_double(s, "cp_high"));
+  fmt::print(
+      "\nP(converged) = {:.5f}   {:.0f}% Wilson [{:.5f}, {:.5f}]   Clopper-Pearson [{:.5f}, "
+      "{:.5f}]\n",
+      r.attr_double(s, "p_converged"), 100 * conf, r.attr_double(s, "ci_low"),
+      r.attr_double(s, "ci_high"), r.attr_double(s, "cp_low"), r.attr_double(s, "cp_high"));
   fmt::print("certified by the Lyapunov bound: {} of {} converged\n",
              r.attr_int(s, "count_certified"), r.attr_int(s, "count_converged"));
-  fmt::print("settle time [s]: p50 {}  p90 {}  p95 {}  p99 {}  max {}\n",
-             fmt_or_dash(r.attr_double(s, "t_settle_p50")), fmt_or_dash(r.attr_double(s, "t_settle_p90")),
-             fmt_or_dash(r.attr_double(s, "t_settle_p95")), fmt_or_dash(r.attr_double(s, "t_settle_p99")),
-             fmt_or_dash(r.attr_double(s, "t_settle_max")));
+  fmt::print(
+      "settle time [s]: p50 {}  p90 {}  p95 {}  p99 {}  max {}\n",
+      fmt_or_dash(r.attr_double(s, "t_settle_p50")), fmt_or_dash(r.attr_double(s, "t_settle_p90")),
+      fmt_or_dash(r.attr_double(s, "t_settle_p95")), fmt_or_dash(r.attr_double(s, "t_settle_p99")),
+      fmt_or_dash(r.attr_double(s, "t_settle_max")));
   fmt::print("cost: {:.0f} RHS evaluations, {:.0f} steps per run (mean)\n",
              r.attr_double(s, "mean_n_rhs"), r.attr_double(s, "mean_n_steps"));
 
@@ -83,7 +86,8 @@ void inspect_text(const ResultsReader& r) {
     TableView t{r, "/sweep"};
     const auto v = t.f("values");
     const auto nn = t.i("n");
-    const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"), p50 = t.f("t_settle_p50");
+    const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"),
+               p50 = t.f("t_settle_p50");
     const auto counts = t.i("counts");
     fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..5\n",
                r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]");
@@ -100,26 +104,35 @@ void inspect_text(const ResultsReader& r) {
     const auto a = t.f("alpha"), b = t.f("beta"), U = t.f("U");
     const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
                sw = t.i("sweep_index");
-    fmt::print("\nrelative equilibria of the nominal configuration{}:\n", r.exists("/sweep") ? "s (per sweep row)" : "");
-    fmt::print("  {:>3} {:>5} {:>26} {:>26} {:>10} {:>6} {:>9}\n", "#", "sweep", "alpha", "beta", "U [J]",
-               "index", "unstable");
+    fmt::print("\nrelative equilibria of the nominal configuration{}:\n",
+               r.exists("/sweep") ? "s (per sweep row)" : "");
+    fmt::print("  {:>3} {:>5} {:>26} {:>26} {:>10} {:>6} {:>9}\n", "#", "sweep", "alpha", "beta",
+               "U [J]", "index", "unstable");
     for (std::size_t k = 0; k < U.size(); ++k)
-      fmt::print("  {:>3} {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>10.4f} {:>6} {:>9}{}\n",
-                 k, sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2],
-                 U[k], mi[k], nu[k], tg[k] ? "  target" : "");
+      fmt::print(
+          "  {:>3} {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>10.4f} {:>6} "
+          "{:>9}{}\n",
+          k, sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2],
+          U[k], mi[k], nu[k], tg[k] ? "  target" : "");
     if (r.has_attr("/equilibria", "morse_ok") && r.attr_int("/equilibria", "morse_ok") == 0)
-      fmt::print("  WARNING: Morse inequalities fail: {}\n", r.attr_string("/equilibria", "morse_message"));
+      fmt::print("  WARNING: Morse inequalities fail: {}\n",
+                 r.attr_string("/equilibria", "morse_message"));
   }
   if (r.exists("/attractors")) {
     TableView t{r, "/attractors"};
-    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"), hi = t.f("ci_high");
-    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"), sw = t.i("sweep_index");
-    fmt::print("\nattractors (where runs came to rest):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} {:>5}\n",
-               "sweep", "alpha", "beta", "count", "fraction", "CI", "eq#");
+    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
+               hi = t.f("ci_high");
+    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
+               sw = t.i("sweep_index");
+    fmt::print(
+        "\nattractors (where runs came to rest):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} {:>5}\n",
+        "sweep", "alpha", "beta", "count", "fraction", "CI", "eq#");
     for (std::size_t k = 0; k < c.size(); ++k)
-      fmt::print("  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} [{:.5f},{:.5f}] {:>5}{}\n",
-                 sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], c[k],
-                 fr[k], lo[k], hi[k], eq[k], tg[k] ? "  target" : "  SPURIOUS");
+      fmt::print(
+          "  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} "
+          "[{:.5f},{:.5f}] {:>5}{}\n",
+          sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], c[k],
+          fr[k], lo[k], hi[k], eq[k], tg[k] ? "  target" : "  SPURIOUS");
   }
 }
 
@@ -130,7 +143,8 @@ void inspect_json(const ResultsReader& r) {
   o += ",\"complete\":" + std::string(r.complete() ? "true" : "false");
   o += fmt::format(",\"format_version\":{}", r.attr_int("/", "format_version"));
   o += ",\"engine_version\":" + jstr(r.attr_string("/", "engine_version"));
-  o += fmt::format(",\"seed\":{},\"n_samples\":{}", r.attr_int("/", "seed"), r.attr_int("/", "n_samples"));
+  o += fmt::format(",\"seed\":{},\"n_samples\":{}", r.attr_int("/", "seed"),
+                   r.attr_int("/", "n_samples"));
   o += ",\"counts\":{";
   for (int k = 0; k < kOutcomeCount; ++k)
     o += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k),
@@ -150,32 +164,42 @@ void inspect_json(const ResultsReader& r) {
     for (std::size_t k = 0; k < v.size(); ++k) {
       std::string cs;
       for (int q = 0; q < kOutcomeCount; ++q)
-        cs += fmt::format("{}{}", q ? "," : "", counts[k * kOutcomeCount + static_cast<std::size_t>(q)]);
-      o += fmt::format("{}{{\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},\"ci_low\":{},\"ci_high\":{}}}",
-                       k ? "," : "", jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]));
+        cs += fmt::format("{}{}", q ? "," : "",
+                          counts[k * kOutcomeCount + static_cast<std::size_t>(q)]);
+      o += fmt::format(
+          "{}{{\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},\"ci_low\":{},\"ci_high\":{"
+          "}}}",
+          k ? "," : "", jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]));
     }
     o += "]}";
   }
   if (r.exists("/equilibria")) {
     TableView t{r, "/equilibria"};
     const auto a = t.f("alpha"), b = t.f("beta"), U = t.f("U");
-    const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"), sw = t.i("sweep_index");
+    const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
+               sw = t.i("sweep_index");
     o += ",\"equilibria\":[";
     for (std::size_t k = 0; k < U.size(); ++k)
-      o += fmt::format("{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"U\":{},\"morse_index\":{},\"n_unstable\":{},\"is_target\":{}}}",
-                       k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), jnum(U[k]), mi[k], nu[k],
-                       tg[k] ? "true" : "false");
+      o += fmt::format(
+          "{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"U\":{},\"morse_index\":{},\"n_"
+          "unstable\":{},\"is_target\":{}}}",
+          k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), jnum(U[k]), mi[k], nu[k],
+          tg[k] ? "true" : "false");
     o += "]";
   }
   if (r.exists("/attractors")) {
     TableView t{r, "/attractors"};
-    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"), hi = t.f("ci_high");
-    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"), sw = t.i("sweep_index");
+    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
+               hi = t.f("ci_high");
+    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
+               sw = t.i("sweep_index");
     o += ",\"attractors\":[";
     for (std::size_t k = 0; k < c.size(); ++k)
-      o += fmt::format("{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"count\":{},\"fraction\":{},\"ci_low\":{},\"ci_high\":{},\"equilibrium\":{},\"is_target\":{}}}",
-                       k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), c[k], jnum(fr[k]),
-                       jnum(lo[k]), jnum(hi[k]), eq[k], tg[k] ? "true" : "false");
+      o += fmt::format(
+          "{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"count\":{},\"fraction\":{},\"ci_low\":"
+          "{},\"ci_high\":{},\"equilibrium\":{},\"is_target\":{}}}",
+          k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), c[k], jnum(fr[k]), jnum(lo[k]),
+          jnum(hi[k]), eq[k], tg[k] ? "true" : "false");
     o += "]";
   }
   o += "}\n";
@@ -219,8 +243,10 @@ std::vector<std::string> record_differences(const RunRecord& a, const RunRecord&
 void print_inspect(const std::string& path, bool json) {
   const ResultsReader r = open_results(path);
   try {
-    if (json) inspect_json(r);
-    else inspect_text(r);
+    if (json)
+      inspect_json(r);
+    else
+      inspect_text(r);
   } catch (const RuntimeFailure&) {
     throw;
   } catch (const std::exception& e) {
@@ -232,8 +258,9 @@ void add_inspect_command(CLI::App& app, int& exit_code) {
   auto path = std::make_shared<std::string>();
   auto json = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand(
-      "inspect", "Summarise a results file: outcome counts, P(converged) with CI, settle-time "
-                 "quantiles, equilibria, attractors, sweep.");
+      "inspect",
+      "Summarise a results file: outcome counts, P(converged) with CI, settle-time "
+      "quantiles, equilibria, attractors, sweep.");
   cmd->add_option("file", *path, "results file (HDF5)")->required();
   cmd->add_flag("--json", *json, "stable JSON on stdout");
   cmd->callback([path, json, &exit_code] {
@@ -249,17 +276,20 @@ void add_replay_command(CLI::App& app, int& exit_code) {
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
-      "replay", "Re-run one stored sample, check that it reproduces its record bit for bit "
-                "(exit 1 if not), and optionally write its trajectory as CSV.");
+      "replay",
+      "Re-run one stored sample, check that it reproduces its record bit for bit "
+      "(exit 1 if not), and optionally write its trajectory as CSV.");
   cmd->add_option("file", args->file, "results file (HDF5)")->required();
   cmd->add_option("index", args->row, "row of /samples")->required();
-  cmd->add_option("--trajectory", args->trajectory, "write t, omega_rel, alpha, beta, H, V, errors as CSV");
+  cmd->add_option("--trajectory", args->trajectory,
+                  "write t, omega_rel, alpha, beta, H, V, errors as CSV");
   cmd->callback([args, &exit_code] {
     const ResultsReader r = open_results(args->file);
     if (args->row >= r.n_rows())
       throw UsageError(fmt::format("{}: index {} out of range: the file has {} rows", args->file,
                                    args->row, r.n_rows()));
-    const StudyConfig cfg = parse_study_config(r.attr_string("/", "config"), args->file + ":config");
+    const StudyConfig cfg =
+        parse_study_config(r.attr_string("/", "config"), args->file + ":config");
     const std::vector<SampleField> pfields = perturbation_fields(cfg);
     const RunRecord stored = r.read_record(args->row, pfields);
     const std::size_t s = static_cast<std::size_t>(stored.sweep_index);
@@ -277,7 +307,8 @@ void add_replay_command(CLI::App& app, int& exit_code) {
         std::string line = fmt::format("{:.17g}", t);
         for (double v : x) line += fmt::format(",{:.17g}", v);
         line += fmt::format(",{:.17g},{:.17g},{:.17g}\n", loop.lyapunov(x),
-                            angle_between(alpha_of(x), in.control.n), angle_between(beta_of(x), in.control.m));
+                            angle_between(alpha_of(x), in.control.n),
+                            angle_between(beta_of(x), in.control.m));
         *csv << line;
       };
     }
@@ -292,8 +323,10 @@ void add_replay_command(CLI::App& app, int& exit_code) {
     } else {
       std::string names;
       for (const auto& d : diff) names += " " + d;
-      fmt::print(stderr, "basin: replay of row {} did NOT reproduce the stored record; differing fields:{}\n",
-                 args->row, names);
+      fmt::print(
+          stderr,
+          "basin: replay of row {} did NOT reproduce the stored record; differing fields:{}\n",
+          args->row, names);
       exit_code = 1;
     }
   });

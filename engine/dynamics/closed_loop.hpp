@@ -18,7 +18,8 @@ namespace basin {
 template <class LawT>
 inline Vec3 law_torque(const LoopConstants& c, const Vec3& w1, const Vec3& a, const Vec3& b,
                        const Vec3& H) {
-  Vec3 M = -3.0 * c.w0sq * a.cross(c.model_n) + c.w0sq * b.cross(c.model_m) + c.lambda * c.m.cross(b);
+  Vec3 M =
+      -3.0 * c.w0sq * a.cross(c.model_n) + c.w0sq * b.cross(c.model_m) + c.lambda * c.m.cross(b);
   LawT::add_torque(c, M, w1, b, H);
   return M;
 }
@@ -71,7 +72,9 @@ class ClosedLoop {
  public:
   ClosedLoop() : ClosedLoop(Plant{}, Controller{}) {}
   ClosedLoop(const Plant& plant, const Controller& control, PerturbationSet perturbations = {})
-      : plant_(plant), control_(control), c_(plant, control),
+      : plant_(plant),
+        control_(control),
+        c_(plant, control),
         perturbations_(std::move(perturbations)) {}
 
   const Plant& plant() const { return plant_; }
@@ -87,8 +90,10 @@ class ClosedLoop {
 
   void operator()(const State& x, State& dxdt, double t) const {
     with_law(control_.law, [&]<class L>(L) {
-      if (perturbations_.empty()) closed_loop_rhs<L, false>(c_, nullptr, x, dxdt, t);
-      else closed_loop_rhs<L, true>(c_, &perturbations_, x, dxdt, t);
+      if (perturbations_.empty())
+        closed_loop_rhs<L, false>(c_, nullptr, x, dxdt, t);
+      else
+        closed_loop_rhs<L, true>(c_, &perturbations_, x, dxdt, t);
     });
   }
 

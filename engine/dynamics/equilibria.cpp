@@ -2,13 +2,13 @@
 // linearised stability. The method and its limits are documented in equilibria.hpp.
 #include "dynamics/equilibria.hpp"
 
-#include "model/random_bits.hpp"
-
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <random>
 #include <sstream>
+
+#include "model/random_bits.hpp"
 
 namespace basin {
 

@@ -102,7 +102,7 @@ struct EquilibriaReport {
   bool morse_ok = true;
   std::string morse_message;  // why not, and that an equilibrium was probably missed
   double c_star = std::numeric_limits<double>::infinity();  // min U over non-target equilibria
-  bool exact_model = true;   // Θ̂ = Θ (to 1e-12 relative)
+  bool exact_model = true;                                  // Θ̂ = Θ (to 1e-12 relative)
   // The equilibria are the critical points of U: exact model, a law whose rest points are
   // (dynamics/laws/), and no perturbation that moves them. Morse indices are then U's.
   bool potential = true;
@@ -121,6 +121,5 @@ EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
 // Rows/columns 0..2 are δθ, 3..5 are δω1.
 Eigen::Matrix<double, 6, 6> linearise(const ClosedLoop& loop, const Vec3& alpha, const Vec3& beta,
                                       const Vec3& H = Vec3::Zero());
-
 
 }  // namespace basin

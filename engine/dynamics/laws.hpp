@@ -36,7 +36,7 @@ static_assert(detail::laws_match_keywords(std::make_index_sequence<std::tuple_si
 // Calls f(LawType{}) for the law `id` and returns its result.
 template <class F>
 decltype(auto) with_law(Law id, F&& f) {
-  return [&]<std::size_t... I>(std::index_sequence<I...>) -> decltype(auto) {
+  return [&]<std::size_t... I>(std::index_sequence<I...>)->decltype(auto) {
     using R = decltype(f(FullStateLaw{}));
     if constexpr (std::is_void_v<R>) {
       ((std::tuple_element_t<I, AllLaws>::id == id ? (f(std::tuple_element_t<I, AllLaws>{}), true)
@@ -50,7 +50,8 @@ decltype(auto) with_law(Law id, F&& f) {
        ...);
       return result;
     }
-  }(std::make_index_sequence<std::tuple_size_v<AllLaws>>{});
+  }
+  (std::make_index_sequence<std::tuple_size_v<AllLaws>>{});
 }
 
 // The static properties of a law, for code that only has its run-time id.

@@ -20,10 +20,10 @@ struct Plant {
 // The controller: its law, target axes, gains and its model Θ̂ (or Θ̂*) of the inertia.
 struct Controller {
   Law law = Law::full_state;
-  Vec3 n = Vec3::UnitZ();  // body axis to align with alpha
-  Vec3 m = Vec3::UnitY();  // body axis to align with beta
-  double lambda = 13.0;    // λ = K ω0² [N*m] (kDefaultGainK at ω0 = 1)
-  double kd = 1.0;         // damping gain [N*m*s]
+  Vec3 n = Vec3::UnitZ();                 // body axis to align with alpha
+  Vec3 m = Vec3::UnitY();                 // body axis to align with beta
+  double lambda = 13.0;                   // λ = K ω0² [N*m] (kDefaultGainK at ω0 = 1)
+  double kd = 1.0;                        // damping gain [N*m*s]
   Mat3 model_inertia = Mat3::Identity();  // Θ̂ [kg*m^2]
 };
 
@@ -33,7 +33,7 @@ struct LoopConstants {
   double w0 = 1.0, w0sq = 1.0, lambda = 0.0, kd = 0.0;
   bool has_wheels = false;
   Mat3 theta = Mat3::Identity();  // Θ or Θ* (plant)
-  Mat3 J = Mat3::Identity();      // Θ* − I, the inertia the body rate sees (Θ for a rigid plant)
+  Mat3 J = Mat3::Identity();  // Θ* − I, the inertia the body rate sees (Θ for a rigid plant)
   Mat3 J_inv = Mat3::Identity();
   Vec3 I = Vec3::Zero();  // wheel axial inertias (zero for a rigid plant)
   Vec3 model_n = Vec3::Zero(), model_m = Vec3::Zero();  // Θ̂n, Θ̂m

@@ -16,9 +16,15 @@ namespace basin {
 inline constexpr std::size_t kStateSize = 12;
 using State = std::array<double, kStateSize>;
 
-inline Eigen::Map<const Vec3> omega_rel_of(const State& x) { return Eigen::Map<const Vec3>(&x[0]); }
-inline Eigen::Map<const Vec3> alpha_of(const State& x) { return Eigen::Map<const Vec3>(&x[3]); }
-inline Eigen::Map<const Vec3> beta_of(const State& x) { return Eigen::Map<const Vec3>(&x[6]); }
+inline Eigen::Map<const Vec3> omega_rel_of(const State& x) {
+  return Eigen::Map<const Vec3>(&x[0]);
+}
+inline Eigen::Map<const Vec3> alpha_of(const State& x) {
+  return Eigen::Map<const Vec3>(&x[3]);
+}
+inline Eigen::Map<const Vec3> beta_of(const State& x) {
+  return Eigen::Map<const Vec3>(&x[6]);
+}
 inline Eigen::Map<const Vec3> wheel_momentum_of(const State& x) {
   return Eigen::Map<const Vec3>(&x[9]);
 }

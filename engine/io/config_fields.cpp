@@ -9,13 +9,21 @@ namespace basin {
 
 namespace {
 
-std::string num(double v) { return fmt::format("{}", v); }
-std::string integer(std::uint64_t v) { return fmt::format("{}", v); }
+std::string num(double v) {
+  return fmt::format("{}", v);
+}
+std::string integer(std::uint64_t v) {
+  return fmt::format("{}", v);
+}
 std::string dist(const std::optional<Distribution>& d) {
   return d ? d->describe(true) : std::string("(unset)");
 }
-std::string opt(const std::optional<double>& v) { return v ? num(*v) : std::string("(unset)"); }
-std::string vec3(const Vec3& v) { return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]); }
+std::string opt(const std::optional<double>& v) {
+  return v ? num(*v) : std::string("(unset)");
+}
+std::string vec3(const Vec3& v) {
+  return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]);
+}
 
 std::string model_inertia_text(const ModelInertiaSpec& m) {
   if (m.kind == ModelInertiaSpec::Kind::given) return m.principal.describe(true);
@@ -71,10 +79,14 @@ std::vector<ConfigField> fixed_fields() {
       {"integrator.atol", H::computation,
        [](const StudyConfig& c) { return num(c.integrator.atol); }},
       // The horizon decides which runs count as settled, so it is part of the hypothesis.
-      {"integrator.t_final", H::hypothesis,
-       [](const StudyConfig& c) { return num(c.integrator.t_final); }, {"integrator.orbits"}},
+      {"integrator.t_final",
+       H::hypothesis,
+       [](const StudyConfig& c) { return num(c.integrator.t_final); },
+       {"integrator.orbits"}},
       {"integrator.max_steps", H::computation,
-       [](const StudyConfig& c) { return integer(static_cast<std::uint64_t>(c.integrator.max_steps)); }},
+       [](const StudyConfig& c) {
+         return integer(static_cast<std::uint64_t>(c.integrator.max_steps));
+       }},
       {"integrator.min_step", H::computation,
        [](const StudyConfig& c) { return num(c.integrator.min_step); }},
       {"integrator.max_step", H::computation,

@@ -19,8 +19,8 @@
 #include <vector>
 
 #include "dynamics/laws.hpp"
-#include "io/validate.hpp"
 #include "io/toml_reader.hpp"
+#include "io/validate.hpp"
 #include "io/value_checks.hpp"
 #include "perturb/registry.hpp"
 
@@ -98,7 +98,8 @@ class StudyParser {
     parse_requirements();
     parse_basin_maps();
     // The checks that need more than one value, or the sampler: io/validate.cpp.
-    if (const std::vector<ConfigIssue> issues = validate(cfg); !issues.empty()) r.fail(issues.front());
+    if (const std::vector<ConfigIssue> issues = validate(cfg); !issues.empty())
+      r.fail(issues.front());
     return std::move(cfg);
   }
 
@@ -146,8 +147,8 @@ class StudyParser {
     const Section plant = r.section(root, "plant", kPlantKeys);
     const toml::node* model_node = plant.get("model");
     if (model_node != nullptr) {
-      cfg.gyrostat =
-          r.keyword<PlantModel>(*model_node, plant.key("model"), "plant model") == PlantModel::gyrostat;
+      cfg.gyrostat = r.keyword<PlantModel>(*model_node, plant.key("model"), "plant model") ==
+                     PlantModel::gyrostat;
     }
     const Section control = r.section(root, "control", kControlKeys);
     const toml::node* law_node = control.get("law");
@@ -156,7 +157,8 @@ class StudyParser {
     }
     // The gyrostat law of seed §2 needs the wheels, and a gyrostat plant is only controlled by
     // that law. When only one of the two is given the other follows from it.
-    if (model_node == nullptr && law_node != nullptr) cfg.gyrostat = law_traits(cfg.law).needs_wheels;
+    if (model_node == nullptr && law_node != nullptr)
+      cfg.gyrostat = law_traits(cfg.law).needs_wheels;
     if (law_node == nullptr && model_node != nullptr && cfg.gyrostat) cfg.law = Law::gyrostat;
     // Whether law and plant fit each other is validate()'s to say (io/validate.cpp).
 
@@ -474,9 +476,9 @@ class StudyParser {
         }
         sw.values.back() = to;
       }
-      // A swept gain replaces the study's own gain, of either kind (the example of docs/MODEL.md#study-config sets
-      // K = 13 and sweeps control.K_rel): the base configuration then states the swept
-      // quantity at its first value and exactly one gain is set.
+      // A swept gain replaces the study's own gain, of either kind (the example of
+      // docs/MODEL.md#study-config sets K = 13 and sweeps control.K_rel): the base configuration
+      // then states the swept quantity at its first value and exactly one gain is set.
       if (sw.parameter == SweepParameter::K_rel) {
         cfg.K.reset();
         cfg.K_rel = Distribution::literal_of(sw.values.front());
@@ -726,9 +728,9 @@ std::string describe_study(const StudyConfig& cfg) {
     for (const ParamDecl& d : kind->params()) {
       const PerturbationParam* p = cfg.find_param(kind->key(d.key));
       if (p == nullptr) continue;
-      line(kind->section(), fmt::format("{} = {} {}", d.key,
-                                        p->is_vector ? p->value.describe() : p->value.comp[0].describe(),
-                                        d.units));
+      line(kind->section(),
+           fmt::format("{} = {} {}", d.key,
+                       p->is_vector ? p->value.describe() : p->value.comp[0].describe(), d.units));
     }
   }
   std::size_t rows = 1;
@@ -750,9 +752,8 @@ std::string describe_study(const StudyConfig& cfg) {
     line("requirements", fmt::format("{} at confidence {:g}", text, q.confidence));
   }
   for (const BasinMapSpec& m : cfg.basin_maps) {
-    std::string text =
-        fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, name_of(m.x), m.x_low, m.x_high,
-                    m.x_bins);
+    std::string text = fmt::format("{}: {} in [{:g}, {:g}] ({} bins)", m.name, name_of(m.x),
+                                   m.x_low, m.x_high, m.x_bins);
     if (m.y) {
       text += fmt::format(" x {} in [{:g}, {:g}] ({} bins)", name_of(*m.y), m.y_low, m.y_high,
                           m.y_bins);

@@ -228,8 +228,9 @@ Handle create_dataset(hid_t loc, const std::string& name, hid_t ftype,
   // default, about 28 MB for /samples) would only hold memory: with none, HDF5 filters and
   // writes each chunk straight from the caller's buffer.
   Handle dapl(check(H5Pcreate(H5P_DATASET_ACCESS), "H5Pcreate"));
-  check(H5Pset_chunk_cache(dapl.get(), H5D_CHUNK_CACHE_NSLOTS_DEFAULT, 0, H5D_CHUNK_CACHE_W0_DEFAULT),
-        "H5Pset_chunk_cache");
+  check(
+      H5Pset_chunk_cache(dapl.get(), H5D_CHUNK_CACHE_NSLOTS_DEFAULT, 0, H5D_CHUNK_CACHE_W0_DEFAULT),
+      "H5Pset_chunk_cache");
   return Handle(
       check(H5Dcreate2(loc, name.c_str(), ftype, space.get(), H5P_DEFAULT, dcpl.get(), dapl.get()),
             "cannot create dataset " + name));

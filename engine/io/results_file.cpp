@@ -145,10 +145,10 @@ const std::vector<SampleField>& sample_fields() {
         When::when                                                                                 \
   }
   // An output: a member of RunRecord::out, stored under the member's own name.
-#define BASIN_OUT(group, member, mem, file, width, units, desc, when)                     \
-  SampleField {                                                                            \
-    group, #member, offsetof(RunRecord, out.member), MemType::mem, FileType::file, width, \
-        units, desc, When::when                                                            \
+#define BASIN_OUT(group, member, mem, file, width, units, desc, when)                            \
+  SampleField {                                                                                  \
+    group, #member, offsetof(RunRecord, out.member), MemType::mem, FileType::file, width, units, \
+        desc, When::when                                                                         \
   }
   static const std::vector<SampleField> fields = {
       // Identity and inputs.
@@ -178,33 +178,32 @@ const std::vector<SampleField>& sample_fields() {
                   "initial wheel angular momentum H relative to the body", gyrostat),
       // Outputs.
       BASIN_OUT("samples", outcome, i32, i8, 1, "",
-                  "outcome code: 0 converged, 1 spurious_equilibrium, 2 not_settled, "
-                  "3 diverged, 4 integrator_failure, 5 timeout",
-                  always),
+                "outcome code: 0 converged, 1 spurious_equilibrium, 2 not_settled, "
+                "3 diverged, 4 integrator_failure, 5 timeout",
+                always),
       BASIN_OUT("samples", certified, i32, i8, 1, "",
-                  "1 when convergence was decided by the Lyapunov-level certificate", always),
+                "1 when convergence was decided by the Lyapunov-level certificate", always),
       BASIN_OUT("samples", t_settle, f64, f64, 1, "s",
-                  "last time max(err_n, err_m) >= the angle tolerance; NaN unless converged",
-                  always),
+                "last time max(err_n, err_m) >= the angle tolerance; NaN unless converged", always),
       BASIN_OUT("samples", t_end, f64, f64, 1, "s", "time at which the run stopped", always),
       BASIN_OUT("samples", err_n_final, f64, f64, 1, "rad",
-                  "final angle between alpha and n, atan2(|alpha x n|, alpha . n)", always),
+                "final angle between alpha and n, atan2(|alpha x n|, alpha . n)", always),
       BASIN_OUT("samples", err_m_final, f64, f64, 1, "rad",
-                  "final angle between beta and m, atan2(|beta x m|, beta . m)", always),
+                "final angle between beta and m, atan2(|beta x m|, beta . m)", always),
       BASIN_OUT("samples", V0, f64, f64, 1, "J", "Lyapunov function V at t = 0", always),
       BASIN_OUT("samples", V_final, f64, f64, 1, "J", "Lyapunov function V at t_end", always),
       BASIN_OUT("samples", invariant_drift, f64, f64, 1, "",
-                  "max over the run of ||alpha|-1|, ||beta|-1|, |alpha . beta|", always),
+                "max over the run of ||alpha|-1|, ||beta|-1|, |alpha . beta|", always),
       BASIN_OUT("samples", alpha_final, f64, f64, 3, "", "alpha at t_end, body frame", always),
       BASIN_OUT("samples", beta_final, f64, f64, 3, "", "beta at t_end, body frame", always),
       BASIN_OUT("samples", omega_rel_final, f64, f64, 3, "rad/s",
-                  "angular velocity relative to the orbital frame at t_end, body frame", always),
+                "angular velocity relative to the orbital frame at t_end, body frame", always),
       BASIN_OUT("samples", wheel_momentum_final, f64, f64, 3, "N*m*s",
-                  "wheel angular momentum H relative to the body at t_end", gyrostat),
+                "wheel angular momentum H relative to the body at t_end", gyrostat),
       BASIN_OUT("samples", wheel_momentum_max, f64, f64, 1, "N*m*s",
-                  "max over the accepted steps of |H|, the wheel momentum the run needed", gyrostat),
+                "max over the accepted steps of |H|, the wheel momentum the run needed", gyrostat),
       BASIN_OUT("samples", omega_rel_max, f64, f64, 1, "rad/s",
-                  "max over the accepted steps of |omega_rel|", always),
+                "max over the accepted steps of |omega_rel|", always),
       BASIN_OUT("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
       BASIN_OUT("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
       // Not reproducible, hence kept out of /samples.

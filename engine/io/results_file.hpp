@@ -15,12 +15,11 @@
 #include <vector>
 
 #include "io/journal.hpp"
-#include "model/record.hpp"
 #include "model/config.hpp"
+#include "model/record.hpp"
 #include "model/table.hpp"
 
 namespace basin {
-
 
 inline constexpr int kFormatVersion = 1;
 inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time

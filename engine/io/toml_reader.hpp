@@ -394,71 +394,71 @@ class Reader {
       case DistKind::literal:
         break;  // a bare number, never a table: keywords<DistKind>() has no word for it
       case DistKind::uniform: {
-      check_keys(t, key, {"dist", "low", "high"}, "a uniform distribution");
-      d.kind = Distribution::Kind::uniform;
-      d.low = number(need("low", "low and high"), key + ".low");
-      d.high = number(need("high", "low and high"), key + ".high");
-      if (!(d.low < d.high)) {
-        fail(*t.get("high"), key + ".high",
-             fmt::format("a uniform distribution needs low < high, got low = {:g} and high = "
-                         "{:g}; swap them, or write a literal for a fixed value",
-                         d.low, d.high));
-      }
-      break;
+        check_keys(t, key, {"dist", "low", "high"}, "a uniform distribution");
+        d.kind = Distribution::Kind::uniform;
+        d.low = number(need("low", "low and high"), key + ".low");
+        d.high = number(need("high", "low and high"), key + ".high");
+        if (!(d.low < d.high)) {
+          fail(*t.get("high"), key + ".high",
+               fmt::format("a uniform distribution needs low < high, got low = {:g} and high = "
+                           "{:g}; swap them, or write a literal for a fixed value",
+                           d.low, d.high));
+        }
+        break;
       }
       case DistKind::normal: {
-      check_keys(t, key, {"dist", "mean", "sigma", "low", "high"}, "a normal distribution");
-      d.kind = Distribution::Kind::normal;
-      d.mean = number(need("mean", "mean and sigma"), key + ".mean");
-      d.sigma =
-          number_in(need("sigma", "mean and sigma"), key + ".sigma", kPositive,
-                    "a normal distribution needs sigma > 0; write a literal for a fixed value");
-      if (const toml::node* lo = t.get("low")) d.low = number(*lo, key + ".low", true);
-      if (const toml::node* hi = t.get("high")) d.high = number(*hi, key + ".high", true);
-      if (!(d.low < d.high)) {
-        const bool has_high = t.get("high") != nullptr;
-        fail(has_high ? *t.get("high") : *t.get("low"), key + (has_high ? ".high" : ".low"),
-             fmt::format("the truncation bounds need low < high, got low = {:g} and high = {:g}; "
-                         "swap them",
-                         d.low, d.high));
-      }
-      const double mass = normal_mass(d.mean, d.sigma, d.low, d.high);
-      if (mass < kMinTruncatedMass) {
-        fail(t, key,
-             fmt::format("truncating normal(mean {:g}, sigma {:g}) to [{:g}, {:g}] keeps only "
-                         "probability {:.2g}, so drawing by redrawing would never end; move the "
-                         "bounds towards the mean (or the mean into the bounds)",
-                         d.mean, d.sigma, d.low, d.high, mass));
-      }
-      break;
+        check_keys(t, key, {"dist", "mean", "sigma", "low", "high"}, "a normal distribution");
+        d.kind = Distribution::Kind::normal;
+        d.mean = number(need("mean", "mean and sigma"), key + ".mean");
+        d.sigma =
+            number_in(need("sigma", "mean and sigma"), key + ".sigma", kPositive,
+                      "a normal distribution needs sigma > 0; write a literal for a fixed value");
+        if (const toml::node* lo = t.get("low")) d.low = number(*lo, key + ".low", true);
+        if (const toml::node* hi = t.get("high")) d.high = number(*hi, key + ".high", true);
+        if (!(d.low < d.high)) {
+          const bool has_high = t.get("high") != nullptr;
+          fail(has_high ? *t.get("high") : *t.get("low"), key + (has_high ? ".high" : ".low"),
+               fmt::format("the truncation bounds need low < high, got low = {:g} and high = {:g}; "
+                           "swap them",
+                           d.low, d.high));
+        }
+        const double mass = normal_mass(d.mean, d.sigma, d.low, d.high);
+        if (mass < kMinTruncatedMass) {
+          fail(t, key,
+               fmt::format("truncating normal(mean {:g}, sigma {:g}) to [{:g}, {:g}] keeps only "
+                           "probability {:.2g}, so drawing by redrawing would never end; move the "
+                           "bounds towards the mean (or the mean into the bounds)",
+                           d.mean, d.sigma, d.low, d.high, mass));
+        }
+        break;
       }
       case DistKind::lognormal: {
-      check_keys(t, key, {"dist", "median", "sigma_log"}, "a lognormal distribution");
-      d.kind = Distribution::Kind::lognormal;
-      d.median = number_in(need("median", "median and sigma_log"), key + ".median", kPositive,
-                           "the median of a lognormal distribution is positive");
-      d.sigma_log = number_in(need("sigma_log", "median and sigma_log"), key + ".sigma_log",
-                              kNonNegative, "sigma_log is the standard deviation of ln(x)");
-      break;
+        check_keys(t, key, {"dist", "median", "sigma_log"}, "a lognormal distribution");
+        d.kind = Distribution::Kind::lognormal;
+        d.median = number_in(need("median", "median and sigma_log"), key + ".median", kPositive,
+                             "the median of a lognormal distribution is positive");
+        d.sigma_log = number_in(need("sigma_log", "median and sigma_log"), key + ".sigma_log",
+                                kNonNegative, "sigma_log is the standard deviation of ln(x)");
+        break;
       }
       case DistKind::choice: {
-      check_keys(t, key, {"dist", "values"}, "a choice distribution");
-      d.kind = Distribution::Kind::choice;
-      const toml::node& vn = need("values", "values = [a, b, ...]");
-      const toml::array* a = vn.as_array();
-      if (a == nullptr) {
-        fail(vn, key + ".values",
-             fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
-                         type_phrase(vn.type())));
-      }
-      if (a->empty()) {
-        fail(vn, key + ".values",
-             "a choice distribution needs at least one value; write values = [1.0, 2.0]");
-      }
-      for (std::size_t i = 0; i < a->size(); ++i) {
-        d.values.push_back(number((*a)[i], fmt::format("{}.values[{}]", key, i)));
-      }
-      break;
+        check_keys(t, key, {"dist", "values"}, "a choice distribution");
+        d.kind = Distribution::Kind::choice;
+        const toml::node& vn = need("values", "values = [a, b, ...]");
+        const toml::array* a = vn.as_array();
+        if (a == nullptr) {
+          fail(vn, key + ".values",
+               fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
+                           type_phrase(vn.type())));
+        }
+        if (a->empty()) {
+          fail(vn, key + ".values",
+               "a choice distribution needs at least one value; write values = [1.0, 2.0]");
+        }
+        for (std::size_t i = 0; i < a->size(); ++i) {
+          d.values.push_back(number((*a)[i], fmt::format("{}.values[{}]", key, i)));
+        }
+        break;
       }
     }
     return d;

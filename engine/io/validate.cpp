@@ -36,18 +36,20 @@ std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
     const Vec3 v(p.comp[0].value, p.comp[1].value, p.comp[2].value);
     for (int i = 0; i < 3; ++i) {
       if (!(v[i] > 0.0)) {
-        return fmt::format("principal moment [{}] = {:g}, but every principal moment must be > 0 "
-                           "[kg*m^2]; give positive moments",
-                           i, v[i]);
+        return fmt::format(
+            "principal moment [{}] = {:g}, but every principal moment must be > 0 "
+            "[kg*m^2]; give positive moments",
+            i, v[i]);
       }
     }
     for (int i = 0; i < 3; ++i) {
       const double a = v[kOthers[i][0]], b = v[kOthers[i][1]];
       if (a + b < v[i]) {
-        return fmt::format("the principal moments {} violate the triangle inequality ({:g} + {:g} "
-                           "< {:g}), so no rigid body has them; make each moment at most the sum "
-                           "of the other two",
-                           fmt_vec(v), a, b, v[i]);
+        return fmt::format(
+            "the principal moments {} violate the triangle inequality ({:g} + {:g} "
+            "< {:g}), so no rigid body has them; make each moment at most the sum "
+            "of the other two",
+            fmt_vec(v), a, b, v[i]);
       }
     }
     return std::nullopt;
@@ -56,20 +58,22 @@ std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
   for (std::size_t i = 0; i < 3; ++i) s[i] = support_of(p.comp[i]);
   for (int i = 0; i < 3; ++i) {
     if (!(s[i].hi > 0.0)) {
-      return fmt::format("component [{}] can never be positive (its values end at {:g}); the "
-                         "sampler redraws inertias until they are physical, so every component "
-                         "must be able to draw positive values",
-                         i, s[i].hi);
+      return fmt::format(
+          "component [{}] can never be positive (its values end at {:g}); the "
+          "sampler redraws inertias until they are physical, so every component "
+          "must be able to draw positive values",
+          i, s[i].hi);
     }
   }
   for (int i = 0; i < 3; ++i) {
     const double lo = std::max(s[i].lo, 0.0);
     const double a = s[kOthers[i][0]].hi, b = s[kOthers[i][1]].hi;
     if (a + b < lo) {
-      return fmt::format("these distributions can never obey the triangle inequality: even the "
-                         "largest other moments ({:g} + {:g}) are below the smallest moment [{}] "
-                         "({:g}); move or widen them",
-                         a, b, i, lo);
+      return fmt::format(
+          "these distributions can never obey the triangle inequality: even the "
+          "largest other moments ({:g} + {:g}) are below the smallest moment [{}] "
+          "({:g}); move or widen them",
+          a, b, i, lo);
     }
   }
   Rng rng(0, 0, kPilotStream);
@@ -78,10 +82,11 @@ std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
     if (physical_principal_moments(draw(p, rng))) ++accepted;
   }
   if (accepted < kPilotAccepted) {
-    return fmt::format("these distributions are almost never physical: only {} of {} trial "
-                       "draws are positive and obey the triangle inequality (at least {} are "
-                       "needed, so that redrawing always ends); narrow or move them",
-                       accepted, kPilotDraws, kPilotAccepted);
+    return fmt::format(
+        "these distributions are almost never physical: only {} of {} trial "
+        "draws are positive and obey the triangle inequality (at least {} are "
+        "needed, so that redrawing always ends); narrow or move them",
+        accepted, kPilotDraws, kPilotAccepted);
   }
   return std::nullopt;
 }
@@ -144,10 +149,10 @@ void check_target(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
     }
   }
   if (const double dot = cfg.n.dot(cfg.m); std::abs(dot) > kUnitTol) {
-    out.push_back({"control.m",
-                   fmt::format("n·m = {:.3g}, but n and m must be orthogonal (to {:g}); make m "
-                               "perpendicular to n, e.g. normalise m - (n·m) n",
-                               dot, kUnitTol)});
+    out.push_back(
+        {"control.m", fmt::format("n·m = {:.3g}, but n and m must be orthogonal (to {:g}); make m "
+                                  "perpendicular to n, e.g. normalise m - (n·m) n",
+                                  dot, kUnitTol)});
   }
 }
 

@@ -57,8 +57,7 @@ std::string Distribution::describe(bool exact) const {
     case Kind::uniform:
       return fmt::format("uniform({}, {})", num(low, exact), num(high, exact));
     case Kind::normal: {
-      std::string s =
-          fmt::format("normal(mean {}, sigma {}", num(mean, exact), num(sigma, exact));
+      std::string s = fmt::format("normal(mean {}, sigma {}", num(mean, exact), num(sigma, exact));
       if (std::isfinite(low) || std::isfinite(high)) {
         s += fmt::format(", truncated to [{}, {}]", num(low, exact), num(high, exact));
       }

@@ -59,7 +59,8 @@ struct VectorParam {
   std::array<Distribution, 3> comp{};
   static VectorParam literal_of(const Vec3& v) {
     VectorParam p;
-    for (int i = 0; i < 3; ++i) p.comp[static_cast<std::size_t>(i)] = Distribution::literal_of(v[i]);
+    for (int i = 0; i < 3; ++i)
+      p.comp[static_cast<std::size_t>(i)] = Distribution::literal_of(v[i]);
     return p;
   }
   Vec3 nominal() const { return {comp[0].nominal(), comp[1].nominal(), comp[2].nominal()}; }
@@ -128,10 +129,10 @@ struct IntegratorOptions {
 
 struct ConvergenceOptions {
   double angle_tol = 0.1 * kPi / 180.0;  // [rad]
-  double rate_tol = 1e-4;               // [rad/s]
-  double dwell = 10.0;                  // [s]
-  double rate_bound = 1e3;              // [rad/s]
-  double momentum_bound = kInf;         // [N*m*s]
+  double rate_tol = 1e-4;                // [rad/s]
+  double dwell = 10.0;                   // [s]
+  double rate_bound = 1e3;               // [rad/s]
+  double momentum_bound = kInf;          // [N*m*s]
   // Early stopping. With both off a run always goes to the horizon and is classified there.
   bool stop_on_certificate = true;  // stop once V certifies the outcome (Monitor, run/run.cpp)
   bool stop_on_dwell = true;        // stop once at rest for `dwell`
@@ -151,7 +152,7 @@ struct StudyConfig {
   bool gyrostat = false;                                           // model = "gyrostat"
   VectorParam inertia = VectorParam::literal_of({4.0, 5.0, 6.0});  // principal moments
   std::optional<Distribution> inertia_misalignment_deg;  // angle of a random principal-axis
-                                                          // rotation about a random axis [deg]
+                                                         // rotation about a random axis [deg]
   VectorParam wheel_inertia = VectorParam::literal_of(Vec3::Zero());
   VectorParam wheel_momentum0 = VectorParam::literal_of(Vec3::Zero());
 

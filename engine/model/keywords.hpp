@@ -75,7 +75,9 @@ inline const char* outcome_name(int code) {
     if (static_cast<int>(k.value) == code) return k.name;
   return "unknown";
 }
-inline const char* outcome_name(Outcome o) { return outcome_name(static_cast<int>(o)); }
+inline const char* outcome_name(Outcome o) {
+  return outcome_name(static_cast<int>(o));
+}
 
 // Control laws (`control.law`). The implementation of each is one type in dynamics/laws/.
 enum class Law : std::uint8_t { full_state = 0, rate_free = 1, gyrostat = 2 };
@@ -85,18 +87,21 @@ constexpr auto keywords<Law>() {
                     Keyword<Law>{Law::rate_free, "rate_free"},
                     Keyword<Law>{Law::gyrostat, "gyrostat"}};
 }
-inline const char* law_name(Law law) { return name_of(law); }
+inline const char* law_name(Law law) {
+  return name_of(law);
+}
 
 // Integration methods (`integrator.method`). The steppers are registered in run/steppers.hpp.
 enum class Method : std::uint8_t { dopri5 = 0, rkf78 = 1, cash_karp54 = 2, rk4 = 3 };
 template <>
 constexpr auto keywords<Method>() {
-  return std::array{Keyword<Method>{Method::dopri5, "dopri5"},
-                    Keyword<Method>{Method::rkf78, "rkf78"},
-                    Keyword<Method>{Method::cash_karp54, "cash_karp54"},
-                    Keyword<Method>{Method::rk4, "rk4"}};
+  return std::array{
+      Keyword<Method>{Method::dopri5, "dopri5"}, Keyword<Method>{Method::rkf78, "rkf78"},
+      Keyword<Method>{Method::cash_karp54, "cash_karp54"}, Keyword<Method>{Method::rk4, "rk4"}};
 }
-inline const char* method_name(Method m) { return name_of(m); }
+inline const char* method_name(Method m) {
+  return name_of(m);
+}
 
 // Plant models (`plant.model`).
 enum class PlantModel : std::uint8_t { rigid = 0, gyrostat = 1 };

@@ -16,21 +16,21 @@ namespace basin {
 // output is one member here and one row in io/results_file.cpp's field table.
 struct RunOutputs {
   Outcome outcome = Outcome::not_settled;  // stored as its code (model/keywords.hpp)
-  std::int32_t certified = 0;  // 1 when converged by the Lyapunov certificate
+  std::int32_t certified = 0;              // 1 when converged by the Lyapunov certificate
   // Last time max(err_n, err_m) ≥ angle_tol [s]; NaN unless converged.
   double t_settle = std::numeric_limits<double>::quiet_NaN();
-  double t_end = 0.0;  // [s]
+  double t_end = 0.0;                                             // [s]
   double err_n_final = std::numeric_limits<double>::quiet_NaN();  // [rad]
   double err_m_final = std::numeric_limits<double>::quiet_NaN();  // [rad]
   double V0 = std::numeric_limits<double>::quiet_NaN();           // [J]
   double V_final = std::numeric_limits<double>::quiet_NaN();      // [J]
   double invariant_drift = 0.0;  // max over the run of ||α|−1|, ||β|−1|, |α·β| [-]
   double alpha_final[3] = {}, beta_final[3] = {}, omega_rel_final[3] = {};  // [-], [-], [rad/s]
-  double wheel_momentum_final[3] = {};  // [N*m*s]
-  double wheel_momentum_max = 0.0;      // max |H| over the accepted steps [N*m*s]
-  double omega_rel_max = 0.0;           // max |ω1| over the accepted steps [rad/s]
-  std::int64_t n_steps = 0;             // accepted steps
-  std::int64_t n_rhs = 0;               // right-hand side evaluations
+  double wheel_momentum_final[3] = {};                                      // [N*m*s]
+  double wheel_momentum_max = 0.0;  // max |H| over the accepted steps [N*m*s]
+  double omega_rel_max = 0.0;       // max |ω1| over the accepted steps [rad/s]
+  std::int64_t n_steps = 0;         // accepted steps
+  std::int64_t n_rhs = 0;           // right-hand side evaluations
 };
 
 // Room in a record for the perturbations' per-sample values.
@@ -44,12 +44,12 @@ struct RunRecord {
 
   // Inputs
   double alpha0[3] = {}, beta0[3] = {}, omega_rel0[3] = {};  // [-], [-], [rad/s]
-  double inertia[9] = {};          // Θ or Θ*, row-major [kg*m^2]
-  double model_inertia[9] = {};    // Θ̂, row-major [kg*m^2]
-  double K = 0.0;                  // λ = K ω0² [kg*m^2]
-  double kd = 0.0;                 // [N*m*s]
-  double wheel_inertia[3] = {};    // [kg*m^2]
-  double wheel_momentum0[3] = {};  // [N*m*s]
+  double inertia[9] = {};                                    // Θ or Θ*, row-major [kg*m^2]
+  double model_inertia[9] = {};                              // Θ̂, row-major [kg*m^2]
+  double K = 0.0;                                            // λ = K ω0² [kg*m^2]
+  double kd = 0.0;                                           // [N*m*s]
+  double wheel_inertia[3] = {};                              // [kg*m^2]
+  double wheel_momentum0[3] = {};                            // [N*m*s]
   // What the active perturbations record per sample (their draws), in slots they are given in
   // registry order (perturb/registry.hpp); unused slots stay zero and are not stored.
   double perturbation[kPerturbationSlots] = {};

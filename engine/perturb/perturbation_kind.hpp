@@ -22,10 +22,10 @@
 namespace basin {
 
 struct ParamDecl {
-  const char* key;     // within the section, e.g. "torque_body"
-  bool is_vector;      // a 3-vector parameter (else a scalar)
-  const char* units;   // e.g. "N*m"
-  const char* meaning; // one line for docs and messages
+  const char* key;      // within the section, e.g. "torque_body"
+  bool is_vector;       // a 3-vector parameter (else a scalar)
+  const char* units;    // e.g. "N*m"
+  const char* meaning;  // one line for docs and messages
 };
 
 // One per-sample field a perturbation records: `width` doubles of RunRecord::perturbation.

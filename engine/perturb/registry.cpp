@@ -4,7 +4,6 @@
 #include <stdexcept>
 
 #include "model/record.hpp"
-
 #include "perturb/disturbance.hpp"
 
 namespace basin {
@@ -32,8 +31,9 @@ std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg) {
     }
   }
   if (offset > kPerturbationSlots) {
-    throw std::logic_error("the active perturbations record more values than "
-                           "RunRecord::perturbation holds; raise kPerturbationSlots");
+    throw std::logic_error(
+        "the active perturbations record more values than "
+        "RunRecord::perturbation holds; raise kPerturbationSlots");
   }
   return out;
 }

@@ -1,11 +1,11 @@
 #include "run/run.hpp"
 
-#include "run/steppers.hpp"
-
 #include <algorithm>
 #include <cassert>
 #include <chrono>
 #include <cmath>
+
+#include "run/steppers.hpp"
 
 namespace basin {
 
@@ -73,7 +73,9 @@ double invariant_drift_of(const State& x) {
 class Monitor {
  public:
   Monitor(const RunInput& in, const ClosedLoop& loop)
-      : in_(in), loop_(loop), conv_(in.convergence),
+      : in_(in),
+        loop_(loop),
+        conv_(in.convergence),
         cert_level_(certificate_level(loop, in.convergence)) {}
 
   // Returns true when the run's outcome is decided and integration should stop.
@@ -102,10 +104,14 @@ class Monitor {
     was_inside_ = inside;
 
     const bool at_rest = rate < conv_.rate_tol;
-    if (!at_rest) rest_since_ = kNaN;
-    else if (std::isnan(rest_since_)) rest_since_ = t;
-    if (!(inside && at_rest)) target_since_ = kNaN;
-    else if (std::isnan(target_since_)) target_since_ = t;
+    if (!at_rest)
+      rest_since_ = kNaN;
+    else if (std::isnan(rest_since_))
+      rest_since_ = t;
+    if (!(inside && at_rest))
+      target_since_ = kNaN;
+    else if (std::isnan(target_since_))
+      target_since_ = t;
 
     if (cert_level_ > 0.0 && inside && loop_.lyapunov(x) < cert_level_) certified_ = true;
     if (certified_ && conv_.stop_on_certificate) {
@@ -183,9 +189,8 @@ class Monitor {
 // Fills the result of a finished run from its monitor and final state; `stepper` (the run's
 // base method) locates the settling time inside its step.
 template <class Stepper, class Sys>
-void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunInput& in,
-            double t, const State& x, Stepper& stepper, const Sys& sys,
-            const std::int64_t& rhs_count) {
+void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunInput& in, double t,
+            const State& x, Stepper& stepper, const Sys& sys, const std::int64_t& rhs_count) {
   r.outcome = mon.outcome();
   r.certified = mon.certified() ? 1 : 0;
   r.t_end = t;
@@ -202,11 +207,13 @@ void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunI
   r.err_m_final = e.m;
   r.V_final = loop.lyapunov(x);
   if (r.outcome == Outcome::converged) {
-    if (std::isnan(mon.last_above())) r.t_settle = 0.0;
+    if (std::isnan(mon.last_above()))
+      r.t_settle = 0.0;
     else if (mon.crossing_valid())
       r.t_settle = refine_crossing(stepper, sys, in.control, in.convergence.angle_tol,
                                    mon.cross_t0(), mon.cross_x0(), mon.cross_dt());
-    else r.t_settle = mon.last_above();
+    else
+      r.t_settle = mon.last_above();
   }
   r.n_rhs = rhs_count;  // after the refinement, which evaluates the RHS too
 }
@@ -221,8 +228,8 @@ void reset_fsal(C& controlled) {
 // trial point computed by one step of the base method from the step's start, so that the
 // located time is as accurate as the integration itself (a "dense output" for any stepper).
 template <class Stepper, class Sys>
-double refine_crossing(Stepper& stepper, const Sys& sys, const Controller& c,
-                       double tol, double t0, const State& x0, double dt) {
+double refine_crossing(Stepper& stepper, const Sys& sys, const Controller& c, double tol, double t0,
+                       const State& x0, double dt) {
   double lo = 0.0, hi = dt;  // err(lo) ≥ tol, err(hi) < tol
   State x{};
   for (int it = 0; it < 60 && hi - lo > 1e-13 * std::max(1.0, t0 + dt); ++it) {
@@ -231,8 +238,10 @@ double refine_crossing(Stepper& stepper, const Sys& sys, const Controller& c,
     // it as the derivative at x0 of the next trial step; every trial must start afresh from x0.
     reset_fsal(stepper);
     stepper.do_step(sys, x0, t0, x, mid);
-    if (angle_errors(x, c).max() >= tol) lo = mid;
-    else hi = mid;
+    if (angle_errors(x, c).max() >= tol)
+      lo = mid;
+    else
+      hi = mid;
   }
   return t0 + lo;
 }

@@ -29,7 +29,9 @@ using AdaptiveSteppers = std::tuple<
     AdaptiveMethod<Method::cash_karp54, boost::numeric::odeint::runge_kutta_cash_karp54<State>>>;
 
 // The fixed-step methods, which run.cpp integrates with their own loop.
-inline constexpr bool is_fixed_step(Method m) { return m == Method::rk4; }
+inline constexpr bool is_fixed_step(Method m) {
+  return m == Method::rk4;
+}
 
 // Every Method keyword is either adaptive (a row above) or fixed-step.
 static_assert(std::tuple_size_v<AdaptiveSteppers> + 1 == keywords<Method>().size(),
@@ -44,7 +46,8 @@ bool with_adaptive_method(Method id, F&& f) {
                  ? (f(std::tuple_element_t<I, AdaptiveSteppers>{}), true)
                  : false) ||
             ...);
-  }(std::make_index_sequence<std::tuple_size_v<AdaptiveSteppers>>{});
+  }
+  (std::make_index_sequence<std::tuple_size_v<AdaptiveSteppers>>{});
 }
 
 }  // namespace basin

@@ -3,8 +3,8 @@
 // meaning.
 #pragma once
 
-#include "sampling/rng.hpp"
 #include "model/config.hpp"
+#include "sampling/rng.hpp"
 
 namespace basin {
 
@@ -20,6 +20,5 @@ double draw(const Distribution& d, Rng& rng);
 
 // Components 0, 1, 2 in that order, all from the same rng.
 Vec3 draw(const VectorParam& p, Rng& rng);
-
 
 }  // namespace basin

@@ -99,7 +99,6 @@ class Rng {
   }
 
  private:
-
   static void mulhilo(std::uint64_t a, std::uint64_t b, std::uint64_t& hi, std::uint64_t& lo) {
     __extension__ typedef unsigned __int128 u128;  // GCC/Clang; one 64x64→128 multiply
     const u128 p = static_cast<u128>(a) * b;

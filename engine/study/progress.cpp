@@ -16,10 +16,14 @@ std::string format_duration(double s) {
 }
 }  // namespace
 
-Progress::Progress(std::string label, std::uint64_t total, std::uint64_t already_done,
-                   bool enabled)
-    : label_(std::move(label)), total_(total), start_done_(already_done), enabled_(enabled),
-      tty_(isatty(STDERR_FILENO) != 0), start_(std::chrono::steady_clock::now()), last_(start_) {}
+Progress::Progress(std::string label, std::uint64_t total, std::uint64_t already_done, bool enabled)
+    : label_(std::move(label)),
+      total_(total),
+      start_done_(already_done),
+      enabled_(enabled),
+      tty_(isatty(STDERR_FILENO) != 0),
+      start_(std::chrono::steady_clock::now()),
+      last_(start_) {}
 
 void Progress::update(std::uint64_t done) {
   if (!enabled_) return;
@@ -35,7 +39,8 @@ void Progress::finish(std::uint64_t done) {
 }
 
 void Progress::print(std::uint64_t done, bool final_line) {
-  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  const double el =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double rate = el > 0.0 ? static_cast<double>(done - start_done_) / el : 0.0;
   const double eta = rate > 0.0 ? static_cast<double>(total_ - done) / rate : -1.0;
   const double frac = total_ ? static_cast<double>(done) / static_cast<double>(total_) : 1.0;

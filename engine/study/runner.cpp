@@ -20,7 +20,9 @@ namespace basin {
 
 namespace fs = std::filesystem;
 
-std::string default_output_path(const StudyConfig& cfg) { return "results/" + cfg.name + ".h5"; }
+std::string default_output_path(const StudyConfig& cfg) {
+  return "results/" + cfg.name + ".h5";
+}
 
 namespace {
 
@@ -66,10 +68,10 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
       return j;
     }
     if (!opt.overwrite)
-      throw ConfigError(fmt::format(
-          "{}: an unfinished run of this output exists; pass --resume to finish it or "
-          "--overwrite to start over",
-          partial));
+      throw ConfigError(
+          fmt::format("{}: an unfinished run of this output exists; pass --resume to finish it or "
+                      "--overwrite to start over",
+                      partial));
     fs::remove(partial);
   }
   if (opt.resume && !opt.quiet)

@@ -18,16 +18,16 @@ struct RunnerOptions {
   std::optional<std::uint64_t> samples;  // overrides [study] samples
   bool resume = false;
   bool overwrite = false;
-  bool quiet = false;        // no progress on stderr
-  std::size_t chunk = 0;     // rows per task; 0 → 8 (at most 4 tasks per thread in flight)
+  bool quiet = false;     // no progress on stderr
+  std::size_t chunk = 0;  // rows per task; 0 → 8 (at most 4 tasks per thread in flight)
   // Set from a signal handler (SIGINT/SIGTERM): no new rows start, in-flight rows finish and
   // are journaled, and the partial file stays resumable.
   std::atomic<bool>* stop = nullptr;
 };
 
 struct RunnerReport {
-  std::string output;        // final results file (empty when interrupted)
-  std::string partial;       // journal path
+  std::string output;   // final results file (empty when interrupted)
+  std::string partial;  // journal path
   std::uint64_t rows_total = 0;
   std::uint64_t rows_done = 0;
   std::uint64_t rows_run_now = 0;  // rows this invocation integrated

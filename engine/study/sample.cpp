@@ -3,10 +3,10 @@
 #include <chrono>
 #include <stdexcept>
 
+#include "perturb/registry.hpp"
 #include "sampling/distributions.hpp"
 #include "sampling/rng.hpp"
 #include "sampling/so3.hpp"
-#include "perturb/registry.hpp"
 
 namespace basin {
 
@@ -99,7 +99,9 @@ RunInput nominal_input(const StudyConfig& cfg) {
   in.plant.wheel_inertia = cfg.gyrostat ? cfg.wheel_inertia.nominal() : Vec3::Zero();
   switch (cfg.model_inertia.kind) {
     case ModelInertiaSpec::Kind::exact:
-    case ModelInertiaSpec::Kind::nominal: in.control.model_inertia = in.plant.inertia; break;
+    case ModelInertiaSpec::Kind::nominal:
+      in.control.model_inertia = in.plant.inertia;
+      break;
     case ModelInertiaSpec::Kind::given:
       in.control.model_inertia = cfg.model_inertia.principal.nominal().asDiagonal();
       break;
@@ -141,7 +143,9 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
 
   // The controller's model Θ̂ of the inertia.
   switch (cfg.model_inertia.kind) {
-    case ModelInertiaSpec::Kind::exact: in.control.model_inertia = theta; break;
+    case ModelInertiaSpec::Kind::exact:
+      in.control.model_inertia = theta;
+      break;
     case ModelInertiaSpec::Kind::nominal:
       in.control.model_inertia = cfg.inertia.nominal().asDiagonal();
       break;
@@ -153,8 +157,8 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
     }
   }
   Rng r_K = make_rng(seed, index, Stream::gain_K);
-  const double K = gain_K(cfg, in.control.model_inertia,
-                          [&](const Distribution& d) { return draw(d, r_K); });
+  const double K =
+      gain_K(cfg, in.control.model_inertia, [&](const Distribution& d) { return draw(d, r_K); });
   in.control.lambda = K * cfg.omega0 * cfg.omega0;  // λ = K ω0²
   Rng r_kd = make_rng(seed, index, Stream::gain_kd);
   in.control.kd = draw(cfg.kd, r_kd);

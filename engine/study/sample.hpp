@@ -4,9 +4,9 @@
 
 #include <cstdint>
 
-#include "run/run.hpp"
 #include "model/config.hpp"
 #include "model/record.hpp"
+#include "run/run.hpp"
 
 namespace basin {
 

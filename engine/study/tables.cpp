@@ -23,7 +23,9 @@ constexpr double kClusterAngle = 2.0 * kPi / 180.0;
 // A cluster matches an equilibrium of /equilibria within this angle.
 constexpr double kMatchAngle = 5.0 * kPi / 180.0;
 
-Vec3 vec(const double* p) { return {p[0], p[1], p[2]}; }
+Vec3 vec(const double* p) {
+  return {p[0], p[1], p[2]};
+}
 
 Mat3 mat(const double* p) {
   Mat3 M;
@@ -42,7 +44,8 @@ void for_each_record(const ResultsJournal& j, F&& f) {
   constexpr std::size_t kBlock = 8192;
   std::vector<RunRecord> buf(kBlock);
   for (std::uint64_t first = 0; first < j.rows(); first += kBlock) {
-    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, j.rows() - first));
+    const std::size_t n =
+        static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, j.rows() - first));
     j.read(first, n, buf.data());
     for (std::size_t i = 0; i < n; ++i) f(buf[i]);
   }
@@ -67,9 +70,8 @@ struct Counts {
 };
 
 constexpr std::array<double, 5> kQuantiles{0.5, 0.9, 0.95, 0.99, 1.0};
-constexpr std::array<const char*, 5> kQuantileNames{"t_settle_p50", "t_settle_p90",
-                                                    "t_settle_p95", "t_settle_p99",
-                                                    "t_settle_max"};
+constexpr std::array<const char*, 5> kQuantileNames{"t_settle_p50", "t_settle_p90", "t_settle_p95",
+                                                    "t_settle_p99", "t_settle_max"};
 
 Table summary_table(const Counts& c, double confidence) {
   Table t;
@@ -188,7 +190,8 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
     if (!r.morse_ok) {
       all_ok = false;
       messages += fmt::format("sweep row {}: {}\n", s, r.morse_message);
-      if (!quiet) fmt::print(stderr, "warning: equilibria of sweep row {}: {}\n", s, r.morse_message);
+      if (!quiet)
+        fmt::print(stderr, "warning: equilibria of sweep row {}: {}\n", s, r.morse_message);
     }
     for (const Equilibrium& e : r.equilibria) {
       out.rows.push_back({s, e});
@@ -213,13 +216,17 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
   t.columns.push_back(f64_column("beta", beta, {k, 3}, "", "orbit normal in body frame"));
   t.columns.push_back(f64_column("U", U, {k}, "J", "potential part of the Lyapunov function"));
   t.columns.push_back(i64_column("morse_index", morse, {k}, "Morse index of U on SO(3)"));
-  t.columns.push_back(i64_column("n_unstable", nu, {k}, "eigenvalues with Re > 0 of the linearised loop"));
+  t.columns.push_back(
+      i64_column("n_unstable", nu, {k}, "eigenvalues with Re > 0 of the linearised loop"));
   t.columns.push_back(i64_column("n_stable", ns, {k}, "eigenvalues with Re < 0"));
   t.columns.push_back(i64_column("n_neutral", nn, {k}, "eigenvalues with Re = 0 (to tolerance)"));
   t.columns.push_back(i64_column("is_target", target, {k}, "1 for alpha = n, beta = m"));
-  t.columns.push_back(i64_column("sweep_index", sweep, {k}, "sweep row of the nominal configuration"));
-  t.columns.push_back(f64_column("eigenvalues_re", eig_re, {k, 6}, "1/s", "linearised loop, real parts"));
-  t.columns.push_back(f64_column("eigenvalues_im", eig_im, {k, 6}, "1/s", "linearised loop, imaginary parts"));
+  t.columns.push_back(
+      i64_column("sweep_index", sweep, {k}, "sweep row of the nominal configuration"));
+  t.columns.push_back(
+      f64_column("eigenvalues_re", eig_re, {k, 6}, "1/s", "linearised loop, real parts"));
+  t.columns.push_back(
+      f64_column("eigenvalues_im", eig_im, {k, 6}, "1/s", "linearised loop, imaginary parts"));
   t.attrs.push_back({"morse_ok", static_cast<std::int64_t>(all_ok ? 1 : 0)});
   t.attrs.push_back({"morse_message", messages});
   t.attrs.push_back({"c_star", c_star0});
@@ -228,8 +235,8 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
 
 struct Cluster {
   std::size_t sweep = 0;
-  int outcome = 0;  // 0 target (converged), 1 spurious rest point
-  Vec3 alpha0, beta0;            // first member: the clustering reference
+  int outcome = 0;     // 0 target (converged), 1 spurious rest point
+  Vec3 alpha0, beta0;  // first member: the clustering reference
   Vec3 alpha_sum = Vec3::Zero(), beta_sum = Vec3::Zero();
   std::uint64_t count = 0;
 };
@@ -313,7 +320,8 @@ class AttractorCensus {
 class BasinMap {
  public:
   explicit BasinMap(BasinMapSpec spec) : s_(std::move(spec)) {
-    const std::size_t cells = static_cast<std::size_t>(s_.x_bins) * static_cast<std::size_t>(ybins());
+    const std::size_t cells =
+        static_cast<std::size_t>(s_.x_bins) * static_cast<std::size_t>(ybins());
     n_.assign(cells, 0);
     conv_.assign(cells, 0);
   }
@@ -330,8 +338,8 @@ class BasinMap {
     Table t;
     t.group = "/basin_maps/" + s_.name;
     const auto xb = static_cast<std::size_t>(s_.x_bins), yb = static_cast<std::size_t>(ybins());
-    std::vector<std::size_t> shape = !s_.y ? std::vector<std::size_t>{xb}
-                                                  : std::vector<std::size_t>{xb, yb};
+    std::vector<std::size_t> shape =
+        !s_.y ? std::vector<std::size_t>{xb} : std::vector<std::size_t>{xb, yb};
     std::vector<double> p(n_.size()), lo(n_.size()), hi(n_.size());
     std::vector<std::int64_t> n(n_.size()), c(n_.size());
     for (std::size_t i = 0; i < n_.size(); ++i) {
@@ -351,7 +359,8 @@ class BasinMap {
                                      std::string("bin edges of ") + name_of(*s_.y)));
     t.columns.push_back(i64_column("n", n, shape, "runs in the bin"));
     t.columns.push_back(i64_column("converged", c, shape, "converged runs in the bin"));
-    t.columns.push_back(f64_column("p_converged", p, shape, "", "converged fraction (NaN if empty)"));
+    t.columns.push_back(
+        f64_column("p_converged", p, shape, "", "converged fraction (NaN if empty)"));
     t.columns.push_back(f64_column("ci_low", lo, shape, "", "Wilson interval, lower"));
     t.columns.push_back(f64_column("ci_high", hi, shape, "", "Wilson interval, upper"));
     t.attrs.push_back({"x", std::string(name_of(s_.x))});
@@ -380,11 +389,14 @@ class BasinMap {
 
 const char* map_quantity_units(MapVariable v) {
   switch (v) {
-    case MapVariable::omega_rel0_norm: return "rad/s";
-    case MapVariable::K_rel: return "";
+    case MapVariable::omega_rel0_norm:
+      return "rad/s";
+    case MapVariable::K_rel:
+      return "";
     case MapVariable::err_n0:
     case MapVariable::err_m0:
-    case MapVariable::angle0: return "deg";
+    case MapVariable::angle0:
+      return "deg";
   }
   return "";
 }
@@ -392,12 +404,15 @@ const char* map_quantity_units(MapVariable v) {
 double map_quantity(MapVariable v, const RunRecord& r, const StudyConfig& cfg) {
   const Vec3 a = vec(r.alpha0), b = vec(r.beta0);
   switch (v) {
-    case MapVariable::err_n0: return angle_between(a, cfg.n) * kDeg;
-    case MapVariable::err_m0: return angle_between(b, cfg.m) * kDeg;
+    case MapVariable::err_n0:
+      return angle_between(a, cfg.n) * kDeg;
+    case MapVariable::err_m0:
+      return angle_between(b, cfg.m) * kDeg;
     case MapVariable::angle0:
       // The initial attitude R0 maps the target triad (n, m, n×m) onto (α0, β0, α0×β0).
       return rotation_angle(attitude_matrix(a, b, cfg.n, cfg.m)) * kDeg;
-    case MapVariable::omega_rel0_norm: return vec(r.omega_rel0).norm();
+    case MapVariable::omega_rel0_norm:
+      return vec(r.omega_rel0).norm();
     case MapVariable::K_rel: {
       Eigen::SelfAdjointEigenSolver<Mat3> es(mat(r.model_inertia), Eigen::EigenvaluesOnly);
       return r.K / es.eigenvalues().maxCoeff();
@@ -418,8 +433,8 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
     s.x_bins = bins;
     maps.push_back(s);
   };
-  const double amax = cfg.attitude.kind == AttitudeSpec::Kind::ball ? cfg.attitude.max_angle * kDeg
-                                                                    : 180.0;
+  const double amax =
+      cfg.attitude.kind == AttitudeSpec::Kind::ball ? cfg.attitude.max_angle * kDeg : 180.0;
   one(MapVariable::err_n0, 0.0, std::min(180.0, amax), 18);
   one(MapVariable::err_m0, 0.0, std::min(180.0, amax), 18);
   one(MapVariable::angle0, 0.0, amax, 18);
@@ -474,8 +489,9 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
 
   std::vector<BasinMap> maps;
   const std::vector<BasinMapSpec> specs =
-      cfg.basin_maps.empty() ? default_basin_maps(cfg, omega_max * (1.0 + 1e-12), K_rel_min, K_rel_max)
-                             : cfg.basin_maps;
+      cfg.basin_maps.empty()
+          ? default_basin_maps(cfg, omega_max * (1.0 + 1e-12), K_rel_min, K_rel_max)
+          : cfg.basin_maps;
   for (const BasinMapSpec& s : specs) maps.emplace_back(s);
   for_each_record(journal, [&](const RunRecord& r) {
     for (BasinMap& m : maps) m.add(r, cfg);

@@ -1,9 +1,9 @@
-// Validation of the statistical tests of analysis/stats and of `basin compare` itself (docs/STATISTICS.md:
-// "verdicts whose error rates are measured, not assumed"). For each test, R repetitions on
-// synthetic data drawn from ONE distribution measure the false-alarm rate at A = 0.05, and
-// repetitions on data with a known shift measure the power. Coverage of the intervals and of
-// the order-statistic bound is computed exactly by enumeration where possible and checked
-// by simulation otherwise.
+// Validation of the statistical tests of analysis/stats and of `basin compare` itself
+// (docs/STATISTICS.md: "verdicts whose error rates are measured, not assumed"). For each test, R
+// repetitions on synthetic data drawn from ONE distribution measure the false-alarm rate at A =
+// 0.05, and repetitions on data with a known shift measure the power. Coverage of the intervals and
+// of the order-statistic bound is computed exactly by enumeration where possible and checked by
+// simulation otherwise.
 //
 // How the assertions can fail by chance (every generator has a fixed seed, so a given build
 // either passes or fails deterministically; these are the probabilities over seeds):

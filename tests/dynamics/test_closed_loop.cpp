@@ -2,8 +2,8 @@
 // decreases along integrated trajectories, its numerical rate equals the seed's claimed V',
 // the kinematic invariants |α| = |β| = 1, α·β = 0 are kept, and the target is an equilibrium.
 //
-// Everything the test compares against is computed here from the formulas of docs/MODEL.md, not taken
-// from the code under test: V and its gradient are written out again below, and the random
+// Everything the test compares against is computed here from the formulas of docs/MODEL.md, not
+// taken from the code under test: V and its gradient are written out again below, and the random
 // initial conditions come from the test's own fixed-seed generator.
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -14,8 +14,8 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
-#include "support/test_rng.hpp"
 #include "run/run.hpp"
+#include "support/test_rng.hpp"
 
 namespace {
 

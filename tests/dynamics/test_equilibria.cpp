@@ -5,8 +5,8 @@
 #include <cmath>
 #include <random>
 
-#include "support/reference_case.hpp"
 #include "dynamics/equilibria.hpp"
+#include "support/reference_case.hpp"
 
 using namespace basin;
 

@@ -7,8 +7,8 @@
 #include <complex>
 #include <vector>
 
-#include "support/reference_case.hpp"
 #include "dynamics/equilibria.hpp"
+#include "support/reference_case.hpp"
 
 using namespace basin;
 

@@ -6,12 +6,11 @@
 //   (−n, m) is a local minimum if and only if Θl > 2Θn, whatever K is.
 // The test checks (a) that find_equilibria's number of stable non-target equilibria equals
 // [Θl > 2Θn] on a grid of principal configurations (so that no non-principal minimum is
-// found there either), (b) the closed forms of U and of the Hessian eigenvalues at the four points, and
-// (c) that the spurious equilibrium of studies/counterexample_principal.toml is (−n, m).
-#include <catch2/catch.hpp>
-
+// found there either), (b) the closed forms of U and of the Hessian eigenvalues at the four points,
+// and (c) that the spurious equilibrium of studies/counterexample_principal.toml is (−n, m).
 #include <algorithm>
 #include <array>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -195,12 +194,9 @@ TEST_CASE("principal points: U and the Hessian eigenvalues are the closed forms"
   // (moments on e1, e2, e3; n axis; m axis; K): a few cases with and without a spurious
   // minimum, including the reference satellite diag(4, 5, 6) at K = 13.
   const Case cases[] = {
-      {Vec3(4.0, 5.0, 6.0), 2, 1, 13.0},
-      {Vec3(0.05, 0.95, 1.0), 0, 1, 2.05},
-      {Vec3(0.05, 0.95, 1.0), 0, 1, 3.0},
-      {Vec3(1.0, 2.0, 2.5), 0, 2, 3.0 * 2.5},
-      {Vec3(0.3, 1.0, 1.2), 1, 0, 2.05 * 1.2},
-      {Vec3(2.0, 0.5, 2.3), 1, 2, 2.05 * 2.3},
+      {Vec3(4.0, 5.0, 6.0), 2, 1, 13.0},       {Vec3(0.05, 0.95, 1.0), 0, 1, 2.05},
+      {Vec3(0.05, 0.95, 1.0), 0, 1, 3.0},      {Vec3(1.0, 2.0, 2.5), 0, 2, 3.0 * 2.5},
+      {Vec3(0.3, 1.0, 1.2), 1, 0, 2.05 * 1.2}, {Vec3(2.0, 0.5, 2.3), 1, 2, 2.05 * 2.3},
       {Vec3(1.0, 1.5, 0.6), 2, 0, 5.0 * 1.5},
   };
   for (const Case& c : cases) {
@@ -211,8 +207,7 @@ TEST_CASE("principal points: U and the Hessian eigenvalues are the closed forms"
     INFO("inertia " << c.inertia.transpose() << ", n = e" << c.in + 1 << ", m = e" << c.im + 1
                     << ", K = " << c.K);
     const Vec3 axes[3] = {control.n, control.m, control.n.cross(control.m)};
-    for (const PrincipalPoint& p :
-         principal_points(c.theta_n(), c.theta_m(), c.theta_l(), c.K)) {
+    for (const PrincipalPoint& p : principal_points(c.theta_n(), c.theta_m(), c.theta_l(), c.K)) {
       INFO("point (" << p.sa << " n, " << p.sb << " m)");
       const Vec3 a = p.sa * control.n, b = p.sb * control.m;
       const Equilibrium* e = find_point(r, a, b);
@@ -220,8 +215,8 @@ TEST_CASE("principal points: U and the Hessian eigenvalues are the closed forms"
       REQUIRE(e->residual < 1e-10);
       const double scale = std::max({std::abs(p.U), c.K});
       REQUIRE(std::abs(e->U - p.U) <= 1e-8 * scale);
-      const double hscale = std::max({std::abs(p.hessian[0]), std::abs(p.hessian[1]),
-                                      std::abs(p.hessian[2])});
+      const double hscale =
+          std::max({std::abs(p.hessian[0]), std::abs(p.hessian[1]), std::abs(p.hessian[2])});
 
       // The closed form itself, to 1e-8: the Hessian of U∘exp in the basis (n, m, l) by
       // Richardson-extrapolated differences of ClosedLoop::potential is that diagonal.
@@ -246,8 +241,8 @@ TEST_CASE("principal points: U and the Hessian eigenvalues are the closed forms"
         REQUIRE(std::abs(e->hessian_eigenvalues[i] - h[static_cast<std::size_t>(i)]) <=
                 1e-7 * hscale);
       }
-      const int negative = static_cast<int>(std::count_if(h.begin(), h.end(),
-                                                          [](double x) { return x < 0; }));
+      const int negative =
+          static_cast<int>(std::count_if(h.begin(), h.end(), [](double x) { return x < 0; }));
       REQUIRE(e->morse_index == negative);
       REQUIRE(e->n_unstable == negative);
     }

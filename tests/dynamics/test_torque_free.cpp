@@ -12,11 +12,10 @@
 #include <random>
 #include <vector>
 
-#include "run/odeint.hpp"
-
 #include "dynamics/closed_loop.hpp"
-#include "support/test_rng.hpp"
+#include "run/odeint.hpp"
 #include "run/run.hpp"
+#include "support/test_rng.hpp"
 
 namespace {
 

@@ -1,6 +1,6 @@
-// Tests of the study-config reader (docs/MODEL.md#study-config, docs/MODEL.md#failure-behaviour): valid studies parse into the fields they
-// state and the defaults they omit; every invalid study in tests/data/invalid_configs is
-// rejected with a message that names the file, the line and the key.
+// Tests of the study-config reader (docs/MODEL.md#study-config, docs/MODEL.md#failure-behaviour):
+// valid studies parse into the fields they state and the defaults they omit; every invalid study in
+// tests/data/invalid_configs is rejected with a message that names the file, the line and the key.
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -157,7 +157,8 @@ TEST_CASE("gyrostat.toml: wheels, K_rel, nominal model", "[config]") {
   CHECK_FALSE(c.sweep.has_value());
 }
 
-TEST_CASE("sweep.toml: a range expands linearly and inclusively and the rest is default", "[config]") {
+TEST_CASE("sweep.toml: a range expands linearly and inclusively and the rest is default",
+          "[config]") {
   const StudyConfig c = basin::read_study_config(data_path("valid_configs/sweep.toml"));
   REQUIRE(c.sweep.has_value());
   CHECK(c.sweep->parameter == basin::SweepParameter::K_rel);
@@ -336,8 +337,8 @@ TEST_CASE("every config in tests/data/invalid_configs is rejected at the right l
 }
 
 TEST_CASE("the example config of docs/MODEL.md#study-config is valid as written", "[config]") {
-  // tests/data/valid_configs/spec_example.toml is the example of docs/MODEL.md#study-config, verbatim. It sets K = 13
-  // and sweeps control.K_rel: the swept gain replaces the study's own.
+  // tests/data/valid_configs/spec_example.toml is the example of docs/MODEL.md#study-config,
+  // verbatim. It sets K = 13 and sweeps control.K_rel: the swept gain replaces the study's own.
   const StudyConfig cfg =
       basin::read_study_config(std::string(BASIN_TEST_DATA) + "/valid_configs/spec_example.toml");
   REQUIRE(cfg.sweep);

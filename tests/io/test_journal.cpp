@@ -57,7 +57,8 @@ RunRecord make_record(std::uint64_t row) {
   }
   for (int k = 0; k < 9; ++k) r.inertia[k] = static_cast<double>(row + static_cast<unsigned>(k));
   r.out.outcome = static_cast<basin::Outcome>(row % 6);
-  r.out.t_settle = r.out.outcome == basin::Outcome::converged ? 0.5 * static_cast<double>(row) : std::nan("");
+  r.out.t_settle =
+      r.out.outcome == basin::Outcome::converged ? 0.5 * static_cast<double>(row) : std::nan("");
   r.out.n_steps = static_cast<std::int64_t>(row) * 3 + 1;
   r.out.n_rhs = static_cast<std::int64_t>(row) * 13 + 7;
   r.wall_seconds = 1.0 / (1.0 + static_cast<double>(row));

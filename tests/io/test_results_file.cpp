@@ -18,10 +18,10 @@
 #include <utility>
 #include <vector>
 
-#include "support/scratch.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "perturb/registry.hpp"
+#include "support/scratch.hpp"
 
 namespace fs = std::filesystem;
 using namespace basin;
@@ -82,8 +82,11 @@ RunRecord synthetic(std::uint64_t row, Rng& g) {
   for (double& x : r.wheel_inertia) x = g.tricky();
   for (double& x : r.wheel_momentum0) x = g.tricky();
   r.out.outcome = static_cast<basin::Outcome>(g.next() % 6);
-  r.out.certified = r.out.outcome == basin::Outcome::converged ? static_cast<std::int32_t>(g.next() % 2) : 0;
-  r.out.t_settle = r.out.outcome == basin::Outcome::converged ? g.uniform(0.0, 200.0) : std::numeric_limits<double>::quiet_NaN();
+  r.out.certified =
+      r.out.outcome == basin::Outcome::converged ? static_cast<std::int32_t>(g.next() % 2) : 0;
+  r.out.t_settle = r.out.outcome == basin::Outcome::converged
+                       ? g.uniform(0.0, 200.0)
+                       : std::numeric_limits<double>::quiet_NaN();
   r.out.t_end = g.tricky();
   r.out.err_n_final = g.tricky();
   r.out.err_m_final = g.tricky();
@@ -385,14 +388,16 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
     };
     rows_i64("index", [](const RunRecord& x) { return static_cast<std::int64_t>(x.index); });
     rows_i64("sweep_index", [](const RunRecord& x) { return std::int64_t{x.sweep_index}; });
-    rows_i64("outcome", [](const RunRecord& x) { return static_cast<std::int64_t>(x.out.outcome); });
+    rows_i64("outcome",
+             [](const RunRecord& x) { return static_cast<std::int64_t>(x.out.outcome); });
     rows_i64("certified", [](const RunRecord& x) { return std::int64_t{x.out.certified}; });
     rows_i64("n_steps", [](const RunRecord& x) { return x.out.n_steps; });
     rows_i64("n_rhs", [](const RunRecord& x) { return x.out.n_rhs; });
     CHECK_THROWS_AS(r.read_i64("/samples/t_settle"), std::runtime_error);  // not integer
     // read_f64 converts integer datasets.
     const std::vector<double> oc = r.read_f64("/samples/outcome");
-    for (std::size_t i = 0; i < n; i += 101) CHECK(oc[i] == static_cast<std::int64_t>(recs[i].out.outcome));
+    for (std::size_t i = 0; i < n; i += 101)
+      CHECK(oc[i] == static_cast<std::int64_t>(recs[i].out.outcome));
 
     using V = std::vector<std::size_t>;
     CHECK(r.shape("/samples/index") == V{n});

@@ -23,7 +23,6 @@
 #include <string>
 #include <vector>
 
-#include "support/reference_case.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
@@ -32,6 +31,7 @@
 #include "perturb/registry.hpp"
 #include "run/run.hpp"
 #include "study/sample.hpp"
+#include "support/reference_case.hpp"
 #include "support/scratch.hpp"
 #include "support/test_rng.hpp"
 
@@ -65,7 +65,8 @@ n = [0.0, 0.0, 1.0]
 m = [0.0, 1.0, 0.0]
 K_rel = { dist = "uniform", low = 1.5, high = 3.0 }
 kd = { dist = "lognormal", median = 1.0, sigma_log = 0.3 }
-model_inertia = )" + model + R"(
+model_inertia = )" +
+         model + R"(
 
 [initial]
 attitude = "uniform"
@@ -81,10 +82,13 @@ t_final = 150.0
 angle_tol_deg = 0.5
 rate_tol = 1e-3
 dwell = 5.0
-early_stop = )" + (early_stop ? "true" : "false") + "\n" + extra;
+early_stop = )" +
+         (early_stop ? "true" : "false") + "\n" + extra;
 }
 
-StudyConfig parse(const std::string& text) { return parse_study_config(text, "inline.toml"); }
+StudyConfig parse(const std::string& text) {
+  return parse_study_config(text, "inline.toml");
+}
 
 using basin::test::reference_control;
 using basin::test::reference_plant;
@@ -140,7 +144,9 @@ int shell(const std::string& cmd) {
   return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
-std::string quoted(const std::string& s) { return "'" + s + "'"; }
+std::string quoted(const std::string& s) {
+  return "'" + s + "'";
+}
 
 std::string slurp(const std::string& path) {
   std::ifstream in(path);
@@ -275,8 +281,10 @@ TEST_CASE("a drawn disturbance does not change any other drawn input", "[perturb
       CHECK(d->orbital()[k] == rb.perturbation[3 + k]);
     }
     CHECK(rb.perturbation[2] == 0.003);  // the literal component
-    if (i == 0) first_body0 = rb.perturbation[0];
-    else body0_varies = body0_varies || rb.perturbation[0] != first_body0;
+    if (i == 0)
+      first_body0 = rb.perturbation[0];
+    else
+      body0_varies = body0_varies || rb.perturbation[0] != first_body0;
     for (std::size_t k = 6; k < kPerturbationSlots; ++k) CHECK(rb.perturbation[k] == 0.0);
   }
   CHECK(body0_varies);
@@ -342,8 +350,8 @@ TEST_CASE("a body-frame disturbance moves the target to where the torques balanc
   const Mat3 R = attitude_matrix(a, b, control.n, control.m);
   const Vec3 delta = rotation_log(R);
   INFO("shift delta = " << delta.transpose() << " (|delta| = " << delta.norm()
-                        << " rad), linearised " << delta_lin.transpose() << " (|.| = "
-                        << delta_lin.norm() << ")");
+                        << " rad), linearised " << delta_lin.transpose()
+                        << " (|.| = " << delta_lin.norm() << ")");
   CHECK(delta_lin.norm() == Approx(2.400e-3).epsilon(1e-3));
   CHECK((delta - delta_lin).norm() < 5e-3 * delta_lin.norm());
   CHECK(target->target_distance == Approx(delta.norm()).epsilon(1e-9));
@@ -407,8 +415,8 @@ TEST_CASE("runs from a nearby start come to rest at the shifted equilibrium",
     const double dist_eq = geodesic_distance(Rf, R_eq);
     const double dist_target = geodesic_distance(Rf, Mat3::Identity());
     INFO("t_end " << r.t_end << ", |omega_rel| " << Vec3(r.omega_rel_final).norm()
-                  << ", distance to the shifted equilibrium " << dist_eq
-                  << " rad, to the target " << dist_target << " rad");
+                  << ", distance to the shifted equilibrium " << dist_eq << " rad, to the target "
+                  << dist_target << " rad");
     CHECK(dist_eq < 1e-6);  // measured 1e-9 .. 2e-9 rad
     CHECK(dist_target == Approx(target->target_distance).epsilon(1e-3));
     CHECK(r.t_end < in.integrator.t_final);  // stopped on dwell, not at the horizon
@@ -567,11 +575,11 @@ TEST_CASE("basin run, replay and equilibria on a study with a drawn disturbance"
     CHECK(std::memcmp(stored.perturbation, again.perturbation, sizeof(stored.perturbation)) == 0);
   }
   // Through the executable, for a handful of rows.
-  for (const std::uint64_t row : {std::uint64_t{0}, std::uint64_t{1}, std::uint64_t{37},
-                                  std::uint64_t{64}, n - 1}) {
+  for (const std::uint64_t row :
+       {std::uint64_t{0}, std::uint64_t{1}, std::uint64_t{37}, std::uint64_t{64}, n - 1}) {
     INFO("replay row " << row);
-    const int rc = shell(quoted(BASIN_EXE) + " replay " + quoted(file) + " " +
-                         std::to_string(row) + " >/dev/null 2>" + quoted(err));
+    const int rc = shell(quoted(BASIN_EXE) + " replay " + quoted(file) + " " + std::to_string(row) +
+                         " >/dev/null 2>" + quoted(err));
     INFO("stderr: " << slurp(err));
     CHECK(rc == 0);
   }

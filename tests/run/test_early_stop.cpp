@@ -14,8 +14,8 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
-#include "support/test_rng.hpp"
 #include "run/run.hpp"
+#include "support/test_rng.hpp"
 
 namespace {
 
@@ -28,9 +28,10 @@ using basin::Vec3;
 
 using basin::test::TestRng;
 
-// The reference case of docs/MODEL.md#reference-case (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3, m = e2), as a
-// rigid full_state loop or as a gyrostat with Θ* = diag(4,5,6) and 0.1 axial inertia per wheel.
-// Uniform attitudes, ω1 ~ N(0, 0.1²) per component, gyrostat H ~ N(0, 0.1²) per component.
+// The reference case of docs/MODEL.md#reference-case (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n =
+// e3, m = e2), as a rigid full_state loop or as a gyrostat with Θ* = diag(4,5,6) and 0.1 axial
+// inertia per wheel. Uniform attitudes, ω1 ~ N(0, 0.1²) per component, gyrostat H ~ N(0, 0.1²) per
+// component.
 RunInput sample(Law law, TestRng& rng) {
   RunInput in;
   in.plant.omega0 = 1.0;

@@ -1,6 +1,6 @@
-// Outcome classification of one run (docs/MODEL.md#outcomes) on constructed cases whose right answer is known
-// from the physics, in the nominal case: Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13,
-// n = e3, m = e2, law full_state.
+// Outcome classification of one run (docs/MODEL.md#outcomes) on constructed cases whose right
+// answer is known from the physics, in the nominal case: Θ = diag(4,5,6), ω0 = 1, kd = 1, K
+// = 13, n = e3, m = e2, law full_state.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <catch2/catch.hpp>
@@ -10,12 +10,11 @@
 #include <random>
 #include <vector>
 
-#include "run/odeint.hpp"
-
 #include "dynamics/closed_loop.hpp"
-#include "support/test_rng.hpp"
 #include "dynamics/equilibria.hpp"
+#include "run/odeint.hpp"
 #include "run/run.hpp"
+#include "support/test_rng.hpp"
 
 namespace {
 

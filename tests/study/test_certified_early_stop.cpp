@@ -1,6 +1,7 @@
-// Certified early stopping (docs/MODEL.md#certified-convergence) proved on data: over 2000 samples per law, stopping a
-// run as soon as its outcome is certain (the Lyapunov certificate, or the dwell rule) gives
-// the same outcome and a bit-identical settling time as integrating every run to the horizon.
+// Certified early stopping (docs/MODEL.md#certified-convergence) proved on data: over 2000 samples
+// per law, stopping a run as soon as its outcome is certain (the Lyapunov certificate, or the dwell
+// rule) gives the same outcome and a bit-identical settling time as integrating every run to the
+// horizon.
 #include <oneapi/tbb/parallel_for.h>
 
 #include <catch2/catch.hpp>

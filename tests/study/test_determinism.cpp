@@ -1,7 +1,7 @@
-// Reproducibility of a study (docs/MODEL.md#reproducibility): a sample's draws and its run depend only on (config,
-// seed, index), so /samples must be bit-identical whatever the thread count, the rows per task
-// (which changes the completion order) or the total number of samples. Every dataset of
-// /samples is compared as raw bytes, so NaN payloads and signed zeros count too.
+// Reproducibility of a study (docs/MODEL.md#reproducibility): a sample's draws and its run depend
+// only on (config, seed, index), so /samples must be bit-identical whatever the thread count, the
+// rows per task (which changes the completion order) or the total number of samples. Every dataset
+// of /samples is compared as raw bytes, so NaN payloads and signed zeros count too.
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,11 +13,11 @@
 #include <string>
 #include <vector>
 
-#include "support/scratch.hpp"
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
+#include "support/scratch.hpp"
 
 namespace fs = std::filesystem;
 using namespace basin;

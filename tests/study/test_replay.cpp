@@ -1,8 +1,9 @@
-// `basin replay` reproduces a stored record exactly (docs/MODEL.md#command-line, docs/MODEL.md#reproducibility). In process: every row of a
-// results file, re-run from the config text stored in the file, gives a bit-identical record.
-// Through the executable: replay exits 0 for converged and non-converged rows, its trajectory
-// CSV starts at the stored initial state and ends at the stored final state, and a file
-// tampered with in one stored value makes it exit 1 naming the field.
+// `basin replay` reproduces a stored record exactly (docs/MODEL.md#command-line,
+// docs/MODEL.md#reproducibility). In process: every row of a results file, re-run from the config
+// text stored in the file, gives a bit-identical record. Through the executable: replay exits 0 for
+// converged and non-converged rows, its trajectory CSV starts at the stored initial state and ends
+// at the stored final state, and a file tampered with in one stored value makes it exit 1 naming
+// the field.
 #include <hdf5.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -18,11 +19,11 @@
 #include <string>
 #include <vector>
 
-#include "support/scratch.hpp"
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
+#include "support/scratch.hpp"
 
 namespace fs = std::filesystem;
 using namespace basin;
