@@ -14,13 +14,18 @@ foreach(src ${BASIN_TEST_SOURCES})
   target_compile_definitions(${name} PRIVATE BASIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                                              BASIN_EXE="$<TARGET_FILE:basin>")
   add_dependencies(${name} basin)
-  # Test files whose name contains "statistical" carry the `statistical` label. `-w NoTests`
-  # makes a registered name that matches no test case (Catch reads `[` as a tag) fail loudly.
+  # Labels: test files whose name contains "statistical" carry `statistical`; those under
+  # tests/study/ run whole studies and carry `study`; the rest are the unit tests (`unit`), which
+  # the sanitizer build runs (scripts/sanitize.sh). `-w NoTests` makes a registered name that
+  # matches no test case (Catch reads `[` as a tag) fail loudly.
   if(name MATCHES "statistical")
-    catch_discover_tests(${name} EXTRA_ARGS -w NoTests PROPERTIES LABELS "statistical")
+    set(label statistical)
+  elseif(src MATCHES "/tests/study/")
+    set(label study)
   else()
-    catch_discover_tests(${name} EXTRA_ARGS -w NoTests)
+    set(label unit)
   endif()
+  catch_discover_tests(${name} EXTRA_ARGS -w NoTests PROPERTIES LABELS ${label})
 endforeach()
 
 # Script tests: tests/**/*_test.sh get the basin executable and a scratch directory;
@@ -30,13 +35,17 @@ foreach(script ${BASIN_SH_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  # Script tests run the executable on whole studies: `script` (and `statistical`).
   if(name MATCHES "statistical")
-    set_tests_properties(${name} PROPERTIES LABELS "statistical")
+    set_tests_properties(${name} PROPERTIES LABELS "statistical;script")
+  else()
+    set_tests_properties(${name} PROPERTIES LABELS "script")
   endif()
 endforeach()
 file(GLOB_RECURSE BASIN_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.py)
 foreach(script ${BASIN_PY_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME ${name} COMMAND /usr/bin/python3 ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+                                           LABELS "script")
 endforeach()
