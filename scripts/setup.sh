@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libboost-dev libboost-math-dev libtbb-dev
   libhdf5-dev hdf5-tools catch2 time
   libtomlplusplus-dev libcli11-dev libfmt-dev
+  clang-format
   python3-numpy python3-h5py python3-matplotlib python3-scipy
 )
 

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Builds basin with AddressSanitizer + UndefinedBehaviorSanitizer (Debug, -DBASIN_SANITIZE=ON,
+# in build-asan/) and runs the unit tests under them (ctest label `unit`: every Catch test
+# outside tests/study/ and the statistical ones; tests/CMakeLists.txt sets the labels). The
+# study-level and script tests run whole studies, which take minutes each under the sanitizers
+# (test_certified_early_stop alone over 15 minutes), so they run in the Release suite only.
+# Any ASan, LSan or UBSan report fails the run.
+# Extra arguments go to ctest (e.g. `-R test_replay`). Incremental; called by scripts/test.sh.
+#
+# Leak detection needs ptrace; where it cannot work (under strace/gdb, or a container without
+# ptrace) the script says so and runs with detect_leaks=0 instead of failing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dir=build-asan
+
+# Unit tests too slow for the Debug+sanitizer build: none so far. Add a ctest -E regex here
+# when one is.
+slow=''
+
+fmt_secs() { printf '%dm%02ds' $(($1 / 60)) $(($1 % 60)); }
+
+[[ ${BASIN_SKIP_SETUP:-0} == 1 ]] || bash scripts/setup.sh
+mkdir -p "$dir"
+
+# ---- Sanitizer options, exported before the build: Catch's test discovery runs the tests. ----
+asan_options=detect_leaks=1:abort_on_error=1
+probe="$dir/lsan_probe"
+if [[ ! -x $probe ]]; then
+  printf 'int main() { return 0; }\n' | "${CXX:-c++}" -x c++ -fsanitize=address - -o "$probe"
+fi
+if ! probe_out=$(ASAN_OPTIONS=detect_leaks=1 "$probe" 2>&1); then
+  reason=$(grep -m1 -o 'LeakSanitizer does not work under ptrace.*' <<<"$probe_out" ||
+    grep -m1 -o 'LeakSanitizer has encountered a fatal error.*' <<<"$probe_out" ||
+    echo "leak probe failed: $(head -c 200 <<<"$probe_out")")
+  echo "sanitize: NOTE: LeakSanitizer cannot run here ($reason);" \
+    "running with detect_leaks=0 — leaks are NOT checked" >&2
+  asan_options=detect_leaks=0:abort_on_error=1
+fi
+export ASAN_OPTIONS=$asan_options
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+echo "sanitize: ASAN_OPTIONS=$ASAN_OPTIONS UBSAN_OPTIONS=$UBSAN_OPTIONS"
+
+# ---- Configure and build. ----
+# Debug (assertions on, no NDEBUG) but -O1: at -O0 the Eigen/odeint tests run 10-50x slower
+# under the sanitizers (two hit ctest's 900 s timeout); -O1 is what ASan's docs recommend.
+configure=(-DCMAKE_BUILD_TYPE=Debug -DBASIN_SANITIZE=ON "-DCMAKE_CXX_FLAGS_DEBUG=-g -O1")
+if [[ ! -f $dir/CMakeCache.txt ]] && command -v ninja >/dev/null; then
+  configure+=(-G Ninja)
+fi
+start=$SECONDS
+cmake -S . -B "$dir" "${configure[@]}" >/dev/null
+cmake --build "$dir" --parallel "$(nproc)"
+build_secs=$((SECONDS - start))
+echo "sanitize: build took $(fmt_secs $build_secs)"
+
+# ---- Run the tests. ----
+exclude=()
+[[ -z $slow ]] || exclude=(-E "$slow")
+rm -rf "$dir"/Testing/Temporary/LastTest*.log
+start=$SECONDS
+rc=0
+(cd "$dir" && ctest --output-on-failure --timeout 900 -j "$(nproc)" -L unit \
+  "${exclude[@]}" "$@") || rc=$?
+test_secs=$((SECONDS - start))
+echo "sanitize: ctest took $(fmt_secs $test_secs)"
+
+# A sanitizer report in a process whose failure a test expected (a script test that wants a
+# non-zero exit) does not fail that test: look for reports in every test's output too (ctest's
+# log, and the stdout/stderr files the script tests leave in their scratch directories).
+pattern='ERROR: (AddressSanitizer|LeakSanitizer)|[0-9]+:[0-9]+: runtime error: '
+found=$(grep -rlE "$pattern" "$dir"/Testing/Temporary/LastTest*.log "$dir"/tests/scratch_* \
+  2>/dev/null || true)
+if [[ -n $found ]]; then
+  echo "sanitize: sanitizer reports found in:"
+  while IFS= read -r f; do
+    echo "  $f"
+    grep -hE -A6 "$pattern" "$f" | head -40 | sed 's/^/    /'
+  done <<<"$found"
+  ((rc != 0)) || rc=1
+fi
+echo "sanitize: timing: build $(fmt_secs $build_secs), ctest $(fmt_secs $test_secs)"
+exit $rc
