@@ -9,6 +9,9 @@
 # one for the format check, plus one for a stage that could not build). Exit status 0 iff all
 # three stages passed. `.ci/run` calls this.
 set -uo pipefail
+# The whole script is one block, read before it runs: editing this file during the half hour
+# it runs cannot change what the running copy does.
+{
 cd "$(dirname "$0")/.."
 
 bash scripts/setup.sh || exit
@@ -25,7 +28,8 @@ passed=0
 failed=0
 status=0
 
-# Adds a ctest log's counts to the totals and prints its closing line ("" when there is none).
+# Adds a ctest log's counts to the totals and sets `what` to its closing line ("" when there is
+# none). Called directly, not in $(...), so that the totals it adds survive.
 # A stage that failed without a failed test (it did not build, or a sanitizer report turned
 # up in a test that passed) counts as one failure.
 count_ctest() {
@@ -42,9 +46,12 @@ count_ctest() {
   else
     ((rc == 0)) || failed=$((failed + 1))
   fi
-  echo "$line"
+  what=$line
 }
-verdict() { if (($1 == 0)); then echo PASS; else status=1; echo FAIL; fi; }
+# PASS or FAIL for an exit code. It runs inside $(...), a subshell, so it cannot set `status`:
+# every stage sets status itself with `fail_on`.
+verdict() { if (($1 == 0)); then echo PASS; else echo FAIL; fi; }
+fail_on() { ((${1} == 0)) || status=1; }
 
 # ---- 1. Release build and ctest ----
 banner "release build and ctest"
@@ -57,13 +64,14 @@ if ((rc == 0)); then
   (cd build && ctest --output-on-failure --timeout 900 -j "$(nproc)" "$@") 2>&1 |
     tee "$logs/release"
   rc=${PIPESTATUS[0]}
-  what=$(count_ctest "$logs/release" "$rc")
+  count_ctest "$logs/release" "$rc"
 else
   : >"$logs/release"
   what="the Release build failed (exit $rc)"
   failed=$((failed + 1))
 fi
 test_secs=$((SECONDS - start))
+fail_on "$rc"
 summary+=("release   $(verdict $rc)  build $(fmt_secs $build_secs), ctest $(fmt_secs $test_secs): ${what:-ctest exit $rc}")
 
 # ---- 2. Format check ----
@@ -74,6 +82,7 @@ rc=${PIPESTATUS[0]}
 if ((rc == 0)); then passed=$((passed + 1)); else failed=$((failed + 1)); fi
 what=$(grep -E '^check_format: (all|[0-9]+ of)' "$logs/format" | head -1 | sed 's/^check_format: //')
 ((rc == 0)) || what="${what:-check_format exit $rc}; fix: bash scripts/check_format.sh --fix"
+fail_on "$rc"
 summary+=("format    $(verdict $rc)  $(fmt_secs $((SECONDS - start))): $what")
 
 # ---- 3. Sanitizer build and ctest ----
@@ -81,13 +90,14 @@ banner "sanitizer (ASan+UBSan) build and ctest"
 start=$SECONDS
 bash scripts/sanitize.sh 2>&1 | tee "$logs/sanitize"
 rc=${PIPESTATUS[0]}
-what=$(count_ctest "$logs/sanitize" "$rc")
+count_ctest "$logs/sanitize" "$rc"
 timing=$(grep -E '^sanitize: timing: ' "$logs/sanitize" | tail -1 | sed 's/^sanitize: timing: //')
 [[ -n $timing ]] || timing="$(fmt_secs $((SECONDS - start))) (did not reach ctest)"
 notes=""
 grep -q 'detect_leaks=0' "$logs/sanitize" && notes+="; leak detection OFF (LSan cannot run here)"
 grep -q '^sanitize: sanitizer reports found' "$logs/sanitize" &&
   notes+="; sanitizer reports found (see above)"
+fail_on "$rc"
 summary+=("sanitize  $(verdict $rc)  $timing: ${what:-sanitize.sh exit $rc}$notes")
 
 # ---- Summary: the closing lines. ----
@@ -95,3 +105,4 @@ banner "summary ($(fmt_secs $((SECONDS - t0))) in all)"
 for s in "${summary[@]}"; do echo "$s"; done
 echo "$passed passed, $failed failed"
 exit $status
+}
