@@ -1,20 +1,24 @@
 #!/usr/bin/env bash
 # Builds basin with AddressSanitizer + UndefinedBehaviorSanitizer (Debug, -DBASIN_SANITIZE=ON,
-# in build-asan/) and runs the unit tests under them (ctest label `unit`: every Catch test
-# outside tests/study/ and the statistical ones; tests/CMakeLists.txt sets the labels). The
-# study-level and script tests run whole studies, which take minutes each under the sanitizers
-# (test_certified_early_stop alone over 15 minutes), so they run in the Release suite only.
-# Any ASan, LSan or UBSan report fails the run.
+# in build-asan/) and runs the Catch tests under them: labels `unit` and `study`, i.e. all but
+# the `statistical` and the `script` ones (tests/CMakeLists.txt sets the labels). Measured on
+# 2 cores at -O1: unit 1.5 min, unit+study 4 min, with the script tests 8.5 min (kill_resume
+# alone ~4 min) — the script tests run in the Release suite only. At -O0 the study tests hit
+# ctest's 900 s timeout. Any ASan, LSan or UBSan report fails the run.
 # Extra arguments go to ctest (e.g. `-R test_replay`). Incremental; called by scripts/test.sh.
 #
 # Leak detection needs ptrace; where it cannot work (under strace/gdb, or a container without
 # ptrace) the script says so and runs with detect_leaks=0 instead of failing.
 set -euo pipefail
+# The whole script is one function, read before it runs: editing this file while it runs (a
+# sanitizer run takes many minutes) cannot change what the running copy does.
+main() {
 cd "$(dirname "$0")/.."
 dir=build-asan
 
-# Unit tests too slow for the Debug+sanitizer build: none so far. Add a ctest -E regex here
-# when one is.
+# The tests the sanitizer build runs (a ctest label regex to exclude), and single tests too
+# slow for it (a ctest -E regex; none so far).
+skip_labels='statistical|script'
 slow=''
 
 fmt_secs() { printf '%dm%02ds' $(($1 / 60)) $(($1 % 60)); }
@@ -43,7 +47,8 @@ echo "sanitize: ASAN_OPTIONS=$ASAN_OPTIONS UBSAN_OPTIONS=$UBSAN_OPTIONS"
 # ---- Configure and build. ----
 # Debug (assertions on, no NDEBUG) but -O1: at -O0 the Eigen/odeint tests run 10-50x slower
 # under the sanitizers (two hit ctest's 900 s timeout); -O1 is what ASan's docs recommend.
-configure=(-DCMAKE_BUILD_TYPE=Debug -DBASIN_SANITIZE=ON "-DCMAKE_CXX_FLAGS_DEBUG=-g -O1")
+# -g1 (line tables: every report's stack still has file:line) builds ~30% faster than -g.
+configure=(-DCMAKE_BUILD_TYPE=Debug -DBASIN_SANITIZE=ON "-DCMAKE_CXX_FLAGS_DEBUG=-g1 -O1")
 if [[ ! -f $dir/CMakeCache.txt ]] && command -v ninja >/dev/null; then
   configure+=(-G Ninja)
 fi
@@ -56,10 +61,10 @@ echo "sanitize: build took $(fmt_secs $build_secs)"
 # ---- Run the tests. ----
 exclude=()
 [[ -z $slow ]] || exclude=(-E "$slow")
-rm -rf "$dir"/Testing/Temporary/LastTest*.log
+rm -rf "$dir"/Testing/Temporary/LastTest*.log "$dir"/tests/scratch_*
 start=$SECONDS
 rc=0
-(cd "$dir" && ctest --output-on-failure --timeout 900 -j "$(nproc)" -L unit \
+(cd "$dir" && ctest --output-on-failure --timeout 900 -j "$(nproc)" -LE "$skip_labels" \
   "${exclude[@]}" "$@") || rc=$?
 test_secs=$((SECONDS - start))
 echo "sanitize: ctest took $(fmt_secs $test_secs)"
@@ -79,4 +84,7 @@ if [[ -n $found ]]; then
   ((rc != 0)) || rc=1
 fi
 echo "sanitize: timing: build $(fmt_secs $build_secs), ctest $(fmt_secs $test_secs)"
-exit $rc
+return $rc
+}
+main "$@"
+exit

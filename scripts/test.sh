@@ -3,7 +3,8 @@
 #   1. release:  Release build in build/ and the whole ctest suite. Extra arguments go to this
 #                ctest (e.g. `-L statistical` for the statistical regression tests).
 #   2. format:   scripts/check_format.sh (clang-format 14 over every tracked *.cpp/*.hpp).
-#   3. sanitize: scripts/sanitize.sh (Debug ASan+UBSan build in build-asan/, the `unit` tests).
+#   3. sanitize: scripts/sanitize.sh (Debug ASan+UBSan build in build-asan/; the `unit` and
+#                `study` tests).
 # Every stage runs even when an earlier one failed. The output closes with one summary line per
 # stage and the totals over all stages, `N passed, M failed` (the tests of both ctest runs, plus
 # one for the format check, plus one for a stage that could not build). Exit status 0 iff all
