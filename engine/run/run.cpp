@@ -69,6 +69,10 @@ double invariant_drift_of(const State& x) {
   return std::max({std::abs(a.norm() - 1.0), std::abs(b.norm() - 1.0), std::abs(a.dot(b))});
 }
 
+bool stop_requested(const RunInput& in) {
+  return in.stop != nullptr && in.stop->load(std::memory_order_relaxed);
+}
+
 // Watches the accepted steps of a run and decides its outcome (docs/MODEL.md#outcomes).
 class Monitor {
  public:
@@ -286,6 +290,10 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
       mon.set_outcome(Outcome::integrator_failure);  // step budget exhausted
       break;
     }
+    if ((attempts & 63) == 63 && stop_requested(in)) {
+      r.interrupted = true;
+      break;
+    }
     if ((attempts & 255) == 255 && std::isfinite(opt.max_wall_seconds)) {
       const std::chrono::duration<double> el = std::chrono::steady_clock::now() - wall_start;
       if (el.count() > opt.max_wall_seconds) {
@@ -366,6 +374,10 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
     if (k >= in.integrator.max_steps) {
       mon.set_outcome(Outcome::integrator_failure);
       decided = true;
+      break;
+    }
+    if ((k & 63) == 63 && stop_requested(in)) {
+      r.interrupted = true;
       break;
     }
     // The per-run wall-clock limit, checked as often as in the adaptive loop.

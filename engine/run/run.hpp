@@ -2,6 +2,7 @@
 // function of its input; it never throws for anything the dynamics do.
 #pragma once
 
+#include <atomic>
 #include <functional>
 
 #include "dynamics/closed_loop.hpp"
@@ -17,11 +18,16 @@ struct RunInput {
   State x0{};
   IntegratorOptions integrator;
   ConvergenceOptions convergence;
+  // Polled during the run (every 64 attempted steps): when it becomes true the run stops at
+  // once and its result is marked `interrupted` (a study discards it and runs it again on
+  // resume). nullptr: never interrupted.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 // The outputs of a run (the part of the record it computes) and its final state.
 struct RunResult : RunOutputs {
   State x_final{};
+  bool interrupted = false;  // stopped by RunInput::stop: not a result, do not record it
 };
 
 // Optional per-step observer (t, x) for trajectories; called at t = 0 and after every
