@@ -89,8 +89,8 @@ StudyData load_study_data(const std::string& h5_path) {
   }
   for (std::size_t i = 0; i < n; ++i) {
     if (d.outcome[i] < 0 || d.outcome[i] >= kOutcomeCount) {
-      throw std::runtime_error(fmt::format("{}: sample {} has outcome code {}, not one of 0..5",
-                                           h5_path, i, d.outcome[i]));
+      throw std::runtime_error(fmt::format("{}: sample {} has outcome code {}, not one of 0..{}",
+                                           h5_path, i, d.outcome[i], kOutcomeCount - 1));
     }
   }
   if (d.config.sweep) {
@@ -125,10 +125,11 @@ std::vector<Difference> config_differences(const StudyConfig& a, const StudyConf
   std::vector<Difference> out;
   // The sweep: rows are paired by position, so a different parameter or number of values
   // leaves nothing to pair (structural); different values of the same length are fatal.
-  const bool sweep_structural = a.sweep.has_value() != b.sweep.has_value() ||
-                                (a.sweep && b.sweep &&
-                                 (a.sweep->parameter != b.sweep->parameter ||
-                                  a.sweep->values.size() != b.sweep->values.size()));
+  const bool sweep_structural =
+      a.sweep.has_value() != b.sweep.has_value() ||
+      (a.sweep && b.sweep &&
+       (std::string_view(a.sweep->parameter_name()) != b.sweep->parameter_name() ||
+        a.sweep->values.size() != b.sweep->values.size()));
   // Every field of the one list (io/config_fields.hpp): a difference in the hypothesis
   // changes what is tested, so the comparison is refused (fatal); one in how the runs were
   // computed and reported should leave the outcome distribution unchanged, which is what a

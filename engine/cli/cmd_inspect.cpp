@@ -89,12 +89,14 @@ void inspect_text(const ResultsReader& r) {
     const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"),
                p50 = t.f("t_settle_p50");
     const auto counts = t.i("counts");
-    fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..5\n",
-               r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]");
+    // Files of format 1 have six outcome columns, later ones seven.
+    const std::size_t n_codes = v.empty() ? 0 : counts.size() / v.size();
+    fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..{}\n",
+               r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]",
+               n_codes == 0 ? 0 : n_codes - 1);
     for (std::size_t k = 0; k < v.size(); ++k) {
       std::string cs;
-      for (int o = 0; o < kOutcomeCount; ++o)
-        cs += fmt::format("{:>7}", counts[k * kOutcomeCount + static_cast<std::size_t>(o)]);
+      for (std::size_t o = 0; o < n_codes; ++o) cs += fmt::format("{:>7}", counts[k * n_codes + o]);
       fmt::print("  {:>10.4g} {:>7} {:>9.4f}   [{:.4f}, {:.4f}] {:>9}  {}\n", v[k], nn[k], p[k],
                  lo[k], hi[k], fmt_or_dash(p50[k]), cs);
     }
@@ -123,7 +125,13 @@ void inspect_text(const ResultsReader& r) {
     const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
                hi = t.f("ci_high");
     const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
-               sw = t.i("sweep_index");
+               sw = t.i("sweep_index"), oc = t.i("outcome");
+    const auto label = [&](std::size_t k) {
+      if (tg[k]) return "  target";
+      if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_off_target))
+        return "  off target";
+      return "  SPURIOUS";
+    };
     fmt::print(
         "\nattractors (where runs came to rest):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} {:>5}\n",
         "sweep", "alpha", "beta", "count", "fraction", "CI", "eq#");
@@ -132,7 +140,7 @@ void inspect_text(const ResultsReader& r) {
           "  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} "
           "[{:.5f},{:.5f}] {:>5}{}\n",
           sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], c[k],
-          fr[k], lo[k], hi[k], eq[k], tg[k] ? "  target" : "  SPURIOUS");
+          fr[k], lo[k], hi[k], eq[k], label(k));
   }
 }
 
@@ -192,7 +200,13 @@ void inspect_json(const ResultsReader& r) {
     const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
                hi = t.f("ci_high");
     const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
-               sw = t.i("sweep_index");
+               sw = t.i("sweep_index"), oc = t.i("outcome");
+    const auto label = [&](std::size_t k) {
+      if (tg[k]) return "  target";
+      if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_off_target))
+        return "  off target";
+      return "  SPURIOUS";
+    };
     o += ",\"attractors\":[";
     for (std::size_t k = 0; k < c.size(); ++k)
       o += fmt::format(

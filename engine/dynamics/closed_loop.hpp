@@ -1,7 +1,7 @@
 // Closed-loop right-hand sides of the seed's control laws (Saakyan 1979) in vector form
 // (docs/MODEL.md#physics). Everything here is pure math over a fixed-size state: no heap, no
-// I/O, no configuration types. `closed_loop_rhs` is the hot loop of every study; the law is a
-// template parameter (dynamics/laws.hpp), chosen once per run.
+// I/O, no configuration types. `LoopSystem` is the hot loop of every study; the law and the
+// loop kind are template parameters (dynamics/laws.hpp), chosen once per run.
 #pragma once
 
 #include <utility>
@@ -24,16 +24,22 @@ inline Vec3 law_torque(const LoopConstants& c, const Vec3& w1, const Vec3& a, co
   return M;
 }
 
-// dx/dt. The rigid body is the gyrostat with I = 0 and H ≡ 0: −ω×Θω expands to the four
-// gyroscopic terms of eq. (1.3). With kPerturbed the active perturbations add their torques.
-template <class LawT, bool kPerturbed>
-inline void closed_loop_rhs(const LoopConstants& c, const PerturbationSet* perturbations,
-                            const State& x, State& dxdt, double t) {
+// How the loop of one run is built, fixed at compile time so that the seed's ideal loop pays
+// nothing for the extension points: `ideal` (the law's torque, nothing else), `perturbed` (the
+// law's torque through the actuator limits, plus external torques), `sampled` (sampled-data
+// control: the torque commanded at the last control sample, held, through the same limits).
+enum class LoopKind { ideal, perturbed, sampled };
+
+// dx/dt for the applied actuator torque M. The rigid body is the gyrostat with I = 0 and H ≡ 0:
+// −ω×Θω expands to the four gyroscopic terms of eq. (1.3). With kPerturbed the active
+// perturbations add their external torques.
+template <bool kPerturbed>
+inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbations, const State& x,
+                      const Vec3& M, State& dxdt, double t) {
   const Vec3 w1 = omega_rel_of(x);
   const Vec3 a = alpha_of(x);
   const Vec3 b = beta_of(x);
   const Vec3 H = wheel_momentum_of(x);
-  const Vec3 M = law_torque<LawT>(c, w1, a, b, H);
   const Vec3 b_cross_w1 = b.cross(w1);
   const Vec3 w = w1 + c.w0 * b;  // absolute rate
   // (Θ*−I) ω1' = M − ω0(Θ*−I)(β×ω1) − ω×Θ*ω − ω×H + 3ω0² α×Θ*α   (eqs. 1.3, §2)
@@ -56,13 +62,34 @@ inline void closed_loop_rhs(const LoopConstants& c, const PerturbationSet* pertu
   }
 }
 
-// The closed loop of one run as an odeint system, with the law fixed at compile time.
-template <class LawT, bool kPerturbed>
+// The closed loop of one run as an odeint system, with the law and the loop kind fixed at
+// compile time.
+template <class LawT, LoopKind kKind>
 struct LoopSystem {
   const LoopConstants* constants;
-  const PerturbationSet* perturbations;
+  const PerturbationSet* perturbations = nullptr;  // perturbed and sampled loops
+  const Vec3* held = nullptr;                      // sampled: the commanded torque on hold
+
+  // The torque the actuators apply at x; `limits` (if given) gets the limits that acted
+  // (Perturbation::limit_torque).
+  Vec3 applied_torque(const State& x, unsigned* limits = nullptr) const {
+    Vec3 M;
+    if constexpr (kKind == LoopKind::sampled) {
+      M = *held;
+    } else {
+      M = law_torque<LawT>(*constants, omega_rel_of(x), alpha_of(x), beta_of(x),
+                           wheel_momentum_of(x));
+    }
+    if constexpr (kKind != LoopKind::ideal) {
+      const unsigned l = perturbations->limit_torque(x, M);
+      if (limits != nullptr) *limits = l;
+    } else if (limits != nullptr) {
+      *limits = 0;
+    }
+    return M;
+  }
   void operator()(const State& x, State& dxdt, double t) const {
-    closed_loop_rhs<LawT, kPerturbed>(*constants, perturbations, x, dxdt, t);
+    plant_rhs<kKind != LoopKind::ideal>(*constants, perturbations, x, applied_torque(x), dxdt, t);
   }
 };
 
@@ -83,17 +110,19 @@ class ClosedLoop {
   const PerturbationSet& perturbations() const { return perturbations_; }
   const Mat3& body_inertia() const { return c_.J; }  // Θ* − I
 
-  // The torque M the actuators exert on the body.
+  // The torque M the law commands (continuous control, before any actuator limit).
   Vec3 torque(const Vec3& w1, const Vec3& a, const Vec3& b, const Vec3& H) const {
     return with_law(control_.law, [&]<class L>(L) { return law_torque<L>(c_, w1, a, b, H); });
   }
 
+  // dx/dt of the continuous loop: the law's torque through the actuator limits, plus the
+  // external torques. (A sampled-data loop has the same rest points; run/ integrates it.)
   void operator()(const State& x, State& dxdt, double t) const {
     with_law(control_.law, [&]<class L>(L) {
       if (perturbations_.empty())
-        closed_loop_rhs<L, false>(c_, nullptr, x, dxdt, t);
+        LoopSystem<L, LoopKind::ideal>{&c_}(x, dxdt, t);
       else
-        closed_loop_rhs<L, true>(c_, &perturbations_, x, dxdt, t);
+        LoopSystem<L, LoopKind::perturbed>{&c_, &perturbations_}(x, dxdt, t);
     });
   }
 

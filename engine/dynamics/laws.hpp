@@ -57,12 +57,12 @@ decltype(auto) with_law(Law id, F&& f) {
 // The static properties of a law, for code that only has its run-time id.
 struct LawTraits {
   const char* equation;
-  bool needs_wheels, has_lyapunov, certificate, potential_equilibria;
+  bool needs_wheels, has_lyapunov, certificate, potential_equilibria, measures_beta_rate;
 };
 inline LawTraits law_traits(Law id) {
   return with_law(id, []<class L>(L) {
-    return LawTraits{L::equation, L::needs_wheels, L::has_lyapunov, L::certificate,
-                     L::potential_equilibria};
+    return LawTraits{L::equation,    L::needs_wheels,         L::has_lyapunov,
+                     L::certificate, L::potential_equilibria, L::measures_beta_rate};
   });
 }
 

@@ -1,13 +1,15 @@
 // The run-time side of a perturbation: an effect on the closed loop that the seed's model does
-// not have (a disturbance torque, ...). A perturbation is one type in perturb/ that declares
-// its config keys, its per-sample draws, what it records and how it acts; this interface is
-// how it acts, and all the dynamics and the run know of it.
+// not have (a disturbance torque, actuator limits, sampled-data control, sensor errors). A
+// perturbation is one type in perturb/ that declares its config keys, its per-sample draws, what it
+// records and how it acts; this interface is how it acts, and all the dynamics and the run know of
+// it.
 //
-// Perturbed loops are a separate instantiation of the right-hand side (LoopSystem with
-// kPerturbed = true, dynamics/closed_loop.hpp), so the seed's ideal loop pays nothing for the
-// extension point.
+// Perturbed and sampled loops are separate instantiations of the right-hand side (LoopSystem
+// with LoopKind::perturbed or ::sampled, dynamics/closed_loop.hpp), so the seed's ideal loop
+// pays nothing for the extension points.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -15,6 +17,29 @@
 #include "model/keywords.hpp"
 
 namespace basin {
+
+// What the controller reads at a control sample: the state as its sensors see it. The wheel
+// momentum comes from the wheels' tachometers and is taken as exact.
+struct Measurement {
+  Vec3 omega_rel = Vec3::Zero();  // rate gyro [rad/s]
+  Vec3 alpha = Vec3::UnitZ();     // attitude sensor (e.g. a star tracker): the orbital axes
+  Vec3 beta = Vec3::UnitY();      //   in body components
+  Vec3 H = Vec3::Zero();          // [N*m*s]
+};
+
+// Sampled-data control with a zero-order hold: the controller samples at t_k = k·period and
+// its torque acts on [t_k + delay, t_{k+1} + delay); before t_0 + delay the torque is zero.
+// period = 0 is continuous control.
+struct ControlTiming {
+  double period = 0.0;  // [s]
+  double delay = 0.0;   // [s], 0 <= delay <= period
+  bool sampled() const { return period > 0.0; }
+};
+
+// What limit_torque reports: a torque limit clipped the command (per axis, its norm, or a wheel
+// motor's), or a wheel at its momentum limit refused torque that would speed it up further.
+inline constexpr unsigned kTorqueLimited = 1u;
+inline constexpr unsigned kMomentumLimited = 2u;
 
 class Perturbation {
  public:
@@ -24,6 +49,23 @@ class Perturbation {
   // Adds the torque on the body that is not the actuators' [N*m], in body components, at
   // (t, x). It enters the body's torque balance only: it does not act on the wheels.
   virtual void add_external_torque(double /*t*/, const State& /*x*/, Vec3& /*torque*/) const {}
+
+  // Turns the torque the controller commands into the torque the actuators apply (body
+  // components), at state x: saturation, wheel motor and momentum limits. Returns the limits
+  // that acted (kTorqueLimited, kMomentumLimited; 0 when the torque passed unchanged). Called
+  // on every right-hand side evaluation.
+  virtual unsigned limit_torque(const State& /*x*/, Vec3& /*torque*/) const { return 0; }
+
+  // Sampled-data control (period > 0), or continuous (the default).
+  virtual ControlTiming timing() const { return {}; }
+
+  // Corrupts what the controller reads at control step k (sensor noise and bias). Only called
+  // for sampled-data control; draws, if any, are a pure function of (sample, k).
+  virtual void measure(std::uint64_t /*step*/, Measurement& /*y*/) const {}
+
+  // True when the loop never comes exactly to rest (random sensor noise): convergence is then
+  // judged over a final window (docs/MODEL.md#outcomes) instead of a dwell at exact rest.
+  virtual bool stochastic() const { return false; }
 
   // True when the law's Lyapunov rate (V' = −kd|ω1|² for law 1.4) still holds with this
   // perturbation active, so that the V-certificate may stop runs. False is always safe.
@@ -42,6 +84,25 @@ struct PerturbationSet {
   bool empty() const { return items.empty(); }
   void add_external_torque(double t, const State& x, Vec3& torque) const {
     for (const auto& p : items) p->add_external_torque(t, x, torque);
+  }
+  unsigned limit_torque(const State& x, Vec3& torque) const {
+    unsigned limits = 0;
+    for (const auto& p : items) limits |= p->limit_torque(x, torque);
+    return limits;
+  }
+  // The one timing of a sampled loop (the reader allows one source of it).
+  ControlTiming timing() const {
+    for (const auto& p : items)
+      if (p->timing().sampled()) return p->timing();
+    return {};
+  }
+  void measure(std::uint64_t step, Measurement& y) const {
+    for (const auto& p : items) p->measure(step, y);
+  }
+  bool stochastic() const {
+    for (const auto& p : items)
+      if (p->stochastic()) return true;
+    return false;
   }
   bool keeps_certificate(Law law) const {
     for (const auto& p : items)

@@ -101,6 +101,10 @@ std::vector<ConfigField> fixed_fields() {
        [](const StudyConfig& c) { return num(c.convergence.rate_tol); }},
       {"convergence.dwell", H::hypothesis,
        [](const StudyConfig& c) { return num(c.convergence.dwell); }},
+      {"convergence.window", H::hypothesis,
+       [](const StudyConfig& c) {
+         return c.convergence.window > 0.0 ? num(c.convergence.window) : std::string("one orbit");
+       }},
       {"convergence.rate_bound", H::hypothesis,
        [](const StudyConfig& c) { return num(c.convergence.rate_bound); }},
       {"convergence.momentum_bound", H::hypothesis,

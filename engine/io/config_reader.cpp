@@ -13,6 +13,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <tuple>
 #include <utility>
@@ -36,12 +37,21 @@ const Keys kStudyKeys = {"name", "samples", "seed", "confidence"};
 const Keys kOrbitKeys = {"omega0"};
 const Keys kPlantKeys = {"model", "inertia", "inertia_misalignment_deg", "wheel_inertia",
                          "wheel_momentum0"};
-const Keys kControlKeys = {"law", "n", "m", "K", "K_rel", "kd", "model_inertia"};
+// A perturbation may live in a fixed section ([control] period and delay): its keys are then
+// keys of that section too.
+Keys with_perturbation_keys(std::string_view section, Keys keys) {
+  for (const PerturbationKind* p : perturbation_kinds())
+    if (section == p->section())
+      for (const ParamDecl& d : p->params()) keys.emplace_back(d.key);
+  return keys;
+}
+const Keys kControlKeys =
+    with_perturbation_keys("control", {"law", "n", "m", "K", "K_rel", "kd", "model_inertia"});
 const Keys kInitialKeys = {"attitude", "omega_rel"};
 const Keys kIntegratorKeys = {
     "method",    "rtol",     "atol",     "t_final",    "orbits",
     "max_steps", "min_step", "max_step", "fixed_step", "max_wall_seconds"};
-const Keys kConvergenceKeys = {"angle_tol_deg", "rate_tol",       "dwell",
+const Keys kConvergenceKeys = {"angle_tol_deg", "rate_tol",       "dwell",     "window",
                                "rate_bound",    "momentum_bound", "early_stop"};
 const Keys kSweepKeys = {"parameter", "values", "range"};
 const Keys kRequirementsKeys = {"p_converged_min", "confidence", "t_settle_quantile",
@@ -73,7 +83,8 @@ std::string home_of(std::string_view word, const std::string& prefix) {
 const Keys kTopLevel = [] {
   Keys k = {"study",      "orbit",       "plant", "control",      "initial",
             "integrator", "convergence", "sweep", "requirements", "basin_map"};
-  for (const PerturbationKind* p : perturbation_kinds()) k.emplace_back(p->section());
+  for (const PerturbationKind* p : perturbation_kinds())
+    if (std::find(k.begin(), k.end(), p->section()) == k.end()) k.emplace_back(p->section());
   return k;
 }();
 const Keys kMapVariables = words_of<MapVariable>();
@@ -357,6 +368,11 @@ class StudyParser {
       c.dwell =
           r.number_in(*n, s.key("dwell"), kNonNegative, "how long [s] a run must stay at rest");
     }
+    if (const toml::node* n = s.get("window")) {
+      c.window = r.number_in(*n, s.key("window"), kPositive,
+                             "the final window [s] over which pointing is measured (default one "
+                             "orbit, 2*pi/omega0)");
+    }
     if (const toml::node* n = s.get("rate_bound")) {
       c.rate_bound = r.number_in(*n, s.key("rate_bound"), kPositive,
                                  "above this rate [rad/s] a run is diverged", true);
@@ -374,8 +390,12 @@ class StudyParser {
   void parse_perturbations() {
     for (const PerturbationKind* kind : perturbation_kinds()) {
       const std::vector<ParamDecl> decls = kind->params();
+      // The section's keys: a fixed section's (checked by its own parser too) and those of
+      // every perturbation that lives in it.
       Keys allowed;
-      for (const ParamDecl& d : decls) allowed.emplace_back(d.key);
+      for (const auto& [name, keys] : kSections)
+        if (name == kind->section()) allowed = *keys;
+      allowed = with_perturbation_keys(kind->section(), allowed);
       const Section s = r.section(root, kind->section(), allowed);
       for (const ParamDecl& d : decls) {
         const toml::node* n = s.get(d.key);
@@ -404,7 +424,22 @@ class StudyParser {
                fmt::format("a sweep needs `parameter`; add parameter = one of {}",
                            quoted_list(words_of<SweepParameter>())));
       }
-      sw.parameter = r.keyword<SweepParameter>(*pn, s.key("parameter"), "sweep parameter");
+      // One of the fixed sweep parameters, or a perturbation's scalar parameter.
+      Keys words = words_of<SweepParameter>();
+      for (const PerturbationKind* kind : perturbation_kinds())
+        for (const ParamDecl& d : kind->params())
+          if (!d.is_vector) words.push_back(kind->key(d.key));
+      const std::string word = r.one_of(*pn, s.key("parameter"), words, "sweep parameter");
+      std::optional<ParamDecl> swept_decl;
+      if (const auto fixed = parse_keyword<SweepParameter>(word)) {
+        sw.parameter = *fixed;
+      } else {
+        sw.parameter = SweepParameter::perturbation;
+        sw.perturbation_key = word;
+        for (const PerturbationKind* kind : perturbation_kinds())
+          for (const ParamDecl& d : kind->params())
+            if (kind->key(d.key) == word) swept_decl = d;
+      }
       if (sw.parameter == SweepParameter::omega0 && horizon_in_orbits) {
         r.fail(*pn, s.key("parameter"),
                "sweeping orbit.omega0 with [integrator] orbits would change the horizon with "
@@ -424,7 +459,8 @@ class StudyParser {
       }
       // Each swept value must be valid for its parameter, as the literal would be.
       const Range allowed =
-          (sw.parameter == SweepParameter::kd || sw.parameter == SweepParameter::omega0)
+          swept_decl ? Range{swept_decl->min, swept_decl->max, swept_decl->min_open, false}
+          : (sw.parameter == SweepParameter::kd || sw.parameter == SweepParameter::omega0)
               ? kNonNegative
               : kPositive;
       const std::string why =
@@ -485,6 +521,18 @@ class StudyParser {
       } else if (sw.parameter == SweepParameter::K) {
         cfg.K_rel.reset();
         cfg.K = Distribution::literal_of(sw.values.front());
+      } else if (sw.parameter == SweepParameter::perturbation) {
+        // A swept perturbation parameter is set by the sweep, which switches it on.
+        PerturbationParam* have = nullptr;
+        for (PerturbationParam& p : cfg.perturbation_params)
+          if (p.key == sw.perturbation_key) have = &p;
+        if (have == nullptr) {
+          have = &cfg.perturbation_params.emplace_back();
+          have->key = sw.perturbation_key;
+          have->is_vector = false;
+        }
+        have->value = VectorParam{};
+        have->value.comp[0] = Distribution::literal_of(sw.values.front());
       }
       cfg.sweep = std::move(sw);
     }

@@ -1,6 +1,7 @@
 #include "io/results_file.hpp"
 
 #include <fcntl.h>
+#include <fmt/core.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -10,6 +11,7 @@
 #include <functional>
 #include <numeric>
 #include <stdexcept>
+#include <string>
 #include <type_traits>
 
 #include "io/h5.hpp"
@@ -136,6 +138,19 @@ void fsync_path(const std::string& path) {
 
 static_assert(std::is_standard_layout_v<RunRecord>, "sample_fields() relies on offsetof");
 
+namespace {
+// "outcome code: 0 converged, 1 spurious_equilibrium, ...", from the one Outcome table.
+const char* outcome_codes_description() {
+  static const std::string text = [] {
+    std::string s = "outcome code:";
+    for (const auto& k : keywords<Outcome>())
+      s += fmt::format("{} {} {}", s.back() == ':' ? "" : ",", static_cast<int>(k.value), k.name);
+    return s;
+  }();
+  return text.c_str();
+}
+}  // namespace
+
 const std::vector<SampleField>& sample_fields() {
   // The one place that says which RunRecord member goes to which dataset. offsetof is valid
   // because RunRecord is standard-layout plain data (record.hpp).
@@ -177,10 +192,7 @@ const std::vector<SampleField>& sample_fields() {
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
                   "initial wheel angular momentum H relative to the body", gyrostat),
       // Outputs.
-      BASIN_OUT("samples", outcome, i32, i8, 1, "",
-                "outcome code: 0 converged, 1 spurious_equilibrium, 2 not_settled, "
-                "3 diverged, 4 integrator_failure, 5 timeout",
-                always),
+      BASIN_OUT("samples", outcome, i32, i8, 1, "", outcome_codes_description(), always),
       BASIN_OUT("samples", certified, i32, i8, 1, "",
                 "1 when convergence was decided by the Lyapunov-level certificate", always),
       BASIN_OUT("samples", t_settle, f64, f64, 1, "s",
@@ -204,6 +216,29 @@ const std::vector<SampleField>& sample_fields() {
                 "max over the accepted steps of |H|, the wheel momentum the run needed", gyrostat),
       BASIN_OUT("samples", omega_rel_max, f64, f64, 1, "rad/s",
                 "max over the accepted steps of |omega_rel|", always),
+      BASIN_OUT("samples", window_start, f64, f64, 1, "s",
+                "start of the final window, max(0, t_end - convergence.window)", always),
+      BASIN_OUT("samples", err_n_rms_window, f64, f64, 1, "rad",
+                "time-weighted RMS of err_n over the final window", always),
+      BASIN_OUT("samples", err_m_rms_window, f64, f64, 1, "rad",
+                "time-weighted RMS of err_m over the final window", always),
+      BASIN_OUT("samples", err_n_max_window, f64, f64, 1, "rad",
+                "max of err_n over the final window", always),
+      BASIN_OUT("samples", err_m_max_window, f64, f64, 1, "rad",
+                "max of err_m over the final window", always),
+      BASIN_OUT("samples", torque_peak, f64, f64, 3, "N*m",
+                "max over the accepted steps of |M_i|, the applied actuator torque per body axis",
+                always),
+      BASIN_OUT("samples", torque_rms, f64, f64, 1, "N*m",
+                "RMS of |M| over [0, t_end], sqrt(integral |M|^2 dt / t_end)", always),
+      BASIN_OUT("samples", control_effort, f64, f64, 1, "N*m*s",
+                "integral of |M| dt over [0, t_end]", always),
+      BASIN_OUT("samples", saturated_fraction, f64, f64, 1, "",
+                "fraction of [0, t_end] with an actuator limit acting", always),
+      BASIN_OUT("samples", wheel_momentum_peak, f64, f64, 3, "N*m*s",
+                "max over the accepted steps of |H_i| per wheel", gyrostat),
+      BASIN_OUT("samples", momentum_limit_time, f64, f64, 1, "s",
+                "time with a wheel at actuator.wheel_momentum_max", gyrostat),
       BASIN_OUT("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
       BASIN_OUT("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
       // Not reproducible, hence kept out of /samples.

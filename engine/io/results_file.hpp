@@ -21,7 +21,8 @@
 
 namespace basin {
 
-inline constexpr int kFormatVersion = 1;
+// 2: outcome 6 (settled_off_target), the final-window pointing and the actuator statistics.
+inline constexpr int kFormatVersion = 2;
 inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time
 inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the sample axis
 

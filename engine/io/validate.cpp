@@ -167,6 +167,27 @@ void check_size(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   }
 }
 
+// Every value a perturbation parameter can take (each component's support, and each swept
+// value) lies in the range its kind declares.
+void check_perturbation_ranges(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    for (const ParamDecl& d : k->params()) {
+      const Range allowed{d.min, d.max, d.min_open, false};
+      const PerturbationParam* p = cfg.find_param(k->key(d.key));
+      if (p == nullptr) continue;
+      const int n = d.is_vector ? 3 : 1;
+      for (int i = 0; i < n; ++i) {
+        const auto [lo, hi] = p->value.comp[static_cast<std::size_t>(i)].support();
+        if (allowed.contains(lo) && allowed.contains(hi)) continue;
+        out.push_back({p->key, fmt::format("{} must be {} [{}] ({}), but it can be {}", p->key,
+                                           allowed.describe(), d.units, d.meaning,
+                                           allowed.contains(lo) ? hi : lo)});
+        break;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
@@ -181,6 +202,7 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
     }
   }
   check_size(cfg, out);
+  check_perturbation_ranges(cfg, out);
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));

@@ -53,21 +53,8 @@ struct Support {
 };
 
 inline Support support_of(const Distribution& d) {
-  switch (d.kind) {
-    case Distribution::Kind::literal:
-      return {d.value, d.value};
-    case Distribution::Kind::uniform:
-      return {d.low, d.high};
-    case Distribution::Kind::normal:
-      return {d.low, d.high};
-    case Distribution::Kind::lognormal:
-      return d.sigma_log > 0.0 ? Support{0.0, kInf} : Support{d.median, d.median};
-    case Distribution::Kind::choice: {
-      const auto [lo, hi] = std::minmax_element(d.values.begin(), d.values.end());
-      return {*lo, *hi};
-    }
-  }
-  return {-kInf, kInf};
+  const auto [lo, hi] = d.support();
+  return {lo, hi};
 }
 
 // Probability that N(mean, sigma) falls in [low, high]. The tails are computed with erfc on

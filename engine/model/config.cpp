@@ -18,6 +18,23 @@ std::string num(double v, bool exact) {
 
 }  // namespace
 
+std::pair<double, double> Distribution::support() const {
+  switch (kind) {
+    case Kind::literal:
+      return {value, value};
+    case Kind::uniform:
+    case Kind::normal:
+      return {low, high};
+    case Kind::lognormal:
+      return sigma_log > 0.0 ? std::pair{0.0, kInf} : std::pair{median, median};
+    case Kind::choice: {
+      const auto [lo, hi] = std::minmax_element(values.begin(), values.end());
+      return {*lo, *hi};
+    }
+  }
+  return {-kInf, kInf};
+}
+
 double Distribution::nominal() const {
   switch (kind) {
     case Kind::literal:

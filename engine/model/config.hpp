@@ -10,6 +10,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "model/keywords.hpp"
@@ -46,6 +47,8 @@ struct Distribution {
   // The nominal value: the literal, the uniform midpoint, the normal mean (clamped into its
   // truncation), the lognormal median, or the first choice.
   double nominal() const;
+  // The smallest interval [lo, hi] holding every value it can draw.
+  std::pair<double, double> support() const;
   // The same distribution multiplied by a positive factor (an inertia-scale sweep).
   Distribution scaled(double factor) const;
   // One line for messages and `basin validate`, e.g. "uniform(0.5, 1.5)". With `exact` the
@@ -85,7 +88,11 @@ struct ModelInertiaSpec {
 struct SweepSpec {
   SweepParameter parameter = SweepParameter::K;
   std::vector<double> values;
-  const char* parameter_name() const { return name_of(parameter); }
+  std::string perturbation_key;  // SweepParameter::perturbation: its dotted key
+  const char* parameter_name() const {
+    return parameter == SweepParameter::perturbation ? perturbation_key.c_str()
+                                                     : name_of(parameter);
+  }
 };
 
 // Optional: what a study requires of its results (`basin check`).
@@ -131,8 +138,11 @@ struct ConvergenceOptions {
   double angle_tol = 0.1 * kPi / 180.0;  // [rad]
   double rate_tol = 1e-4;                // [rad/s]
   double dwell = 10.0;                   // [s]
-  double rate_bound = 1e3;               // [rad/s]
-  double momentum_bound = kInf;          // [N*m*s]
+  // The final window over which pointing is measured, and which replaces `dwell` when sensor
+  // noise keeps a run from ever resting exactly [s]; 0 → one orbit, 2π/ω0.
+  double window = 0.0;
+  double rate_bound = 1e3;       // [rad/s]
+  double momentum_bound = kInf;  // [N*m*s]
   // Early stopping. With both off a run always goes to the horizon and is classified there.
   bool stop_on_certificate = true;  // stop once V certifies the outcome (Monitor, run/run.cpp)
   bool stop_on_dwell = true;        // stop once at rest for `dwell`

@@ -58,6 +58,7 @@ enum class Outcome : std::int32_t {
   diverged = 3,
   integrator_failure = 4,
   timeout = 5,
+  settled_off_target = 6,
 };
 template <>
 constexpr auto keywords<Outcome>() {
@@ -66,7 +67,8 @@ constexpr auto keywords<Outcome>() {
                     Keyword<Outcome>{Outcome::not_settled, "not_settled"},
                     Keyword<Outcome>{Outcome::diverged, "diverged"},
                     Keyword<Outcome>{Outcome::integrator_failure, "integrator_failure"},
-                    Keyword<Outcome>{Outcome::timeout, "timeout"}};
+                    Keyword<Outcome>{Outcome::timeout, "timeout"},
+                    Keyword<Outcome>{Outcome::settled_off_target, "settled_off_target"}};
 }
 inline constexpr int kOutcomeCount = static_cast<int>(keywords<Outcome>().size());
 // The name of a stored outcome code, "unknown" for a code no outcome has.
@@ -142,7 +144,10 @@ constexpr auto keywords<ModelInertiaKind>() {
 // Parameters a [sweep] can vary. How each is applied is in study/sample.cpp (config_for_sweep),
 // which switches over this enum without a default, so a new row that is not applied there
 // fails to compile with -Werror=switch (and warns without it).
-enum class SweepParameter : std::uint8_t { K, K_rel, kd, inertia_scale, omega0 };
+// `perturbation` is any scalar parameter a perturbation declares (perturb/), e.g.
+// "actuator.torque_max": it is named by its key (SweepSpec::perturbation_key), not by a word of
+// this table.
+enum class SweepParameter : std::uint8_t { K, K_rel, kd, inertia_scale, omega0, perturbation };
 template <>
 constexpr auto keywords<SweepParameter>() {
   return std::array{Keyword<SweepParameter>{SweepParameter::K, "control.K"},

@@ -29,8 +29,23 @@ struct RunOutputs {
   double wheel_momentum_final[3] = {};                                      // [N*m*s]
   double wheel_momentum_max = 0.0;  // max |H| over the accepted steps [N*m*s]
   double omega_rel_max = 0.0;       // max |ω1| over the accepted steps [rad/s]
-  std::int64_t n_steps = 0;         // accepted steps
-  std::int64_t n_rhs = 0;           // right-hand side evaluations
+  // Pointing over the final window [window_start, t_end] (convergence.window, default one
+  // orbit; the whole run when it is shorter): time-weighted RMS and max of err_n, err_m [rad].
+  double window_start = 0.0;  // [s]
+  double err_n_rms_window = std::numeric_limits<double>::quiet_NaN();
+  double err_m_rms_window = std::numeric_limits<double>::quiet_NaN();
+  double err_n_max_window = std::numeric_limits<double>::quiet_NaN();
+  double err_m_max_window = std::numeric_limits<double>::quiet_NaN();
+  // The torque the actuators apply, over [0, t_end]: at the accepted steps, time integrals by
+  // the trapezoid rule (exact for a held torque: steps end at every control switch).
+  double torque_peak[3] = {};          // max |M_i| per body axis [N*m]
+  double torque_rms = 0.0;             // sqrt(∫|M|² dt / t_end) [N*m]
+  double control_effort = 0.0;         // ∫|M| dt [N*m*s]
+  double saturated_fraction = 0.0;     // fraction of [0, t_end] with an actuator limit acting
+  double wheel_momentum_peak[3] = {};  // max |H_i| per wheel [N*m*s]
+  double momentum_limit_time = 0.0;    // time with a wheel at its momentum limit [s]
+  std::int64_t n_steps = 0;            // accepted steps
+  std::int64_t n_rhs = 0;              // right-hand side evaluations
 };
 
 // Room in a record for the perturbations' per-sample values.

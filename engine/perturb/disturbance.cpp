@@ -1,7 +1,5 @@
 #include "perturb/disturbance.hpp"
 
-#include "sampling/distributions.hpp"
-
 namespace basin {
 
 void DisturbanceTorque::add_external_torque(double /*t*/, const State& x, Vec3& torque) const {
@@ -21,15 +19,11 @@ std::vector<RecordedField> DisturbanceKind::recorded() const {
            "constant disturbance torque, orbital frame (x velocity, y normal, z radial)"}};
 }
 
-std::shared_ptr<const Perturbation> DisturbanceKind::make(const StudyConfig& cfg, Rng* rng,
+std::shared_ptr<const Perturbation> DisturbanceKind::make(const StudyConfig& cfg,
+                                                          std::uint64_t /*index*/, Rng* rng,
                                                           double* slots) const {
-  auto value = [&](const char* param) -> Vec3 {
-    const PerturbationParam* p = cfg.find_param(key(param));
-    if (p == nullptr) return Vec3::Zero();
-    return rng != nullptr ? draw(p->value, *rng) : p->value.nominal();
-  };
-  const Vec3 body = value("torque_body");
-  const Vec3 orbital = value("torque_orbital");
+  const Vec3 body = vector(cfg, "torque_body", rng, Vec3::Zero());
+  const Vec3 orbital = vector(cfg, "torque_orbital", rng, Vec3::Zero());
   if (slots != nullptr) {
     for (int i = 0; i < 3; ++i) {
       slots[i] = body[i];

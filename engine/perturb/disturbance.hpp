@@ -36,7 +36,7 @@ class DisturbanceKind final : public PerturbationKind {
   std::vector<ParamDecl> params() const override;
   std::uint64_t stream() const override { return 100; }
   std::vector<RecordedField> recorded() const override;
-  std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, Rng* rng,
+  std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
                                            double* slots) const override;
 };
 

@@ -26,6 +26,11 @@ struct ParamDecl {
   bool is_vector;       // a 3-vector parameter (else a scalar)
   const char* units;    // e.g. "N*m"
   const char* meaning;  // one line for docs and messages
+  // The values it may take (every value a distribution can draw, every swept value): the
+  // reader and validate() check them generically.
+  double min = -kInf;
+  bool min_open = false;  // min itself excluded
+  double max = kInf;
 };
 
 // One per-sample field a perturbation records: `width` doubles of RunRecord::perturbation.
@@ -49,11 +54,15 @@ class PerturbationKind {
   virtual std::vector<RecordedField> recorded() const = 0;
   // Checks beyond the generic ones (a parameter's allowed range, combinations).
   virtual std::vector<ConfigIssue> validate(const StudyConfig& /*cfg*/) const { return {}; }
-  // The run-time perturbation of one sample. With `rng` it draws from it (the sample's own
-  // stream) and writes what it records into `slots`; without, it uses nominal values (what
-  // `basin equilibria` analyses).
-  virtual std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, Rng* rng,
-                                                   double* slots) const = 0;
+  // The run-time perturbation of sample `index`. With `rng` it draws from it (the sample's own
+  // stream) and writes what it records into `slots`; without, it uses nominal values and no
+  // random noise (what `basin equilibria` analyses).
+  virtual std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index,
+                                                   Rng* rng, double* slots) const = 0;
+  // A scalar parameter's value for this sample: drawn with `rng`, nominal without; `fallback`
+  // when the study does not set it.
+  double scalar(const StudyConfig& cfg, const char* param, Rng* rng, double fallback) const;
+  Vec3 vector(const StudyConfig& cfg, const char* param, Rng* rng, const Vec3& fallback) const;
 
   // The dotted key of a declared parameter, e.g. "disturbance.torque_body".
   std::string key(const char* param) const { return std::string(section()) + "." + param; }

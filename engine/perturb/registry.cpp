@@ -4,14 +4,36 @@
 #include <stdexcept>
 
 #include "model/record.hpp"
+#include "perturb/actuator.hpp"
 #include "perturb/disturbance.hpp"
+#include "perturb/sampled_control.hpp"
+#include "perturb/sensor.hpp"
+#include "sampling/distributions.hpp"
 
 namespace basin {
 
 const std::vector<const PerturbationKind*>& perturbation_kinds() {
   static const DisturbanceKind disturbance;
-  static const std::vector<const PerturbationKind*> kinds = {&disturbance};
+  static const ActuatorKind actuator;
+  static const SampledControlKind sampled_control;
+  static const SensorKind sensor;
+  static const std::vector<const PerturbationKind*> kinds = {&disturbance, &actuator,
+                                                             &sampled_control, &sensor};
   return kinds;
+}
+
+double PerturbationKind::scalar(const StudyConfig& cfg, const char* param, Rng* rng,
+                                double fallback) const {
+  const PerturbationParam* p = cfg.find_param(key(param));
+  if (p == nullptr) return fallback;
+  return rng != nullptr ? draw(p->value.comp[0], *rng) : p->value.comp[0].nominal();
+}
+
+Vec3 PerturbationKind::vector(const StudyConfig& cfg, const char* param, Rng* rng,
+                              const Vec3& fallback) const {
+  const PerturbationParam* p = cfg.find_param(key(param));
+  if (p == nullptr) return fallback;
+  return rng != nullptr ? draw(p->value, *rng) : p->value.nominal();
 }
 
 const PerturbationKind* find_perturbation_kind(const std::string& section) {
@@ -46,7 +68,7 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     Rng rng(cfg.seed, index, k->stream());
-    set.items.push_back(k->make(cfg, &rng, record_slots + offset));
+    set.items.push_back(k->make(cfg, index, &rng, record_slots + offset));
     offset += k->recorded_width();
   }
   return set;
@@ -55,7 +77,7 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
 PerturbationSet nominal_perturbations(const StudyConfig& cfg) {
   PerturbationSet set;
   for (const PerturbationKind* k : perturbation_kinds()) {
-    if (k->active(cfg)) set.items.push_back(k->make(cfg, nullptr, nullptr));
+    if (k->active(cfg)) set.items.push_back(k->make(cfg, 0, nullptr, nullptr));
   }
   return set;
 }

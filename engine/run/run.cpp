@@ -4,7 +4,10 @@
 #include <cassert>
 #include <chrono>
 #include <cmath>
+#include <vector>
 
+#include "dynamics/equilibria.hpp"
+#include "model/so3.hpp"
 #include "run/steppers.hpp"
 
 namespace basin {
@@ -73,6 +76,242 @@ bool stop_requested(const RunInput& in) {
   return in.stop != nullptr && in.stop->load(std::memory_order_relaxed);
 }
 
+// The final window of a run (ConvergenceOptions::window; 0 means one orbit).
+double window_length(const RunInput& in) {
+  return in.convergence.window > 0.0 ? in.convergence.window : kTwoPi / in.plant.omega0;
+}
+
+// The pointing errors at the accepted steps of the trailing window, for its RMS and max.
+// Between steps the errors are taken as linear in time. Keeps only the points of the window
+// (and the last one before it), so its memory is bounded by the steps in one window.
+class PointingWindow {
+ public:
+  explicit PointingWindow(double length) : length_(length) {}
+
+  void add(double t, const Errors& e) {
+    pts_.push_back({t, e.n, e.m});
+    const double start = t - length_;
+    while (head_ + 1 < pts_.size() && pts_[head_ + 1].t <= start) ++head_;
+    if (head_ >= 64 && 2 * head_ >= pts_.size()) {
+      pts_.erase(pts_.begin(), pts_.begin() + static_cast<std::ptrdiff_t>(head_));
+      head_ = 0;
+    }
+  }
+
+  // RMS and max over [max(0, t_end − length), t_end]; t_end is the last point's time.
+  void finish(RunOutputs& r) const {
+    if (pts_.empty()) return;
+    const double t_end = pts_.back().t;
+    const double start = std::max(0.0, t_end - length_);
+    r.window_start = start;
+    double in = 0.0, im = 0.0, span = 0.0;
+    double mn = 0.0, mm = 0.0;
+    bool any = false;
+    for (std::size_t i = head_; i + 1 < pts_.size(); ++i) {
+      const Point& a = pts_[i];
+      const Point& b = pts_[i + 1];
+      if (b.t <= start) continue;
+      const double lo = std::max(a.t, start);
+      const double f = b.t > a.t ? (lo - a.t) / (b.t - a.t) : 0.0;
+      const double n0 = a.n + f * (b.n - a.n), m0 = a.m + f * (b.m - a.m);
+      const double h = b.t - lo;
+      // ∫ of the square of a linear function over the segment.
+      in += h * (n0 * n0 + n0 * b.n + b.n * b.n) / 3.0;
+      im += h * (m0 * m0 + m0 * b.m + b.m * b.m) / 3.0;
+      span += h;
+      mn = std::max({mn, n0, b.n});
+      mm = std::max({mm, m0, b.m});
+      any = true;
+    }
+    if (!any || !(span > 0.0)) {  // a run decided at its first point
+      r.err_n_rms_window = r.err_n_max_window = pts_.back().n;
+      r.err_m_rms_window = r.err_m_max_window = pts_.back().m;
+      return;
+    }
+    r.err_n_rms_window = std::sqrt(in / span);
+    r.err_m_rms_window = std::sqrt(im / span);
+    r.err_n_max_window = mn;
+    r.err_m_max_window = mm;
+  }
+
+ private:
+  struct Point {
+    double t, n, m;
+  };
+  double length_;
+  std::vector<Point> pts_;
+  std::size_t head_ = 0;
+};
+
+// The applied torque at one point of the run and the limits acting there.
+struct TorqueSample {
+  Vec3 M = Vec3::Zero();
+  unsigned limits = 0;
+};
+
+template <class System>
+TorqueSample torque_at(const System& system, const State& x) {
+  TorqueSample s;
+  s.M = system.applied_torque(x, &s.limits);
+  return s;
+}
+
+// Peak, RMS and integral of the applied torque and the time the actuators spend at a limit,
+// by the trapezoid rule over the accepted steps (RunOutputs).
+class ActuatorStats {
+ public:
+  void start(const TorqueSample& s, const State& x) { peaks(s, x); }
+  void step(double dt, const TorqueSample& left, const TorqueSample& right, const State& x) {
+    const double nl = left.M.norm(), nr = right.M.norm();
+    effort_ += 0.5 * dt * (nl + nr);
+    square_ += 0.5 * dt * (nl * nl + nr * nr);
+    saturated_ += 0.5 * dt * ((left.limits != 0 ? 1.0 : 0.0) + (right.limits != 0 ? 1.0 : 0.0));
+    at_momentum_limit_ += 0.5 * dt *
+                          (((left.limits & kMomentumLimited) != 0 ? 1.0 : 0.0) +
+                           ((right.limits & kMomentumLimited) != 0 ? 1.0 : 0.0));
+    peaks(right, x);
+  }
+  void finish(double t_end, RunOutputs& r) const {
+    store(torque_peak_, r.torque_peak);
+    store(momentum_peak_, r.wheel_momentum_peak);
+    r.control_effort = effort_;
+    r.torque_rms = t_end > 0.0 ? std::sqrt(square_ / t_end) : torque_peak_.norm();
+    r.saturated_fraction = t_end > 0.0 ? saturated_ / t_end : 0.0;
+    r.momentum_limit_time = at_momentum_limit_;
+  }
+
+ private:
+  void peaks(const TorqueSample& s, const State& x) {
+    torque_peak_ = torque_peak_.cwiseMax(s.M.cwiseAbs());
+    momentum_peak_ = momentum_peak_.cwiseMax(Vec3(wheel_momentum_of(x)).cwiseAbs());
+  }
+  Vec3 torque_peak_ = Vec3::Zero(), momentum_peak_ = Vec3::Zero();
+  double effort_ = 0.0, square_ = 0.0, saturated_ = 0.0, at_momentum_limit_ = 0.0;
+};
+
+// Continuous control: the law's torque at every instant; no control events.
+struct ContinuousControl {
+  void start(const State& /*x0*/) {}
+  double next_event() const { return kInf; }
+  bool process(double /*t*/, const State& /*x*/) { return false; }
+  void remember() {}
+  void recall() {}
+};
+
+// Sampled-data control with a zero-order hold (docs/MODEL.md#sampled-data-control). At
+// t_k = k·period the controller reads the measured state (the perturbations' measure(): sensor
+// noise and bias) and computes the law's torque once; the torque acts on
+// [t_k + delay, t_{k+1} + delay) and is zero before t_0 + delay. The run stops its stepper at
+// every sample and switch (the events) and restarts it there, so a sampled run is exact and not
+// an artefact of step sizes. A law that measures β' instead of ω1 (the rate-free law has no
+// gyro) gets β' as the backward difference of its last two attitude samples, zero at t_0.
+template <class LawT>
+class SampledControl {
+ public:
+  SampledControl(const LoopConstants& c, const PerturbationSet& p, const ControlTiming& timing)
+      : c_(c), p_(p), timing_(timing) {}
+
+  const Vec3* held() const { return &held_; }
+  void start(const State& x0) { process(0.0, x0); }
+  double next_event() const {
+    const double ts = sample_time(next_sample_);
+    return next_switch_ < next_sample_ ? std::min(ts, switch_time(next_switch_)) : ts;
+  }
+  // Takes every sample and makes every switch due at time t; true when any was.
+  bool process(double t, const State& x) {
+    bool any = false;
+    for (;;) {
+      if (next_switch_ < next_sample_ && switch_time(next_switch_) <= t) {
+        held_ = pending_[next_switch_ & 1u];
+        ++next_switch_;
+      } else if (sample_time(next_sample_) <= t) {
+        pending_[next_sample_ & 1u] = command(next_sample_, x);
+        ++next_sample_;
+      } else {
+        return any;
+      }
+      any = true;
+    }
+  }
+  // The held torque of a step that the run may integrate again later (refine_crossing).
+  void remember() { remembered_ = held_; }
+  void recall() { held_ = remembered_; }
+
+ private:
+  double sample_time(std::uint64_t k) const { return static_cast<double>(k) * timing_.period; }
+  double switch_time(std::uint64_t k) const { return sample_time(k) + timing_.delay; }
+
+  Vec3 command(std::uint64_t k, const State& x) {
+    Measurement y;
+    y.omega_rel = omega_rel_of(x);
+    y.alpha = alpha_of(x);
+    y.beta = beta_of(x);
+    y.H = wheel_momentum_of(x);
+    p_.measure(k, y);
+    Vec3 w1 = y.omega_rel;
+    if constexpr (LawT::measures_beta_rate) {
+      const Vec3 beta_rate = k == 0 ? Vec3::Zero() : Vec3((y.beta - beta_prev_) / timing_.period);
+      beta_prev_ = y.beta;
+      // The law reads ω1 only through β×ω1; this ω1 gives β×ω1 = β' (its part normal to β).
+      w1 = beta_rate.cross(y.beta);
+    }
+    return law_torque<LawT>(c_, w1, y.alpha, y.beta, y.H);
+  }
+
+  const LoopConstants& c_;
+  const PerturbationSet& p_;
+  ControlTiming timing_;
+  Vec3 held_ = Vec3::Zero(), remembered_ = Vec3::Zero();
+  Vec3 pending_[2] = {Vec3::Zero(), Vec3::Zero()};
+  Vec3 beta_prev_ = Vec3::Zero();
+  std::uint64_t next_sample_ = 0, next_switch_ = 0;
+};
+
+// True when the relative equilibrium of the run's nominal loop nearest to the attitude of x is
+// the target: the loop the controller was designed for (plant = its model Θ̂, no perturbation),
+// whose equilibria are the critical points of U. The equilibria of the last design are kept
+// per thread, since the runs of a study usually share it; the answer is a pure function of the
+// design and x either way.
+bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x) {
+  struct Cache {
+    bool valid = false;
+    Plant plant;
+    Controller control;
+    std::vector<Mat3> attitudes;
+    std::vector<bool> is_target;
+  };
+  thread_local Cache cache;
+  Plant nominal = in.plant;
+  nominal.inertia = in.control.model_inertia;
+  const Controller& c = in.control;
+  const bool same = cache.valid && cache.plant.omega0 == nominal.omega0 &&
+                    cache.plant.inertia == nominal.inertia &&
+                    cache.plant.wheel_inertia == nominal.wheel_inertia &&
+                    cache.plant.has_wheels == nominal.has_wheels && cache.control.law == c.law &&
+                    cache.control.n == c.n && cache.control.m == c.m &&
+                    cache.control.lambda == c.lambda && cache.control.kd == c.kd &&
+                    cache.control.model_inertia == c.model_inertia;
+  if (!same) {
+    const EquilibriaReport rep = find_equilibria(nominal, c);
+    cache = Cache{true, nominal, c, {}, {}};
+    for (const Equilibrium& e : rep.equilibria) {
+      cache.attitudes.push_back(attitude_matrix(e.alpha, e.beta, c.n, c.m));
+      cache.is_target.push_back(e.is_target);
+    }
+  }
+  const Mat3 R = attitude_matrix(alpha_of(x), beta_of(x), c.n, c.m);
+  double best = kInf;
+  bool target = false;
+  for (std::size_t i = 0; i < cache.attitudes.size(); ++i) {
+    const double d = geodesic_distance(R, cache.attitudes[i]);
+    if (d < best) {
+      best = d;
+      target = cache.is_target[i];
+    }
+  }
+  return target;
+}
+
 // Watches the accepted steps of a run and decides its outcome (docs/MODEL.md#outcomes).
 class Monitor {
  public:
@@ -80,7 +319,9 @@ class Monitor {
       : in_(in),
         loop_(loop),
         conv_(in.convergence),
-        cert_level_(certificate_level(loop, in.convergence)) {}
+        cert_level_(certificate_level(loop, in.convergence)),
+        dwell_(in.perturbations.stochastic() ? window_length(in) : in.convergence.dwell),
+        window_(window_length(in)) {}
 
   // Returns true when the run's outcome is decided and integration should stop.
   bool observe(double t_prev, const State& x_prev, double t, const State& x) {
@@ -94,6 +335,7 @@ class Monitor {
       return true;
     }
     const Errors e = angle_errors(x, in_.control);
+    window_.add(t, e);
     const bool inside = e.max() < conv_.angle_tol;
     if (!inside) {
       last_above_ = t;
@@ -122,8 +364,8 @@ class Monitor {
       outcome_ = Outcome::converged;
       return true;
     }
-    if (conv_.stop_on_dwell && !std::isnan(rest_since_) && t - rest_since_ >= conv_.dwell) {
-      if (!std::isnan(target_since_) && t - target_since_ >= conv_.dwell) {
+    if (conv_.stop_on_dwell && !std::isnan(rest_since_) && t - rest_since_ >= dwell_) {
+      if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
         outcome_ = Outcome::converged;
         return true;
       }
@@ -139,9 +381,9 @@ class Monitor {
   void classify_at_horizon(double t) {
     if (certified_) {
       outcome_ = Outcome::converged;
-    } else if (!std::isnan(target_since_) && t - target_since_ >= conv_.dwell) {
+    } else if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
       outcome_ = Outcome::converged;
-    } else if (!std::isnan(rest_since_) && t - rest_since_ >= conv_.dwell && !was_inside_) {
+    } else if (!std::isnan(rest_since_) && t - rest_since_ >= dwell_ && !was_inside_) {
       outcome_ = Outcome::spurious_equilibrium;
     } else {
       outcome_ = Outcome::not_settled;
@@ -153,6 +395,7 @@ class Monitor {
     rate_max_ = omega_rel_of(x0).norm();
     momentum_max_ = wheel_momentum_of(x0).norm();
     const Errors e = angle_errors(x0, in_.control);
+    window_.add(0.0, e);
     was_inside_ = e.max() < conv_.angle_tol;
     last_above_ = was_inside_ ? kNaN : 0.0;
     const double rate = omega_rel_of(x0).norm();
@@ -173,12 +416,15 @@ class Monitor {
   double cross_t0() const { return cross_t0_; }
   double cross_dt() const { return cross_dt_; }
   const State& cross_x0() const { return cross_x0_; }
+  const PointingWindow& window() const { return window_; }
 
  private:
   const RunInput& in_;
   const ClosedLoop& loop_;
   const ConvergenceOptions& conv_;
   double cert_level_;
+  double dwell_;  // the dwell, or the window for a stochastic loop
+  PointingWindow window_;
   Outcome outcome_ = Outcome::not_settled;
   bool certified_ = false;
   bool was_inside_ = false;
@@ -193,9 +439,17 @@ class Monitor {
 // Fills the result of a finished run from its monitor and final state; `stepper` (the run's
 // base method) locates the settling time inside its step.
 template <class Stepper, class Sys>
-void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunInput& in, double t,
-            const State& x, Stepper& stepper, const Sys& sys, const std::int64_t& rhs_count) {
+void finish(RunResult& r, const Monitor& mon, const ActuatorStats& act, const ClosedLoop& loop,
+            const RunInput& in, double t, const State& x, Stepper& stepper, const Sys& sys,
+            const std::int64_t& rhs_count) {
   r.outcome = mon.outcome();
+  // At rest outside the tolerance: another equilibrium (spurious), or the target's own rest
+  // point moved by model error or a perturbation (settled_off_target). In the ideal loop with
+  // an exact model the rest points are the equilibria themselves, so there is nothing to ask.
+  if (r.outcome == Outcome::spurious_equilibrium &&
+      !(loop.exact_model() && in.perturbations.empty()) &&
+      nearest_nominal_equilibrium_is_target(in, x))
+    r.outcome = Outcome::settled_off_target;
   r.certified = mon.certified() ? 1 : 0;
   r.t_end = t;
   r.x_final = x;
@@ -206,6 +460,8 @@ void finish(RunResult& r, const Monitor& mon, const ClosedLoop& loop, const RunI
   r.invariant_drift = mon.drift();
   r.omega_rel_max = mon.rate_max();
   r.wheel_momentum_max = mon.momentum_max();
+  mon.window().finish(r);
+  act.finish(t, r);
   const Errors e = angle_errors(x, in.control);
   r.err_n_final = e.n;
   r.err_m_final = e.m;
@@ -250,9 +506,60 @@ double refine_crossing(Stepper& stepper, const Sys& sys, const Controller& c, do
   return t0 + lo;
 }
 
-template <class ErrorStepper, class System>
+// What both integration loops share: the monitor, the torque statistics and the control
+// events, advanced once per accepted step.
+template <class System, class Control>
+class StepBook {
+ public:
+  StepBook(const RunInput& in, const ClosedLoop& loop, const System& system, Control& control,
+           const State& x0)
+      : mon(in, loop), system_(system), control_(control) {
+    control_.start(x0);
+    mon.start(x0);
+    left_ = torque_at(system_, x0);
+    act.start(left_, x0);
+    next_event_ = control_.next_event();
+  }
+
+  // The time of the next control event (a sample or a switch); kInf for continuous control.
+  double next_event() const { return next_event_; }
+
+  // After the accepted step (t_prev, t] ending in x. Returns true when the outcome is decided;
+  // `restart` tells the caller that a control event changed the right-hand side at t.
+  bool accepted(double t_prev, const State& x_prev, double t, const State& x, bool& restart) {
+    TorqueSample right = torque_at(system_, x);
+    act.step(t - t_prev, left_, right, x);
+    const bool decided = mon.observe(t_prev, x_prev, t, x);
+    if (mon.crossing_valid() && mon.cross_t0() == t_prev) control_.remember();
+    restart = false;
+    if (!decided && t >= next_event_) {
+      restart = control_.process(t, x);
+      next_event_ = control_.next_event();
+      if (restart) right = torque_at(system_, x);
+    }
+    left_ = right;
+    return decided;
+  }
+
+  // Before the settling time is refined: the torque held during the crossing step.
+  void before_finish() {
+    if (mon.crossing_valid()) control_.recall();
+  }
+
+  Monitor mon;
+  ActuatorStats act;
+
+ private:
+  const System& system_;
+  Control& control_;
+  TorqueSample left_;
+  double next_event_ = kInf;
+};
+
+template <class ErrorStepper, class System, class Control>
 RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
-                                     const System& system, const StepObserver& observer) {
+                                     const System& system, Control& control,
+                                     const StepObserver& observer) {
   RunResult r;
   std::int64_t rhs_count = 0;
   const CountingSystem<System> sys{system, &rhs_count};
@@ -263,8 +570,8 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
 
   State x = in.x0;
   r.V0 = loop.lyapunov(x);
-  Monitor mon(in, loop);
-  mon.start(x);
+  StepBook<System, Control> book(in, loop, system, control, x);
+  Monitor& mon = book.mon;
   if (observer) observer(0.0, x);
 
   auto controlled = odeint::make_controlled(opt.atol, opt.rtol, ErrorStepper());
@@ -303,6 +610,11 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
     }
     ++attempts;
     dt = std::min({dt, max_step, t_final - t});
+    // A step never crosses a control event: it ends on it, exactly.
+    const double dt_free = dt;
+    const double t_event = book.next_event();
+    const bool to_event = t_event - t <= dt;
+    if (to_event) dt = t_event - t;
     x_prev = x;
     const double t_prev = t;
     const double dt_tried = dt;
@@ -329,9 +641,15 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
       }
       continue;
     }
+    if (to_event) {
+      t = t_event;                 // not t_prev + (t_event − t_prev), which may round off it
+      dt = std::max(dt, dt_free);  // the shortened step says nothing about the step size
+    }
     ++r.n_steps;
     if (observer) observer(t, x);
-    if (mon.observe(t_prev, x_prev, t, x)) decided = true;
+    bool restart = false;
+    if (book.accepted(t_prev, x_prev, t, x, restart)) decided = true;
+    if (restart) reset_fsal(controlled);  // the right-hand side changed at t
     if (!std::isfinite(dt) || dt <= 0.0) {
       mon.set_outcome(Outcome::integrator_failure);
       break;
@@ -339,23 +657,25 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
   }
   if (!decided && mon.outcome() == Outcome::not_settled && t >= t_final) mon.classify_at_horizon(t);
 
+  book.before_finish();
   ErrorStepper base;
-  finish(r, mon, loop, in, t, x, base, sys, rhs_count);
+  finish(r, mon, book.act, loop, in, t, x, base, sys, rhs_count);
   return r;
 }
 
-template <class System>
+template <class System, class Control>
 RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const System& system,
-                              const StepObserver& observer) {
+                              Control& control, const StepObserver& observer) {
   RunResult r;
   std::int64_t rhs_count = 0;
   const CountingSystem<System> sys{system, &rhs_count};
   const double h = in.integrator.fixed_step > 0.0 ? in.integrator.fixed_step : 1e-2;
+  const double t_final = in.integrator.t_final;
   odeint::runge_kutta4<State> stepper;
   State x = in.x0, x_prev{};
   r.V0 = loop.lyapunov(x);
-  Monitor mon(in, loop);
-  mon.start(x);
+  StepBook<System, Control> book(in, loop, system, control, x);
+  Monitor& mon = book.mon;
   if (observer) observer(0.0, x);
   double t = 0.0;
   bool decided = false;
@@ -368,20 +688,23 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
     mon.set_outcome(Outcome::converged);
     decided = true;
   }
-  const auto n = static_cast<std::int64_t>(std::ceil(in.integrator.t_final / h - 1e-9));
+  // Steps of h on the grid k·h; a control event between two grid points splits that step.
+  const auto n = static_cast<std::int64_t>(std::ceil(t_final / h - 1e-9));
   const auto wall_start = std::chrono::steady_clock::now();
-  for (std::int64_t k = 0; k < n && !decided; ++k) {
-    if (k >= in.integrator.max_steps) {
+  std::int64_t k = 0;        // grid steps done
+  double t_grid_prev = 0.0;  // the last grid point reached
+  for (std::int64_t attempt = 0; k < n && !decided; ++attempt) {
+    if (attempt >= in.integrator.max_steps) {
       mon.set_outcome(Outcome::integrator_failure);
       decided = true;
       break;
     }
-    if ((k & 63) == 63 && stop_requested(in)) {
+    if ((attempt & 63) == 63 && stop_requested(in)) {
       r.interrupted = true;
       break;
     }
     // The per-run wall-clock limit, checked as often as in the adaptive loop.
-    if ((k & 255) == 255 && std::isfinite(in.integrator.max_wall_seconds)) {
+    if ((attempt & 255) == 255 && std::isfinite(in.integrator.max_wall_seconds)) {
       const std::chrono::duration<double> el = std::chrono::steady_clock::now() - wall_start;
       if (el.count() > in.integrator.max_wall_seconds) {
         mon.set_outcome(Outcome::timeout);
@@ -389,11 +712,20 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
         break;
       }
     }
-    const double step = std::min(h, in.integrator.t_final - t);
+    const double step_grid = std::min(h, t_final - t_grid_prev);
+    const double t_grid = (k + 1 == n) ? t_final : t_grid_prev + step_grid;
+    const double t_event = book.next_event();
+    const bool to_event = t_event < t_grid;
+    const double t_next = to_event ? t_event : t_grid;
+    const double step = to_event ? t_event - t : (t == t_grid_prev ? step_grid : t_grid - t);
     x_prev = x;
     stepper.do_step(sys, x, t, step);
     const double t_prev = t;
-    t = (k + 1 == n) ? in.integrator.t_final : t + step;
+    t = t_next;
+    if (!to_event) {
+      ++k;
+      t_grid_prev = t_grid;
+    }
     if (!all_finite(x)) {
       mon.set_outcome(Outcome::integrator_failure);
       x = x_prev;
@@ -402,21 +734,24 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
     }
     ++r.n_steps;
     if (observer) observer(t, x);
-    decided = mon.observe(t_prev, x_prev, t, x);
+    bool restart = false;
+    decided = book.accepted(t_prev, x_prev, t, x, restart);
   }
-  if (!decided) mon.classify_at_horizon(t);
-  finish(r, mon, loop, in, t, x, stepper, sys, rhs_count);
+  if (!decided && !r.interrupted) mon.classify_at_horizon(t);
+  book.before_finish();
+  finish(r, mon, book.act, loop, in, t, x, stepper, sys, rhs_count);
   return r;
 }
 
 // Integrates with the law's right-hand side `system` by the configured method.
-template <class System>
+template <class System, class Control>
 RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const System& system,
-                         const StepObserver& observer) {
-  if (is_fixed_step(in.integrator.method)) return integrate_fixed_rk4(in, loop, system, observer);
+                         Control& control, const StepObserver& observer) {
+  if (is_fixed_step(in.integrator.method))
+    return integrate_fixed_rk4(in, loop, system, control, observer);
   RunResult r;
   const bool known = with_adaptive_method(in.integrator.method, [&]<class M>(M) {
-    r = integrate_adaptive_guarded<typename M::stepper>(in, loop, system, observer);
+    r = integrate_adaptive_guarded<typename M::stepper>(in, loop, system, control, observer);
   });
   assert(known && "the config reader accepts only registered methods");
   if (!known) r.outcome = Outcome::integrator_failure;
@@ -427,13 +762,22 @@ RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const Syste
 
 RunResult integrate_run(const RunInput& in, const StepObserver& observer) {
   const ClosedLoop loop(in.plant, in.control, in.perturbations);
-  // The law (and whether any perturbation acts) is fixed here, once per run: the right-hand
-  // side below is a separate instantiation for each, with no switch inside.
+  const LoopConstants* c = &loop.constants();
+  const PerturbationSet* p = &loop.perturbations();
+  // The law and the loop kind are fixed here, once per run: the right-hand side below is a
+  // separate instantiation for each, with no switch inside.
   return with_law(in.control.law, [&]<class L>(L) {
     if (in.perturbations.empty()) {
-      return integrate_with(in, loop, LoopSystem<L, false>{&loop.constants(), nullptr}, observer);
+      ContinuousControl control;
+      return integrate_with(in, loop, LoopSystem<L, LoopKind::ideal>{c}, control, observer);
     }
-    return integrate_with(in, loop, LoopSystem<L, true>{&loop.constants(), &loop.perturbations()},
+    const ControlTiming timing = in.perturbations.timing();
+    if (!timing.sampled()) {
+      ContinuousControl control;
+      return integrate_with(in, loop, LoopSystem<L, LoopKind::perturbed>{c, p}, control, observer);
+    }
+    SampledControl<L> control(*c, *p, timing);
+    return integrate_with(in, loop, LoopSystem<L, LoopKind::sampled>{c, p, control.held()}, control,
                           observer);
   });
 }

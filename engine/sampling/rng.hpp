@@ -12,13 +12,15 @@
 // BigCrush supports) independent streams. We use
 //
 //     key     = (seed, stream)
-//     counter = (block, index, 0, 0),   block = 0, 1, 2, ...
+//     counter = (block, index, substream, 0),   block = 0, 1, 2, ...
 //
-// so every (seed, index, stream) owns its own 2^64 blocks of 4 words, and the mapping from
-// (seed, index, stream, position) to the output is injective by construction. No hashing of
-// the inputs into a shorter seed is involved, so no two samples can collide.
+// so every (seed, index, stream, substream) owns its own 2^64 blocks of 4 words, and the
+// mapping from (seed, index, stream, substream, position) to the output is injective by
+// construction. The substream is 0 for a sample's draws; the sensor noise uses the control
+// step k as its substream, so the noise of step k is a pure function of (seed, sample, k). No
+// hashing of the inputs into a shorter seed is involved, so no two samples can collide.
 //
-// Thread safety: an Rng is a small value (no heap, 80 bytes); make one per sample and per
+// Thread safety: an Rng is a small value (no heap, 88 bytes); make one per sample and per
 // stream on the stack. It is not meant to be shared between threads.
 #pragma once
 
@@ -31,8 +33,8 @@ namespace basin {
 
 class Rng {
  public:
-  Rng(std::uint64_t seed, std::uint64_t index, std::uint64_t stream)
-      : key0_(seed), key1_(stream), index_(index) {}
+  Rng(std::uint64_t seed, std::uint64_t index, std::uint64_t stream, std::uint64_t substream = 0)
+      : key0_(seed), key1_(stream), index_(index), sub_(substream) {}
 
   // The next 64 random bits: the words of block 0, then of block 1, and so on, in order.
   std::uint64_t next_u64() {
@@ -107,14 +109,14 @@ class Rng {
   }
 
   void refill() {
-    const std::uint64_t ctr[4] = {block_, index_, 0, 0};
+    const std::uint64_t ctr[4] = {block_, index_, sub_, 0};
     const std::uint64_t key[2] = {key0_, key1_};
     philox4x64_10(ctr, key, buf_);
     ++block_;
     pos_ = 0;
   }
 
-  std::uint64_t key0_, key1_, index_;
+  std::uint64_t key0_, key1_, index_, sub_;
   std::uint64_t block_ = 0;
   std::uint64_t buf_[4] = {0, 0, 0, 0};
   unsigned pos_ = 4;  // 4 = buffer empty

@@ -88,6 +88,11 @@ StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index) {
     case SweepParameter::omega0:
       c.omega0 = v;
       break;
+    case SweepParameter::perturbation:
+      // The reader has put the parameter into the study (at the first value).
+      for (PerturbationParam& p : c.perturbation_params)
+        if (p.key == cfg.sweep->perturbation_key) p.value.comp[0] = Distribution::literal_of(v);
+      break;
   }
   return c;
 }

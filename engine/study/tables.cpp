@@ -151,7 +151,7 @@ Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
   t.columns.push_back(f64_column("values", cfg.sweep->values, {s}, "", "swept parameter value"));
   t.columns.push_back(i64_column("n", n, {s}, "runs at this value"));
   t.columns.push_back(i64_column("counts", counts, {s, kOutcomeCount},
-                                 "runs per outcome code 0..5 (docs/MODEL.md#outcomes)"));
+                                 "runs per outcome code 0..6 (docs/MODEL.md#outcomes)"));
   t.columns.push_back(f64_column("p_converged", p, {s}, "", "fraction converged"));
   t.columns.push_back(f64_column("ci_low", lo, {s}, "", "Wilson interval, lower"));
   t.columns.push_back(f64_column("ci_high", hi, {s}, "", "Wilson interval, upper"));
@@ -235,7 +235,7 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
 
 struct Cluster {
   std::size_t sweep = 0;
-  int outcome = 0;     // 0 target (converged), 1 spurious rest point
+  int outcome = 0;     // 0 target (converged), 1 spurious rest point, 6 off target
   Vec3 alpha0, beta0;  // first member: the clustering reference
   Vec3 alpha_sum = Vec3::Zero(), beta_sum = Vec3::Zero();
   std::uint64_t count = 0;
@@ -245,7 +245,10 @@ class AttractorCensus {
  public:
   void add(const RunRecord& r) {
     const int outcome = static_cast<int>(r.out.outcome);
-    if (outcome != 0 && outcome != 1) return;  // only runs that came to rest
+    // Only runs that came to rest: at the target, at another equilibrium, or off target.
+    if (r.out.outcome != Outcome::converged && r.out.outcome != Outcome::spurious_equilibrium &&
+        r.out.outcome != Outcome::settled_off_target)
+      return;
     const Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
     const auto s = static_cast<std::size_t>(r.sweep_index);
     for (Cluster& c : clusters_) {

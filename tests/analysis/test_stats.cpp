@@ -450,7 +450,7 @@ TEST_CASE("config_differences classifies what changes the study", "[stats][compa
   CHECK(fatal == 2);
   // A sweep on one side only: the rows cannot be paired, not even with --force.
   basin::StudyConfig c;
-  c.sweep = basin::SweepSpec{basin::SweepParameter::K_rel, {1.0, 2.0}};
+  c.sweep = basin::SweepSpec{basin::SweepParameter::K_rel, {1.0, 2.0}, {}};
   diffs = basin::config_differences(c, a);
   REQUIRE(diffs.size() == 1);
   CHECK(diffs[0].key == "sweep.parameter");

@@ -72,10 +72,20 @@ SAMPLES = {
     "beta_final": ((3,), "f", None),
     "omega_rel_final": ((3,), "f", "rad/s"),
     "omega_rel_max": ((), "f", "rad/s"),
+    "window_start": ((), "f", "s"),
+    "err_n_rms_window": ((), "f", "rad"),
+    "err_m_rms_window": ((), "f", "rad"),
+    "err_n_max_window": ((), "f", "rad"),
+    "err_m_max_window": ((), "f", "rad"),
+    "torque_peak": ((3,), "f", "N*m"),
+    "torque_rms": ((), "f", "N*m"),
+    "control_effort": ((), "f", "N*m*s"),
+    "saturated_fraction": ((), "f", None),
     "n_steps": ((), "i", None),
     "n_rhs": ((), "i", None),
 }
-GYROSTAT_ONLY = ["wheel_inertia", "wheel_momentum0", "wheel_momentum_final", "wheel_momentum_max"]
+GYROSTAT_ONLY = ["wheel_inertia", "wheel_momentum0", "wheel_momentum_final", "wheel_momentum_max",
+                 "wheel_momentum_peak", "momentum_limit_time"]
 SWEEP_ONLY = ["sweep_index"]
 
 
@@ -116,7 +126,7 @@ def check_root(h, config_text, config):
                  "n_samples", "complete"]:
         check(name in a, f"root attribute {name} present")
     check(as_str(a.get("format", "")) == "basin-results", "format == basin-results")
-    check(int(a.get("format_version", -1)) == 1, "format_version == 1")
+    check(int(a.get("format_version", -1)) == 2, "format_version == 2")
     check(len(as_str(a.get("engine_version", ""))) > 0, "engine_version non-empty")
     check(re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", as_str(a.get("created_utc", "")))
           is not None, "created_utc is ISO 8601 UTC")

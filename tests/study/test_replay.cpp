@@ -201,8 +201,11 @@ TEST_CASE("every stored record is reproduced bit for bit from the stored config"
       ++seen[static_cast<std::size_t>(stored.out.outcome)];
     }
     // The file holds non-converged rows too, so replay is tested beyond the easy case.
+    // (A dispersed plant with a nominal model rests off target, not at another equilibrium.)
     CHECK(seen[0] > 0);
-    CHECK(seen[1] > 0);
+    CHECK(seen[static_cast<std::size_t>(Outcome::spurious_equilibrium)] +
+              seen[static_cast<std::size_t>(Outcome::settled_off_target)] >
+          0);
     CHECK(seen[2] > 0);
   }
 }

@@ -18,6 +18,8 @@ struct FullStateLaw {
   // With an exact model the relative equilibria are the critical points of U, so their Morse
   // indices come from U's Hessian.
   static constexpr bool potential_equilibria = true;
+  // It measures ω1 (a rate gyro).
+  static constexpr bool measures_beta_rate = false;
 
   // Adds the law's own terms to the common torque −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β.
   static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& /*b*/,

@@ -17,6 +17,8 @@ struct GyrostatLaw {
   // At ω1 = 0 the two β×H terms (plant and law) cancel, so H does not move the equilibria and
   // they are the critical points of U with Θ*.
   static constexpr bool potential_equilibria = true;
+  // It measures ω1 (a rate gyro) and the wheel momentum H (tachometers).
+  static constexpr bool measures_beta_rate = false;
 
   static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& b,
                          const Vec3& H) {

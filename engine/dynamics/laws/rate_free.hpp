@@ -19,6 +19,9 @@ struct RateFreeLaw {
   static constexpr bool certificate = false;
   // At rest the damping term vanishes, so the equilibria are those of law (1.4).
   static constexpr bool potential_equilibria = true;
+  // It needs no gyro: a sampled-data controller gets β' from its attitude samples
+  // (run/run.cpp, SampledControl), and rate noise does not enter it.
+  static constexpr bool measures_beta_rate = true;
 
   static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& b,
                          const Vec3& /*H*/) {

@@ -1,0 +1,56 @@
+#include "perturb/sampled_control.hpp"
+
+#include <fmt/format.h>
+
+namespace basin {
+
+std::vector<ParamDecl> SampledControlKind::params() const {
+  return {
+      {"period", false, "s", "sampled-data control period (0: continuous)", 0.0, false},
+      {"delay", false, "s", "delay from sampling to actuation, 0 <= delay <= period", 0.0, false}};
+}
+
+std::vector<RecordedField> SampledControlKind::recorded() const {
+  return {{"control_period", 1, "s", "sampled-data control period (0: continuous)"},
+          {"control_delay", 1, "s", "delay from sampling to actuation"}};
+}
+
+std::vector<ConfigIssue> SampledControlKind::validate(const StudyConfig& cfg) const {
+  std::vector<ConfigIssue> out;
+  const PerturbationParam* period = cfg.find_param(key("period"));
+  const PerturbationParam* delay = cfg.find_param(key("delay"));
+  if (delay == nullptr) return out;
+  const auto [d_lo, d_hi] = delay->value.comp[0].support();
+  if (period == nullptr) {
+    if (d_hi > 0.0)
+      out.push_back({key("delay"),
+                     "a delay needs sampled-data control: set control.period > 0 (the torque "
+                     "of each sample acts `delay` seconds after it)"});
+    return out;
+  }
+  const auto [p_lo, p_hi] = period->value.comp[0].support();
+  if (d_hi > p_lo)
+    out.push_back(
+        {key("delay"), fmt::format("control.delay can reach {:g} s but control.period can be as "
+                                   "small as {:g} s; the delay must not exceed the period",
+                                   d_hi, p_lo)});
+  else if (d_hi > 0.0 && !(p_lo > 0.0))
+    out.push_back({key("delay"), "a delay needs control.period > 0"});
+  (void)p_hi;
+  return out;
+}
+
+std::shared_ptr<const Perturbation> SampledControlKind::make(const StudyConfig& cfg,
+                                                             std::uint64_t /*index*/, Rng* rng,
+                                                             double* slots) const {
+  ControlTiming t;
+  t.period = scalar(cfg, "period", rng, 0.0);
+  t.delay = scalar(cfg, "delay", rng, 0.0);
+  if (slots != nullptr) {
+    slots[0] = t.period;
+    slots[1] = t.delay;
+  }
+  return std::make_shared<SampledControlTiming>(t);
+}
+
+}  // namespace basin
