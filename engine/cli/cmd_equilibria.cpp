@@ -16,11 +16,18 @@
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
+#include "run/sampled_stability.hpp"
 #include "study/sample.hpp"
 
 namespace basin::cli {
 
 namespace {
+
+struct SampledReport {
+  ControlTiming timing;
+  SampledStability rho;
+  double critical_period = kNaN;
+};
 
 constexpr auto jnum = &json::number;
 constexpr auto jstr = &json::string;
@@ -41,7 +48,7 @@ std::string eigen_text(const std::complex<double>& z) {
   return fmt::format("{:.4f}{:+.4f}i", z.real(), z.imag());
 }
 
-void print_json(const EquilibriaReport& r) {
+void print_json(const EquilibriaReport& r, const SampledReport& sampled) {
   std::string s = "{\"equilibria\":[";
   for (std::size_t i = 0; i < r.equilibria.size(); ++i) {
     const Equilibrium& e = r.equilibria[i];
@@ -62,10 +69,34 @@ void print_json(const EquilibriaReport& r) {
   const auto& c = r.index_counts;
   s += fmt::format(
       "],\"index_counts\":[{},{},{},{}],\"morse_ok\":{},\"morse_message\":{},\"c_star\":{},"
-      "\"exact_model\":{},\"potential\":{}}}\n",
+      "\"exact_model\":{},\"potential\":{},\"sampled\":{}}}\n",
       c[0], c[1], c[2], c[3], r.morse_ok ? "true" : "false", jstr(r.morse_message), jnum(r.c_star),
-      r.exact_model ? "true" : "false", r.potential ? "true" : "false");
+      r.exact_model ? "true" : "false", r.potential ? "true" : "false",
+      sampled.timing.sampled()
+          ? fmt::format("{{\"period\":{},\"delay\":{},\"spectral_radius\":{},"
+                        "\"critical_period\":{}}}",
+                        jnum(sampled.timing.period), jnum(sampled.timing.delay),
+                        jnum(sampled.rho.spectral_radius), jnum(sampled.critical_period))
+          : std::string("null"));
   fmt::print("{}", s);
+}
+
+void print_sampled(const SampledReport& s) {
+  if (!s.timing.sampled()) return;
+  fmt::print("\nsampled-data control, period {:.6g} s, delay {:.6g} s: ", s.timing.period,
+             s.timing.delay);
+  if (std::isnan(s.rho.spectral_radius)) {
+    fmt::print("spectral radius at the target not computed ({})\n", s.rho.why_not);
+    return;
+  }
+  fmt::print("spectral radius of the one-period map at the target {:.6f} ({})\n",
+             s.rho.spectral_radius,
+             s.rho.spectral_radius < 1.0 ? "stable" : "UNSTABLE: the target is not held");
+  if (std::isfinite(s.critical_period))
+    fmt::print("critical period (spectral radius 1, same delay/period ratio): {:.6g} s\n",
+               s.critical_period);
+  else
+    fmt::print("critical period: none found up to 64 times this period\n");
 }
 
 void print_table(const RunInput& in, const EquilibriaReport& r, int starts, double seconds) {
@@ -148,10 +179,20 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
     const EquilibriaReport r = find_equilibria(in.plant, in.control, opt, in.perturbations);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // A sampled-data loop has the continuous loop's rest points, but its own stability.
+    SampledReport sampled;
+    sampled.timing = in.perturbations.timing();
+    if (sampled.timing.sampled()) {
+      const ClosedLoop loop(in.plant, in.control, in.perturbations);
+      sampled.rho = sampled_stability(loop, sampled.timing);
+      if (!std::isnan(sampled.rho.spectral_radius))
+        sampled.critical_period = critical_period(loop, sampled.timing);
+    }
     if (args->json) {
-      print_json(r);
+      print_json(r, sampled);
     } else {
       print_table(in, r, opt.starts, seconds);
+      print_sampled(sampled);
     }
     if (!r.morse_ok)
       fmt::print(stderr, "basin: WARNING: Morse check failed: {}\n", r.morse_message);

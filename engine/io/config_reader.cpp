@@ -425,10 +425,16 @@ class StudyParser {
                            quoted_list(words_of<SweepParameter>())));
       }
       // One of the fixed sweep parameters, or a perturbation's scalar parameter.
+      // (The keys are kept in a static: Keys holds views.)
+      static const std::vector<std::string> perturbation_keys = [] {
+        std::vector<std::string> k;
+        for (const PerturbationKind* kind : perturbation_kinds())
+          for (const ParamDecl& d : kind->params())
+            if (!d.is_vector) k.push_back(kind->key(d.key));
+        return k;
+      }();
       Keys words = words_of<SweepParameter>();
-      for (const PerturbationKind* kind : perturbation_kinds())
-        for (const ParamDecl& d : kind->params())
-          if (!d.is_vector) words.push_back(kind->key(d.key));
+      for (const std::string& k : perturbation_keys) words.emplace_back(k);
       const std::string word = r.one_of(*pn, s.key("parameter"), words, "sweep parameter");
       std::optional<ParamDecl> swept_decl;
       if (const auto fixed = parse_keyword<SweepParameter>(word)) {

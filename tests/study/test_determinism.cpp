@@ -15,6 +15,7 @@
 
 #include "io/config_reader.hpp"
 #include "io/results_file.hpp"
+#include "perturb/registry.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
 #include "support/scratch.hpp"
@@ -61,6 +62,10 @@ bool integer_field(const std::string& name) {
   for (const SampleField& f : sample_fields())
     if (std::string(f.group) == "samples" && f.name == name)
       return f.file != SampleField::FileType::f64;
+  // What the perturbations record is stored as doubles.
+  for (const PerturbationKind* k : perturbation_kinds())
+    for (const RecordedField& f : k->recorded())
+      if (f.name == name) return false;
   FAIL("/samples/" << name << " is not a field of sample_fields()");
   return false;
 }
@@ -156,6 +161,19 @@ TEST_CASE("1 thread and 2 threads give identical /samples, whatever the rows per
 
   require_same_samples(tmp.file("t1.h5"), tmp.file("t2.h5"), false);
   require_same_samples(tmp.file("t1.h5"), tmp.file("t2c3.h5"), false);
+}
+
+TEST_CASE("1 thread and 2 threads give identical /samples with sampled control and noise",
+          "[study][determinism]") {
+  const Scratch tmp;
+  const StudyConfig cfg = study("hardware.toml");
+  run_to(cfg, tmp.file("t1.h5"), 1);
+  run_to(cfg, tmp.file("t2.h5"), 2, std::nullopt, 3);
+  const auto s = read_samples(tmp.file("t1.h5"));
+  // The drawn limit and bias vary per sample, and are recorded.
+  CHECK(distinct_rows(s.at("actuator_torque_max")) == cfg.samples);
+  CHECK(distinct_rows(s.at("sensor_rate_bias")) == cfg.samples);
+  require_same_samples(tmp.file("t1.h5"), tmp.file("t2.h5"), false);
 }
 
 TEST_CASE("1 thread and 2 threads give identical /samples with a sweep", "[study][determinism]") {

@@ -210,6 +210,22 @@ TEST_CASE("every stored record is reproduced bit for bit from the stored config"
   }
 }
 
+TEST_CASE("sampled control with sensor noise replays bit for bit", "[study][replay]") {
+  // The noise of every control step is redrawn from (seed, sample, step) on replay.
+  const ResultsReader r(results_file("hardware.toml"));
+  REQUIRE(r.complete());
+  const StudyConfig cfg = parse_study_config(r.attr_string("/", "config"), "stored config");
+  const std::vector<SampleField> pf = perturbation_fields(cfg);
+  REQUIRE(pf.size() >= 6);
+  for (std::uint64_t row = 0; row < r.n_rows(); ++row) {
+    const RunRecord stored = r.read_record(row, pf);
+    const RunRecord again = run_sample(cfg, 0, stored.index);
+    INFO("row " << row);
+    CHECK(differing_fields(stored, again, false, false).empty());
+    CHECK(same_bits(stored.perturbation, again.perturbation, sizeof(stored.perturbation)));
+  }
+}
+
 TEST_CASE("basin replay reproduces rows and writes their trajectory", "[study][replay][cli]") {
   const Scratch tmp;
   const std::string file = results_file();
