@@ -64,6 +64,7 @@ OUTCOME_NAMES = [
     "diverged",
     "integrator_failure",
     "timeout",
+    "settled_off_target",
 ]
 
 # Settle-time CDFs and census panels beyond these counts become unreadable; rows are then
@@ -206,6 +207,14 @@ PARAMETER_LABELS = {
     "plant.inertia_scale": "plant inertia scale",
     "orbit.omega0": "orbital rate ω0",
     "initial.omega_sigma": "σ of initial ω1 components",
+    "actuator.torque_max": "per-axis torque limit",
+    "actuator.torque_max_norm": "torque norm limit",
+    "actuator.wheel_torque_max": "wheel motor torque limit",
+    "actuator.wheel_momentum_max": "wheel momentum limit",
+    "control.period": "control period",
+    "control.delay": "control delay",
+    "sensor.attitude_noise_deg": "attitude noise σ per axis",
+    "sensor.rate_noise": "rate noise σ per axis",
 }
 
 
@@ -406,6 +415,9 @@ def plot_sweep(study, out):
                     label=f"{sw['confidence']:.0%} {sw['ci_method'].capitalize()} CI")
     ax.plot(x, p, "o-", color="#1f4e8c", label="P(converged)")
     thresholds = seed_thresholds(sw["parameter"], study.cfg)
+    tc = critical_period_of(study)
+    if tc is not None:
+        thresholds = thresholds + [(tc, f"critical period {tc:.3g} s (spectral radius 1)")]
     _threshold_lines(ax, thresholds)
     units = ""
     if sw["parameter"] == "control.K" and "samples/K" in study.f:
@@ -414,6 +426,8 @@ def plot_sweep(study, out):
         units = _attr_str(study.f["samples/kd"], "units")
     elif sw["parameter"] == "orbit.omega0":
         units = "rad/s"
+    else:
+        units = perturbation_units(study, sw["parameter"])
     ax.set_xlabel(_with_units(PARAMETER_LABELS.get(sw["parameter"], sw["parameter"]), units))
     ax.set_ylabel("P(converged)")
     ax.set_ylim(-0.03, 1.05)
@@ -426,6 +440,94 @@ def plot_sweep(study, out):
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
     ax.set_title(f"{study.title()}\nsweep over {sw['parameter']}: {int(sw['n'].sum())} runs, "
                  f"{int(sw['n'].min())}–{int(sw['n'].max())} per value", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def perturbation_units(study, parameter):
+    """Units of a swept perturbation parameter, from its recorded /samples dataset."""
+    name = parameter.replace(".", "_")
+    if f"samples/{name}" in study.f:
+        return _attr_str(study.f[f"samples/{name}"], "units")
+    return ""
+
+
+def critical_period_of(study):
+    """The swept period at which /sweep/spectral_radius crosses 1 (linear interpolation), for a
+    control.period sweep; None otherwise."""
+    if study.sweep is None or study.sweep["parameter"] != "control.period":
+        return None
+    if "sweep/spectral_radius" not in study.f:
+        return None
+    x = study.sweep["values"]
+    rho = study.f["sweep/spectral_radius"][()].astype(float)
+    order = np.argsort(x)
+    x, rho = x[order], rho[order]
+    for i in range(len(x) - 1):
+        if np.isfinite(rho[i]) and np.isfinite(rho[i + 1]) and rho[i] < 1.0 <= rho[i + 1]:
+            return float(x[i] + (1.0 - rho[i]) * (x[i + 1] - x[i]) / (rho[i + 1] - rho[i]))
+    return None
+
+
+def plot_sweep_metrics(study, out):
+    """Per sweep row: settling time, final-window pointing RMS, and the actuator's time at its
+    limits, against the swept value (results format 2)."""
+    f, sw = study.f, study.sweep
+    x = sw["values"]
+    rows = range(len(x))
+    conv = study.outcome == 0
+    rest = conv | (study.outcome == 6)
+    deg = 180.0 / math.pi
+    rms = np.maximum(f["samples/err_n_rms_window"][()], f["samples/err_m_rms_window"][()]) * deg
+    sat = f["samples/saturated_fraction"][()]
+    has_mom = "samples/momentum_limit_time" in f
+    mom = (f["samples/momentum_limit_time"][()] / np.maximum(f["samples/t_end"][()], 1e-300)
+           if has_mom else None)
+
+    def per_row(values, mask, q):
+        outv = []
+        for s in rows:
+            v = values[(study.sweep_index == s) & mask]
+            v = v[np.isfinite(v)]
+            outv.append(np.quantile(v, q) if v.size else np.nan)
+        return np.array(outv)
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    a = axes[0]
+    a.plot(x, per_row(study.t_settle, conv, 0.5), "o-", color="#1f4e8c", label="median")
+    a.plot(x, per_row(study.t_settle, conv, 0.9), "s--", color="#7fa7d9", label="90th percentile")
+    a.set_ylabel(_with_units("settling time of converged runs", study.t_units))
+    a.legend(fontsize=8)
+    a = axes[1]
+    a.plot(x, per_row(rms, rest, 0.5), "o-", color="#8c1f4e", label="median")
+    a.plot(x, per_row(rms, rest, 0.9), "s--", color="#d97fa7", label="90th percentile")
+    a.set_ylabel("RMS pointing error, final window [deg]")
+    if sw["parameter"].startswith("sensor."):
+        a.set_xscale("log")
+        a.set_yscale("log")
+        xs = np.array([x.min(), x.max()])
+        r0 = per_row(rms, rest, 0.5)
+        if np.isfinite(r0[0]) and x[0] > 0:
+            a.plot(xs, r0[0] * xs / x[0], ":", color="k", label="proportional to the sweep")
+    a.legend(fontsize=8)
+    a = axes[2]
+    a.plot(x, per_row(sat, np.ones_like(conv), 0.5), "o-", color="#4e8c1f",
+           label="time at a torque limit (median)")
+    if has_mom:
+        a.plot(x, per_row(mom, np.ones_like(conv), 0.5), "s--", color="#a7d97f",
+               label="time at the wheel momentum limit (median)")
+    a.set_ylabel("fraction of the run")
+    a.set_ylim(-0.03, 1.03)
+    a.legend(fontsize=8)
+    units = perturbation_units(study, sw["parameter"])
+    for a in axes:
+        a.set_xlabel(_with_units(PARAMETER_LABELS.get(sw["parameter"], sw["parameter"]), units))
+        a.grid(alpha=0.3)
+    tc = critical_period_of(study)
+    if tc is not None:
+        for a in axes:
+            a.axvline(tc, color="k", linestyle="--", linewidth=1.0)
+    fig.suptitle(f"{study.title()}: per sweep value", fontsize=9)
     fig.tight_layout()
     return _save(fig, out)
 
@@ -491,8 +593,11 @@ def plot_attractors(study, out):
         target = _dataset(f, "attractors/is_target").astype(int)
         a_sweep = (_dataset(f, "attractors/sweep_index").astype(int)
                    if "attractors/sweep_index" in f else np.zeros(count.shape[0], dtype=int))
+        a_outcome = (_dataset(f, "attractors/outcome").astype(int)
+                     if "attractors/outcome" in f else None)
     else:
         count = np.zeros(0, dtype=int)
+        a_outcome = None
     eq_U = _dataset(f, "equilibria/U").astype(float) if "equilibria/U" in f else None
     eq_idx = (_dataset(f, "equilibria/morse_index").astype(int)
               if "equilibria/morse_index" in f else None)
@@ -516,7 +621,9 @@ def plot_attractors(study, out):
         labels, vals, errs, colors = [], [], [], []
         sel = np.nonzero(a_sweep == s)[0] if count.size else []
         for i in sel:
-            kind = "target" if target[i] else "spurious"
+            kind = ("target" if target[i]
+                    else "off target" if a_outcome is not None and a_outcome[i] == 6
+                    else "spurious")
             if eq[i] >= 0:
                 extra = f"eq {eq[i]}"
                 if eq_idx is not None and eq[i] < eq_idx.size:
@@ -531,7 +638,7 @@ def plot_attractors(study, out):
             colors.append(COLOR_TARGET if target[i] else COLOR_SPURIOUS)
         # Runs that did not come to rest (outcomes 2-5) belong to no attractor; showing them
         # keeps the bars of a panel summing to one.
-        other = int(np.sum(in_row & (study.outcome >= 2)))
+        other = int(np.sum(in_row & (study.outcome >= 2) & (study.outcome <= 5)))
         if other > 0 and n_run > 0:
             w = wilson(other, n_run, study.confidence)
             labels.append("not at rest\n(outcomes 2–5)")
@@ -602,6 +709,8 @@ def make_plots(path, outdir=None, prefix=None):
                 written.append(plot_basin_map(study, name, f"{stem}_basin_map_{_safe(name)}.png"))
         if study.sweep is not None:
             written.append(plot_sweep(study, f"{stem}_sweep.png"))
+            if "samples/err_n_rms_window" in f:
+                written.append(plot_sweep_metrics(study, f"{stem}_sweep_metrics.png"))
         written.append(plot_settle_cdf(study, f"{stem}_settle_cdf.png"))
         written.append(plot_attractors(study, f"{stem}_attractors.png"))
         return written

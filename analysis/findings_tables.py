@@ -16,7 +16,7 @@ except ImportError:
     raise
 
 OUTCOMES = ["converged", "spurious_equilibrium", "not_settled", "diverged",
-            "integrator_failure", "timeout"]
+            "integrator_failure", "timeout", "settled_off_target"]
 
 
 def fmt(x, spec=".4g"):
@@ -27,18 +27,19 @@ def study_rows(path):
     f = h5py.File(path, "r")
     s = f["summary"].attrs
     lines = []
-    counts = " / ".join(str(int(s["count_" + o])) for o in OUTCOMES)
+    # Files of format 1 have no count_settled_off_target.
+    counts = " / ".join(str(int(s.get("count_" + o, 0))) for o in OUTCOMES)
     lines.append(
         f"| {int(s['n'])} | {counts} | {fmt(s['p_converged'], '.4f')} "
         f"[{fmt(s['ci_low'], '.4f')}, {fmt(s['ci_high'], '.4f')}] | "
         f"{fmt(s['t_settle_p50'])} / {fmt(s['t_settle_p95'])} / {fmt(s['t_settle_max'])} | "
         f"{int(s['count_certified'])} | {fmt(s['mean_n_rhs'], '.0f')} |")
-    out = ["| runs | outcomes 0/1/2/3/4/5 | P(converged) [95% Wilson] | t_settle p50/p95/max [s] "
+    out = ["| runs | outcomes 0/1/2/3/4/5/6 | P(converged) [95% Wilson] | t_settle p50/p95/max [s] "
            "| certified | RHS/run |", "|---|---|---|---|---|---|"] + lines
     if "sweep" in f:
         sw = f["sweep"]
         out += ["", f"Sweep over `{sw.attrs['parameter']}`:", "",
-                "| value | n | outcomes 0/1/2/3/4/5 | P(converged) [95% Wilson] | t_settle p50 [s] |",
+                "| value | n | outcomes 0/1/2/3/4/5/6 | P(converged) [95% Wilson] | t_settle p50 [s] |",
                 "|---|---|---|---|---|"]
         for i, v in enumerate(sw["values"][:]):
             c = " / ".join(str(int(x)) for x in sw["counts"][i])
@@ -83,6 +84,17 @@ def study_rows(path):
     if (outc == 1).any():
         out += ["", f"Final pointing error of runs at rest away from the target (outcome 1): "
                 f"err_n median {np.median(errn[outc == 1]):.3g}°, max {errn[outc == 1].max():.3g}°."]
+    if (outc == 6).any():
+        errm = np.degrees(smp["err_m_final"][:])
+        worst = np.maximum(errn, errm)[outc == 6]
+        out += ["", f"Final pointing error of runs at rest off target (outcome 6): "
+                f"max(err_n, err_m) median {np.median(worst):.3g}°, max {worst.max():.3g}°."]
+    if "err_n_rms_window" in smp and "sensor_attitude_noise_deg" in smp:
+        ok = outc == 0
+        if ok.any():
+            rms = np.degrees(np.maximum(smp["err_n_rms_window"][:], smp["err_m_rms_window"][:]))[ok]
+            out += ["", f"Pointing of converged runs over the final window: RMS median "
+                    f"{np.median(rms):.3g}°, p95 {np.quantile(rms, 0.95):.3g}°."]
     return out
 
 

@@ -11,7 +11,13 @@
 // variant is timed over all of them, `--repeat` times, and the fastest repetition is reported
 // (the machine may be shared).
 //
+// A second table measures sampled-data control ([control] period, perturb/sampled_control.hpp):
+// the same runs with rkf78 to the full horizon, continuous and with a zero-order hold at
+// periods from 1 s down to 0.01 s, on the first `--sampled-runs` states. Every sample ends a
+// step, so the cost grows like 1/period once the period is below the continuous step size.
+//
 //   basin_bench [--runs N] [--threads T] [--repeat R] [--seed S] [--omega-sigma SIGMA]
+//               [--sampled-runs M]
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -30,6 +36,7 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "perturb/sampled_control.hpp"
 #include "run/odeint.hpp"
 #include "run/run.hpp"
 
@@ -150,6 +157,17 @@ Measured measure(const Variant& v, const std::vector<State>& xs, int threads, in
   return m;
 }
 
+// "converged 990, not_settled 10": the outcomes that occurred, with their counts.
+std::string outcome_list(const Measured& m) {
+  std::string out;
+  for (int k = 0; k < basin::kOutcomeCount; ++k) {
+    if (m.counts[static_cast<std::size_t>(k)] == 0) continue;
+    out += std::string(out.empty() ? "" : ", ") + basin::outcome_name(k) + " " +
+           std::to_string(m.counts[static_cast<std::size_t>(k)]);
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -165,6 +183,9 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--seed", seed, "seed of the initial states");
   app.add_option("--omega-sigma", omega_sigma, "sigma of each omega_rel component [rad/s]")
+      ->check(CLI::NonNegativeNumber);
+  int sampled_runs = 200;
+  app.add_option("--sampled-runs", sampled_runs, "runs of the sampled-data table (0: leave it out)")
       ->check(CLI::NonNegativeNumber);
   CLI11_PARSE(app, argc, argv);
 
@@ -207,12 +228,7 @@ int main(int argc, char** argv) {
   for (const Variant& v : variants) {
     const Measured m = measure(v, xs, threads, repeat);
     if (baseline_us == 0.0) baseline_us = m.us_per_run;
-    std::string outcomes;
-    for (int k = 0; k < basin::kOutcomeCount; ++k) {
-      if (m.counts[static_cast<std::size_t>(k)] == 0) continue;
-      outcomes += std::string(outcomes.empty() ? "" : ", ") + basin::outcome_name(k) + " " +
-                  std::to_string(m.counts[static_cast<std::size_t>(k)]);
-    }
+    const std::string outcomes = outcome_list(m);
     std::printf("%-44s %10.1f %10.1f %10.1f %8.2fx  %s\n", v.name.c_str(), m.us_per_run, m.steps,
                 m.rhs, baseline_us / m.us_per_run, outcomes.c_str());
     std::fflush(stdout);
@@ -220,5 +236,41 @@ int main(int argc, char** argv) {
   std::printf(
       "\nspeedup = baseline us/run / variant us/run. The baseline's outcome is only 'converged'\n"
       "if the last error above tolerance is before the horizon (no rest or certificate logic).\n");
+
+  if (sampled_runs > 0) {
+    const std::vector<State> few(xs.begin(),
+                                 xs.begin() + std::min<std::ptrdiff_t>(sampled_runs, runs));
+    std::printf(
+        "\nsampled-data control (zero-order hold, no delay), rkf78, full horizon, %zu runs\n",
+        few.size());
+    std::printf("%-28s %10s %10s %10s %9s %12s  %s\n", "period", "us/run", "steps/run", "RHS/run",
+                "cost", "us/sample", "outcomes");
+    double continuous_us = 0.0;
+    for (const double period : {0.0, 1.0, 0.3, 0.1, 0.03, 0.01}) {
+      const Variant v{
+          "", [&base, period](const State& x0) {
+            basin::RunInput in = base;
+            in.x0 = x0;
+            in.integrator.method = basin::Method::rkf78;
+            in.convergence.stop_on_certificate = in.convergence.stop_on_dwell = false;
+            if (period > 0.0)
+              in.perturbations.items.push_back(
+                  std::make_shared<basin::SampledControlTiming>(basin::ControlTiming{period, 0.0}));
+            const basin::RunResult r = basin::integrate_run(in);
+            return RunStats{r.n_steps, r.n_rhs, static_cast<int>(r.outcome)};
+          }};
+      const Measured m = measure(v, few, threads, repeat);
+      if (period == 0.0) continuous_us = m.us_per_run;
+      const std::string outcomes = outcome_list(m);
+      const std::string label = period == 0.0 ? "continuous" : std::to_string(period) + " s";
+      std::printf("%-28s %10.1f %10.1f %10.1f %8.2fx %12.3f  %s\n", label.c_str(), m.us_per_run,
+                  m.steps, m.rhs, m.us_per_run / continuous_us,
+                  period > 0.0 ? m.us_per_run / (kTFinal / period) : 0.0, outcomes.c_str());
+      std::fflush(stdout);
+    }
+    std::printf(
+        "\ncost = us/run relative to continuous control; us/sample = us/run divided by the\n"
+        "number of control samples over the horizon.\n");
+  }
   return 0;
 }

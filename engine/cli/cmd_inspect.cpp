@@ -200,13 +200,7 @@ void inspect_json(const ResultsReader& r) {
     const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
                hi = t.f("ci_high");
     const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
-               sw = t.i("sweep_index"), oc = t.i("outcome");
-    const auto label = [&](std::size_t k) {
-      if (tg[k]) return "  target";
-      if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_off_target))
-        return "  off target";
-      return "  SPURIOUS";
-    };
+               sw = t.i("sweep_index");
     o += ",\"attractors\":[";
     for (std::size_t k = 0; k < c.size(); ++k)
       o += fmt::format(

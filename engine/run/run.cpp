@@ -268,10 +268,10 @@ class SampledControl {
 };
 
 // True when the relative equilibrium of the run's nominal loop nearest to the attitude of x is
-// the target: the loop the controller was designed for (plant = its model Θ̂, no perturbation),
-// whose equilibria are the critical points of U. The equilibria of the last design are kept
-// per thread, since the runs of a study usually share it; the answer is a pure function of the
-// design and x either way.
+// the target, by more than 1 degree of geodesic distance: the loop the controller was designed for
+// (plant = its model Θ̂, no perturbation), whose equilibria are the critical points of U. The
+// equilibria of the last design are kept per thread, since the runs of a study usually share it;
+// the answer is a pure function of the design and x either way.
 bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x) {
   struct Cache {
     bool valid = false;
@@ -299,17 +299,18 @@ bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x) {
       cache.is_target.push_back(e.is_target);
     }
   }
+  // Nearer to the target than to every other equilibrium, by a margin: a rest point about as
+  // far from both (a tie, e.g. the 90-degree rest points that saturated wheels create between
+  // the target and its flip) is not the target's moved rest point.
+  constexpr double kTieMargin = kPi / 180.0;
   const Mat3 R = attitude_matrix(alpha_of(x), beta_of(x), c.n, c.m);
-  double best = kInf;
-  bool target = false;
+  double to_target = kInf, to_other = kInf;
   for (std::size_t i = 0; i < cache.attitudes.size(); ++i) {
     const double d = geodesic_distance(R, cache.attitudes[i]);
-    if (d < best) {
-      best = d;
-      target = cache.is_target[i];
-    }
+    double& nearest = cache.is_target[i] ? to_target : to_other;
+    nearest = std::min(nearest, d);
   }
-  return target;
+  return to_target + kTieMargin < to_other;
 }
 
 // Watches the accepted steps of a run and decides its outcome (docs/MODEL.md#outcomes).

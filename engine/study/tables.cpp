@@ -8,6 +8,7 @@
 
 #include "analysis/stats.hpp"
 #include "dynamics/equilibria.hpp"
+#include "run/sampled_stability.hpp"
 #include "sampling/so3.hpp"
 #include "study/sample.hpp"
 
@@ -161,6 +162,27 @@ Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
   t.columns.push_back(f64_column("t_settle_p95", p95, {s}, "s", "95th percentile settling time"));
   t.attrs.push_back({"ci_method", std::string("wilson")});
   t.attrs.push_back({"confidence", cfg.confidence});
+  // Sampled-data control: the linearised stability of each row's nominal loop at the target
+  // (run/sampled_stability.hpp), so that a period sweep can be read against its critical period.
+  std::vector<double> rho(s, kNaN), period_c(s, kNaN);
+  bool any_sampled = false;
+  for (std::size_t i = 0; i < s; ++i) {
+    const RunInput nom = nominal_input(config_for_sweep(cfg, i));
+    const ControlTiming timing = nom.perturbations.timing();
+    if (!timing.sampled()) continue;
+    any_sampled = true;
+    const ClosedLoop loop(nom.plant, nom.control, nom.perturbations);
+    rho[i] = sampled_stability(loop, timing).spectral_radius;
+    if (!std::isnan(rho[i])) period_c[i] = critical_period(loop, timing);
+  }
+  if (any_sampled) {
+    t.columns.push_back(f64_column("spectral_radius", rho, {s}, "",
+                                   "sampled-data control: spectral radius of the linearised "
+                                   "one-period map at the target (< 1 stable)"));
+    t.columns.push_back(f64_column("critical_period", period_c, {s}, "s",
+                                   "sampled-data control: the period at which the spectral "
+                                   "radius reaches 1, same delay/period ratio"));
+  }
   return t;
 }
 

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
 #include "model/so3.hpp"
 #include "perturb/actuator.hpp"
@@ -363,6 +364,21 @@ TEST_CASE("settled_off_target: rest near the target outside the tolerance", "[pe
     if (r.out.outcome == Outcome::settled_off_target) {
       CHECK(std::max(r.out.err_n_final, r.out.err_m_final) > cfg.convergence.angle_tol);
       CHECK(std::max(r.out.err_n_final, r.out.err_m_final) < 0.2);
+      // It rests at the target's continuation in the run's own (disturbed) loop: the rest
+      // condition solved by Newton from the target.
+      const RunInput in = draw_sample(cfg, i);
+      const EquilibriaReport rep = find_equilibria(in.plant, in.control, {}, in.perturbations);
+      const Equilibrium* moved = nullptr;
+      for (const Equilibrium& e : rep.equilibria)
+        if (e.is_target) moved = &e;
+      REQUIRE(moved != nullptr);
+      const Vec3 a = Eigen::Map<const Vec3>(r.out.alpha_final);
+      const Vec3 b = Eigen::Map<const Vec3>(r.out.beta_final);
+      const double d =
+          geodesic_distance(attitude_matrix(a, b, in.control.n, in.control.m),
+                            attitude_matrix(moved->alpha, moved->beta, in.control.n, in.control.m));
+      CHECK(d < 1e-3);
+      CHECK(moved->target_distance > cfg.convergence.angle_tol);
     }
   }
   CHECK(off > 0);
