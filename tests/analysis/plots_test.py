@@ -174,7 +174,8 @@ def main():
     r = run([sys.executable, script, h5, "-o", out, "--prefix", "t"])
     check(r.returncode == 0, f"basin_plots.py exits 0 (rc={r.returncode}) {r.stderr.strip()}")
     expected = [os.path.join(out, f"t_basin_map_{m}.png") for m in map_names]
-    expected += [os.path.join(out, f"t_{k}.png") for k in ("sweep", "settle_cdf", "attractors")]
+    expected += [os.path.join(out, f"t_{k}.png")
+                 for k in ("sweep", "sweep_metrics", "settle_cdf", "attractors")]
     listed = [line.strip() for line in r.stdout.splitlines() if line.strip()]
     check(sorted(listed) == sorted(expected),
           f"stdout lists exactly the {len(expected)} expected files")
