@@ -32,7 +32,7 @@ const char* jbool(bool b) {
 // ---- Per sweep row data -------------------------------------------------------------------
 
 struct Row {
-  std::array<std::uint64_t, 6> counts{};
+  stats::OutcomeCounts counts{};
   std::vector<double> t_converged;  // t_settle of the converged runs
   std::vector<double> t_all;        // t_settle, +inf for runs that did not converge
   std::uint64_t n() const {

@@ -313,8 +313,8 @@ Interval newcombe_difference(std::uint64_t k1, std::uint64_t n1, std::uint64_t k
 
 // ---- Outcome distributions ----------------------------------------------------------------
 
-TestResult outcome_homogeneity(const std::array<std::uint64_t, 6>& a,
-                               const std::array<std::uint64_t, 6>& b, std::uint64_t replicates) {
+TestResult outcome_homogeneity(const OutcomeCounts& a, const OutcomeCounts& b,
+                               std::uint64_t replicates) {
   TestResult res;
   res.name = "outcome_homogeneity";
   // Keep the categories seen in either sample.

@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "model/keywords.hpp"
+
 namespace basin::stats {
 
 struct Interval {
@@ -72,8 +74,9 @@ inline constexpr std::uint64_t kHomogeneitySeed = 0x6261'7369'6e31'3937ULL;
 // margins (multivariate hypergeometric, seeded with kHomogeneitySeed), p = (1 + #{X²* ≥ X²})
 // / (replicates + 1) — exactly valid for any number of replicates, as R's
 // chisq.test(simulate.p.value = TRUE). `detail` says which one was used.
-TestResult outcome_homogeneity(const std::array<std::uint64_t, 6>& a,
-                               const std::array<std::uint64_t, 6>& b,
+// Runs per outcome code (model/keywords.hpp).
+using OutcomeCounts = std::array<std::uint64_t, kOutcomeCount>;
+TestResult outcome_homogeneity(const OutcomeCounts& a, const OutcomeCounts& b,
                                std::uint64_t replicates = kHomogeneityReplicates);
 
 // Survival function of the Kolmogorov distribution, Q(λ) = P(K > λ)

@@ -361,21 +361,21 @@ TEST_CASE("KS asymptotic branch uses the Stephens-corrected Kolmogorov tail", "[
 
 TEST_CASE("Outcome homogeneity: chi-squared with large counts matches scipy", "[stats]") {
   // scipy.stats.chi2_contingency([[900, 60, 40], [870, 75, 55]], correction=False).
-  const TestResult t = outcome_homogeneity({900, 60, 40, 0, 0, 0}, {870, 75, 55, 0, 0, 0});
+  const TestResult t = outcome_homogeneity({900, 60, 40, 0, 0, 0, 0}, {870, 75, 55, 0, 0, 0, 0});
   CHECK_THAT(t.statistic, WithinRel(4.543562295569432, 1e-12));
   CHECK_THAT(t.p_value, WithinRel(0.10312832960345357, 1e-10));
   CHECK(t.detail.find("chi-squared, 2 df") != std::string::npos);
   // One category only, or an empty sample: nothing to test.
-  CHECK(outcome_homogeneity({10, 0, 0, 0, 0, 0}, {20, 0, 0, 0, 0, 0}).p_value == 1.0);
-  CHECK(outcome_homogeneity({0, 0, 0, 0, 0, 0}, {20, 3, 0, 0, 0, 0}).p_value == 1.0);
+  CHECK(outcome_homogeneity({10, 0, 0, 0, 0, 0, 0}, {20, 0, 0, 0, 0, 0, 0}).p_value == 1.0);
+  CHECK(outcome_homogeneity({0, 0, 0, 0, 0, 0, 0}, {20, 3, 0, 0, 0, 0, 0}).p_value == 1.0);
 }
 
 TEST_CASE("Outcome homogeneity: Monte Carlo p-value agrees with full enumeration", "[stats]") {
   // Small counts (expected counts < 5): the exact conditional p-value is the probability,
   // under the multivariate hypergeometric law of row a given the margins, of all tables
   // with X² ≥ the observed one. Enumerated here over every row a = (x0, x1, x2).
-  const std::array<std::uint64_t, 6> a = {12, 1, 0, 2, 0, 0};
-  const std::array<std::uint64_t, 6> b = {8, 4, 0, 3, 0, 1};
+  const basin::stats::OutcomeCounts a = {12, 1, 0, 2, 0, 0, 0};
+  const basin::stats::OutcomeCounts b = {8, 4, 0, 3, 0, 1, 0};
   const std::vector<double> col = {20, 5, 5, 1};  // nonempty categories: 0, 1, 3, 5
   const double na = 15, nb = 16, N = 31;
   auto lchoose = [](double n, double k) {

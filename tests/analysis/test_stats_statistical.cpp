@@ -82,9 +82,9 @@ std::uint64_t binomial(std::mt19937_64& rng, std::uint64_t n, double p) {
 }
 
 // Counts of n draws over the six outcome codes with probabilities `prob`.
-std::array<std::uint64_t, 6> multinomial(std::mt19937_64& rng, std::uint64_t n,
-                                         const std::array<double, 6>& prob) {
-  std::array<std::uint64_t, 6> c{};
+basin::stats::OutcomeCounts multinomial(std::mt19937_64& rng, std::uint64_t n,
+                                        const std::array<double, 6>& prob) {
+  basin::stats::OutcomeCounts c{};
   std::discrete_distribution<int> d(prob.begin(), prob.end());
   for (std::uint64_t i = 0; i < n; ++i) ++c[static_cast<std::size_t>(d(rng))];
   return c;

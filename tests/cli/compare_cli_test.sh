@@ -98,6 +98,11 @@ json_is out.txt 'all(0 <= t["p_value"] <= t["p_adjusted"] <= 1 for t in j["tests
 expect 0 "compare: a file against itself" compare --json a.h5 a.h5
 json_is out.txt 'j["differences"] == [] and all(t["p_value"] in (None, 1) for t in j["tests"])' \
   "compare --json: a file against itself has no differences and every p-value is 1"
+# All seven outcome codes are counted: a file with outcome 6 (settled_off_target) once wrote
+# past a six-code array.
+expect 0 "compare: a file with outcome 6 against itself" \
+  compare "$src/data/reference/ref_full_state.h5" "$src/data/reference/ref_full_state.h5"
+has out.txt "4 outcome categories" "compare: outcome 6 is one of the categories tested"
 expect 0 "compare --alpha 0.05" compare --json --alpha 0.05 b.h5 a.h5
 json_is out.txt 'j["alpha"] == 0.05' "compare --json reports the --alpha it used"
 
