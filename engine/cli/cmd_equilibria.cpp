@@ -69,9 +69,9 @@ void print_json(const EquilibriaReport& r, const SampledReport& sampled) {
   const auto& c = r.index_counts;
   s += fmt::format(
       "],\"index_counts\":[{},{},{},{}],\"morse_ok\":{},\"morse_message\":{},\"c_star\":{},"
-      "\"exact_model\":{},\"potential\":{},\"sampled\":{}}}\n",
+      "\"exact_model\":{},\"potential\":{},\"eccentricity\":{},\"sampled\":{}}}\n",
       c[0], c[1], c[2], c[3], r.morse_ok ? "true" : "false", jstr(r.morse_message), jnum(r.c_star),
-      r.exact_model ? "true" : "false", r.potential ? "true" : "false",
+      r.exact_model ? "true" : "false", r.potential ? "true" : "false", jnum(r.eccentricity),
       sampled.timing.sampled()
           ? fmt::format("{{\"period\":{},\"delay\":{},\"spectral_radius\":{},"
                         "\"critical_period\":{}}}",
@@ -128,12 +128,26 @@ void print_table(const RunInput& in, const EquilibriaReport& r, int starts, doub
   } else {
     fmt::print("c* = inf (no other equilibrium found)\n");
   }
+  if (r.eccentricity > 0.0)
+    fmt::print(
+        "note: the orbit is eccentric (e = {:g}): nothing rests in the orbital frame and the "
+        "target is forced into a libration (a run's err_n_max_window over its last orbit "
+        "measures it); the equilibria above are those of the circular orbit of the same mean "
+        "motion\n",
+        r.eccentricity);
+  if (in.control.law == Law::quaternion_pd)
+    fmt::print(
+        "note: law quaternion_pd has no potential of the seed's kind (and is discontinuous at "
+        "180-degree errors); U and c* above are the seed's U evaluated there, and the "
+        "stability is the linearisation's\n");
   if (!r.potential) {
     fmt::print(
         "note: {} the rest points are not critical points of U (U and c* above are the seed's "
         "potential evaluated there); Morse index = number of Re<0 eigenvalues of the stiffness "
         "S = d(torque)/d(theta)\n",
-        !r.exact_model ? "with an inexact model" : "with a perturbation active,");
+        !r.exact_model                                     ? "with an inexact model"
+        : !law_traits(in.control.law).potential_equilibria ? "for this law,"
+                                                           : "with a perturbation active,");
   }
 }
 

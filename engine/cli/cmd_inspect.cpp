@@ -310,10 +310,14 @@ void add_replay_command(CLI::App& app, int& exit_code) {
       csv = std::make_unique<std::ofstream>(args->trajectory);
       if (!*csv) throw RuntimeFailure(args->trajectory + ": cannot open for writing");
       *csv << "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
-              "H_x,H_y,H_z,V,err_n,err_m\n";
+              "H_x,H_y,H_z,nu,V,err_n,err_m\n";
       obs = [&](double t, const State& x) {
         std::string line = fmt::format("{:.17g}", t);
-        for (double v : x) line += fmt::format(",{:.17g}", v);
+        for (std::size_t i = 0; i < kNuIndex; ++i) line += fmt::format(",{:.17g}", x[i]);
+        // The orbit's angle: integrated on an eccentric orbit, ν(0) + ω0 t on a circular one.
+        const double nu =
+            in.plant.eccentricity > 0.0 ? x[kNuIndex] : x[kNuIndex] + in.plant.omega0 * t;
+        line += fmt::format(",{:.17g}", nu);
         line += fmt::format(",{:.17g},{:.17g},{:.17g}\n", loop.lyapunov(x),
                             angle_between(alpha_of(x), in.control.n),
                             angle_between(beta_of(x), in.control.m));

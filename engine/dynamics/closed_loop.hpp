@@ -13,14 +13,16 @@
 
 namespace basin {
 
-// The torque M the actuators exert on the body: the terms common to the seed's laws,
-// −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β, plus the law's own.
+// The torque M the law commands: for the seed's laws the terms they share,
+// −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β, plus the law's own; a law that is not the seed's
+// (kSeedTerms false) gives all of its torque itself.
 template <class LawT>
 inline Vec3 law_torque(const LoopConstants& c, const Vec3& w1, const Vec3& a, const Vec3& b,
                        const Vec3& H) {
-  Vec3 M =
-      -3.0 * c.w0sq * a.cross(c.model_n) + c.w0sq * b.cross(c.model_m) + c.lambda * c.m.cross(b);
-  LawT::add_torque(c, M, w1, b, H);
+  Vec3 M = Vec3::Zero();
+  if constexpr (LawT::kSeedTerms)
+    M = -3.0 * c.w0sq * a.cross(c.model_n) + c.w0sq * b.cross(c.model_m) + c.lambda * c.m.cross(b);
+  LawT::add_torque(c, M, w1, a, b, H);
   return M;
 }
 
@@ -41,6 +43,34 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
   const Vec3 b = beta_of(x);
   const Vec3 H = wheel_momentum_of(x);
   const Vec3 b_cross_w1 = b.cross(w1);
+  if (c.eccentric) {
+    // An eccentric orbit (docs/MODEL.md#eccentric-orbit): the orbital frame turns at ν' about
+    // β, so ω = ω1 + ν'β and ω' = ω1' + ν'(β×ω1) + ν''β, and 3μ/r³ replaces 3ω0².
+    const double nu = x[kNuIndex];
+    const double q = 1.0 + c.e * std::cos(nu);
+    const double nu_dot = c.ecc_rate * q * q;
+    const double nu_ddot = -2.0 * c.e * std::sin(nu) * c.ecc_rate * q * nu_dot;
+    const double gg = c.ecc_gg * q * q * q;
+    const Vec3 w = w1 + nu_dot * b;
+    Vec3 rhs = M - w.cross(c.theta * w + H) + gg * a.cross(c.theta * a);
+    if constexpr (kPerturbed) perturbations->add_external_torque(t, x, rhs);
+    const Vec3 w1_dot = c.J_inv * rhs - nu_dot * b_cross_w1 - nu_ddot * b;
+    const Vec3 a_dot = a.cross(w1);
+    for (int i = 0; i < 3; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      dxdt[k] = w1_dot[i];
+      dxdt[3 + k] = a_dot[i];
+      dxdt[6 + k] = b_cross_w1[i];
+    }
+    if (c.has_wheels) {
+      const Vec3 H_dot = -M - c.I.cwiseProduct(w1_dot + nu_dot * b_cross_w1 + nu_ddot * b);
+      for (int i = 0; i < 3; ++i) dxdt[9 + static_cast<std::size_t>(i)] = H_dot[i];
+    } else {
+      dxdt[9] = dxdt[10] = dxdt[11] = 0.0;
+    }
+    dxdt[kNuIndex] = nu_dot;
+    return;
+  }
   const Vec3 w = w1 + c.w0 * b;  // absolute rate
   // (Θ*−I) ω1' = M − ω0(Θ*−I)(β×ω1) − ω×Θ*ω − ω×H + 3ω0² α×Θ*α   (eqs. 1.3, §2)
   Vec3 rhs = M - w.cross(c.theta * w + H) + 3.0 * c.w0sq * a.cross(c.theta * a);
@@ -60,6 +90,7 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
   } else {
     dxdt[9] = dxdt[10] = dxdt[11] = 0.0;
   }
+  dxdt[kNuIndex] = 0.0;  // circular: the orbit's angle is ν(0) + ω0 t, not integrated
 }
 
 // The closed loop of one run as an odeint system, with the law and the loop kind fixed at
@@ -155,14 +186,14 @@ class ClosedLoop {
   // The V-certificate applies: the law has one, the model is exact, and every active
   // perturbation keeps the law's Lyapunov rate.
   bool certificate_applies() const {
-    return law_traits(control_.law).certificate && exact_model() &&
+    return law_traits(control_.law).certificate && exact_model() && !c_.eccentric &&
            perturbations_.keeps_certificate(control_.law);
   }
 
   // The relative equilibria are the critical points of U: the law says so for an exact model
   // and every active perturbation keeps it.
   bool potential_applies() const {
-    return law_traits(control_.law).potential_equilibria && exact_model() &&
+    return law_traits(control_.law).potential_equilibria && exact_model() && !c_.eccentric &&
            perturbations_.keeps_potential(control_.law);
   }
 

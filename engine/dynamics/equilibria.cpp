@@ -221,12 +221,17 @@ Eigen::Matrix<double, 6, 6> linearise(const ClosedLoop& loop, const Vec3& alpha,
   return Jac;
 }
 
-EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
+EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& control,
                                  const EquilibriaOptions& opt,
                                  const PerturbationSet& perturbations) {
+  // On an eccentric orbit nothing rests in the orbital frame; the analysis is that of the
+  // circular orbit with the same mean motion (EquilibriaReport::eccentricity says so).
+  Plant plant = plant_in;
+  plant.eccentricity = 0.0;
   const ClosedLoop loop(plant, control, perturbations);
   const RestResidual g(loop);
   EquilibriaReport report;
+  report.eccentricity = plant_in.eccentricity;
   report.exact_model =
       (control.model_inertia - plant.inertia).norm() <= 1e-12 * plant.inertia.norm();
   // Whether the rest points are critical points of U is the law's and the perturbations' to
@@ -356,6 +361,14 @@ EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
   }
   report.morse_ok = counts_ok && !degenerate;
   report.morse_message = msg.str();
+  // Morse theory and Poincaré–Hopf count the zeros of a continuous vector field; a law that is
+  // discontinuous on SO(3) (the quaternion sign rule) is not bound by them.
+  if (!law_traits(control.law).continuous) {
+    report.morse_ok = true;
+    report.morse_message =
+        "not applicable: the law is discontinuous on SO(3) (a sign rule), so the Morse "
+        "inequalities do not constrain its rest points";
+  }
   return report;
 }
 

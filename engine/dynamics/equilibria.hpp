@@ -107,6 +107,9 @@ struct EquilibriaReport {
   // (dynamics/laws/), and no perturbation that moves them. Morse indices are then U's.
   bool potential = true;
   int newton_converged = 0;  // starts that converged (out of 24 + starts)
+  // > 0: the plant's orbit is eccentric, where no relative equilibrium exists (the target is
+  // forced into a libration); the report is that of the circular orbit of the same mean motion.
+  double eccentricity = 0.0;
 };
 
 // All relative equilibria found from the starts above. Pure function of its arguments.

@@ -14,12 +14,13 @@
 
 #include "dynamics/laws/full_state.hpp"
 #include "dynamics/laws/gyrostat.hpp"
+#include "dynamics/laws/quaternion_pd.hpp"
 #include "dynamics/laws/rate_free.hpp"
 #include "model/keywords.hpp"
 
 namespace basin {
 
-using AllLaws = std::tuple<FullStateLaw, RateFreeLaw, GyrostatLaw>;
+using AllLaws = std::tuple<FullStateLaw, RateFreeLaw, GyrostatLaw, QuaternionPdLaw>;
 
 // Every keyword of model/keywords.hpp has exactly one law type, and in the same order.
 static_assert(std::tuple_size_v<AllLaws> == keywords<Law>().size(),
@@ -58,11 +59,13 @@ decltype(auto) with_law(Law id, F&& f) {
 struct LawTraits {
   const char* equation;
   bool needs_wheels, has_lyapunov, certificate, potential_equilibria, measures_beta_rate;
+  bool continuous;  // a continuous feedback (Morse theory applies to its rest points)
 };
 inline LawTraits law_traits(Law id) {
   return with_law(id, []<class L>(L) {
     return LawTraits{L::equation,    L::needs_wheels,         L::has_lyapunov,
-                     L::certificate, L::potential_equilibria, L::measures_beta_rate};
+                     L::certificate, L::potential_equilibria, L::measures_beta_rate,
+                     L::kContinuous};
   });
 }
 

@@ -1,7 +1,8 @@
 // The state vector of every closed loop. All vectors are body-frame components: alpha = unit
 // vector of the orbital z axis (radius vector), beta = unit vector of the orbital y axis (orbit
 // normal), omega_rel = body rate relative to the orbital frame (absolute rate
-// omega = omega_rel + omega0 beta), H = wheel momentum relative to the body.
+// omega = omega_rel + nu' beta, nu' = omega0 on a circular orbit), H = wheel momentum relative to
+// the body, nu = the true anomaly (integrated on an eccentric orbit only).
 #pragma once
 
 #include <array>
@@ -12,8 +13,11 @@
 namespace basin {
 
 // Layout: [0..2] omega_rel [rad/s], [3..5] alpha, [6..8] beta, [9..11] wheel momentum H
-// relative to the body [N*m*s] (always zero for a rigid plant).
-inline constexpr std::size_t kStateSize = 12;
+// relative to the body [N*m*s] (always zero for a rigid plant), [12] the true anomaly nu [rad]
+// (integrated on an eccentric orbit; on a circular orbit it stays at its initial value, and the
+// orbit's angle is nu(0) + omega0 t).
+inline constexpr std::size_t kStateSize = 13;
+inline constexpr std::size_t kNuIndex = 12;
 using State = std::array<double, kStateSize>;
 
 inline Eigen::Map<const Vec3> omega_rel_of(const State& x) {
@@ -30,8 +34,9 @@ inline Eigen::Map<const Vec3> wheel_momentum_of(const State& x) {
 }
 
 inline State make_state(const Vec3& omega_rel, const Vec3& alpha, const Vec3& beta,
-                        const Vec3& H = Vec3::Zero()) {
+                        const Vec3& H = Vec3::Zero(), double nu = 0.0) {
   State x{};
+  x[kNuIndex] = nu;
   for (int i = 0; i < 3; ++i) {
     x[static_cast<std::size_t>(i)] = omega_rel[i];
     x[static_cast<std::size_t>(3 + i)] = alpha[i];

@@ -34,7 +34,7 @@ using namespace toml_read;
 // The keys of each [section]; also used to tell a user who put a key under the wrong header
 // where it belongs.
 const Keys kStudyKeys = {"name", "samples", "seed", "confidence"};
-const Keys kOrbitKeys = {"omega0"};
+const Keys kOrbitKeys = {"omega0", "eccentricity", "true_anomaly0_deg"};
 const Keys kPlantKeys = {"model", "inertia", "inertia_misalignment_deg", "wheel_inertia",
                          "wheel_momentum0"};
 // A perturbation may live in a fixed section ([control] period and delay): its keys are then
@@ -46,7 +46,7 @@ Keys with_perturbation_keys(std::string_view section, Keys keys) {
   return keys;
 }
 const Keys kControlKeys =
-    with_perturbation_keys("control", {"law", "n", "m", "K", "K_rel", "kd", "model_inertia"});
+    with_perturbation_keys("control", {"law", "n", "m", "K", "K_rel", "kd", "kp", "model_inertia"});
 const Keys kInitialKeys = {"attitude", "omega_rel"};
 const Keys kIntegratorKeys = {
     "method",    "rtol",     "atol",     "t_final",    "orbits",
@@ -150,6 +150,15 @@ class StudyParser {
       cfg.omega0 = r.number_in(*n, s.key("omega0"), kNonNegative,
                                "the orbital rate [rad/s] is >= 0 (0 gives a torque-free case)");
     }
+    if (const toml::node* n = s.get("eccentricity")) {
+      cfg.eccentricity =
+          r.number_in(*n, s.key("eccentricity"), kEccentricity, "an elliptic orbit has 0 <= e < 1");
+    }
+    if (const toml::node* n = s.get("true_anomaly0_deg")) {
+      cfg.true_anomaly0 =
+          r.number_in(*n, s.key("true_anomaly0_deg"), Range{}, "the true anomaly at t = 0 [deg]") *
+          kPi / 180.0;
+    }
   }
 
   // The [plant] table, and the law of [control] with it: the gyrostat law needs the wheels
@@ -227,6 +236,15 @@ class StudyParser {
     if (const toml::node* n = control.get("kd")) {
       cfg.kd = r.scalar_param(*n, control.key("kd"), &kNonNegative,
                               "the damping gain kd is >= 0 (0 is undamped)");
+    }
+    if (const toml::node* n = control.get("kp")) {
+      if (cfg.law != Law::quaternion_pd)
+        r.fail(*n, control.key("kp"),
+               fmt::format("kp is the attitude gain of the quaternion_pd law; law {} has none "
+                           "(its stiffness is K)",
+                           law_name(cfg.law)));
+      cfg.kp = r.scalar_param(*n, control.key("kp"), &kPositive,
+                              "the attitude gain kp [N*m] is positive");
     }
     if (const toml::node* n = control.get("model_inertia")) {
       const std::string key = control.key("model_inertia");
@@ -466,6 +484,7 @@ class StudyParser {
       // Each swept value must be valid for its parameter, as the literal would be.
       const Range allowed =
           swept_decl ? Range{swept_decl->min, swept_decl->max, swept_decl->min_open, false}
+          : sw.parameter == SweepParameter::eccentricity ? kEccentricity
           : (sw.parameter == SweepParameter::kd || sw.parameter == SweepParameter::omega0)
               ? kNonNegative
               : kPositive;
@@ -722,6 +741,12 @@ std::string describe_study(const StudyConfig& cfg) {
                      cfg.omega0 > 0.0 ? fmt::format(" (one orbit = {:g} s)", 2.0 * kPi / cfg.omega0)
                                       : std::string(" (torque-free: no orbital motion)")));
   }
+  if (swept == "orbit.eccentricity" || cfg.eccentricity > 0.0)
+    line("", swept == "orbit.eccentricity"
+                 ? std::string("eccentricity swept (see below)")
+                 : fmt::format("eccentricity {:g}, true anomaly at t = 0 {:g} deg (omega0 is the "
+                               "mean motion; the law uses omega0)",
+                               cfg.eccentricity, cfg.true_anomaly0 * 180.0 / kPi));
   line("plant", fmt::format("{}, principal moments {} kg*m^2{}",
                             cfg.gyrostat ? "gyrostat" : "rigid", cfg.inertia.describe(),
                             swept == "plant.inertia_scale" ? ", times the swept scale" : ""));
@@ -743,6 +768,9 @@ std::string describe_study(const StudyConfig& cfg) {
        fmt::format("law {}, n = {}, m = {}", law_name(cfg.law), fmt_vec(cfg.n), fmt_vec(cfg.m)));
   line("",
        fmt::format("{}, lambda = K omega0^2, kd = {}", gain, value_or_swept("control.kd", cfg.kd)));
+  if (cfg.law == Law::quaternion_pd)
+    line("", fmt::format("kp = {}", cfg.kp ? value_or_swept("control.kp", *cfg.kp)
+                                           : std::string("lambda (the default)")));
   switch (cfg.model_inertia.kind) {
     case ModelInertiaSpec::Kind::exact:
       line("", "model inertia: exact (the plant's)");

@@ -187,6 +187,8 @@ const std::vector<SampleField>& sample_fields() {
                   "the controller's model of the inertia tensor, body frame", always),
       BASIN_FIELD("samples", K, f64, f64, 1, "kg*m^2", "gain K, lambda = K omega0^2", always),
       BASIN_FIELD("samples", kd, f64, f64, 1, "N*m*s", "damping gain kd", always),
+      BASIN_FIELD("samples", kp, f64, f64, 1, "N*m",
+                  "attitude gain kp of the quaternion_pd law; 0 for the seed's laws", always),
       BASIN_FIELD("samples", wheel_inertia, f64, f64, 3, "kg*m^2",
                   "axial inertias of the three wheels on the body axes", gyrostat),
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",

@@ -45,6 +45,7 @@ inline constexpr Range kPositive{0.0, kInf, true, false};
 inline constexpr Range kNonNegative{0.0, kInf, false, false};
 inline constexpr Range kOpenUnit{0.0, 1.0, true, true};
 inline constexpr Range kClosedUnit{0.0, 1.0, false, false};
+inline constexpr Range kEccentricity{0.0, 1.0, false, true};
 
 // The smallest interval holding every value a distribution can draw.
 struct Support {

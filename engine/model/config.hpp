@@ -156,7 +156,9 @@ struct StudyConfig {
   double confidence = 0.95;  // for the summary's intervals
 
   // [orbit]
-  double omega0 = 1.0;  // [rad/s]
+  double omega0 = 1.0;         // [rad/s]; the mean motion of an eccentric orbit
+  double eccentricity = 0.0;   // e, 0 <= e < 1
+  double true_anomaly0 = 0.0;  // ν(0) [rad]
 
   // [plant]
   bool gyrostat = false;                                           // model = "gyrostat"
@@ -173,6 +175,7 @@ struct StudyConfig {
   std::optional<Distribution> K;      // λ = K ω0²
   std::optional<Distribution> K_rel;  // K = K_rel · max principal moment of the model inertia
   Distribution kd = Distribution::literal_of(1.0);
+  std::optional<Distribution> kp;  // quaternion_pd's attitude gain [N*m]; none → λ = K ω0²
   ModelInertiaSpec model_inertia;
 
   // [initial]

@@ -82,12 +82,13 @@ inline const char* outcome_name(Outcome o) {
 }
 
 // Control laws (`control.law`). The implementation of each is one type in dynamics/laws/.
-enum class Law : std::uint8_t { full_state = 0, rate_free = 1, gyrostat = 2 };
+// The seed's three laws, and a textbook baseline to compare them with (quaternion_pd).
+enum class Law : std::uint8_t { full_state = 0, rate_free = 1, gyrostat = 2, quaternion_pd = 3 };
 template <>
 constexpr auto keywords<Law>() {
-  return std::array{Keyword<Law>{Law::full_state, "full_state"},
-                    Keyword<Law>{Law::rate_free, "rate_free"},
-                    Keyword<Law>{Law::gyrostat, "gyrostat"}};
+  return std::array{
+      Keyword<Law>{Law::full_state, "full_state"}, Keyword<Law>{Law::rate_free, "rate_free"},
+      Keyword<Law>{Law::gyrostat, "gyrostat"}, Keyword<Law>{Law::quaternion_pd, "quaternion_pd"}};
 }
 inline const char* law_name(Law law) {
   return name_of(law);
@@ -147,14 +148,25 @@ constexpr auto keywords<ModelInertiaKind>() {
 // `perturbation` is any scalar parameter a perturbation declares (perturb/), e.g.
 // "actuator.torque_max": it is named by its key (SweepSpec::perturbation_key), not by a word of
 // this table.
-enum class SweepParameter : std::uint8_t { K, K_rel, kd, inertia_scale, omega0, perturbation };
+enum class SweepParameter : std::uint8_t {
+  K,
+  K_rel,
+  kd,
+  inertia_scale,
+  omega0,
+  perturbation,
+  eccentricity,
+  kp
+};
 template <>
 constexpr auto keywords<SweepParameter>() {
   return std::array{Keyword<SweepParameter>{SweepParameter::K, "control.K"},
                     Keyword<SweepParameter>{SweepParameter::K_rel, "control.K_rel"},
                     Keyword<SweepParameter>{SweepParameter::kd, "control.kd"},
                     Keyword<SweepParameter>{SweepParameter::inertia_scale, "plant.inertia_scale"},
-                    Keyword<SweepParameter>{SweepParameter::omega0, "orbit.omega0"}};
+                    Keyword<SweepParameter>{SweepParameter::omega0, "orbit.omega0"},
+                    Keyword<SweepParameter>{SweepParameter::eccentricity, "orbit.eccentricity"},
+                    Keyword<SweepParameter>{SweepParameter::kp, "control.kp"}};
 }
 
 // Per-sample quantities a basin map can be binned over. `omega_rel0_norm` is |ω1(0)|, the

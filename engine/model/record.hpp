@@ -63,8 +63,9 @@ struct RunRecord {
   double model_inertia[9] = {};                              // Θ̂, row-major [kg*m^2]
   double K = 0.0;                                            // λ = K ω0² [kg*m^2]
   double kd = 0.0;                                           // [N*m*s]
-  double wheel_inertia[3] = {};                              // [kg*m^2]
-  double wheel_momentum0[3] = {};                            // [N*m*s]
+  double kp = 0.0;                 // quaternion_pd's attitude gain [N*m]; 0 for the seed's laws
+  double wheel_inertia[3] = {};    // [kg*m^2]
+  double wheel_momentum0[3] = {};  // [N*m*s]
   // What the active perturbations record per sample (their draws), in slots they are given in
   // registry order (perturb/registry.hpp); unused slots stay zero and are not stored.
   double perturbation[kPerturbationSlots] = {};

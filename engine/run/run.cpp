@@ -283,6 +283,7 @@ bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x) {
   thread_local Cache cache;
   Plant nominal = in.plant;
   nominal.inertia = in.control.model_inertia;
+  nominal.eccentricity = 0.0;  // the laws are designed for the circular orbit
   const Controller& c = in.control;
   const bool same = cache.valid && cache.plant.omega0 == nominal.omega0 &&
                     cache.plant.inertia == nominal.inertia &&
@@ -321,7 +322,8 @@ class Monitor {
         loop_(loop),
         conv_(in.convergence),
         cert_level_(certificate_level(loop, in.convergence)),
-        dwell_(in.perturbations.stochastic() ? window_length(in) : in.convergence.dwell),
+        dwell_(in.perturbations.stochastic() || in.plant.eccentricity > 0.0 ? window_length(in)
+                                                                            : in.convergence.dwell),
         window_(window_length(in)) {}
 
   // Returns true when the run's outcome is decided and integration should stop.
@@ -424,7 +426,7 @@ class Monitor {
   const ClosedLoop& loop_;
   const ConvergenceOptions& conv_;
   double cert_level_;
-  double dwell_;  // the dwell, or the window for a stochastic loop
+  double dwell_;  // the dwell, or the window for a stochastic loop or an eccentric orbit
   PointingWindow window_;
   Outcome outcome_ = Outcome::not_settled;
   bool certified_ = false;
@@ -448,7 +450,7 @@ void finish(RunResult& r, const Monitor& mon, const ActuatorStats& act, const Cl
   // point moved by model error or a perturbation (settled_off_target). In the ideal loop with
   // an exact model the rest points are the equilibria themselves, so there is nothing to ask.
   if (r.outcome == Outcome::spurious_equilibrium &&
-      !(loop.exact_model() && in.perturbations.empty()) &&
+      !(loop.exact_model() && in.perturbations.empty() && in.plant.eccentricity == 0.0) &&
       nearest_nominal_equilibrium_is_target(in, x))
     r.outcome = Outcome::settled_off_target;
   r.certified = mon.certified() ? 1 : 0;

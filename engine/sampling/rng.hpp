@@ -136,7 +136,8 @@ enum class Stream : std::uint64_t {
   attitude = 6,
   omega_rel = 7,
   wheel_inertia = 8,
-  wheel_momentum = 9
+  wheel_momentum = 9,
+  gain_kp = 10
 };
 
 inline Rng make_rng(std::uint64_t seed, std::uint64_t index, Stream s) {

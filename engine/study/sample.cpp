@@ -49,6 +49,7 @@ void store(const Mat3& M, double* out) {
 RunInput base_input(const StudyConfig& cfg) {
   RunInput in;
   in.plant.omega0 = cfg.omega0;
+  in.plant.eccentricity = cfg.eccentricity;
   in.plant.has_wheels = cfg.gyrostat;
   in.control.law = cfg.law;
   in.control.n = cfg.n;
@@ -88,6 +89,12 @@ StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index) {
     case SweepParameter::omega0:
       c.omega0 = v;
       break;
+    case SweepParameter::eccentricity:
+      c.eccentricity = v;
+      break;
+    case SweepParameter::kp:
+      c.kp = Distribution::literal_of(v);
+      break;
     case SweepParameter::perturbation:
       // The reader has put the parameter into the study (at the first value).
       for (PerturbationParam& p : c.perturbation_params)
@@ -115,8 +122,9 @@ RunInput nominal_input(const StudyConfig& cfg) {
       gain_K(cfg, in.control.model_inertia, [](const Distribution& d) { return d.nominal(); });
   in.control.lambda = K * cfg.omega0 * cfg.omega0;
   in.control.kd = cfg.kd.nominal();
+  in.control.kp = cfg.kp ? cfg.kp->nominal() : in.control.lambda;
   const Vec3 H0 = cfg.gyrostat ? cfg.wheel_momentum0.nominal() : Vec3::Zero();
-  in.x0 = make_state(Vec3::Zero(), cfg.n, cfg.m, H0);
+  in.x0 = make_state(Vec3::Zero(), cfg.n, cfg.m, H0, cfg.true_anomaly0);
   in.perturbations = nominal_perturbations(cfg);
   return in;
 }
@@ -167,6 +175,12 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   in.control.lambda = K * cfg.omega0 * cfg.omega0;  // λ = K ω0²
   Rng r_kd = make_rng(seed, index, Stream::gain_kd);
   in.control.kd = draw(cfg.kd, r_kd);
+  if (cfg.kp) {
+    Rng r_kp = make_rng(seed, index, Stream::gain_kp);
+    in.control.kp = draw(*cfg.kp, r_kp);
+  } else {
+    in.control.kp = in.control.lambda;  // the default: the seed's stiffness scale
+  }
 
   // Initial attitude: α0 = R n, β0 = R m, so that R = I is the target and the rotation angle
   // of R is the geodesic distance from it.
@@ -178,7 +192,7 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   const Vec3 beta0 = R * cfg.m;
   Rng r_w = make_rng(seed, index, Stream::omega_rel);
   const Vec3 omega0 = draw(cfg.omega_rel, r_w);
-  in.x0 = make_state(omega0, alpha0, beta0, H0);
+  in.x0 = make_state(omega0, alpha0, beta0, H0, cfg.true_anomaly0);
 
   // Perturbations draw from streams of their own (perturb/registry.cpp).
   RunRecord scratch;
@@ -193,6 +207,7 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
     store(in.control.model_inertia, record->model_inertia);
     record->K = K;
     record->kd = in.control.kd;
+    record->kp = cfg.law == Law::quaternion_pd ? in.control.kp : 0.0;
     store(in.plant.wheel_inertia, record->wheel_inertia);
     store(H0, record->wheel_momentum0);
   }

@@ -59,6 +59,7 @@ SAMPLES = {
     "model_inertia": ((3, 3), "f", "kg*m^2"),
     "K": ((), "f", "kg*m^2"),
     "kd": ((), "f", "N*m*s"),
+    "kp": ((), "f", "N*m"),
     "outcome": ((), "i", None),
     "certified": ((), "i", None),
     "t_settle": ((), "f", "s"),

@@ -9,6 +9,8 @@ namespace basin {
 struct FullStateLaw {
   static constexpr Law id = Law::full_state;
   static constexpr const char* equation = "(1.4)";
+  static constexpr bool kSeedTerms = true;   // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β
+  static constexpr bool kContinuous = true;  // a continuous feedback
   static constexpr bool needs_wheels = false;
   // With an exact model the seed's V has V' = −kd|ω1|² ≤ 0 everywhere, so a sublevel set of V
   // inside the tolerance is never left: the V-certificate (run/run.cpp, certificate_level)
@@ -22,8 +24,8 @@ struct FullStateLaw {
   static constexpr bool measures_beta_rate = false;
 
   // Adds the law's own terms to the common torque −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β.
-  static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& /*b*/,
-                         const Vec3& /*H*/) {
+  static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& /*a*/,
+                         const Vec3& /*b*/, const Vec3& /*H*/) {
     M -= c.kd * w1;
   }
   // The seed's claimed V' with an exact model.

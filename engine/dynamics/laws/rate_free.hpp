@@ -10,6 +10,8 @@ namespace basin {
 struct RateFreeLaw {
   static constexpr Law id = Law::rate_free;
   static constexpr const char* equation = "(1.21)";
+  static constexpr bool kSeedTerms = true;   // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β
+  static constexpr bool kContinuous = true;  // a continuous feedback
   static constexpr bool needs_wheels = false;
   static constexpr bool has_lyapunov = true;
   // V' = −kd|ω1×β|² ≤ 0, so the sublevel-set argument would hold; but V' vanishes whenever
@@ -23,8 +25,8 @@ struct RateFreeLaw {
   // (run/run.cpp, SampledControl), and rate noise does not enter it.
   static constexpr bool measures_beta_rate = true;
 
-  static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& b,
-                         const Vec3& /*H*/) {
+  static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& /*a*/,
+                         const Vec3& b, const Vec3& /*H*/) {
     const Vec3 beta_dot = b.cross(w1);
     M += c.kd * b.cross(beta_dot);
   }
