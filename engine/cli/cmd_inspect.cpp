@@ -2,10 +2,15 @@
 #include <fmt/core.h>
 #include <fmt/format.h>
 
+#include <cerrno>
+#include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
-#include <fstream>
+#include <filesystem>
 #include <memory>
+#include <system_error>
+#include <utility>
 
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
@@ -18,6 +23,8 @@
 namespace basin::cli {
 
 namespace {
+
+namespace fs = std::filesystem;
 
 constexpr auto jnum = &json::number;
 constexpr auto jstr = &json::string;
@@ -42,15 +49,38 @@ std::string fmt_or_dash(double v, const char* spec = "{:.4g}") {
   return std::isfinite(v) ? fmt::format(fmt::runtime(spec), v) : std::string("-");
 }
 
+// The columns of one table, each checked to be present with `width` values per row (rows of
+// the table = rows of its first column, `key`), so that a damaged file is an error naming the
+// dataset instead of a read past the end of a short column.
 struct TableView {
   const ResultsReader& r;
   std::string group;
-  bool has(const std::string& c) const { return r.exists(group + "/" + c); }
-  std::vector<double> f(const std::string& c) const {
-    return has(c) ? r.read_f64(group + "/" + c) : std::vector<double>{};
+  std::size_t rows = 0;
+  TableView(const ResultsReader& reader, std::string g, const std::string& key)
+      : r(reader), group(std::move(g)) {
+    const auto shape = r.shape(need(key));
+    rows = shape.empty() ? 0 : shape[0];
   }
-  std::vector<std::int64_t> i(const std::string& c) const {
-    return has(c) ? r.read_i64(group + "/" + c) : std::vector<std::int64_t>{};
+  std::string need(const std::string& c) const {
+    const std::string ds = group + "/" + c;
+    if (!r.exists(ds))
+      throw RuntimeFailure(fmt::format("{}: {} is missing; the file is damaged", r.path(), ds));
+    return ds;
+  }
+  template <class V>
+  V checked(V v, const std::string& c, std::size_t width) const {
+    if (v.size() != rows * width)
+      throw RuntimeFailure(
+          fmt::format("{}: {}/{} has {} values, expected {} ({} rows x {}); the "
+                      "file is damaged",
+                      r.path(), group, c, v.size(), rows * width, rows, width));
+    return v;
+  }
+  std::vector<double> f(const std::string& c, std::size_t width = 1) const {
+    return checked(r.read_f64(need(c)), c, width);
+  }
+  std::vector<std::int64_t> i(const std::string& c, std::size_t width = 1) const {
+    return checked(r.read_i64(need(c)), c, width);
   }
 };
 
@@ -83,12 +113,12 @@ void inspect_text(const ResultsReader& r) {
              r.attr_double(s, "mean_n_rhs"), r.attr_double(s, "mean_n_steps"));
 
   if (r.exists("/sweep")) {
-    TableView t{r, "/sweep"};
+    TableView t{r, "/sweep", "values"};
     const auto v = t.f("values");
     const auto nn = t.i("n");
     const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"),
                p50 = t.f("t_settle_p50");
-    const auto counts = t.i("counts");
+    const auto counts = t.i("counts", static_cast<std::size_t>(kOutcomeCount));
     fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..5\n",
                r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]");
     for (std::size_t k = 0; k < v.size(); ++k) {
@@ -100,8 +130,8 @@ void inspect_text(const ResultsReader& r) {
     }
   }
   if (r.exists("/equilibria")) {
-    TableView t{r, "/equilibria"};
-    const auto a = t.f("alpha"), b = t.f("beta"), U = t.f("U");
+    TableView t{r, "/equilibria", "U"};
+    const auto a = t.f("alpha", 3), b = t.f("beta", 3), U = t.f("U");
     const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
                sw = t.i("sweep_index");
     fmt::print("\nrelative equilibria of the nominal configuration{}:\n",
@@ -119,8 +149,8 @@ void inspect_text(const ResultsReader& r) {
                  r.attr_string("/equilibria", "morse_message"));
   }
   if (r.exists("/attractors")) {
-    TableView t{r, "/attractors"};
-    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
+    TableView t{r, "/attractors", "count"};
+    const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
                hi = t.f("ci_high");
     const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
                sw = t.i("sweep_index");
@@ -157,9 +187,9 @@ void inspect_json(const ResultsReader& r) {
   o += ",\"ci_method\":" + jstr(r.attr_string(s, "ci_method"));
   o += fmt::format(",\"count_certified\":{}", r.attr_int(s, "count_certified"));
   if (r.exists("/sweep")) {
-    TableView t{r, "/sweep"};
+    TableView t{r, "/sweep", "values"};
     const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
-    const auto n = t.i("n"), counts = t.i("counts");
+    const auto n = t.i("n"), counts = t.i("counts", static_cast<std::size_t>(kOutcomeCount));
     o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
     for (std::size_t k = 0; k < v.size(); ++k) {
       std::string cs;
@@ -174,8 +204,8 @@ void inspect_json(const ResultsReader& r) {
     o += "]}";
   }
   if (r.exists("/equilibria")) {
-    TableView t{r, "/equilibria"};
-    const auto a = t.f("alpha"), b = t.f("beta"), U = t.f("U");
+    TableView t{r, "/equilibria", "U"};
+    const auto a = t.f("alpha", 3), b = t.f("beta", 3), U = t.f("U");
     const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
                sw = t.i("sweep_index");
     o += ",\"equilibria\":[";
@@ -188,8 +218,8 @@ void inspect_json(const ResultsReader& r) {
     o += "]";
   }
   if (r.exists("/attractors")) {
-    TableView t{r, "/attractors"};
-    const auto a = t.f("alpha"), b = t.f("beta"), fr = t.f("fraction"), lo = t.f("ci_low"),
+    TableView t{r, "/attractors", "count"};
+    const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
                hi = t.f("ci_high");
     const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
                sw = t.i("sweep_index");
@@ -204,6 +234,17 @@ void inspect_json(const ResultsReader& r) {
   }
   o += "}\n";
   fmt::print("{}", o);
+}
+
+// A row index as the user typed it: decimal digits only (no sign), within 64 bits.
+std::uint64_t parse_row_index(const std::string& text) {
+  std::uint64_t v = 0;
+  const char* b = text.data();
+  const char* e = b + text.size();
+  const auto [p, ec] = std::from_chars(b, e, v);
+  if (text.empty() || text[0] == '-' || text[0] == '+' || ec != std::errc() || p != e)
+    throw UsageError(fmt::format("index '{}' is not a row number (0, 1, 2, ...)", text));
+  return v;
 }
 
 bool same_double(double a, double b) {
@@ -269,10 +310,50 @@ void add_inspect_command(CLI::App& app, int& exit_code) {
   });
 }
 
+// The trajectory CSV of `replay`: created exclusively (never over an existing file unless
+// --overwrite, never through a symbolic link then either... unless asked), every write checked.
+class CsvOut {
+ public:
+  CsvOut(const std::string& path, bool overwrite) : path_(path) {
+    f_ = std::fopen(path.c_str(), overwrite ? "w" : "wx");  // "x": O_EXCL, fails on any file
+    if (f_ == nullptr) {
+      const int err = errno;
+      if (err == EEXIST)
+        throw UsageError(fmt::format(
+            "{}: exists; pass --overwrite to replace it, or give another --trajectory file", path));
+      throw RuntimeFailure(
+          fmt::format("{}: cannot open for writing: {}", path, std::strerror(err)));
+    }
+  }
+  ~CsvOut() {
+    if (f_ != nullptr) std::fclose(f_);
+  }
+  CsvOut(const CsvOut&) = delete;
+  CsvOut& operator=(const CsvOut&) = delete;
+  void write(const std::string& s) {
+    if (std::fwrite(s.data(), 1, s.size(), f_) != s.size()) failed(errno);
+  }
+  // Flushes and closes, so that a full disk is reported (and not at exit, unseen).
+  void close() {
+    std::FILE* f = std::exchange(f_, nullptr);
+    const bool flushed = std::fflush(f) == 0;
+    const int err = errno;
+    if (std::fclose(f) != 0 || !flushed) failed(flushed ? errno : err);
+  }
+
+ private:
+  [[noreturn]] void failed(int err) const {
+    throw RuntimeFailure(
+        fmt::format("{}: cannot write the trajectory: {}", path_, std::strerror(err)));
+  }
+  std::string path_;
+  std::FILE* f_ = nullptr;
+};
+
 void add_replay_command(CLI::App& app, int& exit_code) {
   struct Args {
-    std::string file, trajectory;
-    std::uint64_t row = 0;
+    std::string file, trajectory, row;
+    bool overwrite = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -280,41 +361,69 @@ void add_replay_command(CLI::App& app, int& exit_code) {
       "Re-run one stored sample, check that it reproduces its record bit for bit "
       "(exit 1 if not), and optionally write its trajectory as CSV.");
   cmd->add_option("file", args->file, "results file (HDF5)")->required();
+  // Read as text and parsed here: a negative or malformed index is a clear usage error, not
+  // a number wrapped around to 2^64 - 1.
   cmd->add_option("index", args->row, "row of /samples")->required();
   cmd->add_option("--trajectory", args->trajectory,
-                  "write t, omega_rel, alpha, beta, H, V, errors as CSV");
+                  "write t, omega_rel, alpha, beta, H, V, errors as CSV (a new file)");
+  cmd->add_flag("--overwrite", args->overwrite, "let --trajectory replace an existing file");
   cmd->callback([args, &exit_code] {
+    const std::uint64_t row = parse_row_index(args->row);
+    if (!args->trajectory.empty()) {
+      std::error_code ec;
+      if (fs::equivalent(args->trajectory, args->file, ec) && !ec)
+        throw UsageError(
+            fmt::format("{}: --trajectory names the results file being replayed; give another file",
+                        args->trajectory));
+      if (fs::is_directory(args->trajectory, ec))
+        throw UsageError(
+            fmt::format("{}: --trajectory is a directory; give a file name", args->trajectory));
+      if (fs::exists(fs::symlink_status(args->trajectory, ec)) && !args->overwrite)
+        throw UsageError(fmt::format(
+            "{}: exists; pass --overwrite to replace it, or give another --trajectory file",
+            args->trajectory));
+    }
     const ResultsReader r = open_results(args->file);
-    if (args->row >= r.n_rows())
+    if (row >= r.n_rows())
       throw UsageError(fmt::format("{}: index {} out of range: the file has {} rows", args->file,
-                                   args->row, r.n_rows()));
+                                   row, r.n_rows()));
     const StudyConfig cfg =
         parse_study_config(r.attr_string("/", "config"), args->file + ":config");
     const std::vector<SampleField> pfields = perturbation_fields(cfg);
-    const RunRecord stored = r.read_record(args->row, pfields);
+    try {
+      r.check_sample_fields(cfg.gyrostat, cfg.sweep.has_value(), pfields);
+    } catch (const std::exception& e) {
+      throw RuntimeFailure(e.what());
+    }
+    const RunRecord stored = r.read_record(row, pfields);
+    if (stored.sweep_index < 0 || static_cast<std::size_t>(stored.sweep_index) >= sweep_count(cfg))
+      throw RuntimeFailure(fmt::format(
+          "{}: row {} has sweep_index {}, but the study has {} sweep rows; the file is damaged",
+          args->file, row, stored.sweep_index, sweep_count(cfg)));
     const std::size_t s = static_cast<std::size_t>(stored.sweep_index);
     const StudyConfig row_cfg = config_for_sweep(cfg, s);
-    std::unique_ptr<std::ofstream> csv;
+    std::unique_ptr<CsvOut> csv;
     StepObserver obs;
     const RunInput in = draw_sample(row_cfg, stored.index);
     const ClosedLoop loop(in.plant, in.control, in.perturbations);
     if (!args->trajectory.empty()) {
-      csv = std::make_unique<std::ofstream>(args->trajectory);
-      if (!*csv) throw RuntimeFailure(args->trajectory + ": cannot open for writing");
-      *csv << "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
-              "H_x,H_y,H_z,V,err_n,err_m\n";
+      csv = std::make_unique<CsvOut>(args->trajectory, args->overwrite);
+      csv->write(
+          "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
+          "H_x,H_y,H_z,V,err_n,err_m\n");
       obs = [&](double t, const State& x) {
         std::string line = fmt::format("{:.17g}", t);
         for (double v : x) line += fmt::format(",{:.17g}", v);
         line += fmt::format(",{:.17g},{:.17g},{:.17g}\n", loop.lyapunov(x),
                             angle_between(alpha_of(x), in.control.n),
                             angle_between(beta_of(x), in.control.m));
-        *csv << line;
+        csv->write(line);
       };
     }
     const RunRecord again = run_sample(row_cfg, s, stored.index, obs);
+    if (csv) csv->close();
     const auto diff = record_differences(stored, again, cfg.gyrostat, pfields);
-    fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", args->row,
+    fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", row,
                stored.index, s, outcome_name(again.out.outcome),
                fmt_or_dash(again.out.t_settle, "{:.6g}"), again.out.n_steps);
     if (diff.empty()) {
@@ -325,8 +434,8 @@ void add_replay_command(CLI::App& app, int& exit_code) {
       for (const auto& d : diff) names += " " + d;
       fmt::print(
           stderr,
-          "basin: replay of row {} did NOT reproduce the stored record; differing fields:{}\n",
-          args->row, names);
+          "basin: replay of row {} did NOT reproduce the stored record; differing fields:{}\n", row,
+          names);
       exit_code = 1;
     }
   });

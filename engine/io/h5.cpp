@@ -157,9 +157,10 @@ int check(int status, const std::string& what) {
   return status;
 }
 
-Handle create_file(const std::string& path) {
-  return Handle(check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
-                      "cannot create HDF5 file"));
+Handle create_file(const std::string& path, bool exclusive) {
+  return Handle(check(
+      H5Fcreate(path.c_str(), exclusive ? H5F_ACC_EXCL : H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
+      "cannot create HDF5 file"));
 }
 
 Handle open_file_readonly(const std::string& path) {

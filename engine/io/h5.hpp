@@ -64,7 +64,7 @@ int check(int status, const std::string& what);
 std::string last_error();
 
 // Files, groups, datasets.
-Handle create_file(const std::string& path);  // H5F_ACC_TRUNC
+Handle create_file(const std::string& path, bool exclusive = false);  // TRUNC or EXCL
 Handle open_file_readonly(const std::string& path);
 Handle create_group(hid_t loc, const std::string& path);  // creates intermediate groups
 Handle open_group(hid_t loc, const std::string& path);

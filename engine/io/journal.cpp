@@ -1,9 +1,11 @@
 #include "io/journal.hpp"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
@@ -17,6 +19,9 @@ constexpr char kMagic[8] = {'B', 'A', 'S', 'I', 'N', 'J', 'N', 'L'};
 constexpr std::size_t kFixedHeaderBytes = 48;
 constexpr off_t kRowsTotalOffset = 24;
 constexpr std::uint64_t kRecordBytes = sizeof(RunRecord);
+constexpr std::uint64_t kStride = kRecordBytes + kJournalChecksumBytes;  // bytes per stored record
+// Records verified per pread when a journal is opened.
+constexpr std::uint64_t kScanBlock = 1024;
 
 // A string longer than this in the header is taken as corruption rather than allocated.
 constexpr std::uint64_t kMaxHeaderString = std::uint64_t{1} << 30;
@@ -94,6 +99,73 @@ std::uint64_t padded8(std::uint64_t n) {
 
 }  // namespace
 
+std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std::size_t bytes) {
+  std::uint64_t h = 14695981039346656037ull;  // FNV-1a 64 offset basis
+  auto mix = [&h](const unsigned char* p, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
+      h ^= p[i];
+      h *= 1099511628211ull;  // FNV prime
+    }
+  };
+  unsigned char r[8];
+  std::memcpy(r, &row, sizeof r);
+  mix(r, sizeof r);
+  mix(static_cast<const unsigned char*>(record), bytes);
+  return h;
+}
+
+OutputLock OutputLock::acquire(const std::string& path) {
+  // The holder unlinks the lock file when it is done, so the file locked here may have been
+  // unlinked between open and flock; then the lock is on a dead inode and the path is tried
+  // again, until the locked file is the one the path names.
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
+    if (fd < 0) fail(path, "cannot create the lock file", errno);
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      ::close(fd);
+      if (err == EWOULDBLOCK) {
+        throw LockedError(path +
+                          ": another basin process is writing this output (it holds the lock); "
+                          "wait for it to finish or write elsewhere with -o");
+      }
+      fail(path, "cannot lock", err);
+    }
+    struct stat held {
+    }, named{};
+    if (::fstat(fd, &held) == 0 && ::lstat(path.c_str(), &named) == 0 &&
+        held.st_dev == named.st_dev && held.st_ino == named.st_ino) {
+      OutputLock l;
+      l.path_ = path;
+      l.fd_ = fd;
+      return l;
+    }
+    ::close(fd);
+  }
+  fail(path, "cannot lock: the lock file keeps being replaced", 0);
+}
+
+OutputLock::OutputLock(OutputLock&& o) noexcept
+    : path_(std::move(o.path_)), fd_(std::exchange(o.fd_, -1)) {}
+
+OutputLock& OutputLock::operator=(OutputLock&& o) noexcept {
+  if (this != &o) {
+    this->~OutputLock();
+    path_ = std::move(o.path_);
+    fd_ = std::exchange(o.fd_, -1);
+  }
+  return *this;
+}
+
+OutputLock::~OutputLock() {
+  if (fd_ < 0) return;
+  // Unlink while still holding the lock: a process that opened the file before the unlink
+  // finds, after its flock, that the path no longer names it, and tries again.
+  ::unlink(path_.c_str());
+  ::close(fd_);
+  fd_ = -1;
+}
+
 ResultsJournal::ResultsJournal(std::string path, int fd, std::uint64_t data_offset,
                                std::uint64_t rows, std::uint64_t rows_total)
     : path_(std::move(path)),
@@ -107,7 +179,9 @@ ResultsJournal::ResultsJournal(ResultsJournal&& o) noexcept
       fd_(std::exchange(o.fd_, -1)),
       data_offset_(o.data_offset_),
       rows_(o.rows_),
-      rows_total_(o.rows_total_) {}
+      rows_total_(o.rows_total_),
+      notice_(std::move(o.notice_)),
+      needs_repair_(o.needs_repair_) {}
 
 ResultsJournal& ResultsJournal::operator=(ResultsJournal&& o) noexcept {
   if (this != &o) {
@@ -117,6 +191,8 @@ ResultsJournal& ResultsJournal::operator=(ResultsJournal&& o) noexcept {
     data_offset_ = o.data_offset_;
     rows_ = o.rows_;
     rows_total_ = o.rows_total_;
+    notice_ = std::move(o.notice_);
+    needs_repair_ = o.needs_repair_;
   }
   return *this;
 }
@@ -129,7 +205,8 @@ ResultsJournal ResultsJournal::create(const std::string& path, const JournalHead
   // O_EXCL makes "the file must not exist" atomic: two studies racing for one output cannot
   // both succeed. O_APPEND makes every write(2) land at the end of the file whatever the
   // descriptor's offset, so append() needs no seek.
-  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0644);
+  const int fd =
+      ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (fd < 0) {
     if (errno == EEXIST) {
       fail(path, "already exists (use --resume to continue it or --overwrite to start over)", 0);
@@ -141,7 +218,7 @@ ResultsJournal ResultsJournal::create(const std::string& path, const JournalHead
   std::vector<unsigned char> buf(static_cast<std::size_t>(data_offset), 0);
   std::memcpy(buf.data(), kMagic, sizeof kMagic);
   put_u32(buf.data() + 8, kJournalVersion);
-  put_u32(buf.data() + 12, static_cast<std::uint32_t>(kRecordBytes));
+  put_u32(buf.data() + 12, static_cast<std::uint32_t>(kStride));
   put_u64(buf.data() + 16, h.seed);
   put_u64(buf.data() + 24, h.rows_total);
   put_u64(buf.data() + 32, nc);
@@ -162,7 +239,7 @@ ResultsJournal ResultsJournal::create(const std::string& path, const JournalHead
 }
 
 ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHeader& h) {
-  const int fd = ::open(path.c_str(), O_RDWR | O_APPEND | O_CLOEXEC);
+  const int fd = ::open(path.c_str(), O_RDWR | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) fail(path, "cannot open", errno);
   try {
     unsigned char fixed[kFixedHeaderBytes];
@@ -178,10 +255,10 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
            0);
     }
     const std::uint32_t rec = get_u32(fixed + 12);
-    if (rec != kRecordBytes) {
+    if (rec != kStride) {
       fail(path,
            "written by a build with " + std::to_string(rec) + "-byte records, this build has " +
-               std::to_string(kRecordBytes) + "; rerun the study with --overwrite",
+               std::to_string(kStride) + "; rerun the study with --overwrite",
            0);
     }
     h.seed = get_u64(fixed + 16);
@@ -203,13 +280,48 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     const auto size = static_cast<std::uint64_t>(st.st_size);
     if (size < data_offset) fail(path, "truncated header", 0);
     // A SIGKILL in the middle of append() can leave part of a record at the end. Its bytes are
-    // not a record, so they are cut off; the sample is simply run again on resume.
-    const std::uint64_t rows = (size - data_offset) / kRecordBytes;
-    const std::uint64_t whole = data_offset + rows * kRecordBytes;
-    if (whole != size && ::ftruncate(fd, static_cast<off_t>(whole)) != 0) {
+    // not a record, so they are cut off; the sample is simply run again on resume. Every whole
+    // record is verified; the first that fails its checksum and all after it are cut off too.
+    const std::uint64_t on_disk = (size - data_offset) / kStride;
+    const std::uint64_t torn = (size - data_offset) % kStride;
+    std::uint64_t rows = 0;
+    {
+      std::vector<unsigned char> buf(static_cast<std::size_t>(kScanBlock * kStride));
+      bool bad = false;
+      while (rows < on_disk && !bad) {
+        const std::uint64_t n = std::min(kScanBlock, on_disk - rows);
+        if (!pread_all(fd, buf.data(), static_cast<std::size_t>(n * kStride),
+                       static_cast<off_t>(data_offset + rows * kStride), path)) {
+          fail(path, "shorter than its size while reading (is another process truncating it?)", 0);
+        }
+        for (std::uint64_t i = 0; i < n; ++i, ++rows) {
+          const unsigned char* p = buf.data() + i * kStride;
+          if (get_u64(p + kRecordBytes) != journal_record_checksum(rows, p, kRecordBytes)) {
+            bad = true;
+            break;
+          }
+        }
+      }
+    }
+    std::string notice;
+    if (rows < on_disk) {
+      notice = "record " + std::to_string(rows) + " of " + std::to_string(on_disk) +
+               " fails its checksum (the file was damaged); keeping the " + std::to_string(rows) +
+               " records before it and running the other " + std::to_string(on_disk - rows) +
+               " again";
+    } else if (torn != 0) {
+      notice = "dropped a torn last record (" + std::to_string(torn) + " bytes)";
+    }
+    // A torn tail is cut at once (it is what a SIGKILL leaves, in any journal); damaged records
+    // only by repair(), once the caller knows the journal is the one it wants to continue.
+    const std::uint64_t whole = data_offset + on_disk * kStride;
+    if (torn != 0 && ::ftruncate(fd, static_cast<off_t>(whole)) != 0) {
       fail(path, "cannot truncate the torn last record", errno);
     }
-    return ResultsJournal(path, fd, data_offset, rows, h.rows_total);
+    ResultsJournal j(path, fd, data_offset, rows, h.rows_total);
+    j.notice_ = std::move(notice);
+    j.needs_repair_ = rows != on_disk;
+    return j;
   } catch (...) {
     ::close(fd);
     throw;
@@ -218,7 +330,14 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
 
 void ResultsJournal::append(const RunRecord* recs, std::size_t n) {
   if (n == 0) return;
-  write_all(fd_, recs, n * sizeof(RunRecord), path_);
+  repair();  // O_APPEND writes at the end of the file: cut the unverified tail first
+  std::vector<unsigned char> buf(n * static_cast<std::size_t>(kStride));
+  for (std::size_t i = 0; i < n; ++i) {
+    unsigned char* p = buf.data() + i * kStride;
+    std::memcpy(p, &recs[i], kRecordBytes);
+    put_u64(p + kRecordBytes, journal_record_checksum(rows_ + i, p, kRecordBytes));
+  }
+  write_all(fd_, buf.data(), buf.size(), path_);
   rows_ += n;
 }
 
@@ -229,10 +348,39 @@ void ResultsJournal::read(std::uint64_t first, std::size_t n, RunRecord* out) co
                             " rows");
   }
   if (n == 0) return;
-  const auto off = static_cast<off_t>(data_offset_ + first * kRecordBytes);
-  if (!pread_all(fd_, out, n * sizeof(RunRecord), off, path_)) {
+  std::vector<unsigned char> buf(n * static_cast<std::size_t>(kStride));
+  const auto off = static_cast<off_t>(data_offset_ + first * kStride);
+  if (!pread_all(fd_, buf.data(), buf.size(), off, path_)) {
     fail(path_, "shorter than its row count (was it truncated by another process?)", 0);
   }
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char* p = buf.data() + i * kStride;
+    if (get_u64(p + kRecordBytes) != journal_record_checksum(first + i, p, kRecordBytes)) {
+      fail(path_,
+           "record " + std::to_string(first + i) +
+               " fails its checksum (the file was damaged after it was opened); run the study "
+               "again with --resume",
+           0);
+    }
+    std::memcpy(&out[i], p, kRecordBytes);
+  }
+}
+
+void ResultsJournal::repair() {
+  if (!needs_repair_) return;
+  if (::ftruncate(fd_, static_cast<off_t>(data_offset_ + rows_ * kStride)) != 0) {
+    fail(path_, "cannot truncate the damaged or torn records", errno);
+  }
+  needs_repair_ = false;
+}
+
+void ResultsJournal::truncate(std::uint64_t n) {
+  repair();
+  if (n >= rows_) return;
+  if (::ftruncate(fd_, static_cast<off_t>(data_offset_ + n * kStride)) != 0) {
+    fail(path_, "cannot truncate", errno);
+  }
+  rows_ = n;
 }
 
 void ResultsJournal::set_rows_total(std::uint64_t n) {

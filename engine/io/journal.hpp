@@ -10,27 +10,63 @@
 //   offset  size  field
 //   0       8     magic "BASINJNL"
 //   8       4     journal format version (kJournalVersion)
-//   12      4     sizeof(RunRecord), so that a journal written by a build with another
-//                 record layout is rejected instead of misread
+//   12      4     bytes per stored record, sizeof(RunRecord) + 8, so that a journal written
+//                 by a build with another record layout is rejected instead of misread
 //   16      8     seed
 //   24      8     rows_total (rewritten in place by set_rows_total)
 //   32      8     byte length of config_text
 //   40      8     byte length of engine_version
 //   48      ...   config_text, engine_version, zero padding to a multiple of 8
-//   data    ...   whole RunRecords, raw bytes, in append order
+//   data    ...   stored records in append order, each the RunRecord's raw bytes followed by
+//                 an 8-byte checksum: FNV-1a 64 over the row number (u64) and those bytes
 //
-// Row r of the journal is row r of /samples: the study layer appends in row order.
+// Row r of the journal is row r of /samples: the study layer appends in row order. The
+// checksum covers the row number, so a record copied to another place, appended twice or
+// damaged by a single flipped bit fails it; open_existing keeps the records before the first
+// that fails and cuts off the rest, which the study runs again (version 1 had no checksums).
+//
+// One writer per output: OutputLock, an flock(2) on `<output>.lock` held for the whole of
+// `basin run`, keeps a second process from appending to, resuming or deleting the journal.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 
 #include "model/record.hpp"
 
 namespace basin {
 
-inline constexpr std::uint32_t kJournalVersion = 1;
+inline constexpr std::uint32_t kJournalVersion = 2;
+inline constexpr std::size_t kJournalChecksumBytes = 8;
+
+// FNV-1a 64 of the row number and the record bytes: the checksum stored after each record.
+std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std::size_t bytes);
+
+// An exclusive, non-blocking flock(2) on PATH (created if missing), held until destruction.
+// Throws std::runtime_error naming PATH if another process holds it. The lock file is removed
+// by the holder when it is released; a stale one (after SIGKILL) is unlocked and reused.
+class OutputLock {
+ public:
+  OutputLock() = default;
+  static OutputLock acquire(const std::string& path);
+  OutputLock(OutputLock&& o) noexcept;
+  OutputLock& operator=(OutputLock&& o) noexcept;
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+  ~OutputLock();
+  bool held() const { return fd_ >= 0; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+};
+
+// Thrown when another process holds an output's lock.
+struct LockedError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
 
 struct JournalHeader {
   std::string config_text;  // the full TOML text of the study
@@ -48,8 +84,12 @@ class ResultsJournal {
   // message naming the path.
   static ResultsJournal create(const std::string& path, const JournalHeader& h);
   // Opens an existing journal for appending; drops a torn trailing partial record (a SIGKILL
-  // mid-write) by truncating the file to whole records; fills `h`. Throws std::runtime_error
-  // naming the path if it is not a journal or was written with another record layout.
+  // mid-write) by truncating the file to whole records; verifies every record's checksum:
+  // rows() counts the records before the first that fails it, and notice() says what was
+  // found. Those damaged records are cut from the file only by repair() (or the first
+  // append/truncate), so a journal opened only to be refused keeps them; they are run again.
+  // Fills `h`. Throws std::runtime_error naming the path if it is not a journal or was written
+  // with another record layout.
   static ResultsJournal open_existing(const std::string& path, JournalHeader& h);
 
   ResultsJournal(ResultsJournal&& other) noexcept;
@@ -62,11 +102,18 @@ class ResultsJournal {
   // Appends n records with write(2) directly (no user-space buffering), so a SIGKILL loses
   // nothing already appended. Throws std::runtime_error naming the path on an I/O error.
   void append(const RunRecord* recs, std::size_t n);
-  // Reads records [first, first + n) with pread. Throws std::out_of_range past rows().
+  // Reads records [first, first + n) with pread and verifies their checksums. Throws
+  // std::out_of_range past rows(), std::runtime_error for a record that fails its checksum.
   void read(std::uint64_t first, std::size_t n, RunRecord* out) const;
   // Rewrites rows_total in the header: a resume with a larger --samples.
   void set_rows_total(std::uint64_t n);
   std::uint64_t rows_total() const { return rows_total_; }
+  // Truncates the file to the rows() verified records (no-op if nothing was cut).
+  void repair();
+  // Cuts the journal to its first n rows (n <= rows()).
+  void truncate(std::uint64_t n);
+  // What open_existing found wrong and dropped ("" if nothing).
+  const std::string& notice() const { return notice_; }
   // fsync(2): makes appended records survive a power loss too (a SIGKILL needs no sync).
   void sync();
   const std::string& path() const { return path_; }
@@ -80,6 +127,8 @@ class ResultsJournal {
   std::uint64_t data_offset_ = 0;  // byte offset of record 0
   std::uint64_t rows_ = 0;
   std::uint64_t rows_total_ = 0;
+  std::string notice_;
+  bool needs_repair_ = false;  // the file has bytes past the verified records
 };
 
 }  // namespace basin

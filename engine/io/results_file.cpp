@@ -9,6 +9,7 @@
 #include <ctime>
 #include <functional>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 #include <type_traits>
 
@@ -215,11 +216,12 @@ const std::vector<SampleField>& sample_fields() {
 }
 
 void write_results_file(const std::string& path, const ResultsMeta& meta,
-                        const ResultsJournal& journal, const std::vector<Table>& tables) {
+                        const ResultsJournal& journal, const std::vector<Table>& tables,
+                        bool exclusive) {
   h5::ErrorSilencer quiet;
   try {
     const std::uint64_t rows = journal.rows();
-    h5::Handle file = h5::create_file(path);
+    h5::Handle file = h5::create_file(path, exclusive);
     const hid_t root = file.get();
 
     // complete = 0 goes in first: a reader that finds a file cut short (the process killed
@@ -334,6 +336,103 @@ struct ResultsReader::Impl {
         std::accumulate(shape.begin(), shape.end(), hsize_t{1}, std::multiplies<hsize_t>()));
   }
 
+  // The dataset of field f must exist (when `required`) with the writer's dtype and shape.
+  void check_field(const SampleField& f, std::uint64_t rows, bool required) const {
+    const std::string ds = dataset_path(f);
+    if (!h5::link_exists(file.get(), ds)) {
+      if (required) throw std::runtime_error(ds + " is missing");
+      return;
+    }
+    h5::Handle d = open_dataset_or_fail(ds);
+    h5::Handle t(h5::check(H5Dget_type(d.get()), ds + ": H5Dget_type"));
+    const bool want_float = f.file == FileType::f64;
+    const std::size_t want_size = f.file == FileType::i8 ? 1 : f.file == FileType::i32 ? 4 : 8;
+    const H5T_class_t c = H5Tget_class(t.get());
+    if ((want_float ? c != H5T_FLOAT : c != H5T_INTEGER) || H5Tget_size(t.get()) != want_size) {
+      throw std::runtime_error(
+          ds + " has the wrong dtype (expected " +
+          (want_float ? std::string("float64") : "int" + std::to_string(8 * want_size)) + ")");
+    }
+    const std::vector<hsize_t> have = h5::dataset_shape(d.get()), want = field_shape(f, rows);
+    if (have != want) {
+      throw std::runtime_error(ds + " has shape " + shape_text(have) + ", expected " +
+                               shape_text(want) + " (n_samples = " + std::to_string(rows) + ")");
+    }
+  }
+
+  h5::Handle open_dataset_or_fail(const std::string& ds) const {
+    h5::Handle o = h5::open_object(file.get(), ds);
+    if (H5Iget_type(o.get()) != H5I_DATASET) throw std::runtime_error(ds + " is not a dataset");
+    return o;
+  }
+
+  static std::string shape_text(const std::vector<hsize_t>& s) {
+    std::string out = "(";
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      if (i > 0) out += ", ";
+      out += std::to_string(s[i]);
+    }
+    out += s.size() == 1 ? ",)" : ")";
+    return out;
+  }
+
+  // What the constructor verifies (see results_file.hpp).
+  void check_structure() const {
+    const hid_t root = file.get();
+    for (const char* a : {"engine_version", "created_utc", "config"}) {
+      if (!h5::attr_exists(root, a) || h5::attr_class(root, a) != H5T_STRING)
+        throw std::runtime_error(std::string("root attribute ") + a +
+                                 " is missing or not a string");
+    }
+    for (const char* a : {"seed", "n_samples", "complete"}) {
+      if (!h5::attr_exists(root, a) || h5::attr_class(root, a) != H5T_INTEGER)
+        throw std::runtime_error(std::string("root attribute ") + a +
+                                 " is missing or not an integer");
+    }
+    const std::int64_t n = h5::read_attr_int(root, "n_samples");
+    if (n < 0) throw std::runtime_error("root attribute n_samples is negative");
+    const auto rows = static_cast<std::uint64_t>(n);
+    for (const char* g : {"/samples", "/diagnostics"}) {
+      if (!h5::link_exists(root, g)) throw std::runtime_error(std::string(g) + " is missing");
+      h5::Handle o = h5::open_object(root, g);
+      if (H5Iget_type(o.get()) != H5I_GROUP)
+        throw std::runtime_error(std::string(g) + " is not a group");
+    }
+    for (const SampleField& f : sample_fields()) check_field(f, rows, f.when == When::always);
+    // Every other dataset of /samples (the perturbations' fields): float64, n_samples rows.
+    h5::Handle samples = h5::open_group(root, "/samples");
+    for (const std::string& name : h5::member_names(samples.get())) {
+      const std::string ds = "/samples/" + name;
+      h5::Handle d = open_dataset_or_fail(ds);
+      const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
+      if (shape.empty() || shape[0] != rows)
+        throw std::runtime_error(ds + " has shape " + shape_text(shape) + ", not " +
+                                 std::to_string(rows) + " rows (n_samples)");
+    }
+    // Tables with one row per entry: every column has the same number of rows.
+    for (const char* g : {"/sweep", "/equilibria", "/attractors"}) {
+      if (!h5::link_exists(root, g)) continue;
+      h5::Handle grp = h5::open_object(root, g);
+      if (H5Iget_type(grp.get()) != H5I_GROUP)
+        throw std::runtime_error(std::string(g) + " is not a group");
+      std::optional<hsize_t> k;
+      std::string first;
+      for (const std::string& name : h5::member_names(grp.get())) {
+        const std::string ds = std::string(g) + "/" + name;
+        h5::Handle d = open_dataset_or_fail(ds);
+        const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
+        if (shape.empty()) throw std::runtime_error(ds + " is a scalar, not a column");
+        if (!k) {
+          k = shape[0];
+          first = ds;
+        } else if (shape[0] != *k) {
+          throw std::runtime_error(ds + " has " + std::to_string(shape[0]) + " rows but " + first +
+                                   " has " + std::to_string(*k));
+        }
+      }
+    }
+  }
+
   static bool is_integer(hid_t dset) {
     h5::Handle t(h5::check(H5Dget_type(dset), "H5Dget_type"));
     return H5Tget_class(t.get()) == H5T_INTEGER;
@@ -388,6 +487,13 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       throw std::runtime_error("written in results format " + std::to_string(v) +
                                ", newer than this basin understands (" +
                                std::to_string(kFormatVersion) + "); upgrade basin");
+    }
+    try {
+      impl_->check_structure();
+    } catch (const std::out_of_range& e) {
+      throw std::runtime_error(std::string("the file is damaged: ") + e.what());
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(std::string("the file is damaged: ") + e.what());
     }
     return 0;
   });
@@ -499,6 +605,20 @@ std::uint64_t ResultsReader::n_rows() const {
     const std::vector<hsize_t> s = h5::dataset_shape(d.get());
     if (s.size() != 1) throw std::runtime_error("is not one-dimensional");
     return static_cast<std::uint64_t>(s[0]);
+  });
+}
+
+void ResultsReader::check_sample_fields(bool gyrostat, bool sweep,
+                                        const std::vector<SampleField>& perturbation) const {
+  impl_->guard("the file is damaged", [&] {
+    const std::uint64_t rows = n_rows();
+    for (const SampleField& f : sample_fields()) {
+      const bool required = f.when == When::always || (f.when == When::gyrostat && gyrostat) ||
+                            (f.when == When::sweep && sweep);
+      impl_->check_field(f, rows, required);
+    }
+    for (const SampleField& f : perturbation) impl_->check_field(f, rows, true);
+    return 0;
   });
 }
 

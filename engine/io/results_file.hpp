@@ -66,15 +66,22 @@ struct ResultsMeta {
 // row order, read and written in blocks of at most kWriteBlockRows rows (memory stays flat
 // for 10^6 rows); every table; /diagnostics/wall_seconds; then sets complete=1, flushes,
 // closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O error.
+// With `exclusive`, PATH must not exist (H5F_ACC_EXCL: O_CREAT | O_EXCL, so a symbolic link
+// at PATH, even a dangling one, is never followed) — how the runner creates its temporary.
 void write_results_file(const std::string& path, const ResultsMeta& meta,
-                        const ResultsJournal& journal, const std::vector<Table>& tables);
+                        const ResultsJournal& journal, const std::vector<Table>& tables,
+                        bool exclusive = false);
 
 // Reads a results file. Use a reader from one thread at a time; Debian's HDF5 is built
 // thread-safe, so separate readers on separate threads are safe but serialised by its lock.
 class ResultsReader {
  public:
   // Throws std::runtime_error naming the file if it cannot be opened, is not a basin results
-  // file, or has a newer format_version than this build understands.
+  // file, or has a newer format_version than this build understands, and naming the damaged
+  // part if its structure is not what the writer writes: a root attribute missing or of the
+  // wrong kind; a /samples or /diagnostics dataset missing (of the always-stored fields), of
+  // another dtype or shape, or with another row count than n_samples; the columns of /sweep,
+  // /equilibria or /attractors of unequal lengths.
   explicit ResultsReader(const std::string& path);
   ~ResultsReader();
   ResultsReader(ResultsReader&&) noexcept;
@@ -107,6 +114,12 @@ class ResultsReader {
                                           std::size_t n) const;
 
   std::uint64_t n_rows() const;  // rows in /samples
+  // Throws std::runtime_error naming the dataset unless every field a study with these
+  // properties stores is present with its dtype and shape (the constructor has checked the
+  // always-stored ones): the wheel fields for a gyrostat, sweep_index with a sweep, and the
+  // given perturbation fields.
+  void check_sample_fields(bool gyrostat, bool sweep,
+                           const std::vector<SampleField>& perturbation) const;
   // One row of /samples (and /diagnostics) back into a RunRecord, bit-exact, by hyperslab
   // reads; fields the file does not store stay default. Throws std::out_of_range past n_rows().
   // `perturbation` names the study's perturbation fields (perturbation_fields(config)), which

@@ -4,10 +4,16 @@
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_pipeline.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
+#include <optional>
+#include <system_error>
 #include <vector>
 
 #include "io/journal.hpp"
@@ -30,8 +36,57 @@ struct RowRange {
   std::uint64_t begin = 0, end = 0;
 };
 struct Batch {
-  std::vector<RunRecord> records;
+  std::vector<RunRecord> records;  // the rows of the range up to the first interrupted one
+  bool interrupted = false;        // a run of the range was stopped: the rows after it are missing
 };
+
+// Journal notices go to stderr even with --quiet: they report damage the user must know of.
+void tell(const std::string& partial, const std::string& what) {
+  fmt::print(stderr, "basin: warning: {}: {}\n", partial, what);
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return !a.empty() && !b.empty() && fs::equivalent(a, b, ec) && !ec;
+}
+
+// Refuses, before any work, outputs that can only fail or destroy something: a directory, the
+// study's own config, a path whose journal or temporary would be the config.
+void check_output_path(const StudyConfig& cfg, const std::string& output) {
+  std::error_code ec;
+  if (output.empty() || output.back() == '/' || fs::is_directory(output, ec))
+    throw ConfigError(
+        fmt::format("{}: the output is a directory; give a file name such as {}/{}.h5 with -o",
+                    output, output.empty() ? std::string(".") : output, cfg.name));
+  for (const char* suffix : {"", ".partial", ".tmp", ".lock"}) {
+    if (same_file(output + suffix, cfg.source_path))
+      throw ConfigError(
+          fmt::format("{}: this is the study config itself; write the results elsewhere with -o",
+                      output + suffix));
+  }
+  for (const char* suffix : {".partial", ".tmp", ".lock"}) {
+    if (fs::is_directory(output + suffix, ec))
+      throw ConfigError(fmt::format("{}: is a directory; basin needs this name for its {} file",
+                                    output + suffix, suffix + 1));
+  }
+}
+
+// Removes a temporary left by a run that was killed while writing (the caller holds the
+// output's lock, so no live process owns it). unlink(2) removes a symbolic link itself, never
+// its target; the file is then created with O_EXCL (write_results_file), so a link planted
+// after this cannot be followed either.
+void remove_stale_temporary(const std::string& tmp) {
+  struct stat st {};
+  if (::lstat(tmp.c_str(), &st) != 0) return;
+  if (S_ISDIR(st.st_mode))
+    throw ConfigError(
+        fmt::format("{}: is a directory; basin needs this name for its temporary "
+                    "file",
+                    tmp));
+  if (::unlink(tmp.c_str()) != 0)
+    throw std::runtime_error(
+        fmt::format("{}: cannot remove the stale temporary file: {}", tmp, std::strerror(errno)));
+}
 
 // Opens the journal to append to, applying the rules of docs/MODEL.md#failure-behaviour: never
 // overwrite without --overwrite, resume only a journal of the same study.
@@ -65,6 +120,16 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
               partial, have.rows_total, rows_total, cfg.sweep ? " (the study has a sweep)" : ""));
         j.set_rows_total(rows_total);
       }
+      // It is this study's journal: drop what failed verification, and say so.
+      if (!j.notice().empty()) tell(partial, j.notice());
+      j.repair();
+      if (j.rows() > rows_total) {
+        // Records past the study's end cannot have been written by basin: cut them off.
+        tell(partial, fmt::format("holds {} records but the study has {} rows; dropping the {} "
+                                  "extra records",
+                                  j.rows(), rows_total, j.rows() - rows_total));
+        j.truncate(rows_total);
+      }
       return j;
     }
     if (!opt.overwrite)
@@ -96,6 +161,16 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   rep.output = opt.output.empty() ? default_output_path(cfg) : opt.output;
   rep.partial = rep.output + ".partial";
   rep.rows_total = rows_total;
+  check_output_path(cfg, rep.output);
+  if (fs::path(rep.output).has_parent_path())
+    fs::create_directories(fs::path(rep.output).parent_path());
+  // One writer per output, from here to the end (docs/MODEL.md#failure-behaviour).
+  OutputLock lock;
+  try {
+    lock = OutputLock::acquire(rep.output + ".lock");
+  } catch (const LockedError& e) {
+    throw ConfigError(e.what());
+  }
   if (fs::exists(rep.output) && !opt.overwrite)
     throw ConfigError(fmt::format(
         "{}: output file exists; pass --overwrite to replace it, or -o to write elsewhere",
@@ -104,11 +179,9 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   ResultsJournal journal = open_journal(cfg, opt, rep.partial, rows_total);
   const std::uint64_t first_row = journal.rows();
 
-  // Each sweep row's configuration, made once (not per sample).
-  std::vector<StudyConfig> row_cfg;
-  row_cfg.reserve(n_sweep);
-  for (std::size_t s = 0; s < n_sweep; ++s) row_cfg.push_back(config_for_sweep(cfg, s));
-
+  // One configuration without the sweep's values; each task specialises it to its sweep row
+  // (config_for_sweep_value), so the memory does not grow with the number of sweep values.
+  const StudyConfig base = sweep_base(cfg);
   const int threads =
       opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
   oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
@@ -117,6 +190,7 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
 
   Progress progress(cfg.name, rows_total, first_row, !opt.quiet);
   std::uint64_t next = first_row;
+  bool halted = false;  // written by the serial journal stage only
   // Three stages: hand out row ranges in order; run them on any thread; append the finished
   // ranges to the journal strictly in row order. The token count bounds the rows in flight,
   // so memory stays flat however many samples the study has.
@@ -138,22 +212,39 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
               [&](RowRange r) {
                 Batch b;
                 b.records.reserve(r.end - r.begin);
+                std::optional<StudyConfig> row_cfg;
+                std::size_t row_s = 0;
                 for (std::uint64_t row = r.begin; row < r.end; ++row) {
                   const std::size_t s = sweep_of_row(row, samples);
-                  b.records.push_back(run_sample(row_cfg[s], s, index_of_row(row, samples)));
+                  if (!row_cfg || s != row_s) {
+                    row_cfg = config_for_sweep(base, cfg.sweep, s);
+                    row_s = s;
+                  }
+                  bool interrupted = false;
+                  b.records.push_back(run_sample(*row_cfg, s, index_of_row(row, samples), nullptr,
+                                                 opt.stop, &interrupted));
+                  if (interrupted) {
+                    b.records.pop_back();
+                    b.interrupted = true;
+                    break;
+                  }
                 }
                 return b;
               }) &
           oneapi::tbb::make_filter<Batch, void>(
               oneapi::tbb::filter_mode::serial_in_order, [&](const Batch& b) {
+                // The journal is contiguous in row order: after a range with an interrupted
+                // run, nothing more is appended (those rows run again on resume).
+                if (halted) return;
                 journal.append(b.records.data(), b.records.size());
+                if (b.interrupted) halted = true;
                 progress.update(journal.rows());
               }));
   progress.finish(journal.rows());
 
   rep.rows_done = journal.rows();
   rep.rows_run_now = rep.rows_done - first_row;
-  if (rep.rows_done < rows_total) {
+  if (rep.rows_done < rows_total || halted || (opt.stop && opt.stop->load())) {
     rep.interrupted = true;
     rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return rep;
@@ -170,8 +261,12 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   meta.sweep = cfg.sweep.has_value();
   meta.perturbation_fields = perturbation_fields(cfg);
   const std::vector<Table> tables = build_tables(cfg, journal, opt.quiet);
+  if (journal.rows() != rows_total)
+    throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
+                                         rep.partial, journal.rows(), rows_total, rep.output));
   const std::string tmp = rep.output + ".tmp";
-  write_results_file(tmp, meta, journal, tables);
+  remove_stale_temporary(tmp);
+  write_results_file(tmp, meta, journal, tables, /*exclusive=*/true);
   fs::rename(tmp, rep.output);
   fs::remove(rep.partial);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -64,11 +64,24 @@ std::size_t sweep_count(const StudyConfig& cfg) {
   return cfg.sweep ? cfg.sweep->values.size() : 1;
 }
 
+StudyConfig sweep_base(const StudyConfig& cfg) {
+  StudyConfig base = cfg;  // once per study: the one copy of the values is released at once
+  base.sweep.reset();
+  base.source_text.clear();
+  base.source_text.shrink_to_fit();
+  return base;
+}
+
 StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index) {
-  StudyConfig c = cfg;
-  if (!cfg.sweep) return c;
-  const double v = cfg.sweep->values.at(sweep_index);
-  switch (cfg.sweep->parameter) {  // no default: a new SweepParameter must be handled here
+  return config_for_sweep(cfg, cfg.sweep, sweep_index);
+}
+
+StudyConfig config_for_sweep(const StudyConfig& base, const std::optional<SweepSpec>& sweep,
+                             std::size_t sweep_index) {
+  StudyConfig c = base;
+  if (!sweep) return c;
+  const double v = sweep->values.at(sweep_index);
+  switch (sweep->parameter) {  // no default: a new SweepParameter must be handled here
     case SweepParameter::K:
       c.K = Distribution::literal_of(v);
       c.K_rel.reset();
@@ -195,12 +208,15 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
 }
 
 RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint64_t index,
-                     const StepObserver& observer) {
+                     const StepObserver& observer, const std::atomic<bool>* stop,
+                     bool* interrupted) {
   RunRecord rec;
   rec.sweep_index = static_cast<std::int32_t>(sweep_index);
   const auto start = std::chrono::steady_clock::now();
-  const RunInput in = draw_sample(cfg, index, &rec);
+  RunInput in = draw_sample(cfg, index, &rec);
+  in.stop = stop;
   const RunResult r = integrate_run(in, observer);
+  if (interrupted) *interrupted = r.interrupted;
   rec.out = r;  // the outputs part of the result
   rec.wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -2,7 +2,9 @@
 // alone, and run it. `run_sample` is the pure function a study maps over.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <optional>
 
 #include "model/config.hpp"
 #include "model/record.hpp"
@@ -13,6 +15,13 @@ namespace basin {
 // The configuration of sweep row `sweep_index` (the study itself without a sweep).
 StudyConfig config_for_sweep(const StudyConfig& cfg, std::size_t sweep_index);
 std::size_t sweep_count(const StudyConfig& cfg);  // 1 without a sweep
+// The study without its sweep values (and without its source text): what a study keeps once
+// and specialises per sweep row with config_for_sweep(base, sweep, s), so that memory and time
+// do not grow with the product of sweep values and rows. Draws do not read either member.
+StudyConfig sweep_base(const StudyConfig& cfg);
+// Sweep row `sweep_index` of `sweep` applied to `base` (base itself without a sweep).
+StudyConfig config_for_sweep(const StudyConfig& base, const std::optional<SweepSpec>& sweep,
+                             std::size_t sweep_index);
 
 // The nominal configuration: every distribution at its nominal value, the target attitude,
 // no misalignment. It is what `basin equilibria` analyses.
@@ -22,8 +31,11 @@ RunInput nominal_input(const StudyConfig& cfg);
 // fields of `record` too when it is given.
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
 
-// Draws and runs sample `index` of sweep row `sweep_index`.
+// Draws and runs sample `index` of sweep row `sweep_index`. With `stop`, the run polls it
+// (RunInput::stop); `*interrupted` is then set when the run was stopped, and its record is no
+// result (a study must not store it).
 RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint64_t index,
-                     const StepObserver& observer = nullptr);
+                     const StepObserver& observer = nullptr,
+                     const std::atomic<bool>* stop = nullptr, bool* interrupted = nullptr);
 
 }  // namespace basin

@@ -183,8 +183,9 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
   bool all_ok = true;
   std::string messages;
   double c_star0 = kInf;
+  const StudyConfig base = sweep_base(cfg);
   for (std::size_t s = 0; s < sweep_count(cfg); ++s) {
-    const RunInput nom = nominal_input(config_for_sweep(cfg, s));
+    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, s));
     const EquilibriaReport r = find_equilibria(nom.plant, nom.control, {}, nom.perturbations);
     if (s == 0) c_star0 = r.c_star;
     if (!r.morse_ok) {

@@ -212,7 +212,8 @@ TEST_CASE("journal: open_existing rejects what is not a journal of this build") 
   {
     const int fd = ::open(other.c_str(), O_WRONLY);
     REQUIRE(fd >= 0);
-    const std::uint32_t wrong = sizeof(RunRecord) + 8;
+    // (Version 2 stores sizeof(RunRecord) + 8: each record is followed by its checksum.)
+    const std::uint32_t wrong = sizeof(RunRecord) + 16;
     REQUIRE(::pwrite(fd, &wrong, sizeof wrong, 12) == static_cast<ssize_t>(sizeof wrong));
     ::close(fd);
   }
@@ -295,4 +296,129 @@ TEST_CASE("journal: a process SIGKILLed while appending leaves only whole, corre
     bad += same_bytes(back[i], make_record(i)) ? 0 : 1;
   CHECK(bad == 0);
   INFO("rows recovered after SIGKILL: " << j.rows());
+}
+
+TEST_CASE("journal: a record that fails its checksum and every record after it are not trusted") {
+  Scratch s;
+  const std::string p = s.file("damaged.partial");
+  std::uintmax_t header_size = 0, full_size = 0;
+  {
+    ResultsJournal j = ResultsJournal::create(p, header());
+    header_size = size_of(p);
+    const auto a = rows(0, 10);
+    j.append(a.data(), a.size());
+    full_size = size_of(p);
+  }
+  const std::uintmax_t stride = (full_size - header_size) / 10;
+  REQUIRE(stride == sizeof(RunRecord) + basin::kJournalChecksumBytes);
+  // Flip one bit of record 3 (in its outcome, say): the checksum catches it.
+  {
+    const int fd = ::open(p.c_str(), O_RDWR);
+    REQUIRE(fd >= 0);
+    const auto off = static_cast<off_t>(header_size + 3 * stride + 17);
+    unsigned char b = 0;
+    REQUIRE(::pread(fd, &b, 1, off) == 1);
+    b ^= 0x10;
+    REQUIRE(::pwrite(fd, &b, 1, off) == 1);
+    ::close(fd);
+  }
+  JournalHeader got;
+  {
+    ResultsJournal j = ResultsJournal::open_existing(p, got);
+    CHECK(j.rows() == 3);
+    CHECK(j.notice().find("record 3 of 10 fails its checksum") != std::string::npos);
+    // Opening alone leaves the file as it was (a journal that is then refused keeps its bytes).
+    CHECK(size_of(p) == full_size);
+    j.repair();
+    CHECK(size_of(p) == header_size + 3 * stride);
+    // Appending continues at row 3 with valid records.
+    const auto b = rows(3, 7);
+    j.append(b.data(), b.size());
+  }
+  ResultsJournal j = ResultsJournal::open_existing(p, got);
+  CHECK(j.rows() == 10);
+  CHECK(j.notice().empty());
+  std::vector<RunRecord> back(10);
+  j.read(0, 10, back.data());
+  for (std::uint64_t i = 0; i < 10; ++i) CHECK(same_bytes(back[i], make_record(i)));
+}
+
+TEST_CASE("journal: a record copied to another row fails its checksum") {
+  Scratch s;
+  const std::string p = s.file("dup.partial");
+  std::uintmax_t header_size = 0;
+  {
+    ResultsJournal j = ResultsJournal::create(p, header());
+    header_size = size_of(p);
+    const auto a = rows(0, 4);
+    j.append(a.data(), a.size());
+  }
+  const std::uintmax_t stride = sizeof(RunRecord) + basin::kJournalChecksumBytes;
+  // Append a byte-exact copy of record 1 (with its own checksum) as row 4.
+  {
+    std::vector<char> rec(stride);
+    std::ifstream in(p, std::ios::binary);
+    in.seekg(static_cast<std::streamoff>(header_size + stride));
+    in.read(rec.data(), static_cast<std::streamsize>(stride));
+    std::ofstream out(p, std::ios::binary | std::ios::app);
+    out.write(rec.data(), static_cast<std::streamsize>(stride));
+  }
+  JournalHeader got;
+  ResultsJournal j = ResultsJournal::open_existing(p, got);
+  CHECK(j.rows() == 4);
+  CHECK(!j.notice().empty());
+}
+
+TEST_CASE("journal: read verifies checksums of records damaged after opening") {
+  Scratch s;
+  const std::string p = s.file("late.partial");
+  ResultsJournal j = ResultsJournal::create(p, header());
+  const std::uintmax_t header_size = size_of(p);
+  const auto a = rows(0, 5);
+  j.append(a.data(), a.size());
+  {
+    const int fd = ::open(p.c_str(), O_RDWR);
+    REQUIRE(fd >= 0);
+    const unsigned char junk = 0xAB;
+    REQUIRE(::pwrite(fd, &junk, 1,
+                     static_cast<off_t>(header_size +
+                                        2 * (sizeof(RunRecord) + basin::kJournalChecksumBytes) +
+                                        40)) == 1);
+    ::close(fd);
+  }
+  std::vector<RunRecord> back(5);
+  CHECK_THROWS_WITH(j.read(0, 5, back.data()), Catch::Contains("record 2 fails its checksum"));
+  CHECK_NOTHROW(j.read(0, 2, back.data()));
+}
+
+TEST_CASE("journal: OutputLock is exclusive and is released (and its file removed) at the end") {
+  Scratch s;
+  const std::string p = s.file("out.h5.lock");
+  {
+    basin::OutputLock a = basin::OutputLock::acquire(p);
+    CHECK(a.held());
+    CHECK(fs::exists(p));
+    // flock(2) locks belong to the open file description, so even this process cannot take it
+    // twice.
+    CHECK_THROWS_AS(basin::OutputLock::acquire(p), basin::LockedError);
+    // Another process cannot either.
+    const pid_t pid = ::fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      try {
+        (void)basin::OutputLock::acquire(p);
+        ::_exit(0);
+      } catch (const basin::LockedError&) {
+        ::_exit(7);
+      } catch (...) {
+        ::_exit(8);
+      }
+    }
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, 0) == pid);
+    CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 7));
+  }
+  CHECK(!fs::exists(p));
+  basin::OutputLock b = basin::OutputLock::acquire(p);  // free again
+  CHECK(b.held());
 }

@@ -220,7 +220,8 @@ TEST_CASE("basin replay reproduces rows and writes their trajectory", "[study][r
     const std::string csv = tmp.file("traj" + std::to_string(row) + ".csv");
     const std::string err = tmp.file("err" + std::to_string(row) + ".txt");
     const int rc = shell(quoted(BASIN_EXE) + " replay " + quoted(file) + " " + std::to_string(row) +
-                         " --trajectory " + quoted(csv) + " >/dev/null 2>" + quoted(err));
+                         " --trajectory " + quoted(csv) + " --overwrite >/dev/null 2>" +
+                         quoted(err));  // a row can be listed twice: the CSV is then rewritten
     INFO("stderr: " << slurp(err));
     REQUIRE(rc == 0);
 
