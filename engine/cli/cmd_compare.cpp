@@ -4,9 +4,11 @@
 // 3 runtime or I/O error).
 #include <fmt/core.h>
 
+#include <filesystem>
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 
 #include "analysis/compare.hpp"
 #include "analysis/stats.hpp"
@@ -73,6 +75,22 @@ void add_compare_command(CLI::App& app, int& exit_code) {
     }
     const StudyData neu = load_or_fail(args->neu);
     const StudyData base = load_or_fail(args->base);
+    // The tests assume two independent samples. The same file, or two files of one seed,
+    // share their random draws sample for sample: legal, but the verdict means little.
+    std::error_code ec;
+    if (std::filesystem::equivalent(args->neu, args->base, ec) && !ec) {
+      fmt::print(stderr,
+                 "basin: warning: {} and {} are the same file: its samples are compared with "
+                 "themselves, so the comparison cannot find anything; compare a new run with "
+                 "a baseline\n",
+                 args->neu, args->base);
+    } else if (neu.config.seed == base.config.seed) {
+      fmt::print(stderr,
+                 "basin: warning: {} and {} were run with the same seed ({}): their samples "
+                 "share random numbers and are not independent, so the tests' false-alarm "
+                 "rates do not hold; run one of them with another [study] seed\n",
+                 args->neu, args->base, neu.config.seed);
+    }
     const CompareReport rep = compare_studies(neu, base, args->alpha, args->force);
     if (args->json) {
       fmt::print("{}", report_json(rep));
@@ -138,7 +156,9 @@ void add_plan_command(CLI::App& app, int& exit_code) {
       "fail (one-sided Clopper-Pearson): 59 runs for 0.95/0.95, 299 for 0.99/0.95 with K = 0.");
   cmd->add_option("--p", args->p, "required success probability, in (0, 1)")->required();
   cmd->add_option("--confidence", args->confidence, "confidence, in (0, 1) (default 0.95)");
-  cmd->add_option("--failures", args->failures, "failures allowed among the runs (default 0)");
+  // Range is checked on the text as a number, so "-1" is refused instead of wrapping to 2^64-1.
+  cmd->add_option("--failures", args->failures, "failures allowed among the runs (default 0)")
+      ->check(CLI::Range(0.0, 1e9));
   cmd->add_flag("--json", args->json, "print the result as JSON on stdout");
   cmd->callback([args, &exit_code] {
     if (!(args->p > 0.0 && args->p < 1.0)) {

@@ -2,6 +2,7 @@
 // own file and calls the engine. This file maps failures to exit codes and messages
 // (docs/MODEL.md#exit-codes).
 #include <fmt/core.h>
+#include <hdf5.h>
 
 #include <CLI/CLI.hpp>
 #include <exception>
@@ -10,6 +11,12 @@
 #include "model/config.hpp"
 
 int main(int argc, char** argv) {
+  // HDF5 registers a clean-up at exit that closes every file still open inside the library.
+  // After a failed write (a full disk) a file can stay open there in a state its close cannot
+  // handle, and that clean-up crashes (exit 139 after the right message). basin closes every
+  // file it opens itself (RAII, engine/io/h5.hpp), so the clean-up has nothing to do but that:
+  // it is switched off. Must come before any other HDF5 call.
+  H5dont_atexit();
   CLI::App app{
       "basin — Monte Carlo robustness studies of the attitude control laws of Saakyan (1979).\n"
       "Runs a study config on all cores, stores per-run records and basin-of-attraction\n"

@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -114,6 +115,14 @@ class StudyParser {
                fmt::format("\"{}\" is not a plain name (it names the output file); use only "
                            "letters, digits, '_', '.' and '-'",
                            cfg.name));
+      }
+      if (cfg.name.size() > kMaxNameLength || cfg.name == "." || cfg.name == "..") {
+        r.fail(*n, s.key("name"),
+               fmt::format("is {} characters long{}, but it names the output file "
+                           "(results/<name>.h5); use a name of 1 to {} characters other than "
+                           "'.' and '..'",
+                           cfg.name.size(), cfg.name.size() > 40 ? "" : " (\"" + cfg.name + "\")",
+                           kMaxNameLength));
       }
     }
     if (const toml::node* n = s.get("samples")) {
@@ -608,7 +617,36 @@ class StudyParser {
 
 }  // namespace
 
-StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path) {
+namespace {
+
+// What a config given by the user (a file) must have beyond what the reader checks key by key;
+// configs stored in results files are read without it, so that files written before these
+// rules still replay and compare.
+void check_user_config(const toml::table& root, const std::string& source_path) {
+  if (root.empty()) {
+    throw ConfigError(fmt::format(
+        "{}:1:1: the study config holds no settings (it is empty or only comments); a study "
+        "needs at least its target, [control] n and m (see studies/quickstart.toml)",
+        source_path));
+  }
+  // The target is the point of a study: it is never guessed.
+  const toml::node* control = root.get("control");
+  const toml::table* ct = control != nullptr ? control->as_table() : nullptr;
+  for (const char* axis : {"n", "m"}) {
+    if (ct != nullptr && ct->get(axis) != nullptr) continue;
+    const toml::source_position pos =
+        ct != nullptr && ct->source().begin ? ct->source().begin : toml::source_position{1, 1};
+    throw ConfigError(fmt::format(
+        "{}:{}:{}: key `control.{}`: is required: the target body axes n (to point along the "
+        "radius vector) and m (along the orbit normal) are what a study is about, so basin "
+        "does not guess them; set both, e.g. n = [0.0, 0.0, 1.0] and m = [0.0, 1.0, 0.0] for "
+        "the principal target e3/e2",
+        source_path, pos.line, pos.column, axis));
+  }
+}
+
+StudyConfig parse_config(std::string_view toml_text, const std::string& source_path,
+                         bool user_file) {
   toml::table root;
   try {
     root = toml::parse(toml_text, std::string_view(source_path));
@@ -620,12 +658,25 @@ StudyConfig parse_study_config(std::string_view toml_text, const std::string& so
   }
   const Reader reader(source_path, home_of);
   StudyConfig cfg = StudyParser(root, reader).parse();
+  // Checked last, so that a config with another error reports that one first.
+  if (user_file) check_user_config(root, source_path);
   cfg.source_path = source_path;
   cfg.source_text = std::string(toml_text);
   return cfg;
 }
 
+}  // namespace
+
+StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path) {
+  return parse_config(toml_text, source_path, false);
+}
+
 StudyConfig read_study_config(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    throw ConfigError(
+        fmt::format("{}: is a directory, not a study config; give the path of a .toml file", path));
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     throw ConfigError(fmt::format("{}: cannot open the study config ({}); check the path", path,
@@ -636,7 +687,7 @@ StudyConfig read_study_config(const std::string& path) {
   if (in.bad()) {
     throw ConfigError(fmt::format("{}: cannot read the study config; check the file", path));
   }
-  return parse_study_config(text.str(), path);
+  return parse_config(text.str(), path, true);
 }
 
 std::vector<std::string> config_reader_keys() {

@@ -100,7 +100,7 @@ void Handle::reset() {
 
 void Handle::close(const std::string& what) {
   if (id_ < 0) return;
-  const hid_t id = std::exchange(id_, H5I_INVALID_HID);
+  const hid_t id = id_;
   herr_t s = 0;
   switch (H5Iget_type(id)) {
     case H5I_FILE:
@@ -116,6 +116,9 @@ void Handle::close(const std::string& what) {
       s = H5Idec_ref(id) < 0 ? -1 : 0;
       break;
   }
+  // A failed close keeps the id, so that the owner can free space and reset() it again: an
+  // HDF5 file left open inside the library crashes HDF5's clean-up at exit.
+  if (s >= 0 || H5Iis_valid(id) <= 0) id_ = H5I_INVALID_HID;
   check(s, what);
 }
 

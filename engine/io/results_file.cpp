@@ -219,9 +219,19 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
                         bool exclusive) {
   h5::ErrorSilencer quiet;
+  // The handles live outside the try block so that the error path can release the disk space
+  // before they are closed (below).
+  struct Open {
+    const SampleField* field;
+    h5::Handle dset;
+  };
+  h5::Handle file, samples, diagnostics;
+  std::vector<Open> open;
+  bool created = false;
   try {
     const std::uint64_t rows = journal.rows();
-    h5::Handle file = h5::create_file(path, exclusive);
+    file = h5::create_file(path, exclusive);
+    created = true;
     const hid_t root = file.get();
 
     // complete = 0 goes in first: a reader that finds a file cut short (the process killed
@@ -235,18 +245,13 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::write_attr_u64(root, "n_samples", meta.n_samples);
     h5::write_attr(root, "complete", std::int64_t{0});
 
-    h5::Handle samples = h5::create_group(root, "/samples");
+    samples = h5::create_group(root, "/samples");
     h5::write_attr(samples.get(), "description",
                    std::string("one dataset per field of a run, first dimension = row"));
-    h5::Handle diagnostics = h5::create_group(root, "/diagnostics");
+    diagnostics = h5::create_group(root, "/diagnostics");
     h5::write_attr(diagnostics.get(), "description",
                    std::string("per-run values that are not reproducible (timings)"));
 
-    struct Open {
-      const SampleField* field;
-      h5::Handle dset;
-    };
-    std::vector<Open> open;
     std::vector<SampleField> fields = sample_fields();
     fields.insert(fields.end(), meta.perturbation_fields.begin(), meta.perturbation_fields.end());
     for (const SampleField& f : fields) {
@@ -300,6 +305,19 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     // loss the final name holds either the old file or the whole new one.
     fsync_path(path);
   } catch (const std::exception& e) {
+    if (created) {
+      // A failed write (a full disk) leaves HDF5 with data it cannot flush: its close then
+      // fails, the file stays open inside the library, and HDF5's own clean-up at exit
+      // crashes on it. Truncating the file first frees its space, so that the closes below
+      // can write their few metadata blocks and succeed; the file is useless and removed.
+      if (::truncate(path.c_str(), 0) != 0) { /* the closes may still succeed */
+      }
+      open.clear();
+      samples.reset();
+      diagnostics.reset();
+      file.reset();
+      ::unlink(path.c_str());
+    }
     throw std::runtime_error("cannot write results file " + path + ": " + e.what());
   }
 }

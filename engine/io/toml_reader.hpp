@@ -132,6 +132,15 @@ inline std::string fmt_num(double v) {
 }
 
 // Names must be usable as file names and HDF5 group names.
+// The largest |Z| of a normal draw (sampling/rng.hpp: Box-Muller on 53-bit uniforms) and the
+// largest |ln x| a lognormal draw may reach (e^700 ~ 1e304, e^-700 ~ 1e-304: finite, normal).
+inline constexpr double kMaxNormalDraw = 8.6;
+inline constexpr double kMaxLogDraw = 700.0;
+
+// The longest study or map name: it names the output file (results/<name>.h5 plus the
+// .partial, .tmp and .lock suffixes must fit a file name of 255 bytes).
+inline constexpr std::size_t kMaxNameLength = 200;
+
 inline bool is_plain_name(const std::string& s) {
   if (s.empty()) return false;
   return std::all_of(s.begin(), s.end(), [](char c) {
@@ -439,6 +448,20 @@ class Reader {
                              "the median of a lognormal distribution is positive");
         d.sigma_log = number_in(need("sigma_log", "median and sigma_log"), key + ".sigma_log",
                                 kNonNegative, "sigma_log is the standard deviation of ln(x)");
+        // The normal draws of the sampler reach |Z| <= sqrt(2 ln 2^53) < 8.6 (Box-Muller on
+        // 53-bit uniforms), so every draw is finite and positive exactly when
+        // |ln median| + 8.6 sigma_log stays inside the range of a double's logarithm.
+        if (std::abs(std::log(d.median)) + kMaxNormalDraw * d.sigma_log > kMaxLogDraw) {
+          fail(*t.get("sigma_log"), key + ".sigma_log",
+               fmt::format("lognormal(median {:g}, sigma_log {:g}) can draw values as large as "
+                           "median*exp({:g}*sigma_log) = {:g} or as small as {:g}, which are "
+                           "not usable numbers (inf or 0); lower sigma_log (at most {:.4g} for "
+                           "this median)",
+                           d.median, d.sigma_log, kMaxNormalDraw,
+                           d.median * std::exp(kMaxNormalDraw * d.sigma_log),
+                           d.median * std::exp(-kMaxNormalDraw * d.sigma_log),
+                           (kMaxLogDraw - std::abs(std::log(d.median))) / kMaxNormalDraw));
+        }
         break;
       }
       case DistKind::choice: {

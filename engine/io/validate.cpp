@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <optional>
 
@@ -167,6 +169,53 @@ void check_size(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   }
 }
 
+// Numbers far outside any satellite's make the equations overflow or underflow silently (an
+// inertia of 1e300 squares to inf in U and in the Hessians): refused with their range.
+constexpr double kMaxInertia = 1e12;   // kg*m^2 (the ISS is ~1e8)
+constexpr double kMinInertia = 1e-12;  // kg*m^2 (a 1 g, 1 mm body is ~1e-10)
+constexpr double kMaxOmega0 = 1e3;     // rad/s (a low orbit is ~1e-3; omega0 = 1 is orbital time)
+
+void check_magnitudes(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  double scale_hi = 1.0, scale_lo = 1.0;
+  double omega_hi = cfg.omega0;
+  if (cfg.sweep && !cfg.sweep->values.empty()) {
+    const auto [lo, hi] = std::minmax_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+    if (cfg.sweep->parameter == SweepParameter::inertia_scale) {
+      scale_lo = *lo;
+      scale_hi = *hi;
+    }
+    if (cfg.sweep->parameter == SweepParameter::omega0) omega_hi = *hi;
+  }
+  const auto check_inertia = [&](const VectorParam& p, const char* key) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      const Support s = support_of(p.comp[i]);
+      const double nominal = p.comp[i].nominal();
+      if (std::isfinite(s.hi) && s.hi * scale_hi > kMaxInertia) {
+        out.push_back({key, fmt::format("component [{}] reaches {:g} kg*m^2, above the {:g} "
+                                        "basin accepts (the equations would overflow); check "
+                                        "the units",
+                                        i, s.hi * scale_hi, kMaxInertia)});
+        return;
+      }
+      if (nominal > 0.0 && nominal * scale_lo < kMinInertia) {
+        out.push_back({key, fmt::format("component [{}] is {:g} kg*m^2, below the {:g} basin "
+                                        "accepts; check the units",
+                                        i, nominal * scale_lo, kMinInertia)});
+        return;
+      }
+    }
+  };
+  check_inertia(cfg.inertia, "plant.inertia");
+  if (cfg.model_inertia.kind == ModelInertiaSpec::Kind::given)
+    check_inertia(cfg.model_inertia.principal, "control.model_inertia");
+  if (omega_hi > kMaxOmega0) {
+    out.push_back({cfg.omega0 > kMaxOmega0 ? "orbit.omega0" : "sweep.values",
+                   fmt::format("omega0 = {:g} rad/s is above the {:g} basin accepts (a low "
+                               "orbit is about 1.1e-3 rad/s; 1 means orbital time units)",
+                               omega_hi, kMaxOmega0)});
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
@@ -181,6 +230,7 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
     }
   }
   check_size(cfg, out);
+  check_magnitudes(cfg, out);
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));
