@@ -18,7 +18,7 @@ dir=build-asan
 
 # The tests the sanitizer build runs (a ctest label regex to exclude), and single tests too
 # slow for it (a ctest -E regex; none so far).
-skip_labels='statistical|script'
+skip_labels='statistical|script|reliability'
 slow=''
 
 fmt_secs() { printf '%dm%02ds' $(($1 / 60)) $(($1 % 60)); }

@@ -35,9 +35,13 @@ foreach(script ${BASIN_SH_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
-  # Script tests run the executable on whole studies: `script` (and `statistical`).
+  # Script tests run the executable on whole studies: `script` (and `statistical`); those under
+  # tests/reliability/ also carry `reliability` (abuse: concurrency, damage, hostile paths,
+  # signals, a full disk).
   if(name MATCHES "statistical")
     set_tests_properties(${name} PROPERTIES LABELS "statistical;script")
+  elseif(script MATCHES "/tests/reliability/")
+    set_tests_properties(${name} PROPERTIES LABELS "reliability;script")
   else()
     set_tests_properties(${name} PROPERTIES LABELS "script")
   endif()
@@ -46,6 +50,11 @@ file(GLOB_RECURSE BASIN_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 foreach(script ${BASIN_PY_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME ${name} COMMAND /usr/bin/python3 ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
+  if(script MATCHES "/tests/reliability/")
+    set(py_labels "reliability;script")
+  else()
+    set(py_labels "script")
+  endif()
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
-                                           LABELS "script")
+                                           LABELS "${py_labels}")
 endforeach()
