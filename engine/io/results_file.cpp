@@ -416,7 +416,16 @@ struct ResultsReader::Impl {
       if (H5Iget_type(o.get()) != H5I_GROUP)
         throw std::runtime_error(std::string(g) + " is not a group");
     }
-    for (const SampleField& f : sample_fields()) check_field(f, rows, f.when == When::always);
+    // A file with /sweep has sweep_index; a file with any wheel field has all of them.
+    const bool sweep = h5::link_exists(root, "/sweep");
+    bool gyrostat = false;
+    for (const SampleField& f : sample_fields())
+      gyrostat = gyrostat || (f.when == When::gyrostat && h5::link_exists(root, dataset_path(f)));
+    for (const SampleField& f : sample_fields()) {
+      check_field(f, rows,
+                  f.when == When::always || (f.when == When::sweep && sweep) ||
+                      (f.when == When::gyrostat && gyrostat));
+    }
     // Every other dataset of /samples (the perturbations' fields): float64, n_samples rows.
     h5::Handle samples = h5::open_group(root, "/samples");
     for (const std::string& name : h5::member_names(samples.get())) {
