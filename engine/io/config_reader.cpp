@@ -622,6 +622,62 @@ namespace {
 // What a config given by the user (a file) must have beyond what the reader checks key by key;
 // configs stored in results files are read without it, so that files written before these
 // rules still replay and compare.
+// The defaults of the time-scale keys are tuned for omega0 = 1 (orbital time units: one orbit
+// is 2 pi). A real orbit is much slower (every orbit around the Earth has omega0 below
+// 1.25e-3 rad/s); with omega0 below kSlowOrbit basin does not apply those defaults, it names
+// the keys to set, with the default scaled to the orbit as a suggestion (docs/MODEL.md#units).
+constexpr double kSlowOrbit = 0.01;  // rad/s
+
+struct TimeScaleKey {
+  const char* section;
+  const char* key;
+  const char* alt;         // another key that sets the same thing (t_final or orbits), or nullptr
+  const char* suggestion;  // with {0} = omega0
+};
+
+void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
+                               const std::string& source_path) {
+  double w = cfg.omega0;
+  if (cfg.sweep && cfg.sweep->parameter == SweepParameter::omega0)
+    w = *std::min_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+  if (!(w > 0.0) || w >= kSlowOrbit) return;
+  static const TimeScaleKey keys[] = {
+      {"convergence", "rate_tol", nullptr, "rate_tol = {:.3g}   # rad/s, 1e-4 omega0"},
+      {"convergence", "dwell", nullptr, "dwell = {:.4g}   # s, 10/omega0 (1.6 orbits)"},
+      {"integrator", "t_final", "orbits", "orbits = 32   # or t_final = {:.4g} s, 200/omega0"},
+      {"initial", "omega_rel", nullptr,
+       "omega_rel = {{ dist = \"normal\", mean = 0.0, sigma = {:.3g} }}   # rad/s, 0.1 omega0"},
+      {"control", "kd", nullptr,
+       "kd = ...   # N*m*s; the default 1 suits J ~ 5 kg*m^2 at omega0 = 1; about "
+       "2*sqrt(K*omega0^2*J) damps the target critically"},
+  };
+  std::string missing, suggest;
+  for (const TimeScaleKey& k : keys) {
+    const toml::node* sec = root.get(k.section);
+    const toml::table* t = sec != nullptr ? sec->as_table() : nullptr;
+    if (t != nullptr && (t->get(k.key) != nullptr || (k.alt && t->get(k.alt) != nullptr))) continue;
+    missing += fmt::format("{}{}.{}", missing.empty() ? "" : ", ", k.section, k.key);
+    const std::string_view key = k.key;
+    const double v = key == "rate_tol"    ? 1e-4 * w
+                     : key == "dwell"     ? 10.0 / w
+                     : key == "t_final"   ? 200.0 / w
+                     : key == "omega_rel" ? 0.1 * w
+                                          : 0.0;
+    suggest += fmt::format("\n  [{}] ", k.section) + fmt::format(fmt::runtime(k.suggestion), v);
+  }
+  if (missing.empty()) return;
+  const toml::node* orbit = root.get("orbit");
+  const toml::table* ot = orbit != nullptr ? orbit->as_table() : nullptr;
+  const toml::node* wn = ot != nullptr ? ot->get("omega0") : nullptr;
+  const toml::source_position pos =
+      wn != nullptr && wn->source().begin ? wn->source().begin : toml::source_position{1, 1};
+  throw ConfigError(fmt::format(
+      "{}:{}:{}: key `orbit.omega0`: {:g} rad/s is the rate of a real orbit (SI units), but the "
+      "defaults of {} are tuned for omega0 = 1 (orbital time units) and would misclassify the "
+      "runs; set them for this orbit, for instance:{}",
+      source_path, pos.line, pos.column, w, missing, suggest));
+}
+
 void check_user_config(const toml::table& root, const std::string& source_path) {
   if (root.empty()) {
     throw ConfigError(fmt::format(
@@ -659,7 +715,10 @@ StudyConfig parse_config(std::string_view toml_text, const std::string& source_p
   const Reader reader(source_path, home_of);
   StudyConfig cfg = StudyParser(root, reader).parse();
   // Checked last, so that a config with another error reports that one first.
-  if (user_file) check_user_config(root, source_path);
+  if (user_file) {
+    check_user_config(root, source_path);
+    check_time_scale_defaults(root, cfg, source_path);
+  }
   cfg.source_path = source_path;
   cfg.source_text = std::string(toml_text);
   return cfg;
