@@ -132,11 +132,6 @@ inline std::string fmt_num(double v) {
 }
 
 // Names must be usable as file names and HDF5 group names.
-// The largest |Z| of a normal draw (sampling/rng.hpp: Box-Muller on 53-bit uniforms) and the
-// largest |ln x| a lognormal draw may reach (e^700 ~ 1e304, e^-700 ~ 1e-304: finite, normal).
-inline constexpr double kMaxNormalDraw = 8.6;
-inline constexpr double kMaxLogDraw = 700.0;
-
 // The longest study or map name: it names the output file (results/<name>.h5 plus the
 // .partial, .tmp and .lock suffixes must fit a file name of 255 bytes).
 inline constexpr std::size_t kMaxNameLength = 200;

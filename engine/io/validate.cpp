@@ -174,6 +174,7 @@ void check_size(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
 constexpr double kMaxInertia = 1e12;   // kg*m^2 (the ISS is ~1e8)
 constexpr double kMinInertia = 1e-12;  // kg*m^2 (a 1 g, 1 mm body is ~1e-10)
 constexpr double kMaxOmega0 = 1e3;     // rad/s (a low orbit is ~1e-3; omega0 = 1 is orbital time)
+constexpr double kMaxGainRatio = 1e6;  // K / max principal moment (K_rel)
 
 void check_magnitudes(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   double scale_hi = 1.0, scale_lo = 1.0;
@@ -208,6 +209,42 @@ void check_magnitudes(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   check_inertia(cfg.inertia, "plant.inertia");
   if (cfg.model_inertia.kind == ModelInertiaSpec::Kind::given)
     check_inertia(cfg.model_inertia.principal, "control.model_inertia");
+  // The gain relative to the inertia: beyond 1e6 the potential's stiffness dwarfs the gravity
+  // gradient by more than the numerics resolve (the equilibrium search finds hundreds of
+  // spurious "equilibria" at K_rel = 1e19).
+  // The largest value a distribution can draw (a lognormal's from the sampler's largest
+  // normal draw; an unbounded one is not checked here).
+  const auto draw_hi = [](const Distribution& d) {
+    if (d.kind == Distribution::Kind::lognormal)
+      return d.median * std::exp(kMaxNormalDraw * d.sigma_log);
+    const double hi = support_of(d).hi;
+    return std::isfinite(hi) ? hi : 0.0;
+  };
+  double K_hi = 0.0, K_rel_hi = 0.0;
+  if (cfg.K) K_hi = draw_hi(*cfg.K);
+  if (cfg.K_rel) K_rel_hi = draw_hi(*cfg.K_rel);
+  if (cfg.sweep && !cfg.sweep->values.empty()) {
+    const double hi = *std::max_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+    if (cfg.sweep->parameter == SweepParameter::K) K_hi = std::max(K_hi, hi);
+    if (cfg.sweep->parameter == SweepParameter::K_rel) K_rel_hi = std::max(K_rel_hi, hi);
+  }
+  const double theta_max = std::max({cfg.inertia.comp[0].nominal(), cfg.inertia.comp[1].nominal(),
+                                     cfg.inertia.comp[2].nominal()}) *
+                           scale_lo;
+  if (theta_max > 0.0 && K_hi / theta_max > kMaxGainRatio) {
+    out.push_back({cfg.sweep && cfg.sweep->parameter == SweepParameter::K ? "sweep" : "control.K",
+                   fmt::format("K reaches {:g} kg*m^2, more than {:g} times the largest principal "
+                               "moment ({:g}); the equations cannot resolve such a stiffness; "
+                               "check the units (K_rel = K / max moment is often clearer)",
+                               K_hi, kMaxGainRatio, theta_max)});
+  }
+  if (K_rel_hi > kMaxGainRatio) {
+    out.push_back(
+        {cfg.sweep && cfg.sweep->parameter == SweepParameter::K_rel ? "sweep" : "control.K_rel",
+         fmt::format("K_rel reaches {:g}, above the {:g} basin accepts; the equations cannot "
+                     "resolve such a stiffness",
+                     K_rel_hi, kMaxGainRatio)});
+  }
   if (omega_hi > kMaxOmega0) {
     out.push_back({cfg.omega0 > kMaxOmega0 ? "orbit.omega0" : "sweep.values",
                    fmt::format("omega0 = {:g} rad/s is above the {:g} basin accepts (a low "

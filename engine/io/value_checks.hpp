@@ -43,6 +43,11 @@ struct Range {
 
 inline constexpr Range kPositive{0.0, kInf, true, false};
 inline constexpr Range kNonNegative{0.0, kInf, false, false};
+
+// The largest |Z| of a normal draw (sampling/rng.hpp: Box-Muller on 53-bit uniforms) and the
+// largest |ln x| a lognormal draw may reach (e^700 ~ 1e304, e^-700 ~ 1e-304: finite, normal).
+inline constexpr double kMaxNormalDraw = 8.6;
+inline constexpr double kMaxLogDraw = 700.0;
 inline constexpr Range kOpenUnit{0.0, 1.0, true, true};
 inline constexpr Range kClosedUnit{0.0, 1.0, false, false};
 
