@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <unordered_map>
+#include <vector>
 
 #include "analysis/stats.hpp"
 #include "dynamics/equilibria.hpp"
@@ -249,8 +251,13 @@ class AttractorCensus {
     if (outcome != 0 && outcome != 1) return;  // only runs that came to rest
     const Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
     const auto s = static_cast<std::size_t>(r.sweep_index);
-    for (Cluster& c : clusters_) {
-      if (c.sweep == s && c.outcome == outcome &&
+    // Only the clusters of the run's own sweep row can match; they are visited in the order
+    // they were made (as a scan of all clusters would), so the census does not grow with the
+    // square of the number of sweep rows.
+    std::vector<std::size_t>& mine = by_sweep_[s];
+    for (const std::size_t k : mine) {
+      Cluster& c = clusters_[k];
+      if (c.outcome == outcome &&
           (outcome == 0 || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
         c.alpha_sum += a;
         c.beta_sum += b;
@@ -258,6 +265,7 @@ class AttractorCensus {
         return;
       }
     }
+    mine.push_back(clusters_.size());
     clusters_.push_back({s, outcome, a, b, a, b, 1});
   }
 
@@ -271,6 +279,11 @@ class AttractorCensus {
     std::sort(cs.begin(), cs.end(), [](const Cluster& x, const Cluster& y) {
       return x.sweep != y.sweep ? x.sweep < y.sweep : x.count > y.count;
     });
+    // The equilibria of each sweep row, in table order (the same candidates, in the same order,
+    // as a scan of the whole table).
+    std::unordered_map<std::size_t, std::vector<std::size_t>> eq_of_sweep;
+    for (std::size_t i = 0; i < eq.size(); ++i) eq_of_sweep[eq[i].sweep].push_back(i);
+    const std::vector<std::size_t> none;
     for (const Cluster& c : cs) {
       // Representative: the normalised mean of the members, re-orthogonalised.
       const Vec3 a = c.alpha_sum.normalized();
@@ -285,8 +298,8 @@ class AttractorCensus {
       hi.push_back(w.high);
       std::int64_t best = -1;
       double best_d = kMatchAngle;
-      for (std::size_t i = 0; i < eq.size(); ++i) {
-        if (eq[i].sweep != c.sweep) continue;
+      const auto it = eq_of_sweep.find(c.sweep);
+      for (const std::size_t i : it != eq_of_sweep.end() ? it->second : none) {
         const double d = attitude_distance(a, b, eq[i].e.alpha, eq[i].e.beta);
         if (d < best_d) {
           best_d = d;
@@ -316,6 +329,7 @@ class AttractorCensus {
 
  private:
   std::vector<Cluster> clusters_;
+  std::unordered_map<std::size_t, std::vector<std::size_t>> by_sweep_;  // indices into clusters_
 };
 
 class BasinMap {
