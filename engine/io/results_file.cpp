@@ -310,7 +310,13 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       // fails, the file stays open inside the library, and HDF5's own clean-up at exit
       // crashes on it. Truncating the file first frees its space, so that the closes below
       // can write their few metadata blocks and succeed; the file is useless and removed.
-      if (::truncate(path.c_str(), 0) != 0) { /* the closes may still succeed */
+      // Through HDF5's own descriptor, so that it is the file HDF5 wrote, whatever the path
+      // names now.
+      void* handle = nullptr;
+      if (file.valid() && H5Fget_vfd_handle(file.get(), H5P_DEFAULT, &handle) >= 0 &&
+          handle != nullptr) {
+        if (::ftruncate(*static_cast<int*>(handle), 0) != 0) { /* the closes may still work */
+        }
       }
       open.clear();
       samples.reset();

@@ -1,6 +1,8 @@
 // Tests of the study-config reader (docs/MODEL.md#study-config, docs/MODEL.md#failure-behaviour):
 // valid studies parse into the fields they state and the defaults they omit; every invalid study in
 // tests/data/invalid_configs is rejected with a message that names the file, the line and the key.
+#include <unistd.h>
+
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -350,4 +352,48 @@ TEST_CASE("the example config of docs/MODEL.md#study-config is valid as written"
   CHECK(cfg.samples == 10000);
   CHECK(cfg.integrator.method == basin::Method::dopri5);
   CHECK(cfg.convergence.angle_tol == Approx(0.1 * basin::kPi / 180.0));
+}
+
+TEST_CASE("a study file must state its target and hold settings, a stored config need not",
+          "[config]") {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("basin_cfg_rules_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto write = [&](const std::string& name, const std::string& text) {
+    const std::string p = (dir / name).string();
+    std::ofstream(p) << text;
+    return p;
+  };
+  auto error_of = [](const std::string& path) -> std::string {
+    try {
+      (void)basin::read_study_config(path);
+    } catch (const basin::ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  CHECK_THAT(error_of(dir.string()), Catch::Contains("is a directory"));
+  CHECK_THAT(error_of(write("empty.toml", "")), Catch::Contains(":1:1: the study config holds no"));
+  CHECK_THAT(error_of(write("comments.toml", "# a comment\n\n# another\n")),
+             Catch::Contains("holds no settings"));
+  CHECK_THAT(error_of(write("no_m.toml", "[control]\nn = [0.0, 0.0, 1.0]\n")),
+             Catch::Contains("no_m.toml:1:1: key `control.m`: is required"));
+  CHECK_THAT(error_of(write("no_target.toml", "[plant]\ninertia = [4.0, 5.0, 6.0]\n")),
+             Catch::Contains("key `control.n`: is required"));
+  CHECK(
+      error_of(write("ok.toml", "[control]\nn = [0.0, 0.0, 1.0]\nm = [0.0, 1.0, 0.0]\n")).empty());
+  // The config text stored in an older results file may lack the target: it still reads.
+  CHECK_NOTHROW(basin::parse_study_config("[plant]\ninertia = [4.0, 5.0, 6.0]\n", "stored"));
+  // A real orbit's omega0 with the time-scale defaults is refused in a file, naming the keys.
+  const std::string si = write("si.toml",
+                               "[orbit]\nomega0 = 0.00113\n[control]\nn = [0.0, 0.0, 1.0]\n"
+                               "m = [0.0, 1.0, 0.0]\n[convergence]\nrate_tol = 1e-7\n");
+  const std::string e = error_of(si);
+  CHECK_THAT(e, Catch::Contains("si.toml:2:10: key `orbit.omega0`") &&
+                    Catch::Contains("convergence.dwell") && Catch::Contains("control.kd") &&
+                    !Catch::Contains("convergence.rate_tol,"));
+  CHECK_NOTHROW(basin::parse_study_config(
+      "[orbit]\nomega0 = 0.00113\n[control]\nn = [0.0, 0.0, 1.0]\nm = [0.0, 1.0, 0.0]\n",
+      "stored"));
+  std::filesystem::remove_all(dir);
 }

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <regex>
 #include <string>
@@ -692,4 +693,119 @@ TEST_CASE("results reader: refuses what is not a basin results file, naming it")
     H5Fclose(f);
   }
   refuses(newer);
+}
+
+namespace {
+
+// Opens PATH read-write, applies `damage` to it, closes it.
+template <class Fn>
+void damage_file(const std::string& path, Fn&& damage) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  damage(f);
+  REQUIRE(H5Fclose(f) >= 0);
+}
+
+// Adds dataset `name` of `rows` rows of doubles (or int8 when `int8`), zero-filled.
+void add_dataset(hid_t f, const char* name, hsize_t rows, bool int8 = false) {
+  const hid_t space = H5Screate_simple(1, &rows, nullptr);
+  const hid_t d = H5Dcreate2(f, name, int8 ? H5T_STD_I8LE : H5T_IEEE_F64LE, space, H5P_DEFAULT,
+                             H5P_DEFAULT, H5P_DEFAULT);
+  REQUIRE(d >= 0);
+  std::vector<double> zeros(rows, 0.0);
+  if (rows > 0) {
+    REQUIRE(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, zeros.data()) >= 0);
+  }
+  H5Dclose(d);
+  H5Sclose(space);
+}
+
+void replace_dataset(hid_t f, const char* name, hsize_t rows, bool int8 = false) {
+  REQUIRE(H5Ldelete(f, name, H5P_DEFAULT) >= 0);
+  add_dataset(f, name, rows, int8);
+}
+
+std::string open_error(const std::string& path) {
+  try {
+    const ResultsReader r(path);
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST_CASE("results file: the reader refuses a damaged structure and names what is damaged") {
+  Scratch s;
+  const std::size_t n = 100;
+  const std::string jp = s.file("d.partial"), good = s.file("good.h5");
+  make_journal(jp, n);
+  JournalHeader h;
+  const ResultsJournal j = ResultsJournal::open_existing(jp, h);
+  write_results_file(good, meta_for(n, false, false), j, some_tables());
+  REQUIRE(open_error(good).empty());
+
+  struct Case {
+    const char* what;
+    std::function<void(hid_t)> damage;
+    const char* message;
+  };
+  const std::vector<Case> cases = {
+      {"a /samples dataset deleted",
+       [](hid_t f) { REQUIRE(H5Ldelete(f, "/samples/outcome", H5P_DEFAULT) >= 0); },
+       "/samples/outcome is missing"},
+      {"a /samples dataset cut short", [](hid_t f) { replace_dataset(f, "/samples/t_end", 50); },
+       "/samples/t_end has shape (50,), expected (100,)"},
+      {"a /samples dataset of another dtype",
+       [](hid_t f) { replace_dataset(f, "/samples/outcome", 100, false); },
+       "/samples/outcome has the wrong dtype"},
+      {"a /diagnostics dataset deleted",
+       [](hid_t f) { REQUIRE(H5Ldelete(f, "/diagnostics/wall_seconds", H5P_DEFAULT) >= 0); },
+       "/diagnostics/wall_seconds is missing"},
+      {"n_samples deleted", [](hid_t f) { REQUIRE(H5Adelete(f, "n_samples") >= 0); },
+       "n_samples is missing"},
+      {"the config deleted", [](hid_t f) { REQUIRE(H5Adelete(f, "config") >= 0); },
+       "config is missing"},
+      {"a table column cut short", [](hid_t f) { replace_dataset(f, "/equilibria/U", 1); },
+       "/equilibria/"},
+      {"a dataset of another length among /samples' others",
+       [](hid_t f) { add_dataset(f, "/samples/extra_field", 7); }, "/samples/extra_field"},
+  };
+  for (const Case& c : cases) {
+    INFO(c.what);
+    const std::string bad = s.file("bad.h5");
+    fs::copy_file(good, bad, fs::copy_options::overwrite_existing);
+    damage_file(bad, c.damage);
+    const std::string e = open_error(bad);
+    CHECK_THAT(e, Catch::Contains("damaged") && Catch::Contains(c.message) && Catch::Contains(bad));
+  }
+
+  // What the study stores beyond the always-stored fields is checked on request.
+  const ResultsReader r(good);
+  CHECK_NOTHROW(r.check_sample_fields(false, false, {}));
+  CHECK_THROWS_WITH(r.check_sample_fields(true, false, {}),
+                    Catch::Contains("/samples/wheel_inertia is missing"));
+  CHECK_THROWS_WITH(r.check_sample_fields(false, true, {}),
+                    Catch::Contains("/samples/sweep_index is missing"));
+}
+
+TEST_CASE("results file: an exclusive write never follows or replaces an existing path") {
+  Scratch s;
+  const std::string jp = s.file("x.partial");
+  make_journal(jp, 10);
+  JournalHeader h;
+  const ResultsJournal j = ResultsJournal::open_existing(jp, h);
+  const std::string victim = s.file("victim.txt"), link = s.file("out.h5.tmp");
+  { std::ofstream(victim) << "precious"; }
+  fs::create_symlink(victim, link);
+  CHECK_THROWS_AS(write_results_file(link, meta_for(10, false, false), j, {}, true),
+                  std::runtime_error);
+  std::ifstream in(victim);
+  std::string content;
+  in >> content;
+  CHECK(content == "precious");
+  fs::remove(link);
+  CHECK_NOTHROW(write_results_file(link, meta_for(10, false, false), j, {}, true));
+  CHECK(open_error(link).empty());
 }
