@@ -2,21 +2,32 @@
 // own file and calls the engine. This file maps failures to exit codes and messages
 // (docs/MODEL.md#exit-codes).
 #include <fmt/core.h>
-#include <hdf5.h>
 
 #include <CLI/CLI.hpp>
+#include <cstdio>
+#include <cstdlib>
 #include <exception>
 
 #include "cli/commands.hpp"
 #include "model/config.hpp"
 
+namespace {
+
+// Ends the process after an error has been reported. HDF5 registers a clean-up at exit that
+// closes every file still open inside the library; after a failed write (a full disk) a file
+// can stay open there in a state its close cannot handle, and that clean-up crashes (exit 139
+// after the right message). On an error, basin has closed every file it could (RAII,
+// engine/io/h5.hpp) and has nothing left to flush but stdio, so it skips the exit handlers.
+// A successful run exits normally, HDF5's clean-up included.
+[[noreturn]] void fail_exit(int code) {
+  std::fflush(stdout);
+  std::fflush(stderr);
+  std::_Exit(code);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  // HDF5 registers a clean-up at exit that closes every file still open inside the library.
-  // After a failed write (a full disk) a file can stay open there in a state its close cannot
-  // handle, and that clean-up crashes (exit 139 after the right message). basin closes every
-  // file it opens itself (RAII, engine/io/h5.hpp), so the clean-up has nothing to do but that:
-  // it is switched off. Must come before any other HDF5 call.
-  H5dont_atexit();
   CLI::App app{
       "basin — Monte Carlo robustness studies of the attitude control laws of Saakyan (1979).\n"
       "Runs a study config on all cores, stores per-run records and basin-of-attraction\n"
@@ -39,16 +50,16 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;  // --help is success; any usage error is exit 2
   } catch (const basin::ConfigError& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 2;
+    fail_exit(2);
   } catch (const basin::cli::UsageError& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 2;
+    fail_exit(2);
   } catch (const basin::cli::RuntimeFailure& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 3;
+    fail_exit(3);
   } catch (const std::exception& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 3;
+    fail_exit(3);
   }
   return exit_code;
 }

@@ -14,13 +14,13 @@ signals=0
 slowest=0
 
 # interrupt_once STUDY OUT EXTRA_ARGS...: starts a run, sends SIGINT or SIGTERM after a random
-# 0.05-0.6 s, and checks exit code and latency. Sets `done` to 1 if the run finished first.
+# 0.15-0.6 s, and checks exit code and latency. Sets `done` to 1 if the run finished first.
 interrupt_once() {
   local study=$1 out=$2
   shift 2
   "$basin" run "$study" -o "$out" --threads 2 --quiet "$@" >/dev/null 2>sig.err &
   local pid=$! sig want
-  sleep "0.$((RANDOM % 55 + 5))"
+  sleep "0.$((RANDOM % 45 + 15))"  # 0.15-0.59 s: after the handlers are installed
   if ((RANDOM % 2)); then sig=INT want=130; else sig=TERM want=143; fi
   local t0
   t0=$(now)
@@ -34,8 +34,10 @@ interrupt_once() {
   signals=$((signals + 1))
   ((ms > slowest)) && slowest=$ms
   done=0
-  if ((rc == 0)); then
-    done=1 # the signal came while the file was written: the study is complete
+  if ((rc == 0)) || { ((rc == want)) && same_samples "$out" "$out" 2>/dev/null; }; then
+    done=1 # the signal came while the file was written or after: the study is complete
+  elif ((rc == want)) && [[ ! -e $out.partial ]]; then
+    : # the signal came before the study started (while the process started): nothing to resume
   elif ((rc != want)); then
     bad "SIG$sig: exit $rc, expected $want; $(head -c 200 sig.err)"
   elif ((ms > 1000)); then
@@ -55,18 +57,18 @@ for k in 1 2; do
   check "slow runs, interrupt $k then --resume: bit-identical to the reference" same_samples slow.h5 slow_ref.h5
 done
 
-# Sequences of interrupts and resumes of a 4000-run study.
+# Sequences of interrupts and resumes of an 8000-run study (about 1.2 s).
 tiny="$studies/tiny.toml"
-"$basin" run "$tiny" -o ref.h5 --samples 2000 --threads 2 --quiet >/dev/null 2>&1 || bad "reference failed"
+"$basin" run "$tiny" -o ref.h5 --samples 4000 --threads 2 --quiet >/dev/null 2>&1 || bad "reference failed"
 for seq in 1 2 3 4; do
   rm -f X.h5 X.h5.partial
   extra=()
   for step in 1 2 3 4 5 6; do
-    interrupt_once "$tiny" X.h5 --samples 2000 "${extra[@]}"
+    interrupt_once "$tiny" X.h5 --samples 4000 "${extra[@]}"
     ((done)) && break
     extra=(--resume)
   done
-  [[ -e X.h5 ]] || "$basin" run "$tiny" -o X.h5 --samples 2000 --threads 2 --quiet --resume >/dev/null 2>&1
+  [[ -e X.h5 ]] || "$basin" run "$tiny" -o X.h5 --samples 4000 --threads 2 --quiet --resume >/dev/null 2>&1
   check "sequence $seq ($step interrupts/resumes): bit-identical to an uninterrupted run" same_samples X.h5 ref.h5
 done
 echo "$signals signals sent; the slowest stop took $slowest ms"
