@@ -55,6 +55,15 @@ std::vector<std::string> implausible_criteria(const StudyConfig& cfg) {
         "the horizon t_final = {:g} s is shorter than one orbit ({:g} s): most runs cannot "
         "settle in it",
         T, 2.0 * kPi / w));
+  if (cfg.integrator.method == Method::rk4) {
+    const double h = cfg.integrator.fixed_step > 0.0 ? cfg.integrator.fixed_step : 1e-2;
+    if (T / h > static_cast<double>(cfg.integrator.max_steps))
+      out.push_back(fmt::format(
+          "rk4 needs t_final / fixed_step = {:.3g} steps for the horizon but the step budget "
+          "integrator.max_steps is {}: a run that is not decided earlier ends as "
+          "integrator_failure",
+          T / h, cfg.integrator.max_steps));
+  }
   return out;
 }
 

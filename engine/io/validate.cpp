@@ -253,6 +253,21 @@ void check_magnitudes(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   }
 }
 
+// The rk4 loop counts its steps, t_final / fixed_step, in 64-bit integers (run/run.cpp, with
+// the step 1e-2 s when none is given): beyond 2^53 the count is neither exact nor reachable.
+void check_fixed_step_count(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  if (cfg.integrator.method != Method::rk4) return;
+  const double h = cfg.integrator.fixed_step > 0.0 ? cfg.integrator.fixed_step : 1e-2;
+  const double steps = cfg.integrator.t_final / h;
+  if (!(steps <= 0x1p53)) {
+    out.push_back({cfg.integrator.fixed_step > 0.0 ? "integrator.fixed_step" : "integrator",
+                   fmt::format("t_final / fixed_step = {:g} / {:g} = {:.3g} rk4 steps per run, "
+                               "more than 2^53; raise fixed_step (the step budget max_steps is "
+                               "{})",
+                               cfg.integrator.t_final, h, steps, cfg.integrator.max_steps)});
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
@@ -268,6 +283,7 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
   }
   check_size(cfg, out);
   check_magnitudes(cfg, out);
+  check_fixed_step_count(cfg, out);
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));

@@ -180,7 +180,7 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   const std::uint64_t first_row = journal.rows();
 
   // One configuration without the sweep's values; each task specialises it to its sweep row
-  // (config_for_sweep_value), so the memory does not grow with the number of sweep values.
+  // (config_for_sweep(base, sweep, s)), so memory does not grow with the number of values.
   const StudyConfig base = sweep_base(cfg);
   const int threads =
       opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
