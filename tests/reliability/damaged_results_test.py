@@ -7,7 +7,8 @@ attributes is exit 3 with a message naming what is damaged, from every command. 
 table column (/sweep, /equilibria, /attractors) or /summary attribute is, for each command,
 either exit 3 naming it or its table, or changes nothing the command prints (the command does
 not read it). No command ever crashes (a signal), and none says "reproduced" for a file it
-could not read whole.
+could not read whole. Files damaged below the HDF5 structure (cut short, flipped bytes) never
+crash a command either.
 
 Usage: damaged_results_test.py BASIN_EXE SCRATCH_DIR
 """
@@ -133,6 +134,36 @@ for a in ("format_version", "config", "seed", "n_samples", "complete", "engine_v
 for a in summary_attrs:
     expect("summary_attr", a, [a], set())
 
-print(f"{tried} command runs on {passed + failed} damaged files: {failed} crashed or misreported")
+# Byte-level damage below the HDF5 structure (a file cut short, flipped bytes): seeded, and
+# only required not to crash (HDF5 does not checksum every byte, so a flipped value may read).
+import random
+
+rng = random.Random(11)
+data = open("ref.h5", "rb").read()
+crashes = 0
+for k in range(40):
+    d = bytearray(data)
+    if k < 15:
+        del d[rng.randrange(len(d)) :]
+        kind = "cut"
+    else:
+        for _ in range(4):
+            d[rng.randrange(len(d))] ^= 1 << rng.randrange(8)
+        kind = "flips"
+    with open("bytes.h5", "wb") as f:
+        f.write(d)
+    for cmd in (["inspect", "bytes.h5"], ["replay", "bytes.h5", "3"], ["check", "bytes.h5"]):
+        tried += 1
+        r = sh(*cmd)
+        if r.returncode < 0 or r.returncode > 3:
+            crashes += 1
+            bad(f"byte damage {k} ({kind}), {cmd[0]}: exit {r.returncode}; {r.stderr[:200]}")
+        elif kind == "cut" and r.returncode == 0 and "reproduced" in r.stdout:
+            crashes += 1
+            bad(f"byte damage {k} (cut), replay says reproduced")
+if crashes == 0:
+    ok("40 byte-damaged files (15 cut short, 25 with flipped bytes) x 3 commands: no crash")
+
+print(f"{tried} command runs on damaged files: {failed} crashed or misreported")
 print(f"{passed} passed, {failed} failed")
 sys.exit(1 if failed else 0)
