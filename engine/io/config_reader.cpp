@@ -656,6 +656,8 @@ void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
     const toml::node* sec = root.get(k.section);
     const toml::table* t = sec != nullptr ? sec->as_table() : nullptr;
     if (t != nullptr && (t->get(k.key) != nullptr || (k.alt && t->get(k.alt) != nullptr))) continue;
+    if (cfg.sweep && cfg.sweep->parameter == SweepParameter::kd && std::string_view(k.key) == "kd")
+      continue;  // a kd sweep sets kd
     missing += fmt::format("{}{}.{}", missing.empty() ? "" : ", ", k.section, k.key);
     const std::string_view key = k.key;
     const double v = key == "rate_tol"    ? 1e-4 * w
