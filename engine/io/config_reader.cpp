@@ -643,7 +643,8 @@ void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
   if (!(w > 0.0) || w >= kSlowOrbit) return;
   static const TimeScaleKey keys[] = {
       {"convergence", "rate_tol", nullptr, "rate_tol = {:.3g}   # rad/s, 1e-4 omega0"},
-      {"convergence", "dwell", nullptr, "dwell = {:.4g}   # s, 10/omega0 (1.6 orbits)"},
+      // (`window` is where a study with sensor noise states its time at rest instead.)
+      {"convergence", "dwell", "window", "dwell = {:.4g}   # s, 10/omega0 (1.6 orbits)"},
       {"integrator", "t_final", "orbits", "orbits = 32   # or t_final = {:.4g} s, 200/omega0"},
       {"initial", "omega_rel", nullptr,
        "omega_rel = {{ dist = \"normal\", mean = 0.0, sigma = {:.3g} }}   # rad/s, 0.1 omega0"},
@@ -658,6 +659,8 @@ void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
     if (t != nullptr && (t->get(k.key) != nullptr || (k.alt && t->get(k.alt) != nullptr))) continue;
     if (cfg.sweep && cfg.sweep->parameter == SweepParameter::kd && std::string_view(k.key) == "kd")
       continue;  // a kd sweep sets kd
+    // With sensor noise the dwell is replaced by the final window, whose default is one orbit.
+    if (std::string_view(k.key) == "dwell" && root.get("sensor") != nullptr) continue;
     missing += fmt::format("{}{}.{}", missing.empty() ? "" : ", ", k.section, k.key);
     const std::string_view key = k.key;
     const double v = key == "rate_tol"    ? 1e-4 * w
