@@ -131,8 +131,8 @@ OutputLock OutputLock::acquire(const std::string& path) {
       }
       fail(path, "cannot lock", err);
     }
-    struct stat held {
-    }, named{};
+    struct stat held {};
+    struct stat named {};
     if (::fstat(fd, &held) == 0 && ::lstat(path.c_str(), &named) == 0 &&
         held.st_dev == named.st_dev && held.st_ino == named.st_ino) {
       OutputLock l;
@@ -150,7 +150,7 @@ OutputLock::OutputLock(OutputLock&& o) noexcept
 
 OutputLock& OutputLock::operator=(OutputLock&& o) noexcept {
   if (this != &o) {
-    this->~OutputLock();
+    release();
     path_ = std::move(o.path_);
     fd_ = std::exchange(o.fd_, -1);
   }
@@ -158,6 +158,10 @@ OutputLock& OutputLock::operator=(OutputLock&& o) noexcept {
 }
 
 OutputLock::~OutputLock() {
+  release();
+}
+
+void OutputLock::release() noexcept {
   if (fd_ < 0) return;
   // Unlink while still holding the lock: a process that opened the file before the unlink
   // finds, after its flock, that the path no longer names it, and tries again.

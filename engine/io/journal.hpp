@@ -59,6 +59,7 @@ class OutputLock {
   bool held() const { return fd_ >= 0; }
 
  private:
+  void release() noexcept;  // unlinks the lock file and unlocks (no-op when not held)
   std::string path_;
   int fd_ = -1;
 };
