@@ -310,8 +310,9 @@ void add_inspect_command(CLI::App& app, int& exit_code) {
   });
 }
 
-// The trajectory CSV of `replay`: created exclusively (never over an existing file unless
-// --overwrite, never through a symbolic link then either... unless asked), every write checked.
+// The trajectory CSV of `replay`: created exclusively (O_EXCL: never over an existing file or
+// through a symbolic link) unless --overwrite asks to replace it; every write, the final flush
+// and the close are checked, so a full disk is an error, not a silently short file.
 class CsvOut {
  public:
   CsvOut(const std::string& path, bool overwrite) : path_(path) {
