@@ -260,7 +260,15 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   meta.gyrostat = cfg.gyrostat;
   meta.sweep = cfg.sweep.has_value();
   meta.perturbation_fields = perturbation_fields(cfg);
-  const std::vector<Table> tables = build_tables(cfg, journal, opt.quiet);
+  std::vector<Table> tables;
+  try {
+    tables = build_tables(cfg, journal, opt.quiet, opt.stop);
+  } catch (const TablesInterrupted&) {
+    // Every row is journaled; a resume only builds the tables and writes the file.
+    rep.interrupted = true;
+    rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return rep;
+  }
   if (journal.rows() != rows_total)
     throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
                                          rep.partial, journal.rows(), rows_total, rep.output));

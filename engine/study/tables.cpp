@@ -176,7 +176,8 @@ struct EquilibriaTables {
   std::vector<EquilibriumRow> rows;
 };
 
-EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
+EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet,
+                                  const std::atomic<bool>* stop) {
   EquilibriaTables out;
   Table& t = out.table;
   t.group = "/equilibria";
@@ -187,6 +188,7 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
   double c_star0 = kInf;
   const StudyConfig base = sweep_base(cfg);
   for (std::size_t s = 0; s < sweep_count(cfg); ++s) {
+    if (stop != nullptr && stop->load()) throw TablesInterrupted{};
     const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, s));
     const EquilibriaReport r = find_equilibria(nom.plant, nom.control, {}, nom.perturbations);
     if (s == 0) c_star0 = r.c_star;
@@ -469,7 +471,8 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
   return maps;
 }
 
-std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet) {
+std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet,
+                                const std::atomic<bool>* stop) {
   const std::size_t n_sweep = sweep_count(cfg);
   // Settle times are the one per-run quantity kept in memory (for the quantiles): keep each
   // once, in the per-row counts of a sweep or in the overall counts without one.
@@ -496,7 +499,7 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
   tables.push_back(summary_table(all, cfg.confidence));
   all.t_settle = std::vector<double>();
   if (cfg.sweep) tables.push_back(sweep_table(cfg, per_sweep));
-  EquilibriaTables eq = equilibria_table(cfg, quiet);
+  EquilibriaTables eq = equilibria_table(cfg, quiet, stop);
   tables.push_back(eq.table);
   std::vector<std::uint64_t> n_per_sweep(n_sweep);
   for (std::size_t s = 0; s < n_sweep; ++s) n_per_sweep[s] = per_sweep[s].n;

@@ -4,6 +4,7 @@
 // converged runs, which the quantiles need: 8 bytes a run).
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,11 @@ const char* map_quantity_units(MapVariable v);
 std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omega_max,
                                              double K_rel_min, double K_rel_max);
 
-std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet);
+// Thrown by build_tables when `stop` is set while it works (the equilibrium search of every
+// sweep row can take long): the study is interrupted with every row journaled.
+struct TablesInterrupted {};
+
+std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet,
+                                const std::atomic<bool>* stop = nullptr);
 
 }  // namespace basin
