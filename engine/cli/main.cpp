@@ -4,10 +4,28 @@
 #include <fmt/core.h>
 
 #include <CLI/CLI.hpp>
+#include <cstdio>
+#include <cstdlib>
 #include <exception>
 
 #include "cli/commands.hpp"
 #include "model/config.hpp"
+
+namespace {
+
+// Ends the process after an error has been reported. HDF5 registers a clean-up at exit that
+// closes every file still open inside the library; after a failed write (a full disk) a file
+// can stay open there in a state its close cannot handle, and that clean-up crashes (exit 139
+// after the right message). On an error, basin has closed every file it could (RAII,
+// engine/io/h5.hpp) and has nothing left to flush but stdio, so it skips the exit handlers.
+// A successful run exits normally, HDF5's clean-up included.
+[[noreturn]] void fail_exit(int code) {
+  std::fflush(stdout);
+  std::fflush(stderr);
+  std::_Exit(code);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -32,16 +50,16 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;  // --help is success; any usage error is exit 2
   } catch (const basin::ConfigError& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 2;
+    fail_exit(2);
   } catch (const basin::cli::UsageError& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 2;
+    fail_exit(2);
   } catch (const basin::cli::RuntimeFailure& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 3;
+    fail_exit(3);
   } catch (const std::exception& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
-    return 3;
+    fail_exit(3);
   }
   return exit_code;
 }

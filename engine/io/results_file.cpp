@@ -4,12 +4,15 @@
 #include <fmt/core.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cstddef>
 #include <cstring>
 #include <ctime>
 #include <functional>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -139,6 +142,33 @@ void fsync_path(const std::string& path) {
 static_assert(std::is_standard_layout_v<RunRecord>, "sample_fields() relies on offsetof");
 
 namespace {
+// The /samples fields of results format 2 that format 1 did not have.
+bool added_in_format_2(std::string_view name) {
+  static constexpr std::array<std::string_view, 12> kNew = {"kp",
+                                                            "window_start",
+                                                            "err_n_rms_window",
+                                                            "err_m_rms_window",
+                                                            "err_n_max_window",
+                                                            "err_m_max_window",
+                                                            "torque_peak",
+                                                            "torque_rms",
+                                                            "control_effort",
+                                                            "saturated_fraction",
+                                                            "wheel_momentum_peak",
+                                                            "momentum_limit_time"};
+  return std::find(kNew.begin(), kNew.end(), name) != kNew.end();
+}
+
+// Whether a file of `version` must have field f: the fields that format 2 added are required
+// of files of format 2 and later only, so that older files (the regression baselines among
+// them) still read.
+bool required(const SampleField& f, std::int64_t version, bool gyrostat, bool sweep) {
+  if (version < 2 && added_in_format_2(f.name)) return false;
+  return f.when == SampleField::When::always ||
+         (f.when == SampleField::When::gyrostat && gyrostat) ||
+         (f.when == SampleField::When::sweep && sweep);
+}
+
 // "outcome code: 0 converged, 1 spurious_equilibrium, ...", from the one Outcome table.
 const char* outcome_codes_description() {
   static const std::string text = [] {
@@ -252,11 +282,22 @@ const std::vector<SampleField>& sample_fields() {
 }
 
 void write_results_file(const std::string& path, const ResultsMeta& meta,
-                        const ResultsJournal& journal, const std::vector<Table>& tables) {
+                        const ResultsJournal& journal, const std::vector<Table>& tables,
+                        bool exclusive) {
   h5::ErrorSilencer quiet;
+  // The handles live outside the try block so that the error path can release the disk space
+  // before they are closed (below).
+  struct Open {
+    const SampleField* field;
+    h5::Handle dset;
+  };
+  h5::Handle file, samples, diagnostics;
+  std::vector<Open> open;
+  bool created = false;
   try {
     const std::uint64_t rows = journal.rows();
-    h5::Handle file = h5::create_file(path);
+    file = h5::create_file(path, exclusive);
+    created = true;
     const hid_t root = file.get();
 
     // complete = 0 goes in first: a reader that finds a file cut short (the process killed
@@ -270,18 +311,13 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::write_attr_u64(root, "n_samples", meta.n_samples);
     h5::write_attr(root, "complete", std::int64_t{0});
 
-    h5::Handle samples = h5::create_group(root, "/samples");
+    samples = h5::create_group(root, "/samples");
     h5::write_attr(samples.get(), "description",
                    std::string("one dataset per field of a run, first dimension = row"));
-    h5::Handle diagnostics = h5::create_group(root, "/diagnostics");
+    diagnostics = h5::create_group(root, "/diagnostics");
     h5::write_attr(diagnostics.get(), "description",
                    std::string("per-run values that are not reproducible (timings)"));
 
-    struct Open {
-      const SampleField* field;
-      h5::Handle dset;
-    };
-    std::vector<Open> open;
     std::vector<SampleField> fields = sample_fields();
     fields.insert(fields.end(), meta.perturbation_fields.begin(), meta.perturbation_fields.end());
     for (const SampleField& f : fields) {
@@ -335,6 +371,25 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     // loss the final name holds either the old file or the whole new one.
     fsync_path(path);
   } catch (const std::exception& e) {
+    if (created) {
+      // A failed write (a full disk) leaves HDF5 with data it cannot flush: its close then
+      // fails, the file stays open inside the library, and HDF5's own clean-up at exit
+      // crashes on it. Truncating the file first frees its space, so that the closes below
+      // can write their few metadata blocks and succeed; the file is useless and removed.
+      // Through HDF5's own descriptor, so that it is the file HDF5 wrote, whatever the path
+      // names now.
+      void* handle = nullptr;
+      if (file.valid() && H5Fget_vfd_handle(file.get(), H5P_DEFAULT, &handle) >= 0 &&
+          handle != nullptr) {
+        if (::ftruncate(*static_cast<int*>(handle), 0) != 0) { /* the closes may still work */
+        }
+      }
+      open.clear();
+      samples.reset();
+      diagnostics.reset();
+      file.reset();
+      ::unlink(path.c_str());
+    }
     throw std::runtime_error("cannot write results file " + path + ": " + e.what());
   }
 }
@@ -369,6 +424,110 @@ struct ResultsReader::Impl {
   static std::size_t elements(const std::vector<hsize_t>& shape) {
     return static_cast<std::size_t>(
         std::accumulate(shape.begin(), shape.end(), hsize_t{1}, std::multiplies<hsize_t>()));
+  }
+
+  // The dataset of field f must exist (when `required`) with the writer's dtype and shape.
+  void check_field(const SampleField& f, std::uint64_t rows, bool required) const {
+    const std::string ds = dataset_path(f);
+    if (!h5::link_exists(file.get(), ds)) {
+      if (required) throw std::runtime_error(ds + " is missing");
+      return;
+    }
+    h5::Handle d = open_dataset_or_fail(ds);
+    h5::Handle t(h5::check(H5Dget_type(d.get()), ds + ": H5Dget_type"));
+    const bool want_float = f.file == FileType::f64;
+    const std::size_t want_size = f.file == FileType::i8 ? 1 : f.file == FileType::i32 ? 4 : 8;
+    const H5T_class_t c = H5Tget_class(t.get());
+    if ((want_float ? c != H5T_FLOAT : c != H5T_INTEGER) || H5Tget_size(t.get()) != want_size) {
+      throw std::runtime_error(
+          ds + " has the wrong dtype (expected " +
+          (want_float ? std::string("float64") : "int" + std::to_string(8 * want_size)) + ")");
+    }
+    const std::vector<hsize_t> have = h5::dataset_shape(d.get()), want = field_shape(f, rows);
+    if (have != want) {
+      throw std::runtime_error(ds + " has shape " + shape_text(have) + ", expected " +
+                               shape_text(want) + " (n_samples = " + std::to_string(rows) + ")");
+    }
+  }
+
+  h5::Handle open_dataset_or_fail(const std::string& ds) const {
+    h5::Handle o = h5::open_object(file.get(), ds);
+    if (H5Iget_type(o.get()) != H5I_DATASET) throw std::runtime_error(ds + " is not a dataset");
+    return o;
+  }
+
+  static std::string shape_text(const std::vector<hsize_t>& s) {
+    std::string out = "(";
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      if (i > 0) out += ", ";
+      out += std::to_string(s[i]);
+    }
+    out += s.size() == 1 ? ",)" : ")";
+    return out;
+  }
+
+  // What the constructor verifies (see results_file.hpp).
+  void check_structure() const {
+    const hid_t root = file.get();
+    for (const char* a : {"engine_version", "created_utc", "config"}) {
+      if (!h5::attr_exists(root, a) || h5::attr_class(root, a) != H5T_STRING)
+        throw std::runtime_error(std::string("root attribute ") + a +
+                                 " is missing or not a string");
+    }
+    for (const char* a : {"seed", "n_samples", "complete"}) {
+      if (!h5::attr_exists(root, a) || h5::attr_class(root, a) != H5T_INTEGER)
+        throw std::runtime_error(std::string("root attribute ") + a +
+                                 " is missing or not an integer");
+    }
+    const std::int64_t n = h5::read_attr_int(root, "n_samples");
+    if (n < 0) throw std::runtime_error("root attribute n_samples is negative");
+    const auto rows = static_cast<std::uint64_t>(n);
+    for (const char* g : {"/samples", "/diagnostics"}) {
+      if (!h5::link_exists(root, g)) throw std::runtime_error(std::string(g) + " is missing");
+      h5::Handle o = h5::open_object(root, g);
+      if (H5Iget_type(o.get()) != H5I_GROUP)
+        throw std::runtime_error(std::string(g) + " is not a group");
+    }
+    // A file with /sweep has sweep_index; a file with any wheel field has all of them.
+    const bool sweep = h5::link_exists(root, "/sweep");
+    bool gyrostat = false;
+    for (const SampleField& f : sample_fields())
+      gyrostat = gyrostat || (f.when == When::gyrostat && h5::link_exists(root, dataset_path(f)));
+    const std::int64_t version = h5::read_attr_int(root, "format_version");
+    for (const SampleField& f : sample_fields())
+      check_field(f, rows, required(f, version, gyrostat, sweep));
+    // Every other dataset of /samples (the perturbations' fields): float64, n_samples rows.
+    h5::Handle samples = h5::open_group(root, "/samples");
+    for (const std::string& name : h5::member_names(samples.get())) {
+      const std::string ds = "/samples/" + name;
+      h5::Handle d = open_dataset_or_fail(ds);
+      const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
+      if (shape.empty() || shape[0] != rows)
+        throw std::runtime_error(ds + " has shape " + shape_text(shape) + ", not " +
+                                 std::to_string(rows) + " rows (n_samples)");
+    }
+    // Tables with one row per entry: every column has the same number of rows.
+    for (const char* g : {"/sweep", "/equilibria", "/attractors"}) {
+      if (!h5::link_exists(root, g)) continue;
+      h5::Handle grp = h5::open_object(root, g);
+      if (H5Iget_type(grp.get()) != H5I_GROUP)
+        throw std::runtime_error(std::string(g) + " is not a group");
+      std::optional<hsize_t> k;
+      std::string first;
+      for (const std::string& name : h5::member_names(grp.get())) {
+        const std::string ds = std::string(g) + "/" + name;
+        h5::Handle d = open_dataset_or_fail(ds);
+        const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
+        if (shape.empty()) throw std::runtime_error(ds + " is a scalar, not a column");
+        if (!k) {
+          k = shape[0];
+          first = ds;
+        } else if (shape[0] != *k) {
+          throw std::runtime_error(ds + " has " + std::to_string(shape[0]) + " rows but " + first +
+                                   " has " + std::to_string(*k));
+        }
+      }
+    }
   }
 
   static bool is_integer(hid_t dset) {
@@ -425,6 +584,13 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       throw std::runtime_error("written in results format " + std::to_string(v) +
                                ", newer than this basin understands (" +
                                std::to_string(kFormatVersion) + "); upgrade basin");
+    }
+    try {
+      impl_->check_structure();
+    } catch (const std::out_of_range& e) {
+      throw std::runtime_error(std::string("the file is damaged: ") + e.what());
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(std::string("the file is damaged: ") + e.what());
     }
     return 0;
   });
@@ -536,6 +702,18 @@ std::uint64_t ResultsReader::n_rows() const {
     const std::vector<hsize_t> s = h5::dataset_shape(d.get());
     if (s.size() != 1) throw std::runtime_error("is not one-dimensional");
     return static_cast<std::uint64_t>(s[0]);
+  });
+}
+
+void ResultsReader::check_sample_fields(bool gyrostat, bool sweep,
+                                        const std::vector<SampleField>& perturbation) const {
+  impl_->guard("the file is damaged", [&] {
+    const std::uint64_t rows = n_rows();
+    const std::int64_t version = h5::read_attr_int(impl_->file.get(), "format_version");
+    for (const SampleField& f : sample_fields())
+      impl_->check_field(f, rows, required(f, version, gyrostat, sweep));
+    for (const SampleField& f : perturbation) impl_->check_field(f, rows, true);
+    return 0;
   });
 }
 

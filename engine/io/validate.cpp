@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <optional>
 
@@ -188,6 +190,105 @@ void check_perturbation_ranges(const StudyConfig& cfg, std::vector<ConfigIssue>&
   }
 }
 
+// Numbers far outside any satellite's make the equations overflow or underflow silently (an
+// inertia of 1e300 squares to inf in U and in the Hessians): refused with their range.
+constexpr double kMaxInertia = 1e12;   // kg*m^2 (the ISS is ~1e8)
+constexpr double kMinInertia = 1e-12;  // kg*m^2 (a 1 g, 1 mm body is ~1e-10)
+constexpr double kMaxOmega0 = 1e3;     // rad/s (a low orbit is ~1e-3; omega0 = 1 is orbital time)
+constexpr double kMaxGainRatio = 1e6;  // K / max principal moment (K_rel)
+
+void check_magnitudes(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  double scale_hi = 1.0, scale_lo = 1.0;
+  double omega_hi = cfg.omega0;
+  if (cfg.sweep && !cfg.sweep->values.empty()) {
+    const auto [lo, hi] = std::minmax_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+    if (cfg.sweep->parameter == SweepParameter::inertia_scale) {
+      scale_lo = *lo;
+      scale_hi = *hi;
+    }
+    if (cfg.sweep->parameter == SweepParameter::omega0) omega_hi = *hi;
+  }
+  const auto check_inertia = [&](const VectorParam& p, const char* key) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      const Support s = support_of(p.comp[i]);
+      const double nominal = p.comp[i].nominal();
+      if (std::isfinite(s.hi) && s.hi * scale_hi > kMaxInertia) {
+        out.push_back({key, fmt::format("component [{}] reaches {:g} kg*m^2, above the {:g} "
+                                        "basin accepts (the equations would overflow); check "
+                                        "the units",
+                                        i, s.hi * scale_hi, kMaxInertia)});
+        return;
+      }
+      if (nominal > 0.0 && nominal * scale_lo < kMinInertia) {
+        out.push_back({key, fmt::format("component [{}] is {:g} kg*m^2, below the {:g} basin "
+                                        "accepts; check the units",
+                                        i, nominal * scale_lo, kMinInertia)});
+        return;
+      }
+    }
+  };
+  check_inertia(cfg.inertia, "plant.inertia");
+  if (cfg.model_inertia.kind == ModelInertiaSpec::Kind::given)
+    check_inertia(cfg.model_inertia.principal, "control.model_inertia");
+  // The gain relative to the inertia: beyond 1e6 the potential's stiffness dwarfs the gravity
+  // gradient by more than the numerics resolve (the equilibrium search finds hundreds of
+  // spurious "equilibria" at K_rel = 1e19).
+  // The largest value a distribution can draw (a lognormal's from the sampler's largest
+  // normal draw; an unbounded one is not checked here).
+  const auto draw_hi = [](const Distribution& d) {
+    if (d.kind == Distribution::Kind::lognormal)
+      return d.median * std::exp(kMaxNormalDraw * d.sigma_log);
+    const double hi = support_of(d).hi;
+    return std::isfinite(hi) ? hi : 0.0;
+  };
+  double K_hi = 0.0, K_rel_hi = 0.0;
+  if (cfg.K) K_hi = draw_hi(*cfg.K);
+  if (cfg.K_rel) K_rel_hi = draw_hi(*cfg.K_rel);
+  if (cfg.sweep && !cfg.sweep->values.empty()) {
+    const double hi = *std::max_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+    if (cfg.sweep->parameter == SweepParameter::K) K_hi = std::max(K_hi, hi);
+    if (cfg.sweep->parameter == SweepParameter::K_rel) K_rel_hi = std::max(K_rel_hi, hi);
+  }
+  const double theta_max = std::max({cfg.inertia.comp[0].nominal(), cfg.inertia.comp[1].nominal(),
+                                     cfg.inertia.comp[2].nominal()}) *
+                           scale_lo;
+  if (theta_max > 0.0 && K_hi / theta_max > kMaxGainRatio) {
+    out.push_back({cfg.sweep && cfg.sweep->parameter == SweepParameter::K ? "sweep" : "control.K",
+                   fmt::format("K reaches {:g} kg*m^2, more than {:g} times the largest principal "
+                               "moment ({:g}); the equations cannot resolve such a stiffness; "
+                               "check the units (K_rel = K / max moment is often clearer)",
+                               K_hi, kMaxGainRatio, theta_max)});
+  }
+  if (K_rel_hi > kMaxGainRatio) {
+    out.push_back(
+        {cfg.sweep && cfg.sweep->parameter == SweepParameter::K_rel ? "sweep" : "control.K_rel",
+         fmt::format("K_rel reaches {:g}, above the {:g} basin accepts; the equations cannot "
+                     "resolve such a stiffness",
+                     K_rel_hi, kMaxGainRatio)});
+  }
+  if (omega_hi > kMaxOmega0) {
+    out.push_back({cfg.omega0 > kMaxOmega0 ? "orbit.omega0" : "sweep.values",
+                   fmt::format("omega0 = {:g} rad/s is above the {:g} basin accepts (a low "
+                               "orbit is about 1.1e-3 rad/s; 1 means orbital time units)",
+                               omega_hi, kMaxOmega0)});
+  }
+}
+
+// The rk4 loop counts its steps, t_final / fixed_step, in 64-bit integers (run/run.cpp, with
+// the step 1e-2 s when none is given): beyond 2^53 the count is neither exact nor reachable.
+void check_fixed_step_count(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  if (cfg.integrator.method != Method::rk4) return;
+  const double h = cfg.integrator.fixed_step > 0.0 ? cfg.integrator.fixed_step : 1e-2;
+  const double steps = cfg.integrator.t_final / h;
+  if (!(steps <= 0x1p53)) {
+    out.push_back({cfg.integrator.fixed_step > 0.0 ? "integrator.fixed_step" : "integrator",
+                   fmt::format("t_final / fixed_step = {:g} / {:g} = {:.3g} rk4 steps per run, "
+                               "more than 2^53; raise fixed_step (the step budget max_steps is "
+                               "{})",
+                               cfg.integrator.t_final, h, steps, cfg.integrator.max_steps)});
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
@@ -203,6 +304,8 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
   }
   check_size(cfg, out);
   check_perturbation_ranges(cfg, out);
+  check_magnitudes(cfg, out);
+  check_fixed_step_count(cfg, out);
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));

@@ -56,8 +56,12 @@ SampledStability sampled_stability(const ClosedLoop& loop, const ControlTiming& 
     return out;
   }
   // The target's rest point (its continuation under model error or a disturbance).
+  // Only the target's continuation is needed: the 24 axis starts (the identity among them)
+  // find it, without the random starts.
+  EquilibriaOptions opt;
+  opt.starts = 0;
   const EquilibriaReport rep =
-      find_equilibria(loop.plant(), loop.controller(), {}, loop.perturbations());
+      find_equilibria(loop.plant(), loop.controller(), opt, loop.perturbations());
   const Equilibrium* target = nullptr;
   for (const Equilibrium& e : rep.equilibria)
     if (e.is_target) target = &e;

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <unordered_map>
+#include <vector>
 
 #include "analysis/stats.hpp"
 #include "dynamics/equilibria.hpp"
@@ -166,14 +168,19 @@ Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
   // (run/sampled_stability.hpp), so that a period sweep can be read against its critical period.
   std::vector<double> rho(s, kNaN), period_c(s, kNaN);
   bool any_sampled = false;
+  // The critical period costs about 30 spectral radii (a bisection); beyond this many rows it
+  // is left out (NaN), the spectral radius is not.
+  constexpr std::size_t kMaxCriticalPeriodRows = 100;
+  const StudyConfig base = sweep_base(cfg);
   for (std::size_t i = 0; i < s; ++i) {
-    const RunInput nom = nominal_input(config_for_sweep(cfg, i));
+    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, i));
     const ControlTiming timing = nom.perturbations.timing();
     if (!timing.sampled()) continue;
     any_sampled = true;
     const ClosedLoop loop(nom.plant, nom.control, nom.perturbations);
     rho[i] = sampled_stability(loop, timing).spectral_radius;
-    if (!std::isnan(rho[i])) period_c[i] = critical_period(loop, timing);
+    if (!std::isnan(rho[i]) && s <= kMaxCriticalPeriodRows)
+      period_c[i] = critical_period(loop, timing);
   }
   if (any_sampled) {
     t.columns.push_back(f64_column("spectral_radius", rho, {s}, "",
@@ -196,7 +203,8 @@ struct EquilibriaTables {
   std::vector<EquilibriumRow> rows;
 };
 
-EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
+EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet,
+                                  const std::atomic<bool>* stop) {
   EquilibriaTables out;
   Table& t = out.table;
   t.group = "/equilibria";
@@ -205,8 +213,10 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet) {
   bool all_ok = true;
   std::string messages;
   double c_star0 = kInf;
+  const StudyConfig base = sweep_base(cfg);
   for (std::size_t s = 0; s < sweep_count(cfg); ++s) {
-    const RunInput nom = nominal_input(config_for_sweep(cfg, s));
+    if (stop != nullptr && stop->load()) throw TablesInterrupted{};
+    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, s));
     const EquilibriaReport r = find_equilibria(nom.plant, nom.control, {}, nom.perturbations);
     if (s == 0) c_star0 = r.c_star;
     if (!r.morse_ok) {
@@ -273,8 +283,13 @@ class AttractorCensus {
       return;
     const Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
     const auto s = static_cast<std::size_t>(r.sweep_index);
-    for (Cluster& c : clusters_) {
-      if (c.sweep == s && c.outcome == outcome &&
+    // Only the clusters of the run's own sweep row can match; they are visited in the order
+    // they were made (as a scan of all clusters would), so the census does not grow with the
+    // square of the number of sweep rows.
+    std::vector<std::size_t>& mine = by_sweep_[s];
+    for (const std::size_t k : mine) {
+      Cluster& c = clusters_[k];
+      if (c.outcome == outcome &&
           (outcome == 0 || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
         c.alpha_sum += a;
         c.beta_sum += b;
@@ -282,6 +297,7 @@ class AttractorCensus {
         return;
       }
     }
+    mine.push_back(clusters_.size());
     clusters_.push_back({s, outcome, a, b, a, b, 1});
   }
 
@@ -295,6 +311,11 @@ class AttractorCensus {
     std::sort(cs.begin(), cs.end(), [](const Cluster& x, const Cluster& y) {
       return x.sweep != y.sweep ? x.sweep < y.sweep : x.count > y.count;
     });
+    // The equilibria of each sweep row, in table order (the same candidates, in the same order,
+    // as a scan of the whole table).
+    std::unordered_map<std::size_t, std::vector<std::size_t>> eq_of_sweep;
+    for (std::size_t i = 0; i < eq.size(); ++i) eq_of_sweep[eq[i].sweep].push_back(i);
+    const std::vector<std::size_t> none;
     for (const Cluster& c : cs) {
       // Representative: the normalised mean of the members, re-orthogonalised.
       const Vec3 a = c.alpha_sum.normalized();
@@ -309,8 +330,8 @@ class AttractorCensus {
       hi.push_back(w.high);
       std::int64_t best = -1;
       double best_d = kMatchAngle;
-      for (std::size_t i = 0; i < eq.size(); ++i) {
-        if (eq[i].sweep != c.sweep) continue;
+      const auto it = eq_of_sweep.find(c.sweep);
+      for (const std::size_t i : it != eq_of_sweep.end() ? it->second : none) {
         const double d = attitude_distance(a, b, eq[i].e.alpha, eq[i].e.beta);
         if (d < best_d) {
           best_d = d;
@@ -340,6 +361,7 @@ class AttractorCensus {
 
  private:
   std::vector<Cluster> clusters_;
+  std::unordered_map<std::size_t, std::vector<std::size_t>> by_sweep_;  // indices into clusters_
 };
 
 class BasinMap {
@@ -479,7 +501,8 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
   return maps;
 }
 
-std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet) {
+std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet,
+                                const std::atomic<bool>* stop) {
   const std::size_t n_sweep = sweep_count(cfg);
   // Settle times are the one per-run quantity kept in memory (for the quantiles): keep each
   // once, in the per-row counts of a sweep or in the overall counts without one.
@@ -506,7 +529,7 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
   tables.push_back(summary_table(all, cfg.confidence));
   all.t_settle = std::vector<double>();
   if (cfg.sweep) tables.push_back(sweep_table(cfg, per_sweep));
-  EquilibriaTables eq = equilibria_table(cfg, quiet);
+  EquilibriaTables eq = equilibria_table(cfg, quiet, stop);
   tables.push_back(eq.table);
   std::vector<std::uint64_t> n_per_sweep(n_sweep);
   for (std::size_t s = 0; s < n_sweep; ++s) n_per_sweep[s] = per_sweep[s].n;
