@@ -86,7 +86,8 @@ basin_layer(run DEPS dynamics LIBS Boost::boost)
 basin_layer(perturb DEPS dynamics sampling)
 basin_layer(io DEPS perturb LIBS ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
 basin_layer(study DEPS run perturb io stats LIBS TBB::tbb Threads::Threads)
-basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp FILES compare.hpp
+basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp
+            ${CMAKE_SOURCE_DIR}/analysis/paired.cpp FILES compare.hpp paired.hpp
             DEPS io stats study)
 file(GLOB BASIN_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/cli/*.cpp)
 list(FILTER BASIN_CLI_SOURCES EXCLUDE REGEX ".*/cli/main\\.cpp$")

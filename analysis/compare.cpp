@@ -56,15 +56,14 @@ std::vector<Row> split_rows(const StudyData& d) {
   return out;
 }
 
-// "K_rel = 1.5" for a row of a sweep over "control.K_rel"; "" without a sweep.
+}  // namespace
+
 std::string row_label(const std::string& parameter, int sweep_index, double value) {
   if (sweep_index < 0) return "";
   const auto dot = parameter.rfind('.');
   const std::string name = dot == std::string::npos ? parameter : parameter.substr(dot + 1);
   return fmt::format("{} = {}", name, value);
 }
-
-}  // namespace
 
 // ---- Loading ------------------------------------------------------------------------------
 

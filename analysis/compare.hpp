@@ -29,6 +29,10 @@ struct StudyData {
 // longer parses.
 StudyData load_study_data(const std::string& h5_path);
 
+// "K_rel = 1.5" for sweep row `sweep_index` of a sweep over "control.K_rel"; "" for
+// sweep_index < 0 (no sweep).
+std::string row_label(const std::string& parameter, int sweep_index, double value);
+
 // One difference between two configs. `fatal` differences change the distribution the runs
 // are drawn from or what an outcome means (law, plant, target, initial conditions, inertia,
 // gains, horizon, tolerances, sweep), so a statistical difference would be expected and the
