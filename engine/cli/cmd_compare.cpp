@@ -5,10 +5,12 @@
 #include <fmt/core.h>
 
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
 #include "analysis/compare.hpp"
+#include "analysis/paired.hpp"
 #include "analysis/stats.hpp"
 #include "cli/commands.hpp"
 
@@ -31,8 +33,38 @@ StudyData load_or_fail(const std::string& path) {
 struct CompareArgs {
   std::string neu, base;
   double alpha = 0.01;
-  bool json = false, force = false;
+  bool json = false, force = false, paired = false;
+  std::optional<std::size_t> list;  // --paired: discordant pairs to list
 };
+
+// The default number of discordant pairs `compare --paired` prints (the JSON lists all).
+constexpr std::size_t kDefaultListed = 20;
+
+// `compare --paired A B`: exit 0 no significant paired difference, 1 one, 2 not paired.
+int run_paired(const CompareArgs& args) {
+  PairedData a, b;
+  PairingCheck pairing;
+  try {
+    a = load_paired_data(args.neu);
+    b = load_paired_data(args.base);
+    pairing = check_pairing(a, b);
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw RuntimeFailure(e.what());
+  }
+  const PairedReport rep = compare_paired(a, b, args.alpha, pairing);
+  fmt::print("{}", args.json ? paired_json(rep, args.list)
+                             : format_paired(rep, args.list.value_or(kDefaultListed)));
+  if (!rep.pairing.paired) {
+    fmt::print(stderr,
+               "basin: error: {} and {} are not paired: {}; run both studies with the same seed "
+               "and the same samples and initial conditions\n",
+               args.neu, args.base, rep.pairing.mismatch);
+    return 2;
+  }
+  return rep.significant_any ? 1 : 0;
+}
 
 struct CheckArgs {
   std::string file;
@@ -54,11 +86,13 @@ void add_compare_command(CLI::App& app, int& exit_code) {
       "compare",
       "Statistical regression test of NEW.h5 against BASELINE.h5: P(converged) (Fisher exact), "
       "the outcome distribution (chi-squared / Monte Carlo) and the settling time of converged "
-      "runs (Kolmogorov-Smirnov), per sweep value, Holm-corrected. Exit 0 compatible, 1 a "
-      "significant difference at --alpha, 2 incompatible studies or bad usage, 3 I/O error. "
-      "See docs/STATISTICS.md.");
-  cmd->add_option("new", args->neu, "results file under test")->required();
-  cmd->add_option("baseline", args->base, "baseline results file")->required();
+      "runs (Kolmogorov-Smirnov), per sweep value, Holm-corrected. With --paired A B: two "
+      "studies with the same seed and initial conditions, sample by sample: McNemar's exact test "
+      "on converged / not and the Wilcoxon signed-rank test on the settling times, and the "
+      "discordant samples. Exit 0 compatible, 1 a significant difference at --alpha, 2 "
+      "incompatible or unpaired studies or bad usage, 3 I/O error. See docs/STATISTICS.md.");
+  cmd->add_option("new", args->neu, "results file under test (A with --paired)")->required();
+  cmd->add_option("baseline", args->base, "baseline results file (B with --paired)")->required();
   cmd->add_option("--alpha", args->alpha,
                   "family-wise significance level of the comparison (default 0.01)");
   cmd->add_flag("--json", args->json, "print the report as JSON on stdout");
@@ -66,11 +100,27 @@ void add_compare_command(CLI::App& app, int& exit_code) {
                 "compare even when the configs differ in law, distributions, gains, horizon or "
                 "tolerances (then the test asks whether the two configurations behave "
                 "differently)");
+  cmd->add_flag("--paired", args->paired,
+                "paired comparison of two studies run with the same seed (common random "
+                "numbers): refused unless every sample has the same initial conditions in both");
+  cmd->add_option("--list", args->list,
+                  "--paired: list at most N discordant samples (default 20 in the text, all in "
+                  "the JSON)");
   cmd->callback([args, &exit_code] {
     if (!(args->alpha > 0.0 && args->alpha < 1.0)) {
       throw UsageError(
           fmt::format("compare: --alpha must be in (0, 1), got {}; e.g. 0.01", args->alpha));
     }
+    if (args->paired) {
+      if (args->force) {
+        throw UsageError(
+            "compare: --force does not apply to --paired (the paired comparison refuses "
+            "unpaired studies, and the configs may differ in what they test)");
+      }
+      exit_code = run_paired(*args);
+      return;
+    }
+    if (args->list) throw UsageError("compare: --list applies only to --paired");
     const StudyData neu = load_or_fail(args->neu);
     const StudyData base = load_or_fail(args->base);
     const CompareReport rep = compare_studies(neu, base, args->alpha, args->force);
