@@ -256,15 +256,21 @@ CompareReport compare_studies(const StudyData& neu, const StudyData& base, doubl
 
   // Holm over every p-value of the comparison (all tests × all sweep rows) keeps the
   // probability of any false "different" verdict at most alpha.
-  std::vector<double> p;
-  for (const CompareTest& t : rep.tests) p.push_back(t.p_value);
-  const std::vector<double> adj = stats::holm(p);
-  for (std::size_t i = 0; i < rep.tests.size(); ++i) {
-    rep.tests[i].p_adjusted = adj[i];
-    rep.tests[i].significant = !std::isnan(adj[i]) && adj[i] <= alpha;
-    rep.significant_any = rep.significant_any || rep.tests[i].significant;
-  }
+  rep.significant_any = holm_verdicts(rep.tests, alpha);
   return rep;
+}
+
+bool holm_verdicts(std::vector<CompareTest>& tests, double alpha) {
+  std::vector<double> p;
+  for (const CompareTest& t : tests) p.push_back(t.p_value);
+  const std::vector<double> adj = stats::holm(p);
+  bool any = false;
+  for (std::size_t i = 0; i < tests.size(); ++i) {
+    tests[i].p_adjusted = adj[i];
+    tests[i].significant = !std::isnan(adj[i]) && adj[i] <= alpha;
+    any = any || tests[i].significant;
+  }
+  return any;
 }
 
 std::string format_report(const CompareReport& rep) {

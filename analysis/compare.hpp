@@ -72,6 +72,10 @@ struct ProportionRow {
   stats::Interval ci_diff;          // Newcombe hybrid score of p_new − p_base at `confidence`
 };
 
+// Holm-adjusts the p-values of `tests` together (untested ones, p_value NaN, do not count) and
+// marks each significant when its adjusted p-value is ≤ alpha. Returns whether any is.
+bool holm_verdicts(std::vector<CompareTest>& tests, double alpha);
+
 struct CompareReport {
   std::string new_path, base_path;
   double alpha = 0.01;

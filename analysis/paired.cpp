@@ -484,14 +484,8 @@ PairedReport compare_paired(const PairedData& a, const PairedData& b, double alp
                     : fmt::format("the settling times are equal in all {} pairs", c.d.size()));
   }
 
-  std::vector<double> p;
-  for (const CompareTest& t : rep.tests) p.push_back(t.p_value);
-  const std::vector<double> adj = stats::holm(p);
-  for (std::size_t i = 0; i < rep.tests.size(); ++i) {
-    rep.tests[i].p_adjusted = adj[i];
-    rep.tests[i].significant = !std::isnan(adj[i]) && adj[i] <= alpha;
-    rep.significant_any = rep.significant_any || rep.tests[i].significant;
-  }
+  // Holm over every row's two tests (and the pooled ones): the family-wise rate stays ≤ alpha.
+  rep.significant_any = holm_verdicts(rep.tests, alpha);
   return rep;
 }
 

@@ -62,6 +62,22 @@ std::vector<int> pair_cells(std::mt19937_64& rng, std::size_t n, const std::vect
   return v;
 }
 
+// Of R simulated studies of n pairs with cell probabilities `prob`, how many McNemar's exact
+// test rejects at A.
+std::uint64_t mcnemar_rejections(std::mt19937_64& rng, std::uint64_t R, std::size_t n,
+                                 const std::vector<double>& prob) {
+  std::uint64_t rejections = 0;
+  for (std::uint64_t r = 0; r < R; ++r) {
+    std::uint64_t b = 0, c = 0;
+    for (int cell : pair_cells(rng, n, prob)) {
+      b += cell == 1;
+      c += cell == 2;
+    }
+    rejections += paired::mcnemar_exact(b, c).p_value <= kA;
+  }
+  return rejections;
+}
+
 // Exact rejection rate of McNemar's exact test with n pairs whose discordance probability is q,
 // a share `share_a` of the discordant pairs being "only A": Σ_m P(b + c = m) Σ_b P(b | m)
 // 1[p(b, m − b) ≤ A]. With share_a = 1/2 (H0) this is the size, otherwise the power.
@@ -108,15 +124,7 @@ TEST_CASE("McNemar exact test: false-alarm rate equals its exact size, and power
   CHECK(size <= kA);  // an exact test: never above the level
   std::mt19937_64 rng(11);
   const std::uint64_t R = 2000;
-  std::uint64_t rejections = 0;
-  for (std::uint64_t r = 0; r < R; ++r) {
-    std::uint64_t b = 0, c = 0;
-    for (int cell : pair_cells(rng, 300, {0.80, 0.05, 0.05, 0.10})) {
-      b += cell == 1;
-      c += cell == 2;
-    }
-    rejections += paired::mcnemar_exact(b, c).p_value <= kA;
-  }
+  const std::uint64_t rejections = mcnemar_rejections(rng, R, 300, {0.80, 0.05, 0.05, 0.10});
   rate_matches(rejections, R, size);
   // Power: only A 0.08 against only B 0.02 (P_A − P_B = 0.06) in 500 pairs; exact power from
   // the same sum with share_a = 0.8.
@@ -124,15 +132,7 @@ TEST_CASE("McNemar exact test: false-alarm rate equals its exact size, and power
   std::printf("  McNemar exact power, n = 500, P(only A) = 0.08, P(only B) = 0.02: %.4f\n", power);
   CHECK(power >= 0.97);
   const std::uint64_t R2 = 300;
-  std::uint64_t detections = 0;
-  for (std::uint64_t r = 0; r < R2; ++r) {
-    std::uint64_t b = 0, c = 0;
-    for (int cell : pair_cells(rng, 500, {0.80, 0.08, 0.02, 0.10})) {
-      b += cell == 1;
-      c += cell == 2;
-    }
-    detections += paired::mcnemar_exact(b, c).p_value <= kA;
-  }
+  const std::uint64_t detections = mcnemar_rejections(rng, R2, 500, {0.80, 0.08, 0.02, 0.10});
   rate_matches(detections, R2, power);
   CHECK(double(detections) >= 0.9 * double(R2));
 }
