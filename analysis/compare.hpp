@@ -29,6 +29,10 @@ struct StudyData {
 // longer parses.
 StudyData load_study_data(const std::string& h5_path);
 
+// "K_rel = 1.5" for sweep row `sweep_index` of a sweep over "control.K_rel"; "" for
+// sweep_index < 0 (no sweep).
+std::string row_label(const std::string& parameter, int sweep_index, double value);
+
 // One difference between two configs. `fatal` differences change the distribution the runs
 // are drawn from or what an outcome means (law, plant, target, initial conditions, inertia,
 // gains, horizon, tolerances, sweep), so a statistical difference would be expected and the
@@ -67,6 +71,10 @@ struct ProportionRow {
   stats::Interval ci_new, ci_base;  // Clopper–Pearson at `confidence`
   stats::Interval ci_diff;          // Newcombe hybrid score of p_new − p_base at `confidence`
 };
+
+// Holm-adjusts the p-values of `tests` together (untested ones, p_value NaN, do not count) and
+// marks each significant when its adjusted p-value is ≤ alpha. Returns whether any is.
+bool holm_verdicts(std::vector<CompareTest>& tests, double alpha);
 
 struct CompareReport {
   std::string new_path, base_path;
