@@ -40,10 +40,17 @@ const Keys kPlantKeys = {"model", "inertia", "inertia_misalignment_deg", "wheel_
                          "wheel_momentum0"};
 // A perturbation may live in a fixed section ([control] period and delay): its keys are then
 // keys of that section too.
+// A dotted parameter key ("torque_periodic.amplitude") is a key of an inline table: its head
+// is the section's key.
+std::string_view key_head(std::string_view key) {
+  return key.substr(0, key.find('.'));
+}
 Keys with_perturbation_keys(std::string_view section, Keys keys) {
   for (const PerturbationKind* p : perturbation_kinds())
     if (section == p->section())
-      for (const ParamDecl& d : p->params()) keys.emplace_back(d.key);
+      for (const ParamDecl& d : p->params())
+        if (std::find(keys.begin(), keys.end(), key_head(d.key)) == keys.end())
+          keys.emplace_back(key_head(d.key));
   return keys;
 }
 const Keys kControlKeys =
@@ -425,7 +432,7 @@ class StudyParser {
       allowed = with_perturbation_keys(kind->section(), allowed);
       const Section s = r.section(root, kind->section(), allowed);
       for (const ParamDecl& d : decls) {
-        const toml::node* n = s.get(d.key);
+        const toml::node* n = param_node(s, decls, d.key);
         if (n == nullptr) continue;
         PerturbationParam p;
         p.key = s.key(d.key);
@@ -438,6 +445,29 @@ class StudyParser {
         cfg.perturbation_params.push_back(std::move(p));
       }
     }
+  }
+
+  // The node of a declared parameter: the section's key, or for a dotted key the key of the
+  // inline table it belongs to (`torque_periodic = { amplitude = [...], phase_deg = [...] }`),
+  // whose own keys are checked against the declarations.
+  const toml::node* param_node(const Section& s, const std::vector<ParamDecl>& decls,
+                               std::string_view key) const {
+    const std::string_view head = key_head(key);
+    if (head.size() == key.size()) return s.get(std::string(key));
+    const toml::node* t = s.get(std::string(head));
+    if (t == nullptr) return nullptr;
+    const std::string table_key = s.key(std::string(head));
+    Keys tails;
+    for (const ParamDecl& d : decls)
+      if (key_head(d.key) == head)
+        tails.emplace_back(std::string_view(d.key).substr(head.size() + 1));
+    const toml::table* table = t->as_table();
+    if (table == nullptr)
+      r.fail(*t, table_key,
+             fmt::format("expected a table {{ {} = ... }}, got {}", join(tails),
+                         type_phrase(t->type())));
+    r.check_keys(*table, table_key, tails, fmt::format("the {} table", table_key));
+    return table->get(key.substr(head.size() + 1));
   }
 
   // The [sweep] table; after [control] and [integrator], whose values it replaces or depends on.

@@ -1,22 +1,34 @@
 #include "perturb/disturbance.hpp"
 
+#include <cmath>
+
 namespace basin {
 
-void DisturbanceTorque::add_external_torque(double /*t*/, const State& x, Vec3& torque) const {
+void DisturbanceTorque::add_external_torque(double t, const State& x, Vec3& torque) const {
   const Vec3 a = alpha_of(x);  // orbital z (radius vector)
   const Vec3 b = beta_of(x);   // orbital y (orbit normal)
   torque += body_ + orbital_[0] * b.cross(a) + orbital_[1] * b + orbital_[2] * a;
+  if (periodic_) {
+    const double u = orbit_.at(t, x);
+    for (int i = 0; i < 3; ++i) torque[i] += amplitude_[i] * std::cos(u + phase_[i]);
+  }
 }
 
 std::vector<ParamDecl> DisturbanceKind::params() const {
   return {{"torque_body", true, "N*m", "constant disturbance torque in the body frame"},
-          {"torque_orbital", true, "N*m", "constant disturbance torque in the orbital frame"}};
+          {"torque_orbital", true, "N*m", "constant disturbance torque in the orbital frame"},
+          {"torque_periodic.amplitude", true, "N*m",
+           "amplitude of a body-frame torque at orbital rate"},
+          {"torque_periodic.phase_deg", true, "deg", "phase of that torque, from periapsis"}};
 }
 
 std::vector<RecordedField> DisturbanceKind::recorded() const {
   return {{"disturbance_torque_body", 3, "N*m", "constant disturbance torque, body frame"},
           {"disturbance_torque_orbital", 3, "N*m",
-           "constant disturbance torque, orbital frame (x velocity, y normal, z radial)"}};
+           "constant disturbance torque, orbital frame (x velocity, y normal, z radial)"},
+          {"disturbance_torque_periodic_amplitude", 3, "N*m",
+           "amplitude of the body-frame torque amplitude_i cos(u + phase_i) at orbital rate"},
+          {"disturbance_torque_periodic_phase_deg", 3, "deg", "its phase from periapsis"}};
 }
 
 std::shared_ptr<const Perturbation> DisturbanceKind::make(const StudyConfig& cfg,
@@ -24,13 +36,19 @@ std::shared_ptr<const Perturbation> DisturbanceKind::make(const StudyConfig& cfg
                                                           double* slots) const {
   const Vec3 body = vector(cfg, "torque_body", rng, Vec3::Zero());
   const Vec3 orbital = vector(cfg, "torque_orbital", rng, Vec3::Zero());
+  const Vec3 amplitude = vector(cfg, "torque_periodic.amplitude", rng, Vec3::Zero());
+  const Vec3 phase_deg = vector(cfg, "torque_periodic.phase_deg", rng, Vec3::Zero());
   if (slots != nullptr) {
     for (int i = 0; i < 3; ++i) {
       slots[i] = body[i];
       slots[3 + i] = orbital[i];
+      slots[6 + i] = amplitude[i];
+      slots[9 + i] = phase_deg[i];
     }
   }
-  return std::make_shared<DisturbanceTorque>(body, orbital);
+  const OrbitAngle orbit{cfg.omega0, cfg.eccentricity > 0.0};
+  return std::make_shared<DisturbanceTorque>(body, orbital, amplitude, phase_deg * (kPi / 180.0),
+                                             orbit);
 }
 
 }  // namespace basin

@@ -6,8 +6,15 @@
 //                          orbit normal, z the radius vector); in body components
 //                          T = T_x (β×α) + T_y β + T_z α
 //
+//   torque_periodic = { amplitude = [..], phase_deg = [..] }
+//                   [N*m], [deg]  a torque at orbital rate in the body frame (solar pressure,
+//                          magnetic residuals): T_i = amplitude_i cos(u + phase_i), u the
+//                          orbit's angle from periapsis (the true anomaly ν; ν(0) + ω0 t on a
+//                          circular orbit)
+//
 // Each is a 3-vector parameter: a literal, or per-component distributions drawn once per run
-// from the perturbation's own stream (body first, then orbital). It records both as drawn.
+// from the perturbation's own stream (body, orbital, amplitude, phase, in that order; a key not
+// set draws nothing). It records all four as drawn.
 // A disturbance breaks the seed's V' = −kd|ω1|² and moves the rest points away from the
 // critical points of U, so it keeps neither the V-certificate nor the potential analysis:
 // `basin equilibria` then solves the full rest condition.
@@ -18,16 +25,36 @@
 namespace basin {
 
 // The run-time perturbation.
+// The orbit's angle u(t, x) that a periodic torque follows: the integrated true anomaly on an
+// eccentric orbit, ν(0) + ω0 t on a circular one.
+struct OrbitAngle {
+  double omega0 = 1.0;
+  bool eccentric = false;
+  double at(double t, const State& x) const {
+    return eccentric ? x[kNuIndex] : x[kNuIndex] + omega0 * t;
+  }
+};
+
 class DisturbanceTorque final : public Perturbation {
  public:
-  DisturbanceTorque(const Vec3& body, const Vec3& orbital) : body_(body), orbital_(orbital) {}
+  DisturbanceTorque(const Vec3& body, const Vec3& orbital,
+                    const Vec3& periodic_amplitude = {0, 0, 0},
+                    const Vec3& periodic_phase = {0, 0, 0}, const OrbitAngle& orbit = {})
+      : body_(body),
+        orbital_(orbital),
+        amplitude_(periodic_amplitude),
+        phase_(periodic_phase),
+        orbit_(orbit),
+        periodic_(periodic_amplitude != Vec3::Zero()) {}
   const char* name() const override { return "disturbance"; }
   void add_external_torque(double t, const State& x, Vec3& torque) const override;
   const Vec3& body() const { return body_; }
   const Vec3& orbital() const { return orbital_; }
 
  private:
-  Vec3 body_, orbital_;
+  Vec3 body_, orbital_, amplitude_, phase_;  // phase [rad]
+  OrbitAngle orbit_;
+  bool periodic_;
 };
 
 class DisturbanceKind final : public PerturbationKind {

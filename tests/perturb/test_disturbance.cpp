@@ -163,7 +163,7 @@ TEST_CASE("a zero disturbance reproduces the unperturbed records bit for bit",
   const StudyConfig plain = parse(dispersed_study(""));
   const StudyConfig zero = parse(dispersed_study("[disturbance]\ntorque_body = [0.0, 0.0, 0.0]\n"));
   // The zero disturbance is active: it takes the perturbed right-hand side.
-  REQUIRE(recorded_slots(zero).size() == 2);
+  REQUIRE(recorded_slots(zero).size() == 4);  // body, orbital, periodic amplitude and phase
   REQUIRE(recorded_slots(plain).empty());
   REQUIRE_FALSE(draw_sample(zero, 0).perturbations.empty());
   REQUIRE(draw_sample(plain, 0).perturbations.empty());
@@ -249,10 +249,12 @@ TEST_CASE("a drawn disturbance does not change any other drawn input", "[perturb
                      "attitude = { dist = \"ball\", max_angle_deg = 30 }");
   const StudyConfig other = parse(other_text);
   const std::vector<RecordedSlot> slots = recorded_slots(with);
-  REQUIRE(slots.size() == 2);
+  REQUIRE(slots.size() == 4);
   CHECK(std::string(slots[0].field.name) == "disturbance_torque_body");
   CHECK(std::string(slots[1].field.name) == "disturbance_torque_orbital");
   CHECK(slots[1].offset == 3);
+  CHECK(std::string(slots[2].field.name) == "disturbance_torque_periodic_amplitude");
+  CHECK(slots[3].offset == 9);
 
   double first_body0 = 0.0;
   bool body0_varies = false;
