@@ -486,8 +486,13 @@ class StudyParser {
       static const std::vector<std::string> perturbation_keys = [] {
         std::vector<std::string> k;
         for (const PerturbationKind* kind : perturbation_kinds())
-          for (const ParamDecl& d : kind->params())
-            if (!d.is_vector) k.push_back(kind->key(d.key));
+          for (const ParamDecl& d : kind->params()) {
+            if (!d.is_vector) {
+              k.push_back(kind->key(d.key));
+            } else {
+              for (const char* c : {".x", ".y", ".z"}) k.push_back(kind->key(d.key) + c);
+            }
+          }
         return k;
       }();
       Keys words = words_of<SweepParameter>();
@@ -499,9 +504,10 @@ class StudyParser {
       } else {
         sw.parameter = SweepParameter::perturbation;
         sw.perturbation_key = word;
+        const std::string target = sw.perturbation_target().first;
         for (const PerturbationKind* kind : perturbation_kinds())
           for (const ParamDecl& d : kind->params())
-            if (kind->key(d.key) == word) swept_decl = d;
+            if (kind->key(d.key) == target) swept_decl = d;
       }
       if (sw.parameter == SweepParameter::omega0 && horizon_in_orbits) {
         r.fail(*pn, s.key("parameter"),
@@ -587,16 +593,18 @@ class StudyParser {
         cfg.K = Distribution::literal_of(sw.values.front());
       } else if (sw.parameter == SweepParameter::perturbation) {
         // A swept perturbation parameter is set by the sweep, which switches it on.
+        // (One component of a 3-vector parameter: the others stay as the study sets them, or 0.)
+        const auto [key, component] = sw.perturbation_target();
         PerturbationParam* have = nullptr;
         for (PerturbationParam& p : cfg.perturbation_params)
-          if (p.key == sw.perturbation_key) have = &p;
+          if (p.key == key) have = &p;
         if (have == nullptr) {
           have = &cfg.perturbation_params.emplace_back();
-          have->key = sw.perturbation_key;
-          have->is_vector = false;
+          have->key = key;
+          have->is_vector = swept_decl && swept_decl->is_vector;
+          have->value = VectorParam::literal_of(Vec3::Zero());
         }
-        have->value = VectorParam{};
-        have->value.comp[0] = Distribution::literal_of(sw.values.front());
+        have->value.comp[component] = Distribution::literal_of(sw.values.front());
       }
       cfg.sweep = std::move(sw);
     }

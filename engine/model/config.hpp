@@ -88,7 +88,19 @@ struct ModelInertiaSpec {
 struct SweepSpec {
   SweepParameter parameter = SweepParameter::K;
   std::vector<double> values;
-  std::string perturbation_key;  // SweepParameter::perturbation: its dotted key
+  // SweepParameter::perturbation: the swept key, e.g. "actuator.torque_max", or one component
+  // of a 3-vector parameter, e.g. "disturbance.torque_body.y".
+  std::string perturbation_key;
+  // The parameter's key and the component the sweep sets (0 for a scalar).
+  std::pair<std::string, std::size_t> perturbation_target() const {
+    const std::size_t n = perturbation_key.size();
+    if (n > 2 && perturbation_key[n - 2] == '.') {
+      const char c = perturbation_key[n - 1];
+      if (c == 'x' || c == 'y' || c == 'z')
+        return {perturbation_key.substr(0, n - 2), static_cast<std::size_t>(c - 'x')};
+    }
+    return {perturbation_key, 0};
+  }
   const char* parameter_name() const {
     return parameter == SweepParameter::perturbation ? perturbation_key.c_str()
                                                      : name_of(parameter);

@@ -110,8 +110,10 @@ StudyConfig config_for_sweep(const StudyConfig& base, const std::optional<SweepS
       break;
     case SweepParameter::perturbation:
       // The reader has put the parameter into the study (at the first value).
-      for (PerturbationParam& p : c.perturbation_params)
-        if (p.key == sweep->perturbation_key) p.value.comp[0] = Distribution::literal_of(v);
+      for (PerturbationParam& p : c.perturbation_params) {
+        const auto [key, component] = sweep->perturbation_target();
+        if (p.key == key) p.value.comp[component] = Distribution::literal_of(v);
+      }
       break;
   }
   return c;

@@ -412,4 +412,15 @@ TEST_CASE("hardware config rules", "[perturb][config]") {
   CHECK_THROWS_WITH(
       parse(study("", "[sweep]\nparameter = \"actuator.torque_max\"\nvalues = [-1.0]\n")),
       Catch::Contains("actuator.torque_max"));
+  // One component of a 3-vector parameter: the others keep their values.
+  const StudyConfig comp =
+      parse(study("",
+                  "[disturbance]\ntorque_body = [0.1, 0.0, 0.3]\n[sweep]\n"
+                  "parameter = \"disturbance.torque_body.y\"\nvalues = [0.0, 0.2]\n"));
+  RunRecord rec2;
+  draw_sample(config_for_sweep(comp, 1), 0, &rec2);
+  CHECK(rec2.perturbation[0] == 0.1);
+  CHECK(rec2.perturbation[1] == 0.2);
+  CHECK(rec2.perturbation[2] == 0.3);
+  CHECK(std::string(comp.sweep->parameter_name()) == "disturbance.torque_body.y");
 }
