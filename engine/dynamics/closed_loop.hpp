@@ -32,6 +32,26 @@ inline Vec3 law_torque(const LoopConstants& c, const Vec3& w1, const Vec3& a, co
 // control: the torque commanded at the last control sample, held, through the same limits).
 enum class LoopKind { ideal, perturbed, sampled };
 
+// Writes dx/dt from its parts: ω1', α', β' (= β×ω1), the body's absolute angular acceleration
+// ω' for the wheels (H' = −M − I ω', the motors' reaction on them) and ν'.
+inline void store_rates(const LoopConstants& c, const Vec3& M, const Vec3& w1_dot,
+                        const Vec3& a_dot, const Vec3& b_dot, const Vec3& body_accel, double nu_dot,
+                        State& dxdt) {
+  for (int i = 0; i < 3; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    dxdt[k] = w1_dot[i];
+    dxdt[3 + k] = a_dot[i];
+    dxdt[6 + k] = b_dot[i];
+  }
+  if (c.has_wheels) {
+    const Vec3 H_dot = -M - c.I.cwiseProduct(body_accel);
+    for (int i = 0; i < 3; ++i) dxdt[9 + static_cast<std::size_t>(i)] = H_dot[i];
+  } else {
+    dxdt[9] = dxdt[10] = dxdt[11] = 0.0;
+  }
+  dxdt[kNuIndex] = nu_dot;
+}
+
 // dx/dt for the applied actuator torque M. The rigid body is the gyrostat with I = 0 and H ≡ 0:
 // −ω×Θω expands to the four gyroscopic terms of eq. (1.3). With kPerturbed the active
 // perturbations add their external torques.
@@ -55,20 +75,9 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
     Vec3 rhs = M - w.cross(c.theta * w + H) + gg * a.cross(c.theta * a);
     if constexpr (kPerturbed) perturbations->add_external_torque(t, x, rhs);
     const Vec3 w1_dot = c.J_inv * rhs - nu_dot * b_cross_w1 - nu_ddot * b;
-    const Vec3 a_dot = a.cross(w1);
-    for (int i = 0; i < 3; ++i) {
-      const auto k = static_cast<std::size_t>(i);
-      dxdt[k] = w1_dot[i];
-      dxdt[3 + k] = a_dot[i];
-      dxdt[6 + k] = b_cross_w1[i];
-    }
-    if (c.has_wheels) {
-      const Vec3 H_dot = -M - c.I.cwiseProduct(w1_dot + nu_dot * b_cross_w1 + nu_ddot * b);
-      for (int i = 0; i < 3; ++i) dxdt[9 + static_cast<std::size_t>(i)] = H_dot[i];
-    } else {
-      dxdt[9] = dxdt[10] = dxdt[11] = 0.0;
-    }
-    dxdt[kNuIndex] = nu_dot;
+    store_rates(c, M, w1_dot, a.cross(w1), b_cross_w1,
+                c.has_wheels ? Vec3(w1_dot + nu_dot * b_cross_w1 + nu_ddot * b) : Vec3::Zero(),
+                nu_dot, dxdt);
     return;
   }
   const Vec3 w = w1 + c.w0 * b;  // absolute rate
@@ -76,21 +85,9 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
   Vec3 rhs = M - w.cross(c.theta * w + H) + 3.0 * c.w0sq * a.cross(c.theta * a);
   if constexpr (kPerturbed) perturbations->add_external_torque(t, x, rhs);
   const Vec3 w1_dot = c.J_inv * rhs - c.w0 * b_cross_w1;
-  const Vec3 a_dot = a.cross(w1);
-  for (int i = 0; i < 3; ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    dxdt[k] = w1_dot[i];
-    dxdt[3 + k] = a_dot[i];
-    dxdt[6 + k] = b_cross_w1[i];
-  }
-  if (c.has_wheels) {
-    // H' = −M − I(ω1' + ω0 β×ω1): the motors' reaction on the wheels.
-    const Vec3 H_dot = -M - c.I.cwiseProduct(w1_dot + c.w0 * b_cross_w1);
-    for (int i = 0; i < 3; ++i) dxdt[9 + static_cast<std::size_t>(i)] = H_dot[i];
-  } else {
-    dxdt[9] = dxdt[10] = dxdt[11] = 0.0;
-  }
-  dxdt[kNuIndex] = 0.0;  // circular: the orbit's angle is ν(0) + ω0 t, not integrated
+  // Circular: the orbit's angle is ν(0) + ω0 t, not integrated (ν' = 0 in the state).
+  store_rates(c, M, w1_dot, a.cross(w1), b_cross_w1,
+              c.has_wheels ? Vec3(w1_dot + c.w0 * b_cross_w1) : Vec3::Zero(), 0.0, dxdt);
 }
 
 // The closed loop of one run as an odeint system, with the law and the loop kind fixed at
