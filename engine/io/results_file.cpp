@@ -142,28 +142,11 @@ void fsync_path(const std::string& path) {
 static_assert(std::is_standard_layout_v<RunRecord>, "sample_fields() relies on offsetof");
 
 namespace {
-// The /samples fields of results format 2 that format 1 did not have.
-bool added_in_format_2(std::string_view name) {
-  static constexpr std::array<std::string_view, 12> kNew = {"kp",
-                                                            "window_start",
-                                                            "err_n_rms_window",
-                                                            "err_m_rms_window",
-                                                            "err_n_max_window",
-                                                            "err_m_max_window",
-                                                            "torque_peak",
-                                                            "torque_rms",
-                                                            "control_effort",
-                                                            "saturated_fraction",
-                                                            "wheel_momentum_peak",
-                                                            "momentum_limit_time"};
-  return std::find(kNew.begin(), kNew.end(), name) != kNew.end();
-}
-
-// Whether a file of `version` must have field f: the fields that format 2 added are required
-// of files of format 2 and later only, so that older files (the regression baselines among
-// them) still read.
+// Whether a file of `version` must have field f: a field is required only of the files of the
+// format that added it and later, so that older files (the regression baselines among them)
+// still read.
 bool required(const SampleField& f, std::int64_t version, bool gyrostat, bool sweep) {
-  if (version < 2 && added_in_format_2(f.name)) return false;
+  if (version < f.since) return false;
   return f.when == SampleField::When::always ||
          (f.when == SampleField::When::gyrostat && gyrostat) ||
          (f.when == SampleField::When::sweep && sweep);
@@ -184,17 +167,20 @@ const char* outcome_codes_description() {
 const std::vector<SampleField>& sample_fields() {
   // The one place that says which RunRecord member goes to which dataset. offsetof is valid
   // because RunRecord is standard-layout plain data (record.hpp).
-#define BASIN_FIELD(group, member, mem, file, width, units, desc, when)                            \
+#define BASIN_FIELD_SINCE(since, group, member, mem, file, width, units, desc, when)               \
   SampleField {                                                                                    \
     group, #member, offsetof(RunRecord, member), MemType::mem, FileType::file, width, units, desc, \
-        When::when                                                                                 \
+        When::when, since                                                                          \
   }
   // An output: a member of RunRecord::out, stored under the member's own name.
-#define BASIN_OUT(group, member, mem, file, width, units, desc, when)                            \
+#define BASIN_OUT_SINCE(since, group, member, mem, file, width, units, desc, when)               \
   SampleField {                                                                                  \
     group, #member, offsetof(RunRecord, out.member), MemType::mem, FileType::file, width, units, \
-        desc, When::when                                                                         \
+        desc, When::when, since                                                                  \
   }
+  // Fields of results format 1; later ones say which format added them.
+#define BASIN_FIELD(...) BASIN_FIELD_SINCE(1, __VA_ARGS__)
+#define BASIN_OUT(...) BASIN_OUT_SINCE(1, __VA_ARGS__)
   static const std::vector<SampleField> fields = {
       // Identity and inputs.
       BASIN_FIELD("samples", index, u64, i64, 1, "",
@@ -217,8 +203,8 @@ const std::vector<SampleField>& sample_fields() {
                   "the controller's model of the inertia tensor, body frame", always),
       BASIN_FIELD("samples", K, f64, f64, 1, "kg*m^2", "gain K, lambda = K omega0^2", always),
       BASIN_FIELD("samples", kd, f64, f64, 1, "N*m*s", "damping gain kd", always),
-      BASIN_FIELD("samples", kp, f64, f64, 1, "N*m",
-                  "attitude gain kp of the quaternion_pd law; 0 for the seed's laws", always),
+      BASIN_FIELD_SINCE(2, "samples", kp, f64, f64, 1, "N*m",
+                        "attitude gain kp of the quaternion_pd law; 0 for the seed's laws", always),
       BASIN_FIELD("samples", wheel_inertia, f64, f64, 3, "kg*m^2",
                   "axial inertias of the three wheels on the body axes", gyrostat),
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
@@ -248,29 +234,30 @@ const std::vector<SampleField>& sample_fields() {
                 "max over the accepted steps of |H|, the wheel momentum the run needed", gyrostat),
       BASIN_OUT("samples", omega_rel_max, f64, f64, 1, "rad/s",
                 "max over the accepted steps of |omega_rel|", always),
-      BASIN_OUT("samples", window_start, f64, f64, 1, "s",
-                "start of the final window, max(0, t_end - convergence.window)", always),
-      BASIN_OUT("samples", err_n_rms_window, f64, f64, 1, "rad",
-                "time-weighted RMS of err_n over the final window", always),
-      BASIN_OUT("samples", err_m_rms_window, f64, f64, 1, "rad",
-                "time-weighted RMS of err_m over the final window", always),
-      BASIN_OUT("samples", err_n_max_window, f64, f64, 1, "rad",
-                "max of err_n over the final window", always),
-      BASIN_OUT("samples", err_m_max_window, f64, f64, 1, "rad",
-                "max of err_m over the final window", always),
-      BASIN_OUT("samples", torque_peak, f64, f64, 3, "N*m",
-                "max over the accepted steps of |M_i|, the applied actuator torque per body axis",
-                always),
-      BASIN_OUT("samples", torque_rms, f64, f64, 1, "N*m",
-                "RMS of |M| over [0, t_end], sqrt(integral |M|^2 dt / t_end)", always),
-      BASIN_OUT("samples", control_effort, f64, f64, 1, "N*m*s",
-                "integral of |M| dt over [0, t_end]", always),
-      BASIN_OUT("samples", saturated_fraction, f64, f64, 1, "",
-                "fraction of [0, t_end] with an actuator limit acting", always),
-      BASIN_OUT("samples", wheel_momentum_peak, f64, f64, 3, "N*m*s",
-                "max over the accepted steps of |H_i| per wheel", gyrostat),
-      BASIN_OUT("samples", momentum_limit_time, f64, f64, 1, "s",
-                "time with a wheel at actuator.wheel_momentum_max", gyrostat),
+      BASIN_OUT_SINCE(2, "samples", window_start, f64, f64, 1, "s",
+                      "start of the final window, max(0, t_end - convergence.window)", always),
+      BASIN_OUT_SINCE(2, "samples", err_n_rms_window, f64, f64, 1, "rad",
+                      "time-weighted RMS of err_n over the final window", always),
+      BASIN_OUT_SINCE(2, "samples", err_m_rms_window, f64, f64, 1, "rad",
+                      "time-weighted RMS of err_m over the final window", always),
+      BASIN_OUT_SINCE(2, "samples", err_n_max_window, f64, f64, 1, "rad",
+                      "max of err_n over the final window", always),
+      BASIN_OUT_SINCE(2, "samples", err_m_max_window, f64, f64, 1, "rad",
+                      "max of err_m over the final window", always),
+      BASIN_OUT_SINCE(
+          2, "samples", torque_peak, f64, f64, 3, "N*m",
+          "max over the accepted steps of |M_i|, the applied actuator torque per body axis",
+          always),
+      BASIN_OUT_SINCE(2, "samples", torque_rms, f64, f64, 1, "N*m",
+                      "RMS of |M| over [0, t_end], sqrt(integral |M|^2 dt / t_end)", always),
+      BASIN_OUT_SINCE(2, "samples", control_effort, f64, f64, 1, "N*m*s",
+                      "integral of |M| dt over [0, t_end]", always),
+      BASIN_OUT_SINCE(2, "samples", saturated_fraction, f64, f64, 1, "",
+                      "fraction of [0, t_end] with an actuator limit acting", always),
+      BASIN_OUT_SINCE(2, "samples", wheel_momentum_peak, f64, f64, 3, "N*m*s",
+                      "max over the accepted steps of |H_i| per wheel", gyrostat),
+      BASIN_OUT_SINCE(2, "samples", momentum_limit_time, f64, f64, 1, "s",
+                      "time with a wheel at actuator.wheel_momentum_max", gyrostat),
       BASIN_OUT("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
       BASIN_OUT("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
       // Not reproducible, hence kept out of /samples.
@@ -278,6 +265,9 @@ const std::vector<SampleField>& sample_fields() {
                   always),
   };
 #undef BASIN_FIELD
+#undef BASIN_OUT
+#undef BASIN_FIELD_SINCE
+#undef BASIN_OUT_SINCE
   return fields;
 }
 
@@ -730,7 +720,7 @@ std::vector<SampleField> perturbation_fields(const StudyConfig& cfg) {
     out.push_back({"samples", s.field.name,
                    offsetof(RunRecord, perturbation) + s.offset * sizeof(double),
                    SampleField::MemType::f64, SampleField::FileType::f64, s.field.width,
-                   s.field.units, s.field.description, SampleField::When::always});
+                   s.field.units, s.field.description, SampleField::When::always, 1});
   }
   return out;
 }

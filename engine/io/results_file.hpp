@@ -41,6 +41,7 @@ struct SampleField {
   const char* units;  // "" → none
   const char* description;
   When when;
+  int since = 1;  // the results format that added it: older files do not have it
 };
 // Every stored RunRecord field, in file order. RunRecord::pad_ and RunRecord::perturbation are
 // the only members not listed: the perturbation slots are stored by the fields below.
