@@ -2,6 +2,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <optional>
+#include <string>
 
 #include "dynamics/equilibria.hpp"
 #include "model/so3.hpp"
@@ -45,33 +47,33 @@ Vec9 one_period(const ClosedLoop& loop, const ControlTiming& timing, const Vec3&
 
 }  // namespace
 
-SampledStability sampled_stability(const ClosedLoop& loop, const ControlTiming& timing) {
-  SampledStability out;
-  if (!(timing.period > 0.0)) {
-    out.why_not = "continuous control (period 0)";
-    return out;
-  }
+namespace {
+
+// The target's rest point (its continuation under model error or a disturbance), which the
+// hold does not move; empty with the reason when there is none to linearise about.
+std::optional<Equilibrium> target_rest_point(const ClosedLoop& loop, std::string& why_not) {
   if (loop.plant().has_wheels || law_traits(loop.controller().law).measures_beta_rate) {
-    out.why_not = "computed for rigid plants under the full-state law only";
-    return out;
+    why_not = "computed for rigid plants under the full-state law only";
+    return std::nullopt;
   }
-  // The target's rest point (its continuation under model error or a disturbance).
   // Only the target's continuation is needed: the 24 axis starts (the identity among them)
   // find it, without the random starts.
   EquilibriaOptions opt;
   opt.starts = 0;
   const EquilibriaReport rep =
       find_equilibria(loop.plant(), loop.controller(), opt, loop.perturbations());
-  const Equilibrium* target = nullptr;
   for (const Equilibrium& e : rep.equilibria)
-    if (e.is_target) target = &e;
-  if (target == nullptr) {
-    out.why_not = "the target has no rest point nearby";
-    return out;
-  }
+    if (e.is_target) return e;
+  why_not = "the target has no rest point nearby";
+  return std::nullopt;
+}
+
+// ρ of the one-period map linearised at the rest point `target`.
+double spectral_radius_at(const ClosedLoop& loop, const ControlTiming& timing,
+                          const Equilibrium& target) {
   return with_law(loop.controller().law, [&]<class L>(L) {
     const Vec3 u_e =
-        law_torque<L>(loop.constants(), Vec3::Zero(), target->alpha, target->beta, Vec3::Zero());
+        law_torque<L>(loop.constants(), Vec3::Zero(), target.alpha, target.beta, Vec3::Zero());
     const double w0 = loop.plant().omega0;
     const double scale_u = std::max(1e-12, loop.controller().lambda);
     Eigen::Matrix<double, 9, 9> J;
@@ -79,22 +81,37 @@ SampledStability sampled_stability(const ClosedLoop& loop, const ControlTiming& 
       const double h = j < 3 ? 1e-6 : j < 6 ? 1e-6 * w0 : 1e-6 * scale_u;
       Vec9 z = Vec9::Zero();
       z[j] = h;
-      const Vec9 fp = one_period<L>(loop, timing, target->alpha, target->beta, u_e, z);
+      const Vec9 fp = one_period<L>(loop, timing, target.alpha, target.beta, u_e, z);
       z[j] = -h;
-      const Vec9 fm = one_period<L>(loop, timing, target->alpha, target->beta, u_e, z);
+      const Vec9 fm = one_period<L>(loop, timing, target.alpha, target.beta, u_e, z);
       J.col(j) = (fp - fm) / (2.0 * h);
     }
     Eigen::EigenSolver<Eigen::Matrix<double, 9, 9>> es(J, false);
-    SampledStability s;
-    s.spectral_radius = es.eigenvalues().cwiseAbs().maxCoeff();
-    return s;
+    return es.eigenvalues().cwiseAbs().maxCoeff();
   });
 }
 
+}  // namespace
+
+SampledStability sampled_stability(const ClosedLoop& loop, const ControlTiming& timing) {
+  SampledStability out;
+  if (!(timing.period > 0.0)) {
+    out.why_not = "continuous control (period 0)";
+    return out;
+  }
+  if (const auto target = target_rest_point(loop, out.why_not))
+    out.spectral_radius = spectral_radius_at(loop, timing, *target);
+  return out;
+}
+
 double critical_period(const ClosedLoop& loop, const ControlTiming& timing) {
-  const double fraction = timing.period > 0.0 ? timing.delay / timing.period : 0.0;
+  if (!(timing.period > 0.0)) return kNaN;
+  std::string why_not;
+  const auto target = target_rest_point(loop, why_not);  // the same for every period
+  if (!target) return kNaN;
+  const double fraction = timing.delay / timing.period;
   auto rho = [&](double T) {
-    return sampled_stability(loop, ControlTiming{T, fraction * T}).spectral_radius;
+    return spectral_radius_at(loop, ControlTiming{T, fraction * T}, *target);
   };
   const double step = std::pow(2.0, 0.25);
   double lo = timing.period / 64.0;
