@@ -9,6 +9,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 option(BASIN_WERROR "Treat warnings as errors" OFF)
 option(BASIN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the static layers link into the Python module
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Boost 1.74 REQUIRED)
@@ -105,6 +106,8 @@ target_compile_options(basin PRIVATE ${BASIN_WARNINGS})
 add_executable(basin_bench bench/bench_run.cpp)
 target_link_libraries(basin_bench PRIVATE basin_engine)
 target_compile_options(basin_bench PRIVATE ${BASIN_WARNINGS})
+
+add_subdirectory(python)
 
 enable_testing()
 add_subdirectory(tests)

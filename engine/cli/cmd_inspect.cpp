@@ -19,6 +19,7 @@
 #include "io/results_file.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
+#include "study/trajectory.hpp"
 
 namespace basin::cli {
 
@@ -413,28 +414,20 @@ void add_replay_command(CLI::App& app, int& exit_code) {
     const std::size_t s = static_cast<std::size_t>(stored.sweep_index);
     const StudyConfig row_cfg = config_for_sweep(cfg, s);
     std::unique_ptr<CsvOut> csv;
-    StepObserver obs;
-    const RunInput in = draw_sample(row_cfg, stored.index);
-    const ClosedLoop loop(in.plant, in.control, in.perturbations);
+    TrajectorySink sink;
     if (!args->trajectory.empty()) {
       csv = std::make_unique<CsvOut>(args->trajectory, args->overwrite);
       csv->write(
           "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
           "H_x,H_y,H_z,nu,V,err_n,err_m\n");
-      obs = [&](double t, const State& x) {
-        std::string line = fmt::format("{:.17g}", t);
-        for (std::size_t i = 0; i < kNuIndex; ++i) line += fmt::format(",{:.17g}", x[i]);
-        // The orbit's angle: integrated on an eccentric orbit, ν(0) + ω0 t on a circular one.
-        const double nu =
-            in.plant.eccentricity > 0.0 ? x[kNuIndex] : x[kNuIndex] + in.plant.omega0 * t;
-        line += fmt::format(",{:.17g}", nu);
-        line += fmt::format(",{:.17g},{:.17g},{:.17g}\n", loop.lyapunov(x),
-                            angle_between(alpha_of(x), in.control.n),
-                            angle_between(beta_of(x), in.control.m));
+      sink = [&](const TrajectoryPoint& p) {
+        std::string line = fmt::format("{:.17g}", p.t);
+        for (std::size_t i = 0; i < kNuIndex; ++i) line += fmt::format(",{:.17g}", p.x[i]);
+        line += fmt::format(",{:.17g},{:.17g},{:.17g},{:.17g}\n", p.nu, p.V, p.err_n, p.err_m);
         csv->write(line);
       };
     }
-    const RunRecord again = run_sample(row_cfg, s, stored.index, obs);
+    const RunRecord again = run_sample_trajectory(row_cfg, s, stored.index, sink);
     if (csv) csv->close();
     const auto diff = record_differences(stored, again, cfg.gyrostat, pfields);
     fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", row,

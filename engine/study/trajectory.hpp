@@ -1,0 +1,50 @@
+// The trajectory of one sample of a study: the states of its run at the accepted steps, with
+// the derived quantities a user plots (orbit angle, V, pointing errors, the torque), and the
+// same on a uniform time grid. `basin replay --trajectory` writes the accepted steps as CSV;
+// the Python bindings (python/basin_core.cpp) return the uniform grid as a DataFrame.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "model/config.hpp"
+#include "model/record.hpp"
+#include "run/run.hpp"
+
+namespace basin {
+
+// One point of a trajectory. Units are those of the study (SI unless omega0 = 1).
+struct TrajectoryPoint {
+  double t = 0.0;      // [s]
+  State x{};           // omega_rel [rad/s], alpha, beta, H [N*m*s], nu [rad] (dynamics/state.hpp)
+  double nu = 0.0;     // orbit angle [rad]: integrated when eccentric, nu(0) + omega0 t if circular
+  double V = 0.0;      // Lyapunov function [J] (ClosedLoop::lyapunov)
+  double err_n = 0.0;  // angle between alpha and n [rad]
+  double err_m = 0.0;  // angle between beta and m [rad]
+  // The actuator torque [N*m] the law gives at this state through the actuator limits. For
+  // sampled-data control it is the continuous law's torque at this instant, not the value
+  // held since the last control sample (the observer sees states only).
+  Vec3 torque = Vec3::Zero();
+};
+
+using TrajectorySink = std::function<void(const TrajectoryPoint&)>;
+
+// Runs sample `index` of sweep row `sweep_index` of `row_cfg` (already specialised to that row
+// with config_for_sweep), calling `sink` at t = 0 and after every accepted step. Returns the
+// run's record, identical to run_sample's (the observer does not change the run).
+RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_index,
+                                std::uint64_t index, const TrajectorySink& sink);
+
+// The trajectory at t = 0, dt, 2 dt, ... up to the last point's time (and that time itself when
+// it is not on the grid). Between accepted steps the state is a cubic Hermite interpolant with
+// the slopes of the continuous closed loop (ClosedLoop::operator()), fourth-order accurate like
+// the integrator; for sampled-data control, whose right-hand side jumps at the samples, it is
+// linear. alpha and beta are renormalised; nu, V, err_n, err_m and torque are recomputed at the
+// interpolated state. Throws std::invalid_argument for dt <= 0 or not finite, or when the grid
+// would have more than `max_points` points.
+std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::uint64_t index,
+                                              const std::vector<TrajectoryPoint>& steps, double dt,
+                                              std::size_t max_points = 10'000'000);
+
+}  // namespace basin

@@ -1,0 +1,282 @@
+"""The study report: one self-contained HTML file (`basin report FILE.h5 -o report.html`,
+`python -m basin.report`). Every figure is embedded as a data: URI (PNG or SVG), so the file
+can be mailed or archived alone. Sections: study, outcomes with CIs, sweep (curve with CI band
+and thresholds, per-row metrics), basin maps and the attitude sphere, the attractor census and
+equilibria, the settle-time CDF with the requirement line, the requirements verdict (`basin
+check --json` of the basin executable), what drives failure (basin.sensitivity), provenance
+(engine version, creation time, the overrides, the config as run and resolved)."""
+
+import argparse
+import base64
+import html
+import io
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+
+from . import plots
+from . import sensitivity as _sens
+from .results import InvalidResults, open as open_results
+
+CSS = """
+body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:1100px;margin:2em auto;
+padding:0 1em;color:#222;line-height:1.4}
+h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;
+margin-top:1.8em}table{border-collapse:collapse;margin:.6em 0;font-size:.9em}
+td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f3f3f3}
+td.l,th.l{text-align:left}figure{margin:1em 0}figure img{max-width:100%;height:auto;
+border:1px solid #eee}figcaption{font-size:.85em;color:#555}pre{background:#f7f7f7;
+padding:.8em;overflow-x:auto;font-size:.8em;max-height:30em}.pass{color:#1a7f37;font-weight:600}
+.fail{color:#c62828;font-weight:600}.note{background:#fff8e1;border-left:4px solid #f0b400;
+padding:.5em .8em}
+"""
+
+
+def _e(x):
+    return html.escape(str(x))
+
+
+def _f(x, spec=".4g"):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return _e(x)
+    return "–" if not math.isfinite(x) else format(x, spec)
+
+
+def embed(fig, fmt="png"):
+    """A Figure as an <img> with a data: URI (PNG at 110 dpi or SVG); closes the figure."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=110)
+    plots.plt.close(fig)
+    mime = "image/svg+xml" if fmt == "svg" else "image/png"
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return f'<img alt="figure" src="data:{mime};base64,{data}">'
+
+
+def _figure(fig, caption, fmt):
+    return f"<figure>{embed(fig, fmt)}<figcaption>{_e(caption)}</figcaption></figure>"
+
+
+def _table(headers, rows, left=1):
+    h = "".join(f'<th class="{"l" if i < left else ""}">{_e(c)}</th>' for i, c in enumerate(headers))
+    body = "".join("<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{c}</td>'
+                                    for i, c in enumerate(row)) + "</tr>" for row in rows)
+    return f"<table><tr>{h}</tr>{body}</table>"
+
+
+def find_basin():
+    """The basin executable for `basin check`: BASIN_EXE, else `basin` on PATH; None if none."""
+    exe = os.environ.get("BASIN_EXE")
+    if exe and os.access(exe, os.X_OK):
+        return exe
+    return shutil.which("basin")
+
+
+def requirements_verdict(r, basin_exe):
+    """(html) the verdict of `basin check --json` on the file, or why there is none."""
+    req = (r.config or {}).get("requirements")
+    if not req:
+        return "<p>The study states no <code>[requirements]</code>.</p>"
+    if r.partial:
+        return "<p class=note>Not evaluated: an unfinished study (journal) is no evidence.</p>"
+    if not basin_exe:
+        return ("<p class=note>Not evaluated: no basin executable found (set BASIN_EXE or put "
+                "basin on PATH; <code>basin report</code> passes its own).</p>")
+    try:
+        p = subprocess.run([basin_exe, "check", r.path, "--json"], capture_output=True,
+                           text=True, timeout=600)
+        rep = json.loads(p.stdout)
+    except (OSError, subprocess.SubprocessError, ValueError) as e:
+        return f"<p class=note>Not evaluated: <code>basin check</code> failed ({_e(e)}).</p>"
+    rows = []
+    for v in rep.get("verdicts", []):
+        ok = v.get("pass")
+        rows.append([
+            _e(v.get("requirement")),
+            "" if v.get("sweep_value") is None else _f(v["sweep_value"], "g"),
+            _e(v.get("n")), _e(v.get("converged")), _f(v.get("required")),
+            "" if v.get("quantile") is None else _f(v["quantile"], "g"),
+            _f(v.get("estimate")), _f(v.get("bound")),
+            f'<span class="{"pass" if ok else "fail"}">{"pass" if ok else "FAIL"}</span>'])
+    verdict = rep.get("pass")
+    head = (f'<p>Verdict at {_f(rep.get("confidence"), "g")} confidence: '
+            f'<span class="{"pass" if verdict else "fail"}">'
+            f'{"all requirements met" if verdict else "NOT all requirements demonstrated"}'
+            "</span> (<code>basin check</code>: one-sided Clopper–Pearson bound for "
+            "P(converged), order-statistic bound for the settle-time quantile).</p>")
+    return head + _table(["requirement", "sweep value", "n", "converged", "required", "quantile",
+                          "estimate", "bound", "verdict"], rows)
+
+
+def build(r, fmt="png", basin_exe=None):
+    """The report of Results r as an HTML string."""
+    cfg = r.config or {}
+    c = cfg.get("control", {})
+    out = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
+           f"<title>basin report: {_e(r.name)}</title><style>{CSS}</style></head><body>",
+           f"<h1>basin report: {_e(r.name)}</h1>",
+           f"<p>{_e(os.path.abspath(r.path))}</p>"]
+    if r.partial:
+        out.append(f"<p class=note>Unfinished study: this is the journal of a running or "
+                   f"interrupted study, {r.n_rows} of {r.n_total} runs; tables and the "
+                   f"requirements verdict exist only in the complete file. {_e(r.notice)}</p>")
+    elif not r.complete:
+        out.append("<p class=note>The file is marked incomplete (complete = 0): do not trust "
+                   "it.</p>")
+    # ---- study
+    out.append("<h2>Study</h2>")
+    plant = cfg.get("plant", {})
+    info = [("law", c.get("law", "?")), ("target n, m", f"{c.get('n')}, {c.get('m')}"),
+            ("plant", plant.get("model", "rigid")), ("inertia", plant.get("inertia")),
+            ("runs", r.n_rows), ("samples per sweep value", cfg.get("study", {}).get("samples")),
+            ("seed", r.seed), ("sweep", r.sweep_parameter or "none"),
+            ("integrator", cfg.get("integrator", {}).get("method")),
+            ("horizon t_final", cfg.get("integrator", {}).get("t_final"))]
+    out.append(_table(["", ""], [[_e(k), f"<span style='text-align:left'>{_e(v)}</span>"]
+                                 for k, v in info]))
+    # ---- outcomes
+    out.append("<h2>Outcomes</h2>")
+    conf = r.confidence
+    rows = []
+    for name, row in r.summary.iterrows():
+        rows.append([_e(name), _e(row["count"]), _f(row["fraction"], ".4f"),
+                     f"[{_f(row['ci_low'], '.4f')}, {_f(row['ci_high'], '.4f')}]"])
+    out.append(_table(["outcome", "runs", "fraction", f"{conf:.0%} Wilson CI"], rows))
+    sa = r.summary_attrs
+    if "cp_low" in sa:
+        out.append(f"<p>P(converged) = {_f(sa.get('p_converged'), '.4f')}; Clopper–Pearson "
+                   f"[{_f(sa['cp_low'], '.4f')}, {_f(sa['cp_high'], '.4f')}]; settle time p50 / "
+                   f"p95 / max = {_f(sa.get('t_settle_p50'))} / {_f(sa.get('t_settle_p95'))} / "
+                   f"{_f(sa.get('t_settle_max'))} {_e(sa.get('t_settle_units', 's'))}"
+                   + (" (all sweep rows pooled; per row below)" if r.sweep is not None else "")
+                   + ".</p>")
+    # ---- sweep
+    figs = dict(plots.figures(r))
+    if r.sweep is not None and "p_converged" in r.sweep:
+        out.append(f"<h2>Sweep over {_e(r.sweep_parameter)}</h2>")
+        out.append(_figure(figs["sweep"](r), "P(converged) per swept value with its CI band and "
+                           "the thresholds that apply (seed's bounds, critical period).", fmt))
+        rows = []
+        for _, row in r.sweep.iterrows():
+            rows.append([_f(row["value"], "g"), _e(int(row["n"])), _f(row["p_converged"], ".4f"),
+                         f"[{_f(row['ci_low'], '.4f')}, {_f(row['ci_high'], '.4f')}]",
+                         _f(row.get("t_settle_p50", float("nan"))),
+                         _f(row.get("t_settle_p95", float("nan")))])
+        out.append(_table(["value", "n", "P(converged)", f"{conf:.0%} Wilson CI",
+                           "t_settle p50", "t_settle p95"], rows))
+        if "sweep_metrics" in figs:
+            out.append(_figure(figs["sweep_metrics"](r), "Per swept value: settling time, "
+                               "final-window pointing, time at actuator limits.", fmt))
+    # ---- basin maps
+    out.append("<h2>Basin maps</h2>")
+    for name in sorted(r.basin_maps):
+        out.append(_figure(plots.basin_map(r, name), f"basin map {name}: P(converged) over "
+                           "initial conditions" + (", per sweep row" if r.sweep is not None
+                                                   else ""), fmt))
+    out.append(_figure(plots.attitude_sphere(r), "Initial pointing direction of n in the "
+                       "orbital frame, coloured by outcome.", fmt))
+    # ---- census
+    if not r.partial:
+        out.append("<h2>Attractor census</h2>")
+        out.append(_figure(plots.attractors(r), "Where runs came to rest, per sweep row.", fmt))
+        if r.equilibria is not None and len(r.equilibria):
+            eq = r.equilibria
+            rows = []
+            for i, row in eq.head(24).iterrows():
+                rows.append([_e(i), _e(int(row.get("sweep_index", 0))),
+                             "(" + ", ".join(_f(row[f"alpha_{a}"], ".3f") for a in "xyz") + ")",
+                             "(" + ", ".join(_f(row[f"beta_{a}"], ".3f") for a in "xyz") + ")",
+                             _f(row["U"]), _e(int(row["morse_index"])),
+                             _e(int(row["n_unstable"])), "yes" if row["is_target"] else ""])
+            out.append(_table(["#", "sweep row", "alpha", "beta", "U", "Morse index",
+                               "unstable", "target"], rows, left=4))
+            if len(eq) > 24:
+                out.append(f"<p>{len(eq) - 24} more rows in /equilibria.</p>")
+    # ---- settle time
+    out.append("<h2>Settling time</h2>")
+    out.append(_figure(plots.settle_cdf(r), "Fraction of all runs settled by t, per sweep row, "
+                       "with the settle-time requirement when the study states one.", fmt))
+    # ---- requirements
+    out.append("<h2>Requirements</h2>")
+    out.append(requirements_verdict(r, basin_exe))
+    # ---- sensitivity
+    out.append("<h2>What drives failure</h2>")
+    df = _sens.analyse(r)
+    if len(df) and df.attrs["n_converged"] and df.attrs["n_failed"]:
+        out.append(_figure(_sens.figure(r, df), "AUC of each sampled input between converged and "
+                           "failed runs (DeLong CI) and P(converged) along the strongest.", fmt))
+        rows = [[_e(row.input), _f(row.auc, ".3f"),
+                 f"[{_f(row.ci_low, '.3f')}, {_f(row.ci_high, '.3f')}]",
+                 "yes" if row.separates else "", _e(row.direction)]
+                for row in df.head(12).itertuples()]
+        out.append(_table(["input", "AUC", f"{conf:.0%} CI", "separates", "direction"], rows))
+    else:
+        out.append("<p>Every run has the same outcome class; no input separates them.</p>")
+    # ---- provenance
+    out.append("<h2>Provenance</h2>")
+    prov = [("engine version", r.engine_version), ("results format", r.format_version),
+            ("created (UTC)", r.created_utc), ("seed", r.seed),
+            ("command-line overrides", r.overrides or "none recorded"),
+            ("command", f"basin run STUDY.toml -o {os.path.basename(r.path)}"
+             + (f" {r.overrides}" if r.overrides else "")),
+            ("report by", f"basin Python package, {sys.executable}")]
+    out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in prov]))
+    out.append("<h3>Config as run</h3><pre>" + _e(r.config_text) + "</pre>")
+    if r.config_resolved_text:
+        out.append("<h3>Resolved config (every default written out)</h3><pre>"
+                   + _e(r.config_resolved_text) + "</pre>")
+    out.append("</body></html>\n")
+    return "\n".join(out)
+
+
+def write(r, path, fmt="png", basin_exe=None):
+    """Writes the report of r (a Results or a path) to path; returns path."""
+    if not hasattr(r, "samples"):
+        r = open_results(r)
+    text = build(r, fmt, basin_exe if basin_exe is not None else find_basin())
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+    return path
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="basin report",
+                                 description="Write a self-contained HTML report of a results "
+                                 "file (figures embedded).")
+    ap.add_argument("file", metavar="FILE.h5", help="results file (or a .partial journal)")
+    ap.add_argument("-o", "--output", metavar="report.html",
+                    help="output file (default: FILE with the suffix .html)")
+    ap.add_argument("--format", choices=["png", "svg"], default="png",
+                    help="how figures are embedded (default png)")
+    ap.add_argument("--basin", metavar="EXE", help="basin executable for the requirements "
+                    "verdict (default: BASIN_EXE, else basin on PATH)")
+    args = ap.parse_args(argv)
+    out = args.output or (os.path.splitext(args.file)[0] + ".html")
+    try:
+        r = open_results(args.file)
+    except InvalidResults as e:
+        sys.stderr.write(f"basin report: error: {e}\n")
+        return 2
+    except ImportError as e:
+        sys.stderr.write(f"basin report: error: {e}\n")
+        return 3
+    try:
+        write(r, out, args.format, args.basin or find_basin())
+    except OSError as e:
+        sys.stderr.write(f"basin report: error: {out}: {e}\n")
+        return 3
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    sys.exit(main())

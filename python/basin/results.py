@@ -1,0 +1,406 @@
+"""Reading a basin results file (docs/RESULTS.md) or the `.partial` journal of an unfinished
+study into pandas and xarray: `basin.open(path)` returns a Results.
+
+Files of format 2 and of format 3 read alike: in format 3 `outcome` may be an HDF5 enum (its
+names are then the file's), /samples may hold dimension-scale datasets (`run`, `xyz`, `sweep`;
+skipped as fields), the root may hold `config_resolved` (preferred for `config`) and
+`overrides`, and basin maps may hold per-sweep-row counts `n_rows` / `converged_rows`."""
+
+import os
+
+import h5py
+import numpy as np
+import pandas as pd
+
+from . import config as _config
+from . import stats as _stats
+
+AXES = ("x", "y", "z")
+
+
+class InvalidResults(Exception):
+    """The input is missing or is not a basin results file or journal (exit code 2)."""
+
+
+def _str(v, default=""):
+    if v is None:
+        return default
+    if isinstance(v, bytes):
+        return v.decode("utf-8", "replace")
+    if isinstance(v, np.ndarray) and v.shape == ():
+        return _str(v[()], default)
+    return str(v)
+
+
+def _attrs(obj):
+    out = {}
+    for k, v in obj.attrs.items():
+        if isinstance(v, bytes):
+            v = v.decode("utf-8", "replace")
+        elif isinstance(v, np.generic):
+            v = v.item()
+        elif isinstance(v, np.ndarray):
+            v = [x.decode() if isinstance(x, bytes) else x for x in v.tolist()]
+        out[k] = v
+    return out
+
+
+def _is_scale(ds):
+    try:
+        return bool(ds.is_scale)
+    except (AttributeError, TypeError):
+        return False
+
+
+def _outcome_names(ds):
+    """Outcome names of an outcome dataset: an HDF5 enum's members in code order, else a
+    `names` attribute, else the documented codes (docs/RESULTS.md)."""
+    mapping = h5py.check_enum_dtype(ds.dtype)
+    names = list(_config.OUTCOME_NAMES)
+    if mapping:
+        by_code = {int(v): k for k, v in mapping.items()}
+        top = max(max(by_code), len(names) - 1)
+        names = [by_code.get(c, names[c] if c < len(names) else f"outcome_{c}") for c in range(top + 1)]
+        return names
+    for key in ("names", "outcome_names"):
+        if key in ds.attrs:
+            v = ds.attrs[key]
+            if isinstance(v, (str, bytes)):
+                v = [s.strip() for s in _str(v).split(",")]
+            return [_str(x) for x in v]
+    return names
+
+
+def expand_columns(name, values):
+    """A field of shape [N], [N,3] or [N,3,3] as DataFrame columns: `name`, `name_x`…, or
+    `name_xx`, `name_xy`…"""
+    a = np.asarray(values)
+    if a.ndim == 1:
+        return {name: a}
+    if a.ndim == 2 and a.shape[1] == 3:
+        return {f"{name}_{AXES[i]}": a[:, i] for i in range(3)}
+    if a.ndim == 3 and a.shape[1:] == (3, 3):
+        return {f"{name}_{AXES[i]}{AXES[j]}": a[:, i, j] for i in range(3) for j in range(3)}
+    if a.ndim == 2:
+        return {f"{name}_{i}": a[:, i] for i in range(a.shape[1])}
+    raise ValueError(f"{name}: unsupported shape {a.shape}")
+
+
+class BasinMap:
+    """One /basin_maps group: edges, counts, converged fraction with Wilson CI, and the
+    per-sweep-row counts (from the file's `n_rows`/`converged_rows` when present)."""
+
+    def __init__(self, name, x, y, x_edges, y_edges, x_units, y_units, n, converged, p, lo, hi,
+                 confidence, n_rows=None, converged_rows=None):
+        self.name, self.x, self.y = name, x, y
+        self.x_edges, self.y_edges = x_edges, y_edges
+        self.x_units, self.y_units = x_units, y_units
+        self.n, self.converged, self.p, self.ci_low, self.ci_high = n, converged, p, lo, hi
+        self.confidence = confidence
+        self.n_rows, self.converged_rows = n_rows, converged_rows
+
+    @property
+    def two_d(self):
+        return bool(self.y)
+
+    def row(self, s):
+        """(n, converged, p, ci_low, ci_high) of sweep row s, or None without per-row counts."""
+        if self.n_rows is None:
+            return None
+        n = self.n_rows[s]
+        k = self.converged_rows[s]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            p = np.where(n > 0, k / np.maximum(n, 1), np.nan)
+        lo, hi = _stats.wilson_arrays(k, n, self.confidence)
+        return n, k, p, lo, hi
+
+
+class Results:
+    """One study's results. Attributes: path, partial (True for a `.partial` journal), complete,
+    format_version, engine_version, config_text, config (dict), overrides, seed, n_rows,
+    n_total (rows the study will have), outcome_names; DataFrames samples, summary, sweep,
+    attractors, equilibria, diagnostics (None when the file has no such table); basin_maps
+    (dict name → BasinMap)."""
+
+    def __init__(self):
+        self.path = None
+        self.partial = False
+        self.complete = True
+        self.format_version = None
+        self.engine_version = ""
+        self.created_utc = ""
+        self.config_text = ""
+        self.config_resolved_text = ""
+        self.config = None
+        self.overrides = ""
+        self.seed = None
+        self.n_rows = 0
+        self.n_total = 0
+        self.outcome_names = list(_config.OUTCOME_NAMES)
+        self.samples = None
+        self.summary = None
+        self.summary_attrs = {}
+        self.sweep = None
+        self.sweep_parameter = None
+        self.attractors = None
+        self.equilibria = None
+        self.diagnostics = None
+        self.basin_maps = {}
+        self.units = {}
+        self.descriptions = {}
+        self.notice = ""
+        self._fields = {}
+
+    # ---------------------------------------------------------------------------------------
+    def __repr__(self):
+        kind = "unfinished study (journal, samples only)" if self.partial else "results"
+        rows = f"{self.n_rows} of {self.n_total} rows" if self.partial else f"{self.n_rows} rows"
+        name = (self.config or {}).get("study", {}).get("name", "?")
+        return f"<basin {kind} {os.path.basename(self.path)}: study {name!r}, {rows}>"
+
+    @property
+    def name(self):
+        return (self.config or {}).get("study", {}).get("name", os.path.basename(self.path))
+
+    @property
+    def confidence(self):
+        return float(self.summary_attrs.get("confidence", 0.95))
+
+    @property
+    def n_sweep(self):
+        return len(self.sweep) if self.sweep is not None else (
+            int(self.samples["sweep_index"].max()) + 1 if self.n_rows else 1)
+
+    def sweep_value(self, s):
+        return float(self.sweep["value"].iloc[s]) if self.sweep is not None else None
+
+    def sweep_label(self, s):
+        if self.sweep is None or self.sweep_parameter is None:
+            return "all runs"
+        return f"{self.sweep_parameter.split('.')[-1]} = {self.sweep_value(s):g}"
+
+    def field(self, name):
+        """A /samples field as stored: an array of shape [N], [N,3] or [N,3,3]."""
+        return self._fields[name]
+
+    def fields(self):
+        return list(self._fields)
+
+    def record(self, row):
+        """Row `row` of /samples as {field: value}, with the file's shapes (scalars, (3,) and
+        (3, 3) arrays) and outcome as its code: what basin.simulate returns for that sample."""
+        out = {}
+        for k, a in self._fields.items():
+            v = a[row]
+            out[k] = v.copy() if isinstance(v, np.ndarray) else v.item()
+        return out
+
+    # ---------------------------------------------------------------------------------------
+    def outcome_table(self, by_sweep=False):
+        """Runs per outcome with Wilson intervals: one row per outcome (and sweep row)."""
+        conf = self.confidence
+        code = self._fields["outcome"].astype(int)
+        sw = self.samples["sweep_index"].to_numpy()
+        rows = []
+        groups = range(self.n_sweep) if by_sweep else [None]
+        for s in groups:
+            sel = np.ones(code.size, bool) if s is None else (sw == s)
+            n = int(sel.sum())
+            for c, name in enumerate(self.outcome_names):
+                k = int(np.sum(code[sel] == c))
+                lo, hi = _stats.wilson(k, n, conf)
+                row = dict(outcome=name, code=c, count=k, n=n,
+                           fraction=k / n if n else np.nan, ci_low=lo, ci_high=hi)
+                if s is not None:
+                    row = dict(sweep_index=s, sweep_value=self.sweep_value(s), **row)
+                rows.append(row)
+        df = pd.DataFrame(rows)
+        return df if by_sweep else df.set_index("outcome")
+
+    def to_xarray(self):
+        """The results as an xarray Dataset: /samples fields on dimension `run` (vectors on
+        (`run`, `xyz`), matrices on (`run`, `xyz`, `xyz_col`)), the /sweep table on dimension
+        `sweep` (coordinate: the swept values), outcome as codes with CF flag_values and
+        flag_meanings, units and descriptions as attributes."""
+        import xarray as xr
+
+        n = self.n_rows
+        data = {}
+        for k, a in self._fields.items():
+            dims = ("run",) + (("xyz",) if a.ndim >= 2 else ()) + (("xyz_col",) if a.ndim == 3 else ())
+            attrs = {}
+            if self.units.get(k):
+                attrs["units"] = self.units[k]
+            if self.descriptions.get(k):
+                attrs["description"] = self.descriptions[k]
+            if k == "outcome":
+                attrs["flag_values"] = np.arange(len(self.outcome_names), dtype=np.int8)
+                attrs["flag_meanings"] = " ".join(self.outcome_names)
+            data[k] = xr.Variable(dims, a, attrs)
+        coords = {"run": np.arange(n), "xyz": list(AXES), "xyz_col": list(AXES)}
+        if self.sweep is not None:
+            coords["sweep"] = ("sweep", self.sweep["value"].to_numpy(),
+                               {"long_name": self.sweep_parameter or ""})
+            for col in self.sweep.columns:
+                if col == "value":
+                    continue
+                data[f"sweep_{col}"] = xr.Variable(("sweep",), self.sweep[col].to_numpy())
+        attrs = {"format_version": self.format_version or 0, "engine_version": self.engine_version,
+                 "config": self.config_text, "partial": int(self.partial)}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+# ------------------------------------------------------------------------------------------
+def _samples_frame(r):
+    cols = {}
+    for k, a in r._fields.items():
+        if k == "outcome":
+            continue
+        cols.update(expand_columns(k, a))
+    n = r.n_rows
+    if "sweep_index" not in cols:
+        cols["sweep_index"] = np.zeros(n, dtype=np.int32)
+    df = pd.DataFrame(cols)
+    codes = r._fields["outcome"].astype(int)
+    df.insert(1, "outcome", pd.Categorical.from_codes(codes, categories=r.outcome_names))
+    if r.sweep is not None:
+        values = r.sweep["value"].to_numpy()
+        df.insert(2, "sweep_value", values[df["sweep_index"].to_numpy()])
+    first = [c for c in ("index", "sweep_index", "sweep_value", "outcome") if c in df.columns]
+    df = df[first + [c for c in df.columns if c not in first]]
+    df.attrs["units"] = {c: u for c, u in ((c, _unit_of_column(r, c)) for c in df.columns) if u}
+    df.attrs["sweep_parameter"] = r.sweep_parameter
+    return df
+
+
+def _unit_of_column(r, col):
+    if col in r.units:
+        return r.units[col]
+    base = col.rsplit("_", 1)[0]
+    return r.units.get(base, "")
+
+
+def _table(g, skip=()):
+    cols = {}
+    for k, ds in g.items():
+        if not isinstance(ds, h5py.Dataset) or _is_scale(ds) or k in skip:
+            continue
+        a = ds[()]
+        if a.ndim == 0:
+            continue
+        cols.update(expand_columns(k, a))
+    lengths = {len(v) for v in cols.values()}
+    if len(lengths) > 1:
+        raise InvalidResults(f"{g.file.filename}: {g.name}: columns of different lengths {sorted(lengths)}")
+    return pd.DataFrame(cols)
+
+
+def _read_h5(path):
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise InvalidResults(f"{path}: not a readable HDF5 file ({e})") from e
+    with f:
+        if _str(f.attrs.get("format")) != "basin-results":
+            raise InvalidResults(f"{path}: root attribute format is not \"basin-results\"; this "
+                                 "is not a basin results file")
+        if "samples" not in f or "outcome" not in f["samples"]:
+            raise InvalidResults(f"{path}: /samples/outcome is missing")
+        r = Results()
+        r.path = path
+        a = f.attrs
+        r.format_version = int(a.get("format_version", 1))
+        r.engine_version = _str(a.get("engine_version"))
+        r.created_utc = _str(a.get("created_utc"))
+        r.complete = int(a.get("complete", 1)) == 1
+        r.config_text = _str(a.get("config"))
+        r.config_resolved_text = _str(a.get("config_resolved"))
+        r.config = _config.parse(r.config_resolved_text) or _config.parse(r.config_text)
+        r.overrides = _str(a.get("overrides"))
+        r.seed = int(a["seed"]) if "seed" in a else None
+        s = f["samples"]
+        out_ds = s["outcome"]
+        n = out_ds.shape[0]
+        r.n_rows = r.n_total = n
+        r.outcome_names = _outcome_names(out_ds)
+        for k, ds in s.items():
+            if not isinstance(ds, h5py.Dataset) or _is_scale(ds) or ds.ndim == 0 or ds.shape[0] != n:
+                continue
+            v = ds[()]
+            if k == "outcome":
+                v = v.astype(np.int8)
+            r._fields[k] = v
+            r.units[k] = _str(ds.attrs.get("units"))
+            r.descriptions[k] = _str(ds.attrs.get("description"))
+        if "sweep" in f:
+            g = f["sweep"]
+            df = _table(g, skip=("counts",))
+            df = df.rename(columns={"values": "value"})
+            lead = [c for c in ("value", "n", "p_converged", "ci_low", "ci_high", "cp_low",
+                                "cp_high") if c in df.columns]
+            df = df[lead + [c for c in df.columns if c not in lead]]
+            if "counts" in g:
+                counts = g["counts"][()]
+                for c in range(counts.shape[1]):
+                    nm = r.outcome_names[c] if c < len(r.outcome_names) else f"outcome_{c}"
+                    df[f"count_{nm}"] = counts[:, c]
+            r.sweep = df
+            r.sweep.attrs.update(_attrs(g))
+            r.sweep_parameter = _str(g.attrs.get("parameter")) or None
+        for name in ("attractors", "equilibria"):
+            if name in f:
+                g = f[name]
+                df = _table(g, skip=("eigenvalues_re", "eigenvalues_im"))
+                if name == "equilibria" and "eigenvalues_re" in g:
+                    ev = g["eigenvalues_re"][()] + 1j * g["eigenvalues_im"][()]
+                    for i in range(ev.shape[1]):
+                        df[f"eigenvalue_{i}"] = ev[:, i]
+                df.attrs.update(_attrs(g))
+                setattr(r, name, df)
+        if "diagnostics" in f:
+            r.diagnostics = _table(f["diagnostics"])
+        if "summary" in f:
+            r.summary_attrs = _attrs(f["summary"])
+        if "basin_maps" in f:
+            for name, g in f["basin_maps"].items():
+                get = lambda k: g[k][()] if k in g else None  # noqa: E731
+                conf = float(g.attrs.get("confidence", r.summary_attrs.get("confidence", 0.95)))
+                r.basin_maps[name] = BasinMap(
+                    name, _str(g.attrs.get("x")), _str(g.attrs.get("y")), get("x_edges"),
+                    get("y_edges"), _str(g["x_edges"].attrs.get("units")) if "x_edges" in g else "",
+                    _str(g["y_edges"].attrs.get("units")) if "y_edges" in g else "",
+                    get("n"), get("converged"), get("p_converged"), get("ci_low"), get("ci_high"),
+                    conf, get("n_rows"), get("converged_rows"))
+    _finish(r)
+    return r
+
+
+def _finish(r):
+    r.samples = _samples_frame(r)
+    r.summary = r.outcome_table()
+    r.summary.attrs.update(r.summary_attrs)
+
+
+def open(path):  # noqa: A001 - the package's entry point is basin.open
+    """Opens a results file (HDF5, docs/RESULTS.md) or the `.partial` journal of an unfinished
+    study (samples only: no tables; Results.partial is True). Raises InvalidResults for a
+    missing file or one that is neither."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise InvalidResults(f"{path}: no such file")
+    if not os.path.isfile(path):
+        raise InvalidResults(f"{path}: not a regular file")
+    with builtins_open(path, "rb") as fh:
+        magic = fh.read(8)
+    if magic == b"BASINJNL":
+        from . import journal
+
+        r = journal.read(path, Results)
+        _finish(r)
+        return r
+    return _read_h5(path)
+
+
+import builtins as _builtins  # noqa: E402
+
+builtins_open = _builtins.open

@@ -1,0 +1,193 @@
+"""Which sampled inputs drive failure (`basin sensitivity FILE.h5`, `python -m basin.sensitivity`).
+
+For every input that varies over the runs (basin.derived.inputs: initial attitude errors,
+|ω1(0)|, inertia moments, K, K_rel, kd, model misalignment, perturbation draws, the swept value)
+it computes the AUC of the input between converged and failed runs,
+AUC = P(X_converged > X_failed) + ½ P(tie) (the Mann–Whitney U over n_conv n_fail), with
+DeLong's variance and a Wald interval at the given confidence (basin.stats.auc_delong), and
+P(converged) in quantile bins along the input with Wilson intervals. AUC = 0.5: the input does
+not separate the two groups; AUC > 0.5: converged runs have larger values; < 0.5: smaller.
+Inputs are ranked by |AUC − 0.5|. "Failed" is every outcome other than converged.
+
+Each interval covers 0.5 with probability about `confidence` for an input unrelated to the
+outcome, so among m unrelated inputs about (1 − confidence)·m are flagged by chance (the
+false-alarm rate per input, measured in tests/python/sensitivity_test.py)."""
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+import pandas as pd
+
+from . import derived
+from . import stats as _stats
+
+
+def analyse(r, bins=10, confidence=0.95):
+    """A DataFrame, one row per input ranked by |AUC − 0.5|: input, label, units, auc, ci_low,
+    ci_high, se, n_converged, n_failed, separates (the CI excludes 0.5), direction; and in
+    df.attrs["binned"] {input: DataFrame of binned P(converged)}."""
+    conv = r.field("outcome") == 0
+    rows, binned = [], {}
+    for name, v, units, label in derived.inputs(r):
+        a = _stats.auc_delong(v[conv], v[~conv], confidence)
+        sep = bool(np.isfinite(a["auc"]) and (a["ci_low"] > 0.5 or a["ci_high"] < 0.5))
+        direction = ("" if not np.isfinite(a["auc"]) else
+                     "higher → converged" if a["auc"] > 0.5 else
+                     "lower → converged" if a["auc"] < 0.5 else "none")
+        rows.append(dict(input=name, label=label, units=units, auc=a["auc"], ci_low=a["ci_low"],
+                         ci_high=a["ci_high"], se=a["se"], n_converged=a["n_pos"],
+                         n_failed=a["n_neg"], separates=sep, direction=direction))
+        binned[name] = pd.DataFrame(_stats.binned_fraction(v, conv, bins, confidence))
+    df = pd.DataFrame(rows, columns=["input", "label", "units", "auc", "ci_low", "ci_high", "se",
+                                     "n_converged", "n_failed", "separates", "direction"])
+    if len(df):
+        df["strength"] = (df["auc"] - 0.5).abs()
+        df = df.sort_values("strength", ascending=False, na_position="last", kind="mergesort")
+        df = df.drop(columns="strength").reset_index(drop=True)
+    df.attrs["binned"] = binned
+    df.attrs["confidence"] = confidence
+    df.attrs["n_converged"] = int(conv.sum())
+    df.attrs["n_failed"] = int((~conv).sum())
+    return df
+
+
+def _num(x):
+    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
+
+
+def to_json(r, df):
+    out = {"schema": "basin-sensitivity", "schema_version": 1, "file": r.path,
+           "study": r.name, "partial": bool(r.partial), "confidence": df.attrs["confidence"],
+           "auc_definition": "P(X_converged > X_failed) + 0.5 P(tie); CI: DeLong, Wald",
+           "n_converged": df.attrs["n_converged"], "n_failed": df.attrs["n_failed"],
+           "inputs": []}
+    for rank, row in enumerate(df.itertuples(index=False), start=1):
+        b = df.attrs["binned"][row.input]
+        out["inputs"].append({
+            "rank": rank, "input": row.input, "label": row.label, "units": row.units,
+            "auc": _num(float(row.auc)), "ci_low": _num(float(row.ci_low)),
+            "ci_high": _num(float(row.ci_high)), "se": _num(float(row.se)),
+            "separates": bool(row.separates), "direction": row.direction,
+            "binned": [{k: _num(float(v)) if k not in ("n", "k") else int(v)
+                        for k, v in rec.items()} for rec in b.to_dict("records")],
+        })
+    return json.dumps(out, indent=1, allow_nan=False) + "\n"
+
+
+def to_text(r, df):
+    c = df.attrs["confidence"]
+    lines = [f"{r.path}: which sampled inputs separate converged from failed runs",
+             f"{df.attrs['n_converged']} converged, {df.attrs['n_failed']} failed"
+             + (" (unfinished study: the journal's runs so far)" if r.partial else ""),
+             f"AUC = P(input of a converged run > that of a failed run); {c:.0%} DeLong CI; "
+             "* = CI excludes 0.5", ""]
+    if df.attrs["n_converged"] == 0 or df.attrs["n_failed"] == 0:
+        lines.append("no AUC: every run has the same outcome class (all converged or all failed)")
+    hdr = f"{'rank':>4}  {'input':28s} {'AUC':>6}  {'CI':>15}  direction"
+    lines += [hdr, "-" * len(hdr)]
+    for i, row in enumerate(df.itertuples(index=False), start=1):
+        if not math.isfinite(row.auc):
+            lines.append(f"{i:>4}  {row.input:28s}      -")
+            continue
+        mark = "*" if row.separates else " "
+        lines.append(f"{i:>4}  {row.input:28s} {row.auc:6.3f}{mark} [{row.ci_low:.3f}, "
+                     f"{row.ci_high:.3f}]  {row.direction}")
+    return "\n".join(lines) + "\n"
+
+
+def figure(r, df, top=4):
+    import matplotlib
+
+    from . import plots  # noqa: F401 - selects the headless backend
+
+    import matplotlib.pyplot as plt
+
+    finite = df[np.isfinite(df["auc"])]
+    k = min(top, len(finite))
+    fig = plt.figure(figsize=(12, max(4.5, 0.32 * len(df) + 1.5)))
+    gs = fig.add_gridspec(max(k, 1), 2, width_ratios=[1.1, 1.0])
+    ax = fig.add_subplot(gs[:, 0])
+    y = np.arange(len(finite))[::-1]
+    colors = ["#d1495b" if s else "#7f7f7f" for s in finite["separates"]]
+    ax.errorbar(finite["auc"], y, xerr=[finite["auc"] - finite["ci_low"],
+                                        finite["ci_high"] - finite["auc"]],
+                fmt="none", ecolor=colors, capsize=3)
+    ax.scatter(finite["auc"], y, c=colors, zorder=3)
+    ax.axvline(0.5, color="k", linewidth=1.0, linestyle="--")
+    ax.set_yticks(y)
+    ax.set_yticklabels([f"{a} [{u}]" if u else a for a, u in zip(finite["input"], finite["units"])],
+                       fontsize=8)
+    ax.set_xlim(0, 1)
+    ax.set_xlabel(f"AUC, P(converged run's value > failed run's), {df.attrs['confidence']:.0%} "
+                  "DeLong CI", fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title("inputs ranked by |AUC − 0.5| (red: CI excludes 0.5)", fontsize=9)
+    for i in range(k):
+        row = finite.iloc[i]
+        b = df.attrs["binned"][row["input"]]
+        a2 = fig.add_subplot(gs[i, 1])
+        a2.fill_between(b["x_mid"], b["ci_low"], b["ci_high"], color="#7fa7d9", alpha=0.45,
+                        linewidth=0)
+        a2.plot(b["x_mid"], b["p"], "o-", color="#1f4e8c", markersize=3)
+        a2.set_ylim(-0.03, 1.05)
+        a2.set_ylabel("P(conv.)", fontsize=8)
+        a2.set_xlabel(f"{row['label']}" + (f" [{row['units']}]" if row["units"] else ""),
+                      fontsize=8)
+        a2.tick_params(labelsize=7)
+        a2.grid(alpha=0.3)
+    if k == 0:
+        ax.text(0.5, 0.5, "no input separates: one outcome class only", ha="center",
+                transform=ax.transAxes, color="0.4")
+    from .plots import title
+
+    fig.suptitle(f"{title(r)}\nsensitivity: {df.attrs['n_converged']} converged, "
+                 f"{df.attrs['n_failed']} failed", fontsize=9)
+    fig.tight_layout()
+    del matplotlib
+    return fig
+
+
+def main(argv=None):
+    from .results import InvalidResults, open as open_results
+
+    ap = argparse.ArgumentParser(prog="basin sensitivity",
+                                 description="Rank the sampled inputs by how well they separate "
+                                 "converged from failed runs (AUC with CI, binned P(converged)).")
+    ap.add_argument("file", metavar="FILE.h5", help="results file or .partial journal")
+    ap.add_argument("--json", action="store_true", help="JSON on stdout")
+    ap.add_argument("--plot", metavar="FILE", help="write the figure (.svg, .pdf or .png)")
+    ap.add_argument("--bins", type=int, default=10, help="quantile bins per input (default 10)")
+    ap.add_argument("--confidence", type=float, default=0.95, help="CI level (default 0.95)")
+    args = ap.parse_args(argv)
+    if args.bins < 1 or not 0.0 < args.confidence < 1.0:
+        sys.stderr.write("basin sensitivity: --bins must be >= 1 and --confidence in (0, 1)\n")
+        return 2
+    try:
+        r = open_results(args.file)
+    except InvalidResults as e:
+        sys.stderr.write(f"basin sensitivity: error: {e}\n")
+        return 2
+    except ImportError as e:
+        sys.stderr.write(f"basin sensitivity: error: {e}\n")
+        return 3
+    df = analyse(r, args.bins, args.confidence)
+    if args.plot:
+        from .plots import save
+
+        try:
+            save(figure(r, df), args.plot)
+        except ValueError as e:
+            sys.stderr.write(f"basin sensitivity: error: {e}\n")
+            return 2
+        except OSError as e:
+            sys.stderr.write(f"basin sensitivity: error: {args.plot}: {e}\n")
+            return 3
+    sys.stdout.write(to_json(r, df) if args.json else to_text(r, df))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,245 @@
+// basin._core: the engine in-process for Python (docs/PYTHON.md). Thin: each function parses a
+// study, calls the engine function that `basin run`, `basin replay` and `basin equilibria` call,
+// and converts the result to Python objects. The package (python/basin/) wraps these into
+// DataFrames; use basin.simulate/trajectory/equilibria rather than this module directly.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstdint>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "dynamics/equilibria.hpp"
+#include "io/config_reader.hpp"
+#include "io/journal.hpp"
+#include "io/results_file.hpp"
+#include "model/keywords.hpp"
+#include "study/sample.hpp"
+#include "study/trajectory.hpp"
+
+namespace py = pybind11;
+
+namespace {
+
+using namespace basin;
+
+StudyConfig parse(const std::string& toml_text, const std::string& source) {
+  return parse_study_config(toml_text, source);
+}
+
+// The configuration of one sweep row, with the row checked against the study.
+StudyConfig row_config(const StudyConfig& cfg, std::size_t sweep_index) {
+  if (sweep_index >= sweep_count(cfg))
+    throw py::index_error("sweep_index " + std::to_string(sweep_index) +
+                          " out of range: the study has " + std::to_string(sweep_count(cfg)) +
+                          " sweep rows");
+  return config_for_sweep(cfg, sweep_index);
+}
+
+// A record as {field name: value}, with exactly the /samples fields the study's file has and
+// their file shapes: a scalar, a (3,) array or a (3, 3) array.
+py::dict record_dict(const RunRecord& rec, const StudyConfig& cfg) {
+  std::vector<SampleField> fields = sample_fields();
+  const std::vector<SampleField> pf = perturbation_fields(cfg);
+  fields.insert(fields.end(), pf.begin(), pf.end());
+  py::dict d;
+  const auto* base = reinterpret_cast<const unsigned char*>(&rec);
+  for (const SampleField& f : fields) {
+    if (std::string(f.group) != "samples") continue;
+    if (f.when == SampleField::When::gyrostat && !cfg.gyrostat) continue;
+    if (f.when == SampleField::When::sweep && !cfg.sweep.has_value()) continue;
+    const unsigned char* p = base + f.offset;
+    auto scalar = [&](std::size_t k) -> py::object {
+      switch (f.mem) {
+        case SampleField::MemType::f64: {
+          double v;
+          std::memcpy(&v, p + k * sizeof v, sizeof v);
+          return py::float_(v);
+        }
+        case SampleField::MemType::i32: {
+          std::int32_t v;
+          std::memcpy(&v, p + k * sizeof v, sizeof v);
+          return py::int_(v);
+        }
+        case SampleField::MemType::i64: {
+          std::int64_t v;
+          std::memcpy(&v, p + k * sizeof v, sizeof v);
+          return py::int_(v);
+        }
+        case SampleField::MemType::u64: {
+          std::uint64_t v;
+          std::memcpy(&v, p + k * sizeof v, sizeof v);
+          return py::int_(v);
+        }
+      }
+      return py::none();
+    };
+    if (f.width == 1) {
+      d[f.name] = scalar(0);
+      continue;
+    }
+    if (f.mem != SampleField::MemType::f64)
+      throw std::logic_error(std::string("vector field of an integer type: ") + f.name);
+    std::vector<py::ssize_t> shape;
+    if (f.width == 9)
+      shape = {3, 3};
+    else
+      shape = {static_cast<py::ssize_t>(f.width)};
+    py::array_t<double> a(shape);
+    std::memcpy(a.mutable_data(), p, f.width * sizeof(double));
+    d[f.name] = a;
+  }
+  return d;
+}
+
+py::dict simulate(const std::string& toml_text, const std::string& source, std::uint64_t index,
+                  std::size_t sweep_index) {
+  const StudyConfig cfg = parse(toml_text, source);
+  const StudyConfig row = row_config(cfg, sweep_index);
+  RunRecord rec;
+  {
+    py::gil_scoped_release release;
+    rec = run_sample(row, sweep_index, index);
+  }
+  return record_dict(rec, cfg);
+}
+
+py::dict trajectory(const std::string& toml_text, const std::string& source, std::uint64_t index,
+                    std::size_t sweep_index, double dt, bool steps_only) {
+  const StudyConfig cfg = parse(toml_text, source);
+  const StudyConfig row = row_config(cfg, sweep_index);
+  std::vector<TrajectoryPoint> steps, grid;
+  RunRecord rec;
+  {
+    py::gil_scoped_release release;
+    rec = run_sample_trajectory(row, sweep_index, index,
+                                [&](const TrajectoryPoint& p) { steps.push_back(p); });
+    grid = steps_only ? steps : resample_uniform(row, index, steps, dt);
+  }
+  const auto n = static_cast<py::ssize_t>(grid.size());
+  py::dict cols;
+  auto column = [&](const char* name, auto get) {
+    py::array_t<double> a(n);
+    double* out = a.mutable_data();
+    for (py::ssize_t i = 0; i < n; ++i) out[i] = get(grid[static_cast<std::size_t>(i)]);
+    cols[name] = a;
+  };
+  column("t", [](const TrajectoryPoint& p) { return p.t; });
+  const char* xyz[3] = {"x", "y", "z"};
+  const char* state_names[4] = {"omega_rel", "alpha", "beta", "H"};
+  for (std::size_t v = 0; v < 4; ++v)
+    for (std::size_t i = 0; i < 3; ++i)
+      column((std::string(state_names[v]) + "_" + xyz[i]).c_str(),
+             [=](const TrajectoryPoint& p) { return p.x[3 * v + i]; });
+  column("nu", [](const TrajectoryPoint& p) { return p.nu; });
+  column("V", [](const TrajectoryPoint& p) { return p.V; });
+  column("err_n", [](const TrajectoryPoint& p) { return p.err_n; });
+  column("err_m", [](const TrajectoryPoint& p) { return p.err_m; });
+  for (int i = 0; i < 3; ++i)
+    column((std::string("torque_") + xyz[i]).c_str(),
+           [=](const TrajectoryPoint& p) { return p.torque[i]; });
+  py::dict result;
+  result["columns"] = cols;
+  result["record"] = record_dict(rec, cfg);
+  result["n_steps"] = steps.size();
+  result["omega0"] = row.omega0;
+  return result;
+}
+
+py::list equilibria(const std::string& toml_text, const std::string& source,
+                    std::size_t sweep_index, int starts, std::uint64_t seed) {
+  const StudyConfig cfg = parse(toml_text, source);
+  const StudyConfig row = row_config(cfg, sweep_index);
+  const RunInput in = nominal_input(row);
+  EquilibriaOptions opt;
+  opt.starts = starts;
+  opt.seed = seed;
+  EquilibriaReport r;
+  {
+    py::gil_scoped_release release;
+    r = find_equilibria(in.plant, in.control, opt, in.perturbations);
+  }
+  py::list out;
+  auto vec3 = [](const Vec3& v) {
+    py::array_t<double> a(3);
+    for (int i = 0; i < 3; ++i) a.mutable_data()[i] = v[i];
+    return a;
+  };
+  for (const Equilibrium& e : r.equilibria) {
+    py::dict d;
+    d["alpha"] = vec3(e.alpha);
+    d["beta"] = vec3(e.beta);
+    d["U"] = e.U;
+    d["morse_index"] = e.morse_index;
+    d["n_unstable"] = e.n_unstable;
+    d["n_stable"] = e.n_stable;
+    d["n_neutral"] = e.n_neutral;
+    d["is_target"] = e.is_target;
+    d["residual"] = e.residual;
+    d["degenerate"] = e.degenerate;
+    d["target_distance"] = e.target_distance;
+    d["eigenvalues"] = e.eigenvalues;
+    d["sweep_index"] = sweep_index;
+    out.append(d);
+  }
+  return out;
+}
+
+// The byte layout of a RunRecord (the journal stores records raw): one (name, offset, type,
+// width, units, description) per /samples field of the study, so that python/basin/journal.py
+// reads a `.partial` journal with the engine's own field table instead of a copy of it.
+py::list record_layout(const std::string& toml_text, const std::string& source) {
+  const StudyConfig cfg = parse(toml_text, source);
+  std::vector<SampleField> fields = sample_fields();
+  const std::vector<SampleField> pf = perturbation_fields(cfg);
+  fields.insert(fields.end(), pf.begin(), pf.end());
+  py::list out;
+  for (const SampleField& f : fields) {
+    if (std::string(f.group) != "samples") continue;
+    if (f.when == SampleField::When::gyrostat && !cfg.gyrostat) continue;
+    if (f.when == SampleField::When::sweep && !cfg.sweep.has_value()) continue;
+    const char* type = f.mem == SampleField::MemType::f64   ? "<f8"
+                       : f.mem == SampleField::MemType::i32 ? "<i4"
+                       : f.mem == SampleField::MemType::i64 ? "<i8"
+                                                            : "<u8";
+    out.append(py::make_tuple(f.name, f.offset, type, f.width, f.units, f.description));
+  }
+  return out;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() =
+      "basin engine bindings (use the basin package: basin.simulate, basin.trajectory, "
+      "basin.equilibria)";
+  m.attr("engine_version") = BASIN_VERSION;
+  py::list names;
+  for (int c = 0; c < kOutcomeCount; ++c) names.append(outcome_name(c));
+  m.attr("outcome_names") = names;
+  // ConfigError (bad study) → ValueError; other engine failures → RuntimeError.
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const ConfigError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+  m.def("simulate", &simulate, py::arg("toml_text"), py::arg("source"), py::arg("index"),
+        py::arg("sweep_index") = 0,
+        "Runs one sample in-process; returns its record as {field: value} (the /samples row).");
+  m.def("trajectory", &trajectory, py::arg("toml_text"), py::arg("source"), py::arg("index"),
+        py::arg("sweep_index"), py::arg("dt"), py::arg("steps_only") = false,
+        "Runs one sample and returns its trajectory columns on a uniform grid of step dt.");
+  m.attr("record_bytes") = sizeof(RunRecord);
+  m.attr("journal_version") = kJournalVersion;
+  m.def("record_layout", &record_layout, py::arg("toml_text"), py::arg("source"),
+        "(name, byte offset, numpy dtype, width, units, description) of every /samples field of "
+        "a RunRecord of the study.");
+  m.def("equilibria", &equilibria, py::arg("toml_text"), py::arg("source"),
+        py::arg("sweep_index") = 0, py::arg("starts") = 500, py::arg("seed") = 1,
+        "Relative equilibria of the nominal configuration of one sweep row.");
+}
