@@ -36,3 +36,7 @@ set_target_properties(basin_core PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIR
                                                                ${BASIN_PY_OUT})
 target_link_libraries(basin_core PRIVATE basin_study basin_io)
 target_compile_options(basin_core PRIVATE ${BASIN_WARNINGS})
+
+# `basin report` / `basin sensitivity` (engine/cli/cmd_report.cpp) put this directory on
+# PYTHONPATH too, so that a `.partial` journal (which needs basin._core) can be reported.
+target_compile_definitions(basin_cli PRIVATE BASIN_PYTHON_BUILD_DIR="${CMAKE_BINARY_DIR}/python")

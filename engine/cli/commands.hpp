@@ -26,5 +26,7 @@ void add_equilibria_command(CLI::App& app, int& exit_code);
 void add_compare_command(CLI::App& app, int& exit_code);
 void add_check_command(CLI::App& app, int& exit_code);
 void add_plan_command(CLI::App& app, int& exit_code);
+void add_report_command(CLI::App& app, int& exit_code);       // cmd_report.cpp
+void add_sensitivity_command(CLI::App& app, int& exit_code);  // cmd_sensitivity.cpp
 
 }  // namespace basin::cli

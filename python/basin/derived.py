@@ -66,6 +66,17 @@ def pointing_orbital(r, which="alpha0"):
     return np.stack([ex @ n, b @ n, a @ n], axis=1)
 
 
+# /samples fields that are results of a run, never inputs (docs/RESULTS.md, "Outputs").
+OUTPUTS = {
+    "outcome", "certified", "t_settle", "t_end", "err_n_final", "err_m_final", "V0", "V_final",
+    "invariant_drift", "alpha_final", "beta_final", "omega_rel_final", "wheel_momentum_final",
+    "wheel_momentum_max", "omega_rel_max", "window_start", "err_n_rms_window",
+    "err_m_rms_window", "err_n_max_window", "err_m_max_window", "torque_peak", "torque_rms",
+    "control_effort", "saturated_fraction", "wheel_momentum_peak", "momentum_limit_time",
+    "n_steps", "n_rhs",
+}
+
+
 def inputs(r):
     """The sampled inputs of every run that vary in the file, as (name, values, units, label)
     tuples: initial attitude errors, |ω1(0)|, inertia moments, K, K_rel, kd, kp, model
@@ -80,7 +91,7 @@ def inputs(r):
         if fin.size < 2 or np.ptp(fin) <= 1e-12 * max(1.0, np.abs(fin).max()):
             return
         for _, w, _, _ in out:  # an exact duplicate (a sweep value that is K_rel) adds nothing
-            if np.array_equal(w, v, equal_nan=True):
+            if w.shape == v.shape and np.allclose(w, v, rtol=1e-9, atol=0.0, equal_nan=True):
                 return
         out.append((name, v, units, label))
 
@@ -103,7 +114,7 @@ def inputs(r):
             r.units.get("wheel_momentum0", ""), "initial wheel momentum |H(0)|")
     prefixes = ("disturbance_", "actuator_", "control_", "sensor_")
     for name in r.fields():
-        if not name.startswith(prefixes):
+        if not name.startswith(prefixes) or name in OUTPUTS:
             continue
         v = r.field(name)
         u = r.units.get(name, "")

@@ -188,12 +188,13 @@ def build(r, fmt="png", basin_exe=None):
         if r.equilibria is not None and len(r.equilibria):
             eq = r.equilibria
             rows = []
-            for i, row in eq.head(24).iterrows():
-                rows.append([_e(i), _e(int(row.get("sweep_index", 0))),
-                             "(" + ", ".join(_f(row[f"alpha_{a}"], ".3f") for a in "xyz") + ")",
-                             "(" + ", ".join(_f(row[f"beta_{a}"], ".3f") for a in "xyz") + ")",
-                             _f(row["U"]), _e(int(row["morse_index"])),
-                             _e(int(row["n_unstable"])), "yes" if row["is_target"] else ""])
+            col = lambda k, i: eq[k].iloc[i] if k in eq else 0  # noqa: E731
+            for i in range(min(len(eq), 24)):
+                rows.append([_e(i), _e(int(col("sweep_index", i))),
+                             "(" + ", ".join(_f(col(f"alpha_{a}", i), ".3f") for a in "xyz") + ")",
+                             "(" + ", ".join(_f(col(f"beta_{a}", i), ".3f") for a in "xyz") + ")",
+                             _f(col("U", i)), _e(int(col("morse_index", i))),
+                             _e(int(col("n_unstable", i))), "yes" if col("is_target", i) else ""])
             out.append(_table(["#", "sweep row", "alpha", "beta", "U", "Morse index",
                                "unstable", "target"], rows, left=4))
             if len(eq) > 24:
@@ -259,6 +260,14 @@ def main(argv=None):
     ap.add_argument("--basin", metavar="EXE", help="basin executable for the requirements "
                     "verdict (default: BASIN_EXE, else basin on PATH)")
     args = ap.parse_args(argv)
+    try:
+        return _run(args)
+    except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
+        sys.stderr.write(f"basin report: error: {type(e).__name__}: {e}\n")
+        return 3
+
+
+def _run(args):
     out = args.output or (os.path.splitext(args.file)[0] + ".html")
     try:
         r = open_results(args.file)

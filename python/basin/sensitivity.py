@@ -112,9 +112,8 @@ def figure(r, df, top=4):
     ax = fig.add_subplot(gs[:, 0])
     y = np.arange(len(finite))[::-1]
     colors = ["#d1495b" if s else "#7f7f7f" for s in finite["separates"]]
-    ax.errorbar(finite["auc"], y, xerr=[finite["auc"] - finite["ci_low"],
-                                        finite["ci_high"] - finite["auc"]],
-                fmt="none", ecolor=colors, capsize=3)
+    for yy, a, lo, hi, col in zip(y, finite["auc"], finite["ci_low"], finite["ci_high"], colors):
+        ax.errorbar([a], [yy], xerr=[[a - lo], [hi - a]], fmt="none", ecolor=col, capsize=3)
     ax.scatter(finite["auc"], y, c=colors, zorder=3)
     ax.axvline(0.5, color="k", linewidth=1.0, linestyle="--")
     ax.set_yticks(y)
@@ -162,6 +161,16 @@ def main(argv=None):
     ap.add_argument("--bins", type=int, default=10, help="quantile bins per input (default 10)")
     ap.add_argument("--confidence", type=float, default=0.95, help="CI level (default 0.95)")
     args = ap.parse_args(argv)
+    try:
+        return _run(args)
+    except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
+        sys.stderr.write(f"basin sensitivity: error: {type(e).__name__}: {e}\n")
+        return 3
+
+
+def _run(args):
+    from .results import InvalidResults, open as open_results
+
     if args.bins < 1 or not 0.0 < args.confidence < 1.0:
         sys.stderr.write("basin sensitivity: --bins must be >= 1 and --confidence in (0, 1)\n")
         return 2

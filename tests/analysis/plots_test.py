@@ -175,7 +175,7 @@ def main():
     check(r.returncode == 0, f"basin_plots.py exits 0 (rc={r.returncode}) {r.stderr.strip()}")
     expected = [os.path.join(out, f"t_basin_map_{m}.png") for m in map_names]
     expected += [os.path.join(out, f"t_{k}.png")
-                 for k in ("sweep", "sweep_metrics", "settle_cdf", "attractors")]
+                 for k in ("sweep", "sweep_metrics", "attitude_sphere", "settle_cdf", "attractors")]
     listed = [line.strip() for line in r.stdout.splitlines() if line.strip()]
     check(sorted(listed) == sorted(expected),
           f"stdout lists exactly the {len(expected)} expected files")

@@ -1,0 +1,166 @@
+// `basin report FILE.h5 [-o report.html] [--format png|svg]`: the self-contained HTML study
+// report, written by the Python package (python/basin/report.py); this file finds a Python
+// with numpy, h5py, matplotlib, pandas and the package and runs it (run_python_module).
+#include <fmt/core.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cli/commands.hpp"
+#include "cli/python_tool.hpp"
+
+namespace basin::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// This executable's path, for BASIN_EXE (the report's requirements verdict runs `basin check`).
+std::string self_exe() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string() : p.string();
+}
+
+bool is_executable(const std::string& p) {
+  return !p.empty() && ::access(p.c_str(), X_OK) == 0;
+}
+
+std::string find_on_path(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  if (path == nullptr) return {};
+  std::string s = path;
+  std::size_t start = 0;
+  while (start <= s.size()) {
+    const std::size_t end = s.find(':', start);
+    const std::string dir =
+        s.substr(start, end == std::string::npos ? std::string::npos : end - start);
+    const std::string cand = (dir.empty() ? std::string(".") : dir) + "/" + name;
+    if (is_executable(cand)) return cand;
+    if (end == std::string::npos) break;
+    start = end + 1;
+  }
+  return {};
+}
+
+// Runs argv with `pythonpath` prepended to PYTHONPATH and BASIN_EXE set; quiet silences the
+// child's stdout and stderr. Returns the exit status, 128 + signal, or -1 if it did not start.
+int spawn(const std::vector<std::string>& argv, const std::string& pythonpath, bool quiet) {
+  std::fflush(stdout);
+  std::fflush(stderr);
+  const pid_t pid = ::fork();
+  if (pid < 0) return -1;
+  if (pid == 0) {
+    if (!pythonpath.empty()) {
+      const char* old = std::getenv("PYTHONPATH");
+      const std::string v = old && *old ? pythonpath + ":" + old : pythonpath;
+      ::setenv("PYTHONPATH", v.c_str(), 1);
+    }
+    const std::string exe = self_exe();
+    if (!exe.empty() && std::getenv("BASIN_EXE") == nullptr) ::setenv("BASIN_EXE", exe.c_str(), 1);
+    if (quiet) {
+      std::FILE* null = std::fopen("/dev/null", "w");
+      if (null != nullptr) {
+        ::dup2(fileno(null), 1);
+        ::dup2(fileno(null), 2);
+      }
+    }
+    std::vector<char*> a;
+    for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    ::execv(a[0], a.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) return -1;
+  }
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return -1;
+}
+
+}  // namespace
+
+int run_python_module(const std::string& module, const std::vector<std::string>& args) {
+  // The package: this build's source tree (and its compiled extension), else an installed one.
+  std::string pythonpath;
+  const fs::path src = fs::path(BASIN_SOURCE_DIR) / "python";
+  std::error_code ec;
+  if (fs::is_regular_file(src / "basin" / "__init__.py", ec)) pythonpath = src.string();
+#ifdef BASIN_PYTHON_BUILD_DIR
+  // The build's python/ holds basin._core (for .partial journals); it goes first so that its
+  // package (links to the same sources) brings the extension along.
+  if (fs::is_directory(BASIN_PYTHON_BUILD_DIR, ec))
+    pythonpath = std::string(BASIN_PYTHON_BUILD_DIR) + (pythonpath.empty() ? "" : ":" + pythonpath);
+#endif
+  std::vector<std::string> tried;
+  std::vector<std::string> candidates;
+  if (const char* env = std::getenv("BASIN_PYTHON"); env != nullptr && *env) {
+    candidates.emplace_back(env);
+  } else {
+    candidates.emplace_back("/usr/bin/python3");
+    candidates.push_back(find_on_path("python3"));
+  }
+  for (const std::string& py : candidates) {
+    if (!is_executable(py)) {
+      if (!py.empty()) tried.push_back(py + " (not executable)");
+      continue;
+    }
+    const int probe =
+        spawn({py, "-c", "import numpy, h5py, matplotlib, pandas, basin.report"}, pythonpath, true);
+    if (probe != 0) {
+      tried.push_back(py + " (cannot import numpy, h5py, matplotlib, pandas or basin)");
+      continue;
+    }
+    std::vector<std::string> argv = {py, "-m", module};
+    argv.insert(argv.end(), args.begin(), args.end());
+    const int rc = spawn(argv, pythonpath, false);
+    if (rc < 0) throw RuntimeFailure(fmt::format("cannot start {}", py));
+    return rc > 3 ? 3 : rc;
+  }
+  std::string list;
+  for (const auto& t : tried) list += "\n  " + t;
+  throw RuntimeFailure(fmt::format(
+      "no usable Python for `{}`; tried:{}\ninstall the packages (Debian: apt-get install "
+      "python3-numpy python3-h5py python3-matplotlib python3-pandas), or set BASIN_PYTHON to an "
+      "interpreter that has them and the basin package (pip install ./python)",
+      module, list.empty() ? std::string("\n  (none found)") : list));
+}
+
+void add_report_command(CLI::App& app, int& exit_code) {
+  struct Args {
+    std::string file, output, format = "png";
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "report",
+      "Write one self-contained HTML report of a results file: study, outcomes with CIs, "
+      "sweep curves with CI bands and thresholds, basin maps, census, settle-time CDF, "
+      "requirements verdict, what drives failure, provenance (needs Python with numpy, h5py, "
+      "matplotlib, pandas; docs/PYTHON.md).");
+  cmd->add_option("file", args->file, "results file (HDF5) or .partial journal")->required();
+  cmd->add_option("-o,--output", args->output, "HTML file (default: FILE with suffix .html)");
+  cmd->add_option("--format", args->format, "figures embedded as png or svg")
+      ->check(CLI::IsMember({"png", "svg"}));
+  cmd->callback([args, &exit_code] {
+    std::error_code ec;
+    if (!fs::exists(args->file, ec))
+      throw UsageError(fmt::format("{}: no such results file", args->file));
+    std::vector<std::string> a = {args->file, "--format", args->format};
+    if (!args->output.empty()) {
+      a.emplace_back("-o");
+      a.push_back(args->output);
+    }
+    exit_code = run_python_module("basin.report", a);
+  });
+}
+
+}  // namespace basin::cli

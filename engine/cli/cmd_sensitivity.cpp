@@ -1,0 +1,52 @@
+// `basin sensitivity FILE.h5 [--json] [--plot FILE.svg] [--bins N] [--confidence C]`: which
+// sampled inputs drive failure — per input, the AUC (Mann–Whitney) between converged and failed
+// runs with DeLong's CI and binned P(converged), ranked. Implemented once, in the Python package
+// (python/basin/sensitivity.py); this file hands over to it (run_python_module).
+#include <fmt/core.h>
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cli/commands.hpp"
+#include "cli/python_tool.hpp"
+
+namespace basin::cli {
+
+void add_sensitivity_command(CLI::App& app, int& exit_code) {
+  struct Args {
+    std::string file, plot;
+    bool json = false;
+    int bins = 10;
+    double confidence = 0.95;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "sensitivity",
+      "Rank the sampled inputs (initial errors, |omega1(0)|, inertia, K, kd, misalignment, "
+      "perturbation draws, the swept value) by the AUC between converged and failed runs, with "
+      "DeLong CIs and binned P(converged), as text, JSON or a figure (needs Python; "
+      "docs/PYTHON.md).");
+  cmd->add_option("file", args->file, "results file (HDF5) or .partial journal")->required();
+  cmd->add_flag("--json", args->json, "JSON on stdout");
+  cmd->add_option("--plot", args->plot, "write the figure (.svg, .pdf or .png)");
+  cmd->add_option("--bins", args->bins, "quantile bins per input")->check(CLI::PositiveNumber);
+  cmd->add_option("--confidence", args->confidence, "confidence level of the intervals")
+      ->check(CLI::Range(0.5, 0.999999));
+  cmd->callback([args, &exit_code] {
+    std::error_code ec;
+    if (!std::filesystem::exists(args->file, ec))
+      throw UsageError(fmt::format("{}: no such results file", args->file));
+    std::vector<std::string> a = {args->file, "--bins", std::to_string(args->bins), "--confidence",
+                                  fmt::format("{}", args->confidence)};
+    if (args->json) a.emplace_back("--json");
+    if (!args->plot.empty()) {
+      a.emplace_back("--plot");
+      a.push_back(args->plot);
+    }
+    exit_code = run_python_module("basin.sensitivity", a);
+  });
+}
+
+}  // namespace basin::cli
