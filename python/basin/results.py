@@ -46,10 +46,11 @@ def _attrs(obj):
 
 
 def _is_scale(ds):
+    """A dimension scale (HDF5 DS API; format 3 names the run, xyz and sweep axes so)."""
     try:
-        return bool(ds.is_scale)
-    except (AttributeError, TypeError):
-        return False
+        return bool(h5py.h5ds.is_scale(ds.id))
+    except (AttributeError, TypeError, ValueError):
+        return _str(ds.attrs.get("CLASS")) == "DIMENSION_SCALE"
 
 
 def _outcome_names(ds):
