@@ -70,6 +70,18 @@ def _table(headers, rows, left=1):
     return f"<table><tr>{h}</tr>{body}</table>"
 
 
+def _value(v):
+    """A config value for reading: distributions as uniform(low, high), normal(mean, σ)…"""
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict) and "dist" in v:
+        args = ", ".join(f"{k} = {_value(x)}" for k, x in v.items() if k != "dist")
+        return f"{v['dist']}({args})"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
 def find_basin():
     """The basin executable for `basin check`: BASIN_EXE, else `basin` on PATH; None if none."""
     exe = os.environ.get("BASIN_EXE")
@@ -132,20 +144,23 @@ def build(r, fmt="png", basin_exe=None):
     # ---- study
     out.append("<h2>Study</h2>")
     plant = cfg.get("plant", {})
-    info = [("law", c.get("law", "?")), ("target n, m", f"{c.get('n')}, {c.get('m')}"),
-            ("plant", plant.get("model", "rigid")), ("inertia", plant.get("inertia")),
-            ("runs", r.n_rows), ("samples per sweep value", cfg.get("study", {}).get("samples")),
+    per_row = r.n_rows // max(1, r.n_sweep)
+    info = [("law", c.get("law", "?")), ("target n, m", f"{_value(c.get('n'))}, {_value(c.get('m'))}"),
+            ("plant", plant.get("model", "rigid")), ("inertia", _value(plant.get("inertia"))),
+            ("gains", ", ".join(f"{k} = {_value(c[k])}" for k in ("K", "K_rel", "kd", "kp") if k in c)),
+            ("initial attitude, rate", f"{_value(cfg.get('initial', {}).get('attitude'))}, "
+             f"{_value(cfg.get('initial', {}).get('omega_rel'))}"),
+            ("runs", r.n_rows), ("runs per sweep value", per_row),
             ("seed", r.seed), ("sweep", r.sweep_parameter or "none"),
             ("integrator", cfg.get("integrator", {}).get("method")),
             ("horizon t_final", cfg.get("integrator", {}).get("t_final"))]
-    out.append(_table(["", ""], [[_e(k), f"<span style='text-align:left'>{_e(v)}</span>"]
-                                 for k, v in info]))
+    out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in info], left=2))
     # ---- outcomes
     out.append("<h2>Outcomes</h2>")
     conf = r.confidence
     rows = []
     for name, row in r.summary.iterrows():
-        rows.append([_e(name), _e(row["count"]), _f(row["fraction"], ".4f"),
+        rows.append([_e(name), _e(int(row["count"])), _f(row["fraction"], ".4f"),
                      f"[{_f(row['ci_low'], '.4f')}, {_f(row['ci_high'], '.4f')}]"])
     out.append(_table(["outcome", "runs", "fraction", f"{conf:.0%} Wilson CI"], rows))
     sa = r.summary_attrs
@@ -227,7 +242,7 @@ def build(r, fmt="png", basin_exe=None):
             ("command", f"basin run STUDY.toml -o {os.path.basename(r.path)}"
              + (f" {r.overrides}" if r.overrides else "")),
             ("report by", f"basin Python package, {sys.executable}")]
-    out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in prov]))
+    out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in prov], left=2))
     out.append("<h3>Config as run</h3><pre>" + _e(r.config_text) + "</pre>")
     if r.config_resolved_text:
         out.append("<h3>Resolved config (every default written out)</h3><pre>"
