@@ -10,6 +10,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev libfmt-dev
   clang-format
   python3-numpy python3-h5py python3-matplotlib python3-scipy
+  pybind11-dev python3-dev python3-pandas python3-xarray python3-venv chromium  # python/ (docs/PYTHON.md)
 )
 
 missing=()

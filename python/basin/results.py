@@ -181,8 +181,12 @@ class Results:
         return f"{self.sweep_parameter.split('.')[-1]} = {self.sweep_value(s):g}"
 
     def field(self, name):
-        """A /samples field as stored: an array of shape [N], [N,3] or [N,3,3]."""
-        return self._fields[name]
+        """A /samples field as stored: an array of shape [N], [N,3] or [N,3,3]. Raises
+        InvalidResults naming the dataset when the file lacks it."""
+        try:
+            return self._fields[name]
+        except KeyError:
+            raise InvalidResults(f"{self.path}: dataset /samples/{name} is missing") from None
 
     def fields(self):
         return list(self._fields)
