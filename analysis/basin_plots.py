@@ -60,6 +60,7 @@ from basin.stats import wilson  # noqa: E402,F401
 def make_plots(path, outdir=None, prefix=None, fmt="png"):
     """Writes every plot of the results file at path; returns the list of files written."""
     r = basin.open(path)
+    basin.results.require_runs(r)
     if not r.complete and not r.partial:
         sys.stderr.write(f"basin_plots: warning: {path} is incomplete (complete = 0); the plots "
                          "show the tables as stored; finish it with `basin run STUDY.toml "

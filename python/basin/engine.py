@@ -14,7 +14,8 @@ _core_module = None
 
 def core():
     """The compiled extension: basin._core next to the package (a CMake build's
-    build/python/basin/), else the one BASIN_CORE names (that directory, or the .so itself).
+    build/python/basin/), else the one BASIN_CORE names (that directory, or the .so itself),
+    else that of the source tree's default build (build/python/basin/ beside python/).
     Raises ImportError with what to do when there is none."""
     global _core_module
     if _core_module is not None:
@@ -23,14 +24,17 @@ def core():
         _core_module = importlib.import_module("basin._core")
         return _core_module
     except ImportError as first:
-        where = os.environ.get("BASIN_CORE", "")
+        # BASIN_CORE, else the default build of the source tree this package is in
+        # (python/basin/ → build/python/basin/, as scripts/build.sh makes it).
+        here = os.path.dirname(os.path.abspath(__file__))
+        where = os.environ.get("BASIN_CORE", "") or os.path.join(
+            here, "..", "..", "build", "python", "basin")
         cand = []
-        if where:
-            if os.path.isdir(where):
-                cand = [os.path.join(where, f) for f in sorted(os.listdir(where))
-                        if f.startswith("_core") and f.endswith(".so")]
-            else:
-                cand = [where]
+        if os.path.isdir(where):
+            cand = [os.path.join(where, f) for f in sorted(os.listdir(where))
+                    if f.startswith("_core") and f.endswith(".so")]
+        elif where:
+            cand = [where]
         for c in cand:
             spec = importlib.util.spec_from_file_location("basin._core", c)
             if spec is None:

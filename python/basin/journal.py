@@ -91,8 +91,11 @@ def read(path, results_cls):
     r.notice = "; ".join(notes)
     for name, offset, dtype, width, units, description in layout:
         item = np.dtype(dtype).itemsize
-        cols = np.ndarray((n, width), dtype=np.dtype(dtype), buffer=data,
-                          offset=int(offset), strides=(rec_bytes, item)).copy()
+        if n == 0:
+            cols = np.zeros((0, width), dtype=np.dtype(dtype))
+        else:
+            cols = np.ndarray((n, width), dtype=np.dtype(dtype), buffer=data,
+                              offset=int(offset), strides=(rec_bytes, item)).copy()
         if width == 1:
             v = cols[:, 0]
         elif width == 9:

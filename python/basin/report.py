@@ -21,7 +21,7 @@ import numpy as np
 
 from . import plots
 from . import sensitivity as _sens
-from .results import InvalidResults, open as open_results
+from .results import InvalidResults, open as open_results, require_runs
 
 CSS = """
 body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:1100px;margin:2em auto;
@@ -286,6 +286,7 @@ def _run(args):
     out = args.output or (os.path.splitext(args.file)[0] + ".html")
     try:
         r = open_results(args.file)
+        require_runs(r)
     except InvalidResults as e:
         sys.stderr.write(f"basin report: error: {e}\n")
         return 2

@@ -87,6 +87,13 @@ def expand_columns(name, values):
     raise ValueError(f"{name}: unsupported shape {a.shape}")
 
 
+def require_runs(r):
+    """Raises InvalidResults when r holds no run (a journal before its first finished run)."""
+    if r.n_rows == 0:
+        raise InvalidResults(f"{r.path}: no finished run yet" + (
+            f" (an unfinished study of {r.n_total} runs); try again later" if r.partial else ""))
+
+
 class BasinMap:
     """One /basin_maps group: edges, counts, converged fraction with Wilson CI, and the
     per-sweep-row counts (from the file's `n_rows`/`converged_rows` when present)."""

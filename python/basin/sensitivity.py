@@ -150,7 +150,7 @@ def figure(r, df, top=4):
 
 
 def main(argv=None):
-    from .results import InvalidResults, open as open_results
+    from .results import InvalidResults, open as open_results, require_runs
 
     ap = argparse.ArgumentParser(prog="basin sensitivity",
                                  description="Rank the sampled inputs by how well they separate "
@@ -169,13 +169,14 @@ def main(argv=None):
 
 
 def _run(args):
-    from .results import InvalidResults, open as open_results
+    from .results import InvalidResults, open as open_results, require_runs
 
     if args.bins < 1 or not 0.0 < args.confidence < 1.0:
         sys.stderr.write("basin sensitivity: --bins must be >= 1 and --confidence in (0, 1)\n")
         return 2
     try:
         r = open_results(args.file)
+        require_runs(r)
     except InvalidResults as e:
         sys.stderr.write(f"basin sensitivity: error: {e}\n")
         return 2
