@@ -68,7 +68,7 @@ std::vector<std::string> implausible_criteria(const StudyConfig& cfg) {
 }
 
 struct RunArgs {
-  std::string study, output;
+  std::string study, output, shard;
   int threads = 0;
   std::uint64_t samples = 0;
   bool resume = false, overwrite = false, quiet = false;
@@ -92,9 +92,13 @@ void add_run_command(CLI::App& app, int& exit_code) {
   cmd->add_flag("--resume", args->resume, "finish an interrupted run of the same study");
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
   cmd->add_flag("--quiet", args->quiet, "no progress output");
+  cmd->add_option("--shard", args->shard,
+                  "run only shard K of N (K/N) and write a part file for `basin merge` "
+                  "(docs/CLUSTER.md)");
   cmd->callback([args, &exit_code] {
     const StudyConfig cfg = read_study_config(args->study);
     RunnerOptions opt;
+    if (!args->shard.empty()) opt.shard = parse_shard(args->shard);
     opt.output = args->output;
     opt.threads = args->threads;
     if (args->samples) opt.samples = args->samples;
@@ -110,16 +114,22 @@ void add_run_command(CLI::App& app, int& exit_code) {
     if (rep.interrupted) {
       fmt::print(stderr,
                  "basin: interrupted after {} of {} runs; {} holds them. Finish with:\n"
-                 "  basin run {} --resume{}\n",
+                 "  basin run {}{}{} --resume{}\n",
                  rep.rows_done, rep.rows_total, rep.partial, args->study,
-                 args->output.empty() ? "" : " -o " + args->output);
+                 args->shard.empty() ? std::string() : fmt::format(" --shard {}", args->shard),
+                 args->samples ? fmt::format(" --samples {}", args->samples) : std::string(),
+                 args->output.empty() ? std::string() : fmt::format(" -o {}", args->output));
       exit_code = 128 + (g_signal.load() ? g_signal.load() : SIGINT);  // 130 SIGINT, 143 SIGTERM
       return;
     }
     if (!args->quiet)
       fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_total,
                  rep.rows_run_now, rep.seconds, rep.output);
-    print_inspect(rep.output, false);
+    if (opt.shard)
+      fmt::print("part {} of {}: {} runs → {}\n", to_string(*opt.shard), cfg.name, rep.rows_total,
+                 rep.output);
+    else
+      print_inspect(rep.output, false);
     exit_code = 0;
   });
 }

@@ -30,15 +30,11 @@ std::string default_output_path(const StudyConfig& cfg) {
   return "results/" + cfg.name + ".h5";
 }
 
-namespace {
+std::string default_part_path(const StudyConfig& cfg, const ShardSpec& shard) {
+  return fmt::format("results/{}.part-{}-of-{}.h5", cfg.name, shard.k, shard.n);
+}
 
-struct RowRange {
-  std::uint64_t begin = 0, end = 0;
-};
-struct Batch {
-  std::vector<RunRecord> records;  // the rows of the range up to the first interrupted one
-  bool interrupted = false;        // a run of the range was stopped: the rows after it are missing
-};
+namespace {
 
 // Journal notices go to stderr even with --quiet: they report damage the user must know of.
 void tell(const std::string& partial, const std::string& what) {
@@ -88,12 +84,21 @@ void remove_stale_temporary(const std::string& tmp) {
         fmt::format("{}: cannot remove the stale temporary file: {}", tmp, std::strerror(errno)));
 }
 
+// The config text a journal is identified by: the study's own, and for a shard a last comment
+// line naming the shard and the samples per sweep value, so that the journal of one shard is
+// never resumed as another's (docs/CLUSTER.md).
+std::string shard_line(const RunnerOptions& opt, const StudyConfig& cfg) {
+  if (!opt.shard) return "";
+  return fmt::format("\n# basin: shard {} of {} samples per sweep value\n", to_string(*opt.shard),
+                     cfg.samples);
+}
+
 // Opens the journal to append to, applying the rules of docs/MODEL.md#failure-behaviour: never
 // overwrite without --overwrite, resume only a journal of the same study.
 ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
                             const std::string& partial, std::uint64_t rows_total) {
   JournalHeader want;
-  want.config_text = cfg.source_text;
+  want.config_text = cfg.source_text + shard_line(opt, cfg);
   want.seed = cfg.seed;
   want.rows_total = rows_total;
   want.engine_version = BASIN_VERSION;
@@ -106,13 +111,24 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
             "{}: this unfinished run was written by basin {}, this is basin {}; finish it with "
             "that version, or pass --overwrite to start over",
             partial, have.engine_version, want.engine_version));
+      if (have.seed == want.seed && have.config_text != want.config_text &&
+          have.config_text.compare(0, cfg.source_text.size(), cfg.source_text) == 0 &&
+          (opt.shard || have.config_text.size() > cfg.source_text.size()))
+        throw ConfigError(fmt::format(
+            "{}: this unfinished run was started as {}, this invocation is {}; resume it with "
+            "the same --shard and --samples, or pass --overwrite to start over",
+            partial,
+            have.config_text.size() > cfg.source_text.size() ? "a shard (see its last config line)"
+                                                             : "the whole study",
+            opt.shard ? "shard " + to_string(*opt.shard) : std::string("the whole study")));
       if (have.config_text != want.config_text || have.seed != want.seed)
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started from a different config or seed than {}; "
             "resume it with the original config, or pass --overwrite to start over",
             partial, cfg.source_path));
       if (have.rows_total != rows_total) {
-        // Rows are sweep-major, so only a study without a sweep can grow in place.
+        // Rows are sweep-major, so only a study without a sweep can grow in place (a shard's
+        // rows are named with its samples in the identity line, so they never get here).
         if (cfg.sweep || rows_total < j.rows())
           throw ConfigError(fmt::format(
               "{}: the unfinished run has {} rows, this invocation asks for {}; resume with "
@@ -149,32 +165,152 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
 
 }  // namespace
 
-RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
+Batch run_range(const StudyConfig& cfg, const StudyConfig& base, RowRange rows,
+                const std::atomic<bool>* stop) {
+  const std::uint64_t samples = cfg.samples;
+  Batch b;
+  b.records.reserve(rows.end - rows.begin);
+  std::optional<StudyConfig> row_cfg;
+  std::size_t row_s = 0;
+  for (std::uint64_t row = rows.begin; row < rows.end; ++row) {
+    const std::size_t s = sweep_of_row(row, samples);
+    if (!row_cfg || s != row_s) {
+      row_cfg = config_for_sweep(base, cfg.sweep, s);
+      row_s = s;
+    }
+    bool interrupted = false;
+    b.records.push_back(
+        run_sample(*row_cfg, s, index_of_row(row, samples), nullptr, stop, &interrupted));
+    if (interrupted) {
+      b.records.pop_back();
+      b.interrupted = true;
+      break;
+    }
+  }
+  return b;
+}
+
+namespace {
+
+// The single-process executor: a TBB pipeline over the plan's rows.
+bool run_pipeline(const RunContext& c) {
+  const RunnerOptions& opt = c.opt;
+  const std::uint64_t chunk = opt.chunk ? opt.chunk : 8;
+  const std::uint64_t rows_total = c.plan.size();
+  std::uint64_t next = c.journal.rows();
+  bool halted = false;  // written by the serial journal stage only
+  // Three stages: hand out row ranges in order; run them on any thread; append the finished
+  // ranges to the journal strictly in row order. The token count bounds the rows in flight,
+  // so memory stays flat however many samples the study has.
+  oneapi::tbb::parallel_pipeline(
+      static_cast<std::size_t>(4 * c.threads),
+      oneapi::tbb::make_filter<void, RowRange>(
+          oneapi::tbb::filter_mode::serial_in_order,
+          [&](oneapi::tbb::flow_control& fc) -> RowRange {
+            if (next >= rows_total || (opt.stop && opt.stop->load())) {
+              fc.stop();
+              return {};
+            }
+            const RowRange r = c.plan.global(next, chunk);  // global rows
+            next += r.size();
+            return r;
+          }) &
+          oneapi::tbb::make_filter<RowRange, Batch>(
+              oneapi::tbb::filter_mode::parallel,
+              [&](RowRange r) { return run_range(c.cfg, c.base, r, opt.stop); }) &
+          oneapi::tbb::make_filter<Batch, void>(
+              oneapi::tbb::filter_mode::serial_in_order, [&](const Batch& b) {
+                // The journal is contiguous in row order: after a range with an interrupted
+                // run, nothing more is appended (those rows run again on resume).
+                if (halted) return;
+                c.journal.append(b.records.data(), b.records.size());
+                if (b.interrupted) halted = true;
+                c.progress.update(c.journal.rows());
+              }));
+  return halted;
+}
+
+ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows) {
+  ResultsMeta meta;
+  meta.config_text = cfg.source_text;
+  meta.seed = cfg.seed;
+  meta.n_samples = rows;
+  meta.engine_version = BASIN_VERSION;
+  meta.gyrostat = cfg.gyrostat;
+  meta.sweep = cfg.sweep.has_value();
+  meta.perturbation_fields = perturbation_fields(cfg);
+  return meta;
+}
+
+// Writes `tables` and the journal's rows at output via output.tmp, then removes the journal.
+void write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
+                         const std::vector<Table>& tables, const std::string& output) {
+  const std::string tmp = output + ".tmp";
+  remove_stale_temporary(tmp);
+  write_results_file(tmp, meta, journal, tables, /*exclusive=*/true);
+  fs::rename(tmp, output);
+  fs::remove(journal.path());
+}
+
+}  // namespace
+
+OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool overwrite) {
+  check_output_path(cfg, output);
+  if (fs::path(output).has_parent_path()) fs::create_directories(fs::path(output).parent_path());
+  // One writer per output, from here to the end (docs/MODEL.md#failure-behaviour).
+  OutputLock lock;
+  try {
+    lock = OutputLock::acquire(output + ".lock");
+  } catch (const LockedError& e) {
+    throw ConfigError(e.what());
+  }
+  if (fs::exists(output) && !overwrite)
+    throw ConfigError(fmt::format(
+        "{}: output file exists; pass --overwrite to replace it, or -o to write elsewhere",
+        output));
+  return lock;
+}
+
+bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
+                         const std::string& output, bool quiet, const std::atomic<bool>* stop) {
+  // Complete: derive the tables from the journal, write the HDF5 file beside the output and
+  // rename it into place, so that the output name only ever holds a complete file.
+  const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
+  std::vector<Table> tables;
+  try {
+    tables = build_tables(cfg, journal, quiet, stop);
+  } catch (const TablesInterrupted&) {
+    return false;  // every row is journaled; a resume only builds the tables and writes the file
+  }
+  if (journal.rows() != rows_total)
+    throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
+                                         journal.path(), journal.rows(), rows_total, output));
+  write_via_temporary(study_meta(cfg, rows_total), journal, tables, output);
+  return true;
+}
+
+RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt) {
+  return run_study(cfg, opt, run_pipeline);
+}
+
+RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
+                       const RowExecutor& execute) {
   const auto t0 = std::chrono::steady_clock::now();
   StudyConfig cfg = cfg_in;
   if (opt.samples) cfg.samples = *opt.samples;
   const std::uint64_t samples = cfg.samples;
   const std::size_t n_sweep = sweep_count(cfg);
-  const std::uint64_t rows_total = samples * n_sweep;
+  const RowPlan plan =
+      opt.shard ? RowPlan::shard(*opt.shard, samples, n_sweep) : RowPlan::whole(samples, n_sweep);
+  const std::uint64_t rows_total = plan.size();
 
   RunnerReport rep;
-  rep.output = opt.output.empty() ? default_output_path(cfg) : opt.output;
+  rep.output = !opt.output.empty() ? opt.output
+               : opt.shard         ? default_part_path(cfg, *opt.shard)
+                                   : default_output_path(cfg);
   rep.partial = rep.output + ".partial";
   rep.rows_total = rows_total;
-  check_output_path(cfg, rep.output);
-  if (fs::path(rep.output).has_parent_path())
-    fs::create_directories(fs::path(rep.output).parent_path());
-  // One writer per output, from here to the end (docs/MODEL.md#failure-behaviour).
-  OutputLock lock;
-  try {
-    lock = OutputLock::acquire(rep.output + ".lock");
-  } catch (const LockedError& e) {
-    throw ConfigError(e.what());
-  }
-  if (fs::exists(rep.output) && !opt.overwrite)
-    throw ConfigError(fmt::format(
-        "{}: output file exists; pass --overwrite to replace it, or -o to write elsewhere",
-        rep.output));
+  const OutputLock lock = claim_output(cfg, rep.output, opt.overwrite);
 
   ResultsJournal journal = open_journal(cfg, opt, rep.partial, rows_total);
   const std::uint64_t first_row = journal.rows();
@@ -186,99 +322,33 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
       opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
   oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
                                  static_cast<std::size_t>(threads));
-  const std::uint64_t chunk = opt.chunk ? opt.chunk : 8;
 
-  Progress progress(cfg.name, rows_total, first_row, !opt.quiet);
-  std::uint64_t next = first_row;
-  bool halted = false;  // written by the serial journal stage only
-  // Three stages: hand out row ranges in order; run them on any thread; append the finished
-  // ranges to the journal strictly in row order. The token count bounds the rows in flight,
-  // so memory stays flat however many samples the study has.
-  oneapi::tbb::parallel_pipeline(
-      static_cast<std::size_t>(4 * threads),
-      oneapi::tbb::make_filter<void, RowRange>(
-          oneapi::tbb::filter_mode::serial_in_order,
-          [&](oneapi::tbb::flow_control& fc) -> RowRange {
-            if (next >= rows_total || (opt.stop && opt.stop->load())) {
-              fc.stop();
-              return {};
-            }
-            const RowRange r{next, std::min(next + chunk, rows_total)};
-            next = r.end;
-            return r;
-          }) &
-          oneapi::tbb::make_filter<RowRange, Batch>(
-              oneapi::tbb::filter_mode::parallel,
-              [&](RowRange r) {
-                Batch b;
-                b.records.reserve(r.end - r.begin);
-                std::optional<StudyConfig> row_cfg;
-                std::size_t row_s = 0;
-                for (std::uint64_t row = r.begin; row < r.end; ++row) {
-                  const std::size_t s = sweep_of_row(row, samples);
-                  if (!row_cfg || s != row_s) {
-                    row_cfg = config_for_sweep(base, cfg.sweep, s);
-                    row_s = s;
-                  }
-                  bool interrupted = false;
-                  b.records.push_back(run_sample(*row_cfg, s, index_of_row(row, samples), nullptr,
-                                                 opt.stop, &interrupted));
-                  if (interrupted) {
-                    b.records.pop_back();
-                    b.interrupted = true;
-                    break;
-                  }
-                }
-                return b;
-              }) &
-          oneapi::tbb::make_filter<Batch, void>(
-              oneapi::tbb::filter_mode::serial_in_order, [&](const Batch& b) {
-                // The journal is contiguous in row order: after a range with an interrupted
-                // run, nothing more is appended (those rows run again on resume).
-                if (halted) return;
-                journal.append(b.records.data(), b.records.size());
-                if (b.interrupted) halted = true;
-                progress.update(journal.rows());
-              }));
+  Progress progress(opt.shard ? cfg.name + " " + to_string(*opt.shard) : cfg.name, rows_total,
+                    first_row, !opt.quiet);
+  const bool halted = execute(RunContext{cfg, base, plan, journal, progress, opt, threads});
   progress.finish(journal.rows());
 
   rep.rows_done = journal.rows();
   rep.rows_run_now = rep.rows_done - first_row;
-  if (rep.rows_done < rows_total || halted || (opt.stop && opt.stop->load())) {
-    rep.interrupted = true;
+  const auto done = [&](bool interrupted) {
+    rep.interrupted = interrupted;
     rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return rep;
-  }
+  };
+  if (rep.rows_done < rows_total || halted || (opt.stop && opt.stop->load())) return done(true);
 
-  // Complete: derive the tables from the journal, write the HDF5 file beside the output and
-  // rename it into place, so that the output name only ever holds a complete file.
-  ResultsMeta meta;
-  meta.config_text = cfg.source_text;
-  meta.seed = cfg.seed;
-  meta.n_samples = rows_total;
-  meta.engine_version = BASIN_VERSION;
-  meta.gyrostat = cfg.gyrostat;
-  meta.sweep = cfg.sweep.has_value();
-  meta.perturbation_fields = perturbation_fields(cfg);
-  std::vector<Table> tables;
-  try {
-    tables = build_tables(cfg, journal, opt.quiet, opt.stop);
-  } catch (const TablesInterrupted&) {
-    // Every row is journaled; a resume only builds the tables and writes the file.
-    rep.interrupted = true;
-    rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return rep;
+  if (opt.shard) {
+    // A part file: this shard's rows and where they belong, no tables; `basin merge` builds
+    // those from all the parts (docs/CLUSTER.md).
+    if (journal.rows() != rows_total)
+      throw std::runtime_error(fmt::format("{}: holds {} rows, the shard has {}; not writing {}",
+                                           rep.partial, journal.rows(), rows_total, rep.output));
+    write_via_temporary(study_meta(cfg, rows_total), journal, {part_table(cfg, *opt.shard, plan)},
+                        rep.output);
+    return done(false);
   }
-  if (journal.rows() != rows_total)
-    throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
-                                         rep.partial, journal.rows(), rows_total, rep.output));
-  const std::string tmp = rep.output + ".tmp";
-  remove_stale_temporary(tmp);
-  write_results_file(tmp, meta, journal, tables, /*exclusive=*/true);
-  fs::rename(tmp, rep.output);
-  fs::remove(rep.partial);
-  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return rep;
+  if (!write_study_results(cfg, journal, rep.output, opt.quiet, opt.stop)) return done(true);
+  return done(false);
 }
 
 }  // namespace basin

@@ -5,10 +5,14 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "model/config.hpp"
+#include "model/record.hpp"
+#include "study/shard.hpp"
 
 namespace basin {
 
@@ -23,6 +27,8 @@ struct RunnerOptions {
   // Set from a signal handler (SIGINT/SIGTERM): no new rows start, in-flight rows finish and
   // are journaled, and the partial file stays resumable.
   std::atomic<bool>* stop = nullptr;
+  // Run only this shard of the rows and write a part file for `basin merge` (docs/CLUSTER.md).
+  std::optional<ShardSpec> shard;
 };
 
 struct RunnerReport {
@@ -44,10 +50,61 @@ inline std::uint64_t index_of_row(std::uint64_t row, std::uint64_t samples) {
 }
 
 std::string default_output_path(const StudyConfig& cfg);
+// results/<name>.part-K-of-N.h5
+std::string default_part_path(const StudyConfig& cfg, const ShardSpec& shard);
 
 // Runs (or resumes) the study. Throws ConfigError for user errors discovered before any work
 // (existing output without --overwrite, mismatching journal on --resume) and
 // std::runtime_error for I/O errors.
 RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt);
+
+// ---- Building blocks shared by run_study, the MPI runner and `basin merge` -----------------
+
+// The records of a range of rows, up to the first interrupted run.
+struct Batch {
+  std::vector<RunRecord> records;  // the rows of the range up to the first interrupted one
+  bool interrupted = false;        // a run of the range was stopped: the rows after it are missing
+};
+
+// The per-range work of every runner: global rows [rows.begin, rows.end) of the study `cfg`
+// (its sweep and samples), each run by run_sample on the configuration of its sweep row,
+// specialised from `base` = sweep_base(cfg). Serial; callers run ranges in parallel.
+Batch run_range(const StudyConfig& cfg, const StudyConfig& base, RowRange rows,
+                const std::atomic<bool>* stop);
+
+class ResultsJournal;
+class Progress;
+
+// What a runner's executor is given: the journal holds plan rows [0, journal.rows()); the
+// executor runs the rest and appends them strictly in plan order, calling
+// progress.update(rows finished) as it goes. `threads` is the TBB pool's size (set).
+struct RunContext {
+  const StudyConfig& cfg;   // --samples applied
+  const StudyConfig& base;  // sweep_base(cfg)
+  const RowPlan& plan;
+  ResultsJournal& journal;
+  Progress& progress;
+  const RunnerOptions& opt;
+  int threads;
+};
+// Returns true when it halted on an interrupted run (nothing after it is appended).
+using RowExecutor = std::function<bool(const RunContext&)>;
+
+// run_study with another executor (the MPI coordinator): the same output checks, lock,
+// journal and resume rules, tables and results file.
+RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt,
+                       const RowExecutor& execute);
+
+// Takes an output for writing: refuses a directory or the config (ConfigError), takes the
+// lock `<output>.lock` (ConfigError if held) and refuses an existing output without
+// `overwrite`. The caller keeps the returned lock until the output is written.
+class OutputLock;
+OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool overwrite);
+
+// Writes the results file of a complete journal of the whole study: tables by build_tables,
+// the HDF5 file at `<output>.tmp` renamed to `output`, then the journal file is removed.
+// Returns false (nothing written) when `stop` interrupted the tables.
+bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
+                         const std::string& output, bool quiet, const std::atomic<bool>* stop);
 
 }  // namespace basin

@@ -1,0 +1,45 @@
+// `basin merge OUT.h5 PART.h5...`: the part files of `basin run --shard K/N` into the results
+// file of the whole study (docs/CLUSTER.md).
+#include <fmt/core.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cli/commands.hpp"
+#include "cli/inspect.hpp"
+#include "study/merge.hpp"
+
+namespace basin::cli {
+
+void add_merge_command(CLI::App& app, int& exit_code) {
+  struct Args {
+    std::string output;
+    std::vector<std::string> parts;
+    bool overwrite = false, quiet = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "merge",
+      "Join the part files of `basin run --shard K/N` into the results file the unsharded run "
+      "writes (tables recomputed). Exit 2 if the parts are of different studies or miss or "
+      "repeat rows; the message names the rows and the commands that fill them.");
+  cmd->add_option("output", args->output, "merged results file")->required();
+  cmd->add_option("parts", args->parts, "part files (part_*.h5)")->required();
+  cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
+  cmd->add_flag("--quiet", args->quiet, "no progress output");
+  cmd->callback([args, &exit_code] {
+    MergeOptions opt;
+    opt.output = args->output;
+    opt.overwrite = args->overwrite;
+    opt.quiet = args->quiet;
+    const MergeReport rep = merge_parts(args->parts, opt);
+    if (!args->quiet)
+      fmt::print(stderr, "basin: merged {} parts, {} runs, in {:.2f} s → {}\n", rep.parts, rep.rows,
+                 rep.seconds, rep.output);
+    print_inspect(rep.output, false);
+    exit_code = 0;
+  });
+}
+
+}  // namespace basin::cli

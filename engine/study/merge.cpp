@@ -1,0 +1,290 @@
+#include "study/merge.hpp"
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <set>
+#include <system_error>
+
+#include "io/config_reader.hpp"
+#include "io/journal.hpp"
+#include "io/results_file.hpp"
+#include "study/runner.hpp"
+#include "study/sample.hpp"
+#include "study/shard.hpp"
+
+namespace basin {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Part {
+  std::string path;
+  std::unique_ptr<ResultsReader> reader;
+  std::string config, config_path, engine_version, shard;
+  std::uint64_t seed = 0, samples = 0, study_rows = 0, shard_k = 0, shard_n = 0, rows = 0;
+  std::vector<RowRange> blocks;
+  std::vector<std::uint64_t> starts;  // part row of each block's first row
+};
+
+// A block of global rows and where it is stored.
+struct Piece {
+  RowRange rows;
+  std::size_t part;
+  std::uint64_t part_row;  // part row of rows.begin
+};
+
+std::uint64_t attr_u64(const ResultsReader& r, const char* name) {
+  const std::int64_t v = r.attr_int("/part", name);
+  if (v < 0) throw std::runtime_error(fmt::format("{}: /part {} is negative", r.path(), name));
+  return static_cast<std::uint64_t>(v);
+}
+
+Part read_part(const std::string& path) {
+  Part p;
+  p.path = path;
+  p.reader = std::make_unique<ResultsReader>(path);
+  const ResultsReader& r = *p.reader;
+  if (!r.complete())
+    throw ConfigError(
+        fmt::format("{}: the file is incomplete (complete = 0); run its shard "
+                    "again",
+                    path));
+  if (!r.exists("/part"))
+    throw ConfigError(fmt::format(
+        "{}: not a part file (it has no /part group); `basin merge` joins the files written by "
+        "`basin run --shard K/N`",
+        path));
+  p.config = r.attr_string("/", "config");
+  p.engine_version = r.attr_string("/", "engine_version");
+  p.seed = static_cast<std::uint64_t>(r.attr_int("/", "seed"));
+  p.rows = r.n_rows();
+  p.shard = r.attr_string("/part", "shard");
+  p.config_path = r.attr_string("/part", "config_path");
+  p.samples = attr_u64(r, "samples_per_sweep");
+  p.study_rows = attr_u64(r, "study_rows");
+  p.shard_k = attr_u64(r, "shard_k");
+  p.shard_n = attr_u64(r, "shard_n");
+  const std::vector<std::int64_t> b = r.read_i64("/part/row_begin");
+  const std::vector<std::int64_t> e = r.read_i64("/part/row_end");
+  if (b.size() != e.size())
+    throw std::runtime_error(fmt::format("{}: /part/row_begin and row_end differ in length", path));
+  std::uint64_t n = 0;
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    if (b[i] < 0 || e[i] < b[i] || static_cast<std::uint64_t>(e[i]) > p.study_rows)
+      throw std::runtime_error(
+          fmt::format("{}: /part block {} [{}, {}) is not a row range of the study's {} rows", path,
+                      i, b[i], e[i], p.study_rows));
+    p.starts.push_back(n);
+    p.blocks.push_back({static_cast<std::uint64_t>(b[i]), static_cast<std::uint64_t>(e[i])});
+    n += p.blocks.back().size();
+  }
+  if (n != p.rows)
+    throw std::runtime_error(fmt::format(
+        "{}: /part lists {} rows but /samples holds {}; the file is damaged", path, n, p.rows));
+  return p;
+}
+
+std::string rows_text(const RowRange& r) {
+  return r.size() == 1 ? fmt::format("row {}", r.begin)
+                       : fmt::format("rows {}..{}", r.begin, r.end - 1);
+}
+
+// The name of shard k's part by the first part's naming: its shard number in the file name
+// replaced by k (part_1.h5 → part_7.h5), else <dir>/<study>.part-K-of-N.h5.
+std::string part_name_for(const Part& like, std::uint64_t k, const std::string& study) {
+  const fs::path p(like.path);
+  std::string name = p.filename().string();
+  const std::string own = std::to_string(like.shard_k);
+  for (std::size_t at = name.rfind(own); at != std::string::npos;
+       at = at ? name.rfind(own, at - 1) : std::string::npos) {
+    const bool left = at == 0 || !std::isdigit(static_cast<unsigned char>(name[at - 1]));
+    const std::size_t after = at + own.size();
+    const bool right =
+        after >= name.size() || !std::isdigit(static_cast<unsigned char>(name[after]));
+    if (left && right) {
+      name.replace(at, own.size(), std::to_string(k));
+      return (p.parent_path() / name).string();
+    }
+    if (at == 0) break;
+  }
+  return (p.parent_path() / fmt::format("{}.part-{}-of-{}.h5", study, k, like.shard_n)).string();
+}
+
+void check_same_study(const Part& a, const Part& b) {
+  const auto differ = [&](const char* what, const std::string& va, const std::string& vb) {
+    throw ConfigError(fmt::format(
+        "{} and {} are parts of different studies: their {} differ ({} vs {}); merge only the "
+        "parts of one study, run with the same config, seed, --samples and basin version",
+        a.path, b.path, what, va, vb));
+  };
+  if (a.config != b.config) differ("config texts", "see their `config` attributes", "");
+  if (a.seed != b.seed) differ("seeds", std::to_string(a.seed), std::to_string(b.seed));
+  if (a.samples != b.samples)
+    differ("samples per sweep value (--samples)", std::to_string(a.samples),
+           std::to_string(b.samples));
+  if (a.engine_version != b.engine_version)
+    differ("engine versions", a.engine_version, b.engine_version);
+  if (a.study_rows != b.study_rows)
+    differ("study row counts", std::to_string(a.study_rows), std::to_string(b.study_rows));
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return fs::equivalent(a, b, ec) && !ec;
+}
+
+}  // namespace
+
+MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (paths.empty()) throw ConfigError("basin merge: no part files given");
+  std::vector<Part> parts;
+  parts.reserve(paths.size());
+  for (const std::string& p : paths) {
+    parts.push_back(read_part(p));
+    if (parts.size() > 1) check_same_study(parts.front(), parts.back());
+  }
+  const Part& ref = parts.front();
+  if (ref.engine_version != BASIN_VERSION)
+    throw ConfigError(fmt::format(
+        "{}: written by basin {}, this is basin {}; merge with the version that ran the shards",
+        ref.path, ref.engine_version, BASIN_VERSION));
+
+  StudyConfig cfg = parse_study_config(ref.config, ref.config_path);
+  const std::uint64_t default_samples = cfg.samples;
+  cfg.samples = ref.samples;
+  const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
+  if (rows_total != ref.study_rows)
+    throw std::runtime_error(fmt::format("{}: /part says the study has {} rows, its config {}",
+                                         ref.path, ref.study_rows, rows_total));
+
+  // Every row exactly once: walk the blocks in row order.
+  std::vector<Piece> pieces;
+  for (std::size_t i = 0; i < parts.size(); ++i)
+    for (std::size_t b = 0; b < parts[i].blocks.size(); ++b)
+      if (parts[i].blocks[b].size()) pieces.push_back({parts[i].blocks[b], i, parts[i].starts[b]});
+  std::sort(pieces.begin(), pieces.end(),
+            [](const Piece& x, const Piece& y) { return x.rows.begin < y.rows.begin; });
+  std::vector<RowRange> missing;
+  std::vector<std::string> duplicated;
+  std::uint64_t cursor = 0;
+  std::size_t last = 0;  // the part that covers the rows up to cursor
+  for (const Piece& p : pieces) {
+    if (p.rows.begin > cursor) missing.push_back({cursor, p.rows.begin});
+    if (p.rows.begin < cursor)
+      duplicated.push_back(fmt::format("{} are in both {} (shard {}) and {} (shard {})",
+                                       rows_text({p.rows.begin, std::min(cursor, p.rows.end)}),
+                                       parts[last].path, parts[last].shard, parts[p.part].path,
+                                       parts[p.part].shard));
+    if (p.rows.end > cursor) {
+      cursor = p.rows.end;
+      last = p.part;
+    }
+  }
+  if (cursor < rows_total) missing.push_back({cursor, rows_total});
+  constexpr std::size_t kListed = 10;
+  if (!duplicated.empty()) {
+    std::string msg =
+        fmt::format("the parts hold some rows more than once ({} overlaps):", duplicated.size());
+    for (std::size_t i = 0; i < std::min(kListed, duplicated.size()); ++i)
+      msg += "\n  " + duplicated[i];
+    if (duplicated.size() > kListed)
+      msg += fmt::format("\n  ... and {} more", duplicated.size() - kListed);
+    msg += "\ngive each shard's part once";
+    throw ConfigError(msg);
+  }
+  if (!missing.empty()) {
+    // The shards of N (the first part's) that hold the missing rows, by the shard rule.
+    std::uint64_t n_missing = 0;
+    std::set<std::uint64_t> shards;
+    for (const RowRange& m : missing) {
+      n_missing += m.size();
+      for (std::uint64_t s = m.begin / cfg.samples; s * cfg.samples < m.end; ++s) {
+        const std::uint64_t lo = std::max(m.begin, s * cfg.samples) - s * cfg.samples;
+        const std::uint64_t hi = std::min(m.end, (s + 1) * cfg.samples) - s * cfg.samples;
+        const std::uint64_t k0 = shard_of_sample(lo, ref.shard_n, cfg.samples);
+        const std::uint64_t k1 = shard_of_sample(hi - 1, ref.shard_n, cfg.samples);
+        for (std::uint64_t k = k0; k <= k1; ++k) shards.insert(k);
+      }
+    }
+    std::string msg =
+        fmt::format("the parts miss {} of the study's {} rows:", n_missing, rows_total);
+    for (std::size_t i = 0; i < std::min(kListed, missing.size()); ++i)
+      msg += "\n  " + rows_text(missing[i]);
+    if (missing.size() > kListed)
+      msg += fmt::format("\n  ... and {} more ranges", missing.size() - kListed);
+    msg +=
+        fmt::format("\nthey belong to {} shard{} of {}; run {} and merge again:", shards.size(),
+                    shards.size() == 1 ? "" : "s", ref.shard_n, shards.size() == 1 ? "it" : "them");
+    const std::string samples_flag =
+        cfg.samples != default_samples ? fmt::format(" --samples {}", cfg.samples) : "";
+    std::size_t listed = 0;
+    for (std::uint64_t k : shards) {
+      if (listed++ == kListed) {
+        msg += fmt::format("\n  ... and {} more shards", shards.size() - kListed);
+        break;
+      }
+      msg += fmt::format("\n  basin run {} --shard {}/{}{} -o {}", ref.config_path, k, ref.shard_n,
+                         samples_flag, part_name_for(ref, k, cfg.name));
+    }
+    throw ConfigError(msg);
+  }
+
+  MergeReport rep;
+  rep.output = opt.output;
+  rep.rows = rows_total;
+  rep.parts = parts.size();
+  for (const Part& p : parts)
+    if (same_file(p.path, opt.output))
+      throw ConfigError(
+          fmt::format("{}: is one of the parts; write the merged file elsewhere", opt.output));
+  const OutputLock lock = claim_output(cfg, opt.output, opt.overwrite);
+
+  // The records in row order into a journal, the single-process runner's input to the tables
+  // and the results file.
+  const std::string scratch = opt.output + ".merging";
+  std::error_code ec;
+  fs::remove(scratch, ec);  // left by a merge that was killed; the lock is ours
+  JournalHeader h;
+  h.config_text = cfg.source_text;
+  h.seed = cfg.seed;
+  h.rows_total = rows_total;
+  h.engine_version = BASIN_VERSION;
+  try {
+    ResultsJournal journal = ResultsJournal::create(scratch, h);
+    const std::vector<SampleField> pert = perturbation_fields(cfg);
+    std::vector<RunRecord> buf(kWriteBlockRows);
+    for (const Piece& p : pieces) {
+      const ResultsReader& r = *parts[p.part].reader;
+      for (std::uint64_t g = p.rows.begin; g < p.rows.end; g += buf.size()) {
+        const std::size_t n =
+            static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), p.rows.end - g));
+        r.read_records(p.part_row + (g - p.rows.begin), n, buf.data(), pert);
+        for (std::size_t i = 0; i < n; ++i) {
+          const RunRecord& rec = buf[i];
+          if (rec.index != index_of_row(g + i, cfg.samples) ||
+              static_cast<std::size_t>(rec.sweep_index) != sweep_of_row(g + i, cfg.samples))
+            throw std::runtime_error(fmt::format(
+                "{}: part row {} holds sample {} of sweep row {}, but its /part blocks place "
+                "it at study row {}; the file is damaged",
+                r.path(), p.part_row + (g - p.rows.begin) + i, rec.index, rec.sweep_index, g + i));
+        }
+        journal.append(buf.data(), n);
+      }
+    }
+    write_study_results(cfg, journal, opt.output, opt.quiet, nullptr);
+  } catch (...) {
+    fs::remove(scratch, ec);
+    throw;
+  }
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+}  // namespace basin

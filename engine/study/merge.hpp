@@ -1,0 +1,34 @@
+// `basin merge`: joins the part files of a sharded study (`basin run --shard K/N`) into the
+// results file the unsharded run writes (docs/CLUSTER.md). The parts must belong to one study
+// (config text, seed, engine version, samples per sweep value) and hold every row exactly once;
+// the merged records go through a journal and the same table and file code as run_study, so
+// /samples is byte-identical to a single-process run and the tables are recomputed.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace basin {
+
+struct MergeOptions {
+  std::string output;
+  bool overwrite = false;
+  bool quiet = false;
+};
+
+struct MergeReport {
+  std::string output;
+  std::uint64_t rows = 0;
+  std::size_t parts = 0;
+  double seconds = 0.0;
+};
+
+// Throws ConfigError (exit 2) for parts that are not part files, belong to different studies
+// or another basin version, or do not cover the rows exactly once (the message names the
+// missing or duplicated rows and, for missing ones, the commands that fill them); and for an
+// output that is one of the parts, exists without `overwrite` or is locked.
+// std::runtime_error for unreadable files and I/O errors (exit 3).
+MergeReport merge_parts(const std::vector<std::string>& parts, const MergeOptions& opt);
+
+}  // namespace basin
