@@ -19,6 +19,14 @@ find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+# MPI is optional: `mpirun -n P basin run` (docs/CLUSTER.md). Without it basin builds and says so
+# when started by an MPI launcher.
+find_package(MPI COMPONENTS C QUIET)
+option(BASIN_MPI "Run one study over MPI ranks (needs MPI, e.g. libopenmpi-dev)" ${MPI_C_FOUND})
+if(BASIN_MPI AND NOT MPI_C_FOUND)
+  message(FATAL_ERROR "BASIN_MPI=ON but CMake found no MPI (install libopenmpi-dev)")
+endif()
+message(STATUS "basin: MPI runner ${BASIN_MPI}")
 
 set(BASIN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 if(BASIN_WERROR)
@@ -85,7 +93,18 @@ basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp FILES stats.hpp
 basin_layer(run DEPS dynamics LIBS Boost::boost)
 basin_layer(perturb DEPS dynamics sampling)
 basin_layer(io DEPS perturb LIBS ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
-basin_layer(study DEPS run perturb io stats LIBS TBB::tbb Threads::Threads)
+file(GLOB BASIN_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/study/*.cpp)
+if(NOT BASIN_MPI)
+  list(FILTER BASIN_STUDY_SOURCES EXCLUDE REGEX ".*/study/mpi_runner\\.cpp$")
+endif()
+basin_layer(study SOURCES ${BASIN_STUDY_SOURCES} DEPS run perturb io stats
+            LIBS TBB::tbb Threads::Threads)
+if(BASIN_MPI)
+  target_link_libraries(basin_study PUBLIC MPI::MPI_C)
+  target_compile_definitions(basin_study PUBLIC BASIN_HAVE_MPI=1)
+  # The C API only: mpi.h would otherwise pull in the deprecated C++ bindings from C++ code.
+  target_compile_definitions(basin_study PRIVATE OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
+endif()
 basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp
             ${CMAKE_SOURCE_DIR}/analysis/paired.cpp FILES compare.hpp paired.hpp
             DEPS io stats study)

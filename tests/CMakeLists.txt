@@ -58,3 +58,11 @@ foreach(script ${BASIN_PY_TESTS})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
                                            LABELS "${py_labels}")
 endforeach()
+
+# Cluster tests (tests/cluster/, docs/CLUSTER.md) exit 77 when the build or the machine has no
+# MPI: ctest shows them as skipped instead of passed.
+file(GLOB BASIN_CLUSTER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cluster/*_test.sh)
+foreach(script ${BASIN_CLUSTER_TESTS})
+  get_filename_component(name ${script} NAME_WE)
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 LABELS "cluster;script")
+endforeach()

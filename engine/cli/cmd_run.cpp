@@ -10,6 +10,7 @@
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "io/config_reader.hpp"
+#include "study/mpi_runner.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
 
@@ -96,7 +97,6 @@ void add_run_command(CLI::App& app, int& exit_code) {
                   "run only shard K of N (K/N) and write a part file for `basin merge` "
                   "(docs/CLUSTER.md)");
   cmd->callback([args, &exit_code] {
-    const StudyConfig cfg = read_study_config(args->study);
     RunnerOptions opt;
     if (!args->shard.empty()) opt.shard = parse_shard(args->shard);
     opt.output = args->output;
@@ -106,9 +106,37 @@ void add_run_command(CLI::App& app, int& exit_code) {
     opt.overwrite = args->overwrite;
     opt.quiet = args->quiet;
     opt.stop = &g_stop;
+    // Under mpirun/srun with several processes: one study over all of them (docs/CLUSTER.md).
+    const MpiLaunch launch = detect_mpi_launch();
+    const bool use_mpi = launch.launched && launch.size != 1 && mpi_built();
+    if (launch.launched && launch.size > 1 && !mpi_built())
+      throw ConfigError(fmt::format(
+          "this basin was built without MPI (CMake found no MPI, or BASIN_MPI=OFF), but an MPI "
+          "launcher started it as {} processes, each of which would run the whole study; "
+          "rebuild with MPI (libopenmpi-dev, scripts/setup.sh), or run the processes as shards "
+          "with `basin run {} --shard K/{}` and `basin merge` (docs/CLUSTER.md)",
+          launch.size, args->study, launch.size));
+    if (launch.launched && launch.size < 0 && !mpi_built())
+      fmt::print(stderr,
+                 "basin: warning: started by an MPI launcher, but this basin was built without "
+                 "MPI: running as a single process\n");
     std::signal(SIGINT, on_interrupt);
     std::signal(SIGTERM, on_interrupt);
-    const RunnerReport rep = run_study(cfg, opt);
+    RunnerReport rep;
+#if BASIN_HAVE_MPI
+    if (use_mpi) {
+      const MpiRunResult res = run_study_mpi(args->study, opt);
+      if (!res.root) {  // a worker rank: rank 0 reports
+        exit_code = 0;
+        return;
+      }
+      rep = res.report;
+    }
+#endif
+    if (!use_mpi) {
+      const StudyConfig cfg = read_study_config(args->study);
+      rep = run_study(cfg, opt);
+    }
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
     if (rep.interrupted) {
@@ -126,8 +154,7 @@ void add_run_command(CLI::App& app, int& exit_code) {
       fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_total,
                  rep.rows_run_now, rep.seconds, rep.output);
     if (opt.shard)
-      fmt::print("part {} of {}: {} runs → {}\n", to_string(*opt.shard), cfg.name, rep.rows_total,
-                 rep.output);
+      fmt::print("part {}: {} runs → {}\n", to_string(*opt.shard), rep.rows_total, rep.output);
     else
       print_inspect(rep.output, false);
     exit_code = 0;

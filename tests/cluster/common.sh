@@ -1,0 +1,58 @@
+# Shared by the cluster tests (tests/cluster/): sourced, not run.
+#
+#   same_results A.h5 B.h5   passes when /samples of both files are byte-identical (dtype,
+#                            shape, raw bytes) and every other dataset and attribute is equal,
+#                            except /diagnostics (wall times) and the root attribute
+#                            created_utc; prints what differs to stderr.
+py=/usr/bin/python3
+
+same_results() {
+  "$py" - "$1" "$2" <<'PYEOF'
+import sys
+import h5py
+import numpy as np
+
+a_path, b_path = sys.argv[1], sys.argv[2]
+bad = []
+
+def same_value(x, y):
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        x, y = np.asarray(x), np.asarray(y)
+        return x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+    return type(x) == type(y) and x == y
+
+def walk(a, b, where):
+    for k in sorted(set(a.attrs) | set(b.attrs)):
+        if where == "/" and k == "created_utc":
+            continue
+        if k not in a.attrs or k not in b.attrs:
+            bad.append(f"{where} attribute {k}: only in one file")
+        elif not same_value(a.attrs[k], b.attrs[k]):
+            bad.append(f"{where} attribute {k}: {str(a.attrs[k])[:60]!r} vs {str(b.attrs[k])[:60]!r}")
+    if isinstance(a, h5py.Dataset):
+        if a.dtype != b.dtype or a.shape != b.shape:
+            bad.append(f"{where}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}")
+        elif a[()].tobytes() != b[()].tobytes():
+            bad.append(f"{where}: values differ")
+        return
+    names_a, names_b = set(a.keys()), set(b.keys())
+    for k in sorted(names_a ^ names_b):
+        bad.append(f"{where.rstrip('/')}/{k}: only in one file")
+    for k in sorted(names_a & names_b):
+        path = f"{where.rstrip('/')}/{k}"
+        if path == "/diagnostics":
+            continue
+        walk(a[k], b[k], path)
+
+with h5py.File(a_path, "r") as a, h5py.File(b_path, "r") as b:
+    for f, p in ((a, a_path), (b, b_path)):
+        if int(f.attrs["complete"]) != 1:
+            bad.append(f"{p}: complete != 1")
+    if "samples" not in a or not list(a["samples"].keys()):
+        bad.append("no /samples datasets")
+    walk(a, b, "/")
+for m in bad[:20]:
+    print("  " + m, file=sys.stderr)
+sys.exit(1 if bad else 0)
+PYEOF
+}
