@@ -10,6 +10,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev libfmt-dev
   clang-format
   python3-numpy python3-h5py python3-matplotlib python3-scipy
+  openmpi-bin libopenmpi-dev  # optional for the build: `mpirun -n P basin run` (docs/CLUSTER.md)
 )
 
 missing=()
