@@ -3,13 +3,15 @@
 #
 #  1. MPI efficiency: `mpirun -n 2 basin run --threads 1` against one process with
 #     `--threads 2`, on the kill-test study (law 1.4, mixed outcomes, no sweep) at SAMPLES runs;
-#     best of REPEAT wall times each; efficiency = T(1 process, 2 threads) / T(2 ranks).
+#     REPEAT alternating runs of each variant, medians of the wall and the CPU time (user + sys,
+#     ranks included); efficiency = T(1 process, 2 threads) / T(variant).
 #  2. Merge overhead: a cheap study (one orbit's first second, so a run costs microseconds) of
 #     MERGE_ROWS rows run as 4 shards, then `basin merge` timed; reported per million rows,
 #     next to the time the unsharded run spends after its last run (tables and HDF5 file),
 #     which is the work a merge repeats.
 #
-# Usage: bench/cluster_bench.sh [BASIN_EXE]   (env: SAMPLES=8000 REPEAT=3 MERGE_ROWS=1000000)
+# Usage: bench/cluster_bench.sh [BASIN_EXE]
+#        (env: SAMPLES=8000 REPEAT=3 MERGE_ROWS=1000000; MERGE_ROWS=0 skips the merge part)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 basin=${1:-$here/../build/basin}
@@ -29,27 +31,43 @@ seconds() {  # runs "$@" and prints its wall time in seconds
   t1=$(date +%s.%N)
   awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'
 }
-best() {  # best of $repeat wall times of "$@" (the output is removed between repeats)
-  local b="" t
-  for ((i = 0; i < repeat; i++)); do
-    rm -f out.h5 out.h5.partial
-    t=$(seconds "$@")
-    if [[ -z $b ]] || awk -v t="$t" -v b="$b" 'BEGIN { exit !(t < b) }'; then b=$t; fi
-  done
-  echo "$b"
+timed() {  # runs "$@" and prints "wall cpu" (cpu = user + sys of it and every rank it waited for)
+  rm -f out.h5 out.h5.partial
+  /usr/bin/time -f "%e %U %S" -o t.txt "$@" >/dev/null 2>&1
+  awk '{ printf "%.3f %.3f", $1, $2 + $3 }' t.txt
 }
+median() { sort -g | awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
 
 echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%FT%TZ)"
 study="$here/../tests/data/studies/kill.toml"
-t_single=$(best "$basin" run "$study" --samples "$samples" -o out.h5 --quiet --threads 2)
-t_mpi=$(best mpirun -n 2 "$basin" run "$study" --samples "$samples" -o out.h5 --quiet --threads 1)
-t_mpi_over=$(best mpirun -n 2 "$basin" run "$study" --samples "$samples" -o out.h5 --quiet)
-echo "MPI efficiency, $samples runs of tests/data/studies/kill.toml, best of $repeat:"
-awk -v s="$t_single" -v m="$t_mpi" -v o="$t_mpi_over" 'BEGIN {
-  printf "  1 process, --threads 2:            %7.2f s\n", s
-  printf "  mpirun -n 2, --threads 1 per rank: %7.2f s   efficiency %.2f\n", m, s / m
-  printf "  mpirun -n 2, default threads (2 per rank, oversubscribed): %7.2f s   efficiency %.2f\n", o, s / o
-}'
+# The variants alternate, so that a change of the machine's load hits all of them alike.
+declare -A wall=() cpu=()
+names=(single mpi1 mpi_default)
+for ((i = 0; i < repeat; i++)); do
+  for v in "${names[@]}"; do
+    case $v in
+      single) r=$(timed "$basin" run "$study" --samples "$samples" -o out.h5 --quiet --threads 2) ;;
+      mpi1) r=$(timed mpirun -n 2 "$basin" run "$study" --samples "$samples" -o out.h5 --quiet --threads 1) ;;
+      mpi_default) r=$(timed mpirun -n 2 "$basin" run "$study" --samples "$samples" -o out.h5 --quiet) ;;
+    esac
+    wall[$v]+="${r% *} "
+    cpu[$v]+="${r#* } "
+  done
+done
+med() { tr ' ' '\n' <<<"$1" | grep . | median; }
+ws=$(med "${wall[single]}") cs=$(med "${cpu[single]}")
+echo "MPI efficiency, $samples runs of tests/data/studies/kill.toml, median of $repeat alternating runs:"
+echo "  wall times [s]: single ${wall[single]}| mpi -n 2 ${wall[mpi1]}| mpi default ${wall[mpi_default]}"
+for v in "${names[@]}"; do
+  w=$(med "${wall[$v]}") c=$(med "${cpu[$v]}")
+  label=$v
+  [[ $v == single ]] && label="1 process, --threads 2"
+  [[ $v == mpi1 ]] && label="mpirun -n 2, --threads 1 per rank"
+  [[ $v == mpi_default ]] && label="mpirun -n 2, default threads (2 per rank)"
+  awk -v l="$label" -v w="$w" -v c="$c" -v ws="$ws" -v cs="$cs" 'BEGIN {
+    printf "  %-42s wall %7.2f s  cpu %7.2f s   efficiency: wall %.2f, cpu %.2f\n", l, w, c, ws / w, cs / c }'
+done
+((merge_rows > 0)) || exit 0
 
 cat >cheap.toml <<'TOML'
 # A study whose runs cost microseconds: the merge benchmark's rows.

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <set>
 #include <system_error>
 
@@ -25,7 +26,6 @@ namespace {
 
 struct Part {
   std::string path;
-  std::unique_ptr<ResultsReader> reader;
   std::string config, config_path, engine_version, shard;
   std::uint64_t seed = 0, samples = 0, study_rows = 0, shard_k = 0, shard_n = 0, rows = 0;
   std::vector<RowRange> blocks;
@@ -48,8 +48,9 @@ std::uint64_t attr_u64(const ResultsReader& r, const char* name) {
 Part read_part(const std::string& path) {
   Part p;
   p.path = path;
-  p.reader = std::make_unique<ResultsReader>(path);
-  const ResultsReader& r = *p.reader;
+  // Opened to check it and closed again: the merge opens one part at a time, so the number of
+  // parts is not bounded by the open-file limit.
+  const ResultsReader r(path);
   if (!r.complete())
     throw ConfigError(
         fmt::format("{}: the file is incomplete (complete = 0); run its shard "
@@ -260,8 +261,15 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
     ResultsJournal journal = ResultsJournal::create(scratch, h);
     const std::vector<SampleField> pert = perturbation_fields(cfg);
     std::vector<RunRecord> buf(kWriteBlockRows);
+    std::optional<ResultsReader> open;  // the part being read
+    std::size_t open_part = parts.size();
     for (const Piece& p : pieces) {
-      const ResultsReader& r = *parts[p.part].reader;
+      if (p.part != open_part) {
+        open.reset();
+        open.emplace(parts[p.part].path);
+        open_part = p.part;
+      }
+      const ResultsReader& r = *open;
       for (std::uint64_t g = p.rows.begin; g < p.rows.end; g += buf.size()) {
         const std::size_t n =
             static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), p.rows.end - g));

@@ -120,7 +120,9 @@ class Coordinator {
     started_ = true;
     const std::uint64_t total = c.plan.size();
     next_ = c.journal.rows();
-    const auto stopping = [&] { return halted_ || (c.opt.stop && c.opt.stop->load()); };
+    const auto stopping = [&] {
+      return halted_ || !handing_out_ || (c.opt.stop && c.opt.stop->load());
+    };
     // Takes the next range of at most `want` journal rows (caller holds mu_).
     const auto take = [&](std::uint64_t want) -> std::optional<std::pair<std::uint64_t, RowRange>> {
       if (stopping() || next_ >= total) return std::nullopt;
@@ -175,6 +177,9 @@ class Coordinator {
             const std::uint64_t row = u64_at(buf, 0), n = u64_at(buf, 1);
             Batch b;
             b.interrupted = u64_at(buf, 2) != 0;
+            // A rank whose runs were stopped (SIGTERM to it) ends the hand-out at once, even
+            // while the journal still waits for rows before its range.
+            if (b.interrupted) handing_out_ = false;
             want = u64_at(buf, 3);
             b.records.resize(static_cast<std::size_t>(n));
             std::memcpy(b.records.data(), buf.data() + 4 * sizeof(std::uint64_t),
@@ -226,6 +231,7 @@ class Coordinator {
   std::mutex mu_;
   std::uint64_t next_ = 0;
   bool halted_ = false;
+  bool handing_out_ = true;
   std::map<std::uint64_t, Batch> pending_;  // journal row → records, ahead of the journal
 };
 
