@@ -11,7 +11,8 @@
 #     which is the work a merge repeats.
 #
 # Usage: bench/cluster_bench.sh [BASIN_EXE]
-#        (env: SAMPLES=8000 REPEAT=3 MERGE_ROWS=1000000; MERGE_ROWS=0 skips the merge part)
+#        (env: SAMPLES=8000 REPEAT=3 MERGE_ROWS=1000000; MERGE_ROWS=0 skips the merge part,
+#        EFFICIENCY=0 the MPI part)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 basin=${1:-$here/../build/basin}
@@ -43,6 +44,7 @@ study="$here/../tests/data/studies/kill.toml"
 # The variants alternate, so that a change of the machine's load hits all of them alike.
 declare -A wall=() cpu=()
 names=(single mpi1 mpi_default)
+[[ ${EFFICIENCY:-1} == 0 ]] && repeat=0
 for ((i = 0; i < repeat; i++)); do
   for v in "${names[@]}"; do
     case $v in
@@ -55,6 +57,7 @@ for ((i = 0; i < repeat; i++)); do
   done
 done
 med() { tr ' ' '\n' <<<"$1" | grep . | median; }
+if ((repeat > 0)); then
 ws=$(med "${wall[single]}") cs=$(med "${cpu[single]}")
 echo "MPI efficiency, $samples runs of tests/data/studies/kill.toml, median of $repeat alternating runs:"
 echo "  wall times [s]: single ${wall[single]}| mpi -n 2 ${wall[mpi1]}| mpi default ${wall[mpi_default]}"
@@ -67,6 +70,7 @@ for v in "${names[@]}"; do
   awk -v l="$label" -v w="$w" -v c="$c" -v ws="$ws" -v cs="$cs" 'BEGIN {
     printf "  %-42s wall %7.2f s  cpu %7.2f s   efficiency: wall %.2f, cpu %.2f\n", l, w, c, ws / w, cs / c }'
 done
+fi
 ((merge_rows > 0)) || exit 0
 
 cat >cheap.toml <<'TOML'
@@ -123,13 +127,18 @@ while kill -0 "$pid" 2>/dev/null; do
   sleep 0.01
 done
 t0=$(date +%s.%N)
+# The tables are built before the temporary file is created, the HDF5 file written after.
+while kill -0 "$pid" 2>/dev/null && [[ ! -e final.h5.tmp && ! -e final.h5 ]]; do sleep 0.01; done
+t1=$(date +%s.%N)
 wait "$pid"
 t_final=$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.3f", b - a }')
+t_tables=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }')
 part_mb=$(du -cm part_*.h5 | tail -1 | cut -f1)
 echo "merge of 4 parts, $merge_rows rows ($part_mb MB of parts):"
-awk -v t="$t_merge" -v f="$t_final" -v n="$merge_rows" 'BEGIN {
+awk -v t="$t_merge" -v f="$t_final" -v tt="$t_tables" -v n="$merge_rows" 'BEGIN {
   printf "  basin merge:                          %7.2f s  = %.2f s per million rows\n", t, t / n * 1e6
   printf "  unsharded run after its last run:     %7.2f s  = %.2f s per million rows\n", f, f / n * 1e6
+  printf "    of which the tables:                %7.2f s, the HDF5 file and summary %.2f s\n", tt, f - tt
   printf "  merge overhead beyond the run itself: %7.2f s per million rows\n", (t - f) / n * 1e6
 }'
 echo "  identical to the unsharded run: $(h5diff -q whole.h5 merged.h5 /samples && echo yes || echo NO)"

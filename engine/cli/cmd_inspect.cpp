@@ -292,6 +292,11 @@ std::vector<std::string> record_differences(const RunRecord& a, const RunRecord&
 
 void print_inspect(const std::string& path, bool json) {
   const ResultsReader r = open_results(path);
+  if (r.exists("/part") && !r.exists("/summary"))  // a part file of `basin run --shard`
+    throw UsageError(fmt::format(
+        "{}: is part {} of a sharded study and has no tables; join the parts with `basin merge "
+        "OUT.h5 PART.h5...` and inspect OUT.h5 (docs/CLUSTER.md)",
+        path, r.has_attr("/part", "shard") ? r.attr_string("/part", "shard") : "?"));
   try {
     if (json)
       inspect_json(r);

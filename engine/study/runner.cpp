@@ -93,6 +93,16 @@ std::string shard_line(const RunnerOptions& opt, const StudyConfig& cfg) {
                      cfg.samples);
 }
 
+// "shard 1/2 of 1000 samples per sweep value" from a shard line, or "the whole study".
+std::string describe_run(const std::string& line) {
+  const std::string tag = "# basin: ";
+  const auto at = line.find(tag);
+  if (at == std::string::npos) return "the whole study";
+  std::string d = line.substr(at + tag.size());
+  while (!d.empty() && d.back() == '\n') d.pop_back();
+  return d;
+}
+
 // Opens the journal to append to, applying the rules of docs/MODEL.md#failure-behaviour: never
 // overwrite without --overwrite, resume only a journal of the same study.
 ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
@@ -117,10 +127,8 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started as {}, this invocation is {}; resume it with "
             "the same --shard and --samples, or pass --overwrite to start over",
-            partial,
-            have.config_text.size() > cfg.source_text.size() ? "a shard (see its last config line)"
-                                                             : "the whole study",
-            opt.shard ? "shard " + to_string(*opt.shard) : std::string("the whole study")));
+            partial, describe_run(have.config_text.substr(cfg.source_text.size())),
+            describe_run(shard_line(opt, cfg))));
       if (have.config_text != want.config_text || have.seed != want.seed)
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started from a different config or seed than {}; "

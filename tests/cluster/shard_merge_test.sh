@@ -52,6 +52,8 @@ with h5py.File(sys.argv[1], "r") as f:
 sys.exit(0 if ok else 1)
 PYEOF
 
+expect 2 "inspect of a part file" inspect part_2.h5
+check "inspect of a part file says to merge it" grep -q "is part 2/3 of a sharded study" err.txt
 expect 2 "merge with shard 2/3 missing" merge out.h5 part_1.h5 part_3.h5
 check "missing shard: the message names the missing rows" grep -q "rows 33..65" err.txt
 check "missing shard: and the rows of the second sweep value" grep -q "rows 133..165" err.txt
