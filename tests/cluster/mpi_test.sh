@@ -2,8 +2,8 @@
 # One study over MPI ranks (docs/CLUSTER.md): `mpirun -n P basin run` at P = 2 and 3 writes the
 # file of a single-process run (/samples byte-identical, tables equal up to created_utc), also
 # for a shard; errors found before any work end the whole job with exit 2 instead of hanging;
-# a job whose worker rank is killed with SIGKILL mid-way leaves a journal with the finished
-# runs, and `mpirun ... --resume` finishes it with the same file.
+# a job whose worker rank is killed with SIGKILL mid-way, or whose mpirun gets SIGTERM, leaves
+# a journal with the finished runs, and `mpirun ... --resume` finishes it with the same file.
 #
 # Skipped (exit 77, shown by ctest as skipped) when mpirun is missing or this basin was built
 # without MPI (BASIN_MPI=OFF). As root, Open MPI needs OMPI_ALLOW_RUN_AS_ROOT; 2 cores need
@@ -92,5 +92,24 @@ check "mpirun --resume after the kill exits 0 (rc $rc)" test $rc -eq 0
 now=$(sed -n 's/.* runs (\([0-9]*\) now).*/\1/p' resume.log)
 check "the resume ran only the missing runs (${now:-?} of 2000)" test -n "$now" -a "${now:-2000}" -lt 2000
 check "killed and resumed MPI job equals the single-process run" same_results kill_ref.h5 kill.h5
+
+# SIGTERM to mpirun (what scancel and a time limit send): the job ends, the journal stays, and
+# --resume finishes it to the same file.
+mpirun -n 2 "$basin" run "$kill_study" -o term.h5 --quiet --threads 1 >term.log 2>&1 &
+launcher=$!
+for _ in $(seq 1 1000); do
+  size=$(stat -c %s term.h5.partial 2>/dev/null || echo 0)
+  ((size > 400000)) && break
+  sleep 0.01
+done
+kill -TERM "$launcher"
+wait "$launcher"
+rc=$?
+check "SIGTERM to mpirun ends the job (rc $rc)" test $rc -ne 0 -a ! -e term.h5
+check "SIGTERM to mpirun: the journal remains" test -s term.h5.partial
+mpi -n 2 "$basin" run "$kill_study" -o term.h5 --resume --quiet --threads 1 >term_resume.log 2>&1
+rc=$?
+check "mpirun --resume after SIGTERM exits 0 (rc $rc)" test $rc -eq 0
+check "SIGTERMed and resumed MPI job equals the single-process run" same_results kill_ref.h5 term.h5
 
 finish
