@@ -24,7 +24,9 @@ if ! command -v mpirun >/dev/null; then
   echo "SKIP: no mpirun on this machine (install openmpi-bin, scripts/setup.sh)"
   exit 77
 fi
-if ! ldd "$basin" | grep -q libmpi; then
+# (Not `ldd | grep -q`: with pipefail, grep -q ending first makes ldd die of SIGPIPE.)
+libs=$(ldd "$basin" 2>/dev/null)
+if [[ $libs != *libmpi* ]]; then
   echo "SKIP: $basin was built without MPI (BASIN_MPI=OFF or no MPI found by CMake)"
   exit 77
 fi
@@ -94,8 +96,11 @@ check "the resume ran only the missing runs (${now:-?} of 2000)" test -n "$now" 
 check "killed and resumed MPI job equals the single-process run" same_results kill_ref.h5 kill.h5
 
 # SIGTERM to mpirun (what scancel and a time limit send): the job ends, the journal stays, and
-# --resume finishes it to the same file.
-mpirun -n 2 "$basin" run "$kill_study" -o term.h5 --quiet --threads 1 >term.log 2>&1 &
+# --resume finishes it to the same file. Open MPI takes up to a few seconds to end the ranks,
+# so this job is three times as long.
+"$basin" run "$kill_study" --samples 6000 -o term_ref.h5 --quiet --threads 2 >/dev/null 2>&1
+mpirun -n 2 "$basin" run "$kill_study" --samples 6000 -o term.h5 --quiet --threads 1 \
+  >term.log 2>&1 &
 launcher=$!
 for _ in $(seq 1 1000); do
   size=$(stat -c %s term.h5.partial 2>/dev/null || echo 0)
@@ -107,9 +112,10 @@ wait "$launcher"
 rc=$?
 check "SIGTERM to mpirun ends the job (rc $rc)" test $rc -ne 0 -a ! -e term.h5
 check "SIGTERM to mpirun: the journal remains" test -s term.h5.partial
-mpi -n 2 "$basin" run "$kill_study" -o term.h5 --resume --quiet --threads 1 >term_resume.log 2>&1
+mpi -n 2 "$basin" run "$kill_study" --samples 6000 -o term.h5 --resume --quiet --threads 1 \
+  >term_resume.log 2>&1
 rc=$?
 check "mpirun --resume after SIGTERM exits 0 (rc $rc)" test $rc -eq 0
-check "SIGTERMed and resumed MPI job equals the single-process run" same_results kill_ref.h5 term.h5
+check "SIGTERMed and resumed MPI job equals the single-process run" same_results term_ref.h5 term.h5
 
 finish
