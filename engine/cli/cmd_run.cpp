@@ -10,6 +10,7 @@
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "io/config_reader.hpp"
+#include "study/mpi_runner.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
 
@@ -68,7 +69,7 @@ std::vector<std::string> implausible_criteria(const StudyConfig& cfg) {
 }
 
 struct RunArgs {
-  std::string study, output;
+  std::string study, output, shard;
   int threads = 0;
   std::uint64_t samples = 0;
   bool resume = false, overwrite = false, quiet = false;
@@ -92,9 +93,12 @@ void add_run_command(CLI::App& app, int& exit_code) {
   cmd->add_flag("--resume", args->resume, "finish an interrupted run of the same study");
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
   cmd->add_flag("--quiet", args->quiet, "no progress output");
+  cmd->add_option("--shard", args->shard,
+                  "run only shard K of N (K/N) and write a part file for `basin merge` "
+                  "(docs/CLUSTER.md)");
   cmd->callback([args, &exit_code] {
-    const StudyConfig cfg = read_study_config(args->study);
     RunnerOptions opt;
+    if (!args->shard.empty()) opt.shard = parse_shard(args->shard);
     opt.output = args->output;
     opt.threads = args->threads;
     if (args->samples) opt.samples = args->samples;
@@ -102,24 +106,57 @@ void add_run_command(CLI::App& app, int& exit_code) {
     opt.overwrite = args->overwrite;
     opt.quiet = args->quiet;
     opt.stop = &g_stop;
+    // Under mpirun/srun with several processes: one study over all of them (docs/CLUSTER.md).
+    const MpiLaunch launch = detect_mpi_launch();
+    const bool use_mpi = launch.launched && launch.size != 1 && mpi_built();
+    if (launch.launched && launch.size > 1 && !mpi_built())
+      throw ConfigError(fmt::format(
+          "this basin was built without MPI (CMake found no MPI, or BASIN_MPI=OFF), but an MPI "
+          "launcher started it as {} processes, each of which would run the whole study; "
+          "rebuild with MPI (libopenmpi-dev, scripts/setup.sh), or run the processes as shards "
+          "with `basin run {} --shard K/{}` and `basin merge` (docs/CLUSTER.md)",
+          launch.size, args->study, launch.size));
+    if (launch.launched && launch.size < 0 && !mpi_built())
+      fmt::print(stderr,
+                 "basin: warning: started by an MPI launcher, but this basin was built without "
+                 "MPI: running as a single process\n");
     std::signal(SIGINT, on_interrupt);
     std::signal(SIGTERM, on_interrupt);
-    const RunnerReport rep = run_study(cfg, opt);
+    RunnerReport rep;
+#if BASIN_HAVE_MPI
+    if (use_mpi) {
+      const MpiRunResult res = run_study_mpi(args->study, opt);
+      if (!res.root) {  // a worker rank: rank 0 reports
+        exit_code = 0;
+        return;
+      }
+      rep = res.report;
+    }
+#endif
+    if (!use_mpi) {
+      const StudyConfig cfg = read_study_config(args->study);
+      rep = run_study(cfg, opt);
+    }
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
     if (rep.interrupted) {
       fmt::print(stderr,
                  "basin: interrupted after {} of {} runs; {} holds them. Finish with:\n"
-                 "  basin run {} --resume{}\n",
+                 "  basin run {}{}{} --resume{}\n",
                  rep.rows_done, rep.rows_total, rep.partial, args->study,
-                 args->output.empty() ? "" : " -o " + args->output);
+                 args->shard.empty() ? std::string() : fmt::format(" --shard {}", args->shard),
+                 args->samples ? fmt::format(" --samples {}", args->samples) : std::string(),
+                 args->output.empty() ? std::string() : fmt::format(" -o {}", args->output));
       exit_code = 128 + (g_signal.load() ? g_signal.load() : SIGINT);  // 130 SIGINT, 143 SIGTERM
       return;
     }
     if (!args->quiet)
       fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_total,
                  rep.rows_run_now, rep.seconds, rep.output);
-    print_inspect(rep.output, false);
+    if (opt.shard)
+      fmt::print("part {}: {} runs → {}\n", to_string(*opt.shard), rep.rows_total, rep.output);
+    else
+      print_inspect(rep.output, false);
     exit_code = 0;
   });
 }
