@@ -163,9 +163,13 @@ void inspect_text(const ResultsReader& r) {
         return "  off target";
       return "  SPURIOUS";
     };
+    const bool target_frame =
+        r.has_attr("/attractors", "frame") && r.attr_string("/attractors", "frame") == "target";
     fmt::print(
-        "\nattractors (where runs came to rest):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} {:>5}\n",
-        "sweep", "alpha", "beta", "count", "fraction", "CI", "eq#");
+        "\nattractors (where runs came to rest{}):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} "
+        "{:>5}\n",
+        target_frame ? "; alpha, beta in each run's target axes (n, m, n x m)" : "", "sweep",
+        "alpha", "beta", "count", "fraction", "CI", "eq#");
     for (std::size_t k = 0; k < c.size(); ++k)
       fmt::print(
           "  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} "
@@ -262,13 +266,15 @@ bool same_double(double a, double b) {
 
 // Compares every stored field of two records bit for bit; returns the names that differ.
 std::vector<std::string> record_differences(const RunRecord& a, const RunRecord& b, bool gyrostat,
-                                            const std::vector<SampleField>& perturbation) {
+                                            const std::vector<SampleField>& perturbation,
+                                            bool target) {
   std::vector<std::string> diff;
   std::vector<SampleField> fields = sample_fields();
   fields.insert(fields.end(), perturbation.begin(), perturbation.end());
   for (const SampleField& f : fields) {
     if (std::string(f.group) != "samples") continue;
     if (f.when == SampleField::When::gyrostat && !gyrostat) continue;
+    if (f.when == SampleField::When::target && !target) continue;
     const auto* pa = reinterpret_cast<const unsigned char*>(&a) + f.offset;
     const auto* pb = reinterpret_cast<const unsigned char*>(&b) + f.offset;
     bool same = true;
@@ -401,7 +407,7 @@ void add_replay_command(CLI::App& app, int& exit_code) {
         parse_study_config(r.attr_string("/", "config"), args->file + ":config");
     const std::vector<SampleField> pfields = perturbation_fields(cfg);
     try {
-      r.check_sample_fields(cfg.gyrostat, cfg.sweep.has_value(), pfields);
+      r.check_sample_fields(cfg.gyrostat, cfg.sweep.has_value(), pfields, sampled_target(cfg));
     } catch (const std::exception& e) {
       throw RuntimeFailure(e.what());
     }
@@ -436,7 +442,7 @@ void add_replay_command(CLI::App& app, int& exit_code) {
     }
     const RunRecord again = run_sample(row_cfg, s, stored.index, obs);
     if (csv) csv->close();
-    const auto diff = record_differences(stored, again, cfg.gyrostat, pfields);
+    const auto diff = record_differences(stored, again, cfg.gyrostat, pfields, sampled_target(cfg));
     fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", row,
                stored.index, s, outcome_name(again.out.outcome),
                fmt_or_dash(again.out.t_settle, "{:.6g}"), again.out.n_steps);

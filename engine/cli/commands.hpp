@@ -26,5 +26,6 @@ void add_equilibria_command(CLI::App& app, int& exit_code);
 void add_compare_command(CLI::App& app, int& exit_code);
 void add_check_command(CLI::App& app, int& exit_code);
 void add_plan_command(CLI::App& app, int& exit_code);
+void add_falsify_command(CLI::App& app, int& exit_code);
 
 }  // namespace basin::cli

@@ -43,6 +43,7 @@ int main(int argc, char** argv) {
   basin::cli::add_compare_command(app, exit_code);
   basin::cli::add_check_command(app, exit_code);
   basin::cli::add_plan_command(app, exit_code);
+  basin::cli::add_falsify_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

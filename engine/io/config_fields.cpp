@@ -67,6 +67,10 @@ std::vector<ConfigField> fixed_fields() {
        [](const StudyConfig& c) { return std::string(law_name(c.law)); }},
       {"control.n", H::hypothesis, [](const StudyConfig& c) { return vec3(c.n); }},
       {"control.m", H::hypothesis, [](const StudyConfig& c) { return vec3(c.m); }},
+      {"control.target", H::hypothesis,
+       [](const StudyConfig& c) {
+         return std::string(sampled_target(c) ? name_of(c.target) : "fixed");
+       }},
       {"control.K", H::hypothesis, [](const StudyConfig& c) { return dist(c.K); }},
       {"control.K_rel", H::hypothesis, [](const StudyConfig& c) { return dist(c.K_rel); }},
       {"control.kd", H::hypothesis, [](const StudyConfig& c) { return c.kd.describe(true); }},
@@ -133,6 +137,18 @@ std::vector<ConfigField> fixed_fields() {
        [](const StudyConfig& c) { return opt(c.requirements.t_settle_quantile); }},
       {"requirements.t_settle_max", H::computation,
        [](const StudyConfig& c) { return opt(c.requirements.t_settle_max); }},
+      // [falsify] is read by `basin falsify` only: it changes no run.
+      {"falsify.claim",
+       H::computation,
+       [](const StudyConfig& c) {
+         const FalsifySpec& f = c.falsify;
+         return fmt::format("{} p {} configs {} runs {} refine {} x {} fresh {} seed {}",
+                            name_of(f.claim), num(f.p), f.configs, f.runs_per_config, f.refine,
+                            f.refine_designs, f.fresh_runs,
+                            f.seed ? num(double(*f.seed)) : "study");
+       },
+       {"falsify.p", "falsify.configs", "falsify.runs_per_config", "falsify.refine",
+        "falsify.refine_designs", "falsify.fresh_runs", "falsify.seed"}},
       {"basin_map", H::computation,
        [](const StudyConfig& c) { return fmt::format("{} maps", c.basin_maps.size()); }},
   };

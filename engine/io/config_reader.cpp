@@ -53,8 +53,8 @@ Keys with_perturbation_keys(std::string_view section, Keys keys) {
           keys.emplace_back(key_head(d.key));
   return keys;
 }
-const Keys kControlKeys =
-    with_perturbation_keys("control", {"law", "n", "m", "K", "K_rel", "kd", "kp", "model_inertia"});
+const Keys kControlKeys = with_perturbation_keys(
+    "control", {"law", "n", "m", "target", "K", "K_rel", "kd", "kp", "model_inertia"});
 const Keys kInitialKeys = {"attitude", "omega_rel"};
 const Keys kIntegratorKeys = {
     "method",    "rtol",     "atol",     "t_final",    "orbits",
@@ -64,6 +64,8 @@ const Keys kConvergenceKeys = {"angle_tol_deg", "rate_tol",       "dwell",     "
 const Keys kSweepKeys = {"parameter", "values", "range"};
 const Keys kRequirementsKeys = {"p_converged_min", "confidence", "t_settle_quantile",
                                 "t_settle_max"};
+const Keys kFalsifyKeys = {"claim",          "p",          "configs", "runs_per_config", "refine",
+                           "refine_designs", "fresh_runs", "seed"};
 
 const std::vector<std::pair<std::string_view, const Keys*>> kSections = {
     {"study", &kStudyKeys},
@@ -74,7 +76,8 @@ const std::vector<std::pair<std::string_view, const Keys*>> kSections = {
     {"integrator", &kIntegratorKeys},
     {"convergence", &kConvergenceKeys},
     {"sweep", &kSweepKeys},
-    {"requirements", &kRequirementsKeys}};
+    {"requirements", &kRequirementsKeys},
+    {"falsify", &kFalsifyKeys}};
 
 // " it belongs in [x];" when `word` is a key of another section than `prefix`, else "".
 std::string home_of(std::string_view word, const std::string& prefix) {
@@ -89,8 +92,8 @@ std::string home_of(std::string_view word, const std::string& prefix) {
 
 // The top-level tables: the fixed sections, then one per perturbation (perturb/registry.cpp).
 const Keys kTopLevel = [] {
-  Keys k = {"study",      "orbit",       "plant", "control",      "initial",
-            "integrator", "convergence", "sweep", "requirements", "basin_map"};
+  Keys k = {"study",       "orbit", "plant",        "control",   "initial", "integrator",
+            "convergence", "sweep", "requirements", "basin_map", "falsify"};
   for (const PerturbationKind* p : perturbation_kinds())
     if (std::find(k.begin(), k.end(), p->section()) == k.end()) k.emplace_back(p->section());
   return k;
@@ -116,6 +119,7 @@ class StudyParser {
     parse_sweep();
     parse_requirements();
     parse_basin_maps();
+    parse_falsify();
     // The checks that need more than one value, or the sampler: io/validate.cpp.
     if (const std::vector<ConfigIssue> issues = validate(cfg); !issues.empty())
       r.fail(issues.front());
@@ -231,6 +235,16 @@ class StudyParser {
     const toml::node* m_node = control.get("m");
     if (n_node != nullptr) cfg.n = r.literal_vec3(*n_node, control.key("n"));
     if (m_node != nullptr) cfg.m = r.literal_vec3(*m_node, control.key("m"));
+    if (const toml::node* t = control.get("target")) {
+      cfg.target = r.keyword<TargetKind>(*t, control.key("target"), "target sampler");
+      if (n_node != nullptr || m_node != nullptr) {
+        const toml::node& fixed = n_node != nullptr ? *n_node : *m_node;
+        const toml::node& second = later_of(*t, fixed);
+        r.fail(second, control.key(&second == t ? "target" : (n_node ? "n" : "m")),
+               "control.target draws n and m per sample; give either target or the fixed "
+               "n and m, not both; remove one");
+      }
+    }
     // That n and m are orthonormal is validate()'s to check.
     const toml::node* K_node = control.get("K");
     const toml::node* Krel_node = control.get("K_rel");
@@ -643,6 +657,38 @@ class StudyParser {
     }
   }
 
+  // The [falsify] table (study/falsify.hpp): the claim and the search budget.
+  void parse_falsify() {
+    const Section s = r.section(root, "falsify", kFalsifyKeys);
+    FalsifySpec& f = cfg.falsify;
+    const toml::node* claim = s.get("claim");
+    const toml::node* p = s.get("p");
+    if (claim != nullptr) f.claim = r.keyword<FalsifyClaim>(*claim, s.key("claim"), "claim");
+    if (p != nullptr) {
+      if (f.claim != FalsifyClaim::p_converged)
+        r.fail(*p, s.key("p"),
+               "p is the probability of the claim \"p_converged\" (P(converged) >= p); set "
+               "claim = \"p_converged\" or remove it");
+      f.p = r.number_in(*p, s.key("p"), kOpenUnit,
+                        "the claimed least probability of convergence, e.g. 0.99");
+    }
+    const auto count = [&](const char* key, std::uint64_t& out, std::int64_t lo, const char* hint) {
+      if (const toml::node* n = s.get(key))
+        out = static_cast<std::uint64_t>(
+            r.integer_in(*n, s.key(key), lo, std::int64_t{1} << 40, hint));
+    };
+    count("configs", f.configs, 1, "the number of designs to sample, e.g. 200");
+    count("runs_per_config", f.runs_per_config, 1, "Monte Carlo runs per design, e.g. 100");
+    count("refine", f.refine, 0, "Nelder-Mead iterations per refined design (0: no refinement)");
+    count("refine_designs", f.refine_designs, 0, "how many of the worst designs to refine");
+    count("fresh_runs", f.fresh_runs, 1, "runs of the unbiased re-estimate of the worst design");
+    if (const toml::node* n = s.get("seed")) {
+      f.seed = static_cast<std::uint64_t>(r.integer_in(*n, s.key("seed"), 0,
+                                                       std::numeric_limits<std::int64_t>::max(),
+                                                       "the seed is a non-negative integer"));
+    }
+  }
+
   // The [[basin_map]] array of tables.
   void parse_basin_maps() {
     if (const toml::node* bn = root.get("basin_map")) {
@@ -801,11 +847,11 @@ void check_user_config(const toml::table& root, const std::string& source_path) 
         "needs at least its target, [control] n and m (see studies/quickstart.toml)",
         source_path));
   }
-  // The target is the point of a study: it is never guessed.
+  // The target is the point of a study: it is never guessed (control.target names a sampler).
   const toml::node* control = root.get("control");
   const toml::table* ct = control != nullptr ? control->as_table() : nullptr;
   for (const char* axis : {"n", "m"}) {
-    if (ct != nullptr && ct->get(axis) != nullptr) continue;
+    if (ct != nullptr && (ct->get(axis) != nullptr || ct->get("target") != nullptr)) continue;
     const toml::source_position pos =
         ct != nullptr && ct->source().begin ? ct->source().begin : toml::source_position{1, 1};
     throw ConfigError(fmt::format(
@@ -917,8 +963,14 @@ std::string describe_study(const StudyConfig& cfg) {
   const std::string gain = cfg.K ? fmt::format("K = {}", value_or_swept("control.K", *cfg.K))
                                  : fmt::format("K_rel = {} (K = K_rel * max principal moment)",
                                                value_or_swept("control.K_rel", *cfg.K_rel));
-  line("control",
-       fmt::format("law {}, n = {}, m = {}", law_name(cfg.law), fmt_vec(cfg.n), fmt_vec(cfg.m)));
+  line("control", sampled_target(cfg)
+                      ? fmt::format("law {}, target {} (n, m drawn per sample{})",
+                                    law_name(cfg.law), name_of(cfg.target),
+                                    cfg.target == TargetKind::principal
+                                        ? ": signed principal axes of the sampled inertia"
+                                        : ": two columns of a Haar-uniform rotation")
+                      : fmt::format("law {}, n = {}, m = {}", law_name(cfg.law), fmt_vec(cfg.n),
+                                    fmt_vec(cfg.m)));
   line("",
        fmt::format("{}, lambda = K omega0^2, kd = {}", gain, value_or_swept("control.kd", cfg.kd)));
   if (cfg.law == Law::quaternion_pd)

@@ -71,6 +71,8 @@ bool stored(const SampleField& f, const ResultsMeta& meta) {
       return meta.gyrostat;
     case When::sweep:
       return meta.sweep;
+    case When::target:
+      return meta.target;
   }
   return true;
 }
@@ -145,11 +147,13 @@ namespace {
 // Whether a file of `version` must have field f: a field is required only of the files of the
 // format that added it and later, so that older files (the regression baselines among them)
 // still read.
-bool required(const SampleField& f, std::int64_t version, bool gyrostat, bool sweep) {
+bool required(const SampleField& f, std::int64_t version, bool gyrostat, bool sweep,
+              bool target = false) {
   if (version < f.since) return false;
   return f.when == SampleField::When::always ||
          (f.when == SampleField::When::gyrostat && gyrostat) ||
-         (f.when == SampleField::When::sweep && sweep);
+         (f.when == SampleField::When::sweep && sweep) ||
+         (f.when == SampleField::When::target && target);
 }
 
 // "outcome code: 0 converged, 1 spurious_equilibrium, ...", from the one Outcome table.
@@ -207,6 +211,10 @@ const std::vector<SampleField>& sample_fields() {
                         "attitude gain kp of the quaternion_pd law; 0 for the seed's laws", always),
       BASIN_FIELD("samples", wheel_inertia, f64, f64, 3, "kg*m^2",
                   "axial inertias of the three wheels on the body axes", gyrostat),
+      BASIN_FIELD_SINCE(3, "samples", n, f64, f64, 3, "",
+                        "target axis n of the run (drawn by control.target), body frame", target),
+      BASIN_FIELD_SINCE(3, "samples", m, f64, f64, 3, "",
+                        "target axis m of the run (drawn by control.target), body frame", target),
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
                   "initial wheel angular momentum H relative to the body", gyrostat),
       // Outputs.
@@ -480,12 +488,14 @@ struct ResultsReader::Impl {
     }
     // A file with /sweep has sweep_index; a file with any wheel field has all of them.
     const bool sweep = h5::link_exists(root, "/sweep");
-    bool gyrostat = false;
-    for (const SampleField& f : sample_fields())
+    bool gyrostat = false, target = false;
+    for (const SampleField& f : sample_fields()) {
       gyrostat = gyrostat || (f.when == When::gyrostat && h5::link_exists(root, dataset_path(f)));
+      target = target || (f.when == When::target && h5::link_exists(root, dataset_path(f)));
+    }
     const std::int64_t version = h5::read_attr_int(root, "format_version");
     for (const SampleField& f : sample_fields())
-      check_field(f, rows, required(f, version, gyrostat, sweep));
+      check_field(f, rows, required(f, version, gyrostat, sweep, target));
     // Every other dataset of /samples (the perturbations' fields): float64, n_samples rows.
     h5::Handle samples = h5::open_group(root, "/samples");
     for (const std::string& name : h5::member_names(samples.get())) {
@@ -554,6 +564,29 @@ struct ResultsReader::Impl {
     return out;
   }
 };
+
+void write_tables_file(const std::string& path, const std::vector<Attr>& root_attrs,
+                       const std::vector<Table>& tables) {
+  try {
+    h5::ErrorSilencer quiet;
+    h5::Handle file = h5::create_file(path);
+    const hid_t root = file.get();
+    h5::write_attr(root, "format", std::string(kFormat));
+    h5::write_attr(root, "format_version", std::int64_t{kFormatVersion});
+    h5::write_attr(root, "engine_version", std::string(BASIN_VERSION));
+    h5::write_attr(root, "created_utc", utc_now_iso8601());
+    for (const Attr& a : root_attrs) write_attr_value(root, a);
+    for (const Table& t : tables) {
+      h5::Handle g = h5::create_group(root, t.group);
+      for (const Attr& a : t.attrs) write_attr_value(g.get(), a);
+      for (const Column& c : t.columns) write_column(g.get(), t.group, c);
+    }
+    h5::check(H5Fflush(root, H5F_SCOPE_GLOBAL), "H5Fflush");
+    file.close("closing the file");
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": cannot write: " + e.what());
+  }
+}
 
 ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
   impl_->path = path;
@@ -696,12 +729,13 @@ std::uint64_t ResultsReader::n_rows() const {
 }
 
 void ResultsReader::check_sample_fields(bool gyrostat, bool sweep,
-                                        const std::vector<SampleField>& perturbation) const {
+                                        const std::vector<SampleField>& perturbation,
+                                        bool target) const {
   impl_->guard("the file is damaged", [&] {
     const std::uint64_t rows = n_rows();
     const std::int64_t version = h5::read_attr_int(impl_->file.get(), "format_version");
     for (const SampleField& f : sample_fields())
-      impl_->check_field(f, rows, required(f, version, gyrostat, sweep));
+      impl_->check_field(f, rows, required(f, version, gyrostat, sweep, target));
     for (const SampleField& f : perturbation) impl_->check_field(f, rows, true);
     return 0;
   });

@@ -22,7 +22,8 @@
 namespace basin {
 
 // 2: outcome 6 (settled_off_target), the final-window pointing and the actuator statistics.
-inline constexpr int kFormatVersion = 2;
+// 3: the per-sample target n, m of a sampled control.target.
+inline constexpr int kFormatVersion = 3;
 inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time
 inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the sample axis
 
@@ -31,9 +32,9 @@ inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the 
 struct SampleField {
   enum class MemType : std::uint8_t { f64, i32, i64, u64 };  // the RunRecord member's type
   enum class FileType : std::uint8_t { f64, i8, i32, i64 };  // the dataset's dtype
-  enum class When : std::uint8_t { always, gyrostat, sweep };
-  const char* group;   // "samples" or "diagnostics"
-  const char* name;    // dataset name
+  enum class When : std::uint8_t { always, gyrostat, sweep, target };  // target: sampled
+  const char* group;                                                   // "samples" or "diagnostics"
+  const char* name;                                                    // dataset name
   std::size_t offset;  // offsetof(RunRecord, member)
   MemType mem;
   FileType file;
@@ -58,6 +59,7 @@ struct ResultsMeta {
   std::string engine_version;
   bool gyrostat = false;  // store wheel_inertia, wheel_momentum0, wheel_momentum_final
   bool sweep = false;     // store sweep_index
+  bool target = false;    // store n, m (a sampled control.target)
   // The fields the study's active perturbations record (perturbation_fields below).
   std::vector<SampleField> perturbation_fields;
 };
@@ -73,6 +75,13 @@ struct ResultsMeta {
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
                         bool exclusive = false);
+
+// Writes `tables` (and root attributes format, format_version, engine_version, created_utc,
+// plus `root_attrs`) to a new HDF5 file at PATH (overwritten): the output of commands that
+// produce tables but no /samples, such as `basin falsify -o` (/falsify). Throws
+// std::runtime_error naming PATH on any HDF5 or I/O error.
+void write_tables_file(const std::string& path, const std::vector<Attr>& root_attrs,
+                       const std::vector<Table>& tables);
 
 // Reads a results file. Use a reader from one thread at a time; Debian's HDF5 is built
 // thread-safe, so separate readers on separate threads are safe but serialised by its lock.
@@ -120,8 +129,9 @@ class ResultsReader {
   // properties stores is present with its dtype and shape (the constructor has checked the
   // always-stored ones): the wheel fields for a gyrostat, sweep_index with a sweep, and the
   // given perturbation fields.
-  void check_sample_fields(bool gyrostat, bool sweep,
-                           const std::vector<SampleField>& perturbation) const;
+  // With `target`, also the per-sample target n, m of a sampled control.target.
+  void check_sample_fields(bool gyrostat, bool sweep, const std::vector<SampleField>& perturbation,
+                           bool target = false) const;
   // One row of /samples (and /diagnostics) back into a RunRecord, bit-exact, by hyperslab
   // reads; fields the file does not store stay default. Throws std::out_of_range past n_rows().
   // `perturbation` names the study's perturbation fields (perturbation_fields(config)), which

@@ -115,6 +115,19 @@ struct RequirementsSpec {
   std::optional<double> t_settle_max;       // [s]
 };
 
+// Optional: the claim `basin falsify` searches counterexamples to, and its budget
+// (study/falsify.hpp). The command line overrides each.
+struct FalsifySpec {
+  FalsifyClaim claim = FalsifyClaim::unique_minimum;
+  double p = 0.99;              // p_converged: the claimed least P(converged)
+  std::uint64_t configs = 200;  // designs sampled
+  std::uint64_t runs_per_config = 100;
+  std::uint64_t refine = 30;          // Nelder–Mead iterations per refined design
+  std::uint64_t refine_designs = 3;   // how many of the worst designs are refined
+  std::uint64_t fresh_runs = 1000;    // the unbiased re-estimate of the worst design
+  std::optional<std::uint64_t> seed;  // none: the study's seed
+};
+
 // One basin map: converged fraction binned over one or two per-sample quantities.
 struct BasinMapSpec {
   std::string name;
@@ -184,8 +197,9 @@ struct StudyConfig {
   Law law = Law::full_state;
   Vec3 n = Vec3::UnitZ();
   Vec3 m = Vec3::UnitY();
-  std::optional<Distribution> K;      // λ = K ω0²
-  std::optional<Distribution> K_rel;  // K = K_rel · max principal moment of the model inertia
+  TargetKind target = TargetKind::fixed;  // control.target: fixed n, m or a sampler
+  std::optional<Distribution> K;          // λ = K ω0²
+  std::optional<Distribution> K_rel;      // K = K_rel · max principal moment of the model inertia
   Distribution kd = Distribution::literal_of(1.0);
   std::optional<Distribution> kp;  // quaternion_pd's attitude gain [N*m]; none → λ = K ω0²
   ModelInertiaSpec model_inertia;
@@ -222,11 +236,17 @@ struct StudyConfig {
   std::optional<SweepSpec> sweep;
   RequirementsSpec requirements;
   std::vector<BasinMapSpec> basin_maps;
+  FalsifySpec falsify;  // [falsify]: read by `basin falsify` only
 
   // Where it came from: the full TOML text is stored in every results file.
   std::string source_path;
   std::string source_text;
 };
+
+// True when control.target draws the target per sample (random or principal).
+inline bool sampled_target(const StudyConfig& cfg) {
+  return cfg.target != TargetKind::fixed;
+}
 
 // One problem of a config: the dotted key it concerns and a complete message for the user
 // (what is wrong and what to do). The reader turns the key into file:line:column.

@@ -182,4 +182,21 @@ constexpr auto keywords<MapVariable>() {
                     Keyword<MapVariable>{MapVariable::angle0, "angle0"}};
 }
 
+// Target samplers (`control.target`): the fixed control.n, control.m (the default, which has no
+// word of its own), or a target drawn per sample (sampling/target.hpp).
+enum class TargetKind : std::uint8_t { fixed, random, principal };
+template <>
+constexpr auto keywords<TargetKind>() {
+  return std::array{Keyword<TargetKind>{TargetKind::random, "random"},
+                    Keyword<TargetKind>{TargetKind::principal, "principal"}};
+}
+
+// The claims `basin falsify` searches counterexamples to (`falsify.claim`; study/falsify.hpp).
+enum class FalsifyClaim : std::uint8_t { unique_minimum, p_converged };
+template <>
+constexpr auto keywords<FalsifyClaim>() {
+  return std::array{Keyword<FalsifyClaim>{FalsifyClaim::unique_minimum, "unique_minimum"},
+                    Keyword<FalsifyClaim>{FalsifyClaim::p_converged, "p_converged"}};
+}
+
 }  // namespace basin

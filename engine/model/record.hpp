@@ -66,6 +66,9 @@ struct RunRecord {
   double kp = 0.0;                 // quaternion_pd's attitude gain [N*m]; 0 for the seed's laws
   double wheel_inertia[3] = {};    // [kg*m^2]
   double wheel_momentum0[3] = {};  // [N*m*s]
+  // The target axes of the run: control.n, control.m, or the sample's draw of control.target
+  // (stored only for a sampled target) [-].
+  double n[3] = {}, m[3] = {};
   // What the active perturbations record per sample (their draws), in slots they are given in
   // registry order (perturb/registry.hpp); unused slots stay zero and are not stored.
   double perturbation[kPerturbationSlots] = {};

@@ -137,7 +137,8 @@ enum class Stream : std::uint64_t {
   omega_rel = 7,
   wheel_inertia = 8,
   wheel_momentum = 9,
-  gain_kp = 10
+  gain_kp = 10,
+  target = 11  // control.target = "random" or "principal" (sampling/target.hpp)
 };
 
 inline Rng make_rng(std::uint64_t seed, std::uint64_t index, Stream s) {

@@ -259,6 +259,7 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   meta.engine_version = BASIN_VERSION;
   meta.gyrostat = cfg.gyrostat;
   meta.sweep = cfg.sweep.has_value();
+  meta.target = sampled_target(cfg);
   meta.perturbation_fields = perturbation_fields(cfg);
   std::vector<Table> tables;
   try {

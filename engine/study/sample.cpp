@@ -2,11 +2,13 @@
 
 #include <chrono>
 #include <stdexcept>
+#include <tuple>
 
 #include "perturb/registry.hpp"
 #include "sampling/distributions.hpp"
 #include "sampling/rng.hpp"
 #include "sampling/so3.hpp"
+#include "sampling/target.hpp"
 
 namespace basin {
 
@@ -161,6 +163,12 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   }
   in.plant.inertia = theta;
 
+  // The target: fixed, or drawn from its own stream (the principal sampler reads the true Θ).
+  if (sampled_target(cfg)) {
+    std::tie(in.control.n, in.control.m) = draw_target(cfg.target, seed, index, theta);
+  }
+  const Vec3 n = in.control.n, m = in.control.m;
+
   Vec3 H0 = Vec3::Zero();
   if (cfg.gyrostat) {
     Rng r_wi = make_rng(seed, index, Stream::wheel_inertia);
@@ -203,8 +211,8 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   const Mat3 R = cfg.attitude.kind == AttitudeSpec::Kind::uniform
                      ? uniform_rotation(r_att)
                      : ball_rotation(r_att, cfg.attitude.max_angle);
-  const Vec3 alpha0 = R * cfg.n;
-  const Vec3 beta0 = R * cfg.m;
+  const Vec3 alpha0 = R * n;
+  const Vec3 beta0 = R * m;
   Rng r_w = make_rng(seed, index, Stream::omega_rel);
   const Vec3 omega0 = draw(cfg.omega_rel, r_w);
   in.x0 = make_state(omega0, alpha0, beta0, H0, cfg.true_anomaly0);
@@ -225,8 +233,17 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
     record->kp = cfg.law == Law::quaternion_pd ? in.control.kp : 0.0;
     store(in.plant.wheel_inertia, record->wheel_inertia);
     store(H0, record->wheel_momentum0);
+    if (sampled_target(cfg)) {
+      store(n, record->n);
+      store(m, record->m);
+    }
   }
   return in;
+}
+
+std::pair<Vec3, Vec3> run_target(const RunRecord& rec, const StudyConfig& cfg) {
+  if (!sampled_target(cfg)) return {cfg.n, cfg.m};
+  return {Vec3(rec.n[0], rec.n[1], rec.n[2]), Vec3(rec.m[0], rec.m[1], rec.m[2])};
 }
 
 RunRecord run_sample(const StudyConfig& cfg, std::size_t sweep_index, std::uint64_t index,

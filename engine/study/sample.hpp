@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdint>
 #include <optional>
+#include <utility>
 
 #include "model/config.hpp"
 #include "model/record.hpp"
@@ -30,6 +31,10 @@ RunInput nominal_input(const StudyConfig& cfg);
 // Draws sample `index` of `cfg` (already specialised to one sweep row). Fills the input
 // fields of `record` too when it is given.
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
+
+// The target axes (n, m) of a run: the ones its record stores for a sampled control.target,
+// else the study's fixed control.n, control.m.
+std::pair<Vec3, Vec3> run_target(const RunRecord& rec, const StudyConfig& cfg);
 
 // Draws and runs sample `index` of sweep row `sweep_index`. With `stop`, the run polls it
 // (RunInput::stop); `*interrupted` is then set when the run was stopped, and its record is no

@@ -275,13 +275,29 @@ struct Cluster {
 
 class AttractorCensus {
  public:
+  // A sampled control.target gives each run its own target, so a rest point in body axes means
+  // nothing across runs: the census then clusters the final α, β in the coordinates of the
+  // run's target triad (n, m, n×m), where the target is α = (1, 0, 0), β = (0, 1, 0) in every
+  // run, and matches no row of /equilibria (which are those of the nominal target only).
+  explicit AttractorCensus(const StudyConfig& cfg)
+      : cfg_(cfg), target_frame_(sampled_target(cfg)) {}
+
   void add(const RunRecord& r) {
     const int outcome = static_cast<int>(r.out.outcome);
     // Only runs that came to rest: at the target, at another equilibrium, or off target.
     if (r.out.outcome != Outcome::converged && r.out.outcome != Outcome::spurious_equilibrium &&
         r.out.outcome != Outcome::settled_off_target)
       return;
-    const Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
+    Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
+    if (target_frame_) {
+      const auto [n, m] = run_target(r, cfg_);
+      Mat3 T;  // rows: the run's target triad
+      T.row(0) = n.transpose();
+      T.row(1) = m.transpose();
+      T.row(2) = n.cross(m).transpose();
+      a = T * a;
+      b = T * b;
+    }
     const auto s = static_cast<std::size_t>(r.sweep_index);
     // Only the clusters of the run's own sweep row can match; they are visited in the order
     // they were made (as a scan of all clusters would), so the census does not grow with the
@@ -331,7 +347,7 @@ class AttractorCensus {
       std::int64_t best = -1;
       double best_d = kMatchAngle;
       const auto it = eq_of_sweep.find(c.sweep);
-      for (const std::size_t i : it != eq_of_sweep.end() ? it->second : none) {
+      for (const std::size_t i : it != eq_of_sweep.end() && !target_frame_ ? it->second : none) {
         const double d = attitude_distance(a, b, eq[i].e.alpha, eq[i].e.beta);
         if (d < best_d) {
           best_d = d;
@@ -356,10 +372,13 @@ class AttractorCensus {
     t.columns.push_back(i64_column("outcome", outcome, {k}, "outcome code of the members"));
     t.attrs.push_back({"cluster_angle_deg", kClusterAngle * kDeg});
     t.attrs.push_back({"match_angle_deg", kMatchAngle * kDeg});
+    if (target_frame_) t.attrs.push_back({"frame", std::string("target")});
     return t;
   }
 
  private:
+  const StudyConfig& cfg_;
+  bool target_frame_ = false;
   std::vector<Cluster> clusters_;
   std::unordered_map<std::size_t, std::vector<std::size_t>> by_sweep_;  // indices into clusters_
 };
@@ -450,14 +469,15 @@ const char* map_quantity_units(MapVariable v) {
 
 double map_quantity(MapVariable v, const RunRecord& r, const StudyConfig& cfg) {
   const Vec3 a = vec(r.alpha0), b = vec(r.beta0);
+  const auto [n, m] = run_target(r, cfg);
   switch (v) {
     case MapVariable::err_n0:
-      return angle_between(a, cfg.n) * kDeg;
+      return angle_between(a, n) * kDeg;
     case MapVariable::err_m0:
-      return angle_between(b, cfg.m) * kDeg;
+      return angle_between(b, m) * kDeg;
     case MapVariable::angle0:
       // The initial attitude R0 maps the target triad (n, m, n×m) onto (α0, β0, α0×β0).
-      return rotation_angle(attitude_matrix(a, b, cfg.n, cfg.m)) * kDeg;
+      return rotation_angle(attitude_matrix(a, b, n, m)) * kDeg;
     case MapVariable::omega_rel0_norm:
       return vec(r.omega_rel0).norm();
     case MapVariable::K_rel: {
@@ -510,7 +530,7 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
   std::vector<Counts> per_sweep(n_sweep);
   all.keep_t_settle = !cfg.sweep;
   for (Counts& c : per_sweep) c.keep_t_settle = cfg.sweep.has_value();
-  AttractorCensus census;
+  AttractorCensus census(cfg);
   double omega_max = 0.0, K_rel_min = kInf, K_rel_max = -kInf;
   for_each_record(journal, [&](const RunRecord& r) {
     all.add(r);

@@ -1,0 +1,391 @@
+// `basin falsify STUDY.toml [--configs N] [--runs-per-config M] [--json] [--write-study FILE]
+// [-o OUT.h5] [--threads T] [--seed S] [--quiet]`: search the study's design space for
+// counterexamples to a claim (study/falsify.hpp, docs/MODEL.md#falsify). The work is
+// study/falsify.cpp; this file reads the options, prints and writes.
+#include <fmt/core.h>
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include "cli/commands.hpp"
+#include "io/config_reader.hpp"
+#include "io/json.hpp"
+#include "io/results_file.hpp"
+#include "study/falsify.hpp"
+
+namespace basin::cli {
+
+namespace {
+
+constexpr auto jnum = &json::number;
+
+std::string jvec(const Vec3& v) {
+  return fmt::format("[{},{},{}]", jnum(v[0]), jnum(v[1]), jnum(v[2]));
+}
+
+std::string jinertia(const Vec3& d) {
+  return fmt::format("[[{},0,0],[0,{},0],[0,0,{}]]", jnum(d[0]), jnum(d[1]), jnum(d[2]));
+}
+
+std::string fvec(const Vec3& v) {
+  return fmt::format("[{:.4f}, {:.4f}, {:.4f}]", v[0], v[1], v[2]);
+}
+
+std::string design_json(const DesignResult& r, double omega0) {
+  const Design& d = r.design;
+  std::string s = fmt::format(
+      "{{\"sample\":{},\"refined\":{},\"inertia\":{},\"moments\":{},\"n\":{},\"m\":{},\"K\":{},"
+      "\"K_rel\":{},\"kd\":{},\"lambda\":{},\"n_equilibria\":{},\"n_minima\":{},"
+      "\"target_stable\":{},\"morse_ok\":{},\"violates_census\":{},\"stable_spurious\":[",
+      r.sample, r.refined ? "true" : "false", jinertia(d.moments), jvec(d.moments), jvec(d.n),
+      jvec(d.m), jnum(d.K), jnum(d.K / d.moments.maxCoeff()), jnum(d.kd),
+      jnum(d.K * omega0 * omega0), r.n_equilibria, r.n_minima, r.target_stable ? "true" : "false",
+      r.morse_ok ? "true" : "false", r.violates_census ? "true" : "false");
+  for (std::size_t k = 0; k < r.stable_spurious.size(); ++k) {
+    const StableEquilibrium& e = r.stable_spurious[k];
+    s += fmt::format("{}{{\"alpha\":{},\"beta\":{},\"U\":{}}}", k ? "," : "", jvec(e.alpha),
+                     jvec(e.beta), jnum(e.U));
+  }
+  s += fmt::format(
+      "],\"runs\":{},\"converged\":{},\"spurious\":{},\"p_converged\":{},\"p_low\":{},"
+      "\"p_high\":{},\"spurious_fraction\":{},\"ci_low\":{},\"ci_high\":{},\"severity\":{},"
+      "\"counterexample\":{}}}",
+      r.runs, r.converged, r.spurious, jnum(r.p_converged), jnum(r.p_low), jnum(r.p_high),
+      jnum(r.spurious_fraction), jnum(r.ci_low), jnum(r.ci_high),
+      r.runs ? jnum(r.severity) : "null", r.counterexample ? "true" : "false");
+  return s;
+}
+
+void print_json(const FalsifyReport& rep, const StudyConfig& cfg) {
+  std::string s = fmt::format(
+      "{{\"claim\":{},\"p\":{},\"seed\":{},\"fresh_seed\":{},\"configs\":{},"
+      "\"runs_per_config\":{},\"violating\":{},\"measured\":{},\"counterexamples\":{},"
+      "\"confidence\":{},\"designs\":[",
+      json::string(name_of(rep.claim)),
+      rep.claim == FalsifyClaim::p_converged ? jnum(rep.p) : "null", rep.seed, rep.fresh_seed,
+      rep.configs, rep.runs_per_config, rep.violating, rep.measured, rep.counterexamples,
+      jnum(cfg.confidence));
+  for (std::size_t i = 0; i < rep.designs.size(); ++i)
+    s += (i ? "," : "") + design_json(rep.designs[i], cfg.omega0);
+  s += "],\"worst\":";
+  s += rep.has_worst ? design_json(rep.worst, cfg.omega0) : "null";
+  s += ",\"worst_fresh\":";
+  s += rep.has_worst ? design_json(rep.worst_fresh, cfg.omega0) : "null";
+  s += "}";
+  fmt::print("{}\n", s);
+}
+
+std::string interval(double p, double lo, double hi) {
+  if (std::isnan(p)) return "-";
+  return fmt::format("{:.4f} [{:.4f}, {:.4f}]", p, lo, hi);
+}
+
+void print_text(const FalsifyReport& rep, const StudyConfig& cfg, std::size_t top) {
+  const bool um = rep.claim == FalsifyClaim::unique_minimum;
+  fmt::print(
+      "claim {}{}: {} designs, {} violate unique_minimum by the census, {} measured ({} "
+      "runs each), {} counterexamples; {:.1f} s\n",
+      name_of(rep.claim), um ? "" : fmt::format(" (P(converged) >= {:g})", rep.p), rep.configs,
+      rep.violating, rep.measured, rep.runs_per_config, rep.counterexamples, rep.seconds);
+  fmt::print("\n{:>4} {:>7} {:>28} {:>9} {:>24} {:>24} {:>3} {:>3} {:>26} {:>26}\n", "rank",
+             "sample", "moments", "K_rel", "n", "m", "eq", "min", "spurious fraction [CI]",
+             "P(converged) [CI]");
+  std::size_t shown = 0;
+  for (std::size_t i = 0; i < rep.designs.size() && shown < top; ++i) {
+    const DesignResult& r = rep.designs[i];
+    if (r.runs == 0 && um) continue;
+    ++shown;
+    const Design& d = r.design;
+    fmt::print(
+        "{:>4} {:>6}{} {:>28} {:>9.4f} {:>24} {:>24} {:>3} {:>3} {:>26} {:>26}{}\n", shown,
+        r.sample, r.refined ? "r" : " ", fvec(d.moments), d.K / d.moments.maxCoeff(), fvec(d.n),
+        fvec(d.m), r.n_equilibria, r.n_minima, interval(r.spurious_fraction, r.ci_low, r.ci_high),
+        interval(r.p_converged, r.p_low, r.p_high), r.counterexample ? "  COUNTEREXAMPLE" : "");
+  }
+  if (shown == 0) fmt::print("  (no design measured: the census found no violation)\n");
+  if (rep.has_worst) {
+    fmt::print("\nworst design (sample {}{}): moments {}, n {}, m {}, K {:.6g} (K_rel {:.4f})\n",
+               rep.worst.sample, rep.worst.refined ? ", refined" : "",
+               fvec(rep.worst.design.moments), fvec(rep.worst.design.n), fvec(rep.worst.design.m),
+               rep.worst.design.K, rep.worst.design.K / rep.worst.design.moments.maxCoeff());
+    fmt::print("  on the {} runs it was selected with (seed {}): spurious {} , P(converged) {}\n",
+               rep.worst.runs, rep.seed,
+               interval(rep.worst.spurious_fraction, rep.worst.ci_low, rep.worst.ci_high),
+               interval(rep.worst.p_converged, rep.worst.p_low, rep.worst.p_high));
+    fmt::print(
+        "  on {} fresh runs (seed {}, unbiased):  spurious {} , P(converged) {}\n",
+        rep.worst_fresh.runs, rep.fresh_seed,
+        interval(rep.worst_fresh.spurious_fraction, rep.worst_fresh.ci_low,
+                 rep.worst_fresh.ci_high),
+        interval(rep.worst_fresh.p_converged, rep.worst_fresh.p_low, rep.worst_fresh.p_high));
+    for (const StableEquilibrium& e : rep.worst.stable_spurious)
+      fmt::print("  stable spurious equilibrium: alpha {}, beta {}, U {:.6g} J\n", fvec(e.alpha),
+                 fvec(e.beta), e.U);
+  }
+}
+
+// /falsify: one row per design in report order, the worst design's fresh estimate as attrs.
+Table falsify_table(const FalsifyReport& rep, const StudyConfig& cfg) {
+  Table t;
+  t.group = "/falsify";
+  const std::size_t k = rep.designs.size();
+  std::vector<std::int64_t> sample, refined, neq, nmin, nsp, viol, runs, conv, spur, cex;
+  std::vector<double> moments, inertia, n, m, K, Krel, kd, sf, lo, hi, pc, plo, phi, sev;
+  for (const DesignResult& r : rep.designs) {
+    const Design& d = r.design;
+    sample.push_back(static_cast<std::int64_t>(r.sample));
+    refined.push_back(r.refined ? 1 : 0);
+    for (int i = 0; i < 3; ++i) {
+      moments.push_back(d.moments[i]);
+      n.push_back(d.n[i]);
+      m.push_back(d.m[i]);
+      for (int j = 0; j < 3; ++j) inertia.push_back(i == j ? d.moments[i] : 0.0);
+    }
+    K.push_back(d.K);
+    Krel.push_back(d.K / d.moments.maxCoeff());
+    kd.push_back(d.kd);
+    neq.push_back(r.n_equilibria);
+    nmin.push_back(r.n_minima);
+    nsp.push_back(static_cast<std::int64_t>(r.stable_spurious.size()));
+    viol.push_back(r.violates_census ? 1 : 0);
+    runs.push_back(static_cast<std::int64_t>(r.runs));
+    conv.push_back(static_cast<std::int64_t>(r.converged));
+    spur.push_back(static_cast<std::int64_t>(r.spurious));
+    sf.push_back(r.spurious_fraction);
+    lo.push_back(r.ci_low);
+    hi.push_back(r.ci_high);
+    pc.push_back(r.p_converged);
+    plo.push_back(r.p_low);
+    phi.push_back(r.p_high);
+    sev.push_back(r.runs ? r.severity : kNaN);
+    cex.push_back(r.counterexample ? 1 : 0);
+  }
+  auto f64 = [&](const char* name, std::vector<double> v, std::vector<std::size_t> shape,
+                 const char* units, const char* desc) {
+    Column c{name, std::move(v), {}, std::move(shape), units, desc};
+    t.columns.push_back(std::move(c));
+  };
+  auto i64 = [&](const char* name, std::vector<std::int64_t> v, const char* desc) {
+    Column c{name, {}, std::move(v), {k}, "", desc, true};
+    t.columns.push_back(std::move(c));
+  };
+  i64("sample", sample, "the study's sample index the design was drawn as");
+  i64("refined", refined, "1: the Nelder-Mead refinement of that sample");
+  f64("moments", moments, {k, 3}, "kg*m^2", "principal moments (the design's body frame)");
+  f64("inertia", inertia, {k, 3, 3}, "kg*m^2", "inertia tensor, principal frame");
+  f64("n", n, {k, 3}, "", "target axis n, principal frame");
+  f64("m", m, {k, 3}, "", "target axis m, principal frame");
+  f64("K", K, {k}, "kg*m^2", "gain K, lambda = K omega0^2");
+  f64("K_rel", Krel, {k}, "", "K / max principal moment");
+  f64("kd", kd, {k}, "N*m*s", "damping gain");
+  i64("n_equilibria", neq, "relative equilibria found by the census");
+  i64("n_minima", nmin, "equilibria of Morse index 0, the target included");
+  i64("n_stable_spurious", nsp, "stable non-target equilibria");
+  i64("violates_census", viol, "1: unique_minimum fails by the census");
+  i64("runs", runs, "Monte Carlo runs (0: not measured)");
+  i64("converged", conv, "runs that converged");
+  i64("spurious", spur, "runs at rest away from the target (outcomes 1 and 6)");
+  f64("spurious_fraction", sf, {k}, "", "spurious / runs");
+  f64("ci_low", lo, {k}, "", "Wilson interval of spurious_fraction, lower");
+  f64("ci_high", hi, {k}, "", "Wilson interval of spurious_fraction, upper");
+  f64("p_converged", pc, {k}, "", "converged / runs");
+  f64("p_low", plo, {k}, "", "Wilson interval of p_converged, lower");
+  f64("p_high", phi, {k}, "", "Wilson interval of p_converged, upper");
+  f64("severity", sev, {k}, "", "the ranking key: spurious_fraction or 1 - p_converged");
+  i64("counterexample", cex, "1: the claim is refuted at the study's confidence");
+  t.attrs.push_back({"claim", std::string(name_of(rep.claim))});
+  t.attrs.push_back({"p", rep.p});
+  t.attrs.push_back({"seed", static_cast<std::int64_t>(rep.seed)});
+  t.attrs.push_back({"fresh_seed", static_cast<std::int64_t>(rep.fresh_seed)});
+  t.attrs.push_back({"configs", static_cast<std::int64_t>(rep.configs)});
+  t.attrs.push_back({"runs_per_config", static_cast<std::int64_t>(rep.runs_per_config)});
+  t.attrs.push_back({"violating", static_cast<std::int64_t>(rep.violating)});
+  t.attrs.push_back({"counterexamples", static_cast<std::int64_t>(rep.counterexamples)});
+  t.attrs.push_back({"confidence", cfg.confidence});
+  t.attrs.push_back({"worst_row", std::int64_t{rep.has_worst ? 0 : -1}});
+  if (rep.has_worst) {
+    const DesignResult& f = rep.worst_fresh;
+    t.attrs.push_back({"fresh_runs", static_cast<std::int64_t>(f.runs)});
+    t.attrs.push_back({"fresh_converged", static_cast<std::int64_t>(f.converged)});
+    t.attrs.push_back({"fresh_spurious", static_cast<std::int64_t>(f.spurious)});
+    t.attrs.push_back({"fresh_p_converged", f.p_converged});
+    t.attrs.push_back({"fresh_p_low", f.p_low});
+    t.attrs.push_back({"fresh_p_high", f.p_high});
+    t.attrs.push_back({"fresh_spurious_fraction", f.spurious_fraction});
+    t.attrs.push_back({"fresh_ci_low", f.ci_low});
+    t.attrs.push_back({"fresh_ci_high", f.ci_high});
+  }
+  return t;
+}
+
+toml::array toml_vec(const Vec3& v) {
+  return toml::array{v[0], v[1], v[2]};
+}
+
+// The worst design as a ready study: the source study with the design's fixed inertia, target
+// and gains, the exact model, [falsify] and [sweep] removed, and [study] samples and seed those
+// of the fresh estimate, so that `basin run` makes exactly the fresh runs.
+std::string worst_study_text(const FalsifyReport& rep, const StudyConfig& cfg,
+                             const std::string& name, const std::string& command) {
+  toml::table doc = toml::parse(cfg.source_text, cfg.source_path);
+  doc.erase("falsify");
+  doc.erase("sweep");
+  const DesignResult& w = rep.worst;
+  const DesignResult& f = rep.worst_fresh;
+  auto section = [&](const char* key) -> toml::table& {
+    if (!doc.contains(key) || !doc[key].is_table()) doc.insert_or_assign(key, toml::table{});
+    return *doc[key].as_table();
+  };
+  toml::table& study = section("study");
+  study.insert_or_assign("name", name);
+  study.insert_or_assign("samples", static_cast<std::int64_t>(f.runs));
+  study.insert_or_assign("seed", static_cast<std::int64_t>(rep.fresh_seed));
+  toml::table& plant = section("plant");
+  plant.erase("inertia_misalignment_deg");
+  plant.insert_or_assign("inertia", toml_vec(w.design.moments));
+  toml::table& control = section("control");
+  for (const char* k : {"target", "K_rel", "K", "kd", "n", "m", "model_inertia"}) control.erase(k);
+  control.insert_or_assign("n", toml_vec(w.design.n));
+  control.insert_or_assign("m", toml_vec(w.design.m));
+  control.insert_or_assign("K", w.design.K);
+  control.insert_or_assign("kd", w.design.kd);
+  control.insert_or_assign("model_inertia", "exact");
+  std::ostringstream body;
+  body << doc;
+  std::string head;
+  head += fmt::format("# The worst design basin falsify found in {} (claim {}):\n", cfg.source_path,
+                      name_of(rep.claim));
+  head += fmt::format("#   {}\n", command);
+  head += fmt::format(
+      "# sample {}{}; principal moments [{}, {}, {}], K = {} (K/max = {:.6g}), exact model.\n",
+      w.sample, w.refined ? " after Nelder-Mead refinement" : "", w.design.moments[0],
+      w.design.moments[1], w.design.moments[2], w.design.K,
+      w.design.K / w.design.moments.maxCoeff());
+  head += fmt::format(
+      "# Census: {} equilibria, {} of Morse index 0, {} stable spurious{}.\n", w.n_equilibria,
+      w.n_minima, w.stable_spurious.size(),
+      w.stable_spurious.empty()
+          ? std::string()
+          : fmt::format(" (lowest: alpha [{:.5f}, {:.5f}, {:.5f}], beta [{:.5f}, {:.5f}, {:.5f}], "
+                        "U = {:.6g} J)",
+                        w.stable_spurious[0].alpha[0], w.stable_spurious[0].alpha[1],
+                        w.stable_spurious[0].alpha[2], w.stable_spurious[0].beta[0],
+                        w.stable_spurious[0].beta[1], w.stable_spurious[0].beta[2],
+                        w.stable_spurious[0].U));
+  head += fmt::format(
+      "# On the {} runs it was selected with (seed {}): P(converged) = {:.4f} [{:.4f}, {:.4f}].\n",
+      w.runs, rep.seed, w.p_converged, w.p_low, w.p_high);
+  head += fmt::format(
+      "# On {} fresh runs (seed {}; exactly the runs of `basin run` on this file): P(converged) "
+      "= {:.4f} [{:.4f}, {:.4f}] ({:g}% Wilson), spurious fraction {:.4f} [{:.4f}, {:.4f}].\n\n",
+      f.runs, rep.fresh_seed, f.p_converged, f.p_low, f.p_high, cfg.confidence * 100.0,
+      f.spurious_fraction, f.ci_low, f.ci_high);
+  return head + body.str() + "\n";
+}
+
+}  // namespace
+
+void add_falsify_command(CLI::App& app, int& exit_code) {
+  struct Args {
+    std::string study;
+    std::optional<std::uint64_t> configs, runs, refine, refine_designs, fresh_runs, seed;
+    std::optional<std::string> claim;
+    std::optional<double> p;
+    bool json = false, quiet = false;
+    std::string write_study, output;
+    int threads = 0;
+    std::size_t top = 20;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "falsify",
+      "Search the study's design space (its distributions over inertia, target and gains) for "
+      "counterexamples to a claim: an equilibrium census of every design, Monte Carlo on the "
+      "violating ones, a Nelder-Mead refinement of the worst, and a fresh re-estimate.");
+  cmd->add_option("study", args->study, "study config (TOML)")->required();
+  cmd->add_option("--configs", args->configs, "designs to sample (default [falsify] configs)")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+  cmd->add_option("--runs-per-config", args->runs, "Monte Carlo runs per measured design")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+  cmd->add_option("--refine", args->refine, "Nelder-Mead iterations (0: no refinement)");
+  cmd->add_option("--refine-designs", args->refine_designs, "how many worst designs to refine");
+  cmd->add_option("--fresh-runs", args->fresh_runs, "runs of the fresh re-estimate")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+  cmd->add_option("--claim", args->claim, "unique_minimum or p_converged")
+      ->check(CLI::IsMember(keyword_names<FalsifyClaim>()));
+  cmd->add_option("--p", args->p, "the claimed least P(converged) (claim p_converged)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--seed", args->seed,
+                  "seed of the Monte Carlo runs (default [falsify] seed, "
+                  "else the study's)");
+  cmd->add_option("--threads", args->threads, "worker threads (default: all cores)")
+      ->check(CLI::Range(1, 4096));
+  cmd->add_option("--top", args->top, "rows of the ranked table (text output)");
+  cmd->add_flag("--json", args->json, "JSON on stdout: the designs sorted by severity");
+  cmd->add_option("--write-study", args->write_study,
+                  "write the worst design as a ready study file (basin run reproduces the fresh "
+                  "estimate)");
+  cmd->add_option("-o,--output", args->output, "write /falsify to this HDF5 file");
+  cmd->add_flag("--quiet", args->quiet, "no progress on stderr");
+  cmd->callback([args, &exit_code] {
+    const StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
+    FalsifyOptions opt;
+    opt.spec = cfg.falsify;
+    if (args->configs) opt.spec.configs = *args->configs;
+    if (args->runs) opt.spec.runs_per_config = *args->runs;
+    if (args->refine) opt.spec.refine = *args->refine;
+    if (args->refine_designs) opt.spec.refine_designs = *args->refine_designs;
+    if (args->fresh_runs) opt.spec.fresh_runs = *args->fresh_runs;
+    if (args->seed) opt.spec.seed = *args->seed;
+    if (args->claim) opt.spec.claim = *parse_keyword<FalsifyClaim>(*args->claim);
+    if (args->p) {
+      if (opt.spec.claim != FalsifyClaim::p_converged)
+        throw UsageError(
+            "--p is the probability of the claim p_converged; add --claim "
+            "p_converged");
+      opt.spec.p = *args->p;
+    }
+    opt.threads = args->threads;
+    opt.quiet = args->quiet;
+    const FalsifyReport rep = falsify(cfg, opt);
+    if (args->json)
+      print_json(rep, cfg);
+    else
+      print_text(rep, cfg, args->top);
+    if (!args->output.empty()) {
+      try {
+        write_tables_file(args->output, {{"config", cfg.source_text}}, {falsify_table(rep, cfg)});
+      } catch (const std::exception& e) {
+        throw RuntimeFailure(e.what());
+      }
+    }
+    if (!args->write_study.empty()) {
+      if (!rep.has_worst)
+        throw RuntimeFailure(fmt::format(
+            "{}: no design was measured (the census found no violation), so there is no worst "
+            "design to write",
+            args->write_study));
+      const std::string name = std::filesystem::path(args->write_study).stem().string();
+      const std::string command = fmt::format(
+          "basin falsify {} --configs {} --runs-per-config {} --refine {} --seed {}", args->study,
+          opt.spec.configs, opt.spec.runs_per_config, opt.spec.refine, rep.seed);
+      const std::string text = worst_study_text(rep, cfg, name, command);
+      std::ofstream out(args->write_study, std::ios::trunc);
+      out << text;
+      out.close();
+      if (!out)
+        throw RuntimeFailure(fmt::format("{}: cannot write the study file", args->write_study));
+      // The file must read back as a valid study.
+      (void)parse_study_config(text, args->write_study);
+    }
+    exit_code = 0;
+  });
+}
+
+}  // namespace basin::cli

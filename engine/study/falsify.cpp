@@ -1,0 +1,447 @@
+#include "study/falsify.hpp"
+
+#include <fmt/core.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <mutex>
+#include <tuple>
+
+#include "analysis/stats.hpp"
+#include "dynamics/equilibria.hpp"
+#include "sampling/target.hpp"
+#include "study/progress.hpp"
+#include "study/sample.hpp"
+
+namespace basin {
+
+namespace {
+
+// Runs `f(i)` for i in [0, n) on the TBB pool; each call writes only its own slot. The first
+// exception of any task is carried out and rethrown here (after the loop has drained).
+template <class F>
+void parallel_map(std::size_t n, F&& f) {
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  oneapi::tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
+    try {
+      f(i);
+    } catch (...) {
+      const std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
+  });
+  if (error) std::rethrow_exception(error);
+}
+
+// The census of one design (step 2).
+void census(const StudyConfig& base, DesignResult& r, int starts) {
+  const StudyConfig dcfg = design_study(base, r.design, base.seed, 1);
+  const RunInput in = nominal_input(dcfg);
+  EquilibriaOptions opt;
+  opt.starts = starts;
+  opt.seed = 7;
+  const EquilibriaReport rep = find_equilibria(in.plant, in.control, opt, in.perturbations);
+  r.n_equilibria = static_cast<int>(rep.equilibria.size());
+  r.n_minima = 0;
+  r.target_stable = false;
+  r.morse_ok = rep.morse_ok;
+  r.stable_spurious.clear();
+  for (const Equilibrium& e : rep.equilibria) {  // sorted by U
+    const bool stable = e.morse_index == 0 && e.n_unstable == 0;
+    if (e.morse_index == 0) ++r.n_minima;
+    if (e.is_target) {
+      r.target_stable = r.target_stable || stable;
+    } else if (stable) {
+      r.stable_spurious.push_back({e.alpha, e.beta, e.U});
+    }
+  }
+  r.violates_census = !r.stable_spurious.empty() || !r.target_stable;
+}
+
+// The Monte Carlo of one design on runs [first, first + runs) of seed `seed` (step 3, 5): the
+// counts only. Parallel over the runs.
+struct Counts {
+  std::uint64_t runs = 0, converged = 0, spurious = 0;
+};
+Counts monte_carlo(const StudyConfig& base, const Design& d, std::uint64_t seed, std::uint64_t runs,
+                   Progress* progress, std::uint64_t* done) {
+  const StudyConfig dcfg = design_study(base, d, seed, runs);
+  std::vector<std::int8_t> outcome(runs, -1);
+  std::atomic<std::uint64_t> finished{0};
+  std::mutex progress_mutex;
+  parallel_map(runs, [&](std::size_t j) {
+    const RunRecord rec = run_sample(dcfg, 0, j);
+    outcome[j] = static_cast<std::int8_t>(rec.out.outcome);
+    const std::uint64_t f = ++finished;
+    if (progress != nullptr && f % 16 == 0) {
+      const std::lock_guard<std::mutex> lock(progress_mutex);
+      progress->update(*done + f);
+    }
+  });
+  if (done != nullptr) *done += runs;
+  Counts c;
+  c.runs = runs;
+  for (const std::int8_t o : outcome) {
+    if (o == static_cast<std::int8_t>(Outcome::converged)) ++c.converged;
+    if (o == static_cast<std::int8_t>(Outcome::spurious_equilibrium) ||
+        o == static_cast<std::int8_t>(Outcome::settled_off_target))
+      ++c.spurious;
+  }
+  return c;
+}
+
+void set_estimate(DesignResult& r, const Counts& c, FalsifyClaim claim, double p, double conf) {
+  r.runs = c.runs;
+  r.converged = c.converged;
+  r.spurious = c.spurious;
+  const double n = static_cast<double>(c.runs);
+  r.p_converged = static_cast<double>(c.converged) / n;
+  const stats::Interval w = stats::wilson(c.converged, c.runs, conf);
+  r.p_low = w.low;
+  r.p_high = w.high;
+  r.spurious_fraction = static_cast<double>(c.spurious) / n;
+  const stats::Interval s = stats::wilson(c.spurious, c.runs, conf);
+  r.ci_low = s.low;
+  r.ci_high = s.high;
+  if (claim == FalsifyClaim::unique_minimum) {
+    r.severity = r.spurious_fraction;
+    r.counterexample = r.violates_census && c.spurious > 0 && s.low > 0.0;
+  } else {
+    r.severity = 1.0 - r.p_converged;
+    r.counterexample = w.high < p;
+  }
+}
+
+// The free parameters of a design and how they map back (step 4). x = (log moments that the
+// study varies, rotation vector of the target if the target is random, K or K_rel if varied).
+class DesignSpace {
+ public:
+  DesignSpace(const StudyConfig& cfg, const Design& start) : start_(start) {
+    // The moments: the box spanned by the supports of the three component distributions (the
+    // principal frame may order the moments differently from the study's components).
+    double lo = kInf, hi = 0.0;
+    bool varied = false;
+    for (const Distribution& d : cfg.inertia.comp) {
+      const auto [a, b] = d.support();
+      lo = std::min(lo, a);
+      hi = std::max(hi, b);
+      varied = varied || !d.is_literal();
+    }
+    vary_moments_ = varied;
+    moment_lo_ = std::max(lo, 1e-300);
+    moment_hi_ = hi;
+    vary_target_ = cfg.target == TargetKind::random;
+    const Distribution* g = cfg.K_rel ? &*cfg.K_rel : (cfg.K ? &*cfg.K : nullptr);
+    vary_gain_ = g != nullptr && !g->is_literal();
+    relative_ = cfg.K_rel.has_value();
+    if (g != nullptr) std::tie(gain_lo_, gain_hi_) = g->support();
+  }
+
+  std::size_t dim() const {
+    return (vary_moments_ ? 3 : 0) + (vary_target_ ? 3 : 0) + (vary_gain_ ? 1 : 0);
+  }
+  std::vector<double> origin() const {
+    std::vector<double> x;
+    if (vary_moments_)
+      for (int i = 0; i < 3; ++i) x.push_back(std::log(start_.moments[i]));
+    if (vary_target_)
+      for (int i = 0; i < 3; ++i) x.push_back(0.0);
+    if (vary_gain_) x.push_back(gain_of(start_));
+    return x;
+  }
+  // Initial simplex steps: 15 % in each moment, 0.3 rad of target rotation, 15 % of the gain.
+  std::vector<double> steps() const {
+    std::vector<double> s;
+    if (vary_moments_) s.insert(s.end(), 3, 0.15);
+    if (vary_target_) s.insert(s.end(), 3, 0.3);
+    if (vary_gain_) s.push_back(0.15 * gain_of(start_));
+    return s;
+  }
+  // The design at x, or false when x leaves the space (a moment or the gain outside its
+  // support, or moments that are not physical).
+  bool design_at(const std::vector<double>& x, Design& d) const {
+    d = start_;
+    std::size_t k = 0;
+    if (vary_moments_) {
+      for (int i = 0; i < 3; ++i) d.moments[i] = std::exp(x[k++]);
+      for (int i = 0; i < 3; ++i)
+        if (d.moments[i] < moment_lo_ || d.moments[i] > moment_hi_) return false;
+      if (!physical_principal_moments(d.moments)) return false;
+    }
+    if (vary_target_) {
+      const Vec3 v(x[k], x[k + 1], x[k + 2]);
+      k += 3;
+      const double angle = v.norm();
+      if (angle > 0.0) {
+        const Mat3 R = axis_angle(v / angle, angle);
+        d.n = R * start_.n;
+        d.m = R * start_.m;
+      }
+    }
+    const double gain = vary_gain_ ? x[k] : gain_of(start_);
+    if (vary_gain_ && (gain < gain_lo_ || gain > gain_hi_)) return false;
+    d.K = relative_ ? gain * d.moments.maxCoeff() : gain;
+    return true;
+  }
+
+ private:
+  double gain_of(const Design& d) const { return relative_ ? d.K / d.moments.maxCoeff() : d.K; }
+  Design start_;
+  bool vary_moments_ = false, vary_target_ = false, vary_gain_ = false, relative_ = false;
+  double moment_lo_ = 0.0, moment_hi_ = kInf, gain_lo_ = 0.0, gain_hi_ = kInf;
+};
+
+// Nelder–Mead (Lagarias et al. 1998 coefficients 1, 2, 1/2, 1/2) minimising f for `iterations`
+// iterations; returns the best vertex. Deterministic; ties keep the earlier vertex.
+template <class F>
+std::vector<double> nelder_mead(F&& f, std::vector<double> x0, const std::vector<double>& step,
+                                std::uint64_t iterations, double& f_best) {
+  const std::size_t n = x0.size();
+  std::vector<std::vector<double>> x(n + 1, x0);
+  std::vector<double> fx(n + 1);
+  for (std::size_t i = 0; i < n; ++i) x[i + 1][i] += step[i];
+  for (std::size_t i = 0; i <= n; ++i) fx[i] = f(x[i]);
+  auto affine = [&](const std::vector<double>& c, const std::vector<double>& w, double t) {
+    std::vector<double> y(n);
+    for (std::size_t k = 0; k < n; ++k) y[k] = c[k] + t * (w[k] - c[k]);
+    return y;
+  };
+  for (std::uint64_t it = 0; it < iterations; ++it) {
+    std::vector<std::size_t> order(n + 1);
+    for (std::size_t i = 0; i <= n; ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return fx[a] < fx[b]; });
+    std::vector<std::vector<double>> xs(n + 1);
+    std::vector<double> fs(n + 1);
+    for (std::size_t i = 0; i <= n; ++i) {
+      xs[i] = x[order[i]];
+      fs[i] = fx[order[i]];
+    }
+    x = xs;
+    fx = fs;
+    std::vector<double> c(n, 0.0);  // centroid of all but the worst
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t k = 0; k < n; ++k) c[k] += x[i][k] / static_cast<double>(n);
+    const std::vector<double> xr = affine(c, x[n], -1.0);
+    const double fr = f(xr);
+    if (fr < fx[0]) {
+      const std::vector<double> xe = affine(c, x[n], -2.0);
+      const double fe = f(xe);
+      if (fe < fr) {
+        x[n] = xe;
+        fx[n] = fe;
+      } else {
+        x[n] = xr;
+        fx[n] = fr;
+      }
+    } else if (fr < fx[n - 1]) {
+      x[n] = xr;
+      fx[n] = fr;
+    } else {
+      const bool outside = fr < fx[n];
+      const std::vector<double> xc = affine(c, outside ? xr : x[n], 0.5);
+      const double fc = f(xc);
+      if (fc < (outside ? fr : fx[n])) {
+        x[n] = xc;
+        fx[n] = fc;
+      } else {  // shrink towards the best vertex
+        for (std::size_t i = 1; i <= n; ++i) {
+          x[i] = affine(x[0], x[i], 0.5);
+          fx[i] = f(x[i]);
+        }
+      }
+    }
+  }
+  std::size_t best = 0;
+  for (std::size_t i = 1; i <= n; ++i)
+    if (fx[i] < fx[best]) best = i;
+  f_best = fx[best];
+  return x[best];
+}
+
+bool worse(const DesignResult& a, const DesignResult& b) {
+  if (a.severity != b.severity) return a.severity > b.severity;
+  if (a.violates_census != b.violates_census) return a.violates_census;
+  if (a.sample != b.sample) return a.sample < b.sample;
+  return a.refined < b.refined;
+}
+
+}  // namespace
+
+StudyConfig design_study(const StudyConfig& base, const Design& d, std::uint64_t seed,
+                         std::uint64_t samples) {
+  StudyConfig c = base;
+  c.sweep.reset();
+  c.inertia = VectorParam::literal_of(d.moments);
+  c.inertia_misalignment_deg.reset();
+  c.target = TargetKind::fixed;
+  c.n = d.n;
+  c.m = d.m;
+  c.K = Distribution::literal_of(d.K);
+  c.K_rel.reset();
+  c.kd = Distribution::literal_of(d.kd);
+  c.model_inertia = ModelInertiaSpec{};  // exact
+  c.seed = seed;
+  c.samples = samples;
+  return c;
+}
+
+Design draw_design(const StudyConfig& cfg, std::uint64_t index) {
+  const RunInput in = draw_sample(cfg, index);
+  const Mat3& theta = in.plant.inertia;
+  const Mat3 V = principal_axes(theta);
+  Design d;
+  const Mat3 D = V.transpose() * theta * V;
+  d.moments = D.diagonal();
+  d.n = V.transpose() * in.control.n;
+  d.m = V.transpose() * in.control.m;
+  // Exactly orthonormal to rounding of one normalisation (validate() allows 1e-9).
+  d.n.normalize();
+  d.m = (d.m - d.m.dot(d.n) * d.n).normalized();
+  const double w0sq = cfg.omega0 * cfg.omega0;
+  d.K = w0sq > 0.0 ? in.control.lambda / w0sq : in.control.lambda;
+  d.kd = in.control.kd;
+  return d;
+}
+
+void check_falsify_space(const StudyConfig& cfg) {
+  const std::string where = cfg.source_path.empty() ? std::string("the study") : cfg.source_path;
+  if (cfg.gyrostat)
+    throw ConfigError(where +
+                      ": basin falsify searches rigid-body designs; this study is a "
+                      "gyrostat (its wheels are not part of the design space)");
+  if (cfg.sweep)
+    throw ConfigError(where +
+                      ": basin falsify takes the study's distributions as the design "
+                      "space; remove the [sweep] (or give its parameter a distribution)");
+  if (cfg.model_inertia.kind != ModelInertiaSpec::Kind::exact)
+    throw ConfigError(where +
+                      ": basin falsify needs control.model_inertia = \"exact\": the "
+                      "census of a design is that of its exact model");
+  if (cfg.omega0 <= 0.0) throw ConfigError(where + ": basin falsify needs an orbit (omega0 > 0)");
+}
+
+FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
+  check_falsify_space(cfg);
+  const auto t0 = std::chrono::steady_clock::now();
+  const FalsifySpec& spec = opt.spec;
+  const int threads =
+      opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
+  oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
+                                 static_cast<std::size_t>(threads));
+  FalsifyReport rep;
+  rep.claim = spec.claim;
+  rep.p = spec.p;
+  rep.seed = spec.seed.value_or(cfg.seed);
+  rep.fresh_seed = rep.seed + 1;
+  rep.configs = spec.configs;
+  rep.runs_per_config = spec.runs_per_config;
+  const double conf = cfg.confidence;
+
+  // 1–2. Designs and their census.
+  std::vector<DesignResult> designs(spec.configs);
+  {
+    Progress progress("census", spec.configs, 0, !opt.quiet);
+    std::atomic<std::uint64_t> done{0};
+    std::mutex progress_mutex;
+    parallel_map(designs.size(), [&](std::size_t i) {
+      DesignResult& r = designs[i];
+      r.sample = i;
+      r.design = draw_design(cfg, i);
+      census(cfg, r, opt.equilibria_starts);
+      const std::uint64_t f = ++done;
+      if (f % 8 == 0) {
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        progress.update(f);
+      }
+    });
+    progress.finish(spec.configs);
+  }
+  for (const DesignResult& r : designs) rep.violating += r.violates_census ? 1 : 0;
+
+  // 3. Monte Carlo of the designs the claim needs measured.
+  std::vector<std::size_t> measure;
+  for (std::size_t i = 0; i < designs.size(); ++i)
+    if (spec.claim == FalsifyClaim::p_converged || designs[i].violates_census) measure.push_back(i);
+  {
+    const std::uint64_t total = measure.size() * spec.runs_per_config;
+    Progress progress("monte carlo", total, 0, !opt.quiet && total > 0);
+    std::uint64_t done = 0;
+    for (const std::size_t i : measure) {
+      const Counts c =
+          monte_carlo(cfg, designs[i].design, rep.seed, spec.runs_per_config, &progress, &done);
+      set_estimate(designs[i], c, spec.claim, spec.p, conf);
+    }
+    if (total > 0) progress.finish(total);
+  }
+  std::vector<DesignResult> all = designs;
+  std::stable_sort(all.begin(), all.end(), worse);
+
+  // 4. Refinement of the worst measured designs.
+  std::vector<DesignResult> refined;
+  const std::size_t n_refine =
+      spec.refine == 0 ? 0 : std::min<std::size_t>(spec.refine_designs, measure.size());
+  for (std::size_t k = 0; k < n_refine && k < all.size(); ++k) {
+    const DesignResult& from = all[k];
+    if (from.severity <= 0.0) break;  // nothing to climb from
+    const DesignSpace space(cfg, from.design);
+    if (space.dim() == 0) break;
+    if (!opt.quiet)
+      fmt::print(stderr, "refine: sample {} ({} parameters, {} iterations, {} runs each)\n",
+                 from.sample, space.dim(), spec.refine, spec.runs_per_config);
+    std::uint64_t evaluations = 0;
+    auto objective = [&](const std::vector<double>& x) {
+      Design d;
+      if (!space.design_at(x, d)) return 2.0;  // outside the space: worse than any design
+      ++evaluations;
+      const Counts c = monte_carlo(cfg, d, rep.seed, spec.runs_per_config, nullptr, nullptr);
+      DesignResult r;
+      set_estimate(r, c, spec.claim, spec.p, conf);
+      return -r.severity;
+    };
+    double f_best = 0.0;
+    const std::vector<double> x =
+        nelder_mead(objective, space.origin(), space.steps(), spec.refine, f_best);
+    DesignResult r;
+    r.sample = from.sample;
+    r.refined = true;
+    space.design_at(x, r.design);
+    census(cfg, r, opt.equilibria_starts);
+    const Counts c = monte_carlo(cfg, r.design, rep.seed, spec.runs_per_config, nullptr, nullptr);
+    set_estimate(r, c, spec.claim, spec.p, conf);
+    if (!opt.quiet)
+      fmt::print(stderr, "refine: sample {}: severity {:.4f} -> {:.4f} ({} evaluations)\n",
+                 from.sample, from.severity, r.severity, evaluations);
+    refined.push_back(r);
+  }
+  all.insert(all.end(), refined.begin(), refined.end());
+  std::stable_sort(all.begin(), all.end(), worse);
+  for (const DesignResult& r : all) {
+    rep.measured += r.runs > 0 ? 1 : 0;
+    rep.counterexamples += r.counterexample ? 1 : 0;
+  }
+
+  // 5. The worst design again, on fresh runs.
+  if (!all.empty() && all.front().runs > 0) {
+    rep.has_worst = true;
+    rep.worst = all.front();
+    rep.worst_fresh = rep.worst;
+    Progress progress("fresh runs", spec.fresh_runs, 0, !opt.quiet);
+    std::uint64_t done = 0;
+    const Counts c =
+        monte_carlo(cfg, rep.worst.design, rep.fresh_seed, spec.fresh_runs, &progress, &done);
+    progress.finish(spec.fresh_runs);
+    set_estimate(rep.worst_fresh, c, spec.claim, spec.p, conf);
+  }
+  rep.designs = std::move(all);
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+}  // namespace basin
