@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Invalid input is rejected before any work (docs/MODEL.md#failure-behaviour): for every study
-# in tests/data/invalid_configs, `basin run` and `basin validate` exit with code 2, print a
+# in tests/data/invalid_configs, `basin run`, `basin validate` and `basin falsify` exit with code 2, print a
 # message on stderr that contains the file's expected fragment (its first line,
 # `# expect: ...`) and names FILE:LINE: (its second line, `# line: N`), and create or touch no
 # output file.
@@ -87,6 +87,9 @@ for file in "${files[@]}"; do
 
   capture "$basin" validate "$file"
   check "validate $name" "$fragment" "$location"
+
+  capture "$basin" falsify "$file" --quiet
+  check "falsify $name" "$fragment" "$location"
 done
 
 echo "$passed passed, $failed failed"

@@ -1,0 +1,110 @@
+#!/usr/bin/env bash
+# basin falsify end to end: the --json schema (a list sorted by severity, each design with
+# inertia 3x3, n, m, K, n_equilibria, n_minima, spurious_fraction, ci_low, ci_high), /falsify in
+# the -o file, 1 vs 2 threads byte-identical, and the --write-study round trip: `basin run` of
+# the written study reproduces falsify's fresh estimate exactly (same runs, same seed).
+#
+# Usage: falsify_test.sh BASIN_EXE SCRATCH_DIR   (BASIN_SOURCE_DIR locates the data)
+set -u
+basin="$1"
+scratch="$2"
+rm -rf "$scratch"
+mkdir -p "$scratch"
+cd "$scratch" || exit 1
+failed=0
+fail() {
+  echo "FAIL: $*" >&2
+  failed=$((failed + 1))
+}
+
+cat >space.toml <<'TOML'
+[study]
+name = "space"
+seed = 8
+[plant]
+inertia = { dist = "uniform", low = 0.05, high = 1.0 }
+[control]
+law = "full_state"
+target = "principal"
+K_rel = { dist = "uniform", low = 2.05, high = 3.0 }
+kd = 1.0
+model_inertia = "exact"
+[initial]
+attitude = "uniform"
+[integrator]
+t_final = 400
+[falsify]
+configs = 40
+runs_per_config = 30
+refine = 4
+refine_designs = 1
+fresh_runs = 150
+TOML
+
+"$basin" falsify space.toml --threads 1 --json --quiet >one.json || fail "falsify --threads 1 exited $?"
+"$basin" falsify space.toml --threads 2 --json --quiet -o out.h5 --write-study worst.toml >two.json ||
+  fail "falsify --threads 2 exited $?"
+cmp -s one.json two.json || fail "1 and 2 threads give different JSON"
+"$basin" run worst.toml -o worst.h5 --quiet --threads 2 >/dev/null || fail "basin run of the written study exited $?"
+"$basin" inspect --json worst.h5 >inspect.json || fail "inspect exited $?"
+
+/usr/bin/python3 - <<'PY' || fail "JSON / HDF5 checks"
+import json, sys, h5py
+d = json.load(open("two.json"))
+ok = True
+def check(c, what):
+    global ok
+    if not c:
+        print("FAIL:", what, file=sys.stderr); ok = False
+for k in ["claim", "seed", "fresh_seed", "configs", "runs_per_config", "violating", "designs",
+          "worst", "worst_fresh"]:
+    check(k in d, "top-level key " + k)
+check(d["claim"] == "unique_minimum", "claim")
+des = d["designs"]
+check(len(des) >= 40, "every design listed")
+sev = [x["severity"] if x["severity"] is not None else -1 for x in des]
+check(sev == sorted(sev, reverse=True), "sorted by severity")
+for x in des:
+    for k in ["inertia", "n", "m", "K", "n_equilibria", "n_minima", "spurious_fraction",
+              "ci_low", "ci_high", "p_converged", "runs", "sample", "refined"]:
+        check(k in x, "design key " + k)
+    check(len(x["inertia"]) == 3 and all(len(r) == 3 for r in x["inertia"]), "inertia 3x3")
+    check(len(x["n"]) == 3 and len(x["m"]) == 3, "n, m")
+    check(isinstance(x["n_equilibria"], int) and x["n_equilibria"] >= 4, "n_equilibria")
+    if x["runs"] > 0:
+        check(x["ci_low"] <= x["spurious_fraction"] <= x["ci_high"], "CI brackets the fraction")
+check(d["violating"] > 0 and d["worst"] is not None, "counterexamples found")
+w = d["worst_fresh"]
+i = json.load(open("inspect.json"))
+check(i["n_samples"] == w["runs"] == 150, "the written study runs the fresh runs")
+check(i["seed"] == d["fresh_seed"], "the written study has the fresh seed")
+check(i["counts"]["converged"] == w["converged"], "basin run reproduces the fresh estimate "
+      f"({i['counts']['converged']} vs {w['converged']})")
+check(abs(i["p_converged"] - w["p_converged"]) == 0, "same P(converged)")
+f = h5py.File("out.h5", "r")
+g = f["/falsify"]
+rows = len(des)
+for k in ["sample", "moments", "inertia", "n", "m", "K", "n_equilibria", "n_minima",
+          "spurious_fraction", "ci_low", "ci_high", "p_converged", "runs"]:
+    check(k in g and g[k].shape[0] == rows, "/falsify/" + k)
+check(g["inertia"].shape == (rows, 3, 3), "/falsify/inertia shape")
+check(int(g.attrs["fresh_converged"]) == w["converged"], "/falsify fresh attrs")
+check(int(f.attrs["format_version"]) >= 3, "format_version")
+sys.exit(0 if ok else 1)
+PY
+
+# Spaces falsify cannot search, and bad options: exit 2.
+sed 's/model_inertia = "exact"/model_inertia = "nominal"/' space.toml >nominal.toml
+"$basin" falsify nominal.toml --quiet >/dev/null 2>err.txt
+rc=$?
+[ "$rc" -eq 2 ] || fail "model_inertia nominal: exit $rc, expected 2"
+grep -q 'model_inertia = "exact"' err.txt || fail "model_inertia nominal: message: $(cat err.txt)"
+"$basin" falsify space.toml --p 0.9 --quiet >/dev/null 2>err.txt
+rc=$?
+[ "$rc" -eq 2 ] || fail "--p without --claim p_converged: exit $rc, expected 2"
+
+if [ "$failed" -gt 0 ]; then
+  echo "falsify_test: $failed failure(s)" >&2
+  exit 1
+fi
+echo "falsify_test: all checks passed"
