@@ -127,7 +127,7 @@ def check_root(h, config_text, config):
                  "n_samples", "complete"]:
         check(name in a, f"root attribute {name} present")
     check(as_str(a.get("format", "")) == "basin-results", "format == basin-results")
-    check(int(a.get("format_version", -1)) == 2, "format_version == 2")
+    check(int(a.get("format_version", -1)) == 3, "format_version == 3")
     check(len(as_str(a.get("engine_version", ""))) > 0, "engine_version non-empty")
     check(re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", as_str(a.get("created_utc", "")))
           is not None, "created_utc is ISO 8601 UTC")
