@@ -123,33 +123,43 @@ void set_estimate(DesignResult& r, const Counts& c, FalsifyClaim claim, double p
 class DesignSpace {
  public:
   DesignSpace(const StudyConfig& cfg, const Design& start) : start_(start) {
-    // The moments: the box spanned by the supports of the three component distributions (the
-    // principal frame may order the moments differently from the study's components).
-    double lo = kInf, hi = 0.0;
-    bool varied = false;
+    // The moments. Without misalignment the principal frame is the study's body frame, so
+    // moment i varies in the support of component i (a literal one stays fixed); with it the
+    // principal frame may order them otherwise, and each varies in the box spanned by the
+    // supports of the three components.
+    const bool misaligned = cfg.inertia_misalignment_deg.has_value();
+    double box_lo = kInf, box_hi = 0.0;
     for (const Distribution& d : cfg.inertia.comp) {
       const auto [a, b] = d.support();
-      lo = std::min(lo, a);
-      hi = std::max(hi, b);
-      varied = varied || !d.is_literal();
+      box_lo = std::min(box_lo, a);
+      box_hi = std::max(box_hi, b);
     }
-    vary_moments_ = varied;
-    moment_lo_ = std::max(lo, 1e-300);
-    moment_hi_ = hi;
+    // A choice is a finite set, not an interval: it is not varied (nor is a literal).
+    const auto fixed = [](const Distribution& d) {
+      return d.is_literal() || d.kind == Distribution::Kind::choice;
+    };
+    const bool all_fixed = std::all_of(cfg.inertia.comp.begin(), cfg.inertia.comp.end(), fixed);
+    for (std::size_t i = 0; i < 3 && !all_fixed; ++i) {
+      const Distribution& d = cfg.inertia.comp[i];
+      if (!misaligned && fixed(d)) continue;
+      const auto [a, b] = d.support();
+      free_moments_.push_back(static_cast<int>(i));
+      moment_lo_.push_back(std::max(misaligned ? box_lo : a, 1e-300));
+      moment_hi_.push_back(misaligned ? box_hi : b);
+    }
     vary_target_ = cfg.target == TargetKind::random;
     const Distribution* g = cfg.K_rel ? &*cfg.K_rel : (cfg.K ? &*cfg.K : nullptr);
-    vary_gain_ = g != nullptr && !g->is_literal();
+    vary_gain_ = g != nullptr && !fixed(*g);
     relative_ = cfg.K_rel.has_value();
     if (g != nullptr) std::tie(gain_lo_, gain_hi_) = g->support();
   }
 
   std::size_t dim() const {
-    return (vary_moments_ ? 3 : 0) + (vary_target_ ? 3 : 0) + (vary_gain_ ? 1 : 0);
+    return free_moments_.size() + (vary_target_ ? 3 : 0) + (vary_gain_ ? 1 : 0);
   }
   std::vector<double> origin() const {
     std::vector<double> x;
-    if (vary_moments_)
-      for (int i = 0; i < 3; ++i) x.push_back(std::log(start_.moments[i]));
+    for (const int i : free_moments_) x.push_back(std::log(start_.moments[i]));
     if (vary_target_)
       for (int i = 0; i < 3; ++i) x.push_back(0.0);
     if (vary_gain_) x.push_back(gain_of(start_));
@@ -158,7 +168,7 @@ class DesignSpace {
   // Initial simplex steps: 15 % in each moment, 0.3 rad of target rotation, 15 % of the gain.
   std::vector<double> steps() const {
     std::vector<double> s;
-    if (vary_moments_) s.insert(s.end(), 3, 0.15);
+    s.insert(s.end(), free_moments_.size(), 0.15);
     if (vary_target_) s.insert(s.end(), 3, 0.3);
     if (vary_gain_) s.push_back(0.15 * gain_of(start_));
     return s;
@@ -168,12 +178,12 @@ class DesignSpace {
   bool design_at(const std::vector<double>& x, Design& d) const {
     d = start_;
     std::size_t k = 0;
-    if (vary_moments_) {
-      for (int i = 0; i < 3; ++i) d.moments[i] = std::exp(x[k++]);
-      for (int i = 0; i < 3; ++i)
-        if (d.moments[i] < moment_lo_ || d.moments[i] > moment_hi_) return false;
-      if (!physical_principal_moments(d.moments)) return false;
+    for (std::size_t j = 0; j < free_moments_.size(); ++j) {
+      const double v = std::exp(x[k++]);
+      if (v < moment_lo_[j] || v > moment_hi_[j]) return false;
+      d.moments[free_moments_[j]] = v;
     }
+    if (!physical_principal_moments(d.moments)) return false;
     if (vary_target_) {
       const Vec3 v(x[k], x[k + 1], x[k + 2]);
       k += 3;
@@ -193,8 +203,10 @@ class DesignSpace {
  private:
   double gain_of(const Design& d) const { return relative_ ? d.K / d.moments.maxCoeff() : d.K; }
   Design start_;
-  bool vary_moments_ = false, vary_target_ = false, vary_gain_ = false, relative_ = false;
-  double moment_lo_ = 0.0, moment_hi_ = kInf, gain_lo_ = 0.0, gain_hi_ = kInf;
+  std::vector<int> free_moments_;  // indices of the moments that vary
+  std::vector<double> moment_lo_, moment_hi_;
+  bool vary_target_ = false, vary_gain_ = false, relative_ = false;
+  double gain_lo_ = 0.0, gain_hi_ = kInf;
 };
 
 // Nelder–Mead (Lagarias et al. 1998 coefficients 1, 2, 1/2, 1/2) minimising f for `iterations`
