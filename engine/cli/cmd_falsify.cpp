@@ -12,6 +12,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <system_error>
 
 #include "cli/commands.hpp"
 #include "io/config_reader.hpp"
@@ -359,9 +360,14 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
     else
       print_text(rep, cfg, args->top);
     if (!args->output.empty()) {
+      // Beside the output, then renamed into place: the name only ever holds a whole file.
+      const std::string partial = args->output + ".partial";
       try {
-        write_tables_file(args->output, {{"config", cfg.source_text}}, {falsify_table(rep, cfg)});
+        write_tables_file(partial, {{"config", cfg.source_text}}, {falsify_table(rep, cfg)});
+        std::filesystem::rename(partial, args->output);
       } catch (const std::exception& e) {
+        std::error_code ignored;
+        std::filesystem::remove(partial, ignored);
         throw RuntimeFailure(e.what());
       }
     }
@@ -376,13 +382,18 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
           "basin falsify {} --configs {} --runs-per-config {} --refine {} --seed {}", args->study,
           opt.spec.configs, opt.spec.runs_per_config, opt.spec.refine, rep.seed);
       const std::string text = worst_study_text(rep, cfg, name, command);
-      std::ofstream out(args->write_study, std::ios::trunc);
+      // The text must read back as a valid study before it is written.
+      (void)parse_study_config(text, args->write_study);
+      const std::string partial = args->write_study + ".partial";
+      std::ofstream out(partial, std::ios::trunc);
       out << text;
       out.close();
-      if (!out)
+      std::error_code ec;
+      if (out) std::filesystem::rename(partial, args->write_study, ec);
+      if (!out || ec) {
+        std::filesystem::remove(partial, ec);
         throw RuntimeFailure(fmt::format("{}: cannot write the study file", args->write_study));
-      // The file must read back as a valid study.
-      (void)parse_study_config(text, args->write_study);
+      }
     }
     exit_code = 0;
   });

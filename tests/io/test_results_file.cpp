@@ -101,6 +101,8 @@ RunRecord synthetic(std::uint64_t row, Rng& g) {
   r.out.n_steps = static_cast<std::int64_t>(g.next() >> 20);
   r.out.n_rhs = static_cast<std::int64_t>(g.next() >> 1);  // up to 2^63 - 1
   r.wall_seconds = g.uniform(0.0, 1.0);
+  for (double& x : r.n) x = g.tricky();  // drawn last: the other fields keep their values
+  for (double& x : r.m) x = g.tricky();
   return r;
 }
 
@@ -115,8 +117,11 @@ bool same_bits(const double (&a)[N], const double (&b)[N]) {
 // Field by field, written out here independently of the library's field table, so that a
 // field the table forgets is caught. Gyrostat and sweep fields are compared only when stored;
 // otherwise they must come back as the RunRecord default.
-void check_record(const RunRecord& got, const RunRecord& want, bool gyrostat, bool sweep) {
+void check_record(const RunRecord& got, const RunRecord& want, bool gyrostat, bool sweep,
+                  bool target = false) {
   const RunRecord def{};
+  CHECK(same_bits(got.n, target ? want.n : def.n));
+  CHECK(same_bits(got.m, target ? want.m : def.m));
   CHECK(got.index == want.index);
   CHECK(got.sweep_index == (sweep ? want.sweep_index : def.sweep_index));
   CHECK(got.pad_ == def.pad_);
@@ -172,7 +177,7 @@ std::vector<RunRecord> make_journal(const std::string& path, std::size_t n) {
   return recs;
 }
 
-ResultsMeta meta_for(std::size_t n, bool gyrostat, bool sweep) {
+ResultsMeta meta_for(std::size_t n, bool gyrostat, bool sweep, bool target = false) {
   ResultsMeta m;
   m.config_text = kConfig;
   m.seed = 1979;
@@ -180,6 +185,7 @@ ResultsMeta meta_for(std::size_t n, bool gyrostat, bool sweep) {
   m.engine_version = "0.1.0-test";
   m.gyrostat = gyrostat;
   m.sweep = sweep;
+  m.target = target;
   return m;
 }
 
@@ -289,7 +295,7 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
   REQUIRE(j.rows() == n);
 
   const auto t0 = std::chrono::steady_clock::now();
-  write_results_file(hp, meta_for(n, true, true), j, some_tables());
+  write_results_file(hp, meta_for(n, true, true, true), j, some_tables());
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // Sections rerun the test case from the top; report the timing once.
   static bool reported = false;
@@ -419,13 +425,13 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
   SECTION("read_record and read_records reproduce every stored field") {
     for (std::uint64_t row = 0; row < n; row += 97) {
       INFO("row " << row);
-      check_record(r.read_record(row), recs[row], true, true);
+      check_record(r.read_record(row), recs[row], true, true, true);
     }
-    check_record(r.read_record(n - 1), recs[n - 1], true, true);
+    check_record(r.read_record(n - 1), recs[n - 1], true, true, true);
     std::vector<RunRecord> block(300);
     r.read_records(8000, block.size(), block.data());  // spans a chunk boundary at 8192
     for (std::size_t i = 0; i < block.size(); ++i)
-      check_record(block[i], recs[8000 + i], true, true);
+      check_record(block[i], recs[8000 + i], true, true, true);
     CHECK_THROWS_AS(r.read_record(n), std::out_of_range);
   }
 
@@ -578,8 +584,9 @@ TEST_CASE("results file: gyrostat and sweep datasets only when the study has the
   const ResultsJournal j = ResultsJournal::open_existing(jp, h);
   write_results_file(hp, meta_for(n, false, false), j, {});
   const ResultsReader r(hp);
-  for (const char* p : {"/samples/wheel_inertia", "/samples/wheel_momentum0",
-                        "/samples/wheel_momentum_final", "/samples/sweep_index"}) {
+  for (const char* p :
+       {"/samples/wheel_inertia", "/samples/wheel_momentum0", "/samples/wheel_momentum_final",
+        "/samples/sweep_index", "/samples/n", "/samples/m"}) {
     INFO(p);
     CHECK_FALSE(r.exists(p));
   }
