@@ -186,6 +186,12 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
       }
       cfg = config_for_sweep(cfg, *args->sweep_row);
     }
+    if (sampled_target(cfg) && !args->json)
+      fmt::print(stderr,
+                 "note: control.target = \"{}\" draws the target per sample; this is the nominal "
+                 "design with the default target n = e3, m = e2 (basin falsify analyses each "
+                 "sampled design)\n",
+                 name_of(cfg.target));
     const RunInput in = nominal_input(cfg);
     EquilibriaOptions opt;
     opt.starts = args->starts;
