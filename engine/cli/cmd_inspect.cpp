@@ -244,6 +244,9 @@ void inspect_json(const ResultsReader& r) {
           k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), c[k], jnum(fr[k]), jnum(lo[k]),
           jnum(hi[k]), eq[k], tg[k] ? "true" : "false");
     o += "]";
+    // A sampled control.target: alpha, beta are in each run's target axes (n, m, n x m).
+    if (r.has_attr("/attractors", "frame"))
+      o += ",\"attractors_frame\":" + json::string(r.attr_string("/attractors", "frame"));
   }
   o += "}\n";
   fmt::print("{}", o);

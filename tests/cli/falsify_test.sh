@@ -93,6 +93,26 @@ check(int(f.attrs["format_version"]) >= 3, "format_version")
 sys.exit(0 if ok else 1)
 PY
 
+# A sampled target in an ordinary run: /samples/n, m stored (orthonormal, principal axes of each
+# run's inertia), replay reproduces a row bit for bit, the attractors are in target axes.
+"$basin" run space.toml --samples 40 -o sampled.h5 --quiet >/dev/null || fail "run of the sampled-target study exited $?"
+"$basin" replay sampled.h5 7 >replay.txt 2>&1 || fail "replay of a sampled-target row: $(cat replay.txt)"
+grep -q "bit-identical" replay.txt || fail "replay did not reproduce: $(cat replay.txt)"
+"$basin" inspect --json sampled.h5 >sampled.json || fail "inspect of the sampled-target file exited $?"
+/usr/bin/python3 - <<'PY' || fail "sampled-target file checks"
+import json, sys, h5py, numpy as np
+f = h5py.File("sampled.h5", "r")
+n, m, th = f["samples/n"][:], f["samples/m"][:], f["samples/inertia"][:]
+ok = f["samples/n"].shape == (40, 3) and int(f.attrs["format_version"]) == 3
+for i in range(40):
+    ok &= abs(np.linalg.norm(n[i]) - 1) < 1e-12 and abs(n[i] @ m[i]) < 1e-12
+    for v in (n[i], m[i]):  # a principal axis: Theta v parallel to v
+        w = th[i] @ v
+        ok &= np.linalg.norm(w - (v @ w) * v) < 1e-12
+ok &= json.load(open("sampled.json")).get("attractors_frame") == "target"
+sys.exit(0 if ok else 1)
+PY
+
 # Spaces falsify cannot search, and bad options: exit 2.
 sed 's/model_inertia = "exact"/model_inertia = "nominal"/' space.toml >nominal.toml
 "$basin" falsify nominal.toml --quiet >/dev/null 2>err.txt
