@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   basin::cli::add_report_command(app, exit_code);
   basin::cli::add_sensitivity_command(app, exit_code);
   basin::cli::add_merge_command(app, exit_code);
+  basin::cli::add_falsify_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -246,6 +246,7 @@ ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows) {
   meta.engine_version = BASIN_VERSION;
   meta.gyrostat = cfg.gyrostat;
   meta.sweep = cfg.sweep.has_value();
+  meta.target = sampled_target(cfg);
   meta.perturbation_fields = perturbation_fields(cfg);
   return meta;
 }
