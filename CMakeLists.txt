@@ -13,7 +13,7 @@ option(BASIN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitize
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Boost 1.74 REQUIRED)
 find_package(TBB REQUIRED)
-find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(HDF5 REQUIRED COMPONENTS C HL)  # HL: dimension scales (H5DS)
 find_package(Catch2 2 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -84,7 +84,7 @@ basin_layer(sampling DEPS model)
 basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp FILES stats.hpp DEPS model)
 basin_layer(run DEPS dynamics LIBS Boost::boost)
 basin_layer(perturb DEPS dynamics sampling)
-basin_layer(io DEPS perturb LIBS ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
+basin_layer(io DEPS perturb LIBS ${HDF5_C_HL_LIBRARIES} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
 basin_layer(study DEPS run perturb io stats LIBS TBB::tbb Threads::Threads)
 basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp
             ${CMAKE_SOURCE_DIR}/analysis/paired.cpp FILES compare.hpp paired.hpp

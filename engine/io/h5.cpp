@@ -1,6 +1,9 @@
 #include "io/h5.hpp"
 
+#include <hdf5_hl.h>
+
 #include <algorithm>
+#include <cstring>
 #include <stdexcept>
 
 namespace basin::h5 {
@@ -358,6 +361,81 @@ std::vector<std::string> member_names(hid_t group) {
     names.push_back(std::move(s));
   }
   return names;
+}
+
+Handle enum_type(hid_t base, const std::vector<std::pair<std::string, std::int64_t>>& members) {
+  Handle t(check(H5Tenum_create(base), "H5Tenum_create"));
+  std::vector<unsigned char> buf(H5Tget_size(base) + sizeof(std::int64_t));
+  for (const auto& [name, value] : members) {
+    // The value is given as int64 and converted to the base type in place.
+    std::int64_t v = value;
+    std::memcpy(buf.data(), &v, sizeof v);
+    check(H5Tconvert(H5T_NATIVE_INT64, base, 1, buf.data(), nullptr, H5P_DEFAULT), "H5Tconvert");
+    check(H5Tenum_insert(t.get(), name.c_str(), buf.data()), "H5Tenum_insert " + name);
+  }
+  return t;
+}
+
+std::vector<std::pair<std::string, std::int64_t>> enum_members(hid_t et) {
+  const int n = check(H5Tget_nmembers(et), "H5Tget_nmembers");
+  Handle base(check(H5Tget_super(et), "H5Tget_super"));
+  std::vector<std::pair<std::string, std::int64_t>> out;
+  std::vector<unsigned char> buf(std::max<std::size_t>(H5Tget_size(base.get()), 8) + 8);
+  for (int i = 0; i < n; ++i) {
+    char* name = H5Tget_member_name(et, static_cast<unsigned>(i));
+    if (name == nullptr) check(-1, "H5Tget_member_name");
+    std::string s(name);
+    H5free_memory(name);
+    std::fill(buf.begin(), buf.end(), 0);
+    check(H5Tget_member_value(et, static_cast<unsigned>(i), buf.data()), "H5Tget_member_value");
+    check(H5Tconvert(base.get(), H5T_NATIVE_INT64, 1, buf.data(), nullptr, H5P_DEFAULT),
+          "H5Tconvert");
+    std::int64_t v = 0;
+    std::memcpy(&v, buf.data(), sizeof v);
+    out.emplace_back(std::move(s), v);
+  }
+  return out;
+}
+
+Handle enum_as(hid_t et, hid_t base) {
+  return enum_type(base, enum_members(et));
+}
+
+H5T_class_t dataset_class(hid_t dset) {
+  Handle t(check(H5Dget_type(dset), "H5Dget_type"));
+  return H5Tget_class(t.get());
+}
+
+void set_scale(hid_t scale, const std::string& name) {
+  check(H5DSset_scale(scale, name.c_str()), "H5DSset_scale " + name);
+}
+
+void attach_scale(hid_t dset, hid_t scale, unsigned dim) {
+  check(H5DSattach_scale(dset, scale, dim), "H5DSattach_scale");
+}
+
+bool is_scale(hid_t dset) {
+  return H5DSis_scale(dset) > 0;
+}
+
+Handle write_string_dataset(hid_t loc, const std::string& name,
+                            const std::vector<std::string>& values) {
+  Handle t = vlen_string_type();
+  const hsize_t n = values.size();
+  Handle space(check(H5Screate_simple(1, &n, nullptr), "H5Screate_simple"));
+  // (A variable-length type needs a fill value, so create_dataset's H5D_FILL_TIME_NEVER does
+  // not apply; the times are left out as there.)
+  Handle dcpl(check(H5Pcreate(H5P_DATASET_CREATE), "H5Pcreate"));
+  check(H5Pset_obj_track_times(dcpl.get(), 0), "H5Pset_obj_track_times");
+  Handle d(check(
+      H5Dcreate2(loc, name.c_str(), t.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+      "cannot create dataset " + name));
+  std::vector<const char*> p;
+  for (const std::string& v : values) p.push_back(v.c_str());
+  if (!p.empty())
+    check(H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, p.data()),
+          "cannot write " + name);
+  return d;
 }
 
 }  // namespace basin::h5

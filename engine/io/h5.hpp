@@ -99,4 +99,24 @@ std::string read_attr_string(hid_t obj, const std::string& name);
 std::vector<std::string> attr_names(hid_t obj);
 std::vector<std::string> member_names(hid_t group);
 
+// Enumerated types. An enum of integer type `base` with the given (name, value) members.
+Handle enum_type(hid_t base, const std::vector<std::pair<std::string, std::int64_t>>& members);
+// The members of an enum type, values converted to int64.
+std::vector<std::pair<std::string, std::int64_t>> enum_members(hid_t enum_type);
+// An enum with the members of `enum_type` over another integer type `base`: the memory type to
+// read an enum dataset into integers of that type (HDF5 converts enums by member name).
+Handle enum_as(hid_t enum_type, hid_t base);
+// The dataset's dtype class (H5T_INTEGER, H5T_FLOAT, H5T_ENUM, ...).
+H5T_class_t dataset_class(hid_t dset);
+
+// Dimension scales (the HDF5 high-level library, H5DS): what netCDF and xarray read as named
+// dimensions. `scale` becomes the dimension scale `name`; attach_scale labels dimension `dim`
+// of `dset` with it.
+void set_scale(hid_t scale, const std::string& name);
+void attach_scale(hid_t dset, hid_t scale, unsigned dim);
+bool is_scale(hid_t dset);
+// A one-dimensional dataset of variable-length UTF-8 strings (the labels of a scale).
+Handle write_string_dataset(hid_t loc, const std::string& name,
+                            const std::vector<std::string>& values);
+
 }  // namespace basin::h5

@@ -59,9 +59,27 @@ hid_t file_h5type(FileType t) {
       return H5T_STD_I32LE;
     case FileType::i64:
       return H5T_STD_I64LE;
+    case FileType::e8:
+      return H5T_STD_I8LE;  // the base of the enum (outcome_enum)
   }
   return H5T_IEEE_F64LE;
 }
+
+// The outcome codes as an HDF5 enum over `base`, from the one Outcome table (model/keywords.hpp):
+// h5py reads it as int8 with the names in its dtype, netCDF and xarray as an enum type.
+h5::Handle outcome_enum(hid_t base) {
+  std::vector<std::pair<std::string, std::int64_t>> members;
+  for (const auto& k : keywords<Outcome>()) members.emplace_back(k.name, static_cast<int>(k.value));
+  return h5::enum_type(base, members);
+}
+
+// The names of the dimension scales (docs/RESULTS.md#dimensions).
+constexpr const char* kRunScale = "run";
+constexpr const char* kXyzScale = "xyz";
+constexpr const char* kXyzColScale = "xyz_col";
+constexpr const char* kSweepScale = "sweep";
+constexpr const char* kOutcomeScale = "outcome";
+constexpr const char* kOutcomeType = "outcome_t";  // the committed enum type of the outcomes
 
 bool stored(const SampleField& f, const ResultsMeta& meta) {
   switch (f.when) {
@@ -125,6 +143,36 @@ void write_column(hid_t group, const std::string& table, const Column& c) {
   }
   if (!c.units.empty()) h5::write_attr(d.get(), "units", c.units);
   if (!c.description.empty()) h5::write_attr(d.get(), "description", c.description);
+  for (const Attr& a : c.attrs) write_attr_value(d.get(), a);
+}
+
+// The dimension scales of /sweep: `sweep` (a copy of `values`, the swept parameter's values)
+// on the first dimension of every column, `outcome` (the outcome names) on the second of
+// `counts`.
+void label_sweep_table(hid_t group, const Table& t) {
+  const Column* values = nullptr;
+  for (const Column& c : t.columns)
+    if (c.name == "values") values = &c;
+  if (values == nullptr) throw std::invalid_argument("table /sweep has no values column");
+  Column copy = *values;
+  copy.name = kSweepScale;
+  copy.description = "the swept parameter's values (dimension scale; equal to values)";
+  write_column(group, "/sweep", copy);
+  h5::Handle sweep = h5::open_dataset(group, kSweepScale);
+  h5::set_scale(sweep.get(), kSweepScale);
+  std::vector<std::string> names;
+  for (const auto& k : keywords<Outcome>()) names.emplace_back(k.name);
+  h5::Handle outcome = h5::write_string_dataset(group, kOutcomeScale, names);
+  h5::set_scale(outcome.get(), kOutcomeScale);
+  h5::write_attr(outcome.get(), "description",
+                 std::string("outcome name, by code (dimension scale of counts)"));
+  for (const Column& c : t.columns) {
+    h5::Handle d = h5::open_dataset(group, c.name);
+    h5::attach_scale(d.get(), sweep.get(), 0);
+    const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
+    if (c.name == "counts" && shape.size() == 2 && shape[1] == names.size())
+      h5::attach_scale(d.get(), outcome.get(), 1);
+  }
 }
 
 void fsync_path(const std::string& path) {
@@ -210,7 +258,7 @@ const std::vector<SampleField>& sample_fields() {
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
                   "initial wheel angular momentum H relative to the body", gyrostat),
       // Outputs.
-      BASIN_OUT("samples", outcome, i32, i8, 1, "", outcome_codes_description(), always),
+      BASIN_OUT("samples", outcome, i32, e8, 1, "", outcome_codes_description(), always),
       BASIN_OUT("samples", certified, i32, i8, 1, "",
                 "1 when convergence was decided by the Lyapunov-level certificate", always),
       BASIN_OUT("samples", t_settle, f64, f64, 1, "s",
@@ -280,6 +328,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
   struct Open {
     const SampleField* field;
     h5::Handle dset;
+    hid_t mtype;  // memory type of the writes
   };
   h5::Handle file, samples, diagnostics;
   std::vector<Open> open;
@@ -297,6 +346,8 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::write_attr(root, "engine_version", meta.engine_version);
     h5::write_attr(root, "created_utc", utc_now_iso8601());
     h5::write_attr(root, "config", meta.config_text);
+    h5::write_attr(root, "config_resolved", meta.config_resolved);
+    h5::write_attr(root, "overrides", meta.overrides);
     h5::write_attr_u64(root, "seed", meta.seed);
     h5::write_attr_u64(root, "n_samples", meta.n_samples);
     h5::write_attr(root, "complete", std::int64_t{0});
@@ -308,16 +359,48 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::write_attr(diagnostics.get(), "description",
                    std::string("per-run values that are not reproducible (timings)"));
 
+    // The dimension scales of /samples: `run` (the row number), `xyz` and `xyz_col` (the
+    // components of vectors and of the rows and columns of 3x3 matrices), so that netCDF
+    // readers and xarray see named dimensions instead of phony ones.
+    h5::Handle run_scale =
+        h5::create_dataset(samples.get(), kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, 4});
+    h5::set_scale(run_scale.get(), kRunScale);
+    h5::write_attr(run_scale.get(), "description",
+                   std::string("row number of /samples (dimension scale)"));
+    h5::Handle xyz_scale = h5::write_string_dataset(samples.get(), kXyzScale, {"x", "y", "z"});
+    h5::set_scale(xyz_scale.get(), kXyzScale);
+    h5::write_attr(xyz_scale.get(), "description",
+                   std::string("component of a vector, or row of a 3x3 matrix, body frame"));
+    h5::Handle xyz_col_scale =
+        h5::write_string_dataset(samples.get(), kXyzColScale, {"x", "y", "z"});
+    h5::set_scale(xyz_col_scale.get(), kXyzColScale);
+    h5::write_attr(xyz_col_scale.get(), "description",
+                   std::string("column of a 3x3 matrix, body frame"));
+
+    // Committed (a named type, /outcome_t): netCDF reads only named user-defined types.
+    const h5::Handle outcome_file = outcome_enum(H5T_STD_I8LE);
+    h5::check(
+        H5Tcommit2(root, kOutcomeType, outcome_file.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+        "cannot commit the outcome type");
+    const h5::Handle outcome_mem = outcome_enum(H5T_NATIVE_INT32);
     std::vector<SampleField> fields = sample_fields();
     fields.insert(fields.end(), meta.perturbation_fields.begin(), meta.perturbation_fields.end());
     for (const SampleField& f : fields) {
       if (!stored(f, meta)) continue;
-      const hid_t group = std::strcmp(f.group, "samples") == 0 ? samples.get() : diagnostics.get();
-      h5::Handle d = h5::create_dataset(group, f.name, file_h5type(f.file), field_shape(f, rows),
-                                        {kChunkRows, 4});
+      const bool in_samples = std::strcmp(f.group, "samples") == 0;
+      const hid_t group = in_samples ? samples.get() : diagnostics.get();
+      const bool is_enum = f.file == FileType::e8;
+      h5::Handle d =
+          h5::create_dataset(group, f.name, is_enum ? outcome_file.get() : file_h5type(f.file),
+                             field_shape(f, rows), {kChunkRows, 4});
       if (f.units[0] != '\0') h5::write_attr(d.get(), "units", std::string(f.units));
       h5::write_attr(d.get(), "description", std::string(f.description));
-      open.push_back({&f, std::move(d)});
+      if (in_samples) {
+        h5::attach_scale(d.get(), run_scale.get(), 0);
+        if (f.width > 1) h5::attach_scale(d.get(), xyz_scale.get(), 1);
+        if (f.width == 9) h5::attach_scale(d.get(), xyz_col_scale.get(), 2);
+      }
+      open.push_back({&f, std::move(d), is_enum ? outcome_mem.get() : mem_h5type(f.mem)});
     }
 
     // Stream the journal through in blocks: one block of records and one column buffer are
@@ -336,10 +419,16 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
           std::memcpy(column.data() + r * bytes,
                       reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
         }
-        h5::write_rows(o.dset.get(), mem_h5type(f.mem), first, n, column.data());
+        h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
       }
+      std::vector<std::int64_t> run(n);
+      std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
+      h5::write_rows(run_scale.get(), H5T_NATIVE_INT64, first, n, run.data());
     }
     open.clear();
+    run_scale.reset();
+    xyz_scale.reset();
+    xyz_col_scale.reset();
 
     for (const Table& t : tables) {
       if (t.group.empty() || t.group[0] != '/' || t.group == "/" || t.group == "/samples" ||
@@ -350,6 +439,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       h5::Handle g = h5::create_group(root, t.group);
       for (const Attr& a : t.attrs) write_attr_value(g.get(), a);
       for (const Column& c : t.columns) write_column(g.get(), t.group, c);
+      if (t.group == "/sweep") label_sweep_table(g.get(), t);
     }
 
     h5::write_attr(root, "complete", std::int64_t{1});
@@ -426,9 +516,15 @@ struct ResultsReader::Impl {
     h5::Handle d = open_dataset_or_fail(ds);
     h5::Handle t(h5::check(H5Dget_type(d.get()), ds + ": H5Dget_type"));
     const bool want_float = f.file == FileType::f64;
-    const std::size_t want_size = f.file == FileType::i8 ? 1 : f.file == FileType::i32 ? 4 : 8;
+    const std::size_t want_size = f.file == FileType::i8 || f.file == FileType::e8 ? 1
+                                  : f.file == FileType::i32                        ? 4
+                                                                                   : 8;
     const H5T_class_t c = H5Tget_class(t.get());
-    if ((want_float ? c != H5T_FLOAT : c != H5T_INTEGER) || H5Tget_size(t.get()) != want_size) {
+    // The outcome enum of format 3, or the plain int8 codes of the formats before it.
+    const bool class_ok = want_float               ? c == H5T_FLOAT
+                          : f.file == FileType::e8 ? c == H5T_INTEGER || c == H5T_ENUM
+                                                   : c == H5T_INTEGER;
+    if (!class_ok || H5Tget_size(t.get()) != want_size) {
       throw std::runtime_error(
           ds + " has the wrong dtype (expected " +
           (want_float ? std::string("float64") : "int" + std::to_string(8 * want_size)) + ")");
@@ -459,7 +555,12 @@ struct ResultsReader::Impl {
   // What the constructor verifies (see results_file.hpp).
   void check_structure() const {
     const hid_t root = file.get();
-    for (const char* a : {"engine_version", "created_utc", "config"}) {
+    std::vector<const char*> strings = {"engine_version", "created_utc", "config"};
+    if (h5::read_attr_int(root, "format_version") >= 3) {
+      strings.push_back("config_resolved");
+      strings.push_back("overrides");
+    }
+    for (const char* a : strings) {
       if (!h5::attr_exists(root, a) || h5::attr_class(root, a) != H5T_STRING)
         throw std::runtime_error(std::string("root attribute ") + a +
                                  " is missing or not a string");
@@ -486,11 +587,27 @@ struct ResultsReader::Impl {
     const std::int64_t version = h5::read_attr_int(root, "format_version");
     for (const SampleField& f : sample_fields())
       check_field(f, rows, required(f, version, gyrostat, sweep));
+    // Format 3 labels its dimensions (docs/RESULTS.md#dimensions).
+    if (version >= 3) {
+      std::vector<std::string> scales = {std::string("/samples/") + kRunScale,
+                                         std::string("/samples/") + kXyzScale,
+                                         std::string("/samples/") + kXyzColScale};
+      if (sweep) {
+        scales.push_back(std::string("/sweep/") + kSweepScale);
+        scales.push_back(std::string("/sweep/") + kOutcomeScale);
+      }
+      for (const std::string& ds : scales) {
+        if (!h5::link_exists(root, ds)) throw std::runtime_error(ds + " is missing");
+        h5::Handle d = open_dataset_or_fail(ds);
+        if (!h5::is_scale(d.get())) throw std::runtime_error(ds + " is not a dimension scale");
+      }
+    }
     // Every other dataset of /samples (the perturbations' fields): float64, n_samples rows.
     h5::Handle samples = h5::open_group(root, "/samples");
     for (const std::string& name : h5::member_names(samples.get())) {
       const std::string ds = "/samples/" + name;
       h5::Handle d = open_dataset_or_fail(ds);
+      if (h5::is_scale(d.get()) && name != kRunScale) continue;  // xyz, xyz_col
       const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
       if (shape.empty() || shape[0] != rows)
         throw std::runtime_error(ds + " has shape " + shape_text(shape) + ", not " +
@@ -507,6 +624,7 @@ struct ResultsReader::Impl {
       for (const std::string& name : h5::member_names(grp.get())) {
         const std::string ds = std::string(g) + "/" + name;
         h5::Handle d = open_dataset_or_fail(ds);
+        if (name == kOutcomeScale && h5::is_scale(d.get())) continue;  // labels of /sweep/counts
         const std::vector<hsize_t> shape = h5::dataset_shape(d.get());
         if (shape.empty()) throw std::runtime_error(ds + " is a scalar, not a column");
         if (!k) {
@@ -520,9 +638,36 @@ struct ResultsReader::Impl {
     }
   }
 
+  // Integers and enums (the outcome codes of format 3) read as integers.
   static bool is_integer(hid_t dset) {
-    h5::Handle t(h5::check(H5Dget_type(dset), "H5Dget_type"));
-    return H5Tget_class(t.get()) == H5T_INTEGER;
+    const H5T_class_t c = h5::dataset_class(dset);
+    return c == H5T_INTEGER || c == H5T_ENUM;
+  }
+
+  // The memory type to read dataset `dset` as `mtype`: for an enum dataset, an enum with the
+  // same members over mtype's integer type (HDF5 converts enums only to enums); for a float
+  // read of an enum, over int64 (converted after the read).
+  static h5::Handle read_type(hid_t dset, hid_t mtype) {
+    if (h5::dataset_class(dset) != H5T_ENUM) return h5::Handle(H5Tcopy(mtype));
+    h5::Handle ft(h5::check(H5Dget_type(dset), "H5Dget_type"));
+    return h5::enum_as(ft.get(), H5Tget_class(mtype) == H5T_INTEGER ? mtype : H5T_NATIVE_INT64);
+  }
+
+  // Reads `count` elements with `read` (given the memory type) into out: directly, or for a
+  // float read of an enum dataset through int64.
+  template <class T, class Read>
+  static void read_into(hid_t dset, hid_t mtype, std::vector<T>& out, Read&& read) {
+    h5::Handle t = read_type(dset, mtype);
+    if constexpr (std::is_floating_point_v<T>) {
+      if (h5::dataset_class(dset) == H5T_ENUM) {
+        std::vector<std::int64_t> tmp(out.size());
+        read(t.get(), tmp.data());
+        std::transform(tmp.begin(), tmp.end(), out.begin(),
+                       [](std::int64_t v) { return static_cast<T>(v); });
+        return;
+      }
+    }
+    read(t.get(), out.data());
   }
 
   template <class T>
@@ -531,7 +676,9 @@ struct ResultsReader::Impl {
     if (need_integer && !is_integer(d.get())) throw std::runtime_error("not an integer dataset");
     std::vector<T> out(elements(h5::dataset_shape(d.get())));
     if (!out.empty()) {
-      h5::check(H5Dread(d.get(), mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), "H5Dread");
+      read_into(d.get(), mtype, out, [&](hid_t t, void* buf) {
+        h5::check(H5Dread(d.get(), t, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf), "H5Dread");
+      });
     }
     return out;
   }
@@ -550,7 +697,8 @@ struct ResultsReader::Impl {
     }
     shape[0] = n;
     std::vector<T> out(elements(shape));
-    h5::read_rows(d.get(), mtype, first, n, out.data());
+    read_into(d.get(), mtype, out,
+              [&](hid_t t, void* buf) { h5::read_rows(d.get(), t, first, n, buf); });
     return out;
   }
 };
@@ -745,9 +893,11 @@ void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* 
       h5::Handle d = h5::open_dataset(impl_->file.get(), ds);
       const std::size_t bytes = f.width * mem_size(f.mem);
       column.resize(n * bytes);
-      // HDF5 converts the file type to the member's type (e.g. int8 outcome → int32); doubles
-      // are read without conversion, so they come back bit for bit.
-      h5::read_rows(d.get(), mem_h5type(f.mem), first, n, column.data());
+      // HDF5 converts the file type to the member's type (e.g. int8 outcome → int32, the
+      // outcome enum → an int32 enum); doubles are read without conversion, so they come back
+      // bit for bit.
+      const h5::Handle mtype = Impl::read_type(d.get(), mem_h5type(f.mem));
+      h5::read_rows(d.get(), mtype.get(), first, n, column.data());
       for (std::size_t i = 0; i < n; ++i) {
         std::memcpy(reinterpret_cast<unsigned char*>(&out[i]) + f.offset, column.data() + i * bytes,
                     bytes);

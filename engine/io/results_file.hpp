@@ -22,7 +22,10 @@
 namespace basin {
 
 // 2: outcome 6 (settled_off_target), the final-window pointing and the actuator statistics.
-inline constexpr int kFormatVersion = 2;
+// 3: /samples/outcome an HDF5 enum of the outcome names; dimension scales run, xyz, xyz_col
+//    (/samples) and sweep, outcome (/sweep); root attributes config_resolved and overrides;
+//    per-sweep-row basin maps (n_rows, converged_rows).
+inline constexpr int kFormatVersion = 3;
 inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time
 inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the sample axis
 
@@ -30,7 +33,9 @@ inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the 
 // stored, and what it means.
 struct SampleField {
   enum class MemType : std::uint8_t { f64, i32, i64, u64 };  // the RunRecord member's type
-  enum class FileType : std::uint8_t { f64, i8, i32, i64 };  // the dataset's dtype
+  // The dataset's dtype; e8 is an int8 enum of the outcome names (format 3; format 1 and 2
+  // files store the same codes as plain int8, which the reader accepts too).
+  enum class FileType : std::uint8_t { f64, i8, i32, i64, e8 };
   enum class When : std::uint8_t { always, gyrostat, sweep };
   const char* group;   // "samples" or "diagnostics"
   const char* name;    // dataset name
@@ -52,7 +57,9 @@ const std::vector<SampleField>& sample_fields();
 std::vector<SampleField> perturbation_fields(const StudyConfig& cfg);
 
 struct ResultsMeta {
-  std::string config_text;
+  std::string config_text;      // the study file as the user wrote it (root attribute config)
+  std::string config_resolved;  // every key with its value (io/config_writer.hpp)
+  std::string overrides;        // command-line overrides of the config, e.g. "--samples 100"
   std::uint64_t seed = 0;
   std::uint64_t n_samples = 0;
   std::string engine_version;
@@ -64,11 +71,11 @@ struct ResultsMeta {
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a
 // temporary): root attrs format="basin-results", format_version, engine_version, created_utc
-// (ISO 8601 Z), config, seed, n_samples, complete=0; /samples/* from the journal's rows in
-// row order, read and written in blocks of at most kWriteBlockRows rows (memory stays flat
-// for 10^6 rows); every table; /diagnostics/wall_seconds; then sets complete=1, flushes,
-// closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O error.
-// With `exclusive`, PATH must not exist (H5F_ACC_EXCL: O_CREAT | O_EXCL, so a symbolic link
+// (ISO 8601 Z), config, config_resolved, overrides, seed, n_samples, complete=0; /samples/* from
+// the journal's rows in row order, read and written in blocks of at most kWriteBlockRows rows
+// (memory stays flat for 10^6 rows); every table; /diagnostics/wall_seconds; then sets complete=1,
+// flushes, closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O
+// error. With `exclusive`, PATH must not exist (H5F_ACC_EXCL: O_CREAT | O_EXCL, so a symbolic link
 // at PATH, even a dangling one, is never followed) — how the runner creates its temporary.
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,

@@ -26,6 +26,7 @@ struct Column {
   std::string units;               // "" → no units attribute
   std::string description;         // "" → no description attribute
   bool integer = false;            // dtype of an empty column
+  std::vector<Attr> attrs;         // further attributes of the dataset
 
   bool is_integer() const { return integer || !i64.empty(); }
 };

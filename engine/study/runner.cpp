@@ -16,6 +16,7 @@
 #include <system_error>
 #include <vector>
 
+#include "io/config_writer.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "study/progress.hpp"
@@ -254,6 +255,8 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   // rename it into place, so that the output name only ever holds a complete file.
   ResultsMeta meta;
   meta.config_text = cfg.source_text;
+  meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
+  if (opt.samples) meta.overrides = fmt::format("--samples {}", *opt.samples);
   meta.seed = cfg.seed;
   meta.n_samples = rows_total;
   meta.engine_version = BASIN_VERSION;

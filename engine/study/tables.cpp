@@ -366,11 +366,15 @@ class AttractorCensus {
 
 class BasinMap {
  public:
-  explicit BasinMap(BasinMapSpec spec) : s_(std::move(spec)) {
-    const std::size_t cells =
-        static_cast<std::size_t>(s_.x_bins) * static_cast<std::size_t>(ybins());
-    n_.assign(cells, 0);
-    conv_.assign(cells, 0);
+  // With a sweep the map is also kept per sweep row: the rows of a sweep share
+  // their initial conditions, so pooled bins mix the rows' different basins (every bin of a
+  // K sweep would read the same mixture).
+  BasinMap(BasinMapSpec spec, std::size_t n_sweep_rows) : s_(std::move(spec)), rows_(n_sweep_rows) {
+    cells_ = static_cast<std::size_t>(s_.x_bins) * static_cast<std::size_t>(ybins());
+    n_.assign(cells_, 0);
+    conv_.assign(cells_, 0);
+    n_rows_.assign(cells_ * rows_, 0);
+    conv_rows_.assign(cells_ * rows_, 0);
   }
   void add(const RunRecord& r, const StudyConfig& cfg) {
     const int ix = bin(map_quantity(s_.x, r, cfg), s_.x_low, s_.x_high, s_.x_bins);
@@ -380,6 +384,11 @@ class BasinMap {
                       static_cast<std::size_t>(iy);
     ++n_[cell];
     if (r.out.outcome == Outcome::converged) ++conv_[cell];
+    if (rows_ > 0) {
+      const std::size_t row_cell = static_cast<std::size_t>(r.sweep_index) * cells_ + cell;
+      ++n_rows_[row_cell];
+      if (r.out.outcome == Outcome::converged) ++conv_rows_[row_cell];
+    }
   }
   Table table(double confidence) const {
     Table t;
@@ -406,6 +415,20 @@ class BasinMap {
                                      std::string("bin edges of ") + name_of(*s_.y)));
     t.columns.push_back(i64_column("n", n, shape, "runs in the bin"));
     t.columns.push_back(i64_column("converged", c, shape, "converged runs in the bin"));
+    if (rows_ > 0) {
+      // The pooled counts say so; the per-row ones carry the sweep row as first dimension.
+      for (Column* col : {&t.columns[t.columns.size() - 2], &t.columns.back()})
+        col->attrs.push_back(
+            {"pooled", fmt::format("over all sweep rows (see {}_rows for each row)", col->name)});
+      std::vector<std::size_t> row_shape = shape;
+      row_shape.insert(row_shape.begin(), rows_);
+      std::vector<std::int64_t> nr(n_rows_.begin(), n_rows_.end()),
+          cr(conv_rows_.begin(), conv_rows_.end());
+      t.columns.push_back(
+          i64_column("n_rows", nr, row_shape, "runs in the bin, per sweep row (first dimension)"));
+      t.columns.push_back(i64_column("converged_rows", cr, row_shape,
+                                     "converged runs in the bin, per sweep row (first dimension)"));
+    }
     t.columns.push_back(
         f64_column("p_converged", p, shape, "", "converged fraction (NaN if empty)"));
     t.columns.push_back(f64_column("ci_low", lo, shape, "", "Wilson interval, lower"));
@@ -429,7 +452,10 @@ class BasinMap {
     return e;
   }
   BasinMapSpec s_;
+  std::size_t rows_ = 0;   // sweep rows; 0 without a sweep (no per-row counts)
+  std::size_t cells_ = 0;  // bins of one map
   std::vector<std::uint64_t> n_, conv_;
+  std::vector<std::uint64_t> n_rows_, conv_rows_;  // [sweep row][cell]
 };
 
 }  // namespace
@@ -540,7 +566,7 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
       cfg.basin_maps.empty()
           ? default_basin_maps(cfg, omega_max * (1.0 + 1e-12), K_rel_min, K_rel_max)
           : cfg.basin_maps;
-  for (const BasinMapSpec& s : specs) maps.emplace_back(s);
+  for (const BasinMapSpec& s : specs) maps.emplace_back(s, cfg.sweep ? n_sweep : 0);
   for_each_record(journal, [&](const RunRecord& r) {
     for (BasinMap& m : maps) m.add(r, cfg);
   });

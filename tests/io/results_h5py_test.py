@@ -127,7 +127,7 @@ def check_root(h, config_text, config):
                  "n_samples", "complete"]:
         check(name in a, f"root attribute {name} present")
     check(as_str(a.get("format", "")) == "basin-results", "format == basin-results")
-    check(int(a.get("format_version", -1)) == 2, "format_version == 2")
+    check(int(a.get("format_version", -1)) == 3, "format_version == 3")
     check(len(as_str(a.get("engine_version", ""))) > 0, "engine_version non-empty")
     check(re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", as_str(a.get("created_utc", "")))
           is not None, "created_utc is ISO 8601 UTC")
@@ -164,8 +164,22 @@ def check_samples(h):
     check("wall_seconds" not in s, "wall_seconds is not in /samples (not reproducible)")
     check("diagnostics" in h and "wall_seconds" in h["diagnostics"]
           and h["diagnostics/wall_seconds"].shape == (N,), "/diagnostics/wall_seconds [N]")
-    check(set(s.keys()) == set(SAMPLES), f"no unexpected datasets in /samples: "
-          f"{sorted(set(s.keys()) ^ set(SAMPLES))}")
+    # Format 3: the dimension scales run, xyz and xyz_col beside the fields.
+    scales = {"run", "xyz", "xyz_col"}
+    check(set(s.keys()) == set(SAMPLES) | scales, f"no unexpected datasets in /samples: "
+          f"{sorted(set(s.keys()) ^ (set(SAMPLES) | scales))}")
+    check("run" in s and np.array_equal(s["run"][()], np.arange(N)), "/samples/run == 0..N-1")
+    for name, d in s.items():
+        if name in scales:
+            continue
+        want = ["run", "xyz", "xyz_col"][:d.ndim]
+        names = [dim[0].name.split("/")[-1] if len(dim) else None for dim in d.dims]
+        check(names == want, f"/samples/{name} dimension scales {names} == {want}")
+    enum = h5py.check_enum_dtype(s["outcome"].dtype) if "outcome" in s else None
+    names = OUTCOME_NAMES + ["settled_off_target"]  # code 6, results format 2
+    check(enum is not None and list(enum) == names and list(enum.values()) ==
+          list(range(len(names))), f"/samples/outcome is an enum of the outcome names: "
+          f"{enum}")
 
     if not all(n in s for n in ["outcome", "alpha0", "beta0", "t_settle", "index"]):
         return
@@ -281,10 +295,12 @@ def check_h5dump(path):
         dtype, dims = hd
         check(dims == (N,) + trail, f"h5dump: {name} dims {dims} == {(N,) + trail}")
         want = "H5T_IEEE_F64LE" if kind == "f" else r"H5T_STD_I(8|32|64)LE"
+        if name == "outcome":
+            want = '"/outcome_t"'  # format 3: the committed enum type (checked below)
         check(re.fullmatch(want, dtype) is not None, f"h5dump: {name} type {dtype} ~ {want}")
     hd = header_of("outcome")
-    check(hd is not None and hd[0] in ("H5T_STD_I8LE", "H5T_STD_I32LE"),
-          "h5dump: outcome is int8 or int32")
+    check(hd is not None and hd[0] == '"/outcome_t"', f"h5dump: outcome is the named type "
+          f"/outcome_t: {hd}")
     for attr in ["format", "format_version", "config", "complete", "seed", "n_samples"]:
         check(f'ATTRIBUTE "{attr}"' in root_text, f"h5dump shows root attribute {attr}")
     proc = subprocess.run([tool, "-a", "/complete", path], capture_output=True, text=True,

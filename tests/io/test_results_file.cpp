@@ -446,7 +446,7 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
     const DatasetLayout inertia = layout_of(raw.f, "/samples/inertia");
     CHECK(inertia.chunk == std::vector<hsize_t>{4096, 3, 3});
     const DatasetLayout outcome = layout_of(raw.f, "/samples/outcome");
-    CHECK(outcome.cls == H5T_INTEGER);
+    CHECK(outcome.cls == H5T_ENUM);  // format 3: an int8 enum of the outcome names
     CHECK(outcome.type_size == 1);
     const DatasetLayout certified = layout_of(raw.f, "/samples/certified");
     CHECK(certified.cls == H5T_INTEGER);
@@ -515,8 +515,8 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
     CHECK(r.attr_double("/basin_maps/err_n0", "confidence") == 0.95);
 
     const std::vector<std::string> root = r.list("/");
-    CHECK(root == std::vector<std::string>{"basin_maps", "diagnostics", "equilibria", "samples",
-                                           "summary"});
+    CHECK(root == std::vector<std::string>{"basin_maps", "diagnostics", "equilibria", "outcome_t",
+                                           "samples", "summary"});
     CHECK_THROWS_AS(r.list("/nope"), std::runtime_error);
     CHECK_THROWS_AS(r.read_f64("/samples/nope"), std::runtime_error);
   }

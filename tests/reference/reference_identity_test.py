@@ -38,6 +38,18 @@ def check(cond, what):
         print("FAIL:", what)
 
 
+# Dimension-scale attributes hold object references (file addresses): compared by the names
+# of the objects they point to.
+REFERENCE_ATTRS = {"DIMENSION_LIST", "REFERENCE_LIST"}
+
+
+def resolve_refs(f, key, value):
+    """The names a DIMENSION_LIST or REFERENCE_LIST attribute points to, as a plain string."""
+    if key == "DIMENSION_LIST":
+        return repr([[f[r].name for r in dim] for dim in value])
+    return repr(sorted((f[row[0]].name, int(row[1])) for row in value))
+
+
 def collect(f):
     """Every dataset and attribute of a file, by path, skipping the volatile ones."""
     items = {}
@@ -47,8 +59,9 @@ def collect(f):
             return
         if isinstance(obj, h5py.Dataset):
             items["D " + name] = obj
-        for k, v in obj.attrs.items():
-            items["A " + name + "@" + k] = v
+        for k in obj.attrs.keys():
+            v = obj.attrs[k]
+            items["A " + name + "@" + k] = resolve_refs(f, k, v) if k in REFERENCE_ATTRS else v
 
     for k, v in f.attrs.items():
         if k not in VOLATILE_ATTRS:
@@ -61,6 +74,8 @@ def same_dataset(a, b):
     if a.dtype != b.dtype or a.shape != b.shape:
         return False, f"dtype/shape {a.dtype}{a.shape} vs {b.dtype}{b.shape}"
     x, y = a[()], b[()]
+    if isinstance(x, np.ndarray) and x.dtype == object:  # strings (the labels of a scale)
+        return x.tolist() == y.tolist(), f"{x.tolist()} vs {y.tolist()}"
     if isinstance(x, np.ndarray):
         if x.tobytes() == y.tobytes():
             return True, ""
