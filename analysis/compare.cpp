@@ -356,7 +356,19 @@ std::string report_json(const CompareReport& rep) {
   std::string o = "{";
   o += fmt::format("\"new\":{},\"baseline\":{},\"alpha\":{},\"confidence\":{},", jstr(rep.new_path),
                    jstr(rep.base_path), jnum(rep.alpha), jnum(rep.confidence));
-  o += fmt::format("\"compatible\":{},\"forced\":{},", jbool(rep.compatible), jbool(rep.forced));
+  // A forced comparison ran over fatal differences: the configs are not compatible, and the
+  // keys it overrode are listed (docs/JSON.md).
+  o += fmt::format("\"compatible\":{},\"forced\":{},", jbool(rep.compatible && !rep.forced),
+                   jbool(rep.forced));
+  o += "\"overridden\":[";
+  bool first_override = true;
+  for (const Difference& d : rep.differences) {
+    if (!rep.forced || !d.fatal) continue;
+    if (!first_override) o += ",";
+    o += jstr(d.key);
+    first_override = false;
+  }
+  o += "],";
   o += "\"differences\":[";
   for (std::size_t i = 0; i < rep.differences.size(); ++i) {
     const Difference& d = rep.differences[i];
@@ -395,8 +407,10 @@ std::string report_json(const CompareReport& rep) {
         t.sweep_index < 0 ? "null" : jnum(t.sweep_value), jnum(t.statistic), jnum(t.p_value),
         jnum(t.p_adjusted), jbool(!std::isnan(t.p_value)), jbool(t.significant), jstr(t.detail));
   }
-  const char* verdict =
-      !rep.compatible ? "incompatible" : (rep.significant_any ? "different" : "compatible");
+  const char* verdict = !rep.compatible       ? "incompatible"
+                        : rep.significant_any ? "different"
+                        : rep.forced          ? "no_difference_forced"
+                                              : "compatible";
   o += fmt::format("],\"significant_any\":{},\"verdict\":{}}}", jbool(rep.significant_any),
                    jstr(verdict));
   return o + "\n";

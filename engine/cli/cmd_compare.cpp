@@ -3,10 +3,13 @@
 // (docs/MODEL.md#exit-codes: 0 success, 1 a check failed, 2 bad usage or invalid input,
 // 3 runtime or I/O error).
 #include <fmt/core.h>
+#include <fmt/format.h>
 
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <regex>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -15,6 +18,8 @@
 #include "analysis/paired.hpp"
 #include "analysis/stats.hpp"
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
+#include "io/config_reader.hpp"
 
 namespace basin::cli {
 
@@ -23,6 +28,7 @@ namespace {
 // Reads a results file for compare/check. A stored config that no longer parses is invalid
 // input (ConfigError, exit 2); anything else that goes wrong reading the file is an I/O error.
 StudyData load_or_fail(const std::string& path) {
+  require_results_file(path);  // a missing file is bad input, exit 2
   try {
     return load_study_data(path);
   } catch (const ConfigError&) {
@@ -33,7 +39,7 @@ StudyData load_or_fail(const std::string& path) {
 }
 
 struct CompareArgs {
-  std::string neu, base;
+  std::string neu, base, junit;
   double alpha = 0.01;
   bool json = false, force = false, paired = false;
   std::optional<std::size_t> list;  // --paired: discordant pairs to list
@@ -46,6 +52,8 @@ constexpr std::size_t kDefaultListed = 20;
 int run_paired(const CompareArgs& args) {
   PairedData a, b;
   PairingCheck pairing;
+  require_results_file(args.neu);
+  require_results_file(args.base);
   try {
     a = load_paired_data(args.neu);
     b = load_paired_data(args.base);
@@ -69,9 +77,126 @@ int run_paired(const CompareArgs& args) {
 }
 
 struct CheckArgs {
-  std::string file;
+  std::string file, junit;
+  std::vector<std::string> require;
   bool json = false;
 };
+
+// The grammar of `check --require` (docs/MODEL.md#requirements), one requirement per option:
+//   p_converged >= P        P(converged) >= P              → p_converged_min = P
+//   t_settle_pQ <= T        quantile Q % of t_settle <= T s → t_settle_quantile = Q/100,
+//                                                             t_settle_max = T
+//   confidence = C          the confidence of the bounds    → confidence = C
+// Spaces are optional. Each is turned into its [requirements] key and the whole set is read by
+// the config reader's own [requirements] parser, so the ranges and messages are the same as in
+// a study file.
+RequirementsSpec parse_required(const std::vector<std::string>& items, double stored_confidence) {
+  static const std::regex p_re(R"(^\s*p_converged\s*>=\s*(\S+)\s*$)");
+  static const std::regex t_re(R"(^\s*t_settle_p([0-9]+(?:\.[0-9]+)?)\s*<=\s*(\S+)\s*$)");
+  static const std::regex c_re(R"(^\s*confidence\s*=\s*(\S+)\s*$)");
+  std::string toml = "[requirements]\n";
+  bool confidence = false;
+  for (const std::string& item : items) {
+    std::smatch m;
+    if (std::regex_match(item, m, p_re)) {
+      toml += fmt::format("p_converged_min = {}\n", m[1].str());
+    } else if (std::regex_match(item, m, t_re)) {
+      const double q = std::stod(m[1].str()) / 100.0;
+      toml += fmt::format("t_settle_quantile = {}\nt_settle_max = {}\n", q, m[2].str());
+    } else if (std::regex_match(item, m, c_re)) {
+      toml += fmt::format("confidence = {}\n", m[1].str());
+      confidence = true;
+    } else {
+      throw UsageError(
+          fmt::format("check: --require \"{}\" is not a requirement; write \"p_converged>=0.99\", "
+                      "\"t_settle_p95<=120\" (quantile 95% of the settling time <= 120 s) or "
+                      "\"confidence=0.95\"",
+                      item));
+    }
+  }
+  // The stored confidence applies unless the command line gives one.
+  if (!confidence) toml += fmt::format("confidence = {}\n", stored_confidence);
+  return parse_study_config(toml, fmt::format("--require {}", fmt::join(items, " "))).requirements;
+}
+
+std::string check_case_name(const CheckReport& rep, const RequirementVerdict& v) {
+  std::string name = v.requirement == "p_converged_min"
+                         ? fmt::format("p_converged >= {}", v.required)
+                         : fmt::format("t_settle quantile {} <= {} s", v.quantile_q, v.required);
+  if (v.sweep_index >= 0)
+    name += fmt::format(" [{}]", row_label(rep.sweep_parameter, v.sweep_index, v.sweep_value));
+  return name;
+}
+
+// One testcase per requirement and sweep row; a failed requirement is a <failure> whose
+// message gives the estimate and the bound that decided it.
+std::vector<JUnitCase> check_cases(const CheckReport& rep, const std::string& study) {
+  // As format_check: a quantile that is not finite (too few runs settled) reads "inf".
+  const auto seconds = [](double t) {
+    return std::isfinite(t) ? fmt::format("{:.6g} s", t) : std::string("inf");
+  };
+  std::vector<JUnitCase> cases;
+  for (const RequirementVerdict& v : rep.verdicts) {
+    JUnitCase c;
+    c.classname = fmt::format("basin.check.{}", study);
+    c.name = check_case_name(rep, v);
+    const std::string what =
+        v.requirement == "p_converged_min"
+            ? fmt::format(
+                  "P(converged) estimate {:.6g} ({}/{}), one-sided {:g}% lower bound "
+                  "{:.6g}, required >= {}",
+                  v.estimate, v.k, v.n, 100 * rep.confidence, v.bound, v.required)
+            : fmt::format(
+                  "t_settle quantile {} estimate {}, one-sided {:g}% upper bound {}, required "
+                  "<= {} s ({} runs; non-converged runs count as never settling)",
+                  v.quantile_q, seconds(v.estimate), 100 * rep.confidence, seconds(v.bound),
+                  v.required, v.n);
+    if (!v.pass) c.failure = fmt::format("requirement not met: {}", what);
+    c.detail = what;
+    cases.push_back(std::move(c));
+  }
+  return cases;
+}
+
+// One testcase per test of the comparison (per metric and sweep row), failed when significant
+// after Holm's correction; an untested one (no data) is skipped. Config differences are a
+// testcase of their own: failed when they made the studies incomparable, passed with the list
+// of overridden differences under --force.
+std::vector<JUnitCase> compare_cases(const CompareReport& rep) {
+  std::vector<JUnitCase> cases;
+  JUnitCase compat;
+  compat.classname = "basin.compare";
+  compat.name = "configs comparable";
+  std::string diffs;
+  for (const Difference& d : rep.differences)
+    if (d.fatal)
+      diffs += fmt::format("{}: new {}, baseline {}\n", d.key, d.new_value, d.base_value);
+  if (!rep.compatible)
+    compat.failure = "the two files ran different studies; the comparison was refused";
+  compat.detail =
+      rep.forced ? fmt::format("forced (--force) over these differences:\n{}", diffs) : diffs;
+  cases.push_back(compat);
+  for (const CompareTest& t : rep.tests) {
+    JUnitCase c;
+    c.classname = fmt::format("basin.compare.{}", t.test);
+    c.name = t.test;
+    if (t.sweep_index >= 0)
+      c.name += fmt::format(" [{}]", row_label(rep.sweep_parameter, t.sweep_index, t.sweep_value));
+    const std::string what =
+        fmt::format("{}: statistic {:.6g}, p = {:.6g}, Holm-adjusted p = {:.6g}, alpha {}{}",
+                    t.method, t.statistic, t.p_value, t.p_adjusted, rep.alpha,
+                    t.detail.empty() ? std::string() : fmt::format("; {}", t.detail));
+    if (std::isnan(t.p_value)) {
+      c.skipped = true;
+      c.detail = fmt::format("not tested (no data): {}", t.detail);
+    } else {
+      if (t.significant) c.failure = fmt::format("significant difference: {}", what);
+      c.detail = what;
+    }
+    cases.push_back(std::move(c));
+  }
+  return cases;
+}
 
 struct PlanArgs {
   double p = 0.0;
@@ -98,6 +223,7 @@ void add_compare_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--alpha", args->alpha,
                   "family-wise significance level of the comparison (default 0.01)");
   cmd->add_flag("--json", args->json, "print the report as JSON on stdout");
+  add_junit_option(cmd, args->junit);
   cmd->add_flag("--force", args->force,
                 "compare even when the configs differ in law, distributions, gains, horizon or "
                 "tolerances (then the test asks whether the two configurations behave "
@@ -114,6 +240,7 @@ void add_compare_command(CLI::App& app, int& exit_code) {
           fmt::format("compare: --alpha must be in (0, 1), got {}; e.g. 0.01", args->alpha));
     }
     if (args->paired) {
+      if (!args->junit.empty()) throw UsageError("compare: --junit does not apply to --paired");
       if (args->force) {
         throw UsageError(
             "compare: --force does not apply to --paired (the paired comparison refuses "
@@ -152,6 +279,9 @@ void add_compare_command(CLI::App& app, int& exit_code) {
     } else {
       fmt::print("{}", format_report(rep));
     }
+    if (!args->junit.empty())
+      write_junit(args->junit, fmt::format("basin compare {} {}", args->neu, args->base),
+                  compare_cases(rep));
     if (!rep.compatible) {
       bool structural = false;
       for (const Difference& d : rep.differences) structural = structural || d.structural;
@@ -176,13 +306,24 @@ void add_check_command(CLI::App& app, int& exit_code) {
       "Verify the [requirements] stored in a results file: P(converged) >= p_converged_min by "
       "the one-sided Clopper-Pearson lower bound, and quantile t_settle_quantile of the settling "
       "time <= t_settle_max by the order-statistic upper bound (runs that did not converge count "
-      "as never settling), at `confidence`, per sweep value. Exit 0 all pass, 1 any fails, 2 no "
-      "requirements.");
+      "as never settling), at `confidence`, per sweep value. --require states requirements on the "
+      "command line instead. Exit 0 all pass, 1 any fails, 2 no requirements.");
   cmd->add_option("file", args->file, "results file")->required();
   cmd->add_flag("--json", args->json, "print the verdicts as JSON on stdout");
+  add_junit_option(cmd, args->junit);
+  cmd->add_option("--require", args->require,
+                  "a requirement instead of the stored [requirements] (repeatable): "
+                  "\"p_converged>=P\", \"t_settle_pQ<=T\" (quantile Q% of t_settle <= T s), "
+                  "\"confidence=C\"");
   cmd->callback([args, &exit_code] {
     const StudyData data = load_or_fail(args->file);
-    const CheckReport rep = check_requirements(data, data.config.requirements);
+    const RequirementsSpec req =
+        args->require.empty() ? data.config.requirements
+                              : parse_required(args->require, data.config.requirements.confidence);
+    const CheckReport rep = check_requirements(data, req);
+    if (!args->junit.empty() && rep.has_requirements)
+      write_junit(args->junit, fmt::format("basin check {}", args->file),
+                  check_cases(rep, data.config.name));
     if (!rep.has_requirements) {
       if (args->json) fmt::print("{}", check_json(rep));
       fmt::print(stderr,

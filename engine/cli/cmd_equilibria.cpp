@@ -13,6 +13,7 @@
 #include <string>
 
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
@@ -167,7 +168,7 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
                          "List all relative equilibria of the nominal configuration, with their "
                          "Morse index, linearised eigenvalues and stability, and check them "
                          "against the Morse inequalities of SO(3).");
-  cmd->add_option("study", args->study, "study config (TOML)")->required();
+  cmd->add_option("study", args->study, kStudyArgHelp)->required();
   cmd->add_flag("--json", args->json, "stable JSON on stdout");
   cmd->add_option("--starts", args->starts, "random Newton starts besides the 24 axis rotations")
       ->check(CLI::Range(0, 100000000));

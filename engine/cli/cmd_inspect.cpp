@@ -2,6 +2,7 @@
 #include <fmt/core.h>
 #include <fmt/format.h>
 
+#include <array>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -12,8 +13,10 @@
 #include <system_error>
 #include <utility>
 
+#include "analysis/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
+#include "cli/options.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
 #include "io/results_file.hpp"
@@ -30,18 +33,17 @@ constexpr auto jnum = &json::number;
 constexpr auto jstr = &json::string;
 
 ResultsReader open_results(const std::string& path) {
-  try {
-    return ResultsReader(path);
-  } catch (const std::exception& e) {
-    throw RuntimeFailure(e.what());
-  }
+  return open_results_file(path);  // a missing file is exit 2, an unreadable one exit 3
 }
 
 // Elements [first, first + n) of v as a JSON array; NaN and infinities become null
 // (json::number).
 std::string jvec(const std::vector<double>& v, std::size_t first, std::size_t n) {
   std::string s = "[";
-  for (std::size_t i = 0; i < n; ++i) s += (i ? "," : "") + jnum(v[first + i]);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (i) s += ",";
+    s += jnum(v[first + i]);
+  }
   return s + "]";
 }
 
@@ -175,40 +177,103 @@ void inspect_text(const ResultsReader& r) {
   }
 }
 
+// The version of the JSON of `inspect --json` (docs/JSON.md): 2 added schema_version, study,
+// overrides, the per-row settle-time quantiles, and moved a sweep's pooled summary under
+// "pooled". (The JSON before it, without the field, is version 1.)
+constexpr int kInspectSchemaVersion = 2;
+
+// The quantiles of the summary (/summary t_settle_p50 ... t_settle_max).
+constexpr std::array<std::pair<const char*, double>, 5> kSettleQuantiles{{{"t_settle_p50", 0.5},
+                                                                          {"t_settle_p90", 0.9},
+                                                                          {"t_settle_p95", 0.95},
+                                                                          {"t_settle_p99", 0.99},
+                                                                          {"t_settle_max", 1.0}}};
+
+// The study's name from the stored config; null when it no longer parses (a file of an older
+// engine whose config this one refuses).
+std::string study_name_json(const ResultsReader& r) {
+  try {
+    return jstr(parse_study_config(r.attr_string("/", "config"), r.path() + ":config").name);
+  } catch (const std::exception&) {
+    return "null";
+  }
+}
+
+// Settle-time quantiles of the converged runs of each sweep row, from /samples (t_settle is
+// NaN unless converged, and stats::quantile ignores NaN, as the summary's do).
+std::vector<std::vector<double>> settle_quantiles_per_row(const ResultsReader& r,
+                                                          std::size_t rows) {
+  const std::vector<double> t = r.read_f64("/samples/t_settle");
+  const std::vector<std::int64_t> s = r.read_i64("/samples/sweep_index");
+  if (t.size() != s.size())
+    throw RuntimeFailure(
+        fmt::format("{}: /samples/t_settle and /samples/sweep_index differ in "
+                    "length; the file is damaged",
+                    r.path()));
+  std::vector<std::vector<double>> by_row(rows);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (s[i] < 0 || static_cast<std::size_t>(s[i]) >= rows)
+      throw RuntimeFailure(
+          fmt::format("{}: /samples/sweep_index[{}] = {} is not a row of "
+                      "/sweep; the file is damaged",
+                      r.path(), i, s[i]));
+    by_row[static_cast<std::size_t>(s[i])].push_back(t[i]);
+  }
+  std::vector<std::vector<double>> out(rows);
+  for (std::size_t k = 0; k < rows; ++k)
+    for (const auto& [name, q] : kSettleQuantiles) out[k].push_back(stats::quantile(by_row[k], q));
+  return out;
+}
+
 void inspect_json(const ResultsReader& r) {
   const std::string s = "/summary";
+  const bool sweep = r.exists("/sweep");
   std::string o = "{";
-  o += "\"file\":" + jstr(r.path());
+  o += fmt::format("\"schema_version\":{}", kInspectSchemaVersion);
+  o += ",\"file\":" + jstr(r.path());
+  o += ",\"study\":" + study_name_json(r);
   o += ",\"complete\":" + std::string(r.complete() ? "true" : "false");
   o += fmt::format(",\"format_version\":{}", r.attr_int("/", "format_version"));
   o += ",\"engine_version\":" + jstr(r.attr_string("/", "engine_version"));
+  o += ",\"overrides\":";
+  o += r.has_attr("/", "overrides") ? jstr(r.attr_string("/", "overrides")) : std::string("null");
   o += fmt::format(",\"seed\":{},\"n_samples\":{}", r.attr_int("/", "seed"),
                    r.attr_int("/", "n_samples"));
-  o += ",\"counts\":{";
+  // The summary over all runs. With a sweep it pools rows that differ in the swept parameter,
+  // so it is given under "pooled" only, never as the study's P(converged).
+  std::string sum = "\"counts\":{";
   for (int k = 0; k < kOutcomeCount; ++k)
-    o += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k),
-                     r.attr_int(s, std::string("count_") + outcome_name(k)));
-  o += "}";
+    sum += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k),
+                       r.attr_int(s, std::string("count_") + outcome_name(k)));
+  sum += "}";
   for (const char* key : {"p_converged", "ci_low", "ci_high", "cp_low", "cp_high", "confidence",
                           "t_settle_p50", "t_settle_p90", "t_settle_p95", "t_settle_p99",
                           "t_settle_max", "mean_n_rhs", "mean_n_steps"})
-    o += fmt::format(",\"{}\":{}", key, jnum(r.attr_double(s, key)));
-  o += ",\"ci_method\":" + jstr(r.attr_string(s, "ci_method"));
-  o += fmt::format(",\"count_certified\":{}", r.attr_int(s, "count_certified"));
-  if (r.exists("/sweep")) {
+    sum += fmt::format(",\"{}\":{}", key, jnum(r.attr_double(s, key)));
+  sum += ",\"ci_method\":" + jstr(r.attr_string(s, "ci_method"));
+  sum += fmt::format(",\"count_certified\":{}", r.attr_int(s, "count_certified"));
+  if (sweep)
+    o += ",\"pooled\":{\"over\":\"all sweep rows\"," + sum + "}";
+  else
+    o += "," + sum;
+  if (sweep) {
     TableView t{r, "/sweep", "values"};
     const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
     const auto n = t.i("n"), counts = t.i("counts", static_cast<std::size_t>(kOutcomeCount));
+    const auto quantiles = settle_quantiles_per_row(r, v.size());
     o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
     for (std::size_t k = 0; k < v.size(); ++k) {
       std::string cs;
       for (int q = 0; q < kOutcomeCount; ++q)
         cs += fmt::format("{}{}", q ? "," : "",
                           counts[k * kOutcomeCount + static_cast<std::size_t>(q)]);
+      std::string qs;
+      for (std::size_t q = 0; q < kSettleQuantiles.size(); ++q)
+        qs += fmt::format(",\"{}\":{}", kSettleQuantiles[q].first, jnum(quantiles[k][q]));
       o += fmt::format(
-          "{}{{\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},\"ci_low\":{},\"ci_high\":{"
-          "}}}",
-          k ? "," : "", jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]));
+          "{}{{\"sweep_index\":{},\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},"
+          "\"ci_low\":{},\"ci_high\":{}{}}}",
+          k ? "," : "", k, jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]), qs);
     }
     o += "]}";
   }

@@ -9,6 +9,7 @@
 
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
+#include "cli/options.hpp"
 #include "io/config_reader.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -83,15 +84,14 @@ void add_run_command(CLI::App& app, int& exit_code) {
       "Run a study: samples initial conditions and parameters, integrates every closed loop on a "
       "thread pool and writes results/<name>.h5 (or -o). Progress with rate and ETA goes to "
       "stderr; the summary to stdout. Ctrl-C stops cleanly; `--resume` finishes the run later.");
-  cmd->add_option("study", args->study, "study config (TOML)")->required();
+  cmd->add_option("study", args->study, kStudyArgHelp)->required();
   cmd->add_option("-o,--output", args->output, "results file (default results/<name>.h5)");
-  cmd->add_option("--threads", args->threads, "worker threads (default: all cores)")
-      ->check(CLI::Range(1, 4096));
+  add_threads_option(cmd, args->threads);
   cmd->add_option("--samples", args->samples, "override [study] samples")
       ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
   cmd->add_flag("--resume", args->resume, "finish an interrupted run of the same study");
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
-  cmd->add_flag("--quiet", args->quiet, "no progress output");
+  add_quiet_flag(cmd, args->quiet);
   cmd->callback([args, &exit_code] {
     const StudyConfig cfg = read_study_config(args->study);
     RunnerOptions opt;
@@ -128,7 +128,7 @@ void add_validate_command(CLI::App& app, int& exit_code) {
   auto study = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand(
       "validate", "Check a study config and print what it would run; exit 2 if invalid.");
-  cmd->add_option("study", *study, "study config (TOML)")->required();
+  cmd->add_option("study", *study, kStudyArgHelp)->required();
   cmd->callback([study, &exit_code] {
     const StudyConfig cfg = read_study_config(*study);
     fmt::print("{}", describe_study(cfg));

@@ -9,6 +9,7 @@
 #include <exception>
 
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
 #include "model/config.hpp"
 
 namespace {
@@ -33,7 +34,6 @@ int main(int argc, char** argv) {
       "Runs a study config on all cores, stores per-run records and basin-of-attraction\n"
       "statistics in HDF5, and tests results statistically. See README.md."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("basin ") + BASIN_VERSION);
   int exit_code = 0;
   basin::cli::add_run_command(app, exit_code);
   basin::cli::add_validate_command(app, exit_code);
@@ -43,6 +43,8 @@ int main(int argc, char** argv) {
   basin::cli::add_compare_command(app, exit_code);
   basin::cli::add_check_command(app, exit_code);
   basin::cli::add_plan_command(app, exit_code);
+  // After every add_*: `--version` on the app and on each subcommand (cli/options.hpp).
+  basin::cli::add_version_flags(app, std::string("basin ") + BASIN_VERSION);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -16,7 +16,8 @@ namespace basin {
 // "FILE:LINE:COLUMN: key `a.b`: what is wrong; what to do".
 StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path);
 
-// Reads the file and parses it; an I/O error is a ConfigError naming the file.
+// Reads the file and parses it; an I/O error is a ConfigError naming the file. The path "-"
+// reads the config from stdin (named "<stdin>" in messages).
 StudyConfig read_study_config(const std::string& path);
 
 // Every dotted key the reader accepts ("study.name", ..., the perturbations' keys, and

@@ -131,7 +131,7 @@ has err.txt "notes\.h5" "the message names the non-HDF5 file"
 expect 3 "inspect --json a non-HDF5 file" inspect notes.h5 --json
 test ! -s out.txt && ok "inspect --json of a bad file prints nothing on stdout" ||
   bad "inspect --json of a bad file printed on stdout"
-expect 3 "inspect a missing file" inspect absent.h5
+expect 2 "inspect a missing file (bad input, like a missing config)" inspect absent.h5
 has err.txt "absent\.h5" "the message names the missing file"
 "$py" -c 'import h5py; f = h5py.File("foreign.h5", "w"); f["x"] = [1, 2, 3]'
 expect 3 "inspect an HDF5 file that is not a basin results file" inspect foreign.h5

@@ -137,10 +137,10 @@ for alpha in 0 1 1.5 -0.1 abc; do
 done
 has err.txt "alpha" "compare: the --alpha error names the option"
 
-# --- compare: exit 3 ----------------------------------------------------------------------
-expect 3 "compare: missing new file" compare missing.h5 a.h5
+# --- compare: a missing file is exit 2, an unreadable one exit 3 --------------------------
+expect 2 "compare: missing new file" compare missing.h5 a.h5
 has err.txt "missing.h5" "compare: the error names the missing file"
-expect 3 "compare: missing baseline" compare a.h5 missing.h5
+expect 2 "compare: missing baseline" compare a.h5 missing.h5
 expect 3 "compare: a text file" compare text.h5 a.h5
 has err.txt "text.h5" "compare: the error names the unreadable file"
 expect 3 "compare: an HDF5 file that is not a basin results file" compare a.h5 other.h5
@@ -161,7 +161,7 @@ json_is out.txt 'not j["pass"] and [v["requirement"] for v in j["verdicts"] if n
 expect 1 "check: p_converged_min = 1 cannot be shown by finitely many runs" check certain.h5
 expect 2 "check: a study without [requirements]" check noreq.h5
 has err.txt "requirements" "check: the error says what to add"
-expect 3 "check: missing file" check missing.h5
+expect 2 "check: missing file" check missing.h5
 expect 3 "check: a text file" check text.h5
 expect 2 "check: no file" check
 

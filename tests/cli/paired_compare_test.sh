@@ -150,7 +150,7 @@ has err.txt "row 17 \(sample 17 of sweep row 0\): omega_rel0 differs" \
 expect 2 "paired: --force does not apply" compare --paired --force a.h5 b.h5
 expect 2 "compare: --list needs --paired" compare --list 3 a.h5 b.h5
 expect 2 "paired: --alpha out of range" compare --paired --alpha 1.5 a.h5 b.h5
-expect 3 "paired: a missing file" compare --paired a.h5 missing.h5
+expect 2 "paired: a missing file" compare --paired a.h5 missing.h5
 cp a.h5 incomplete.h5
 "$py" -c 'import h5py; h5py.File("incomplete.h5", "r+").attrs["complete"] = 0'
 expect 3 "paired: an incomplete file" compare --paired a.h5 incomplete.h5

@@ -32,7 +32,7 @@ shutil.rmtree(scratch, ignore_errors=True)
 os.makedirs(scratch)
 out = os.path.join(scratch, "sweep.h5")
 r = subprocess.run([exe, "run", os.path.join(src, "data", "reference", "ref_sweep_rk4.toml"),
-                    "-o", out, "--samples", "20", "--quiet"], capture_output=True, text=True)
+                    "-o", out, "--samples", "20", "-q"], capture_output=True, text=True)
 check(r.returncode == 0, f"basin run exit {r.returncode}: {r.stderr.strip()}")
 if r.returncode != 0:
     sys.exit(1)
