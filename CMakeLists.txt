@@ -68,7 +68,7 @@ function(basin_layer name)
     file(GLOB L_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/${name}/*.cpp)
   endif()
   add_library(basin_${name} STATIC ${L_SOURCES})
-  target_include_directories(basin_${name} PUBLIC ${view})
+  target_include_directories(basin_${name} PUBLIC $<BUILD_INTERFACE:${view}>)
   target_include_directories(basin_${name} SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
   foreach(dep ${L_DEPS})
     target_link_libraries(basin_${name} PUBLIC basin_${dep})
@@ -92,7 +92,8 @@ basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp
 file(GLOB BASIN_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/cli/*.cpp)
 list(FILTER BASIN_CLI_SOURCES EXCLUDE REGEX ".*/cli/main\\.cpp$")
 basin_layer(cli SOURCES ${BASIN_CLI_SOURCES} DEPS compare LIBS CLI11::CLI11)
-target_compile_definitions(basin_cli PUBLIC BASIN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# For the tests (the build tree only: an installed basin does not know its sources).
+target_compile_definitions(basin_cli PUBLIC $<BUILD_INTERFACE:BASIN_SOURCE_DIR="${CMAKE_SOURCE_DIR}">)
 
 # The whole engine, for the executable, the tests and the benchmark.
 add_library(basin_engine INTERFACE)
@@ -105,6 +106,8 @@ target_compile_options(basin PRIVATE ${BASIN_WARNINGS})
 add_executable(basin_bench bench/bench_run.cpp)
 target_link_libraries(basin_bench PRIVATE basin_engine)
 target_compile_options(basin_bench PRIVATE ${BASIN_WARNINGS})
+
+include(cmake/BasinInstall.cmake)  # cmake --install: headers, libraries, basinConfig.cmake
 
 enable_testing()
 add_subdirectory(tests)
