@@ -10,6 +10,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev libfmt-dev
   clang-format
   python3-numpy python3-h5py python3-matplotlib python3-scipy
+  python3-xarray python3-h5netcdf python3-netcdf4  # named dimensions of results format 3
 )
 
 missing=()
