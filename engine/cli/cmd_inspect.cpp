@@ -99,6 +99,10 @@ void inspect_text(const ResultsReader& r) {
                n ? 100.0 * static_cast<double>(c) / static_cast<double>(n) : 0.0);
   }
   const double conf = r.attr_double(s, "confidence");
+  // A sweep's rows differ in the swept parameter: the summary pools them (the rows are below).
+  if (r.exists("/sweep"))
+    fmt::print(
+        "\npooled over all sweep rows (the outcomes above too; each row is in the sweep table):");
   fmt::print(
       "\nP(converged) = {:.5f}   {:.0f}% Wilson [{:.5f}, {:.5f}]   Clopper-Pearson [{:.5f}, "
       "{:.5f}]\n",
