@@ -212,6 +212,10 @@ const char* outcome_codes_description() {
 }
 }  // namespace
 
+bool is_samples_scale(const std::string& name) {
+  return name == kRunScale || name == kXyzScale || name == kXyzColScale;
+}
+
 const std::vector<SampleField>& sample_fields() {
   // The one place that says which RunRecord member goes to which dataset. offsetof is valid
   // because RunRecord is standard-layout plain data (record.hpp).

@@ -52,6 +52,10 @@ struct SampleField {
 // the only members not listed: the perturbation slots are stored by the fields below.
 const std::vector<SampleField>& sample_fields();
 
+// The dimension scales of /samples (format 3: `run`, `xyz`, `xyz_col`; docs/RESULTS.md), which
+// sit beside the fields: a reader that lists /samples skips them with this.
+bool is_samples_scale(const std::string& name);
+
 // The /samples fields the active perturbations of `cfg` record (perturb/registry.hpp), each
 // at its place in RunRecord::perturbation.
 std::vector<SampleField> perturbation_fields(const StudyConfig& cfg);

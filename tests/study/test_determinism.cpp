@@ -83,6 +83,7 @@ std::map<std::string, Dataset> read_samples(const std::string& path) {
   REQUIRE(r.complete());
   std::map<std::string, Dataset> out;
   for (const std::string& name : r.list("/samples")) {
+    if (is_samples_scale(name)) continue;  // run, xyz, xyz_col: labels, not fields
     const std::string ds = "/samples/" + name;
     Dataset d;
     d.shape = r.shape(ds);

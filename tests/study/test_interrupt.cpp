@@ -41,6 +41,7 @@ std::vector<std::string> sample_bytes(const std::string& path) {
   const ResultsReader r(path);
   std::vector<std::string> out;
   for (const std::string& name : r.list("/samples")) {
+    if (is_samples_scale(name)) continue;  // run, xyz, xyz_col: labels, not fields
     const std::vector<double> v = r.read_f64("/samples/" + name);
     std::string b(v.size() * sizeof(double), '\0');
     if (!v.empty()) std::memcpy(b.data(), v.data(), b.size());
