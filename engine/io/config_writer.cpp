@@ -178,11 +178,16 @@ std::string resolved_config_toml(const StudyConfig& c) {
   }
 
   const RequirementsSpec& q = c.requirements;
-  if (q.p_converged_min) w.put("requirements", "p_converged_min", num(*q.p_converged_min));
+  if (q.p_converged_min)
+    w.put("requirements", "p_converged_min", num(*q.p_converged_min));
+  else
+    w.comment("requirements", "p_converged_min: none");
   w.put("requirements", "confidence", num(q.confidence));
   if (q.t_settle_quantile) {
     w.put("requirements", "t_settle_quantile", num(*q.t_settle_quantile));
     w.put("requirements", "t_settle_max", num(*q.t_settle_max));
+  } else {
+    w.comment("requirements", "t_settle_quantile, t_settle_max: none");
   }
 
   // Perturbation parameters, in the registry's order; a dotted key (torque_periodic.amplitude)
