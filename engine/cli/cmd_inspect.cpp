@@ -86,6 +86,16 @@ struct TableView {
   }
 };
 
+// /summary count_<name> of outcome code k. Files of format 1 have no code 6
+// (settled_off_target): it counts 0 there; in any other file a missing count is damage.
+std::int64_t outcome_count(const ResultsReader& r, int k) {
+  const std::string key = std::string("count_") + outcome_name(k);
+  if (k == static_cast<int>(Outcome::settled_off_target) && r.attr_int("/", "format_version") < 2 &&
+      !r.has_attr("/summary", key))
+    return 0;
+  return r.attr_int("/summary", key);
+}
+
 void inspect_text(const ResultsReader& r) {
   fmt::print("file: {} ({}, format_version {}, engine {}, created {})\n", r.path(),
              r.complete() ? "complete" : "INCOMPLETE", r.attr_int("/", "format_version"),
@@ -94,7 +104,7 @@ void inspect_text(const ResultsReader& r) {
   const auto n = r.attr_int(s, "n");
   fmt::print("runs: {}  seed: {}\n\noutcomes:\n", n, r.attr_int("/", "seed"));
   for (int k = 0; k < kOutcomeCount; ++k) {
-    const auto c = r.attr_int(s, std::string("count_") + outcome_name(k));
+    const auto c = outcome_count(r, k);
     fmt::print("  {} {:<22}{:>10}  {:6.2f}%\n", k, outcome_name(k), c,
                n ? 100.0 * static_cast<double>(c) / static_cast<double>(n) : 0.0);
   }
@@ -247,8 +257,7 @@ void inspect_json(const ResultsReader& r) {
   // so it is given under "pooled" only, never as the study's P(converged).
   std::string sum = "\"counts\":{";
   for (int k = 0; k < kOutcomeCount; ++k)
-    sum += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k),
-                       r.attr_int(s, std::string("count_") + outcome_name(k)));
+    sum += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k), outcome_count(r, k));
   sum += "}";
   for (const char* key : {"p_converged", "ci_low", "ci_high", "cp_low", "cp_high", "confidence",
                           "t_settle_p50", "t_settle_p90", "t_settle_p95", "t_settle_p99",
@@ -263,14 +272,16 @@ void inspect_json(const ResultsReader& r) {
   if (sweep) {
     TableView t{r, "/sweep", "values"};
     const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
-    const auto n = t.i("n"), counts = t.i("counts", static_cast<std::size_t>(kOutcomeCount));
+    // Files of format 1 have six outcome columns (no code 6): the JSON always has seven.
+    const std::size_t n_codes =
+        r.attr_int("/", "format_version") >= 2 ? static_cast<std::size_t>(kOutcomeCount) : 6;
+    const auto n = t.i("n"), counts = t.i("counts", n_codes);
     const auto quantiles = settle_quantiles_per_row(r, v.size());
     o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
     for (std::size_t k = 0; k < v.size(); ++k) {
       std::string cs;
-      for (int q = 0; q < kOutcomeCount; ++q)
-        cs += fmt::format("{}{}", q ? "," : "",
-                          counts[k * kOutcomeCount + static_cast<std::size_t>(q)]);
+      for (std::size_t q = 0; q < static_cast<std::size_t>(kOutcomeCount); ++q)
+        cs += fmt::format("{}{}", q ? "," : "", q < n_codes ? counts[k * n_codes + q] : 0);
       std::string qs;
       for (std::size_t q = 0; q < kSettleQuantiles.size(); ++q)
         qs += fmt::format(",\"{}\":{}", kSettleQuantiles[q].first, jnum(quantiles[k][q]));
@@ -381,7 +392,7 @@ void add_inspect_command(CLI::App& app, int& exit_code) {
       "Summarise a results file: outcome counts, P(converged) with CI, settle-time "
       "quantiles, equilibria, attractors, sweep.");
   cmd->add_option("file", *path, "results file (HDF5)")->required();
-  cmd->add_flag("--json", *json, "stable JSON on stdout");
+  cmd->add_flag("--json", *json, "stable JSON on stdout (docs/JSON.md, schema_version 2)");
   cmd->callback([path, json, &exit_code] {
     print_inspect(*path, *json);
     exit_code = 0;
