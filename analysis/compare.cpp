@@ -345,6 +345,12 @@ std::string format_report(const CompareReport& rep) {
                    "\nverdict: DIFFERENT — at least one test is significant at alpha = {} "
                    "after Holm correction.\n",
                    rep.alpha)
+         : rep.forced
+             // Forced over differences in what the studies test: not "compatible" studies.
+             ? fmt::format(
+                   "\nverdict: no significant difference at alpha = {} after Holm correction "
+                   "(forced: the configs differ, see above, so the studies are not compatible).\n",
+                   rep.alpha)
              : fmt::format(
                    "\nverdict: compatible — no test is significant at alpha = {} after "
                    "Holm correction.\n",
