@@ -15,6 +15,7 @@
 #include <system_error>
 
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
 #include "io/results_file.hpp"
@@ -87,7 +88,7 @@ std::string interval(double p, double lo, double hi) {
   return fmt::format("{:.4f} [{:.4f}, {:.4f}]", p, lo, hi);
 }
 
-void print_text(const FalsifyReport& rep, const StudyConfig& cfg, std::size_t top) {
+void print_text(const FalsifyReport& rep, std::size_t top) {
   const bool um = rep.claim == FalsifyClaim::unique_minimum;
   fmt::print(
       "claim {}{}: {} designs, {} violate unique_minimum by the census, {} measured ({} "
@@ -169,11 +170,11 @@ Table falsify_table(const FalsifyReport& rep, const StudyConfig& cfg) {
   }
   auto f64 = [&](const char* name, std::vector<double> v, std::vector<std::size_t> shape,
                  const char* units, const char* desc) {
-    Column c{name, std::move(v), {}, std::move(shape), units, desc};
+    Column c{name, std::move(v), {}, std::move(shape), units, desc, false, {}};
     t.columns.push_back(std::move(c));
   };
   auto i64 = [&](const char* name, std::vector<std::int64_t> v, const char* desc) {
-    Column c{name, {}, std::move(v), {k}, "", desc, true};
+    Column c{name, {}, std::move(v), {k}, "", desc, true, {}};
     t.columns.push_back(std::move(c));
   };
   i64("sample", sample, "the study's sample index the design was drawn as");
@@ -309,7 +310,7 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
       "Search the study's design space (its distributions over inertia, target and gains) for "
       "counterexamples to a claim: an equilibrium census of every design, Monte Carlo on the "
       "violating ones, a Nelder-Mead refinement of the worst, and a fresh re-estimate.");
-  cmd->add_option("study", args->study, "study config (TOML)")->required();
+  cmd->add_option("study", args->study, kStudyArgHelp)->required();
   cmd->add_option("--configs", args->configs, "designs to sample (default [falsify] configs)")
       ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
   cmd->add_option("--runs-per-config", args->runs, "Monte Carlo runs per measured design")
@@ -325,15 +326,14 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--seed", args->seed,
                   "seed of the Monte Carlo runs (default [falsify] seed, "
                   "else the study's)");
-  cmd->add_option("--threads", args->threads, "worker threads (default: all cores)")
-      ->check(CLI::Range(1, 4096));
+  add_threads_option(cmd, args->threads);
   cmd->add_option("--top", args->top, "rows of the ranked table (text output)");
   cmd->add_flag("--json", args->json, "JSON on stdout: the designs sorted by severity");
   cmd->add_option("--write-study", args->write_study,
                   "write the worst design as a ready study file (basin run reproduces the fresh "
                   "estimate)");
   cmd->add_option("-o,--output", args->output, "write /falsify to this HDF5 file");
-  cmd->add_flag("--quiet", args->quiet, "no progress on stderr");
+  add_quiet_flag(cmd, args->quiet);
   cmd->callback([args, &exit_code] {
     const StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
     FalsifyOptions opt;
@@ -358,7 +358,7 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
     if (args->json)
       print_json(rep, cfg);
     else
-      print_text(rep, cfg, args->top);
+      print_text(rep, args->top);
     if (!args->output.empty()) {
       // Beside the output, then renamed into place: the name only ever holds a whole file.
       const std::string partial = args->output + ".partial";

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
 #include "cli/inspect.hpp"
 #include "study/merge.hpp"
 
@@ -27,7 +28,7 @@ void add_merge_command(CLI::App& app, int& exit_code) {
   cmd->add_option("output", args->output, "merged results file")->required();
   cmd->add_option("parts", args->parts, "part files (part_*.h5)")->required();
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
-  cmd->add_flag("--quiet", args->quiet, "no progress output");
+  add_quiet_flag(cmd, args->quiet);
   cmd->callback([args, &exit_code] {
     MergeOptions opt;
     opt.output = args->output;

@@ -286,7 +286,8 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
         journal.append(buf.data(), n);
       }
     }
-    write_study_results(cfg, journal, opt.output, opt.quiet, nullptr);
+    write_study_results(cfg, journal, opt.output, opt.quiet, nullptr,
+                        samples_override(default_samples, cfg.samples));
   } catch (...) {
     fs::remove(scratch, ec);
     throw;

@@ -16,6 +16,7 @@
 #include <system_error>
 #include <vector>
 
+#include "io/config_writer.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "study/progress.hpp"
@@ -238,9 +239,19 @@ bool run_pipeline(const RunContext& c) {
   return halted;
 }
 
-ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows) {
+}  // namespace
+
+std::string samples_override(std::uint64_t config_samples, std::uint64_t samples) {
+  return samples != config_samples ? fmt::format("--samples {}", samples) : std::string();
+}
+
+namespace {
+
+ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows, const std::string& overrides) {
   ResultsMeta meta;
   meta.config_text = cfg.source_text;
+  meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
+  meta.overrides = overrides;
   meta.seed = cfg.seed;
   meta.n_samples = rows;
   meta.engine_version = BASIN_VERSION;
@@ -281,7 +292,8 @@ OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool 
 }
 
 bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
-                         const std::string& output, bool quiet, const std::atomic<bool>* stop) {
+                         const std::string& output, bool quiet, const std::atomic<bool>* stop,
+                         const std::string& overrides) {
   // Complete: derive the tables from the journal, write the HDF5 file beside the output and
   // rename it into place, so that the output name only ever holds a complete file.
   const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
@@ -294,7 +306,7 @@ bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
   if (journal.rows() != rows_total)
     throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
                                          journal.path(), journal.rows(), rows_total, output));
-  write_via_temporary(study_meta(cfg, rows_total), journal, tables, output);
+  write_via_temporary(study_meta(cfg, rows_total, overrides), journal, tables, output);
   return true;
 }
 
@@ -307,6 +319,7 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
   const auto t0 = std::chrono::steady_clock::now();
   StudyConfig cfg = cfg_in;
   if (opt.samples) cfg.samples = *opt.samples;
+  const std::string overrides = samples_override(cfg_in.samples, cfg.samples);
   const std::uint64_t samples = cfg.samples;
   const std::size_t n_sweep = sweep_count(cfg);
   const RowPlan plan =
@@ -352,11 +365,12 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
     if (journal.rows() != rows_total)
       throw std::runtime_error(fmt::format("{}: holds {} rows, the shard has {}; not writing {}",
                                            rep.partial, journal.rows(), rows_total, rep.output));
-    write_via_temporary(study_meta(cfg, rows_total), journal, {part_table(cfg, *opt.shard, plan)},
+    write_via_temporary(study_meta(cfg, rows_total, overrides), journal, {part_table(cfg, *opt.shard, plan)},
                         rep.output);
     return done(false);
   }
-  if (!write_study_results(cfg, journal, rep.output, opt.quiet, opt.stop)) return done(true);
+  if (!write_study_results(cfg, journal, rep.output, opt.quiet, opt.stop, overrides))
+    return done(true);
   return done(false);
 }
 

@@ -103,8 +103,14 @@ OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool 
 
 // Writes the results file of a complete journal of the whole study: tables by build_tables,
 // the HDF5 file at `<output>.tmp` renamed to `output`, then the journal file is removed.
-// Returns false (nothing written) when `stop` interrupted the tables.
+// Returns false (nothing written) when `stop` interrupted the tables. `overrides` is the root
+// attribute of that name: the command-line overrides of the config ("--samples N" or "").
+// The `overrides` attribute for a run of `samples` per sweep value of a config that says
+// `config_samples`: "--samples N" when they differ, else "".
+std::string samples_override(std::uint64_t config_samples, std::uint64_t samples);
+
 bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
-                         const std::string& output, bool quiet, const std::atomic<bool>* stop);
+                         const std::string& output, bool quiet, const std::atomic<bool>* stop,
+                         const std::string& overrides = "");
 
 }  // namespace basin

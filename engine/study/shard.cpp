@@ -97,8 +97,8 @@ Table part_table(const StudyConfig& cfg, const ShardSpec& shard, const RowPlan& 
              {"study_rows", i64(cfg.samples * plan.blocks().size())},
              {"rule", std::string(kShardRule)},
              {"config_path", cfg.source_path}};
-  Column b{"row_begin", {}, {}, {}, "", "first global row of each block this part holds", true};
-  Column e{"row_end", {}, {}, {}, "", "one past the last global row of each block", true};
+  Column b{"row_begin", {}, {}, {}, "", "first global row of each block this part holds", true, {}};
+  Column e{"row_end", {}, {}, {}, "", "one past the last global row of each block", true, {}};
   for (const RowRange& r : plan.blocks()) {
     b.i64.push_back(i64(r.begin));
     e.i64.push_back(i64(r.end));
