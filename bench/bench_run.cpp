@@ -1,26 +1,28 @@
-// basin_bench: the cost of one run in the reference case of docs/MODEL.md#reference-case
-// (Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3, m = e2, law full_state), from uniformly
-// random attitudes with ω1 ~ N(0, σ²) per component (σ = 0.1 rad/s by default, the default of
-// initial.omega_rel; --omega-sigma 0 starts at rest), τ = 200, rtol 1e-10, atol 1e-12.
+// basin_bench: the speed comparison of issue 12 on the reference case of
+// docs/MODEL.md#reference-case: law (1.4), Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3,
+// m = e2, Haar-uniform attitudes, ω1(0) ~ N(0, σ²) per component (σ = 0 by default, as in the
+// issue), τ = 200, rtol 1e-10, atol 1e-12.
 //
-// It times integrate_run for dopri5 and rkf78, each (a) to the full horizon with early
-// stopping off and (b) with both early-stop rules on, against the baseline of the speed goal: a
-// straightforward serial loop of odeint's integrate_adaptive(make_controlled(atol, rtol,
-// runge_kutta_dopri5)) to the full horizon with a plain observer that computes the angle errors
-// and checks the state for non-finite values. The samples are drawn before any timing; each
-// variant is timed over all of them, `--repeat` times, and the fastest repetition is reported
-// (the machine may be shared).
+// The baseline is the plain loop of the issue: a hand-written 9-component right-hand side
+// (ω1, α, β) integrated by odeint's integrate_adaptive(make_controlled(1e-12, 1e-10,
+// runge_kutta_dopri5)) to the horizon, with an observer that computes the two angle errors and
+// checks for non-finite values; compiled in this file with the flags of the engine. Every
+// variant is timed over all the runs (whole-loop wall time, the states drawn before timing),
+// `--repeat` times, the fastest repetition reported, and every ratio is to the baseline of the
+// same invocation (the machine may be shared: compare ratios, not microseconds across runs).
 //
-// A second table measures sampled-data control ([control] period, perturb/sampled_control.hpp):
-// the same runs with rkf78 to the full horizon, continuous and with a zero-order hold at
-// periods from 1 s down to 0.01 s, on the first `--sampled-runs` states. Every sample ends a
-// step, so the cost grows like 1/period once the period is below the continuous step size.
+// Table 1: integrate_run per method, early stop on (a study's default) and, for dopri5, off.
+// Table 2: the real runner (run_study: sampling, the journal, HDF5) on a study of the same case
+// with 1 and 2 threads, whole wall time of run_study, and its 2-thread scaling.
+// Table 3 (--sampled-runs): sampled-data control ([control] period, perturb/sampled_control.hpp):
+// rkf78 to the full horizon, continuous and with a zero-order hold at periods from 1 s down to
+// 0.01 s. Every sample ends a step, so the cost grows like 1/period once the period is below the
+// continuous step size.
 //
-//   basin_bench [--runs N] [--threads T] [--repeat R] [--seed S] [--omega-sigma SIGMA]
+//   basin_bench [--runs N] [--repeat R] [--seed S] [--omega-sigma SIGMA] [--study-samples M]
 //               [--sampled-runs M]
-#include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <Eigen/Geometry>
@@ -30,15 +32,20 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "io/config_reader.hpp"
 #include "perturb/sampled_control.hpp"
 #include "run/odeint.hpp"
 #include "run/run.hpp"
+#include "run/steppers.hpp"
+#include "study/runner.hpp"
 
 namespace {
 
@@ -48,16 +55,17 @@ using basin::State;
 using basin::Vec3;
 
 constexpr double kRtol = 1e-10, kAtol = 1e-12, kTFinal = 200.0;
+constexpr double kA = 4.0, kB = 5.0, kC = 6.0, kW0 = 1.0, kKd = 1.0, kLambda = 13.0;
 
 basin::RunInput nominal_input() {
   basin::RunInput in;
-  in.plant.omega0 = 1.0;
-  in.plant.inertia = Vec3(4.0, 5.0, 6.0).asDiagonal();
+  in.plant.omega0 = kW0;
+  in.plant.inertia = Vec3(kA, kB, kC).asDiagonal();
   in.control.law = basin::Law::full_state;
   in.control.n = Vec3::UnitZ();
   in.control.m = Vec3::UnitY();
-  in.control.lambda = 13.0;  // λ = K ω0²
-  in.control.kd = 1.0;
+  in.control.lambda = kLambda;  // λ = K ω0²
+  in.control.kd = kKd;
   in.control.model_inertia = in.plant.inertia;
   in.integrator.rtol = kRtol;
   in.integrator.atol = kAtol;
@@ -87,28 +95,60 @@ struct RunStats {
   int outcome = 0;
 };
 
+// The plain loop's state and right-hand side, written by hand for this case (n = e3, m = e2,
+// Θ = Θ̂ = diag(A, B, C)): x = (ω1, α, β), ω = ω1 + ω0 β,
+//   M = −kd ω1 − 3ω0² α×Θn + ω0² β×Θm + λ m×β,
+//   Θ ω1' = M − ω×Θω + 3ω0² α×Θα − ω0 Θ(β×ω1),   α' = α×ω1,   β' = β×ω1.
+using Plain = std::array<double, 9>;
+
+struct PlainRhs {
+  std::int64_t* count;
+  void operator()(const Plain& x, Plain& d, double /*t*/) const {
+    ++*count;
+    const double w1x = x[0], w1y = x[1], w1z = x[2];
+    const double ax = x[3], ay = x[4], az = x[5];
+    const double bx = x[6], by = x[7], bz = x[8];
+    const double wx = w1x + kW0 * bx, wy = w1y + kW0 * by, wz = w1z + kW0 * bz;
+    const double g = 3.0 * kW0 * kW0;
+    // α×Θn with Θn = (0, 0, C); β×Θm with Θm = (0, B, 0); m×β with m = e2.
+    const double Mx = -kKd * w1x - g * (ay * kC) + kW0 * kW0 * (-bz * kB) + kLambda * bz;
+    const double My = -kKd * w1y - g * (-ax * kC);
+    const double Mz = -kKd * w1z + kW0 * kW0 * (bx * kB) - kLambda * bx;
+    const double Tx = Mx - (wy * kC * wz - wz * kB * wy) + g * (ay * kC * az - az * kB * ay);
+    const double Ty = My - (wz * kA * wx - wx * kC * wz) + g * (az * kA * ax - ax * kC * az);
+    const double Tz = Mz - (wx * kB * wy - wy * kA * wx) + g * (ax * kB * ay - ay * kA * ax);
+    const double cx = by * w1z - bz * w1y, cy = bz * w1x - bx * w1z, cz = bx * w1y - by * w1x;
+    d[0] = Tx / kA - kW0 * cx;
+    d[1] = Ty / kB - kW0 * cy;
+    d[2] = Tz / kC - kW0 * cz;
+    d[3] = ay * w1z - az * w1y;
+    d[4] = az * w1x - ax * w1z;
+    d[5] = ax * w1y - ay * w1x;
+    d[6] = cx;
+    d[7] = cy;
+    d[8] = cz;
+  }
+};
+
 // The baseline: odeint used the plain way, to the full horizon.
-RunStats baseline_run(const basin::ClosedLoop& loop, const State& x0, double angle_tol) {
+RunStats baseline_run(const State& x0, double angle_tol) {
   RunStats s;
   std::int64_t rhs = 0;
-  auto sys = [&](const State& x, State& dxdt, double t) {
-    ++rhs;
-    loop(x, dxdt, t);
-  };
-  const Vec3 n = loop.controller().n, m = loop.controller().m;
+  Plain x{};
+  std::copy(x0.begin(), x0.begin() + 9, x.begin());
   double last_above = 0.0;
   bool finite = true;
-  auto observer = [&](const State& x, double t) {
+  auto observer = [&](const Plain& y, double t) {
     ++s.steps;
-    for (double v : x) finite = finite && std::isfinite(v);
-    const double err = std::max(basin::angle_between(basin::alpha_of(x), n),
-                                basin::angle_between(basin::beta_of(x), m));
+    for (double v : y) finite = finite && std::isfinite(v);
+    const Vec3 a(y[3], y[4], y[5]), b(y[6], y[7], y[8]);
+    const double err =
+        std::max(basin::angle_between(a, Vec3::UnitZ()), basin::angle_between(b, Vec3::UnitY()));
     if (err >= angle_tol) last_above = t;
   };
-  State x = x0;
   odeint::integrate_adaptive(
-      odeint::make_controlled(kAtol, kRtol, odeint::runge_kutta_dopri5<State>()), sys, x, 0.0,
-      kTFinal, 0.1, observer);
+      odeint::make_controlled(kAtol, kRtol, odeint::runge_kutta_dopri5<Plain>()), PlainRhs{&rhs}, x,
+      0.0, kTFinal, 0.1, observer);
   s.steps -= 1;  // the observer also sees the initial state
   s.rhs = rhs;
   s.outcome = !finite                ? static_cast<int>(basin::Outcome::integrator_failure)
@@ -128,20 +168,12 @@ struct Measured {
   std::array<int, basin::kOutcomeCount> counts{};
 };
 
-Measured measure(const Variant& v, const std::vector<State>& xs, int threads, int repeat) {
+Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
   std::vector<RunStats> out(xs.size());
   double best = 1e300;
   for (int r = 0; r < repeat; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
-    if (threads <= 1) {
-      for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
-    } else {
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, xs.size()),
-                        [&](const tbb::blocked_range<std::size_t>& range) {
-                          for (std::size_t i = range.begin(); i != range.end(); ++i)
-                            out[i] = v.run(xs[i]);
-                        });
-    }
+    for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
     const std::chrono::duration<double> el = std::chrono::steady_clock::now() - t0;
     best = std::min(best, el.count());
   }
@@ -168,31 +200,62 @@ std::string outcome_list(const Measured& m) {
   return out;
 }
 
+// The same case as a study for the real runner (the method left to the default when empty).
+std::string study_toml(std::uint64_t samples, double omega_sigma, const std::string& method) {
+  std::string s = "[study]\nname = \"bench\"\nsamples = " + std::to_string(samples) +
+                  "\nseed = 1979\n\n[plant]\nmodel = \"rigid\"\ninertia = [4.0, 5.0, 6.0]\n\n"
+                  "[control]\nlaw = \"full_state\"\nn = [0.0, 0.0, 1.0]\nm = [0.0, 1.0, 0.0]\n"
+                  "K = 13.0\nkd = 1.0\n\n[initial]\nattitude = \"uniform\"\n";
+  if (omega_sigma > 0.0)
+    s += "omega_rel = { dist = \"normal\", mean = 0.0, sigma = " + std::to_string(omega_sigma) +
+         " }\n";
+  else
+    s += "omega_rel = [0.0, 0.0, 0.0]\n";
+  s += "\n[integrator]\nrtol = 1e-10\natol = 1e-12\nt_final = 200.0\n";
+  if (!method.empty()) s += "method = \"" + method + "\"\n";
+  return s;
+}
+
+// Whole wall time of run_study (best of `repeat`), per row.
+double time_study(const basin::StudyConfig& cfg, const std::string& out, int threads, int repeat) {
+  double best = 1e300;
+  for (int r = 0; r < repeat; ++r) {
+    basin::RunnerOptions opt;
+    opt.output = out;
+    opt.threads = threads;
+    opt.overwrite = true;
+    opt.quiet = true;
+    const auto t0 = std::chrono::steady_clock::now();
+    basin::run_study(cfg, opt);
+    const std::chrono::duration<double> el = std::chrono::steady_clock::now() - t0;
+    best = std::min(best, el.count());
+  }
+  return 1e6 * best / static_cast<double>(cfg.samples);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{
-      "basin_bench: cost of one closed-loop run (the reference full_state case of docs/MODEL.md)"};
-  int runs = 1000, threads = 1, repeat = 1;
+  CLI::App app{"basin_bench: cost of one closed-loop run against a plain odeint loop (issue 12)"};
+  int runs = 2000, repeat = 3;
   std::uint64_t seed = 1979;
-  double omega_sigma = 0.1;
+  double omega_sigma = 0.0;
+  int study_samples = 2000, sampled_runs = 0;
   app.add_option("--runs", runs, "number of runs (random initial states)")
       ->check(CLI::PositiveNumber);
-  app.add_option("--threads", threads, "TBB threads (1 = serial loop)")->check(CLI::PositiveNumber);
   app.add_option("--repeat", repeat, "time each variant this many times, report the fastest")
       ->check(CLI::PositiveNumber);
   app.add_option("--seed", seed, "seed of the initial states");
   app.add_option("--omega-sigma", omega_sigma, "sigma of each omega_rel component [rad/s]")
       ->check(CLI::NonNegativeNumber);
-  int sampled_runs = 200;
+  app.add_option("--study-samples", study_samples,
+                 "samples of the run_study table with 1 and 2 threads (0: leave it out)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--sampled-runs", sampled_runs, "runs of the sampled-data table (0: leave it out)")
       ->check(CLI::NonNegativeNumber);
   CLI11_PARSE(app, argc, argv);
 
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism,
-                         static_cast<std::size_t>(threads));
   const basin::RunInput base = nominal_input();
-  const basin::ClosedLoop loop(base.plant, base.control);
   const std::vector<State> xs =
       draw_states(static_cast<std::size_t>(runs), seed, omega_sigma, base.control);
 
@@ -207,37 +270,75 @@ int main(int argc, char** argv) {
     };
   };
   const double tol = base.convergence.angle_tol;
-  const std::vector<Variant> variants = {
-      {"baseline: odeint integrate_adaptive dopri5",
-       [&](const State& x0) { return baseline_run(loop, x0, tol); }},
+  std::vector<Variant> variants = {
+      {"plain loop: odeint dopri5, 9-component RHS",
+       [&](const State& x0) { return baseline_run(x0, tol); }},
       {"integrate_run dopri5, full horizon", run_variant(basin::Method::dopri5, false)},
-      {"integrate_run dopri5, early stop", run_variant(basin::Method::dopri5, true)},
-      {"integrate_run rkf78, full horizon", run_variant(basin::Method::rkf78, false)},
-      {"integrate_run rkf78, early stop", run_variant(basin::Method::rkf78, true)},
   };
+  for (const auto& k : basin::keywords<basin::Method>()) {
+    if (basin::is_fixed_step(k.value)) continue;
+    variants.push_back(
+        {std::string("integrate_run ") + k.name + ", early stop", run_variant(k.value, true)});
+  }
 
   std::printf(
       "basin_bench: full_state, Theta = diag(4,5,6), omega0 = 1, kd = 1, K = 13, n = e3, m = e2\n"
       "  %d runs, uniform attitudes, omega_rel ~ N(0, %g^2) per component, seed %llu\n"
-      "  tau = %g, rtol = %g, atol = %g, angle_tol = 0.1 deg; %d thread(s), best of %d\n\n",
-      runs, omega_sigma, static_cast<unsigned long long>(seed), kTFinal, kRtol, kAtol, threads,
-      repeat);
-  std::printf("%-44s %10s %10s %10s %9s  %s\n", "variant", "us/run", "steps/run", "RHS/run",
-              "speedup", "outcomes");
+      "  tau = %g, rtol = %g, atol = %g, angle_tol = 0.1 deg; 1 thread, best of %d\n\n",
+      runs, omega_sigma, static_cast<unsigned long long>(seed), kTFinal, kRtol, kAtol, repeat);
+  std::printf("| %-44s | %9s | %9s | %9s | %7s | %s |\n", "variant", "us/run", "RHS/run",
+              "steps/run", "ratio", "outcomes");
+  std::printf("| --- | ---: | ---: | ---: | ---: | --- |\n");
   double baseline_us = 0.0;
   for (const Variant& v : variants) {
-    const Measured m = measure(v, xs, threads, repeat);
+    const Measured m = measure(v, xs, repeat);
     if (baseline_us == 0.0) baseline_us = m.us_per_run;
     const std::string outcomes = outcome_list(m);
-    std::printf("%-44s %10.1f %10.1f %10.1f %8.2fx  %s\n", v.name.c_str(), m.us_per_run, m.steps,
-                m.rhs, baseline_us / m.us_per_run, outcomes.c_str());
+    std::printf("| %-44s | %9.1f | %9.0f | %9.1f | %6.2fx | %s |\n", v.name.c_str(), m.us_per_run,
+                m.rhs, m.steps, baseline_us / m.us_per_run, outcomes.c_str());
     std::fflush(stdout);
   }
   std::printf(
-      "\nspeedup = baseline us/run / variant us/run. The baseline's outcome is only 'converged'\n"
-      "if the last error above tolerance is before the horizon (no rest or certificate logic).\n");
+      "\nratio = plain loop us/run / variant us/run. The plain loop's outcome is 'converged' if "
+      "its\nlast error above tolerance is before the horizon (no rest or certificate logic).\n");
+
+  if (study_samples > 0) {
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::temp_directory_path() / ("basin_bench_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    std::printf(
+        "\nrun_study (sampling, journal, HDF5), %d samples of the same case, whole wall time,"
+        " best of %d\n",
+        study_samples, repeat);
+    std::printf("| %-44s | %9s | %7s | %8s |\n", "runner", "us/row", "ratio", "scaling");
+    std::printf("| --- | ---: | ---: | ---: |\n");
+    for (const std::string method : {"", "dopri5", "rkf78"}) {
+      const basin::StudyConfig cfg = basin::parse_study_config(
+          study_toml(static_cast<std::uint64_t>(study_samples), omega_sigma, method),
+          (dir / "bench.toml").string());
+      double one = 0.0;
+      for (const int threads : {1, 2}) {
+        const double us = time_study(cfg, (dir / "bench.h5").string(), threads, repeat);
+        if (threads == 1) one = us;
+        const std::string name =
+            "run_study, method " +
+            (method.empty()
+                 ? std::string("default (") + basin::method_name(cfg.integrator.method) + ")"
+                 : method) +
+            ", " + std::to_string(threads) + " thread" + (threads > 1 ? "s" : "");
+        std::printf("| %-44s | %9.1f | %6.2fx | %7.2fx |\n", name.c_str(), us, baseline_us / us,
+                    one / us);
+        std::fflush(stdout);
+      }
+    }
+    std::printf(
+        "\nus/row = wall time of run_study / rows (per row, not per core); ratio = plain loop\n"
+        "us/run / us/row; scaling = 1-thread time / this time.\n");
+    fs::remove_all(dir);
+  }
 
   if (sampled_runs > 0) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 1);
     const std::vector<State> few(xs.begin(),
                                  xs.begin() + std::min<std::ptrdiff_t>(sampled_runs, runs));
     std::printf(
@@ -259,7 +360,7 @@ int main(int argc, char** argv) {
             const basin::RunResult r = basin::integrate_run(in);
             return RunStats{r.n_steps, r.n_rhs, static_cast<int>(r.outcome)};
           }};
-      const Measured m = measure(v, few, threads, repeat);
+      const Measured m = measure(v, few, repeat);
       if (period == 0.0) continuous_us = m.us_per_run;
       const std::string outcomes = outcome_list(m);
       const std::string label = period == 0.0 ? "continuous" : std::to_string(period) + " s";
