@@ -20,7 +20,7 @@
 // continuous step size.
 //
 //   basin_bench [--runs N] [--repeat R] [--seed S] [--omega-sigma SIGMA] [--study-samples M]
-//               [--sampled-runs M]
+//               [--sampled-runs M] [--only TEXT]
 #include <tbb/global_control.h>
 #include <unistd.h>
 
@@ -241,6 +241,8 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1979;
   double omega_sigma = 0.0;
   int study_samples = 2000, sampled_runs = 0;
+  std::string only;
+  bool method_table = false;
   app.add_option("--runs", runs, "number of runs (random initial states)")
       ->check(CLI::PositiveNumber);
   app.add_option("--repeat", repeat, "time each variant this many times, report the fastest")
@@ -253,6 +255,11 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--sampled-runs", sampled_runs, "runs of the sampled-data table (0: leave it out)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--only", only,
+                 "time only the variants whose name contains this text (the plain loop always)");
+  app.add_flag("--method-table", method_table,
+               "also time every adaptive method at rtol 1e-3 ... 1e-13 (atol = rtol / 100): the "
+               "measurements behind method = \"auto\"");
   CLI11_PARSE(app, argc, argv);
 
   const basin::RunInput base = nominal_input();
@@ -291,6 +298,7 @@ int main(int argc, char** argv) {
   std::printf("| --- | ---: | ---: | ---: | ---: | --- |\n");
   double baseline_us = 0.0;
   for (const Variant& v : variants) {
+    if (baseline_us > 0.0 && v.name.find(only) == std::string::npos) continue;
     const Measured m = measure(v, xs, repeat);
     if (baseline_us == 0.0) baseline_us = m.us_per_run;
     const std::string outcomes = outcome_list(m);
@@ -335,6 +343,37 @@ int main(int argc, char** argv) {
         "\nus/row = wall time of run_study / rows (per row, not per core); ratio = plain loop\n"
         "us/run / us/row; scaling = 1-thread time / this time.\n");
     fs::remove_all(dir);
+  }
+
+  if (method_table) {
+    // us/run of integrate_run, early stop on, per method and tolerance (the table of
+    // docs/PERFORMANCE.md that run/steppers.hpp's auto_method follows).
+    const std::vector<double> rtols = {1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10, 1e-12, 1e-13};
+    std::printf("\nus/run (RHS/run) per adaptive method and rtol, atol = rtol/100, early stop\n");
+    std::printf("| %-12s |", "method");
+    for (double rt : rtols) std::printf(" %15.0e |", rt);
+    std::printf("\n| --- |");
+    for (std::size_t i = 0; i < rtols.size(); ++i) std::printf(" ---: |");
+    std::printf("\n");
+    for (const auto& k : basin::keywords<basin::Method>()) {
+      if (basin::is_fixed_step(k.value) || !basin::is_stepper(k.value)) continue;
+      std::printf("| %-12s |", k.name);
+      for (double rt : rtols) {
+        const Variant v{"", [&base, &k, rt](const State& x0) {
+                          basin::RunInput in = base;
+                          in.x0 = x0;
+                          in.integrator.method = k.value;
+                          in.integrator.rtol = rt;
+                          in.integrator.atol = rt / 100.0;
+                          const basin::RunResult r = basin::integrate_run(in);
+                          return RunStats{r.n_steps, r.n_rhs, static_cast<int>(r.outcome)};
+                        }};
+        const Measured m = measure(v, xs, repeat);
+        std::printf(" %7.1f (%5.0f) |", m.us_per_run, m.rhs);
+        std::fflush(stdout);
+      }
+      std::printf("\n");
+    }
   }
 
   if (sampled_runs > 0) {

@@ -17,8 +17,8 @@ namespace basin {
 // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β, plus the law's own; a law that is not the seed's
 // (kSeedTerms false) gives all of its torque itself.
 template <class LawT>
-inline Vec3 law_torque(const LoopConstants& c, const Vec3& w1, const Vec3& a, const Vec3& b,
-                       const Vec3& H) {
+[[gnu::always_inline]] inline Vec3 law_torque(const LoopConstants& c, const Vec3& w1, const Vec3& a,
+                                              const Vec3& b, const Vec3& H) {
   Vec3 M = Vec3::Zero();
   if constexpr (LawT::kSeedTerms)
     M = -3.0 * c.w0sq * a.cross(c.model_n) + c.w0sq * b.cross(c.model_m) + c.lambda * c.m.cross(b);
@@ -118,6 +118,78 @@ struct LoopSystem {
   }
   void operator()(const State& x, State& dxdt, double t) const {
     plant_rhs<kKind != LoopKind::ideal>(*constants, perturbations, x, applied_torque(x), dxdt, t);
+  }
+};
+
+// The seed's ideal loop (no perturbation) of a rigid plant on a circular orbit, over the
+// 9-component RigidState: the hot path of most studies. It computes, operation for operation,
+// what LoopSystem<LawT, LoopKind::ideal> computes for such a plant (H = 0, ν' = 0: the
+// wheel and eccentric branches of plant_rhs are compiled out), so the two give the same bits.
+// With kPrincipal (Θ diagonal, hence Θ⁻¹ diagonal: principal body axes, the common case) the
+// three matrix-vector products are componentwise products by the diagonals; the dropped
+// off-diagonal terms are exact zeros, so that too changes no result.
+template <class LawT, bool kPrincipal>
+struct RigidLoopSystem {
+  static_assert(!LawT::needs_wheels, "a law that needs wheels has no rigid loop");
+  const LoopConstants* constants;
+  Vec3 theta_diag = Vec3::Zero(), j_inv_diag = Vec3::Zero();
+
+  explicit RigidLoopSystem(const LoopConstants* c)
+      : constants(c), theta_diag(c->theta.diagonal()), j_inv_diag(c->J_inv.diagonal()) {}
+
+  // True when the loop of `c` may use this system: rigid, circular, and (for kPrincipal) Θ and
+  // Θ⁻¹ diagonal.
+  static bool applies(const LoopConstants& c) {
+    if (c.has_wheels || c.eccentric) return false;
+    if constexpr (kPrincipal) return is_diagonal(c.theta) && is_diagonal(c.J_inv);
+    return true;
+  }
+
+  // The torque at the full state x (its H is zero): no actuator limit acts on the ideal loop.
+  Vec3 applied_torque(const State& x, unsigned* limits = nullptr) const {
+    if (limits != nullptr) *limits = 0;
+    return law_torque<LawT>(*constants, omega_rel_of(x), alpha_of(x), beta_of(x),
+                            wheel_momentum_of(x));
+  }
+
+  [[gnu::always_inline]] void operator()(const RigidState& x, RigidState& dxdt,
+                                         double /*t*/) const {
+    const LoopConstants& c = *constants;
+    const Vec3 w1 = omega_rel_of(x);
+    const Vec3 a = alpha_of(x);
+    const Vec3 b = beta_of(x);
+    const Vec3 M = law_torque<LawT>(c, w1, a, b, Vec3::Zero());
+    const Vec3 b_cross_w1 = b.cross(w1);
+    const Vec3 w = w1 + c.w0 * b;
+    Vec3 theta_w, theta_a;
+    if constexpr (kPrincipal) {
+      theta_w = theta_diag.cwiseProduct(w);
+      theta_a = theta_diag.cwiseProduct(a);
+    } else {
+      theta_w = c.theta * w;
+      theta_a = c.theta * a;
+    }
+    const Vec3 rhs = M - w.cross(theta_w) + 3.0 * c.w0sq * a.cross(theta_a);
+    Vec3 w1_dot;
+    if constexpr (kPrincipal)
+      w1_dot = j_inv_diag.cwiseProduct(rhs) - c.w0 * b_cross_w1;
+    else
+      w1_dot = c.J_inv * rhs - c.w0 * b_cross_w1;
+    const Vec3 a_dot = a.cross(w1);
+    for (int i = 0; i < 3; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      dxdt[k] = w1_dot[i];
+      dxdt[3 + k] = a_dot[i];
+      dxdt[6 + k] = b_cross_w1[i];
+    }
+  }
+
+ private:
+  static bool is_diagonal(const Mat3& A) {
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (i != j && A(i, j) != 0.0) return false;
+    return true;
   }
 };
 

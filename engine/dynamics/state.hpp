@@ -33,6 +33,39 @@ inline Eigen::Map<const Vec3> wheel_momentum_of(const State& x) {
   return Eigen::Map<const Vec3>(&x[9]);
 }
 
+// The state a rigid plant on a circular orbit actually integrates: ω1, α, β (its H stays zero
+// and its ν constant, so the other four components of State carry no information). run/ steps
+// this 9-component state for the ideal rigid circular loop (dynamics/closed_loop.hpp,
+// RigidLoopSystem) and widens it to State for the monitor; both give the same numbers, since
+// every operation of an odeint stepper is per component and the extra components' errors are 0.
+inline constexpr std::size_t kRigidStateSize = 9;
+using RigidState = std::array<double, kRigidStateSize>;
+
+inline Eigen::Map<const Vec3> omega_rel_of(const RigidState& x) {
+  return Eigen::Map<const Vec3>(&x[0]);
+}
+inline Eigen::Map<const Vec3> alpha_of(const RigidState& x) {
+  return Eigen::Map<const Vec3>(&x[3]);
+}
+inline Eigen::Map<const Vec3> beta_of(const RigidState& x) {
+  return Eigen::Map<const Vec3>(&x[6]);
+}
+
+// The first nine components of x (ω1, α, β).
+inline RigidState rigid_part(const State& x) {
+  RigidState r;
+  for (std::size_t i = 0; i < kRigidStateSize; ++i) r[i] = x[i];
+  return r;
+}
+
+// The full state of a rigid plant: H = 0 and the true anomaly ν.
+inline State widen(const RigidState& r, double nu) {
+  State x{};
+  for (std::size_t i = 0; i < kRigidStateSize; ++i) x[i] = r[i];
+  x[kNuIndex] = nu;
+  return x;
+}
+
 inline State make_state(const Vec3& omega_rel, const Vec3& alpha, const Vec3& beta,
                         const Vec3& H = Vec3::Zero(), double nu = 0.0) {
   State x{};

@@ -299,6 +299,8 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::write_attr(root, "config", meta.config_text);
     h5::write_attr_u64(root, "seed", meta.seed);
     h5::write_attr_u64(root, "n_samples", meta.n_samples);
+    if (!meta.method_resolved.empty())
+      h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
     h5::write_attr(root, "complete", std::int64_t{0});
 
     samples = h5::create_group(root, "/samples");

@@ -60,6 +60,9 @@ struct ResultsMeta {
   bool sweep = false;     // store sweep_index
   // The fields the study's active perturbations record (perturbation_fields below).
   std::vector<SampleField> perturbation_fields;
+  // For a study with integrator.method = "auto": the stepper the runs used (root attribute
+  // integrator_method_resolved); empty for a study that names its method.
+  std::string method_resolved;
 };
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a

@@ -205,6 +205,7 @@ struct StudyConfig {
   IntegratorOptions integrator = [] {
     IntegratorOptions o;
     o.max_wall_seconds = 60.0;  // a study's per-run limit unless the config sets another
+    o.method = Method::auto_;   // a study's method unless the config sets one (run/steppers.hpp)
     return o;
   }();
   ConvergenceOptions convergence;

@@ -94,13 +94,24 @@ inline const char* law_name(Law law) {
   return name_of(law);
 }
 
-// Integration methods (`integrator.method`). The steppers are registered in run/steppers.hpp.
-enum class Method : std::uint8_t { dopri5 = 0, rkf78 = 1, cash_karp54 = 2, rk4 = 3 };
+// Integration methods (`integrator.method`). The steppers are registered in run/steppers.hpp;
+// `auto` is no stepper: the run chooses one for its tolerance (run/steppers.hpp, auto_method).
+enum class Method : std::uint8_t {
+  dopri5 = 0,
+  rkf78 = 1,
+  cash_karp54 = 2,
+  rk4 = 3,
+  auto_ = 4,
+  dop853 = 5
+};
 template <>
 constexpr auto keywords<Method>() {
-  return std::array{
-      Keyword<Method>{Method::dopri5, "dopri5"}, Keyword<Method>{Method::rkf78, "rkf78"},
-      Keyword<Method>{Method::cash_karp54, "cash_karp54"}, Keyword<Method>{Method::rk4, "rk4"}};
+  return std::array{Keyword<Method>{Method::dopri5, "dopri5"},
+                    Keyword<Method>{Method::rkf78, "rkf78"},
+                    Keyword<Method>{Method::cash_karp54, "cash_karp54"},
+                    Keyword<Method>{Method::rk4, "rk4"},
+                    Keyword<Method>{Method::auto_, "auto"},
+                    Keyword<Method>{Method::dop853, "dop853"}};
 }
 inline const char* method_name(Method m) {
   return name_of(m);

@@ -4,6 +4,7 @@
 #include <cassert>
 #include <chrono>
 #include <cmath>
+#include <type_traits>
 #include <vector>
 
 #include "dynamics/equilibria.hpp"
@@ -13,6 +14,11 @@
 namespace basin {
 
 namespace odeint = boost::numeric::odeint;
+
+Method resolved_method(const RunInput& in) {
+  return resolved_method(in.integrator.method, in.integrator.rtol, in.integrator.atol,
+                         in.control.law, !in.plant.has_wheels && !(in.plant.eccentricity > 0.0));
+}
 
 double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv) {
   // For full_state and gyrostat with an exact model, V' = −kd|ω1|² ≤ 0, so every sublevel
@@ -37,12 +43,23 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv)
 
 namespace {
 
+// The state a system integrates: State, or RigidState for the rigid circular loop.
+template <class System>
+struct StateOf {
+  using type = State;
+};
+template <class L, bool kPrincipal>
+struct StateOf<RigidLoopSystem<L, kPrincipal>> {
+  using type = RigidState;
+};
+
 // Counts right-hand side evaluations; the closed loop itself stays a pure const function.
 template <class System>
 struct CountingSystem {
   System system;
   std::int64_t* count;
-  void operator()(const State& x, State& dxdt, double t) const {
+  template <class X>
+  void operator()(const X& x, X& dxdt, double t) const {
     ++*count;
     system(x, dxdt, t);
   }
@@ -52,7 +69,26 @@ void store(const Vec3& v, double* out) {
   for (int i = 0; i < 3; ++i) out[i] = v[i];
 }
 
-bool all_finite(const State& x) {
+// The state a stepper integrates, from the full state: itself, or its rigid part
+// (dynamics/state.hpp, RigidState).
+template <class X>
+X narrow_to(const State& x) {
+  if constexpr (std::is_same_v<X, State>)
+    return x;
+  else
+    return rigid_part(x);
+}
+
+// The full state of x; nu is the true anomaly of a rigid circular loop, which never changes.
+inline const State& widen_from(const State& x, double /*nu*/) {
+  return x;
+}
+inline State widen_from(const RigidState& x, double nu) {
+  return widen(x, nu);
+}
+
+template <class X>
+bool all_finite(const X& x) {
   for (double v : x)
     if (!std::isfinite(v)) return false;
   return true;
@@ -63,9 +99,74 @@ struct Errors {
   double max() const { return std::max(n, m); }
 };
 
-Errors angle_errors(const State& x, const Controller& c) {
-  return {angle_between(alpha_of(x), c.n), angle_between(beta_of(x), c.m)};
+// An angle before its atan2: angle_between(a, t) = atan2(s, c), s = |a×t|, c = a·t.
+struct AngleParts {
+  double s, c;
+  double angle() const { return std::atan2(s, c); }
+};
+
+AngleParts angle_parts(const Vec3& a, const Vec3& t) {
+  return {a.cross(t).norm(), a.dot(t)};
 }
+
+// The two pointing errors before their atan2 (the monitor needs the angles themselves only in
+// the final window and near a tolerance crossing).
+struct ErrorParts {
+  AngleParts n, m;
+  Errors angles() const { return {n.angle(), m.angle()}; }
+};
+
+template <class X>
+ErrorParts error_parts(const X& x, const Controller& c) {
+  return {angle_parts(alpha_of(x), c.n), angle_parts(beta_of(x), c.m)};
+}
+
+template <class X>
+Errors angle_errors(const X& x, const Controller& c) {
+  return error_parts(x, c).angles();
+}
+
+// Decides `angle_errors(x).max() < tol` without an atan2 when the answer is clear: atan2(s, c)
+// < tol ⟺ s < c tan(tol) for c > 0, and the bounds tan(tol)(1 ∓ 1e-6) leave a margin far
+// above the rounding of either side. Near the boundary, and for any non-finite or degenerate
+// part, it computes the angles as before, so the answer is always the same as theirs.
+class ToleranceTest {
+ public:
+  explicit ToleranceTest(double tol)
+      : tol_(tol),
+        tan_lo_(tol > 0.0 && tol < 1.5 ? std::tan(tol) * (1.0 - 1e-6) : kNaN),
+        tan_hi_(tol > 0.0 && tol < 1.5 ? std::tan(tol) * (1.0 + 1e-6) : kNaN) {}
+
+  // e.angles().max() < tol.
+  bool inside(const ErrorParts& e) const {
+    const int d = decided(e);
+    return d != 0 ? d < 0 : e.angles().max() < tol_;
+  }
+  // e.angles().max() >= tol (not quite !inside: for a NaN angle both are false).
+  bool at_or_above(const ErrorParts& e) const {
+    const int d = decided(e);
+    return d != 0 ? d > 0 : e.angles().max() >= tol_;
+  }
+
+ private:
+  // −1: both errors surely below tol; +1: one surely not; 0: undecided.
+  int decided(const ErrorParts& e) const {
+    const int n = side(e.n), m = side(e.m);
+    if (n > 0 || m > 0) return n == 0 || m == 0 ? 0 : 1;
+    return n < 0 && m < 0 ? -1 : 0;
+  }
+  int side(const AngleParts& p) const {
+    if (!(std::isfinite(p.s) && std::isfinite(p.c) && p.s >= 0.0) || std::isnan(tan_lo_)) return 0;
+    if (p.c > 0.0) {
+      if (p.s < p.c * tan_lo_) return -1;
+      if (p.s > p.c * tan_hi_) return 1;
+      return 0;
+    }
+    if (p.c < 0.0 || p.s > 0.0) return 1;  // at least 90 degrees
+    return 0;
+  }
+  double tol_, tan_lo_, tan_hi_;
+};
 
 double invariant_drift_of(const State& x) {
   const Vec3 a = alpha_of(x), b = beta_of(x);
@@ -88,8 +189,8 @@ class PointingWindow {
  public:
   explicit PointingWindow(double length) : length_(length) {}
 
-  void add(double t, const Errors& e) {
-    pts_.push_back({t, e.n, e.m});
+  void add(double t, const ErrorParts& e) {
+    pts_.push_back({t, e});
     const double start = t - length_;
     while (head_ + 1 < pts_.size() && pts_[head_ + 1].t <= start) ++head_;
     if (head_ >= 64 && 2 * head_ >= pts_.size()) {
@@ -107,9 +208,13 @@ class PointingWindow {
     double in = 0.0, im = 0.0, span = 0.0;
     double mn = 0.0, mm = 0.0;
     bool any = false;
-    for (std::size_t i = head_; i + 1 < pts_.size(); ++i) {
-      const Point& a = pts_[i];
-      const Point& b = pts_[i + 1];
+    // The angles of the window's points, computed here once: the points before it never need
+    // theirs.
+    Errors ea = pts_[head_].angles(), eb{};
+    for (std::size_t i = head_; i + 1 < pts_.size(); ++i, ea = eb) {
+      const Point a{pts_[i].t, ea.n, ea.m};
+      eb = pts_[i + 1].angles();
+      const Point b{pts_[i + 1].t, eb.n, eb.m};
       if (b.t <= start) continue;
       const double lo = std::max(a.t, start);
       const double f = b.t > a.t ? (lo - a.t) / (b.t - a.t) : 0.0;
@@ -124,8 +229,9 @@ class PointingWindow {
       any = true;
     }
     if (!any || !(span > 0.0)) {  // a run decided at its first point
-      r.err_n_rms_window = r.err_n_max_window = pts_.back().n;
-      r.err_m_rms_window = r.err_m_max_window = pts_.back().m;
+      const Errors last = pts_.back().angles();
+      r.err_n_rms_window = r.err_n_max_window = last.n;
+      r.err_m_rms_window = r.err_m_max_window = last.m;
       return;
     }
     r.err_n_rms_window = std::sqrt(in / span);
@@ -138,8 +244,13 @@ class PointingWindow {
   struct Point {
     double t, n, m;
   };
+  struct Stored {
+    double t;
+    ErrorParts e;
+    Errors angles() const { return e.angles(); }
+  };
   double length_;
-  std::vector<Point> pts_;
+  std::vector<Stored> pts_;
   std::size_t head_ = 0;
 };
 
@@ -324,7 +435,8 @@ class Monitor {
         cert_level_(certificate_level(loop, in.convergence)),
         dwell_(in.perturbations.stochastic() || in.plant.eccentricity > 0.0 ? window_length(in)
                                                                             : in.convergence.dwell),
-        window_(window_length(in)) {}
+        window_(window_length(in)),
+        tol_test_(in.convergence.angle_tol) {}
 
   // Returns true when the run's outcome is decided and integration should stop.
   bool observe(double t_prev, const State& x_prev, double t, const State& x) {
@@ -337,9 +449,9 @@ class Monitor {
       outcome_ = Outcome::diverged;
       return true;
     }
-    const Errors e = angle_errors(x, in_.control);
+    const ErrorParts e = error_parts(x, in_.control);
     window_.add(t, e);
-    const bool inside = e.max() < conv_.angle_tol;
+    const bool inside = tol_test_.inside(e);
     if (!inside) {
       last_above_ = t;
       crossing_valid_ = false;
@@ -397,9 +509,9 @@ class Monitor {
     drift_ = invariant_drift_of(x0);
     rate_max_ = omega_rel_of(x0).norm();
     momentum_max_ = wheel_momentum_of(x0).norm();
-    const Errors e = angle_errors(x0, in_.control);
+    const ErrorParts e = error_parts(x0, in_.control);
     window_.add(0.0, e);
-    was_inside_ = e.max() < conv_.angle_tol;
+    was_inside_ = tol_test_.inside(e);
     last_above_ = was_inside_ ? kNaN : 0.0;
     const double rate = omega_rel_of(x0).norm();
     if (rate < conv_.rate_tol) rest_since_ = 0.0;
@@ -428,6 +540,7 @@ class Monitor {
   double cert_level_;
   double dwell_;  // the dwell, or the window for a stochastic loop or an eccentric orbit
   PointingWindow window_;
+  ToleranceTest tol_test_;
   Outcome outcome_ = Outcome::not_settled;
   bool certified_ = false;
   bool was_inside_ = false;
@@ -473,8 +586,9 @@ void finish(RunResult& r, const Monitor& mon, const ActuatorStats& act, const Cl
     if (std::isnan(mon.last_above()))
       r.t_settle = 0.0;
     else if (mon.crossing_valid())
-      r.t_settle = refine_crossing(stepper, sys, in.control, in.convergence.angle_tol,
-                                   mon.cross_t0(), mon.cross_x0(), mon.cross_dt());
+      r.t_settle =
+          refine_crossing(stepper, sys, in.control, in.convergence.angle_tol, mon.cross_t0(),
+                          narrow_to<typename Stepper::state_type>(mon.cross_x0()), mon.cross_dt());
     else
       r.t_settle = mon.last_above();
   }
@@ -490,18 +604,19 @@ void reset_fsal(C& controlled) {
 // Locates the last tolerance crossing inside the step [t0, t0+dt] by bisection, with every
 // trial point computed by one step of the base method from the step's start, so that the
 // located time is as accurate as the integration itself (a "dense output" for any stepper).
-template <class Stepper, class Sys>
+template <class Stepper, class Sys, class X>
 double refine_crossing(Stepper& stepper, const Sys& sys, const Controller& c, double tol, double t0,
-                       const State& x0, double dt) {
+                       const X& x0, double dt) {
+  const ToleranceTest test(tol);
   double lo = 0.0, hi = dt;  // err(lo) ≥ tol, err(hi) < tol
-  State x{};
+  X x{};
   for (int it = 0; it < 60 && hi - lo > 1e-13 * std::max(1.0, t0 + dt); ++it) {
     const double mid = 0.5 * (lo + hi);
     // An FSAL stepper (dopri5) caches the derivative at the end of its last step and would use
     // it as the derivative at x0 of the next trial step; every trial must start afresh from x0.
     reset_fsal(stepper);
     stepper.do_step(sys, x0, t0, x, mid);
-    if (angle_errors(x, c).max() >= tol)
+    if (test.at_or_above(error_parts(x, c)))
       lo = mid;
     else
       hi = mid;
@@ -571,21 +686,26 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
   const double min_step = opt.min_step > 0.0 ? opt.min_step : 1e-12 * std::max(1.0, t_final);
   const double max_step = std::min(opt.max_step, t_final);
 
-  State x = in.x0;
-  r.V0 = loop.lyapunov(x);
-  StepBook<System, Control> book(in, loop, system, control, x);
+  // The stepper integrates x (State, or the RigidState of a rigid circular loop); the monitor
+  // and the observer see it as the full state.
+  using X = typename ErrorStepper::state_type;
+  const double nu0 = in.x0[kNuIndex] + 0.0;  // −0 becomes +0, as after a step of State
+  State full = in.x0, full_prev{};
+  X x = narrow_to<X>(full);
+  r.V0 = loop.lyapunov(full);
+  StepBook<System, Control> book(in, loop, system, control, full);
   Monitor& mon = book.mon;
-  if (observer) observer(0.0, x);
+  if (observer) observer(0.0, full);
 
   auto controlled = odeint::make_controlled(opt.atol, opt.rtol, ErrorStepper());
   double t = 0.0;
   double dt = std::min({max_step, 1e-3 * t_final, 0.1});
   std::int64_t attempts = 0;
   const auto wall_start = std::chrono::steady_clock::now();
-  State x_prev{};
+  X x_prev{};
   bool decided = false;
 
-  if (!all_finite(x)) {
+  if (!all_finite(full)) {
     mon.set_outcome(Outcome::integrator_failure);
     decided = true;
   }
@@ -649,9 +769,11 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
       dt = std::max(dt, dt_free);  // the shortened step says nothing about the step size
     }
     ++r.n_steps;
-    if (observer) observer(t, x);
+    full_prev = full;
+    full = widen_from(x, nu0);
+    if (observer) observer(t, full);
     bool restart = false;
-    if (book.accepted(t_prev, x_prev, t, x, restart)) decided = true;
+    if (book.accepted(t_prev, full_prev, t, full, restart)) decided = true;
     if (restart) reset_fsal(controlled);  // the right-hand side changed at t
     if (!std::isfinite(dt) || dt <= 0.0) {
       mon.set_outcome(Outcome::integrator_failure);
@@ -662,7 +784,7 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
 
   book.before_finish();
   ErrorStepper base;
-  finish(r, mon, book.act, loop, in, t, x, base, sys, rhs_count);
+  finish(r, mon, book.act, loop, in, t, full, base, sys, rhs_count);
   return r;
 }
 
@@ -746,24 +868,47 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
   return r;
 }
 
-// Integrates with the law's right-hand side `system` by the configured method.
+// Integrates with the configured adaptive method, over the state type of `system`.
 template <class System, class Control>
-RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const System& system,
-                         Control& control, const StepObserver& observer) {
-  if (is_fixed_step(in.integrator.method))
-    return integrate_fixed_rk4(in, loop, system, control, observer);
+RunResult integrate_adaptive(const RunInput& in, const ClosedLoop& loop, const System& system,
+                             Control& control, const StepObserver& observer) {
   RunResult r;
+  using X = typename StateOf<System>::type;
   const bool known = with_adaptive_method(in.integrator.method, [&]<class M>(M) {
-    r = integrate_adaptive_guarded<typename M::stepper>(in, loop, system, control, observer);
+    r = integrate_adaptive_guarded<typename M::template stepper_for<X>>(in, loop, system, control,
+                                                                        observer);
   });
   assert(known && "the config reader accepts only registered methods");
   if (!known) r.outcome = Outcome::integrator_failure;
   return r;
 }
 
+// A rigid plant on a circular orbit whose initial wheel momentum is zero: its H stays zero and
+// its ν constant, so RigidLoopSystem integrates it.
+bool is_rigid_circular(const RunInput& in, const LoopConstants& c) {
+  if (c.has_wheels || c.eccentric) return false;
+  for (std::size_t i = 0; i < 3; ++i)
+    if (in.x0[9 + i] != 0.0) return false;
+  return true;
+}
+
+// Integrates with the law's right-hand side `system` by the configured method.
+template <class System, class Control>
+RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const System& system,
+                         Control& control, const StepObserver& observer) {
+  if (is_fixed_step(in.integrator.method))
+    return integrate_fixed_rk4(in, loop, system, control, observer);
+  return integrate_adaptive(in, loop, system, control, observer);
+}
+
 }  // namespace
 
 RunResult integrate_run(const RunInput& in, const StepObserver& observer) {
+  if (in.integrator.method == Method::auto_) {
+    RunInput chosen = in;
+    chosen.integrator.method = resolved_method(in);
+    return integrate_run(chosen, observer);
+  }
   const ClosedLoop loop(in.plant, in.control, in.perturbations);
   const LoopConstants* c = &loop.constants();
   const PerturbationSet* p = &loop.perturbations();
@@ -772,6 +917,14 @@ RunResult integrate_run(const RunInput& in, const StepObserver& observer) {
   return with_law(in.control.law, [&]<class L>(L) {
     if (in.perturbations.empty()) {
       ContinuousControl control;
+      if constexpr (!L::needs_wheels) {
+        // The rigid circular loop integrates its 9-component state (the same numbers).
+        if (!is_fixed_step(in.integrator.method) && is_rigid_circular(in, *c)) {
+          if (RigidLoopSystem<L, true>::applies(*c))
+            return integrate_adaptive(in, loop, RigidLoopSystem<L, true>{c}, control, observer);
+          return integrate_adaptive(in, loop, RigidLoopSystem<L, false>{c}, control, observer);
+        }
+      }
       return integrate_with(in, loop, LoopSystem<L, LoopKind::ideal>{c}, control, observer);
     }
     const ControlTiming timing = in.perturbations.timing();

@@ -39,6 +39,10 @@ using StepObserver = std::function<void(double, const State&)>;
 // docs/MODEL.md#certified-convergence).
 double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv);
 
+// The stepper the run integrates with: its method, or for `auto` the choice of
+// run/steppers.hpp's auto_method for its tolerances, law and plant kind.
+Method resolved_method(const RunInput& in);
+
 RunResult integrate_run(const RunInput& in, const StepObserver& observer = nullptr);
 
 }  // namespace basin

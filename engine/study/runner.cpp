@@ -260,6 +260,8 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt) {
   meta.gyrostat = cfg.gyrostat;
   meta.sweep = cfg.sweep.has_value();
   meta.perturbation_fields = perturbation_fields(cfg);
+  if (cfg.integrator.method == Method::auto_)  // the stepper auto chose (run/steppers.hpp)
+    meta.method_resolved = method_name(resolved_method(nominal_input(cfg)));
   std::vector<Table> tables;
   try {
     tables = build_tables(cfg, journal, opt.quiet, opt.stop);
