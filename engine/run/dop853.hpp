@@ -17,6 +17,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <utility>
 
 #include "run/odeint.hpp"
 
@@ -132,7 +133,8 @@ class Dop853
   void do_step_impl(System system, const X& in, const X& dxdt, time_type t, X& out, time_type dt,
                     Err& xerr) {
     do_step_impl(system, in, dxdt, t, out, dt);
-    const X s5 = combine(dop853::e5), s3 = combine(dop853::e3);
+    constexpr auto all = std::make_index_sequence<dop853::kStages>{};
+    const X s5 = weighted<kE5>(all), s3 = weighted<kE3>(all);
     double n5 = 0.0, n3 = 0.0;
     for (std::size_t i = 0; i < in.size(); ++i) {
       n5 += s5[i] * s5[i];
@@ -148,13 +150,8 @@ class Dop853
   template <class System>
   void do_step_impl(System system, const X& in, const X& dxdt, time_type t, X& out, time_type dt) {
     k_[0] = dxdt;
-    X tmp;
-    for (std::size_t s = 1; s < dop853::kStages; ++s) {
-      const X sum = combine(dop853::a[s], s);
-      for (std::size_t i = 0; i < in.size(); ++i) tmp[i] = in[i] + dt * sum[i];
-      system(tmp, k_[s], t + dop853::c[s] * dt);
-    }
-    const X sum = combine(dop853::b);
+    stages(system, in, t, dt, std::make_index_sequence<dop853::kStages - 1>{});
+    const X sum = weighted<kB>(std::make_index_sequence<dop853::kStages>{});
     for (std::size_t i = 0; i < in.size(); ++i) out[i] = in[i] + dt * sum[i];
   }
 
@@ -164,14 +161,34 @@ class Dop853
   }
 
  private:
-  // Σ_{j < n} w_j k_j, stage by stage (zero weights skipped), over all components at once.
-  template <class W>
-  X combine(const W& w, std::size_t n = dop853::kStages) const {
-    X sum{};
-    for (std::size_t j = 0; j < n; ++j) {
-      if (w[j] == 0.0) continue;
-      for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += w[j] * k_[j][i];
+  enum Weights { kB, kE5, kE3 };
+  static constexpr double weight(int w, std::size_t j) {
+    return w == kB ? dop853::b[j] : w == kE5 ? dop853::e5[j] : dop853::e3[j];
+  }
+
+  // The stages 2..12: stage s + 1 at x + dt Σ_{j ≤ s} a_{s+1,j} k_j. Unrolled at compile time,
+  // so the zero coefficients cost nothing.
+  template <class System, std::size_t... S>
+  void stages(System& system, const X& in, double t, double dt, std::index_sequence<S...>) {
+    X tmp;
+    ((stage<S + 1>(in, dt, tmp, std::make_index_sequence<S + 1>{}),
+      system(tmp, k_[S + 1], t + dop853::c[S + 1] * dt)),
+     ...);
+  }
+  template <std::size_t S, std::size_t... J>
+  void stage(const X& in, double dt, X& tmp, std::index_sequence<J...>) const {
+    for (std::size_t i = 0; i < in.size(); ++i) {
+      double sum = 0.0;
+      ((dop853::a[S][J] != 0.0 ? (sum += dop853::a[S][J] * k_[J][i], 0) : 0), ...);
+      tmp[i] = in[i] + dt * sum;
     }
+  }
+  // Σ_j w_j k_j for the weights b, e5 or e3.
+  template <int W, std::size_t... J>
+  X weighted(std::index_sequence<J...>) const {
+    X sum{};
+    for (std::size_t i = 0; i < sum.size(); ++i)
+      ((weight(W, J) != 0.0 ? (sum[i] += weight(W, J) * k_[J][i], 0) : 0), ...);
     return sum;
   }
 
