@@ -3,8 +3,11 @@
 // stepper type once per run.
 //
 // To add an adaptive method: add its enumerator and name to model/keywords.hpp and a row to
-// `AdaptiveSteppers` (any odeint error stepper for State works with the guarded loop of
-// run.cpp). A fixed-step method needs its own loop, like rk4's.
+// `AdaptiveSteppers`: a template alias of the stepper over the state type X (State, or the
+// RigidState of rigid circular loops); any odeint error stepper works with the guarded loop of
+// run.cpp. A fixed-step method needs its own loop, like rk4's. Then measure it against the
+// others (`basin_bench --method-table`) and update auto_method and docs/PERFORMANCE.md if it
+// wins somewhere.
 #pragma once
 
 #include <algorithm>

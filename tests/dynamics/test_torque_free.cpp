@@ -153,7 +153,8 @@ TEST_CASE("torque-free rigid body conserves energy and angular momentum (dopri5 
   // relative drift of order 1e-10; 1e-9 leaves a margin while any wrong gyroscopic term (which
   // changes T or |L| at O(1) per unit time) fails by many orders of magnitude.
   TestRng rng(42);
-  for (basin::Method method : {basin::Method::dopri5, basin::Method::rkf78}) {
+  for (basin::Method method :
+       {basin::Method::dopri5, basin::Method::rkf78, basin::Method::dop853}) {
     for (int i = 0; i < 6; ++i) {
       // A general (non-principal) inertia, so that all of −ω×Θω is exercised.
       Vec3 d;
@@ -213,7 +214,8 @@ TEST_CASE("torque-free gyrostat conserves total energy and total angular momentu
     const Vec3 L = Ts * seg(x, 0) + seg(x, 3), a = seg(x, 1), b = seg(x, 2);
     return Vec3(L.dot(a), L.dot(b), L.dot(a.cross(b)));
   };
-  for (basin::Method method : {basin::Method::dopri5, basin::Method::rkf78}) {
+  for (basin::Method method :
+       {basin::Method::dopri5, basin::Method::rkf78, basin::Method::dop853}) {
     for (int i = 0; i < 4; ++i) {
       const Mat3 R = rng.rotation();
       const State x0 = basin::make_state(rng.normal3(0.7), R.col(2), R.col(1), rng.normal3(0.5));
