@@ -259,6 +259,8 @@ ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows, const std::st
   meta.sweep = cfg.sweep.has_value();
   meta.target = sampled_target(cfg);
   meta.perturbation_fields = perturbation_fields(cfg);
+  if (cfg.integrator.method == Method::auto_)  // the stepper auto chose (run/steppers.hpp)
+    meta.method_resolved = method_name(resolved_method(nominal_input(cfg)));
   return meta;
 }
 
