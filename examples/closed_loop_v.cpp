@@ -31,7 +31,7 @@ kd = 1.0
 
   int step = 0;
   const basin::StepObserver print_v = [&](double t, const basin::State& x) {
-    if (step++ % 200 == 0) std::printf("%.6f %.12e\n", t, loop.lyapunov(x));
+    if (step++ % 25 == 0) std::printf("%.6f %.12e\n", t, loop.lyapunov(x));
   };
   const basin::RunRecord r = basin::run_sample(cfg, 0, 0, print_v);
   std::printf("V0 = %.12e, V_end = %.12e, outcome = %s, steps = %lld\n", r.out.V0, r.out.V_final,

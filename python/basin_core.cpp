@@ -49,8 +49,7 @@ py::dict record_dict(const RunRecord& rec, const StudyConfig& cfg) {
   const auto* base = reinterpret_cast<const unsigned char*>(&rec);
   for (const SampleField& f : fields) {
     if (std::string(f.group) != "samples") continue;
-    if (f.when == SampleField::When::gyrostat && !cfg.gyrostat) continue;
-    if (f.when == SampleField::When::sweep && !cfg.sweep.has_value()) continue;
+    if (!field_stored(f, cfg.gyrostat, cfg.sweep.has_value(), sampled_target(cfg))) continue;
     const unsigned char* p = base + f.offset;
     auto scalar = [&](std::size_t k) -> py::object {
       switch (f.mem) {
@@ -199,8 +198,7 @@ py::list record_layout(const std::string& toml_text, const std::string& source) 
   py::list out;
   for (const SampleField& f : fields) {
     if (std::string(f.group) != "samples") continue;
-    if (f.when == SampleField::When::gyrostat && !cfg.gyrostat) continue;
-    if (f.when == SampleField::When::sweep && !cfg.sweep.has_value()) continue;
+    if (!field_stored(f, cfg.gyrostat, cfg.sweep.has_value(), sampled_target(cfg))) continue;
     const char* type = f.mem == SampleField::MemType::f64   ? "<f8"
                        : f.mem == SampleField::MemType::i32 ? "<i4"
                        : f.mem == SampleField::MemType::i64 ? "<i8"

@@ -82,17 +82,7 @@ constexpr const char* kOutcomeScale = "outcome";
 constexpr const char* kOutcomeType = "outcome_t";  // the committed enum type of the outcomes
 
 bool stored(const SampleField& f, const ResultsMeta& meta) {
-  switch (f.when) {
-    case When::always:
-      return true;
-    case When::gyrostat:
-      return meta.gyrostat;
-    case When::sweep:
-      return meta.sweep;
-    case When::target:
-      return meta.target;
-  }
-  return true;
+  return field_stored(f, meta.gyrostat, meta.sweep, meta.target);
 }
 
 std::string dataset_path(const SampleField& f) {
@@ -197,11 +187,7 @@ namespace {
 // still read.
 bool required(const SampleField& f, std::int64_t version, bool gyrostat, bool sweep,
               bool target = false) {
-  if (version < f.since) return false;
-  return f.when == SampleField::When::always ||
-         (f.when == SampleField::When::gyrostat && gyrostat) ||
-         (f.when == SampleField::When::sweep && sweep) ||
-         (f.when == SampleField::When::target && target);
+  return version >= f.since && field_stored(f, gyrostat, sweep, target);
 }
 
 // "outcome code: 0 converged, 1 spurious_equilibrium, ...", from the one Outcome table.

@@ -61,6 +61,21 @@ bool is_samples_scale(const std::string& name);
 // at its place in RunRecord::perturbation.
 std::vector<SampleField> perturbation_fields(const StudyConfig& cfg);
 
+// Whether a results file of a study with these properties stores field f (its `when`).
+inline bool field_stored(const SampleField& f, bool gyrostat, bool sweep, bool target) {
+  switch (f.when) {
+    case SampleField::When::always:
+      return true;
+    case SampleField::When::gyrostat:
+      return gyrostat;
+    case SampleField::When::sweep:
+      return sweep;
+    case SampleField::When::target:
+      return target;
+  }
+  return true;
+}
+
 struct ResultsMeta {
   std::string config_text;      // the study file as the user wrote it (root attribute config)
   std::string config_resolved;  // every key with its value (io/config_writer.hpp)

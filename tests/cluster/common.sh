@@ -21,17 +21,36 @@ def same_value(x, y):
         return x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
     return type(x) == type(y) and x == y
 
+# Dimension-scale attributes hold object references, which differ between files: compare the
+# names they point to.
+REFERENCE_ATTRS = {"DIMENSION_LIST", "REFERENCE_LIST"}
+
+def resolve_refs(f, key, value):
+    if key == "DIMENSION_LIST":
+        return repr([[f[r].name for r in dim] for dim in value])
+    return repr(sorted((f[row[0]].name, int(row[1])) for row in value))
+
 def walk(a, b, where):
     for k in sorted(set(a.attrs) | set(b.attrs)):
         if where == "/" and k == "created_utc":
             continue
         if k not in a.attrs or k not in b.attrs:
             bad.append(f"{where} attribute {k}: only in one file")
+        elif k in REFERENCE_ATTRS:
+            if resolve_refs(a.file, k, a.attrs[k]) != resolve_refs(b.file, k, b.attrs[k]):
+                bad.append(f"{where} attribute {k}: the scales differ")
         elif not same_value(a.attrs[k], b.attrs[k]):
             bad.append(f"{where} attribute {k}: {str(a.attrs[k])[:60]!r} vs {str(b.attrs[k])[:60]!r}")
+    if isinstance(a, h5py.Datatype):  # a committed type (/outcome_t)
+        if not isinstance(b, h5py.Datatype) or a.dtype != b.dtype:
+            bad.append(f"{where}: committed types differ")
+        return
     if isinstance(a, h5py.Dataset):
         if a.dtype != b.dtype or a.shape != b.shape:
             bad.append(f"{where}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}")
+        elif a.dtype.kind == "O":  # variable-length strings: compare the values, not pointers
+            if a[()].tolist() != b[()].tolist():
+                bad.append(f"{where}: values differ")
         elif a[()].tobytes() != b[()].tobytes():
             bad.append(f"{where}: values differ")
         return

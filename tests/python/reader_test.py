@@ -34,10 +34,13 @@ check(df.shape[0] == N, f"one row per run ({df.shape})")
 with h5py.File(h5, "r") as f:
     s = f["samples"]
     n_cols = 0
-    for name, d in s.items():
+    # Format 3 labels the axes with dimension-scale datasets (run, xyz, xyz_col), which are
+    # coordinates, not per-run fields.
+    fields = {name: d for name, d in s.items() if not h5py.h5ds.is_scale(d.id)}
+    for name, d in fields.items():
         n_cols += int(np.prod(d.shape[1:])) if d.ndim > 1 else 1
     check(df.shape[1] == n_cols + 1, f"columns = stored components + sweep_value ({df.shape[1]} vs {n_cols} + 1)")
-    for name, d in s.items():
+    for name, d in fields.items():
         a = d[()]
         if name == "outcome":
             check(np.array_equal(df["outcome"].cat.codes.to_numpy(), a), "outcome codes")
@@ -99,16 +102,23 @@ with h5py.File(f3, "a") as f:
     del s["outcome"]
     et = h5py.enum_dtype({n: i for i, n in enumerate(names3)}, basetype="i1")
     s.create_dataset("outcome", data=codes.astype("i1"), dtype=et)
-    s["run"] = np.arange(N)
-    s["run"].make_scale("run")
-    s["xyz"] = np.arange(3)
-    s["xyz"].make_scale("xyz")
-    s["alpha0"].dims[0].attach_scale(s["run"])
-    s["alpha0"].dims[1].attach_scale(s["xyz"])
-    f["sweep"]["sweep"] = np.arange(2)
-    f["sweep"]["sweep"].make_scale("sweep")
+    # The engine writes format 3 itself; what a format-3 file has, the copy keeps, and what
+    # an older engine's file lacks is added here.
+    if "run" not in s:
+        s["run"] = np.arange(N)
+        s["run"].make_scale("run")
+        s["xyz"] = np.arange(3)
+        s["xyz"].make_scale("xyz")
+        s["alpha0"].dims[0].attach_scale(s["run"])
+        s["alpha0"].dims[1].attach_scale(s["xyz"])
+    if "sweep" not in f["sweep"]:
+        f["sweep"]["sweep"] = np.arange(2)
+        f["sweep"]["sweep"].make_scale("sweep")
     g = f["basin_maps/err_n0"]
     nx = g["n"].shape[0]
+    for k in ("n_rows", "converged_rows"):
+        if k in g:
+            del g[k]
     g["n_rows"] = np.vstack([g["n"][()], np.zeros(nx, dtype=np.int64)])
     g["converged_rows"] = np.vstack([g["converged"][()], np.zeros(nx, dtype=np.int64)])
 r3 = basin.open(f3)
