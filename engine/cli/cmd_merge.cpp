@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "cli/commands.hpp"
-#include "cli/options.hpp"
 #include "cli/inspect.hpp"
+#include "cli/options.hpp"
 #include "study/merge.hpp"
 
 namespace basin::cli {

@@ -38,8 +38,8 @@ struct SampleField {
   // files store the same codes as plain int8, which the reader accepts too).
   enum class FileType : std::uint8_t { f64, i8, i32, i64, e8 };
   enum class When : std::uint8_t { always, gyrostat, sweep, target };  // target: sampled
-  const char* group;   // "samples" or "diagnostics"
-  const char* name;    // dataset name
+  const char* group;                                                   // "samples" or "diagnostics"
+  const char* name;                                                    // dataset name
   std::size_t offset;  // offsetof(RunRecord, member)
   MemType mem;
   FileType file;

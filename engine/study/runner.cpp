@@ -367,8 +367,8 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
     if (journal.rows() != rows_total)
       throw std::runtime_error(fmt::format("{}: holds {} rows, the shard has {}; not writing {}",
                                            rep.partial, journal.rows(), rows_total, rep.output));
-    write_via_temporary(study_meta(cfg, rows_total, overrides), journal, {part_table(cfg, *opt.shard, plan)},
-                        rep.output);
+    write_via_temporary(study_meta(cfg, rows_total, overrides), journal,
+                        {part_table(cfg, *opt.shard, plan)}, rep.output);
     return done(false);
   }
   if (!write_study_results(cfg, journal, rep.output, opt.quiet, opt.stop, overrides))
