@@ -357,8 +357,8 @@ std::vector<std::string> record_differences(const RunRecord& a, const RunRecord&
   fields.insert(fields.end(), perturbation.begin(), perturbation.end());
   for (const SampleField& f : fields) {
     if (std::string(f.group) != "samples") continue;
-    if (f.when == SampleField::When::gyrostat && !gyrostat) continue;
-    if (f.when == SampleField::When::target && !target) continue;
+    // sweep_index is compared in any study (0 in both without a sweep).
+    if (!field_stored(f, gyrostat, /*sweep=*/true, target)) continue;
     const auto* pa = reinterpret_cast<const unsigned char*>(&a) + f.offset;
     const auto* pb = reinterpret_cast<const unsigned char*>(&b) + f.offset;
     bool same = true;

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
 #include "cli/python_tool.hpp"
 
 namespace basin::cli {
@@ -151,9 +152,7 @@ void add_report_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--format", args->format, "figures embedded as png or svg")
       ->check(CLI::IsMember({"png", "svg"}));
   cmd->callback([args, &exit_code] {
-    std::error_code ec;
-    if (!fs::exists(args->file, ec))
-      throw UsageError(fmt::format("{}: no such results file", args->file));
+    require_results_file(args->file);  // exit 2, as for every command that reads results
     std::vector<std::string> a = {args->file, "--format", args->format};
     if (!args->output.empty()) {
       a.emplace_back("-o");

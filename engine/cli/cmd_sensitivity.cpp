@@ -4,12 +4,12 @@
 // (python/basin/sensitivity.py); this file hands over to it (run_python_module).
 #include <fmt/core.h>
 
-#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "cli/commands.hpp"
+#include "cli/options.hpp"
 #include "cli/python_tool.hpp"
 
 namespace basin::cli {
@@ -35,9 +35,7 @@ void add_sensitivity_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--confidence", args->confidence, "confidence level of the intervals")
       ->check(CLI::Range(0.5, 0.999999));
   cmd->callback([args, &exit_code] {
-    std::error_code ec;
-    if (!std::filesystem::exists(args->file, ec))
-      throw UsageError(fmt::format("{}: no such results file", args->file));
+    require_results_file(args->file);  // exit 2, as for every command that reads results
     std::vector<std::string> a = {args->file, "--bins", std::to_string(args->bins), "--confidence",
                                   fmt::format("{}", args->confidence)};
     if (args->json) a.emplace_back("--json");
