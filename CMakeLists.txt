@@ -20,6 +20,9 @@ find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+# xsimd (header-only) for the lane kernels (engine/run/lanes.hpp). Its CMake package names an
+# xtl target that Debian's libxsimd-dev does not need, so only the header is looked up.
+find_path(XSIMD_INCLUDE_DIR xsimd/xsimd.hpp REQUIRED)
 # MPI is optional: `mpirun -n P basin run` (docs/CLUSTER.md). Without it basin builds and says so
 # when started by an MPI launcher.
 find_package(MPI COMPONENTS C QUIET)
@@ -33,6 +36,10 @@ set(BASIN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conv
 if(BASIN_WERROR)
   list(APPEND BASIN_WARNINGS -Werror)
 endif()
+# No fused multiply-add anywhere: a contraction would round differently from the separate
+# operations, so the SIMD lanes and the scalar path (run/lane_kernel.hpp) could disagree, and
+# results would depend on -march.
+add_compile_options(-ffp-contract=off)
 if(BASIN_SANITIZE)
   # Every target, tests included: the sanitizers must see all code that touches memory.
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
@@ -92,6 +99,12 @@ basin_layer(dynamics DEPS model)
 basin_layer(sampling DEPS model)
 basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp FILES stats.hpp DEPS model)
 basin_layer(run DEPS dynamics LIBS Boost::boost)
+target_include_directories(basin_run SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
+# The lane kernels per instruction set, chosen at run time (engine/run/lanes.cpp).
+set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_avx512.cpp PROPERTIES
+                            COMPILE_OPTIONS "-mavx512f;-Wno-uninitialized")  # GCC 12 false positive in avx512fintrin.h
+set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_avx2.cpp PROPERTIES
+                            COMPILE_OPTIONS "-mavx2")
 basin_layer(perturb DEPS dynamics sampling)
 basin_layer(io DEPS perturb LIBS ${HDF5_C_HL_LIBRARIES} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
 file(GLOB BASIN_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/study/*.cpp)

@@ -42,6 +42,7 @@
 #include "dynamics/closed_loop.hpp"
 #include "io/config_reader.hpp"
 #include "perturb/sampled_control.hpp"
+#include "run/lanes.hpp"
 #include "run/odeint.hpp"
 #include "run/run.hpp"
 #include "run/steppers.hpp"
@@ -159,7 +160,8 @@ RunStats baseline_run(const State& x0, double angle_tol) {
 
 struct Variant {
   std::string name;
-  std::function<RunStats(const State&)> run;
+  std::function<RunStats(const State&)> run;                                // one run, or
+  std::function<std::vector<RunStats>(const std::vector<State>&)> run_all{};  // all at once
 };
 
 struct Measured {
@@ -173,7 +175,10 @@ Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
   double best = 1e300;
   for (int r = 0; r < repeat; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
-    for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
+    if (v.run_all)
+      out = v.run_all(xs);
+    else
+      for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
     const std::chrono::duration<double> el = std::chrono::steady_clock::now() - t0;
     best = std::min(best, el.count());
   }
@@ -287,6 +292,30 @@ int main(int argc, char** argv) {
     variants.push_back(
         {std::string("integrate_run ") + k.name + ", early stop", run_variant(k.value, true)});
   }
+  // integrate_runs: the same runs in SIMD lanes (run/lanes.hpp), each width this CPU has.
+  auto lanes_variant = [&base](basin::Method method, int width) {
+    return [&base, method, width](const std::vector<State>& x0s) {
+      std::vector<basin::RunInput> ins(x0s.size(), base);
+      for (std::size_t i = 0; i < x0s.size(); ++i) {
+        ins[i].x0 = x0s[i];
+        ins[i].integrator.method = method;
+      }
+      std::vector<basin::RunResult> rs(ins.size());
+      basin::integrate_runs(ins, rs, width);
+      std::vector<RunStats> out(rs.size());
+      for (std::size_t i = 0; i < rs.size(); ++i)
+        out[i] = RunStats{rs[i].n_steps, rs[i].n_rhs, static_cast<int>(rs[i].outcome)};
+      return out;
+    };
+  };
+  for (const basin::Method method : {basin::Method::auto_, basin::Method::dopri5})
+    for (const auto& [width, isa] : {std::pair{8, "avx512"}, std::pair{4, "avx2"},
+                                     std::pair{2, "sse2"}, std::pair{1, "scalar"}}) {
+      if (width > basin::lane_width()) continue;
+      variants.push_back({std::string("integrate_runs ") + basin::method_name(method) + ", " +
+                              std::to_string(width) + " lanes (" + isa + ")",
+                          nullptr, lanes_variant(method, width)});
+    }
 
   std::printf(
       "basin_bench: full_state, Theta = diag(4,5,6), omega0 = 1, kd = 1, K = 13, n = e3, m = e2\n"

@@ -28,6 +28,9 @@ struct RunInput {
 struct RunResult : RunOutputs {
   State x_final{};
   bool interrupted = false;  // stopped by RunInput::stop: not a result, do not record it
+  // Set by integrate_runs (run/lanes.hpp): the run's share of the wall time of its batch
+  // (the time it spent in its lane over the number of lanes). NaN otherwise.
+  double wall_seconds = kNaN;
 };
 
 // Optional per-step observer (t, x) for trajectories; called at t = 0 and after every

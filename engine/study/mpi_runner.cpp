@@ -41,14 +41,14 @@ constexpr auto kPoll = std::chrono::microseconds(500);
 
 std::uint64_t rows_wanted(const RunnerOptions& opt, int threads) {
   // As many rows as the single-process pipeline keeps in flight: 4 tasks per thread.
-  return (opt.chunk ? opt.chunk : 8) * 4 * static_cast<std::uint64_t>(threads);
+  return (opt.chunk ? opt.chunk : kDefaultChunk) * 4 * static_cast<std::uint64_t>(threads);
 }
 
 // A range of global rows on this rank's TBB pool, in tasks of `chunk` rows; the records up to
 // the first interrupted run.
 Batch run_on_pool(const StudyConfig& cfg, const StudyConfig& base, const RunnerOptions& opt,
                   RowRange rows) {
-  const std::uint64_t chunk = opt.chunk ? opt.chunk : 8;
+  const std::uint64_t chunk = opt.chunk ? opt.chunk : kDefaultChunk;
   const std::size_t n_tasks = static_cast<std::size_t>((rows.size() + chunk - 1) / chunk);
   std::vector<Batch> parts(n_tasks);
   oneapi::tbb::parallel_for(std::size_t{0}, n_tasks, [&](std::size_t i) {

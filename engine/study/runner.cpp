@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <optional>
@@ -19,6 +20,7 @@
 #include "io/config_writer.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
+#include "run/lanes.hpp"
 #include "study/progress.hpp"
 #include "study/sample.hpp"
 #include "study/tables.hpp"
@@ -177,24 +179,43 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
 Batch run_range(const StudyConfig& cfg, const StudyConfig& base, RowRange rows,
                 const std::atomic<bool>* stop) {
   const std::uint64_t samples = cfg.samples;
+  const auto start = std::chrono::steady_clock::now();
   Batch b;
-  b.records.reserve(rows.end - rows.begin);
+  const std::size_t n = rows.end - rows.begin;
+  b.records.resize(n);
+  // Draw every run of the range, then integrate them together: the runs of the lane kernels
+  // W at a time (run/lanes.hpp), the others one by one. Each record is the same as
+  // run_sample's for its row, whatever the range.
+  std::vector<RunInput> inputs(n);
   std::optional<StudyConfig> row_cfg;
   std::size_t row_s = 0;
-  for (std::uint64_t row = rows.begin; row < rows.end; ++row) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint64_t row = rows.begin + i;
     const std::size_t s = sweep_of_row(row, samples);
     if (!row_cfg || s != row_s) {
       row_cfg = config_for_sweep(base, cfg.sweep, s);
       row_s = s;
     }
-    bool interrupted = false;
-    b.records.push_back(
-        run_sample(*row_cfg, s, index_of_row(row, samples), nullptr, stop, &interrupted));
-    if (interrupted) {
-      b.records.pop_back();
+    RunRecord& rec = b.records[i];
+    rec.sweep_index = static_cast<std::int32_t>(s);
+    inputs[i] = draw_sample(*row_cfg, index_of_row(row, samples), &rec);
+    inputs[i].stop = stop;
+  }
+  std::vector<RunResult> results(n);
+  integrate_runs(inputs, results);
+  const double share =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() /
+      static_cast<double>(std::max<std::size_t>(n, 1));
+  for (std::size_t i = 0; i < n; ++i) {
+    if (results[i].interrupted) {
+      // The journal is contiguous: this run and the rest of the range run again on resume.
+      b.records.resize(i);
       b.interrupted = true;
       break;
     }
+    b.records[i].out = results[i];
+    b.records[i].wall_seconds =
+        std::isnan(results[i].wall_seconds) ? share : results[i].wall_seconds;
   }
   return b;
 }
@@ -204,7 +225,7 @@ namespace {
 // The single-process executor: a TBB pipeline over the plan's rows.
 bool run_pipeline(const RunContext& c) {
   const RunnerOptions& opt = c.opt;
-  const std::uint64_t chunk = opt.chunk ? opt.chunk : 8;
+  const std::uint64_t chunk = opt.chunk ? opt.chunk : kDefaultChunk;
   const std::uint64_t rows_total = c.plan.size();
   std::uint64_t next = c.journal.rows();
   bool halted = false;  // written by the serial journal stage only

@@ -16,6 +16,10 @@
 
 namespace basin {
 
+// Rows per task of the runner when RunnerOptions::chunk is 0: enough runs to keep the SIMD lanes
+// of one task full (run/lanes.hpp) and few enough to balance two or more threads.
+inline constexpr std::size_t kDefaultChunk = 64;
+
 struct RunnerOptions {
   std::string output;                    // "" → results/<name>.h5
   int threads = 0;                       // 0 → all cores
@@ -23,7 +27,7 @@ struct RunnerOptions {
   bool resume = false;
   bool overwrite = false;
   bool quiet = false;     // no progress on stderr
-  std::size_t chunk = 0;  // rows per task; 0 → 8 (at most 4 tasks per thread in flight)
+  std::size_t chunk = 0;  // rows per task; 0 → kDefaultChunk (at most 4 tasks per thread in flight)
   // Set from a signal handler (SIGINT/SIGTERM): no new rows start, in-flight rows finish and
   // are journaled, and the partial file stays resumable.
   std::atomic<bool>* stop = nullptr;

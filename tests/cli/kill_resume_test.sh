@@ -88,7 +88,10 @@ EOF
 run_until() {
   local out=$1 target=$2 sig=$3
   shift 3
-  "$basin" run "$study" -o "$out" --quiet "$@" >"$out.log" 2>&1 &
+  # One lane (BASIN_SIMD=scalar: the same bits as the vector lanes, about 3x slower) keeps the
+  # killed run going long enough for the polling below; the resumes use the vector lanes, so
+  # every resume also checks that a study finished at another width is the same file.
+  BASIN_SIMD=scalar "$basin" run "$study" -o "$out" --quiet "$@" >"$out.log" 2>&1 &
   local pid=$! rows=0
   while kill -0 "$pid" 2>/dev/null; do
     journal_rows "$out.partial"

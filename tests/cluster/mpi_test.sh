@@ -66,7 +66,10 @@ check "mpirun on a missing config exits 2 (rc $rc)" test $rc -eq 2
 # Kill a worker rank mid-way with SIGKILL; Open MPI then ends the job. The journal keeps the
 # runs rank 0 had journaled; --resume (over MPI again) finishes with the same file.
 "$basin" run "$kill_study" -o kill_ref.h5 --quiet --threads 2 >/dev/null 2>&1
-mpirun -n 2 "$basin" run "$kill_study" -o kill.h5 --quiet --threads 1 >kill.log 2>&1 &
+# The killed jobs run with one lane (BASIN_SIMD=scalar: about 3x slower than the vector lanes,
+# with the same bits) so that they are still running when the signal comes.
+BASIN_SIMD=scalar mpirun -n 2 "$basin" run "$kill_study" -o kill.h5 --quiet --threads 1 \
+  >kill.log 2>&1 &
 launcher=$!
 victim=""
 for _ in $(seq 1 1000); do
@@ -97,10 +100,10 @@ check "killed and resumed MPI job equals the single-process run" same_results ki
 
 # SIGTERM to mpirun (what scancel and a time limit send): the job ends, the journal stays, and
 # --resume finishes it to the same file. Open MPI takes up to a few seconds to end the ranks,
-# so this job is three times as long.
-"$basin" run "$kill_study" --samples 6000 -o term_ref.h5 --quiet --threads 2 >/dev/null 2>&1
-mpirun -n 2 "$basin" run "$kill_study" --samples 6000 -o term.h5 --quiet --threads 1 \
-  >term.log 2>&1 &
+# so this job is six times as long.
+"$basin" run "$kill_study" --samples 12000 -o term_ref.h5 --quiet --threads 2 >/dev/null 2>&1
+BASIN_SIMD=scalar mpirun -n 2 "$basin" run "$kill_study" --samples 12000 -o term.h5 --quiet \
+  --threads 1 >term.log 2>&1 &
 launcher=$!
 for _ in $(seq 1 1000); do
   size=$(stat -c %s term.h5.partial 2>/dev/null || echo 0)
@@ -112,7 +115,7 @@ wait "$launcher"
 rc=$?
 check "SIGTERM to mpirun ends the job (rc $rc)" test $rc -ne 0 -a ! -e term.h5
 check "SIGTERM to mpirun: the journal remains" test -s term.h5.partial
-mpi -n 2 "$basin" run "$kill_study" --samples 6000 -o term.h5 --resume --quiet --threads 1 \
+mpi -n 2 "$basin" run "$kill_study" --samples 12000 -o term.h5 --resume --quiet --threads 1 \
   >term_resume.log 2>&1
 rc=$?
 check "mpirun --resume after SIGTERM exits 0 (rc $rc)" test $rc -eq 0

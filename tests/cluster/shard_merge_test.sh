@@ -94,7 +94,8 @@ expect 2 "more shards than samples is refused" run tiny.toml --shard 1/101 -o ba
 
 # A shard is resumable like a run: SIGKILL mid-way, --resume, merge.
 expect 0 "unsharded reference of the kill study" run "$kill_study" -o kill_ref.h5 --quiet --threads 2
-"$basin" run "$kill_study" --shard 1/2 -o kpart_1.h5 --quiet --threads 2 >/dev/null 2>&1 &
+BASIN_SIMD=scalar "$basin" run "$kill_study" --shard 1/2 -o kpart_1.h5 --quiet --threads 2 \
+  >/dev/null 2>&1 &  # one lane: still running when killed
 pid=$!
 for _ in $(seq 1 400); do
   size=$(stat -c %s kpart_1.h5.partial 2>/dev/null || echo 0)

@@ -29,6 +29,7 @@
 #include "model/so3.hpp"
 #include "perturb/disturbance.hpp"
 #include "perturb/registry.hpp"
+#include "run/lanes.hpp"
 #include "run/run.hpp"
 #include "study/sample.hpp"
 #include "support/reference_case.hpp"
@@ -42,8 +43,11 @@ namespace {
 // A full_state study of law (1.4) drawing from every stream a rigid sample uses. The model is
 // the nominal plant while the plant inertia is drawn, so no V-certificate applies with or
 // without a disturbance and the two loops may be compared on every output.
+// `method`: the bit-for-bit comparisons below use rkf78, which integrates the perturbed and the
+// unperturbed loop with the same odeint stepper; with dopri5 or dop853 the unperturbed loop runs
+// in the lane kernels (run/lanes.hpp), a different integrator of the same pair.
 std::string dispersed_study(const std::string& extra, const std::string& model = "\"nominal\"",
-                            bool early_stop = true) {
+                            bool early_stop = true, const std::string& method = "rkf78") {
   return R"(
 [study]
 name = "disturbance_inline"
@@ -73,7 +77,8 @@ attitude = "uniform"
 omega_rel = { dist = "normal", mean = 0.0, sigma = 0.1 }
 
 [integrator]
-method = "dopri5"
+method = ")" +
+         method + R"("
 rtol = 1e-8
 atol = 1e-11
 t_final = 150.0
@@ -199,6 +204,30 @@ TEST_CASE("a zero disturbance reproduces the unperturbed records bit for bit",
     const RunRecord c = run_sample(tiny, 0, i);
     CHECK(same_drawn_inputs(a, c));
     CHECK(std::memcmp(&a.out, &c.out, sizeof(RunOutputs)) != 0);
+  }
+}
+
+TEST_CASE("a zero disturbance agrees with the lane-integrated loop to the integration tolerance",
+          "[perturb][disturbance]") {
+  // With dopri5 the unperturbed loop runs in the lane kernels and the zero-disturbed one through
+  // odeint's dopri5: the same pair and tolerances, not the same operations, so the two agree to
+  // the integration error, not bit for bit.
+  const StudyConfig plain = parse(dispersed_study("", "\"nominal\"", true, "dopri5"));
+  const StudyConfig zero = parse(dispersed_study("[disturbance]\ntorque_body = [0.0, 0.0, 0.0]\n",
+                                                 "\"nominal\"", true, "dopri5"));
+  REQUIRE(runs_in_lanes(draw_sample(plain, 0)));
+  REQUIRE_FALSE(runs_in_lanes(draw_sample(zero, 0)));
+  for (std::uint64_t i = 0; i < plain.samples; ++i) {
+    INFO("sample " << i);
+    const RunRecord a = run_sample(plain, 0, i);
+    const RunRecord b = run_sample(zero, 0, i);
+    CHECK(same_drawn_inputs(a, b));
+    CHECK(a.out.outcome == b.out.outcome);
+    for (int k = 0; k < 3; ++k) {
+      CHECK(std::abs(a.out.alpha_final[k] - b.out.alpha_final[k]) < 1e-4);
+      CHECK(std::abs(a.out.beta_final[k] - b.out.beta_final[k]) < 1e-4);
+    }
+    CHECK(std::abs(a.out.t_end - b.out.t_end) < 1.0);
   }
 }
 

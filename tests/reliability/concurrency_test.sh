@@ -8,13 +8,16 @@ set -uo pipefail
 source "$(dirname "$0")/common.sh"
 
 study="$studies/tiny.toml"
-args=(--samples 4000 --threads 2 --quiet)  # 8000 runs: about 1.2 s on 2 cores
+args=(--samples 4000 --threads 2 --quiet)  # 8000 runs
+# The first run uses one lane (the same bits, about 3x slower than the vector lanes: about 1.2 s
+# on 2 cores), so that it is still running while the others are refused.
+slow=(env BASIN_SIMD=scalar)
 
 "$basin" run "$study" -o ref.h5 "${args[@]}" >/dev/null 2>&1 || bad "reference run failed"
 
 for second in plain resume overwrite; do
   rm -f X.h5 X.h5.partial
-  "$basin" run "$study" -o X.h5 "${args[@]}" >first.out 2>first.err &
+  "${slow[@]}" "$basin" run "$study" -o X.h5 "${args[@]}" >first.out 2>first.err &
   first=$!
   if ! wait_rows X.h5.partial 200; then
     bad "$second: the first run journaled nothing"
@@ -54,7 +57,7 @@ done
 
 # A killed writer releases its lock with its life: the journal it left is resumed at once.
 rm -f X.h5 X.h5.partial
-"$basin" run "$study" -o X.h5 "${args[@]}" >/dev/null 2>&1 &
+"${slow[@]}" "$basin" run "$study" -o X.h5 "${args[@]}" >/dev/null 2>&1 &
 first=$!
 wait_rows X.h5.partial 300
 kill -KILL $first

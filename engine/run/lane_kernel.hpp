@@ -1,0 +1,484 @@
+// The arithmetic of runs integrated in SIMD lanes (run/lanes.hpp): one attempted step of an
+// embedded Runge–Kutta pair for W runs at once, each lane with its own state, step size,
+// constants and tolerances, and the quantities the monitor needs at the step's end.
+//
+// Everything is a template over the lane value V: `double` (one run, the scalar path of
+// integrate_run and of basin replay) or an xsimd batch of W doubles (the runner's path,
+// compiled once per instruction set in lanes_avx2.cpp, lanes_avx512.cpp and lanes.cpp). Only
+// IEEE-754 operations that are exactly rounded in every instruction set appear — +, −, ×, ÷,
+// √, |·|, comparisons and selections — in the same order for every V, and the engine is built
+// with -ffp-contract=off (no fused multiply-add), so a lane's result depends on nothing but its
+// own inputs: a run gives the same bits in any lane of any batch, at any width, and alone. There
+// is no libm call (the step-size controller's fractional powers are chains of square roots).
+//
+// This header is included by the per-instruction-set translation units, so it must not define
+// non-template inline functions that those units would compile with their own -m flags (the
+// linker could pick such a copy for the baseline code): everything here is a template over V.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <limits>
+#include <type_traits>
+#include <utility>
+
+#include "model/keywords.hpp"
+#include "run/dop853_tableau.hpp"
+
+namespace basin::lanes {
+
+// ---- The lanes' memory: inputs, per-lane constants and outputs, W doubles each -------------
+
+template <std::size_t W>
+struct Slots {
+  static constexpr std::size_t kWidth = W;
+  // Inputs of the step: the state, its derivative, the step size.
+  double x[9][W], k[9][W], dt[W];
+  // Per-lane constants (LoopConstants of the lane's run, integrator tolerances).
+  double theta[9][W], j_inv[9][W], J[9][W];  // row-major; principal kernels read the diagonals
+  double w0[W], w0sq[W], minus_3w0sq[W], plus_3w0sq[W], lambda[W], kd[W];
+  double model_n[3][W], model_m[3][W], m[3][W], n[3][W];
+  double atol[W], rtol[W];
+  // Outputs: the step's end state and its derivative, the scaled error norm (> 1: reject), 1 when
+  // the end state is finite, the next step size if accepted or rejected, and the monitor's
+  // quantities at the end state (docs/MODEL.md#outcomes): invariant drift, |ω1|, the pointing
+  // error parts |α×n|, α·n, |β×m|, β·m, V, |M| and |M_i|.
+  double xn[9][W], kn[9][W], err[W], finite[W], dt_accept[W], dt_reject[W];
+  double drift[W], rate[W], sn[W], cn[W], sm[W], cm[W], V[W], torque_norm[W], torque_abs[3][W];
+};
+
+// ---- Lane math ---------------------------------------------------------------------------
+
+template <class V>
+inline constexpr bool kScalar = std::is_same_v<V, double>;
+
+// The number of lanes in one V.
+template <class V>
+constexpr std::size_t width_of() {
+  if constexpr (kScalar<V>)
+    return 1;
+  else
+    return V::size;
+}
+
+template <class V>
+[[gnu::always_inline]] inline V vload(const double* p) {
+  if constexpr (kScalar<V>)
+    return *p;
+  else
+    return V::load_unaligned(p);
+}
+template <class V>
+[[gnu::always_inline]] inline void vstore(double* p, const V& v) {
+  if constexpr (kScalar<V>)
+    *p = v;
+  else
+    v.store_unaligned(p);
+}
+template <class V, class M>
+[[gnu::always_inline]] inline V vselect(const M& mask, const V& a, const V& b) {
+  if constexpr (kScalar<V>)
+    return mask ? a : b;
+  else
+    return xsimd::select(mask, a, b);
+}
+// std::max(a, b) and std::min(a, b), NaN cases included: (a < b) ? b : a and (b < a) ? b : a.
+template <class V>
+[[gnu::always_inline]] inline V vmax(const V& a, const V& b) {
+  return vselect<V>(a < b, b, a);
+}
+template <class V>
+[[gnu::always_inline]] inline V vmin(const V& a, const V& b) {
+  return vselect<V>(b < a, b, a);
+}
+template <class V>
+[[gnu::always_inline]] inline V vsqrt(const V& a) {
+  if constexpr (kScalar<V>)
+    return __builtin_sqrt(a);
+  else
+    return xsimd::sqrt(a);
+}
+template <class V>
+[[gnu::always_inline]] inline V vabs(const V& a) {
+  if constexpr (kScalar<V>)
+    return __builtin_fabs(a);
+  else
+    return xsimd::abs(a);
+}
+// True when the mask holds in any lane.
+template <class M>
+[[gnu::always_inline]] inline bool any_of(const M& mask) {
+  if constexpr (std::is_same_v<M, bool>)
+    return mask;
+  else
+    return xsimd::any(mask);
+}
+
+// 1 where v is finite, 0 where it is ±∞ or NaN (v − v is 0 exactly for every finite v).
+template <class V>
+[[gnu::always_inline]] inline V finite01(const V& v) {
+  return vselect<V>((v - v) == V(0.0), V(1.0), V(0.0));
+}
+
+// x^(−1/P) for x > 0, to about 1e-3 × |ln x| relative: x^(1/P) as the product of the x^(2^−k)
+// (k successive square roots) over the binary digits k ≤ 10 of 1/P. The step-size controller
+// needs only a few digits, and square roots are exactly rounded everywhere, which libm's pow is
+// not.
+template <int P>
+constexpr unsigned root_digits() {
+  unsigned bits = 0;
+  // 1/P in binary, 10 digits: digit k is floor(2^k / P) mod 2.
+  for (int k = 1; k <= 10; ++k)
+    if (((1 << k) / P) % 2 == 1) bits |= 1u << k;
+  return bits;
+}
+template <int P, class V>
+[[gnu::always_inline]] inline V inv_root(const V& x) {
+  constexpr unsigned bits = root_digits<P>();
+  V s = x, prod(1.0);
+  [&]<int... K>(std::integer_sequence<int, K...>) __attribute__((always_inline)) {
+    (([&]() __attribute__((always_inline)) {
+       constexpr int k = K + 1;
+       if constexpr ((bits >> k) != 0) {  // digits left: one more square root
+         s = vsqrt(s);
+         if constexpr (((bits >> k) & 1u) != 0) prod = prod * s;
+       }
+     }()),
+     ...);
+  }
+  (std::make_integer_sequence<int, 10>{});
+  return V(1.0) / prod;
+}
+
+// ---- Vectors of lanes ----------------------------------------------------------------------
+
+template <class V>
+struct V3 {
+  V x, y, z;
+};
+template <class V>
+[[gnu::always_inline]] inline V3<V> operator+(const V3<V>& a, const V3<V>& b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+template <class V>
+[[gnu::always_inline]] inline V3<V> operator-(const V3<V>& a, const V3<V>& b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+template <class V>
+[[gnu::always_inline]] inline V3<V> operator*(const V& s, const V3<V>& a) {
+  return {s * a.x, s * a.y, s * a.z};
+}
+template <class V>
+[[gnu::always_inline]] inline V3<V> cross(const V3<V>& a, const V3<V>& b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+template <class V>
+[[gnu::always_inline]] inline V dot(const V3<V>& a, const V3<V>& b) {
+  return (a.x * b.x + a.y * b.y) + a.z * b.z;
+}
+template <class V>
+[[gnu::always_inline]] inline V3<V> hadamard(const V3<V>& d, const V3<V>& a) {
+  return {d.x * a.x, d.y * a.y, d.z * a.z};
+}
+
+// A 3×3 matrix of lanes, row-major, or its diagonal only (kPrincipal).
+template <class V, bool kPrincipal>
+struct M3 {
+  V a[9];
+  [[gnu::always_inline]] V3<V> operator*(const V3<V>& v) const {
+    if constexpr (kPrincipal)
+      return {a[0] * v.x, a[4] * v.y, a[8] * v.z};
+    else
+      return {(a[0] * v.x + a[1] * v.y) + a[2] * v.z, (a[3] * v.x + a[4] * v.y) + a[5] * v.z,
+              (a[6] * v.x + a[7] * v.y) + a[8] * v.z};
+  }
+};
+
+template <class V, std::size_t W>
+[[gnu::always_inline]] inline V3<V> load3(const double (&p)[3][W], std::size_t lane) {
+  return {vload<V>(&p[0][lane]), vload<V>(&p[1][lane]), vload<V>(&p[2][lane])};
+}
+template <class V, bool kPrincipal, std::size_t W>
+[[gnu::always_inline]] inline M3<V, kPrincipal> load33(const double (&p)[9][W], std::size_t lane) {
+  M3<V, kPrincipal> m;
+  for (std::size_t i = 0; i < 9; ++i)
+    m.a[i] = (kPrincipal && i % 4 != 0) ? V(0.0) : vload<V>(&p[i][lane]);
+  return m;
+}
+
+// ---- The closed loop ---------------------------------------------------------------------
+
+// The constants of the loops in the lanes, loaded once per step.
+template <class V, bool kPrincipal>
+struct Loop {
+  M3<V, kPrincipal> theta, j_inv, J;
+  V w0, w0sq, minus_3w0sq, plus_3w0sq, lambda, kd;
+  V3<V> model_n, model_m, m, n;
+
+  template <std::size_t W>
+  [[gnu::always_inline]] Loop(const Slots<W>& s, std::size_t lane)
+      : theta(load33<V, kPrincipal>(s.theta, lane)),
+        j_inv(load33<V, kPrincipal>(s.j_inv, lane)),
+        J(load33<V, kPrincipal>(s.J, lane)),
+        w0(vload<V>(&s.w0[lane])),
+        w0sq(vload<V>(&s.w0sq[lane])),
+        minus_3w0sq(vload<V>(&s.minus_3w0sq[lane])),
+        plus_3w0sq(vload<V>(&s.plus_3w0sq[lane])),
+        lambda(vload<V>(&s.lambda[lane])),
+        kd(vload<V>(&s.kd[lane])),
+        model_n(load3<V>(s.model_n, lane)),
+        model_m(load3<V>(s.model_m, lane)),
+        m(load3<V>(s.m, lane)),
+        n(load3<V>(s.n, lane)) {}
+
+  // The law's torque M (dynamics/closed_loop.hpp, law_torque): the seed's common terms
+  // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β and the law's damping.
+  template <Law kLaw>
+  [[gnu::always_inline]] V3<V> torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b) const {
+    V3<V> M = (minus_3w0sq * cross(a, model_n) + w0sq * cross(b, model_m)) + lambda * cross(m, b);
+    if constexpr (kLaw == Law::full_state) {
+      M = M - kd * w1;  // (1.4): −kd ω1
+    } else {
+      static_assert(kLaw == Law::rate_free, "lane kernels exist for laws (1.4) and (1.21)");
+      M = M + kd * cross(b, cross(b, w1));  // (1.21): kd β×β', β' = β×ω1
+    }
+    return M;
+  }
+
+  // dx/dt of the rigid plant on its circular orbit (dynamics/closed_loop.hpp, RigidLoopSystem):
+  // Θω1' = M − ω×Θω + 3ω0² α×Θα − ω0Θ(β×ω1), α' = α×ω1, β' = β×ω1.
+  template <Law kLaw>
+  [[gnu::always_inline]] void rhs(const V* x, V* dx) const {
+    const V3<V> w1{x[0], x[1], x[2]}, a{x[3], x[4], x[5]}, b{x[6], x[7], x[8]};
+    const V3<V> M = torque<kLaw>(w1, a, b);
+    const V3<V> b_cross_w1 = cross(b, w1);
+    const V3<V> w = w1 + w0 * b;
+    const V3<V> r = (M - cross(w, theta * w)) + plus_3w0sq * cross(a, theta * a);
+    const V3<V> w1_dot = j_inv * r - w0 * b_cross_w1;
+    const V3<V> a_dot = cross(a, w1);
+    dx[0] = w1_dot.x, dx[1] = w1_dot.y, dx[2] = w1_dot.z;
+    dx[3] = a_dot.x, dx[4] = a_dot.y, dx[5] = a_dot.z;
+    dx[6] = b_cross_w1.x, dx[7] = b_cross_w1.y, dx[8] = b_cross_w1.z;
+  }
+};
+
+// ---- The Runge–Kutta pairs ---------------------------------------------------------------
+
+// Dormand–Prince 5(4) (the pair of odeint's runge_kutta_dopri5), first same as last: its
+// seventh stage is the derivative at the step's end.
+struct Dopri5Tableau {
+  static constexpr std::size_t kStages = 7;
+  static constexpr bool kFsal = true;
+  static constexpr int kOrder = 5, kErrorOrder = 4;  // as odeint's controller reads them
+  static constexpr int kRhsPerStep = 6;
+  static constexpr double a[kStages][kStages] = {
+      {},
+      {1.0 / 5.0},
+      {3.0 / 40.0, 9.0 / 40.0},
+      {44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0},
+      {19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0},
+      {9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0},
+      {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0}};
+  // b − b̂ (b is the last row of a).
+  static constexpr double e[kStages] = {35.0 / 384.0 - 5179.0 / 57600.0,
+                                        0.0,
+                                        500.0 / 1113.0 - 7571.0 / 16695.0,
+                                        125.0 / 192.0 - 393.0 / 640.0,
+                                        -2187.0 / 6784.0 + 92097.0 / 339200.0,
+                                        11.0 / 84.0 - 187.0 / 2100.0,
+                                        -1.0 / 40.0};
+};
+
+// Dormand–Prince 8(5,3) (run/dop853.hpp), with Hairer's combined error estimate.
+struct Dop853Tableau {
+  static constexpr std::size_t kStages = dop853::kStages;
+  static constexpr bool kFsal = false;
+  static constexpr int kOrder = 8, kErrorOrder = 7;
+  static constexpr int kRhsPerStep = 12;  // 11 stages and the derivative at the step's end
+};
+
+template <class Tab>
+constexpr double coef_a(std::size_t s, std::size_t j) {
+  if constexpr (std::is_same_v<Tab, Dop853Tableau>)
+    return dop853::a[s][j];
+  else
+    return Tab::a[s][j];
+}
+
+// Σ_{j ∈ J} w(j) k_j[i] over the nonzero weights, summed as a balanced tree (pairs, then pairs
+// of pairs, ...) so that the chain of dependent additions is short: the order is fixed at
+// compile time, the same for every V.
+template <class Wt, std::size_t... J>
+constexpr auto nonzero_terms(std::index_sequence<J...>) {
+  constexpr std::size_t n = ((Wt{}(J) != 0.0 ? 1 : 0) + ...);
+  std::array<std::size_t, n> idx{};
+  std::size_t at = 0;
+  ((Wt{}(J) != 0.0 ? (idx[at++] = J, 0) : 0), ...);
+  return idx;
+}
+template <class V, std::size_t N, class Wt, std::size_t Lo, std::size_t Hi, std::size_t M>
+[[gnu::always_inline]] inline V tree_sum(const V (&k)[N][9], std::size_t i,
+                                         const std::array<std::size_t, M>& idx) {
+  if constexpr (Hi - Lo == 1) {
+    return V(Wt{}(idx[Lo])) * k[idx[Lo]][i];
+  } else {
+    constexpr std::size_t mid = Lo + (Hi - Lo) / 2;
+    return tree_sum<V, N, Wt, Lo, mid>(k, i, idx) + tree_sum<V, N, Wt, mid, Hi>(k, i, idx);
+  }
+}
+template <class V, std::size_t N, class Wt, std::size_t... J>
+[[gnu::always_inline]] inline V weighted(const V (&k)[N][9], std::size_t i, Wt /*weights*/,
+                                         std::index_sequence<J...> js) {
+  static constexpr auto idx = nonzero_terms<Wt>(js);
+  return tree_sum<V, N, Wt, 0, idx.size()>(k, i, idx);
+}
+
+template <class Tab, std::size_t S>
+struct StageWeights {
+  constexpr double operator()(std::size_t j) const { return coef_a<Tab>(S, j); }
+};
+struct Dop853B {
+  constexpr double operator()(std::size_t j) const { return dop853::b[j]; }
+};
+struct Dop853E5 {
+  constexpr double operator()(std::size_t j) const { return dop853::e5[j]; }
+};
+struct Dop853E3 {
+  constexpr double operator()(std::size_t j) const { return dop853::e3[j]; }
+};
+struct Dopri5E {
+  constexpr double operator()(std::size_t j) const { return Dopri5Tableau::e[j]; }
+};
+
+// One step of size dt from x (derivative k1): the end state xn, its derivative kn, and the error
+// estimate xerr (per component, before scaling).
+template <class Tab, Law kLaw, class V, bool kPrincipal>
+[[gnu::always_inline]] inline void rk_step(const Loop<V, kPrincipal>& f, const V* x, const V* k1,
+                                           const V& dt, V* xn, V* kn, V* xerr) {
+  constexpr std::size_t S = Tab::kStages;
+  V k[S][9];
+  for (std::size_t i = 0; i < 9; ++i) k[0][i] = k1[i];
+  [&]<std::size_t... Ss>(std::index_sequence<Ss...>) __attribute__((always_inline)) {
+    (([&]() __attribute__((always_inline)) {
+       constexpr std::size_t s = Ss + 1;
+       V tmp[9];
+       for (std::size_t i = 0; i < 9; ++i)
+         tmp[i] = x[i] + dt * weighted(k, i, StageWeights<Tab, s>{}, std::make_index_sequence<s>{});
+       f.template rhs<kLaw>(tmp, k[s]);
+       if constexpr (Tab::kFsal && s == S - 1)
+         for (std::size_t i = 0; i < 9; ++i) xn[i] = tmp[i];  // the last stage is at the end
+     }()),
+     ...);
+  }
+  (std::make_index_sequence<S - 1>{});
+  if constexpr (Tab::kFsal) {
+    for (std::size_t i = 0; i < 9; ++i) kn[i] = k[S - 1][i];
+    for (std::size_t i = 0; i < 9; ++i)
+      xerr[i] = dt * weighted(k, i, Dopri5E{}, std::make_index_sequence<S>{});
+  } else {
+    for (std::size_t i = 0; i < 9; ++i)
+      xn[i] = x[i] + dt * weighted(k, i, Dop853B{}, std::make_index_sequence<S>{});
+    f.template rhs<kLaw>(xn, kn);
+    // err = err5 · ‖err5‖ / √(‖err5‖² + 0.01 ‖err3‖²) (run/dop853.hpp).
+    V s5[9], n5(0.0), n3(0.0);
+    for (std::size_t i = 0; i < 9; ++i) {
+      s5[i] = weighted(k, i, Dop853E5{}, std::make_index_sequence<S>{});
+      const V s3 = weighted(k, i, Dop853E3{}, std::make_index_sequence<S>{});
+      n5 = n5 + s5[i] * s5[i];
+      n3 = n3 + s3 * s3;
+    }
+    const V den = vsqrt(n5 + V(0.01) * n3);
+    const V factor = vselect<V>(den > V(0.0), vsqrt(n5) / den, V(1.0));
+    for (std::size_t i = 0; i < 9; ++i) xerr[i] = dt * s5[i] * factor;
+  }
+}
+
+// One attempted step of every lane of `s`, with odeint's error norm and step-size rule
+// (controlled_runge_kutta, default_error_checker and default_step_adjuster):
+//   err = max_i |xerr_i| / (atol + rtol (|x_i| + |dt| |k1_i|)),
+//   rejected (err > 1): dt · max(0.9 err^(−1/(q−1)), 0.2),
+//   accepted: dt · 0.9 max(5^−p, err)^(−1/p) if err < 0.5, else dt,
+// p the order and q the error order of the pair. The lanes' accept/reject logic is the
+// driver's (run/lanes.cpp).
+template <class V, Law kLaw, class Tab, bool kPrincipal, std::size_t W>
+void step_lanes(Slots<W>& s) {
+  constexpr std::size_t kV = width_of<V>();
+  static_assert(W % kV == 0);
+  for (std::size_t lane = 0; lane < W; lane += kV) {
+    const Loop<V, kPrincipal> f(s, lane);
+    V x[9], k1[9], xn[9], kn[9], xerr[9];
+    for (std::size_t i = 0; i < 9; ++i) {
+      x[i] = vload<V>(&s.x[i][lane]);
+      k1[i] = vload<V>(&s.k[i][lane]);
+    }
+    const V dt = vload<V>(&s.dt[lane]);
+    rk_step<Tab, kLaw>(f, x, k1, dt, xn, kn, xerr);
+
+    const V atol = vload<V>(&s.atol[lane]), rtol = vload<V>(&s.rtol[lane]);
+    const V abs_dt = vabs(dt);
+    // The largest ratio num_i / den_i, found by comparing cross products (num_i den < num den_i)
+    // and divided once: one division instead of nine. A NaN ratio never wins, as in odeint's
+    // maximum.
+    V num(0.0), den(1.0), fin(1.0);
+    for (std::size_t i = 0; i < 9; ++i) {
+      const V num_i = vabs(xerr[i]);
+      const V den_i = atol + rtol * (vabs(x[i]) + abs_dt * vabs(k1[i]));
+      const auto larger = num * den_i < num_i * den;
+      num = vselect<V>(larger, num_i, num);
+      den = vselect<V>(larger, den_i, den);
+      fin = fin * finite01(xn[i]);
+      vstore(&s.xn[i][lane], xn[i]);
+      vstore(&s.kn[i][lane], kn[i]);
+    }
+    const V err = num / den;
+    vstore(&s.err[lane], err);
+    vstore(&s.finite[lane], fin);
+    constexpr double kMinError = [] {
+      double r = 1.0;
+      for (int i = 0; i < Tab::kOrder; ++i) r /= 5.0;
+      return r;
+    }();
+    const V grow = V(0.9) * inv_root<Tab::kOrder>(vmax(V(kMinError), err));
+    vstore(&s.dt_accept[lane], vselect<V>(err < V(0.5), dt * grow, dt));
+    // Only a rejected lane reads its shrunk step, so the roots are taken only when one is. The
+    // root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
+    if (any_of(err > V(1.0))) {
+      const V shrink = V(0.9) * inv_root<Tab::kErrorOrder - 1>(vmin(err, V(1e300)));
+      vstore(&s.dt_reject[lane], dt * vmax(shrink, V(0.2)));
+    }
+
+    // The monitor's quantities at the end state (run/monitor.hpp).
+    const V3<V> w1{xn[0], xn[1], xn[2]}, a{xn[3], xn[4], xn[5]}, b{xn[6], xn[7], xn[8]};
+    const V one(1.0);
+    vstore(&s.drift[lane],
+           vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b))));
+    vstore(&s.rate[lane], vsqrt(dot(w1, w1)));
+    const V3<V> axn = cross(a, f.n), bxm = cross(b, f.m);
+    vstore(&s.sn[lane], vsqrt(dot(axn, axn)));
+    vstore(&s.cn[lane], dot(a, f.n));
+    vstore(&s.sm[lane], vsqrt(dot(bxm, bxm)));
+    vstore(&s.cm[lane], dot(b, f.m));
+    // V = ½ ω1ᵀJω1 + U, 2U = 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|².
+    const V3<V> da = a - f.n, db = b - f.m;
+    const V U = V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
+                          f.lambda * dot(db, db));
+    vstore(&s.V[lane], V(0.5) * dot(w1, f.J * w1) + U);
+    const V3<V> M = f.template torque<kLaw>(w1, a, b);
+    vstore(&s.torque_norm[lane], vsqrt(dot(M, M)));
+    vstore(&s.torque_abs[0][lane], vabs(M.x));
+    vstore(&s.torque_abs[1][lane], vabs(M.y));
+    vstore(&s.torque_abs[2][lane], vabs(M.z));
+  }
+}
+
+// The derivative at x of one lane's loop, by the same arithmetic as the steps (a run's first
+// derivative, computed when the run enters its lane).
+template <Law kLaw, bool kPrincipal, std::size_t W>
+void derivative_of_lane(const Slots<W>& s, std::size_t lane, double* dx) {
+  const Loop<double, kPrincipal> f(s, lane);
+  double x[9];
+  for (std::size_t i = 0; i < 9; ++i) x[i] = s.x[i][lane];
+  f.template rhs<kLaw>(x, dx);
+}
+
+}  // namespace basin::lanes

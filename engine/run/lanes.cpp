@@ -1,0 +1,483 @@
+#include "run/lanes.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <optional>
+#include <string_view>
+#include <vector>
+#include <xsimd/xsimd.hpp>
+
+#include "run/lane_arch.hpp"
+#include "run/monitor.hpp"
+#include "run/steppers.hpp"
+
+namespace basin {
+
+namespace {
+
+using namespace run_detail;
+using lanes::Kind;
+using lanes::Pair;
+using lanes::Slots;
+using lanes::StepFn;
+using Clock = std::chrono::steady_clock;
+
+bool is_diagonal(const Mat3& A) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (i != j && A(i, j) != 0.0) return false;
+  return true;
+}
+
+// The kernel kind of a run, or nothing when it does not run in lanes (lanes.hpp).
+std::optional<Kind> kind_of(const RunInput& in, const LoopConstants& c) {
+  if (!in.perturbations.empty() || c.has_wheels || c.eccentric) return std::nullopt;
+  for (std::size_t i = 0; i < 3; ++i)
+    if (in.x0[9 + i] != 0.0) return std::nullopt;
+  Kind k;
+  if (in.control.law == Law::full_state || in.control.law == Law::rate_free)
+    k.law = in.control.law;
+  else
+    return std::nullopt;
+  const Method m = resolved_method(in);
+  if (m == Method::dopri5)
+    k.pair = Pair::dopri5;
+  else if (m == Method::dop853)
+    k.pair = Pair::dop853;
+  else
+    return std::nullopt;
+  k.principal = is_diagonal(c.theta) && is_diagonal(c.J_inv);
+  return k;
+}
+
+int rhs_per_step(const Kind& k) {
+  return k.pair == Pair::dopri5 ? lanes::Dopri5Tableau::kRhsPerStep
+                                : lanes::Dop853Tableau::kRhsPerStep;
+}
+
+// The first derivative of a lane's run (scalar arithmetic, the same as the kernel's).
+template <std::size_t W>
+void lane_derivative(const Kind& k, const Slots<W>& s, std::size_t lane, double* dx) {
+  const auto pick = [&]<Law kLaw>() {
+    if (k.principal)
+      lanes::derivative_of_lane<kLaw, true>(s, lane, dx);
+    else
+      lanes::derivative_of_lane<kLaw, false>(s, lane, dx);
+  };
+  if (k.law == Law::full_state)
+    pick.template operator()<Law::full_state>();
+  else
+    pick.template operator()<Law::rate_free>();
+}
+
+// Runs one kind of runs through W lanes. Each lane goes through exactly the states of
+// run.cpp's guarded odeint loop (integrate_adaptive_guarded: the step budget, the stop flag,
+// the wall-clock limit, rejected and non-finite steps, the monitor, the settling-time
+// refinement by bisection), with the kernel's controlled step in place of odeint's.
+template <std::size_t W>
+class LaneDriver {
+ public:
+  LaneDriver(StepFn<W> step, const Kind& kind, std::span<const RunInput* const> in,
+             std::span<RunResult* const> out, const StepObserver* observer)
+      : step_(step),
+        kind_(kind),
+        rhs_per_step_(rhs_per_step(kind)),
+        in_(in),
+        out_(out),
+        observer_(observer),
+        s_(std::make_unique<Slots<W>>()) {}
+
+  void run() {
+    for (std::size_t l = 0; l < W; ++l) refill(l);
+    while (active_ > 0) {
+      step_(*s_);
+      for (std::size_t l = 0; l < W; ++l) {
+        if (lanes_[l].mode == Mode::idle) continue;
+        after(l);
+        refill(l);
+      }
+    }
+  }
+
+ private:
+  enum class Mode { idle, integrate, refine };
+  struct Lane {
+    Mode mode = Mode::idle;
+    std::size_t run = 0;
+    std::optional<ClosedLoop> loop;
+    std::optional<Monitor> mon;
+    std::optional<ToleranceTest> tol_test;
+    ActuatorStats act;
+    RunResult r;
+    double t = 0.0, dt = 0.0, dt_tried = 0.0, t_final = 0.0, min_step = 0.0, max_step = 0.0;
+    double nu0 = 0.0, left_norm = 0.0;
+    std::int64_t attempts = 0, rhs = 0;
+    bool decided = false;
+    Clock::time_point start{};
+    // The settling-time refinement: bisection of the crossing step [t0, t0 + h] from its start
+    // state (x, k).
+    double lo = 0.0, hi = 0.0, mid = 0.0, bound = 0.0, cross_t0 = 0.0;
+    int it = 0;
+    double cross_x[9] = {}, cross_k[9] = {};
+  };
+
+  const RunInput& input(const Lane& L) const { return *in_[L.run]; }
+
+  // Starts the next runs in lane l until one needs steps (or none is left).
+  void refill(std::size_t l) {
+    Lane& L = lanes_[l];
+    while (L.mode == Mode::idle && next_ < in_.size()) {
+      const std::size_t run = next_++;
+      const RunInput& in = *in_[run];
+      if (in.stop != nullptr && in.stop->load(std::memory_order_relaxed)) {
+        *out_[run] = RunResult{};
+        out_[run]->interrupted = true;
+        continue;
+      }
+      start(l, run);
+      if (L.mode != Mode::idle) prepare(l);
+    }
+  }
+
+  void start(std::size_t l, std::size_t run) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
+    const RunInput& in = *in_[run];
+    L.run = run;
+    L.start = Clock::now();
+    L.loop.emplace(in.plant, in.control, in.perturbations);
+    L.mon.emplace(in, *L.loop);
+    L.tol_test.emplace(in.convergence.angle_tol);
+    L.act = ActuatorStats{};
+    L.r = RunResult{};
+    L.rhs = 0;
+    L.attempts = 0;
+    L.decided = false;
+    L.mode = Mode::integrate;
+    ++active_;
+
+    const IntegratorOptions& opt = in.integrator;
+    L.t_final = opt.t_final;
+    L.min_step = opt.min_step > 0.0 ? opt.min_step : 1e-12 * std::max(1.0, L.t_final);
+    L.max_step = std::min(opt.max_step, L.t_final);
+    L.nu0 = in.x0[kNuIndex] + 0.0;  // −0 becomes +0, as after a step of State
+    const State& full = in.x0;
+    const ClosedLoop& loop = *L.loop;
+    L.r.V0 = loop.lyapunov(full);
+    L.mon->start(full);
+    TorqueSample left;
+    left.M = loop.torque(omega_rel_of(full), alpha_of(full), beta_of(full), Vec3::Zero());
+    L.left_norm = left.M.norm();
+    L.act.start(left, full);
+
+    // The lane's constants and first state.
+    const LoopConstants& c = loop.constants();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        const auto ij = static_cast<std::size_t>(3 * i + j);
+        s.theta[ij][l] = c.theta(i, j);
+        s.j_inv[ij][l] = c.J_inv(i, j);
+        s.J[ij][l] = c.J(i, j);
+      }
+    s.w0[l] = c.w0;
+    s.w0sq[l] = c.w0sq;
+    s.minus_3w0sq[l] = -3.0 * c.w0sq;
+    s.plus_3w0sq[l] = 3.0 * c.w0sq;
+    s.lambda[l] = c.lambda;
+    s.kd[l] = c.kd;
+    for (std::size_t i = 0; i < 3; ++i) {
+      const auto e = static_cast<Eigen::Index>(i);
+      s.model_n[i][l] = c.model_n[e];
+      s.model_m[i][l] = c.model_m[e];
+      s.m[i][l] = c.m[e];
+      s.n[i][l] = c.n[e];
+    }
+    s.atol[l] = opt.atol;
+    s.rtol[l] = opt.rtol;
+    for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
+    double k1[9];
+    lane_derivative(kind_, s, l, k1);
+    for (std::size_t i = 0; i < 9; ++i) s.k[i][l] = k1[i];
+    L.rhs = 1;
+    if (observer_ != nullptr && *observer_) (*observer_)(0.0, full);
+
+    L.t = 0.0;
+    L.dt = std::min({L.max_step, 1e-3 * L.t_final, 0.1});
+    if (!all_finite(full)) {
+      L.mon->set_outcome(Outcome::integrator_failure);
+      L.decided = true;
+    }
+    // A run that already satisfies the certificate at t = 0 is decided before any step.
+    if (!L.decided && in.convergence.stop_on_certificate && L.mon->certificate_holds()) {
+      L.mon->set_outcome(Outcome::converged);
+      L.decided = true;
+    }
+  }
+
+  // The head of the guarded loop: end the run, or set the lane's next step size.
+  void prepare(std::size_t l) {
+    Lane& L = lanes_[l];
+    const IntegratorOptions& opt = input(L).integrator;
+    if (L.decided || !(L.t < L.t_final)) return end_run(l);
+    if (L.attempts >= opt.max_steps) {
+      L.mon->set_outcome(Outcome::integrator_failure);  // step budget exhausted
+      return end_run(l);
+    }
+    if ((L.attempts & 63) == 63 && stop_requested(input(L))) {
+      L.r.interrupted = true;
+      return end_run(l);
+    }
+    if ((L.attempts & 255) == 255 && std::isfinite(opt.max_wall_seconds) &&
+        lane_seconds(L) > opt.max_wall_seconds) {
+      L.mon->set_outcome(Outcome::timeout);
+      return end_run(l);
+    }
+    ++L.attempts;
+    L.dt = std::min({L.dt, L.max_step, L.t_final - L.t});
+    L.dt_tried = L.dt;
+    s_->dt[l] = L.dt;
+  }
+
+  // After the kernel's step of lane l.
+  void after(std::size_t l) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
+    L.rhs += rhs_per_step_;
+    if (L.mode == Mode::refine) {
+      ++L.it;
+      const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
+      if (L.tol_test->at_or_above(e))
+        L.lo = L.mid;
+      else
+        L.hi = L.mid;
+      return next_trial(l);
+    }
+    if (s.err[l] > 1.0) {  // rejected
+      L.dt = s.dt_reject[l];
+      if (!(L.dt >= L.min_step) || !std::isfinite(L.dt)) {
+        L.mon->set_outcome(Outcome::integrator_failure);  // step size collapse
+        return end_run(l);
+      }
+      return prepare(l);
+    }
+    if (s.finite[l] == 0.0) {
+      // A step whose error estimate is NaN passes the error test; reject it here and shrink the
+      // step that was tried (run.cpp says why).
+      L.dt = 0.25 * L.dt_tried;
+      if (!(L.dt >= L.min_step)) {
+        L.mon->set_outcome(Outcome::integrator_failure);  // non-finite state
+        return end_run(l);
+      }
+      return prepare(l);
+    }
+    const double t_prev = L.t;
+    L.t += L.dt_tried;
+    L.dt = s.dt_accept[l];
+    ++L.r.n_steps;
+    const double norm = s.torque_norm[l];
+    L.act.step_parts(L.t - t_prev, L.left_norm, norm, 0, 0,
+                     Vec3(s.torque_abs[0][l], s.torque_abs[1][l], s.torque_abs[2][l]),
+                     Vec3::Zero());
+    L.left_norm = norm;
+    const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
+    const double V = s.V[l];
+    const bool decided =
+        L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; });
+    if (L.mon->crossing_started())
+      for (std::size_t i = 0; i < 9; ++i) {
+        L.cross_x[i] = s.x[i][l];
+        L.cross_k[i] = s.k[i][l];
+      }
+    for (std::size_t i = 0; i < 9; ++i) {
+      s.x[i][l] = s.xn[i][l];
+      s.k[i][l] = s.kn[i][l];
+    }
+    if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
+    if (decided) L.decided = true;
+    if (!std::isfinite(L.dt) || L.dt <= 0.0) {
+      L.mon->set_outcome(Outcome::integrator_failure);
+      return end_run(l);
+    }
+    prepare(l);
+  }
+
+  State full_state(std::size_t l) const {
+    State x{};
+    for (std::size_t i = 0; i < 9; ++i) x[i] = s_->x[i][l];
+    x[kNuIndex] = lanes_[l].nu0;
+    return x;
+  }
+
+  // After the guarded loop: classify, fill the outputs, then locate the settling time.
+  void end_run(std::size_t l) {
+    Lane& L = lanes_[l];
+    Monitor& mon = *L.mon;
+    if (!L.decided && mon.outcome() == Outcome::not_settled && L.t >= L.t_final)
+      mon.classify_at_horizon(L.t);
+    finish_outputs(L.r, mon, L.act, *L.loop, input(L), L.t, full_state(l));
+    if (L.r.outcome == Outcome::converged) {
+      if (std::isnan(mon.last_above())) {
+        L.r.t_settle = 0.0;
+      } else if (mon.crossing_valid()) {
+        // Bisection of the crossing step, every trial one step from its start (run.cpp,
+        // refine_crossing).
+        L.mode = Mode::refine;
+        L.lo = 0.0;
+        L.hi = mon.cross_dt();
+        L.it = 0;
+        L.cross_t0 = mon.cross_t0();
+        L.bound = 1e-13 * std::max(1.0, L.cross_t0 + mon.cross_dt());
+        for (std::size_t i = 0; i < 9; ++i) {
+          s_->x[i][l] = L.cross_x[i];
+          s_->k[i][l] = L.cross_k[i];
+        }
+        return next_trial(l);
+      } else {
+        L.r.t_settle = mon.last_above();
+      }
+    }
+    complete(l);
+  }
+
+  void next_trial(std::size_t l) {
+    Lane& L = lanes_[l];
+    if (L.it < 60 && L.hi - L.lo > L.bound) {
+      L.mid = 0.5 * (L.lo + L.hi);
+      s_->dt[l] = L.mid;
+      return;
+    }
+    L.r.t_settle = L.cross_t0 + L.lo;
+    complete(l);
+  }
+
+  double lane_seconds(const Lane& L) const {
+    return std::chrono::duration<double>(Clock::now() - L.start).count() / static_cast<double>(W);
+  }
+
+  void complete(std::size_t l) {
+    Lane& L = lanes_[l];
+    L.r.n_rhs = L.rhs;
+    L.r.wall_seconds = lane_seconds(L);
+    *out_[L.run] = std::move(L.r);
+    L.mode = Mode::idle;
+    s_->dt[l] = 0.0;  // an idle lane steps by nothing
+    --active_;
+  }
+
+  StepFn<W> step_;
+  Kind kind_;
+  int rhs_per_step_;
+  std::span<const RunInput* const> in_;
+  std::span<RunResult* const> out_;
+  const StepObserver* observer_;
+  std::unique_ptr<Slots<W>> s_;
+  std::array<Lane, W> lanes_{};
+  std::size_t next_ = 0;
+  std::size_t active_ = 0;
+};
+
+template <std::size_t W>
+void drive(StepFn<W> step, const Kind& kind, std::span<const RunInput* const> in,
+           std::span<RunResult* const> out, const StepObserver* observer = nullptr) {
+  LaneDriver<W>(step, kind, in, out, observer).run();
+}
+
+struct Isa {
+  int width;
+  const char* name;
+};
+
+// The widest unit of this CPU, or the narrower one BASIN_SIMD asks for.
+Isa default_isa() {
+  static const Isa isa = [] {
+    const auto avail = xsimd::available_architectures();
+    Isa best = avail.avx512f ? Isa{8, "avx512"} : avail.avx2 ? Isa{4, "avx2"} : Isa{2, "sse2"};
+    if (const char* env = std::getenv("BASIN_SIMD")) {
+      const std::string_view v(env);
+      const Isa want = v == "scalar"   ? Isa{1, "scalar"}
+                       : v == "sse2"   ? Isa{2, "sse2"}
+                       : v == "avx2"   ? Isa{4, "avx2"}
+                       : v == "avx512" ? Isa{8, "avx512"}
+                                       : best;
+      if (want.width < best.width) best = want;
+    }
+    return best;
+  }();
+  return isa;
+}
+
+void drive_width(int width, const Kind& kind, std::span<const RunInput* const> in,
+                 std::span<RunResult* const> out) {
+  const auto avail = xsimd::available_architectures();
+  if (width >= 8 && avail.avx512f) return drive<8>(lanes::step_fn_avx512(kind), kind, in, out);
+  if (width >= 4 && avail.avx2) return drive<4>(lanes::step_fn_avx2(kind), kind, in, out);
+  if (width >= 2)
+    return drive<2>(lanes::step_fn_for<xsimd::batch<double, xsimd::sse2>, 2>(kind), kind, in, out);
+  drive<1>(lanes::step_fn_for<double, 1>(kind), kind, in, out);
+}
+
+}  // namespace
+
+bool runs_in_lanes(const RunInput& in) {
+  return kind_of(in, LoopConstants(in.plant, in.control)).has_value();
+}
+
+int lane_width() {
+  return default_isa().width;
+}
+std::string lane_isa() {
+  return default_isa().name;
+}
+
+void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results, int width) {
+  if (width <= 0) width = default_isa().width;
+  // The runs by kernel kind, in their order; the others one by one.
+  std::vector<std::pair<int, std::size_t>> by_kind;  // (kind code, run)
+  std::vector<Kind> kinds(runs.size());
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const auto k = kind_of(runs[i], LoopConstants(runs[i].plant, runs[i].control));
+    if (!k) {
+      results[i] = integrate_run(runs[i]);
+      continue;
+    }
+    kinds[i] = *k;
+    by_kind.emplace_back(
+        static_cast<int>(k->law) * 4 + static_cast<int>(k->pair) * 2 + (k->principal ? 1 : 0), i);
+  }
+  std::stable_sort(by_kind.begin(), by_kind.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<const RunInput*> in;
+  std::vector<RunResult*> out;
+  for (std::size_t b = 0; b < by_kind.size();) {
+    std::size_t e = b;
+    in.clear();
+    out.clear();
+    while (e < by_kind.size() && by_kind[e].first == by_kind[b].first) {
+      in.push_back(&runs[by_kind[e].second]);
+      out.push_back(&results[by_kind[e].second]);
+      ++e;
+    }
+    drive_width(width, kinds[by_kind[b].second], in, out);
+    b = e;
+  }
+}
+
+namespace run_detail {
+
+RunResult integrate_in_lane(const RunInput& in, const StepObserver& observer) {
+  const auto kind = kind_of(in, LoopConstants(in.plant, in.control));
+  RunResult r;
+  const RunInput* pin = &in;
+  RunResult* pout = &r;
+  drive<1>(lanes::step_fn_for<double, 1>(*kind), *kind, std::span(&pin, 1), std::span(&pout, 1),
+           &observer);
+  return r;
+}
+
+}  // namespace run_detail
+
+}  // namespace basin

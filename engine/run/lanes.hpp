@@ -1,0 +1,39 @@
+// Runs integrated in SIMD lanes: W runs advance together, one attempted step per lane per call
+// of the kernel (run/lane_kernel.hpp), each lane with its own state, step size, accept/reject,
+// constants and tolerances; a lane whose run ends takes the next run at once. The kernel is
+// compiled for AVX-512 (8 lanes), AVX2 (4) and SSE2 (2) and chosen at run time for the CPU, so
+// one binary runs on any x86-64. A run's arithmetic never depends on its neighbours, so its
+// result is the same bit for bit in any lane, at any width, and alone (integrate_run).
+//
+// Which runs: the seed's ideal loop (no perturbation) of a rigid plant on a circular orbit
+// (no wheels, e = 0), law (1.4) or (1.21), with method dopri5 or dop853 (`auto`'s choice for
+// tolerances up to 1e-3): the hot path of most studies. Every other run goes through the
+// scalar odeint loop of run/run.cpp. docs/PERFORMANCE.md measures both.
+#pragma once
+
+#include <span>
+#include <string>
+
+#include "run/run.hpp"
+
+namespace basin {
+
+// True when integrate_run integrates `in` with the lane kernels (above).
+bool runs_in_lanes(const RunInput& in);
+
+// results[i] = integrate_run(runs[i]) for every i (bit for bit), the runs that run in lanes
+// `width` at a time (0: the widest unit of this CPU, or the one BASIN_SIMD names: scalar,
+// sse2, avx2, avx512). A run whose `stop` flag is set when its turn comes is not started
+// (interrupted). RunResult::wall_seconds is the run's share of the batch's wall time.
+void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results, int width = 0);
+
+// The width integrate_runs uses by default, and its instruction set's name.
+int lane_width();
+std::string lane_isa();
+
+namespace run_detail {
+// integrate_run of a run that runs in lanes: the kernel for one lane (scalar arithmetic).
+RunResult integrate_in_lane(const RunInput& in, const StepObserver& observer);
+}  // namespace run_detail
+
+}  // namespace basin

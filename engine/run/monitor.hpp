@@ -1,0 +1,390 @@
+// The monitor of one run (docs/MODEL.md#outcomes): what it watches at every accepted step,
+// how it decides the outcome, and the torque statistics. Shared by the integration loops of
+// run.cpp (one run, any stepper) and of lanes.cpp (runs in SIMD lanes); internal to run/.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+#include "dynamics/closed_loop.hpp"
+#include "run/run.hpp"
+
+namespace basin::run_detail {
+
+// True when the relative equilibrium of the run's nominal loop nearest to the attitude of x is
+// the target (run.cpp).
+bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x);
+
+inline void store(const Vec3& v, double* out) {
+  for (int i = 0; i < 3; ++i) out[i] = v[i];
+}
+
+template <class X>
+bool all_finite(const X& x) {
+  for (double v : x)
+    if (!std::isfinite(v)) return false;
+  return true;
+}
+
+struct Errors {
+  double n, m;
+  double max() const { return std::max(n, m); }
+};
+
+// An angle before its atan2: angle_between(a, t) = atan2(s, c), s = |a×t|, c = a·t.
+struct AngleParts {
+  double s, c;
+  double angle() const { return std::atan2(s, c); }
+};
+
+inline AngleParts angle_parts(const Vec3& a, const Vec3& t) {
+  return {a.cross(t).norm(), a.dot(t)};
+}
+
+// The two pointing errors before their atan2 (the monitor needs the angles themselves only in
+// the final window and near a tolerance crossing).
+struct ErrorParts {
+  AngleParts n, m;
+  Errors angles() const { return {n.angle(), m.angle()}; }
+};
+
+template <class X>
+ErrorParts error_parts(const X& x, const Controller& c) {
+  return {angle_parts(alpha_of(x), c.n), angle_parts(beta_of(x), c.m)};
+}
+
+template <class X>
+Errors angle_errors(const X& x, const Controller& c) {
+  return error_parts(x, c).angles();
+}
+
+// Decides `angle_errors(x).max() < tol` without an atan2 when the answer is clear: atan2(s, c)
+// < tol ⟺ s < c tan(tol) for c > 0, and the bounds tan(tol)(1 ∓ 1e-6) leave a margin far
+// above the rounding of either side. Near the boundary, and for any non-finite or degenerate
+// part, it computes the angles as before, so the answer is always the same as theirs.
+class ToleranceTest {
+ public:
+  explicit ToleranceTest(double tol)
+      : tol_(tol),
+        tan_lo_(tol > 0.0 && tol < 1.5 ? std::tan(tol) * (1.0 - 1e-6) : kNaN),
+        tan_hi_(tol > 0.0 && tol < 1.5 ? std::tan(tol) * (1.0 + 1e-6) : kNaN) {}
+
+  // e.angles().max() < tol.
+  bool inside(const ErrorParts& e) const {
+    const int d = decided(e);
+    return d != 0 ? d < 0 : e.angles().max() < tol_;
+  }
+  // e.angles().max() >= tol (not quite !inside: for a NaN angle both are false).
+  bool at_or_above(const ErrorParts& e) const {
+    const int d = decided(e);
+    return d != 0 ? d > 0 : e.angles().max() >= tol_;
+  }
+
+ private:
+  // −1: both errors surely below tol; +1: one surely not; 0: undecided.
+  int decided(const ErrorParts& e) const {
+    const int n = side(e.n), m = side(e.m);
+    if (n > 0 || m > 0) return n == 0 || m == 0 ? 0 : 1;
+    return n < 0 && m < 0 ? -1 : 0;
+  }
+  int side(const AngleParts& p) const {
+    if (!(std::isfinite(p.s) && std::isfinite(p.c) && p.s >= 0.0) || std::isnan(tan_lo_)) return 0;
+    if (p.c > 0.0) {
+      if (p.s < p.c * tan_lo_) return -1;
+      if (p.s > p.c * tan_hi_) return 1;
+      return 0;
+    }
+    if (p.c < 0.0 || p.s > 0.0) return 1;  // at least 90 degrees
+    return 0;
+  }
+  double tol_, tan_lo_, tan_hi_;
+};
+
+inline double invariant_drift_of(const State& x) {
+  const Vec3 a = alpha_of(x), b = beta_of(x);
+  return std::max({std::abs(a.norm() - 1.0), std::abs(b.norm() - 1.0), std::abs(a.dot(b))});
+}
+
+inline bool stop_requested(const RunInput& in) {
+  return in.stop != nullptr && in.stop->load(std::memory_order_relaxed);
+}
+
+// The final window of a run (ConvergenceOptions::window; 0 means one orbit).
+inline double window_length(const RunInput& in) {
+  return in.convergence.window > 0.0 ? in.convergence.window : kTwoPi / in.plant.omega0;
+}
+
+// The pointing errors at the accepted steps of the trailing window, for its RMS and max.
+// Between steps the errors are taken as linear in time. Keeps only the points of the window
+// (and the last one before it), so its memory is bounded by the steps in one window.
+class PointingWindow {
+ public:
+  explicit PointingWindow(double length) : length_(length) {}
+
+  void add(double t, const ErrorParts& e) {
+    pts_.push_back({t, e});
+    const double start = t - length_;
+    while (head_ + 1 < pts_.size() && pts_[head_ + 1].t <= start) ++head_;
+    if (head_ >= 64 && 2 * head_ >= pts_.size()) {
+      pts_.erase(pts_.begin(), pts_.begin() + static_cast<std::ptrdiff_t>(head_));
+      head_ = 0;
+    }
+  }
+
+  // RMS and max over [max(0, t_end − length), t_end]; t_end is the last point's time.
+  void finish(RunOutputs& r) const {
+    if (pts_.empty()) return;
+    const double t_end = pts_.back().t;
+    const double start = std::max(0.0, t_end - length_);
+    r.window_start = start;
+    double in = 0.0, im = 0.0, span = 0.0;
+    double mn = 0.0, mm = 0.0;
+    bool any = false;
+    // The angles of the window's points, computed here once: the points before it never need
+    // theirs.
+    Errors ea = pts_[head_].angles(), eb{};
+    for (std::size_t i = head_; i + 1 < pts_.size(); ++i, ea = eb) {
+      const Point a{pts_[i].t, ea.n, ea.m};
+      eb = pts_[i + 1].angles();
+      const Point b{pts_[i + 1].t, eb.n, eb.m};
+      if (b.t <= start) continue;
+      const double lo = std::max(a.t, start);
+      const double f = b.t > a.t ? (lo - a.t) / (b.t - a.t) : 0.0;
+      const double n0 = a.n + f * (b.n - a.n), m0 = a.m + f * (b.m - a.m);
+      const double h = b.t - lo;
+      // ∫ of the square of a linear function over the segment.
+      in += h * (n0 * n0 + n0 * b.n + b.n * b.n) / 3.0;
+      im += h * (m0 * m0 + m0 * b.m + b.m * b.m) / 3.0;
+      span += h;
+      mn = std::max({mn, n0, b.n});
+      mm = std::max({mm, m0, b.m});
+      any = true;
+    }
+    if (!any || !(span > 0.0)) {  // a run decided at its first point
+      const Errors last = pts_.back().angles();
+      r.err_n_rms_window = r.err_n_max_window = last.n;
+      r.err_m_rms_window = r.err_m_max_window = last.m;
+      return;
+    }
+    r.err_n_rms_window = std::sqrt(in / span);
+    r.err_m_rms_window = std::sqrt(im / span);
+    r.err_n_max_window = mn;
+    r.err_m_max_window = mm;
+  }
+
+ private:
+  struct Point {
+    double t, n, m;
+  };
+  struct Stored {
+    double t;
+    ErrorParts e;
+    Errors angles() const { return e.angles(); }
+  };
+  double length_;
+  std::vector<Stored> pts_;
+  std::size_t head_ = 0;
+};
+
+// The applied torque at one point of the run and the limits acting there.
+struct TorqueSample {
+  Vec3 M = Vec3::Zero();
+  unsigned limits = 0;
+};
+
+template <class System>
+TorqueSample torque_at(const System& system, const State& x) {
+  TorqueSample s;
+  s.M = system.applied_torque(x, &s.limits);
+  return s;
+}
+
+// Peak, RMS and integral of the applied torque and the time the actuators spend at a limit,
+// by the trapezoid rule over the accepted steps (RunOutputs).
+class ActuatorStats {
+ public:
+  void start(const TorqueSample& s, const State& x) { peaks(s, x); }
+  void step(double dt, const TorqueSample& left, const TorqueSample& right, const State& x) {
+    step_parts(dt, left.M.norm(), right.M.norm(), left.limits, right.limits, right.M.cwiseAbs(),
+               Vec3(wheel_momentum_of(x)).cwiseAbs());
+  }
+  // step() from the norms |M| at both ends, the limits acting there, and the componentwise
+  // |M| and |H| at the right end.
+  void step_parts(double dt, double nl, double nr, unsigned left_limits, unsigned right_limits,
+                  const Vec3& M_abs, const Vec3& H_abs) {
+    const TorqueSample left{Vec3::Zero(), left_limits}, right{Vec3::Zero(), right_limits};
+    effort_ += 0.5 * dt * (nl + nr);
+    square_ += 0.5 * dt * (nl * nl + nr * nr);
+    saturated_ += 0.5 * dt * ((left.limits != 0 ? 1.0 : 0.0) + (right.limits != 0 ? 1.0 : 0.0));
+    at_momentum_limit_ += 0.5 * dt *
+                          (((left.limits & kMomentumLimited) != 0 ? 1.0 : 0.0) +
+                           ((right.limits & kMomentumLimited) != 0 ? 1.0 : 0.0));
+    torque_peak_ = torque_peak_.cwiseMax(M_abs);
+    momentum_peak_ = momentum_peak_.cwiseMax(H_abs);
+  }
+  void finish(double t_end, RunOutputs& r) const {
+    store(torque_peak_, r.torque_peak);
+    store(momentum_peak_, r.wheel_momentum_peak);
+    r.control_effort = effort_;
+    r.torque_rms = t_end > 0.0 ? std::sqrt(square_ / t_end) : torque_peak_.norm();
+    r.saturated_fraction = t_end > 0.0 ? saturated_ / t_end : 0.0;
+    r.momentum_limit_time = at_momentum_limit_;
+  }
+
+ private:
+  void peaks(const TorqueSample& s, const State& x) {
+    torque_peak_ = torque_peak_.cwiseMax(s.M.cwiseAbs());
+    momentum_peak_ = momentum_peak_.cwiseMax(Vec3(wheel_momentum_of(x)).cwiseAbs());
+  }
+  Vec3 torque_peak_ = Vec3::Zero(), momentum_peak_ = Vec3::Zero();
+  double effort_ = 0.0, square_ = 0.0, saturated_ = 0.0, at_momentum_limit_ = 0.0;
+};
+
+class Monitor {
+ public:
+  Monitor(const RunInput& in, const ClosedLoop& loop)
+      : in_(in),
+        loop_(loop),
+        conv_(in.convergence),
+        cert_level_(certificate_level(loop, in.convergence)),
+        dwell_(in.perturbations.stochastic() || in.plant.eccentricity > 0.0 ? window_length(in)
+                                                                            : in.convergence.dwell),
+        window_(window_length(in)),
+        tol_test_(in.convergence.angle_tol) {}
+
+  // Returns true when the run's outcome is decided and integration should stop.
+  bool observe(double t_prev, const State& x_prev, double t, const State& x) {
+    const bool decided = observe_parts(t_prev, t, invariant_drift_of(x), omega_rel_of(x).norm(),
+                                       wheel_momentum_of(x).norm(), error_parts(x, in_.control),
+                                       [&] { return loop_.lyapunov(x); });
+    if (crossing_started()) cross_x0_ = x_prev;
+    return decided;
+  }
+
+  // observe() from the quantities of the step's end state x: the invariant drift, |ω1|, |H|,
+  // the pointing error parts and V(x) (`lyapunov()`, called only when the certificate needs it).
+  // After it, crossing_started() tells whether the step (t_prev, t] began a last tolerance
+  // crossing; its start state is then the caller's to keep (observe() keeps it in cross_x0()).
+  template <class Lyapunov>
+  bool observe_parts(double t_prev, double t, double drift, double rate, double momentum,
+                     const ErrorParts& e, Lyapunov&& lyapunov) {
+    drift_ = std::max(drift_, drift);
+    rate_max_ = std::max(rate_max_, rate);
+    momentum_max_ = std::max(momentum_max_, momentum);
+    crossing_started_ = false;
+    if (!(rate <= conv_.rate_bound) || !(momentum <= conv_.momentum_bound)) {
+      outcome_ = Outcome::diverged;
+      return true;
+    }
+    window_.add(t, e);
+    const bool inside = tol_test_.inside(e);
+    if (!inside) {
+      last_above_ = t;
+      crossing_valid_ = false;
+    } else if (!was_inside_) {
+      // The last crossing lies in (t_prev, t]; remember the step to refine it later.
+      crossing_valid_ = true;
+      crossing_started_ = true;
+      cross_t0_ = t_prev;
+      cross_dt_ = t - t_prev;
+    }
+    was_inside_ = inside;
+
+    const bool at_rest = rate < conv_.rate_tol;
+    if (!at_rest)
+      rest_since_ = kNaN;
+    else if (std::isnan(rest_since_))
+      rest_since_ = t;
+    if (!(inside && at_rest))
+      target_since_ = kNaN;
+    else if (std::isnan(target_since_))
+      target_since_ = t;
+
+    if (cert_level_ > 0.0 && inside && lyapunov() < cert_level_) certified_ = true;
+    if (certified_ && conv_.stop_on_certificate) {
+      outcome_ = Outcome::converged;
+      return true;
+    }
+    if (conv_.stop_on_dwell && !std::isnan(rest_since_) && t - rest_since_ >= dwell_) {
+      if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
+        outcome_ = Outcome::converged;
+        return true;
+      }
+      if (!inside) {
+        outcome_ = Outcome::spurious_equilibrium;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // Classification at the horizon, for a run that was not stopped early.
+  void classify_at_horizon(double t) {
+    if (certified_) {
+      outcome_ = Outcome::converged;
+    } else if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
+      outcome_ = Outcome::converged;
+    } else if (!std::isnan(rest_since_) && t - rest_since_ >= dwell_ && !was_inside_) {
+      outcome_ = Outcome::spurious_equilibrium;
+    } else {
+      outcome_ = Outcome::not_settled;
+    }
+  }
+
+  void start(const State& x0) {
+    drift_ = invariant_drift_of(x0);
+    rate_max_ = omega_rel_of(x0).norm();
+    momentum_max_ = wheel_momentum_of(x0).norm();
+    const ErrorParts e = error_parts(x0, in_.control);
+    window_.add(0.0, e);
+    was_inside_ = tol_test_.inside(e);
+    last_above_ = was_inside_ ? kNaN : 0.0;
+    const double rate = omega_rel_of(x0).norm();
+    if (rate < conv_.rate_tol) rest_since_ = 0.0;
+    if (was_inside_ && rate < conv_.rate_tol) target_since_ = 0.0;
+    if (cert_level_ > 0.0 && was_inside_ && loop_.lyapunov(x0) < cert_level_) certified_ = true;
+  }
+
+  Outcome outcome() const { return outcome_; }
+  void set_outcome(Outcome o) { outcome_ = o; }
+  bool certified() const { return certified_ && outcome_ == Outcome::converged; }
+  bool certificate_holds() const { return certified_; }
+  double drift() const { return drift_; }
+  double rate_max() const { return rate_max_; }
+  double momentum_max() const { return momentum_max_; }
+  double last_above() const { return last_above_; }
+  bool crossing_valid() const { return crossing_valid_; }
+  bool crossing_started() const { return crossing_started_; }
+  double cross_t0() const { return cross_t0_; }
+  double cross_dt() const { return cross_dt_; }
+  const State& cross_x0() const { return cross_x0_; }
+  const PointingWindow& window() const { return window_; }
+
+ private:
+  const RunInput& in_;
+  const ClosedLoop& loop_;
+  const ConvergenceOptions& conv_;
+  double cert_level_;
+  double dwell_;  // the dwell, or the window for a stochastic loop or an eccentric orbit
+  PointingWindow window_;
+  ToleranceTest tol_test_;
+  Outcome outcome_ = Outcome::not_settled;
+  bool certified_ = false;
+  bool was_inside_ = false;
+  double drift_ = 0.0, rate_max_ = 0.0, momentum_max_ = 0.0;
+  double last_above_ = kNaN;  // last step end with err ≥ tol
+  double rest_since_ = kNaN, target_since_ = kNaN;
+  bool crossing_valid_ = false;
+  bool crossing_started_ = false;  // by the last observed step
+  double cross_t0_ = 0.0, cross_dt_ = 0.0;
+  State cross_x0_{};
+};
+
+// Fills every output of a finished run from its monitor, torque statistics and final state x
+// at t, except t_settle and n_rhs (the loops locate the settling time each their own way).
+void finish_outputs(RunResult& r, const Monitor& mon, const ActuatorStats& act,
+                    const ClosedLoop& loop, const RunInput& in, double t, const State& x);
+
+}  // namespace basin::run_detail
