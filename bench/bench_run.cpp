@@ -160,7 +160,7 @@ RunStats baseline_run(const State& x0, double angle_tol) {
 
 struct Variant {
   std::string name;
-  std::function<RunStats(const State&)> run;                                // one run, or
+  std::function<RunStats(const State&)> run;                                  // one run, or
   std::function<std::vector<RunStats>(const std::vector<State>&)> run_all{};  // all at once
 };
 

@@ -100,17 +100,24 @@ std::uint64_t padded8(std::uint64_t n) {
 }  // namespace
 
 std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std::size_t bytes) {
+  // FNV-1a 64 over 64-bit words (format 3; format 2 went byte by byte, eight times the
+  // multiplications in the serial journal stage). Each step h ← (h ⊕ w)·prime is a bijection of
+  // h, so a record that differs from the written one in any word, or sits at another row,
+  // changes the sum.
   std::uint64_t h = 14695981039346656037ull;  // FNV-1a 64 offset basis
-  auto mix = [&h](const unsigned char* p, std::size_t n) {
-    for (std::size_t i = 0; i < n; ++i) {
-      h ^= p[i];
-      h *= 1099511628211ull;  // FNV prime
-    }
-  };
-  unsigned char r[8];
-  std::memcpy(r, &row, sizeof r);
-  mix(r, sizeof r);
-  mix(static_cast<const unsigned char*>(record), bytes);
+  constexpr std::uint64_t kPrime = 1099511628211ull;
+  h = (h ^ row) * kPrime;
+  const auto* p = static_cast<const unsigned char*>(record);
+  for (std::size_t i = 0; i + 8 <= bytes; i += 8) {
+    std::uint64_t w;
+    std::memcpy(&w, p + i, 8);
+    h = (h ^ w) * kPrime;
+  }
+  if (bytes % 8 != 0) {  // never for a RunRecord (static_assert in journal.hpp)
+    std::uint64_t w = 0;
+    std::memcpy(&w, p + bytes / 8 * 8, bytes % 8);
+    h = (h ^ w) * kPrime;
+  }
   return h;
 }
 

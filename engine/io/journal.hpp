@@ -18,12 +18,14 @@
 //   40      8     byte length of engine_version
 //   48      ...   config_text, engine_version, zero padding to a multiple of 8
 //   data    ...   stored records in append order, each the RunRecord's raw bytes followed by
-//                 an 8-byte checksum: FNV-1a 64 over the row number (u64) and those bytes
+//                 an 8-byte checksum: FNV-1a 64 over 64-bit little-endian words, the row
+//                 number and then those bytes (format 2 took the bytes one by one)
 //
 // Row r of the journal is row r of /samples: the study layer appends in row order. The
 // checksum covers the row number, so a record copied to another place, appended twice or
 // damaged by a single flipped bit fails it; open_existing keeps the records before the first
-// that fails and cuts off the rest, which the study runs again (version 1 had no checksums).
+// that fails and cuts off the rest, which the study runs again (version 1 had no checksums;
+// version 2 summed byte by byte).
 //
 // One writer per output: OutputLock, an flock(2) on `<output>.lock` held for the whole of
 // `basin run`, keeps a second process from appending to, resuming or deleting the journal.
@@ -38,7 +40,8 @@
 
 namespace basin {
 
-inline constexpr std::uint32_t kJournalVersion = 2;
+inline constexpr std::uint32_t kJournalVersion = 3;
+static_assert(sizeof(RunRecord) % 8 == 0, "the journal checksum sums 64-bit words");
 inline constexpr std::size_t kJournalChecksumBytes = 8;
 
 // FNV-1a 64 of the row number and the record bytes: the checksum stored after each record.

@@ -32,18 +32,25 @@ namespace basin::lanes {
 template <std::size_t W>
 struct Slots {
   static constexpr std::size_t kWidth = W;
-  // Inputs of the step: the state, its derivative, the step size.
-  double x[9][W], k[9][W], dt[W];
+  // Inputs of the step: the state, its derivative, the step size, and 1 for a lane that
+  // integrates (0: it refines its settling time, or is idle).
+  double x[9][W], k[9][W], dt[W], integrating[W];
   // Per-lane constants (LoopConstants of the lane's run, integrator tolerances).
   double theta[9][W], j_inv[9][W], J[9][W];  // row-major; principal kernels read the diagonals
-  double w0[W], w0sq[W], minus_3w0sq[W], plus_3w0sq[W], lambda[W], kd[W];
-  double model_n[3][W], model_m[3][W], m[3][W], n[3][W];
+  double w0[W], w0sq[W], plus_3w0sq[W], lambda[W], kd[W];
+  // The seed's common torque −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β is α×p + β×q with
+  // p = −3ω0² Θ̂n and q = ω0² Θ̂m − λm (two cross products instead of three).
+  double p[3][W], q[3][W], m[3][W], n[3][W];
+  // For principal inertia Θ = diag(A, B, C): (C − B, A − C, B − A), so that
+  // −ω×Θω + 3ω0² α×Θα = D ⊙ (3ω0² (α_y α_z, α_z α_x, α_x α_y) − (ω_y ω_z, ω_z ω_x, ω_x ω_y)).
+  double gyro[3][W];
   double atol[W], rtol[W];
-  // Outputs: the step's end state and its derivative, the scaled error norm (> 1: reject), 1 when
-  // the end state is finite, the next step size if accepted or rejected, and the monitor's
-  // quantities at the end state (docs/MODEL.md#outcomes): invariant drift, |ω1|, the pointing
-  // error parts |α×n|, α·n, |β×m|, β·m, V, |M| and |M_i|.
-  double xn[9][W], kn[9][W], err[W], finite[W], dt_accept[W], dt_reject[W];
+  // Outputs: x and k of an integrating lane whose step is accepted (err ≤ 1, end state finite)
+  // become the step's end state and its derivative, and xp, kp keep the step's start; then the
+  // scaled error norm (> 1: reject), 1 when the end state is finite, the next step size if
+  // accepted or rejected, and the monitor's quantities at the end state (docs/MODEL.md#outcomes):
+  // invariant drift, |ω1|, the pointing error parts |α×n|, α·n, |β×m|, β·m, V, |M| and |M_i|.
+  double xp[9][W], kp[9][W], err[W], finite[W], dt_accept[W], dt_reject[W];
   double drift[W], rate[W], sn[W], cn[W], sm[W], cm[W], V[W], torque_norm[W], torque_abs[3][W];
 };
 
@@ -150,6 +157,29 @@ template <int P, class V>
   return V(1.0) / prod;
 }
 
+// The growth factor's root x^(−1/P) on the range the controller uses it, x ∈ [5^−P, 0.5] (the
+// accepted errors below 0.5, clamped below at 5^−P as odeint does): for P = 8 three square roots
+// exactly; for P = 5 (dopri5) s = x^(1/8) by three square roots, then x^(1/5) = s · s^(3/5) with
+// s^(3/5) by a degree-5 polynomial fitted on s ∈ [5^(−5/8), 0.5^(1/8)] (relative error below
+// 7.2e-6 there; python3: numpy Chebyshev fit, degree 5), five square roots fewer than
+// inv_root<5>.
+template <int P, class V>
+[[gnu::always_inline]] inline V grow_root(const V& x) {
+  const V s = vsqrt(vsqrt(vsqrt(x)));
+  if constexpr (P == 8) {
+    return V(1.0) / s;
+  } else {
+    static_assert(P == 5, "grow_root: orders 5 and 8 (dopri5, dop853)");
+    const V poly =
+        V(0.12111531947173948) +
+        s * (V(1.5534664156476157) +
+             s * (V(-1.485897620652272) +
+                  s * (V(1.4208129011920532) +
+                       s * (V(-0.8055997361172975) + s * V(0.19621404846071627)))));
+    return V(1.0) / (s * poly);
+  }
+}
+
 // ---- Vectors of lanes ----------------------------------------------------------------------
 
 template <class V>
@@ -201,7 +231,7 @@ template <class V, std::size_t W>
 template <class V, bool kPrincipal, std::size_t W>
 [[gnu::always_inline]] inline M3<V, kPrincipal> load33(const double (&p)[9][W], std::size_t lane) {
   M3<V, kPrincipal> m;
-  for (std::size_t i = 0; i < 9; ++i)
+  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
     m.a[i] = (kPrincipal && i % 4 != 0) ? V(0.0) : vload<V>(&p[i][lane]);
   return m;
 }
@@ -212,8 +242,8 @@ template <class V, bool kPrincipal, std::size_t W>
 template <class V, bool kPrincipal>
 struct Loop {
   M3<V, kPrincipal> theta, j_inv, J;
-  V w0, w0sq, minus_3w0sq, plus_3w0sq, lambda, kd;
-  V3<V> model_n, model_m, m, n;
+  V w0, w0sq, plus_3w0sq, lambda, kd;
+  V3<V> p, q, m, n, gyro;
 
   template <std::size_t W>
   [[gnu::always_inline]] Loop(const Slots<W>& s, std::size_t lane)
@@ -222,20 +252,20 @@ struct Loop {
         J(load33<V, kPrincipal>(s.J, lane)),
         w0(vload<V>(&s.w0[lane])),
         w0sq(vload<V>(&s.w0sq[lane])),
-        minus_3w0sq(vload<V>(&s.minus_3w0sq[lane])),
         plus_3w0sq(vload<V>(&s.plus_3w0sq[lane])),
         lambda(vload<V>(&s.lambda[lane])),
         kd(vload<V>(&s.kd[lane])),
-        model_n(load3<V>(s.model_n, lane)),
-        model_m(load3<V>(s.model_m, lane)),
+        p(load3<V>(s.p, lane)),
+        q(load3<V>(s.q, lane)),
         m(load3<V>(s.m, lane)),
-        n(load3<V>(s.n, lane)) {}
+        n(load3<V>(s.n, lane)),
+        gyro(kPrincipal ? load3<V>(s.gyro, lane) : V3<V>{V(0.0), V(0.0), V(0.0)}) {}
 
   // The law's torque M (dynamics/closed_loop.hpp, law_torque): the seed's common terms
-  // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β and the law's damping.
+  // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β = α×p + β×q and the law's damping.
   template <Law kLaw>
   [[gnu::always_inline]] V3<V> torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b) const {
-    V3<V> M = (minus_3w0sq * cross(a, model_n) + w0sq * cross(b, model_m)) + lambda * cross(m, b);
+    V3<V> M = cross(a, p) + cross(b, q);
     if constexpr (kLaw == Law::full_state) {
       M = M - kd * w1;  // (1.4): −kd ω1
     } else {
@@ -247,13 +277,21 @@ struct Loop {
 
   // dx/dt of the rigid plant on its circular orbit (dynamics/closed_loop.hpp, RigidLoopSystem):
   // Θω1' = M − ω×Θω + 3ω0² α×Θα − ω0Θ(β×ω1), α' = α×ω1, β' = β×ω1.
+  // `torque`, if given, receives M at x.
   template <Law kLaw>
-  [[gnu::always_inline]] void rhs(const V* x, V* dx) const {
+  [[gnu::always_inline]] void rhs(const V* x, V* dx, V3<V>* torque = nullptr) const {
     const V3<V> w1{x[0], x[1], x[2]}, a{x[3], x[4], x[5]}, b{x[6], x[7], x[8]};
-    const V3<V> M = torque<kLaw>(w1, a, b);
+    const V3<V> M = this->template torque<kLaw>(w1, a, b);
+    if (torque != nullptr) *torque = M;
     const V3<V> b_cross_w1 = cross(b, w1);
     const V3<V> w = w1 + w0 * b;
-    const V3<V> r = (M - cross(w, theta * w)) + plus_3w0sq * cross(a, theta * a);
+    V3<V> r;
+    if constexpr (kPrincipal) {
+      const V3<V> aa{a.y * a.z, a.z * a.x, a.x * a.y}, ww{w.y * w.z, w.z * w.x, w.x * w.y};
+      r = M + hadamard(gyro, plus_3w0sq * aa - ww);
+    } else {
+      r = (M - cross(w, theta * w)) + plus_3w0sq * cross(a, theta * a);
+    }
     const V3<V> w1_dot = j_inv * r - w0 * b_cross_w1;
     const V3<V> a_dot = cross(a, w1);
     dx[0] = w1_dot.x, dx[1] = w1_dot.y, dx[2] = w1_dot.z;
@@ -350,38 +388,38 @@ struct Dopri5E {
   constexpr double operator()(std::size_t j) const { return Dopri5Tableau::e[j]; }
 };
 
-// One step of size dt from x (derivative k1): the end state xn, its derivative kn, and the error
-// estimate xerr (per component, before scaling).
+// One step of size dt from x (derivative k1): the end state xn, its derivative kn, the torque
+// M_end there, and the error estimate xerr (per component, before scaling).
 template <class Tab, Law kLaw, class V, bool kPrincipal>
 [[gnu::always_inline]] inline void rk_step(const Loop<V, kPrincipal>& f, const V* x, const V* k1,
-                                           const V& dt, V* xn, V* kn, V* xerr) {
+                                           const V& dt, V* xn, V* kn, V3<V>& M_end, V* xerr) {
   constexpr std::size_t S = Tab::kStages;
   V k[S][9];
-  for (std::size_t i = 0; i < 9; ++i) k[0][i] = k1[i];
+  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) k[0][i] = k1[i];
   [&]<std::size_t... Ss>(std::index_sequence<Ss...>) __attribute__((always_inline)) {
     (([&]() __attribute__((always_inline)) {
        constexpr std::size_t s = Ss + 1;
        V tmp[9];
-       for (std::size_t i = 0; i < 9; ++i)
+       _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
          tmp[i] = x[i] + dt * weighted(k, i, StageWeights<Tab, s>{}, std::make_index_sequence<s>{});
-       f.template rhs<kLaw>(tmp, k[s]);
+       f.template rhs<kLaw>(tmp, k[s], Tab::kFsal && s == S - 1 ? &M_end : nullptr);
        if constexpr (Tab::kFsal && s == S - 1)
-         for (std::size_t i = 0; i < 9; ++i) xn[i] = tmp[i];  // the last stage is at the end
+         _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xn[i] = tmp[i];  // the last stage is at the end
      }()),
      ...);
   }
   (std::make_index_sequence<S - 1>{});
   if constexpr (Tab::kFsal) {
-    for (std::size_t i = 0; i < 9; ++i) kn[i] = k[S - 1][i];
-    for (std::size_t i = 0; i < 9; ++i)
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) kn[i] = k[S - 1][i];
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
       xerr[i] = dt * weighted(k, i, Dopri5E{}, std::make_index_sequence<S>{});
   } else {
-    for (std::size_t i = 0; i < 9; ++i)
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
       xn[i] = x[i] + dt * weighted(k, i, Dop853B{}, std::make_index_sequence<S>{});
-    f.template rhs<kLaw>(xn, kn);
+    f.template rhs<kLaw>(xn, kn, &M_end);
     // err = err5 · ‖err5‖ / √(‖err5‖² + 0.01 ‖err3‖²) (run/dop853.hpp).
     V s5[9], n5(0.0), n3(0.0);
-    for (std::size_t i = 0; i < 9; ++i) {
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
       s5[i] = weighted(k, i, Dop853E5{}, std::make_index_sequence<S>{});
       const V s3 = weighted(k, i, Dop853E3{}, std::make_index_sequence<S>{});
       n5 = n5 + s5[i] * s5[i];
@@ -389,7 +427,7 @@ template <class Tab, Law kLaw, class V, bool kPrincipal>
     }
     const V den = vsqrt(n5 + V(0.01) * n3);
     const V factor = vselect<V>(den > V(0.0), vsqrt(n5) / den, V(1.0));
-    for (std::size_t i = 0; i < 9; ++i) xerr[i] = dt * s5[i] * factor;
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xerr[i] = dt * s5[i] * factor;
   }
 }
 
@@ -407,12 +445,13 @@ void step_lanes(Slots<W>& s) {
   for (std::size_t lane = 0; lane < W; lane += kV) {
     const Loop<V, kPrincipal> f(s, lane);
     V x[9], k1[9], xn[9], kn[9], xerr[9];
-    for (std::size_t i = 0; i < 9; ++i) {
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
       x[i] = vload<V>(&s.x[i][lane]);
       k1[i] = vload<V>(&s.k[i][lane]);
     }
     const V dt = vload<V>(&s.dt[lane]);
-    rk_step<Tab, kLaw>(f, x, k1, dt, xn, kn, xerr);
+    V3<V> M;  // the torque at the end state, for the actuator statistics
+    rk_step<Tab, kLaw>(f, x, k1, dt, xn, kn, M, xerr);
 
     const V atol = vload<V>(&s.atol[lane]), rtol = vload<V>(&s.rtol[lane]);
     const V abs_dt = vabs(dt);
@@ -420,17 +459,24 @@ void step_lanes(Slots<W>& s) {
     // and divided once: one division instead of nine. A NaN ratio never wins, as in odeint's
     // maximum.
     V num(0.0), den(1.0), fin(1.0);
-    for (std::size_t i = 0; i < 9; ++i) {
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
       const V num_i = vabs(xerr[i]);
       const V den_i = atol + rtol * (vabs(x[i]) + abs_dt * vabs(k1[i]));
       const auto larger = num * den_i < num_i * den;
       num = vselect<V>(larger, num_i, num);
       den = vselect<V>(larger, den_i, den);
       fin = fin * finite01(xn[i]);
-      vstore(&s.xn[i][lane], xn[i]);
-      vstore(&s.kn[i][lane], kn[i]);
     }
     const V err = num / den;
+    // The accepted lanes move on (the driver, run/lanes.cpp, accepts by the same rule).
+    const auto accepted =
+        (vload<V>(&s.integrating[lane]) != V(0.0)) && !(err > V(1.0)) && (fin != V(0.0));
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
+      vstore(&s.xp[i][lane], x[i]);
+      vstore(&s.kp[i][lane], k1[i]);
+      vstore(&s.x[i][lane], vselect<V>(accepted, xn[i], x[i]));
+      vstore(&s.k[i][lane], vselect<V>(accepted, kn[i], k1[i]));
+    }
     vstore(&s.err[lane], err);
     vstore(&s.finite[lane], fin);
     constexpr double kMinError = [] {
@@ -438,7 +484,7 @@ void step_lanes(Slots<W>& s) {
       for (int i = 0; i < Tab::kOrder; ++i) r /= 5.0;
       return r;
     }();
-    const V grow = V(0.9) * inv_root<Tab::kOrder>(vmax(V(kMinError), err));
+    const V grow = V(0.9) * grow_root<Tab::kOrder>(vmax(V(kMinError), err));
     vstore(&s.dt_accept[lane], vselect<V>(err < V(0.5), dt * grow, dt));
     // Only a rejected lane reads its shrunk step, so the roots are taken only when one is. The
     // root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
@@ -463,7 +509,6 @@ void step_lanes(Slots<W>& s) {
     const V U = V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
                           f.lambda * dot(db, db));
     vstore(&s.V[lane], V(0.5) * dot(w1, f.J * w1) + U);
-    const V3<V> M = f.template torque<kLaw>(w1, a, b);
     vstore(&s.torque_norm[lane], vsqrt(dot(M, M)));
     vstore(&s.torque_abs[0][lane], vabs(M.x));
     vstore(&s.torque_abs[1][lane], vabs(M.y));
@@ -477,7 +522,7 @@ template <Law kLaw, bool kPrincipal, std::size_t W>
 void derivative_of_lane(const Slots<W>& s, std::size_t lane, double* dx) {
   const Loop<double, kPrincipal> f(s, lane);
   double x[9];
-  for (std::size_t i = 0; i < 9; ++i) x[i] = s.x[i][lane];
+  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) x[i] = s.x[i][lane];
   f.template rhs<kLaw>(x, dx);
 }
 

@@ -158,6 +158,7 @@ class LaneDriver {
     L.attempts = 0;
     L.decided = false;
     L.mode = Mode::integrate;
+    s.integrating[l] = 1.0;
     ++active_;
 
     const IntegratorOptions& opt = in.integrator;
@@ -185,17 +186,19 @@ class LaneDriver {
       }
     s.w0[l] = c.w0;
     s.w0sq[l] = c.w0sq;
-    s.minus_3w0sq[l] = -3.0 * c.w0sq;
     s.plus_3w0sq[l] = 3.0 * c.w0sq;
     s.lambda[l] = c.lambda;
     s.kd[l] = c.kd;
     for (std::size_t i = 0; i < 3; ++i) {
       const auto e = static_cast<Eigen::Index>(i);
-      s.model_n[i][l] = c.model_n[e];
-      s.model_m[i][l] = c.model_m[e];
+      s.p[i][l] = -3.0 * c.w0sq * c.model_n[e];
+      s.q[i][l] = c.w0sq * c.model_m[e] - c.lambda * c.m[e];
       s.m[i][l] = c.m[e];
       s.n[i][l] = c.n[e];
     }
+    s.gyro[0][l] = c.theta(2, 2) - c.theta(1, 1);
+    s.gyro[1][l] = c.theta(0, 0) - c.theta(2, 2);
+    s.gyro[2][l] = c.theta(1, 1) - c.theta(0, 0);
     s.atol[l] = opt.atol;
     s.rtol[l] = opt.rtol;
     for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
@@ -287,15 +290,12 @@ class LaneDriver {
     const double V = s.V[l];
     const bool decided =
         L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; });
+    // The kernel has moved the lane to the step's end; its start is in xp, kp.
     if (L.mon->crossing_started())
       for (std::size_t i = 0; i < 9; ++i) {
-        L.cross_x[i] = s.x[i][l];
-        L.cross_k[i] = s.k[i][l];
+        L.cross_x[i] = s.xp[i][l];
+        L.cross_k[i] = s.kp[i][l];
       }
-    for (std::size_t i = 0; i < 9; ++i) {
-      s.x[i][l] = s.xn[i][l];
-      s.k[i][l] = s.kn[i][l];
-    }
     if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
     if (decided) L.decided = true;
     if (!std::isfinite(L.dt) || L.dt <= 0.0) {
@@ -326,6 +326,7 @@ class LaneDriver {
         // Bisection of the crossing step, every trial one step from its start (run.cpp,
         // refine_crossing).
         L.mode = Mode::refine;
+        s_->integrating[l] = 0.0;  // its trials all start from the crossing step's start
         L.lo = 0.0;
         L.hi = mon.cross_dt();
         L.it = 0;
@@ -365,6 +366,7 @@ class LaneDriver {
     *out_[L.run] = std::move(L.r);
     L.mode = Mode::idle;
     s_->dt[l] = 0.0;  // an idle lane steps by nothing
+    s_->integrating[l] = 0.0;
     --active_;
   }
 

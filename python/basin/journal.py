@@ -1,8 +1,9 @@
 """Reading the `.partial` journal of a running or interrupted study (engine/io/journal.hpp,
-format 2): the finished runs so far, as the samples of a Results with no tables.
+formats 2 and 3): the finished runs so far, as the samples of a Results with no tables.
 
 The journal is a private scratch file of one machine: raw RunRecords, each followed by an
-FNV-1a 64 checksum over its row number and bytes. Where each field sits in a record is the
+FNV-1a 64 checksum over its row number and bytes (format 3: over 64-bit words; format 2: byte
+by byte). Where each field sits in a record is the
 engine's own field table, asked of the compiled extension (basin._core.record_layout), so the
 package never carries a second copy of the record layout; without the extension a journal
 cannot be read. The file is only read, never repaired: a study may still be appending to it.
@@ -20,6 +21,18 @@ MAGIC = b"BASINJNL"
 HEADER = struct.Struct("<8sIIQQQQ")  # magic, version, record bytes, seed, rows_total, 2 lengths
 FNV_OFFSET = np.uint64(14695981039346656037)
 FNV_PRIME = np.uint64(1099511628211)
+
+
+def _fnv1a_words(rows, data):
+    """Format 3: FNV-1a 64 over 64-bit little-endian words, the row number then the row's
+    bytes, vectorised over rows: data is uint8 [n, bytes], bytes a multiple of 8."""
+    h = np.full(rows.size, FNV_OFFSET, dtype=np.uint64)
+    words = np.ascontiguousarray(data).view("<u8")
+    with np.errstate(over="ignore"):
+        h = (h ^ rows.astype(np.uint64)) * FNV_PRIME
+        for j in range(words.shape[1]):
+            h = (h ^ words[:, j].astype(np.uint64)) * FNV_PRIME
+    return h
 
 
 def _fnv1a(rows, data):
@@ -45,8 +58,8 @@ def read(path, results_cls):
     magic, version, rec_stride, seed, rows_total, len_cfg, len_ver = HEADER.unpack_from(raw)
     if magic != MAGIC:
         raise InvalidResults(f"{path}: not a basin journal")
-    if version != 2:
-        raise InvalidResults(f"{path}: journal format {version}; this package reads format 2")
+    if version not in (2, 3):
+        raise InvalidResults(f"{path}: journal format {version}; this package reads formats 2 and 3")
     off = HEADER.size
     if len_cfg > len(raw) or len_ver > len(raw) or off + len_cfg + len_ver > len(raw):
         raise InvalidResults(f"{path}: damaged journal header")
@@ -68,7 +81,8 @@ def read(path, results_cls):
     recs = body[:whole * rec_stride].reshape(whole, rec_stride)
     data = recs[:, :rec_bytes]
     stored = recs[:, rec_bytes:].copy().view("<u8").reshape(whole)
-    good = _fnv1a(np.arange(whole, dtype=np.uint64), data) == stored
+    checksum = _fnv1a_words if version == 3 else _fnv1a
+    good = checksum(np.arange(whole, dtype=np.uint64), data) == stored
     bad = np.flatnonzero(~good)
     n = int(bad[0]) if bad.size else whole
     notes = []
