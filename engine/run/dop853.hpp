@@ -14,6 +14,7 @@
 // written out for std::array states (State and RigidState); every operation is per component.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -104,10 +105,63 @@ class Dop853
 
 }  // namespace basin
 
-// make_controlled(atol, rtol, Dop853<X>()) builds odeint's controlled stepper around it.
+namespace basin {
+
+// DOP853's own step-size controller (Hairer's code DOP853: safety 0.9, exponent 1/8, the factor
+// within [1/3, 6], no growth on the step after a rejection) in odeint's StepAdjuster interface;
+// the lane kernels use the same rule (run/lane_kernel.hpp). odeint's default adjuster does not
+// change the step for errors in [0.5, 1] and so rejects more often.
+class Dop853StepAdjuster {
+ public:
+  using time_type = double;
+  using value_type = double;
+  explicit Dop853StepAdjuster(double max_dt = 0.0) : max_dt_(max_dt) {}
+
+  double decrease_step(double dt, double error, int /*error_order*/) {
+    rejected_ = true;
+    return dt * std::max(1.0 / 3.0, 0.9 * std::pow(error, -0.125));
+  }
+  double increase_step(double dt, double error, int /*stepper_order*/) {
+    double f = std::min(6.0, std::max(1.0 / 3.0, 0.9 * std::pow(error, -0.125)));
+    if (rejected_) f = std::min(f, 1.0);
+    rejected_ = false;
+    return dt * f;
+  }
+  bool check_step_size_limit(double dt) const {
+    return max_dt_ == 0.0 || std::abs(dt) <= max_dt_;
+  }
+  double get_max_dt() const { return max_dt_; }
+
+ private:
+  double max_dt_;
+  bool rejected_ = false;
+};
+
+}  // namespace basin
+
+// make_controlled(atol, rtol, Dop853<X>()) builds odeint's controlled stepper around it, with
+// odeint's error norm and DOP853's controller.
 namespace boost::numeric::odeint {
 template <class X>
+using Dop853Controlled = controlled_runge_kutta<
+    basin::Dop853<X>, default_error_checker<double, array_algebra, default_operations>,
+    basin::Dop853StepAdjuster>;
+template <class X>
 struct get_controller<basin::Dop853<X>> {
-  using type = controlled_runge_kutta<basin::Dop853<X>>;
+  using type = Dop853Controlled<X>;
+};
+template <class X>
+struct controller_factory<basin::Dop853<X>, Dop853Controlled<X>> {
+  using error_checker_type = default_error_checker<double, array_algebra, default_operations>;
+  Dop853Controlled<X> operator()(double abs_error, double rel_error,
+                                 const basin::Dop853<X>& stepper) {
+    return Dop853Controlled<X>(error_checker_type(abs_error, rel_error),
+                               basin::Dop853StepAdjuster(), stepper);
+  }
+  Dop853Controlled<X> operator()(double abs_error, double rel_error, double max_dt,
+                                 const basin::Dop853<X>& stepper) {
+    return Dop853Controlled<X>(error_checker_type(abs_error, rel_error),
+                               basin::Dop853StepAdjuster(max_dt), stepper);
+  }
 };
 }  // namespace boost::numeric::odeint

@@ -309,6 +309,7 @@ struct Dopri5Tableau {
   static constexpr bool kFsal = true;
   static constexpr int kOrder = 5, kErrorOrder = 4;  // as odeint's controller reads them
   static constexpr int kRhsPerStep = 6;
+  static constexpr bool kHairerControl = false;  // odeint's rule, as for odeint's dopri5
   static constexpr double a[kStages][kStages] = {
       {},
       {1.0 / 5.0},
@@ -333,6 +334,7 @@ struct Dop853Tableau {
   static constexpr bool kFsal = false;
   static constexpr int kOrder = 8, kErrorOrder = 7;
   static constexpr int kRhsPerStep = 12;  // 11 stages and the derivative at the step's end
+  static constexpr bool kHairerControl = true;  // DOP853's controller (run/dop853.hpp)
 };
 
 template <class Tab>
@@ -431,12 +433,15 @@ template <class Tab, Law kLaw, class V, bool kPrincipal>
   }
 }
 
-// One attempted step of every lane of `s`, with odeint's error norm and step-size rule
-// (controlled_runge_kutta, default_error_checker and default_step_adjuster):
+// One attempted step of every lane of `s`, with odeint's error norm (controlled_runge_kutta,
+// default_error_checker)
 //   err = max_i |xerr_i| / (atol + rtol (|x_i| + |dt| |k1_i|)),
+// and the pair's step-size rule: for dopri5 odeint's (default_step_adjuster)
 //   rejected (err > 1): dt · max(0.9 err^(−1/(q−1)), 0.2),
 //   accepted: dt · 0.9 max(5^−p, err)^(−1/p) if err < 0.5, else dt,
-// p the order and q the error order of the pair. The lanes' accept/reject logic is the
+// p the order and q the error order of the pair; for dop853 that of Hairer's DOP853
+//   rejected: dt · max(1/3, 0.9 err^(−1/8)),  accepted: dt · min(6, max(1/3, 0.9 err^(−1/8))),
+// no growth on the step after a rejection (run/dop853.hpp, Dop853StepAdjuster). The lanes' accept/reject logic is the
 // driver's (run/lanes.cpp).
 template <class V, Law kLaw, class Tab, bool kPrincipal, std::size_t W>
 void step_lanes(Slots<W>& s) {
@@ -479,18 +484,26 @@ void step_lanes(Slots<W>& s) {
     }
     vstore(&s.err[lane], err);
     vstore(&s.finite[lane], fin);
-    constexpr double kMinError = [] {
-      double r = 1.0;
-      for (int i = 0; i < Tab::kOrder; ++i) r /= 5.0;
-      return r;
-    }();
-    const V grow = V(0.9) * grow_root<Tab::kOrder>(vmax(V(kMinError), err));
-    vstore(&s.dt_accept[lane], vselect<V>(err < V(0.5), dt * grow, dt));
-    // Only a rejected lane reads its shrunk step, so the roots are taken only when one is. The
-    // root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
-    if (any_of(err > V(1.0))) {
-      const V shrink = V(0.9) * inv_root<Tab::kErrorOrder - 1>(vmin(err, V(1e300)));
-      vstore(&s.dt_reject[lane], dt * vmax(shrink, V(0.2)));
+    if constexpr (Tab::kHairerControl) {
+      // DOP853's own controller (Hairer's code: safety 0.9, exponent 1/8, factors within
+      // [1/3, 6]); the driver caps the growth at 1 after a rejected attempt.
+      const V fac = V(0.9) * grow_root<8>(err);
+      vstore(&s.dt_accept[lane], dt * vmin(V(6.0), vmax(V(1.0 / 3.0), fac)));
+      vstore(&s.dt_reject[lane], dt * vmax(V(1.0 / 3.0), fac));
+    } else {
+      constexpr double kMinError = [] {
+        double r = 1.0;
+        for (int i = 0; i < Tab::kOrder; ++i) r /= 5.0;
+        return r;
+      }();
+      const V grow = V(0.9) * grow_root<Tab::kOrder>(vmax(V(kMinError), err));
+      vstore(&s.dt_accept[lane], vselect<V>(err < V(0.5), dt * grow, dt));
+      // Only a rejected lane reads its shrunk step, so the roots are taken only when one is.
+      // The root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
+      if (any_of(err > V(1.0))) {
+        const V shrink = V(0.9) * inv_root<Tab::kErrorOrder - 1>(vmin(err, V(1e300)));
+        vstore(&s.dt_reject[lane], dt * vmax(shrink, V(0.2)));
+      }
     }
 
     // The monitor's quantities at the end state (run/monitor.hpp).

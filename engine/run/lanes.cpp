@@ -86,6 +86,7 @@ class LaneDriver {
       : step_(step),
         kind_(kind),
         rhs_per_step_(rhs_per_step(kind)),
+        hairer_(kind.pair == Pair::dop853),
         in_(in),
         out_(out),
         observer_(observer),
@@ -117,6 +118,7 @@ class LaneDriver {
     double nu0 = 0.0, left_norm = 0.0;
     std::int64_t attempts = 0, rhs = 0;
     bool decided = false;
+    bool rejected = false;  // the last attempt was rejected by the error test
     Clock::time_point start{};
     // The settling-time refinement: bisection of the crossing step [t0, t0 + h] from its start
     // state (x, k).
@@ -157,6 +159,7 @@ class LaneDriver {
     L.rhs = 0;
     L.attempts = 0;
     L.decided = false;
+    L.rejected = false;
     L.mode = Mode::integrate;
     s.integrating[l] = 1.0;
     ++active_;
@@ -261,6 +264,7 @@ class LaneDriver {
     }
     if (s.err[l] > 1.0) {  // rejected
       L.dt = s.dt_reject[l];
+      L.rejected = true;
       if (!(L.dt >= L.min_step) || !std::isfinite(L.dt)) {
         L.mon->set_outcome(Outcome::integrator_failure);  // step size collapse
         return end_run(l);
@@ -269,7 +273,9 @@ class LaneDriver {
     }
     if (s.finite[l] == 0.0) {
       // A step whose error estimate is NaN passes the error test; reject it here and shrink the
-      // step that was tried (run.cpp says why).
+      // step that was tried (run.cpp says why). odeint's controller took the step for an accepted
+      // one, and so does DOP853's here.
+      L.rejected = false;
       L.dt = 0.25 * L.dt_tried;
       if (!(L.dt >= L.min_step)) {
         L.mon->set_outcome(Outcome::integrator_failure);  // non-finite state
@@ -280,6 +286,9 @@ class LaneDriver {
     const double t_prev = L.t;
     L.t += L.dt_tried;
     L.dt = s.dt_accept[l];
+    // DOP853's controller does not grow the step that follows a rejection.
+    if (hairer_ && L.rejected) L.dt = std::min(L.dt, L.dt_tried);
+    L.rejected = false;
     ++L.r.n_steps;
     const double norm = s.torque_norm[l];
     L.act.step_parts(L.t - t_prev, L.left_norm, norm, 0, 0,
@@ -373,6 +382,7 @@ class LaneDriver {
   StepFn<W> step_;
   Kind kind_;
   int rhs_per_step_;
+  bool hairer_;  // DOP853's step-size controller (lane_kernel.hpp)
   std::span<const RunInput* const> in_;
   std::span<RunResult* const> out_;
   const StepObserver* observer_;
