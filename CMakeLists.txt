@@ -104,7 +104,9 @@ target_include_directories(basin_run SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
 set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_avx512.cpp PROPERTIES
                             COMPILE_OPTIONS "-mavx512f;-Wno-uninitialized")  # GCC 12 false positive in avx512fintrin.h
 set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_avx2.cpp PROPERTIES
-                            COMPILE_OPTIONS "-mavx2")
+                            COMPILE_OPTIONS "-mavx2;-mfma")
+set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_fma.cpp PROPERTIES
+                            COMPILE_OPTIONS "-mfma")
 basin_layer(perturb DEPS dynamics sampling)
 basin_layer(io DEPS perturb LIBS ${HDF5_C_HL_LIBRARIES} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
 file(GLOB BASIN_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/study/*.cpp)

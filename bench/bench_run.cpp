@@ -309,8 +309,8 @@ int main(int argc, char** argv) {
     };
   };
   for (const basin::Method method : {basin::Method::auto_, basin::Method::dopri5})
-    for (const auto& [width, isa] : {std::pair{8, "avx512"}, std::pair{4, "avx2"},
-                                     std::pair{2, "sse2"}, std::pair{1, "scalar"}}) {
+    for (const auto& [width, isa] :
+         {std::pair{8, "avx512"}, std::pair{4, "avx2"}, std::pair{1, "scalar"}}) {
       if (width > basin::lane_width()) continue;
       variants.push_back({std::string("integrate_runs ") + basin::method_name(method) + ", " +
                               std::to_string(width) + " lanes (" + isa + ")",

@@ -127,9 +127,7 @@ class Dop853StepAdjuster {
     rejected_ = false;
     return dt * f;
   }
-  bool check_step_size_limit(double dt) const {
-    return max_dt_ == 0.0 || std::abs(dt) <= max_dt_;
-  }
+  bool check_step_size_limit(double dt) const { return max_dt_ == 0.0 || std::abs(dt) <= max_dt_; }
   double get_max_dt() const { return max_dt_; }
 
  private:
@@ -143,9 +141,10 @@ class Dop853StepAdjuster {
 // odeint's error norm and DOP853's controller.
 namespace boost::numeric::odeint {
 template <class X>
-using Dop853Controlled = controlled_runge_kutta<
-    basin::Dop853<X>, default_error_checker<double, array_algebra, default_operations>,
-    basin::Dop853StepAdjuster>;
+using Dop853Controlled =
+    controlled_runge_kutta<basin::Dop853<X>,
+                           default_error_checker<double, array_algebra, default_operations>,
+                           basin::Dop853StepAdjuster>;
 template <class X>
 struct get_controller<basin::Dop853<X>> {
   using type = Dop853Controlled<X>;

@@ -1,11 +1,12 @@
 // The lane kernels by kind and instruction set (internal to run/: lanes.cpp and the
-// per-instruction-set units lanes_avx2.cpp and lanes_avx512.cpp).
+// per-instruction-set units lanes_avx512.cpp, lanes_avx2.cpp and lanes_fma.cpp).
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 
-#include "run/lane_kernel.hpp"
+#include "model/keywords.hpp"
+#include "run/lane_slots.hpp"
 
 namespace basin::lanes {
 
@@ -20,23 +21,10 @@ struct Kind {
 template <std::size_t W>
 using StepFn = void (*)(Slots<W>&);
 
-// The kernel of `kind` over the lane value V (W doubles).
-template <class V, std::size_t W>
-StepFn<W> step_fn_for(const Kind& k) {
-  const auto pick = [&]<Law kLaw>() -> StepFn<W> {
-    if (k.pair == Pair::dopri5)
-      return k.principal ? &step_lanes<V, kLaw, Dopri5Tableau, true, W>
-                         : &step_lanes<V, kLaw, Dopri5Tableau, false, W>;
-    return k.principal ? &step_lanes<V, kLaw, Dop853Tableau, true, W>
-                       : &step_lanes<V, kLaw, Dop853Tableau, false, W>;
-  };
-  return k.law == Law::full_state ? pick.template operator()<Law::full_state>()
-                                  : pick.template operator()<Law::rate_free>();
-}
-
-// Defined in lanes_avx512.cpp and lanes_avx2.cpp, compiled for those instruction sets; call
-// them only on a CPU that has them.
-StepFn<8> step_fn_avx512(const Kind& k);
-StepFn<4> step_fn_avx2(const Kind& k);
+// The kernels of each unit; call one only on a CPU with its instruction set.
+StepFn<8> step_fn_avx512(const Kind& k);  // lanes_avx512.cpp, -mavx512f
+StepFn<4> step_fn_avx2(const Kind& k);    // lanes_avx2.cpp, -mavx2 -mfma
+StepFn<1> step_fn_fma(const Kind& k);     // lanes_fma.cpp, -mfma: one lane, hardware FMA
+StepFn<1> step_fn_base(const Kind& k);    // lanes.cpp, baseline: one lane, libm's fma
 
 }  // namespace basin::lanes

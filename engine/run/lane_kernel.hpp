@@ -3,18 +3,24 @@
 // constants and tolerances, and the quantities the monitor needs at the step's end.
 //
 // Everything is a template over the lane value V: `double` (one run, the scalar path of
-// integrate_run and of basin replay) or an xsimd batch of W doubles (the runner's path,
-// compiled once per instruction set in lanes_avx2.cpp, lanes_avx512.cpp and lanes.cpp). Only
+// integrate_run and of basin replay) or an xsimd batch of W doubles (the runner's path). Only
 // IEEE-754 operations that are exactly rounded in every instruction set appear — +, −, ×, ÷,
-// √, |·|, comparisons and selections — in the same order for every V, and the engine is built
-// with -ffp-contract=off (no fused multiply-add), so a lane's result depends on nothing but its
-// own inputs: a run gives the same bits in any lane of any batch, at any width, and alone. There
-// is no libm call (the step-size controller's fractional powers are chains of square roots).
+// √, fused multiply-add, |·|, comparisons and selections — at the same places for every V, and
+// the engine is built with -ffp-contract=off (the compiler fuses nothing on its own), so a
+// lane's result depends on nothing but its own inputs: a run gives the same bits in any lane of
+// any batch, at any width, and alone. The fused multiply-adds are the hardware's (AVX-512,
+// AVX2 with FMA3, or a scalar unit with FMA) or, on a CPU without FMA, libm's fma, which is
+// exactly rounded too. There is no other libm call (the step-size controller's fractional
+// powers are square roots and a polynomial).
 //
-// This header is included by the per-instruction-set translation units, so it must not define
-// non-template inline functions that those units would compile with their own -m flags (the
-// linker could pick such a copy for the baseline code): everything here is a template over V.
+// The kernels are compiled once per instruction set (lanes_avx512.cpp, lanes_avx2.cpp,
+// lanes_fma.cpp, and lanes.cpp for the baseline), each unit with its own -m flags. So that no
+// unit's copy of a function can stand in for another's at link time, everything here lives in
+// the namespace basin::BASIN_LANE_NS, which each unit names for itself before including this
+// header (lanes.cpp: the default, lanes_base).
 #pragma once
+
+#include <immintrin.h>
 
 #include <array>
 #include <cstddef>
@@ -24,35 +30,16 @@
 
 #include "model/keywords.hpp"
 #include "run/dop853_tableau.hpp"
+#include "run/lane_arch.hpp"
+#include "run/lane_slots.hpp"
 
-namespace basin::lanes {
+#ifndef BASIN_LANE_NS
+#define BASIN_LANE_NS lanes_base
+#endif
 
-// ---- The lanes' memory: inputs, per-lane constants and outputs, W doubles each -------------
+namespace basin::BASIN_LANE_NS {
 
-template <std::size_t W>
-struct Slots {
-  static constexpr std::size_t kWidth = W;
-  // Inputs of the step: the state, its derivative, the step size, and 1 for a lane that
-  // integrates (0: it refines its settling time, or is idle).
-  double x[9][W], k[9][W], dt[W], integrating[W];
-  // Per-lane constants (LoopConstants of the lane's run, integrator tolerances).
-  double theta[9][W], j_inv[9][W], J[9][W];  // row-major; principal kernels read the diagonals
-  double w0[W], w0sq[W], plus_3w0sq[W], lambda[W], kd[W];
-  // The seed's common torque −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β is α×p + β×q with
-  // p = −3ω0² Θ̂n and q = ω0² Θ̂m − λm (two cross products instead of three).
-  double p[3][W], q[3][W], m[3][W], n[3][W];
-  // For principal inertia Θ = diag(A, B, C): (C − B, A − C, B − A), so that
-  // −ω×Θω + 3ω0² α×Θα = D ⊙ (3ω0² (α_y α_z, α_z α_x, α_x α_y) − (ω_y ω_z, ω_z ω_x, ω_x ω_y)).
-  double gyro[3][W];
-  double atol[W], rtol[W];
-  // Outputs: x and k of an integrating lane whose step is accepted (err ≤ 1, end state finite)
-  // become the step's end state and its derivative, and xp, kp keep the step's start; then the
-  // scaled error norm (> 1: reject), 1 when the end state is finite, the next step size if
-  // accepted or rejected, and the monitor's quantities at the end state (docs/MODEL.md#outcomes):
-  // invariant drift, |ω1|, the pointing error parts |α×n|, α·n, |β×m|, β·m, V, |M| and |M_i|.
-  double xp[9][W], kp[9][W], err[W], finite[W], dt_accept[W], dt_reject[W];
-  double drift[W], rate[W], sn[W], cn[W], sm[W], cm[W], V[W], torque_norm[W], torque_abs[3][W];
-};
+using lanes::Slots;
 
 // ---- Lane math ---------------------------------------------------------------------------
 
@@ -66,6 +53,24 @@ constexpr std::size_t width_of() {
     return 1;
   else
     return V::size;
+}
+
+// a·b + c and a·b − c, rounded once: the FMA instruction of the unit, or libm's fma for a
+// scalar kernel compiled without -mfma (exactly rounded as well, so every kernel agrees).
+template <class V>
+[[gnu::always_inline]] inline V vfma(const V& a, const V& b, const V& c) {
+  if constexpr (kScalar<V>)
+    return __builtin_fma(a, b, c);
+  else if constexpr (V::size == 8)
+    return V(_mm512_fmadd_pd(a, b, c));
+  else if constexpr (V::size == 4)
+    return V(_mm256_fmadd_pd(a, b, c));
+  else
+    static_assert(V::size == 8 || V::size == 4, "lane kernels: AVX-512, AVX2+FMA or scalar");
+}
+template <class V>
+[[gnu::always_inline]] inline V vfms(const V& a, const V& b, const V& c) {
+  return vfma(a, b, V(-c));
 }
 
 template <class V>
@@ -170,12 +175,11 @@ template <int P, class V>
     return V(1.0) / s;
   } else {
     static_assert(P == 5, "grow_root: orders 5 and 8 (dopri5, dop853)");
-    const V poly =
-        V(0.12111531947173948) +
-        s * (V(1.5534664156476157) +
-             s * (V(-1.485897620652272) +
-                  s * (V(1.4208129011920532) +
-                       s * (V(-0.8055997361172975) + s * V(0.19621404846071627)))));
+    V poly = vfma(s, V(0.19621404846071627), V(-0.8055997361172975));
+    poly = vfma(s, poly, V(1.4208129011920532));
+    poly = vfma(s, poly, V(-1.485897620652272));
+    poly = vfma(s, poly, V(1.5534664156476157));
+    poly = vfma(s, poly, V(0.12111531947173948));
     return V(1.0) / (s * poly);
   }
 }
@@ -198,17 +202,24 @@ template <class V>
 [[gnu::always_inline]] inline V3<V> operator*(const V& s, const V3<V>& a) {
   return {s * a.x, s * a.y, s * a.z};
 }
+// s·a + c, componentwise fused.
+template <class V>
+[[gnu::always_inline]] inline V3<V> fma3(const V& s, const V3<V>& a, const V3<V>& c) {
+  return {vfma(s, a.x, c.x), vfma(s, a.y, c.y), vfma(s, a.z, c.z)};
+}
+// d ⊙ a + c, componentwise fused.
+template <class V>
+[[gnu::always_inline]] inline V3<V> fma3(const V3<V>& d, const V3<V>& a, const V3<V>& c) {
+  return {vfma(d.x, a.x, c.x), vfma(d.y, a.y, c.y), vfma(d.z, a.z, c.z)};
+}
+// a×b, each component one product and one fused multiply-subtract.
 template <class V>
 [[gnu::always_inline]] inline V3<V> cross(const V3<V>& a, const V3<V>& b) {
-  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+  return {vfms(a.y, b.z, a.z * b.y), vfms(a.z, b.x, a.x * b.z), vfms(a.x, b.y, a.y * b.x)};
 }
 template <class V>
 [[gnu::always_inline]] inline V dot(const V3<V>& a, const V3<V>& b) {
-  return (a.x * b.x + a.y * b.y) + a.z * b.z;
-}
-template <class V>
-[[gnu::always_inline]] inline V3<V> hadamard(const V3<V>& d, const V3<V>& a) {
-  return {d.x * a.x, d.y * a.y, d.z * a.z};
+  return vfma(a.z, b.z, vfma(a.y, b.y, a.x * b.x));
 }
 
 // A 3×3 matrix of lanes, row-major, or its diagonal only (kPrincipal).
@@ -219,8 +230,9 @@ struct M3 {
     if constexpr (kPrincipal)
       return {a[0] * v.x, a[4] * v.y, a[8] * v.z};
     else
-      return {(a[0] * v.x + a[1] * v.y) + a[2] * v.z, (a[3] * v.x + a[4] * v.y) + a[5] * v.z,
-              (a[6] * v.x + a[7] * v.y) + a[8] * v.z};
+      return {vfma(a[2], v.z, vfma(a[1], v.y, a[0] * v.x)),
+              vfma(a[5], v.z, vfma(a[4], v.y, a[3] * v.x)),
+              vfma(a[8], v.z, vfma(a[7], v.y, a[6] * v.x))};
   }
 };
 
@@ -231,8 +243,8 @@ template <class V, std::size_t W>
 template <class V, bool kPrincipal, std::size_t W>
 [[gnu::always_inline]] inline M3<V, kPrincipal> load33(const double (&p)[9][W], std::size_t lane) {
   M3<V, kPrincipal> m;
-  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
-    m.a[i] = (kPrincipal && i % 4 != 0) ? V(0.0) : vload<V>(&p[i][lane]);
+  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) m.a[i] =
+      (kPrincipal && i % 4 != 0) ? V(0.0) : vload<V>(&p[i][lane]);
   return m;
 }
 
@@ -265,12 +277,12 @@ struct Loop {
   // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β = α×p + β×q and the law's damping.
   template <Law kLaw>
   [[gnu::always_inline]] V3<V> torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b) const {
-    V3<V> M = cross(a, p) + cross(b, q);
+    V3<V> M = cross(a, p) + cross(b, q);  // the products fused inside each cross product
     if constexpr (kLaw == Law::full_state) {
-      M = M - kd * w1;  // (1.4): −kd ω1
+      M = fma3(V(-kd), w1, M);  // (1.4): −kd ω1
     } else {
       static_assert(kLaw == Law::rate_free, "lane kernels exist for laws (1.4) and (1.21)");
-      M = M + kd * cross(b, cross(b, w1));  // (1.21): kd β×β', β' = β×ω1
+      M = fma3(kd, cross(b, cross(b, w1)), M);  // (1.21): kd β×β', β' = β×ω1
     }
     return M;
   }
@@ -284,15 +296,17 @@ struct Loop {
     const V3<V> M = this->template torque<kLaw>(w1, a, b);
     if (torque != nullptr) *torque = M;
     const V3<V> b_cross_w1 = cross(b, w1);
-    const V3<V> w = w1 + w0 * b;
+    const V3<V> w = fma3(w0, b, w1);
     V3<V> r;
     if constexpr (kPrincipal) {
-      const V3<V> aa{a.y * a.z, a.z * a.x, a.x * a.y}, ww{w.y * w.z, w.z * w.x, w.x * w.y};
-      r = M + hadamard(gyro, plus_3w0sq * aa - ww);
+      const V3<V> aa{a.y * a.z, a.z * a.x, a.x * a.y};
+      const V3<V> g{vfms(w.y, w.z, plus_3w0sq * aa.x), vfms(w.z, w.x, plus_3w0sq * aa.y),
+                    vfms(w.x, w.y, plus_3w0sq * aa.z)};  // ωω − 3ω0² αα
+      r = fma3(gyro, g, M);
     } else {
       r = (M - cross(w, theta * w)) + plus_3w0sq * cross(a, theta * a);
     }
-    const V3<V> w1_dot = j_inv * r - w0 * b_cross_w1;
+    const V3<V> w1_dot = fma3(V(-w0), b_cross_w1, j_inv * r);
     const V3<V> a_dot = cross(a, w1);
     dx[0] = w1_dot.x, dx[1] = w1_dot.y, dx[2] = w1_dot.z;
     dx[3] = a_dot.x, dx[4] = a_dot.y, dx[5] = a_dot.z;
@@ -333,7 +347,7 @@ struct Dop853Tableau {
   static constexpr std::size_t kStages = dop853::kStages;
   static constexpr bool kFsal = false;
   static constexpr int kOrder = 8, kErrorOrder = 7;
-  static constexpr int kRhsPerStep = 12;  // 11 stages and the derivative at the step's end
+  static constexpr int kRhsPerStep = 12;        // 11 stages and the derivative at the step's end
   static constexpr bool kHairerControl = true;  // DOP853's controller (run/dop853.hpp)
 };
 
@@ -345,9 +359,9 @@ constexpr double coef_a(std::size_t s, std::size_t j) {
     return Tab::a[s][j];
 }
 
-// Σ_{j ∈ J} w(j) k_j[i] over the nonzero weights, summed as a balanced tree (pairs, then pairs
-// of pairs, ...) so that the chain of dependent additions is short: the order is fixed at
-// compile time, the same for every V.
+// Σ_{j ∈ J} w(j) k_j[i] over the nonzero weights, in two chains of fused multiply-adds (the
+// even and the odd terms, so that the chain of dependent operations is half as long) added at
+// the end: the order is fixed at compile time, the same for every V.
 template <class Wt, std::size_t... J>
 constexpr auto nonzero_terms(std::index_sequence<J...>) {
   constexpr std::size_t n = ((Wt{}(J) != 0.0 ? 1 : 0) + ...);
@@ -356,21 +370,29 @@ constexpr auto nonzero_terms(std::index_sequence<J...>) {
   ((Wt{}(J) != 0.0 ? (idx[at++] = J, 0) : 0), ...);
   return idx;
 }
-template <class V, std::size_t N, class Wt, std::size_t Lo, std::size_t Hi, std::size_t M>
-[[gnu::always_inline]] inline V tree_sum(const V (&k)[N][9], std::size_t i,
-                                         const std::array<std::size_t, M>& idx) {
-  if constexpr (Hi - Lo == 1) {
-    return V(Wt{}(idx[Lo])) * k[idx[Lo]][i];
-  } else {
-    constexpr std::size_t mid = Lo + (Hi - Lo) / 2;
-    return tree_sum<V, N, Wt, Lo, mid>(k, i, idx) + tree_sum<V, N, Wt, mid, Hi>(k, i, idx);
-  }
-}
 template <class V, std::size_t N, class Wt, std::size_t... J>
 [[gnu::always_inline]] inline V weighted(const V (&k)[N][9], std::size_t i, Wt /*weights*/,
                                          std::index_sequence<J...> js) {
   static constexpr auto idx = nonzero_terms<Wt>(js);
-  return tree_sum<V, N, Wt, 0, idx.size()>(k, i, idx);
+  constexpr std::size_t n = idx.size();
+  V even = V(Wt{}(idx[0])) * k[idx[0]][i];
+  if constexpr (n == 1) {
+    return even;
+  } else {
+    V odd = V(Wt{}(idx[1])) * k[idx[1]][i];
+    [&]<std::size_t... T>(std::index_sequence<T...>) __attribute__((always_inline)) {
+      (([&]() __attribute__((always_inline)) {
+         constexpr std::size_t t = T + 2;
+         if constexpr (t % 2 == 0)
+           even = vfma(V(Wt{}(idx[t])), k[idx[t]][i], even);
+         else
+           odd = vfma(V(Wt{}(idx[t])), k[idx[t]][i], odd);
+       }()),
+       ...);
+    }
+    (std::make_index_sequence<n - 2>{});
+    return even + odd;
+  }
 }
 
 template <class Tab, std::size_t S>
@@ -402,32 +424,33 @@ template <class Tab, Law kLaw, class V, bool kPrincipal>
     (([&]() __attribute__((always_inline)) {
        constexpr std::size_t s = Ss + 1;
        V tmp[9];
-       _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
-         tmp[i] = x[i] + dt * weighted(k, i, StageWeights<Tab, s>{}, std::make_index_sequence<s>{});
+       _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) tmp[i] =
+           vfma(dt, weighted(k, i, StageWeights<Tab, s>{}, std::make_index_sequence<s>{}), x[i]);
        f.template rhs<kLaw>(tmp, k[s], Tab::kFsal && s == S - 1 ? &M_end : nullptr);
        if constexpr (Tab::kFsal && s == S - 1)
-         _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xn[i] = tmp[i];  // the last stage is at the end
+         _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xn[i] =
+             tmp[i];  // the last stage is at the end
      }()),
      ...);
   }
   (std::make_index_sequence<S - 1>{});
   if constexpr (Tab::kFsal) {
     _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) kn[i] = k[S - 1][i];
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
-      xerr[i] = dt * weighted(k, i, Dopri5E{}, std::make_index_sequence<S>{});
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xerr[i] =
+        dt * weighted(k, i, Dopri5E{}, std::make_index_sequence<S>{});
   } else {
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i)
-      xn[i] = x[i] + dt * weighted(k, i, Dop853B{}, std::make_index_sequence<S>{});
+    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xn[i] =
+        vfma(dt, weighted(k, i, Dop853B{}, std::make_index_sequence<S>{}), x[i]);
     f.template rhs<kLaw>(xn, kn, &M_end);
     // err = err5 · ‖err5‖ / √(‖err5‖² + 0.01 ‖err3‖²) (run/dop853.hpp).
     V s5[9], n5(0.0), n3(0.0);
     _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
       s5[i] = weighted(k, i, Dop853E5{}, std::make_index_sequence<S>{});
       const V s3 = weighted(k, i, Dop853E3{}, std::make_index_sequence<S>{});
-      n5 = n5 + s5[i] * s5[i];
-      n3 = n3 + s3 * s3;
+      n5 = vfma(s5[i], s5[i], n5);
+      n3 = vfma(s3, s3, n3);
     }
-    const V den = vsqrt(n5 + V(0.01) * n3);
+    const V den = vsqrt(vfma(V(0.01), n3, n5));
     const V factor = vselect<V>(den > V(0.0), vsqrt(n5) / den, V(1.0));
     _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xerr[i] = dt * s5[i] * factor;
   }
@@ -441,8 +464,8 @@ template <class Tab, Law kLaw, class V, bool kPrincipal>
 //   accepted: dt · 0.9 max(5^−p, err)^(−1/p) if err < 0.5, else dt,
 // p the order and q the error order of the pair; for dop853 that of Hairer's DOP853
 //   rejected: dt · max(1/3, 0.9 err^(−1/8)),  accepted: dt · min(6, max(1/3, 0.9 err^(−1/8))),
-// no growth on the step after a rejection (run/dop853.hpp, Dop853StepAdjuster). The lanes' accept/reject logic is the
-// driver's (run/lanes.cpp).
+// no growth on the step after a rejection (run/dop853.hpp, Dop853StepAdjuster). The lanes'
+// accept/reject logic is the driver's (run/lanes.cpp).
 template <class V, Law kLaw, class Tab, bool kPrincipal, std::size_t W>
 void step_lanes(Slots<W>& s) {
   constexpr std::size_t kV = width_of<V>();
@@ -466,7 +489,7 @@ void step_lanes(Slots<W>& s) {
     V num(0.0), den(1.0), fin(1.0);
     _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
       const V num_i = vabs(xerr[i]);
-      const V den_i = atol + rtol * (vabs(x[i]) + abs_dt * vabs(k1[i]));
+      const V den_i = vfma(rtol, vfma(abs_dt, vabs(k1[i]), vabs(x[i])), atol);
       const auto larger = num * den_i < num_i * den;
       num = vselect<V>(larger, num_i, num);
       den = vselect<V>(larger, den_i, den);
@@ -539,4 +562,18 @@ void derivative_of_lane(const Slots<W>& s, std::size_t lane, double* dx) {
   f.template rhs<kLaw>(x, dx);
 }
 
-}  // namespace basin::lanes
+// The kernel of `k` over the lane value V (W doubles): each unit's step_fn_* (lane_arch.hpp).
+template <class V, std::size_t W>
+lanes::StepFn<W> step_fn_for(const lanes::Kind& k) {
+  const auto pick = [&]<Law kLaw>() -> lanes::StepFn<W> {
+    if (k.pair == lanes::Pair::dopri5)
+      return k.principal ? &step_lanes<V, kLaw, Dopri5Tableau, true, W>
+                         : &step_lanes<V, kLaw, Dopri5Tableau, false, W>;
+    return k.principal ? &step_lanes<V, kLaw, Dop853Tableau, true, W>
+                       : &step_lanes<V, kLaw, Dop853Tableau, false, W>;
+  };
+  return k.law == Law::full_state ? pick.template operator()<Law::full_state>()
+                                  : pick.template operator()<Law::rate_free>();
+}
+
+}  // namespace basin::BASIN_LANE_NS

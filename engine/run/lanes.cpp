@@ -12,6 +12,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "run/lane_arch.hpp"
+#include "run/lane_kernel.hpp"  // the baseline unit's kernels, namespace lanes_base
 #include "run/monitor.hpp"
 #include "run/steppers.hpp"
 
@@ -55,8 +56,8 @@ std::optional<Kind> kind_of(const RunInput& in, const LoopConstants& c) {
 }
 
 int rhs_per_step(const Kind& k) {
-  return k.pair == Pair::dopri5 ? lanes::Dopri5Tableau::kRhsPerStep
-                                : lanes::Dop853Tableau::kRhsPerStep;
+  return k.pair == Pair::dopri5 ? lanes_base::Dopri5Tableau::kRhsPerStep
+                                : lanes_base::Dop853Tableau::kRhsPerStep;
 }
 
 // The first derivative of a lane's run (scalar arithmetic, the same as the kernel's).
@@ -64,9 +65,9 @@ template <std::size_t W>
 void lane_derivative(const Kind& k, const Slots<W>& s, std::size_t lane, double* dx) {
   const auto pick = [&]<Law kLaw>() {
     if (k.principal)
-      lanes::derivative_of_lane<kLaw, true>(s, lane, dx);
+      lanes_base::derivative_of_lane<kLaw, true>(s, lane, dx);
     else
-      lanes::derivative_of_lane<kLaw, false>(s, lane, dx);
+      lanes_base::derivative_of_lane<kLaw, false>(s, lane, dx);
   };
   if (k.law == Law::full_state)
     pick.template operator()<Law::full_state>();
@@ -199,9 +200,9 @@ class LaneDriver {
       s.m[i][l] = c.m[e];
       s.n[i][l] = c.n[e];
     }
-    s.gyro[0][l] = c.theta(2, 2) - c.theta(1, 1);
-    s.gyro[1][l] = c.theta(0, 0) - c.theta(2, 2);
-    s.gyro[2][l] = c.theta(1, 1) - c.theta(0, 0);
+    s.gyro[0][l] = c.theta(1, 1) - c.theta(2, 2);
+    s.gyro[1][l] = c.theta(2, 2) - c.theta(0, 0);
+    s.gyro[2][l] = c.theta(0, 0) - c.theta(1, 1);
     s.atol[l] = opt.atol;
     s.rtol[l] = opt.rtol;
     for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
@@ -403,15 +404,17 @@ struct Isa {
   const char* name;
 };
 
-// The widest unit of this CPU, or the narrower one BASIN_SIMD asks for.
+// The widest unit of this CPU with fused multiply-add (AVX-512: 8 lanes, AVX2 with FMA3: 4),
+// else one lane; or the narrower one BASIN_SIMD asks for (scalar, avx2, avx512).
 Isa default_isa() {
   static const Isa isa = [] {
     const auto avail = xsimd::available_architectures();
-    Isa best = avail.avx512f ? Isa{8, "avx512"} : avail.avx2 ? Isa{4, "avx2"} : Isa{2, "sse2"};
+    Isa best = avail.avx512f     ? Isa{8, "avx512"}
+               : avail.fma3_avx2 ? Isa{4, "avx2"}
+                                 : Isa{1, avail.fma3_sse ? "scalar (fma)" : "scalar"};
     if (const char* env = std::getenv("BASIN_SIMD")) {
       const std::string_view v(env);
       const Isa want = v == "scalar"   ? Isa{1, "scalar"}
-                       : v == "sse2"   ? Isa{2, "sse2"}
                        : v == "avx2"   ? Isa{4, "avx2"}
                        : v == "avx512" ? Isa{8, "avx512"}
                                        : best;
@@ -422,14 +425,18 @@ Isa default_isa() {
   return isa;
 }
 
+// The one-lane kernel: with the hardware's FMA where the CPU has it (the same bits as libm's).
+StepFn<1> scalar_step(const Kind& kind) {
+  return xsimd::available_architectures().fma3_sse ? lanes::step_fn_fma(kind)
+                                                   : lanes::step_fn_base(kind);
+}
+
 void drive_width(int width, const Kind& kind, std::span<const RunInput* const> in,
                  std::span<RunResult* const> out) {
   const auto avail = xsimd::available_architectures();
   if (width >= 8 && avail.avx512f) return drive<8>(lanes::step_fn_avx512(kind), kind, in, out);
-  if (width >= 4 && avail.avx2) return drive<4>(lanes::step_fn_avx2(kind), kind, in, out);
-  if (width >= 2)
-    return drive<2>(lanes::step_fn_for<xsimd::batch<double, xsimd::sse2>, 2>(kind), kind, in, out);
-  drive<1>(lanes::step_fn_for<double, 1>(kind), kind, in, out);
+  if (width >= 4 && avail.fma3_avx2) return drive<4>(lanes::step_fn_avx2(kind), kind, in, out);
+  drive<1>(scalar_step(kind), kind, in, out);
 }
 
 }  // namespace
@@ -478,6 +485,10 @@ void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results
   }
 }
 
+StepFn<1> lanes::step_fn_base(const Kind& k) {
+  return lanes_base::step_fn_for<double, 1>(k);
+}
+
 namespace run_detail {
 
 RunResult integrate_in_lane(const RunInput& in, const StepObserver& observer) {
@@ -485,8 +496,7 @@ RunResult integrate_in_lane(const RunInput& in, const StepObserver& observer) {
   RunResult r;
   const RunInput* pin = &in;
   RunResult* pout = &r;
-  drive<1>(lanes::step_fn_for<double, 1>(*kind), *kind, std::span(&pin, 1), std::span(&pout, 1),
-           &observer);
+  drive<1>(scalar_step(*kind), *kind, std::span(&pin, 1), std::span(&pout, 1), &observer);
   return r;
 }
 

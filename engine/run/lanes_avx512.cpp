@@ -1,13 +1,11 @@
-// The lane kernels for AVX-512 (8 lanes). Compiled with -mavx512f -ffp-contract=off
-// (CMakeLists.txt); run/lane_kernel.hpp says why nothing else may live here.
+// The lane kernels for AVX-512 (8 lanes). Compiled with -mavx512f (CMakeLists.txt); its own
+// namespace keeps its copies of the kernel templates apart (run/lane_kernel.hpp).
+#define BASIN_LANE_NS lanes_avx512
 #include <xsimd/xsimd.hpp>
 
 #include "run/lane_arch.hpp"
+#include "run/lane_kernel.hpp"
 
-namespace basin::lanes {
-
-StepFn<8> step_fn_avx512(const Kind& k) {
-  return step_fn_for<xsimd::batch<double, xsimd::avx512f>, 8>(k);
+basin::lanes::StepFn<8> basin::lanes::step_fn_avx512(const Kind& k) {
+  return BASIN_LANE_NS::step_fn_for<xsimd::batch<double, xsimd::avx512f>, 8>(k);
 }
-
-}  // namespace basin::lanes

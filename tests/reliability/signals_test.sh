@@ -18,7 +18,9 @@ slowest=0
 interrupt_once() {
   local study=$1 out=$2
   shift 2
-  "$basin" run "$study" -o "$out" --threads 2 --quiet "$@" >/dev/null 2>sig.err &
+  # One lane (BASIN_SIMD=scalar: the same bits as the vector lanes, about 3x slower) keeps the
+  # study running for the signal; the references and the final resumes use the vector lanes.
+  BASIN_SIMD=scalar "$basin" run "$study" -o "$out" --threads 2 --quiet "$@" >/dev/null 2>sig.err &
   local pid=$! sig want
   sleep "0.$((RANDOM % 45 + 15))"  # 0.15-0.59 s: after the handlers are installed
   if ((RANDOM % 2)); then sig=INT want=130; else sig=TERM want=143; fi
@@ -57,7 +59,7 @@ for k in 1 2; do
   check "slow runs, interrupt $k then --resume: bit-identical to the reference" same_samples slow.h5 slow_ref.h5
 done
 
-# Sequences of interrupts and resumes of an 8000-run study (about 1.2 s).
+# Sequences of interrupts and resumes of an 8000-run study (about 1.2 s with one lane).
 tiny="$studies/tiny.toml"
 "$basin" run "$tiny" -o ref.h5 --samples 4000 --threads 2 --quiet >/dev/null 2>&1 || bad "reference failed"
 for seq in 1 2 3 4; do
