@@ -433,6 +433,7 @@ StepFn<1> scalar_step(const Kind& kind) {
 
 void drive_width(int width, const Kind& kind, std::span<const RunInput* const> in,
                  std::span<RunResult* const> out) {
+  if (width == kBaselineLane) return drive<1>(lanes::step_fn_base(kind), kind, in, out);
   const auto avail = xsimd::available_architectures();
   if (width >= 8 && avail.avx512f) return drive<8>(lanes::step_fn_avx512(kind), kind, in, out);
   if (width >= 4 && avail.fma3_avx2) return drive<4>(lanes::step_fn_avx2(kind), kind, in, out);
@@ -453,7 +454,7 @@ std::string lane_isa() {
 }
 
 void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results, int width) {
-  if (width <= 0) width = default_isa().width;
+  if (width <= 0 && width != kBaselineLane) width = default_isa().width;
   // The runs by kernel kind, in their order; the others one by one.
   std::vector<std::pair<int, std::size_t>> by_kind;  // (kind code, run)
   std::vector<Kind> kinds(runs.size());

@@ -106,7 +106,8 @@ TEST_CASE("lanes: every width, batch and order gives integrate_run's bits", "[ru
     for (int k = 0; k < kOutcomeCount; ++k)
       UNSCOPED_INFO(outcome_name(k) << ": " << outcomes[static_cast<std::size_t>(k)]);
 
-    for (const int width : {1, 2, 4, 8}) {
+    // kBaselineLane: the arithmetic of a CPU without FMA (libm's fma), on any CPU.
+    for (const int width : {kBaselineLane, 1, 2, 4, 8}) {
       INFO("width " << width << " (this CPU's widest: " << lane_width() << ")");
       std::vector<RunResult> batch(in.size());
       integrate_runs(in, batch, width);
