@@ -536,15 +536,27 @@ void step_lanes(Slots<W>& s) {
            vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b))));
     vstore(&s.rate[lane], vsqrt(dot(w1, w1)));
     const V3<V> axn = cross(a, f.n), bxm = cross(b, f.m);
-    vstore(&s.sn[lane], vsqrt(dot(axn, axn)));
-    vstore(&s.cn[lane], dot(a, f.n));
-    vstore(&s.sm[lane], vsqrt(dot(bxm, bxm)));
-    vstore(&s.cm[lane], dot(b, f.m));
-    // V = ½ ω1ᵀJω1 + U, 2U = 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|².
-    const V3<V> da = a - f.n, db = b - f.m;
-    const V U = V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
-                          f.lambda * dot(db, db));
-    vstore(&s.V[lane], V(0.5) * dot(w1, f.J * w1) + U);
+    const V sn = vsqrt(dot(axn, axn)), cn = dot(a, f.n);
+    const V sm = vsqrt(dot(bxm, bxm)), cm = dot(b, f.m);
+    vstore(&s.sn[lane], sn);
+    vstore(&s.cn[lane], cn);
+    vstore(&s.sm[lane], sm);
+    vstore(&s.cm[lane], cm);
+    // V = ½ ω1ᵀJω1 + U, 2U = 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|², needed only by
+    // a lane with a certificate whose errors may both be inside the tolerance (run/monitor.hpp
+    // asks for V only then): skipped when no lane is such; NaN then.
+    const V t_out = vload<V>(&s.tan_outside[lane]);
+    const auto may_need_V = (vload<V>(&s.has_certificate[lane]) != V(0.0)) &&
+                            !(sn > cn * t_out) && !(sm > cm * t_out);
+    if (any_of(may_need_V)) {
+      const V3<V> da = a - f.n, db = b - f.m;
+      const V U =
+          V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
+                    f.lambda * dot(db, db));
+      vstore(&s.V[lane], V(0.5) * dot(w1, f.J * w1) + U);
+    } else {
+      vstore(&s.V[lane], V(std::numeric_limits<double>::quiet_NaN()));
+    }
     vstore(&s.torque_norm[lane], vsqrt(dot(M, M)));
     vstore(&s.torque_abs[0][lane], vabs(M.x));
     vstore(&s.torque_abs[1][lane], vabs(M.y));

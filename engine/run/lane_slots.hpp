@@ -23,6 +23,10 @@ struct Slots {
   // −ω×Θω + 3ω0² α×Θα = G ⊙ ((ω_y ω_z, ω_z ω_x, ω_x ω_y) − 3ω0² (α_y α_z, α_z α_x, α_x α_y)).
   double gyro[3][W];
   double atol[W], rtol[W];
+  // For the monitor's V (only read where the certificate applies and the run is inside the
+  // tolerance): 1 where the run has a certificate, and tan(tol)(1 + 1e-3) (+∞ for a tolerance the
+  // quick test does not cover), beyond which a pointing error is surely outside.
+  double has_certificate[W], tan_outside[W];
   // Outputs: x and k of an integrating lane whose step is accepted (err ≤ 1, end state finite)
   // become the step's end state and its derivative, and xp, kp keep the step's start; then the
   // scaled error norm (> 1: reject), 1 when the end state is finite, the next step size if

@@ -203,6 +203,9 @@ class LaneDriver {
     s.gyro[0][l] = c.theta(1, 1) - c.theta(2, 2);
     s.gyro[1][l] = c.theta(2, 2) - c.theta(0, 0);
     s.gyro[2][l] = c.theta(0, 0) - c.theta(1, 1);
+    const double tol = in.convergence.angle_tol;
+    s.has_certificate[l] = certificate_level(loop, in.convergence) > 0.0 ? 1.0 : 0.0;
+    s.tan_outside[l] = tol > 0.0 && tol < 1.5 ? std::tan(tol) * (1.0 + 1e-3) : kInf;
     s.atol[l] = opt.atol;
     s.rtol[l] = opt.rtol;
     for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
