@@ -107,6 +107,14 @@ set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_avx2.cpp PROPER
                             COMPILE_OPTIONS "-mavx2;-mfma")
 set_source_files_properties(${CMAKE_SOURCE_DIR}/engine/run/lanes_fma.cpp PROPERTIES
                             COMPILE_OPTIONS "-mfma")
+if(BASIN_SANITIZE)
+  # The kernels are pure arithmetic on the lanes' slots, which the instrumented driver
+  # (lanes.cpp) owns; instrumented, each of these units took over five minutes to compile.
+  foreach(k lanes_avx512 lanes_avx2 lanes_fma lanes_base)
+    set_property(SOURCE ${CMAKE_SOURCE_DIR}/engine/run/${k}.cpp APPEND PROPERTY COMPILE_OPTIONS
+                 -fno-sanitize=all)
+  endforeach()
+endif()
 basin_layer(perturb DEPS dynamics sampling)
 basin_layer(io DEPS perturb LIBS ${HDF5_C_HL_LIBRARIES} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
 file(GLOB BASIN_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/study/*.cpp)

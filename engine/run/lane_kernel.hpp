@@ -546,8 +546,8 @@ void step_lanes(Slots<W>& s) {
     // a lane with a certificate whose errors may both be inside the tolerance (run/monitor.hpp
     // asks for V only then): skipped when no lane is such; NaN then.
     const V t_out = vload<V>(&s.tan_outside[lane]);
-    const auto may_need_V = (vload<V>(&s.has_certificate[lane]) != V(0.0)) &&
-                            !(sn > cn * t_out) && !(sm > cm * t_out);
+    const auto may_need_V =
+        (vload<V>(&s.has_certificate[lane]) != V(0.0)) && !(sn > cn * t_out) && !(sm > cm * t_out);
     if (any_of(may_need_V)) {
       const V3<V> da = a - f.n, db = b - f.m;
       const V U =

@@ -126,6 +126,12 @@ class LaneDriver {
     double lo = 0.0, hi = 0.0, mid = 0.0, bound = 0.0, cross_t0 = 0.0;
     int it = 0;
     double cross_x[9] = {}, cross_k[9] = {};
+    // The crossing search's tangent excess at both ends, and which end its last trial moved
+    // (1: lo, 2: hi); the pointing error at the lane's current state.
+    double g_lo = 0.0, g_hi = 0.0;
+    int moved = 0;
+    ErrorParts last_e{};
+    double tan_tol = 0.0;
   };
 
   const RunInput& input(const Lane& L) const { return *in_[L.run]; }
@@ -155,6 +161,7 @@ class LaneDriver {
     L.loop.emplace(in.plant, in.control, in.perturbations);
     L.mon.emplace(in, *L.loop);
     L.tol_test.emplace(in.convergence.angle_tol);
+    L.tan_tol = std::tan(in.convergence.angle_tol);
     L.act = ActuatorStats{};
     L.r = RunResult{};
     L.rhs = 0;
@@ -174,6 +181,7 @@ class LaneDriver {
     const ClosedLoop& loop = *L.loop;
     L.r.V0 = loop.lyapunov(full);
     L.mon->start(full);
+    L.last_e = error_parts(full, in.control);
     TorqueSample left;
     left.M = loop.torque(omega_rel_of(full), alpha_of(full), beta_of(full), Vec3::Zero());
     L.left_norm = left.M.norm();
@@ -260,10 +268,21 @@ class LaneDriver {
     if (L.mode == Mode::refine) {
       ++L.it;
       const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
-      if (L.tol_test->at_or_above(e))
+      const double g = excess(L, e);
+      // Illinois: when the same end moves twice in a row, the other end's value is halved, so
+      // that the next secant point falls beyond the root and the bracket closes from both
+      // sides.
+      if (L.tol_test->at_or_above(e)) {
         L.lo = L.mid;
-      else
+        L.g_lo = g;
+        if (L.moved == 1) L.g_hi *= 0.5;
+        L.moved = 1;
+      } else {
         L.hi = L.mid;
+        L.g_hi = g;
+        if (L.moved == 2) L.g_lo *= 0.5;
+        L.moved = 2;
+      }
       return next_trial(l);
     }
     if (s.err[l] > 1.0) {  // rejected
@@ -300,15 +319,20 @@ class LaneDriver {
                      Vec3::Zero());
     L.left_norm = norm;
     const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
+    const ErrorParts e_start = L.last_e;  // the pointing error at the step's start
+    L.last_e = e;
     const double V = s.V[l];
     const bool decided =
         L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; });
     // The kernel has moved the lane to the step's end; its start is in xp, kp.
-    if (L.mon->crossing_started())
+    if (L.mon->crossing_started()) {
       for (std::size_t i = 0; i < 9; ++i) {
         L.cross_x[i] = s.xp[i][l];
         L.cross_k[i] = s.kp[i][l];
       }
+      L.g_lo = excess(L, e_start);
+      L.g_hi = excess(L, e);
+    }
     if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
     if (decided) L.decided = true;
     if (!std::isfinite(L.dt) || L.dt <= 0.0) {
@@ -343,6 +367,7 @@ class LaneDriver {
         L.lo = 0.0;
         L.hi = mon.cross_dt();
         L.it = 0;
+        L.moved = 0;
         L.cross_t0 = mon.cross_t0();
         L.bound = 1e-13 * std::max(1.0, L.cross_t0 + mon.cross_dt());
         for (std::size_t i = 0; i < 9; ++i) {
@@ -357,15 +382,40 @@ class LaneDriver {
     complete(l);
   }
 
+  // The next trial of the crossing search: the bracket [lo, hi] (error ≥ tol at lo, < tol at
+  // hi, every trial one step from the crossing step's start) closed to the same width as
+  // run.cpp's bisection (refine_crossing), by regula falsi with the Illinois rule on the
+  // tangent excess below. A secant point outside the bracket (or from values of the wrong
+  // sign, near rounding) is replaced by the midpoint.
   void next_trial(std::size_t l) {
     Lane& L = lanes_[l];
     if (L.it < 60 && L.hi - L.lo > L.bound) {
-      L.mid = 0.5 * (L.lo + L.hi);
+      const double w = L.hi - L.lo;
+      double mid = 0.5 * (L.lo + L.hi);
+      if (L.g_lo > 0.0 && L.g_hi < 0.0) {
+        const double secant = L.lo + w * (L.g_lo / (L.g_lo - L.g_hi));
+        if (secant > L.lo && secant < L.hi) mid = secant;
+      }
+      // Within the closing width of an end, step to just past it, so the bracket closes.
+      if (mid - L.lo < 0.5 * L.bound) mid = L.lo + 0.5 * L.bound;
+      if (L.hi - mid < 0.5 * L.bound) mid = L.hi - 0.5 * L.bound;
+      L.mid = mid;
       s_->dt[l] = L.mid;
       return;
     }
     L.r.t_settle = L.cross_t0 + L.lo;
     complete(l);
+  }
+
+  // How far the larger pointing error is beyond the tolerance, in tangents:
+  // max(s_n / c_n, s_m / c_m) − tan(tol); +1 when an error is 90° or more or not finite. Only
+  // for choosing trial points (the side of a trial is always ToleranceTest's).
+  static double excess(const Lane& L, const ErrorParts& e) {
+    const auto tan_of = [](const AngleParts& p) {
+      return p.c > 0.0 && std::isfinite(p.s) && std::isfinite(p.c) ? p.s / p.c : kInf;
+    };
+    const double t = std::max(tan_of(e.n), tan_of(e.m));
+    return std::isfinite(t) ? t - L.tan_tol : 1.0;
   }
 
   double lane_seconds(const Lane& L) const {
@@ -487,10 +537,6 @@ void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results
     drive_width(width, kinds[by_kind[b].second], in, out);
     b = e;
   }
-}
-
-StepFn<1> lanes::step_fn_base(const Kind& k) {
-  return lanes_base::step_fn_for<double, 1>(k);
 }
 
 namespace run_detail {

@@ -2,8 +2,9 @@
 // of the kernel (run/lane_kernel.hpp), each lane with its own state, step size, accept/reject,
 // constants and tolerances; a lane whose run ends takes the next run at once. The kernel is
 // compiled for AVX-512 (8 lanes), AVX2 with FMA3 (4) and one lane (with and without FMA) and
-// chosen at run time for the CPU, so one binary runs on any x86-64. A run's arithmetic never depends on its neighbours, so its
-// result is the same bit for bit in any lane, at any width, and alone (integrate_run).
+// chosen at run time for the CPU, so one binary runs on any x86-64. A run's arithmetic never
+// depends on its neighbours, so its result is the same bit for bit in any lane, at any width, and
+// alone (integrate_run).
 //
 // Which runs: the seed's ideal loop (no perturbation) of a rigid plant on a circular orbit
 // (no wheels, e = 0), law (1.4) or (1.21), with method dopri5 or dop853 (`auto`'s choice for
@@ -23,10 +24,11 @@ bool runs_in_lanes(const RunInput& in);
 
 // results[i] = integrate_run(runs[i]) for every i (bit for bit), the runs that run in lanes
 // `width` at a time (0: the widest unit of this CPU with fused multiply-add, or the narrower
-// one BASIN_SIMD names: scalar, avx2, avx512; a width this CPU lacks falls back to a narrower). A run whose `stop` flag is set when its turn comes is not started
-// (interrupted). RunResult::wall_seconds is the run's share of the batch's wall time.
-// kBaselineLane as `width`: one lane with the baseline unit's arithmetic (libm's fma), what a
-// CPU without FMA runs; for the tests, which check that it gives the same bits.
+// one BASIN_SIMD names: scalar, avx2, avx512; a width this CPU lacks falls back to a narrower). A
+// run whose `stop` flag is set when its turn comes is not started (interrupted).
+// RunResult::wall_seconds is the run's share of the batch's wall time. kBaselineLane as `width`:
+// one lane with the baseline unit's arithmetic (libm's fma), what a CPU without FMA runs; for the
+// tests, which check that it gives the same bits.
 inline constexpr int kBaselineLane = -1;
 void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results, int width = 0);
 

@@ -121,7 +121,7 @@ inline double window_length(const RunInput& in) {
 // (and the last one before it), so its memory is bounded by the steps in one window.
 class PointingWindow {
  public:
-  explicit PointingWindow(double length) : length_(length) {}
+  explicit PointingWindow(double length) : length_(length) { pts_.reserve(512); }
 
   void add(double t, const ErrorParts& e) {
     pts_.push_back({t, e});
