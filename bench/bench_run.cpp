@@ -325,19 +325,27 @@ int main(int argc, char** argv) {
   std::printf("| %-44s | %9s | %9s | %9s | %7s | %s |\n", "variant", "us/run", "RHS/run",
               "steps/run", "ratio", "outcomes");
   std::printf("| --- | ---: | ---: | ---: | ---: | --- |\n");
-  double baseline_us = 0.0;
+  // The plain loop is timed first and again after the variants, and its faster time is the
+  // baseline of every ratio: on a shared machine a slow moment during a single baseline
+  // measurement would inflate every ratio.
+  std::vector<std::pair<const Variant*, Measured>> rows;
   for (const Variant& v : variants) {
-    if (baseline_us > 0.0 && v.name.find(only) == std::string::npos) continue;
-    const Measured m = measure(v, xs, repeat);
-    if (baseline_us == 0.0) baseline_us = m.us_per_run;
-    const std::string outcomes = outcome_list(m);
-    std::printf("| %-44s | %9.1f | %9.0f | %9.1f | %6.2fx | %s |\n", v.name.c_str(), m.us_per_run,
-                m.rhs, m.steps, baseline_us / m.us_per_run, outcomes.c_str());
-    std::fflush(stdout);
+    if (!rows.empty() && v.name.find(only) == std::string::npos) continue;
+    rows.emplace_back(&v, measure(v, xs, repeat));
   }
+  const Measured again = measure(variants.front(), xs, repeat);
+  const double baseline_us = std::min(rows.front().second.us_per_run, again.us_per_run);
+  rows.front().second.us_per_run = baseline_us;
+  for (const auto& [v, m] : rows) {
+    const std::string outcomes = outcome_list(m);
+    std::printf("| %-44s | %9.1f | %9.0f | %9.1f | %6.2fx | %s |\n", v->name.c_str(), m.us_per_run,
+                m.rhs, m.steps, baseline_us / m.us_per_run, outcomes.c_str());
+  }
+  std::fflush(stdout);
   std::printf(
-      "\nratio = plain loop us/run / variant us/run. The plain loop's outcome is 'converged' if "
-      "its\nlast error above tolerance is before the horizon (no rest or certificate logic).\n");
+      "\nratio = plain loop us/run / variant us/run; the plain loop's us/run is the faster of a\n"
+      "timing before and one after the variants. The plain loop's outcome is 'converged' if its\n"
+      "last error above tolerance is before the horizon (no rest or certificate logic).\n");
 
   if (study_samples > 0) {
     namespace fs = std::filesystem;

@@ -123,7 +123,7 @@ class PointingWindow {
  public:
   explicit PointingWindow(double length) : length_(length) { pts_.reserve(512); }
 
-  void add(double t, const ErrorParts& e) {
+  [[gnu::always_inline]] void add(double t, const ErrorParts& e) {
     pts_.push_back({t, e});
     const double start = t - length_;
     while (head_ + 1 < pts_.size() && pts_[head_ + 1].t <= start) ++head_;
