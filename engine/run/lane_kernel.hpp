@@ -14,10 +14,10 @@
 // powers are square roots and a polynomial).
 //
 // The kernels are compiled once per instruction set (lanes_avx512.cpp, lanes_avx2.cpp,
-// lanes_fma.cpp, and lanes.cpp for the baseline), each unit with its own -m flags. So that no
-// unit's copy of a function can stand in for another's at link time, everything here lives in
-// the namespace basin::BASIN_LANE_NS, which each unit names for itself before including this
-// header (lanes.cpp: the default, lanes_base).
+// lanes_fma.cpp, lanes_base.cpp), each unit with its own -m flags. So that no unit's copy of a
+// function can stand in for another's at link time, everything here lives in the namespace
+// basin::BASIN_LANE_NS, which each unit names for itself before including this header (the
+// default, lanes_base, is the baseline's; lanes.cpp uses it for a run's first derivative).
 #pragma once
 
 #include <immintrin.h>
