@@ -90,6 +90,17 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
               c.has_wheels ? Vec3(w1_dot + c.w0 * b_cross_w1) : Vec3::Zero(), 0.0, dxdt);
 }
 
+// Θ and Θ⁻¹ diagonal (principal body axes): the right-hand sides may use componentwise products.
+inline bool principal_axes(const LoopConstants& c) {
+  const auto diagonal = [](const Mat3& A) {
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (i != j && A(i, j) != 0.0) return false;
+    return true;
+  };
+  return diagonal(c.theta) && diagonal(c.J_inv);
+}
+
 // The closed loop of one run as an odeint system, with the law and the loop kind fixed at
 // compile time.
 template <class LawT, LoopKind kKind>
@@ -141,7 +152,7 @@ struct RigidLoopSystem {
   // Θ⁻¹ diagonal.
   static bool applies(const LoopConstants& c) {
     if (c.has_wheels || c.eccentric) return false;
-    if constexpr (kPrincipal) return is_diagonal(c.theta) && is_diagonal(c.J_inv);
+    if constexpr (kPrincipal) return principal_axes(c);
     return true;
   }
 
@@ -182,14 +193,6 @@ struct RigidLoopSystem {
       dxdt[3 + k] = a_dot[i];
       dxdt[6 + k] = b_cross_w1[i];
     }
-  }
-
- private:
-  static bool is_diagonal(const Mat3& A) {
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j)
-        if (i != j && A(i, j) != 0.0) return false;
-    return true;
   }
 };
 

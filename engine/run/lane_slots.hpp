@@ -9,7 +9,6 @@ namespace basin::lanes {
 
 template <std::size_t W>
 struct Slots {
-  static constexpr std::size_t kWidth = W;
   // Inputs of the step: the state, its derivative, the step size, and 1 for a lane that
   // integrates (0: it refines its settling time, or is idle).
   double x[9][W], k[9][W], dt[W], integrating[W];

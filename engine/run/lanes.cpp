@@ -27,18 +27,9 @@ using lanes::Slots;
 using lanes::StepFn;
 using Clock = std::chrono::steady_clock;
 
-bool is_diagonal(const Mat3& A) {
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      if (i != j && A(i, j) != 0.0) return false;
-  return true;
-}
-
 // The kernel kind of a run, or nothing when it does not run in lanes (lanes.hpp).
 std::optional<Kind> kind_of(const RunInput& in, const LoopConstants& c) {
-  if (!in.perturbations.empty() || c.has_wheels || c.eccentric) return std::nullopt;
-  for (std::size_t i = 0; i < 3; ++i)
-    if (in.x0[9 + i] != 0.0) return std::nullopt;
+  if (!in.perturbations.empty() || !is_rigid_circular(in, c)) return std::nullopt;
   Kind k;
   if (in.control.law == Law::full_state || in.control.law == Law::rate_free)
     k.law = in.control.law;
@@ -51,7 +42,7 @@ std::optional<Kind> kind_of(const RunInput& in, const LoopConstants& c) {
     k.pair = Pair::dop853;
   else
     return std::nullopt;
-  k.principal = is_diagonal(c.theta) && is_diagonal(c.J_inv);
+  k.principal = principal_axes(c);
   return k;
 }
 
@@ -78,7 +69,7 @@ void lane_derivative(const Kind& k, const Slots<W>& s, std::size_t lane, double*
 // Runs one kind of runs through W lanes. Each lane goes through exactly the states of
 // run.cpp's guarded odeint loop (integrate_adaptive_guarded: the step budget, the stop flag,
 // the wall-clock limit, rejected and non-finite steps, the monitor, the settling-time
-// refinement by bisection), with the kernel's controlled step in place of odeint's.
+// search in the crossing step), with the kernel's controlled step in place of odeint's.
 template <std::size_t W>
 class LaneDriver {
  public:
@@ -121,8 +112,8 @@ class LaneDriver {
     bool decided = false;
     bool rejected = false;  // the last attempt was rejected by the error test
     Clock::time_point start{};
-    // The settling-time refinement: bisection of the crossing step [t0, t0 + h] from its start
-    // state (x, k).
+    // The settling-time search in the crossing step [t0, t0 + h], every trial from its start
+    // state (x, k) (next_trial).
     double lo = 0.0, hi = 0.0, mid = 0.0, bound = 0.0, cross_t0 = 0.0;
     int it = 0;
     double cross_x[9] = {}, cross_k[9] = {};
@@ -142,7 +133,7 @@ class LaneDriver {
     while (L.mode == Mode::idle && next_ < in_.size()) {
       const std::size_t run = next_++;
       const RunInput& in = *in_[run];
-      if (in.stop != nullptr && in.stop->load(std::memory_order_relaxed)) {
+      if (stop_requested(in)) {
         *out_[run] = RunResult{};
         out_[run]->interrupted = true;
         continue;
@@ -213,7 +204,7 @@ class LaneDriver {
     s.gyro[2][l] = c.theta(0, 0) - c.theta(1, 1);
     const double tol = in.convergence.angle_tol;
     s.has_certificate[l] = certificate_level(loop, in.convergence) > 0.0 ? 1.0 : 0.0;
-    s.tan_outside[l] = tol > 0.0 && tol < 1.5 ? std::tan(tol) * (1.0 + 1e-3) : kInf;
+    s.tan_outside[l] = tol > 0.0 && tol < 1.5 ? L.tan_tol * (1.0 + 1e-3) : kInf;
     s.atol[l] = opt.atol;
     s.rtol[l] = opt.rtol;
     for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
@@ -360,8 +351,7 @@ class LaneDriver {
       if (std::isnan(mon.last_above())) {
         L.r.t_settle = 0.0;
       } else if (mon.crossing_valid()) {
-        // Bisection of the crossing step, every trial one step from its start (run.cpp,
-        // refine_crossing).
+        // Search the crossing step, every trial one step from its start (next_trial).
         L.mode = Mode::refine;
         s_->integrating[l] = 0.0;  // its trials all start from the crossing step's start
         L.lo = 0.0;
@@ -541,8 +531,9 @@ void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results
 
 namespace run_detail {
 
-RunResult integrate_in_lane(const RunInput& in, const StepObserver& observer) {
+std::optional<RunResult> integrate_in_lane(const RunInput& in, const StepObserver& observer) {
   const auto kind = kind_of(in, LoopConstants(in.plant, in.control));
+  if (!kind) return std::nullopt;
   RunResult r;
   const RunInput* pin = &in;
   RunResult* pout = &r;

@@ -12,6 +12,7 @@
 // scalar odeint loop of run/run.cpp. docs/PERFORMANCE.md measures both.
 #pragma once
 
+#include <optional>
 #include <span>
 #include <string>
 
@@ -37,8 +38,9 @@ int lane_width();
 std::string lane_isa();
 
 namespace run_detail {
-// integrate_run of a run that runs in lanes: the kernel for one lane (scalar arithmetic).
-RunResult integrate_in_lane(const RunInput& in, const StepObserver& observer);
+// integrate_run of a run that runs in lanes: the kernel for one lane (scalar arithmetic);
+// nothing for a run that does not.
+std::optional<RunResult> integrate_in_lane(const RunInput& in, const StepObserver& observer);
 }  // namespace run_detail
 
 }  // namespace basin

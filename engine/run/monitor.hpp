@@ -17,6 +17,11 @@ namespace basin::run_detail {
 // the target (run.cpp).
 bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x);
 
+// A rigid plant on a circular orbit whose initial wheel momentum is zero: its H stays zero and
+// its ν constant, so it integrates the 9-component rigid state (run.cpp's RigidLoopSystem, and
+// the lane kernels).
+bool is_rigid_circular(const RunInput& in, const LoopConstants& c);
+
 inline void store(const Vec3& v, double* out) {
   for (int i = 0; i < 3; ++i) out[i] = v[i];
 }
@@ -214,13 +219,12 @@ class ActuatorStats {
   // |M| and |H| at the right end.
   void step_parts(double dt, double nl, double nr, unsigned left_limits, unsigned right_limits,
                   const Vec3& M_abs, const Vec3& H_abs) {
-    const TorqueSample left{Vec3::Zero(), left_limits}, right{Vec3::Zero(), right_limits};
     effort_ += 0.5 * dt * (nl + nr);
     square_ += 0.5 * dt * (nl * nl + nr * nr);
-    saturated_ += 0.5 * dt * ((left.limits != 0 ? 1.0 : 0.0) + (right.limits != 0 ? 1.0 : 0.0));
+    saturated_ += 0.5 * dt * ((left_limits != 0 ? 1.0 : 0.0) + (right_limits != 0 ? 1.0 : 0.0));
     at_momentum_limit_ += 0.5 * dt *
-                          (((left.limits & kMomentumLimited) != 0 ? 1.0 : 0.0) +
-                           ((right.limits & kMomentumLimited) != 0 ? 1.0 : 0.0));
+                          (((left_limits & kMomentumLimited) != 0 ? 1.0 : 0.0) +
+                           ((right_limits & kMomentumLimited) != 0 ? 1.0 : 0.0));
     torque_peak_ = torque_peak_.cwiseMax(M_abs);
     momentum_peak_ = momentum_peak_.cwiseMax(H_abs);
   }

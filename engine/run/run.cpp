@@ -244,6 +244,13 @@ void finish_outputs(RunResult& r, const Monitor& mon, const ActuatorStats& act,
   r.V_final = loop.lyapunov(x);
 }
 
+bool is_rigid_circular(const RunInput& in, const LoopConstants& c) {
+  if (c.has_wheels || c.eccentric) return false;
+  for (std::size_t i = 0; i < 3; ++i)
+    if (in.x0[9 + i] != 0.0) return false;
+  return true;
+}
+
 }  // namespace run_detail
 
 namespace {
@@ -556,15 +563,6 @@ RunResult integrate_adaptive(const RunInput& in, const ClosedLoop& loop, const S
   return r;
 }
 
-// A rigid plant on a circular orbit whose initial wheel momentum is zero: its H stays zero and
-// its ν constant, so RigidLoopSystem integrates it.
-bool is_rigid_circular(const RunInput& in, const LoopConstants& c) {
-  if (c.has_wheels || c.eccentric) return false;
-  for (std::size_t i = 0; i < 3; ++i)
-    if (in.x0[9 + i] != 0.0) return false;
-  return true;
-}
-
 // Integrates with the law's right-hand side `system` by the configured method.
 template <class System, class Control>
 RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const System& system,
@@ -579,7 +577,7 @@ RunResult integrate_with(const RunInput& in, const ClosedLoop& loop, const Syste
 RunResult integrate_run(const RunInput& in, const StepObserver& observer) {
   // The hot path of most studies runs through the lane kernels, here with one lane: the same
   // arithmetic as a run of integrate_runs in any lane (run/lanes.hpp).
-  if (runs_in_lanes(in)) return run_detail::integrate_in_lane(in, observer);
+  if (auto r = run_detail::integrate_in_lane(in, observer)) return *std::move(r);
   if (in.integrator.method == Method::auto_) {
     RunInput chosen = in;
     chosen.integrator.method = resolved_method(in);
