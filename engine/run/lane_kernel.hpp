@@ -456,6 +456,102 @@ template <class Tab, Law kLaw, class V, bool kPrincipal>
   }
 }
 
+// The quiet steps of the lanes that take them (Slots, "Quiet steps"): an accepted step with a
+// usable next step size that ends before the horizon and stays within the monitor's quiet
+// bounds (Monitor::quiet_bounds), or a rejected one whose shrunk step stays usable, when no
+// check of the guarded loop is due (quiet_left). The lane's time, step size, counters and
+// running quantities move on exactly as the driver's after() and prepare(), the monitor's
+// observe_parts and ActuatorStats::step_parts would move them; every other active lane is
+// flagged an event. The driver's step-by-step path (every step an event) is the reference:
+// tests/run/test_lanes.cpp checks that both give the same bits.
+template <class V, bool kHairer, std::size_t W, class M>
+[[gnu::always_inline]] inline void quiet_step(Slots<W>& s, std::size_t lane, const M& accepted,
+                                              const V& err, const V& dt, const V& dt_accept,
+                                              const V& dt_reject, const V& rate, const V& drift,
+                                              const V& sn, const V& cn, const V& sm, const V& cm,
+                                              const V& lyapunov, const V& torque_norm,
+                                              const V3<V>& torque_abs) {
+  const V zero(0.0), one(1.0);
+  const auto usable = [&](const V& h) __attribute__((always_inline)) {
+    return h > zero && (h - h) == zero;
+  };
+  const V t0 = vload<V>(&s.t[lane]);
+  const V t1 = t0 + dt;
+  const V t_final = vload<V>(&s.t_final[lane]), max_step = vload<V>(&s.max_step[lane]);
+  const V quiet_left = vload<V>(&s.quiet_left[lane]);
+  const V was_rejected = vload<V>(&s.rejected[lane]);
+  const auto may = (vload<V>(&s.quiet_ok[lane]) != zero) && quiet_left > V(0.5);
+  // DOP853's controller does not grow the step that follows a rejection (the driver's after()).
+  V dt_next = dt_accept;
+  if constexpr (kHairer) dt_next = vselect<V>(was_rejected != zero, vmin(dt_accept, dt), dt_accept);
+
+  // ToleranceTest::side of each error: −1 surely inside (neg), +1 surely outside (pos), else
+  // undecided; the parts of a finite state are finite unless they overflow, which is undecided.
+  const V lo = vload<V>(&s.tan_lo[lane]), hi = vload<V>(&s.tan_hi[lane]);
+  const auto side = [&](const V& sv, const V& cv) __attribute__((always_inline)) {
+    const auto finite = (sv - sv) == zero && (cv - cv) == zero && sv >= zero;
+    const auto c_pos = cv > zero;
+    return std::pair(finite && c_pos && sv < cv * lo,
+                     finite && ((c_pos && sv > cv * hi) || (!c_pos && (cv < zero || sv > zero))));
+  };
+  const auto [neg_n, pos_n] = side(sn, cn);
+  const auto [neg_m, pos_m] = side(sm, cm);
+  const auto inside = neg_n && neg_m;
+  const auto outside = (pos_n || pos_m) && (neg_n || pos_n) && (neg_m || pos_m);
+  const auto was_inside = vload<V>(&s.was_inside[lane]) != zero;
+  const auto at_rest = vload<V>(&s.at_rest[lane]) != zero;
+  const auto rest_now = rate < vload<V>(&s.rate_tol[lane]);
+  const auto monitor_ok = ((was_inside && inside) || (!was_inside && outside)) &&
+                          ((at_rest && rest_now) || (!at_rest && !rest_now)) &&
+                          rate <= vload<V>(&s.rate_bound[lane]) &&
+                          !(was_inside && lyapunov < vload<V>(&s.cert_level[lane])) &&
+                          !(t1 - vload<V>(&s.rest_since[lane]) >= vload<V>(&s.dwell[lane]));
+  // The guarded loop's after() and prepare() of an accepted step and of a rejected one.
+  const auto take = may && accepted && usable(dt_next) && t1 < t_final && monitor_ok;
+  const auto reject = may && err > one && dt_reject >= vload<V>(&s.min_step[lane]) &&
+                      (dt_reject - dt_reject) == zero;
+  const auto quiet = take || reject;
+
+  const auto update = [&](double* p, const auto& mask, const V& v) __attribute__((always_inline)) {
+    vstore(p, vselect<V>(mask, v, vload<V>(p)));
+  };
+  // prepare(): dt = min(dt, max_step, t_final − t).
+  update(&s.dt[lane], quiet,
+         vselect<V>(take, vmin(vmin(dt_next, max_step), t_final - t1),
+                    vmin(vmin(dt_reject, max_step), t_final - t0)));
+  update(&s.t[lane], take, t1);
+  update(&s.rejected[lane], quiet, vselect<V>(take, zero, one));
+  update(&s.quiet_left[lane], quiet, quiet_left - one);
+  update(&s.quiet_attempts[lane], quiet, vload<V>(&s.quiet_attempts[lane]) + one);
+  update(&s.quiet_steps[lane], take, vload<V>(&s.quiet_steps[lane]) + one);
+  // ActuatorStats::step_parts over [t0, t1].
+  const V half_h = V(0.5) * (t1 - t0);
+  const V nl = vload<V>(&s.left_norm[lane]);
+  update(&s.effort[lane], take, vload<V>(&s.effort[lane]) + half_h * (nl + torque_norm));
+  update(&s.square[lane], take,
+         vload<V>(&s.square[lane]) + half_h * (nl * nl + torque_norm * torque_norm));
+  update(&s.torque_peak[0][lane], take, vmax(vload<V>(&s.torque_peak[0][lane]), torque_abs.x));
+  update(&s.torque_peak[1][lane], take, vmax(vload<V>(&s.torque_peak[1][lane]), torque_abs.y));
+  update(&s.torque_peak[2][lane], take, vmax(vload<V>(&s.torque_peak[2][lane]), torque_abs.z));
+  update(&s.left_norm[lane], take, torque_norm);
+  // Monitor::observe_parts.
+  update(&s.drift_max[lane], take, vmax(vload<V>(&s.drift_max[lane]), drift));
+  update(&s.rate_max[lane], take, vmax(vload<V>(&s.rate_max[lane]), rate));
+  update(&s.last_above[lane], take && !was_inside, t1);
+  update(&s.e_last[0][lane], take, sn);
+  update(&s.e_last[1][lane], take, cn);
+  update(&s.e_last[2][lane], take, sm);
+  update(&s.e_last[3][lane], take, cm);
+  // The window's point, staged; NaN in a row that holds none of the lane's.
+  vstore(&s.stage_t[s.row][lane],
+         vselect<V>(take, t1, V(std::numeric_limits<double>::quiet_NaN())));
+  vstore(&s.stage_e[s.row][0][lane], sn);
+  vstore(&s.stage_e[s.row][1][lane], cn);
+  vstore(&s.stage_e[s.row][2][lane], sm);
+  vstore(&s.stage_e[s.row][3][lane], cm);
+  vstore(&s.event[lane], vselect<V>(quiet, zero, one));
+}
+
 // One attempted step of every lane of `s`, with odeint's error norm (controlled_runge_kutta,
 // default_error_checker)
 //   err = max_i |xerr_i| / (atol + rtol (|x_i| + |dt| |k1_i|)),
@@ -507,11 +603,12 @@ void step_lanes(Slots<W>& s) {
     }
     vstore(&s.err[lane], err);
     vstore(&s.finite[lane], fin);
+    V dt_accept;
     if constexpr (Tab::kHairerControl) {
       // DOP853's own controller (Hairer's code: safety 0.9, exponent 1/8, factors within
       // [1/3, 6]); the driver caps the growth at 1 after a rejected attempt.
       const V fac = V(0.9) * grow_root<8>(err);
-      vstore(&s.dt_accept[lane], dt * vmin(V(6.0), vmax(V(1.0 / 3.0), fac)));
+      dt_accept = dt * vmin(V(6.0), vmax(V(1.0 / 3.0), fac));
       vstore(&s.dt_reject[lane], dt * vmax(V(1.0 / 3.0), fac));
     } else {
       constexpr double kMinError = [] {
@@ -520,7 +617,7 @@ void step_lanes(Slots<W>& s) {
         return r;
       }();
       const V grow = V(0.9) * grow_root<Tab::kOrder>(vmax(V(kMinError), err));
-      vstore(&s.dt_accept[lane], vselect<V>(err < V(0.5), dt * grow, dt));
+      dt_accept = vselect<V>(err < V(0.5), dt * grow, dt);
       // Only a rejected lane reads its shrunk step, so the roots are taken only when one is.
       // The root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
       if (any_of(err > V(1.0))) {
@@ -528,6 +625,7 @@ void step_lanes(Slots<W>& s) {
         vstore(&s.dt_reject[lane], dt * vmax(shrink, V(0.2)));
       }
     }
+    vstore(&s.dt_accept[lane], dt_accept);
 
     // The monitor's quantities at the end state (run/monitor.hpp).
     const V3<V> w1{xn[0], xn[1], xn[2]}, a{xn[3], xn[4], xn[5]}, b{xn[6], xn[7], xn[8]};
@@ -557,10 +655,17 @@ void step_lanes(Slots<W>& s) {
     } else {
       vstore(&s.V[lane], V(std::numeric_limits<double>::quiet_NaN()));
     }
-    vstore(&s.torque_norm[lane], vsqrt(dot(M, M)));
-    vstore(&s.torque_abs[0][lane], vabs(M.x));
-    vstore(&s.torque_abs[1][lane], vabs(M.y));
-    vstore(&s.torque_abs[2][lane], vabs(M.z));
+    const V torque_norm = vsqrt(dot(M, M));
+    const V3<V> torque_abs{vabs(M.x), vabs(M.y), vabs(M.z)};
+    vstore(&s.torque_norm[lane], torque_norm);
+    vstore(&s.torque_abs[0][lane], torque_abs.x);
+    vstore(&s.torque_abs[1][lane], torque_abs.y);
+    vstore(&s.torque_abs[2][lane], torque_abs.z);
+
+    quiet_step<V, Tab::kHairerControl>(s, lane, accepted, err, dt, dt_accept,
+                                       vload<V>(&s.dt_reject[lane]), vload<V>(&s.rate[lane]),
+                                       vload<V>(&s.drift[lane]), sn, cn, sm, cm,
+                                       vload<V>(&s.V[lane]), torque_norm, torque_abs);
   }
 }
 

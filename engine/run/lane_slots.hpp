@@ -33,6 +33,27 @@ struct Slots {
   // invariant drift, |ω1|, the pointing error parts |α×n|, α·n, |β×m|, β·m, V, |M| and |M_i|.
   double xp[9][W], kp[9][W], err[W], finite[W], dt_accept[W], dt_reject[W];
   double drift[W], rate[W], sn[W], cn[W], sm[W], cm[W], V[W], torque_norm[W], torque_abs[3][W];
+
+  // Quiet steps (lane_kernel.hpp's quiet_step; lanes.cpp, LaneDriver::push): a lane with
+  // quiet_ok = 1 whose attempt is rejected, or accepted without changing anything in its monitor
+  // but the running quantities (Monitor::quiet_bounds), and needs none of the guarded loop's
+  // checks, takes the step in the kernel: its time, step size, running maxima and sums, last
+  // error above tolerance and counters move on here, and the pointing error of an accepted step
+  // goes to row `row` of the staging rows (t NaN in a row without one). Every other attempt of an
+  // active lane is an event (event = 1), which the driver handles as it would every attempt.
+  static constexpr std::size_t kStageRows = 32;
+  double quiet_ok[W], event[W];
+  double t[W], t_final[W], max_step[W], min_step[W], rejected[W];
+  double quiet_left[W], quiet_attempts[W], quiet_steps[W];  // checks away; attempts, accepted
+  double was_inside[W], at_rest[W], tan_lo[W], tan_hi[W], rate_tol[W], rate_bound[W], rest_since[W],
+      dwell[W], cert_level[W];
+  // Running: the monitor's (Monitor::Running), the torque statistics' (ActuatorStats::Running),
+  // |M| and the pointing error parts at the last step's end.
+  double drift_max[W], rate_max[W], last_above[W];
+  double effort[W], square[W], torque_peak[3][W];
+  double left_norm[W], e_last[4][W];
+  double stage_t[kStageRows][W], stage_e[kStageRows][4][W];
+  std::size_t row = 0;
 };
 
 }  // namespace basin::lanes

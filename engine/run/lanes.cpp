@@ -74,7 +74,7 @@ template <std::size_t W>
 class LaneDriver {
  public:
   LaneDriver(StepFn<W> step, const Kind& kind, std::span<const RunInput* const> in,
-             std::span<RunResult* const> out, const StepObserver* observer)
+             std::span<RunResult* const> out, const StepObserver* observer, bool quiet)
       : step_(step),
         kind_(kind),
         rhs_per_step_(rhs_per_step(kind)),
@@ -82,16 +82,28 @@ class LaneDriver {
         in_(in),
         out_(out),
         observer_(observer),
+        quiet_(quiet && (observer == nullptr || !*observer)),
         s_(std::make_unique<Slots<W>>()) {}
 
   void run() {
-    for (std::size_t l = 0; l < W; ++l) refill(l);
+    Slots<W>& s = *s_;
+    for (std::size_t l = 0; l < W; ++l) {
+      refill(l);
+      push(l);
+    }
     while (active_ > 0) {
-      step_(*s_);
+      step_(s);
       for (std::size_t l = 0; l < W; ++l) {
-        if (lanes_[l].mode == Mode::idle) continue;
+        if (lanes_[l].mode == Mode::idle || s.event[l] == 0.0) continue;  // idle, or quiet
+        pull(l);
         after(l);
         refill(l);
+        push(l);
+      }
+      if (++s.row == Slots<W>::kStageRows) {
+        for (std::size_t l = 0; l < W; ++l) flush(l);
+        s.row = 0;
+        for (Lane& L : lanes_) L.flushed = 0;
       }
     }
   }
@@ -123,9 +135,85 @@ class LaneDriver {
     int moved = 0;
     ErrorParts last_e{};
     double tan_tol = 0.0;
+    std::size_t flushed = 0;  // the first staging row not yet in the lane's window
   };
 
   const RunInput& input(const Lane& L) const { return *in_[L.run]; }
+
+  // Quiet steps (Slots, lane_kernel.hpp's quiet_step): push() hands a lane's state to the
+  // kernel after every event, pull() takes back what its quiet steps since then changed before
+  // the next event, and flush() moves their staged window points to the monitor.
+  void push(std::size_t l) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
+    L.flushed = s.row + 1;
+    s.quiet_attempts[l] = s.quiet_steps[l] = 0.0;
+    const bool ok = quiet_ && L.mode == Mode::integrate && !L.decided;
+    const Monitor::QuietBounds b = ok ? L.mon->quiet_bounds() : Monitor::QuietBounds{};
+    s.quiet_ok[l] = ok && b.possible ? 1.0 : 0.0;
+    if (s.quiet_ok[l] == 0.0) return;
+    const RunInput& in = input(L);
+    // The attempts prepare() may count before one of its checks is due (the step budget, the
+    // stop flag every 64 attempts, the wall clock every 256).
+    std::int64_t n = std::max<std::int64_t>(0, in.integrator.max_steps - L.attempts);
+    if (in.stop != nullptr) n = std::min<std::int64_t>(n, 63 - (L.attempts & 63));
+    if (std::isfinite(in.integrator.max_wall_seconds))
+      n = std::min<std::int64_t>(n, 255 - (L.attempts & 255));
+    s.quiet_left[l] = static_cast<double>(n);
+    s.t[l] = L.t;
+    s.rejected[l] = L.rejected ? 1.0 : 0.0;
+    s.was_inside[l] = b.inside ? 1.0 : 0.0;
+    s.at_rest[l] = b.at_rest ? 1.0 : 0.0;
+    s.tan_lo[l] = b.tan_lo;
+    s.tan_hi[l] = b.tan_hi;
+    s.rate_tol[l] = b.rate_tol;
+    s.rate_bound[l] = b.rate_bound;
+    s.rest_since[l] = b.rest_since;
+    s.dwell[l] = b.dwell;
+    s.cert_level[l] = b.cert_level;
+    const Monitor::Running m = L.mon->running();
+    s.drift_max[l] = m.drift;
+    s.rate_max[l] = m.rate_max;
+    s.last_above[l] = m.last_above;
+    const ActuatorStats::Running a = L.act.running();
+    s.effort[l] = a.effort;
+    s.square[l] = a.square;
+    for (std::size_t i = 0; i < 3; ++i)
+      s.torque_peak[i][l] = a.torque_peak[static_cast<Eigen::Index>(i)];
+    s.left_norm[l] = L.left_norm;
+  }
+
+  void pull(std::size_t l) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
+    if (s.quiet_attempts[l] == 0.0) return;
+    const auto n = static_cast<std::int64_t>(s.quiet_attempts[l]);
+    L.attempts += n;
+    L.rhs += n * rhs_per_step_;
+    L.r.n_steps += static_cast<std::int64_t>(s.quiet_steps[l]);
+    L.t = s.t[l];
+    L.dt = L.dt_tried = s.dt[l];
+    L.rejected = s.rejected[l] != 0.0;
+    L.left_norm = s.left_norm[l];
+    L.last_e = {{s.e_last[0][l], s.e_last[1][l]}, {s.e_last[2][l], s.e_last[3][l]}};
+    L.mon->set_running({s.drift_max[l], s.rate_max[l], s.last_above[l]});
+    L.act.set_running({s.effort[l], s.square[l],
+                       Vec3(s.torque_peak[0][l], s.torque_peak[1][l], s.torque_peak[2][l])});
+    flush(l);
+    s.quiet_attempts[l] = s.quiet_steps[l] = 0.0;
+  }
+
+  // The staged window points of lane l's quiet steps, rows [flushed, row), to its monitor.
+  void flush(std::size_t l) {
+    Lane& L = lanes_[l];
+    const Slots<W>& s = *s_;
+    if (L.mode != Mode::integrate) return;
+    for (std::size_t r = L.flushed; r < s.row && r < Slots<W>::kStageRows; ++r)
+      if (!std::isnan(s.stage_t[r][l]))
+        L.mon->add_window_point(s.stage_t[r][l], {{s.stage_e[r][0][l], s.stage_e[r][1][l]},
+                                                  {s.stage_e[r][2][l], s.stage_e[r][3][l]}});
+    L.flushed = s.row;
+  }
 
   // Starts the next runs in lane l until one needs steps (or none is left).
   void refill(std::size_t l) {
@@ -167,6 +255,9 @@ class LaneDriver {
     L.t_final = opt.t_final;
     L.min_step = opt.min_step > 0.0 ? opt.min_step : 1e-12 * std::max(1.0, L.t_final);
     L.max_step = std::min(opt.max_step, L.t_final);
+    s.t_final[l] = L.t_final;
+    s.max_step[l] = L.max_step;
+    s.min_step[l] = L.min_step;
     L.nu0 = in.x0[kNuIndex] + 0.0;  // −0 becomes +0, as after a step of State
     const State& full = in.x0;
     const ClosedLoop& loop = *L.loop;
@@ -430,6 +521,7 @@ class LaneDriver {
   std::span<const RunInput* const> in_;
   std::span<RunResult* const> out_;
   const StepObserver* observer_;
+  bool quiet_;  // lanes may take quiet steps (not for the step-by-step reference, nor observed)
   std::unique_ptr<Slots<W>> s_;
   std::array<Lane, W> lanes_{};
   std::size_t next_ = 0;
@@ -438,8 +530,9 @@ class LaneDriver {
 
 template <std::size_t W>
 void drive(StepFn<W> step, const Kind& kind, std::span<const RunInput* const> in,
-           std::span<RunResult* const> out, const StepObserver* observer = nullptr) {
-  LaneDriver<W>(step, kind, in, out, observer).run();
+           std::span<RunResult* const> out, const StepObserver* observer = nullptr,
+           bool quiet = true) {
+  LaneDriver<W>(step, kind, in, out, observer, quiet).run();
 }
 
 struct Isa {
@@ -476,7 +569,9 @@ StepFn<1> scalar_step(const Kind& kind) {
 
 void drive_width(int width, const Kind& kind, std::span<const RunInput* const> in,
                  std::span<RunResult* const> out) {
-  if (width == kBaselineLane) return drive<1>(lanes::step_fn_base(kind), kind, in, out);
+  // The baseline lane takes every step through the driver: the reference for the quiet steps.
+  if (width == kBaselineLane)
+    return drive<1>(lanes::step_fn_base(kind), kind, in, out, nullptr, false);
   const auto avail = xsimd::available_architectures();
   if (width >= 8 && avail.avx512f) return drive<8>(lanes::step_fn_avx512(kind), kind, in, out);
   if (width >= 4 && avail.fma3_avx2) return drive<4>(lanes::step_fn_avx2(kind), kind, in, out);

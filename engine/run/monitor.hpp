@@ -81,6 +81,10 @@ class ToleranceTest {
     const int d = decided(e);
     return d != 0 ? d < 0 : e.angles().max() < tol_;
   }
+  // The bounds of the quick test: s < c·lo is surely inside, s > c·hi surely not (NaN: no
+  // quick test).
+  double lo() const { return tan_lo_; }
+  double hi() const { return tan_hi_; }
   // e.angles().max() >= tol (not quite !inside: for a NaN angle both are false).
   bool at_or_above(const ErrorParts& e) const {
     const int d = decided(e);
@@ -122,26 +126,24 @@ inline double window_length(const RunInput& in) {
 }
 
 // The pointing errors at the accepted steps of the trailing window, for its RMS and max.
-// Between steps the errors are taken as linear in time. Keeps only the points of the window
-// (and the last one before it), so its memory is bounded by the steps in one window.
+// Between steps the errors are taken as linear in time. The points live in a ring buffer; when
+// it is full, the points before the window (all but the last one before it) make room, and only
+// a window with more points than the buffer holds makes it grow. So a step costs one store, and
+// the memory is bounded by the steps in one window.
 class PointingWindow {
  public:
-  explicit PointingWindow(double length) : length_(length) { pts_.reserve(512); }
+  explicit PointingWindow(double length) : length_(length), pts_(kInitialCapacity) {}
 
   [[gnu::always_inline]] void add(double t, const ErrorParts& e) {
-    pts_.push_back({t, e});
-    const double start = t - length_;
-    while (head_ + 1 < pts_.size() && pts_[head_ + 1].t <= start) ++head_;
-    if (head_ >= 64 && 2 * head_ >= pts_.size()) {
-      pts_.erase(pts_.begin(), pts_.begin() + static_cast<std::ptrdiff_t>(head_));
-      head_ = 0;
-    }
+    if (size_ == pts_.size()) make_room(t);
+    pts_[(head_ + size_) & (pts_.size() - 1)] = {t, e};
+    ++size_;
   }
 
   // RMS and max over [max(0, t_end − length), t_end]; t_end is the last point's time.
   void finish(RunOutputs& r) const {
-    if (pts_.empty()) return;
-    const double t_end = pts_.back().t;
+    if (size_ == 0) return;
+    const double t_end = at(size_ - 1).t;
     const double start = std::max(0.0, t_end - length_);
     r.window_start = start;
     double in = 0.0, im = 0.0, span = 0.0;
@@ -149,11 +151,12 @@ class PointingWindow {
     bool any = false;
     // The angles of the window's points, computed here once: the points before it never need
     // theirs.
-    Errors ea = pts_[head_].angles(), eb{};
-    for (std::size_t i = head_; i + 1 < pts_.size(); ++i, ea = eb) {
-      const Point a{pts_[i].t, ea.n, ea.m};
-      eb = pts_[i + 1].angles();
-      const Point b{pts_[i + 1].t, eb.n, eb.m};
+    const std::size_t first = first_needed(t_end);
+    Errors ea = at(first).angles(), eb{};
+    for (std::size_t i = first; i + 1 < size_; ++i, ea = eb) {
+      const Point a{at(i).t, ea.n, ea.m};
+      eb = at(i + 1).angles();
+      const Point b{at(i + 1).t, eb.n, eb.m};
       if (b.t <= start) continue;
       const double lo = std::max(a.t, start);
       const double f = b.t > a.t ? (lo - a.t) / (b.t - a.t) : 0.0;
@@ -168,7 +171,7 @@ class PointingWindow {
       any = true;
     }
     if (!any || !(span > 0.0)) {  // a run decided at its first point
-      const Errors last = pts_.back().angles();
+      const Errors last = at(size_ - 1).angles();
       r.err_n_rms_window = r.err_n_max_window = last.n;
       r.err_m_rms_window = r.err_m_max_window = last.m;
       return;
@@ -180,6 +183,7 @@ class PointingWindow {
   }
 
  private:
+  static constexpr std::size_t kInitialCapacity = 256;  // a power of two, as every capacity
   struct Point {
     double t, n, m;
   };
@@ -188,9 +192,35 @@ class PointingWindow {
     ErrorParts e;
     Errors angles() const { return e.angles(); }
   };
+
+  const Stored& at(std::size_t i) const { return pts_[(head_ + i) & (pts_.size() - 1)]; }
+
+  // The index of the last point at or before t − length (the window's left neighbour), or 0.
+  std::size_t first_needed(double t) const {
+    const double start = t - length_;
+    std::size_t i = 0;
+    while (i + 1 < size_ && at(i + 1).t <= start) ++i;
+    return i;
+  }
+
+  // Before adding the point at t to a full buffer: drop the points the window of t does not
+  // need; if that frees nothing, double the buffer.
+  [[gnu::noinline]] void make_room(double t) {
+    const std::size_t drop = first_needed(t);
+    if (drop > 0) {
+      head_ = (head_ + drop) & (pts_.size() - 1);
+      size_ -= drop;
+      return;
+    }
+    std::vector<Stored> grown(2 * pts_.size());
+    for (std::size_t i = 0; i < size_; ++i) grown[i] = at(i);
+    pts_ = std::move(grown);
+    head_ = 0;
+  }
+
   double length_;
   std::vector<Stored> pts_;
-  std::size_t head_ = 0;
+  std::size_t head_ = 0, size_ = 0;
 };
 
 // The applied torque at one point of the run and the limits acting there.
@@ -228,6 +258,19 @@ class ActuatorStats {
     torque_peak_ = torque_peak_.cwiseMax(M_abs);
     momentum_peak_ = momentum_peak_.cwiseMax(H_abs);
   }
+  // What step_parts changes for a rigid plant (no limits, no wheels): for a loop that takes
+  // such steps itself (the lanes' quiet steps, lanes.cpp).
+  struct Running {
+    double effort, square;
+    Vec3 torque_peak;
+  };
+  Running running() const { return {effort_, square_, torque_peak_}; }
+  void set_running(const Running& r) {
+    effort_ = r.effort;
+    square_ = r.square;
+    torque_peak_ = r.torque_peak;
+  }
+
   void finish(double t_end, RunOutputs& r) const {
     store(torque_peak_, r.torque_peak);
     store(momentum_peak_, r.wheel_momentum_peak);
@@ -323,6 +366,46 @@ class Monitor {
     }
     return false;
   }
+
+  // Quiet steps (the lanes' vector path, lanes.cpp): while the quantities at a step's end stay
+  // within these bounds, observe_parts (with momentum 0) would change nothing but the running
+  // maxima, last_above and the window, so a loop may take the step without it, updating those
+  // itself (running, set_running, add_window_point), and call observe_parts for any other
+  // step. The bounds: the tolerance test decided quickly (ToleranceTest::lo, hi) on the same
+  // side as the last step (`inside`); rate <= rate_bound; (rate < rate_tol) == at_rest; not
+  // (inside and V < cert_level); not (t − rest_since >= dwell). `possible` is false when no step
+  // can be quiet (a decided run, a tolerance without the quick test, a momentum bound that 0
+  // fails).
+  struct QuietBounds {
+    bool possible, inside, at_rest;
+    double tan_lo, tan_hi, rate_tol, rate_bound, rest_since, dwell, cert_level;
+  };
+  QuietBounds quiet_bounds() const {
+    QuietBounds b{};
+    b.possible = outcome_ == Outcome::not_settled && !std::isnan(tol_test_.lo()) &&
+                 0.0 <= conv_.momentum_bound && momentum_max_ >= 0.0;
+    b.inside = was_inside_;
+    b.at_rest = !std::isnan(rest_since_);
+    b.tan_lo = tol_test_.lo();
+    b.tan_hi = tol_test_.hi();
+    b.rate_tol = conv_.rate_tol;
+    b.rate_bound = conv_.rate_bound;
+    b.rest_since = rest_since_;  // NaN when not at rest: t − NaN >= dwell never holds
+    b.dwell = conv_.stop_on_dwell ? dwell_ : kInf;
+    // Once certified (and not stopped by it), V no longer matters.
+    b.cert_level = cert_level_ > 0.0 && !certified_ ? cert_level_ : -kInf;
+    return b;
+  }
+  struct Running {
+    double drift, rate_max, last_above;
+  };
+  Running running() const { return {drift_, rate_max_, last_above_}; }
+  void set_running(const Running& r) {
+    drift_ = r.drift;
+    rate_max_ = r.rate_max;
+    last_above_ = r.last_above;
+  }
+  void add_window_point(double t, const ErrorParts& e) { window_.add(t, e); }
 
   // Classification at the horizon, for a run that was not stopped early.
   void classify_at_horizon(double t) {
