@@ -28,8 +28,9 @@ bool runs_in_lanes(const RunInput& in);
 // one BASIN_SIMD names: scalar, avx2, avx512; a width this CPU lacks falls back to a narrower). A
 // run whose `stop` flag is set when its turn comes is not started (interrupted).
 // RunResult::wall_seconds is the run's share of the batch's wall time. kBaselineLane as `width`:
-// one lane with the baseline unit's arithmetic (libm's fma), what a CPU without FMA runs; for the
-// tests, which check that it gives the same bits.
+// one lane with the baseline unit's arithmetic (libm's fma), what a CPU without FMA runs, and
+// every attempt through the driver (no quiet steps, lane_kernel.hpp); for the tests, which check
+// that it gives the same bits.
 inline constexpr int kBaselineLane = -1;
 void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results, int width = 0);
 
