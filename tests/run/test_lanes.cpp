@@ -3,6 +3,7 @@
 // scalar path of basin replay). Studies of each law with lane kernels, each pair, principal and
 // misaligned (non-principal) inertia, exact and nominal models, early stop on and off.
 #include <algorithm>
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <cstring>
 #include <numeric>
@@ -167,4 +168,34 @@ TEST_CASE("lanes: a stop flag set before a run's turn leaves it interrupted", "[
   std::vector<RunResult> out(in.size());
   integrate_runs(in, out);
   for (const RunResult& r : out) CHECK(r.interrupted);
+}
+
+TEST_CASE("lanes: the quiet steps stop for the guarded loop's checks where the driver does",
+          "[run][lanes]") {
+  // The step budget ends some runs mid-way (integrator_failure at the attempt the budget runs
+  // out), and a stop flag (never set) and a finite wall-clock limit (never reached) make the
+  // quiet steps hand every 64th and 256th attempt to the driver: the records must be those of
+  // the baseline lane, which takes every attempt through the driver.
+  std::string text = study("full_state", "dopri5", false, "\"exact\"", true);
+  text.replace(text.find("t_final = 80.0"), 14,
+               "t_final = 80.0\nmax_steps = 1500\nmax_wall_seconds = 1e6");
+  const StudyConfig cfg = parse_study_config(text, "lanes.toml");
+  const std::atomic<bool> stop{false};
+  std::vector<RunInput> in;
+  for (std::uint64_t i = 0; i < 64; ++i) {
+    in.push_back(draw_sample(cfg, i));
+    in.back().stop = &stop;
+  }
+  std::vector<RunResult> reference(in.size()), lanes(in.size());
+  integrate_runs(in, reference, kBaselineLane);
+  integrate_runs(in, lanes);
+  int budget = 0, same = 0;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    budget += reference[i].outcome == Outcome::integrator_failure ? 1 : 0;
+    same += same_bits(lanes[i], reference[i]) ? 1 : 0;
+  }
+  INFO(budget << " of " << in.size() << " runs ran out of steps");
+  CHECK(budget > 0);
+  CHECK(budget < static_cast<int>(in.size()));
+  CHECK(same == static_cast<int>(in.size()));
 }
