@@ -170,27 +170,50 @@ struct Measured {
   std::array<int, basin::kOutcomeCount> counts{};
 };
 
-Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
-  std::vector<RunStats> out(xs.size());
-  double best = 1e300;
-  for (int r = 0; r < repeat; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    if (v.run_all)
-      out = v.run_all(xs);
-    else
-      for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
-    const std::chrono::duration<double> el = std::chrono::steady_clock::now() - t0;
-    best = std::min(best, el.count());
-  }
+// One timing of v over all of xs (seconds); its runs' statistics in `out`.
+double time_once(const Variant& v, const std::vector<State>& xs, std::vector<RunStats>& out) {
+  out.resize(xs.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  if (v.run_all)
+    out = v.run_all(xs);
+  else
+    for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+Measured measured(double best_seconds, const std::vector<RunStats>& out) {
   Measured m;
-  m.us_per_run = 1e6 * best / static_cast<double>(xs.size());
+  m.us_per_run = 1e6 * best_seconds / static_cast<double>(out.size());
   for (const RunStats& s : out) {
     m.steps += static_cast<double>(s.steps);
     m.rhs += static_cast<double>(s.rhs);
     ++m.counts[static_cast<std::size_t>(s.outcome)];
   }
-  m.steps /= static_cast<double>(xs.size());
-  m.rhs /= static_cast<double>(xs.size());
+  m.steps /= static_cast<double>(out.size());
+  m.rhs /= static_cast<double>(out.size());
+  return m;
+}
+
+Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
+  std::vector<RunStats> out;
+  double best = 1e300;
+  for (int r = 0; r < repeat; ++r) best = std::min(best, time_once(v, xs, out));
+  return measured(best, out);
+}
+
+// Every variant timed `repeat` times in interleaved rounds (each round times each variant
+// once), the fastest timing of each kept: on a shared machine whose speed drifts over seconds,
+// every variant then gets its timings from the same stretches of time as the others, so a slow
+// stretch cannot fall on one variant alone and skew the ratios between them.
+std::vector<Measured> measure_rounds(const std::vector<const Variant*>& vs,
+                                     const std::vector<State>& xs, int repeat) {
+  std::vector<double> best(vs.size(), 1e300);
+  std::vector<std::vector<RunStats>> out(vs.size());
+  for (int r = 0; r < repeat; ++r)
+    for (std::size_t i = 0; i < vs.size(); ++i)
+      best[i] = std::min(best[i], time_once(*vs[i], xs, out[i]));
+  std::vector<Measured> m;
+  for (std::size_t i = 0; i < vs.size(); ++i) m.push_back(measured(best[i], out[i]));
   return m;
 }
 
@@ -320,22 +343,19 @@ int main(int argc, char** argv) {
   std::printf(
       "basin_bench: full_state, Theta = diag(4,5,6), omega0 = 1, kd = 1, K = 13, n = e3, m = e2\n"
       "  %d runs, uniform attitudes, omega_rel ~ N(0, %g^2) per component, seed %llu\n"
-      "  tau = %g, rtol = %g, atol = %g, angle_tol = 0.1 deg; 1 thread, best of %d\n\n",
+      "  tau = %g, rtol = %g, atol = %g, angle_tol = 0.1 deg; 1 thread, best of %d rounds\n\n",
       runs, omega_sigma, static_cast<unsigned long long>(seed), kTFinal, kRtol, kAtol, repeat);
   std::printf("| %-44s | %9s | %9s | %9s | %7s | %s |\n", "variant", "us/run", "RHS/run",
               "steps/run", "ratio", "outcomes");
   std::printf("| --- | ---: | ---: | ---: | ---: | --- |\n");
-  // The plain loop is timed first and again after the variants, and its faster time is the
-  // baseline of every ratio: on a shared machine a slow moment during a single baseline
-  // measurement would inflate every ratio.
+  // The variants, the plain loop first, in interleaved rounds (measure_rounds).
+  std::vector<const Variant*> selected;
+  for (const Variant& v : variants)
+    if (selected.empty() || v.name.find(only) != std::string::npos) selected.push_back(&v);
+  const std::vector<Measured> times = measure_rounds(selected, xs, repeat);
   std::vector<std::pair<const Variant*, Measured>> rows;
-  for (const Variant& v : variants) {
-    if (!rows.empty() && v.name.find(only) == std::string::npos) continue;
-    rows.emplace_back(&v, measure(v, xs, repeat));
-  }
-  const Measured again = measure(variants.front(), xs, repeat);
-  const double baseline_us = std::min(rows.front().second.us_per_run, again.us_per_run);
-  rows.front().second.us_per_run = baseline_us;
+  for (std::size_t i = 0; i < selected.size(); ++i) rows.emplace_back(selected[i], times[i]);
+  const double baseline_us = rows.front().second.us_per_run;
   for (const auto& [v, m] : rows) {
     const std::string outcomes = outcome_list(m);
     std::printf("| %-44s | %9.1f | %9.0f | %9.1f | %6.2fx | %s |\n", v->name.c_str(), m.us_per_run,
@@ -343,9 +363,10 @@ int main(int argc, char** argv) {
   }
   std::fflush(stdout);
   std::printf(
-      "\nratio = plain loop us/run / variant us/run; the plain loop's us/run is the faster of a\n"
-      "timing before and one after the variants. The plain loop's outcome is 'converged' if its\n"
-      "last error above tolerance is before the horizon (no rest or certificate logic).\n");
+      "\nratio = plain loop us/run / variant us/run; every variant timed in %d interleaved rounds\n"
+      "(each round times each once), its fastest kept. The plain loop's outcome is 'converged'\n"
+      "if its last error above tolerance is before the horizon (no rest or certificate logic).\n",
+      repeat);
 
   if (study_samples > 0) {
     namespace fs = std::filesystem;

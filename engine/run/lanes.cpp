@@ -210,8 +210,8 @@ class LaneDriver {
     if (L.mode != Mode::integrate) return;
     for (std::size_t r = L.flushed; r < s.row && r < Slots<W>::kStageRows; ++r)
       if (!std::isnan(s.stage_t[r][l]))
-        L.mon->add_window_point(s.stage_t[r][l], {{s.stage_e[r][0][l], s.stage_e[r][1][l]},
-                                                  {s.stage_e[r][2][l], s.stage_e[r][3][l]}});
+        L.mon->add_window_point(s.stage_t[r][l], s.stage_e[r][0][l], s.stage_e[r][1][l],
+                                s.stage_e[r][2][l], s.stage_e[r][3][l]);
     L.flushed = s.row;
   }
 

@@ -135,8 +135,19 @@ class PointingWindow {
   explicit PointingWindow(double length) : length_(length), pts_(kInitialCapacity) {}
 
   [[gnu::always_inline]] void add(double t, const ErrorParts& e) {
+    add(t, e.n.s, e.n.c, e.m.s, e.m.c);
+  }
+  // The same from the parts, stored one by one (a point built on the stack and copied whole
+  // made the store of each point wait for the loads of its parts: store forwarding fails on
+  // the copy's wider loads).
+  [[gnu::always_inline]] void add(double t, double sn, double cn, double sm, double cm) {
     if (size_ == pts_.size()) make_room(t);
-    pts_[(head_ + size_) & (pts_.size() - 1)] = {t, e};
+    Stored& p = pts_[(head_ + size_) & (pts_.size() - 1)];
+    p.t = t;
+    p.e.n.s = sn;
+    p.e.n.c = cn;
+    p.e.m.s = sm;
+    p.e.m.c = cm;
     ++size_;
   }
 
@@ -405,7 +416,9 @@ class Monitor {
     rate_max_ = r.rate_max;
     last_above_ = r.last_above;
   }
-  void add_window_point(double t, const ErrorParts& e) { window_.add(t, e); }
+  void add_window_point(double t, double sn, double cn, double sm, double cm) {
+    window_.add(t, sn, cn, sm, cm);
+  }
 
   // Classification at the horizon, for a run that was not stopped early.
   void classify_at_horizon(double t) {
