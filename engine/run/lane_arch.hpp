@@ -1,5 +1,5 @@
 // The lane kernels by kind and instruction set (internal to run/: lanes.cpp and the
-// per-instruction-set units lanes_avx512.cpp, lanes_avx2.cpp and lanes_fma.cpp).
+// per-instruction-set units lanes_avx512.cpp, lanes_avx2.cpp, lanes_fma.cpp and lanes_base.cpp).
 #pragma once
 
 #include <cstddef>
@@ -25,6 +25,6 @@ using StepFn = void (*)(Slots<W>&);
 StepFn<8> step_fn_avx512(const Kind& k);  // lanes_avx512.cpp, -mavx512f
 StepFn<4> step_fn_avx2(const Kind& k);    // lanes_avx2.cpp, -mavx2 -mfma
 StepFn<1> step_fn_fma(const Kind& k);     // lanes_fma.cpp, -mfma: one lane, hardware FMA
-StepFn<1> step_fn_base(const Kind& k);    // lanes.cpp, baseline: one lane, libm's fma
+StepFn<1> step_fn_base(const Kind& k);    // lanes_base.cpp, baseline: one lane, libm's fma
 
 }  // namespace basin::lanes

@@ -126,10 +126,15 @@ template <class M>
     return xsimd::any(mask);
 }
 
-// 1 where v is finite, 0 where it is ±∞ or NaN (v − v is 0 exactly for every finite v).
+// True where v is finite, false where it is ±∞ or NaN (v − v is 0 exactly for every finite v).
+template <class V>
+[[gnu::always_inline]] inline auto is_finite(const V& v) {
+  return (v - v) == V(0.0);
+}
+// 1 where v is finite, 0 where it is ±∞ or NaN.
 template <class V>
 [[gnu::always_inline]] inline V finite01(const V& v) {
-  return vselect<V>((v - v) == V(0.0), V(1.0), V(0.0));
+  return vselect<V>(is_finite(v), V(1.0), V(0.0));
 }
 
 // x^(−1/P) for x > 0, to about 1e-3 × |ln x| relative: x^(1/P) as the product of the x^(2^−k)
@@ -473,7 +478,7 @@ template <class V, bool kHairer, std::size_t W, class M>
                                               const V3<V>& torque_abs) {
   const V zero(0.0), one(1.0);
   const auto usable = [&](const V& h) __attribute__((always_inline)) {
-    return h > zero && (h - h) == zero;
+    return h > zero && is_finite(h);
   };
   const V t0 = vload<V>(&s.t[lane]);
   const V t1 = t0 + dt;
@@ -489,7 +494,7 @@ template <class V, bool kHairer, std::size_t W, class M>
   // undecided; the parts of a finite state are finite unless they overflow, which is undecided.
   const V lo = vload<V>(&s.tan_lo[lane]), hi = vload<V>(&s.tan_hi[lane]);
   const auto side = [&](const V& sv, const V& cv) __attribute__((always_inline)) {
-    const auto finite = (sv - sv) == zero && (cv - cv) == zero && sv >= zero;
+    const auto finite = is_finite(sv) && is_finite(cv) && sv >= zero;
     const auto c_pos = cv > zero;
     return std::pair(finite && c_pos && sv < cv * lo,
                      finite && ((c_pos && sv > cv * hi) || (!c_pos && (cv < zero || sv > zero))));
@@ -508,8 +513,8 @@ template <class V, bool kHairer, std::size_t W, class M>
                           !(t1 - vload<V>(&s.rest_since[lane]) >= vload<V>(&s.dwell[lane]));
   // The guarded loop's after() and prepare() of an accepted step and of a rejected one.
   const auto take = may && accepted && usable(dt_next) && t1 < t_final && monitor_ok;
-  const auto reject = may && err > one && dt_reject >= vload<V>(&s.min_step[lane]) &&
-                      (dt_reject - dt_reject) == zero;
+  const auto reject =
+      may && err > one && dt_reject >= vload<V>(&s.min_step[lane]) && is_finite(dt_reject);
   const auto quiet = take || reject;
 
   const auto update = [&](double* p, const auto& mask, const V& v) __attribute__((always_inline)) {
@@ -561,7 +566,7 @@ template <class V, bool kHairer, std::size_t W, class M>
 // p the order and q the error order of the pair; for dop853 that of Hairer's DOP853
 //   rejected: dt · max(1/3, 0.9 err^(−1/8)),  accepted: dt · min(6, max(1/3, 0.9 err^(−1/8))),
 // no growth on the step after a rejection (run/dop853.hpp, Dop853StepAdjuster). The lanes'
-// accept/reject logic is the driver's (run/lanes.cpp).
+// accept/reject logic is the driver's (run/lanes.cpp), and for quiet steps quiet_step's.
 template <class V, Law kLaw, class Tab, bool kPrincipal, std::size_t W>
 void step_lanes(Slots<W>& s) {
   constexpr std::size_t kV = width_of<V>();
@@ -630,9 +635,11 @@ void step_lanes(Slots<W>& s) {
     // The monitor's quantities at the end state (run/monitor.hpp).
     const V3<V> w1{xn[0], xn[1], xn[2]}, a{xn[3], xn[4], xn[5]}, b{xn[6], xn[7], xn[8]};
     const V one(1.0);
-    vstore(&s.drift[lane],
-           vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b))));
-    vstore(&s.rate[lane], vsqrt(dot(w1, w1)));
+    const V drift =
+        vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b)));
+    const V rate = vsqrt(dot(w1, w1));
+    vstore(&s.drift[lane], drift);
+    vstore(&s.rate[lane], rate);
     const V3<V> axn = cross(a, f.n), bxm = cross(b, f.m);
     const V sn = vsqrt(dot(axn, axn)), cn = dot(a, f.n);
     const V sm = vsqrt(dot(bxm, bxm)), cm = dot(b, f.m);
@@ -646,15 +653,15 @@ void step_lanes(Slots<W>& s) {
     const V t_out = vload<V>(&s.tan_outside[lane]);
     const auto may_need_V =
         (vload<V>(&s.has_certificate[lane]) != V(0.0)) && !(sn > cn * t_out) && !(sm > cm * t_out);
+    V lyapunov(std::numeric_limits<double>::quiet_NaN());
     if (any_of(may_need_V)) {
       const V3<V> da = a - f.n, db = b - f.m;
       const V U =
           V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
                     f.lambda * dot(db, db));
-      vstore(&s.V[lane], V(0.5) * dot(w1, f.J * w1) + U);
-    } else {
-      vstore(&s.V[lane], V(std::numeric_limits<double>::quiet_NaN()));
+      lyapunov = V(0.5) * dot(w1, f.J * w1) + U;
     }
+    vstore(&s.V[lane], lyapunov);
     const V torque_norm = vsqrt(dot(M, M));
     const V3<V> torque_abs{vabs(M.x), vabs(M.y), vabs(M.z)};
     vstore(&s.torque_norm[lane], torque_norm);
@@ -662,10 +669,10 @@ void step_lanes(Slots<W>& s) {
     vstore(&s.torque_abs[1][lane], torque_abs.y);
     vstore(&s.torque_abs[2][lane], torque_abs.z);
 
+    // dt_reject from the slot: a dopri5 lane that is not rejected may not have computed it.
     quiet_step<V, Tab::kHairerControl>(s, lane, accepted, err, dt, dt_accept,
-                                       vload<V>(&s.dt_reject[lane]), vload<V>(&s.rate[lane]),
-                                       vload<V>(&s.drift[lane]), sn, cn, sm, cm,
-                                       vload<V>(&s.V[lane]), torque_norm, torque_abs);
+                                       vload<V>(&s.dt_reject[lane]), rate, drift, sn, cn, sm, cm,
+                                       lyapunov, torque_norm, torque_abs);
   }
 }
 

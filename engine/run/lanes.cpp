@@ -199,8 +199,7 @@ class LaneDriver {
     L.mon->set_running({s.drift_max[l], s.rate_max[l], s.last_above[l]});
     L.act.set_running({s.effort[l], s.square[l],
                        Vec3(s.torque_peak[0][l], s.torque_peak[1][l], s.torque_peak[2][l])});
-    flush(l);
-    s.quiet_attempts[l] = s.quiet_steps[l] = 0.0;
+    flush(l);  // push(), which follows every pull, starts the counts again
   }
 
   // The staged window points of lane l's quiet steps, rows [flushed, row), to its monitor.
