@@ -194,13 +194,6 @@ Measured measured(double best_seconds, const std::vector<RunStats>& out) {
   return m;
 }
 
-Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
-  std::vector<RunStats> out;
-  double best = 1e300;
-  for (int r = 0; r < repeat; ++r) best = std::min(best, time_once(v, xs, out));
-  return measured(best, out);
-}
-
 // Every variant timed `repeat` times in interleaved rounds (each round times each variant
 // once), the fastest timing of each kept: on a shared machine whose speed drifts over seconds,
 // every variant then gets its timings from the same stretches of time as the others, so a slow
@@ -215,6 +208,11 @@ std::vector<Measured> measure_rounds(const std::vector<const Variant*>& vs,
   std::vector<Measured> m;
   for (std::size_t i = 0; i < vs.size(); ++i) m.push_back(measured(best[i], out[i]));
   return m;
+}
+
+// One variant, the fastest of `repeat` timings.
+Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
+  return measure_rounds({&v}, xs, repeat).front();
 }
 
 // "converged 990, not_settled 10": the outcomes that occurred, with their counts.
