@@ -17,6 +17,7 @@
 #include "dynamics/equilibria.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
+#include "run/forced_orbit.hpp"
 #include "run/sampled_stability.hpp"
 #include "study/sample.hpp"
 
@@ -49,7 +50,45 @@ std::string eigen_text(const std::complex<double>& z) {
   return fmt::format("{:.4f}{:+.4f}i", z.real(), z.imag());
 }
 
-void print_json(const EquilibriaReport& r, const SampledReport& sampled) {
+// The forced orbit as JSON, null for an unforced loop.
+std::string forced_orbit_json(const RunInput& in, const ForcedOrbit& o) {
+  if (!(forcing_period(in) > 0.0)) return "null";
+  std::string mu = "[";
+  for (std::size_t k = 0; k < o.multipliers.size() && o.converged; ++k)
+    mu += fmt::format("{}[{},{}]", k ? "," : "", jnum(o.multipliers[k].real()),
+                      jnum(o.multipliers[k].imag()));
+  mu += "]";
+  return fmt::format(
+      "{{\"period\":{},\"converged\":{},\"message\":{},\"alpha0\":{},\"beta0\":{},"
+      "\"omega_rel0\":{},\"err_n_max_deg\":{},\"err_m_max_deg\":{},\"multipliers\":{},"
+      "\"multiplier_max\":{},\"stable\":{},\"iterations\":{},\"residual\":{}}}",
+      jnum(o.period), o.converged ? "true" : "false", jstr(o.message), jvec3(alpha_of(o.x0)),
+      jvec3(beta_of(o.x0)), jvec3(omega_rel_of(o.x0)), jnum(o.err_n_max * kDegPerRad),
+      jnum(o.err_m_max * kDegPerRad), mu, jnum(o.converged ? o.multiplier_max : kNaN),
+      o.stable ? "true" : "false", o.iterations, jnum(o.residual));
+}
+
+void print_forced_orbit(const RunInput& in, const ForcedOrbit& o) {
+  if (!(forcing_period(in) > 0.0)) return;
+  fmt::print("\nforced periodic orbit (period {:.6g} s, the forcing's; from the target at t = 0): ",
+             o.period);
+  if (!o.converged) {
+    fmt::print("not found ({})\n", o.message);
+    return;
+  }
+  fmt::print("found in {} Newton iterations (residual {:.2g})\n", o.iterations, o.residual);
+  fmt::print("  at t = 0: alpha {}  beta {}  omega_rel {}\n", vec3_text(alpha_of(o.x0)),
+             vec3_text(beta_of(o.x0)), vec3_text(omega_rel_of(o.x0)));
+  fmt::print("  largest errors over the orbit: err_n {:.6g} deg, err_m {:.6g} deg\n",
+             o.err_n_max * kDegPerRad, o.err_m_max * kDegPerRad);
+  std::string mu;
+  for (const auto& z : o.multipliers) mu += "  " + eigen_text(z);
+  fmt::print("  Floquet multipliers:{}\n  largest |multiplier| {:.6f}: {}\n", mu, o.multiplier_max,
+             o.stable ? "stable" : "UNSTABLE: runs leave the orbit");
+}
+
+void print_json(const EquilibriaReport& r, const SampledReport& sampled,
+                const std::string& forced) {
   std::string s = "{\"equilibria\":[";
   for (std::size_t i = 0; i < r.equilibria.size(); ++i) {
     const Equilibrium& e = r.equilibria[i];
@@ -70,7 +109,8 @@ void print_json(const EquilibriaReport& r, const SampledReport& sampled) {
   const auto& c = r.index_counts;
   s += fmt::format(
       "],\"index_counts\":[{},{},{},{}],\"morse_ok\":{},\"morse_message\":{},\"c_star\":{},"
-      "\"exact_model\":{},\"potential\":{},\"eccentricity\":{},\"sampled\":{}}}\n",
+      "\"exact_model\":{},\"potential\":{},\"eccentricity\":{},\"sampled\":{},"
+      "\"forced_orbit\":{}}}\n",
       c[0], c[1], c[2], c[3], r.morse_ok ? "true" : "false", jstr(r.morse_message), jnum(r.c_star),
       r.exact_model ? "true" : "false", r.potential ? "true" : "false", jnum(r.eccentricity),
       sampled.timing.sampled()
@@ -78,7 +118,8 @@ void print_json(const EquilibriaReport& r, const SampledReport& sampled) {
                         "\"critical_period\":{}}}",
                         jnum(sampled.timing.period), jnum(sampled.timing.delay),
                         jnum(sampled.rho.spectral_radius), jnum(sampled.critical_period))
-          : std::string("null"));
+          : std::string("null"),
+      forced);
   fmt::print("{}", s);
 }
 
@@ -132,9 +173,9 @@ void print_table(const RunInput& in, const EquilibriaReport& r, int starts, doub
   if (r.eccentricity > 0.0)
     fmt::print(
         "note: the orbit is eccentric (e = {:g}): nothing rests in the orbital frame and the "
-        "target is forced into a libration (a run's err_n_max_window over its last orbit "
-        "measures it); the equilibria above are those of the circular orbit of the same mean "
-        "motion\n",
+        "target is forced into a libration, the forced periodic orbit below (a run's "
+        "err_n_max_window over its last orbit measures it); the equilibria above are those of "
+        "the circular orbit of the same mean motion\n",
         r.eccentricity);
   if (in.control.law == Law::quaternion_pd)
     fmt::print(
@@ -210,11 +251,15 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
       if (!std::isnan(sampled.rho.spectral_radius))
         sampled.critical_period = critical_period(loop, sampled.timing);
     }
+    // A periodically forced loop (an eccentric orbit, a torque at orbital rate) has no rest
+    // point near the target: its reference motion is the forced orbit.
+    const ForcedOrbit orbit = design_forced_orbit(in);
     if (args->json) {
-      print_json(r, sampled);
+      print_json(r, sampled, forced_orbit_json(in, orbit));
     } else {
       print_table(in, r, opt.starts, seconds);
       print_sampled(sampled);
+      print_forced_orbit(in, orbit);
     }
     if (!r.morse_ok)
       fmt::print(stderr, "basin: WARNING: Morse check failed: {}\n", r.morse_message);

@@ -87,14 +87,30 @@ struct TableView {
   }
 };
 
-// /summary count_<name> of outcome code k. Files of format 1 have no code 6
-// (settled_off_target): it counts 0 there; in any other file a missing count is damage.
+// /summary count_<name> of outcome code k. A file of an older format has no count of the codes
+// that format cannot hold (outcome_count_of_format): they count 0 there; in any other file a
+// missing count is damage.
 std::int64_t outcome_count(const ResultsReader& r, int k) {
   const std::string key = std::string("count_") + outcome_name(k);
-  if (k == static_cast<int>(Outcome::settled_off_target) && r.attr_int("/", "format_version") < 2 &&
+  if (k >= outcome_count_of_format(r.attr_int("/", "format_version")) &&
       !r.has_attr("/summary", key))
     return 0;
   return r.attr_int("/summary", key);
+}
+
+// The warnings `basin validate` gave for the study (root attribute `warnings`, results format
+// 4); none in older files.
+std::vector<std::string> stored_warnings(const ResultsReader& r) {
+  std::vector<std::string> out;
+  if (!r.has_attr("/", "warnings")) return out;
+  const std::string text = r.attr_string("/", "warnings");
+  std::size_t b = 0;
+  while (b < text.size()) {
+    const std::size_t e = std::min(text.find('\n', b), text.size());
+    if (e > b) out.push_back(text.substr(b, e - b));
+    b = e + 1;
+  }
+  return out;
 }
 
 void inspect_text(const ResultsReader& r) {
@@ -128,6 +144,7 @@ void inspect_text(const ResultsReader& r) {
       fmt_or_dash(r.attr_double(s, "t_settle_max")));
   fmt::print("cost: {:.0f} RHS evaluations, {:.0f} steps per run (mean)\n",
              r.attr_double(s, "mean_n_rhs"), r.attr_double(s, "mean_n_steps"));
+  for (const std::string& w : stored_warnings(r)) fmt::print("warning: {}\n", w);
 
   if (r.exists("/sweep")) {
     TableView t{r, "/sweep", "values"};
@@ -135,9 +152,9 @@ void inspect_text(const ResultsReader& r) {
     const auto nn = t.i("n");
     const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"),
                p50 = t.f("t_settle_p50");
-    // Files of format 1 have six outcome columns, later ones seven.
-    const std::size_t n_codes =
-        r.attr_int("/", "format_version") >= 2 ? static_cast<std::size_t>(kOutcomeCount) : 6;
+    // Files of older formats have fewer outcome columns (outcome_count_of_format).
+    const auto n_codes =
+        static_cast<std::size_t>(outcome_count_of_format(r.attr_int("/", "format_version")));
     const auto counts = t.i("counts", n_codes);
     fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..{}\n",
                r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]",
@@ -168,6 +185,24 @@ void inspect_text(const ResultsReader& r) {
       fmt::print("  WARNING: Morse inequalities fail: {}\n",
                  r.attr_string("/equilibria", "morse_message"));
   }
+  if (r.exists("/forced_orbit")) {
+    TableView t{r, "/forced_orbit", "period"};
+    const auto sw = t.i("sweep_index"), ok = t.i("converged"), st = t.i("stable");
+    const auto T = t.f("period"), en = t.f("err_n_max"), em = t.f("err_m_max"),
+               mu = t.f("multiplier_max");
+    fmt::print("\nforced periodic orbit of the nominal design{} (the target's reference motion):\n",
+               r.exists("/sweep") ? "s (per sweep row)" : "");
+    fmt::print("  {:>5} {:>12} {:>14} {:>14} {:>14}\n", "sweep", "period [s]", "err_n max [deg]",
+               "err_m max [deg]", "|multiplier|");
+    for (std::size_t k = 0; k < T.size(); ++k) {
+      if (!ok[k]) {
+        fmt::print("  {:>5} {:>12.6g}  not found\n", sw[k], T[k]);
+        continue;
+      }
+      fmt::print("  {:>5} {:>12.6g} {:>14.6g} {:>14.6g} {:>14.6f}  {}\n", sw[k], T[k],
+                 en[k] * kDegPerRad, em[k] * kDegPerRad, mu[k], st[k] ? "stable" : "UNSTABLE");
+    }
+  }
   if (r.exists("/attractors")) {
     TableView t{r, "/attractors", "count"};
     const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
@@ -178,6 +213,8 @@ void inspect_text(const ResultsReader& r) {
       if (tg[k]) return "  target";
       if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_off_target))
         return "  off target";
+      if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_on_forced_orbit))
+        return "  forced orbit";
       return "  SPURIOUS";
     };
     const bool target_frame =
@@ -258,6 +295,9 @@ void inspect_json(const ResultsReader& r) {
   o += r.has_attr("/", "overrides") ? jstr(r.attr_string("/", "overrides")) : std::string("null");
   o += fmt::format(",\"seed\":{},\"n_samples\":{}", r.attr_int("/", "seed"),
                    r.attr_int("/", "n_samples"));
+  std::string ws;
+  for (const std::string& w : stored_warnings(r)) ws += (ws.empty() ? "" : ",") + jstr(w);
+  o += ",\"warnings\":[" + ws + "]";
   // The summary over all runs. With a sweep it pools rows that differ in the swept parameter,
   // so it is given under "pooled" only, never as the study's P(converged).
   std::string sum = "\"counts\":{";
@@ -277,9 +317,9 @@ void inspect_json(const ResultsReader& r) {
   if (sweep) {
     TableView t{r, "/sweep", "values"};
     const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
-    // Files of format 1 have six outcome columns (no code 6): the JSON always has seven.
-    const std::size_t n_codes =
-        r.attr_int("/", "format_version") >= 2 ? static_cast<std::size_t>(kOutcomeCount) : 6;
+    // Files of older formats have fewer outcome columns: the JSON always has all of them.
+    const auto n_codes =
+        static_cast<std::size_t>(outcome_count_of_format(r.attr_int("/", "format_version")));
     const auto n = t.i("n"), counts = t.i("counts", n_codes);
     const auto quantiles = settle_quantiles_per_row(r, v.size());
     o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
@@ -309,6 +349,20 @@ void inspect_json(const ResultsReader& r) {
           "unstable\":{},\"is_target\":{}}}",
           k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), jnum(U[k]), mi[k], nu[k],
           tg[k] ? "true" : "false");
+    o += "]";
+  }
+  if (r.exists("/forced_orbit")) {
+    TableView t{r, "/forced_orbit", "period"};
+    const auto sw = t.i("sweep_index"), ok = t.i("converged"), st = t.i("stable");
+    const auto T = t.f("period"), en = t.f("err_n_max"), em = t.f("err_m_max"),
+               mu = t.f("multiplier_max");
+    o += ",\"forced_orbit\":[";
+    for (std::size_t k = 0; k < T.size(); ++k)
+      o += fmt::format(
+          "{}{{\"sweep_index\":{},\"period\":{},\"converged\":{},\"err_n_max_deg\":{},"
+          "\"err_m_max_deg\":{},\"multiplier_max\":{},\"stable\":{}}}",
+          k ? "," : "", sw[k], jnum(T[k]), ok[k] ? "true" : "false", jnum(en[k] * kDegPerRad),
+          jnum(em[k] * kDegPerRad), jnum(mu[k]), st[k] ? "true" : "false");
     o += "]";
   }
   if (r.exists("/attractors")) {

@@ -14,6 +14,7 @@
 #include "study/mpi_runner.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
+#include "study/warnings.hpp"
 
 namespace basin::cli {
 
@@ -29,44 +30,6 @@ extern "C" void on_interrupt(int sig) {
   // journal then still holds every row that was appended.
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
-}
-
-// Legal but suspicious criteria for the orbit (docs/MODEL.md#units): `validate` warns.
-std::vector<std::string> implausible_criteria(const StudyConfig& cfg) {
-  std::vector<std::string> out;
-  const double w = cfg.omega0;
-  const ConvergenceOptions& c = cfg.convergence;
-  const double T = cfg.integrator.t_final;
-  if (w > 0.0 && c.rate_tol >= 0.1 * w)
-    out.push_back(fmt::format(
-        "convergence.rate_tol = {:g} rad/s is {:.3g} omega0: a run still turning at a tenth of "
-        "the orbital rate or more counts as at rest; at rest usually means below 1e-3 omega0",
-        c.rate_tol, c.rate_tol / w));
-  if (c.dwell >= T)
-    out.push_back(fmt::format(
-        "convergence.dwell = {:g} s is not shorter than the horizon t_final = {:g} s: no run can "
-        "be at rest for dwell, so only certified runs can converge",
-        c.dwell, T));
-  if (w > 0.0 && c.dwell * w < 1e-2)
-    out.push_back(fmt::format(
-        "convergence.dwell = {:g} s is {:.3g} of orbital time (1/omega0): a libration passing "
-        "through rest may be taken for rest; a dwell of 0.1/omega0 or more is safer",
-        c.dwell, c.dwell * w));
-  if (w > 0.0 && T * w < 2.0 * kPi)
-    out.push_back(fmt::format(
-        "the horizon t_final = {:g} s is shorter than one orbit ({:g} s): most runs cannot "
-        "settle in it",
-        T, 2.0 * kPi / w));
-  if (cfg.integrator.method == Method::rk4) {
-    const double h = cfg.integrator.fixed_step > 0.0 ? cfg.integrator.fixed_step : 1e-2;
-    if (T / h > static_cast<double>(cfg.integrator.max_steps))
-      out.push_back(fmt::format(
-          "rk4 needs t_final / fixed_step = {:.3g} steps for the horizon but the step budget "
-          "integrator.max_steps is {}: a run that is not decided earlier ends as "
-          "integrator_failure",
-          T / h, cfg.integrator.max_steps));
-  }
-  return out;
 }
 
 struct RunArgs {
@@ -180,7 +143,26 @@ void add_validate_command(CLI::App& app, int& exit_code) {
                            : std::string("no (needs a law with a certificate (full_state or "
                                          "gyrostat), an exact model, no perturbation that "
                                          "breaks V' <= 0, and K > max principal moment)"));
-    for (const std::string& w : implausible_criteria(cfg))
+    // The rule of the runs themselves: the nominal input has no sensor noise (sample 0 does).
+    const RunInput first = draw_sample(config_for_sweep(cfg, 0), 0);
+    const bool window = uses_window_rule(first);
+    const double forcing = forcing_period(nom);
+    fmt::print("convergence rule: {}\n",
+               window ? fmt::format("window statistics over the final {:g} s ({})",
+                                    nom.convergence.window > 0.0
+                                        ? nom.convergence.window
+                                        : kTwoPi / nom.plant.omega0,
+                                    cfg.convergence.rule == ConvergenceRule::window
+                                        ? "convergence.rule = \"window\""
+                                    : first.perturbations.stochastic()
+                                        ? "the sensors are noisy"
+                                        : fmt::format("the loop is forced with period {:.6g} s; "
+                                                      "runs are judged against its forced orbit",
+                                                      forcing))
+                      : fmt::format("instantaneous: at rest and inside the tolerance for the "
+                                    "dwell of {:g} s, or certified",
+                                    cfg.convergence.dwell));
+    for (const std::string& w : study_warnings(cfg))
       fmt::print(stderr, "basin: warning: {}: {}\n", cfg.source_path, w);
     fmt::print("valid\n");
     exit_code = 0;

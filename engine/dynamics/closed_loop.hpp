@@ -52,10 +52,21 @@ inline void store_rates(const LoopConstants& c, const Vec3& M, const Vec3& w1_do
   dxdt[kNuIndex] = nu_dot;
 }
 
+// The external torques of the active perturbations that plant_rhs adds: none, their value at
+// (t, x), or their time mean at x (the torque that sets the rest points, ClosedLoop::rest_rates).
+enum class External { none, actual, mean };
+
+template <External kExternal>
+inline void add_external(const PerturbationSet* perturbations, double t, const State& x,
+                         Vec3& torque) {
+  if constexpr (kExternal == External::actual) perturbations->add_external_torque(t, x, torque);
+  if constexpr (kExternal == External::mean) perturbations->add_mean_external_torque(x, torque);
+}
+
 // dx/dt for the applied actuator torque M. The rigid body is the gyrostat with I = 0 and H ≡ 0:
-// −ω×Θω expands to the four gyroscopic terms of eq. (1.3). With kPerturbed the active
-// perturbations add their external torques.
-template <bool kPerturbed>
+// −ω×Θω expands to the four gyroscopic terms of eq. (1.3). The active perturbations add their
+// external torques as kExternal says.
+template <External kExternal>
 inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbations, const State& x,
                       const Vec3& M, State& dxdt, double t) {
   const Vec3 w1 = omega_rel_of(x);
@@ -73,7 +84,7 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
     const double gg = c.ecc_gg * q * q * q;
     const Vec3 w = w1 + nu_dot * b;
     Vec3 rhs = M - w.cross(c.theta * w + H) + gg * a.cross(c.theta * a);
-    if constexpr (kPerturbed) perturbations->add_external_torque(t, x, rhs);
+    add_external<kExternal>(perturbations, t, x, rhs);
     const Vec3 w1_dot = c.J_inv * rhs - nu_dot * b_cross_w1 - nu_ddot * b;
     store_rates(c, M, w1_dot, a.cross(w1), b_cross_w1,
                 c.has_wheels ? Vec3(w1_dot + nu_dot * b_cross_w1 + nu_ddot * b) : Vec3::Zero(),
@@ -83,7 +94,7 @@ inline void plant_rhs(const LoopConstants& c, const PerturbationSet* perturbatio
   const Vec3 w = w1 + c.w0 * b;  // absolute rate
   // (Θ*−I) ω1' = M − ω0(Θ*−I)(β×ω1) − ω×Θ*ω − ω×H + 3ω0² α×Θ*α   (eqs. 1.3, §2)
   Vec3 rhs = M - w.cross(c.theta * w + H) + 3.0 * c.w0sq * a.cross(c.theta * a);
-  if constexpr (kPerturbed) perturbations->add_external_torque(t, x, rhs);
+  add_external<kExternal>(perturbations, t, x, rhs);
   const Vec3 w1_dot = c.J_inv * rhs - c.w0 * b_cross_w1;
   // Circular: the orbit's angle is ν(0) + ω0 t, not integrated (ν' = 0 in the state).
   store_rates(c, M, w1_dot, a.cross(w1), b_cross_w1,
@@ -128,7 +139,8 @@ struct LoopSystem {
     return M;
   }
   void operator()(const State& x, State& dxdt, double t) const {
-    plant_rhs<kKind != LoopKind::ideal>(*constants, perturbations, x, applied_torque(x), dxdt, t);
+    constexpr External kExternal = kKind == LoopKind::ideal ? External::none : External::actual;
+    plant_rhs<kExternal>(*constants, perturbations, x, applied_torque(x), dxdt, t);
   }
 };
 
@@ -226,6 +238,28 @@ class ClosedLoop {
         LoopSystem<L, LoopKind::ideal>{&c_}(x, dxdt, t);
       else
         LoopSystem<L, LoopKind::perturbed>{&c_, &perturbations_}(x, dxdt, t);
+    });
+  }
+
+  // dx/dt of the loop as it is at rest, for its rest points (the equilibria, the at-rest
+  // outcomes): the law's torque at the steady measurement of x (a constant sensor bias, no
+  // noise), through the actuator limits, plus the time mean of the external torques (a
+  // periodic torque moves no rest point). Without perturbations it is operator() itself.
+  void rest_rates(const State& x, State& dxdt) const {
+    with_law(control_.law, [&]<class L>(L) {
+      if (perturbations_.empty()) {
+        LoopSystem<L, LoopKind::ideal>{&c_}(x, dxdt, 0.0);
+        return;
+      }
+      Measurement y;
+      y.omega_rel = omega_rel_of(x);
+      y.alpha = alpha_of(x);
+      y.beta = beta_of(x);
+      y.H = wheel_momentum_of(x);
+      perturbations_.steady_measurement(y);
+      Vec3 M = law_torque<L>(c_, y.omega_rel, y.alpha, y.beta, y.H);
+      perturbations_.limit_torque(x, M);
+      plant_rhs<External::mean>(c_, &perturbations_, x, M, dxdt, 0.0);
     });
   }
 

@@ -58,16 +58,18 @@ std::vector<Mat3> axis_rotations() {
   return out;
 }
 
-// The residual g(R) = ω1' at rest (ω1 = 0, H = 0) and the tools Newton needs.
+// The residual g(R) = ω1' at rest (ω1 = 0, the wheel momentum held at H) of the loop as it is
+// at rest (ClosedLoop::rest_rates: mean external torques, steady measurement), and the tools
+// Newton needs.
 class RestResidual {
  public:
-  explicit RestResidual(const ClosedLoop& loop)
-      : loop_(loop), n_(loop.controller().n), m_(loop.controller().m) {}
+  explicit RestResidual(const ClosedLoop& loop, const Vec3& H = Vec3::Zero())
+      : loop_(loop), n_(loop.controller().n), m_(loop.controller().m), H_(H) {}
 
   Vec3 operator()(const Mat3& R) const {
-    const State x = make_state(Vec3::Zero(), R * n_, R * m_);
+    const State x = make_state(Vec3::Zero(), R * n_, R * m_, H_);
     State dx{};
-    loop_(x, dx, 0.0);
+    loop_.rest_rates(x, dx);
     return Vec3(dx[0], dx[1], dx[2]);
   }
 
@@ -83,8 +85,18 @@ class RestResidual {
 
  private:
   const ClosedLoop& loop_;
-  Vec3 n_, m_;
+  Vec3 n_, m_, H_;
 };
+
+// The scale of ω1' that makes the Newton tolerance relative (EquilibriaOptions::tol):
+// (4ω0²θ_max + |λ|)/j_min, θ_max the largest plant moment, j_min the smallest moment of J.
+double residual_scale(const ClosedLoop& loop) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> es_theta(loop.plant().inertia, Eigen::EigenvaluesOnly);
+  const Eigen::SelfAdjointEigenSolver<Mat3> es_j(loop.body_inertia(), Eigen::EigenvaluesOnly);
+  const double w0sq = loop.plant().omega0 * loop.plant().omega0;
+  return (4.0 * w0sq * es_theta.eigenvalues().maxCoeff() + std::abs(loop.controller().lambda)) /
+         es_j.eigenvalues().minCoeff();
+}
 
 struct NewtonResult {
   Mat3 R;
@@ -92,11 +104,11 @@ struct NewtonResult {
   bool converged = false;
 };
 
-// Damped Newton on SO(3) for g(R) = 0 with a backtracking (Armijo) line search on ½|g|².
-NewtonResult newton(const RestResidual& g, Mat3 R, double tol_abs) {
+// Damped Newton on SO(3) for g(R) = 0 with a backtracking (Armijo) line search on ½|g|²;
+// kMaxStep [rad] caps one step.
+NewtonResult newton(const RestResidual& g, Mat3 R, double tol_abs, double kMaxStep = 1.0) {
   constexpr int kMaxIterations = 200;
   constexpr int kPolishSteps = 3;
-  constexpr double kMaxStep = 1.0;  // [rad] trust cap on one step
   Vec3 gR = g(R);
   double phi = 0.5 * gR.squaredNorm();
   int polish = 0;
@@ -221,6 +233,17 @@ Eigen::Matrix<double, 6, 6> linearise(const ClosedLoop& loop, const Vec3& alpha,
   return Jac;
 }
 
+std::optional<Mat3> rest_attitude_near(const ClosedLoop& loop, const Mat3& R0, const Vec3& H,
+                                       double max_distance) {
+  const RestResidual g(loop, H);
+  // Steps no longer than the distance allowed: a rest point farther away is not the one asked
+  // for, and a long first step could jump to another.
+  const NewtonResult r =
+      newton(g, R0, EquilibriaOptions{}.tol * residual_scale(loop), std::max(max_distance, 1e-6));
+  if (!r.converged || !(geodesic_distance(R0, r.R) <= max_distance)) return std::nullopt;
+  return r.R;
+}
+
 EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& control,
                                  const EquilibriaOptions& opt,
                                  const PerturbationSet& perturbations) {
@@ -239,13 +262,7 @@ EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& contro
   report.potential = report.exact_model && law_traits(control.law).potential_equilibria &&
                      perturbations.keeps_potential(control.law);
 
-  // The scale of ω1' that makes the tolerance relative (see EquilibriaOptions::tol).
-  const Eigen::SelfAdjointEigenSolver<Mat3> es_theta(plant.inertia, Eigen::EigenvaluesOnly);
-  const Eigen::SelfAdjointEigenSolver<Mat3> es_j(loop.body_inertia(), Eigen::EigenvaluesOnly);
-  const double w0sq = plant.omega0 * plant.omega0;
-  const double scale = (4.0 * w0sq * es_theta.eigenvalues().maxCoeff() + std::abs(control.lambda)) /
-                       es_j.eigenvalues().minCoeff();
-  const double tol_abs = opt.tol * scale;
+  const double tol_abs = opt.tol * residual_scale(loop);
 
   std::vector<Mat3> starts = axis_rotations();
   std::mt19937_64 gen(opt.seed);

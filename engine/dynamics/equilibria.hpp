@@ -51,6 +51,7 @@
 #include <complex>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -116,6 +117,14 @@ struct EquilibriaReport {
 EquilibriaReport find_equilibria(const Plant& plant, const Controller& control,
                                  const EquilibriaOptions& opt = {},
                                  const PerturbationSet& perturbations = {});
+
+// The rest point of `loop` near the attitude R0 (R as in the convention above), the wheel
+// momentum held at H: a local damped Newton solve from R0 on the rest condition of
+// ClosedLoop::rest_rates, with steps of at most max_distance; nothing when it does not converge
+// or ends farther than max_distance [rad] (geodesic) from R0. What the at-rest outcomes of a
+// run are decided by (run/, docs/MODEL.md#outcomes). Pure function.
+std::optional<Mat3> rest_attitude_near(const ClosedLoop& loop, const Mat3& R0, const Vec3& H,
+                                       double max_distance);
 
 // Linearisation of the closed loop at a relative equilibrium (ω1 = 0) in minimal coordinates
 // x = (δθ, δω1): state α = exp([δθ]×)α, β = exp([δθ]×)β, ω1 = δω1, H held at `H`. Central

@@ -9,6 +9,7 @@
 // pays nothing for the extension points.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -56,12 +57,28 @@ class Perturbation {
   // on every right-hand side evaluation.
   virtual unsigned limit_torque(const State& /*x*/, Vec3& /*torque*/) const { return 0; }
 
+  // The time mean of add_external_torque at x: the torque that sets the rest points of the
+  // loop (docs/MODEL.md#outcomes: a periodic torque moves no static equilibrium; its forced
+  // motion is the loop's forced periodic orbit). The default is for a torque that does not
+  // depend on time.
+  virtual void add_mean_external_torque(const State& x, Vec3& torque) const {
+    add_external_torque(0.0, x, torque);
+  }
+
+  // The period [s] of a time-periodic forcing of the loop (a torque at orbital rate), 0 for none.
+  virtual double forcing_period() const { return 0.0; }
+
   // Sampled-data control (period > 0), or continuous (the default).
   virtual ControlTiming timing() const { return {}; }
 
   // Corrupts what the controller reads at control step k (sensor noise and bias). Only called
   // for sampled-data control; draws, if any, are a pure function of (sample, k).
   virtual void measure(std::uint64_t /*step*/, Measurement& /*y*/) const {}
+
+  // What persists of the measurement error when the loop is at rest, the noise left out (a
+  // constant sensor bias): the rest points of the loop are those of the law at this
+  // measurement.
+  virtual void steady_measurement(Measurement& /*y*/) const {}
 
   // True when the loop never comes exactly to rest (random sensor noise): convergence is then
   // judged over a final window (docs/MODEL.md#outcomes) instead of a dwell at exact rest.
@@ -98,6 +115,18 @@ struct PerturbationSet {
   }
   void measure(std::uint64_t step, Measurement& y) const {
     for (const auto& p : items) p->measure(step, y);
+  }
+  void add_mean_external_torque(const State& x, Vec3& torque) const {
+    for (const auto& p : items) p->add_mean_external_torque(x, torque);
+  }
+  // The longest forcing period of the active perturbations, 0 for none.
+  double forcing_period() const {
+    double T = 0.0;
+    for (const auto& p : items) T = std::max(T, p->forcing_period());
+    return T;
+  }
+  void steady_measurement(Measurement& y) const {
+    for (const auto& p : items) p->steady_measurement(y);
   }
   bool stochastic() const {
     for (const auto& p : items)

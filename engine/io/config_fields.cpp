@@ -115,6 +115,14 @@ std::vector<ConfigField> fixed_fields() {
        [](const StudyConfig& c) {
          return c.convergence.window > 0.0 ? num(c.convergence.window) : std::string("one orbit");
        }},
+      {"convergence.rule", H::hypothesis,
+       [](const StudyConfig& c) { return std::string(name_of(c.convergence.rule)); }},
+      {"convergence.pointing_quantile", H::hypothesis,
+       [](const StudyConfig& c) { return num(c.convergence.pointing_quantile); }},
+      {"convergence.drift_fraction", H::hypothesis,
+       [](const StudyConfig& c) { return num(c.convergence.drift_fraction); }},
+      {"convergence.equilibrium_margin_deg", H::hypothesis,
+       [](const StudyConfig& c) { return num(c.convergence.equilibrium_margin * kDegPerRad); }},
       {"convergence.rate_bound", H::hypothesis,
        [](const StudyConfig& c) { return num(c.convergence.rate_bound); }},
       {"convergence.momentum_bound", H::hypothesis,

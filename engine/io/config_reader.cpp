@@ -60,8 +60,10 @@ const Keys kInitialKeys = {"attitude", "omega_rel"};
 const Keys kIntegratorKeys = {
     "method",    "rtol",     "atol",     "t_final",    "orbits",
     "max_steps", "min_step", "max_step", "fixed_step", "max_wall_seconds"};
-const Keys kConvergenceKeys = {"angle_tol_deg", "rate_tol",       "dwell",     "window",
-                               "rate_bound",    "momentum_bound", "early_stop"};
+const Keys kConvergenceKeys = {"angle_tol_deg",     "rate_tol",       "dwell",
+                               "window",            "rule",           "pointing_quantile",
+                               "drift_fraction",    "equilibrium_margin_deg", "rate_bound",
+                               "momentum_bound",    "early_stop"};
 const Keys kSweepKeys = {"parameter", "values", "range"};
 const Keys kRequirementsKeys = {"p_converged_min", "confidence", "t_settle_quantile",
                                 "t_settle_max"};
@@ -421,6 +423,24 @@ class StudyParser {
       c.window = r.number_in(*n, s.key("window"), kPositive,
                              "the final window [s] over which pointing is measured (default one "
                              "orbit, 2*pi/omega0)");
+    }
+    if (const toml::node* n = s.get("rule")) c.rule = r.keyword<ConvergenceRule>(*n, s.key("rule"), "convergence rule");
+    if (const toml::node* n = s.get("pointing_quantile")) {
+      c.pointing_quantile = r.number_in(
+          *n, s.key("pointing_quantile"), Range{0.5, 1.0, true, false},
+          "the fraction of the final window that the error must spend inside the tolerance, "
+          "e.g. 0.95");
+    }
+    if (const toml::node* n = s.get("drift_fraction")) {
+      c.drift_fraction = r.number_in(*n, s.key("drift_fraction"), Range{0.0, 10.0, true, false},
+                                     "the largest trend of the error over the window, as a "
+                                     "fraction of angle_tol, that is no drift, e.g. 0.5");
+    }
+    if (const toml::node* n = s.get("equilibrium_margin_deg")) {
+      c.equilibrium_margin =
+          r.number_in(*n, s.key("equilibrium_margin_deg"), Range{0.0, 90.0, true, false},
+                      "how near [deg] a run must rest to an equilibrium of its loop, e.g. 1") /
+          kDegPerRad;
     }
     if (const toml::node* n = s.get("rate_bound")) {
       c.rate_bound = r.number_in(*n, s.key("rate_bound"), kPositive,
@@ -1014,9 +1034,14 @@ std::string describe_study(const StudyConfig& cfg) {
   }
   const ConvergenceOptions& c = cfg.convergence;
   line("convergence",
-       fmt::format("angle_tol {:g} deg, rate_tol {:g} rad/s, dwell {:g} s, rate_bound {:g} rad/s",
-                   c.angle_tol * kDegPerRad, c.rate_tol, c.dwell, c.rate_bound));
-  line("", fmt::format("momentum_bound {:g} N*m*s, early stop {}", c.momentum_bound,
+       fmt::format("rule {}, angle_tol {:g} deg, rate_tol {:g} rad/s, dwell {:g} s", name_of(c.rule),
+                   c.angle_tol * kDegPerRad, c.rate_tol, c.dwell));
+  line("", fmt::format("window {}, pointing_quantile {:g}, drift_fraction {:g}, "
+                       "equilibrium_margin {:g} deg",
+                       c.window > 0.0 ? fmt::format("{:g} s", c.window) : std::string("one orbit"),
+                       c.pointing_quantile, c.drift_fraction, c.equilibrium_margin * kDegPerRad));
+  line("", fmt::format("rate_bound {:g} rad/s, momentum_bound {:g} N*m*s, early stop {}",
+                       c.rate_bound, c.momentum_bound,
                        c.stop_on_certificate || c.stop_on_dwell ? "on" : "off"));
   for (const PerturbationKind* kind : perturbation_kinds()) {
     if (!kind->active(cfg)) continue;

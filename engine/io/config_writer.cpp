@@ -172,6 +172,10 @@ std::string resolved_config_toml(const StudyConfig& c) {
     w.put("convergence", "window", num(v.window));
   else
     w.comment("convergence", "window: one orbit, 2 pi / omega0");
+  w.put("convergence", "rule", quoted(name_of(v.rule)));
+  w.put("convergence", "pointing_quantile", num(v.pointing_quantile));
+  w.put("convergence", "drift_fraction", num(v.drift_fraction));
+  w.put("convergence", "equilibrium_margin_deg", num(v.equilibrium_margin * kDegPerRad));
   w.put("convergence", "rate_bound", num(v.rate_bound));
   w.put("convergence", "momentum_bound", num(v.momentum_bound));
   w.put("convergence", "early_stop", v.stop_on_certificate ? "true" : "false");

@@ -346,6 +346,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::write_attr(root, "config", meta.config_text);
     h5::write_attr(root, "config_resolved", meta.config_resolved);
     h5::write_attr(root, "overrides", meta.overrides);
+    h5::write_attr(root, "warnings", meta.warnings);
     h5::write_attr_u64(root, "seed", meta.seed);
     h5::write_attr_u64(root, "n_samples", meta.n_samples);
     if (!meta.method_resolved.empty())
@@ -560,6 +561,7 @@ struct ResultsReader::Impl {
       strings.push_back("config_resolved");
       strings.push_back("overrides");
     }
+    if (h5::read_attr_int(root, "format_version") >= 4) strings.push_back("warnings");
     for (const char* a : strings) {
       if (!h5::attr_exists(root, a) || h5::attr_class(root, a) != H5T_STRING)
         throw std::runtime_error(std::string("root attribute ") + a +

@@ -26,7 +26,9 @@ namespace basin {
 //    (/samples) and sweep, outcome (/sweep); root attributes config_resolved and overrides;
 //    per-sweep-row basin maps (n_rows, converged_rows); the per-sample target n, m of a sampled
 //    control.target.
-inline constexpr int kFormatVersion = 3;
+// 4: outcomes 7 (drifting) and 8 (settled_on_forced_orbit), so /sweep/counts has nine columns;
+//    /forced_orbit; the root attribute `warnings`.
+inline constexpr int kFormatVersion = 4;
 inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the journal at a time
 inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the sample axis
 
@@ -80,6 +82,7 @@ struct ResultsMeta {
   std::string config_text;      // the study file as the user wrote it (root attribute config)
   std::string config_resolved;  // every key with its value (io/config_writer.hpp)
   std::string overrides;        // command-line overrides of the config, e.g. "--samples 100"
+  std::string warnings;         // what `basin validate` warns about, one per line (format 4)
   std::uint64_t seed = 0;
   std::uint64_t n_samples = 0;
   std::string engine_version;

@@ -163,9 +163,22 @@ struct ConvergenceOptions {
   double angle_tol = 0.1 * kPi / 180.0;  // [rad]
   double rate_tol = 1e-4;                // [rad/s]
   double dwell = 10.0;                   // [s]
-  // The final window over which pointing is measured, and which replaces `dwell` when sensor
-  // noise keeps a run from ever resting exactly [s]; 0 → one orbit, 2π/ω0.
+  // The final window over which pointing is measured, and over which the window rule judges a
+  // run [s]; 0 → one orbit, 2π/ω0.
   double window = 0.0;
+  // How convergence is judged (docs/MODEL.md#outcomes): `auto` uses the window statistics for a
+  // stochastic or periodically forced loop and the instantaneous dwell rule otherwise.
+  ConvergenceRule rule = ConvergenceRule::auto_;
+  // Window rule: the fraction of the window's time during which max(err_n, err_m) must be below
+  // angle_tol (the time quantile of the error) [-].
+  double pointing_quantile = 0.95;
+  // Both rules: the largest change of err_n or err_m over the window (the least-squares trend)
+  // or over a dwell at rest (instantaneous rule) that counts as no trend, as a fraction of
+  // angle_tol [-].
+  double drift_fraction = 0.5;
+  // At-rest outcomes: the largest geodesic distance [rad] from the run's final attitude to the
+  // rest point (or forced orbit) of its own loop that counts as resting there.
+  double equilibrium_margin = kPi / 180.0;
   double rate_bound = 1e3;       // [rad/s]
   double momentum_bound = kInf;  // [N*m*s]
   // Early stopping. With both off a run always goes to the horizon and is classified there.

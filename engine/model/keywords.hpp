@@ -59,6 +59,8 @@ enum class Outcome : std::int32_t {
   integrator_failure = 4,
   timeout = 5,
   settled_off_target = 6,
+  drifting = 7,
+  settled_on_forced_orbit = 8,
 };
 template <>
 constexpr auto keywords<Outcome>() {
@@ -68,9 +70,17 @@ constexpr auto keywords<Outcome>() {
                     Keyword<Outcome>{Outcome::diverged, "diverged"},
                     Keyword<Outcome>{Outcome::integrator_failure, "integrator_failure"},
                     Keyword<Outcome>{Outcome::timeout, "timeout"},
-                    Keyword<Outcome>{Outcome::settled_off_target, "settled_off_target"}};
+                    Keyword<Outcome>{Outcome::settled_off_target, "settled_off_target"},
+                    Keyword<Outcome>{Outcome::drifting, "drifting"},
+                    Keyword<Outcome>{Outcome::settled_on_forced_orbit, "settled_on_forced_orbit"}};
 }
 inline constexpr int kOutcomeCount = static_cast<int>(keywords<Outcome>().size());
+// The outcome codes a results file of format version `v` can hold (docs/RESULTS.md): 0..5 in
+// format 1, 0..6 in formats 2 and 3, 0..8 from format 4 on. Tables with one column per outcome
+// (/sweep/counts) have this many columns.
+constexpr int outcome_count_of_format(long long v) {
+  return v < 2 ? 6 : v < 4 ? 7 : kOutcomeCount;
+}
 // The name of a stored outcome code, "unknown" for a code no outcome has.
 inline const char* outcome_name(int code) {
   for (const auto& k : keywords<Outcome>())
@@ -115,6 +125,17 @@ constexpr auto keywords<Method>() {
 }
 inline const char* method_name(Method m) {
   return name_of(m);
+}
+
+// How a run's convergence is judged (`convergence.rule`; docs/MODEL.md#outcomes): `auto` takes
+// the window statistics for a loop that never rests exactly (sensor noise) or is periodically
+// forced (an eccentric orbit, a periodic torque), and the instantaneous dwell rule otherwise.
+enum class ConvergenceRule : std::uint8_t { auto_ = 0, instantaneous = 1, window = 2 };
+template <>
+constexpr auto keywords<ConvergenceRule>() {
+  return std::array{Keyword<ConvergenceRule>{ConvergenceRule::auto_, "auto"},
+                    Keyword<ConvergenceRule>{ConvergenceRule::instantaneous, "instantaneous"},
+                    Keyword<ConvergenceRule>{ConvergenceRule::window, "window"}};
 }
 
 // Plant models (`plant.model`).

@@ -44,6 +44,15 @@ double rotation_angle(const Mat3& R) {
   return std::atan2(0.5 * v.norm(), 0.5 * (R.trace() - 1.0));
 }
 
+Vec3 rotation_log(const Mat3& R) {
+  const Vec3 v = 0.5 * Vec3(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));  // sin θ u
+  const double theta = rotation_angle(R);
+  const double s = v.norm();
+  // θ/sin θ → 1 as θ → 0 (its series to θ² is exact there to rounding).
+  const double f = s > 1e-8 ? theta / s : 1.0 + theta * theta / 6.0;
+  return f * v;
+}
+
 double geodesic_distance(const Mat3& R1, const Mat3& R2) {
   return rotation_angle(R1.transpose() * R2);
 }

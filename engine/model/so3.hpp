@@ -31,6 +31,10 @@ Mat3 rotation_exp(const Vec3& delta);
 // and near π.
 double rotation_angle(const Mat3& R);
 
+// The rotation vector δ of R (exp([δ]×) = R, |δ| ≤ π): the inverse of rotation_exp away from
+// rotations by π, where the axis is ill-conditioned.
+Vec3 rotation_log(const Mat3& R);
+
 // The geodesic distance on SO(3): the rotation angle of R1ᵀR2 [rad].
 double geodesic_distance(const Mat3& R1, const Mat3& R2);
 

@@ -4,10 +4,14 @@
 
 namespace basin {
 
-void DisturbanceTorque::add_external_torque(double t, const State& x, Vec3& torque) const {
+void DisturbanceTorque::add_mean_external_torque(const State& x, Vec3& torque) const {
   const Vec3 a = alpha_of(x);  // orbital z (radius vector)
   const Vec3 b = beta_of(x);   // orbital y (orbit normal)
   torque += body_ + orbital_[0] * b.cross(a) + orbital_[1] * b + orbital_[2] * a;
+}
+
+void DisturbanceTorque::add_external_torque(double t, const State& x, Vec3& torque) const {
+  add_mean_external_torque(x, torque);
   if (periodic_) {
     const double u = orbit_.at(t, x);
     for (int i = 0; i < 3; ++i) torque[i] += amplitude_[i] * std::cos(u + phase_[i]);

@@ -48,6 +48,10 @@ class DisturbanceTorque final : public Perturbation {
         periodic_(periodic_amplitude != Vec3::Zero()) {}
   const char* name() const override { return "disturbance"; }
   void add_external_torque(double t, const State& x, Vec3& torque) const override;
+  // The periodic torque averages to zero over the orbit's angle u: only the constant ones set
+  // the rest points.
+  void add_mean_external_torque(const State& x, Vec3& torque) const override;
+  double forcing_period() const override { return periodic_ ? kTwoPi / orbit_.omega0 : 0.0; }
   const Vec3& body() const { return body_; }
   const Vec3& orbital() const { return orbital_; }
 

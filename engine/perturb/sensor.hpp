@@ -36,6 +36,7 @@ class SensorNoise final : public Perturbation {
       : e_(e), seed_(seed), index_(index) {}
   const char* name() const override { return "sensor"; }
   void measure(std::uint64_t step, Measurement& y) const override;
+  void steady_measurement(Measurement& y) const override { y.omega_rel += e_.rate_bias; }
   bool stochastic() const override { return e_.attitude_sigma > 0.0 || e_.rate_sigma > 0.0; }
   // A constant rate bias still lets a run come to rest, but moves the rest point.
   bool keeps_certificate(Law /*law*/) const override { return false; }

@@ -29,7 +29,9 @@ using Clock = std::chrono::steady_clock;
 
 // The kernel kind of a run, or nothing when it does not run in lanes (lanes.hpp).
 std::optional<Kind> kind_of(const RunInput& in, const LoopConstants& c) {
-  if (!in.perturbations.empty() || !is_rigid_circular(in, c)) return std::nullopt;
+  // The window rule judges a run by statistics the lanes do not keep (monitor.hpp).
+  if (!in.perturbations.empty() || !is_rigid_circular(in, c) || uses_window_rule(in))
+    return std::nullopt;
   Kind k;
   if (in.control.law == Law::full_state || in.control.law == Law::rate_free)
     k.law = in.control.law;
@@ -404,7 +406,8 @@ class LaneDriver {
     L.last_e = e;
     const double V = s.V[l];
     const bool decided =
-        L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; });
+        L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; },
+                             [&] { return full_state(l); });
     // The kernel has moved the lane to the step's end; its start is in xp, kp.
     if (L.mon->crossing_started()) {
       for (std::size_t i = 0; i < 9; ++i) {
@@ -435,7 +438,7 @@ class LaneDriver {
     Lane& L = lanes_[l];
     Monitor& mon = *L.mon;
     if (!L.decided && mon.outcome() == Outcome::not_settled && L.t >= L.t_final)
-      mon.classify_at_horizon(L.t);
+      mon.classify_at_horizon(L.t, full_state(l));
     finish_outputs(L.r, mon, L.act, *L.loop, input(L), L.t, full_state(l));
     if (L.r.outcome == Outcome::converged) {
       if (std::isnan(mon.last_above())) {

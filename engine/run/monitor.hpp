@@ -17,6 +17,39 @@ namespace basin::run_detail {
 // the target (run.cpp).
 bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x);
 
+// What a run at rest outside the tolerance rests at (run.cpp): the rest point of its own loop
+// (ClosedLoop::rest_rates: no noise, mean torques) found near its attitude, within
+// convergence.equilibrium_margin, and what that rest point is.
+enum class RestPoint {
+  none,         // no rest point of its loop within the margin: the run is drifting
+  approaching,  // the rest point lies inside the tolerance: the run is still converging
+  off_target,   // the rest point continues the target, outside the tolerance
+  spurious,     // the rest point is another equilibrium
+};
+RestPoint rest_point_of(const RunInput& in, const ClosedLoop& loop, const State& x);
+
+inline Outcome at_rest_outcome(RestPoint p) {
+  switch (p) {
+    case RestPoint::off_target: return Outcome::settled_off_target;
+    case RestPoint::spurious: return Outcome::spurious_equilibrium;
+    case RestPoint::none: return Outcome::drifting;
+    case RestPoint::approaching: break;
+  }
+  return Outcome::not_settled;
+}
+
+// A periodically forced run's final state x at t against the forced periodic orbit of its own
+// loop through it (run/forced_orbit.hpp): none within the margin, the orbit that continues the
+// target, or one about another equilibrium;
+// `unavailable` when the loop has no forced-orbit analysis (a gyrostat): the run is then judged
+// by the window's trend as an unforced one.
+enum class OrbitMatch { none, target, other, unavailable };
+struct OrbitVerdict {
+  OrbitMatch match = OrbitMatch::none;
+  double err_max = kNaN;  // the orbit's largest max(err_n, err_m) over one period [rad]
+};
+OrbitVerdict forced_orbit_of(const RunInput& in, const ClosedLoop& loop, double t, const State& x);
+
 // A rigid plant on a circular orbit whose initial wheel momentum is zero: its H stays zero and
 // its ν constant, so it integrates the 9-component rigid state (run.cpp's RigidLoopSystem, and
 // the lane kernels).
@@ -125,22 +158,41 @@ inline double window_length(const RunInput& in) {
   return in.convergence.window > 0.0 ? in.convergence.window : kTwoPi / in.plant.omega0;
 }
 
-// The pointing errors at the accepted steps of the trailing window, for its RMS and max.
-// Between steps the errors are taken as linear in time. The points live in a ring buffer; when
-// it is full, the points before the window (all but the last one before it) make room, and only
-// a window with more points than the buffer holds makes it grow. So a step costs one store, and
-// the memory is bounded by the steps in one window.
+// Statistics of the trailing window [t_end − W, t_end] (the window rule,
+// docs/MODEL.md#outcomes), with the errors and |ω1| taken as linear in time between accepted
+// steps, time-weighted.
+struct WindowStats {
+  double span = 0.0;             // the time covered [s]
+  double rms_n = kNaN, rms_m = kNaN;  // RMS of err_n, err_m [rad]
+  double inside_fraction = 0.0;  // fraction of the time with max(err_n, err_m) < tol
+  // The least-squares trend of err_n, err_m: slope × W [rad].
+  double trend_n = kNaN, trend_m = kNaN;
+  double rate_rms = kNaN;  // RMS of |ω1| [rad/s]
+  // The settling time of a run the window finds converged: the last time at or before the
+  // window's start with max(err_n, err_m) >= tol (between two steps, where the linear errors
+  // cross it), 0 when there is none [s].
+  double t_settle = 0.0;
+};
+
+// The pointing errors at the accepted steps of the trailing window, for its RMS and max (and,
+// with `rule_tol` > 0, the window rule's statistics, which also keep |ω1| and the angles
+// themselves). Between steps the errors are taken as linear in time. The points live in a ring
+// buffer; when it is full, the points before the window (all but the last one before it) make
+// room, and only a window with more points than the buffer holds makes it grow. So a step costs
+// one store, and the memory is bounded by the steps in one window.
 class PointingWindow {
  public:
-  explicit PointingWindow(double length) : length_(length), pts_(kInitialCapacity) {}
+  explicit PointingWindow(double length, double rule_tol = 0.0)
+      : length_(length), rule_tol_(rule_tol), pts_(kInitialCapacity) {}
 
-  [[gnu::always_inline]] void add(double t, const ErrorParts& e) {
-    add(t, e.n.s, e.n.c, e.m.s, e.m.c);
+  [[gnu::always_inline]] void add(double t, const ErrorParts& e, double rate = kNaN) {
+    add(t, e.n.s, e.n.c, e.m.s, e.m.c, rate);
   }
   // The same from the parts, stored one by one (a point built on the stack and copied whole
   // made the store of each point wait for the loads of its parts: store forwarding fails on
   // the copy's wider loads).
-  [[gnu::always_inline]] void add(double t, double sn, double cn, double sm, double cm) {
+  [[gnu::always_inline]] void add(double t, double sn, double cn, double sm, double cm,
+                                  double rate = kNaN) {
     if (size_ == pts_.size()) make_room(t);
     Stored& p = pts_[(head_ + size_) & (pts_.size() - 1)];
     p.t = t;
@@ -148,6 +200,12 @@ class PointingWindow {
     p.e.n.c = cn;
     p.e.m.s = sm;
     p.e.m.c = cm;
+    p.rate = rate;
+    if (rule_tol_ > 0.0) {
+      const Errors a = p.e.angles();
+      p.an = a.n;
+      p.am = a.m;
+    }
     ++size_;
   }
 
@@ -193,6 +251,10 @@ class PointingWindow {
     r.err_m_max_window = mm;
   }
 
+  // The window rule's statistics over [t_end − length, t_end], t_end the last point's time
+  // (only with rule_tol > 0).
+  WindowStats stats() const;
+
  private:
   static constexpr std::size_t kInitialCapacity = 256;  // a power of two, as every capacity
   struct Point {
@@ -201,6 +263,8 @@ class PointingWindow {
   struct Stored {
     double t;
     ErrorParts e;
+    double rate;   // |ω1| (NaN when not given)
+    double an, am;  // the angles, kept for the window rule only
     Errors angles() const { return e.angles(); }
   };
 
@@ -215,10 +279,17 @@ class PointingWindow {
   }
 
   // Before adding the point at t to a full buffer: drop the points the window of t does not
-  // need; if that frees nothing, double the buffer.
+  // need; if that frees nothing, double the buffer. The window rule remembers the last time at
+  // or above its tolerance among the dropped segments (for WindowStats::t_settle).
   [[gnu::noinline]] void make_room(double t) {
     const std::size_t drop = first_needed(t);
     if (drop > 0) {
+      if (rule_tol_ > 0.0) {
+        for (std::size_t i = 0; i < drop; ++i) {
+          const double above = last_above_in(at(i), at(i + 1));
+          if (!std::isnan(above)) dropped_last_above_ = above;
+        }
+      }
       head_ = (head_ + drop) & (pts_.size() - 1);
       size_ -= drop;
       return;
@@ -229,9 +300,22 @@ class PointingWindow {
     head_ = 0;
   }
 
+  // The last time in [a.t, b.t] at which max(err_n, err_m), linear between the two points, is
+  // at or above rule_tol_; NaN when it is below it throughout.
+  double last_above_in(const Stored& a, const Stored& b) const {
+    return last_above_in(Lin{a.t, a.an, a.am, a.rate}, Lin{b.t, b.an, b.am, b.rate});
+  }
+  // A point of the window rule with its angles: t, err_n, err_m, |ω1|.
+  struct Lin {
+    double t, n, m, r;
+  };
+  double last_above_in(const Lin& a, const Lin& b) const;
+
   double length_;
+  double rule_tol_;  // > 0: keep what the window rule needs
   std::vector<Stored> pts_;
   std::size_t head_ = 0, size_ = 0;
+  double dropped_last_above_ = kNaN;  // see make_room
 };
 
 // The applied torque at one point of the run and the limits acting there.
@@ -307,27 +391,30 @@ class Monitor {
         loop_(loop),
         conv_(in.convergence),
         cert_level_(certificate_level(loop, in.convergence)),
-        dwell_(in.perturbations.stochastic() || in.plant.eccentricity > 0.0 ? window_length(in)
-                                                                            : in.convergence.dwell),
-        window_(window_length(in)),
+        dwell_(in.convergence.dwell),
+        window_len_(window_length(in)),
+        window_rule_(uses_window_rule(in)),
+        forced_(forcing_period(in) > 0.0),
+        window_(window_length(in), window_rule_ ? in.convergence.angle_tol : 0.0),
         tol_test_(in.convergence.angle_tol) {}
 
   // Returns true when the run's outcome is decided and integration should stop.
   bool observe(double t_prev, const State& x_prev, double t, const State& x) {
-    const bool decided = observe_parts(t_prev, t, invariant_drift_of(x), omega_rel_of(x).norm(),
-                                       wheel_momentum_of(x).norm(), error_parts(x, in_.control),
-                                       [&] { return loop_.lyapunov(x); });
+    const bool decided = observe_parts(
+        t_prev, t, invariant_drift_of(x), omega_rel_of(x).norm(), wheel_momentum_of(x).norm(),
+        error_parts(x, in_.control), [&] { return loop_.lyapunov(x); }, [&] { return x; });
     if (crossing_started()) cross_x0_ = x_prev;
     return decided;
   }
 
   // observe() from the quantities of the step's end state x: the invariant drift, |ω1|, |H|,
-  // the pointing error parts and V(x) (`lyapunov()`, called only when the certificate needs it).
+  // the pointing error parts, V(x) (`lyapunov()`, called only when the certificate needs it)
+  // and x itself (`state()`, called only when a rest point or a forced orbit is looked for).
   // After it, crossing_started() tells whether the step (t_prev, t] began a last tolerance
   // crossing; its start state is then the caller's to keep (observe() keeps it in cross_x0()).
-  template <class Lyapunov>
+  template <class Lyapunov, class StateFn>
   bool observe_parts(double t_prev, double t, double drift, double rate, double momentum,
-                     const ErrorParts& e, Lyapunov&& lyapunov) {
+                     const ErrorParts& e, Lyapunov&& lyapunov, StateFn&& state) {
     drift_ = std::max(drift_, drift);
     rate_max_ = std::max(rate_max_, rate);
     momentum_max_ = std::max(momentum_max_, momentum);
@@ -336,7 +423,7 @@ class Monitor {
       outcome_ = Outcome::diverged;
       return true;
     }
-    window_.add(t, e);
+    window_.add(t, e, rate);
     const bool inside = tol_test_.inside(e);
     if (!inside) {
       last_above_ = t;
@@ -350,29 +437,60 @@ class Monitor {
     }
     was_inside_ = inside;
 
-    const bool at_rest = rate < conv_.rate_tol;
-    if (!at_rest)
-      rest_since_ = kNaN;
-    else if (std::isnan(rest_since_))
-      rest_since_ = t;
-    if (!(inside && at_rest))
-      target_since_ = kNaN;
-    else if (std::isnan(target_since_))
-      target_since_ = t;
-
     if (cert_level_ > 0.0 && inside && lyapunov() < cert_level_) certified_ = true;
     if (certified_ && conv_.stop_on_certificate) {
       outcome_ = Outcome::converged;
       return true;
     }
-    if (conv_.stop_on_dwell && !std::isnan(rest_since_) && t - rest_since_ >= dwell_) {
-      if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
+    if (window_rule_) {
+      // The window's statistics decide, at checks an eighth of a window apart once a whole
+      // window has passed (docs/MODEL.md#outcomes).
+      if (!conv_.stop_on_dwell || !(t >= next_check_)) return false;
+      next_check_ = t + 0.125 * window_len_;
+      return t >= window_len_ && decide_by_window(t, state(), false);
+    }
+
+    const bool at_rest = rate < conv_.rate_tol;
+    if (!at_rest) {
+      rest_since_ = kNaN;
+      rest_renewed_ = false;
+    } else if (std::isnan(rest_since_)) {
+      rest_since_ = t;
+      rest_err_ = e.angles();
+    }
+    if (!(inside && at_rest))
+      target_since_ = kNaN;
+    else if (std::isnan(target_since_))
+      target_since_ = t;
+
+    if (!std::isnan(rest_since_) && t - rest_since_ >= dwell_) {
+      const bool target_dwell = !std::isnan(target_since_) && t - target_since_ >= dwell_;
+      if (target_dwell && conv_.stop_on_dwell) {
         outcome_ = Outcome::converged;
         return true;
       }
-      if (!inside) {
-        outcome_ = Outcome::spurious_equilibrium;
-        return true;
+      if (inside && !conv_.stop_on_dwell) {
+        // Without early stop the horizon decides; the rest clock starts again so that the next
+        // dwell's end is the next event.
+        rest_since_ = t;
+        rest_err_ = e.angles();
+        rest_renewed_ = true;
+      } else if (!inside) {
+        // At rest for a dwell outside the tolerance. No trend over it and a rest point of the
+        // run's own loop within the margin decide it; otherwise the next dwell is judged
+        // afresh (a creeping run is not at an equilibrium).
+        const Errors now = e.angles();
+        rest_trending_ = trend_of(now) > conv_.drift_fraction * conv_.angle_tol;
+        if (!rest_trending_ && conv_.stop_on_dwell) {
+          const RestPoint p = rest_point_of(in_, loop_, state());
+          if (p == RestPoint::off_target || p == RestPoint::spurious) {
+            outcome_ = at_rest_outcome(p);
+            return true;
+          }
+        }
+        rest_since_ = t;
+        rest_err_ = now;
+        rest_renewed_ = true;
       }
     }
     return false;
@@ -386,7 +504,7 @@ class Monitor {
   // side as the last step (`inside`); rate <= rate_bound; (rate < rate_tol) == at_rest; not
   // (inside and V < cert_level); not (t − rest_since >= dwell). `possible` is false when no step
   // can be quiet (a decided run, a tolerance without the quick test, a momentum bound that 0
-  // fails).
+  // fails, the window rule).
   struct QuietBounds {
     bool possible, inside, at_rest;
     double tan_lo, tan_hi, rate_tol, rate_bound, rest_since, dwell, cert_level;
@@ -394,7 +512,7 @@ class Monitor {
   QuietBounds quiet_bounds() const {
     QuietBounds b{};
     b.possible = outcome_ == Outcome::not_settled && !std::isnan(tol_test_.lo()) &&
-                 0.0 <= conv_.momentum_bound && momentum_max_ >= 0.0;
+                 0.0 <= conv_.momentum_bound && momentum_max_ >= 0.0 && !window_rule_;
     b.inside = was_inside_;
     b.at_rest = !std::isnan(rest_since_);
     b.tan_lo = tol_test_.lo();
@@ -402,7 +520,9 @@ class Monitor {
     b.rate_tol = conv_.rate_tol;
     b.rate_bound = conv_.rate_bound;
     b.rest_since = rest_since_;  // NaN when not at rest: t − NaN >= dwell never holds
-    b.dwell = conv_.stop_on_dwell ? dwell_ : kInf;
+    // The dwell's end is an event whether or not it may stop the run (observe_parts judges the
+    // rest there either way).
+    b.dwell = dwell_;
     // Once certified (and not stopped by it), V no longer matters.
     b.cert_level = cert_level_ > 0.0 && !certified_ ? cert_level_ : -kInf;
     return b;
@@ -420,17 +540,36 @@ class Monitor {
     window_.add(t, sn, cn, sm, cm);
   }
 
-  // Classification at the horizon, for a run that was not stopped early.
-  void classify_at_horizon(double t) {
+  // Classification at the horizon t, x the final state, for a run that was not stopped early.
+  void classify_at_horizon(double t, const State& x) {
     if (certified_) {
       outcome_ = Outcome::converged;
-    } else if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
-      outcome_ = Outcome::converged;
-    } else if (!std::isnan(rest_since_) && t - rest_since_ >= dwell_ && !was_inside_) {
-      outcome_ = Outcome::spurious_equilibrium;
-    } else {
-      outcome_ = Outcome::not_settled;
+      return;
     }
+    if (window_rule_) {
+      outcome_ = Outcome::not_settled;
+      if (t >= window_len_) decide_by_window(t, x, true);
+      return;
+    }
+    outcome_ = Outcome::not_settled;
+    if (!std::isnan(target_since_) && t - target_since_ >= dwell_) {
+      outcome_ = Outcome::converged;
+      return;
+    }
+    if (std::isnan(rest_since_) || was_inside_) return;
+    bool trending;
+    if (t - rest_since_ >= dwell_)
+      trending = trend_of(angle_errors(x, in_.control)) > conv_.drift_fraction * conv_.angle_tol;
+    else if (rest_renewed_)
+      trending = rest_trending_;  // at rest since before the last dwell's end: its verdict
+    else
+      return;  // at rest for less than a dwell
+    if (trending) {
+      outcome_ = Outcome::drifting;
+      return;
+    }
+    const RestPoint p = rest_point_of(in_, loop_, x);
+    if (p != RestPoint::approaching) outcome_ = at_rest_outcome(p);
   }
 
   void start(const State& x0) {
@@ -438,13 +577,17 @@ class Monitor {
     rate_max_ = omega_rel_of(x0).norm();
     momentum_max_ = wheel_momentum_of(x0).norm();
     const ErrorParts e = error_parts(x0, in_.control);
-    window_.add(0.0, e);
+    const double rate = omega_rel_of(x0).norm();
+    window_.add(0.0, e, rate);
     was_inside_ = tol_test_.inside(e);
     last_above_ = was_inside_ ? kNaN : 0.0;
-    const double rate = omega_rel_of(x0).norm();
-    if (rate < conv_.rate_tol) rest_since_ = 0.0;
+    if (rate < conv_.rate_tol) {
+      rest_since_ = 0.0;
+      rest_err_ = e.angles();
+    }
     if (was_inside_ && rate < conv_.rate_tol) target_since_ = 0.0;
     if (cert_level_ > 0.0 && was_inside_ && loop_.lyapunov(x0) < cert_level_) certified_ = true;
+    next_check_ = 0.0;
   }
 
   Outcome outcome() const { return outcome_; }
@@ -461,13 +604,28 @@ class Monitor {
   double cross_dt() const { return cross_dt_; }
   const State& cross_x0() const { return cross_x0_; }
   const PointingWindow& window() const { return window_; }
+  // The settling time of a run the window rule found converged (WindowStats::t_settle): the
+  // loops use it instead of locating the last crossing; NaN otherwise.
+  double window_t_settle() const { return window_t_settle_; }
 
  private:
+  // The larger change of err_n, err_m since the rest began (or since the last dwell's end).
+  double trend_of(const Errors& now) const {
+    return std::max(std::abs(now.n - rest_err_.n), std::abs(now.m - rest_err_.m));
+  }
+
+  // The window rule's decision at t (x the state there); `final` at the horizon, where it
+  // always decides. Returns true when decided. docs/MODEL.md#outcomes states the rule.
+  bool decide_by_window(double t, const State& x, bool final);
+
   const RunInput& in_;
   const ClosedLoop& loop_;
   const ConvergenceOptions& conv_;
   double cert_level_;
-  double dwell_;  // the dwell, or the window for a stochastic loop or an eccentric orbit
+  double dwell_;
+  double window_len_;
+  bool window_rule_;  // the window rule judges the run (uses_window_rule)
+  bool forced_;       // a periodically forced loop (forcing_period > 0)
   PointingWindow window_;
   ToleranceTest tol_test_;
   Outcome outcome_ = Outcome::not_settled;
@@ -476,6 +634,11 @@ class Monitor {
   double drift_ = 0.0, rate_max_ = 0.0, momentum_max_ = 0.0;
   double last_above_ = kNaN;  // last step end with err ≥ tol
   double rest_since_ = kNaN, target_since_ = kNaN;
+  Errors rest_err_{kNaN, kNaN};  // the errors where the rest (or its last dwell) began
+  bool rest_renewed_ = false;    // rest_since_ is the end of a dwell judged at rest
+  bool rest_trending_ = false;   // that dwell's error changed by more than the drift bound
+  double next_check_ = 0.0;      // window rule: the next time the window is judged
+  double window_t_settle_ = kNaN;
   bool crossing_valid_ = false;
   bool crossing_started_ = false;  // by the last observed step
   double cross_t0_ = 0.0, cross_dt_ = 0.0;

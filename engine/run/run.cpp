@@ -9,6 +9,7 @@
 
 #include "dynamics/equilibria.hpp"
 #include "model/so3.hpp"
+#include "run/forced_orbit.hpp"
 #include "run/lanes.hpp"
 #include "run/monitor.hpp"
 #include "run/steppers.hpp"
@@ -41,6 +42,23 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv)
   if (!(c > 0.0)) return 0.0;  // condition (1.6) fails: U is not positive definite
   const double s = 2.0 * std::sin(0.5 * conv.angle_tol);
   return 0.25 * c * s * s;  // ½ · ½ c s²
+}
+
+bool uses_window_rule(const RunInput& in) {
+  switch (in.convergence.rule) {
+    case ConvergenceRule::window: return true;
+    case ConvergenceRule::instantaneous: return false;
+    case ConvergenceRule::auto_: break;
+  }
+  return in.perturbations.stochastic() || forcing_period(in) > 0.0;
+}
+
+double forcing_period(const RunInput& in) {
+  if (!(in.plant.omega0 > 0.0)) return 0.0;
+  // An eccentric orbit repeats after one anomalistic period, 2π/n; a torque at orbital rate
+  // declares its own (one orbit too).
+  if (in.plant.eccentricity > 0.0) return kTwoPi / in.plant.omega0;
+  return in.perturbations.forcing_period();
 }
 
 namespace {
@@ -216,16 +234,178 @@ bool nearest_nominal_equilibrium_is_target(const RunInput& in, const State& x) {
   return to_target + kTieMargin < to_other;
 }
 
+RestPoint rest_point_of(const RunInput& in, const ClosedLoop& loop, const State& x) {
+  const Controller& c = in.control;
+  const Mat3 R = attitude_matrix(alpha_of(x), beta_of(x), c.n, c.m);
+  // On an eccentric orbit nothing rests in the orbital frame; its rest points are those of the
+  // circular orbit of the same mean motion (as in find_equilibria).
+  std::optional<Mat3> E;
+  if (in.plant.eccentricity > 0.0) {
+    Plant circular = in.plant;
+    circular.eccentricity = 0.0;
+    E = rest_attitude_near(ClosedLoop(circular, c, in.perturbations), R, wheel_momentum_of(x),
+                           in.convergence.equilibrium_margin);
+  } else {
+    E = rest_attitude_near(loop, R, wheel_momentum_of(x), in.convergence.equilibrium_margin);
+  }
+  if (!E) return RestPoint::none;
+  const Vec3 a = *E * c.n, b = *E * c.m;
+  if (std::max(angle_between(a, c.n), angle_between(b, c.m)) < in.convergence.angle_tol)
+    return RestPoint::approaching;
+  // In the ideal loop with an exact model the rest points are the nominal loop's equilibria,
+  // and this one is not the target.
+  if (loop.exact_model() && in.perturbations.empty() && in.plant.eccentricity == 0.0)
+    return RestPoint::spurious;
+  // Otherwise: the target's rest point moved by model error or a perturbation, or another one.
+  return nearest_nominal_equilibrium_is_target(in, make_state(Vec3::Zero(), a, b))
+             ? RestPoint::off_target
+             : RestPoint::spurious;
+}
+
+OrbitVerdict forced_orbit_of(const RunInput& in, const ClosedLoop& loop, double t, const State& x) {
+  OrbitVerdict v;
+  ForcedOrbitOptions opt;
+  opt.multipliers = false;
+  const ForcedOrbit o = find_forced_orbit(loop, x, t, forcing_period(in), opt);
+  if (!o.converged) {
+    v.match = in.plant.has_wheels ? OrbitMatch::unavailable : OrbitMatch::none;
+    return v;
+  }
+  const Controller& c = in.control;
+  const double d = geodesic_distance(attitude_matrix(alpha_of(x), beta_of(x), c.n, c.m),
+                                     attitude_matrix(alpha_of(o.x0), beta_of(o.x0), c.n, c.m));
+  if (!(d <= in.convergence.equilibrium_margin)) return v;
+  v.match =
+      nearest_nominal_equilibrium_is_target(in, o.x0) ? OrbitMatch::target : OrbitMatch::other;
+  // The orbit's own errors over a whole period: the window may be shorter than the forcing.
+  v.err_max = std::max(o.err_n_max, o.err_m_max);
+  return v;
+}
+
+double PointingWindow::last_above_in(const Lin& a, const Lin& b) const {
+  const double tol = rule_tol_;
+  if (!(std::max(b.n, b.m) < tol)) return b.t;
+  if (std::max(a.n, a.m) < tol) return kNaN;  // both ends inside, and so is all between
+  // a above, b inside: where the later of the two errors falls below tol.
+  auto crossing = [&](double ea, double eb) {
+    return ea >= tol && ea > eb ? (ea - tol) / (ea - eb) : 0.0;
+  };
+  return a.t + std::max(crossing(a.n, b.n), crossing(a.m, b.m)) * (b.t - a.t);
+}
+
+WindowStats PointingWindow::stats() const {
+  WindowStats w;
+  if (size_ == 0) return w;
+  const double tol = rule_tol_;
+  const double t_end = at(size_ - 1).t;
+  const double start = std::max(0.0, t_end - length_);
+  auto lin = [&](std::size_t i) {
+    const Stored& p = at(i);
+    return Lin{p.t, p.an, p.am, p.rate};
+  };
+  // The point on the segment [a, b] at time t.
+  auto between = [](const Lin& a, const Lin& b, double t) {
+    const double f = b.t > a.t ? (t - a.t) / (b.t - a.t) : 0.0;
+    return Lin{t, a.n + f * (b.n - a.n), a.m + f * (b.m - a.m), a.r + f * (b.r - a.r)};
+  };
+  // The time of {e < tol} on [0, h] for e linear from e0 to e1: the interval [lo, hi].
+  auto inside = [&](double e0, double e1, double h, double& lo, double& hi) {
+    lo = 0.0;
+    hi = h;
+    if (e0 < tol && e1 < tol) return;
+    if (!(e0 < tol) && !(e1 < tol)) {
+      hi = 0.0;
+      return;
+    }
+    const double s = (tol - e0) / (e1 - e0) * h;
+    (e0 < tol ? hi : lo) = s;
+  };
+  double t_settle = dropped_last_above_;
+  double span = 0.0, in2 = 0.0, im2 = 0.0, r2 = 0.0, time_inside = 0.0;
+  double sn = 0.0, sm = 0.0, tn = 0.0, tm = 0.0;  // ∫e dτ and ∫τ e dτ, τ = t − start
+  for (std::size_t i = 0; i + 1 < size_; ++i) {
+    Lin a = lin(i), b = lin(i + 1);
+    if (a.t < start) {
+      // The part before the window: only the settling time looks at it.
+      const Lin cut = b.t > start ? between(a, b, start) : b;
+      if (const double above = last_above_in(a, cut); !std::isnan(above)) t_settle = above;
+      if (b.t <= start) continue;
+      a = cut;
+    }
+    const double h = b.t - a.t;
+    if (!(h > 0.0)) continue;
+    span += h;
+    in2 += h * (a.n * a.n + a.n * b.n + b.n * b.n) / 3.0;
+    im2 += h * (a.m * a.m + a.m * b.m + b.m * b.m) / 3.0;
+    r2 += h * (a.r * a.r + a.r * b.r + b.r * b.r) / 3.0;
+    const double ta = a.t - start, tb = b.t - start;
+    sn += 0.5 * h * (a.n + b.n);
+    sm += 0.5 * h * (a.m + b.m);
+    tn += h / 6.0 * (ta * (2.0 * a.n + b.n) + tb * (a.n + 2.0 * b.n));
+    tm += h / 6.0 * (ta * (2.0 * a.m + b.m) + tb * (a.m + 2.0 * b.m));
+    double lo_n, hi_n, lo_m, hi_m;
+    inside(a.n, b.n, h, lo_n, hi_n);
+    inside(a.m, b.m, h, lo_m, hi_m);
+    time_inside += std::max(0.0, std::min(hi_n, hi_m) - std::max(lo_n, lo_m));
+  }
+  w.t_settle = std::isnan(t_settle) ? 0.0 : t_settle;
+  w.span = span;
+  if (!(span > 0.0)) return w;
+  w.rms_n = std::sqrt(in2 / span);
+  w.rms_m = std::sqrt(im2 / span);
+  w.rate_rms = std::sqrt(r2 / span);
+  w.inside_fraction = time_inside / span;
+  // The least-squares line over [0, span]: slope = ∫(τ − τ̄)e dτ / ∫(τ − τ̄)² dτ, τ̄ = span/2,
+  // and the trend is the slope times the window.
+  const double var = span * span * span / 12.0;
+  w.trend_n = (tn - 0.5 * span * sn) / var * span;
+  w.trend_m = (tm - 0.5 * span * sm) / var * span;
+  return w;
+}
+
+bool Monitor::decide_by_window(double t, const State& x, bool final) {
+  const WindowStats w = window_.stats();
+  const double tol = conv_.angle_tol, bound = conv_.drift_fraction * tol;
+  const bool pointing =
+      w.rms_n < tol && w.rms_m < tol && w.inside_fraction >= conv_.pointing_quantile;
+  const bool at_rest = w.rate_rms < conv_.rate_tol;
+  const bool trending = std::max(std::abs(w.trend_n), std::abs(w.trend_m)) > bound;
+  auto converge = [&] {
+    outcome_ = Outcome::converged;
+    window_t_settle_ = w.t_settle;
+    return true;
+  };
+  OrbitVerdict orbit{OrbitMatch::unavailable};
+  if (forced_ && (pointing || final)) orbit = forced_orbit_of(in_, loop_, t, x);
+  if (orbit.match != OrbitMatch::unavailable) {
+    // A forced loop's reference motion is its forced orbit, not a rest point; a trend fitted
+    // over the window says nothing about a periodic motion, the orbit itself does: the run is
+    // on the target's orbit, and the orbit is inside the tolerance over a whole period.
+    if (pointing && orbit.match == OrbitMatch::target && orbit.err_max < tol) return converge();
+    if (!final) return false;
+    outcome_ = orbit.match == OrbitMatch::target  ? Outcome::settled_on_forced_orbit
+               : orbit.match == OrbitMatch::other ? Outcome::spurious_equilibrium
+               : at_rest && trending              ? Outcome::drifting
+                                                  : Outcome::not_settled;
+    return true;
+  }
+  if (forced_ && !final && !pointing) return false;
+  if (pointing && std::max(w.trend_n, w.trend_m) <= bound) return converge();
+  if (at_rest && !trending) {
+    const RestPoint p = rest_point_of(in_, loop_, x);
+    if (p == RestPoint::off_target || p == RestPoint::spurious || final) {
+      outcome_ = at_rest_outcome(p);
+      return true;
+    }
+    return false;
+  }
+  if (final) outcome_ = at_rest ? Outcome::drifting : Outcome::not_settled;
+  return final;
+}
+
 void finish_outputs(RunResult& r, const Monitor& mon, const ActuatorStats& act,
                     const ClosedLoop& loop, const RunInput& in, double t, const State& x) {
   r.outcome = mon.outcome();
-  // At rest outside the tolerance: another equilibrium (spurious), or the target's own rest
-  // point moved by model error or a perturbation (settled_off_target). In the ideal loop with
-  // an exact model the rest points are the equilibria themselves, so there is nothing to ask.
-  if (r.outcome == Outcome::spurious_equilibrium &&
-      !(loop.exact_model() && in.perturbations.empty() && in.plant.eccentricity == 0.0) &&
-      nearest_nominal_equilibrium_is_target(in, x))
-    r.outcome = Outcome::settled_off_target;
   r.certified = mon.certified() ? 1 : 0;
   r.t_end = t;
   r.x_final = x;
@@ -263,7 +443,9 @@ void finish(RunResult& r, const Monitor& mon, const ActuatorStats& act, const Cl
             const std::int64_t& rhs_count) {
   finish_outputs(r, mon, act, loop, in, t, x);
   if (r.outcome == Outcome::converged) {
-    if (std::isnan(mon.last_above()))
+    if (!std::isnan(mon.window_t_settle()))
+      r.t_settle = mon.window_t_settle();
+    else if (std::isnan(mon.last_above()))
       r.t_settle = 0.0;
     else if (mon.crossing_valid())
       r.t_settle =
@@ -460,7 +642,8 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
       break;
     }
   }
-  if (!decided && mon.outcome() == Outcome::not_settled && t >= t_final) mon.classify_at_horizon(t);
+  if (!decided && mon.outcome() == Outcome::not_settled && t >= t_final)
+    mon.classify_at_horizon(t, full);
 
   book.before_finish();
   ErrorStepper base;
@@ -542,7 +725,7 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
     bool restart = false;
     decided = book.accepted(t_prev, x_prev, t, x, restart);
   }
-  if (!decided && !r.interrupted) mon.classify_at_horizon(t);
+  if (!decided && !r.interrupted) mon.classify_at_horizon(t, x);
   book.before_finish();
   finish(r, mon, book.act, loop, in, t, x, stepper, sys, rhs_count);
   return r;

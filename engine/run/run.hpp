@@ -46,6 +46,15 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv)
 // run/steppers.hpp's auto_method for its tolerances, law and plant kind.
 Method resolved_method(const RunInput& in);
 
+// True when the run's convergence is judged by the window rule (docs/MODEL.md#outcomes): the
+// study asks for it, or `auto` and the loop never rests exactly (sensor noise) or is
+// periodically forced.
+bool uses_window_rule(const RunInput& in);
+
+// The period [s] of the run's forcing: one orbit, 2π/ω0, on an eccentric orbit or with a torque
+// at orbital rate; 0 for an unforced loop.
+double forcing_period(const RunInput& in);
+
 RunResult integrate_run(const RunInput& in, const StepObserver& observer = nullptr);
 
 }  // namespace basin

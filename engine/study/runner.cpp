@@ -24,6 +24,7 @@
 #include "study/progress.hpp"
 #include "study/sample.hpp"
 #include "study/tables.hpp"
+#include "study/warnings.hpp"
 
 namespace basin {
 
@@ -273,6 +274,7 @@ ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows, const std::st
   meta.config_text = cfg.source_text;
   meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
   meta.overrides = overrides;
+  for (const std::string& w : study_warnings(cfg)) meta.warnings += w + "\n";
   meta.seed = cfg.seed;
   meta.n_samples = rows;
   meta.engine_version = BASIN_VERSION;

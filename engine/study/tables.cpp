@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <optional>
 #include <unordered_map>
 #include <vector>
 
 #include "analysis/stats.hpp"
 #include "dynamics/equilibria.hpp"
+#include "run/forced_orbit.hpp"
 #include "run/sampled_stability.hpp"
 #include "sampling/so3.hpp"
 #include "study/sample.hpp"
@@ -267,7 +269,7 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet,
 
 struct Cluster {
   std::size_t sweep = 0;
-  int outcome = 0;     // 0 target (converged), 1 spurious rest point, 6 off target
+  int outcome = 0;  // 0 target (converged), 1 spurious rest point, 6 off target, 8 forced orbit
   Vec3 alpha0, beta0;  // first member: the clustering reference
   Vec3 alpha_sum = Vec3::Zero(), beta_sum = Vec3::Zero();
   std::uint64_t count = 0;
@@ -284,9 +286,12 @@ class AttractorCensus {
 
   void add(const RunRecord& r) {
     const int outcome = static_cast<int>(r.out.outcome);
-    // Only runs that came to rest: at the target, at another equilibrium, or off target.
+    // Only runs that came to rest: at the target, at another equilibrium, or off target; or
+    // onto the target's forced orbit (one cluster, like the target: its attitude moves with
+    // the orbit's phase). A drifting run rests nowhere.
     if (r.out.outcome != Outcome::converged && r.out.outcome != Outcome::spurious_equilibrium &&
-        r.out.outcome != Outcome::settled_off_target)
+        r.out.outcome != Outcome::settled_off_target &&
+        r.out.outcome != Outcome::settled_on_forced_orbit)
       return;
     Vec3 a = vec(r.out.alpha_final), b = vec(r.out.beta_final);
     if (target_frame_) {
@@ -305,8 +310,10 @@ class AttractorCensus {
     std::vector<std::size_t>& mine = by_sweep_[s];
     for (const std::size_t k : mine) {
       Cluster& c = clusters_[k];
+      const bool one_cluster = r.out.outcome == Outcome::converged ||
+                               r.out.outcome == Outcome::settled_on_forced_orbit;
       if (c.outcome == outcome &&
-          (outcome == 0 || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
+          (one_cluster || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
         c.alpha_sum += a;
         c.beta_sum += b;
         ++c.count;
@@ -547,6 +554,62 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
   return maps;
 }
 
+// /forced_orbit: the forced periodic orbit of each sweep row's nominal design
+// (run/forced_orbit.hpp), for a periodically forced loop; nothing for an unforced one.
+std::optional<Table> forced_orbit_table(const StudyConfig& cfg, const std::atomic<bool>* stop) {
+  const StudyConfig base = sweep_base(cfg);
+  const std::size_t s = sweep_count(cfg);
+  std::vector<double> period, alpha, beta, omega, en, em, mu_max, mu_re, mu_im, residual;
+  std::vector<std::int64_t> sweep, converged, stable;
+  std::string messages;
+  bool any = false;
+  for (std::size_t i = 0; i < s; ++i) {
+    if (stop != nullptr && stop->load()) throw TablesInterrupted{};
+    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, i));
+    any = any || forcing_period(nom) > 0.0;
+    const ForcedOrbit o = design_forced_orbit(nom);
+    sweep.push_back(static_cast<std::int64_t>(i));
+    converged.push_back(o.converged ? 1 : 0);
+    stable.push_back(o.converged && o.stable ? 1 : 0);
+    period.push_back(o.period);
+    push3(alpha, alpha_of(o.x0));
+    push3(beta, beta_of(o.x0));
+    push3(omega, omega_rel_of(o.x0));
+    en.push_back(o.converged ? o.err_n_max : kNaN);
+    em.push_back(o.converged ? o.err_m_max : kNaN);
+    mu_max.push_back(o.converged ? o.multiplier_max : kNaN);
+    for (const auto& z : o.multipliers) {
+      mu_re.push_back(o.converged ? z.real() : kNaN);
+      mu_im.push_back(o.converged ? z.imag() : kNaN);
+    }
+    residual.push_back(o.residual);
+    if (!o.converged) messages += fmt::format("sweep row {}: {}\n", i, o.message);
+  }
+  if (!any) return std::nullopt;
+  Table t;
+  t.group = "/forced_orbit";
+  t.columns.push_back(i64_column("sweep_index", sweep, {s}, "sweep row of the nominal design"));
+  t.columns.push_back(i64_column("converged", converged, {s}, "1 when Newton shooting converged"));
+  t.columns.push_back(f64_column("period", period, {s}, "s", "the forcing period, 2 pi / omega0"));
+  t.columns.push_back(f64_column("alpha0", alpha, {s, 3}, "", "the orbit's alpha at t = 0"));
+  t.columns.push_back(f64_column("beta0", beta, {s, 3}, "", "the orbit's beta at t = 0"));
+  t.columns.push_back(
+      f64_column("omega_rel0", omega, {s, 3}, "rad/s", "the orbit's omega_rel at t = 0"));
+  t.columns.push_back(f64_column("err_n_max", en, {s}, "rad", "largest err_n over the orbit"));
+  t.columns.push_back(f64_column("err_m_max", em, {s}, "rad", "largest err_m over the orbit"));
+  t.columns.push_back(f64_column("multipliers_re", mu_re, {s, 6}, "",
+                                 "Floquet multipliers, real parts (largest modulus first)"));
+  t.columns.push_back(f64_column("multipliers_im", mu_im, {s, 6}, "",
+                                 "Floquet multipliers, imaginary parts"));
+  t.columns.push_back(
+      f64_column("multiplier_max", mu_max, {s}, "", "largest |multiplier| (< 1 stable)"));
+  t.columns.push_back(i64_column("stable", stable, {s}, "1 when every |multiplier| < 1"));
+  t.columns.push_back(f64_column("residual", residual, {s}, "",
+                                 "shooting residual (attitude [rad], rate / omega0)"));
+  t.attrs.push_back({"message", messages});
+  return t;
+}
+
 std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet,
                                 const std::atomic<bool>* stop) {
   const std::size_t n_sweep = sweep_count(cfg);
@@ -580,6 +643,7 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
   std::vector<std::uint64_t> n_per_sweep(n_sweep);
   for (std::size_t s = 0; s < n_sweep; ++s) n_per_sweep[s] = per_sweep[s].n;
   tables.push_back(census.table(eq.rows, n_per_sweep, cfg.confidence));
+  if (auto forced = forced_orbit_table(cfg, stop)) tables.push_back(*std::move(forced));
 
   std::vector<BasinMap> maps;
   const std::vector<BasinMapSpec> specs =

@@ -12,6 +12,8 @@ OUTCOME_NAMES = [
     "integrator_failure",
     "timeout",
     "settled_off_target",
+    "drifting",
+    "settled_on_forced_orbit",
 ]
 
 

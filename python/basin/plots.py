@@ -28,7 +28,8 @@ MAX_SPHERE_POINTS = 20000
 COLOR_TARGET = "#2a9d4b"
 COLOR_SPURIOUS = "#d1495b"
 COLOR_OTHER = "#8d8d8d"
-OUTCOME_COLORS = ["#2a9d4b", "#d1495b", "#e9a03b", "#6a3d9a", "#000000", "#8d8d8d", "#1f78b4"]
+OUTCOME_COLORS = ["#2a9d4b", "#d1495b", "#e9a03b", "#6a3d9a", "#000000", "#8d8d8d", "#1f78b4",
+                  "#b15928", "#33a02c"]
 
 
 def save(fig, path, format=None, dpi=110):  # noqa: A002 - matplotlib's own argument name
@@ -295,7 +296,7 @@ def attitude_sphere(r):
         ax.set_title(f"{r.sweep_label(s)} ({int(np.sum(sw == s))} runs)", fontsize=9)
     for ax in list(axes.flat)[len(rows):]:
         ax.set_visible(False)
-    handles = [Line2D([], [], marker="o", linestyle="", color=OUTCOME_COLORS[c % 7],
+    handles = [Line2D([], [], marker="o", linestyle="", color=OUTCOME_COLORS[c % len(OUTCOME_COLORS)],
                       label=f"{r.outcome_names[c]} ({int(np.sum(code == c))})") for c in present]
     fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=8)
     fig.suptitle(f"{title(r)}\ninitial pointing of n in the orbital frame (equal-area, centre = "

@@ -153,8 +153,24 @@ def build(r, fmt="png", basin_exe=None):
             ("runs", r.n_rows), ("runs per sweep value", per_row),
             ("seed", r.seed), ("sweep", r.sweep_parameter or "none"),
             ("integrator", cfg.get("integrator", {}).get("method")),
-            ("horizon t_final", cfg.get("integrator", {}).get("t_final"))]
+            ("horizon t_final", cfg.get("integrator", {}).get("t_final")),
+            ("convergence", ", ".join(f"{k} = {_value(v)}" for k, v in cfg.get("convergence", {}).items()
+                                      if k in ("rule", "angle_tol_deg", "rate_tol", "dwell", "window",
+                                               "pointing_quantile", "drift_fraction")))]
     out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in info], left=2))
+    for w in r.warnings:
+        out.append(f"<p class=note>basin validate warned: {_e(w)}</p>")
+    if r.forced_orbit is not None and len(r.forced_orbit):
+        rows = []
+        for _, row in r.forced_orbit.iterrows():
+            ok = bool(row.get("converged", 0))
+            rows.append([_e(int(row["sweep_index"])), _f(row["period"], "g"),
+                         _f(math.degrees(row["err_n_max"]), ".4g") if ok else "not found",
+                         _f(math.degrees(row["err_m_max"]), ".4g") if ok else "",
+                         _f(row["multiplier_max"], ".4f") if ok else ""])
+        out.append("<h3>Forced periodic orbit (the target's reference motion)</h3>")
+        out.append(_table(["sweep row", "period [s]", "err_n max [deg]", "err_m max [deg]",
+                           "largest |Floquet multiplier|"], rows))
     # ---- outcomes
     out.append("<h2>Outcomes</h2>")
     conf = r.confidence

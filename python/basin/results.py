@@ -125,10 +125,11 @@ class BasinMap:
 
 class Results:
     """One study's results. Attributes: path, partial (True for a `.partial` journal), complete,
-    format_version, engine_version, config_text, config (dict), overrides, seed, n_rows,
-    n_total (rows the study will have), outcome_names; DataFrames samples, summary, sweep,
-    attractors, equilibria, diagnostics (None when the file has no such table); basin_maps
-    (dict name → BasinMap)."""
+    format_version, engine_version, config_text, config (dict), overrides, warnings (what
+    `basin validate` warned about, results format 4), seed, n_rows, n_total (rows the study will
+    have), outcome_names; DataFrames samples, summary, sweep, attractors, equilibria,
+    forced_orbit, diagnostics (None when the file has no such table); basin_maps (dict name →
+    BasinMap)."""
 
     def __init__(self):
         self.path = None
@@ -141,6 +142,7 @@ class Results:
         self.config_resolved_text = ""
         self.config = None
         self.overrides = ""
+        self.warnings = []
         self.seed = None
         self.n_rows = 0
         self.n_total = 0
@@ -152,6 +154,7 @@ class Results:
         self.sweep_parameter = None
         self.attractors = None
         self.equilibria = None
+        self.forced_orbit = None
         self.diagnostics = None
         self.basin_maps = {}
         self.units = {}
@@ -329,6 +332,7 @@ def _read_h5(path):
         r.config_resolved_text = _str(a.get("config_resolved"))
         r.config = _config.parse(r.config_resolved_text) or _config.parse(r.config_text)
         r.overrides = _str(a.get("overrides"))
+        r.warnings = [w for w in _str(a.get("warnings")).split("\n") if w]
         r.seed = int(a["seed"]) if "seed" in a else None
         s = f["samples"]
         out_ds = s["outcome"]
@@ -359,14 +363,16 @@ def _read_h5(path):
             r.sweep = df
             r.sweep.attrs.update(_attrs(g))
             r.sweep_parameter = _str(g.attrs.get("parameter")) or None
-        for name in ("attractors", "equilibria"):
+        for name in ("attractors", "equilibria", "forced_orbit"):
             if name in f:
                 g = f[name]
-                df = _table(g, skip=("eigenvalues_re", "eigenvalues_im"))
-                if name == "equilibria" and "eigenvalues_re" in g:
-                    ev = g["eigenvalues_re"][()] + 1j * g["eigenvalues_im"][()]
+                pair = {"equilibria": ("eigenvalues_re", "eigenvalues_im", "eigenvalue"),
+                        "forced_orbit": ("multipliers_re", "multipliers_im", "multiplier")}.get(name)
+                df = _table(g, skip=pair[:2] if pair else ())
+                if pair and pair[0] in g:
+                    ev = g[pair[0]][()] + 1j * g[pair[1]][()]
                     for i in range(ev.shape[1]):
-                        df[f"eigenvalue_{i}"] = ev[:, i]
+                        df[f"{pair[2]}_{i}"] = ev[:, i]
                 df.attrs.update(_attrs(g))
                 setattr(r, name, df)
         if "diagnostics" in f:

@@ -112,7 +112,8 @@ assert d["n_samples"] == 40, d["n_samples"]
 assert d["complete"] is True
 assert sum(d["counts"].values()) == 40, d["counts"]
 assert set(d["counts"]) == {"converged", "spurious_equilibrium", "not_settled", "diverged",
-                            "integrator_failure", "timeout", "settled_off_target"}, d["counts"]
+                            "integrator_failure", "timeout", "settled_off_target", "drifting",
+                            "settled_on_forced_orbit"}, d["counts"]
 p = d["p_converged"]
 assert abs(p - d["counts"]["converged"] / 40) < 1e-12, p
 assert d["ci_low"] <= p <= d["ci_high"], (d["ci_low"], p, d["ci_high"])

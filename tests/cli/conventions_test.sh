@@ -101,14 +101,14 @@ for f in "$root"/data/*.h5 "$root"/data/reference/ref_sweep_rk4.h5; do
   name=$(basename "$f")
   expect 0 "inspect $name" inspect "$f"
   expect 0 "inspect --json $name" inspect "$f" --json
-  /usr/bin/python3 - out.txt <<'PY' && ok "inspect --json $name: schema 2, seven outcome counts" ||
+  /usr/bin/python3 - out.txt <<'PY' && ok "inspect --json $name: schema 2, nine outcome counts" ||
 import json, sys
 d = json.load(open(sys.argv[1]))
 assert d["schema_version"] == 2 and d["study"], d
 summary = d["pooled"] if "sweep" in d else d
-assert len(summary["counts"]) == 7 and "p_converged" in summary, summary
+assert len(summary["counts"]) == 9 and "p_converged" in summary, summary
 assert "sweep" not in d or ("p_converged" not in d and
-                            all(len(r["counts"]) == 7 and "t_settle_p50" in r
+                            all(len(r["counts"]) == 9 and "t_settle_p50" in r
                                 for r in d["sweep"]["rows"])), d
 PY
     bad "inspect --json $name: $(head -c 300 out.txt)"

@@ -103,7 +103,7 @@ grep -q "bit-identical" replay.txt || fail "replay did not reproduce: $(cat repl
 import json, sys, h5py, numpy as np
 f = h5py.File("sampled.h5", "r")
 n, m, th = f["samples/n"][:], f["samples/m"][:], f["samples/inertia"][:]
-ok = f["samples/n"].shape == (40, 3) and int(f.attrs["format_version"]) == 3
+ok = f["samples/n"].shape == (40, 3) and int(f.attrs["format_version"]) >= 3
 for i in range(40):
     ok &= abs(np.linalg.norm(n[i]) - 1) < 1e-12 and abs(n[i] @ m[i]) < 1e-12
     for v in (n[i], m[i]):  # a principal axis: Theta v parallel to v

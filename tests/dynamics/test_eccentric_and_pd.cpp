@@ -97,7 +97,7 @@ TEST_CASE("eccentric orbit: torque-free, the inertial angular momentum is conser
       make_state(Vec3(0.3, -0.2, 0.5), R * Vec3::UnitZ(), R * Vec3::UnitY(), Vec3::Zero(), 0.4);
   // No actuator torque at all: the plant alone, with the gravity gradient cancelled.
   auto sys = [&](const State& s, State& dxdt, double t) {
-    plant_rhs<true>(c, &p, s, Vec3::Zero(), dxdt, t);
+    plant_rhs<External::actual>(c, &p, s, Vec3::Zero(), dxdt, t);
   };
   const Vec3 L0 = inertial_momentum(c, x);
   double worst = 0.0;
@@ -116,7 +116,7 @@ TEST_CASE("eccentric orbit: torque-free, the inertial angular momentum is conser
   State y =
       make_state(Vec3(0.3, -0.2, 0.5), R * Vec3::UnitZ(), R * Vec3::UnitY(), Vec3::Zero(), 0.4);
   auto wrong = [&](const State& s, State& dxdt, double t) {
-    plant_rhs<true>(c, &p, s, Vec3::Zero(), dxdt, t);
+    plant_rhs<External::actual>(c, &p, s, Vec3::Zero(), dxdt, t);
     const double nu = s[kNuIndex];
     const double q = 1.0 + c.e * std::cos(nu);
     const double nu_ddot = -2.0 * c.e * std::sin(nu) * c.ecc_rate * q * (c.ecc_rate * q * q);

@@ -127,7 +127,7 @@ def check_root(h, config_text, config):
                  "n_samples", "complete"]:
         check(name in a, f"root attribute {name} present")
     check(as_str(a.get("format", "")) == "basin-results", "format == basin-results")
-    check(int(a.get("format_version", -1)) == 3, "format_version == 3")
+    check(int(a.get("format_version", -1)) == 4, "format_version == 4")
     check(len(as_str(a.get("engine_version", ""))) > 0, "engine_version non-empty")
     check(re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", as_str(a.get("created_utc", "")))
           is not None, "created_utc is ISO 8601 UTC")
@@ -176,7 +176,8 @@ def check_samples(h):
         names = [dim[0].name.split("/")[-1] if len(dim) else None for dim in d.dims]
         check(names == want, f"/samples/{name} dimension scales {names} == {want}")
     enum = h5py.check_enum_dtype(s["outcome"].dtype) if "outcome" in s else None
-    names = OUTCOME_NAMES + ["settled_off_target"]  # code 6, results format 2
+    # code 6 from results format 2, codes 7 and 8 from format 4
+    names = OUTCOME_NAMES + ["settled_off_target", "drifting", "settled_on_forced_orbit"]
     check(enum is not None and list(enum) == names and list(enum.values()) ==
           list(range(len(names))), f"/samples/outcome is an enum of the outcome names: "
           f"{enum}")

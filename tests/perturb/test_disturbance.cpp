@@ -112,12 +112,6 @@ Vec3 rest_acceleration(const ClosedLoop& loop, const Vec3& a, const Vec3& b) {
   return Vec3(dx[0], dx[1], dx[2]);
 }
 
-// The rotation vector of R (log map), |.| = rotation angle.
-Vec3 rotation_log(const Mat3& R) {
-  const Eigen::AngleAxisd aa(R);
-  return aa.angle() * aa.axis();
-}
-
 // The stored /samples fields (not the perturbation slots) in which two records differ bitwise.
 std::vector<std::string> differing_fields(const RunRecord& a, const RunRecord& b) {
   std::vector<std::string> diff;
