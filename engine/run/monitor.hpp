@@ -169,8 +169,10 @@ struct WindowStats {
   double trend_n = kNaN, trend_m = kNaN;
   double rate_rms = kNaN;  // RMS of |ω1| [rad/s]
   // The settling time of a run the window finds converged: the last time at or before the
-  // window's start with max(err_n, err_m) >= tol (between two steps, where the linear errors
-  // cross it), 0 when there is none [s].
+  // window's start with max(err_n, err_m) >= tol, or, when the window begins inside such an
+  // excursion, the end of that excursion (between two steps, where the linear errors cross
+  // tol); 0 when there is none [s]. Later excursions inside the window are the jitter that the
+  // pointing quantile allows.
   double t_settle = 0.0;
 };
 
@@ -638,6 +640,7 @@ class Monitor {
   bool rest_renewed_ = false;    // rest_since_ is the end of a dwell judged at rest
   bool rest_trending_ = false;   // that dwell's error changed by more than the drift bound
   double next_check_ = 0.0;      // window rule: the next time the window is judged
+  double next_orbit_check_ = 0.0;  // forced loop: the earliest next orbit shooting
   double window_t_settle_ = kNaN;
   bool crossing_valid_ = false;
   bool crossing_started_ = false;  // by the last observed step

@@ -321,6 +321,8 @@ WindowStats PointingWindow::stats() const {
     (e0 < tol ? hi : lo) = s;
   };
   double t_settle = dropped_last_above_;
+  bool first_in_window = true;
+  bool excursion_open = false;  // the window began inside an excursion above tol, not yet ended
   double span = 0.0, in2 = 0.0, im2 = 0.0, r2 = 0.0, time_inside = 0.0;
   double sn = 0.0, sm = 0.0, tn = 0.0, tm = 0.0;  // ∫e dτ and ∫τ e dτ, τ = t − start
   for (std::size_t i = 0; i + 1 < size_; ++i) {
@@ -331,6 +333,19 @@ WindowStats PointingWindow::stats() const {
       if (const double above = last_above_in(a, cut); !std::isnan(above)) t_settle = above;
       if (b.t <= start) continue;
       a = cut;
+    }
+    if (first_in_window) {
+      excursion_open = !(std::max(a.n, a.m) < tol);
+      first_in_window = false;
+    }
+    if (excursion_open) {
+      // A window that begins inside an excursion above tol: the run settles where it ends.
+      if (std::max(b.n, b.m) < tol) {
+        t_settle = last_above_in(a, b);
+        excursion_open = false;
+      } else {
+        t_settle = b.t;
+      }
     }
     const double h = b.t - a.t;
     if (!(h > 0.0)) continue;
@@ -375,8 +390,15 @@ bool Monitor::decide_by_window(double t, const State& x, bool final) {
     window_t_settle_ = w.t_settle;
     return true;
   };
+  // Shooting costs tens of periods of integration: after one that did not decide the run, the
+  // next waits a forcing period (the run must move on the orbit's scale to change the answer).
   OrbitVerdict orbit{OrbitMatch::unavailable};
-  if (forced_ && (pointing || final)) orbit = forced_orbit_of(in_, loop_, t, x);
+  if (forced_ && (final || (pointing && t >= next_orbit_check_))) {
+    orbit = forced_orbit_of(in_, loop_, t, x);
+    next_orbit_check_ = t + forcing_period(in_);
+  } else if (forced_ && !final) {
+    return false;
+  }
   if (orbit.match != OrbitMatch::unavailable) {
     // A forced loop's reference motion is its forced orbit, not a rest point; a trend fitted
     // over the window says nothing about a periodic motion, the orbit itself does: the run is
@@ -389,7 +411,6 @@ bool Monitor::decide_by_window(double t, const State& x, bool final) {
                                                   : Outcome::not_settled;
     return true;
   }
-  if (forced_ && !final && !pointing) return false;
   if (pointing && std::max(w.trend_n, w.trend_m) <= bound) return converge();
   if (at_rest && !trending) {
     const RestPoint p = rest_point_of(in_, loop_, x);

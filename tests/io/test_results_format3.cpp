@@ -35,7 +35,7 @@ void outcomes_agree(const basin::ResultsReader& r) {
 
 TEST_CASE("results format 3: the outcome enum reads as its codes", "[results]") {
   const basin::ResultsReader r(source("data/reference/ref_sweep_rk4.h5"));
-  CHECK(r.attr_int("/", "format_version") == 3);
+  CHECK(r.attr_int("/", "format_version") >= 3);  // format 4 keeps what format 3 added
   CHECK(r.exists("/samples/run"));
   CHECK(r.exists("/sweep/sweep"));
   CHECK(r.read_f64("/sweep/sweep") == r.read_f64("/sweep/values"));
