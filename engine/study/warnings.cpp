@@ -54,6 +54,7 @@ void implausible_criteria(const StudyConfig& cfg, std::vector<std::string>& out)
 struct SlowestMode {
   double rate = kNaN;  // -max Re over the eigenvalues [1/s]
   std::complex<double> eigenvalue{kNaN, kNaN};
+  int unstable = 0, neutral = 0;  // as Equilibrium counts them (|Re| below 1e-6 max|λ|: neutral)
 };
 
 SlowestMode slowest_mode(const RunInput& nom) {
@@ -70,6 +71,8 @@ SlowestMode slowest_mode(const RunInput& nom) {
         [](const auto& a, const auto& b) { return a.real() < b.real(); });
     out.rate = -top->real();
     out.eigenvalue = *top;
+    out.unstable = e.n_unstable;
+    out.neutral = e.n_neutral;
   }
   return out;
 }
@@ -87,10 +90,15 @@ void time_scale_warnings(const StudyConfig& cfg, const std::string& prefix,
         m.eigenvalue.imag() == 0.0
             ? fmt::format("{:.3g} 1/s", m.eigenvalue.real())
             : fmt::format("{:.3g} {:+.3g}i 1/s", m.eigenvalue.real(), m.eigenvalue.imag());
-    if (!(m.rate > 0.0)) {
+    if (m.unstable > 0) {
       out.push_back(prefix + fmt::format(
-          "the nominal design's target is not asymptotically stable in its linearisation (an "
-          "eigenvalue {} with real part >= 0): runs near it need not settle",
+          "the nominal design's target is unstable in its linearisation (an eigenvalue {}): "
+          "runs cannot converge to it",
+          ev));
+    } else if (m.neutral > 0) {
+      out.push_back(prefix + fmt::format(
+          "the nominal design's target has an undamped linear mode (eigenvalue {}, real part "
+          "zero to rounding): runs near it keep librating and need not settle",
           ev));
     } else {
       const double tau = 1.0 / m.rate;
