@@ -36,9 +36,10 @@ set(BASIN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conv
 if(BASIN_WERROR)
   list(APPEND BASIN_WARNINGS -Werror)
 endif()
-# No fused multiply-add anywhere: a contraction would round differently from the separate
-# operations, so the SIMD lanes and the scalar path (run/lane_kernel.hpp) could disagree, and
-# results would depend on -march.
+# No contraction into fused multiply-adds by the compiler: a contraction would round differently
+# from the separate operations wherever the compiler chose to make one, so the SIMD lanes and the
+# scalar path (run/lane_kernel.hpp) could disagree, and results would depend on -march. The lane
+# kernels write their fused multiply-adds explicitly, at the same places for every width.
 add_compile_options(-ffp-contract=off)
 if(BASIN_SANITIZE)
   # Every target, tests included: the sanitizers must see all code that touches memory.

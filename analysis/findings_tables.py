@@ -37,9 +37,10 @@ def vec(row, name):
 def study_rows(path):
     r = basin.open(path)
     s = r.summary_attrs
-    # Files of format 1 have no count_settled_off_target.
+    # Files of older formats have no count of the codes they cannot hold: they count 0.
     counts = " / ".join(str(int(s.get("count_" + o, 0))) for o in OUTCOMES)
-    out = ["| runs | outcomes 0/1/2/3/4/5/6 | P(converged) [95% Wilson] | t_settle p50/p95/max [s] "
+    codes = "/".join(str(k) for k in range(len(OUTCOMES)))
+    out = [f"| runs | outcomes {codes} | P(converged) [95% Wilson] | t_settle p50/p95/max [s] "
            "| certified | RHS/run |", "|---|---|---|---|---|---|",
            f"| {int(s['n'])} | {counts} | {fmt(s['p_converged'], '.4f')} "
            f"[{fmt(s['ci_low'], '.4f')}, {fmt(s['ci_high'], '.4f')}] | "
@@ -48,7 +49,7 @@ def study_rows(path):
     if r.sweep is not None:
         sw = r.sweep
         out += ["", f"Sweep over `{r.sweep_parameter}`:", "",
-                "| value | n | outcomes 0/1/2/3/4/5/6 | P(converged) [95% Wilson] | t_settle p50 [s] |",
+                f"| value | n | outcomes {codes} | P(converged) [95% Wilson] | t_settle p50 [s] |",
                 "|---|---|---|---|---|"]
         count_cols = [c for c in sw.columns if c.startswith("count_")]
         for _, row in sw.iterrows():

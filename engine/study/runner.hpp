@@ -1,6 +1,7 @@
 // A study is a map of run_sample over its rows, on a TBB pool, streaming records in row order
 // to a crash-safe journal (the `.partial` file), then written as HDF5 (docs/RESULTS.md). The
-// only parallel code of the engine (docs/ARCHITECTURE.md).
+// engine's parallel code lives in the study layer: here, the MPI runner (mpi_runner.hpp) and
+// falsify's parallel census and Monte Carlo (falsify.cpp) (docs/ARCHITECTURE.md).
 #pragma once
 
 #include <atomic>
