@@ -1,0 +1,266 @@
+#include "study/rare_events.hpp"
+
+#include <algorithm>
+#include <boost/math/distributions/normal.hpp>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include "model/math.hpp"
+#include "sampling/rng.hpp"
+
+namespace basin {
+
+namespace {
+
+// Philox streams of the estimators' own points (never a sample's: those are below 200).
+constexpr std::uint64_t kSubsetStart = 200;  // level 0: index = sample
+constexpr std::uint64_t kSubsetChain = 201;  // index = chain, substream = (level, step)
+constexpr std::uint64_t kCeLevel = 202;      // index = sample, substream = level
+constexpr std::uint64_t kCeFinal = 203;      // index = sample
+
+double normal_quantile(double p) {
+  return boost::math::quantile(boost::math::normal(), p);
+}
+
+Point standard_normal(Rng& rng, int d) {
+  Point u(d);
+  for (int k = 0; k < d; ++k) u[k] = rng.normal();
+  return u;
+}
+
+// The value at fraction q of the sorted scores (the empirical quantile the levels use: the
+// threshold above which N·p0 of the N points lie).
+double threshold_of(std::vector<double> g, std::size_t above) {
+  std::sort(g.begin(), g.end());
+  const std::size_t i = g.size() - above;  // g[i] is the smallest of the `above` largest
+  // The midpoint between the last point below and the first above keeps exactly `above`
+  // points at or over it when they are distinct.
+  return i > 0 ? 0.5 * (g[i - 1] + g[i]) : g[0];
+}
+
+// γ of one level (Au & Beck 2001, eq. 29): the correlation of the failure indicator along the
+// chains, from chains of equal length `steps` (chain j's points are rows j·steps … ).
+double chain_correlation(const std::vector<char>& hit, std::size_t chains, std::size_t steps,
+                         double p) {
+  if (steps < 2 || p <= 0.0 || p >= 1.0) return 0.0;
+  const double n = static_cast<double>(chains * steps);
+  const double r0 = p * (1.0 - p);
+  double gamma = 0.0;
+  for (std::size_t k = 1; k < steps; ++k) {
+    double sum = 0.0;
+    for (std::size_t j = 0; j < chains; ++j)
+      for (std::size_t l = 0; l + k < steps; ++l)
+        sum += hit[j * steps + l] && hit[j * steps + l + k] ? 1.0 : 0.0;
+    const double rk = sum / (n - static_cast<double>(k * chains)) - p * p;
+    gamma += 2.0 * (1.0 - static_cast<double>(k) / static_cast<double>(steps)) * rk / r0;
+  }
+  return std::max(0.0, gamma);
+}
+
+void finish(RareEstimate& e) {
+  lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
+}
+
+}  // namespace
+
+void lognormal_interval(double p, double cov, double confidence, double& low, double& high) {
+  if (!(p > 0.0) || !std::isfinite(cov)) {
+    low = 0.0;
+    high = p > 0.0 ? 1.0 : 0.0;
+    return;
+  }
+  // ln p̂ = ln P − σ²/2 + σZ with σ² = ln(1 + cov²) (mean P, c.o.v. cov): so P lies in
+  // p̂ · exp(σ²/2 ∓ zσ) with the probability asked for.
+  const double s = std::sqrt(std::log1p(cov * cov));
+  const double z = normal_quantile(0.5 + 0.5 * confidence);
+  low = p * std::exp(0.5 * s * s - z * s);
+  high = std::min(1.0, p * std::exp(0.5 * s * s + z * s));
+}
+
+RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& opt) {
+  const std::size_t N = opt.samples_per_level;
+  const auto chains = static_cast<std::size_t>(std::llround(opt.p0 * static_cast<double>(N)));
+  if (!(opt.p0 > 0.0 && opt.p0 < 1.0) || chains < 1 || N % chains != 0 || d < 1)
+    throw std::invalid_argument("subset simulation: need 0 < p0 < 1 with N·p0 a divisor of N");
+  const std::size_t steps = N / chains;  // points per chain, its seed included
+  RareEstimate e;
+  e.method = "subset_simulation";
+  e.confidence = opt.confidence;
+
+  // Level 0: plain Monte Carlo.
+  std::vector<Point> u(N);
+  for (std::size_t i = 0; i < N; ++i) {
+    Rng rng(opt.seed, i, kSubsetStart);
+    u[i] = standard_normal(rng, d);
+  }
+  std::vector<double> s(N);
+  g(u, s);
+  e.evaluations += N;
+  double p_product = 1.0, cov2 = 0.0;
+  std::vector<char> hit(N, 0);  // the previous level's indicator, in chain order
+  for (int level = 0;; ++level) {
+    double b = threshold_of(s, chains);
+    const bool last = b >= 0.0 || level + 1 >= opt.max_levels;
+    if (last) b = 0.0;
+    std::size_t above = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+      hit[i] = s[i] >= b ? 1 : 0;
+      above += static_cast<std::size_t>(hit[i]);
+    }
+    const double pi = last ? static_cast<double>(above) / static_cast<double>(N) : opt.p0;
+    // Level 0 is independent sampling; later levels are correlated along the chains.
+    const double gamma = level == 0 ? 0.0 : chain_correlation(hit, chains, steps, pi);
+    const double cov_i = pi > 0.0 ? std::sqrt((1.0 - pi) / (pi * static_cast<double>(N)) *
+                                              (1.0 + gamma))
+                                  : kInf;
+    e.thresholds.push_back(b);
+    e.conditional.push_back(pi);
+    e.level_cov.push_back(cov_i);
+    p_product *= pi;
+    cov2 += cov_i * cov_i;
+    if (last) {
+      e.reached = threshold_of(s, chains) >= 0.0 || pi > 0.0;
+      for (std::size_t i = 0; i < N; ++i)
+        if (s[i] >= 0.0) {
+          e.failures.push_back(u[i]);
+          e.failure_scores.push_back(s[i]);
+        }
+      break;
+    }
+    // Seeds: the `chains` points above b, in the order of the current sample.
+    std::vector<std::size_t> seeds;
+    for (std::size_t i = 0; i < N && seeds.size() < chains; ++i)
+      if (s[i] >= b) seeds.push_back(i);
+    std::vector<Point> next(N);
+    std::vector<double> next_s(N);
+    for (std::size_t j = 0; j < chains; ++j) {
+      next[j * steps] = u[seeds[j]];
+      next_s[j * steps] = s[seeds[j]];
+    }
+    // The chains advance in lockstep: one batch of candidates per step, one per chain.
+    std::vector<Point> cand(chains);
+    std::vector<double> cand_s(chains);
+    for (std::size_t step = 1; step < steps; ++step) {
+      for (std::size_t j = 0; j < chains; ++j) {
+        Rng rng(opt.seed, j, kSubsetChain,
+                (static_cast<std::uint64_t>(level) << 32) | static_cast<std::uint64_t>(step));
+        const Point& cur = next[j * steps + step - 1];
+        Point c = cur;
+        // Modified Metropolis: each coordinate moves by its own accept/reject against the
+        // standard normal density, so the chain keeps N(0, I) restricted to the level.
+        for (int k = 0; k < d; ++k) {
+          const double xi = cur[k] + opt.proposal_sd * rng.normal();
+          const double ratio = std::exp(0.5 * (cur[k] * cur[k] - xi * xi));
+          if (rng.uniform01() < ratio) c[k] = xi;
+        }
+        cand[j] = std::move(c);
+      }
+      g(cand, cand_s);
+      e.evaluations += chains;
+      for (std::size_t j = 0; j < chains; ++j) {
+        const std::size_t at = j * steps + step;
+        const bool in = cand_s[j] >= b;
+        next[at] = in ? cand[j] : next[at - 1];
+        next_s[at] = in ? cand_s[j] : next_s[at - 1];
+      }
+    }
+    u = std::move(next);
+    s = std::move(next_s);
+  }
+  e.p = p_product;
+  e.cov = std::sqrt(cov2);
+  finish(e);
+  return e;
+}
+
+RareEstimate cross_entropy_is(int d, const BatchScore& g, const CrossEntropyOptions& opt) {
+  const std::size_t N = opt.samples_per_level;
+  if (N < 10 || !(opt.rho > 0.0 && opt.rho < 1.0) || d < 1)
+    throw std::invalid_argument("cross-entropy IS: need N >= 10 and 0 < rho < 1");
+  RareEstimate e;
+  e.method = "cross_entropy_is";
+  e.confidence = opt.confidence;
+  Point mu = Point::Zero(d), sd = Point::Ones(d);
+  // log φ(u) − log q(u) for the current density q = N(μ, diag sd²).
+  auto log_weight = [&](const Point& u, const Point& m, const Point& s) {
+    double w = 0.0;
+    for (int k = 0; k < d; ++k) {
+      const double z = (u[k] - m[k]) / s[k];
+      w += -0.5 * u[k] * u[k] + 0.5 * z * z + std::log(s[k]);
+    }
+    return w;
+  };
+  std::vector<Point> u(N);
+  std::vector<double> s(N);
+  const auto elite = static_cast<std::size_t>(std::max(1.0, std::floor(opt.rho * N)));
+  for (int level = 0; level < opt.max_levels; ++level) {
+    for (std::size_t i = 0; i < N; ++i) {
+      Rng rng(opt.seed, i, kCeLevel, static_cast<std::uint64_t>(level));
+      Point z = standard_normal(rng, d);
+      u[i] = mu + sd.cwiseProduct(z);
+    }
+    g(u, s);
+    e.evaluations += N;
+    const double b = std::min(0.0, threshold_of(s, elite));
+    std::size_t above = 0;
+    for (double v : s) above += v >= b ? 1 : 0;
+    e.thresholds.push_back(b);
+    e.conditional.push_back(static_cast<double>(above) / static_cast<double>(N));
+    e.level_cov.push_back(kNaN);
+    // The cross-entropy update: the weighted moments of the points above b, weights φ/q.
+    std::vector<double> lw;
+    for (std::size_t i = 0; i < N; ++i)
+      if (s[i] >= b) lw.push_back(log_weight(u[i], mu, sd));
+    const double top = *std::max_element(lw.begin(), lw.end());
+    Point m1 = Point::Zero(d), m2 = Point::Zero(d);
+    double wsum = 0.0;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+      if (!(s[i] >= b)) continue;
+      const double w = std::exp(lw[k++] - top);
+      m1 += w * u[i];
+      m2 += w * u[i].cwiseProduct(u[i]);
+      wsum += w;
+    }
+    const Point new_mu = m1 / wsum;
+    Point var = m2 / wsum - new_mu.cwiseProduct(new_mu);
+    // Keep the density proper: a spread no smaller than a tenth of the standard one.
+    for (int c = 0; c < d; ++c) var[c] = std::max(var[c], 1e-2);
+    mu = new_mu;
+    sd = var.cwiseSqrt();
+    if (b >= 0.0) break;
+    if (level + 1 == opt.max_levels) e.reached = false;
+  }
+  // The estimate: fresh points from the final density, weighted by φ/q.
+  const std::size_t M = opt.final_samples;
+  std::vector<Point> v(M);
+  for (std::size_t i = 0; i < M; ++i) {
+    Rng rng(opt.seed, i, kCeFinal);
+    Point z = standard_normal(rng, d);
+    v[i] = mu + sd.cwiseProduct(z);
+  }
+  std::vector<double> t(M);
+  g(v, t);
+  e.evaluations += M;
+  double sum = 0.0, sum2 = 0.0;
+  for (std::size_t i = 0; i < M; ++i) {
+    if (!(t[i] >= 0.0)) continue;
+    const double w = std::exp(log_weight(v[i], mu, sd));
+    sum += w;
+    sum2 += w * w;
+    e.failures.push_back(v[i]);
+    e.failure_scores.push_back(t[i]);
+  }
+  const double m = static_cast<double>(M);
+  e.p = sum / m;
+  const double var = std::max(0.0, sum2 / m - e.p * e.p) / (m - 1.0);
+  e.cov = e.p > 0.0 ? std::sqrt(var) / e.p : kInf;
+  e.thresholds.push_back(0.0);
+  e.conditional.push_back(e.p);
+  e.level_cov.push_back(e.cov);
+  finish(e);
+  return e;
+}
+
+}  // namespace basin

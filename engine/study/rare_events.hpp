@@ -1,0 +1,78 @@
+// Estimators of a small failure probability P(g(U) >= 0), U standard normal in R^d, where
+// crude Monte Carlo would need far too many runs (docs/STATISTICS.md#rare-failures):
+//
+//   * subset simulation (Au & Beck, Prob. Eng. Mech. 16 (2001) 263): P as a product of
+//     conditional probabilities p0 of nested levels {g >= b_1} ⊃ {g >= b_2} ⊃ …, each level
+//     populated by modified-Metropolis chains started from the previous level's samples above
+//     its threshold; the coefficient of variation includes the chains' correlation
+//     (δ_i² = (1 − p_i)(1 + γ_i)/(p_i N), Au & Beck eqs. 24–29);
+//   * cross-entropy importance sampling (Rubinstein & Kroese 2004; Kurtz & Song, Struct. Saf.
+//     43 (2013) 35): a Gaussian sampling density N(μ, diag σ²) adapted over levels to the
+//     failure region by minimising the cross-entropy to the optimal density, then one fresh
+//     importance-sampling estimate from the final density.
+//
+// g is given as a batch function (all points of a step at once), so a caller may evaluate the
+// batch in parallel: every point is a pure function of (seed, level, chain or sample, step),
+// drawn from Philox streams of its own (sampling/rng.hpp), so 1 and N threads give the same
+// estimate bit for bit. A point is failed when g >= 0; intermediate thresholds are quantiles
+// of g. For a discontinuous failure criterion g must be a continuous score (a margin), or the
+// levels cannot be told apart.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace basin {
+
+using Point = Eigen::VectorXd;
+// Fills g[i] = g(u[i]) for every point of the batch (g.size() == u.size() on entry).
+using BatchScore = std::function<void(const std::vector<Point>& u, std::vector<double>& g)>;
+
+struct RareEstimate {
+  std::string method;  // "subset_simulation" or "cross_entropy_is"
+  double p = 0.0;      // the estimate of P(g >= 0)
+  double cov = 0.0;    // its coefficient of variation (estimated)
+  double ci_low = 0.0, ci_high = 1.0;  // at `confidence`, from a lognormal approximation
+  double confidence = 0.95;
+  std::uint64_t evaluations = 0;  // points at which g was evaluated (runs)
+  // Per level: the threshold b_i (the last is 0), the conditional probability (or, for
+  // CE-IS, the fraction above the threshold) and its c.o.v.
+  std::vector<double> thresholds, conditional, level_cov;
+  // The failed points of the last level (g >= 0) and their scores.
+  std::vector<Point> failures;
+  std::vector<double> failure_scores;
+  bool reached = true;  // false when the level limit stopped it before b = 0
+};
+
+struct SubsetOptions {
+  std::uint64_t samples_per_level = 1000;  // N
+  double p0 = 0.1;                         // conditional probability of a level
+  int max_levels = 20;
+  // The modified-Metropolis proposal's standard deviation per coordinate: 1, Au & Beck's
+  // choice, gave the best-calibrated c.o.v. of 0.5, 1, 1.5, 2 and 3 on the half-spaces of
+  // tests/study/test_rare_events_statistical.cpp (an adaptive scale did worse there).
+  double proposal_sd = 1.0;
+  std::uint64_t seed = 1;
+  double confidence = 0.95;
+};
+
+struct CrossEntropyOptions {
+  std::uint64_t samples_per_level = 1000;  // points per adaptation level
+  std::uint64_t final_samples = 2000;      // the fresh importance-sampling estimate
+  double rho = 0.1;                        // the quantile of the elite points
+  int max_levels = 30;
+  std::uint64_t seed = 1;
+  double confidence = 0.95;
+};
+
+RareEstimate subset_simulation(int dimension, const BatchScore& g, const SubsetOptions& opt);
+RareEstimate cross_entropy_is(int dimension, const BatchScore& g, const CrossEntropyOptions& opt);
+
+// The lognormal confidence interval of an estimate p with coefficient of variation `cov`:
+// p · exp(∓z √ln(1 + cov²)) with the log-scale centre corrected so that the mean is p.
+void lognormal_interval(double p, double cov, double confidence, double& low, double& high);
+
+}  // namespace basin

@@ -1,0 +1,133 @@
+// The rare-event estimators (study/rare_events.hpp) on limit states whose failure probability
+// is known in closed form (docs/STATISTICS.md#rare-failures): a half-space in 10 dimensions,
+// P = Φ(−β), at 1e-4, 1e-6 and 1e-9, and for subset simulation a series system of two
+// half-spaces (two disjoint failure modes), P = 1 − Φ(β)², where its c.o.v. falls short.
+//
+// Each check repeats an estimator 20 times with independent seeds and requires (a) the exact
+// value inside at least 18 of the 20 95 % intervals and (b) the mean reported coefficient of
+// variation within 30 % of the spread of the 20 estimates. For calibrated intervals (a) fails
+// with probability P(Bin(20, 0.95) ≤ 17) = 0.075 and (b) with about 0.05 over the choice of
+// seeds; the seeds are fixed, so the test is deterministic.
+#include <boost/math/distributions/normal.hpp>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "study/rare_events.hpp"
+
+using namespace basin;
+
+namespace {
+
+double Phi(double x) {
+  return boost::math::cdf(boost::math::normal(), x);
+}
+
+// g(u) = a·u − β with |a| = 1: failure is a half-space at distance β from the origin.
+BatchScore half_space(int d, double beta) {
+  Point a = Point::Ones(d) / std::sqrt(static_cast<double>(d));
+  return [a, beta](const std::vector<Point>& u, std::vector<double>& g) {
+    for (std::size_t i = 0; i < u.size(); ++i) g[i] = a.dot(u[i]) - beta;
+  };
+}
+
+// g(u) = max(u_1, u_2) − β: fails when either of two independent components does.
+BatchScore series_system(double beta) {
+  return [beta](const std::vector<Point>& u, std::vector<double>& g) {
+    for (std::size_t i = 0; i < u.size(); ++i) g[i] = std::max(u[i][0], u[i][1]) - beta;
+  };
+}
+
+template <class Estimate>
+void check_repetitions(double exact, std::uint64_t max_runs, Estimate&& estimate) {
+  std::vector<double> p, cov;
+  int covered = 0;
+  std::uint64_t runs = 0;
+  for (std::uint64_t rep = 0; rep < 20; ++rep) {
+    const RareEstimate e = estimate(1000 + rep);
+    p.push_back(e.p);
+    cov.push_back(e.cov);
+    covered += e.ci_low <= exact && exact <= e.ci_high ? 1 : 0;
+    runs = std::max(runs, e.evaluations);
+  }
+  const double mean = std::accumulate(p.begin(), p.end(), 0.0) / 20.0;
+  double var = 0.0;
+  for (double x : p) var += (x - mean) * (x - mean);
+  const double spread = std::sqrt(var / 19.0) / mean;
+  const double reported = std::accumulate(cov.begin(), cov.end(), 0.0) / 20.0;
+  INFO("exact " << exact << ", mean estimate " << mean << ", intervals covering " << covered
+                << "/20, reported c.o.v. " << reported << ", spread " << spread
+                << ", runs per estimate " << runs);
+  CHECK(covered >= 18);
+  CHECK(std::abs(reported / spread - 1.0) <= 0.3);
+  CHECK(runs <= max_runs);
+}
+
+}  // namespace
+
+TEST_CASE("subset simulation: a half-space at 1e-4, 1e-6 and 1e-9", "[statistical][rare]") {
+  for (const double target : {1e-4, 1e-6, 1e-9}) {
+    const double beta = -boost::math::quantile(boost::math::normal(), target);
+    const double exact = Phi(-beta);
+    check_repetitions(exact, 10000, [&](std::uint64_t seed) {
+      SubsetOptions o;
+      o.seed = seed;
+      return subset_simulation(10, half_space(10, beta), o);
+    });
+  }
+}
+
+TEST_CASE("subset simulation: a series system of two disconnected modes is unbiased, and its "
+          "c.o.v. is underestimated",
+          "[statistical][rare]") {
+  // A known limit of the estimator (docs/STATISTICS.md#rare-failures): the chains never cross
+  // between the two modes, so the share of each mode drawn at level 0 persists through the
+  // levels, which the per-level c.o.v. of Au & Beck does not see. The mean stays right (within
+  // 3 standard errors of the 20 estimates: false alarm 0.003), and the measured coverage of the
+  // intervals is short of 95 % (14 of 20 at 1e-4 when this was written).
+  const double beta = 3.9;
+  const double exact = 1.0 - Phi(beta) * Phi(beta);
+  std::vector<double> p;
+  int covered = 0;
+  for (std::uint64_t rep = 0; rep < 20; ++rep) {
+    SubsetOptions o;
+    o.seed = 1000 + rep;
+    const RareEstimate e = subset_simulation(6, series_system(beta), o);
+    p.push_back(e.p);
+    covered += e.ci_low <= exact && exact <= e.ci_high ? 1 : 0;
+  }
+  const double mean = std::accumulate(p.begin(), p.end(), 0.0) / 20.0;
+  double var = 0.0;
+  for (double x : p) var += (x - mean) * (x - mean);
+  const double se = std::sqrt(var / 19.0 / 20.0);
+  INFO("exact " << exact << ", mean " << mean << ", standard error " << se << ", covered "
+                << covered << "/20");
+  CHECK(std::abs(mean - exact) <= 3.0 * se);
+  CHECK(covered < 18);  // the limit is real: if this fails, the c.o.v. has become honest
+}
+
+TEST_CASE("cross-entropy importance sampling: a half-space at 1e-4, 1e-6 and 1e-9",
+          "[statistical][rare]") {
+  for (const double target : {1e-4, 1e-6, 1e-9}) {
+    const double beta = -boost::math::quantile(boost::math::normal(), target);
+    const double exact = Phi(-beta);
+    check_repetitions(exact, 10000, [&](std::uint64_t seed) {
+      CrossEntropyOptions o;
+      o.seed = seed;
+      return cross_entropy_is(10, half_space(10, beta), o);
+    });
+  }
+}
+
+TEST_CASE("rare-event estimates are pure functions of the seed", "[rare]") {
+  const auto g = half_space(4, 4.0);
+  SubsetOptions o;
+  o.seed = 7;
+  const RareEstimate a = subset_simulation(4, g, o), b = subset_simulation(4, g, o);
+  CHECK(a.p == b.p);
+  CHECK(a.evaluations == b.evaluations);
+  CrossEntropyOptions c;
+  c.seed = 7;
+  CHECK(cross_entropy_is(4, g, c).p == cross_entropy_is(4, g, c).p);
+}
