@@ -98,7 +98,8 @@ endfunction()
 basin_layer(model LIBS Eigen3::Eigen fmt::fmt)
 basin_layer(dynamics DEPS model)
 basin_layer(sampling DEPS model)
-basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp FILES stats.hpp DEPS model)
+basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp
+            ${CMAKE_SOURCE_DIR}/analysis/sequential.cpp FILES stats.hpp sequential.hpp DEPS model)
 basin_layer(run DEPS dynamics LIBS Boost::boost)
 target_include_directories(basin_run SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
 # The lane kernels per instruction set, chosen at run time (engine/run/lanes.cpp).
