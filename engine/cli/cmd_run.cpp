@@ -149,9 +149,8 @@ void add_validate_command(CLI::App& app, int& exit_code) {
     const double forcing = forcing_period(nom);
     fmt::print("convergence rule: {}\n",
                window ? fmt::format("window statistics over the final {:g} s ({})",
-                                    nom.convergence.window > 0.0
-                                        ? nom.convergence.window
-                                        : kTwoPi / nom.plant.omega0,
+                                    nom.convergence.window > 0.0 ? nom.convergence.window
+                                                                 : kTwoPi / nom.plant.omega0,
                                     cfg.convergence.rule == ConvergenceRule::window
                                         ? "convergence.rule = \"window\""
                                     : first.perturbations.stochastic()

@@ -60,10 +60,10 @@ const Keys kInitialKeys = {"attitude", "omega_rel"};
 const Keys kIntegratorKeys = {
     "method",    "rtol",     "atol",     "t_final",    "orbits",
     "max_steps", "min_step", "max_step", "fixed_step", "max_wall_seconds"};
-const Keys kConvergenceKeys = {"angle_tol_deg",     "rate_tol",       "dwell",
-                               "window",            "rule",           "pointing_quantile",
-                               "drift_fraction",    "equilibrium_margin_deg", "rate_bound",
-                               "momentum_bound",    "early_stop"};
+const Keys kConvergenceKeys = {
+    "angle_tol_deg", "rate_tol",          "dwell",          "window",
+    "rule",          "pointing_quantile", "drift_fraction", "equilibrium_margin_deg",
+    "rate_bound",    "momentum_bound",    "early_stop"};
 const Keys kSweepKeys = {"parameter", "values", "range"};
 const Keys kRequirementsKeys = {"p_converged_min", "confidence", "t_settle_quantile",
                                 "t_settle_max"};
@@ -424,7 +424,8 @@ class StudyParser {
                              "the final window [s] over which pointing is measured (default one "
                              "orbit, 2*pi/omega0)");
     }
-    if (const toml::node* n = s.get("rule")) c.rule = r.keyword<ConvergenceRule>(*n, s.key("rule"), "convergence rule");
+    if (const toml::node* n = s.get("rule"))
+      c.rule = r.keyword<ConvergenceRule>(*n, s.key("rule"), "convergence rule");
     if (const toml::node* n = s.get("pointing_quantile")) {
       c.pointing_quantile = r.number_in(
           *n, s.key("pointing_quantile"), Range{0.5, 1.0, true, false},
@@ -1033,16 +1034,15 @@ std::string describe_study(const StudyConfig& cfg) {
                          o.max_step, o.max_wall_seconds));
   }
   const ConvergenceOptions& c = cfg.convergence;
-  line("convergence",
-       fmt::format("rule {}, angle_tol {:g} deg, rate_tol {:g} rad/s, dwell {:g} s", name_of(c.rule),
-                   c.angle_tol * kDegPerRad, c.rate_tol, c.dwell));
+  line("convergence", fmt::format("rule {}, angle_tol {:g} deg, rate_tol {:g} rad/s, dwell {:g} s",
+                                  name_of(c.rule), c.angle_tol * kDegPerRad, c.rate_tol, c.dwell));
   line("", fmt::format("window {}, pointing_quantile {:g}, drift_fraction {:g}, "
                        "equilibrium_margin {:g} deg",
                        c.window > 0.0 ? fmt::format("{:g} s", c.window) : std::string("one orbit"),
                        c.pointing_quantile, c.drift_fraction, c.equilibrium_margin * kDegPerRad));
-  line("", fmt::format("rate_bound {:g} rad/s, momentum_bound {:g} N*m*s, early stop {}",
-                       c.rate_bound, c.momentum_bound,
-                       c.stop_on_certificate || c.stop_on_dwell ? "on" : "off"));
+  line("",
+       fmt::format("rate_bound {:g} rad/s, momentum_bound {:g} N*m*s, early stop {}", c.rate_bound,
+                   c.momentum_bound, c.stop_on_certificate || c.stop_on_dwell ? "on" : "off"));
   for (const PerturbationKind* kind : perturbation_kinds()) {
     if (!kind->active(cfg)) continue;
     for (const ParamDecl& d : kind->params()) {

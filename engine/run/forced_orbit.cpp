@@ -42,7 +42,8 @@ State at_coordinates(const State& base, const Vec6& z, double w0) {
 // the difference of ω1 over ω0.
 Vec6 coordinates_of(const State& x, const State& base, double w0) {
   Vec6 z;
-  z.head<3>() = rotation_log(attitude_matrix(alpha_of(x), beta_of(x), alpha_of(base), beta_of(base)));
+  z.head<3>() =
+      rotation_log(attitude_matrix(alpha_of(x), beta_of(x), alpha_of(base), beta_of(base)));
   z.tail<3>() = (Vec3(omega_rel_of(x)) - Vec3(omega_rel_of(base))) / w0;
   return z;
 }
@@ -91,7 +92,8 @@ void largest_errors(const Shooter& sh, State x, ForcedOrbit& out) {
   auto stepper = odeint::make_controlled(1e-14, 1e-12, odeint::runge_kutta_fehlberg78<State>());
   odeint::integrate_times(stepper, LoopRhs{&sh.loop()}, x, times.begin(), times.end(),
                           1e-4 * sh.period(), [&](const State& s, double) {
-                            out.err_n_max = std::max(out.err_n_max, angle_between(alpha_of(s), c.n));
+                            out.err_n_max =
+                                std::max(out.err_n_max, angle_between(alpha_of(s), c.n));
                             out.err_m_max = std::max(out.err_m_max, angle_between(beta_of(s), c.m));
                           });
 }
@@ -171,7 +173,8 @@ ForcedOrbit find_forced_orbit(const ClosedLoop& loop, const State& guess, double
   out.x0 = base;
   out.residual = F.cwiseAbs().maxCoeff();
   if (!out.converged) {
-    out.message = "Newton shooting did not converge (residual " + std::to_string(out.residual) + ")";
+    out.message =
+        "Newton shooting did not converge (residual " + std::to_string(out.residual) + ")";
     return out;
   }
   if (opt.multipliers) floquet(sh, out);

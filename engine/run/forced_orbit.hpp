@@ -42,8 +42,8 @@ struct ForcedOrbit {
   double residual = 0.0;  // |F| at the solution (attitude [rad] and rate scaled by 1/ω0)
   // Floquet multipliers (the monodromy's eigenvalues), sorted by modulus, largest first.
   std::array<std::complex<double>, 6> multipliers{};
-  double multiplier_max = 0.0;  // the largest modulus
-  bool stable = false;          // every multiplier inside the unit circle
+  double multiplier_max = 0.0;              // the largest modulus
+  bool stable = false;                      // every multiplier inside the unit circle
   double err_n_max = 0.0, err_m_max = 0.0;  // largest pointing errors over one period [rad]
 };
 

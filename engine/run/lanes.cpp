@@ -405,9 +405,9 @@ class LaneDriver {
     const ErrorParts e_start = L.last_e;  // the pointing error at the step's start
     L.last_e = e;
     const double V = s.V[l];
-    const bool decided =
-        L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; },
-                             [&] { return full_state(l); });
+    const bool decided = L.mon->observe_parts(
+        t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; },
+        [&] { return full_state(l); });
     // The kernel has moved the lane to the step's end; its start is in xp, kp.
     if (L.mon->crossing_started()) {
       for (std::size_t i = 0; i < 9; ++i) {

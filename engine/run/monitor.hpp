@@ -30,10 +30,14 @@ RestPoint rest_point_of(const RunInput& in, const ClosedLoop& loop, const State&
 
 inline Outcome at_rest_outcome(RestPoint p) {
   switch (p) {
-    case RestPoint::off_target: return Outcome::settled_off_target;
-    case RestPoint::spurious: return Outcome::spurious_equilibrium;
-    case RestPoint::none: return Outcome::drifting;
-    case RestPoint::approaching: break;
+    case RestPoint::off_target:
+      return Outcome::settled_off_target;
+    case RestPoint::spurious:
+      return Outcome::spurious_equilibrium;
+    case RestPoint::none:
+      return Outcome::drifting;
+    case RestPoint::approaching:
+      break;
   }
   return Outcome::not_settled;
 }
@@ -162,9 +166,9 @@ inline double window_length(const RunInput& in) {
 // docs/MODEL.md#outcomes), with the errors and |ω1| taken as linear in time between accepted
 // steps, time-weighted.
 struct WindowStats {
-  double span = 0.0;             // the time covered [s]
+  double span = 0.0;                  // the time covered [s]
   double rms_n = kNaN, rms_m = kNaN;  // RMS of err_n, err_m [rad]
-  double inside_fraction = 0.0;  // fraction of the time with max(err_n, err_m) < tol
+  double inside_fraction = 0.0;       // fraction of the time with max(err_n, err_m) < tol
   // The least-squares trend of err_n, err_m: slope × W [rad].
   double trend_n = kNaN, trend_m = kNaN;
   double rate_rms = kNaN;  // RMS of |ω1| [rad/s]
@@ -265,7 +269,7 @@ class PointingWindow {
   struct Stored {
     double t;
     ErrorParts e;
-    double rate;   // |ω1| (NaN when not given)
+    double rate;    // |ω1| (NaN when not given)
     double an, am;  // the angles, kept for the window rule only
     Errors angles() const { return e.angles(); }
   };
@@ -636,10 +640,10 @@ class Monitor {
   double drift_ = 0.0, rate_max_ = 0.0, momentum_max_ = 0.0;
   double last_above_ = kNaN;  // last step end with err ≥ tol
   double rest_since_ = kNaN, target_since_ = kNaN;
-  Errors rest_err_{kNaN, kNaN};  // the errors where the rest (or its last dwell) began
-  bool rest_renewed_ = false;    // rest_since_ is the end of a dwell judged at rest
-  bool rest_trending_ = false;   // that dwell's error changed by more than the drift bound
-  double next_check_ = 0.0;      // window rule: the next time the window is judged
+  Errors rest_err_{kNaN, kNaN};    // the errors where the rest (or its last dwell) began
+  bool rest_renewed_ = false;      // rest_since_ is the end of a dwell judged at rest
+  bool rest_trending_ = false;     // that dwell's error changed by more than the drift bound
+  double next_check_ = 0.0;        // window rule: the next time the window is judged
   double next_orbit_check_ = 0.0;  // forced loop: the earliest next orbit shooting
   double window_t_settle_ = kNaN;
   bool crossing_valid_ = false;

@@ -46,9 +46,12 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv)
 
 bool uses_window_rule(const RunInput& in) {
   switch (in.convergence.rule) {
-    case ConvergenceRule::window: return true;
-    case ConvergenceRule::instantaneous: return false;
-    case ConvergenceRule::auto_: break;
+    case ConvergenceRule::window:
+      return true;
+    case ConvergenceRule::instantaneous:
+      return false;
+    case ConvergenceRule::auto_:
+      break;
   }
   return in.perturbations.stochastic() || forcing_period(in) > 0.0;
 }

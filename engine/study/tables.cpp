@@ -269,7 +269,7 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet,
 
 struct Cluster {
   std::size_t sweep = 0;
-  int outcome = 0;  // 0 target (converged), 1 spurious rest point, 6 off target, 8 forced orbit
+  int outcome = 0;     // 0 target (converged), 1 spurious rest point, 6 off target, 8 forced orbit
   Vec3 alpha0, beta0;  // first member: the clustering reference
   Vec3 alpha_sum = Vec3::Zero(), beta_sum = Vec3::Zero();
   std::uint64_t count = 0;
@@ -310,8 +310,8 @@ class AttractorCensus {
     std::vector<std::size_t>& mine = by_sweep_[s];
     for (const std::size_t k : mine) {
       Cluster& c = clusters_[k];
-      const bool one_cluster = r.out.outcome == Outcome::converged ||
-                               r.out.outcome == Outcome::settled_on_forced_orbit;
+      const bool one_cluster =
+          r.out.outcome == Outcome::converged || r.out.outcome == Outcome::settled_on_forced_orbit;
       if (c.outcome == outcome &&
           (one_cluster || attitude_distance(a, b, c.alpha0, c.beta0) < kClusterAngle)) {
         c.alpha_sum += a;
@@ -599,8 +599,8 @@ std::optional<Table> forced_orbit_table(const StudyConfig& cfg, const std::atomi
   t.columns.push_back(f64_column("err_m_max", em, {s}, "rad", "largest err_m over the orbit"));
   t.columns.push_back(f64_column("multipliers_re", mu_re, {s, 6}, "",
                                  "Floquet multipliers, real parts (largest modulus first)"));
-  t.columns.push_back(f64_column("multipliers_im", mu_im, {s, 6}, "",
-                                 "Floquet multipliers, imaginary parts"));
+  t.columns.push_back(
+      f64_column("multipliers_im", mu_im, {s, 6}, "", "Floquet multipliers, imaginary parts"));
   t.columns.push_back(
       f64_column("multiplier_max", mu_max, {s}, "", "largest |multiplier| (< 1 stable)"));
   t.columns.push_back(i64_column("stable", stable, {s}, "1 when every |multiplier| < 1"));

@@ -66,9 +66,9 @@ SlowestMode slowest_mode(const RunInput& nom) {
   SlowestMode out;
   for (const Equilibrium& e : rep.equilibria) {
     if (!e.is_target || e.eigenvalues.empty()) continue;
-    const auto top = std::max_element(
-        e.eigenvalues.begin(), e.eigenvalues.end(),
-        [](const auto& a, const auto& b) { return a.real() < b.real(); });
+    const auto top =
+        std::max_element(e.eigenvalues.begin(), e.eigenvalues.end(),
+                         [](const auto& a, const auto& b) { return a.real() < b.real(); });
     out.rate = -top->real();
     out.eigenvalue = *top;
     out.unstable = e.n_unstable;
@@ -91,41 +91,53 @@ void time_scale_warnings(const StudyConfig& cfg, const std::string& prefix,
             ? fmt::format("{:.3g} 1/s", m.eigenvalue.real())
             : fmt::format("{:.3g} {:+.3g}i 1/s", m.eigenvalue.real(), m.eigenvalue.imag());
     if (m.unstable > 0) {
-      out.push_back(prefix + fmt::format(
-          "the nominal design's target is unstable in its linearisation (an eigenvalue {}): "
-          "runs cannot converge to it",
-          ev));
+      out.push_back(
+          prefix +
+          fmt::format(
+              "the nominal design's target is unstable in its linearisation (an eigenvalue {}): "
+              "runs cannot converge to it",
+              ev));
     } else if (m.neutral > 0) {
-      out.push_back(prefix + fmt::format(
-          "the nominal design's target has an undamped linear mode (eigenvalue {}, real part "
-          "zero to rounding): runs near it keep librating and need not settle",
-          ev));
+      out.push_back(
+          prefix +
+          fmt::format(
+              "the nominal design's target has an undamped linear mode (eigenvalue {}, real part "
+              "zero to rounding): runs near it keep librating and need not settle",
+              ev));
     } else {
       const double tau = 1.0 / m.rate;
       if (tau > T)
-        out.push_back(prefix + fmt::format(
-            "the slowest linear mode at the target (eigenvalue {}) decays with a time constant "
-            "of {:.4g} s, longer than the horizon t_final = {:g} s: runs cannot settle along it, "
-            "and a run creeping along it below rate_tol is not at rest (it ends as drifting); "
-            "raise the gain of that mode or the horizon",
-            ev, tau, T));
+        out.push_back(
+            prefix +
+            fmt::format(
+                "the slowest linear mode at the target (eigenvalue {}) decays with a time constant "
+                "of {:.4g} s, longer than the horizon t_final = {:g} s: runs cannot settle along "
+                "it, "
+                "and a run creeping along it below rate_tol is not at rest (it ends as drifting); "
+                "raise the gain of that mode or the horizon",
+                ev, tau, T));
       else if (tau > window && !(forcing_period(nom) > 0.0) &&
                uses_window_rule(draw_sample(cfg, 0)))
-        out.push_back(prefix + fmt::format(
-            "the slowest linear mode at the target (eigenvalue {}) decays with a time constant "
-            "of {:.4g} s, longer than the final window of {:g} s: a run still creeping along it "
-            "looks at rest over one window (it ends as drifting when its error trends)",
-            ev, tau, window));
+        out.push_back(
+            prefix +
+            fmt::format(
+                "the slowest linear mode at the target (eigenvalue {}) decays with a time constant "
+                "of {:.4g} s, longer than the final window of {:g} s: a run still creeping along "
+                "it "
+                "looks at rest over one window (it ends as drifting when its error trends)",
+                ev, tau, window));
     }
   }
   const double forcing = forcing_period(nom);
   if (forcing > 0.0 && window < forcing * (1.0 - 1e-12))
-    out.push_back(prefix + fmt::format(
-        "convergence.window = {:g} s is shorter than the loop's forcing period {:.6g} s ({}): "
-        "the window's pointing statistics see only part of the forced libration; a window of "
-        "one orbit (the default) or more sees all of it",
-        window, forcing,
-        nom.plant.eccentricity > 0.0 ? "the eccentric orbit" : "the periodic torque"));
+    out.push_back(
+        prefix +
+        fmt::format(
+            "convergence.window = {:g} s is shorter than the loop's forcing period {:.6g} s ({}): "
+            "the window's pointing statistics see only part of the forced libration; a window of "
+            "one orbit (the default) or more sees all of it",
+            window, forcing,
+            nom.plant.eccentricity > 0.0 ? "the eccentric orbit" : "the periodic torque"));
 }
 
 }  // namespace

@@ -65,8 +65,8 @@ std::vector<RunRecord> run_all(const StudyConfig& cfg, std::size_t sweep_row = 0
 }
 
 double fraction_converged(const std::vector<RunRecord>& rs) {
-  const auto c = std::count_if(rs.begin(), rs.end(),
-                               [](const RunRecord& r) { return r.out.outcome == Outcome::converged; });
+  const auto c = std::count_if(
+      rs.begin(), rs.end(), [](const RunRecord& r) { return r.out.outcome == Outcome::converged; });
   return static_cast<double>(c) / static_cast<double>(rs.size());
 }
 
@@ -74,8 +74,8 @@ double fraction_converged(const std::vector<RunRecord>& rs) {
 // (the sample's plant, control and perturbations), by the global multi-start search of
 // `basin equilibria`: independent of the local Newton solve the monitor uses.
 double distance_to_own_rest_point(const StudyConfig& cfg, const RunRecord& r) {
-  const RunInput in = draw_sample(config_for_sweep(cfg, static_cast<std::size_t>(r.sweep_index)),
-                                  r.index);
+  const RunInput in =
+      draw_sample(config_for_sweep(cfg, static_cast<std::size_t>(r.sweep_index)), r.index);
   Plant plant = in.plant;
   plant.eccentricity = 0.0;
   EquilibriaOptions opt;
@@ -85,8 +85,8 @@ double distance_to_own_rest_point(const StudyConfig& cfg, const RunRecord& r) {
   const Mat3 R = attitude_matrix(a, b, in.control.n, in.control.m);
   double best = kInf;
   for (const Equilibrium& e : rep.equilibria)
-    best = std::min(best, geodesic_distance(R, attitude_matrix(e.alpha, e.beta, in.control.n,
-                                                                in.control.m)));
+    best = std::min(
+        best, geodesic_distance(R, attitude_matrix(e.alpha, e.beta, in.control.n, in.control.m)));
   return best;
 }
 
@@ -111,16 +111,19 @@ void add_point(run_detail::PointingWindow& w, double t, double en, double em, do
 
 }  // namespace
 
-TEST_CASE("window statistics: trend, RMS, inside fraction, rate and settling time are exact for "
-          "piecewise-linear errors",
-          "[run][verdicts]") {
+TEST_CASE(
+    "window statistics: trend, RMS, inside fraction, rate and settling time are exact for "
+    "piecewise-linear errors",
+    "[run][verdicts]") {
   const double tol = 1e-2;
   // err_n falls linearly from 3 tol at t = 0 through tol at t = 5.5 to 0 at t = 8.25, then rises
   // at 1e-4 per unit time; err_m is constant 0.2 tol; |ω1| is constant 3e-5. 2000 points 0.01
   // apart force the ring buffer to drop points (and the crossing at 5.5 with them).
   run_detail::PointingWindow w(10.0, tol);
   const double slope_up = 1e-4;
-  auto en = [&](double t) { return t <= 8.25 ? tol * 3.0 * (1.0 - t / 8.25) : slope_up * (t - 8.25); };
+  auto en = [&](double t) {
+    return t <= 8.25 ? tol * 3.0 * (1.0 - t / 8.25) : slope_up * (t - 8.25);
+  };
   for (int k = 0; k <= 2000; ++k) {
     const double t = 0.01 * k;
     add_point(w, t, en(t), 0.2 * tol, 3e-5);
@@ -154,16 +157,17 @@ TEST_CASE("window statistics: trend, RMS, inside fraction, rate and settling tim
   CHECK(q.inside_fraction == Approx((10.0 - 7.0 - 0.1 / 1.5) / 4.0).epsilon(1e-9));
 }
 
-TEST_CASE("window rule: a well-pointing noisy loop converges whatever rate_tol, and P(converged) "
-          "follows the spectral radius of sampled control",
-          "[run][verdicts][study]") {
+TEST_CASE(
+    "window rule: a well-pointing noisy loop converges whatever rate_tol, and P(converged) "
+    "follows the spectral radius of sampled control",
+    "[run][verdicts][study]") {
   // The PD law on the smallsat over a control-period sweep. The nominal design's spectral radius
   // is 0.87 at 2 s, 0.53 at 8 s (stable) and 1.14 at 10 s (unstable); its pointing stays within
   // 0.04 deg RMS up to 8 s. Under the old rule (|ω1| < rate_tol at every step of the window)
   // P(converged) was 0 from 2 s on.
-  const StudyConfig cfg =
-      parse(smallsat(kPd, 24, 1500.0, "[sweep]\nparameter = \"control.period\"\n"
-                                      "values = [2.0, 8.0, 10.0]\n"));
+  const StudyConfig cfg = parse(smallsat(kPd, 24, 1500.0,
+                                         "[sweep]\nparameter = \"control.period\"\n"
+                                         "values = [2.0, 8.0, 10.0]\n"));
   const StudyConfig base = sweep_base(cfg);
   for (std::size_t row = 0; row < 3; ++row) {
     const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, row));
@@ -171,8 +175,8 @@ TEST_CASE("window rule: a well-pointing noisy loop converges whatever rate_tol, 
     const double rho = sampled_stability(loop, nom.perturbations.timing()).spectral_radius;
     const std::vector<RunRecord> rs = run_all(cfg, row);
     const double p = fraction_converged(rs);
-    INFO("period " << cfg.sweep->values[row] << " s: spectral radius " << rho
-                   << ", P(converged) " << p);
+    INFO("period " << cfg.sweep->values[row] << " s: spectral radius " << rho << ", P(converged) "
+                   << p);
     if (rho <= 0.95) {
       CHECK(p >= 0.95);
     } else if (rho > 1.05) {
@@ -182,8 +186,8 @@ TEST_CASE("window rule: a well-pointing noisy loop converges whatever rate_tol, 
       if (r.out.outcome != Outcome::converged) continue;
       // The window rule's settling time: at most the time the pointing quantile allows outside
       // the tolerance into the final window.
-      CHECK(r.out.t_settle <= r.out.window_start +
-                                  (1.0 - cfg.convergence.pointing_quantile) * 600.0 + 1e-9);
+      CHECK(r.out.t_settle <=
+            r.out.window_start + (1.0 - cfg.convergence.pointing_quantile) * 600.0 + 1e-9);
       CHECK(r.out.t_settle > 0.0);
       CHECK(r.out.err_n_rms_window < cfg.convergence.angle_tol);
     }
@@ -204,9 +208,10 @@ TEST_CASE("window rule: a well-pointing noisy loop converges whatever rate_tol, 
   }
 }
 
-TEST_CASE("a creeping design is drifting, never a spurious equilibrium without one, and validate "
-          "warns about its slow mode",
-          "[run][verdicts][study]") {
+TEST_CASE(
+    "a creeping design is drifting, never a spurious equilibrium without one, and validate "
+    "warns about its slow mode",
+    "[run][verdicts][study]") {
   // Law (1.4) at high gain on the smallsat: the pitch about m is held only by the gravity
   // gradient, a mode with a time constant of about 4e4 s that creeps below rate_tol.
   for (const bool noisy : {true, false}) {
@@ -219,8 +224,8 @@ TEST_CASE("a creeping design is drifting, never a spurious equilibrium without o
     const std::vector<RunRecord> rs = run_all(cfg);
     std::size_t drifting = 0;
     for (const RunRecord& r : rs) drifting += r.out.outcome == Outcome::drifting ? 1 : 0;
-    INFO((noisy ? "noisy" : "noise-free") << ": " << drifting << " of " << rs.size()
-                                          << " drifting");
+    INFO((noisy ? "noisy" : "noise-free")
+         << ": " << drifting << " of " << rs.size() << " drifting");
     CHECK(drifting * 10 >= rs.size() * 8);
     check_at_rest_classes(cfg, rs);
     bool warned = false;
@@ -276,9 +281,10 @@ TEST_CASE("a periodic torque leaves the static target where it is, a constant on
   }
 }
 
-TEST_CASE("forced orbits: Newton shooting, Floquet multipliers, the nonlinear libration, and runs "
-          "on the orbit",
-          "[run][verdicts][eccentric]") {
+TEST_CASE(
+    "forced orbits: Newton shooting, Floquet multipliers, the nonlinear libration, and runs "
+    "on the orbit",
+    "[run][verdicts][eccentric]") {
   auto eccentric = [](double e, const std::string& convergence) {
     return parse(
         "[study]\nname = \"ecc\"\nsamples = 12\nseed = 5\n[orbit]\nomega0 = 1.0\neccentricity = " +
@@ -310,7 +316,8 @@ TEST_CASE("forced orbits: Newton shooting, Floquet multipliers, the nonlinear li
     const Eigen::Matrix<double, 6, 6> J = linearise(loop, nom.control.n, nom.control.m);
     const Eigen::EigenSolver<Eigen::Matrix<double, 6, 6>> es(J, false);
     std::vector<double> expected, got;
-    for (int i = 0; i < 6; ++i) expected.push_back(std::abs(std::exp(es.eigenvalues()[i] * kTwoPi)));
+    for (int i = 0; i < 6; ++i)
+      expected.push_back(std::abs(std::exp(es.eigenvalues()[i] * kTwoPi)));
     for (const auto& mu : o.multipliers) got.push_back(std::abs(mu));
     std::sort(expected.begin(), expected.end());
     std::sort(got.begin(), got.end());
