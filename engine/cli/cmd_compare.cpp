@@ -41,7 +41,7 @@ StudyData load_or_fail(const std::string& path) {
 struct CompareArgs {
   std::string neu, base, junit;
   double alpha = 0.01;
-  bool json = false, force = false, paired = false;
+  bool json = false, force = false, paired = false, overwrite = false;
   std::optional<std::size_t> list;  // --paired: discordant pairs to list
 };
 
@@ -79,7 +79,7 @@ int run_paired(const CompareArgs& args) {
 struct CheckArgs {
   std::string file, junit;
   std::vector<std::string> require;
-  bool json = false;
+  bool json = false, overwrite = false;
 };
 
 // The grammar of `check --require` (docs/MODEL.md#requirements), one requirement per option:
@@ -221,9 +221,10 @@ void add_compare_command(CLI::App& app, int& exit_code) {
   cmd->add_option("new", args->neu, "results file under test (A with --paired)")->required();
   cmd->add_option("baseline", args->base, "baseline results file (B with --paired)")->required();
   cmd->add_option("--alpha", args->alpha,
-                  "family-wise significance level of the comparison (default 0.01)");
+                  "family-wise significance level of the comparison (default 0.01)")
+      ->check(number_in(0.0, 1.0, /*open=*/true));
   cmd->add_flag("--json", args->json, "print the report as JSON on stdout");
-  add_junit_option(cmd, args->junit);
+  add_junit_option(cmd, args->junit, args->overwrite);
   cmd->add_flag("--force", args->force,
                 "compare even when the configs differ in law, distributions, gains, horizon or "
                 "tolerances (then the test asks whether the two configurations behave "
@@ -233,7 +234,8 @@ void add_compare_command(CLI::App& app, int& exit_code) {
                 "numbers): refused unless every sample has the same initial conditions in both");
   cmd->add_option("--list", args->list,
                   "--paired: list at most N discordant samples (default 20 in the text, all in "
-                  "the JSON)");
+                  "the JSON)")
+      ->check(integer_in(0, std::uint64_t{1} << 40));
   cmd->callback([args, &exit_code] {
     if (!(args->alpha > 0.0 && args->alpha < 1.0)) {
       throw UsageError(
@@ -250,6 +252,9 @@ void add_compare_command(CLI::App& app, int& exit_code) {
       return;
     }
     if (args->list) throw UsageError("compare: --list applies only to --paired");
+    require_results_file(args->neu);
+    require_results_file(args->base);
+    OutputFile junit = claim_junit(args->junit, args->overwrite, {args->neu, args->base});
     const StudyData neu = load_or_fail(args->neu);
     const StudyData base = load_or_fail(args->base);
     // The tests assume two independent samples. The same file, or two files of one seed,
@@ -279,8 +284,8 @@ void add_compare_command(CLI::App& app, int& exit_code) {
     } else {
       fmt::print("{}", format_report(rep));
     }
-    if (!args->junit.empty())
-      write_junit(args->junit, fmt::format("basin compare {} {}", args->neu, args->base),
+    if (junit.claimed())
+      write_junit(junit, fmt::format("basin compare {} {}", args->neu, args->base),
                   compare_cases(rep));
     if (!rep.compatible) {
       bool structural = false;
@@ -310,19 +315,21 @@ void add_check_command(CLI::App& app, int& exit_code) {
       "command line instead. Exit 0 all pass, 1 any fails, 2 no requirements.");
   cmd->add_option("file", args->file, "results file")->required();
   cmd->add_flag("--json", args->json, "print the verdicts as JSON on stdout");
-  add_junit_option(cmd, args->junit);
+  add_junit_option(cmd, args->junit, args->overwrite);
   cmd->add_option("--require", args->require,
                   "a requirement instead of the stored [requirements] (repeatable): "
                   "\"p_converged>=P\", \"t_settle_pQ<=T\" (quantile Q% of t_settle <= T s), "
                   "\"confidence=C\"");
   cmd->callback([args, &exit_code] {
+    require_results_file(args->file);
+    OutputFile junit = claim_junit(args->junit, args->overwrite, {args->file});
     const StudyData data = load_or_fail(args->file);
     const RequirementsSpec req =
         args->require.empty() ? data.config.requirements
                               : parse_required(args->require, data.config.requirements.confidence);
     const CheckReport rep = check_requirements(data, req);
-    if (!args->junit.empty() && rep.has_requirements)
-      write_junit(args->junit, fmt::format("basin check {}", args->file),
+    if (junit.claimed() && rep.has_requirements)
+      write_junit(junit, fmt::format("basin check {}", args->file),
                   check_cases(rep, data.config.name));
     if (!rep.has_requirements) {
       if (args->json) fmt::print("{}", check_json(rep));
@@ -347,9 +354,9 @@ void add_plan_command(CLI::App& app, int& exit_code) {
       "fail (one-sided Clopper-Pearson): 59 runs for 0.95/0.95, 299 for 0.99/0.95 with K = 0.");
   cmd->add_option("--p", args->p, "required success probability, in (0, 1)")->required();
   cmd->add_option("--confidence", args->confidence, "confidence, in (0, 1) (default 0.95)");
-  // Range is checked on the text as a number, so "-1" is refused instead of wrapping to 2^64-1.
+  // Checked on the text, so "-1" is refused instead of wrapping to 2^64-1.
   cmd->add_option("--failures", args->failures, "failures allowed among the runs (default 0)")
-      ->check(CLI::Range(0.0, 1e9));
+      ->check(integer_in(0, 1000000000));
   cmd->add_flag("--json", args->json, "print the result as JSON on stdout");
   cmd->callback([args, &exit_code] {
     if (!(args->p > 0.0 && args->p < 1.0)) {

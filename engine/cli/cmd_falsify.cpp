@@ -7,7 +7,6 @@
 #include <toml++/toml.h>
 
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -16,10 +15,13 @@
 
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
+#include "cli/signals.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
+#include "io/output_file.hpp"
 #include "io/results_file.hpp"
 #include "study/falsify.hpp"
+#include "study/mpi_runner.hpp"
 
 namespace basin::cli {
 
@@ -299,7 +301,7 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
     std::optional<std::uint64_t> configs, runs, refine, refine_designs, fresh_runs, seed;
     std::optional<std::string> claim;
     std::optional<double> p;
-    bool json = false, quiet = false;
+    bool json = false, quiet = false, overwrite = false;
     std::string write_study, output;
     int threads = 0;
     std::size_t top = 20;
@@ -311,30 +313,46 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
       "counterexamples to a claim: an equilibrium census of every design, Monte Carlo on the "
       "violating ones, a Nelder-Mead refinement of the worst, and a fresh re-estimate.");
   cmd->add_option("study", args->study, kStudyArgHelp)->required();
+  const std::uint64_t budget = std::uint64_t{1} << 40;  // the [falsify] keys' range
   cmd->add_option("--configs", args->configs, "designs to sample (default [falsify] configs)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+      ->check(integer_in(1, budget));
   cmd->add_option("--runs-per-config", args->runs, "Monte Carlo runs per measured design")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
-  cmd->add_option("--refine", args->refine, "Nelder-Mead iterations (0: no refinement)");
-  cmd->add_option("--refine-designs", args->refine_designs, "how many worst designs to refine");
+      ->check(integer_in(1, budget));
+  cmd->add_option("--refine", args->refine, "Nelder-Mead iterations (0: no refinement)")
+      ->check(integer_in(0, budget));
+  cmd->add_option("--refine-designs", args->refine_designs, "how many worst designs to refine")
+      ->check(integer_in(0, budget));
   cmd->add_option("--fresh-runs", args->fresh_runs, "runs of the fresh re-estimate")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+      ->check(integer_in(1, budget));
   cmd->add_option("--claim", args->claim, "unique_minimum or p_converged")
       ->check(CLI::IsMember(keyword_names<FalsifyClaim>()));
   cmd->add_option("--p", args->p, "the claimed least P(converged) (claim p_converged)")
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(number_in(0.0, 1.0, /*open=*/true));
+  // As [study] seed and [falsify] seed: below 2^63.
   cmd->add_option("--seed", args->seed,
                   "seed of the Monte Carlo runs (default [falsify] seed, "
-                  "else the study's)");
+                  "else the study's)")
+      ->check(integer_in(0, (std::uint64_t{1} << 63) - 1));
   add_threads_option(cmd, args->threads);
-  cmd->add_option("--top", args->top, "rows of the ranked table (text output)");
+  cmd->add_option("--top", args->top, "rows of the ranked table (text output)")
+      ->check(integer_in(0, budget));
   cmd->add_flag("--json", args->json, "JSON on stdout: the designs sorted by severity");
   cmd->add_option("--write-study", args->write_study,
                   "write the worst design as a ready study file (basin run reproduces the fresh "
-                  "estimate)");
-  cmd->add_option("-o,--output", args->output, "write /falsify to this HDF5 file");
+                  "estimate)")
+      ->check(not_empty());
+  cmd->add_option("-o,--output", args->output, "write /falsify to this HDF5 file")
+      ->check(not_empty());
+  cmd->add_flag("--overwrite", args->overwrite, "let -o and --write-study replace existing files");
   add_quiet_flag(cmd, args->quiet);
   cmd->callback([args, &exit_code] {
+    // Under an MPI launcher every process would run the whole search: refused on every rank.
+    const MpiLaunch launch = detect_mpi_launch();
+    if (launch.launched && (launch.size > 1 || launch.rank > 0))
+      throw UsageError(
+          "basin falsify runs in one process (its threads: --threads), but an MPI launcher "
+          "started several, each of which would run the whole search; run it without mpirun "
+          "(or with one process)");
     const StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
     FalsifyOptions opt;
     opt.spec = cfg.falsify;
@@ -352,48 +370,68 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
             "p_converged");
       opt.spec.p = *args->p;
     }
+    check_falsify_space(cfg);
+    // The outputs are claimed before the search (io/output_file.hpp): one that cannot be
+    // written is refused now, not after hours of work.
+    stop_on_signals();
+    OutputRules rules;
+    rules.overwrite = args->overwrite;
+    rules.inputs = {args->study};
+    rules.stop = &stop_flag();
+    OutputFile table_out, study_out;
+    std::string study_name;
+    if (!args->output.empty()) {
+      rules.what = "/falsify table";
+      rules.option = "-o";
+      table_out = OutputFile::claim(args->output, rules);
+    }
+    if (!args->write_study.empty()) {
+      std::error_code ec;
+      if (!args->output.empty() &&
+          (args->write_study == args->output ||
+           std::filesystem::equivalent(args->write_study, args->output, ec)))
+        throw UsageError(fmt::format("{}: -o and --write-study name the same file; give two",
+                                     args->write_study));
+      // The written study is named after its file: that must be a study name.
+      study_name = std::filesystem::path(args->write_study).stem().string();
+      if (!is_study_name(study_name))
+        throw UsageError(fmt::format(
+            "--write-study {}: the study is named after its file, and \"{}\" is not a study "
+            "name (1 to 200 letters, digits, '_', '.' and '-'); give another file name",
+            args->write_study,
+            study_name.size() > 60 ? study_name.substr(0, 60) + "..." : study_name));
+      rules.what = "study file";
+      rules.option = "--write-study";
+      study_out = OutputFile::claim(args->write_study, rules);
+    }
     opt.threads = args->threads;
     opt.quiet = args->quiet;
-    const FalsifyReport rep = falsify(cfg, opt);
+    opt.stop = &stop_flag();
+    const FalsifyReport rep = falsify(cfg, opt);  // Interrupted by a signal → exit 130 / 143
     if (args->json)
       print_json(rep, cfg);
     else
       print_text(rep, args->top);
-    if (!args->output.empty()) {
-      // Beside the output, then renamed into place: the name only ever holds a whole file.
-      const std::string partial = args->output + ".partial";
-      try {
-        write_tables_file(partial, {{"config", cfg.source_text}}, {falsify_table(rep, cfg)});
-        std::filesystem::rename(partial, args->output);
-      } catch (const std::exception& e) {
-        std::error_code ignored;
-        std::filesystem::remove(partial, ignored);
-        throw RuntimeFailure(e.what());
-      }
+    if (table_out.claimed()) {
+      write_tables_file(table_out.reserve(), {{"config", cfg.source_text}},
+                        {falsify_table(rep, cfg)}, /*exclusive=*/true);
+      table_out.commit();
     }
-    if (!args->write_study.empty()) {
+    if (study_out.claimed()) {
       if (!rep.has_worst)
         throw RuntimeFailure(fmt::format(
             "{}: no design was measured (the census found no violation), so there is no worst "
             "design to write",
             args->write_study));
-      const std::string name = std::filesystem::path(args->write_study).stem().string();
       const std::string command = fmt::format(
           "basin falsify {} --configs {} --runs-per-config {} --refine {} --seed {}", args->study,
           opt.spec.configs, opt.spec.runs_per_config, opt.spec.refine, rep.seed);
-      const std::string text = worst_study_text(rep, cfg, name, command);
+      const std::string text = worst_study_text(rep, cfg, study_name, command);
       // The text must read back as a valid study before it is written.
       (void)parse_study_config(text, args->write_study);
-      const std::string partial = args->write_study + ".partial";
-      std::ofstream out(partial, std::ios::trunc);
-      out << text;
-      out.close();
-      std::error_code ec;
-      if (out) std::filesystem::rename(partial, args->write_study, ec);
-      if (!out || ec) {
-        std::filesystem::remove(partial, ec);
-        throw RuntimeFailure(fmt::format("{}: cannot write the study file", args->write_study));
-      }
+      study_out.open();
+      study_out.write(text);
+      study_out.commit();
     }
     exit_code = 0;
   });

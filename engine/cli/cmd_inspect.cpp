@@ -17,8 +17,10 @@
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"
+#include "cli/signals.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
+#include "io/output_file.hpp"
 #include "io/results_file.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -414,45 +416,28 @@ void add_inspect_command(CLI::App& app, int& exit_code) {
   });
 }
 
-// The trajectory CSV of `replay`: created exclusively (O_EXCL: never over an existing file or
-// through a symbolic link) unless --overwrite asks to replace it; every write, the final flush
-// and the close are checked, so a full disk is an error, not a silently short file.
+// The trajectory CSV of `replay`, written through its OutputFile (io/output_file.hpp) in
+// blocks of 1 MiB: every write and the final sync are checked, so a full disk is an error and
+// never a short file under the output's name.
 class CsvOut {
  public:
-  CsvOut(const std::string& path, bool overwrite) : path_(path) {
-    f_ = std::fopen(path.c_str(), overwrite ? "w" : "wx");  // "x": O_EXCL, fails on any file
-    if (f_ == nullptr) {
-      const int err = errno;
-      if (err == EEXIST)
-        throw UsageError(fmt::format(
-            "{}: exists; pass --overwrite to replace it, or give another --trajectory file", path));
-      throw RuntimeFailure(
-          fmt::format("{}: cannot open for writing: {}", path, std::strerror(err)));
-    }
-  }
-  ~CsvOut() {
-    if (f_ != nullptr) std::fclose(f_);
-  }
-  CsvOut(const CsvOut&) = delete;
-  CsvOut& operator=(const CsvOut&) = delete;
+  explicit CsvOut(OutputFile& out) : out_(out) { out_.open(); }
   void write(const std::string& s) {
-    if (std::fwrite(s.data(), 1, s.size(), f_) != s.size()) failed(errno);
+    buf_ += s;
+    if (buf_.size() >= (1u << 20)) flush();
   }
-  // Flushes and closes, so that a full disk is reported (and not at exit, unseen).
-  void close() {
-    std::FILE* f = std::exchange(f_, nullptr);
-    const bool flushed = std::fflush(f) == 0;
-    const int err = errno;
-    if (std::fclose(f) != 0 || !flushed) failed(flushed ? errno : err);
+  void commit() {
+    flush();
+    out_.commit();
   }
 
  private:
-  [[noreturn]] void failed(int err) const {
-    throw RuntimeFailure(
-        fmt::format("{}: cannot write the trajectory: {}", path_, std::strerror(err)));
+  void flush() {
+    out_.write(buf_);
+    buf_.clear();
   }
-  std::string path_;
-  std::FILE* f_ = nullptr;
+  OutputFile& out_;
+  std::string buf_;
 };
 
 void add_replay_command(CLI::App& app, int& exit_code) {
@@ -470,23 +455,22 @@ void add_replay_command(CLI::App& app, int& exit_code) {
   // a number wrapped around to 2^64 - 1.
   cmd->add_option("index", args->row, "row of /samples")->required();
   cmd->add_option("--trajectory", args->trajectory,
-                  "write t, omega_rel, alpha, beta, H, V, errors as CSV (a new file)");
+                  "write t, omega_rel, alpha, beta, H, V, errors as CSV (a new file)")
+      ->check(not_empty());
   cmd->add_flag("--overwrite", args->overwrite, "let --trajectory replace an existing file");
   cmd->callback([args, &exit_code] {
     const std::uint64_t row = parse_row_index(args->row);
+    // The trajectory's file is claimed before the run (io/output_file.hpp).
+    OutputFile trajectory;
     if (!args->trajectory.empty()) {
-      std::error_code ec;
-      if (fs::equivalent(args->trajectory, args->file, ec) && !ec)
-        throw UsageError(
-            fmt::format("{}: --trajectory names the results file being replayed; give another file",
-                        args->trajectory));
-      if (fs::is_directory(args->trajectory, ec))
-        throw UsageError(
-            fmt::format("{}: --trajectory is a directory; give a file name", args->trajectory));
-      if (fs::exists(fs::symlink_status(args->trajectory, ec)) && !args->overwrite)
-        throw UsageError(fmt::format(
-            "{}: exists; pass --overwrite to replace it, or give another --trajectory file",
-            args->trajectory));
+      stop_on_signals();
+      OutputRules rules;
+      rules.what = "trajectory";
+      rules.option = "--trajectory";
+      rules.overwrite = args->overwrite;
+      rules.inputs = {args->file};
+      rules.stop = &stop_flag();
+      trajectory = OutputFile::claim(args->trajectory, rules);
     }
     const ResultsReader r = open_results(args->file);
     if (row >= r.n_rows())
@@ -509,8 +493,8 @@ void add_replay_command(CLI::App& app, int& exit_code) {
     const StudyConfig row_cfg = config_for_sweep(cfg, s);
     std::unique_ptr<CsvOut> csv;
     TrajectorySink sink;
-    if (!args->trajectory.empty()) {
-      csv = std::make_unique<CsvOut>(args->trajectory, args->overwrite);
+    if (trajectory.claimed()) {
+      csv = std::make_unique<CsvOut>(trajectory);
       csv->write(
           "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
           "H_x,H_y,H_z,nu,V,err_n,err_m\n");
@@ -521,8 +505,11 @@ void add_replay_command(CLI::App& app, int& exit_code) {
         csv->write(line);
       };
     }
-    const RunRecord again = run_sample_trajectory(row_cfg, s, stored.index, sink);
-    if (csv) csv->close();
+    bool interrupted = false;
+    const RunRecord again =
+        run_sample_trajectory(row_cfg, s, stored.index, sink, &stop_flag(), &interrupted);
+    if (interrupted) throw Interrupted("the replay stopped");
+    if (csv) csv->commit();
     const auto diff = record_differences(stored, again, cfg.gyrostat, pfields, sampled_target(cfg));
     fmt::print("row {}: sample {} of sweep row {}: {} (t_settle {} s, {} steps)\n", row,
                stored.index, s, outcome_name(again.out.outcome),

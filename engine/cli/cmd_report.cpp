@@ -1,11 +1,13 @@
 // `basin report FILE.h5 [-o report.html] [--format png|svg]`: the self-contained HTML study
 // report, written by the Python package (python/basin/report.py); this file finds a Python
 // with numpy, h5py, matplotlib, pandas and the package and runs it (run_python_module).
+#include <fcntl.h>
 #include <fmt/core.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -16,6 +18,8 @@
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
 #include "cli/python_tool.hpp"
+#include "cli/signals.hpp"
+#include "io/output_file.hpp"
 
 namespace basin::cli {
 
@@ -52,8 +56,10 @@ std::string find_on_path(const std::string& name) {
 }
 
 // Runs argv with `pythonpath` prepended to PYTHONPATH and BASIN_EXE set; quiet silences the
-// child's stdout and stderr. Returns the exit status, 128 + signal, or -1 if it did not start.
-int spawn(const std::vector<std::string>& argv, const std::string& pythonpath, bool quiet) {
+// child's stdout and stderr; `keep_fd` stays open in the child. Returns the exit status,
+// 128 + signal, or -1 if it did not start. Signals are passed on to the child while it runs.
+int spawn(const std::vector<std::string>& argv, const std::string& pythonpath, bool quiet,
+          int keep_fd = -1) {
   std::fflush(stdout);
   std::fflush(stderr);
   const pid_t pid = ::fork();
@@ -66,6 +72,7 @@ int spawn(const std::vector<std::string>& argv, const std::string& pythonpath, b
     }
     const std::string exe = self_exe();
     if (!exe.empty() && std::getenv("BASIN_EXE") == nullptr) ::setenv("BASIN_EXE", exe.c_str(), 1);
+    if (keep_fd > 2) ::fcntl(keep_fd, F_SETFD, 0);  // no close-on-exec for the output
     if (quiet) {
       std::FILE* null = std::fopen("/dev/null", "w");
       if (null != nullptr) {
@@ -79,10 +86,18 @@ int spawn(const std::vector<std::string>& argv, const std::string& pythonpath, b
     ::execv(a[0], a.data());
     ::_exit(127);
   }
+  // The child gets the signals this process gets (it may also get them from the terminal: the
+  // same process group), and this process waits for it: no child outlives basin.
+  forward_signals_to(pid);
+  if (stop_flag().load()) ::kill(pid, stop_signal() != 0 ? stop_signal() : SIGINT);
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) return -1;
+    if (errno != EINTR) {
+      forward_signals_to(0);
+      return -1;
+    }
   }
+  forward_signals_to(0);
   if (WIFEXITED(status)) return WEXITSTATUS(status);
   if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
   return -1;
@@ -90,7 +105,9 @@ int spawn(const std::vector<std::string>& argv, const std::string& pythonpath, b
 
 }  // namespace
 
-int run_python_module(const std::string& module, const std::vector<std::string>& args) {
+int run_python_module(const std::string& module, const std::vector<std::string>& args,
+                      int keep_fd) {
+  stop_on_signals();
   // The package: this build's source tree (and its compiled extension), else an installed one.
   std::string pythonpath;
   const fs::path src = fs::path(BASIN_SOURCE_DIR) / "python";
@@ -117,13 +134,15 @@ int run_python_module(const std::string& module, const std::vector<std::string>&
     }
     const int probe =
         spawn({py, "-c", "import numpy, h5py, matplotlib, pandas, basin.report"}, pythonpath, true);
+    if (stop_flag().load()) throw Interrupted(fmt::format("{} stopped", module));
     if (probe != 0) {
       tried.push_back(py + " (cannot import numpy, h5py, matplotlib, pandas or basin)");
       continue;
     }
     std::vector<std::string> argv = {py, "-m", module};
     argv.insert(argv.end(), args.begin(), args.end());
-    const int rc = spawn(argv, pythonpath, false);
+    const int rc = spawn(argv, pythonpath, false, keep_fd);
+    if (stop_flag().load()) throw Interrupted(fmt::format("{} stopped", module));
     if (rc < 0) throw RuntimeFailure(fmt::format("cannot start {}", py));
     return rc > 3 ? 3 : rc;
   }
@@ -136,9 +155,15 @@ int run_python_module(const std::string& module, const std::vector<std::string>&
       module, list.empty() ? std::string("\n  (none found)") : list));
 }
 
+// FILE with the suffix .html, report's default output (as python/basin/report.py names it).
+std::string default_report_path(const std::string& file) {
+  return fs::path(file).replace_extension(".html").string();
+}
+
 void add_report_command(CLI::App& app, int& exit_code) {
   struct Args {
     std::string file, output, format = "png";
+    bool overwrite = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -148,17 +173,33 @@ void add_report_command(CLI::App& app, int& exit_code) {
       "requirements verdict, what drives failure, provenance (needs Python with numpy, h5py, "
       "matplotlib, pandas; docs/PYTHON.md).");
   cmd->add_option("file", args->file, "results file (HDF5) or .partial journal")->required();
-  cmd->add_option("-o,--output", args->output, "HTML file (default: FILE with suffix .html)");
+  cmd->add_option("-o,--output", args->output,
+                  "HTML file (default: FILE with suffix .html); - writes it to stdout")
+      ->check(not_empty());
   cmd->add_option("--format", args->format, "figures embedded as png or svg")
       ->check(CLI::IsMember({"png", "svg"}));
+  cmd->add_flag("--overwrite", args->overwrite, "replace an existing HTML file");
   cmd->callback([args, &exit_code] {
     require_results_file(args->file);  // exit 2, as for every command that reads results
-    std::vector<std::string> a = {args->file, "--format", args->format};
-    if (!args->output.empty()) {
-      a.emplace_back("-o");
-      a.push_back(args->output);
-    }
-    exit_code = run_python_module("basin.report", a);
+    // The HTML file is claimed here, before Python starts, and Python writes into its
+    // temporary; only a complete report is renamed into place (io/output_file.hpp).
+    const std::string out = args->output.empty() ? default_report_path(args->file) : args->output;
+    OutputRules rules;
+    rules.what = "HTML report";
+    rules.option = args->output.empty() ? "-o (the default is FILE with suffix .html)" : "-o";
+    rules.overwrite = args->overwrite;
+    rules.allow_stdout = true;
+    rules.inputs = {args->file};
+    rules.stop = &stop_flag();
+    stop_on_signals();
+    OutputFile html = OutputFile::claim(out, rules);
+    const int fd = html.open();
+    exit_code = run_python_module(
+        "basin.report",
+        {args->file, "--format", args->format, "-o", out, "--output-fd", std::to_string(fd)}, fd);
+    if (exit_code != 0) return;  // the temporary is removed with `html`
+    html.commit();
+    if (!html.to_stdout()) fmt::print("{}\n", out);
   });
 }
 

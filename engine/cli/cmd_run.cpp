@@ -2,7 +2,6 @@
 #include <fmt/core.h>
 
 #include <atomic>
-#include <csignal>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -10,6 +9,7 @@
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"
+#include "cli/signals.hpp"
 #include "io/config_reader.hpp"
 #include "study/mpi_runner.hpp"
 #include "study/runner.hpp"
@@ -18,18 +18,6 @@
 namespace basin::cli {
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-std::atomic<int> g_signal{0};
-
-extern "C" void on_interrupt(int sig) {
-  g_signal.store(sig);
-  g_stop.store(true);
-  // A second Ctrl-C falls back to the default action and ends the process at once; the
-  // journal then still holds every row that was appended.
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
-}
 
 // Legal but suspicious criteria for the orbit (docs/MODEL.md#units): `validate` warns.
 std::vector<std::string> implausible_criteria(const StudyConfig& cfg) {
@@ -86,16 +74,18 @@ void add_run_command(CLI::App& app, int& exit_code) {
       "thread pool and writes results/<name>.h5 (or -o). Progress with rate and ETA goes to "
       "stderr; the summary to stdout. Ctrl-C stops cleanly; `--resume` finishes the run later.");
   cmd->add_option("study", args->study, kStudyArgHelp)->required();
-  cmd->add_option("-o,--output", args->output, "results file (default results/<name>.h5)");
+  cmd->add_option("-o,--output", args->output, "results file (default results/<name>.h5)")
+      ->check(not_empty());
   add_threads_option(cmd, args->threads);
   cmd->add_option("--samples", args->samples, "override [study] samples")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
+      ->check(integer_in(1, std::uint64_t{1} << 40));
   cmd->add_flag("--resume", args->resume, "finish an interrupted run of the same study");
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing results file");
   add_quiet_flag(cmd, args->quiet);
   cmd->add_option("--shard", args->shard,
                   "run only shard K of N (K/N) and write a part file for `basin merge` "
-                  "(docs/CLUSTER.md)");
+                  "(docs/CLUSTER.md)")
+      ->check(not_empty());
   cmd->callback([args, &exit_code] {
     RunnerOptions opt;
     if (!args->shard.empty()) opt.shard = parse_shard(args->shard);
@@ -105,7 +95,7 @@ void add_run_command(CLI::App& app, int& exit_code) {
     opt.resume = args->resume;
     opt.overwrite = args->overwrite;
     opt.quiet = args->quiet;
-    opt.stop = &g_stop;
+    opt.stop = &stop_flag();
     // Under mpirun/srun with several processes: one study over all of them (docs/CLUSTER.md).
     const MpiLaunch launch = detect_mpi_launch();
     const bool use_mpi = launch.launched && launch.size != 1 && mpi_built();
@@ -120,8 +110,9 @@ void add_run_command(CLI::App& app, int& exit_code) {
       fmt::print(stderr,
                  "basin: warning: started by an MPI launcher, but this basin was built without "
                  "MPI: running as a single process\n");
-    std::signal(SIGINT, on_interrupt);
-    std::signal(SIGTERM, on_interrupt);
+    // A signal stops the study (the journal stays resumable); a second one ends the process
+    // at once, the journal still holding every row that was appended.
+    stop_on_signals();
     RunnerReport rep;
 #if BASIN_HAVE_MPI
     if (use_mpi) {
@@ -137,8 +128,6 @@ void add_run_command(CLI::App& app, int& exit_code) {
       const StudyConfig cfg = read_study_config(args->study);
       rep = run_study(cfg, opt);
     }
-    std::signal(SIGINT, SIG_DFL);
-    std::signal(SIGTERM, SIG_DFL);
     if (rep.interrupted) {
       fmt::print(stderr,
                  "basin: interrupted after {} of {} runs; {} holds them. Finish with:\n"
@@ -147,14 +136,20 @@ void add_run_command(CLI::App& app, int& exit_code) {
                  args->shard.empty() ? std::string() : fmt::format(" --shard {}", args->shard),
                  args->samples ? fmt::format(" --samples {}", args->samples) : std::string(),
                  args->output.empty() ? std::string() : fmt::format(" -o {}", args->output));
-      exit_code = 128 + (g_signal.load() ? g_signal.load() : SIGINT);  // 130 SIGINT, 143 SIGTERM
+      exit_code = interrupted_exit_code();  // 130 SIGINT, 143 SIGTERM
       return;
     }
-    if (!args->quiet)
+    if (rep.already_complete && !args->quiet)
+      fmt::print(stderr,
+                 "basin: {} is already complete (the same study: config, seed, --samples{}); "
+                 "nothing to resume\n",
+                 rep.output, opt.shard ? ", --shard" : "");
+    else if (!args->quiet)
       fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_total,
                  rep.rows_run_now, rep.seconds, rep.output);
     if (opt.shard)
-      fmt::print("part {}: {} runs → {}\n", to_string(*opt.shard), rep.rows_total, rep.output);
+      fmt::print("part {}: {} runs → {}{}\n", to_string(*opt.shard), rep.rows_total, rep.output,
+                 rep.already_complete ? " (already complete)" : "");
     else
       print_inspect(rep.output, false);
     exit_code = 0;

@@ -4,6 +4,7 @@
 // (python/basin/sensitivity.py); this file hands over to it (run_python_module).
 #include <fmt/core.h>
 
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
@@ -11,6 +12,8 @@
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
 #include "cli/python_tool.hpp"
+#include "cli/signals.hpp"
+#include "io/output_file.hpp"
 
 namespace basin::cli {
 
@@ -20,6 +23,7 @@ void add_sensitivity_command(CLI::App& app, int& exit_code) {
     bool json = false;
     int bins = 10;
     double confidence = 0.95;
+    bool overwrite = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -30,20 +34,40 @@ void add_sensitivity_command(CLI::App& app, int& exit_code) {
       "docs/PYTHON.md).");
   cmd->add_option("file", args->file, "results file (HDF5) or .partial journal")->required();
   cmd->add_flag("--json", args->json, "JSON on stdout");
-  cmd->add_option("--plot", args->plot, "write the figure (.svg, .pdf or .png)");
-  cmd->add_option("--bins", args->bins, "quantile bins per input")->check(CLI::PositiveNumber);
+  cmd->add_option("--plot", args->plot, "write the figure (.svg, .pdf or .png)")
+      ->check(not_empty());
+  cmd->add_flag("--overwrite", args->overwrite, "let --plot replace an existing file");
+  cmd->add_option("--bins", args->bins, "quantile bins per input")->check(integer_in(1, 1000000));
   cmd->add_option("--confidence", args->confidence, "confidence level of the intervals")
-      ->check(CLI::Range(0.5, 0.999999));
+      ->check(number_in(0.5, 0.999999));
   cmd->callback([args, &exit_code] {
     require_results_file(args->file);  // exit 2, as for every command that reads results
     std::vector<std::string> a = {args->file, "--bins", std::to_string(args->bins), "--confidence",
                                   fmt::format("{}", args->confidence)};
     if (args->json) a.emplace_back("--json");
+    // The figure's file is claimed before Python starts; Python writes into its temporary and
+    // only a complete figure is renamed into place (io/output_file.hpp).
+    OutputFile plot;
+    int fd = -1;
     if (!args->plot.empty()) {
-      a.emplace_back("--plot");
-      a.push_back(args->plot);
+      const std::string suffix = std::filesystem::path(args->plot).extension().string();
+      if (!suffix.empty() && suffix != ".svg" && suffix != ".pdf" && suffix != ".png")
+        throw UsageError(fmt::format(
+            "--plot {}: the figure's format is its suffix: .svg, .pdf or .png (none: png)",
+            args->plot));
+      OutputRules rules;
+      rules.what = "figure";
+      rules.option = "--plot";
+      rules.overwrite = args->overwrite;
+      rules.inputs = {args->file};
+      rules.stop = &stop_flag();
+      stop_on_signals();
+      plot = OutputFile::claim(args->plot, rules);
+      fd = plot.open();
+      a.insert(a.end(), {"--plot", args->plot, "--plot-fd", std::to_string(fd)});
     }
-    exit_code = run_python_module("basin.sensitivity", a);
+    exit_code = run_python_module("basin.sensitivity", a, fd);
+    if (exit_code == 0 && plot.claimed()) plot.commit();
   });
 }
 

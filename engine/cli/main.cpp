@@ -4,12 +4,15 @@
 #include <fmt/core.h>
 
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
 
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
+#include "cli/signals.hpp"
+#include "io/output_file.hpp"
 #include "model/config.hpp"
 
 namespace {
@@ -29,6 +32,9 @@ namespace {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A file-size limit (`ulimit -f`) then makes a write fail with EFBIG, which is reported
+  // ("File too large", exit 3), instead of killing basin without a word (cli/signals.hpp).
+  std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{
       "basin — Monte Carlo robustness studies of the attitude control laws of Saakyan (1979).\n"
       "Runs a study config on all cores, stores per-run records and basin-of-attraction\n"
@@ -54,6 +60,11 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : 2;  // --help is success; any usage error is exit 2
+  } catch (const basin::Interrupted& e) {
+    // Stopped by SIGINT or SIGTERM before its output was committed (cli/signals.hpp).
+    fmt::print(stderr, "basin: interrupted by {}: {}; nothing was written\n",
+               basin::cli::stop_signal() == SIGTERM ? "SIGTERM" : "SIGINT", e.what());
+    fail_exit(basin::cli::interrupted_exit_code());
   } catch (const basin::ConfigError& e) {
     fmt::print(stderr, "basin: error: {}\n", e.what());
     fail_exit(2);

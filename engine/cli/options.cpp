@@ -3,27 +3,87 @@
 #include <fmt/core.h>
 
 #include <cerrno>
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <system_error>
 
 #include "cli/commands.hpp"
+#include "cli/signals.hpp"
 
 namespace basin::cli {
 
 CLI::Option* add_threads_option(CLI::App* cmd, int& threads) {
   return cmd->add_option("-j,--threads", threads, "worker threads (default: all cores)")
-      ->check(CLI::Range(1, 4096));
+      ->check(integer_in(1, 4096));
+}
+
+CLI::Validator integer_in(std::uint64_t lo, std::uint64_t hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& text) -> std::string {
+        std::uint64_t v = 0;
+        const char* b = text.data();
+        const char* e = b + text.size();
+        const auto [p, ec] = std::from_chars(b, e, v);
+        const bool digits = !text.empty() && text[0] >= '0' && text[0] <= '9';
+        if (!digits || ec != std::errc() || p != e || v < lo || v > hi)
+          return fmt::format("'{}' is not an integer in [{}, {}]",
+                             text.size() > 40 ? text.substr(0, 40) + "..." : text, lo, hi);
+        return "";
+      },
+      fmt::format("INT in [{}, {}]", lo, hi));
+}
+
+CLI::Validator number_in(double lo, double hi, bool open) {
+  return CLI::Validator(
+      [lo, hi, open](std::string& text) -> std::string {
+        double v = 0.0;
+        const char* b = text.data();
+        const char* e = b + text.size();
+        const auto [p, ec] = std::from_chars(b, e, v);
+        const bool inside = open ? (v > lo && v < hi) : (v >= lo && v <= hi);
+        if (text.empty() || ec != std::errc() || p != e || !std::isfinite(v) || !inside)
+          return fmt::format("'{}' is not a number in {}{:g}, {:g}{}",
+                             text.size() > 40 ? text.substr(0, 40) + "..." : text, open ? "(" : "[",
+                             lo, hi, open ? ")" : "]");
+        return "";
+      },
+      fmt::format("NUMBER in {}{:g}, {:g}{}", open ? "(" : "[", lo, hi, open ? ")" : "]"));
+}
+
+CLI::Validator not_empty() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        return text.empty() ? std::string("an empty value names nothing; give one") : "";
+      },
+      "NOT EMPTY");
 }
 
 CLI::Option* add_quiet_flag(CLI::App* cmd, bool& quiet) {
   return cmd->add_flag("-q,--quiet", quiet, "no progress output on stderr");
 }
 
-CLI::Option* add_junit_option(CLI::App* cmd, std::string& path) {
-  return cmd->add_option("--junit", path,
-                         "also write the verdicts as JUnit XML to FILE (for Jenkins, GitLab CI)");
+CLI::Option* add_junit_option(CLI::App* cmd, std::string& path, bool& overwrite) {
+  cmd->add_flag("--overwrite", overwrite, "let --junit replace an existing file");
+  return cmd
+      ->add_option("--junit", path,
+                   "also write the verdicts as JUnit XML to FILE (for Jenkins, GitLab CI)")
+      ->check(not_empty());
+}
+
+OutputFile claim_junit(const std::string& path, bool overwrite,
+                       const std::vector<std::string>& inputs) {
+  if (path.empty()) return {};
+  stop_on_signals();
+  OutputRules rules;
+  rules.what = "JUnit report";
+  rules.option = "--junit";
+  rules.overwrite = overwrite;
+  rules.inputs = inputs;
+  rules.stop = &stop_flag();
+  return OutputFile::claim(path, rules);
 }
 
 void add_version_flags(CLI::App& app, const std::string& version) {
@@ -81,8 +141,7 @@ std::string xml_escape(const std::string& text) {
   return out;
 }
 
-void write_junit(const std::string& path, const std::string& suite,
-                 const std::vector<JUnitCase>& cases) {
+void write_junit(OutputFile& out, const std::string& suite, const std::vector<JUnitCase>& cases) {
   std::size_t failures = 0, skipped = 0;
   for (const JUnitCase& c : cases) {
     failures += !c.skipped && c.failure.has_value();
@@ -108,16 +167,9 @@ void write_junit(const std::string& path, const std::string& suite,
     x += "    </testcase>\n";
   }
   x += "  </testsuite>\n</testsuites>\n";
-  std::FILE* f = std::fopen(path.c_str(), "w");
-  if (f == nullptr)
-    throw RuntimeFailure(
-        fmt::format("{}: cannot write the JUnit report: {}", path, std::strerror(errno)));
-  const bool wrote = std::fwrite(x.data(), 1, x.size(), f) == x.size();
-  const int err = errno;
-  const bool closed = std::fclose(f) == 0;
-  if (!wrote || !closed)
-    throw RuntimeFailure(fmt::format("{}: cannot write the JUnit report: {}", path,
-                                     std::strerror(wrote ? errno : err)));
+  out.open();
+  out.write(x);
+  out.commit();
 }
 
 }  // namespace basin::cli

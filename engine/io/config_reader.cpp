@@ -919,6 +919,10 @@ StudyConfig read_study_config(const std::string& path) {
   return parse_config(text.str(), path, true);
 }
 
+bool is_study_name(const std::string& name) {
+  return is_plain_name(name) && name.size() <= kMaxNameLength && name != "." && name != "..";
+}
+
 std::vector<std::string> config_reader_keys() {
   std::vector<std::string> out;
   for (const auto& [section, keys] : kSections) {

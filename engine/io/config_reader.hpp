@@ -24,6 +24,10 @@ StudyConfig read_study_config(const std::string& path);
 // "basin_map" for the array of map tables); io/config_fields.hpp must have a row for each.
 std::vector<std::string> config_reader_keys();
 
+// Whether `name` may be a [study] name (1 to 200 letters, digits, '_', '.', '-'; not "." or
+// ".."): it names the study's output file.
+bool is_study_name(const std::string& name);
+
 // A human-readable multi-line summary of what the study would run, for `basin validate`.
 std::string describe_study(const StudyConfig& cfg);
 

@@ -1,7 +1,6 @@
 #include "io/journal.hpp"
 
 #include <fcntl.h>
-#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -119,62 +118,6 @@ std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std
     h = (h ^ w) * kPrime;
   }
   return h;
-}
-
-OutputLock OutputLock::acquire(const std::string& path) {
-  // The holder unlinks the lock file when it is done, so the file locked here may have been
-  // unlinked between open and flock; then the lock is on a dead inode and the path is tried
-  // again, until the locked file is the one the path names.
-  for (int attempt = 0; attempt < 100; ++attempt) {
-    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
-    if (fd < 0) fail(path, "cannot create the lock file", errno);
-    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-      const int err = errno;
-      ::close(fd);
-      if (err == EWOULDBLOCK) {
-        throw LockedError(path +
-                          ": another basin process is writing this output (it holds the lock); "
-                          "wait for it to finish or write elsewhere with -o");
-      }
-      fail(path, "cannot lock", err);
-    }
-    struct stat held {};
-    struct stat named {};
-    if (::fstat(fd, &held) == 0 && ::lstat(path.c_str(), &named) == 0 &&
-        held.st_dev == named.st_dev && held.st_ino == named.st_ino) {
-      OutputLock l;
-      l.path_ = path;
-      l.fd_ = fd;
-      return l;
-    }
-    ::close(fd);
-  }
-  fail(path, "cannot lock: the lock file keeps being replaced", 0);
-}
-
-OutputLock::OutputLock(OutputLock&& o) noexcept
-    : path_(std::move(o.path_)), fd_(std::exchange(o.fd_, -1)) {}
-
-OutputLock& OutputLock::operator=(OutputLock&& o) noexcept {
-  if (this != &o) {
-    release();
-    path_ = std::move(o.path_);
-    fd_ = std::exchange(o.fd_, -1);
-  }
-  return *this;
-}
-
-OutputLock::~OutputLock() {
-  release();
-}
-
-void OutputLock::release() noexcept {
-  if (fd_ < 0) return;
-  // Unlink while still holding the lock: a process that opened the file before the unlink
-  // finds, after its flock, that the path no longer names it, and tries again.
-  ::unlink(path_.c_str());
-  ::close(fd_);
-  fd_ = -1;
 }
 
 ResultsJournal::ResultsJournal(std::string path, int fd, std::uint64_t data_offset,

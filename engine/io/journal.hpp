@@ -27,8 +27,9 @@
 // that fails and cuts off the rest, which the study runs again (version 1 had no checksums;
 // version 2 summed byte by byte).
 //
-// One writer per output: OutputLock, an flock(2) on `<output>.lock` held for the whole of
-// `basin run`, keeps a second process from appending to, resuming or deleting the journal.
+// One writer per output: OutputLock (io/output_file.hpp), an flock(2) on `<output>.lock` held
+// for the whole of `basin run`, keeps a second process from appending to, resuming or deleting
+// the journal.
 #pragma once
 
 #include <cstddef>
@@ -46,31 +47,6 @@ inline constexpr std::size_t kJournalChecksumBytes = 8;
 
 // FNV-1a 64 of the row number and the record bytes: the checksum stored after each record.
 std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std::size_t bytes);
-
-// An exclusive, non-blocking flock(2) on PATH (created if missing), held until destruction.
-// Throws std::runtime_error naming PATH if another process holds it. The lock file is removed
-// by the holder when it is released; a stale one (after SIGKILL) is unlocked and reused.
-class OutputLock {
- public:
-  OutputLock() = default;
-  static OutputLock acquire(const std::string& path);
-  OutputLock(OutputLock&& o) noexcept;
-  OutputLock& operator=(OutputLock&& o) noexcept;
-  OutputLock(const OutputLock&) = delete;
-  OutputLock& operator=(const OutputLock&) = delete;
-  ~OutputLock();
-  bool held() const { return fd_ >= 0; }
-
- private:
-  void release() noexcept;  // unlinks the lock file and unlocks (no-op when not held)
-  std::string path_;
-  int fd_ = -1;
-};
-
-// Thrown when another process holds an output's lock.
-struct LockedError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
 
 struct JournalHeader {
   std::string config_text;  // the full TOML text of the study

@@ -18,6 +18,7 @@
 #include <type_traits>
 
 #include "io/h5.hpp"
+#include "io/output_file.hpp"
 #include "perturb/registry.hpp"
 
 namespace basin {
@@ -319,7 +320,7 @@ const std::vector<SampleField>& sample_fields() {
 
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
-                        bool exclusive) {
+                        bool exclusive, const std::atomic<bool>* stop) {
   h5::ErrorSilencer quiet;
   // The handles live outside the try block so that the error path can release the disk space
   // before they are closed (below).
@@ -411,6 +412,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     std::vector<unsigned char> column(block * 9 * sizeof(double));
     for (std::uint64_t first = 0; first < rows; first += block) {
       const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
+      if (stop != nullptr && stop->load()) throw Interrupted(path + ": interrupted");
       journal.read(first, n, recs.data());
       for (const Open& o : open) {
         const SampleField& f = *o.field;
@@ -470,6 +472,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       file.reset();
       ::unlink(path.c_str());
     }
+    if (dynamic_cast<const Interrupted*>(&e) != nullptr) throw;
     throw std::runtime_error("cannot write results file " + path + ": " + e.what());
   }
 }
@@ -706,10 +709,10 @@ struct ResultsReader::Impl {
 };
 
 void write_tables_file(const std::string& path, const std::vector<Attr>& root_attrs,
-                       const std::vector<Table>& tables) {
+                       const std::vector<Table>& tables, bool exclusive) {
   try {
     h5::ErrorSilencer quiet;
-    h5::Handle file = h5::create_file(path);
+    h5::Handle file = h5::create_file(path, exclusive);
     const hid_t root = file.get();
     h5::write_attr(root, "format", std::string(kFormat));
     h5::write_attr(root, "format_version", std::int64_t{kFormatVersion});

@@ -7,6 +7,7 @@
 // reader walk, so that a field added to RunRecord is stored and read back by adding one row.
 #pragma once
 
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -101,16 +102,18 @@ struct ResultsMeta {
 // flushes, closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O
 // error. With `exclusive`, PATH must not exist (H5F_ACC_EXCL: O_CREAT | O_EXCL, so a symbolic link
 // at PATH, even a dangling one, is never followed) — how the runner creates its temporary.
+// With `stop`, a block of rows is written only while it is unset: once set, PATH is removed
+// and Interrupted (io/output_file.hpp) thrown.
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
-                        bool exclusive = false);
+                        bool exclusive = false, const std::atomic<bool>* stop = nullptr);
 
 // Writes `tables` (and root attributes format, format_version, engine_version, created_utc,
 // plus `root_attrs`) to a new HDF5 file at PATH (overwritten): the output of commands that
 // produce tables but no /samples, such as `basin falsify -o` (/falsify). Throws
-// std::runtime_error naming PATH on any HDF5 or I/O error.
+// std::runtime_error naming PATH on any HDF5 or I/O error. With `exclusive`, as above.
 void write_tables_file(const std::string& path, const std::vector<Attr>& root_attrs,
-                       const std::vector<Table>& tables);
+                       const std::vector<Table>& tables, bool exclusive = false);
 
 // Reads a results file. Use a reader from one thread at a time; Debian's HDF5 is built
 // thread-safe, so separate readers on separate threads are safe but serialised by its lock.

@@ -14,6 +14,7 @@
 
 #include "analysis/stats.hpp"
 #include "dynamics/equilibria.hpp"
+#include "io/output_file.hpp"
 #include "sampling/target.hpp"
 #include "study/progress.hpp"
 #include "study/sample.hpp"
@@ -64,35 +65,49 @@ void census(const StudyConfig& base, DesignResult& r, int starts) {
   r.violates_census = !r.stable_spurious.empty() || !r.target_stable;
 }
 
-// The Monte Carlo of one design on runs [first, first + runs) of seed `seed` (step 3, 5): the
-// counts only. Parallel over the runs.
+// Designs and runs are handled in blocks of this many: memory is that of a block, whatever the
+// budget, and a stop request is seen between blocks.
+constexpr std::uint64_t kBlock = 4096;
+
+void stop_if_asked(const std::atomic<bool>* stop) {
+  if (stop != nullptr && stop->load()) throw Interrupted("the search stopped");
+}
+
+// The Monte Carlo of one design on runs [0, runs) of seed `seed` (step 3, 5): the counts only.
+// Parallel over the runs of each block; the counts are sums, so the order does not matter.
 struct Counts {
   std::uint64_t runs = 0, converged = 0, spurious = 0;
 };
 Counts monte_carlo(const StudyConfig& base, const Design& d, std::uint64_t seed, std::uint64_t runs,
-                   Progress* progress, std::uint64_t* done) {
+                   Progress* progress, std::uint64_t* done, const std::atomic<bool>* stop) {
   const StudyConfig dcfg = design_study(base, d, seed, runs);
-  std::vector<std::int8_t> outcome(runs, -1);
-  std::atomic<std::uint64_t> finished{0};
-  std::mutex progress_mutex;
-  parallel_map(runs, [&](std::size_t j) {
-    const RunRecord rec = run_sample(dcfg, 0, j);
-    outcome[j] = static_cast<std::int8_t>(rec.out.outcome);
-    const std::uint64_t f = ++finished;
-    if (progress != nullptr && f % 16 == 0) {
-      const std::lock_guard<std::mutex> lock(progress_mutex);
-      progress->update(*done + f);
-    }
-  });
-  if (done != nullptr) *done += runs;
   Counts c;
   c.runs = runs;
-  for (const std::int8_t o : outcome) {
-    if (o == static_cast<std::int8_t>(Outcome::converged)) ++c.converged;
-    if (o == static_cast<std::int8_t>(Outcome::spurious_equilibrium) ||
-        o == static_cast<std::int8_t>(Outcome::settled_off_target))
-      ++c.spurious;
+  std::vector<std::int8_t> outcome;
+  std::mutex progress_mutex;
+  for (std::uint64_t first = 0; first < runs; first += kBlock) {
+    const std::size_t n = static_cast<std::size_t>(std::min(kBlock, runs - first));
+    outcome.assign(n, -1);
+    std::atomic<std::uint64_t> finished{0};
+    parallel_map(n, [&](std::size_t j) {
+      bool interrupted = false;
+      const RunRecord rec = run_sample(dcfg, 0, first + j, nullptr, stop, &interrupted);
+      if (!interrupted) outcome[j] = static_cast<std::int8_t>(rec.out.outcome);
+      const std::uint64_t f = ++finished;
+      if (progress != nullptr && done != nullptr && f % 16 == 0) {
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        progress->update(*done + first + f);
+      }
+    });
+    stop_if_asked(stop);
+    for (const std::int8_t o : outcome) {
+      if (o == static_cast<std::int8_t>(Outcome::converged)) ++c.converged;
+      if (o == static_cast<std::int8_t>(Outcome::spurious_equilibrium) ||
+          o == static_cast<std::int8_t>(Outcome::settled_off_target))
+        ++c.spurious;
+    }
   }
+  if (done != nullptr) *done += runs;
   return c;
 }
 
@@ -356,23 +371,30 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
   rep.runs_per_config = spec.runs_per_config;
   const double conf = cfg.confidence;
 
-  // 1–2. Designs and their census.
-  std::vector<DesignResult> designs(spec.configs);
+  // 1–2. Designs and their census, a block at a time.
+  std::vector<DesignResult> designs;
   {
     Progress progress("census", spec.configs, 0, !opt.quiet);
     std::atomic<std::uint64_t> done{0};
     std::mutex progress_mutex;
-    parallel_map(designs.size(), [&](std::size_t i) {
-      DesignResult& r = designs[i];
-      r.sample = i;
-      r.design = draw_design(cfg, i);
-      census(cfg, r, opt.equilibria_starts);
-      const std::uint64_t f = ++done;
-      if (f % 8 == 0) {
-        const std::lock_guard<std::mutex> lock(progress_mutex);
-        progress.update(f);
-      }
-    });
+    for (std::uint64_t first = 0; first < spec.configs; first += kBlock) {
+      const std::size_t n = static_cast<std::size_t>(std::min(kBlock, spec.configs - first));
+      designs.resize(static_cast<std::size_t>(first) + n);
+      parallel_map(n, [&](std::size_t j) {
+        if (opt.stop != nullptr && opt.stop->load()) return;
+        const std::size_t i = static_cast<std::size_t>(first) + j;
+        DesignResult& r = designs[i];
+        r.sample = i;
+        r.design = draw_design(cfg, i);
+        census(cfg, r, opt.equilibria_starts);
+        const std::uint64_t f = ++done;
+        if (f % 8 == 0) {
+          const std::lock_guard<std::mutex> lock(progress_mutex);
+          progress.update(f);
+        }
+      });
+      stop_if_asked(opt.stop);
+    }
     progress.finish(spec.configs);
   }
   for (const DesignResult& r : designs) rep.violating += r.violates_census ? 1 : 0;
@@ -386,8 +408,8 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
     Progress progress("monte carlo", total, 0, !opt.quiet && total > 0);
     std::uint64_t done = 0;
     for (const std::size_t i : measure) {
-      const Counts c =
-          monte_carlo(cfg, designs[i].design, rep.seed, spec.runs_per_config, &progress, &done);
+      const Counts c = monte_carlo(cfg, designs[i].design, rep.seed, spec.runs_per_config,
+                                   &progress, &done, opt.stop);
       set_estimate(designs[i], c, spec.claim, spec.p, conf);
     }
     if (total > 0) progress.finish(total);
@@ -412,7 +434,8 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
       Design d;
       if (!space.design_at(x, d)) return 2.0;  // outside the space: worse than any design
       ++evaluations;
-      const Counts c = monte_carlo(cfg, d, rep.seed, spec.runs_per_config, nullptr, nullptr);
+      const Counts c =
+          monte_carlo(cfg, d, rep.seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
       DesignResult r;
       set_estimate(r, c, spec.claim, spec.p, conf);
       return -r.severity;
@@ -425,7 +448,8 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
     r.refined = true;
     space.design_at(x, r.design);
     census(cfg, r, opt.equilibria_starts);
-    const Counts c = monte_carlo(cfg, r.design, rep.seed, spec.runs_per_config, nullptr, nullptr);
+    const Counts c =
+        monte_carlo(cfg, r.design, rep.seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
     set_estimate(r, c, spec.claim, spec.p, conf);
     if (!opt.quiet)
       fmt::print(stderr, "refine: sample {}: severity {:.4f} -> {:.4f} ({} evaluations)\n",
@@ -446,8 +470,8 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
     rep.worst_fresh = rep.worst;
     Progress progress("fresh runs", spec.fresh_runs, 0, !opt.quiet);
     std::uint64_t done = 0;
-    const Counts c =
-        monte_carlo(cfg, rep.worst.design, rep.fresh_seed, spec.fresh_runs, &progress, &done);
+    const Counts c = monte_carlo(cfg, rep.worst.design, rep.fresh_seed, spec.fresh_runs, &progress,
+                                 &done, opt.stop);
     progress.finish(spec.fresh_runs);
     set_estimate(rep.worst_fresh, c, spec.claim, spec.p, conf);
   }

@@ -83,6 +83,9 @@ struct FalsifyOptions {
   int threads = 0;   // 0: all cores
   bool quiet = false;
   int equilibria_starts = 200;  // random Newton starts of each census, besides the 24 axes
+  // Set from a signal handler: the search stops (runs poll it, designs and blocks of runs check
+  // it) and falsify throws Interrupted (io/output_file.hpp).
+  const std::atomic<bool>* stop = nullptr;
 };
 
 struct FalsifyReport {
@@ -114,7 +117,8 @@ Design draw_design(const StudyConfig& cfg, std::uint64_t index);
 // gyrostat, a [sweep], or a controller model other than "exact".
 void check_falsify_space(const StudyConfig& cfg);
 
-// The search described above. Progress on stderr unless quiet.
+// The search described above. Progress on stderr unless quiet. Memory grows with the designs
+// searched, not with the budget: designs are drawn and censused, and runs made, in blocks.
 FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt);
 
 }  // namespace basin

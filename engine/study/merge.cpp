@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -45,7 +47,31 @@ std::uint64_t attr_u64(const ResultsReader& r, const char* name) {
   return static_cast<std::uint64_t>(v);
 }
 
+// Refuses, as bad input (exit 2), a part that is missing or is the journal of a shard that did
+// not finish: the messages say what to run.
+void check_part_file(const std::string& path) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (!fs::exists(st))
+    throw ConfigError(fmt::format(
+        "{}: no such part file; give the part files `basin run --shard K/N` wrote", path));
+  if (fs::is_directory(st))
+    throw ConfigError(fmt::format("{}: is a directory, not a part file", path));
+  char magic[8] = {};
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  const bool journal = f != nullptr && std::fread(magic, 1, sizeof magic, f) == sizeof magic &&
+                       std::memcmp(magic, "BASINJNL", sizeof magic) == 0;
+  if (f != nullptr) std::fclose(f);
+  if (journal)
+    throw ConfigError(fmt::format(
+        "{}: is the journal of a shard that has not finished (a .partial file), not a part; "
+        "finish the shard with the command that started it and --resume (basin run STUDY "
+        "--shard K/N -o PART.h5 --resume), then merge its part file",
+        path));
+}
+
 Part read_part(const std::string& path) {
+  check_part_file(path);
   Part p;
   p.path = path;
   // Opened to check it and closed again: the merge opens one part at a time, so the number of
@@ -117,6 +143,22 @@ std::string part_name_for(const Part& like, std::uint64_t k, const std::string& 
   return (p.parent_path() / fmt::format("{}.part-{}-of-{}.h5", study, k, like.shard_n)).string();
 }
 
+// Where config text `a` first differs from `b`: its line there, quoted and cut to 60
+// characters, e.g. `line 3: "seed = 7"`, or that it ends there.
+std::string first_difference(const std::string& a, const std::string& b) {
+  std::size_t line = 1, start = 0;
+  for (std::size_t i = 0; i < a.size() && i < b.size() && a[i] == b[i]; ++i) {
+    if (a[i] == '\n') {
+      ++line;
+      start = i + 1;
+    }
+  }
+  if (start >= a.size()) return fmt::format("line {}: (the text ends)", line);
+  std::string text = a.substr(start, a.find('\n', start) - start);
+  if (text.size() > 60) text = text.substr(0, 57) + "...";
+  return fmt::format("line {}: \"{}\"", line, text);
+}
+
 void check_same_study(const Part& a, const Part& b) {
   const auto differ = [&](const char* what, const std::string& va, const std::string& vb) {
     throw ConfigError(fmt::format(
@@ -124,7 +166,9 @@ void check_same_study(const Part& a, const Part& b) {
         "parts of one study, run with the same config, seed, --samples and basin version",
         a.path, b.path, what, va, vb));
   };
-  if (a.config != b.config) differ("config texts", "see their `config` attributes", "");
+  if (a.config != b.config)
+    differ("config texts", first_difference(a.config, b.config),
+           first_difference(b.config, a.config));
   if (a.seed != b.seed) differ("seeds", std::to_string(a.seed), std::to_string(b.seed));
   if (a.samples != b.samples)
     differ("samples per sweep value (--samples)", std::to_string(a.samples),
@@ -133,11 +177,6 @@ void check_same_study(const Part& a, const Part& b) {
     differ("engine versions", a.engine_version, b.engine_version);
   if (a.study_rows != b.study_rows)
     differ("study row counts", std::to_string(a.study_rows), std::to_string(b.study_rows));
-}
-
-bool same_file(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  return fs::equivalent(a, b, ec) && !ec;
 }
 
 }  // namespace
@@ -241,11 +280,14 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   rep.output = opt.output;
   rep.rows = rows_total;
   rep.parts = parts.size();
-  for (const Part& p : parts)
-    if (same_file(p.path, opt.output))
-      throw ConfigError(
-          fmt::format("{}: is one of the parts; write the merged file elsewhere", opt.output));
-  const OutputLock lock = claim_output(cfg, opt.output, opt.overwrite);
+  OutputRules rules;
+  rules.what = "merged results file";
+  rules.option = "OUT.h5 (the first argument)";
+  rules.overwrite = opt.overwrite;
+  rules.inputs = paths;
+  rules.beside = {".merging"};
+  rules.stop = opt.stop;
+  OutputFile output = OutputFile::claim(opt.output, rules);
 
   // The records in row order into a journal, the single-process runner's input to the tables
   // and the results file.
@@ -284,10 +326,13 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
                 r.path(), p.part_row + (g - p.rows.begin) + i, rec.index, rec.sweep_index, g + i));
         }
         journal.append(buf.data(), n);
+        if (opt.stop != nullptr && opt.stop->load())
+          throw Interrupted(opt.output + ": not written");
       }
     }
-    write_study_results(cfg, journal, opt.output, opt.quiet, nullptr,
-                        samples_override(default_samples, cfg.samples));
+    if (!write_study_results(cfg, journal, output, opt.quiet, opt.stop,
+                             samples_override(default_samples, cfg.samples)))
+      throw Interrupted(opt.output + ": not written");
   } catch (...) {
     fs::remove(scratch, ec);
     throw;

@@ -5,6 +5,7 @@
 // /samples is byte-identical to a single-process run and the tables are recomputed.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -15,6 +16,9 @@ struct MergeOptions {
   std::string output;
   bool overwrite = false;
   bool quiet = false;
+  // Set from a signal handler: the merge stops between blocks of rows, writes nothing and
+  // throws Interrupted (io/output_file.hpp).
+  const std::atomic<bool>* stop = nullptr;
 };
 
 struct MergeReport {
@@ -24,11 +28,13 @@ struct MergeReport {
   double seconds = 0.0;
 };
 
-// Throws ConfigError (exit 2) for parts that are not part files, belong to different studies
+// Throws ConfigError (exit 2) for parts that do not exist, are an unfinished shard's journal
+// (`.partial`) or not part files, belong to different studies
 // or another basin version, or do not cover the rows exactly once (the message names the
 // missing or duplicated rows and, for missing ones, the commands that fill them); and for an
-// output that is one of the parts, exists without `overwrite` or is locked.
-// std::runtime_error for unreadable files and I/O errors (exit 3).
+// output that is one of the parts, exists without `overwrite`, is locked or is no regular file
+// (io/output_file.hpp). std::runtime_error (exit 3) for unreadable files, I/O errors and a part
+// whose records fail their digests (/part/record_digest: the file was edited or damaged).
 MergeReport merge_parts(const std::vector<std::string>& parts, const MergeOptions& opt);
 
 }  // namespace basin

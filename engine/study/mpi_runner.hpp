@@ -23,6 +23,7 @@ namespace basin {
 struct MpiLaunch {
   bool launched = false;
   long size = -1;  // processes started; -1 when the launcher does not say
+  long rank = -1;  // this process's rank (0, 1, ...); -1 when the launcher does not say
 };
 MpiLaunch detect_mpi_launch();
 

@@ -44,47 +44,26 @@ void tell(const std::string& partial, const std::string& what) {
   fmt::print(stderr, "basin: warning: {}: {}\n", partial, what);
 }
 
-bool same_file(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  return !a.empty() && !b.empty() && fs::equivalent(a, b, ec) && !ec;
-}
-
-// Refuses, before any work, outputs that can only fail or destroy something: a directory, the
-// study's own config, a path whose journal or temporary would be the config.
-void check_output_path(const StudyConfig& cfg, const std::string& output) {
-  std::error_code ec;
-  if (output.empty() || output.back() == '/' || fs::is_directory(output, ec))
-    throw ConfigError(
-        fmt::format("{}: the output is a directory; give a file name such as {}/{}.h5 with -o",
-                    output, output.empty() ? std::string(".") : output, cfg.name));
-  for (const char* suffix : {"", ".partial", ".tmp", ".lock"}) {
-    if (same_file(output + suffix, cfg.source_path))
-      throw ConfigError(
-          fmt::format("{}: this is the study config itself; write the results elsewhere with -o",
-                      output + suffix));
+// Whether `output` is the complete results file (or part file, with --shard) this invocation
+// would write: the same config text, seed, rows, --samples, shard and basin version. A
+// resubmitted job array (docs/CLUSTER.md) then finds its finished tasks done.
+bool is_complete_output_of(const std::string& output, const StudyConfig& cfg,
+                           const RunnerOptions& opt, std::uint64_t rows,
+                           const std::string& overrides) {
+  try {
+    const ResultsReader r(output);
+    if (!r.complete() || r.attr_string("/", "config") != cfg.source_text ||
+        r.attr_int("/", "seed") != static_cast<std::int64_t>(cfg.seed) || r.n_rows() != rows ||
+        r.attr_string("/", "engine_version") != BASIN_VERSION ||
+        r.exists("/part") != opt.shard.has_value())
+      return false;
+    if (!opt.shard) return r.attr_string("/", "overrides") == overrides;
+    return r.attr_int("/part", "shard_k") == static_cast<std::int64_t>(opt.shard->k) &&
+           r.attr_int("/part", "shard_n") == static_cast<std::int64_t>(opt.shard->n) &&
+           r.attr_int("/part", "samples_per_sweep") == static_cast<std::int64_t>(cfg.samples);
+  } catch (const std::exception&) {
+    return false;  // not a readable results file: not this study's
   }
-  for (const char* suffix : {".partial", ".tmp", ".lock"}) {
-    if (fs::is_directory(output + suffix, ec))
-      throw ConfigError(fmt::format("{}: is a directory; basin needs this name for its {} file",
-                                    output + suffix, suffix + 1));
-  }
-}
-
-// Removes a temporary left by a run that was killed while writing (the caller holds the
-// output's lock, so no live process owns it). unlink(2) removes a symbolic link itself, never
-// its target; the file is then created with O_EXCL (write_results_file), so a link planted
-// after this cannot be followed either.
-void remove_stale_temporary(const std::string& tmp) {
-  struct stat st {};
-  if (::lstat(tmp.c_str(), &st) != 0) return;
-  if (S_ISDIR(st.st_mode))
-    throw ConfigError(
-        fmt::format("{}: is a directory; basin needs this name for its temporary "
-                    "file",
-                    tmp));
-  if (::unlink(tmp.c_str()) != 0)
-    throw std::runtime_error(
-        fmt::format("{}: cannot remove the stale temporary file: {}", tmp, std::strerror(errno)));
 }
 
 // The config text a journal is identified by: the study's own, and for a shard a last comment
@@ -169,8 +148,6 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
   if (opt.resume && !opt.quiet)
     fmt::print(stderr, "basin: nothing to resume at {}; starting the study from the beginning\n",
                partial);
-  if (!partial.empty() && fs::path(partial).has_parent_path())
-    fs::create_directories(fs::path(partial).parent_path());
   return ResultsJournal::create(partial, want);
 }
 
@@ -285,38 +262,38 @@ ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows, const std::st
   return meta;
 }
 
-// Writes `tables` and the journal's rows at output via output.tmp, then removes the journal.
-void write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
-                         const std::vector<Table>& tables, const std::string& output) {
-  const std::string tmp = output + ".tmp";
-  remove_stale_temporary(tmp);
-  write_results_file(tmp, meta, journal, tables, /*exclusive=*/true);
-  fs::rename(tmp, output);
+// Writes `tables` and the journal's rows into the output's temporary, commits it, then removes
+// the journal. Returns false when a signal stopped the write (the journal is kept).
+bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
+                         const std::vector<Table>& tables, OutputFile& output,
+                         const std::atomic<bool>* stop) {
+  try {
+    write_results_file(output.reserve(), meta, journal, tables, /*exclusive=*/true, stop);
+    output.commit();
+  } catch (const Interrupted&) {
+    output.discard();
+    return false;
+  }
   fs::remove(journal.path());
+  return true;
 }
 
 }  // namespace
 
-OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool overwrite) {
-  check_output_path(cfg, output);
-  if (fs::path(output).has_parent_path()) fs::create_directories(fs::path(output).parent_path());
-  // One writer per output, from here to the end (docs/MODEL.md#failure-behaviour).
-  OutputLock lock;
-  try {
-    lock = OutputLock::acquire(output + ".lock");
-  } catch (const LockedError& e) {
-    throw ConfigError(e.what());
-  }
-  if (fs::exists(output) && !overwrite)
-    throw ConfigError(fmt::format(
-        "{}: output file exists; pass --overwrite to replace it, or -o to write elsewhere",
-        output));
-  return lock;
+OutputRules results_output_rules(const StudyConfig& cfg, bool overwrite, bool default_output,
+                                 const std::atomic<bool>* stop) {
+  OutputRules r;
+  r.what = "results file";
+  r.overwrite = overwrite;
+  r.create_parent = default_output;  // results/ of results/<name>.h5
+  r.inputs = {cfg.source_path};
+  r.beside = {".partial"};
+  r.stop = stop;
+  return r;
 }
 
-bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
-                         const std::string& output, bool quiet, const std::atomic<bool>* stop,
-                         const std::string& overrides) {
+bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal, OutputFile& output,
+                         bool quiet, const std::atomic<bool>* stop, const std::string& overrides) {
   // Complete: derive the tables from the journal, write the HDF5 file beside the output and
   // rename it into place, so that the output name only ever holds a complete file.
   const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
@@ -328,9 +305,9 @@ bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
   }
   if (journal.rows() != rows_total)
     throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
-                                         journal.path(), journal.rows(), rows_total, output));
-  write_via_temporary(study_meta(cfg, rows_total, overrides), journal, tables, output);
-  return true;
+                                         journal.path(), journal.rows(), rows_total,
+                                         output.path()));
+  return write_via_temporary(study_meta(cfg, rows_total, overrides), journal, tables, output, stop);
 }
 
 RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt) {
@@ -355,7 +332,24 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
                                    : default_output_path(cfg);
   rep.partial = rep.output + ".partial";
   rep.rows_total = rows_total;
-  const OutputLock lock = claim_output(cfg, rep.output, opt.overwrite);
+  // --resume may find the output complete: then it must be this study's (below).
+  OutputFile output = OutputFile::claim(
+      rep.output,
+      results_output_rules(cfg, opt.overwrite || opt.resume, opt.output.empty(), opt.stop));
+  if (!opt.overwrite && fs::exists(fs::symlink_status(rep.output))) {
+    if (opt.resume && is_complete_output_of(rep.output, cfg, opt, rows_total, overrides)) {
+      rep.rows_done = rows_total;
+      rep.already_complete = true;
+      rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      return rep;
+    }
+    throw ConfigError(fmt::format(
+        "{}: output file exists{}; pass --overwrite to replace it, or -o to write elsewhere",
+        rep.output,
+        opt.resume ? " and is not a complete results file of this study (config, seed, "
+                     "--samples, --shard and basin version), so there is nothing to resume"
+                   : ""));
+  }
 
   ResultsJournal journal = open_journal(cfg, opt, rep.partial, rows_total);
   const std::uint64_t first_row = journal.rows();
@@ -388,12 +382,11 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
     if (journal.rows() != rows_total)
       throw std::runtime_error(fmt::format("{}: holds {} rows, the shard has {}; not writing {}",
                                            rep.partial, journal.rows(), rows_total, rep.output));
-    write_via_temporary(study_meta(cfg, rows_total, overrides), journal,
-                        {part_table(cfg, *opt.shard, plan)}, rep.output);
-    return done(false);
+    const bool written = write_via_temporary(study_meta(cfg, rows_total, overrides), journal,
+                                             {part_table(cfg, *opt.shard, plan)}, output, opt.stop);
+    return done(!written);
   }
-  if (!write_study_results(cfg, journal, rep.output, opt.quiet, opt.stop, overrides))
-    return done(true);
+  if (!write_study_results(cfg, journal, output, opt.quiet, opt.stop, overrides)) return done(true);
   return done(false);
 }
 

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "io/output_file.hpp"
 #include "model/config.hpp"
 #include "model/record.hpp"
 #include "study/shard.hpp"
@@ -43,6 +44,8 @@ struct RunnerReport {
   std::uint64_t rows_run_now = 0;  // rows this invocation integrated
   double seconds = 0.0;
   bool interrupted = false;
+  // --resume found the output complete, of the same study: nothing was run or written.
+  bool already_complete = false;
 };
 
 // Row r of a study is sample r % samples of sweep row r / samples.
@@ -99,22 +102,25 @@ using RowExecutor = std::function<bool(const RunContext&)>;
 RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt,
                        const RowExecutor& execute);
 
-// Takes an output for writing: refuses a directory or the config (ConfigError), takes the
-// lock `<output>.lock` (ConfigError if held) and refuses an existing output without
-// `overwrite`. The caller keeps the returned lock until the output is written.
-class OutputLock;
-OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool overwrite);
+// The rules of a study's results file (io/output_file.hpp): the config is an input, the
+// journal `<output>.partial` is written beside it, and a default output (results/<name>.h5)
+// may create its directory. OutputFile::claim with them refuses, before any work, what can
+// only fail or destroy something and takes the lock `<output>.lock`, which the caller keeps
+// until the output is written.
+OutputRules results_output_rules(const StudyConfig& cfg, bool overwrite, bool default_output,
+                                 const std::atomic<bool>* stop);
 
-// Writes the results file of a complete journal of the whole study: tables by build_tables,
-// the HDF5 file at `<output>.tmp` renamed to `output`, then the journal file is removed.
-// Returns false (nothing written) when `stop` interrupted the tables. `overrides` is the root
-// attribute of that name: the command-line overrides of the config ("--samples N" or "").
 // The `overrides` attribute for a run of `samples` per sweep value of a config that says
 // `config_samples`: "--samples N" when they differ, else "".
 std::string samples_override(std::uint64_t config_samples, std::uint64_t samples);
 
-bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
-                         const std::string& output, bool quiet, const std::atomic<bool>* stop,
+// Writes the results file of a complete journal of the whole study: tables by build_tables,
+// the HDF5 file into the temporary of `output` (claimed, above), committed into place, then
+// the journal file is removed. Returns false (nothing written, the journal kept) when `stop`
+// interrupted the tables or the write. `overrides` is the root attribute of that name: the
+// command-line overrides of the config ("--samples N" or "").
+bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal, OutputFile& output,
+                         bool quiet, const std::atomic<bool>* stop,
                          const std::string& overrides = "");
 
 }  // namespace basin

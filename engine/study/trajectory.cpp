@@ -32,7 +32,8 @@ void renormalise(State& x) {
 }  // namespace
 
 RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_index,
-                                std::uint64_t index, const TrajectorySink& sink) {
+                                std::uint64_t index, const TrajectorySink& sink,
+                                const std::atomic<bool>* stop, bool* interrupted) {
   const RunInput in = draw_sample(row_cfg, index);
   const ClosedLoop loop(in.plant, in.control, in.perturbations);
   StepObserver obs;
@@ -45,7 +46,7 @@ RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_in
       sink(p);
     };
   }
-  return run_sample(row_cfg, sweep_index, index, obs);
+  return run_sample(row_cfg, sweep_index, index, obs, stop, interrupted);
 }
 
 std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::uint64_t index,

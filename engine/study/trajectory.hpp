@@ -4,6 +4,7 @@
 // the Python bindings (python/basin_core.cpp) return the uniform grid as a DataFrame.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <vector>
@@ -32,9 +33,13 @@ using TrajectorySink = std::function<void(const TrajectoryPoint&)>;
 
 // Runs sample `index` of sweep row `sweep_index` of `row_cfg` (already specialised to that row
 // with config_for_sweep), calling `sink` at t = 0 and after every accepted step. Returns the
-// run's record, identical to run_sample's (the observer does not change the run).
+// run's record, identical to run_sample's (the observer does not change the run). With `stop`,
+// the run polls it as run_sample does; `*interrupted` then says whether it was stopped (its
+// record is no result).
 RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_index,
-                                std::uint64_t index, const TrajectorySink& sink);
+                                std::uint64_t index, const TrajectorySink& sink,
+                                const std::atomic<bool>* stop = nullptr,
+                                bool* interrupted = nullptr);
 
 // The trajectory at t = 0, dt, 2 dt, ... up to the last point's time (and that time itself when
 // it is not on the grid). Between accepted steps the state is a cubic Hermite interpolant with

@@ -31,15 +31,32 @@ COLOR_OTHER = "#8d8d8d"
 OUTCOME_COLORS = ["#2a9d4b", "#d1495b", "#e9a03b", "#6a3d9a", "#000000", "#8d8d8d", "#1f78b4"]
 
 
-def save(fig, path, format=None, dpi=110):  # noqa: A002 - matplotlib's own argument name
-    """Writes fig to path as png, svg or pdf (from `format`, else from the suffix) and closes
-    it; returns path."""
+def plot_format(path, format=None):  # noqa: A002 - matplotlib's own argument name
+    """The format of a figure file: `format`, else its suffix (png without one); ValueError for
+    anything but png, svg and pdf."""
     fmt = format or os.path.splitext(path)[1].lstrip(".").lower() or "png"
     if fmt not in FORMATS:
         raise ValueError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
-    fig.savefig(path, format=fmt, dpi=dpi)
-    plt.close(fig)
-    return path
+    return fmt
+
+
+def save(fig, path, format=None, dpi=110, overwrite=True, inputs=()):  # noqa: A002
+    """Writes fig as png, svg or pdf (from `format`, else from the suffix) and closes it;
+    returns path. `path` is a file name, written through basin.output (a temporary renamed
+    into place when whole, never through a link, never onto one of `inputs` or a non-regular
+    file; overwrite=False refuses an existing file), or a binary file object (then `format` is
+    needed unless png)."""
+    try:
+        if hasattr(path, "write"):
+            fig.savefig(path, format=format or "png", dpi=dpi)
+            return path
+        from . import output
+
+        fmt = plot_format(path, format)
+        return output.write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi),
+                            overwrite=overwrite, inputs=inputs, what="figure", binary=True)
+    finally:
+        plt.close(fig)
 
 
 def title(r):

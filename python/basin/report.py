@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from . import plots
+from . import output, plots
 from . import sensitivity as _sens
 from .results import InvalidResults, open as open_results, require_runs
 
@@ -251,16 +251,15 @@ def build(r, fmt="png", basin_exe=None):
     return "\n".join(out)
 
 
-def write(r, path, fmt="png", basin_exe=None):
-    """Writes the report of r (a Results or a path) to path; returns path."""
+def write(r, path, fmt="png", basin_exe=None, overwrite=True):
+    """Writes the report of r (a Results or a path) to path through basin.output (a temporary
+    beside it, renamed into place when whole; never through a link, never onto r's file or a
+    non-regular file); returns path. overwrite=False refuses an existing file."""
     if not hasattr(r, "samples"):
         r = open_results(r)
     text = build(r, fmt, basin_exe if basin_exe is not None else find_basin())
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
+    return output.write(path, lambda fh: fh.write(text), overwrite=overwrite, inputs=(r.path,),
+                        what="HTML report")
 
 
 def main(argv=None):
@@ -274,9 +273,20 @@ def main(argv=None):
                     help="how figures are embedded (default png)")
     ap.add_argument("--basin", metavar="EXE", help="basin executable for the requirements "
                     "verdict (default: BASIN_EXE, else basin on PATH)")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    # `basin report` claims the output itself and passes its temporary's descriptor.
+    ap.add_argument("--output-fd", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    output.exit_on_sigterm()
     try:
         return _run(args)
+    except output.OutputRefused as e:
+        sys.stderr.write(f"basin report: error: {e}\n")
+        return 2
+    except OSError as e:
+        sys.stderr.write(f"basin report: error: {args.output or args.file}: "
+                         f"{output.describe_os_error(e)}\n")
+        return 3
     except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
         sys.stderr.write(f"basin report: error: {type(e).__name__}: {e}\n")
         return 3
@@ -284,6 +294,9 @@ def main(argv=None):
 
 def _run(args):
     out = args.output or (os.path.splitext(args.file)[0] + ".html")
+    if args.output_fd is None:  # on its own: the output is checked before the work
+        output.release(out, output.claim(out, overwrite=args.overwrite, inputs=(args.file,),
+                                         what="HTML report"))
     try:
         r = open_results(args.file)
         require_runs(r)
@@ -293,11 +306,12 @@ def _run(args):
     except ImportError as e:
         sys.stderr.write(f"basin report: error: {e}\n")
         return 3
-    try:
-        write(r, out, args.format, args.basin or find_basin())
-    except OSError as e:
-        sys.stderr.write(f"basin report: error: {out}: {e}\n")
-        return 3
+    text = build(r, args.format, args.basin or find_basin())
+    if args.output_fd is not None:
+        output.write_fd(args.output_fd, lambda fh: fh.write(text))
+        return 0
+    output.write(out, lambda fh: fh.write(text), overwrite=args.overwrite, inputs=(args.file,),
+                 what="HTML report")
     print(out)
     return 0
 

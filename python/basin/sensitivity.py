@@ -150,7 +150,7 @@ def figure(r, df, top=4):
 
 
 def main(argv=None):
-    from .results import InvalidResults, open as open_results, require_runs
+    from . import output
 
     ap = argparse.ArgumentParser(prog="basin sensitivity",
                                  description="Rank the sampled inputs by how well they separate "
@@ -158,22 +158,46 @@ def main(argv=None):
     ap.add_argument("file", metavar="FILE.h5", help="results file or .partial journal")
     ap.add_argument("--json", action="store_true", help="JSON on stdout")
     ap.add_argument("--plot", metavar="FILE", help="write the figure (.svg, .pdf or .png)")
+    ap.add_argument("--overwrite", action="store_true", help="let --plot replace an existing file")
     ap.add_argument("--bins", type=int, default=10, help="quantile bins per input (default 10)")
     ap.add_argument("--confidence", type=float, default=0.95, help="CI level (default 0.95)")
+    # `basin sensitivity` claims the figure's file itself and passes its temporary's descriptor.
+    ap.add_argument("--plot-fd", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    output.exit_on_sigterm()
     try:
         return _run(args)
+    except output.OutputRefused as e:
+        sys.stderr.write(f"basin sensitivity: error: {e}\n")
+        return 2
+    except OSError as e:
+        sys.stderr.write(f"basin sensitivity: error: {args.plot or args.file}: "
+                         f"{output.describe_os_error(e)}\n")
+        return 3
     except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
         sys.stderr.write(f"basin sensitivity: error: {type(e).__name__}: {e}\n")
         return 3
 
 
 def _run(args):
+    from . import output
     from .results import InvalidResults, open as open_results, require_runs
 
     if args.bins < 1 or not 0.0 < args.confidence < 1.0:
         sys.stderr.write("basin sensitivity: --bins must be >= 1 and --confidence in (0, 1)\n")
         return 2
+    if args.plot:
+        from .plots import plot_format
+
+        try:
+            fmt = plot_format(args.plot)
+        except ValueError as e:
+            sys.stderr.write(f"basin sensitivity: error: {e}\n")
+            return 2
+        if args.plot_fd is None:  # on its own: the figure's file is checked before the work
+            output.release(args.plot, output.claim(args.plot, overwrite=args.overwrite,
+                                                   inputs=(args.file,), what="figure",
+                                                   option="--plot"))
     try:
         r = open_results(args.file)
         require_runs(r)
@@ -187,14 +211,11 @@ def _run(args):
     if args.plot:
         from .plots import save
 
-        try:
-            save(figure(r, df), args.plot)
-        except ValueError as e:
-            sys.stderr.write(f"basin sensitivity: error: {e}\n")
-            return 2
-        except OSError as e:
-            sys.stderr.write(f"basin sensitivity: error: {args.plot}: {e}\n")
-            return 3
+        fig = figure(r, df)
+        if args.plot_fd is not None:
+            output.write_fd(args.plot_fd, lambda fh: save(fig, fh, format=fmt), binary=True)
+        else:
+            save(fig, args.plot, overwrite=args.overwrite, inputs=(args.file,))
     sys.stdout.write(to_json(r, df) if args.json else to_text(r, df))
     return 0
 

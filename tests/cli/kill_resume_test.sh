@@ -222,7 +222,11 @@ check "the existing output is unchanged" \
 check "the refusal creates no partial file" test ! -e ref.h5.partial
 "$basin" run "$study" -o ref.h5 --resume --quiet >exists2.log 2>&1
 rc=$?
-check "--resume does not overwrite a complete output either (exit 2, rc $rc)" test "$rc" -eq 2
-check "the complete output is still unchanged" test "$(md5sum <ref.h5)" = "$sum_before"
+# A complete output of the same study is an idempotent success (a resubmitted job): exit 0,
+# "already complete", nothing rewritten.
+check "--resume of a complete output of the same study: exit 0, nothing to do (rc $rc)" test "$rc" -eq 0
+check "the complete output is still unchanged" \
+  test "$(md5sum <ref.h5)" = "$sum_before" -a "$(stat -c %Y.%y ref.h5)" = "$mtime_before"
+check "--resume of a complete output creates no partial file" test ! -e ref.h5.partial
 
 finish

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "io/journal.hpp"
+#include "io/output_file.hpp"
 
 namespace fs = std::filesystem;
 using basin::JournalHeader;

@@ -97,7 +97,8 @@ if res is not None:
 # Errors.
 p = run([exe, "report", os.path.join(scratch, "nope.h5")])
 check(p.returncode == 2 and "nope.h5" in p.stderr, f"missing file: exit 2 ({p.returncode})")
-p = run([exe, "report", h5, "-o", out], env=dict(os.environ, BASIN_PYTHON="/bin/false"))
+p = run([exe, "report", h5, "-o", out, "--overwrite"],
+        env=dict(os.environ, BASIN_PYTHON="/bin/false"))
 check(p.returncode == 3 and "no usable Python" in p.stderr, f"unusable BASIN_PYTHON: exit 3 ({p.returncode}) {p.stderr}")
 junk = os.path.join(scratch, "junk.h5")
 with open(junk, "w") as fh:

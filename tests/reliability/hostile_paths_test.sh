@@ -4,7 +4,7 @@
 # work: a symlinked OUT.h5.tmp (to a file or dangling), a symlinked OUT.h5.partial or
 # OUT.h5.lock, `-o DIR`, `-o` the config itself (also with --overwrite), a config that is a
 # directory, empty or only comments; `replay --trajectory` onto an existing file, the results
-# file itself, a directory, and /dev/full.
+# file itself, a directory, and a device node.
 set -uo pipefail
 source "$(dirname "$0")/common.sh"
 
@@ -76,14 +76,12 @@ check "the results file is unchanged" cmp -s ref.h5 ref_copy.h5
 expect 2 "--trajectory onto a directory" replay ref.h5 0 --trajectory adir --overwrite
 expect 0 "--trajectory --overwrite replaces an existing file" replay ref.h5 0 --trajectory existing.csv --overwrite
 check "with the trajectory" grep -q "^t,omega_rel_x" existing.csv
-if [[ -w /dev/full ]]; then
-  "$basin" replay ref.h5 0 --trajectory /dev/full --overwrite >out.txt 2>err.txt
-  rc=$?
-  ((rc == 3)) && grep -q "No space left" err.txt && ok "--trajectory /dev/full: exit 3, says the disk is full" ||
-    bad "--trajectory /dev/full: exit $rc; $(head -c 200 err.txt)"
-else
-  echo "SKIP: /dev/full is not writable here"
-fi
+# A device node (a private full device, as /dev/full): refused, never written or replaced;
+# a full disk is tests/reliability/writers_full_disk_test.sh's.
+mknod full c 1 7
+expect 2 "--trajectory onto a device node is refused" replay ref.h5 0 --trajectory full --overwrite
+check "the device node is still a device node" test -c full
+rm -f full
 expect 2 "replay with a negative index" replay ref.h5 -1
 grep -q "not a row number" err.txt && ok "says the index is not a row number" || bad "message: $(cat err.txt)"
 expect 2 "plan --failures -1" plan --p 0.99 --failures -1

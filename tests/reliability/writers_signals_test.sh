@@ -1,0 +1,111 @@
+#!/usr/bin/env bash
+# SIGTERM and SIGINT while each writer works (tests/reliability/writers.sh;
+# docs/MODEL.md#failure-behaviour): every writer handles them the way `basin run` does. It
+# stops, says it was interrupted, exits 143 (SIGTERM) or 130 (SIGINT), and leaves nothing under
+# the output's name, no temporary and no lock; or, when the signal comes after its work, exits
+# 0 with a complete output. `report` and `sensitivity` stop their Python child too: nothing
+# appears after basin has exited. `falsify` stops on Ctrl-C like `run`.
+# Each writer is timed once on inputs big enough to take a while; the signal then comes at a
+# random moment of that time ($RANDOM; SIGNAL_SEED=N repeats the moments).
+set -uo pipefail
+source "$(dirname "$0")/common.sh"
+source "$here/writers.sh"
+RANDOM=${SIGNAL_SEED:-$$}
+echo "signal moments drawn with SIGNAL_SEED=${SIGNAL_SEED:-$$}"
+prepare_writers
+
+# Bigger inputs, so that the signal finds the writer at work: parts of 100000 cheap runs for
+# merge, a trajectory of 200000 steps for replay, 3000 designs for falsify.
+cat >cheap.toml <<'TOML'
+[study]
+name = "cheap"
+samples = 100000
+seed = 1
+[plant]
+inertia = [4.0, 5.0, 6.0]
+[control]
+n = [0.0, 0.0, 1.0]
+m = [0.0, 1.0, 0.0]
+K_rel = 2.0
+[initial]
+attitude = "uniform"
+[integrator]
+method = "rk4"
+fixed_step = 0.5
+t_final = 1.0
+TOML
+"$basin" run cheap.toml --shard 1/2 -o p1.h5 --quiet --overwrite >/dev/null 2>&1 || bad "cheap shard 1"
+"$basin" run cheap.toml --shard 2/2 -o p2.h5 --quiet --overwrite >/dev/null 2>&1 || bad "cheap shard 2"
+cat >long.toml <<'TOML'
+[study]
+name = "long"
+samples = 1
+seed = 3
+[plant]
+inertia = [4.0, 5.0, 6.0]
+[control]
+n = [0.0, 0.0, 1.0]
+m = [0.0, 1.0, 0.0]
+[initial]
+attitude = "uniform"
+[integrator]
+method = "rk4"
+fixed_step = 0.01
+t_final = 2000.0
+[convergence]
+early_stop = false
+TOML
+"$basin" run long.toml -o long.h5 --quiet >/dev/null 2>&1 || bad "the long run failed"
+in_replay() { fresh long.h5 in_replay.h5; }
+in_run() { fresh cheap.toml in_run.toml; }
+sed -e 's/^configs = 6/configs = 3000/' fz.toml >fz_big.toml
+in_falsify_o() { fresh fz_big.toml in_falsify_o.toml; }
+in_falsify_ws() { fresh fz_big.toml in_falsify_ws.toml; }
+
+now() { date +%s%N; }
+for w in "${writers[@]}"; do
+  sfx=${OUT_SUFFIX[$w]}
+  in=$(in_$w)
+  t0=$(now)
+  "run_$w" "$in" "whole.$sfx" >/dev/null 2>&1
+  took=$((($(now) - t0) / 1000000))
+  check "$w: uninterrupted: a complete output" "valid_$w" "whole.$sfx"
+  rm -f "whole.$sfx" whole.*.partial
+  interrupted=0
+  for k in 1 2 3; do
+    out="sig$k.$sfx"
+    if ((k == 3)); then sig=INT want=130; else sig=TERM want=143; fi
+    (EXEC=exec "run_$w" "$in" "$out") >/dev/null 2>err.txt &
+    pid=$! # basin's own: it replaces the subshell
+
+    # A moment in the middle three fifths of the writer's time (at least 30 ms: after the
+    # handlers are installed).
+    ms=$((took / 5 + RANDOM % (took * 3 / 5 + 1)))
+    ((ms < 30)) && ms=30
+    sleep "$(printf '%d.%03d' $((ms / 1000)) $((ms % 1000)))"
+    kill -$sig $pid 2>/dev/null
+    wait $pid
+    rc=$?
+    if ((rc == 0)); then
+      check "$w: SIG$sig after the work: exit 0, a complete output" "valid_$w" "$out"
+    elif ((rc == want)); then
+      interrupted=$((interrupted + 1))
+      grep -q "interrupted" err.txt && ok "$w: SIG$sig at ${ms} ms: exit $rc, says it was interrupted" ||
+        bad "$w: SIG$sig at ${ms} ms: exit $rc without a word (killed, not handled?): $(head -c 200 err.txt)"
+      check "$w: SIG$sig at ${ms} ms: nothing under the output's names" wrote_nothing "$out"
+      if [[ $w == report || $w == sensitivity ]]; then
+        sleep 1 # a Python child that outlived basin would write now
+        check "$w: SIG$sig: still nothing a second later" wrote_nothing "$out"
+      fi
+    else
+      bad "$w: SIG$sig at ${ms} ms: exit $rc, expected $want or 0; $(head -c 200 err.txt)"
+    fi
+    rm -f "$out" "$out.partial"
+  done
+  # The slow writers must have been caught at work at least once (their work takes seconds).
+  case $w in report | sensitivity | falsify_o | falsify_ws)
+    ((interrupted > 0)) && ok "$w: interrupted at work" || bad "$w: never interrupted at work (took $took ms)" ;;
+  esac
+  rm -f "$in"
+done
+finish
