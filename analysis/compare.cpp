@@ -88,8 +88,10 @@ StudyData load_study_data(const std::string& h5_path) {
   }
   for (std::size_t i = 0; i < n; ++i) {
     if (d.outcome[i] < 0 || d.outcome[i] >= kOutcomeCount) {
-      throw std::runtime_error(fmt::format("{}: sample {} has outcome code {}, not one of 0..{}",
-                                           h5_path, i, d.outcome[i], kOutcomeCount - 1));
+      throw std::runtime_error(
+          fmt::format("{}: sample {} has outcome code {} (unknown to this basin, which knows "
+                      "0..{}; a newer basin may have written it)",
+                      h5_path, i, d.outcome[i], kOutcomeCount - 1));
     }
   }
   if (d.config.sweep) {

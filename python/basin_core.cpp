@@ -208,6 +208,24 @@ py::list record_layout(const std::string& toml_text, const std::string& source) 
   return out;
 }
 
+// The checksums a journal stores after its records (io/journal.hpp: record_digest keyed by the
+// header's config text and seed), of the records in `data` (whole records of record_bytes
+// each) at rows first_row, first_row + 1, ...: python/basin/journal.py verifies a format-4
+// journal with the engine's own digest instead of a copy of it.
+py::array_t<std::uint64_t> journal_record_digests(const std::string& config_text,
+                                                  std::uint64_t seed, std::uint64_t first_row,
+                                                  const py::bytes& data) {
+  const std::string bytes = data;
+  const std::size_t n = bytes.size() / sizeof(RunRecord);
+  const RecordKey key = record_key(config_text, seed);
+  py::array_t<std::uint64_t> out(static_cast<py::ssize_t>(n));
+  std::uint64_t* d = out.mutable_data();
+  for (std::size_t i = 0; i < n; ++i)
+    d[i] =
+        record_digest(key, first_row + i, bytes.data() + i * sizeof(RunRecord), sizeof(RunRecord));
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -240,4 +258,7 @@ PYBIND11_MODULE(_core, m) {
   m.def("equilibria", &equilibria, py::arg("toml_text"), py::arg("source"),
         py::arg("sweep_index") = 0, py::arg("starts") = 500, py::arg("seed") = 1,
         "Relative equilibria of the nominal configuration of one sweep row.");
+  m.def("journal_record_digests", &journal_record_digests, py::arg("config_text"),
+        py::arg("seed"), py::arg("first_row"), py::arg("data"),
+        "The checksums (keyed digests) a format-4 journal stores after its records.");
 }

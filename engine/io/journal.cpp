@@ -98,32 +98,65 @@ std::uint64_t padded8(std::uint64_t n) {
 
 }  // namespace
 
-std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std::size_t bytes) {
-  // FNV-1a 64 over 64-bit words (format 3; format 2 went byte by byte, eight times the
-  // multiplications in the serial journal stage). Each step h ← (h ⊕ w)·prime is a bijection of
-  // h, so a record that differs from the written one in any word, or sits at another row,
-  // changes the sum.
-  std::uint64_t h = 14695981039346656037ull;  // FNV-1a 64 offset basis
-  constexpr std::uint64_t kPrime = 1099511628211ull;
-  h = (h ^ row) * kPrime;
-  const auto* p = static_cast<const unsigned char*>(record);
-  for (std::size_t i = 0; i + 8 <= bytes; i += 8) {
-    std::uint64_t w;
-    std::memcpy(&w, p + i, 8);
-    h = (h ^ w) * kPrime;
-  }
-  if (bytes % 8 != 0) {  // never for a RunRecord (static_assert in journal.hpp)
-    std::uint64_t w = 0;
-    std::memcpy(&w, p + bytes / 8 * 8, bytes % 8);
-    h = (h ^ w) * kPrime;
-  }
+namespace {
+
+constexpr std::uint64_t kFnvOffset = 14695981039346656037ull;  // FNV-1a 64 offset basis
+constexpr std::uint64_t kFnvPrime = 1099511628211ull;
+
+// murmur3's 64-bit finaliser: a bijection that spreads every input bit over the output.
+std::uint64_t fmix64(std::uint64_t h) {
+  h ^= h >> 33;
+  h *= 0xff51afd7ed558ccdull;
+  h ^= h >> 33;
+  h *= 0xc4ceb9fe1a85ec53ull;
+  h ^= h >> 33;
   return h;
 }
 
-ResultsJournal::ResultsJournal(std::string path, int fd, std::uint64_t data_offset,
+std::uint64_t fnv1a_bytes(std::uint64_t h, const void* data, std::size_t n) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * kFnvPrime;
+  return h;
+}
+
+}  // namespace
+
+RecordKey record_key(std::string_view identity, std::uint64_t seed) {
+  static constexpr char kDomain[] = "basin record digest 1";
+  std::uint64_t h = fnv1a_bytes(kFnvOffset, kDomain, sizeof kDomain);
+  h = fnv1a_bytes(h, identity.data(), identity.size());
+  unsigned char s[8];
+  put_u64(s, seed);
+  h = fnv1a_bytes(h, s, sizeof s);
+  RecordKey k;
+  k.k0 = fmix64(h);
+  k.k1 = fmix64(h ^ 0x9e3779b97f4a7c15ull);
+  return k;
+}
+
+std::uint64_t record_digest(const RecordKey& key, std::uint64_t row, const void* bytes,
+                            std::size_t n) {
+  std::uint64_t h = key.k0;
+  h = (h ^ row) * kFnvPrime;
+  const auto* p = static_cast<const unsigned char*>(bytes);
+  for (std::size_t i = 0; i + 8 <= n; i += 8) {
+    std::uint64_t w;
+    std::memcpy(&w, p + i, 8);
+    h = (h ^ w) * kFnvPrime;
+  }
+  if (n % 8 != 0) {  // never for a RunRecord (static_assert in journal.hpp)
+    std::uint64_t w = 0;
+    std::memcpy(&w, p + n / 8 * 8, n % 8);
+    h = (h ^ w) * kFnvPrime;
+  }
+  return fmix64(h ^ key.k1);
+}
+
+ResultsJournal::ResultsJournal(std::string path, int fd, RecordKey key, std::uint64_t data_offset,
                                std::uint64_t rows, std::uint64_t rows_total)
     : path_(std::move(path)),
       fd_(fd),
+      key_(key),
       data_offset_(data_offset),
       rows_(rows),
       rows_total_(rows_total) {}
@@ -131,6 +164,7 @@ ResultsJournal::ResultsJournal(std::string path, int fd, std::uint64_t data_offs
 ResultsJournal::ResultsJournal(ResultsJournal&& o) noexcept
     : path_(std::move(o.path_)),
       fd_(std::exchange(o.fd_, -1)),
+      key_(o.key_),
       data_offset_(o.data_offset_),
       rows_(o.rows_),
       rows_total_(o.rows_total_),
@@ -142,6 +176,7 @@ ResultsJournal& ResultsJournal::operator=(ResultsJournal&& o) noexcept {
     if (fd_ >= 0) ::close(fd_);
     path_ = std::move(o.path_);
     fd_ = std::exchange(o.fd_, -1);
+    key_ = o.key_;
     data_offset_ = o.data_offset_;
     rows_ = o.rows_;
     rows_total_ = o.rows_total_;
@@ -189,10 +224,11 @@ ResultsJournal ResultsJournal::create(const std::string& path, const JournalHead
     ::unlink(path.c_str());
     throw;
   }
-  return ResultsJournal(path, fd, data_offset, 0, h.rows_total);
+  return ResultsJournal(path, fd, record_key(h.config_text, h.seed), data_offset, 0, h.rows_total);
 }
 
-ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHeader& h) {
+ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHeader& h,
+                                             const RecordCheck& check) {
   const int fd = ::open(path.c_str(), O_RDWR | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) fail(path, "cannot open", errno);
   try {
@@ -205,7 +241,12 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     if (version != kJournalVersion) {
       fail(path,
            "journal format version " + std::to_string(version) + " is not " +
-               std::to_string(kJournalVersion) + "; rerun the study with --overwrite",
+               std::to_string(kJournalVersion) +
+               (version < kJournalVersion
+                    ? " (format 4 keys each record's checksum to its study, which an older "
+                      "journal's checksums cannot be verified against); finish it with the "
+                      "basin that started it, or rerun the study with --overwrite"
+                    : "; rerun the study with --overwrite"),
            0);
     }
     const std::uint32_t rec = get_u32(fixed + 12);
@@ -238,7 +279,10 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     // record is verified; the first that fails its checksum and all after it are cut off too.
     const std::uint64_t on_disk = (size - data_offset) / kStride;
     const std::uint64_t torn = (size - data_offset) % kStride;
+    const RecordKey key = record_key(h.config_text, h.seed);
     std::uint64_t rows = 0;
+    bool misplaced = false;  // the first bad record passes its checksum but not `check`
+    RunRecord held;          // the record `check` refused
     {
       std::vector<unsigned char> buf(static_cast<std::size_t>(kScanBlock * kStride));
       bool bad = false;
@@ -250,9 +294,16 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
         }
         for (std::uint64_t i = 0; i < n; ++i, ++rows) {
           const unsigned char* p = buf.data() + i * kStride;
-          if (get_u64(p + kRecordBytes) != journal_record_checksum(rows, p, kRecordBytes)) {
+          if (get_u64(p + kRecordBytes) != record_digest(key, rows, p, kRecordBytes)) {
             bad = true;
             break;
+          }
+          if (check) {
+            std::memcpy(&held, p, kRecordBytes);
+            if (!check(rows, held)) {
+              bad = misplaced = true;
+              break;
+            }
           }
         }
       }
@@ -260,7 +311,11 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     std::string notice;
     if (rows < on_disk) {
       notice = "record " + std::to_string(rows) + " of " + std::to_string(on_disk) +
-               " fails its checksum (the file was damaged); keeping the " + std::to_string(rows) +
+               (misplaced ? " passes its checksum but holds sample " + std::to_string(held.index) +
+                                " of sweep row " + std::to_string(held.sweep_index) +
+                                ", not its row's (a record was moved or copied)"
+                          : std::string(" fails its checksum (the file was damaged or edited)")) +
+               "; keeping the " + std::to_string(rows) +
                " records before it and running the other " + std::to_string(on_disk - rows) +
                " again";
     } else if (torn != 0) {
@@ -272,7 +327,7 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     if (torn != 0 && ::ftruncate(fd, static_cast<off_t>(whole)) != 0) {
       fail(path, "cannot truncate the torn last record", errno);
     }
-    ResultsJournal j(path, fd, data_offset, rows, h.rows_total);
+    ResultsJournal j(path, fd, key, data_offset, rows, h.rows_total);
     j.notice_ = std::move(notice);
     j.needs_repair_ = rows != on_disk;
     return j;
@@ -289,7 +344,7 @@ void ResultsJournal::append(const RunRecord* recs, std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
     unsigned char* p = buf.data() + i * kStride;
     std::memcpy(p, &recs[i], kRecordBytes);
-    put_u64(p + kRecordBytes, journal_record_checksum(rows_ + i, p, kRecordBytes));
+    put_u64(p + kRecordBytes, record_digest(key_, rows_ + i, p, kRecordBytes));
   }
   write_all(fd_, buf.data(), buf.size(), path_);
   rows_ += n;
@@ -309,7 +364,7 @@ void ResultsJournal::read(std::uint64_t first, std::size_t n, RunRecord* out) co
   }
   for (std::size_t i = 0; i < n; ++i) {
     const unsigned char* p = buf.data() + i * kStride;
-    if (get_u64(p + kRecordBytes) != journal_record_checksum(first + i, p, kRecordBytes)) {
+    if (get_u64(p + kRecordBytes) != record_digest(key_, first + i, p, kRecordBytes)) {
       fail(path_,
            "record " + std::to_string(first + i) +
                " fails its checksum (the file was damaged after it was opened); run the study "

@@ -18,14 +18,25 @@
 //   40      8     byte length of engine_version
 //   48      ...   config_text, engine_version, zero padding to a multiple of 8
 //   data    ...   stored records in append order, each the RunRecord's raw bytes followed by
-//                 an 8-byte checksum: FNV-1a 64 over 64-bit little-endian words, the row
-//                 number and then those bytes (format 2 took the bytes one by one)
+//                 an 8-byte checksum, the record's keyed digest (record_digest below): of the
+//                 row number and those bytes, keyed by the study (its config text as the
+//                 header stores it, and the seed)
 //
 // Row r of the journal is row r of /samples: the study layer appends in row order. The
 // checksum covers the row number, so a record copied to another place, appended twice or
-// damaged by a single flipped bit fails it; open_existing keeps the records before the first
-// that fails and cuts off the rest, which the study runs again (version 1 had no checksums;
-// version 2 summed byte by byte).
+// damaged by a single flipped bit fails it; and it is keyed by the study, so a record whose
+// plain FNV-1a checksum was recomputed after an edit (what format 3 stored), or a record of
+// another study, fails it too. open_existing keeps the records before the first that fails (or
+// that the caller's identity check refuses) and cuts off the rest, which the study runs again.
+// Version 1 had no checksums, version 2 summed byte by byte, version 3 was plain FNV-1a 64 over
+// words; they are refused, saying why.
+//
+// What the key is and is not: it is derived from the config text and the seed, which the
+// journal's header holds, so anyone with basin's source can recompute a digest. It detects
+// accidents (bit flips, torn or misplaced records, files of another study) and edits made by
+// tools that do not know basin's digest; it is no cryptographic protection against a forger
+// who reads this file. The identity check (each record's own sample index and sweep row match
+// its row, study/runner.cpp) catches a moved record even with its digest recomputed.
 //
 // One writer per output: OutputLock (io/output_file.hpp), an flock(2) on `<output>.lock` held
 // for the whole of `basin run`, keeps a second process from appending to, resuming or deleting
@@ -34,19 +45,38 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "model/record.hpp"
 
 namespace basin {
 
-inline constexpr std::uint32_t kJournalVersion = 3;
+inline constexpr std::uint32_t kJournalVersion = 4;
 static_assert(sizeof(RunRecord) % 8 == 0, "the journal checksum sums 64-bit words");
 inline constexpr std::size_t kJournalChecksumBytes = 8;
 
-// FNV-1a 64 of the row number and the record bytes: the checksum stored after each record.
-std::uint64_t journal_record_checksum(std::uint64_t row, const void* record, std::size_t bytes);
+// The key of a study's record digests: two 64-bit words derived from its identity (the config
+// text a journal's header stores, or a results file's `config` attribute, and the seed).
+struct RecordKey {
+  std::uint64_t k0 = 0, k1 = 0;
+};
+RecordKey record_key(std::string_view identity, std::uint64_t seed);
+
+// The keyed digest of `bytes` at row `row`: FNV-1a 64 over 64-bit little-endian words (the row,
+// then the bytes, zero-padded to a whole word) from the offset basis k0 instead of FNV's, then
+// xor k1 and the murmur3 64-bit finaliser. Each FNV step h <- (h xor w) * prime is a bijection
+// of h, so two inputs that differ in one word or in the row always differ before the
+// finaliser, which is a bijection too. The journal's checksum, and the part files' digests
+// (/part/record_digest, io/results_file.hpp).
+std::uint64_t record_digest(const RecordKey& key, std::uint64_t row, const void* bytes,
+                            std::size_t n);
+
+// Refuses a record that passes its checksum but is not the record of its row (the study
+// layer's check of its sample index and sweep row): it and every record after it are dropped.
+using RecordCheck = std::function<bool(std::uint64_t row, const RunRecord& rec)>;
 
 struct JournalHeader {
   std::string config_text;  // the full TOML text of the study
@@ -64,13 +94,14 @@ class ResultsJournal {
   // message naming the path.
   static ResultsJournal create(const std::string& path, const JournalHeader& h);
   // Opens an existing journal for appending; drops a torn trailing partial record (a SIGKILL
-  // mid-write) by truncating the file to whole records; verifies every record's checksum:
-  // rows() counts the records before the first that fails it, and notice() says what was
-  // found. Those damaged records are cut from the file only by repair() (or the first
-  // append/truncate), so a journal opened only to be refused keeps them; they are run again.
-  // Fills `h`. Throws std::runtime_error naming the path if it is not a journal or was written
-  // with another record layout.
-  static ResultsJournal open_existing(const std::string& path, JournalHeader& h);
+  // mid-write) by truncating the file to whole records; verifies every record's checksum, and
+  // with `check` its identity: rows() counts the records before the first that fails, and
+  // notice() says what was found. Those damaged records are cut from the file only by repair() (or
+  // the first append/truncate), so a journal opened only to be refused keeps them; they are run
+  // again. Fills `h`. Throws std::runtime_error naming the path if it is not a journal or was
+  // written with another record layout.
+  static ResultsJournal open_existing(const std::string& path, JournalHeader& h,
+                                      const RecordCheck& check = nullptr);
 
   ResultsJournal(ResultsJournal&& other) noexcept;
   ResultsJournal& operator=(ResultsJournal&& other) noexcept;
@@ -99,11 +130,12 @@ class ResultsJournal {
   const std::string& path() const { return path_; }
 
  private:
-  ResultsJournal(std::string path, int fd, std::uint64_t data_offset, std::uint64_t rows,
-                 std::uint64_t rows_total);
+  ResultsJournal(std::string path, int fd, RecordKey key, std::uint64_t data_offset,
+                 std::uint64_t rows, std::uint64_t rows_total);
 
   std::string path_;
   int fd_ = -1;
+  RecordKey key_;                  // of the checksums (record_key of the header)
   std::uint64_t data_offset_ = 0;  // byte offset of record 0
   std::uint64_t rows_ = 0;
   std::uint64_t rows_total_ = 0;

@@ -107,7 +107,8 @@ void check_name(const std::string& name, bool is_output, const std::vector<std::
       if (id->dev != input_ids[i].dev || id->ino != input_ids[i].ino) continue;
       throw ConfigError(fmt::format(
           "{}: {} of this command{}; write the {} elsewhere with {}", name,
-          inputs[i] == name ? "is an input" : fmt::format("is the same file as {}, an input", inputs[i]),
+          inputs[i] == name ? "is an input"
+                            : fmt::format("is the same file as {}, an input", inputs[i]),
           inputs[i] == name ? "" : " (through a link)", rules.what, rules.option));
     }
   }
@@ -131,8 +132,8 @@ void check_name(const std::string& name, bool is_output, const std::vector<std::
         "replaces anything else (give a file name with {}{})",
         name, file_kind(st.st_mode), rules.what, rules.option,
         rules.allow_stdout ? ", or - for stdout" : ""));
-  throw ConfigError(fmt::format("{}: is {}; basin needs this name beside {} for its own file",
-                                name, file_kind(st.st_mode), rules.what));
+  throw ConfigError(fmt::format("{}: is {}; basin needs this name beside {} for its own file", name,
+                                file_kind(st.st_mode), rules.what));
 }
 
 }  // namespace
@@ -245,7 +246,8 @@ OutputFile OutputFile::claim(const std::string& path, const OutputRules& rules) 
   check_name(path, true, inputs, input_ids, rules);
   std::vector<std::string> beside = {".tmp", ".lock"};
   beside.insert(beside.end(), rules.beside.begin(), rules.beside.end());
-  for (const std::string& suffix : beside) check_name(path + suffix, false, inputs, input_ids, rules);
+  for (const std::string& suffix : beside)
+    check_name(path + suffix, false, inputs, input_ids, rules);
 
   // One writer per output, from here to the end (docs/MODEL.md#failure-behaviour). Creating
   // the lock file also shows, before any work, that the directory is writable.
@@ -355,9 +357,11 @@ void OutputFile::commit() {
   if (stdout_) return;
   const std::string tmp = temporary();
   if (fd_ >= 0) {
-    if (::fsync(fd_) != 0) fail(fmt::format("cannot sync the {}: {}", rules_.what, errno_text(errno)));
+    if (::fsync(fd_) != 0)
+      fail(fmt::format("cannot sync the {}: {}", rules_.what, errno_text(errno)));
     const int fd = std::exchange(fd_, -1);
-    if (::close(fd) != 0) fail(fmt::format("cannot write the {}: {}", rules_.what, errno_text(errno)));
+    if (::close(fd) != 0)
+      fail(fmt::format("cannot write the {}: {}", rules_.what, errno_text(errno)));
   } else {
     // Written by a library through its own descriptor: synced through a new one.
     const int fd = ::open(tmp.c_str(), O_RDONLY | O_NOFOLLOW | O_CLOEXEC);

@@ -71,11 +71,11 @@ struct Interrupted : std::runtime_error {
 
 // What a command's output must not be, and how the command names it in messages.
 struct OutputRules {
-  std::string what = "output";  // "results file", "JUnit report", ... (messages)
-  std::string option = "-o";    // the option that names it (messages)
-  bool overwrite = false;       // --overwrite: an existing regular file may be replaced
-  bool allow_stdout = false;    // `-` is stdout (only where nothing else goes to stdout)
-  bool create_parent = false;   // a missing directory is made (the default results/<name>.h5)
+  std::string what = "output";      // "results file", "JUnit report", ... (messages)
+  std::string option = "-o";        // the option that names it (messages)
+  bool overwrite = false;           // --overwrite: an existing regular file may be replaced
+  bool allow_stdout = false;        // `-` is stdout (only where nothing else goes to stdout)
+  bool create_parent = false;       // a missing directory is made (the default results/<name>.h5)
   std::vector<std::string> inputs;  // files the command reads: never its output, by inode
   std::vector<std::string> beside;  // suffixes of more names the command writes ("" excluded)
   const std::atomic<bool>* stop = nullptr;  // once set, commit() throws Interrupted

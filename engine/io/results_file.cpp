@@ -182,6 +182,32 @@ void fsync_path(const std::string& path) {
 
 static_assert(std::is_standard_layout_v<RunRecord>, "sample_fields() relies on offsetof");
 
+std::vector<SampleField> stored_sample_fields(bool gyrostat, bool sweep, bool target,
+                                              const std::vector<SampleField>& perturbation) {
+  std::vector<SampleField> all = sample_fields();
+  all.insert(all.end(), perturbation.begin(), perturbation.end());
+  std::vector<SampleField> out;
+  for (const SampleField& f : all)
+    if (std::strcmp(f.group, "samples") == 0 && field_stored(f, gyrostat, sweep, target))
+      out.push_back(f);
+  return out;
+}
+
+std::uint64_t stored_record_digest(const RecordKey& key, std::uint64_t row, const RunRecord& rec,
+                                   const std::vector<SampleField>& fields) {
+  // The fields' bytes one after the other, each padded to whole 64-bit words.
+  std::array<unsigned char, sizeof(RunRecord) + 8 * 64> buf{};
+  std::size_t n = 0;
+  const auto* base = reinterpret_cast<const unsigned char*>(&rec);
+  for (const SampleField& f : fields) {
+    const std::size_t bytes = f.width * mem_size(f.mem);
+    if (n + bytes + 8 > buf.size()) throw std::logic_error("stored_record_digest: too many fields");
+    std::memcpy(buf.data() + n, base + f.offset, bytes);
+    n += (bytes + 7) / 8 * 8;
+  }
+  return record_digest(key, row, buf.data(), n);
+}
+
 namespace {
 // Whether a file of `version` must have field f: a field is required only of the files of the
 // format that added it and later, so that older files (the regression baselines among them)
@@ -329,7 +355,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     h5::Handle dset;
     hid_t mtype;  // memory type of the writes
   };
-  h5::Handle file, samples, diagnostics;
+  h5::Handle file, samples, diagnostics, part_group, digest_set;
   std::vector<Open> open;
   bool created = false;
   try {
@@ -404,6 +430,24 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       open.push_back({&f, std::move(d), is_enum ? outcome_mem.get() : mem_h5type(f.mem)});
     }
 
+    // A part file's record digests (ResultsMeta::part_blocks), beside its /part table.
+    std::vector<SampleField> digest_fields;
+    RecordKey digest_key;
+    if (!meta.part_blocks.empty()) {
+      part_group = h5::create_group(root, "/part");
+      digest_set = h5::create_dataset(part_group.get(), "record_digest", H5T_STD_U64LE, {rows},
+                                      {kChunkRows, 4});
+      h5::write_attr(digest_set.get(), "description",
+                     std::string("keyed digest of each row's /samples fields and its study row "
+                                 "(docs/RESULTS.md#part-files), checked by basin merge"));
+      digest_fields =
+          stored_sample_fields(meta.gyrostat, meta.sweep, meta.target, meta.perturbation_fields);
+      digest_key = record_key(meta.config_text, meta.seed);
+    }
+    std::size_t block_of_row = 0;    // the part block of the next row
+    std::uint64_t row_in_block = 0;  // its place in that block
+    std::vector<std::uint64_t> digests;
+
     // Stream the journal through in blocks: one block of records and one column buffer are
     // all the memory this needs, whatever the number of rows.
     const std::size_t block =
@@ -426,7 +470,22 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       std::vector<std::int64_t> run(n);
       std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
       h5::write_rows(run_scale.get(), H5T_NATIVE_INT64, first, n, run.data());
+      if (digest_set.valid()) {
+        digests.resize(n);
+        for (std::size_t r = 0; r < n; ++r) {
+          while (row_in_block >= meta.part_blocks.at(block_of_row).second -
+                                     meta.part_blocks.at(block_of_row).first) {
+            ++block_of_row;
+            row_in_block = 0;
+          }
+          const std::uint64_t study_row = meta.part_blocks[block_of_row].first + row_in_block++;
+          digests[r] = stored_record_digest(digest_key, study_row, recs[r], digest_fields);
+        }
+        h5::write_rows(digest_set.get(), H5T_NATIVE_UINT64, first, n, digests.data());
+      }
     }
+    digest_set.reset();
+    part_group.reset();
     open.clear();
     run_scale.reset();
     xyz_scale.reset();
@@ -467,6 +526,8 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
         }
       }
       open.clear();
+      digest_set.reset();
+      part_group.reset();
       samples.reset();
       diagnostics.reset();
       file.reset();
@@ -649,30 +710,44 @@ struct ResultsReader::Impl {
     return c == H5T_INTEGER || c == H5T_ENUM;
   }
 
-  // The memory type to read dataset `dset` as `mtype`: for an enum dataset, an enum with the
-  // same members over mtype's integer type (HDF5 converts enums only to enums); for a float
-  // read of an enum, over int64 (converted after the read).
-  static h5::Handle read_type(hid_t dset, hid_t mtype) {
-    if (h5::dataset_class(dset) != H5T_ENUM) return h5::Handle(H5Tcopy(mtype));
-    h5::Handle ft(h5::check(H5Dget_type(dset), "H5Dget_type"));
-    return h5::enum_as(ft.get(), H5Tget_class(mtype) == H5T_INTEGER ? mtype : H5T_NATIVE_INT64);
+  // The codes an enum dataset stores (the outcomes of format 3), as int64, whatever their
+  // names: read through the file's own type, which needs no conversion, then widened. (HDF5
+  // converts an enum to another enum by member name and gives -1 for a code without a name,
+  // such as an outcome of a newer basin; read this way, it comes back as itself.) `read` reads
+  // the selected elements given a memory type.
+  template <class Read>
+  static std::vector<std::int64_t> enum_codes(hid_t dset, std::size_t count, Read&& read) {
+    const h5::Handle ft(h5::check(H5Dget_type(dset), "H5Dget_type"));
+    const h5::Handle nt(h5::check(H5Tget_native_type(ft.get(), H5T_DIR_ASCEND), "native type"));
+    const h5::Handle base(h5::check(H5Tget_super(nt.get()), "H5Tget_super"));
+    const std::size_t size = H5Tget_size(nt.get());
+    const bool is_signed = H5Tget_sign(base.get()) == H5T_SGN_2;
+    if (size != 1 && size != 2 && size != 4 && size != 8)
+      throw std::runtime_error("an enum of " + std::to_string(size) + "-byte codes");
+    std::vector<unsigned char> raw(count * size);
+    if (count > 0) read(nt.get(), raw.data());
+    std::vector<std::int64_t> out(count);
+    for (std::size_t i = 0; i < count; ++i) {
+      const unsigned char* p = raw.data() + i * size;
+      std::uint64_t u = 0;
+      std::memcpy(&u, p, size);  // little-endian native: the low bytes
+      if (is_signed && size < 8 && (u >> (8 * size - 1)) != 0) u |= ~std::uint64_t{0} << (8 * size);
+      out[i] = static_cast<std::int64_t>(u);
+    }
+    return out;
   }
 
-  // Reads `count` elements with `read` (given the memory type) into out: directly, or for a
-  // float read of an enum dataset through int64.
+  // Reads `count` elements with `read` (given the memory type) into out: an enum dataset's
+  // codes as they are stored (enum_codes), anything else converted by HDF5 to `mtype`.
   template <class T, class Read>
   static void read_into(hid_t dset, hid_t mtype, std::vector<T>& out, Read&& read) {
-    h5::Handle t = read_type(dset, mtype);
-    if constexpr (std::is_floating_point_v<T>) {
-      if (h5::dataset_class(dset) == H5T_ENUM) {
-        std::vector<std::int64_t> tmp(out.size());
-        read(t.get(), tmp.data());
-        std::transform(tmp.begin(), tmp.end(), out.begin(),
-                       [](std::int64_t v) { return static_cast<T>(v); });
-        return;
-      }
+    if (h5::dataset_class(dset) == H5T_ENUM) {
+      const std::vector<std::int64_t> codes = enum_codes(dset, out.size(), read);
+      std::transform(codes.begin(), codes.end(), out.begin(),
+                     [](std::int64_t v) { return static_cast<T>(v); });
+      return;
     }
-    read(t.get(), out.data());
+    read(mtype, out.data());
   }
 
   template <class T>
@@ -862,6 +937,13 @@ std::vector<std::int64_t> ResultsReader::read_rows_i64(const std::string& datase
   });
 }
 
+std::vector<std::uint64_t> ResultsReader::read_rows_u64(const std::string& dataset,
+                                                        std::uint64_t first, std::size_t n) const {
+  return impl_->guard(dataset, [&] {
+    return impl_->read_rows<std::uint64_t>(dataset, H5T_NATIVE_UINT64, true, first, n);
+  });
+}
+
 std::uint64_t ResultsReader::n_rows() const {
   return impl_->guard("/samples/index", [&] {
     h5::Handle d = impl_->open_dset("/samples/index");
@@ -922,11 +1004,21 @@ void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* 
       h5::Handle d = h5::open_dataset(impl_->file.get(), ds);
       const std::size_t bytes = f.width * mem_size(f.mem);
       column.resize(n * bytes);
-      // HDF5 converts the file type to the member's type (e.g. int8 outcome → int32, the
-      // outcome enum → an int32 enum); doubles are read without conversion, so they come back
-      // bit for bit.
-      const h5::Handle mtype = Impl::read_type(d.get(), mem_h5type(f.mem));
-      h5::read_rows(d.get(), mtype.get(), first, n, column.data());
+      // HDF5 converts the file type to the member's type (e.g. int8 outcome → int32); the
+      // outcome enum's codes are read as stored (Impl::enum_codes); doubles are read without
+      // conversion, so they come back bit for bit.
+      const auto read = [&](hid_t t, void* buf) { h5::read_rows(d.get(), t, first, n, buf); };
+      if (h5::dataset_class(d.get()) == H5T_ENUM) {
+        if (f.mem != SampleField::MemType::i32)
+          throw std::logic_error(ds + ": an enum read into a member that is not int32");
+        const std::vector<std::int64_t> codes = Impl::enum_codes(d.get(), n * f.width, read);
+        for (std::size_t i = 0; i < codes.size(); ++i) {
+          const auto v = static_cast<std::int32_t>(codes[i]);  // the only enum field: i32
+          std::memcpy(column.data() + i * sizeof v, &v, sizeof v);
+        }
+      } else {
+        read(mem_h5type(f.mem), column.data());
+      }
       for (std::size_t i = 0; i < n; ++i) {
         std::memcpy(reinterpret_cast<unsigned char*>(&out[i]) + f.offset, column.data() + i * bytes,
                     bytes);

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -77,6 +78,17 @@ inline bool field_stored(const SampleField& f, bool gyrostat, bool sweep, bool t
   return true;
 }
 
+// The /samples fields a file of a study with these properties stores, in file order (not the
+// /diagnostics ones): what a part file's record digests cover.
+std::vector<SampleField> stored_sample_fields(bool gyrostat, bool sweep, bool target,
+                                              const std::vector<SampleField>& perturbation);
+// The keyed digest (io/journal.hpp, record_digest) of the bytes of `rec`'s `fields`, one after
+// the other, at study row `row`: the value /part/record_digest stores for each row of a part
+// file, which `basin merge` checks, so that a part whose /samples were edited (or whose rows
+// were swapped) after it was written is refused.
+std::uint64_t stored_record_digest(const RecordKey& key, std::uint64_t row, const RunRecord& rec,
+                                   const std::vector<SampleField>& fields);
+
 struct ResultsMeta {
   std::string config_text;      // the study file as the user wrote it (root attribute config)
   std::string config_resolved;  // every key with its value (io/config_writer.hpp)
@@ -92,6 +104,10 @@ struct ResultsMeta {
   // For a study with integrator.method = "auto": the stepper the runs used (root attribute
   // integrator_method_resolved); empty for a study that names its method.
   std::string method_resolved;
+  // A part file (docs/RESULTS.md#part-files): the study rows of the journal's rows, as blocks
+  // [begin, end) in journal order; non-empty makes the writer store /part/record_digest, each
+  // row's stored_record_digest keyed with record_key(config_text, seed) at its study row.
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> part_blocks;
 };
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a
@@ -155,6 +171,9 @@ class ResultsReader {
                                     std::size_t n) const;
   std::vector<std::int64_t> read_rows_i64(const std::string& dataset, std::uint64_t first,
                                           std::size_t n) const;
+  // The same for an unsigned 64-bit dataset (the record digests of a part file).
+  std::vector<std::uint64_t> read_rows_u64(const std::string& dataset, std::uint64_t first,
+                                           std::size_t n) const;
 
   std::uint64_t n_rows() const;  // rows in /samples
   // Throws std::runtime_error naming the dataset unless every field a study with these

@@ -114,6 +114,11 @@ Part read_part(const std::string& path) {
   if (n != p.rows)
     throw std::runtime_error(fmt::format(
         "{}: /part lists {} rows but /samples holds {}; the file is damaged", path, n, p.rows));
+  if (!r.exists("/part/record_digest"))
+    throw ConfigError(fmt::format(
+        "{}: has no /part/record_digest, the digests basin merge checks its records with (a "
+        "part written before them); run its shard again with this basin",
+        path));
   return p;
 }
 
@@ -302,6 +307,11 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   try {
     ResultsJournal journal = ResultsJournal::create(scratch, h);
     const std::vector<SampleField> pert = perturbation_fields(cfg);
+    // Every record must match the digest its shard stored for it at its study row: a part
+    // edited after it was written (an outcome changed, rows swapped) is refused.
+    const std::vector<SampleField> digested =
+        stored_sample_fields(cfg.gyrostat, cfg.sweep.has_value(), sampled_target(cfg), pert);
+    const RecordKey key = record_key(ref.config, ref.seed);
     std::vector<RunRecord> buf(kWriteBlockRows);
     std::optional<ResultsReader> open;  // the part being read
     std::size_t open_part = parts.size();
@@ -315,9 +325,17 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
       for (std::uint64_t g = p.rows.begin; g < p.rows.end; g += buf.size()) {
         const std::size_t n =
             static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), p.rows.end - g));
-        r.read_records(p.part_row + (g - p.rows.begin), n, buf.data(), pert);
+        const std::uint64_t part_row = p.part_row + (g - p.rows.begin);
+        r.read_records(part_row, n, buf.data(), pert);
+        const std::vector<std::uint64_t> digests =
+            r.read_rows_u64("/part/record_digest", part_row, n);
         for (std::size_t i = 0; i < n; ++i) {
           const RunRecord& rec = buf[i];
+          if (digests[i] != stored_record_digest(key, g + i, rec, digested))
+            throw std::runtime_error(fmt::format(
+                "{}: part row {} (study row {}) does not match its record digest: the file was "
+                "edited or damaged after its shard wrote it; run that shard again",
+                r.path(), part_row + i, g + i));
           if (rec.index != index_of_row(g + i, cfg.samples) ||
               static_cast<std::size_t>(rec.sweep_index) != sweep_of_row(g + i, cfg.samples))
             throw std::runtime_error(fmt::format(

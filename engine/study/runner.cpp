@@ -88,7 +88,8 @@ std::string describe_run(const std::string& line) {
 // Opens the journal to append to, applying the rules of docs/MODEL.md#failure-behaviour: never
 // overwrite without --overwrite, resume only a journal of the same study.
 ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
-                            const std::string& partial, std::uint64_t rows_total) {
+                            const std::string& partial, const RowPlan& plan) {
+  const std::uint64_t rows_total = plan.size();
   JournalHeader want;
   want.config_text = cfg.source_text + shard_line(opt, cfg);
   want.seed = cfg.seed;
@@ -97,7 +98,17 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
   if (fs::exists(partial)) {
     if (opt.resume) {
       JournalHeader have;
-      ResultsJournal j = ResultsJournal::open_existing(partial, have);
+      // Each record must be its row's: the sample index and sweep row of the row's place in
+      // the plan. (A record moved to another row with its checksum recomputed, by hand or by a
+      // forger who knows the key, fails here.)
+      const std::uint64_t samples = cfg.samples;
+      const RecordCheck own_row = [&plan, samples](std::uint64_t row, const RunRecord& rec) {
+        if (row >= plan.size()) return true;  // past the study's end: cut off below
+        const std::uint64_t g = plan.global(row, 1).begin;
+        return rec.index == index_of_row(g, samples) && rec.sweep_index >= 0 &&
+               static_cast<std::size_t>(rec.sweep_index) == sweep_of_row(g, samples);
+      };
+      ResultsJournal j = ResultsJournal::open_existing(partial, have, own_row);
       if (have.engine_version != want.engine_version)
         throw ConfigError(fmt::format(
             "{}: this unfinished run was written by basin {}, this is basin {}; finish it with "
@@ -351,7 +362,7 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
                    : ""));
   }
 
-  ResultsJournal journal = open_journal(cfg, opt, rep.partial, rows_total);
+  ResultsJournal journal = open_journal(cfg, opt, rep.partial, plan);
   const std::uint64_t first_row = journal.rows();
 
   // One configuration without the sweep's values; each task specialises it to its sweep row
@@ -382,8 +393,10 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
     if (journal.rows() != rows_total)
       throw std::runtime_error(fmt::format("{}: holds {} rows, the shard has {}; not writing {}",
                                            rep.partial, journal.rows(), rows_total, rep.output));
-    const bool written = write_via_temporary(study_meta(cfg, rows_total, overrides), journal,
-                                             {part_table(cfg, *opt.shard, plan)}, output, opt.stop);
+    ResultsMeta meta = study_meta(cfg, rows_total, overrides);
+    for (const RowRange& b : plan.blocks()) meta.part_blocks.emplace_back(b.begin, b.end);
+    const bool written =
+        write_via_temporary(meta, journal, {part_table(cfg, *opt.shard, plan)}, output, opt.stop);
     return done(!written);
   }
   if (!write_study_results(cfg, journal, output, opt.quiet, opt.stop, overrides)) return done(true);

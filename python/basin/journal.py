@@ -1,14 +1,16 @@
 """Reading the `.partial` journal of a running or interrupted study (engine/io/journal.hpp,
-formats 2 and 3): the finished runs so far, as the samples of a Results with no tables.
+formats 2, 3 and 4): the finished runs so far, as the samples of a Results with no tables.
 
-The journal is a private scratch file of one machine: raw RunRecords, each followed by an
-FNV-1a 64 checksum over its row number and bytes (format 3: over 64-bit words; format 2: byte
-by byte). Where each field sits in a record is the
+The journal is a private scratch file of one machine: raw RunRecords, each followed by a
+checksum over its row number and bytes: format 4 a digest keyed by the study (its config text
+and seed), computed by the engine itself (basin._core.journal_record_digests); format 3 FNV-1a
+64 over 64-bit words; format 2 FNV-1a byte by byte. Where each field sits in a record is the
 engine's own field table, asked of the compiled extension (basin._core.record_layout), so the
 package never carries a second copy of the record layout; without the extension a journal
 cannot be read. The file is only read, never repaired: a study may still be appending to it.
-A torn last record is ignored, and records from the first that fails its checksum on are left
-out (Results.notice says so), as `basin run --resume` would run them again."""
+A torn last record is ignored, records from the first that fails its checksum on are left
+out, and so are records past the study's row count (Results.notice says so), as
+`basin run --resume` would run or drop them."""
 
 import struct
 
@@ -58,12 +60,13 @@ def read(path, results_cls):
     magic, version, rec_stride, seed, rows_total, len_cfg, len_ver = HEADER.unpack_from(raw)
     if magic != MAGIC:
         raise InvalidResults(f"{path}: not a basin journal")
-    if version not in (2, 3):
-        raise InvalidResults(f"{path}: journal format {version}; this package reads formats 2 and 3")
+    if version not in (2, 3, 4):
+        raise InvalidResults(f"{path}: journal format {version}; this package reads formats 2 to 4")
     off = HEADER.size
     if len_cfg > len(raw) or len_ver > len(raw) or off + len_cfg + len_ver > len(raw):
         raise InvalidResults(f"{path}: damaged journal header")
-    config_text = raw[off:off + len_cfg].decode("utf-8", "replace")
+    config_bytes = raw[off:off + len_cfg]
+    config_text = config_bytes.decode("utf-8", "replace")
     off += len_cfg
     engine_version = raw[off:off + len_ver].decode("utf-8", "replace")
     off += len_ver
@@ -81,8 +84,13 @@ def read(path, results_cls):
     recs = body[:whole * rec_stride].reshape(whole, rec_stride)
     data = recs[:, :rec_bytes]
     stored = recs[:, rec_bytes:].copy().view("<u8").reshape(whole)
-    checksum = _fnv1a_words if version == 3 else _fnv1a
-    good = checksum(np.arange(whole, dtype=np.uint64), data) == stored
+    if version == 4:
+        digests = core.journal_record_digests(config_bytes, int(seed), 0,
+                                              np.ascontiguousarray(data).tobytes())
+        good = np.asarray(digests, dtype=np.uint64) == stored
+    else:
+        checksum = _fnv1a_words if version == 3 else _fnv1a
+        good = checksum(np.arange(whole, dtype=np.uint64), data) == stored
     bad = np.flatnonzero(~good)
     n = int(bad[0]) if bad.size else whole
     notes = []
@@ -91,6 +99,10 @@ def read(path, results_cls):
                      "on are left out")
     if torn:
         notes.append(f"a torn last record ({torn} bytes, still being written) is ignored")
+    if n > rows_total:
+        notes.append(f"it holds {n} records but the study has {rows_total} rows; the "
+                     f"{n - rows_total} records past its end are left out")
+        n = int(rows_total)
     data = np.ascontiguousarray(data[:n])
     r = results_cls()
     r.path = path

@@ -307,82 +307,162 @@ def _table(g, skip=()):
     return pd.DataFrame(cols)
 
 
+def _attr(a, name, path, kind, default=None):
+    """Root attribute `name` of kind int or str, checked: InvalidResults naming it when it has
+    another type; `default` when it is missing."""
+    if name not in a:
+        return default
+    v = a[name]
+    if isinstance(v, np.ndarray) and v.shape == ():
+        v = v[()]
+    if kind is int:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise InvalidResults(f"{path}: root attribute {name} is not an integer ({v!r}); the "
+                                 "file is damaged")
+        return int(v)
+    if isinstance(v, bytes):
+        return v.decode("utf-8", "replace")
+    if not isinstance(v, str):
+        raise InvalidResults(f"{path}: root attribute {name} is not a string ({type(v).__name__}); "
+                             "the file is damaged")
+    return v
+
+
+def _check_field(path, name, ds, n, widths):
+    """A /samples dataset must have the file's n rows, a numeric dtype and a field's shape
+    ([n], [n, 3] or [n, 3, 3]; with the engine's field table, exactly its own)."""
+    shape = ds.shape
+    where = f"{path}: dataset /samples/{name}"
+    if ds.dtype.kind not in "iuf" and not h5py.check_enum_dtype(ds.dtype):
+        raise InvalidResults(f"{where} has dtype {ds.dtype}, not numbers; the file is damaged")
+    if len(shape) == 0 or shape[0] != n:
+        rows = shape[0] if len(shape) else "no"
+        raise InvalidResults(f"{where} has {rows} rows, but the file has {n} (n_samples); the file "
+                             "is damaged")
+    want = widths.get(name)
+    if want is not None:
+        expect = (n,) if want == 1 else (n, 3) if want == 3 else (n, 3, 3)
+        if shape != expect:
+            raise InvalidResults(f"{where} has shape {shape}, not {expect}; the file is damaged")
+    elif shape[1:] not in ((), (3,), (3, 3)):
+        raise InvalidResults(f"{where} has shape {shape}, not that of a field; the file is damaged")
+    if name == "outcome" and (len(shape) != 1 or ds.dtype.kind == "f"):
+        raise InvalidResults(f"{where} is not one integer code per run; the file is damaged")
+
+
+def _field_widths(r):
+    """{field: elements per row} of the engine's field table for this study (the compiled
+    extension's), or {} without it."""
+    from . import engine
+
+    if not engine.available() or not r.config_text:
+        return {}
+    try:
+        layout = engine.core().record_layout(r.config_text, r.path + ":config")
+    except Exception:  # noqa: BLE001 - a stored config this build cannot read: no exact widths
+        return {}
+    return {row[0]: int(row[3]) for row in layout}
+
+
 def _read_h5(path):
     try:
         f = h5py.File(path, "r")
     except OSError as e:
         raise InvalidResults(f"{path}: not a readable HDF5 file ({e})") from e
-    with f:
-        if _str(f.attrs.get("format")) != "basin-results":
-            raise InvalidResults(f"{path}: root attribute format is not \"basin-results\"; this "
-                                 "is not a basin results file")
-        if "samples" not in f or "outcome" not in f["samples"]:
-            raise InvalidResults(f"{path}: /samples/outcome is missing")
-        r = Results()
-        r.path = path
-        a = f.attrs
-        r.format_version = int(a.get("format_version", 1))
-        r.engine_version = _str(a.get("engine_version"))
-        r.created_utc = _str(a.get("created_utc"))
-        r.complete = int(a.get("complete", 1)) == 1
-        r.config_text = _str(a.get("config"))
-        r.config_resolved_text = _str(a.get("config_resolved"))
-        r.config = _config.parse(r.config_resolved_text) or _config.parse(r.config_text)
-        r.overrides = _str(a.get("overrides"))
-        r.seed = int(a["seed"]) if "seed" in a else None
-        s = f["samples"]
-        out_ds = s["outcome"]
-        n = out_ds.shape[0]
-        r.n_rows = r.n_total = n
-        r.outcome_names = _outcome_names(out_ds)
-        for k, ds in s.items():
-            if not isinstance(ds, h5py.Dataset) or _is_scale(ds) or ds.ndim == 0 or ds.shape[0] != n:
-                continue
-            v = ds[()]
-            if k == "outcome":
-                v = v.astype(np.int8)
-            r._fields[k] = v
-            r.units[k] = _str(ds.attrs.get("units"))
-            r.descriptions[k] = _str(ds.attrs.get("description"))
-        if "sweep" in f:
-            g = f["sweep"]
-            df = _table(g, skip=("counts",))
-            df = df.rename(columns={"values": "value"})
-            lead = [c for c in ("value", "n", "p_converged", "ci_low", "ci_high", "cp_low",
-                                "cp_high") if c in df.columns]
-            df = df[lead + [c for c in df.columns if c not in lead]]
-            if "counts" in g:
-                counts = g["counts"][()]
-                for c in range(counts.shape[1]):
-                    nm = r.outcome_names[c] if c < len(r.outcome_names) else f"outcome_{c}"
-                    df[f"count_{nm}"] = counts[:, c]
-            r.sweep = df
-            r.sweep.attrs.update(_attrs(g))
-            r.sweep_parameter = _str(g.attrs.get("parameter")) or None
-        for name in ("attractors", "equilibria"):
-            if name in f:
-                g = f[name]
-                df = _table(g, skip=("eigenvalues_re", "eigenvalues_im"))
-                if name == "equilibria" and "eigenvalues_re" in g:
-                    ev = g["eigenvalues_re"][()] + 1j * g["eigenvalues_im"][()]
-                    for i in range(ev.shape[1]):
-                        df[f"eigenvalue_{i}"] = ev[:, i]
-                df.attrs.update(_attrs(g))
-                setattr(r, name, df)
-        if "diagnostics" in f:
-            r.diagnostics = _table(f["diagnostics"])
-        if "summary" in f:
-            r.summary_attrs = _attrs(f["summary"])
-        if "basin_maps" in f:
-            for name, g in f["basin_maps"].items():
-                get = lambda k: g[k][()] if k in g else None  # noqa: E731
-                conf = float(g.attrs.get("confidence", r.summary_attrs.get("confidence", 0.95)))
-                r.basin_maps[name] = BasinMap(
-                    name, _str(g.attrs.get("x")), _str(g.attrs.get("y")), get("x_edges"),
-                    get("y_edges"), _str(g["x_edges"].attrs.get("units")) if "x_edges" in g else "",
-                    _str(g["y_edges"].attrs.get("units")) if "y_edges" in g else "",
-                    get("n"), get("converged"), get("p_converged"), get("ci_low"), get("ci_high"),
-                    conf, get("n_rows"), get("converged_rows"))
+    try:
+        with f:
+            return _read_open_h5(path, f)
+    except InvalidResults:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, IndexError) as e:
+        # Damage below what the checks above look at (a dataset that does not read, an
+        # attribute of an unexpected kind): still the package's error, naming the file.
+        raise InvalidResults(f"{path}: the file is damaged ({type(e).__name__}: {e})") from e
+
+
+def _read_open_h5(path, f):
+    if _str(f.attrs.get("format")) != "basin-results":
+        raise InvalidResults(f"{path}: root attribute format is not \"basin-results\"; this "
+                             "is not a basin results file")
+    if "samples" not in f or "outcome" not in f["samples"]:
+        raise InvalidResults(f"{path}: /samples/outcome is missing")
+    r = Results()
+    r.path = path
+    a = f.attrs
+    r.format_version = _attr(a, "format_version", path, int, 1)
+    r.engine_version = _attr(a, "engine_version", path, str, "")
+    r.created_utc = _attr(a, "created_utc", path, str, "")
+    r.complete = _attr(a, "complete", path, int, 1) == 1
+    r.config_text = _attr(a, "config", path, str, "")
+    r.config_resolved_text = _attr(a, "config_resolved", path, str, "")
+    r.config = _config.parse(r.config_resolved_text) or _config.parse(r.config_text)
+    r.overrides = _attr(a, "overrides", path, str, "")
+    r.seed = _attr(a, "seed", path, int, None)
+    s = f["samples"]
+    out_ds = s["outcome"]
+    # The row count is the file's n_samples: a dataset with another one is damage, named.
+    n = _attr(a, "n_samples", path, int, None)
+    if n is None:
+        n = out_ds.shape[0] if out_ds.ndim else 0
+    r.n_rows = r.n_total = n
+    r.outcome_names = _outcome_names(out_ds)
+    widths = _field_widths(r)
+    for k, ds in s.items():
+        if not isinstance(ds, h5py.Dataset) or _is_scale(ds):
+            continue
+        _check_field(path, k, ds, n, widths)
+        v = ds[()]
+        if k == "outcome":
+            v = v.astype(np.int64)
+            if v.size and v.min() < 0:
+                raise InvalidResults(f"{path}: dataset /samples/outcome holds the code "
+                                     f"{int(v.min())}, which is no outcome; the file is damaged")
+            # A code this package does not know (a newer basin's outcome) keeps its number.
+            top = int(v.max()) if v.size else -1
+            r.outcome_names += [f"unknown_{c}" for c in range(len(r.outcome_names), top + 1)]
+            v = v.astype(np.int8) if top < 128 else v
+        r._fields[k] = v
+        r.units[k] = _str(ds.attrs.get("units"))
+        r.descriptions[k] = _str(ds.attrs.get("description"))
+    if "sweep" in f:
+        g = f["sweep"]
+        df = _table(g, skip=("counts",))
+        df = df.rename(columns={"values": "value"})
+        lead = [c for c in ("value", "n", "p_converged", "ci_low", "ci_high", "cp_low",
+                            "cp_high") if c in df.columns]
+        df = df[lead + [c for c in df.columns if c not in lead]]
+        if "counts" in g:
+            counts = g["counts"][()]
+            for c in range(counts.shape[1]):
+                nm = r.outcome_names[c] if c < len(r.outcome_names) else f"outcome_{c}"
+                df[f"count_{nm}"] = counts[:, c]
+        r.sweep = df
+        r.sweep.attrs.update(_attrs(g))
+        r.sweep_parameter = _str(g.attrs.get("parameter")) or None
+    for name in ("attractors", "equilibria"):
+        if name in f:
+            g = f[name]
+            df = _table(g, skip=("eigenvalues_re", "eigenvalues_im"))
+            if name == "equilibria" and "eigenvalues_re" in g:
+                ev = g["eigenvalues_re"][()] + 1j * g["eigenvalues_im"][()]
+                for i in range(ev.shape[1]):
+                    df[f"eigenvalue_{i}"] = ev[:, i]
+            df.attrs.update(_attrs(g))
+            setattr(r, name, df)
+    if "diagnostics" in f:
+        r.diagnostics = _table(f["diagnostics"])
+    if "summary" in f:
+        r.summary_attrs = _attrs(f["summary"])
+    if "basin_maps" in f:
+        for name, g in f["basin_maps"].items():
+            get = lambda k: g[k][()] if k in g else None  # noqa: E731
+            conf = float(g.attrs.get("confidence", r.summary_attrs.get("confidence", 0.95)))
+            r.basin_maps[name] = BasinMap(
+                name, _str(g.attrs.get("x")), _str(g.attrs.get("y")), get("x_edges"),
+                get("y_edges"), _str(g["x_edges"].attrs.get("units")) if "x_edges" in g else "",
+                _str(g["y_edges"].attrs.get("units")) if "y_edges" in g else "",
+                get("n"), get("converged"), get("p_converged"), get("ci_low"), get("ci_high"),
+                conf, get("n_rows"), get("converged_rows"))
     _finish(r)
     return r
 
