@@ -26,8 +26,11 @@ namespace {
 
 using namespace basin;
 
-StudyConfig parse(const std::string& toml_text, const std::string& source) {
-  return parse_study_config(toml_text, source);
+// `user`: a study a user gives (a TOML file or text), checked with every rule `basin run`
+// applies (the units of an SI orbit's defaults, a target, not empty); else a config stored in
+// a results file, read as `basin replay` reads it.
+StudyConfig parse(const std::string& toml_text, const std::string& source, bool user = false) {
+  return user ? parse_user_study_config(toml_text, source) : parse_study_config(toml_text, source);
 }
 
 // The configuration of one sweep row, with the row checked against the study.
@@ -95,8 +98,8 @@ py::dict record_dict(const RunRecord& rec, const StudyConfig& cfg) {
 }
 
 py::dict simulate(const std::string& toml_text, const std::string& source, std::uint64_t index,
-                  std::size_t sweep_index) {
-  const StudyConfig cfg = parse(toml_text, source);
+                  std::size_t sweep_index, bool user) {
+  const StudyConfig cfg = parse(toml_text, source, user);
   const StudyConfig row = row_config(cfg, sweep_index);
   RunRecord rec;
   {
@@ -107,8 +110,8 @@ py::dict simulate(const std::string& toml_text, const std::string& source, std::
 }
 
 py::dict trajectory(const std::string& toml_text, const std::string& source, std::uint64_t index,
-                    std::size_t sweep_index, double dt, bool steps_only) {
-  const StudyConfig cfg = parse(toml_text, source);
+                    std::size_t sweep_index, double dt, bool steps_only, bool user) {
+  const StudyConfig cfg = parse(toml_text, source, user);
   const StudyConfig row = row_config(cfg, sweep_index);
   std::vector<TrajectoryPoint> steps, grid;
   RunRecord rec;
@@ -149,8 +152,8 @@ py::dict trajectory(const std::string& toml_text, const std::string& source, std
 }
 
 py::list equilibria(const std::string& toml_text, const std::string& source,
-                    std::size_t sweep_index, int starts, std::uint64_t seed) {
-  const StudyConfig cfg = parse(toml_text, source);
+                    std::size_t sweep_index, int starts, std::uint64_t seed, bool user) {
+  const StudyConfig cfg = parse(toml_text, source, user);
   const StudyConfig row = row_config(cfg, sweep_index);
   const RunInput in = nominal_input(row);
   EquilibriaOptions opt;
@@ -245,10 +248,12 @@ PYBIND11_MODULE(_core, m) {
     }
   });
   m.def("simulate", &simulate, py::arg("toml_text"), py::arg("source"), py::arg("index"),
-        py::arg("sweep_index") = 0,
-        "Runs one sample in-process; returns its record as {field: value} (the /samples row).");
+        py::arg("sweep_index") = 0, py::arg("user") = true,
+        "Runs one sample in-process; returns its record as {field: value} (the /samples row). "
+        "user=True checks the study as `basin run` does; False reads it as a stored config.");
   m.def("trajectory", &trajectory, py::arg("toml_text"), py::arg("source"), py::arg("index"),
         py::arg("sweep_index"), py::arg("dt"), py::arg("steps_only") = false,
+        py::arg("user") = true,
         "Runs one sample and returns its trajectory columns on a uniform grid of step dt.");
   m.attr("record_bytes") = sizeof(RunRecord);
   m.attr("journal_version") = kJournalVersion;
@@ -257,8 +262,9 @@ PYBIND11_MODULE(_core, m) {
         "a RunRecord of the study.");
   m.def("equilibria", &equilibria, py::arg("toml_text"), py::arg("source"),
         py::arg("sweep_index") = 0, py::arg("starts") = 500, py::arg("seed") = 1,
+        py::arg("user") = true,
         "Relative equilibria of the nominal configuration of one sweep row.");
-  m.def("journal_record_digests", &journal_record_digests, py::arg("config_text"),
-        py::arg("seed"), py::arg("first_row"), py::arg("data"),
+  m.def("journal_record_digests", &journal_record_digests, py::arg("config_text"), py::arg("seed"),
+        py::arg("first_row"), py::arg("data"),
         "The checksums (keyed digests) a format-4 journal stores after its records.");
 }

@@ -4,6 +4,7 @@
 // per section; what needs more than one value or the sampler is io/validate.hpp's.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -12,12 +13,22 @@
 
 namespace basin {
 
-// Parses and validates a study. Throws ConfigError (model/config.hpp) whose what() is
-// "FILE:LINE:COLUMN: key `a.b`: what is wrong; what to do".
-StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path);
+// The largest config text basin reads (16 MiB): a study config is a few kilobytes, and a
+// bound keeps /dev/zero or an endless pipe from filling the memory.
+inline constexpr std::size_t kMaxConfigBytes = std::size_t{16} << 20;
 
-// Reads the file and parses it; an I/O error is a ConfigError naming the file. The path "-"
-// reads the config from stdin (named "<stdin>" in messages).
+// Parses and validates a study. Throws ConfigError (model/config.hpp) whose what() is
+// "FILE:LINE:COLUMN: key `a.b`: what is wrong; what to do". This is the reader of the configs
+// stored in results files, which still read when written before a later rule (the required
+// target, the units check of an SI orbit's defaults).
+StudyConfig parse_study_config(std::string_view toml_text, const std::string& source_path);
+// The same with every rule of a study file a user gives: what read_study_config applies, for
+// other entry points of user configs (the Python package's basin.simulate).
+StudyConfig parse_user_study_config(std::string_view toml_text, const std::string& source_path);
+
+// Reads the file (at most kMaxConfigBytes) and parses it with the rules of a user's study file;
+// an I/O error is a ConfigError naming the file. The path "-" reads the config from stdin
+// (named "<stdin>" in messages).
 StudyConfig read_study_config(const std::string& path);
 
 // Every dotted key the reader accepts ("study.name", ..., the perturbations' keys, and

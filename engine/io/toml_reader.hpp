@@ -127,6 +127,17 @@ inline toml::source_position position_of(const toml::node& n) {
   return best;
 }
 
+// How much of a key and of a message an error shows: longer ones are cut, with an ellipsis and
+// the length (the rest is never of use in a message).
+inline constexpr std::size_t kMaxKeyShown = 120;
+inline constexpr std::size_t kMaxMessageShown = 4000;
+inline std::string clipped(std::string_view s, std::size_t max) {
+  if (s.size() <= max) return std::string(s);
+  std::size_t cut = max;
+  while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;  // UTF-8
+  return fmt::format("{}… ({} bytes)", s.substr(0, cut), s.size());
+}
+
 inline std::string fmt_num(double v) {
   return fmt::format("{:g}", v);
 }
@@ -168,11 +179,13 @@ class Reader {
   Reader(std::string path, HomeHint home_hint)
       : path_(std::move(path)), home_hint_(std::move(home_hint)) {}
 
+  // The key and the message are cut to a readable length (a key of a megabyte gives a line,
+  // not a megabyte of message).
   [[noreturn]] void fail(toml::source_position pos, std::string_view key,
                          std::string_view what) const {
     if (!pos) pos = toml::source_position{1, 1};
-    throw ConfigError(
-        fmt::format("{}:{}:{}: key `{}`: {}", path_, pos.line, pos.column, key, what));
+    throw ConfigError(fmt::format("{}:{}:{}: key `{}`: {}", path_, pos.line, pos.column,
+                                  clipped(key, kMaxKeyShown), clipped(what, kMaxMessageShown)));
   }
   [[noreturn]] void fail(const toml::node& at, std::string_view key, std::string_view what) const {
     fail(position_of(at), key, what);

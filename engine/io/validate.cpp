@@ -289,6 +289,41 @@ void check_fixed_step_count(const StudyConfig& cfg, std::vector<ConfigIssue>& ou
   }
 }
 
+// The checks of one sweep row that its values can fail: the perturbations' own rules (a swept
+// control.delay beyond the period, a period swept below the delay or to 0), the wheels against
+// a scaled inertia, the rk4 step count. (A positive scale keeps inertias physical, and the
+// swept values' ranges and magnitudes are the reader's and check_magnitudes' to check.)
+void check_row(const StudyConfig& row, std::vector<ConfigIssue>& out) {
+  check_wheels(row, out);
+  check_fixed_step_count(row, out);
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    if (!k->active(row)) continue;
+    for (ConfigIssue& i : k->validate(row)) out.push_back(std::move(i));
+  }
+}
+
+// Every row of a sweep is a study that must pass validate() as a literal study would: the
+// first row that does not is reported on the sweep's values, with its value and its problem.
+// One scratch configuration for all rows, so that a sweep of 10^6 values stays cheap.
+void check_sweep_rows(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  if (!cfg.sweep) return;
+  StudyConfig base = cfg;
+  base.sweep.reset();
+  StudyConfig row = base;
+  std::vector<ConfigIssue> issues;
+  for (std::size_t s = 0; s < cfg.sweep->values.size(); ++s) {
+    apply_sweep_value(row, base, *cfg.sweep, s);
+    check_row(row, issues);
+    if (issues.empty()) continue;
+    out.push_back({"sweep.values",
+                   fmt::format("sweep value {} ({} = {:g}) makes a study basin refuses: `{}`: {}; "
+                               "change or remove that value",
+                               s, cfg.sweep->parameter_name(), cfg.sweep->values[s],
+                               issues.front().key, issues.front().message)});
+    return;
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
@@ -310,6 +345,7 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
     if (!k->active(cfg)) continue;
     for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));
   }
+  if (out.empty()) check_sweep_rows(cfg, out);
   return out;
 }
 

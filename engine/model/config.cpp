@@ -101,4 +101,43 @@ std::string VectorParam::describe(bool exact) const {
   return fmt::format("[{}, {}, {}]", c0, c1, c2);
 }
 
+void apply_sweep_value(StudyConfig& c, const StudyConfig& base, const SweepSpec& sweep,
+                       std::size_t sweep_index) {
+  const double v = sweep.values.at(sweep_index);
+  switch (sweep.parameter) {  // no default: a new SweepParameter must be handled here
+    case SweepParameter::K:
+      c.K = Distribution::literal_of(v);
+      c.K_rel.reset();
+      break;
+    case SweepParameter::K_rel:
+      c.K_rel = Distribution::literal_of(v);
+      c.K.reset();
+      break;
+    case SweepParameter::kd:
+      c.kd = Distribution::literal_of(v);
+      break;
+    case SweepParameter::inertia_scale:
+      // Scales the plant only: an exact or nominal controller model follows it, a given one
+      // stays where it was (that mismatch is what such a sweep is for).
+      for (std::size_t i = 0; i < 3; ++i) c.inertia.comp[i] = base.inertia.comp[i].scaled(v);
+      break;
+    case SweepParameter::omega0:
+      c.omega0 = v;
+      break;
+    case SweepParameter::eccentricity:
+      c.eccentricity = v;
+      break;
+    case SweepParameter::kp:
+      c.kp = Distribution::literal_of(v);
+      break;
+    case SweepParameter::perturbation:
+      // The reader has put the parameter into the study (at the first value).
+      for (PerturbationParam& p : c.perturbation_params) {
+        const auto [key, component] = sweep.perturbation_target();
+        if (p.key == key) p.value.comp[component] = Distribution::literal_of(v);
+      }
+      break;
+  }
+}
+
 }  // namespace basin

@@ -244,6 +244,13 @@ struct StudyConfig {
   std::string source_text;
 };
 
+// Sets in `c`, a copy of `base` (a study without its sweep), the swept parameter to the value
+// of sweep row `sweep_index`, from base's value (an inertia scale multiplies base's inertia):
+// how a sweep row differs from its study. config_for_sweep (study/sample.hpp) is a copy of
+// base and this; validate() checks every row with it.
+void apply_sweep_value(StudyConfig& c, const StudyConfig& base, const SweepSpec& sweep,
+                       std::size_t sweep_index);
+
 // True when control.target draws the target per sample (random or principal).
 inline bool sampled_target(const StudyConfig& cfg) {
   return cfg.target != TargetKind::fixed;

@@ -4,6 +4,10 @@
 
 namespace basin {
 
+namespace {
+constexpr double kMinPeriod = 1e-9;  // [s]
+}  // namespace
+
 std::vector<ParamDecl> SampledControlKind::params() const {
   return {
       {"period", false, "s", "sampled-data control period (0: continuous)", 0.0, false},
@@ -19,6 +23,18 @@ std::vector<ConfigIssue> SampledControlKind::validate(const StudyConfig& cfg) co
   std::vector<ConfigIssue> out;
   const PerturbationParam* period = cfg.find_param(key("period"));
   const PerturbationParam* delay = cfg.find_param(key("delay"));
+  if (period != nullptr) {
+    // 0 is continuous control; a positive period below a nanosecond is no controller's (the
+    // fastest sample at MHz rates), and a run would take t_final / period control steps.
+    const auto [lo, hi] = period->value.comp[0].support();
+    if (lo < kMinPeriod && !(lo == 0.0 && hi == 0.0)) {
+      out.push_back({key("period"), fmt::format("control.period can be {:g} s; a sampled-data "
+                                                "period is 0 (continuous control) or at least "
+                                                "{:g} s (1 ns: no controller samples faster)",
+                                                lo, kMinPeriod)});
+      return out;
+    }
+  }
   if (delay == nullptr) return out;
   const auto [d_lo, d_hi] = delay->value.comp[0].support();
   if (period == nullptr) {

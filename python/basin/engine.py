@@ -59,7 +59,9 @@ def available():
 
 
 def study_text(study):
-    """(TOML text, source name) of a study given as a path (TOML or results file) or text."""
+    """(TOML text, source name, user) of a study given as a path (TOML or results file) or text:
+    user is True for a study file or text, which the engine checks with every rule `basin run`
+    applies, and False for the config stored in a results file (read as `basin replay` does)."""
     s = os.fspath(study) if isinstance(study, os.PathLike) else study
     if not isinstance(s, str):
         raise TypeError("study must be a path or TOML text")
@@ -70,20 +72,20 @@ def study_text(study):
             from .results import open as open_results
 
             r = open_results(s)
-            return r.config_text, s + ":config"
+            return r.config_text, s + ":config", False
         with open(s, encoding="utf-8") as fh:
-            return fh.read(), s
+            return fh.read(), s, True
     if "\n" not in s and (s.endswith(".toml") or s.endswith(".h5")):
         raise FileNotFoundError(f"{s}: no such study file")
-    return s, "<string>"
+    return s, "<string>", True
 
 
 def simulate(study, index, sweep_index=0):
     """Runs sample `index` of sweep row `sweep_index` in-process and returns its record as
     {field: value}: the same fields, shapes and bits as row sweep_index * samples + index of the
     results file `basin run` writes (Results.record(row)); outcome as its code."""
-    text, source = study_text(study)
-    return core().simulate(text, source, int(index), int(sweep_index))
+    text, source, user = study_text(study)
+    return core().simulate(text, source, int(index), int(sweep_index), user)
 
 
 TRAJECTORY_UNITS = {
@@ -98,8 +100,9 @@ def trajectory(study, index, dt, sweep_index=0, steps=False):
     instead), as a DataFrame with columns t, omega_rel_x.., alpha_x.., beta_x.., H_x.., nu, V,
     err_n, err_m, torque_x..; df.attrs["units"] maps each column to its unit (SI; a study with
     omega0 = 1 works in orbital time units) and df.attrs["record"] is the run's record."""
-    text, source = study_text(study)
-    out = core().trajectory(text, source, int(index), int(sweep_index), float(dt), bool(steps))
+    text, source, user = study_text(study)
+    out = core().trajectory(text, source, int(index), int(sweep_index), float(dt), bool(steps),
+                            user)
     df = pd.DataFrame({k: np.asarray(v) for k, v in out["columns"].items()})
     units = {}
     for c in df.columns:
@@ -116,9 +119,9 @@ def equilibria(study, sweep_index=0, starts=500, seed=1):
     """Relative equilibria of the nominal configuration (what `basin equilibria` prints), as a
     DataFrame: alpha_x.., beta_x.., U, morse_index, n_unstable, n_stable, n_neutral, is_target,
     residual, degenerate, target_distance, eigenvalue_0..5 (complex)."""
-    text, source = study_text(study)
+    text, source, user = study_text(study)
     rows = []
-    for e in core().equilibria(text, source, int(sweep_index), int(starts), int(seed)):
+    for e in core().equilibria(text, source, int(sweep_index), int(starts), int(seed), user):
         row = {}
         for k in ("alpha", "beta"):
             for i, a in enumerate("xyz"):
