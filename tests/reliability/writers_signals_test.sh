@@ -5,8 +5,9 @@
 # the output's name, no temporary and no lock; or, when the signal comes after its work, exits
 # 0 with a complete output. `report` and `sensitivity` stop their Python child too: nothing
 # appears after basin has exited. `falsify` stops on Ctrl-C like `run`.
-# Each writer is timed once on inputs big enough to take a while; the signal then comes at a
-# random moment of that time ($RANDOM; SIGNAL_SEED=N repeats the moments).
+# Each writer gets a SIGTERM and a SIGINT at random moments ($RANDOM; SIGNAL_SEED=N repeats
+# them) of a window in which it is at work on inputs big enough to take a while (its Python, for
+# report and sensitivity; the search, for falsify): those are required to be caught at work.
 set -uo pipefail
 source "$(dirname "$0")/common.sh"
 source "$here/writers.sh"
@@ -62,26 +63,21 @@ sed -e 's/^configs = 6/configs = 3000/' fz.toml >fz_big.toml
 in_falsify_o() { fresh fz_big.toml in_falsify_o.toml; }
 in_falsify_ws() { fresh fz_big.toml in_falsify_ws.toml; }
 
-now() { date +%s%N; }
+# The window of each writer's signal [ms]: inside its work for the slow ones.
+declare -A WINDOW=([run]="30 300" [merge]="30 400" [replay]="30 300" [falsify_o]="100 800"
+  [falsify_ws]="100 800" [report]="300 1500" [check]="30 60" [compare]="30 60"
+  [sensitivity]="200 900")
 for w in "${writers[@]}"; do
   sfx=${OUT_SUFFIX[$w]}
   in=$(in_$w)
-  t0=$(now)
-  "run_$w" "$in" "whole.$sfx" >/dev/null 2>&1
-  took=$((($(now) - t0) / 1000000))
-  check "$w: uninterrupted: a complete output" "valid_$w" "whole.$sfx"
-  rm -f "whole.$sfx" whole.*.partial
+  read -r lo hi <<<"${WINDOW[$w]}"
   interrupted=0
-  for k in 1 2 3; do
-    out="sig$k.$sfx"
-    if ((k == 3)); then sig=INT want=130; else sig=TERM want=143; fi
+  for sig in TERM INT; do
+    out="sig_$sig.$sfx"
+    if [[ $sig == INT ]]; then want=130; else want=143; fi
     (EXEC=exec "run_$w" "$in" "$out") >/dev/null 2>err.txt &
     pid=$! # basin's own: it replaces the subshell
-
-    # A moment in the middle three fifths of the writer's time (at least 30 ms: after the
-    # handlers are installed).
-    ms=$((took / 5 + RANDOM % (took * 3 / 5 + 1)))
-    ((ms < 30)) && ms=30
+    ms=$((lo + RANDOM % (hi - lo + 1)))
     sleep "$(printf '%d.%03d' $((ms / 1000)) $((ms % 1000)))"
     kill -$sig $pid 2>/dev/null
     wait $pid
@@ -100,11 +96,11 @@ for w in "${writers[@]}"; do
     else
       bad "$w: SIG$sig at ${ms} ms: exit $rc, expected $want or 0; $(head -c 200 err.txt)"
     fi
-    rm -f "$out" "$out.partial"
+    rm -f "$out" "$out".*
   done
-  # The slow writers must have been caught at work at least once (their work takes seconds).
   case $w in report | sensitivity | falsify_o | falsify_ws)
-    ((interrupted > 0)) && ok "$w: interrupted at work" || bad "$w: never interrupted at work (took $took ms)" ;;
+    ((interrupted == 2)) && ok "$w: both signals caught it at work" ||
+      bad "$w: only $interrupted of 2 signals caught it at work" ;;
   esac
   rm -f "$in"
 done

@@ -118,10 +118,14 @@ for w in "${writers[@]}"; do
   check "$w: ... and complete" "valid_$w" "$out"
   check "$w: the temporary's name is free again" test ! -e "$out.tmp" -a ! -L "$out.tmp"
   rm -f "$out" "$out.tmp" "$out.partial"
-  ln -s does-not-exist "$out.tmp"
-  rc=$(attempt "$w" "$in" "$out")
-  [[ $rc == 0 ]] && ok "$w: a dangling link at $out.tmp: written" || bad "$w: dangling link: exit $rc"
-  check "$w: the dangling link's target was not created" test ! -e does-not-exist
+  # A dangling link (its target must not be created). Not for the Python writers, whose
+  # temporary is basin's (the same code as every other writer's) and whose runs take seconds.
+  if [[ $w != report && $w != sensitivity ]]; then
+    ln -s does-not-exist "$out.tmp"
+    rc=$(attempt "$w" "$in" "$out")
+    [[ $rc == 0 ]] && ok "$w: a dangling link at $out.tmp: written" || bad "$w: dangling link: exit $rc"
+    check "$w: the dangling link's target was not created" test ! -e does-not-exist
+  fi
   rm -f "$out" "$out.tmp" "$in"
 done
 
