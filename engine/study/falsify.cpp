@@ -15,6 +15,7 @@
 #include "analysis/stats.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/output_file.hpp"
+#include "io/validate.hpp"
 #include "sampling/target.hpp"
 #include "study/progress.hpp"
 #include "study/sample.hpp"
@@ -109,6 +110,12 @@ Counts monte_carlo(const StudyConfig& base, const Design& d, std::uint64_t seed,
   }
   if (done != nullptr) *done += runs;
   return c;
+}
+
+// A design is a study like any other: it must pass validate() as `basin run` of it would
+// (study/falsify.hpp: design_study).
+std::vector<ConfigIssue> design_issues(const StudyConfig& base, const Design& d) {
+  return validate(design_study(base, d, base.seed, 1));
 }
 
 void set_estimate(DesignResult& r, const Counts& c, FalsifyClaim claim, double p, double conf) {
@@ -386,6 +393,12 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
         DesignResult& r = designs[i];
         r.sample = i;
         r.design = draw_design(cfg, i);
+        if (const std::vector<ConfigIssue> issues = design_issues(cfg, r.design); !issues.empty())
+          throw ConfigError(fmt::format(
+              "{}: design {} (what sample {} draws of inertia, target and gains) is not a study "
+              "basin runs: `{}`: {}; narrow the study's distributions",
+              cfg.source_path.empty() ? std::string("the study") : cfg.source_path, i, i,
+              issues.front().key, issues.front().message));
         census(cfg, r, opt.equilibria_starts);
         const std::uint64_t f = ++done;
         if (f % 8 == 0) {
@@ -432,7 +445,8 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
     std::uint64_t evaluations = 0;
     auto objective = [&](const std::vector<double>& x) {
       Design d;
-      if (!space.design_at(x, d)) return 2.0;  // outside the space: worse than any design
+      // Outside the space, or no valid study: worse than any design.
+      if (!space.design_at(x, d) || !design_issues(cfg, d).empty()) return 2.0;
       ++evaluations;
       const Counts c =
           monte_carlo(cfg, d, rep.seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
