@@ -332,18 +332,24 @@ MpiRunResult run_study_mpi(const std::string& study_path, const RunnerOptions& o
   }
 
   Coordinator coord(size);
-  try {
-    res.report = run_study(*cfg, opt, std::ref(coord));
-  } catch (const std::exception& e) {
-    if (coord.started()) abort_job(rank, e.what(), dynamic_cast<const ConfigError*>(&e) ? 2 : 3);
-    // Refused before any work (an existing output, a locked one, a journal of another study):
-    // release the workers, then report it as the single-process runner does.
-    setup_error = std::current_exception();
+  // Workers that never got work (the study was refused before any, or --resume found the
+  // output already complete) are waiting for their first range: release them.
+  const auto release_workers = [&] {
     for (int i = 1; i < size; ++i) {
       int tag = 0, from = 0;
       (void)gentle_recv(MPI_ANY_SOURCE, tag, from);
       send_u64s({}, from, kStop);
     }
+  };
+  try {
+    res.report = run_study(*cfg, opt, std::ref(coord));
+    if (!coord.started()) release_workers();
+  } catch (const std::exception& e) {
+    if (coord.started()) abort_job(rank, e.what(), dynamic_cast<const ConfigError*>(&e) ? 2 : 3);
+    // Refused before any work (an existing output, a locked one, a journal of another study):
+    // release the workers, then report it as the single-process runner does.
+    setup_error = std::current_exception();
+    release_workers();
   }
   gentle_barrier();
   MPI_Finalize();
