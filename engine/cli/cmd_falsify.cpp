@@ -373,18 +373,11 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
     check_falsify_space(cfg);
     // The outputs are claimed before the search (io/output_file.hpp): one that cannot be
     // written is refused now, not after hours of work.
-    stop_on_signals();
-    OutputRules rules;
-    rules.overwrite = args->overwrite;
-    rules.inputs = {args->study};
-    rules.stop = &stop_flag();
     OutputFile table_out, study_out;
     std::string study_name;
-    if (!args->output.empty()) {
-      rules.what = "/falsify table";
-      rules.option = "-o";
-      table_out = OutputFile::claim(args->output, rules);
-    }
+    if (!args->output.empty())
+      table_out =
+          claim_output_file(args->output, "/falsify table", "-o", args->overwrite, {args->study});
     if (!args->write_study.empty()) {
       std::error_code ec;
       if (!args->output.empty() &&
@@ -400,10 +393,10 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
             "name (1 to 200 letters, digits, '_', '.' and '-'); give another file name",
             args->write_study,
             study_name.size() > 60 ? study_name.substr(0, 60) + "..." : study_name));
-      rules.what = "study file";
-      rules.option = "--write-study";
-      study_out = OutputFile::claim(args->write_study, rules);
+      study_out = claim_output_file(args->write_study, "study file", "--write-study",
+                                    args->overwrite, {args->study});
     }
+    stop_on_signals();
     opt.threads = args->threads;
     opt.quiet = args->quiet;
     opt.stop = &stop_flag();

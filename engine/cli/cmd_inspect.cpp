@@ -462,16 +462,9 @@ void add_replay_command(CLI::App& app, int& exit_code) {
     const std::uint64_t row = parse_row_index(args->row);
     // The trajectory's file is claimed before the run (io/output_file.hpp).
     OutputFile trajectory;
-    if (!args->trajectory.empty()) {
-      stop_on_signals();
-      OutputRules rules;
-      rules.what = "trajectory";
-      rules.option = "--trajectory";
-      rules.overwrite = args->overwrite;
-      rules.inputs = {args->file};
-      rules.stop = &stop_flag();
-      trajectory = OutputFile::claim(args->trajectory, rules);
-    }
+    if (!args->trajectory.empty())
+      trajectory = claim_output_file(args->trajectory, "trajectory", "--trajectory",
+                                     args->overwrite, {args->file});
     const ResultsReader r = open_results(args->file);
     if (row >= r.n_rows())
       throw UsageError(fmt::format("{}: index {} out of range: the file has {} rows", args->file,

@@ -184,15 +184,10 @@ void add_report_command(CLI::App& app, int& exit_code) {
     // The HTML file is claimed here, before Python starts, and Python writes into its
     // temporary; only a complete report is renamed into place (io/output_file.hpp).
     const std::string out = args->output.empty() ? default_report_path(args->file) : args->output;
-    OutputRules rules;
-    rules.what = "HTML report";
-    rules.option = args->output.empty() ? "-o (the default is FILE with suffix .html)" : "-o";
-    rules.overwrite = args->overwrite;
-    rules.allow_stdout = true;
-    rules.inputs = {args->file};
-    rules.stop = &stop_flag();
-    stop_on_signals();
-    OutputFile html = OutputFile::claim(out, rules);
+    OutputFile html = claim_output_file(
+        out, "HTML report",
+        args->output.empty() ? "-o (the default is FILE with suffix .html)" : "-o", args->overwrite,
+        {args->file}, /*allow_stdout=*/true);
     const int fd = html.open();
     exit_code = run_python_module(
         "basin.report",

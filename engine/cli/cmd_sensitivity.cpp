@@ -55,14 +55,7 @@ void add_sensitivity_command(CLI::App& app, int& exit_code) {
         throw UsageError(fmt::format(
             "--plot {}: the figure's format is its suffix: .svg, .pdf or .png (none: png)",
             args->plot));
-      OutputRules rules;
-      rules.what = "figure";
-      rules.option = "--plot";
-      rules.overwrite = args->overwrite;
-      rules.inputs = {args->file};
-      rules.stop = &stop_flag();
-      stop_on_signals();
-      plot = OutputFile::claim(args->plot, rules);
+      plot = claim_output_file(args->plot, "figure", "--plot", args->overwrite, {args->file});
       fd = plot.open();
       a.insert(a.end(), {"--plot", args->plot, "--plot-fd", std::to_string(fd)});
     }

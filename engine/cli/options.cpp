@@ -73,17 +73,24 @@ CLI::Option* add_junit_option(CLI::App* cmd, std::string& path, bool& overwrite)
       ->check(not_empty());
 }
 
-OutputFile claim_junit(const std::string& path, bool overwrite,
-                       const std::vector<std::string>& inputs) {
-  if (path.empty()) return {};
+OutputFile claim_output_file(const std::string& path, const std::string& what,
+                             const std::string& option, bool overwrite,
+                             const std::vector<std::string>& inputs, bool allow_stdout) {
   stop_on_signals();
   OutputRules rules;
-  rules.what = "JUnit report";
-  rules.option = "--junit";
+  rules.what = what;
+  rules.option = option;
   rules.overwrite = overwrite;
+  rules.allow_stdout = allow_stdout;
   rules.inputs = inputs;
   rules.stop = &stop_flag();
   return OutputFile::claim(path, rules);
+}
+
+OutputFile claim_junit(const std::string& path, bool overwrite,
+                       const std::vector<std::string>& inputs) {
+  if (path.empty()) return {};
+  return claim_output_file(path, "JUnit report", "--junit", overwrite, inputs);
 }
 
 void add_version_flags(CLI::App& app, const std::string& version) {

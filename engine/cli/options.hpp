@@ -54,6 +54,13 @@ struct JUnitCase {
   std::string detail;                  // the body of <failure>, or <system-out> when passed
   bool skipped = false;                // not run (no data); `failure` unused
 };
+// Claims `path` as an output of this command before its work (io/output_file.hpp: refused when
+// it is one of `inputs`, no regular file, or exists without `overwrite`), commits refusing once
+// a signal asked the command to stop, and installs the signal handlers (cli/signals.hpp). `what`
+// and `option` name the output in messages.
+OutputFile claim_output_file(const std::string& path, const std::string& what,
+                             const std::string& option, bool overwrite,
+                             const std::vector<std::string>& inputs, bool allow_stdout = false);
 // The --junit file claimed before the work (io/output_file.hpp), so that one the command could
 // not write, or that is one of its `inputs`, is refused up front; unclaimed when `path` is "".
 OutputFile claim_junit(const std::string& path, bool overwrite,

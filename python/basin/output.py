@@ -187,5 +187,25 @@ def describe_os_error(e):
     return str(e)
 
 
+def run_command(prog, run, args, path):
+    """Runs run(args), a command-line writer's body, and returns its exit code: a refused output
+    is 2, an I/O error 3 naming `path` and the system's reason, any other exception (a bug, a
+    file that does not read) 3. SIGTERM raises SystemExit(143) meanwhile (exit_on_sigterm)."""
+    import sys
+
+    exit_on_sigterm()
+    try:
+        return run(args)
+    except OutputRefused as e:
+        sys.stderr.write(f"{prog}: error: {e}\n")
+        return 2
+    except OSError as e:
+        sys.stderr.write(f"{prog}: error: {path}: {describe_os_error(e)}\n")
+        return 3
+    except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
+        sys.stderr.write(f"{prog}: error: {type(e).__name__}: {e}\n")
+        return 3
+
+
 __all__ = ["OutputRefused", "claim", "release", "write", "write_fd", "exit_on_sigterm",
-           "describe_os_error"]
+           "describe_os_error", "run_command"]

@@ -277,19 +277,7 @@ def main(argv=None):
     # `basin report` claims the output itself and passes its temporary's descriptor.
     ap.add_argument("--output-fd", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    output.exit_on_sigterm()
-    try:
-        return _run(args)
-    except output.OutputRefused as e:
-        sys.stderr.write(f"basin report: error: {e}\n")
-        return 2
-    except OSError as e:
-        sys.stderr.write(f"basin report: error: {args.output or args.file}: "
-                         f"{output.describe_os_error(e)}\n")
-        return 3
-    except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
-        sys.stderr.write(f"basin report: error: {type(e).__name__}: {e}\n")
-        return 3
+    return output.run_command("basin report", _run, args, args.output or args.file)
 
 
 def _run(args):

@@ -164,19 +164,7 @@ def main(argv=None):
     # `basin sensitivity` claims the figure's file itself and passes its temporary's descriptor.
     ap.add_argument("--plot-fd", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    output.exit_on_sigterm()
-    try:
-        return _run(args)
-    except output.OutputRefused as e:
-        sys.stderr.write(f"basin sensitivity: error: {e}\n")
-        return 2
-    except OSError as e:
-        sys.stderr.write(f"basin sensitivity: error: {args.plot or args.file}: "
-                         f"{output.describe_os_error(e)}\n")
-        return 3
-    except Exception as e:  # noqa: BLE001 - a bug or an unreadable file: exit 3, not 1
-        sys.stderr.write(f"basin sensitivity: error: {type(e).__name__}: {e}\n")
-        return 3
+    return output.run_command("basin sensitivity", _run, args, args.plot or args.file)
 
 
 def _run(args):

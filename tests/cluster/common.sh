@@ -4,7 +4,24 @@
 #                            shape, raw bytes) and every other dataset and attribute is equal,
 #                            except /diagnostics (wall times) and the root attribute
 #                            created_utc; prints what differs to stderr.
+#   require_mpi BASIN_EXE    exits 77 (ctest: skipped), saying why, unless mpirun exists and
+#                            BASIN_EXE was built with MPI; then lets Open MPI run as root
 py=/usr/bin/python3
+
+require_mpi() {
+  if ! command -v mpirun >/dev/null; then
+    echo "SKIP: no mpirun on this machine (install openmpi-bin, scripts/setup.sh)"
+    exit 77
+  fi
+  # (Not `ldd | grep -q`: with pipefail, grep -q ending first makes ldd die of SIGPIPE.)
+  local libs
+  libs=$(ldd "$1" 2>/dev/null)
+  if [[ $libs != *libmpi* ]]; then
+    echo "SKIP: $1 was built without MPI (BASIN_MPI=OFF or no MPI found by CMake)"
+    exit 77
+  fi
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+}
 
 same_results() {
   "$py" - "$1" "$2" <<'PYEOF'

@@ -15,16 +15,7 @@ fi
 here=$(cd "$(dirname "$0")" && pwd)
 source "$here/../support/harness.sh"
 source "$here/common.sh"
-if ! command -v mpirun >/dev/null; then
-  echo "SKIP: no mpirun on this machine (install openmpi-bin, scripts/setup.sh)"
-  exit 77
-fi
-libs=$(ldd "$basin" 2>/dev/null)
-if [[ $libs != *libmpi* ]]; then
-  echo "SKIP: $basin was built without MPI (BASIN_MPI=OFF or no MPI found by CMake)"
-  exit 77
-fi
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+require_mpi "$basin"
 tiny="$here/../data/studies/tiny.toml"
 enter_scratch "$scratch"
 mpi() { timeout 300 mpirun "$@"; }
@@ -45,27 +36,7 @@ rc=$?
   bad "mpirun --resume of a complete output: exit $rc; $(head -c 300 err.txt)"
 check "... the output is untouched" cmp -s whole.h5 whole.orig
 
-cat >fz.toml <<'TOML'
-[study]
-name = "fz"
-seed = 8
-[plant]
-inertia = { dist = "uniform", low = 0.05, high = 1.0 }
-[control]
-law = "full_state"
-target = "principal"
-K_rel = { dist = "uniform", low = 2.05, high = 3.0 }
-kd = 1.0
-model_inertia = "exact"
-[initial]
-attitude = "uniform"
-[integrator]
-t_final = 50
-[falsify]
-claim = "p_converged"
-configs = 6
-runs_per_config = 4
-TOML
+cp "$here/../data/studies/falsify_tiny.toml" fz.toml
 mpi -n 2 "$basin" falsify fz.toml --quiet >out.txt 2>err.txt
 rc=$?
 ((rc == 2)) && ok "mpirun -n 2 basin falsify: refused (exit 2)" || bad "mpirun -n 2 falsify: exit $rc"

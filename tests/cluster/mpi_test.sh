@@ -20,17 +20,7 @@ fi
 here=$(cd "$(dirname "$0")" && pwd)
 source "$here/../support/harness.sh"
 source "$here/common.sh"
-if ! command -v mpirun >/dev/null; then
-  echo "SKIP: no mpirun on this machine (install openmpi-bin, scripts/setup.sh)"
-  exit 77
-fi
-# (Not `ldd | grep -q`: with pipefail, grep -q ending first makes ldd die of SIGPIPE.)
-libs=$(ldd "$basin" 2>/dev/null)
-if [[ $libs != *libmpi* ]]; then
-  echo "SKIP: $basin was built without MPI (BASIN_MPI=OFF or no MPI found by CMake)"
-  exit 77
-fi
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+require_mpi "$basin"
 export OMPI_MCA_rmaps_base_oversubscribe=1  # 3 ranks on 2 cores
 tiny="$here/../data/studies/tiny.toml"        # 100 samples × 2 sweep values
 kill_study="$here/../data/studies/kill.toml"  # 2000 samples, a few seconds

@@ -29,39 +29,30 @@ import time
 import h5py
 import numpy as np
 
-basin, scratch = os.path.abspath(sys.argv[1]), sys.argv[2]
 here = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(here, "..", "python"))
+import pysupport  # noqa: E402  (tests/python: arguments, the build's package, checks)
+
+basin, scratch, src = pysupport.setup()
+import basin as bpkg  # noqa: E402
+
 studies = os.path.join(here, "..", "data", "studies")
 tiny = os.path.join(studies, "tiny.toml")
 kill = os.path.join(studies, "kill.toml")
-build = os.path.dirname(basin)
-sys.path.insert(0, os.path.join(build, "python"))
-import basin as bpkg  # noqa: E402
-
-shutil.rmtree(scratch, ignore_errors=True)
-os.makedirs(scratch)
 os.chdir(scratch)
-passed = failed = 0
+check = pysupport.check
 
 
 def ok(msg):
-    global passed
-    passed += 1
-    print("PASS:", msg)
+    check(True, msg)
 
 
 def bad(msg):
-    global failed
-    failed += 1
-    print("FAIL:", msg)
-
-
-def check(cond, msg):
-    (ok if cond else bad)(msg)
+    check(False, msg)
 
 
 def sh(*cmd):
-    return subprocess.run([basin, *cmd], capture_output=True, text=True)
+    return pysupport.run([basin, *cmd])
 
 
 def samples_of(path):
@@ -260,7 +251,7 @@ except Exception as e:  # noqa: BLE001
     bad(f"basin.open of a forged journal: {type(e).__name__}: {e}")
 
 # ---- basin.simulate refuses what basin run refuses ------------------------------------------
-si = open(os.path.join(here, "..", "..", "studies", "si_leo_smallsat.toml")).read()
+si = open(os.path.join(src, "studies", "si_leo_smallsat.toml")).read()
 keep = ("[study]", "[orbit]", "[plant]", "[control]", "[initial]")
 si_default = []
 section = None
@@ -293,5 +284,4 @@ try:
     bad("basin.simulate(''): ran")
 except ValueError as e:
     check("no settings" in str(e), f"basin.simulate(''): refused ({str(e)[:100]})")
-print(f"{passed} passed, {failed} failed")
-sys.exit(1 if failed else 0)
+pysupport.finish()

@@ -22,32 +22,7 @@ prepare_writers() {
   cp ref.h5 base.h5
   "$basin" run "$tiny" --shard 1/2 -o p1.h5 --quiet >/dev/null 2>&1 || bad "shard 1/2 failed"
   "$basin" run "$tiny" --shard 2/2 -o p2.h5 --quiet >/dev/null 2>&1 || bad "shard 2/2 failed"
-  # A design space falsify searches in a few tens of milliseconds (claim p_converged: every
-  # design is measured, so there is always a worst design to write).
-  cat >fz.toml <<'TOML'
-[study]
-name = "fz"
-seed = 8
-[plant]
-inertia = { dist = "uniform", low = 0.05, high = 1.0 }
-[control]
-law = "full_state"
-target = "principal"
-K_rel = { dist = "uniform", low = 2.05, high = 3.0 }
-kd = 1.0
-model_inertia = "exact"
-[initial]
-attitude = "uniform"
-[integrator]
-t_final = 50
-[falsify]
-claim = "p_converged"
-configs = 6
-runs_per_config = 4
-refine = 1
-refine_designs = 1
-fresh_runs = 4
-TOML
+  cp "$studies/falsify_tiny.toml" fz.toml # a design space searched in tens of milliseconds
 }
 
 fresh() { # fresh SRC NAME: a private copy of an input, printed

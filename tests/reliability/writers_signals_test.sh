@@ -37,25 +37,10 @@ t_final = 1.0
 TOML
 "$basin" run cheap.toml --shard 1/2 -o p1.h5 --quiet --overwrite >/dev/null 2>&1 || bad "cheap shard 1"
 "$basin" run cheap.toml --shard 2/2 -o p2.h5 --quiet --overwrite >/dev/null 2>&1 || bad "cheap shard 2"
-cat >long.toml <<'TOML'
-[study]
-name = "long"
-samples = 1
-seed = 3
-[plant]
-inertia = [4.0, 5.0, 6.0]
-[control]
-n = [0.0, 0.0, 1.0]
-m = [0.0, 1.0, 0.0]
-[initial]
-attitude = "uniform"
-[integrator]
-method = "rk4"
-fixed_step = 0.01
-t_final = 2000.0
-[convergence]
-early_stop = false
-TOML
+# The same study, one sample, a horizon of 2000 s in 200000 fixed steps, no early stop.
+sed -e 's/^name = "cheap"/name = "long"/' -e 's/^samples = 100000/samples = 1/' \
+  -e 's/^fixed_step = 0.5/fixed_step = 0.01/' -e 's/^t_final = 1.0/t_final = 2000.0/' cheap.toml >long.toml
+printf '[convergence]\nearly_stop = false\n' >>long.toml
 "$basin" run long.toml -o long.h5 --quiet >/dev/null 2>&1 || bad "the long run failed"
 in_replay() { fresh long.h5 in_replay.h5; }
 in_run() { fresh cheap.toml in_run.toml; }

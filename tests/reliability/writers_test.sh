@@ -57,26 +57,24 @@ for w in "${writers[@]}"; do
   # Not regular files: a device node, a FIFO, a socket, a directory. With --overwrite too,
   # which replaces only regular files.
   in=$(in_$w)
-  mknod dev c 1 3 # a private null device: harmless if written, detectable if replaced
-  rc=$(attempt "$w" "$in" dev --overwrite)
-  refused "$w: a device node" "$rc"
-  check "$w: the device node is still a device node" test -c dev
-  rm -f dev
-  mkfifo fifo
-  rc=$(attempt "$w" "$in" fifo --overwrite)
-  refused "$w: a FIFO (no hang)" "$rc"
-  check "$w: the FIFO is still a FIFO" test -p fifo
-  rm -f fifo
-  "$py" -c 'import socket, sys; socket.socket(socket.AF_UNIX).bind(sys.argv[1])' sock
-  rc=$(attempt "$w" "$in" sock --overwrite)
-  refused "$w: a socket" "$rc"
-  check "$w: the socket is still a socket" test -S sock
-  rm -f sock
-  mkdir adir
-  rc=$(attempt "$w" "$in" adir --overwrite)
-  refused "$w: a directory" "$rc"
-  check "$w: the directory is untouched and empty" test -d adir -a -z "$(ls -A adir)"
-  rmdir adir
+  for kind in "a device node" "a FIFO" "a socket" "a directory"; do
+    case $kind in
+      "a device node") mknod odd c 1 3 ;; # a private null device: harmless if written
+      "a FIFO") mkfifo odd ;;
+      "a socket") "$py" -c 'import socket, sys; socket.socket(socket.AF_UNIX).bind(sys.argv[1])' odd ;;
+      "a directory") mkdir odd ;;
+    esac
+    rc=$(attempt "$w" "$in" odd --overwrite)
+    refused "$w: $kind (no hang)" "$rc"
+    case $kind in
+      "a device node") still="test -c odd" ;;
+      "a FIFO") still="test -p odd" ;;
+      "a socket") still="test -S odd" ;;
+      "a directory") still="test -d odd -a -z \"\$(ls -A odd)\"" ;;
+    esac
+    check "$w: $kind is still $kind, untouched" bash -c "$still"
+    rm -rf odd
+  done
 
   # A path whose directory does not exist: refused, and no directory is made.
   rc=$(attempt "$w" "$in" "nodir/sub/out.$sfx")
