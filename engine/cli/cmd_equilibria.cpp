@@ -171,11 +171,12 @@ void add_equilibria_command(CLI::App& app, int& exit_code) {
   cmd->add_option("study", args->study, kStudyArgHelp)->required();
   cmd->add_flag("--json", args->json, "stable JSON on stdout");
   cmd->add_option("--starts", args->starts, "random Newton starts besides the 24 axis rotations")
-      ->check(CLI::Range(0, 100000000));
-  cmd->add_option("--seed", args->seed, "seed of the random starts")->check(CLI::NonNegativeNumber);
+      ->check(integer_in(0, 100000000));
+  cmd->add_option("--seed", args->seed, "seed of the random starts")
+      ->check(integer_in(0, ~std::uint64_t{0}));
   cmd->add_option("--sweep-row", args->sweep_row,
                   "analyse this row of the study's [sweep] instead of the study itself")
-      ->check(CLI::NonNegativeNumber);
+      ->check(integer_in(0, std::uint64_t{1} << 40));
   cmd->callback([args, &exit_code] {
     StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
     if (args->sweep_row) {

@@ -41,6 +41,8 @@ expect 2 "run -j -1" run "$tiny" -o s.h5 --quiet -j -1
 expect 2 "compare --paired --list -1" compare ref.h5 base.h5 --paired --list -1
 expect 2 "sensitivity --bins -1" sensitivity ref.h5 --bins -1
 expect 2 "replay INDEX 2^64" replay ref.h5 18446744073709551616
+expect 2 "equilibria --seed 2^64" equilibria "$tiny" --seed 18446744073709551616
+expect 2 "equilibria --sweep-row -1" equilibria "$tiny" --sweep-row -1
 check "nothing was written by the refused runs" test ! -e s.h5 -a ! -e s.h5.partial
 # Floats: NaN and infinities.
 expect 2 "falsify --claim p_converged --p nan" falsify fz.toml --quiet --claim p_converged --p nan
