@@ -397,3 +397,34 @@ TEST_CASE("a study file must state its target and hold settings, a stored config
       "stored"));
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("bounded input: 16 MiB of text at most, and short messages for huge keys", "[config]") {
+  const std::string target = "[control]\nn = [0.0, 0.0, 1.0]\nm = [0.0, 1.0, 0.0]\n";
+  std::string big = target;
+  big.resize(basin::kMaxConfigBytes + 1, '#');
+  CHECK_THROWS_WITH(basin::parse_study_config(big, "big.toml"),
+                    Catch::Contains("larger than 16 MiB"));
+  std::string at_limit = target + "#";
+  at_limit.resize(basin::kMaxConfigBytes, '#');
+  CHECK_NOTHROW(basin::parse_study_config(at_limit, "limit.toml"));
+  const std::string key(1 << 20, 'k');
+  try {
+    (void)basin::parse_study_config(target + "[study]\n" + key + " = 1\n", "key.toml");
+    FAIL("a key of a megabyte was accepted");
+  } catch (const ConfigError& e) {
+    const std::string m = e.what();
+    CHECK(m.size() < 1000);
+    CHECK(m.find("… (1048582 bytes)") != std::string::npos);  // study. and the key
+  }
+}
+
+TEST_CASE("the user rules: parse_user_study_config refuses what read_study_config refuses",
+          "[config]") {
+  CHECK_NOTHROW(basin::parse_study_config("", "<string>"));  // a stored config: old defaults
+  CHECK_THROWS_WITH(basin::parse_user_study_config("", "<string>"),
+                    Catch::Contains("holds no settings"));
+  CHECK_THROWS_WITH(basin::parse_user_study_config("# only\n# comments\n", "<string>"),
+                    Catch::Contains("holds no settings"));
+  CHECK_THROWS_WITH(basin::parse_user_study_config("[plant]\ninertia = [4.0, 5.0, 6.0]\n", "x"),
+                    Catch::Contains("key `control.n`: is required"));
+}

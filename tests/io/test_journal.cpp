@@ -423,3 +423,100 @@ TEST_CASE("journal: OutputLock is exclusive and is released (and its file remove
   basin::OutputLock b = basin::OutputLock::acquire(p);  // free again
   CHECK(b.held());
 }
+
+TEST_CASE("journal: the checksum is keyed by the study, so a plain FNV-1a one is no checksum") {
+  // FNV-1a 64 over 64-bit words of the row and the record: what format 3 stored, and what an
+  // editor who does not know basin's key would recompute.
+  const auto plain = [](std::uint64_t row, const RunRecord& rec) {
+    std::uint64_t h = 14695981039346656037ull;
+    h = (h ^ row) * 1099511628211ull;
+    const auto* p = reinterpret_cast<const unsigned char*>(&rec);
+    for (std::size_t i = 0; i < sizeof rec; i += 8) {
+      std::uint64_t w;
+      std::memcpy(&w, p + i, 8);
+      h = (h ^ w) * 1099511628211ull;
+    }
+    return h;
+  };
+  const JournalHeader h = header();
+  const basin::RecordKey key = basin::record_key(h.config_text, h.seed);
+  const RunRecord r = make_record(5);
+  const std::uint64_t d = basin::record_digest(key, 5, &r, sizeof r);
+  CHECK(d != plain(5, r));
+  CHECK(d != basin::record_digest(key, 6, &r, sizeof r));  // the row is part of it
+  CHECK(d != basin::record_digest(basin::record_key(h.config_text, h.seed + 1), 5, &r, sizeof r));
+  CHECK(d != basin::record_digest(basin::record_key(h.config_text + " ", h.seed), 5, &r, sizeof r));
+  RunRecord edited = r;
+  edited.out.outcome = basin::Outcome::diverged;
+  CHECK(d != basin::record_digest(key, 5, &edited, sizeof edited));
+
+  // A record moved to another row with the plain checksum recomputed fails the keyed one.
+  Scratch s;
+  const std::string p = s.file("moved.partial");
+  std::uintmax_t header_size = 0;
+  {
+    ResultsJournal j = ResultsJournal::create(p, h);
+    header_size = size_of(p);
+    const auto a = rows(0, 6);
+    j.append(a.data(), a.size());
+  }
+  const std::uintmax_t stride = sizeof(RunRecord) + basin::kJournalChecksumBytes;
+  {
+    const RunRecord r4 = make_record(4);
+    const std::uint64_t c = plain(3, r4);
+    const int fd = ::open(p.c_str(), O_RDWR);
+    REQUIRE(fd >= 0);
+    const auto off = static_cast<off_t>(header_size + 3 * stride);
+    REQUIRE(::pwrite(fd, &r4, sizeof r4, off) == static_cast<ssize_t>(sizeof r4));
+    REQUIRE(::pwrite(fd, &c, sizeof c, off + static_cast<off_t>(sizeof r4)) == sizeof c);
+    ::close(fd);
+  }
+  JournalHeader got;
+  ResultsJournal j = ResultsJournal::open_existing(p, got);
+  CHECK(j.rows() == 3);
+  CHECK(j.notice().find("record 3 of 6 fails its checksum") != std::string::npos);
+}
+
+TEST_CASE("journal: the caller's identity check drops a record with a valid checksum") {
+  Scratch s;
+  const std::string p = s.file("ident.partial");
+  {
+    ResultsJournal j = ResultsJournal::create(p, header());
+    auto a = rows(0, 8);
+    a[5].index = 99;  // appended with a valid checksum, but not row 5's sample
+    j.append(a.data(), a.size());
+  }
+  JournalHeader got;
+  const basin::RecordCheck own_row = [](std::uint64_t row, const RunRecord& rec) {
+    return rec.index == row;
+  };
+  ResultsJournal j = ResultsJournal::open_existing(p, got, own_row);
+  CHECK(j.rows() == 5);
+  CHECK(j.notice().find("record 5 of 8 passes its checksum but holds sample 99") !=
+        std::string::npos);
+  ResultsJournal plain = ResultsJournal::open_existing(p, got);  // no check: all 8 pass
+  CHECK(plain.rows() == 8);
+}
+
+TEST_CASE("journal: a format-3 journal is refused, saying why") {
+  Scratch s;
+  const std::string p = s.file("v3.partial");
+  { (void)ResultsJournal::create(p, header()); }
+  {
+    const int fd = ::open(p.c_str(), O_WRONLY);
+    REQUIRE(fd >= 0);
+    const std::uint32_t v3 = 3;
+    REQUIRE(::pwrite(fd, &v3, sizeof v3, 8) == static_cast<ssize_t>(sizeof v3));
+    ::close(fd);
+  }
+  JournalHeader got;
+  try {
+    (void)ResultsJournal::open_existing(p, got);
+    FAIL("a format-3 journal was accepted");
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    CHECK(m.find("journal format version 3 is not 4") != std::string::npos);
+    CHECK(m.find("keys each record's checksum to its study") != std::string::npos);
+    CHECK(m.find("--overwrite") != std::string::npos);
+  }
+}

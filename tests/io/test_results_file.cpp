@@ -816,3 +816,39 @@ TEST_CASE("results file: an exclusive write never follows or replaces an existin
   CHECK_NOTHROW(write_results_file(link, meta_for(10, false, false), j, {}, true));
   CHECK(open_error(link).empty());
 }
+
+TEST_CASE("results file: a part file's record digests cover every stored field and the row") {
+  Scratch s;
+  const std::size_t n = 300;
+  const std::string jp = s.file("part.partial"), hp = s.file("part.h5");
+  const std::vector<RunRecord> recs = make_journal(jp, n);
+  JournalHeader h;
+  const ResultsJournal j = ResultsJournal::open_existing(jp, h);
+  ResultsMeta meta = meta_for(n, true, true, true);
+  meta.part_blocks = {{1000, 1100}, {6000, 6200}};  // two blocks of global rows
+  write_results_file(hp, meta, j, {});
+  const ResultsReader r(hp);
+  const std::vector<SampleField> fields = stored_sample_fields(true, true, true, {});
+  const RecordKey key = record_key(meta.config_text, meta.seed);
+  std::vector<RunRecord> back(n);
+  r.read_records(0, n, back.data());
+  const std::vector<std::uint64_t> d = r.read_rows_u64("/part/record_digest", 0, n);
+  REQUIRE(d.size() == n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint64_t row = i < 100 ? 1000 + i : 6000 + (i - 100);
+    CHECK(d[i] == stored_record_digest(key, row, back[i], fields));
+    // Any stored field, the row or the study changes it.
+    CHECK(d[i] != stored_record_digest(key, row + 1, back[i], fields));
+    CHECK(d[i] != stored_record_digest(record_key(meta.config_text, 1), row, back[i], fields));
+  }
+  for (const SampleField& f : fields) {
+    RunRecord edited = back[7];
+    reinterpret_cast<unsigned char*>(&edited)[f.offset] ^= 0x01;
+    CAPTURE(f.name);
+    CHECK(stored_record_digest(key, 1007, edited, fields) != d[7]);
+  }
+  // A file without part blocks has no digests.
+  write_results_file(s.file("whole.h5"), meta_for(n, true, true, true), j, {});
+  CHECK_FALSE(ResultsReader(s.file("whole.h5")).exists("/part/record_digest"));
+  (void)recs;
+}
