@@ -16,7 +16,6 @@
 #include <iostream>
 #include <map>
 #include <optional>
-#include <sstream>
 #include <tuple>
 #include <utility>
 #include <vector>
