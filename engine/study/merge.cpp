@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -45,7 +47,31 @@ std::uint64_t attr_u64(const ResultsReader& r, const char* name) {
   return static_cast<std::uint64_t>(v);
 }
 
+// Refuses, as bad input (exit 2), a part that is missing or is the journal of a shard that did
+// not finish: the messages say what to run.
+void check_part_file(const std::string& path) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (!fs::exists(st))
+    throw ConfigError(fmt::format(
+        "{}: no such part file; give the part files `basin run --shard K/N` wrote", path));
+  if (fs::is_directory(st))
+    throw ConfigError(fmt::format("{}: is a directory, not a part file", path));
+  char magic[8] = {};
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  const bool journal = f != nullptr && std::fread(magic, 1, sizeof magic, f) == sizeof magic &&
+                       std::memcmp(magic, "BASINJNL", sizeof magic) == 0;
+  if (f != nullptr) std::fclose(f);
+  if (journal)
+    throw ConfigError(fmt::format(
+        "{}: is the journal of a shard that has not finished (a .partial file), not a part; "
+        "finish the shard with the command that started it and --resume (basin run STUDY "
+        "--shard K/N -o PART.h5 --resume), then merge its part file",
+        path));
+}
+
 Part read_part(const std::string& path) {
+  check_part_file(path);
   Part p;
   p.path = path;
   // Opened to check it and closed again: the merge opens one part at a time, so the number of
@@ -88,6 +114,11 @@ Part read_part(const std::string& path) {
   if (n != p.rows)
     throw std::runtime_error(fmt::format(
         "{}: /part lists {} rows but /samples holds {}; the file is damaged", path, n, p.rows));
+  if (!r.exists("/part/record_digest"))
+    throw ConfigError(fmt::format(
+        "{}: has no /part/record_digest, the digests basin merge checks its records with (a "
+        "part written before them); run its shard again with this basin",
+        path));
   return p;
 }
 
@@ -117,6 +148,22 @@ std::string part_name_for(const Part& like, std::uint64_t k, const std::string& 
   return (p.parent_path() / fmt::format("{}.part-{}-of-{}.h5", study, k, like.shard_n)).string();
 }
 
+// Where config text `a` first differs from `b`: its line there, quoted and cut to 60
+// characters, e.g. `line 3: "seed = 7"`, or that it ends there.
+std::string first_difference(const std::string& a, const std::string& b) {
+  std::size_t line = 1, start = 0;
+  for (std::size_t i = 0; i < a.size() && i < b.size() && a[i] == b[i]; ++i) {
+    if (a[i] == '\n') {
+      ++line;
+      start = i + 1;
+    }
+  }
+  if (start >= a.size()) return fmt::format("line {}: (the text ends)", line);
+  std::string text = a.substr(start, a.find('\n', start) - start);
+  if (text.size() > 60) text = text.substr(0, 57) + "...";
+  return fmt::format("line {}: \"{}\"", line, text);
+}
+
 void check_same_study(const Part& a, const Part& b) {
   const auto differ = [&](const char* what, const std::string& va, const std::string& vb) {
     throw ConfigError(fmt::format(
@@ -124,7 +171,9 @@ void check_same_study(const Part& a, const Part& b) {
         "parts of one study, run with the same config, seed, --samples and basin version",
         a.path, b.path, what, va, vb));
   };
-  if (a.config != b.config) differ("config texts", "see their `config` attributes", "");
+  if (a.config != b.config)
+    differ("config texts", first_difference(a.config, b.config),
+           first_difference(b.config, a.config));
   if (a.seed != b.seed) differ("seeds", std::to_string(a.seed), std::to_string(b.seed));
   if (a.samples != b.samples)
     differ("samples per sweep value (--samples)", std::to_string(a.samples),
@@ -133,11 +182,6 @@ void check_same_study(const Part& a, const Part& b) {
     differ("engine versions", a.engine_version, b.engine_version);
   if (a.study_rows != b.study_rows)
     differ("study row counts", std::to_string(a.study_rows), std::to_string(b.study_rows));
-}
-
-bool same_file(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  return fs::equivalent(a, b, ec) && !ec;
 }
 
 }  // namespace
@@ -241,11 +285,14 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   rep.output = opt.output;
   rep.rows = rows_total;
   rep.parts = parts.size();
-  for (const Part& p : parts)
-    if (same_file(p.path, opt.output))
-      throw ConfigError(
-          fmt::format("{}: is one of the parts; write the merged file elsewhere", opt.output));
-  const OutputLock lock = claim_output(cfg, opt.output, opt.overwrite);
+  OutputRules rules;
+  rules.what = "merged results file";
+  rules.option = "OUT.h5 (the first argument)";
+  rules.overwrite = opt.overwrite;
+  rules.inputs = paths;
+  rules.beside = {".merging"};
+  rules.stop = opt.stop;
+  OutputFile output = OutputFile::claim(opt.output, rules);
 
   // The records in row order into a journal, the single-process runner's input to the tables
   // and the results file.
@@ -260,6 +307,11 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   try {
     ResultsJournal journal = ResultsJournal::create(scratch, h);
     const std::vector<SampleField> pert = perturbation_fields(cfg);
+    // Every record must match the digest its shard stored for it at its study row: a part
+    // edited after it was written (an outcome changed, rows swapped) is refused.
+    const std::vector<SampleField> digested =
+        stored_sample_fields(cfg.gyrostat, cfg.sweep.has_value(), sampled_target(cfg), pert);
+    const RecordKey key = record_key(ref.config, ref.seed);
     std::vector<RunRecord> buf(kWriteBlockRows);
     std::optional<ResultsReader> open;  // the part being read
     std::size_t open_part = parts.size();
@@ -273,9 +325,17 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
       for (std::uint64_t g = p.rows.begin; g < p.rows.end; g += buf.size()) {
         const std::size_t n =
             static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), p.rows.end - g));
-        r.read_records(p.part_row + (g - p.rows.begin), n, buf.data(), pert);
+        const std::uint64_t part_row = p.part_row + (g - p.rows.begin);
+        r.read_records(part_row, n, buf.data(), pert);
+        const std::vector<std::uint64_t> digests =
+            r.read_rows_u64("/part/record_digest", part_row, n);
         for (std::size_t i = 0; i < n; ++i) {
           const RunRecord& rec = buf[i];
+          if (digests[i] != stored_record_digest(key, g + i, rec, digested))
+            throw std::runtime_error(fmt::format(
+                "{}: part row {} (study row {}) does not match its record digest: the file was "
+                "edited or damaged after its shard wrote it; run that shard again",
+                r.path(), part_row + i, g + i));
           if (rec.index != index_of_row(g + i, cfg.samples) ||
               static_cast<std::size_t>(rec.sweep_index) != sweep_of_row(g + i, cfg.samples))
             throw std::runtime_error(fmt::format(
@@ -284,10 +344,13 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
                 r.path(), p.part_row + (g - p.rows.begin) + i, rec.index, rec.sweep_index, g + i));
         }
         journal.append(buf.data(), n);
+        if (opt.stop != nullptr && opt.stop->load())
+          throw Interrupted(opt.output + ": not written");
       }
     }
-    write_study_results(cfg, journal, opt.output, opt.quiet, nullptr,
-                        samples_override(default_samples, cfg.samples));
+    if (!write_study_results(cfg, journal, output, opt.quiet, opt.stop,
+                             samples_override(default_samples, cfg.samples)))
+      throw Interrupted(opt.output + ": not written");
   } catch (...) {
     fs::remove(scratch, ec);
     throw;
