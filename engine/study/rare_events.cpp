@@ -111,9 +111,8 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
     const double pi = last ? static_cast<double>(above) / static_cast<double>(N) : opt.p0;
     // Level 0 is independent sampling; later levels are correlated along the chains.
     const double gamma = level == 0 ? 0.0 : chain_correlation(hit, chains, steps, pi);
-    const double cov_i = pi > 0.0 ? std::sqrt((1.0 - pi) / (pi * static_cast<double>(N)) *
-                                              (1.0 + gamma))
-                                  : kInf;
+    const double cov_i =
+        pi > 0.0 ? std::sqrt((1.0 - pi) / (pi * static_cast<double>(N)) * (1.0 + gamma)) : kInf;
     e.thresholds.push_back(b);
     e.conditional.push_back(pi);
     e.level_cov.push_back(cov_i);

@@ -32,9 +32,9 @@ using Point = Eigen::VectorXd;
 using BatchScore = std::function<void(const std::vector<Point>& u, std::vector<double>& g)>;
 
 struct RareEstimate {
-  std::string method;  // "subset_simulation" or "cross_entropy_is"
-  double p = 0.0;      // the estimate of P(g >= 0)
-  double cov = 0.0;    // its coefficient of variation (estimated)
+  std::string method;                  // "subset_simulation" or "cross_entropy_is"
+  double p = 0.0;                      // the estimate of P(g >= 0)
+  double cov = 0.0;                    // its coefficient of variation (estimated)
   double ci_low = 0.0, ci_high = 1.0;  // at `confidence`, from a lognormal approximation
   double confidence = 0.95;
   std::uint64_t evaluations = 0;  // points at which g was evaluated (runs)

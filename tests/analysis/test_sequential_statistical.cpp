@@ -51,9 +51,10 @@ TEST_CASE("confidence sequence: covers p at every look, the peeked Wilson interv
   }
 }
 
-TEST_CASE("confidence sequence of a difference: no false alarm beyond alpha when A and B are "
-          "the same",
-          "[statistical][sequential]") {
+TEST_CASE(
+    "confidence sequence of a difference: no false alarm beyond alpha when A and B are "
+    "the same",
+    "[statistical][sequential]") {
   std::mt19937_64 gen(7);
   std::bernoulli_distribution run(0.8);
   int alarms = 0;
@@ -98,8 +99,7 @@ TEST_CASE("a sequential requirement check stops early when the design is clearly
     runs_used += static_cast<double>(n);
   }
   const double mean = runs_used / kStudies;
-  INFO("mean runs to decide " << mean << " of at most " << kBlock * kBlocks << "; wrong "
-                              << wrong);
+  INFO("mean runs to decide " << mean << " of at most " << kBlock * kBlocks << "; wrong " << wrong);
   CHECK(wrong <= 125);
   CHECK(mean < 0.25 * kBlock * kBlocks);
 }

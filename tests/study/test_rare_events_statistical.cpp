@@ -78,9 +78,10 @@ TEST_CASE("subset simulation: a half-space at 1e-4, 1e-6 and 1e-9", "[statistica
   }
 }
 
-TEST_CASE("subset simulation: a series system of two disconnected modes is unbiased, and its "
-          "c.o.v. is underestimated",
-          "[statistical][rare]") {
+TEST_CASE(
+    "subset simulation: a series system of two disconnected modes is unbiased, and its "
+    "c.o.v. is underestimated",
+    "[statistical][rare]") {
   // A known limit of the estimator (docs/STATISTICS.md#rare-failures): the chains never cross
   // between the two modes, so the share of each mode drawn at level 0 persists through the
   // levels, which the per-level c.o.v. of Au & Beck does not see. The mean stays right (within
