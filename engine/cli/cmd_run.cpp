@@ -11,6 +11,7 @@
 #include "cli/options.hpp"
 #include "cli/signals.hpp"
 #include "io/config_reader.hpp"
+#include "io/config_schema.hpp"
 #include "study/mpi_runner.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -121,10 +122,21 @@ void add_run_command(CLI::App& app, int& exit_code) {
 
 void add_validate_command(CLI::App& app, int& exit_code) {
   auto study = std::make_shared<std::string>();
+  auto keys = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand(
       "validate", "Check a study config and print what it would run; exit 2 if invalid.");
-  cmd->add_option("study", *study, kStudyArgHelp)->required();
-  cmd->callback([study, &exit_code] {
+  cmd->add_option("study", *study, kStudyArgHelp);
+  cmd->add_flag("--keys", *keys,
+                "print the table of every config key (README.md's, from the config schema) and "
+                "exit");
+  cmd->callback([study, keys, &exit_code] {
+    if (*keys) {
+      if (!study->empty()) throw UsageError("validate --keys takes no study");
+      fmt::print("{}", key_table_markdown());
+      exit_code = 0;
+      return;
+    }
+    if (study->empty()) throw UsageError("validate needs a study config (or --keys)");
     const StudyConfig cfg = read_study_config(*study);
     fmt::print("{}", describe_study(cfg));
     const std::size_t s = sweep_count(cfg);

@@ -1,23 +1,17 @@
-// The one list of a study config's fields: for each key a user can write, whether it is part
-// of the study's hypothesis (what a run means and what it is drawn from) or only of how the
-// runs were computed and reported, and its value as exact text. `basin compare` iterates this
-// list to tell whether two studies are comparable; tests/io/test_config_fields.cpp checks that
-// every key the reader accepts (config_reader_keys()) has a row here, so a new key cannot be
-// forgotten silently.
+// The list of a study config's fields that `basin compare` walks: for each key of the schema
+// (io/config_schema.hpp) whether it is part of the study's hypothesis (what a run means and what
+// it is drawn from) or only of how the runs were computed and reported, and its value as exact
+// text; compare iterates it to tell whether two studies are comparable.
 #pragma once
 
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "io/config_schema.hpp"
 #include "model/config.hpp"
 
 namespace basin {
-
-enum class FieldRole : unsigned char {
-  hypothesis,   // differs → the studies test different hypotheses (compare refuses)
-  computation,  // differs → same hypothesis, other numerics or reporting (compare warns)
-};
 
 struct ConfigField {
   std::string key;  // dotted, e.g. "control.kd"; a section name for [[basin_map]]
@@ -30,7 +24,7 @@ struct ConfigField {
   std::vector<std::string> covers = {};
 };
 
-// Every field, the perturbations' keys included (from perturb/registry.hpp).
+// Every field, the perturbations' keys included: the schema's keys with a text.
 const std::vector<ConfigField>& config_fields();
 
 // The text of a perturbation parameter (or "(unset)") of `cfg`.

@@ -596,6 +596,21 @@ class Reader {
   mutable std::map<std::string, toml::source_position> positions_;
 };
 
+}  // namespace basin::toml_read
+
+namespace basin {
+
+// What a key's reader (io/config_schema.hpp, KeyDecl::read) is given.
+struct KeyRead {
+  const toml_read::Reader& r;
+  const toml::node& node;
+  std::string key;  // dotted
+};
+
+}  // namespace basin
+
+namespace basin::toml_read {
+
 // The later of two nodes in the document, to point at the second of two conflicting keys.
 inline const toml::node& later_of(const toml::node& a, const toml::node& b) {
   return earlier(position_of(a), position_of(b)) ? b : a;
