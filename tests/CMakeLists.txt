@@ -12,6 +12,7 @@ foreach(src ${BASIN_TEST_SOURCES})
   target_compile_options(${name} PRIVATE ${BASIN_WARNINGS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE BASIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+                                             BASIN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                                              BASIN_EXE="$<TARGET_FILE:basin>")
   add_dependencies(${name} basin)
   # Labels: test files whose name contains "statistical" carry `statistical`; those under

@@ -104,7 +104,8 @@ KeyDecl word(KeyDecl d, Get get, std::string what) {
 
 // A scalar parameter (a literal or a distribution); `must`: the set every draw lies in.
 template <class Get>
-KeyDecl scalar(KeyDecl d, Get get, std::optional<Range> must = std::nullopt, std::string hint = {}) {
+KeyDecl scalar(KeyDecl d, Get get, std::optional<Range> must = std::nullopt,
+               std::string hint = {}) {
   d.read = [=](const KeyRead& k, StudyConfig& c) {
     get(c) = k.r.scalar_param(k.node, k.key, must ? &*must : nullptr, hint);
   };
@@ -128,8 +129,7 @@ KeyDecl optional_scalar(KeyDecl d, Get get, std::string unset, std::optional<Ran
     if (!get(c)) return std::nullopt;
     return dist(*get(c));
   };
-  if (!unset.empty())
-    d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
+  if (!unset.empty()) d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
   d.text = [get](const StudyConfig& c) {
     return get(c) ? get(c)->describe(true) : std::string("(unset)");
   };
@@ -141,7 +141,8 @@ KeyDecl optional_scalar(KeyDecl d, Get get, std::string unset, std::optional<Ran
 }
 
 template <class Get>
-KeyDecl vector(KeyDecl d, Get get, std::optional<Range> must = std::nullopt, std::string hint = {}) {
+KeyDecl vector(KeyDecl d, Get get, std::optional<Range> must = std::nullopt,
+               std::string hint = {}) {
   d.read = [=](const KeyRead& k, StudyConfig& c) {
     get(c) = k.r.vector_param(k.node, k.key, must ? &*must : nullptr, hint);
   };
@@ -164,8 +165,7 @@ KeyDecl optional_number(KeyDecl d, Get get, Range range, std::string hint, std::
     if (!get(c)) return std::nullopt;
     return num(*get(c));
   };
-  if (!unset.empty())
-    d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
+  if (!unset.empty()) d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
   d.text = [get](const StudyConfig& c) { return get(c) ? num(*get(c)) : std::string("(unset)"); };
   d.shown = [get, u = d.units](const StudyConfig& c) -> std::optional<std::string> {
     if (!get(c)) return std::nullopt;
@@ -202,7 +202,9 @@ KeyDecl read_by_rules(KeyDecl d) {
 // ---- the sections ----------------------------------------------------------------------------
 
 void study_keys(std::vector<KeyDecl>& s) {
-  KeyDecl name = key("study", "name", "", "output name (`results/<name>.h5`; 1–200 letters, digits, `_`, `.`, `-`)", "`study`", H::computation);
+  KeyDecl name = key("study", "name", "",
+                     "output name (`results/<name>.h5`; 1–200 letters, digits, `_`, `.`, `-`)",
+                     "`study`", H::computation);
   name.read = [](const KeyRead& k, StudyConfig& c) {
     c.name = k.r.string(k.node, k.key);
     if (!is_plain_name(c.name))
@@ -221,16 +223,15 @@ void study_keys(std::vector<KeyDecl>& s) {
   s.push_back(written(
       name, [](const StudyConfig& c) { return quoted(c.name); },
       [](const StudyConfig& c) { return c.name; }));
-  s.push_back(integer(key("study", "samples", "", "runs per sweep value", "1000", H::computation),
-                      [](auto& c) -> auto& { return c.samples; }, 1, kIntMax,
-                      "a study needs at least one sample"));
-  s.push_back(integer(key("study", "seed", "", "master seed", "1", H::computation),
-                      [](auto& c) -> auto& { return c.seed; }, 0, kIntMax,
-                      "the seed is a non-negative integer"));
-  s.push_back(number(key("study", "confidence", "", "level of the summary's intervals", "0.95",
-                         H::computation),
-                     [](auto& c) -> auto& { return c.confidence; }, kOpenUnit,
-                     "a confidence level such as 0.95"));
+  s.push_back(integer(
+      key("study", "samples", "", "runs per sweep value", "1000", H::computation),
+      [](auto& c) -> auto& { return c.samples; }, 1, kIntMax, "a study needs at least one sample"));
+  s.push_back(integer(
+      key("study", "seed", "", "master seed", "1", H::computation),
+      [](auto& c) -> auto& { return c.seed; }, 0, kIntMax, "the seed is a non-negative integer"));
+  s.push_back(number(
+      key("study", "confidence", "", "level of the summary's intervals", "0.95", H::computation),
+      [](auto& c) -> auto& { return c.confidence; }, kOpenUnit, "a confidence level such as 0.95"));
 }
 
 void orbit_keys(std::vector<KeyDecl>& s) {
@@ -242,12 +243,12 @@ void orbit_keys(std::vector<KeyDecl>& s) {
           "1", H::hypothesis),
       [](auto& c) -> auto& { return c.omega0; }, kNonNegative,
       "the orbital rate [rad/s] is >= 0 (0 gives a torque-free case)"));
-  s.push_back(number(key("orbit", "eccentricity", "", "eccentric orbit, 0 ≤ e < 1", "0",
-                         H::hypothesis),
-                     [](auto& c) -> auto& { return c.eccentricity; }, kEccentricity,
-                     "an elliptic orbit has 0 <= e < 1"));
-  KeyDecl nu0 = key("orbit", "true_anomaly0_deg", "deg", "true anomaly at t = 0", "0",
-                    H::hypothesis);
+  s.push_back(number(
+      key("orbit", "eccentricity", "", "eccentric orbit, 0 ≤ e < 1", "0", H::hypothesis),
+      [](auto& c) -> auto& { return c.eccentricity; }, kEccentricity,
+      "an elliptic orbit has 0 <= e < 1"));
+  KeyDecl nu0 =
+      key("orbit", "true_anomaly0_deg", "deg", "true anomaly at t = 0", "0", H::hypothesis);
   nu0.read = [](const KeyRead& k, StudyConfig& c) {
     c.true_anomaly0 =
         k.r.number_in(k.node, k.key, Range{}, "the true anomaly at t = 0 [deg]") * kPi / 180.0;
@@ -262,7 +263,8 @@ void orbit_keys(std::vector<KeyDecl>& s) {
 }
 
 void plant_keys(std::vector<KeyDecl>& s) {
-  KeyDecl model = key("plant", "model", "", "`\"rigid\"` or `\"gyrostat\"`", "rigid (gyrostat for law = \"gyrostat\")", H::hypothesis);
+  KeyDecl model = key("plant", "model", "", "`\"rigid\"` or `\"gyrostat\"`",
+                      "rigid (gyrostat for law = \"gyrostat\")", H::hypothesis);
   s.push_back(read_by_rules(written(
       model, [](const StudyConfig& c) { return quoted(c.gyrostat ? "gyrostat" : "rigid"); },
       [](const StudyConfig& c) { return std::string(c.gyrostat ? "gyrostat" : "rigid"); })));
@@ -292,7 +294,8 @@ void plant_keys(std::vector<KeyDecl>& s) {
     const bool inertia = std::string_view(k) == "wheel_inertia";
     KeyDecl d = vector(
         key("plant", k, inertia ? "kg*m^2" : "N*m*s",
-            inertia ? "gyrostat only: wheel axial inertias I" : "gyrostat only: initial wheel momentum H(0)",
+            inertia ? "gyrostat only: wheel axial inertias I"
+                    : "gyrostat only: initial wheel momentum H(0)",
             "[0, 0, 0]", H::hypothesis),
         [inertia](auto& c) -> auto& { return inertia ? c.wheel_inertia : c.wheel_momentum0; });
     const auto read = gyrostat_only(k, inertia ? "a wheel's axial inertia is >= 0 [kg*m^2]" : "",
@@ -318,11 +321,12 @@ void control_keys(std::vector<KeyDecl>& s) {
       [](const StudyConfig& c) { return std::string(law_name(c.law)); })));
   for (const char* axis : {"n", "m"}) {
     const bool is_n = axis[0] == 'n';
-    KeyDecl d = key("control", axis, "",
-                    is_n ? "body axis to align with the radius vector; **required** (or `target`)"
-                         : "body axis to align with the orbit normal, orthogonal to n; **required** "
-                           "(or `target`)",
-                    "none: required", H::hypothesis);
+    KeyDecl d =
+        key("control", axis, "",
+            is_n ? "body axis to align with the radius vector; **required** (or `target`)"
+                 : "body axis to align with the orbit normal, orthogonal to n; **required** "
+                   "(or `target`)",
+            "none: required", H::hypothesis);
     d.read = [is_n](const KeyRead& k, StudyConfig& c) {
       (is_n ? c.n : c.m) = k.r.literal_vec3(k.node, k.key);
     };
@@ -363,10 +367,10 @@ void control_keys(std::vector<KeyDecl>& s) {
   s.push_back(target);
   // K and K_rel: one of the two (the section's rules); quaternion_pd uses K only without kp.
   const auto uses_K = [](const StudyConfig& c) { return c.law != Law::quaternion_pd || !c.kp; };
-  KeyDecl K = optional_scalar(key("control", "K", "kg*m^2", "the gain: λ = K ω0²", "13",
-                                  H::hypothesis),
-                              [](auto& c) -> auto& { return c.K; }, "", kPositive,
-                              "the gain K (lambda = K omega0^2) is positive");
+  KeyDecl K = optional_scalar(
+      key("control", "K", "kg*m^2", "the gain: λ = K ω0²", "13", H::hypothesis),
+      [](auto& c) -> auto& { return c.K; }, "", kPositive,
+      "the gain K (lambda = K omega0^2) is positive");
   K.write = [](const StudyConfig& c) -> std::optional<std::string> {
     if (c.K_rel || !c.K) return std::nullopt;  // one gain is written: K_rel takes its place
     return dist(*c.K);
@@ -379,14 +383,15 @@ void control_keys(std::vector<KeyDecl>& s) {
       [](auto& c) -> auto& { return c.K_rel; }, "", kPositive,
       "the gain K_rel = K / max principal moment is positive");
   s.push_back(only_if(Krel, uses_K));
-  s.push_back(scalar(key("control", "kd", "N*m*s", "damping gain", "1 †", H::hypothesis),
-                     [](auto& c) -> auto& { return c.kd; }, kNonNegative,
-                     "the damping gain kd is >= 0 (0 is undamped)"));
+  s.push_back(scalar(
+      key("control", "kd", "N*m*s", "damping gain", "1 †", H::hypothesis),
+      [](auto& c) -> auto& { return c.kd; }, kNonNegative,
+      "the damping gain kd is >= 0 (0 is undamped)"));
   KeyDecl kp = optional_scalar(
-      key("control", "kp", "N*m",
-          "`quaternion_pd` only: attitude stiffness [N·m/rad]", "λ = K ω0²", H::hypothesis),
-      [](auto& c) -> auto& { return c.kp; }, "lambda = K omega0^2 (quaternion_pd only)",
-      kPositive, "the attitude gain kp [N*m] is positive");
+      key("control", "kp", "N*m", "`quaternion_pd` only: attitude stiffness [N·m/rad]", "λ = K ω0²",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.kp; }, "lambda = K omega0^2 (quaternion_pd only)", kPositive,
+      "the attitude gain kp [N*m] is positive");
   auto read_kp = kp.read;
   kp.read = [read_kp](const KeyRead& k, StudyConfig& c) {
     if (c.law != Law::quaternion_pd)
@@ -420,8 +425,9 @@ void control_keys(std::vector<KeyDecl>& s) {
   written(
       model,
       [](const StudyConfig& c) {
-        return c.model_inertia.kind == ModelInertiaSpec::Kind::given ? vec(c.model_inertia.principal)
-                                                                     : quoted(name_of(c.model_inertia.kind));
+        return c.model_inertia.kind == ModelInertiaSpec::Kind::given
+                   ? vec(c.model_inertia.principal)
+                   : quoted(name_of(c.model_inertia.kind));
       },
       [](const StudyConfig& c) {
         return c.model_inertia.kind == ModelInertiaSpec::Kind::given
@@ -430,9 +436,12 @@ void control_keys(std::vector<KeyDecl>& s) {
       });
   model.shown = [](const StudyConfig& c) -> std::optional<std::string> {
     switch (c.model_inertia.kind) {
-      case ModelInertiaSpec::Kind::exact: return std::string("exact (the plant's)");
-      case ModelInertiaSpec::Kind::nominal: return std::string("the nominal plant");
-      case ModelInertiaSpec::Kind::given: break;
+      case ModelInertiaSpec::Kind::exact:
+        return std::string("exact (the plant's)");
+      case ModelInertiaSpec::Kind::nominal:
+        return std::string("the nominal plant");
+      case ModelInertiaSpec::Kind::given:
+        break;
     }
     return "principal moments " + c.model_inertia.principal.describe() + " kg*m^2";
   };
@@ -490,9 +499,10 @@ void initial_keys(std::vector<KeyDecl>& s) {
     return fmt::format("within {:g} deg of the target", c.attitude.max_angle * kDegPerRad);
   };
   s.push_back(att);
-  s.push_back(vector(key("initial", "omega_rel", "rad/s", "initial ω1 per component",
-                         "normal, σ = 0.1 †", H::hypothesis),
-                     [](auto& c) -> auto& { return c.omega_rel; }));
+  s.push_back(vector(
+      key("initial", "omega_rel", "rad/s", "initial ω1 per component", "normal, σ = 0.1 †",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.omega_rel; }));
 }
 
 void integrator_keys(std::vector<KeyDecl>& s) {
@@ -505,12 +515,12 @@ void integrator_keys(std::vector<KeyDecl>& s) {
       [](auto& c) -> auto& { return c.integrator.method; }, "integration method"));
   for (const char* tol : {"rtol", "atol"}) {
     const bool rel = tol[0] == 'r';
-    KeyDecl d = number(key("integrator", tol, "", rel ? "relative error tolerance, below 1"
-                                                      : "absolute error tolerance, below 1",
-                           rel ? "1e-9" : "1e-12", H::computation),
-                       [rel](auto& c) -> auto& { return rel ? c.integrator.rtol : c.integrator.atol; },
-                       kPositive, rel ? "a relative tolerance such as 1e-9"
-                                      : "an absolute tolerance such as 1e-12");
+    KeyDecl d = number(
+        key("integrator", tol, "",
+            rel ? "relative error tolerance, below 1" : "absolute error tolerance, below 1",
+            rel ? "1e-9" : "1e-12", H::computation),
+        [rel](auto& c) -> auto& { return rel ? c.integrator.rtol : c.integrator.atol; }, kPositive,
+        rel ? "a relative tolerance such as 1e-9" : "an absolute tolerance such as 1e-12");
     auto read = d.read;
     d.read = [read, rel](const KeyRead& k, StudyConfig& c) {
       read(k, c);
@@ -525,11 +535,11 @@ void integrator_keys(std::vector<KeyDecl>& s) {
     };
     s.push_back(d);
   }
-  KeyDecl tf = number(key("integrator", "t_final", "s",
-                          "horizon (or `orbits`: t_final = orbits·2π/ω0; give one of the two)",
-                          "200 †", H::hypothesis),
-                      [](auto& c) -> auto& { return c.integrator.t_final; }, kPositive,
-                      "the horizon in seconds");
+  KeyDecl tf = number(
+      key("integrator", "t_final", "s",
+          "horizon (or `orbits`: t_final = orbits·2π/ω0; give one of the two)", "200 †",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.integrator.t_final; }, kPositive, "the horizon in seconds");
   tf.covers = {"integrator.orbits"};
   s.push_back(tf);
   KeyDecl orbits = key("integrator", "orbits", "", "the horizon in orbits, instead of t_final",
@@ -542,10 +552,11 @@ void integrator_keys(std::vector<KeyDecl>& s) {
     c.integrator.t_final = n * 2.0 * kPi / c.omega0;  // one orbit lasts 2π/ω0
   };
   s.push_back(orbits);  // written, compared and shown as t_final
-  s.push_back(integer(key("integrator", "max_steps", "", "step budget (attempted steps) of a run",
-                          "2e6", H::computation),
-                      [](auto& c) -> auto& { return c.integrator.max_steps; }, 1, kIntMax,
-                      "the step budget of one run"));
+  s.push_back(integer(
+      key("integrator", "max_steps", "", "step budget (attempted steps) of a run", "2e6",
+          H::computation),
+      [](auto& c) -> auto& { return c.integrator.max_steps; }, 1, kIntMax,
+      "the step budget of one run"));
   KeyDecl min_step = number(
       key("integrator", "min_step", "s",
           "smallest step before `integrator_failure`; 0 means 1e-12·max(1, t_final); below t_final",
@@ -564,10 +575,10 @@ void integrator_keys(std::vector<KeyDecl>& s) {
                            o.min_step, o.t_final));
   };
   s.push_back(min_step);
-  KeyDecl max_step = number(key("integrator", "max_step", "s", "largest step", "inf",
-                                H::computation),
-                            [](auto& c) -> auto& { return c.integrator.max_step; }, kPositive,
-                            "the largest step [s]", true);
+  KeyDecl max_step = number(
+      key("integrator", "max_step", "s", "largest step", "inf", H::computation),
+      [](auto& c) -> auto& { return c.integrator.max_step; }, kPositive, "the largest step [s]",
+      true);
   auto read_max = max_step.read;
   max_step.read = [read_max](const KeyRead& k, StudyConfig& c) {
     read_max(k, c);
@@ -579,10 +590,9 @@ void integrator_keys(std::vector<KeyDecl>& s) {
                            o.max_step, o.min_step));
   };
   s.push_back(max_step);
-  KeyDecl fixed = number(key("integrator", "fixed_step", "s", "the rk4 step", "0.01",
-                             H::computation),
-                         [](auto& c) -> auto& { return c.integrator.fixed_step; }, kPositive,
-                         "the rk4 step [s]");
+  KeyDecl fixed = number(
+      key("integrator", "fixed_step", "s", "the rk4 step", "0.01", H::computation),
+      [](auto& c) -> auto& { return c.integrator.fixed_step; }, kPositive, "the rk4 step [s]");
   auto read_fixed = fixed.read;
   fixed.read = [read_fixed](const KeyRead& k, StudyConfig& c) {
     if (c.integrator.method != Method::rk4)
@@ -601,35 +611,40 @@ void integrator_keys(std::vector<KeyDecl>& s) {
     return std::string(c.integrator.method == Method::rk4 ? "fixed_step: 0.01 s (the rk4 default)"
                                                           : "fixed_step: rk4 only");
   };
-  s.push_back(only_if(fixed, [](const StudyConfig& c) { return c.integrator.method == Method::rk4; }));
-  s.push_back(number(key("integrator", "max_wall_seconds", "s",
-                         "per-run wall-clock limit → `timeout`", "60", H::computation),
-                     [](auto& c) -> auto& { return c.integrator.max_wall_seconds; }, kPositive,
-                     "the wall-clock limit of one run [s]", true));
+  s.push_back(
+      only_if(fixed, [](const StudyConfig& c) { return c.integrator.method == Method::rk4; }));
+  s.push_back(number(
+      key("integrator", "max_wall_seconds", "s", "per-run wall-clock limit → `timeout`", "60",
+          H::computation),
+      [](auto& c) -> auto& { return c.integrator.max_wall_seconds; }, kPositive,
+      "the wall-clock limit of one run [s]", true));
 }
 
 void convergence_keys(std::vector<KeyDecl>& s) {
-  s.push_back(degrees_key(key("convergence", "angle_tol_deg", "deg", "target tolerance on err_n, err_m",
-                              "0.1", H::hypothesis),
-                          [](auto& c) -> auto& { return c.convergence.angle_tol; },
-                          Range{0.0, 180.0, true, true},
-                          "the angle tolerance on err_n and err_m [deg], e.g. 0.1"));
-  s.push_back(number(key("convergence", "rate_tol", "rad/s", "rest tolerance on \\|ω1\\|", "1e-4 †",
-                         H::hypothesis),
-                     [](auto& c) -> auto& { return c.convergence.rate_tol; }, kPositive,
-                     "the rate below which a run is at rest [rad/s], e.g. 1e-4"));
-  s.push_back(only_if(number(key("convergence", "dwell", "s",
-                                 "instantaneous rule: how long a run must stay at rest", "10 †",
-                                 H::hypothesis),
-                             [](auto& c) -> auto& { return c.convergence.dwell; }, kNonNegative,
-                             "how long [s] a run must stay at rest"),
-                      [](const StudyConfig& c) { return c.convergence.rule != ConvergenceRule::window; }));
-  KeyDecl window = number(key("convergence", "window", "s",
-                              "final window for the pointing statistics and the window rule",
-                              "one orbit, 2π/ω0", H::hypothesis),
-                          [](auto& c) -> auto& { return c.convergence.window; }, kPositive,
-                          "the final window [s] over which pointing is measured (default one "
-                          "orbit, 2*pi/omega0)");
+  s.push_back(degrees_key(
+      key("convergence", "angle_tol_deg", "deg", "target tolerance on err_n, err_m", "0.1",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.angle_tol; }, Range{0.0, 180.0, true, true},
+      "the angle tolerance on err_n and err_m [deg], e.g. 0.1"));
+  s.push_back(number(
+      key("convergence", "rate_tol", "rad/s", "rest tolerance on \\|ω1\\|", "1e-4 †",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.rate_tol; }, kPositive,
+      "the rate below which a run is at rest [rad/s], e.g. 1e-4"));
+  s.push_back(only_if(
+      number(
+          key("convergence", "dwell", "s", "instantaneous rule: how long a run must stay at rest",
+              "10 †", H::hypothesis),
+          [](auto& c) -> auto& { return c.convergence.dwell; }, kNonNegative,
+          "how long [s] a run must stay at rest"),
+      [](const StudyConfig& c) { return c.convergence.rule != ConvergenceRule::window; }));
+  KeyDecl window = number(
+      key("convergence", "window", "s",
+          "final window for the pointing statistics and the window rule", "one orbit, 2π/ω0",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.window; }, kPositive,
+      "the final window [s] over which pointing is measured (default one "
+      "orbit, 2*pi/omega0)");
   window.write = [](const StudyConfig& c) -> std::optional<std::string> {
     if (!(c.convergence.window > 0.0)) return std::nullopt;
     return num(c.convergence.window);
@@ -650,36 +665,39 @@ void convergence_keys(std::vector<KeyDecl>& s) {
           "instantaneous), `\"instantaneous\"`, `\"window\"`",
           "auto", H::hypothesis),
       [](auto& c) -> auto& { return c.convergence.rule; }, "convergence rule"));
-  s.push_back(number(key("convergence", "pointing_quantile", "",
-                         "window rule: the fraction of the window inside the tolerance", "0.95",
-                         H::hypothesis),
-                     [](auto& c) -> auto& { return c.convergence.pointing_quantile; },
-                     Range{0.5, 1.0, true, false},
-                     "the fraction of the final window that the error must spend inside the "
-                     "tolerance, e.g. 0.95"));
-  s.push_back(number(key("convergence", "drift_fraction", "",
-                         "the largest trend of the error over the window or a dwell, as a "
-                         "fraction of the tolerance",
-                         "0.5", H::hypothesis),
-                     [](auto& c) -> auto& { return c.convergence.drift_fraction; },
-                     Range{0.0, 10.0, true, false},
-                     "the largest trend of the error over the window, as a fraction of "
-                     "angle_tol, that is no drift, e.g. 0.5"));
-  s.push_back(degrees_key(key("convergence", "equilibrium_margin_deg", "deg",
-                              "at-rest outcomes: how near a rest point (or forced orbit) of the "
-                              "run's own loop a run must rest",
-                              "1", H::hypothesis),
-                          [](auto& c) -> auto& { return c.convergence.equilibrium_margin; },
-                          Range{0.0, 90.0, true, false},
-                          "how near [deg] a run must rest to an equilibrium of its loop, e.g. 1"));
-  s.push_back(number(key("convergence", "rate_bound", "rad/s", "\\|ω1\\| above it → `diverged`",
-                         "1e3", H::hypothesis),
-                     [](auto& c) -> auto& { return c.convergence.rate_bound; }, kPositive,
-                     "above this rate [rad/s] a run is diverged", true));
-  s.push_back(number(key("convergence", "momentum_bound", "N*m*s", "\\|H\\| above it → `diverged`",
-                         "inf", H::hypothesis),
-                     [](auto& c) -> auto& { return c.convergence.momentum_bound; }, kPositive,
-                     "above this wheel momentum [N*m*s] a run is diverged", true));
+  s.push_back(number(
+      key("convergence", "pointing_quantile", "",
+          "window rule: the fraction of the window inside the tolerance", "0.95", H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.pointing_quantile; },
+      Range{0.5, 1.0, true, false},
+      "the fraction of the final window that the error must spend inside the "
+      "tolerance, e.g. 0.95"));
+  s.push_back(number(
+      key("convergence", "drift_fraction", "",
+          "the largest trend of the error over the window or a dwell, as a "
+          "fraction of the tolerance",
+          "0.5", H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.drift_fraction; }, Range{0.0, 10.0, true, false},
+      "the largest trend of the error over the window, as a fraction of "
+      "angle_tol, that is no drift, e.g. 0.5"));
+  s.push_back(degrees_key(
+      key("convergence", "equilibrium_margin_deg", "deg",
+          "at-rest outcomes: how near a rest point (or forced orbit) of the "
+          "run's own loop a run must rest",
+          "1", H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.equilibrium_margin; },
+      Range{0.0, 90.0, true, false},
+      "how near [deg] a run must rest to an equilibrium of its loop, e.g. 1"));
+  s.push_back(number(
+      key("convergence", "rate_bound", "rad/s", "\\|ω1\\| above it → `diverged`", "1e3",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.rate_bound; }, kPositive,
+      "above this rate [rad/s] a run is diverged", true));
+  s.push_back(number(
+      key("convergence", "momentum_bound", "N*m*s", "\\|H\\| above it → `diverged`", "inf",
+          H::hypothesis),
+      [](auto& c) -> auto& { return c.convergence.momentum_bound; }, kPositive,
+      "above this wheel momentum [N*m*s] a run is diverged", true));
   KeyDecl early = key("convergence", "early_stop", "", "stop a run once its outcome is certain",
                       "true", H::computation);
   early.read = [](const KeyRead& k, StudyConfig& c) {
@@ -696,7 +714,7 @@ void convergence_keys(std::vector<KeyDecl>& s) {
       });
   early.shown = [](const StudyConfig& c) -> std::optional<std::string> {
     return std::string(c.convergence.stop_on_certificate || c.convergence.stop_on_dwell ? "on"
-                                                                                         : "off");
+                                                                                        : "off");
   };
   s.push_back(early);
 }
@@ -753,14 +771,15 @@ void requirements_keys(std::vector<KeyDecl>& s) {
           H::computation),
       [](auto& c) -> auto& { return c.requirements.p_converged_min; }, kClosedUnit,
       "the least acceptable probability of convergence", "none"));
-  s.push_back(only_if(number(key("requirements", "confidence", "",
-                                 "`basin check`: the confidence of the bounds", "0.95",
-                                 H::computation),
-                             [](auto& c) -> auto& { return c.requirements.confidence; },
-                             kOpenUnit, "the confidence of the requirement check, e.g. 0.95"),
-                      [](const StudyConfig& c) {
-                        return c.requirements.p_converged_min || c.requirements.t_settle_max;
-                      }));
+  s.push_back(
+      only_if(number(
+                  key("requirements", "confidence", "",
+                      "`basin check`: the confidence of the bounds", "0.95", H::computation),
+                  [](auto& c) -> auto& { return c.requirements.confidence; }, kOpenUnit,
+                  "the confidence of the requirement check, e.g. 0.95"),
+              [](const StudyConfig& c) {
+                return c.requirements.p_converged_min || c.requirements.t_settle_max;
+              }));
   s.push_back(optional_number(
       key("requirements", "t_settle_quantile", "",
           "`basin check`: the quantile of the settling time (with t_settle_max)", "none",
@@ -784,10 +803,11 @@ void falsify_keys(std::vector<KeyDecl>& s) {
       key("falsify", "claim", "", "`basin falsify`: `\"unique_minimum\"` or `\"p_converged\"`",
           "unique_minimum", H::computation),
       [](auto& c) -> auto& { return c.falsify.claim; }, "claim"));
-  KeyDecl p = number(key("falsify", "p", "", "`basin falsify`: the claimed least P(converged) (claim p_converged)",
-                         "0.99", H::computation),
-                     [](auto& c) -> auto& { return c.falsify.p; }, kOpenUnit,
-                     "the claimed least probability of convergence, e.g. 0.99");
+  KeyDecl p = number(
+      key("falsify", "p", "", "`basin falsify`: the claimed least P(converged) (claim p_converged)",
+          "0.99", H::computation),
+      [](auto& c) -> auto& { return c.falsify.p; }, kOpenUnit,
+      "the claimed least probability of convergence, e.g. 0.99");
   auto read_p = p.read;
   p.read = [read_p](const KeyRead& k, StudyConfig& c) {
     if (c.falsify.claim != FalsifyClaim::p_converged)
@@ -810,28 +830,29 @@ void falsify_keys(std::vector<KeyDecl>& s) {
     const char* meaning;
     const char* default_text;
   };
-  for (const Count& n : {
-           Count{"configs", &FalsifySpec::configs, 1, "the number of designs to sample, e.g. 200",
-                 "designs to sample", "200"},
-           Count{"runs_per_config", &FalsifySpec::runs_per_config, 1,
-                 "Monte Carlo runs per design, e.g. 100", "runs per design", "100"},
-           Count{"refine", &FalsifySpec::refine, 0,
-                 "Nelder-Mead iterations per refined design (0: no refinement)",
-                 "refinement iterations per refined design", "30"},
-           Count{"refine_designs", &FalsifySpec::refine_designs, 0,
-                 "how many of the worst designs to refine",
-                 "how many of the worst designs are refined", "3"},
-           Count{"fresh_runs", &FalsifySpec::fresh_runs, 1,
-                 "runs of the unbiased re-estimate of the worst design",
-                 "runs of the fresh estimate of the worst design", "1000"}}) {
+  for (const Count& n :
+       {Count{"configs", &FalsifySpec::configs, 1, "the number of designs to sample, e.g. 200",
+              "designs to sample", "200"},
+        Count{"runs_per_config", &FalsifySpec::runs_per_config, 1,
+              "Monte Carlo runs per design, e.g. 100", "runs per design", "100"},
+        Count{"refine", &FalsifySpec::refine, 0,
+              "Nelder-Mead iterations per refined design (0: no refinement)",
+              "refinement iterations per refined design", "30"},
+        Count{"refine_designs", &FalsifySpec::refine_designs, 0,
+              "how many of the worst designs to refine",
+              "how many of the worst designs are refined", "3"},
+        Count{"fresh_runs", &FalsifySpec::fresh_runs, 1,
+              "runs of the unbiased re-estimate of the worst design",
+              "runs of the fresh estimate of the worst design", "1000"}}) {
     const auto member = n.member;
-    s.push_back(integer(key("falsify", n.name, "", std::string("`basin falsify`: ") + n.meaning,
-                            n.default_text, H::computation),
-                        [member](auto& c) -> auto& { return c.falsify.*member; }, n.lo,
-                        std::int64_t{1} << 40, n.hint));
+    s.push_back(integer(
+        key("falsify", n.name, "", std::string("`basin falsify`: ") + n.meaning, n.default_text,
+            H::computation),
+        [member](auto& c) -> auto& { return c.falsify.*member; }, n.lo, std::int64_t{1} << 40,
+        n.hint));
   }
-  KeyDecl seed = key("falsify", "seed", "", "`basin falsify`: its seed", "the study's seed",
-                     H::computation);
+  KeyDecl seed =
+      key("falsify", "seed", "", "`basin falsify`: its seed", "the study's seed", H::computation);
   seed.read = [](const KeyRead& k, StudyConfig& c) {
     c.falsify.seed = static_cast<std::uint64_t>(
         k.r.integer_in(k.node, k.key, 0, kIntMax, "the seed is a non-negative integer"));
@@ -882,7 +903,8 @@ void perturbation_keys(std::vector<KeyDecl>& s) {
         if (q == nullptr) return std::string("(unset)");
         return q->is_vector ? q->value.describe(true) : q->value.comp[0].describe(true);
       };
-      d.shown = [full, u = std::string(p.units)](const StudyConfig& c) -> std::optional<std::string> {
+      d.shown = [full,
+                 u = std::string(p.units)](const StudyConfig& c) -> std::optional<std::string> {
         const PerturbationParam* q = c.find_param(full);
         if (q == nullptr) return std::nullopt;
         return with_units(q->is_vector ? q->value.describe() : q->value.comp[0].describe(), u);
@@ -901,7 +923,8 @@ std::string basin_maps_toml(const StudyConfig& c) {
     out += fmt::format("x_range = [{}, {}]\nx_bins = {}\n", num(m.x_low), num(m.x_high), m.x_bins);
     if (m.y) {
       out += "y = " + quoted(name_of(*m.y)) + "\n";
-      out += fmt::format("y_range = [{}, {}]\ny_bins = {}\n", num(m.y_low), num(m.y_high), m.y_bins);
+      out +=
+          fmt::format("y_range = [{}, {}]\ny_bins = {}\n", num(m.y_low), num(m.y_high), m.y_bins);
     }
   }
   return out;
@@ -919,8 +942,9 @@ void basin_map_keys(std::vector<KeyDecl>& s) {
     return basin_maps_toml(c);
   };
   d.unset = [](const StudyConfig&) {
-    return std::string("basin_map: none given, so the default maps (chosen from the data) were "
-                       "made");
+    return std::string(
+        "basin_map: none given, so the default maps (chosen from the data) were "
+        "made");
   };
   d.text = [](const StudyConfig& c) { return fmt::format("{} maps", c.basin_maps.size()); };
   d.shown = [](const StudyConfig& c) -> std::optional<std::string> {
@@ -986,8 +1010,7 @@ std::vector<std::string> section_keys(std::string_view section) {
 std::string key_table_markdown() {
   std::string out = "| key | meaning | units | default |\n| --- | --- | --- | --- |\n";
   for (const KeyDecl& d : config_schema()) {
-    const std::string name =
-        d.section.empty() ? "`[[" + d.key + "]]`" : "`" + d.dotted() + "`";
+    const std::string name = d.section.empty() ? "`[[" + d.key + "]]`" : "`" + d.dotted() + "`";
     out += fmt::format("| {} | {} | {} | {} |\n", name, d.meaning, d.units, d.default_text);
   }
   return out;

@@ -36,10 +36,10 @@ enum class FieldRole : unsigned char {
 struct KeyRead;
 
 struct KeyDecl {
-  std::string section;  // "convergence"; "" for the array of tables [[basin_map]]
-  std::string key;      // "rate_tol"; a perturbation's inline-table key is dotted
-  std::string units;    // "rad/s", "deg", ""
-  std::string meaning;  // one line for people: the README's key table
+  std::string section;       // "convergence"; "" for the array of tables [[basin_map]]
+  std::string key;           // "rate_tol"; a perturbation's inline-table key is dotted
+  std::string units;         // "rad/s", "deg", ""
+  std::string meaning;       // one line for people: the README's key table
   std::string default_text;  // the default as the README states it ("1e-4 †", "one orbit")
   FieldRole role = FieldRole::hypothesis;
   // Reads the key's value with its type and range checks; empty for a key its section's rules

@@ -251,9 +251,14 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     }
     const std::uint32_t rec = get_u32(fixed + 12);
     if (rec != kStride) {
+      // The record's layout is RunRecord's (model/record.hpp): its outputs and its
+      // kPerturbationSlots perturbation slots; a build that changed either cannot read it.
       fail(path,
            "written by a build with " + std::to_string(rec) + "-byte records, this build has " +
-               std::to_string(kStride) + "; rerun the study with --overwrite",
+               std::to_string(kStride) + " (" + std::to_string(kPerturbationSlots) +
+               " perturbation slots and the outputs of model/record.hpp): the record layout "
+               "changed between the two builds, so its runs cannot be read back; finish it with "
+               "the basin that started it, or rerun the study with --overwrite",
            0);
     }
     h.seed = get_u64(fixed + 16);

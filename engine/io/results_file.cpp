@@ -423,6 +423,9 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
                              field_shape(f, rows), {kChunkRows, 4});
       if (f.units[0] != '\0') h5::write_attr(d.get(), "units", std::string(f.units));
       h5::write_attr(d.get(), "description", std::string(f.description));
+      h5::write_attr(d.get(), "role", std::string(field_role(f)));
+      if (f.perturbation != nullptr)
+        h5::write_attr(d.get(), "perturbation", std::string(f.perturbation));
       if (in_samples) {
         h5::attach_scale(d.get(), run_scale.get(), 0);
         if (f.width > 1) h5::attach_scale(d.get(), xyz_scale.get(), 1);
@@ -975,13 +978,20 @@ RunRecord ResultsReader::read_record(std::uint64_t row,
   return r;
 }
 
+const char* field_role(const SampleField& f) {
+  if (std::strcmp(f.group, "samples") != 0) return "diagnostic";
+  if (f.offset >= offsetof(RunRecord, out)) return "output";
+  if (f.offset < offsetof(RunRecord, alpha0)) return "identity";
+  return "input";
+}
+
 std::vector<SampleField> perturbation_fields(const StudyConfig& cfg) {
   std::vector<SampleField> out;
   for (const RecordedSlot& s : recorded_slots(cfg)) {
     out.push_back({"samples", s.field.name,
                    offsetof(RunRecord, perturbation) + s.offset * sizeof(double),
                    SampleField::MemType::f64, SampleField::FileType::f64, s.field.width,
-                   s.field.units, s.field.description, SampleField::When::always, 1});
+                   s.field.units, s.field.description, SampleField::When::always, 1, s.section});
   }
   return out;
 }

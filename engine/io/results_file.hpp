@@ -52,7 +52,15 @@ struct SampleField {
   const char* description;
   When when;
   int since = 1;  // the results format that added it: older files do not have it
+  // A perturbation's recorded field: the perturbation's section (its dataset's attribute
+  // `perturbation`), nullptr for the fixed fields.
+  const char* perturbation = nullptr;
 };
+
+// What a /samples field is (the dataset attribute `role`, results format 4): "identity" (index,
+// sweep_index), "input" (a sample's draws, the perturbations' included), "output" (what the
+// run computed), or "diagnostic" (/diagnostics). Readers group fields by it, not by name.
+const char* field_role(const SampleField& f);
 // Every stored RunRecord field, in file order. RunRecord::pad_ and RunRecord::perturbation are
 // the only members not listed: the perturbation slots are stored by the fields below.
 const std::vector<SampleField>& sample_fields();

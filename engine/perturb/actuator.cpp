@@ -69,17 +69,17 @@ std::vector<ConfigIssue> ActuatorKind::validate(const StudyConfig& cfg) const {
 
 std::shared_ptr<const Perturbation> ActuatorKind::make(const StudyConfig& cfg,
                                                        std::uint64_t /*index*/, Rng* rng,
-                                                       double* slots) const {
+                                                       RecordSlots* slots) const {
   ActuatorLimits l;
   l.torque_max = scalar(cfg, "torque_max", rng, kInf);
   l.torque_max_norm = scalar(cfg, "torque_max_norm", rng, kInf);
   l.wheel_torque_max = scalar(cfg, "wheel_torque_max", rng, kInf);
   l.wheel_momentum_max = scalar(cfg, "wheel_momentum_max", rng, kInf);
   if (slots != nullptr) {
-    slots[0] = l.torque_max;
-    slots[1] = l.torque_max_norm;
-    slots[2] = l.wheel_torque_max;
-    slots[3] = l.wheel_momentum_max;
+    slots->set("actuator_torque_max", l.torque_max);
+    slots->set("actuator_torque_max_norm", l.torque_max_norm);
+    slots->set("actuator_wheel_torque_max", l.wheel_torque_max);
+    slots->set("actuator_wheel_momentum_max", l.wheel_momentum_max);
   }
   return std::make_shared<ActuatorLimit>(l);
 }

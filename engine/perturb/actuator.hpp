@@ -52,11 +52,11 @@ class ActuatorKind final : public PerturbationKind {
  public:
   const char* section() const override { return "actuator"; }
   std::vector<ParamDecl> params() const override;
-  std::uint64_t stream() const override { return 101; }
+  Stream stream() const override { return Stream::actuator; }
   std::vector<RecordedField> recorded() const override;
   std::vector<ConfigIssue> validate(const StudyConfig& cfg) const override;
   std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
-                                           double* slots) const override;
+                                           RecordSlots* slots) const override;
 };
 
 }  // namespace basin

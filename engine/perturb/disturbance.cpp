@@ -37,18 +37,16 @@ std::vector<RecordedField> DisturbanceKind::recorded() const {
 
 std::shared_ptr<const Perturbation> DisturbanceKind::make(const StudyConfig& cfg,
                                                           std::uint64_t /*index*/, Rng* rng,
-                                                          double* slots) const {
+                                                          RecordSlots* slots) const {
   const Vec3 body = vector(cfg, "torque_body", rng, Vec3::Zero());
   const Vec3 orbital = vector(cfg, "torque_orbital", rng, Vec3::Zero());
   const Vec3 amplitude = vector(cfg, "torque_periodic.amplitude", rng, Vec3::Zero());
   const Vec3 phase_deg = vector(cfg, "torque_periodic.phase_deg", rng, Vec3::Zero());
   if (slots != nullptr) {
-    for (int i = 0; i < 3; ++i) {
-      slots[i] = body[i];
-      slots[3 + i] = orbital[i];
-      slots[6 + i] = amplitude[i];
-      slots[9 + i] = phase_deg[i];
-    }
+    slots->set("disturbance_torque_body", body);
+    slots->set("disturbance_torque_orbital", orbital);
+    slots->set("disturbance_torque_periodic_amplitude", amplitude);
+    slots->set("disturbance_torque_periodic_phase_deg", phase_deg);
   }
   const OrbitAngle orbit{cfg.omega0, cfg.eccentricity > 0.0};
   return std::make_shared<DisturbanceTorque>(body, orbital, amplitude, phase_deg * (kPi / 180.0),

@@ -65,10 +65,10 @@ class DisturbanceKind final : public PerturbationKind {
  public:
   const char* section() const override { return "disturbance"; }
   std::vector<ParamDecl> params() const override;
-  std::uint64_t stream() const override { return 100; }
+  Stream stream() const override { return Stream::disturbance; }
   std::vector<RecordedField> recorded() const override;
   std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
-                                           double* slots) const override;
+                                           RecordSlots* slots) const override;
 };
 
 }  // namespace basin

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dynamics/perturbation.hpp"
@@ -41,24 +42,53 @@ struct RecordedField {
   const char* description;
 };
 
+// Where a kind's make() writes what it records: the kind's own slots of RunRecord::perturbation,
+// written by field name with the width its recorded() declares. A field that is not declared,
+// one written with another width or twice, and (checked by the registry after make()) a
+// declared field left unwritten are programming errors: std::logic_error naming the kind and
+// the field, which tests/perturb/test_perturbation_contracts.cpp runs every kind into.
+class RecordSlots {
+ public:
+  RecordSlots(const char* kind, std::vector<RecordedField> fields, double* slots)
+      : kind_(kind), fields_(std::move(fields)), slots_(slots), written_(fields_.size(), false) {}
+
+  void set(std::string_view field, double v) { write(field, &v, 1); }
+  void set(std::string_view field, const Vec3& v) {
+    const double w[3] = {v[0], v[1], v[2]};
+    write(field, w, 3);
+  }
+  // Every declared field was written.
+  void check_complete() const;
+
+ private:
+  void write(std::string_view field, const double* v, std::size_t width);
+  const char* kind_;
+  std::vector<RecordedField> fields_;
+  double* slots_;
+  std::vector<bool> written_;
+};
+
 class PerturbationKind {
  public:
   virtual ~PerturbationKind() = default;
   // Its table in a study file, e.g. "disturbance" for [disturbance].
   virtual const char* section() const = 0;
   virtual std::vector<ParamDecl> params() const = 0;
-  // Its Philox stream (sampling/rng.hpp): a number of its own, never reused, so that adding
-  // or removing the perturbation never changes another quantity's draws. 100 and up.
-  virtual std::uint64_t stream() const = 0;
+  // Its Philox stream of per-sample draws (sampling/rng.hpp, Stream): an id of its own, never
+  // reused, so that adding or removing the perturbation never changes another quantity's
+  // draws. Declared in the Stream table, whose ids a static_assert keeps distinct.
+  virtual Stream stream() const = 0;
+  // Every stream it draws from: stream() and any other (the sensor's per-step noise).
+  virtual std::vector<Stream> streams() const { return {stream()}; }
   // What it records per sample, in slot order.
   virtual std::vector<RecordedField> recorded() const = 0;
   // Checks beyond the generic ones (a parameter's allowed range, combinations).
   virtual std::vector<ConfigIssue> validate(const StudyConfig& /*cfg*/) const { return {}; }
   // The run-time perturbation of sample `index`. With `rng` it draws from it (the sample's own
-  // stream) and writes what it records into `slots`; without, it uses nominal values and no
-  // random noise (what `basin equilibria` analyses).
+  // stream) and writes every field of recorded() into `slots`; without, it uses nominal values
+  // and no random noise (what `basin equilibria` analyses), and `slots` is null.
   virtual std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index,
-                                                   Rng* rng, double* slots) const = 0;
+                                                   Rng* rng, RecordSlots* slots) const = 0;
   // A scalar parameter's value for this sample: drawn with `rng`, nominal without; `fallback`
   // when the study does not set it.
   double scalar(const StudyConfig& cfg, const char* param, Rng* rng, double fallback) const;

@@ -1,5 +1,7 @@
 #include "perturb/registry.hpp"
 
+#include <fmt/format.h>
+
 #include <cassert>
 #include <stdexcept>
 
@@ -48,7 +50,7 @@ std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg) {
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     for (const RecordedField& f : k->recorded()) {
-      out.push_back({f, offset});
+      out.push_back({f, offset, k->section()});
       offset += f.width;
     }
   }
@@ -60,6 +62,41 @@ std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg) {
   return out;
 }
 
+void RecordSlots::write(std::string_view field, const double* v, std::size_t width) {
+  std::size_t offset = 0;
+  for (std::size_t i = 0; i < fields_.size(); ++i) {
+    const RecordedField& f = fields_[i];
+    if (field == f.name) {
+      if (width != f.width)
+        throw std::logic_error(
+            fmt::format("perturbation {}: field {} declares width {} but is "
+                        "written with {} values",
+                        kind_, field, f.width, width));
+      if (written_[i])
+        throw std::logic_error(
+            fmt::format("perturbation {}: field {} written twice", kind_, field));
+      written_[i] = true;
+      if (slots_ != nullptr)
+        for (std::size_t k = 0; k < width; ++k) slots_[offset + k] = v[k];
+      return;
+    }
+    offset += f.width;
+  }
+  throw std::logic_error(fmt::format(
+      "perturbation {}: writes field {}, which its recorded() does not declare; add it there "
+      "(docs/ARCHITECTURE.md, Add a perturbation)",
+      kind_, field));
+}
+
+void RecordSlots::check_complete() const {
+  for (std::size_t i = 0; i < fields_.size(); ++i)
+    if (!written_[i])
+      throw std::logic_error(fmt::format(
+          "perturbation {}: declares field {} in recorded() but its make() never writes it "
+          "(it would be stored as zeros)",
+          kind_, fields_[i].name));
+}
+
 PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
                                    double* record_slots) {
   assert(record_slots != nullptr);
@@ -67,8 +104,10 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
   std::size_t offset = 0;
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
-    Rng rng(cfg.seed, index, k->stream());
-    set.items.push_back(k->make(cfg, index, &rng, record_slots + offset));
+    Rng rng(cfg.seed, index, static_cast<std::uint64_t>(k->stream()));
+    RecordSlots slots(k->section(), k->recorded(), record_slots + offset);
+    set.items.push_back(k->make(cfg, index, &rng, &slots));
+    slots.check_complete();
     offset += k->recorded_width();
   }
   return set;

@@ -19,7 +19,8 @@ const PerturbationKind* find_perturbation_kind(const std::string& section);
 // A recorded field of an active perturbation with its place in RunRecord::perturbation.
 struct RecordedSlot {
   RecordedField field;
-  std::size_t offset;  // first slot
+  std::size_t offset;   // first slot
+  const char* section;  // the perturbation's
 };
 // The fields the active perturbations of `cfg` record, in registry order, with their slots.
 // Throws std::logic_error if they need more than kPerturbationSlots (a registry test checks

@@ -58,13 +58,13 @@ std::vector<ConfigIssue> SampledControlKind::validate(const StudyConfig& cfg) co
 
 std::shared_ptr<const Perturbation> SampledControlKind::make(const StudyConfig& cfg,
                                                              std::uint64_t /*index*/, Rng* rng,
-                                                             double* slots) const {
+                                                             RecordSlots* slots) const {
   ControlTiming t;
   t.period = scalar(cfg, "period", rng, 0.0);
   t.delay = scalar(cfg, "delay", rng, 0.0);
   if (slots != nullptr) {
-    slots[0] = t.period;
-    slots[1] = t.delay;
+    slots->set("control_period", t.period);
+    slots->set("control_delay", t.delay);
   }
   return std::make_shared<SampledControlTiming>(t);
 }

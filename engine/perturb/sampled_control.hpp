@@ -34,11 +34,11 @@ class SampledControlKind final : public PerturbationKind {
  public:
   const char* section() const override { return "control"; }
   std::vector<ParamDecl> params() const override;
-  std::uint64_t stream() const override { return 102; }
+  Stream stream() const override { return Stream::control_timing; }
   std::vector<RecordedField> recorded() const override;
   std::vector<ConfigIssue> validate(const StudyConfig& cfg) const override;
   std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
-                                           double* slots) const override;
+                                           RecordSlots* slots) const override;
 };
 
 }  // namespace basin

@@ -10,7 +10,7 @@ namespace basin {
 void SensorNoise::measure(std::uint64_t step, Measurement& y) const {
   if (e_.rate_bias != Vec3::Zero()) y.omega_rel += e_.rate_bias;
   if (!stochastic()) return;
-  Rng rng(seed_, index_, SensorKind::kNoiseStream, step);
+  Rng rng(seed_, index_, static_cast<std::uint64_t>(Stream::sensor_noise), step);
   Vec3 d_theta, d_rate;
   for (int i = 0; i < 3; ++i) d_theta[i] = rng.normal();
   for (int i = 0; i < 3; ++i) d_rate[i] = rng.normal();
@@ -61,16 +61,16 @@ std::vector<ConfigIssue> SensorKind::validate(const StudyConfig& cfg) const {
 }
 
 std::shared_ptr<const Perturbation> SensorKind::make(const StudyConfig& cfg, std::uint64_t index,
-                                                     Rng* rng, double* slots) const {
+                                                     Rng* rng, RecordSlots* slots) const {
   SensorErrors e;
   const double attitude_deg = scalar(cfg, "attitude_noise_deg", rng, 0.0);
   e.rate_sigma = scalar(cfg, "rate_noise", rng, 0.0);
   e.rate_bias = vector(cfg, "rate_bias", rng, Vec3::Zero());
   e.attitude_sigma = attitude_deg * kPi / 180.0;
   if (slots != nullptr) {
-    slots[0] = attitude_deg;
-    slots[1] = e.rate_sigma;
-    for (int i = 0; i < 3; ++i) slots[2 + i] = e.rate_bias[i];
+    slots->set("sensor_attitude_noise_deg", attitude_deg);
+    slots->set("sensor_rate_noise", e.rate_sigma);
+    slots->set("sensor_rate_bias", e.rate_bias);
   }
   // Without a sample stream (the nominal loop of `basin equilibria`) there is no random noise;
   // a bias is not random and stays.

@@ -49,14 +49,14 @@ class SensorNoise final : public Perturbation {
 
 class SensorKind final : public PerturbationKind {
  public:
-  static constexpr std::uint64_t kNoiseStream = 104;
   const char* section() const override { return "sensor"; }
   std::vector<ParamDecl> params() const override;
-  std::uint64_t stream() const override { return 103; }
+  Stream stream() const override { return Stream::sensor; }
+  std::vector<Stream> streams() const override { return {Stream::sensor, Stream::sensor_noise}; }
   std::vector<RecordedField> recorded() const override;
   std::vector<ConfigIssue> validate(const StudyConfig& cfg) const override;
   std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
-                                           double* slots) const override;
+                                           RecordSlots* slots) const override;
 };
 
 }  // namespace basin

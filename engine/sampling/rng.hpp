@@ -26,6 +26,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <iterator>
 
 #include "model/random_bits.hpp"
 
@@ -126,7 +127,9 @@ class Rng {
 
 // Stream identifiers: each drawn quantity of a sample has its own stream, so adding a new
 // randomised parameter never changes the draws of the others. Never renumber these: stored
-// results are replayed from them. Add new quantities with new numbers.
+// results are replayed from them. Add new quantities with new numbers, and a row to the table
+// below: a static_assert there refuses two streams with one id. Perturbations take ids from 100
+// (their PerturbationKind::stream() returns one of these), the rare-event estimators from 200.
 enum class Stream : std::uint64_t {
   inertia = 1,
   misalignment = 2,
@@ -138,8 +141,38 @@ enum class Stream : std::uint64_t {
   wheel_inertia = 8,
   wheel_momentum = 9,
   gain_kp = 10,
-  target = 11  // control.target = "random" or "principal" (sampling/target.hpp)
+  target = 11,           // control.target = "random" or "principal" (sampling/target.hpp)
+  disturbance = 100,     // [disturbance] draws (perturb/disturbance.hpp)
+  actuator = 101,        // [actuator] draws
+  control_timing = 102,  // [control] period and delay
+  sensor = 103,          // [sensor] errors of a run (the bias)
+  sensor_noise = 104,    // [sensor] noise of control step k (substream k)
+  subset_start = 200,    // subset simulation, level 0 (study/rare_events.cpp)
+  subset_chain = 201,    // subset simulation, the chains
+  cross_entropy = 202,   // cross-entropy importance sampling, the levels
+  cross_entropy_final = 203,
 };
+
+inline constexpr Stream kStreams[] = {Stream::inertia,        Stream::misalignment,
+                                      Stream::model_inertia,  Stream::gain_K,
+                                      Stream::gain_kd,        Stream::attitude,
+                                      Stream::omega_rel,      Stream::wheel_inertia,
+                                      Stream::wheel_momentum, Stream::gain_kp,
+                                      Stream::target,         Stream::disturbance,
+                                      Stream::actuator,       Stream::control_timing,
+                                      Stream::sensor,         Stream::sensor_noise,
+                                      Stream::subset_start,   Stream::subset_chain,
+                                      Stream::cross_entropy,  Stream::cross_entropy_final};
+
+constexpr bool distinct_streams() {
+  for (std::size_t i = 0; i < std::size(kStreams); ++i)
+    for (std::size_t j = i + 1; j < std::size(kStreams); ++j)
+      if (kStreams[i] == kStreams[j]) return false;
+  return true;
+}
+static_assert(distinct_streams(),
+              "two random streams share an id: stored results replay from these ids, so a new "
+              "quantity needs a number of its own");
 
 inline Rng make_rng(std::uint64_t seed, std::uint64_t index, Stream s) {
   return Rng(seed, index, static_cast<std::uint64_t>(s));

@@ -13,11 +13,12 @@ namespace basin {
 
 namespace {
 
-// Philox streams of the estimators' own points (never a sample's: those are below 200).
-constexpr std::uint64_t kSubsetStart = 200;  // level 0: index = sample
-constexpr std::uint64_t kSubsetChain = 201;  // index = chain, substream = (level, step)
-constexpr std::uint64_t kCeLevel = 202;      // index = sample, substream = level
-constexpr std::uint64_t kCeFinal = 203;      // index = sample
+// Philox streams of the estimators' own points (sampling/rng.hpp, Stream), never a sample's.
+constexpr auto kSubsetStart = static_cast<std::uint64_t>(Stream::subset_start);  // index: sample
+constexpr auto kSubsetChain =  // index: chain, substream: (level, step)
+    static_cast<std::uint64_t>(Stream::subset_chain);
+constexpr auto kCeLevel = static_cast<std::uint64_t>(Stream::cross_entropy);  // substream: level
+constexpr auto kCeFinal = static_cast<std::uint64_t>(Stream::cross_entropy_final);
 
 double normal_quantile(double p) {
   return boost::math::quantile(boost::math::normal(), p);

@@ -66,7 +66,8 @@ def pointing_orbital(r, which="alpha0"):
     return np.stack([ex @ n, b @ n, a @ n], axis=1)
 
 
-# /samples fields that are results of a run, never inputs (docs/RESULTS.md, "Outputs").
+# /samples fields that are results of a run, never inputs (docs/RESULTS.md, "Outputs"): for
+# files before format 4, which do not say so themselves (their `role` attribute).
 OUTPUTS = {
     "outcome", "certified", "t_settle", "t_end", "err_n_final", "err_m_final", "V0", "V_final",
     "invariant_drift", "alpha_final", "beta_final", "omega_rel_final", "wheel_momentum_final",
@@ -75,6 +76,15 @@ OUTPUTS = {
     "control_effort", "saturated_fraction", "wheel_momentum_peak", "momentum_limit_time",
     "n_steps", "n_rhs",
 }
+
+
+def perturbation_inputs(r):
+    """The fields that a perturbation draws per run: those the file marks with a `perturbation`
+    attribute (results format 4); in older files, by the sections' name prefixes."""
+    if r.roles:
+        return [n for n in r.fields() if n in r.perturbation_of and r.roles.get(n) == "input"]
+    prefixes = ("disturbance_", "actuator_", "control_", "sensor_")
+    return [n for n in r.fields() if n.startswith(prefixes) and n not in OUTPUTS]
 
 
 def inputs(r):
@@ -112,10 +122,7 @@ def inputs(r):
     if "wheel_momentum0" in f:
         add("wheel_momentum0_norm", np.linalg.norm(r.field("wheel_momentum0"), axis=1),
             r.units.get("wheel_momentum0", ""), "initial wheel momentum |H(0)|")
-    prefixes = ("disturbance_", "actuator_", "control_", "sensor_")
-    for name in r.fields():
-        if not name.startswith(prefixes) or name in OUTPUTS:
-            continue
+    for name in perturbation_inputs(r):
         v = r.field(name)
         u = r.units.get(name, "")
         if v.ndim == 1:

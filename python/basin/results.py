@@ -159,6 +159,8 @@ class Results:
         self.basin_maps = {}
         self.units = {}
         self.descriptions = {}
+        self.roles = {}            # field -> "identity", "input", "output" (format 4)
+        self.perturbation_of = {}  # a perturbation's recorded field -> its section (format 4)
         self.notice = ""
         self._fields = {}
 
@@ -428,6 +430,10 @@ def _read_open_h5(path, f):
         r._fields[k] = v
         r.units[k] = _str(ds.attrs.get("units"))
         r.descriptions[k] = _str(ds.attrs.get("description"))
+        if "role" in ds.attrs:  # results format 4: what the field is, said by the file
+            r.roles[k] = _str(ds.attrs.get("role"))
+        if "perturbation" in ds.attrs:
+            r.perturbation_of[k] = _str(ds.attrs.get("perturbation"))
     if "sweep" in f:
         g = f["sweep"]
         df = _table(g, skip=("counts",))
