@@ -137,12 +137,13 @@ void add_validate_command(CLI::App& app, int& exit_code) {
       return;
     }
     if (study->empty()) throw UsageError("validate needs a study config (or --keys)");
-    const StudyConfig cfg = read_study_config(*study);
+    const StudyPlan plan = plan_study(read_study_config(*study));
+    const StudyConfig& cfg = plan.config;
     fmt::print("{}", describe_study(cfg));
-    const std::size_t s = sweep_count(cfg);
-    fmt::print("runs: {} ({} samples × {} sweep value{})\noutput: {}\n", cfg.samples * s,
-               cfg.samples, s, s == 1 ? "" : "s", default_output_path(cfg));
-    const RunInput nom = nominal_input(cfg);
+    const std::size_t s = plan.sweep_rows();
+    fmt::print("runs: {} ({} samples × {} sweep value{})\noutput: {}\n", plan.study_rows(),
+               cfg.samples, s, s == 1 ? "" : "s", plan.output);
+    const RunInput nom = plan.nominal(0);
     const ClosedLoop loop(nom.plant, nom.control, nom.perturbations);
     const double level = certificate_level(loop, cfg.convergence);
     fmt::print("certified early stop: {}\n",
@@ -151,7 +152,7 @@ void add_validate_command(CLI::App& app, int& exit_code) {
                                          "gyrostat), an exact model, no perturbation that "
                                          "breaks V' <= 0, and K > max principal moment)"));
     // The rule of the runs themselves: the nominal input has no sensor noise (sample 0 does).
-    const RunInput first = draw_sample(config_for_sweep(cfg, 0), 0);
+    const RunInput first = draw_sample(plan.row_config(0), 0);
     const bool window = uses_window_rule(first);
     const double forcing = forcing_period(nom);
     fmt::print("convergence rule: {}\n",
@@ -168,7 +169,7 @@ void add_validate_command(CLI::App& app, int& exit_code) {
                       : fmt::format("instantaneous: at rest and inside the tolerance for the "
                                     "dwell of {:g} s, or certified",
                                     cfg.convergence.dwell));
-    for (const std::string& w : study_warnings(cfg))
+    for (const std::string& w : study_warnings(plan))
       fmt::print(stderr, "basin: warning: {}: {}\n", cfg.source_path, w);
     fmt::print("valid\n");
     exit_code = 0;

@@ -18,6 +18,7 @@
 #include "io/validate.hpp"
 #include "sampling/target.hpp"
 #include "study/progress.hpp"
+#include "study/runner.hpp"
 #include "study/sample.hpp"
 
 namespace basin {
@@ -75,38 +76,43 @@ void stop_if_asked(const std::atomic<bool>* stop) {
 }
 
 // The Monte Carlo of one design on runs [0, runs) of seed `seed` (step 3, 5): the counts only.
-// Parallel over the runs of each block; the counts are sums, so the order does not matter.
+// The design is planned as a study of its own and its rows run as `basin run` runs them
+// (run_range: the SIMD lanes, kDefaultChunk rows per task), in parallel over the tasks of each
+// block; the counts are sums, so the order does not matter.
 struct Counts {
   std::uint64_t runs = 0, converged = 0, spurious = 0;
 };
 Counts monte_carlo(const StudyConfig& base, const Design& d, std::uint64_t seed, std::uint64_t runs,
                    Progress* progress, std::uint64_t* done, const std::atomic<bool>* stop) {
-  const StudyConfig dcfg = design_study(base, d, seed, runs);
+  PlanRequest req;
+  req.results_file = false;  // the design's runs are counted, not stored
+  const StudyPlan plan = plan_study(design_study(base, d, seed, runs), req);
   Counts c;
   c.runs = runs;
-  std::vector<std::int8_t> outcome;
   std::mutex progress_mutex;
+  std::uint64_t finished = 0;  // under progress_mutex
   for (std::uint64_t first = 0; first < runs; first += kBlock) {
-    const std::size_t n = static_cast<std::size_t>(std::min(kBlock, runs - first));
-    outcome.assign(n, -1);
-    std::atomic<std::uint64_t> finished{0};
-    parallel_map(n, [&](std::size_t j) {
-      bool interrupted = false;
-      const RunRecord rec = run_sample(dcfg, 0, first + j, nullptr, stop, &interrupted);
-      if (!interrupted) outcome[j] = static_cast<std::int8_t>(rec.out.outcome);
-      const std::uint64_t f = ++finished;
-      if (progress != nullptr && done != nullptr && f % 16 == 0) {
+    const std::uint64_t last = std::min(first + kBlock, runs);
+    const std::size_t tasks =
+        static_cast<std::size_t>((last - first + kDefaultChunk - 1) / kDefaultChunk);
+    std::vector<Batch> batches(tasks);
+    parallel_map(tasks, [&](std::size_t t) {
+      const std::uint64_t b = first + t * kDefaultChunk;
+      batches[t] = run_range(plan, {b, std::min(b + kDefaultChunk, last)}, stop);
+      if (progress != nullptr && done != nullptr) {
         const std::lock_guard<std::mutex> lock(progress_mutex);
-        progress->update(*done + first + f);
+        finished += batches[t].records.size();
+        progress->update(*done + finished);
       }
     });
-    stop_if_asked(stop);
-    for (const std::int8_t o : outcome) {
-      if (o == static_cast<std::int8_t>(Outcome::converged)) ++c.converged;
-      if (o == static_cast<std::int8_t>(Outcome::spurious_equilibrium) ||
-          o == static_cast<std::int8_t>(Outcome::settled_off_target))
-        ++c.spurious;
-    }
+    stop_if_asked(stop);  // an interrupted run leaves its batch short: counted only if not
+    for (const Batch& batch : batches)
+      for (const RunRecord& rec : batch.records) {
+        if (rec.out.outcome == Outcome::converged) ++c.converged;
+        if (rec.out.outcome == Outcome::spurious_equilibrium ||
+            rec.out.outcome == Outcome::settled_off_target)
+          ++c.spurious;
+      }
   }
   if (done != nullptr) *done += runs;
   return c;

@@ -201,10 +201,14 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
         "{}: written by basin {}, this is basin {}; merge with the version that ran the shards",
         ref.path, ref.engine_version, BASIN_VERSION));
 
-  StudyConfig cfg = parse_study_config(ref.config, ref.config_path);
-  const std::uint64_t default_samples = cfg.samples;
-  cfg.samples = ref.samples;
-  const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
+  const StudyConfig study = parse_study_config(ref.config, ref.config_path);
+  const std::uint64_t default_samples = study.samples;
+  PlanRequest req;
+  req.output = opt.output;
+  req.samples = ref.samples;
+  const StudyPlan plan = plan_study(study, req);
+  const StudyConfig& cfg = plan.config;
+  const std::uint64_t rows_total = plan.study_rows();
   if (rows_total != ref.study_rows)
     throw std::runtime_error(fmt::format("{}: /part says the study has {} rows, its config {}",
                                          ref.path, ref.study_rows, rows_total));
@@ -306,11 +310,12 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   h.engine_version = BASIN_VERSION;
   try {
     ResultsJournal journal = ResultsJournal::create(scratch, h);
-    const std::vector<SampleField> pert = perturbation_fields(cfg);
+    const ResultsMeta& meta = plan.meta;
+    const std::vector<SampleField>& pert = meta.perturbation_fields;
     // Every record must match the digest its shard stored for it at its study row: a part
     // edited after it was written (an outcome changed, rows swapped) is refused.
     const std::vector<SampleField> digested =
-        stored_sample_fields(cfg.gyrostat, cfg.sweep.has_value(), sampled_target(cfg), pert);
+        stored_sample_fields(meta.gyrostat, meta.sweep, meta.target, pert);
     const RecordKey key = record_key(ref.config, ref.seed);
     std::vector<RunRecord> buf(kWriteBlockRows);
     std::optional<ResultsReader> open;  // the part being read
@@ -348,8 +353,7 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
           throw Interrupted(opt.output + ": not written");
       }
     }
-    if (!write_study_results(cfg, journal, output, opt.quiet, opt.stop,
-                             samples_override(default_samples, cfg.samples)))
+    if (!write_study_results(plan, journal, output, opt.quiet, opt.stop))
       throw Interrupted(opt.output + ": not written");
   } catch (...) {
     fs::remove(scratch, ec);

@@ -46,14 +46,13 @@ std::uint64_t rows_wanted(const RunnerOptions& opt, int threads) {
 
 // A range of global rows on this rank's TBB pool, in tasks of `chunk` rows; the records up to
 // the first interrupted run.
-Batch run_on_pool(const StudyConfig& cfg, const StudyConfig& base, const RunnerOptions& opt,
-                  RowRange rows) {
+Batch run_on_pool(const StudyPlan& plan, const RunnerOptions& opt, RowRange rows) {
   const std::uint64_t chunk = opt.chunk ? opt.chunk : kDefaultChunk;
   const std::size_t n_tasks = static_cast<std::size_t>((rows.size() + chunk - 1) / chunk);
   std::vector<Batch> parts(n_tasks);
   oneapi::tbb::parallel_for(std::size_t{0}, n_tasks, [&](std::size_t i) {
     const std::uint64_t b = rows.begin + i * chunk;
-    parts[i] = run_range(cfg, base, {b, std::min(b + chunk, rows.end)}, opt.stop);
+    parts[i] = run_range(plan, {b, std::min(b + chunk, rows.end)}, opt.stop);
   });
   Batch out;
   out.records.reserve(rows.size());
@@ -118,7 +117,7 @@ class Coordinator {
 
   bool operator()(const RunContext& c) {
     started_ = true;
-    const std::uint64_t total = c.plan.size();
+    const std::uint64_t total = c.plan.rows.size();
     next_ = c.journal.rows();
     const auto stopping = [&] {
       return halted_ || !handing_out_ || (c.opt.stop && c.opt.stop->load());
@@ -126,7 +125,7 @@ class Coordinator {
     // Takes the next range of at most `want` journal rows (caller holds mu_).
     const auto take = [&](std::uint64_t want) -> std::optional<std::pair<std::uint64_t, RowRange>> {
       if (stopping() || next_ >= total) return std::nullopt;
-      const RowRange g = c.plan.global(next_, want);
+      const RowRange g = c.plan.rows.global(next_, want);
       const std::uint64_t local = next_;
       next_ += g.size();
       return std::make_pair(local, g);
@@ -144,7 +143,7 @@ class Coordinator {
             job = take(rows_wanted(c.opt, c.threads));
           }
           if (!job) break;
-          Batch b = run_on_pool(c.cfg, c.base, c.opt, job->second);
+          Batch b = run_on_pool(c.plan, c.opt, job->second);
           std::lock_guard<std::mutex> g(mu_);
           pending_.emplace(job->first, std::move(b));
         }
@@ -236,10 +235,10 @@ class Coordinator {
 };
 
 // A worker rank: asks for ranges, runs them, sends the records back, until kStop.
-void work(const StudyConfig& cfg_in, const RunnerOptions& opt) {
-  StudyConfig cfg = cfg_in;
-  if (opt.samples) cfg.samples = *opt.samples;
-  const StudyConfig base = sweep_base(cfg);
+void work(const StudyConfig& cfg, const RunnerOptions& opt) {
+  PlanRequest req{opt.output, opt.samples, opt.shard};
+  req.results_file = false;  // rank 0 writes the file
+  const StudyPlan plan = plan_study(cfg, req);
   const int threads =
       opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
   oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
@@ -252,7 +251,7 @@ void work(const StudyConfig& cfg_in, const RunnerOptions& opt) {
     const std::vector<unsigned char> buf = gentle_recv(0, tag, from);
     if (tag != kWork) return;
     const std::uint64_t local = u64_at(buf, 0);
-    const Batch b = run_on_pool(cfg, base, opt, {u64_at(buf, 1), u64_at(buf, 2)});
+    const Batch b = run_on_pool(plan, opt, {u64_at(buf, 1), u64_at(buf, 2)});
     const std::uint64_t head[4] = {local, b.records.size(), b.interrupted ? 1u : 0u, want};
     msg.resize(sizeof head + b.records.size() * sizeof(RunRecord));
     std::memcpy(msg.data(), head, sizeof head);
@@ -342,7 +341,7 @@ MpiRunResult run_study_mpi(const std::string& study_path, const RunnerOptions& o
     }
   };
   try {
-    res.report = run_study(*cfg, opt, std::ref(coord));
+    res.report = run_study(plan_study(*cfg, opt), opt, std::ref(coord));
     if (!coord.started()) release_workers();
   } catch (const std::exception& e) {
     if (coord.started()) abort_job(rank, e.what(), dynamic_cast<const ConfigError*>(&e) ? 2 : 3);

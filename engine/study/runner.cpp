@@ -12,26 +12,16 @@
 #include <optional>
 #include <vector>
 
-#include "io/config_writer.hpp"
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "run/lanes.hpp"
 #include "study/progress.hpp"
 #include "study/sample.hpp"
 #include "study/tables.hpp"
-#include "study/warnings.hpp"
 
 namespace basin {
 
 namespace fs = std::filesystem;
-
-std::string default_output_path(const StudyConfig& cfg) {
-  return "results/" + cfg.name + ".h5";
-}
-
-std::string default_part_path(const StudyConfig& cfg, const ShardSpec& shard) {
-  return fmt::format("results/{}.part-{}-of-{}.h5", cfg.name, shard.k, shard.n);
-}
 
 namespace {
 
@@ -43,19 +33,18 @@ void tell(const std::string& partial, const std::string& what) {
 // Whether `output` is the complete results file (or part file, with --shard) this invocation
 // would write: the same config text, seed, rows, --samples, shard and basin version. A
 // resubmitted job array (docs/CLUSTER.md) then finds its finished tasks done.
-bool is_complete_output_of(const std::string& output, const StudyConfig& cfg,
-                           const RunnerOptions& opt, std::uint64_t rows,
-                           const std::string& overrides) {
+bool is_complete_output_of(const StudyPlan& plan) {
+  const StudyConfig& cfg = plan.config;
   try {
-    const ResultsReader r(output);
+    const ResultsReader r(plan.output);
     if (!r.complete() || r.attr_string("/", "config") != cfg.source_text ||
-        r.attr_int("/", "seed") != static_cast<std::int64_t>(cfg.seed) || r.n_rows() != rows ||
-        r.attr_string("/", "engine_version") != BASIN_VERSION ||
-        r.exists("/part") != opt.shard.has_value())
+        r.attr_int("/", "seed") != static_cast<std::int64_t>(cfg.seed) ||
+        r.n_rows() != plan.rows.size() || r.attr_string("/", "engine_version") != BASIN_VERSION ||
+        r.exists("/part") != plan.shard.has_value())
       return false;
-    if (!opt.shard) return r.attr_string("/", "overrides") == overrides;
-    return r.attr_int("/part", "shard_k") == static_cast<std::int64_t>(opt.shard->k) &&
-           r.attr_int("/part", "shard_n") == static_cast<std::int64_t>(opt.shard->n) &&
+    if (!plan.shard) return r.attr_string("/", "overrides") == plan.overrides;
+    return r.attr_int("/part", "shard_k") == static_cast<std::int64_t>(plan.shard->k) &&
+           r.attr_int("/part", "shard_n") == static_cast<std::int64_t>(plan.shard->n) &&
            r.attr_int("/part", "samples_per_sweep") == static_cast<std::int64_t>(cfg.samples);
   } catch (const std::exception&) {
     return false;  // not a readable results file: not this study's
@@ -65,10 +54,10 @@ bool is_complete_output_of(const std::string& output, const StudyConfig& cfg,
 // The config text a journal is identified by: the study's own, and for a shard a last comment
 // line naming the shard and the samples per sweep value, so that the journal of one shard is
 // never resumed as another's (docs/CLUSTER.md).
-std::string shard_line(const RunnerOptions& opt, const StudyConfig& cfg) {
-  if (!opt.shard) return "";
-  return fmt::format("\n# basin: shard {} of {} samples per sweep value\n", to_string(*opt.shard),
-                     cfg.samples);
+std::string shard_line(const StudyPlan& plan) {
+  if (!plan.shard) return "";
+  return fmt::format("\n# basin: shard {} of {} samples per sweep value\n", to_string(*plan.shard),
+                     plan.samples());
 }
 
 // "shard 1/2 of 1000 samples per sweep value" from a shard line, or "the whole study".
@@ -83,11 +72,13 @@ std::string describe_run(const std::string& line) {
 
 // Opens the journal to append to, applying the rules of docs/MODEL.md#failure-behaviour: never
 // overwrite without --overwrite, resume only a journal of the same study.
-ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
-                            const std::string& partial, const RowPlan& plan) {
+ResultsJournal open_journal(const StudyPlan& p, const RunnerOptions& opt) {
+  const StudyConfig& cfg = p.config;
+  const RowPlan& plan = p.rows;
+  const std::string& partial = p.partial;
   const std::uint64_t rows_total = plan.size();
   JournalHeader want;
-  want.config_text = cfg.source_text + shard_line(opt, cfg);
+  want.config_text = cfg.source_text + shard_line(p);
   want.seed = cfg.seed;
   want.rows_total = rows_total;
   want.engine_version = BASIN_VERSION;
@@ -112,12 +103,12 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
             partial, have.engine_version, want.engine_version));
       if (have.seed == want.seed && have.config_text != want.config_text &&
           have.config_text.compare(0, cfg.source_text.size(), cfg.source_text) == 0 &&
-          (opt.shard || have.config_text.size() > cfg.source_text.size()))
+          (p.shard || have.config_text.size() > cfg.source_text.size()))
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started as {}, this invocation is {}; resume it with "
             "the same --shard and --samples, or pass --overwrite to start over",
             partial, describe_run(have.config_text.substr(cfg.source_text.size())),
-            describe_run(shard_line(opt, cfg))));
+            describe_run(shard_line(p))));
       if (have.config_text != want.config_text || have.seed != want.seed)
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started from a different config or seed than {}; "
@@ -160,9 +151,8 @@ ResultsJournal open_journal(const StudyConfig& cfg, const RunnerOptions& opt,
 
 }  // namespace
 
-Batch run_range(const StudyConfig& cfg, const StudyConfig& base, RowRange rows,
-                const std::atomic<bool>* stop) {
-  const std::uint64_t samples = cfg.samples;
+Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop) {
+  const std::uint64_t samples = plan.samples();
   const auto start = std::chrono::steady_clock::now();
   Batch b;
   const std::size_t n = rows.end - rows.begin;
@@ -177,7 +167,7 @@ Batch run_range(const StudyConfig& cfg, const StudyConfig& base, RowRange rows,
     const std::uint64_t row = rows.begin + i;
     const std::size_t s = sweep_of_row(row, samples);
     if (!row_cfg || s != row_s) {
-      row_cfg = config_for_sweep(base, cfg.sweep, s);
+      row_cfg = plan.row_config(s);
       row_s = s;
     }
     RunRecord& rec = b.records[i];
@@ -210,7 +200,7 @@ namespace {
 bool run_pipeline(const RunContext& c) {
   const RunnerOptions& opt = c.opt;
   const std::uint64_t chunk = opt.chunk ? opt.chunk : kDefaultChunk;
-  const std::uint64_t rows_total = c.plan.size();
+  const std::uint64_t rows_total = c.plan.rows.size();
   std::uint64_t next = c.journal.rows();
   bool halted = false;  // written by the serial journal stage only
   // Three stages: hand out row ranges in order; run them on any thread; append the finished
@@ -225,13 +215,13 @@ bool run_pipeline(const RunContext& c) {
               fc.stop();
               return {};
             }
-            const RowRange r = c.plan.global(next, chunk);  // global rows
+            const RowRange r = c.plan.rows.global(next, chunk);  // global rows
             next += r.size();
             return r;
           }) &
           oneapi::tbb::make_filter<RowRange, Batch>(
               oneapi::tbb::filter_mode::parallel,
-              [&](RowRange r) { return run_range(c.cfg, c.base, r, opt.stop); }) &
+              [&](RowRange r) { return run_range(c.plan, r, opt.stop); }) &
           oneapi::tbb::make_filter<Batch, void>(
               oneapi::tbb::filter_mode::serial_in_order, [&](const Batch& b) {
                 // The journal is contiguous in row order: after a range with an interrupted
@@ -242,32 +232,6 @@ bool run_pipeline(const RunContext& c) {
                 c.progress.update(c.journal.rows());
               }));
   return halted;
-}
-
-}  // namespace
-
-std::string samples_override(std::uint64_t config_samples, std::uint64_t samples) {
-  return samples != config_samples ? fmt::format("--samples {}", samples) : std::string();
-}
-
-namespace {
-
-ResultsMeta study_meta(const StudyConfig& cfg, std::uint64_t rows, const std::string& overrides) {
-  ResultsMeta meta;
-  meta.config_text = cfg.source_text;
-  meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
-  meta.overrides = overrides;
-  for (const std::string& w : study_warnings(cfg)) meta.warnings += w + "\n";
-  meta.seed = cfg.seed;
-  meta.n_samples = rows;
-  meta.engine_version = BASIN_VERSION;
-  meta.gyrostat = cfg.gyrostat;
-  meta.sweep = cfg.sweep.has_value();
-  meta.target = sampled_target(cfg);
-  meta.perturbation_fields = perturbation_fields(cfg);
-  if (cfg.integrator.method == Method::auto_)  // the stepper auto chose (run/steppers.hpp)
-    meta.method_resolved = method_name(resolved_method(nominal_input(cfg)));
-  return meta;
 }
 
 // Writes `tables` and the journal's rows into the output's temporary, commits it, then removes
@@ -288,64 +252,60 @@ bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
 
 }  // namespace
 
-OutputRules results_output_rules(const StudyConfig& cfg, bool overwrite, bool default_output,
+OutputRules results_output_rules(const StudyPlan& plan, bool overwrite,
                                  const std::atomic<bool>* stop) {
   OutputRules r;
   r.what = "results file";
   r.overwrite = overwrite;
-  r.create_parent = default_output;  // results/ of results/<name>.h5
-  r.inputs = {cfg.source_path};
+  r.create_parent = plan.default_output;  // results/ of results/<name>.h5
+  r.inputs = {plan.config.source_path};
   r.beside = {".partial"};
   r.stop = stop;
   return r;
 }
 
-bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal, OutputFile& output,
-                         bool quiet, const std::atomic<bool>* stop, const std::string& overrides) {
+bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, OutputFile& output,
+                         bool quiet, const std::atomic<bool>* stop) {
   // Complete: derive the tables from the journal, write the HDF5 file beside the output and
   // rename it into place, so that the output name only ever holds a complete file.
-  const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
   std::vector<Table> tables;
   try {
-    tables = build_tables(cfg, journal, quiet, stop);
+    tables = build_tables(plan, journal, quiet, stop);
   } catch (const TablesInterrupted&) {
     return false;  // every row is journaled; a resume only builds the tables and writes the file
   }
-  if (journal.rows() != rows_total)
+  if (journal.rows() != plan.study_rows())
     throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
-                                         journal.path(), journal.rows(), rows_total,
+                                         journal.path(), journal.rows(), plan.study_rows(),
                                          output.path()));
-  return write_via_temporary(study_meta(cfg, rows_total, overrides), journal, tables, output, stop);
+  return write_via_temporary(plan.meta, journal, tables, output, stop);
+}
+
+StudyPlan plan_study(const StudyConfig& cfg, const RunnerOptions& opt) {
+  return plan_study(cfg, PlanRequest{opt.output, opt.samples, opt.shard});
 }
 
 RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt) {
-  return run_study(cfg, opt, run_pipeline);
+  return run_study(plan_study(cfg, opt), opt, run_pipeline);
 }
 
-RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
+RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt) {
+  return run_study(plan, opt, run_pipeline);
+}
+
+RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt,
                        const RowExecutor& execute) {
   const auto t0 = std::chrono::steady_clock::now();
-  StudyConfig cfg = cfg_in;
-  if (opt.samples) cfg.samples = *opt.samples;
-  const std::string overrides = samples_override(cfg_in.samples, cfg.samples);
-  const std::uint64_t samples = cfg.samples;
-  const std::size_t n_sweep = sweep_count(cfg);
-  const RowPlan plan =
-      opt.shard ? RowPlan::shard(*opt.shard, samples, n_sweep) : RowPlan::whole(samples, n_sweep);
-  const std::uint64_t rows_total = plan.size();
-
+  const std::uint64_t rows_total = plan.rows.size();
   RunnerReport rep;
-  rep.output = !opt.output.empty() ? opt.output
-               : opt.shard         ? default_part_path(cfg, *opt.shard)
-                                   : default_output_path(cfg);
-  rep.partial = rep.output + ".partial";
+  rep.output = plan.output;
+  rep.partial = plan.partial;
   rep.rows_total = rows_total;
   // --resume may find the output complete: then it must be this study's (below).
   OutputFile output = OutputFile::claim(
-      rep.output,
-      results_output_rules(cfg, opt.overwrite || opt.resume, opt.output.empty(), opt.stop));
+      rep.output, results_output_rules(plan, opt.overwrite || opt.resume, opt.stop));
   if (!opt.overwrite && fs::exists(fs::symlink_status(rep.output))) {
-    if (opt.resume && is_complete_output_of(rep.output, cfg, opt, rows_total, overrides)) {
+    if (opt.resume && is_complete_output_of(plan)) {
       rep.rows_done = rows_total;
       rep.already_complete = true;
       rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -359,20 +319,17 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
                    : ""));
   }
 
-  ResultsJournal journal = open_journal(cfg, opt, rep.partial, plan);
+  ResultsJournal journal = open_journal(plan, opt);
   const std::uint64_t first_row = journal.rows();
-
-  // One configuration without the sweep's values; each task specialises it to its sweep row
-  // (config_for_sweep(base, sweep, s)), so memory does not grow with the number of values.
-  const StudyConfig base = sweep_base(cfg);
   const int threads =
       opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
   oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
                                  static_cast<std::size_t>(threads));
 
-  Progress progress(opt.shard ? cfg.name + " " + to_string(*opt.shard) : cfg.name, rows_total,
+  const StudyConfig& cfg = plan.config;
+  Progress progress(plan.shard ? cfg.name + " " + to_string(*plan.shard) : cfg.name, rows_total,
                     first_row, !opt.quiet);
-  const bool halted = execute(RunContext{cfg, base, plan, journal, progress, opt, threads});
+  const bool halted = execute(RunContext{plan, journal, progress, opt, threads});
   progress.finish(journal.rows());
 
   rep.rows_done = journal.rows();
@@ -384,20 +341,14 @@ RunnerReport run_study(const StudyConfig& cfg_in, const RunnerOptions& opt,
   };
   if (rep.rows_done < rows_total || halted || (opt.stop && opt.stop->load())) return done(true);
 
-  if (opt.shard) {
+  if (plan.shard) {
     // A part file: this shard's rows and where they belong, no tables; `basin merge` builds
     // those from all the parts (docs/CLUSTER.md).
-    if (journal.rows() != rows_total)
-      throw std::runtime_error(fmt::format("{}: holds {} rows, the shard has {}; not writing {}",
-                                           rep.partial, journal.rows(), rows_total, rep.output));
-    ResultsMeta meta = study_meta(cfg, rows_total, overrides);
-    for (const RowRange& b : plan.blocks()) meta.part_blocks.emplace_back(b.begin, b.end);
-    const bool written =
-        write_via_temporary(meta, journal, {part_table(cfg, *opt.shard, plan)}, output, opt.stop);
+    const bool written = write_via_temporary(
+        plan.meta, journal, {part_table(cfg, *plan.shard, plan.rows)}, output, opt.stop);
     return done(!written);
   }
-  if (!write_study_results(cfg, journal, output, opt.quiet, opt.stop, overrides)) return done(true);
-  return done(false);
+  return done(!write_study_results(plan, journal, output, opt.quiet, opt.stop));
 }
 
 }  // namespace basin

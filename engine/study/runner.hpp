@@ -14,6 +14,7 @@
 #include "io/output_file.hpp"
 #include "model/config.hpp"
 #include "model/record.hpp"
+#include "study/plan.hpp"
 #include "study/shard.hpp"
 
 namespace basin {
@@ -57,13 +58,14 @@ inline std::uint64_t index_of_row(std::uint64_t row, std::uint64_t samples) {
   return row % samples;
 }
 
-std::string default_output_path(const StudyConfig& cfg);
-// results/<name>.part-K-of-N.h5
-std::string default_part_path(const StudyConfig& cfg, const ShardSpec& shard);
+// The plan of the study that `opt` asks for (its output, --samples and --shard).
+StudyPlan plan_study(const StudyConfig& cfg, const RunnerOptions& opt);
 
-// Runs (or resumes) the study. Throws ConfigError for user errors discovered before any work
-// (existing output without --overwrite, mismatching journal on --resume) and
-// std::runtime_error for I/O errors.
+// Runs (or resumes) the study of `plan` (plan_study(cfg, opt)). Throws ConfigError for user
+// errors discovered before any work (existing output without --overwrite, mismatching journal
+// on --resume) and std::runtime_error for I/O errors.
+RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt);
+// The same, planning the study first.
 RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt);
 
 // ---- Building blocks shared by run_study, the MPI runner and `basin merge` -----------------
@@ -74,11 +76,10 @@ struct Batch {
   bool interrupted = false;        // a run of the range was stopped: the rows after it are missing
 };
 
-// The per-range work of every runner: global rows [rows.begin, rows.end) of the study `cfg`
-// (its sweep and samples), each run by run_sample on the configuration of its sweep row,
-// specialised from `base` = sweep_base(cfg). Serial; callers run ranges in parallel.
-Batch run_range(const StudyConfig& cfg, const StudyConfig& base, RowRange rows,
-                const std::atomic<bool>* stop);
+// The per-range work of every runner: global rows [rows.begin, rows.end) of the study, each
+// the same record as run_sample's on the configuration of its sweep row
+// (StudyPlan::row_config). Serial; callers run ranges in parallel.
+Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop);
 
 class ResultsJournal;
 class Progress;
@@ -87,9 +88,7 @@ class Progress;
 // executor runs the rest and appends them strictly in plan order, calling
 // progress.update(rows finished) as it goes. `threads` is the TBB pool's size (set).
 struct RunContext {
-  const StudyConfig& cfg;   // --samples applied
-  const StudyConfig& base;  // sweep_base(cfg)
-  const RowPlan& plan;
+  const StudyPlan& plan;  // plan.rows: the rows to run, in journal order
   ResultsJournal& journal;
   Progress& progress;
   const RunnerOptions& opt;
@@ -100,28 +99,21 @@ using RowExecutor = std::function<bool(const RunContext&)>;
 
 // run_study with another executor (the MPI coordinator): the same output checks, lock,
 // journal and resume rules, tables and results file.
-RunnerReport run_study(const StudyConfig& cfg, const RunnerOptions& opt,
-                       const RowExecutor& execute);
+RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt, const RowExecutor& execute);
 
 // The rules of a study's results file (io/output_file.hpp): the config is an input, the
 // journal `<output>.partial` is written beside it, and a default output (results/<name>.h5)
 // may create its directory. OutputFile::claim with them refuses, before any work, what can
 // only fail or destroy something and takes the lock `<output>.lock`, which the caller keeps
 // until the output is written.
-OutputRules results_output_rules(const StudyConfig& cfg, bool overwrite, bool default_output,
+OutputRules results_output_rules(const StudyPlan& plan, bool overwrite,
                                  const std::atomic<bool>* stop);
 
-// The `overrides` attribute for a run of `samples` per sweep value of a config that says
-// `config_samples`: "--samples N" when they differ, else "".
-std::string samples_override(std::uint64_t config_samples, std::uint64_t samples);
-
 // Writes the results file of a complete journal of the whole study: tables by build_tables,
-// the HDF5 file into the temporary of `output` (claimed, above), committed into place, then
-// the journal file is removed. Returns false (nothing written, the journal kept) when `stop`
-// interrupted the tables or the write. `overrides` is the root attribute of that name: the
-// command-line overrides of the config ("--samples N" or "").
-bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal, OutputFile& output,
-                         bool quiet, const std::atomic<bool>* stop,
-                         const std::string& overrides = "");
+// the HDF5 file (root attributes from plan.meta) into the temporary of `output` (claimed,
+// above), committed into place, then the journal file is removed. Returns false (nothing
+// written, the journal kept) when `stop` interrupted the tables or the write.
+bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, OutputFile& output,
+                         bool quiet, const std::atomic<bool>* stop);
 
 }  // namespace basin

@@ -130,7 +130,8 @@ void push3(std::vector<double>& v, const Vec3& x) {
   v.insert(v.end(), {x[0], x[1], x[2]});
 }
 
-Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
+Table sweep_table(const StudyPlan& plan, const std::vector<Counts>& rows) {
+  const StudyConfig& cfg = plan.config;
   Table t;
   t.group = "/sweep";
   t.attrs.push_back({"parameter", std::string(cfg.sweep->parameter_name())});
@@ -173,9 +174,8 @@ Table sweep_table(const StudyConfig& cfg, const std::vector<Counts>& rows) {
   // The critical period costs about 30 spectral radii (a bisection); beyond this many rows it
   // is left out (NaN), the spectral radius is not.
   constexpr std::size_t kMaxCriticalPeriodRows = 100;
-  const StudyConfig base = sweep_base(cfg);
   for (std::size_t i = 0; i < s; ++i) {
-    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, i));
+    const RunInput nom = plan.nominal(i);
     const ControlTiming timing = nom.perturbations.timing();
     if (!timing.sampled()) continue;
     any_sampled = true;
@@ -205,7 +205,7 @@ struct EquilibriaTables {
   std::vector<EquilibriumRow> rows;
 };
 
-EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet,
+EquilibriaTables equilibria_table(const StudyPlan& plan, bool quiet,
                                   const std::atomic<bool>* stop) {
   EquilibriaTables out;
   Table& t = out.table;
@@ -215,10 +215,9 @@ EquilibriaTables equilibria_table(const StudyConfig& cfg, bool quiet,
   bool all_ok = true;
   std::string messages;
   double c_star0 = kInf;
-  const StudyConfig base = sweep_base(cfg);
-  for (std::size_t s = 0; s < sweep_count(cfg); ++s) {
+  for (std::size_t s = 0; s < plan.sweep_rows(); ++s) {
     if (stop != nullptr && stop->load()) throw TablesInterrupted{};
-    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, s));
+    const RunInput nom = plan.nominal(s);
     const EquilibriaReport r = find_equilibria(nom.plant, nom.control, {}, nom.perturbations);
     if (s == 0) c_star0 = r.c_star;
     if (!r.morse_ok) {
@@ -556,16 +555,15 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
 
 // /forced_orbit: the forced periodic orbit of each sweep row's nominal design
 // (run/forced_orbit.hpp), for a periodically forced loop; nothing for an unforced one.
-std::optional<Table> forced_orbit_table(const StudyConfig& cfg, const std::atomic<bool>* stop) {
-  const StudyConfig base = sweep_base(cfg);
-  const std::size_t s = sweep_count(cfg);
+std::optional<Table> forced_orbit_table(const StudyPlan& plan, const std::atomic<bool>* stop) {
+  const std::size_t s = plan.sweep_rows();
   std::vector<double> period, alpha, beta, omega, en, em, mu_max, mu_re, mu_im, residual;
   std::vector<std::int64_t> sweep, converged, stable;
   std::string messages;
   bool any = false;
   for (std::size_t i = 0; i < s; ++i) {
     if (stop != nullptr && stop->load()) throw TablesInterrupted{};
-    const RunInput nom = nominal_input(config_for_sweep(base, cfg.sweep, i));
+    const RunInput nom = plan.nominal(i);
     any = any || forcing_period(nom) > 0.0;
     const ForcedOrbit o = design_forced_orbit(nom);
     sweep.push_back(static_cast<std::int64_t>(i));
@@ -610,9 +608,10 @@ std::optional<Table> forced_orbit_table(const StudyConfig& cfg, const std::atomi
   return t;
 }
 
-std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet,
+std::vector<Table> build_tables(const StudyPlan& plan, const ResultsJournal& journal, bool quiet,
                                 const std::atomic<bool>* stop) {
-  const std::size_t n_sweep = sweep_count(cfg);
+  const StudyConfig& cfg = plan.config;
+  const std::size_t n_sweep = plan.sweep_rows();
   // Settle times are the one per-run quantity kept in memory (for the quantiles): keep each
   // once, in the per-row counts of a sweep or in the overall counts without one.
   Counts all;
@@ -637,13 +636,13 @@ std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& jo
   }
   tables.push_back(summary_table(all, cfg.confidence));
   all.t_settle = std::vector<double>();
-  if (cfg.sweep) tables.push_back(sweep_table(cfg, per_sweep));
-  EquilibriaTables eq = equilibria_table(cfg, quiet, stop);
+  if (cfg.sweep) tables.push_back(sweep_table(plan, per_sweep));
+  EquilibriaTables eq = equilibria_table(plan, quiet, stop);
   tables.push_back(eq.table);
   std::vector<std::uint64_t> n_per_sweep(n_sweep);
   for (std::size_t s = 0; s < n_sweep; ++s) n_per_sweep[s] = per_sweep[s].n;
   tables.push_back(census.table(eq.rows, n_per_sweep, cfg.confidence));
-  if (auto forced = forced_orbit_table(cfg, stop)) tables.push_back(*std::move(forced));
+  if (auto forced = forced_orbit_table(plan, stop)) tables.push_back(*std::move(forced));
 
   std::vector<BasinMap> maps;
   const std::vector<BasinMapSpec> specs =

@@ -11,6 +11,7 @@
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "model/config.hpp"
+#include "study/plan.hpp"
 
 namespace basin {
 
@@ -27,7 +28,9 @@ std::vector<BasinMapSpec> default_basin_maps(const StudyConfig& cfg, double omeg
 // sweep row can take long): the study is interrupted with every row journaled.
 struct TablesInterrupted {};
 
-std::vector<Table> build_tables(const StudyConfig& cfg, const ResultsJournal& journal, bool quiet,
+// The tables of a complete journal of the plan's study; the equilibria, the sampled-data
+// stability and the forced orbits are those of the plan's nominal design of each sweep row.
+std::vector<Table> build_tables(const StudyPlan& plan, const ResultsJournal& journal, bool quiet,
                                 const std::atomic<bool>* stop = nullptr);
 
 }  // namespace basin

@@ -78,9 +78,8 @@ SlowestMode slowest_mode(const RunInput& nom) {
 }
 
 // The loop's own time scales against the study's criteria (docs/MODEL.md#outcomes).
-void time_scale_warnings(const StudyConfig& cfg, const std::string& prefix,
+void time_scale_warnings(const StudyConfig& cfg, const RunInput& nom, const std::string& prefix,
                          std::vector<std::string>& out) {
-  const RunInput nom = nominal_input(cfg);
   const double T = cfg.integrator.t_final;
   const double window = nom.convergence.window > 0.0 ? nom.convergence.window
                                                      : kTwoPi / std::max(nom.plant.omega0, 1e-300);
@@ -142,16 +141,16 @@ void time_scale_warnings(const StudyConfig& cfg, const std::string& prefix,
 
 }  // namespace
 
-std::vector<std::string> study_warnings(const StudyConfig& cfg) {
+std::vector<std::string> study_warnings(const StudyPlan& plan) {
+  const StudyConfig& cfg = plan.config;
   std::vector<std::string> out;
   implausible_criteria(cfg, out);
   // The loop's time scales per sweep row (the swept parameter may change them), for at most
   // the first kRows rows: a warning that many rows share is said once per row it concerns.
   constexpr std::size_t kRows = 64;
-  const std::size_t rows = std::min(sweep_count(cfg), kRows);
-  const StudyConfig base = sweep_base(cfg);
+  const std::size_t rows = std::min(plan.sweep_rows(), kRows);
   for (std::size_t s = 0; s < rows; ++s)
-    time_scale_warnings(config_for_sweep(base, cfg.sweep, s),
+    time_scale_warnings(plan.row_config(s), plan.nominal(s),
                         cfg.sweep ? fmt::format("sweep row {} ({} = {:g}): ", s,
                                                 cfg.sweep->parameter_name(), cfg.sweep->values[s])
                                   : std::string(),

@@ -8,11 +8,12 @@
 #include <string>
 #include <vector>
 
-#include "model/config.hpp"
+#include "study/plan.hpp"
 
 namespace basin {
 
-// Every warning for the study, one complete sentence each (without the file name).
-std::vector<std::string> study_warnings(const StudyConfig& cfg);
+// Every warning for the study, one complete sentence each (without the file name). plan_study
+// stores them in the plan's results metadata (StudyPlan::meta.warnings, one per line).
+std::vector<std::string> study_warnings(const StudyPlan& plan);
 
 }  // namespace basin

@@ -229,7 +229,7 @@ TEST_CASE(
     CHECK(drifting * 10 >= rs.size() * 8);
     check_at_rest_classes(cfg, rs);
     bool warned = false;
-    for (const std::string& w : study_warnings(cfg))
+    for (const std::string& w : study_warnings(plan_study(cfg)))
       warned = warned || w.find("slowest linear mode") != std::string::npos;
     CHECK(warned);
   }
@@ -348,7 +348,7 @@ TEST_CASE(
     const StudyConfig short_window = eccentric(0.05, "angle_tol_deg = 4.0\nwindow = 2.0\n");
     CHECK(fraction_converged(run_all(short_window)) == 0.0);
     bool warned = false;
-    for (const std::string& w : study_warnings(short_window))
+    for (const std::string& w : study_warnings(plan_study(short_window)))
       warned = warned || w.find("shorter than the loop's forcing period") != std::string::npos;
     CHECK(warned);
   }

@@ -1,0 +1,76 @@
+#include "study/plan.hpp"
+
+#include <fmt/core.h>
+
+#include "io/config_writer.hpp"
+#include "study/sample.hpp"
+#include "study/warnings.hpp"
+
+namespace basin {
+
+std::string default_output_path(const StudyConfig& cfg) {
+  return "results/" + cfg.name + ".h5";
+}
+
+std::string default_part_path(const StudyConfig& cfg, const ShardSpec& shard) {
+  return fmt::format("results/{}.part-{}-of-{}.h5", cfg.name, shard.k, shard.n);
+}
+
+std::string samples_override(std::uint64_t config_samples, std::uint64_t samples) {
+  return samples != config_samples ? fmt::format("--samples {}", samples) : std::string();
+}
+
+StudyConfig StudyPlan::row_config(std::size_t s) const {
+  return config_for_sweep(base, config.sweep, s);
+}
+
+RunInput StudyPlan::nominal(std::size_t s) const {
+  return nominal_input(row_config(s));
+}
+
+namespace {
+
+ResultsMeta study_meta(const StudyPlan& p) {
+  const StudyConfig& cfg = p.config;
+  ResultsMeta meta;
+  meta.config_text = cfg.source_text;
+  meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
+  meta.overrides = p.overrides;
+  for (const std::string& w : study_warnings(p)) meta.warnings += w + "\n";
+  meta.seed = cfg.seed;
+  meta.n_samples = p.rows.size();
+  meta.engine_version = BASIN_VERSION;
+  meta.gyrostat = cfg.gyrostat;
+  meta.sweep = cfg.sweep.has_value();
+  meta.target = sampled_target(cfg);
+  meta.perturbation_fields = perturbation_fields(cfg);
+  // The stepper auto chose (run/steppers.hpp); it does not depend on the swept parameters.
+  if (cfg.integrator.method == Method::auto_)
+    meta.method_resolved = method_name(resolved_method(p.nominal(0)));
+  if (p.shard)
+    for (const RowRange& b : p.rows.blocks()) meta.part_blocks.emplace_back(b.begin, b.end);
+  return meta;
+}
+
+}  // namespace
+
+StudyPlan plan_study(const StudyConfig& cfg, const PlanRequest& req) {
+  StudyPlan p;
+  p.config = cfg;
+  if (req.samples) p.config.samples = *req.samples;
+  p.overrides = samples_override(cfg.samples, p.config.samples);
+  p.shard = req.shard;
+  p.base = sweep_base(p.config);
+  p.n_sweep = sweep_count(p.config);
+  p.rows = p.shard ? RowPlan::shard(*p.shard, p.config.samples, p.n_sweep)
+                   : RowPlan::whole(p.config.samples, p.n_sweep);
+  p.default_output = req.output.empty();
+  p.output = !req.output.empty() ? req.output
+             : p.shard           ? default_part_path(cfg, *p.shard)
+                                 : default_output_path(cfg);
+  p.partial = p.output + ".partial";
+  if (req.results_file) p.meta = study_meta(p);
+  return p;
+}
+
+}  // namespace basin
