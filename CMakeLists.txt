@@ -55,17 +55,13 @@ endif()
 #
 #   model → dynamics, sampling, stats → run, perturb → io → study → compare → cli → basin
 #
-# basin_layer(NAME [SOURCES file...] [FILES header...] [DEPS layer...] [LIBS target...])
-# builds engine/NAME/*.cpp (or the given SOURCES) into basin_NAME; FILES are headers of
-# analysis/ that belong to the layer (its view links them one by one).
+# basin_layer(NAME [SOURCES file...] [DEPS layer...] [LIBS target...])
+# builds engine/NAME/*.cpp (or the given SOURCES) into basin_NAME.
 function(basin_layer name)
-  cmake_parse_arguments(L "" "" "SOURCES;FILES;DEPS;LIBS" ${ARGN})
+  cmake_parse_arguments(L "" "" "SOURCES;DEPS;LIBS" ${ARGN})
   set(view ${CMAKE_BINARY_DIR}/layers/${name})
   file(MAKE_DIRECTORY ${view})
   set(dirs ${name})
-  foreach(f ${L_FILES})
-    list(APPEND dirs analysis/${f})
-  endforeach()
   foreach(dep ${L_DEPS})
     get_property(dep_dirs GLOBAL PROPERTY BASIN_LAYER_DIRS_${dep})
     list(APPEND dirs ${dep_dirs})
@@ -73,11 +69,7 @@ function(basin_layer name)
   list(REMOVE_DUPLICATES dirs)
   set_property(GLOBAL PROPERTY BASIN_LAYER_DIRS_${name} ${dirs})
   foreach(d ${dirs})
-    if(d MATCHES "^analysis/")
-      get_filename_component(base ${d} NAME)
-      file(MAKE_DIRECTORY ${view}/analysis)
-      file(CREATE_LINK ${CMAKE_SOURCE_DIR}/${d} ${view}/analysis/${base} SYMBOLIC)
-    elseif(EXISTS ${CMAKE_SOURCE_DIR}/engine/${d})
+    if(EXISTS ${CMAKE_SOURCE_DIR}/engine/${d})
       file(CREATE_LINK ${CMAKE_SOURCE_DIR}/engine/${d} ${view}/${d} SYMBOLIC)
     endif()
   endforeach()
@@ -98,8 +90,7 @@ endfunction()
 basin_layer(model LIBS Eigen3::Eigen fmt::fmt)
 basin_layer(dynamics DEPS model)
 basin_layer(sampling DEPS model)
-basin_layer(stats SOURCES ${CMAKE_SOURCE_DIR}/analysis/stats.cpp
-            ${CMAKE_SOURCE_DIR}/analysis/sequential.cpp FILES stats.hpp sequential.hpp DEPS model)
+basin_layer(stats DEPS model)
 basin_layer(run DEPS dynamics LIBS Boost::boost)
 target_include_directories(basin_run SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
 # The lane kernels per instruction set, chosen at run time (engine/run/lanes.cpp).
@@ -131,9 +122,7 @@ if(BASIN_MPI)
   # The C API only: mpi.h would otherwise pull in the deprecated C++ bindings from C++ code.
   target_compile_definitions(basin_study PRIVATE OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
 endif()
-basin_layer(compare SOURCES ${CMAKE_SOURCE_DIR}/analysis/compare.cpp
-            ${CMAKE_SOURCE_DIR}/analysis/paired.cpp FILES compare.hpp paired.hpp
-            DEPS io stats study)
+basin_layer(compare DEPS io stats study)
 file(GLOB BASIN_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/cli/*.cpp)
 list(FILTER BASIN_CLI_SOURCES EXCLUDE REGEX ".*/cli/main\\.cpp$")
 basin_layer(cli SOURCES ${BASIN_CLI_SOURCES} DEPS compare LIBS CLI11::CLI11)

@@ -1,6 +1,6 @@
 # `cmake --install build --prefix P` (docs/ARCHITECTURE.md#installing): the executable in
 # P/bin, the public headers in P/include/basin/ with the engine's include paths (model/...,
-# dynamics/..., analysis/...), the static libraries in P/lib, and P/lib/cmake/basin/ with
+# dynamics/..., stats/...), the static libraries in P/lib, and P/lib/cmake/basin/ with
 # basinConfig.cmake, its version file and the exported targets, so that another project does
 #
 #   find_package(basin REQUIRED)
@@ -32,14 +32,10 @@ foreach(layer ${BASIN_LAYERS})
   install(TARGETS basin_${layer} EXPORT basinTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 endforeach()
 
-# Headers: every engine header (dynamics/laws/ included) and the analysis headers the layers
-# export (stats, compare, paired).
+# Headers: every engine header (dynamics/laws/ included).
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/engine/
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/basin
         FILES_MATCHING PATTERN "*.hpp")
-install(FILES ${CMAKE_SOURCE_DIR}/analysis/stats.hpp ${CMAKE_SOURCE_DIR}/analysis/compare.hpp
-              ${CMAKE_SOURCE_DIR}/analysis/paired.hpp
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/basin/analysis)
 
 set(BASIN_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/basin)
 install(EXPORT basinTargets NAMESPACE basin:: DESTINATION ${BASIN_CMAKE_DIR})

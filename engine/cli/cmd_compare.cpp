@@ -1,5 +1,5 @@
-// `basin compare`, `basin check` and `basin plan`. Thin: the statistics live in analysis/stats
-// and analysis/compare; this file parses arguments and maps verdicts to exit codes
+// `basin compare`, `basin check` and `basin plan`. Thin: the statistics live in stats/stats
+// and compare/compare; this file parses arguments and maps verdicts to exit codes
 // (docs/MODEL.md#exit-codes: 0 success, 1 a check failed, 2 bad usage or invalid input,
 // 3 runtime or I/O error).
 #include <fmt/core.h>
@@ -14,9 +14,9 @@
 #include <string>
 #include <system_error>
 
-#include "analysis/compare.hpp"
-#include "analysis/paired.hpp"
-#include "analysis/stats.hpp"
+#include "compare/compare.hpp"
+#include "compare/paired.hpp"
+#include "stats/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
 #include "io/config_reader.hpp"

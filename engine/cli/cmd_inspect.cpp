@@ -12,7 +12,7 @@
 #include <system_error>
 #include <utility>
 
-#include "analysis/stats.hpp"
+#include "stats/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"

@@ -1,6 +1,6 @@
 // Turning random 64-bit words into doubles, written out once so that every generator in basin
 // (the per-sample Philox streams of sampling/rng.hpp, the seeded starts of the equilibrium
-// search, the Monte Carlo p-values of analysis/stats) maps bits to numbers the same way on
+// search, the Monte Carlo p-values of stats/stats) maps bits to numbers the same way on
 // every platform. std::uniform_real_distribution and std::normal_distribution are not used:
 // their algorithms differ between standard libraries.
 #pragma once

@@ -12,7 +12,7 @@
 #include <mutex>
 #include <tuple>
 
-#include "analysis/stats.hpp"
+#include "stats/stats.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/output_file.hpp"
 #include "io/validate.hpp"

@@ -9,7 +9,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "analysis/stats.hpp"
+#include "stats/stats.hpp"
 #include "dynamics/equilibria.hpp"
 #include "run/forced_orbit.hpp"
 #include "run/sampled_stability.hpp"

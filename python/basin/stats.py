@@ -1,5 +1,5 @@
 """The statistics the package computes itself: binomial intervals (as the engine computes them,
-analysis/stats.cpp) and the AUC of an input between converged and failed runs (Mann–Whitney)
+stats/stats.cpp) and the AUC of an input between converged and failed runs (Mann–Whitney)
 with DeLong's confidence interval. One implementation, used by the plots, the report and
 `basin sensitivity`."""
 

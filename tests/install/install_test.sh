@@ -27,7 +27,7 @@ else
 fi
 for f in bin/basin include/basin/model/config.hpp include/basin/dynamics/closed_loop.hpp \
   include/basin/dynamics/laws/full_state.hpp include/basin/study/sample.hpp \
-  include/basin/analysis/stats.hpp include/basin/cli/options.hpp lib/libbasin_model.a \
+  include/basin/stats/stats.hpp include/basin/cli/options.hpp lib/libbasin_model.a \
   lib/libbasin_cli.a lib/cmake/basin/basinConfig.cmake lib/cmake/basin/basinConfigVersion.cmake \
   lib/cmake/basin/basinTargets.cmake; do
   [[ -f $prefix/$f ]] && ok "installed $f" || bad "not installed: $f"

@@ -19,8 +19,8 @@ SCRATCH="$PWD"
 # One header per layer.
 declare -A header=(
   [model]=model/config.hpp [dynamics]=dynamics/closed_loop.hpp [sampling]=sampling/rng.hpp
-  [stats]=analysis/stats.hpp [run]=run/run.hpp [perturb]=perturb/registry.hpp
-  [io]=io/results_file.hpp [study]=study/runner.hpp [compare]=analysis/compare.hpp
+  [stats]=stats/stats.hpp [run]=run/run.hpp [perturb]=perturb/registry.hpp
+  [io]=io/results_file.hpp [study]=study/runner.hpp [compare]=compare/compare.hpp
   [cli]=cli/commands.hpp)
 # What each layer may include (itself and everything below it).
 declare -A allowed=(

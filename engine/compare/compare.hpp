@@ -1,6 +1,6 @@
 // Statistical regression tests over results files (docs/MODEL.md#statistical-regression-tests):
 // `basin compare` tests whether two studies' results differ, `basin check` verifies a study's
-// [requirements]. The statistics are in analysis/stats.hpp; docs/STATISTICS.md explains the
+// [requirements]. The statistics are in stats/stats.hpp; docs/STATISTICS.md explains the
 // decisions for users.
 #pragma once
 
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "analysis/stats.hpp"
+#include "stats/stats.hpp"
 #include "model/config.hpp"
 
 namespace basin {

@@ -6,7 +6,7 @@
 // docs/STATISTICS.md ("Paired comparison") explains the checks and the decisions for users.
 //
 // The statistics (namespace basin::paired) are pure functions of their arguments, like those of
-// analysis/stats.hpp, whose intervals and Holm correction they reuse; loading and the pairing
+// stats/stats.hpp, whose intervals and Holm correction they reuse; loading and the pairing
 // check read the two results files.
 #pragma once
 
@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "analysis/compare.hpp"
-#include "analysis/stats.hpp"
+#include "compare/compare.hpp"
+#include "stats/stats.hpp"
 
 namespace basin {
 namespace paired {

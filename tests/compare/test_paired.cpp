@@ -1,4 +1,4 @@
-// The statistics of `basin compare --paired` (analysis/paired.hpp) against known values:
+// The statistics of `basin compare --paired` (compare/paired.hpp) against known values:
 // hand-computed small cases, scipy 1.10.1 (printed by /usr/bin/python3 with the calls quoted at
 // each case), a published interval (Fagerland, Lydersen & Laake, "Statistical analysis of
 // contingency tables", 2017, ch. 8, via the R package contingencytables) and brute-force
@@ -10,8 +10,8 @@
 #include <random>
 #include <vector>
 
-#include "analysis/paired.hpp"
-#include "analysis/stats.hpp"
+#include "compare/paired.hpp"
+#include "stats/stats.hpp"
 
 using namespace basin;
 using Catch::Matchers::WithinAbs;

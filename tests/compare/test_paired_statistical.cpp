@@ -1,4 +1,4 @@
-// Error rates of the paired tests of `basin compare --paired` (analysis/paired.hpp), measured on
+// Error rates of the paired tests of `basin compare --paired` (compare/paired.hpp), measured on
 // synthetic pairs under the null hypothesis (false alarms) and under a known shift (power), at
 // level A = 0.05; docs/STATISTICS.md ("Paired comparison") quotes the numbers this prints.
 //
@@ -19,8 +19,8 @@
 #include <random>
 #include <vector>
 
-#include "analysis/paired.hpp"
-#include "analysis/stats.hpp"
+#include "compare/paired.hpp"
+#include "stats/stats.hpp"
 
 using namespace basin;
 

@@ -1,4 +1,4 @@
-// Anytime-valid confidence sequences (analysis/sequential.hpp) against the peeking problem:
+// Anytime-valid confidence sequences (stats/sequential.hpp) against the peeking problem:
 // studies monitored after every block of runs, with no real difference, must raise a false
 // alarm at most at the nominal rate, where the fixed-sample Wilson interval checked the same
 // way does not; with a real difference a sequential check stops early.
@@ -11,8 +11,8 @@
 #include <cstdint>
 #include <random>
 
-#include "analysis/sequential.hpp"
-#include "analysis/stats.hpp"
+#include "stats/sequential.hpp"
+#include "stats/stats.hpp"
 
 using namespace basin::stats;
 

@@ -1,6 +1,6 @@
 // `basin compare` and `basin check` over results files. See compare.hpp for the contracts and
 // docs/STATISTICS.md for the decisions.
-#include "analysis/compare.hpp"
+#include "compare/compare.hpp"
 
 #include <fmt/format.h>
 
@@ -236,7 +236,7 @@ CompareReport compare_studies(const StudyData& neu, const StudyData& base, doubl
       continue;
     }
     // Conditional exact test of P(converged); conservative, so its false-alarm rate is at
-    // most alpha (measured in tests/analysis/test_stats_statistical.cpp).
+    // most alpha (measured in tests/stats/test_stats_statistical.cpp).
     push("p_converged", stats::fisher_exact(pr.k_new, na, pr.k_base, nb));
     // The distribution over all six outcomes. With a single outcome seen in both studies
     // there is nothing beyond what the P(converged) test already said.

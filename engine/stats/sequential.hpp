@@ -19,7 +19,7 @@
 
 #include <cstdint>
 
-#include "analysis/stats.hpp"
+#include "stats/stats.hpp"
 
 namespace basin::stats {
 

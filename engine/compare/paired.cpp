@@ -1,6 +1,6 @@
 // `basin compare --paired`. See paired.hpp for the contracts and docs/STATISTICS.md ("Paired
 // comparison") for the decisions.
-#include "analysis/paired.hpp"
+#include "compare/paired.hpp"
 
 #include <fmt/format.h>
 

@@ -1,4 +1,4 @@
-// Exact known values of analysis/stats. Reference numbers come from independent sources, named
+// Exact known values of stats/stats. Reference numbers come from independent sources, named
 // next to each: scipy 1.10.1 (Debian 12's /usr/bin/python3), mpmath 1.2.1 at 40 digits
 // (bisection on the regularized incomplete beta function, independent of Boost), closed
 // forms, Newcombe (1998) Table II, and brute-force enumerations written out in this file.
@@ -11,8 +11,8 @@
 #include <random>
 #include <vector>
 
-#include "analysis/compare.hpp"
-#include "analysis/stats.hpp"
+#include "compare/compare.hpp"
+#include "stats/stats.hpp"
 
 using namespace basin::stats;
 using Catch::Matchers::WithinAbs;
@@ -416,7 +416,7 @@ TEST_CASE("Outcome homogeneity: Monte Carlo p-value agrees with full enumeration
   CHECK(outcome_homogeneity(a, b).p_value == t.p_value);
 }
 
-// ---- analysis/compare on synthetic StudyData ----------------------------------------------
+// ---- compare/compare on synthetic StudyData ----------------------------------------------
 
 namespace {
 

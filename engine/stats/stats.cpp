@@ -1,6 +1,6 @@
 // Statistics over run results. See stats.hpp for the contracts and docs/STATISTICS.md for the
 // user-facing description of every test.
-#include "analysis/stats.hpp"
+#include "stats/stats.hpp"
 
 #include <fmt/format.h>
 

@@ -1,4 +1,4 @@
-// Validation of the statistical tests of analysis/stats and of `basin compare` itself
+// Validation of the statistical tests of stats/stats and of `basin compare` itself
 // (docs/STATISTICS.md: "verdicts whose error rates are measured, not assumed"). For each test, R
 // repetitions on synthetic data drawn from ONE distribution measure the false-alarm rate at A =
 // 0.05, and repetitions on data with a known shift measure the power. Coverage of the intervals and
@@ -28,8 +28,8 @@
 #include <random>
 #include <vector>
 
-#include "analysis/compare.hpp"
-#include "analysis/stats.hpp"
+#include "compare/compare.hpp"
+#include "stats/stats.hpp"
 
 using namespace basin;
 using namespace basin::stats;

@@ -1,4 +1,4 @@
-#include "analysis/sequential.hpp"
+#include "stats/sequential.hpp"
 
 #include <boost/math/special_functions/beta.hpp>
 #include <cmath>
