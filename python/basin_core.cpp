@@ -17,6 +17,8 @@
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "model/keywords.hpp"
+#include "study/falsify.hpp"
+#include "study/falsify_output.hpp"
 #include "study/sample.hpp"
 #include "study/trajectory.hpp"
 
@@ -229,6 +231,77 @@ py::array_t<std::uint64_t> journal_record_digests(const std::string& config_text
   return out;
 }
 
+// A table (model/table.hpp) as {"columns": {name: array of its shape}, "units": {name: units},
+// "attrs": {name: value}}.
+py::dict table_dict(const Table& t) {
+  py::dict columns, units, attrs;
+  for (const Column& c : t.columns) {
+    std::vector<py::ssize_t> shape(c.shape.begin(), c.shape.end());
+    if (shape.empty()) shape = {static_cast<py::ssize_t>(c.is_integer() ? c.i64.size() : c.f64.size())};
+    if (c.is_integer()) {
+      py::array_t<std::int64_t> a(shape);
+      std::copy(c.i64.begin(), c.i64.end(), a.mutable_data());
+      columns[py::str(c.name)] = a;
+    } else {
+      py::array_t<double> a(shape);
+      std::copy(c.f64.begin(), c.f64.end(), a.mutable_data());
+      columns[py::str(c.name)] = a;
+    }
+    units[py::str(c.name)] = c.units;
+  }
+  for (const Attr& a : t.attrs)
+    std::visit([&](const auto& v) { attrs[py::str(a.name)] = v; }, a.value);
+  py::dict d;
+  d["columns"] = columns;
+  d["units"] = units;
+  d["attrs"] = attrs;
+  return d;
+}
+
+// `basin falsify` in-process: the same overrides, checks, search, /falsify table and worst-design
+// study (study/falsify_output.hpp) as the command. `overrides` holds [falsify] keys.
+py::dict falsify_study(const std::string& toml_text, const std::string& source, const py::dict& overrides,
+                 int threads, bool quiet, const std::string& study_name) {
+  const StudyConfig cfg = parse(toml_text, source, /*user=*/true);
+  if (!is_study_name(study_name))
+    throw ConfigError("study_name \"" + study_name +
+                      "\": not a study name (1 to 200 letters, digits, '_', '.' and '-')");
+  FalsifyOverrides o;
+  for (const auto& [k, v] : overrides) {
+    const std::string key = py::str(k);
+    if (v.is_none()) continue;
+    if (key == "configs") o.configs = v.cast<std::uint64_t>();
+    else if (key == "runs_per_config") o.runs_per_config = v.cast<std::uint64_t>();
+    else if (key == "refine") o.refine = v.cast<std::uint64_t>();
+    else if (key == "refine_designs") o.refine_designs = v.cast<std::uint64_t>();
+    else if (key == "fresh_runs") o.fresh_runs = v.cast<std::uint64_t>();
+    else if (key == "seed") o.seed = v.cast<std::uint64_t>();
+    else if (key == "claim") o.claim = v.cast<std::string>();
+    else if (key == "p") o.p = v.cast<double>();
+    else
+      throw ConfigError("falsify: no [falsify] key `" + key +
+                        "` (configs, runs_per_config, refine, refine_designs, fresh_runs, seed, "
+                        "claim, p)");
+  }
+  check_falsify_space(cfg);
+  FalsifyOptions opt;
+  opt.spec = falsify_spec(cfg, o);
+  opt.threads = threads;
+  opt.quiet = quiet;
+  FalsifyReport rep;
+  {
+    py::gil_scoped_release release;
+    rep = basin::falsify(cfg, opt);
+  }
+  py::dict d = table_dict(falsify_table(rep, cfg));
+  d["seconds"] = rep.seconds;
+  d["worst_study"] = rep.has_worst ? py::object(py::str(worst_design_study(
+                                         rep, cfg, study_name,
+                                         "basin.falsify(" + source + ") in Python")))
+                                   : py::object(py::none());
+  return d;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -264,6 +337,10 @@ PYBIND11_MODULE(_core, m) {
         py::arg("sweep_index") = 0, py::arg("starts") = 500, py::arg("seed") = 1,
         py::arg("user") = true,
         "Relative equilibria of the nominal configuration of one sweep row.");
+  m.def("falsify", &falsify_study, py::arg("toml_text"), py::arg("source"), py::arg("overrides"),
+        py::arg("threads") = 0, py::arg("quiet") = true, py::arg("study_name") = "worst_design",
+        "basin falsify in-process: {'columns', 'units', 'attrs'} of the /falsify table, "
+        "'seconds', and 'worst_study' (the worst design as a ready study TOML, or None).");
   m.def("journal_record_digests", &journal_record_digests, py::arg("config_text"), py::arg("seed"),
         py::arg("first_row"), py::arg("data"),
         "The checksums (keyed digests) a format-4 journal stores after its records.");

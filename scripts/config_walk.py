@@ -622,14 +622,14 @@ def self_test():
              "virtuals": {"PK::make": []}, "layers": layers, "analysis": {}}
     label_functions(funcs)
     res = walk(graph, "root", carrier_records(graph["records"], {CONFIG_RECORD}))
-    # Moves, depth first:
+    # Moves, depth first (8 climbs; rooms: a, k1, c, c2, k2, b, kern; u.cpp is never entered):
     #  root→helper (same-file); helper→K1::make (stay, climb perturb→study);
     #    K1::make→g (stay, climb model→perturb); g→g2 (stay, model→model: no climb);
     #  helper→K2::make (stay, climb); root→plan (stay, study→study: no climb);
     #    plan→g (seen; stay, climb model→study); plan→plan (same-file, seen);
     #  root→g (seen; stay, climb) ×2; root→exec (same-file); exec→kernel (stay, climb
     #  sampling→study); kernel→g (seen; stay, climb model→sampling).
-    want = {"moves": 13, "stays": 10, "climbs": 7, "returns": 10, "rooms": 8}
+    want = {"moves": 13, "stays": 10, "climbs": 8, "returns": 10, "rooms": 7}
     got = {k: res[k] for k in want}
     lines = print_tree(res)
     print("\n".join(lines))

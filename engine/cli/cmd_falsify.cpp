@@ -196,21 +196,12 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
           "(or with one process)");
     const StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
     FalsifyOptions opt;
-    opt.spec = cfg.falsify;
-    if (args->configs) opt.spec.configs = *args->configs;
-    if (args->runs) opt.spec.runs_per_config = *args->runs;
-    if (args->refine) opt.spec.refine = *args->refine;
-    if (args->refine_designs) opt.spec.refine_designs = *args->refine_designs;
-    if (args->fresh_runs) opt.spec.fresh_runs = *args->fresh_runs;
-    if (args->seed) opt.spec.seed = *args->seed;
-    if (args->claim) opt.spec.claim = *parse_keyword<FalsifyClaim>(*args->claim);
-    if (args->p) {
-      if (opt.spec.claim != FalsifyClaim::p_converged)
-        throw UsageError(
-            "--p is the probability of the claim p_converged; add --claim "
-            "p_converged");
-      opt.spec.p = *args->p;
-    }
+    if (args->p && args->claim.value_or(name_of(cfg.falsify.claim)) != "p_converged")
+      throw UsageError(
+          "--p is the probability of the claim p_converged; add --claim "
+          "p_converged");
+    opt.spec = falsify_spec(cfg, {args->configs, args->runs, args->refine, args->refine_designs,
+                                  args->fresh_runs, args->seed, args->claim, args->p});
     check_falsify_space(cfg);
     // The outputs are claimed before the search (io/output_file.hpp): one that cannot be
     // written is refused now, not after hours of work.

@@ -1,6 +1,7 @@
 #include "study/falsify.hpp"
 
 #include <fmt/core.h>
+#include <fmt/ranges.h>
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
@@ -16,6 +17,7 @@
 #include "dynamics/equilibria.hpp"
 #include "io/output_file.hpp"
 #include "io/validate.hpp"
+#include "model/keywords.hpp"
 #include "sampling/target.hpp"
 #include "study/progress.hpp"
 #include "study/runner.hpp"
@@ -365,6 +367,48 @@ void check_falsify_space(const StudyConfig& cfg) {
                       ": basin falsify needs control.model_inertia = \"exact\": the "
                       "census of a design is that of its exact model");
   if (cfg.omega0 <= 0.0) throw ConfigError(where + ": basin falsify needs an orbit (omega0 > 0)");
+}
+
+FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o) {
+  // The ranges of the [falsify] keys (io/config_schema.cpp): counts up to 2^40, a seed below
+  // 2^63, p in (0, 1).
+  constexpr std::uint64_t kMaxCount = std::uint64_t{1} << 40;
+  const auto count = [](const char* key, const std::optional<std::uint64_t>& v, std::uint64_t lo,
+                        std::uint64_t& into) {
+    if (!v) return;
+    if (*v < lo || *v > kMaxCount)
+      throw ConfigError(fmt::format("falsify.{} = {}: must be an integer in [{}, 2^40]", key, *v,
+                                    lo));
+    into = *v;
+  };
+  FalsifySpec spec = cfg.falsify;
+  count("configs", o.configs, 1, spec.configs);
+  count("runs_per_config", o.runs_per_config, 1, spec.runs_per_config);
+  count("refine", o.refine, 0, spec.refine);
+  count("refine_designs", o.refine_designs, 0, spec.refine_designs);
+  count("fresh_runs", o.fresh_runs, 1, spec.fresh_runs);
+  if (o.seed) {
+    if (*o.seed > (std::uint64_t{1} << 63) - 1)
+      throw ConfigError(fmt::format("falsify.seed = {}: must be below 2^63", *o.seed));
+    spec.seed = *o.seed;
+  }
+  if (o.claim) {
+    const auto claim = parse_keyword<FalsifyClaim>(*o.claim);
+    if (!claim)
+      throw ConfigError(fmt::format("falsify.claim = \"{}\": must be one of {}", *o.claim,
+                                    fmt::join(keyword_names<FalsifyClaim>(), ", ")));
+    spec.claim = *claim;
+  }
+  if (o.p) {
+    if (spec.claim != FalsifyClaim::p_converged)
+      throw ConfigError(
+          "falsify.p is the probability of the claim p_converged (P(converged) >= p); set the "
+          "claim p_converged too");
+    if (!(*o.p > 0.0 && *o.p < 1.0))
+      throw ConfigError(fmt::format("falsify.p = {}: must be in (0, 1)", *o.p));
+    spec.p = *o.p;
+  }
+  return spec;
 }
 
 FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {

@@ -117,6 +117,18 @@ Design draw_design(const StudyConfig& cfg, std::uint64_t index);
 // gyrostat, a [sweep], or a controller model other than "exact".
 void check_falsify_space(const StudyConfig& cfg);
 
+// What the command line (`basin falsify --configs ...`) or Python (`basin.falsify(...,
+// configs=...)`) changes about a study's [falsify] table.
+struct FalsifyOverrides {
+  std::optional<std::uint64_t> configs, runs_per_config, refine, refine_designs, fresh_runs, seed;
+  std::optional<std::string> claim;  // "unique_minimum" or "p_converged"
+  std::optional<double> p;
+};
+
+// The study's [falsify] with `o` applied, each value checked as the config reader checks its
+// key (the same ranges; p only with the claim p_converged). Throws ConfigError naming the key.
+FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o);
+
 // The search described above. Progress on stderr unless quiet. Memory grows with the designs
 // searched, not with the budget: designs are drawn and censused, and runs made, in blocks.
 FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt);

@@ -2,61 +2,12 @@
 one sample's record, its trajectory, the nominal equilibria. `study` is a path to a study TOML
 file, a path to a results file (its stored config is used), or TOML text."""
 
-import importlib
-import importlib.util
 import os
 
 import numpy as np
 import pandas as pd
 
-_core_module = None
-
-
-def core():
-    """The compiled extension: basin._core next to the package (a CMake build's
-    build/python/basin/), else the one BASIN_CORE names (that directory, or the .so itself),
-    else that of the source tree's default build (build/python/basin/ beside python/).
-    Raises ImportError with what to do when there is none."""
-    global _core_module
-    if _core_module is not None:
-        return _core_module
-    try:
-        _core_module = importlib.import_module("basin._core")
-        return _core_module
-    except ImportError as first:
-        # BASIN_CORE, else the default build of the source tree this package is in
-        # (python/basin/ → build/python/basin/, as scripts/build.sh makes it).
-        here = os.path.dirname(os.path.abspath(__file__))
-        where = os.environ.get("BASIN_CORE", "") or os.path.join(
-            here, "..", "..", "build", "python", "basin")
-        cand = []
-        if os.path.isdir(where):
-            cand = [os.path.join(where, f) for f in sorted(os.listdir(where))
-                    if f.startswith("_core") and f.endswith(".so")]
-        elif where:
-            cand = [where]
-        for c in cand:
-            spec = importlib.util.spec_from_file_location("basin._core", c)
-            if spec is None:
-                continue
-            mod = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(mod)
-            _core_module = mod
-            return mod
-        raise ImportError(
-            "basin._core (the compiled engine) is not available: build it with CMake "
-            "(pybind11-dev installed; `cmake --build build --target basin_core`) and put "
-            "build/python on PYTHONPATH, or set BASIN_CORE to build/python/basin "
-            f"({first})") from first
-
-
-def available():
-    try:
-        core()
-        return True
-    except ImportError:
-        return False
-
+from .extension import available, core  # noqa: F401 - basin.engine.core() is public
 
 def study_text(study):
     """(TOML text, source name, user) of a study given as a path (TOML or results file) or text:
@@ -136,3 +87,56 @@ def equilibria(study, sweep_index=0, starts=500, seed=1):
     df.attrs["units"] = {"U": "J", "residual": "rad/s^2", "target_distance": "rad",
                          **{f"eigenvalue_{i}": "1/s" for i in range(6)}}
     return df
+
+
+class FalsifyResult:
+    """What `basin.falsify` found (docs/PYTHON.md#falsify): `designs`, one row per design in
+    report order (worst first; vectors as `moments_x..z`, `n_x..z`, `m_x..z`), with
+    `designs.attrs["units"]`; `summary`, the /falsify table's attributes (claim, seeds, counts,
+    the worst design's fresh estimate); `worst_study`, the worst design as a ready study TOML
+    whose `basin run` makes exactly the fresh runs (None when no design was measured);
+    `seconds`."""
+
+    def __init__(self, d):
+        cols, units = d["columns"], d["units"]
+        data, col_units = {}, {}
+        for name, v in cols.items():
+            a = np.asarray(v)
+            if a.ndim == 1:
+                data[name] = a
+                col_units[name] = units.get(name, "")
+            elif a.ndim == 2 and a.shape[1] == 3:
+                for i, c in enumerate("xyz"):
+                    data[f"{name}_{c}"] = a[:, i]
+                    col_units[f"{name}_{c}"] = units.get(name, "")
+            # the 3x3 inertia of the principal frame is diag(moments): not repeated here
+        self.designs = pd.DataFrame(data)
+        self.designs.attrs["units"] = col_units
+        self.summary = dict(d["attrs"])
+        self.worst_study = d["worst_study"]
+        self.seconds = d["seconds"]
+
+    def __repr__(self):
+        s = self.summary
+        return (f"FalsifyResult(claim={s.get('claim')!r}, designs={len(self.designs)}, "
+                f"violating={s.get('violating')}, counterexamples={s.get('counterexamples')})")
+
+
+def falsify(study, configs=None, runs_per_config=None, refine=None, refine_designs=None,
+            fresh_runs=None, claim=None, p=None, seed=None, threads=0, quiet=True,
+            study_name="worst_design"):
+    """`basin falsify` in-process (docs/MODEL.md#falsify): the study's distributions over
+    inertia, target and gains as a design space, an equilibrium census of every design, Monte
+    Carlo on the violating ones, refinement of the worst and a fresh estimate. The keyword
+    arguments override the study's [falsify] keys and are checked as the command checks them
+    (ValueError naming the key). Returns a FalsifyResult; `study_name` names the worst-design
+    study. Progress on stderr unless quiet."""
+    text, source, user = study_text(study)
+    if not user:
+        raise ValueError(f"{source}: falsify takes a study (a TOML file or text), not a results "
+                         "file")
+    overrides = {"configs": configs, "runs_per_config": runs_per_config, "refine": refine,
+                 "refine_designs": refine_designs, "fresh_runs": fresh_runs, "claim": claim,
+                 "p": p, "seed": seed}
+    return FalsifyResult(core().falsify(text, source, overrides, int(threads), bool(quiet),
+                                        study_name))

@@ -17,7 +17,8 @@ import struct
 import numpy as np
 
 from . import config as _config
-from . import engine as _engine
+from . import extension as _extension
+from .errors import InvalidResults
 
 MAGIC = b"BASINJNL"
 HEADER = struct.Struct("<8sIIQQQQ")  # magic, version, record bytes, seed, rows_total, 2 lengths
@@ -51,8 +52,6 @@ def _fnv1a(rows, data):
 
 
 def read(path, results_cls):
-    from .results import InvalidResults
-
     with open(path, "rb") as fh:
         raw = fh.read()
     if len(raw) < HEADER.size:
@@ -71,7 +70,7 @@ def read(path, results_cls):
     engine_version = raw[off:off + len_ver].decode("utf-8", "replace")
     off += len_ver
     off = (off + 7) // 8 * 8
-    core = _engine.core()
+    core = _extension.core()
     rec_bytes = int(core.record_bytes)
     if rec_stride != rec_bytes + 8:
         raise InvalidResults(

@@ -13,13 +13,11 @@ import numpy as np
 import pandas as pd
 
 from . import config as _config
+from . import extension, journal
 from . import stats as _stats
+from .errors import InvalidResults  # noqa: F401 - basin.results.InvalidResults is public
 
 AXES = ("x", "y", "z")
-
-
-class InvalidResults(Exception):
-    """The input is missing or is not a basin results file or journal (exit code 2)."""
 
 
 def _str(v, default=""):
@@ -358,12 +356,10 @@ def _check_field(path, name, ds, n, widths):
 def _field_widths(r):
     """{field: elements per row} of the engine's field table for this study (the compiled
     extension's), or {} without it."""
-    from . import engine
-
-    if not engine.available() or not r.config_text:
+    if not extension.available() or not r.config_text:
         return {}
     try:
-        layout = engine.core().record_layout(r.config_text, r.path + ":config")
+        layout = extension.core().record_layout(r.config_text, r.path + ":config")
     except Exception:  # noqa: BLE001 - a stored config this build cannot read: no exact widths
         return {}
     return {row[0]: int(row[3]) for row in layout}
@@ -497,8 +493,6 @@ def open(path):  # noqa: A001 - the package's entry point is basin.open
     with builtins_open(path, "rb") as fh:
         magic = fh.read(8)
     if magic == b"BASINJNL":
-        from . import journal
-
         r = journal.read(path, Results)
         _finish(r)
         return r
