@@ -7,10 +7,17 @@ an argument whose type carries the config (StudyConfig itself, or a type holding
 with its .config/.base, RunContext with its plan, an optional/vector of them; by value,
 reference or pointer), or the implicit/explicit object of a member function of such a type.
 Each callee is expanded once; a later call of an expanded function is still a move, not
-expanded again. Calls through a virtual function go to its own definition (if any) and every
-override defined in the repository; calls through a function-typed parameter (RowExecutor) go
-to the function(s) the expanding call site passed for it. Lambda bodies are the call sites of
-the function they are written in.
+expanded again. Where a call goes:
+  - a named function or method: its definition in the repository (implicit and defaulted
+    members, and functions outside the repository, are no moves);
+  - a virtual method: its own definition (if any) and every override in the repository;
+  - through a function-typed parameter (RowExecutor): the function(s) the call site that
+    expanded the caller passed for it;
+  - through a std::function data member (KeyDecl::write): every lambda or function the
+    repository stores into that member (`x.member = ...`), each a function of its own;
+  - through any other variable: unresolved (listed, not counted).
+Lambda bodies are otherwise call sites of the function they are written in. Calls are taken
+in evaluation order (a call's operands before it).
 
   move:   one call site → one callee definition
   stay:   a move into a function defined in another file than the caller
@@ -18,6 +25,10 @@ the function they are written in.
   return: the move back from a callee file to the caller's file (one per stay)
   climb:  a return from a lower layer to a higher one (layer rank from CMakeLists.txt's
           basin_layer(... DEPS ...) graph: 0 without deps, else 1 + the highest dep's rank)
+
+Sources: engine/**/*.cpp and analysis/*.cpp (not study/mpi_runner.cpp: BASIN_HAVE_MPI=0),
+parsed with libclang two at a time, only those the walk can need (see extract(); --all-sources
+parses every one, the same walk, slower). Nothing is cached.
 
 Run with Debian's python (the libclang bindings, apt package python3-clang-14):
   /usr/bin/python3 scripts/config_walk.py [--max-climbs C] [--max-stays S] [--json] [--top N]
@@ -128,14 +139,20 @@ def _init_worker(src):
     lib.clang_disposeOverriddenCursors.restype = None
 
 
+_rel_memo = {}
+
+
 def _rel(cursor):
+    """The repository-relative path of the file a cursor is in, or None outside the repository
+    (system and library headers: their cursors are never looked into)."""
     f = cursor.location.file
     if f is None:
         return None
-    p = os.path.realpath(f.name)
-    if not p.startswith(_src + os.sep):
-        return None
-    return os.path.relpath(p, _src)
+    name = f.name
+    if name not in _rel_memo:
+        p = os.path.realpath(name)
+        _rel_memo[name] = os.path.relpath(p, _src) if p.startswith(_src + os.sep) else None
+    return _rel_memo[name]
 
 
 def _overridden(c):
@@ -201,18 +218,19 @@ def _qualname(c):
 def _callee_usr(ref):
     CK = _ci.CursorKind
     tmpl = _ci.conf.lib.clang_getSpecializedCursorTemplate(ref)
-    if tmpl is not None and tmpl.kind in FUNC_KINDS_NAMES(CK):
+    if tmpl is not None and tmpl.kind in _func_kinds(CK):
         ref = tmpl
     return ref.get_usr()
 
 
-def FUNC_KINDS_NAMES(CK):  # noqa: N802
+def _func_kinds(CK):
     return (CK.FUNCTION_DECL, CK.CXX_METHOD, CK.CONSTRUCTOR, CK.DESTRUCTOR,
             CK.CONVERSION_FUNCTION, CK.FUNCTION_TEMPLATE)
 
 
 def _func_refs(c):
-    """Repo functions named (not called) inside an argument expression, outside lambdas."""
+    """Repo functions named, not called, inside an expression (outside lambdas): what it
+    passes or stores as a function. [(usr, spelling)]"""
     CK = _ci.CursorKind
     out = []
     stack = [c]
@@ -220,40 +238,113 @@ def _func_refs(c):
         x = stack.pop()
         if x.kind == CK.LAMBDA_EXPR:
             continue
+        kids = list(x.get_children())
+        if x.kind == CK.CALL_EXPR and kids and x.referenced is not None:
+            head = _strip(kids[0])
+            if head.kind == CK.DECL_REF_EXPR and head.referenced == x.referenced:
+                kids = kids[1:]  # the function called, not passed
         if x.kind == CK.DECL_REF_EXPR:
             r = x.referenced
-            if r is not None and r.kind in FUNC_KINDS_NAMES(CK) and _rel(r):
-                out.append(_callee_usr(r))
+            if r is not None and r.kind in _func_kinds(CK) and _rel(r):
+                out.append((_callee_usr(r), r.spelling))
+        stack.extend(kids)
+    return out
+
+
+def _lambdas(c):
+    """The lambdas of an expression (not those nested in another lambda's body)."""
+    CK = _ci.CursorKind
+    out, stack = [], [c]
+    while stack:
+        x = stack.pop()
+        if x.kind == CK.LAMBDA_EXPR:
+            out.append(x)
+            continue
         stack.extend(x.get_children())
     return out
 
 
-def _analyze_call(call, fn, params, this_class):
+def _lambda_id(x):
+    return f"lambda:{_rel(x)}:{x.location.line}:{x.location.column}"
+
+
+def _repo_field(x):
+    """The USR and name of the repository data member an expression names, or None."""
+    CK = _ci.CursorKind
+    x = _strip(x)
+    if x.kind != CK.MEMBER_REF_EXPR:
+        return None
+    r = x.referenced
+    if r is None or r.kind != CK.FIELD_DECL or _rel(r) is None:
+        return None
+    return r.get_usr(), _qualname(r)
+
+
+def _store(lhs, rhs, ctx):
+    """`obj.field = rhs` with a repository field: the lambdas and functions rhs puts there."""
+    f = _repo_field(lhs)
+    if f is None:
+        return
+    targets = [u for u, _ in _func_refs(rhs)]
+    for lam in _lambdas(rhs):
+        targets.append(_lambda_id(lam))
+        _lambda(lam, ctx)
+    if targets:
+        ctx["out"]["stores"].setdefault(f[0], {"name": f[1], "targets": []})
+        ctx["out"]["stores"][f[0]]["targets"] += targets
+
+
+def _assignment(x, ctx):
+    """x is `a = b` (a built-in or a dependent assignment, or an operator= call)."""
+    CK = _ci.CursorKind
+    ch = list(x.get_children())
+    if x.kind == CK.CALL_EXPR:
+        if x.spelling != "operator=" or len(ch) < 2:
+            return
+        _store(ch[0], ch[-1], ctx)
+        return
+    if len(ch) != 2 or _repo_field(ch[0]) is None:
+        return
+    n = len(list(ch[0].get_tokens()))
+    toks = list(x.get_tokens())
+    if len(toks) > n and toks[n].spelling == "=":
+        _store(ch[0], ch[1], ctx)
+
+
+def _analyze_call(call, params, this_class):
     CK = _ci.CursorKind
     ref = call.referenced
     children = [_strip(ch) for ch in call.get_children()]
-    rec = {"line": call.location.line, "carrier_types": [], "callee": None, "virtual": False,
-           "param": None, "arg_funcs": {}}
+    rec = {"line": call.location.line, "col": call.location.column, "carrier_types": [],
+           "callee": None, "virtual": False, "param": None, "field": None, "indirect": None,
+           "arg_funcs": {}}
+    is_repo_callee = ref is not None and ref.kind in _func_kinds(CK) and _rel(ref) is not None
+    if is_repo_callee and ref.kind in (CK.CONSTRUCTOR, CK.CXX_METHOD) and ref.is_default_method():
+        return None  # an implicit or defaulted member (a copy, a move): no code of the repository
     types = []
     member = None
-    if children and children[0].kind == CK.MEMBER_REF_EXPR:
+    if is_repo_callee and ref.kind in (CK.CXX_METHOD, CK.CONVERSION_FUNCTION, CK.FUNCTION_TEMPLATE) \
+            and children and children[0].kind == CK.MEMBER_REF_EXPR \
+            and children[0].referenced is not None \
+            and children[0].referenced.kind in _func_kinds(CK):
         member = children[0]
-    if member is not None:
         obj = [_strip(x) for x in member.get_children()]
         if obj:
             types.append(_type_records(obj[0].type))
-        elif this_class:
-            types.append({this_class})
+        elif this_class and not ref.is_static_method():
+            types.append({this_class})  # implicit this
     for a in call.get_arguments():
         types.append(_type_records(a.type))
-    # Operator calls: the operands are the children after the callee.
+    # Operator calls: the operands are the children (a member operator's object among them).
     if ref is not None and ref.spelling.startswith("operator"):
         for ch in children:
-            if ch.kind != CK.MEMBER_REF_EXPR:
-                types.append(_type_records(ch.type))
+            types.append(_type_records(ch.type))
     rec["carrier_types"] = sorted(set().union(*types)) if types else []
-    if ref is not None and ref.kind in FUNC_KINDS_NAMES(CK) and _rel(ref) is not None:
+    if is_repo_callee:
         rec["callee"] = _callee_usr(ref)
+        rec["callee_name"] = ref.spelling
+        if ref.kind == CK.CXX_METHOD:
+            rec["callee_class"] = ref.semantic_parent.spelling
         if ref.kind == CK.CXX_METHOD and ref.is_virtual_method():
             qualified = member is not None and any(
                 t.spelling == "::" for t in member.get_tokens())
@@ -261,20 +352,70 @@ def _analyze_call(call, fn, params, this_class):
         for i, a in enumerate(call.get_arguments()):
             fs = _func_refs(a)
             if fs:
-                rec["arg_funcs"][i] = fs
-    else:
-        # A call through a function-typed parameter (std::function, pointer, reference).
-        for ch in children:
-            if ch.kind == CK.DECL_REF_EXPR and ch.referenced is not None and \
-                    ch.referenced.kind == CK.PARM_DECL:
-                key = (ch.referenced.location.line, ch.referenced.location.column)
-                if key in params:
-                    rec["param"] = params[key]
-                    rec["param_name"] = ch.referenced.spelling
-                    break
-        if rec["param"] is None:
-            return None
-    return rec
+                rec["arg_funcs"][i] = [u for u, _ in fs]
+                rec.setdefault("arg_func_names", {}).update(dict(fs))
+        return rec
+    # Not a repository function: a call through a function object (std::function, a pointer,
+    # a lambda or a template parameter), or an outside function (dropped).
+    if ref is not None and ref.kind in _func_kinds(CK) and ref.spelling != "operator()":
+        return None
+    if not children:
+        return None
+    head = children[0]
+    f = _repo_field(head)
+    if f is not None:
+        rec["field"], rec["indirect"] = f
+        rec["field_name"] = head.referenced.spelling
+        return rec
+    if head.kind == CK.DECL_REF_EXPR and head.referenced is not None and \
+            head.referenced.kind in (CK.PARM_DECL, CK.VAR_DECL):
+        r = head.referenced
+        key = (r.location.line, r.location.column)
+        if r.kind == CK.PARM_DECL and key in params:
+            rec["param"] = params[key]
+        rec["indirect"] = r.spelling
+        return rec
+    return None
+
+
+def _calls(kids, params, this_class, ctx):
+    """The call sites under kids, in evaluation order (a call after its operands)."""
+    CK = _ci.CursorKind
+    calls = []
+
+    def visit(x):
+        for ch in x.get_children():
+            visit(ch)
+        if x.kind == CK.CALL_EXPR:
+            r = _analyze_call(x, params, this_class)
+            if r is not None:
+                calls.append(r)
+            _assignment(x, ctx)
+        elif x.kind in (CK.BINARY_OPERATOR, CK.UNEXPOSED_EXPR):
+            _assignment(x, ctx)
+
+    for k in kids:
+        visit(k)
+    return calls
+
+
+def _lambda(lam, ctx):
+    """A lambda stored into a repository field: a function of its own (its body's calls)."""
+    CK = _ci.CursorKind
+    lid = _lambda_id(lam)
+    if lid in _seen_funcs:
+        return
+    _seen_funcs.add(lid)
+    kids = list(lam.get_children())
+    args = [k for k in kids if k.kind == CK.PARM_DECL]
+    params = {(p.location.line, p.location.column): i for i, p in enumerate(args)}
+    body = [k for k in kids if k.kind == CK.COMPOUND_STMT]
+    ctx["out"]["functions"][lid] = {
+        "usr": lid, "name": f"{ctx['name']}::lambda@{lam.location.line}", "display": None,
+        "file": _rel(lam), "line": lam.location.line,
+        "calls": _calls(body, params, ctx["this_class"], ctx),
+        "param_types": [sorted(_type_records(p.type)) for p in args], "overrides": [],
+    }
 
 
 def _function(c, out):
@@ -293,21 +434,13 @@ def _function(c, out):
     parent = c.semantic_parent
     this_class = None
     if parent is not None and parent.kind in (CK.STRUCT_DECL, CK.CLASS_DECL, CK.CLASS_TEMPLATE) \
-            and c.kind in (CK.CXX_METHOD, CK.FUNCTION_TEMPLATE) and not c.is_static_method():
+            and c.kind in (CK.CXX_METHOD, CK.FUNCTION_TEMPLATE, CK.CONVERSION_FUNCTION) \
+            and not c.is_static_method():
         this_class = parent.get_usr()
-    calls = []
-    stack = list(reversed(kids))
-    while stack:
-        x = stack.pop()
-        if x.kind == CK.CALL_EXPR:
-            r = _analyze_call(x, c, params, this_class)
-            if r is not None:
-                calls.append(r)
-        stack.extend(reversed(list(x.get_children())))
-    calls.sort(key=lambda r: r["line"])  # source order (stable: nested calls after outer)
+    ctx = {"out": out, "name": _qualname(c), "this_class": this_class}
     out["functions"][usr] = {
         "usr": usr, "name": _qualname(c), "display": c.displayname, "file": _rel(c),
-        "line": c.location.line, "calls": calls,
+        "line": c.location.line, "calls": _calls(kids, params, this_class, ctx),
         "param_types": [sorted(_type_records(p.type)) for p in args],
         "overrides": _overridden(c) if c.kind == CK.CXX_METHOD and c.is_virtual_method() else [],
     }
@@ -329,7 +462,7 @@ def _record(c, out):
 def _visit(c, out):
     CK = _ci.CursorKind
     k = c.kind
-    if k in FUNC_KINDS_NAMES(CK):
+    if k in _func_kinds(CK):
         if c.is_definition():
             _function(c, out)
         elif k == CK.CXX_METHOD and c.is_virtual_method():
@@ -348,7 +481,7 @@ def _visit(c, out):
 def parse_tu(job):
     path, args = job
     out = {"file": os.path.relpath(path, _src), "functions": {}, "records": {}, "virtuals": {},
-           "errors": []}
+           "stores": {}, "errors": []}
     tu = _index.parse(path, args=args)
     for d in tu.diagnostics:
         if d.severity >= _ci.Diagnostic.Error:
@@ -378,23 +511,120 @@ def sources(src, per_file):
     return [(f, base + per_file.get(os.path.relpath(f, src), [])) for f in files]
 
 
-def extract(src, jobs):
+_INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]', re.M)
+
+
+class Includes:
+    """The repository files each source includes, directly or not (#include "..." resolved as
+    the compiler does: beside the file, then engine/, then the repository root)."""
+
+    def __init__(self, src):
+        self.src = src
+        self.memo = {}
+        self.text = {}
+
+    def read(self, f):
+        if f not in self.text:
+            try:
+                self.text[f] = open(f, encoding="utf-8", errors="replace").read()
+            except OSError:
+                self.text[f] = ""
+        return self.text[f]
+
+    def closure(self, f):
+        if f in self.memo:
+            return self.memo[f]
+        self.memo[f] = out = {f}
+        for kind, name in _INCLUDE.findall(self.read(f)):
+            if kind != '"':
+                continue
+            for base in (os.path.dirname(f), os.path.join(self.src, "engine"), self.src):
+                p = os.path.normpath(os.path.join(base, name))
+                if os.path.isfile(p):
+                    out |= self.closure(p)
+                    break
+        return out
+
+    def weight(self, f):
+        """A guess at the parse cost: the outside headers the closure includes."""
+        return len({n for x in self.closure(f) for k, n in _INCLUDE.findall(self.read(x))
+                    if k == "<"})
+
+
+def _merge(graph, r):
+    for usr, f in r["functions"].items():
+        graph["functions"].setdefault(usr, f)
+    for usr, rec in r["records"].items():
+        graph["records"].setdefault(usr, rec)
+    for usr, ov in r["virtuals"].items():
+        graph["virtuals"].setdefault(usr, ov)
+    for usr, st in r["stores"].items():
+        g = graph["stores"].setdefault(usr, {"name": st["name"], "targets": []})
+        g["targets"] = sorted(set(g["targets"]) | set(st["targets"]))
+    graph["errors"] += [f"{r['file']}: {e}" for e in r["errors"]]
+
+
+def extract(src, jobs, everything=False):
+    """Parses the sources the walk needs, round by round: first those that name the start
+    function; then, after each round's walk, those that can define what the walk reached but
+    has no definition of yet: a called function (a source whose text names it followed by
+    `(`), the overrides of a virtual one called (a source naming the method whose includes
+    name its class), and the functions stored into a data member called through
+    (`.member =` in a source or what it includes). Functions defined in headers come with any
+    source that includes them. With `everything`, every source in one round (the same walk,
+    slower: the cross-check of this search)."""
     deps, analysis, per_file = read_layers(src)
-    graph = {"functions": {}, "records": {}, "virtuals": {}, "errors": []}
-    tasks = sources(src, per_file)
+    graph = {"functions": {}, "records": {}, "virtuals": {}, "stores": {}, "errors": [],
+             "layers": deps, "analysis": analysis}
+    inc = Includes(src)
+    pending = {f: args for f, args in sources(src, per_file)}
+    parsed = []
+    searched = set()
+    rounds = 0
+
+    def own(f, pat):
+        return re.search(pat, inc.read(f)) is not None
+
+    def anywhere(f, pat):
+        return any(re.search(pat, inc.read(x)) for x in inc.closure(f))
+
+    def wanted(needs):
+        out = set()
+        for kind, name, cls in needs:
+            if (kind, name, cls) in searched:
+                continue
+            searched.add((kind, name, cls))
+            n = re.escape(name)
+            if kind == "function":
+                hits = {f for f in pending if own(f, rf"\b{n}\s*\(")}
+                out |= hits or {f for f in pending if anywhere(f, rf"\b{n}\b")}
+            elif kind == "override":
+                c = re.escape(cls)
+                out |= {f for f in pending if own(f, rf"\b{n}\s*\(") and anywhere(f, rf"\b{c}\b")}
+            elif kind == "field":
+                out |= {f for f in pending if anywhere(f, rf"(\.|->)\s*{n}\s*=(?!=)")}
+        return out
+
     with multiprocessing.get_context("fork").Pool(jobs, initializer=_init_worker,
                                                    initargs=(src,)) as pool:
-        for r in pool.imap_unordered(parse_tu, tasks):
-            for usr, f in r["functions"].items():
-                graph["functions"].setdefault(usr, f)
-            for usr, rec in r["records"].items():
-                graph["records"].setdefault(usr, rec)
-            for usr, ov in r["virtuals"].items():
-                graph["virtuals"].setdefault(usr, ov)
-            graph["errors"] += [f"{r['file']}: {e}" for e in r["errors"]]
-    graph["layers"] = deps
-    graph["analysis"] = analysis
-    graph["n_sources"] = len(tasks)
+        batch = set(pending) if everything else wanted([("function", ROOT_NAME, None)])
+        while batch:
+            rounds += 1
+            order = sorted(batch, key=lambda f: (-inc.weight(f), f))  # the slowest first
+            for r in pool.imap_unordered(parse_tu, [(f, pending[f]) for f in order]):
+                _merge(graph, r)
+            for f in batch:
+                del pending[f]
+            parsed += batch
+            label_functions(graph["functions"])
+            carriers = carrier_records(graph["records"], {CONFIG_RECORD})
+            root = find_root(graph, carriers)
+            needs = [("function", ROOT_NAME, None)] if root is None else \
+                walk(graph, root, carriers)["needs"]
+            batch = wanted(needs)
+    graph["parsed"] = sorted(os.path.relpath(f, src) for f in parsed)
+    graph["not_parsed"] = sorted(os.path.relpath(f, src) for f in pending)
+    graph["rounds"] = rounds
     return graph
 
 
@@ -443,12 +673,14 @@ def walk(graph, root_usr, carriers):
     ranks = layer_ranks(graph["layers"])
     analysis = graph.get("analysis", {})
     overrides = override_map(functions, graph.get("virtuals", {}))
+    stores = graph.get("stores", {})
 
     def layer(rel):
         return file_layer(rel, analysis)
 
     expanded = set()
     unresolved = []
+    needs = set()
     counts = Counter()
     root = functions[root_usr]
     rooms = {root["file"]}
@@ -463,18 +695,30 @@ def walk(graph, root_usr, carriers):
             if not carriers.intersection(call["carrier_types"]):
                 continue
             via = None
-            if call.get("param") is not None:
-                targets = bindings.get(call["param"], [])
-                via = "param " + call.get("param_name", str(call["param"]))
+            if call.get("param") is not None or call.get("indirect"):
+                targets = []
+                if call.get("field"):
+                    via = "stored in " + call["indirect"]
+                    needs.add(("field", call.get("field_name", call["indirect"]), None))
+                    targets = sorted((u for u in stores.get(call["field"], {}).get("targets", [])
+                                      if u in functions),
+                                     key=lambda u: (functions[u]["file"], functions[u]["line"]))
+                elif call.get("param") is not None:
+                    via = "param " + call["indirect"]
+                    targets = bindings.get(call["param"], [])
                 if not targets:
+                    what = via or "variable " + call["indirect"]
                     unresolved.append(f"{f['file']}:{call['line']} {f['label']} calls through "
-                                      f"{via}, bound to no function")
+                                      f"{what}, bound to no function of the repository")
             else:
                 c = call["callee"]
                 targets = []
                 if c in functions:
                     targets.append(c)
+                elif call.get("callee_name"):
+                    needs.add(("function", call["callee_name"], None))
                 if call.get("virtual"):
+                    needs.add(("override", call.get("callee_name", ""), call.get("callee_class")))
                     targets += sorted((o for o in overrides.get(c, ()) if o in functions),
                                       key=lambda u: (functions[u]["file"], functions[u]["line"]))
                     via = "virtual"
@@ -500,13 +744,16 @@ def walk(graph, root_usr, carriers):
                     child = {}
                     for i, fs in call.get("arg_funcs", {}).items():
                         child[int(i)] = [u for u in fs if u in functions]
+                        for u in fs:
+                            if u not in functions:
+                                needs.add(("function", call["arg_func_names"][u], None))
                     expand(t, child, m)
 
     tree = node_of(root)
     expand(root_usr, {}, tree)
     result = {"root": tree, "stays": counts["stays"], "rooms": len(rooms),
               "climbs": counts["climbs"], "returns": counts["returns"], "moves": counts["moves"],
-              "room_files": sorted(rooms), "unresolved": unresolved,
+              "room_files": sorted(rooms), "unresolved": unresolved, "needs": sorted(needs, key=str),
               "layer_ranks": ranks}
     return result
 
@@ -518,7 +765,7 @@ def label_functions(functions):
     for u, f in functions.items():
         if len(by_name[f["name"]]) > 1 and f.get("display"):
             prefix = f["name"].rsplit("::", 1)[0] + "::" if "::" in f["name"] else ""
-            f["label"] = prefix + f["display"]
+            f["label"] = prefix + f["display"].replace("basin::", "")
         else:
             f["label"] = f["name"]
 
@@ -558,24 +805,30 @@ def print_tree(result):
 
 
 def offenders(result, top):
-    """Per call site: the stays and climbs of its move and everything below it."""
-    rows = []
+    """The functions that make the most stays (and climbs) by their own calls, and the
+    functions entered by the most stays: [(stays, climbs, what)] each, most first."""
+    out_of, into = Counter(), Counter()
+    climbs_out, climbs_in = Counter(), Counter()
 
     def rec(node):
-        s = c = 0
         for m in node["moves"]:
-            ms, mc = rec(m)
-            ms += 1 if m["stay"] else 0
-            mc += 1 if m["climb"] else 0
-            rows.append((ms, mc, f"{short(m['from_file'])}:{m['from_function']} → "
-                                 f"{short(m['file'])}:{m['function']}"))
-            s += ms
-            c += mc
-        return s, c
+            if m["stay"]:
+                src = f"{short(m['from_file'])}:{m['from_function']}"
+                dst = f"{short(m['file'])}:{m['function']}"
+                out_of[src] += 1
+                into[dst] += 1
+                climbs_out[src] += m["climb"]
+                climbs_in[dst] += m["climb"]
+            rec(m)
 
     rec(result["root"])
-    rows.sort(key=lambda r: (-r[0], -r[1], r[2]))
-    return rows[:top]
+
+    def rank(c, cl):
+        rows = [(n, cl[k], k) for k, n in c.items()]
+        rows.sort(key=lambda r: (-r[0], -r[1], r[2]))
+        return rows[:top]
+
+    return rank(out_of, climbs_out), rank(into, climbs_in)
 
 
 def summary(result):
@@ -587,27 +840,33 @@ def summary(result):
 
 
 def self_test():
-    layers = {"model": [], "sampling": ["model"], "perturb": ["sampling"],
-              "study": ["perturb"]}
+    layers = {"model": [], "sampling": ["model"], "perturb": ["sampling"], "io": ["perturb"],
+              "study": ["io"]}
     C = "c:StudyConfig"
 
     def fn(usr, file, calls=(), overrides=()):
         return usr, {"usr": usr, "name": usr, "display": usr, "file": file, "line": 1,
                      "calls": list(calls), "param_types": [[C]], "overrides": list(overrides)}
 
-    def call(callee, carrier=True, virtual=False, param=None, arg_funcs=None):
+    def call(callee, carrier=True, virtual=False, param=None, arg_funcs=None, field=None,
+             var=None):
         return {"line": 1, "callee": callee, "virtual": virtual, "param": param,
+                "field": field, "indirect": field or var or ("fp" if param is not None else None),
                 "carrier_types": [C] if carrier else ["c:Other"], "arg_funcs": arg_funcs or {}}
 
     funcs = dict([
         # study/a.cpp:root → same-file helper, → study/b.cpp:plan (a stay, same layer),
         # → model/c.cpp:g (a climb), → g again (seen: a move, a stay, a climb, no expansion),
-        # → a call without the config (ignored), → exec(fp=kernel) through a parameter.
+        # → a call without the config (ignored), → exec(fp=kernel) through a parameter,
+        # → the two lambdas stored in Decl::write (io/s.cpp), → a call through a variable
+        # bound to nothing known (unresolved: no move).
         fn("root", "engine/study/a.cpp", [call("helper"), call("plan"), call("g"), call("g"),
                                           call("unrelated", carrier=False),
-                                          call("exec", arg_funcs={1: ["kernel"]})]),
+                                          call("exec", arg_funcs={1: ["kernel"]}),
+                                          call(None, field="Decl::write"),
+                                          call(None, var="get")]),
         fn("helper", "engine/study/a.cpp", [call("PK::make", virtual=True)]),
-        fn("plan", "engine/study/b.cpp", [call("g"), call("plan")]),  # g seen? no: first here
+        fn("plan", "engine/study/b.cpp", [call("g"), call("plan")]),
         fn("g", "engine/model/c.cpp", [call("g2")]),
         fn("g2", "engine/model/c2.hpp"),
         fn("unrelated", "engine/model/u.cpp"),
@@ -617,24 +876,31 @@ def self_test():
         fn("K2::make", "engine/perturb/k2.cpp", overrides=["PK::make"]),
         fn("exec", "engine/study/a.cpp", [call(None, param=1)]),
         fn("kernel", "engine/sampling/kern.cpp", [call("g")]),
+        fn("lam1", "engine/io/s.cpp"),
+        fn("lam2", "engine/io/s.cpp"),
     ])
     graph = {"functions": funcs, "records": {C: {"name": CONFIG_RECORD, "holds": []}},
-             "virtuals": {"PK::make": []}, "layers": layers, "analysis": {}}
+             "virtuals": {"PK::make": []}, "layers": layers, "analysis": {},
+             "stores": {"Decl::write": {"name": "Decl::write", "targets": ["lam1", "lam2"]}}}
     label_functions(funcs)
     res = walk(graph, "root", carrier_records(graph["records"], {CONFIG_RECORD}))
-    # Moves, depth first (8 climbs; rooms: a, k1, c, c2, k2, b, kern; u.cpp is never entered):
+    # Moves, depth first (10 climbs; rooms: a, k1, c, c2, k2, b, kern, s; u.cpp is never
+    # entered):
     #  root→helper (same-file); helper→K1::make (stay, climb perturb→study);
     #    K1::make→g (stay, climb model→perturb); g→g2 (stay, model→model: no climb);
     #  helper→K2::make (stay, climb); root→plan (stay, study→study: no climb);
     #    plan→g (seen; stay, climb model→study); plan→plan (same-file, seen);
     #  root→g (seen; stay, climb) ×2; root→exec (same-file); exec→kernel (stay, climb
-    #  sampling→study); kernel→g (seen; stay, climb model→sampling).
-    want = {"moves": 13, "stays": 10, "climbs": 8, "returns": 10, "rooms": 7}
+    #  sampling→study); kernel→g (seen; stay, climb model→sampling);
+    #  root→lam1, root→lam2 (stays, climbs io→study).
+    want = {"moves": 15, "stays": 12, "climbs": 10, "returns": 12, "rooms": 8}
     got = {k: res[k] for k in want}
     lines = print_tree(res)
     print("\n".join(lines))
+    for u in res["unresolved"]:
+        print(f"unresolved: {u}")
     print(summary(res))
-    ok = got == want and not res["unresolved"]
+    ok = got == want and len(res["unresolved"]) == 1
     # The limits: over by one fails, at the count passes.
     ok = ok and check_limits(res, want["climbs"], want["stays"]) == []
     ok = ok and len(check_limits(res, want["climbs"] - 1, want["stays"] - 1)) == 2
@@ -663,8 +929,11 @@ def main():
     ap.add_argument("--max-stays", type=int)
     ap.add_argument("--json", action="store_true", help="the tree and the counts as JSON")
     ap.add_argument("--top", type=int, default=0, metavar="N",
-                    help="also list the N call sites whose subtrees hold the most stays")
-    ap.add_argument("--jobs", type=int, default=2)
+                    help="also list the N functions making the most stays, and the N entered "
+                         "by the most")
+    ap.add_argument("--jobs", type=int, default=2, help="parsing processes (default 2)")
+    ap.add_argument("--all-sources", action="store_true",
+                    help="parse every source, not only those the walk needs (a cross-check)")
     ap.add_argument("--self-test", action="store_true",
                     help="check the counting rules on a planted call graph (no clang needed)")
     a = ap.parse_args()
@@ -679,7 +948,11 @@ def main():
         return 77
 
     src = os.path.realpath(a.source_dir)
-    graph = extract(src, a.jobs)
+    if not os.path.isfile(os.path.join(src, "CMakeLists.txt")):
+        print(f"config_walk: {src} has no CMakeLists.txt (--source-dir: the repository)",
+              file=sys.stderr)
+        return 2
+    graph = extract(src, a.jobs, everything=a.all_sources)
     for e in graph["errors"][:20]:
         print(f"config_walk: warning: {e}", file=sys.stderr)
     if len(graph["errors"]) > 20:
@@ -694,13 +967,17 @@ def main():
     res = walk(graph, root, carriers)
     res["carriers"] = sorted(graph["records"][u]["name"] for u in carriers)
     res["parse_errors"] = len(graph["errors"])
-    res["sources"] = graph["n_sources"]
+    res["rounds"] = graph["rounds"]
+    res["parsed"] = graph["parsed"]
+    res["not_parsed"] = graph["not_parsed"]
     over = check_limits(res, a.max_climbs, a.max_stays)
     if a.json:
         res["summary"] = summary(res)
         res["over_limits"] = over
         if a.top:
-            res["top"] = [{"stays": s, "climbs": c, "move": m} for s, c, m in offenders(res, a.top)]
+            by_caller, by_callee = offenders(res, a.top)
+            res["top_callers"] = [{"stays": s, "climbs": c, "function": m} for s, c, m in by_caller]
+            res["top_callees"] = [{"stays": s, "climbs": c, "function": m} for s, c, m in by_callee]
         json.dump(res, sys.stdout, indent=1, ensure_ascii=False)
         print()
     else:
@@ -708,8 +985,12 @@ def main():
         for u in res["unresolved"]:
             print(f"unresolved: {u}")
         if a.top:
-            print(f"top {a.top} call sites by stays (and climbs) in their subtrees:")
-            for s, c, m in offenders(res, a.top):
+            by_caller, by_callee = offenders(res, a.top)
+            print(f"top {a.top} callers (stays and climbs of their own calls):")
+            for s, c, m in by_caller:
+                print(f"  {s:3d} stays {c:3d} climbs  {m}")
+            print(f"top {a.top} callees (stays and climbs into them):")
+            for s, c, m in by_callee:
                 print(f"  {s:3d} stays {c:3d} climbs  {m}")
         print(f"carriers: {', '.join(res['carriers'])}")
         print(summary(res))
