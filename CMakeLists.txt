@@ -20,6 +20,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+find_package(NLopt 2.7 REQUIRED)  # falsify's refinement methods (libnlopt-cxx-dev)
 # xsimd (header-only) for the lane kernels (engine/run/lanes.hpp). Its CMake package names an
 # xtl target that Debian's libxsimd-dev does not need, so only the header is looked up.
 find_path(XSIMD_INCLUDE_DIR xsimd/xsimd.hpp REQUIRED)
@@ -115,7 +116,7 @@ if(NOT BASIN_MPI)
   list(FILTER BASIN_STUDY_SOURCES EXCLUDE REGEX ".*/study/mpi_runner\\.cpp$")
 endif()
 basin_layer(study SOURCES ${BASIN_STUDY_SOURCES} DEPS run perturb io stats
-            LIBS TBB::tbb Threads::Threads)
+            LIBS TBB::tbb Threads::Threads NLopt::nlopt)
 if(BASIN_MPI)
   target_link_libraries(basin_study PUBLIC MPI::MPI_C)
   target_compile_definitions(basin_study PUBLIC BASIN_HAVE_MPI=1)

@@ -237,7 +237,8 @@ py::dict table_dict(const Table& t) {
   py::dict columns, units, attrs;
   for (const Column& c : t.columns) {
     std::vector<py::ssize_t> shape(c.shape.begin(), c.shape.end());
-    if (shape.empty()) shape = {static_cast<py::ssize_t>(c.is_integer() ? c.i64.size() : c.f64.size())};
+    if (shape.empty())
+      shape = {static_cast<py::ssize_t>(c.is_integer() ? c.i64.size() : c.f64.size())};
     if (c.is_integer()) {
       py::array_t<std::int64_t> a(shape);
       std::copy(c.i64.begin(), c.i64.end(), a.mutable_data());
@@ -260,8 +261,9 @@ py::dict table_dict(const Table& t) {
 
 // `basin falsify` in-process: the same overrides, checks, search, /falsify table and worst-design
 // study (study/falsify_output.hpp) as the command. `overrides` holds [falsify] keys.
-py::dict falsify_study(const std::string& toml_text, const std::string& source, const py::dict& overrides,
-                 int threads, bool quiet, const std::string& study_name) {
+py::dict falsify_study(const std::string& toml_text, const std::string& source,
+                       const py::dict& overrides, int threads, bool quiet,
+                       const std::string& study_name) {
   const StudyConfig cfg = parse(toml_text, source, /*user=*/true);
   if (!is_study_name(study_name))
     throw ConfigError("study_name \"" + study_name +
@@ -270,18 +272,28 @@ py::dict falsify_study(const std::string& toml_text, const std::string& source, 
   for (const auto& [k, v] : overrides) {
     const std::string key = py::str(k);
     if (v.is_none()) continue;
-    if (key == "configs") o.configs = v.cast<std::uint64_t>();
-    else if (key == "runs_per_config") o.runs_per_config = v.cast<std::uint64_t>();
-    else if (key == "refine") o.refine = v.cast<std::uint64_t>();
-    else if (key == "refine_designs") o.refine_designs = v.cast<std::uint64_t>();
-    else if (key == "fresh_runs") o.fresh_runs = v.cast<std::uint64_t>();
-    else if (key == "seed") o.seed = v.cast<std::uint64_t>();
-    else if (key == "claim") o.claim = v.cast<std::string>();
-    else if (key == "p") o.p = v.cast<double>();
+    if (key == "configs")
+      o.configs = v.cast<std::uint64_t>();
+    else if (key == "runs_per_config")
+      o.runs_per_config = v.cast<std::uint64_t>();
+    else if (key == "refine")
+      o.refine = v.cast<std::uint64_t>();
+    else if (key == "refine_designs")
+      o.refine_designs = v.cast<std::uint64_t>();
+    else if (key == "fresh_runs")
+      o.fresh_runs = v.cast<std::uint64_t>();
+    else if (key == "seed")
+      o.seed = v.cast<std::uint64_t>();
+    else if (key == "claim")
+      o.claim = v.cast<std::string>();
+    else if (key == "p")
+      o.p = v.cast<double>();
+    else if (key == "refine_method")
+      o.refine_method = v.cast<std::string>();
     else
       throw ConfigError("falsify: no [falsify] key `" + key +
-                        "` (configs, runs_per_config, refine, refine_designs, fresh_runs, seed, "
-                        "claim, p)");
+                        "` (configs, runs_per_config, refine, refine_method, refine_designs, "
+                        "fresh_runs, seed, claim, p)");
   }
   check_falsify_space(cfg);
   FalsifyOptions opt;
@@ -295,10 +307,10 @@ py::dict falsify_study(const std::string& toml_text, const std::string& source, 
   }
   py::dict d = table_dict(falsify_table(rep, cfg));
   d["seconds"] = rep.seconds;
-  d["worst_study"] = rep.has_worst ? py::object(py::str(worst_design_study(
-                                         rep, cfg, study_name,
-                                         "basin.falsify(" + source + ") in Python")))
-                                   : py::object(py::none());
+  d["worst_study"] = rep.has_worst
+                         ? py::object(py::str(worst_design_study(
+                               rep, cfg, study_name, "basin.falsify(" + source + ") in Python")))
+                         : py::object(py::none());
   return d;
 }
 

@@ -20,7 +20,8 @@ Lambda bodies are otherwise call sites of the function they are written in. Call
 in evaluation order (a call's operands before it).
 
   move:   one call site → one callee definition
-  stay:   a move into a function defined in another file than the caller
+  stay:   a move into a function defined in another file than the caller; the targets of one
+          dispatch (virtual call, std::function member) in one file are one stay
   room:   a distinct file visited (the start's file included)
   return: the move back from a callee file to the caller's file (one per stay)
   climb:  a return from a lower layer to a higher one (layer rank from CMakeLists.txt's
@@ -668,8 +669,14 @@ def override_map(functions, virtuals):
     return full
 
 
-def walk(graph, root_usr, carriers):
+def walk(graph, root_usr, carriers, strict=False):
     functions = graph["functions"]
+    # The carriers' own interface: the functions defined in the header that defines a carrier
+    # (StudyConfig's model/config.hpp, StudyPlan's study/plan.hpp). A call of one reads the
+    # config, it does not take it anywhere: no move (unless strict).
+    records = graph.get("records", {})
+    interface = set() if strict else {records[u]["file"] for u in carriers
+                                      if records.get(u, {}).get("file", "").endswith(".hpp")}
     ranks = layer_ranks(graph["layers"])
     analysis = graph.get("analysis", {})
     overrides = override_map(functions, graph.get("virtuals", {}))
@@ -722,16 +729,26 @@ def walk(graph, root_usr, carriers):
                     targets += sorted((o for o in overrides.get(c, ()) if o in functions),
                                       key=lambda u: (functions[u]["file"], functions[u]["line"]))
                     via = "virtual"
+            entered = set()  # files this call site has moved the config into (a dispatch)
             for t in targets:
                 g = functions[t]
-                stay = g["file"] != f["file"]
+                if g["file"] in interface and g["file"] != f["file"]:
+                    counts["reads"] += 1
+                    continue
+                # A dispatch (a virtual call, a std::function member) to several targets in one
+                # file is one move of the config into that file: one stay.
+                again = via in ("virtual",) or (via or "").startswith("stored in")
+                again = again and g["file"] in entered
+                entered.add(g["file"])
+                stay = g["file"] != f["file"] and not again
                 lc, lg = layer(f["file"]), layer(g["file"])
                 climb = stay and lc in ranks and lg in ranks and ranks[lg] < ranks[lc]
                 seen = t in expanded
                 m = node_of(g)
                 m.update({"from_file": f["file"], "from_function": f["label"],
                           "call_line": call["line"], "stay": stay, "climb": climb,
-                          "seen": seen, "via": via, "from_layer": lc, "to_layer": lg})
+                          "seen": seen, "via": via, "from_layer": lc, "to_layer": lg,
+                          "same_dispatch": again})
                 node["moves"].append(m)
                 counts["moves"] += 1
                 if stay:
@@ -751,7 +768,8 @@ def walk(graph, root_usr, carriers):
 
     tree = node_of(root)
     expand(root_usr, {}, tree)
-    result = {"root": tree, "stays": counts["stays"], "rooms": len(rooms),
+    result = {"root": tree, "stays": counts["stays"], "rooms": len(rooms), "reads": counts["reads"],
+              "interface": sorted(interface),
               "climbs": counts["climbs"], "returns": counts["returns"], "moves": counts["moves"],
               "room_files": sorted(rooms), "unresolved": unresolved, "needs": sorted(needs, key=str),
               "layer_ranks": ranks}
@@ -787,7 +805,8 @@ def print_tree(result):
 
     def rec(node, depth):
         for m in node["moves"]:
-            tag = "stay" if m["stay"] else "same-file"
+            tag = ("stay" if m["stay"] else "same dispatch" if m.get("same_dispatch")
+                   else "same-file")
             extra = []
             if m["via"]:
                 extra.append(f"({m['via']})")
@@ -833,7 +852,9 @@ def offenders(result, top):
 
 def summary(result):
     return (f"walk: {result['stays']} stays in {result['rooms']} rooms, {result['climbs']} climbs, "
-            f"{result['returns']} returns")
+            f"{result['returns']} returns"
+            + (f" ({result['reads']} reads of the carriers' own headers not counted)"
+               if result.get("reads") else ""))
 
 
 # ---- Self-test: the counting rules on a planted call graph ------------------------------------
@@ -892,8 +913,8 @@ def self_test():
     #    plan→g (seen; stay, climb model→study); plan→plan (same-file, seen);
     #  root→g (seen; stay, climb) ×2; root→exec (same-file); exec→kernel (stay, climb
     #  sampling→study); kernel→g (seen; stay, climb model→sampling);
-    #  root→lam1, root→lam2 (stays, climbs io→study).
-    want = {"moves": 15, "stays": 12, "climbs": 10, "returns": 12, "rooms": 8}
+    #  root→lam1, root→lam2 (one dispatch into one file: one stay, one climb io→study).
+    want = {"moves": 15, "stays": 11, "climbs": 9, "returns": 11, "rooms": 8}
     got = {k: res[k] for k in want}
     lines = print_tree(res)
     print("\n".join(lines))
@@ -927,6 +948,8 @@ def main():
                     help="the repository (default: $BASIN_SOURCE_DIR, else this script's)")
     ap.add_argument("--max-climbs", type=int)
     ap.add_argument("--max-stays", type=int)
+    ap.add_argument("--strict", action="store_true",
+                    help="count calls into the carriers' own headers (config.hpp, plan.hpp) as moves")
     ap.add_argument("--json", action="store_true", help="the tree and the counts as JSON")
     ap.add_argument("--top", type=int, default=0, metavar="N",
                     help="also list the N functions making the most stays, and the N entered "
@@ -964,7 +987,7 @@ def main():
         print(f"config_walk: no unique definition of {ROOT_NAME}(const {CONFIG_RECORD}&, "
               f"const RunnerOptions&) under {src}", file=sys.stderr)
         return 2
-    res = walk(graph, root, carriers)
+    res = walk(graph, root, carriers, strict=a.strict)
     res["carriers"] = sorted(graph["records"][u]["name"] for u in carriers)
     res["parse_errors"] = len(graph["errors"])
     res["rounds"] = graph["rounds"]

@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libboost-dev libboost-math-dev libtbb-dev
   libhdf5-dev hdf5-tools catch2 time
   libtomlplusplus-dev libcli11-dev libfmt-dev
+  libnlopt-cxx-dev  # derivative-free optimisers for [falsify] refine_method (docs/MODEL.md)
   libxsimd-dev  # the SIMD lane kernels, dispatched at run time (docs/PERFORMANCE.md)
   clang-format
   python3-numpy python3-h5py python3-matplotlib python3-scipy

@@ -35,15 +35,17 @@ file(GLOB_RECURSE BASIN_SH_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 foreach(script ${BASIN_SH_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:basin> ${CMAKE_CURRENT_BINARY_DIR}/scratch_${name})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  # Exit 77: a test that cannot run on this machine at all (it says why: no libclang bindings,
+  # no MPI, no full-disk device) is shown as skipped, never as passed.
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+                                          SKIP_RETURN_CODE 77)
   # Script tests run the executable on whole studies: `script` (and `statistical`); those under
   # tests/reliability/ also carry `reliability` (abuse: concurrency, damage, hostile paths,
   # signals, a full disk).
   if(name MATCHES "statistical")
     set_tests_properties(${name} PROPERTIES LABELS "statistical;script")
   elseif(script MATCHES "/tests/reliability/")
-    # Exit 77: a test that cannot run on this machine at all (it says why) is shown as skipped.
-    set_tests_properties(${name} PROPERTIES LABELS "reliability;script" SKIP_RETURN_CODE 77)
+    set_tests_properties(${name} PROPERTIES LABELS "reliability;script")
   else()
     set_tests_properties(${name} PROPERTIES LABELS "script")
   endif()

@@ -14,12 +14,12 @@
 #include <string>
 #include <system_error>
 
-#include "compare/compare.hpp"
-#include "compare/paired.hpp"
-#include "stats/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
+#include "compare/compare.hpp"
+#include "compare/paired.hpp"
 #include "io/config_reader.hpp"
+#include "stats/stats.hpp"
 
 namespace basin::cli {
 

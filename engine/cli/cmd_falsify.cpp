@@ -140,7 +140,7 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
   struct Args {
     std::string study;
     std::optional<std::uint64_t> configs, runs, refine, refine_designs, fresh_runs, seed;
-    std::optional<std::string> claim;
+    std::optional<std::string> claim, refine_method;
     std::optional<double> p;
     bool json = false, quiet = false, overwrite = false;
     std::string write_study, output;
@@ -152,7 +152,7 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
       "falsify",
       "Search the study's design space (its distributions over inertia, target and gains) for "
       "counterexamples to a claim: an equilibrium census of every design, Monte Carlo on the "
-      "violating ones, a Nelder-Mead refinement of the worst, and a fresh re-estimate.");
+      "violating ones, a derivative-free refinement of the worst, and a fresh re-estimate.");
   cmd->add_option("study", args->study, kStudyArgHelp)->required();
   const std::uint64_t budget = std::uint64_t{1} << 40;  // the [falsify] keys' range
   cmd->add_option("--configs", args->configs, "designs to sample (default [falsify] configs)")
@@ -161,6 +161,9 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
       ->check(integer_in(1, budget));
   cmd->add_option("--refine", args->refine, "Nelder-Mead iterations (0: no refinement)")
       ->check(integer_in(0, budget));
+  cmd->add_option("--refine-method", args->refine_method,
+                  "nelder_mead (default [falsify] refine_method), or NLopt's bobyqa, sbplx, crs2")
+      ->check(CLI::IsMember(keyword_names<RefineMethod>()));
   cmd->add_option("--refine-designs", args->refine_designs, "how many worst designs to refine")
       ->check(integer_in(0, budget));
   cmd->add_option("--fresh-runs", args->fresh_runs, "runs of the fresh re-estimate")
@@ -200,8 +203,9 @@ void add_falsify_command(CLI::App& app, int& exit_code) {
       throw UsageError(
           "--p is the probability of the claim p_converged; add --claim "
           "p_converged");
-    opt.spec = falsify_spec(cfg, {args->configs, args->runs, args->refine, args->refine_designs,
-                                  args->fresh_runs, args->seed, args->claim, args->p});
+    opt.spec = falsify_spec(
+        cfg, {args->configs, args->runs, args->refine, args->refine_designs, args->fresh_runs,
+              args->seed, args->claim, args->p, args->refine_method});
     check_falsify_space(cfg);
     // The outputs are claimed before the search (io/output_file.hpp): one that cannot be
     // written is refused now, not after hours of work.

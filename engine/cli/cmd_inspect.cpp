@@ -12,7 +12,6 @@
 #include <system_error>
 #include <utility>
 
-#include "stats/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"
@@ -21,6 +20,7 @@
 #include "io/json.hpp"
 #include "io/output_file.hpp"
 #include "io/results_file.hpp"
+#include "stats/stats.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
 #include "study/trajectory.hpp"

@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "stats/stats.hpp"
 #include "model/config.hpp"
+#include "stats/stats.hpp"
 
 namespace basin {
 

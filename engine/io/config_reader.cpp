@@ -25,6 +25,7 @@
 #include "io/toml_reader.hpp"
 #include "io/validate.hpp"
 #include "io/value_checks.hpp"
+#include "model/record.hpp"
 #include "perturb/registry.hpp"
 
 namespace basin {
@@ -466,6 +467,22 @@ struct TimeScaleKey {
   const char* suggestion;  // with {0} = omega0
 };
 
+// Whether the final window judges the study's runs (run/run.hpp, uses_window_rule: the rule
+// says so, or under "auto" the loop is noisy or periodically forced), judged on sample 0 of the
+// study without its sweep, the lowest eccentricity of an eccentricity sweep. The dwell then
+// plays no part in a verdict.
+bool judged_by_window(const StudyConfig& cfg) {
+  if (cfg.convergence.rule != ConvergenceRule::auto_)
+    return cfg.convergence.rule == ConvergenceRule::window;
+  double e = cfg.eccentricity;
+  if (cfg.sweep && cfg.sweep->parameter == SweepParameter::eccentricity)
+    e = *std::min_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+  if (e > 0.0) return true;
+  double slots[kPerturbationSlots] = {};
+  const PerturbationSet p = make_perturbations(cfg, 0, slots);
+  return p.stochastic() || p.forcing_period() > 0.0;
+}
+
 void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
                                const std::string& source_path) {
   double w = cfg.omega0;
@@ -474,7 +491,7 @@ void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
   if (!(w > 0.0) || w >= kSlowOrbit) return;
   static const TimeScaleKey keys[] = {
       {"convergence", "rate_tol", nullptr, "rate_tol = {:.3g}   # rad/s, 1e-4 omega0"},
-      // (`window` is where a study with sensor noise states its time at rest instead.)
+      // (`window` is where a study judged by the window rule states its time at rest instead.)
       {"convergence", "dwell", "window", "dwell = {:.4g}   # s, 10/omega0 (1.6 orbits)"},
       {"integrator", "t_final", "orbits", "orbits = 32   # or t_final = {:.4g} s, 200/omega0"},
       {"initial", "omega_rel", nullptr,
@@ -483,6 +500,7 @@ void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
        "kd = ...   # N*m*s; the default 1 suits J ~ 5 kg*m^2 at omega0 = 1; about "
        "2*sqrt(K*omega0^2*J) damps the target critically"},
   };
+  const bool window_rule = judged_by_window(cfg);
   std::string missing, suggest;
   for (const TimeScaleKey& k : keys) {
     const toml::node* sec = root.get(k.section);
@@ -490,8 +508,9 @@ void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
     if (t != nullptr && (t->get(k.key) != nullptr || (k.alt && t->get(k.alt) != nullptr))) continue;
     if (cfg.sweep && cfg.sweep->parameter == SweepParameter::kd && std::string_view(k.key) == "kd")
       continue;  // a kd sweep sets kd
-    // With sensor noise the dwell is replaced by the final window, whose default is one orbit.
-    if (std::string_view(k.key) == "dwell" && root.get("sensor") != nullptr) continue;
+    // Under the window rule the dwell is replaced by the final window, whose default is one
+    // orbit.
+    if (std::string_view(k.key) == "dwell" && window_rule) continue;
     missing += fmt::format("{}{}.{}", missing.empty() ? "" : ", ", k.section, k.key);
     const std::string_view key = k.key;
     const double v = key == "rate_tol"    ? 1e-4 * w

@@ -851,6 +851,12 @@ void falsify_keys(std::vector<KeyDecl>& s) {
         [member](auto& c) -> auto& { return c.falsify.*member; }, n.lo, std::int64_t{1} << 40,
         n.hint));
   }
+  s.push_back(word<RefineMethod>(
+      key("falsify", "refine_method", "",
+          "`basin falsify`: `\"nelder_mead\"`, or NLopt's `\"bobyqa\"`, `\"sbplx\"`, "
+          "`\"crs2\"` (budget: dim + 1 + 2 refine evaluations)",
+          "nelder_mead", H::computation),
+      [](auto& c) -> auto& { return c.falsify.refine_method; }, "refinement method"));
   KeyDecl seed =
       key("falsify", "seed", "", "`basin falsify`: its seed", "the study's seed", H::computation);
   seed.read = [](const KeyRead& k, StudyConfig& c) {

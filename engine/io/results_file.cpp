@@ -986,8 +986,12 @@ const char* field_role(const SampleField& f) {
 }
 
 std::vector<SampleField> perturbation_fields(const StudyConfig& cfg) {
+  return perturbation_fields(recorded_slots(cfg));
+}
+
+std::vector<SampleField> perturbation_fields(const std::vector<RecordedSlot>& slots) {
   std::vector<SampleField> out;
-  for (const RecordedSlot& s : recorded_slots(cfg)) {
+  for (const RecordedSlot& s : slots) {
     out.push_back({"samples", s.field.name,
                    offsetof(RunRecord, perturbation) + s.offset * sizeof(double),
                    SampleField::MemType::f64, SampleField::FileType::f64, s.field.width,

@@ -20,6 +20,7 @@
 #include "model/config.hpp"
 #include "model/record.hpp"
 #include "model/table.hpp"
+#include "perturb/registry.hpp"
 
 namespace basin {
 
@@ -72,6 +73,8 @@ bool is_samples_scale(const std::string& name);
 // The /samples fields the active perturbations of `cfg` record (perturb/registry.hpp), each
 // at its place in RunRecord::perturbation.
 std::vector<SampleField> perturbation_fields(const StudyConfig& cfg);
+// The same from the slots the study's perturbations record (perturb/registry.hpp).
+std::vector<SampleField> perturbation_fields(const std::vector<RecordedSlot>& slots);
 
 // Whether a results file of a study with these properties stores field f (its `when`).
 inline bool field_stored(const SampleField& f, bool gyrostat, bool sweep, bool target) {

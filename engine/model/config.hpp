@@ -122,7 +122,8 @@ struct FalsifySpec {
   double p = 0.99;              // p_converged: the claimed least P(converged)
   std::uint64_t configs = 200;  // designs sampled
   std::uint64_t runs_per_config = 100;
-  std::uint64_t refine = 30;          // Nelder–Mead iterations per refined design
+  std::uint64_t refine = 30;  // Nelder–Mead iterations per refined design
+  RefineMethod refine_method = RefineMethod::nelder_mead;
   std::uint64_t refine_designs = 3;   // how many of the worst designs are refined
   std::uint64_t fresh_runs = 1000;    // the unbiased re-estimate of the worst design
   std::optional<std::uint64_t> seed;  // none: the study's seed

@@ -231,4 +231,15 @@ constexpr auto keywords<FalsifyClaim>() {
                     Keyword<FalsifyClaim>{FalsifyClaim::p_converged, "p_converged"}};
 }
 
+// How `basin falsify` refines its worst designs (`falsify.refine_method`; study/falsify.hpp):
+// the built-in Nelder–Mead, or one of NLopt's derivative-free optimisers.
+enum class RefineMethod : std::uint8_t { nelder_mead, bobyqa, sbplx, crs2 };
+template <>
+constexpr auto keywords<RefineMethod>() {
+  return std::array{Keyword<RefineMethod>{RefineMethod::nelder_mead, "nelder_mead"},
+                    Keyword<RefineMethod>{RefineMethod::bobyqa, "bobyqa"},
+                    Keyword<RefineMethod>{RefineMethod::sbplx, "sbplx"},
+                    Keyword<RefineMethod>{RefineMethod::crs2, "crs2"}};
+}
+
 }  // namespace basin

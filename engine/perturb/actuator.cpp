@@ -67,14 +67,14 @@ std::vector<ConfigIssue> ActuatorKind::validate(const StudyConfig& cfg) const {
   return out;
 }
 
-std::shared_ptr<const Perturbation> ActuatorKind::make(const StudyConfig& cfg,
+std::shared_ptr<const Perturbation> ActuatorKind::make(const KindInputs& in,
                                                        std::uint64_t /*index*/, Rng* rng,
                                                        RecordSlots* slots) const {
   ActuatorLimits l;
-  l.torque_max = scalar(cfg, "torque_max", rng, kInf);
-  l.torque_max_norm = scalar(cfg, "torque_max_norm", rng, kInf);
-  l.wheel_torque_max = scalar(cfg, "wheel_torque_max", rng, kInf);
-  l.wheel_momentum_max = scalar(cfg, "wheel_momentum_max", rng, kInf);
+  l.torque_max = scalar(in, "torque_max", rng, kInf);
+  l.torque_max_norm = scalar(in, "torque_max_norm", rng, kInf);
+  l.wheel_torque_max = scalar(in, "wheel_torque_max", rng, kInf);
+  l.wheel_momentum_max = scalar(in, "wheel_momentum_max", rng, kInf);
   if (slots != nullptr) {
     slots->set("actuator_torque_max", l.torque_max);
     slots->set("actuator_torque_max_norm", l.torque_max_norm);

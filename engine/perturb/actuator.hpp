@@ -55,7 +55,7 @@ class ActuatorKind final : public PerturbationKind {
   Stream stream() const override { return Stream::actuator; }
   std::vector<RecordedField> recorded() const override;
   std::vector<ConfigIssue> validate(const StudyConfig& cfg) const override;
-  std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
+  std::shared_ptr<const Perturbation> make(const KindInputs& in, std::uint64_t index, Rng* rng,
                                            RecordSlots* slots) const override;
 };
 

@@ -35,20 +35,20 @@ std::vector<RecordedField> DisturbanceKind::recorded() const {
           {"disturbance_torque_periodic_phase_deg", 3, "deg", "its phase from periapsis"}};
 }
 
-std::shared_ptr<const Perturbation> DisturbanceKind::make(const StudyConfig& cfg,
+std::shared_ptr<const Perturbation> DisturbanceKind::make(const KindInputs& in,
                                                           std::uint64_t /*index*/, Rng* rng,
                                                           RecordSlots* slots) const {
-  const Vec3 body = vector(cfg, "torque_body", rng, Vec3::Zero());
-  const Vec3 orbital = vector(cfg, "torque_orbital", rng, Vec3::Zero());
-  const Vec3 amplitude = vector(cfg, "torque_periodic.amplitude", rng, Vec3::Zero());
-  const Vec3 phase_deg = vector(cfg, "torque_periodic.phase_deg", rng, Vec3::Zero());
+  const Vec3 body = vector(in, "torque_body", rng, Vec3::Zero());
+  const Vec3 orbital = vector(in, "torque_orbital", rng, Vec3::Zero());
+  const Vec3 amplitude = vector(in, "torque_periodic.amplitude", rng, Vec3::Zero());
+  const Vec3 phase_deg = vector(in, "torque_periodic.phase_deg", rng, Vec3::Zero());
   if (slots != nullptr) {
     slots->set("disturbance_torque_body", body);
     slots->set("disturbance_torque_orbital", orbital);
     slots->set("disturbance_torque_periodic_amplitude", amplitude);
     slots->set("disturbance_torque_periodic_phase_deg", phase_deg);
   }
-  const OrbitAngle orbit{cfg.omega0, cfg.eccentricity > 0.0};
+  const OrbitAngle orbit{in.omega0, in.eccentric};
   return std::make_shared<DisturbanceTorque>(body, orbital, amplitude, phase_deg * (kPi / 180.0),
                                              orbit);
 }

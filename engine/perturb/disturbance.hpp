@@ -67,7 +67,7 @@ class DisturbanceKind final : public PerturbationKind {
   std::vector<ParamDecl> params() const override;
   Stream stream() const override { return Stream::disturbance; }
   std::vector<RecordedField> recorded() const override;
-  std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
+  std::shared_ptr<const Perturbation> make(const KindInputs& in, std::uint64_t index, Rng* rng,
                                            RecordSlots* slots) const override;
 };
 

@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "dynamics/perturbation.hpp"
@@ -68,6 +69,35 @@ class RecordSlots {
   std::vector<bool> written_;
 };
 
+class PerturbationKind;
+
+// What a kind's make() reads of the study: the values the study gives the kind's own declared
+// parameters, the orbit, and the seed (per-step noise draws from Rng(seed, index, stream,
+// step)). The registry builds it (PerturbationKind::inputs); a kind never reads the rest of the
+// study when it makes a perturbation, so it cannot come to depend on another section's keys.
+class KindInputs {
+ public:
+  // The study's value of the declared parameter `key` (within the section, e.g. "torque_body"),
+  // or nullptr when the study does not set it.
+  const PerturbationParam* param(std::string_view key) const {
+    for (const auto& [k, p] : params_)
+      if (key == k) return p;
+    return nullptr;
+  }
+  bool any() const {  // the study sets one of the parameters: the kind is active
+    for (const auto& kp : params_)
+      if (kp.second != nullptr) return true;
+    return false;
+  }
+  double omega0 = 0.0;     // rad/s
+  bool eccentric = false;  // eccentricity > 0
+  std::uint64_t seed = 0;  // the study's
+
+ private:
+  friend class PerturbationKind;
+  std::vector<std::pair<const char*, const PerturbationParam*>> params_;
+};
+
 class PerturbationKind {
  public:
   virtual ~PerturbationKind() = default;
@@ -84,24 +114,23 @@ class PerturbationKind {
   virtual std::vector<RecordedField> recorded() const = 0;
   // Checks beyond the generic ones (a parameter's allowed range, combinations).
   virtual std::vector<ConfigIssue> validate(const StudyConfig& /*cfg*/) const { return {}; }
-  // The run-time perturbation of sample `index`. With `rng` it draws from it (the sample's own
-  // stream) and writes every field of recorded() into `slots`; without, it uses nominal values
-  // and no random noise (what `basin equilibria` analyses), and `slots` is null.
-  virtual std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index,
+  // The run-time perturbation of sample `index` from the study's `in`puts (inputs(cfg)). With
+  // `rng` it draws from it (the sample's own stream) and writes every field of recorded() into
+  // `slots`; without, it uses nominal values and no random noise (what `basin equilibria`
+  // analyses), and `slots` is null.
+  virtual std::shared_ptr<const Perturbation> make(const KindInputs& in, std::uint64_t index,
                                                    Rng* rng, RecordSlots* slots) const = 0;
   // A scalar parameter's value for this sample: drawn with `rng`, nominal without; `fallback`
   // when the study does not set it.
-  double scalar(const StudyConfig& cfg, const char* param, Rng* rng, double fallback) const;
-  Vec3 vector(const StudyConfig& cfg, const char* param, Rng* rng, const Vec3& fallback) const;
+  static double scalar(const KindInputs& in, const char* param, Rng* rng, double fallback);
+  static Vec3 vector(const KindInputs& in, const char* param, Rng* rng, const Vec3& fallback);
 
+  // What make() may read of `cfg` (KindInputs).
+  KindInputs inputs(const StudyConfig& cfg) const;
   // The dotted key of a declared parameter, e.g. "disturbance.torque_body".
   std::string key(const char* param) const { return std::string(section()) + "." + param; }
   // Active when the study sets any of its parameters.
-  bool active(const StudyConfig& cfg) const {
-    for (const ParamDecl& p : params())
-      if (cfg.find_param(key(p.key)) != nullptr) return true;
-    return false;
-  }
+  bool active(const StudyConfig& cfg) const { return inputs(cfg).any(); }
   std::size_t recorded_width() const {
     std::size_t w = 0;
     for (const RecordedField& f : recorded()) w += f.width;

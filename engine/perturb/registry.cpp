@@ -24,16 +24,25 @@ const std::vector<const PerturbationKind*>& perturbation_kinds() {
   return kinds;
 }
 
-double PerturbationKind::scalar(const StudyConfig& cfg, const char* param, Rng* rng,
-                                double fallback) const {
-  const PerturbationParam* p = cfg.find_param(key(param));
+KindInputs PerturbationKind::inputs(const StudyConfig& cfg) const {
+  KindInputs in;
+  for (const ParamDecl& p : params()) in.params_.emplace_back(p.key, cfg.find_param(key(p.key)));
+  in.omega0 = cfg.omega0;
+  in.eccentric = cfg.eccentricity > 0.0;
+  in.seed = cfg.seed;
+  return in;
+}
+
+double PerturbationKind::scalar(const KindInputs& in, const char* param, Rng* rng,
+                                double fallback) {
+  const PerturbationParam* p = in.param(param);
   if (p == nullptr) return fallback;
   return rng != nullptr ? draw(p->value.comp[0], *rng) : p->value.comp[0].nominal();
 }
 
-Vec3 PerturbationKind::vector(const StudyConfig& cfg, const char* param, Rng* rng,
-                              const Vec3& fallback) const {
-  const PerturbationParam* p = cfg.find_param(key(param));
+Vec3 PerturbationKind::vector(const KindInputs& in, const char* param, Rng* rng,
+                              const Vec3& fallback) {
+  const PerturbationParam* p = in.param(param);
   if (p == nullptr) return fallback;
   return rng != nullptr ? draw(p->value, *rng) : p->value.nominal();
 }
@@ -103,10 +112,11 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
   PerturbationSet set;
   std::size_t offset = 0;
   for (const PerturbationKind* k : perturbation_kinds()) {
-    if (!k->active(cfg)) continue;
-    Rng rng(cfg.seed, index, static_cast<std::uint64_t>(k->stream()));
+    const KindInputs in = k->inputs(cfg);
+    if (!in.any()) continue;
+    Rng rng(in.seed, index, static_cast<std::uint64_t>(k->stream()));
     RecordSlots slots(k->section(), k->recorded(), record_slots + offset);
-    set.items.push_back(k->make(cfg, index, &rng, &slots));
+    set.items.push_back(k->make(in, index, &rng, &slots));
     slots.check_complete();
     offset += k->recorded_width();
   }
@@ -116,7 +126,8 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
 PerturbationSet nominal_perturbations(const StudyConfig& cfg) {
   PerturbationSet set;
   for (const PerturbationKind* k : perturbation_kinds()) {
-    if (k->active(cfg)) set.items.push_back(k->make(cfg, 0, nullptr, nullptr));
+    const KindInputs in = k->inputs(cfg);
+    if (in.any()) set.items.push_back(k->make(in, 0, nullptr, nullptr));
   }
   return set;
 }

@@ -56,12 +56,12 @@ std::vector<ConfigIssue> SampledControlKind::validate(const StudyConfig& cfg) co
   return out;
 }
 
-std::shared_ptr<const Perturbation> SampledControlKind::make(const StudyConfig& cfg,
+std::shared_ptr<const Perturbation> SampledControlKind::make(const KindInputs& in,
                                                              std::uint64_t /*index*/, Rng* rng,
                                                              RecordSlots* slots) const {
   ControlTiming t;
-  t.period = scalar(cfg, "period", rng, 0.0);
-  t.delay = scalar(cfg, "delay", rng, 0.0);
+  t.period = scalar(in, "period", rng, 0.0);
+  t.delay = scalar(in, "delay", rng, 0.0);
   if (slots != nullptr) {
     slots->set("control_period", t.period);
     slots->set("control_delay", t.delay);

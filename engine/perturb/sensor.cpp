@@ -60,12 +60,12 @@ std::vector<ConfigIssue> SensorKind::validate(const StudyConfig& cfg) const {
   return out;
 }
 
-std::shared_ptr<const Perturbation> SensorKind::make(const StudyConfig& cfg, std::uint64_t index,
+std::shared_ptr<const Perturbation> SensorKind::make(const KindInputs& in, std::uint64_t index,
                                                      Rng* rng, RecordSlots* slots) const {
   SensorErrors e;
-  const double attitude_deg = scalar(cfg, "attitude_noise_deg", rng, 0.0);
-  e.rate_sigma = scalar(cfg, "rate_noise", rng, 0.0);
-  e.rate_bias = vector(cfg, "rate_bias", rng, Vec3::Zero());
+  const double attitude_deg = scalar(in, "attitude_noise_deg", rng, 0.0);
+  e.rate_sigma = scalar(in, "rate_noise", rng, 0.0);
+  e.rate_bias = vector(in, "rate_bias", rng, Vec3::Zero());
   e.attitude_sigma = attitude_deg * kPi / 180.0;
   if (slots != nullptr) {
     slots->set("sensor_attitude_noise_deg", attitude_deg);
@@ -75,7 +75,7 @@ std::shared_ptr<const Perturbation> SensorKind::make(const StudyConfig& cfg, std
   // Without a sample stream (the nominal loop of `basin equilibria`) there is no random noise;
   // a bias is not random and stays.
   if (rng == nullptr) e.attitude_sigma = e.rate_sigma = 0.0;
-  return std::make_shared<SensorNoise>(e, cfg.seed, index);
+  return std::make_shared<SensorNoise>(e, in.seed, index);
 }
 
 }  // namespace basin

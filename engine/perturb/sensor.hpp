@@ -55,7 +55,7 @@ class SensorKind final : public PerturbationKind {
   std::vector<Stream> streams() const override { return {Stream::sensor, Stream::sensor_noise}; }
   std::vector<RecordedField> recorded() const override;
   std::vector<ConfigIssue> validate(const StudyConfig& cfg) const override;
-  std::shared_ptr<const Perturbation> make(const StudyConfig& cfg, std::uint64_t index, Rng* rng,
+  std::shared_ptr<const Perturbation> make(const KindInputs& in, std::uint64_t index, Rng* rng,
                                            RecordSlots* slots) const override;
 };
 

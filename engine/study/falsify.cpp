@@ -11,14 +11,16 @@
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <nlopt.hpp>
 #include <tuple>
+#include <type_traits>
 
-#include "stats/stats.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/output_file.hpp"
 #include "io/validate.hpp"
 #include "model/keywords.hpp"
 #include "sampling/target.hpp"
+#include "stats/stats.hpp"
 #include "study/progress.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -203,6 +205,11 @@ class DesignSpace {
     if (vary_gain_) s.push_back(0.15 * gain_of(start_));
     return s;
   }
+  // The box NLopt's methods search in: the log moments within their supports, the rotation
+  // vector within [-pi, pi] per component, the gain within its support (an unbounded side
+  // 20 initial steps from the start).
+  std::vector<double> lower() const { return bounds(true); }
+  std::vector<double> upper() const { return bounds(false); }
   // The design at x, or false when x leaves the space (a moment or the gain outside its
   // support, or moments that are not physical).
   bool design_at(const std::vector<double>& x, Design& d) const {
@@ -232,6 +239,18 @@ class DesignSpace {
 
  private:
   double gain_of(const Design& d) const { return relative_ ? d.K / d.moments.maxCoeff() : d.K; }
+  std::vector<double> bounds(bool low) const {
+    std::vector<double> b;
+    for (std::size_t j = 0; j < free_moments_.size(); ++j)
+      b.push_back(std::log(low ? moment_lo_[j] : moment_hi_[j]));
+    if (vary_target_) b.insert(b.end(), 3, low ? -kPi : kPi);
+    if (vary_gain_) {
+      const double g = gain_of(start_), step = 0.15 * g;
+      const double edge = low ? gain_lo_ : gain_hi_;
+      b.push_back(std::isfinite(edge) ? edge : g + (low ? -20.0 : 20.0) * step);
+    }
+    return b;
+  }
   Design start_;
   std::vector<int> free_moments_;  // indices of the moments that vary
   std::vector<double> moment_lo_, moment_hi_;
@@ -377,8 +396,8 @@ FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o) {
                         std::uint64_t& into) {
     if (!v) return;
     if (*v < lo || *v > kMaxCount)
-      throw ConfigError(fmt::format("falsify.{} = {}: must be an integer in [{}, 2^40]", key, *v,
-                                    lo));
+      throw ConfigError(
+          fmt::format("falsify.{} = {}: must be an integer in [{}, 2^40]", key, *v, lo));
     into = *v;
   };
   FalsifySpec spec = cfg.falsify;
@@ -399,6 +418,14 @@ FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o) {
                                     fmt::join(keyword_names<FalsifyClaim>(), ", ")));
     spec.claim = *claim;
   }
+  if (o.refine_method) {
+    const auto m = parse_keyword<RefineMethod>(*o.refine_method);
+    if (!m)
+      throw ConfigError(fmt::format("falsify.refine_method = \"{}\": must be one of {}",
+                                    *o.refine_method,
+                                    fmt::join(keyword_names<RefineMethod>(), ", ")));
+    spec.refine_method = *m;
+  }
   if (o.p) {
     if (spec.claim != FalsifyClaim::p_converged)
       throw ConfigError(
@@ -410,6 +437,174 @@ FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o) {
   }
   return spec;
 }
+
+namespace {
+
+// Steps 1–2: the designs and their census, a block at a time.
+std::vector<DesignResult> census_designs(const StudyConfig& cfg, const FalsifyOptions& opt) {
+  const FalsifySpec& spec = opt.spec;
+  std::vector<DesignResult> designs;
+  Progress progress("census", spec.configs, 0, !opt.quiet);
+  std::atomic<std::uint64_t> done{0};
+  std::mutex progress_mutex;
+  for (std::uint64_t first = 0; first < spec.configs; first += kBlock) {
+    const std::size_t n = static_cast<std::size_t>(std::min(kBlock, spec.configs - first));
+    designs.resize(static_cast<std::size_t>(first) + n);
+    parallel_map(n, [&](std::size_t j) {
+      if (opt.stop != nullptr && opt.stop->load()) return;
+      const std::size_t i = static_cast<std::size_t>(first) + j;
+      DesignResult& r = designs[i];
+      r.sample = i;
+      r.design = draw_design(cfg, i);
+      if (const std::vector<ConfigIssue> issues = design_issues(cfg, r.design); !issues.empty())
+        throw ConfigError(fmt::format(
+            "{}: design {} (what sample {} draws of inertia, target and gains) is not a study "
+            "basin runs: `{}`: {}; narrow the study's distributions",
+            cfg.source_path.empty() ? std::string("the study") : cfg.source_path, i, i,
+            issues.front().key, issues.front().message));
+      census(cfg, r, opt.equilibria_starts);
+      const std::uint64_t f = ++done;
+      if (f % 8 == 0) {
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        progress.update(f);
+      }
+    });
+    stop_if_asked(opt.stop);
+  }
+  progress.finish(spec.configs);
+  return designs;
+}
+
+// Step 3: the Monte Carlo of the designs the claim needs measured; returns their indices.
+std::vector<std::size_t> measure_designs(const StudyConfig& cfg, const FalsifyOptions& opt,
+                                         std::uint64_t seed, std::vector<DesignResult>& designs) {
+  const FalsifySpec& spec = opt.spec;
+  std::vector<std::size_t> measure;
+  for (std::size_t i = 0; i < designs.size(); ++i)
+    if (spec.claim == FalsifyClaim::p_converged || designs[i].violates_census) measure.push_back(i);
+  const std::uint64_t total = measure.size() * spec.runs_per_config;
+  Progress progress("monte carlo", total, 0, !opt.quiet && total > 0);
+  std::uint64_t done = 0;
+  for (const std::size_t i : measure) {
+    const Counts c =
+        monte_carlo(cfg, designs[i].design, seed, spec.runs_per_config, &progress, &done, opt.stop);
+    set_estimate(designs[i], c, spec.claim, spec.p, cfg.confidence);
+  }
+  if (total > 0) progress.finish(total);
+  return measure;
+}
+
+// Minimises f from x0 by `method` within `budget` evaluations (NLopt) or `iterations`
+// (Nelder–Mead); returns the best point evaluated. NLopt's stochastic CRS2 is seeded, so the
+// search is reproducible.
+template <class F>
+std::vector<double> minimise(RefineMethod method, F&& f, const DesignSpace& space,
+                             std::uint64_t iterations, std::uint64_t seed) {
+  std::vector<double> x = space.origin();
+  if (method == RefineMethod::nelder_mead) {
+    double f_best = 0.0;
+    return nelder_mead(f, x, space.steps(), iterations, f_best);
+  }
+  const nlopt::algorithm alg = method == RefineMethod::bobyqa  ? nlopt::LN_BOBYQA
+                               : method == RefineMethod::sbplx ? nlopt::LN_SBPLX
+                                                               : nlopt::GN_CRS2_LM;
+  nlopt::opt o(alg, static_cast<unsigned>(x.size()));
+  o.set_lower_bounds(space.lower());
+  o.set_upper_bounds(space.upper());
+  if (alg != nlopt::GN_CRS2_LM) o.set_initial_step(space.steps());
+  o.set_maxeval(static_cast<int>(
+      std::min<std::uint64_t>(x.size() + 1 + 2 * iterations, std::uint64_t{1} << 30)));
+  std::vector<double> best = x;
+  double f_best = kInf;
+  // The objective through NLopt's C callback: an exception of f (a stop request) must not cross
+  // the C code; it stops the optimiser and is rethrown here.
+  struct Objective {
+    std::remove_reference_t<F>* f;
+    std::vector<double>* best;
+    double* f_best;
+    std::exception_ptr error;
+  } obj{&f, &best, &f_best, nullptr};
+  o.set_min_objective(
+      [](const std::vector<double>& y, std::vector<double>&, void* data) {
+        auto* ob = static_cast<Objective*>(data);
+        double v = 0.0;
+        try {
+          v = (*ob->f)(y);
+        } catch (...) {
+          ob->error = std::current_exception();
+          throw nlopt::forced_stop();
+        }
+        if (v < *ob->f_best) {
+          *ob->f_best = v;
+          *ob->best = y;
+        }
+        return v;
+      },
+      &obj);
+  nlopt::srand(seed);
+  double f_end = 0.0;
+  try {
+    (void)o.optimize(x, f_end);
+  } catch (const nlopt::roundoff_limited&) {
+    // the best point seen so far stands
+  } catch (const nlopt::forced_stop&) {
+  }
+  if (obj.error) std::rethrow_exception(obj.error);
+  return best;
+}
+
+// Step 4: refinement of the `refine_designs` worst measured designs (sorted worst first in
+// `all`); returns the refined designs, each censused and measured like the others.
+std::vector<DesignResult> refine_designs(const StudyConfig& cfg, const FalsifyOptions& opt,
+                                         std::uint64_t seed, const std::vector<DesignResult>& all,
+                                         std::size_t measured) {
+  const FalsifySpec& spec = opt.spec;
+  std::vector<DesignResult> refined;
+  const std::size_t n_refine =
+      spec.refine == 0 ? 0 : std::min<std::size_t>(spec.refine_designs, measured);
+  for (std::size_t k = 0; k < n_refine && k < all.size(); ++k) {
+    const DesignResult& from = all[k];
+    if (from.severity <= 0.0) break;  // nothing to climb from
+    const DesignSpace space(cfg, from.design);
+    if (space.dim() == 0) break;
+    if (!opt.quiet)
+      fmt::print(stderr, "refine: sample {} ({} parameters, {} {}, {} runs each)\n", from.sample,
+                 space.dim(), spec.refine,
+                 spec.refine_method == RefineMethod::nelder_mead
+                     ? "Nelder-Mead iterations"
+                     : fmt::format("{} budget (dim + 1 + 2 refine evaluations)",
+                                   name_of(spec.refine_method)),
+                 spec.runs_per_config);
+    std::uint64_t evaluations = 0;
+    auto objective = [&](const std::vector<double>& x) {
+      Design d;
+      // Outside the space, or no valid study: worse than any design.
+      if (!space.design_at(x, d) || !design_issues(cfg, d).empty()) return 2.0;
+      ++evaluations;
+      const Counts c = monte_carlo(cfg, d, seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
+      DesignResult r;
+      set_estimate(r, c, spec.claim, spec.p, cfg.confidence);
+      return -r.severity;
+    };
+    const std::vector<double> x =
+        minimise(spec.refine_method, objective, space, spec.refine, seed + from.sample);
+    DesignResult r;
+    r.sample = from.sample;
+    r.refined = true;
+    space.design_at(x, r.design);
+    census(cfg, r, opt.equilibria_starts);
+    const Counts c =
+        monte_carlo(cfg, r.design, seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
+    set_estimate(r, c, spec.claim, spec.p, cfg.confidence);
+    if (!opt.quiet)
+      fmt::print(stderr, "refine: sample {}: severity {:.4f} -> {:.4f} ({} evaluations)\n",
+                 from.sample, from.severity, r.severity, evaluations);
+    refined.push_back(r);
+  }
+  return refined;
+}
+
+}  // namespace
 
 FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
   check_falsify_space(cfg);
@@ -426,100 +621,14 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
   rep.fresh_seed = rep.seed + 1;
   rep.configs = spec.configs;
   rep.runs_per_config = spec.runs_per_config;
-  const double conf = cfg.confidence;
 
-  // 1–2. Designs and their census, a block at a time.
-  std::vector<DesignResult> designs;
-  {
-    Progress progress("census", spec.configs, 0, !opt.quiet);
-    std::atomic<std::uint64_t> done{0};
-    std::mutex progress_mutex;
-    for (std::uint64_t first = 0; first < spec.configs; first += kBlock) {
-      const std::size_t n = static_cast<std::size_t>(std::min(kBlock, spec.configs - first));
-      designs.resize(static_cast<std::size_t>(first) + n);
-      parallel_map(n, [&](std::size_t j) {
-        if (opt.stop != nullptr && opt.stop->load()) return;
-        const std::size_t i = static_cast<std::size_t>(first) + j;
-        DesignResult& r = designs[i];
-        r.sample = i;
-        r.design = draw_design(cfg, i);
-        if (const std::vector<ConfigIssue> issues = design_issues(cfg, r.design); !issues.empty())
-          throw ConfigError(fmt::format(
-              "{}: design {} (what sample {} draws of inertia, target and gains) is not a study "
-              "basin runs: `{}`: {}; narrow the study's distributions",
-              cfg.source_path.empty() ? std::string("the study") : cfg.source_path, i, i,
-              issues.front().key, issues.front().message));
-        census(cfg, r, opt.equilibria_starts);
-        const std::uint64_t f = ++done;
-        if (f % 8 == 0) {
-          const std::lock_guard<std::mutex> lock(progress_mutex);
-          progress.update(f);
-        }
-      });
-      stop_if_asked(opt.stop);
-    }
-    progress.finish(spec.configs);
-  }
+  std::vector<DesignResult> designs = census_designs(cfg, opt);
   for (const DesignResult& r : designs) rep.violating += r.violates_census ? 1 : 0;
-
-  // 3. Monte Carlo of the designs the claim needs measured.
-  std::vector<std::size_t> measure;
-  for (std::size_t i = 0; i < designs.size(); ++i)
-    if (spec.claim == FalsifyClaim::p_converged || designs[i].violates_census) measure.push_back(i);
-  {
-    const std::uint64_t total = measure.size() * spec.runs_per_config;
-    Progress progress("monte carlo", total, 0, !opt.quiet && total > 0);
-    std::uint64_t done = 0;
-    for (const std::size_t i : measure) {
-      const Counts c = monte_carlo(cfg, designs[i].design, rep.seed, spec.runs_per_config,
-                                   &progress, &done, opt.stop);
-      set_estimate(designs[i], c, spec.claim, spec.p, conf);
-    }
-    if (total > 0) progress.finish(total);
-  }
+  const std::vector<std::size_t> measured = measure_designs(cfg, opt, rep.seed, designs);
   std::vector<DesignResult> all = designs;
   std::stable_sort(all.begin(), all.end(), worse);
-
-  // 4. Refinement of the worst measured designs.
-  std::vector<DesignResult> refined;
-  const std::size_t n_refine =
-      spec.refine == 0 ? 0 : std::min<std::size_t>(spec.refine_designs, measure.size());
-  for (std::size_t k = 0; k < n_refine && k < all.size(); ++k) {
-    const DesignResult& from = all[k];
-    if (from.severity <= 0.0) break;  // nothing to climb from
-    const DesignSpace space(cfg, from.design);
-    if (space.dim() == 0) break;
-    if (!opt.quiet)
-      fmt::print(stderr, "refine: sample {} ({} parameters, {} iterations, {} runs each)\n",
-                 from.sample, space.dim(), spec.refine, spec.runs_per_config);
-    std::uint64_t evaluations = 0;
-    auto objective = [&](const std::vector<double>& x) {
-      Design d;
-      // Outside the space, or no valid study: worse than any design.
-      if (!space.design_at(x, d) || !design_issues(cfg, d).empty()) return 2.0;
-      ++evaluations;
-      const Counts c =
-          monte_carlo(cfg, d, rep.seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
-      DesignResult r;
-      set_estimate(r, c, spec.claim, spec.p, conf);
-      return -r.severity;
-    };
-    double f_best = 0.0;
-    const std::vector<double> x =
-        nelder_mead(objective, space.origin(), space.steps(), spec.refine, f_best);
-    DesignResult r;
-    r.sample = from.sample;
-    r.refined = true;
-    space.design_at(x, r.design);
-    census(cfg, r, opt.equilibria_starts);
-    const Counts c =
-        monte_carlo(cfg, r.design, rep.seed, spec.runs_per_config, nullptr, nullptr, opt.stop);
-    set_estimate(r, c, spec.claim, spec.p, conf);
-    if (!opt.quiet)
-      fmt::print(stderr, "refine: sample {}: severity {:.4f} -> {:.4f} ({} evaluations)\n",
-                 from.sample, from.severity, r.severity, evaluations);
-    refined.push_back(r);
-  }
+  const std::vector<DesignResult> refined =
+      refine_designs(cfg, opt, rep.seed, all, measured.size());
   all.insert(all.end(), refined.begin(), refined.end());
   std::stable_sort(all.begin(), all.end(), worse);
   for (const DesignResult& r : all) {
@@ -537,7 +646,7 @@ FalsifyReport falsify(const StudyConfig& cfg, const FalsifyOptions& opt) {
     const Counts c = monte_carlo(cfg, rep.worst.design, rep.fresh_seed, spec.fresh_runs, &progress,
                                  &done, opt.stop);
     progress.finish(spec.fresh_runs);
-    set_estimate(rep.worst_fresh, c, spec.claim, spec.p, conf);
+    set_estimate(rep.worst_fresh, c, spec.claim, spec.p, cfg.confidence);
   }
   rep.designs = std::move(all);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

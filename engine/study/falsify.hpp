@@ -123,6 +123,7 @@ struct FalsifyOverrides {
   std::optional<std::uint64_t> configs, runs_per_config, refine, refine_designs, fresh_runs, seed;
   std::optional<std::string> claim;  // "unique_minimum" or "p_converged"
   std::optional<double> p;
+  std::optional<std::string> refine_method;  // "nelder_mead", "bobyqa", "sbplx", "crs2"
 };
 
 // The study's [falsify] with `o` applied, each value checked as the config reader checks its

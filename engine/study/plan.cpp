@@ -3,6 +3,7 @@
 #include <fmt/core.h>
 
 #include "io/config_writer.hpp"
+#include "perturb/registry.hpp"
 #include "study/sample.hpp"
 #include "study/warnings.hpp"
 
@@ -43,7 +44,7 @@ ResultsMeta study_meta(const StudyPlan& p) {
   meta.gyrostat = cfg.gyrostat;
   meta.sweep = cfg.sweep.has_value();
   meta.target = sampled_target(cfg);
-  meta.perturbation_fields = perturbation_fields(cfg);
+  meta.perturbation_fields = perturbation_fields(recorded_slots(cfg));
   // The stepper auto chose (run/steppers.hpp); it does not depend on the swept parameters.
   if (cfg.integrator.method == Method::auto_)
     meta.method_resolved = method_name(resolved_method(p.nominal(0)));

@@ -122,9 +122,9 @@ class FalsifyResult:
                 f"violating={s.get('violating')}, counterexamples={s.get('counterexamples')})")
 
 
-def falsify(study, configs=None, runs_per_config=None, refine=None, refine_designs=None,
-            fresh_runs=None, claim=None, p=None, seed=None, threads=0, quiet=True,
-            study_name="worst_design"):
+def falsify(study, configs=None, runs_per_config=None, refine=None, refine_method=None,
+            refine_designs=None, fresh_runs=None, claim=None, p=None, seed=None, threads=0,
+            quiet=True, study_name="worst_design"):
     """`basin falsify` in-process (docs/MODEL.md#falsify): the study's distributions over
     inertia, target and gains as a design space, an equilibrium census of every design, Monte
     Carlo on the violating ones, refinement of the worst and a fresh estimate. The keyword
@@ -137,6 +137,6 @@ def falsify(study, configs=None, runs_per_config=None, refine=None, refine_desig
                          "file")
     overrides = {"configs": configs, "runs_per_config": runs_per_config, "refine": refine,
                  "refine_designs": refine_designs, "fresh_runs": fresh_runs, "claim": claim,
-                 "p": p, "seed": seed}
+                 "p": p, "seed": seed, "refine_method": refine_method}
     return FalsifyResult(core().falsify(text, source, overrides, int(threads), bool(quiet),
                                         study_name))

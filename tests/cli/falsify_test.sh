@@ -3,6 +3,8 @@
 # inertia 3x3, n, m, K, n_equilibria, n_minima, spurious_fraction, ci_low, ci_high), /falsify in
 # the -o file, 1 vs 2 threads byte-identical, and the --write-study round trip: `basin run` of
 # the written study reproduces falsify's fresh estimate exactly (same runs, same seed).
+# The refinement methods (refine_method): deterministic over threads, never worse than the start,
+# inside the supports; unknown methods exit 2 (file:line:column in a file).
 #
 # Usage: falsify_test.sh BASIN_EXE SCRATCH_DIR   (BASIN_SOURCE_DIR locates the data)
 set -u
@@ -112,6 +114,44 @@ for i in range(40):
 ok &= json.load(open("sampled.json")).get("attractors_frame") == "target"
 sys.exit(0 if ok else 1)
 PY
+
+# The refinement methods: each NLopt method is deterministic over threads, never returns a
+# design worse than its start on the searched runs (the start is its first evaluation: the
+# same sample without refinement), and stays in the design space (the supports).
+"$basin" falsify space.toml --refine 0 --json --quiet >norefine.json || fail "falsify --refine 0 exited $?"
+for method in bobyqa sbplx nelder_mead; do
+  "$basin" falsify space.toml --refine-method "$method" --threads 1 --json --quiet >"$method.1.json" ||
+    fail "falsify --refine-method $method exited $?"
+  "$basin" falsify space.toml --refine-method "$method" --threads 2 --json --quiet >"$method.2.json" ||
+    fail "falsify --refine-method $method --threads 2 exited $?"
+  cmp -s "$method.1.json" "$method.2.json" || fail "$method: 1 and 2 threads give different JSON"
+  /usr/bin/python3 - "$method" <<'PY' || fail "$method: refinement checks"
+import json, sys
+method = sys.argv[1]
+base = {x["sample"]: x for x in json.load(open("norefine.json"))["designs"]}
+refined = [x for x in json.load(open(method + ".1.json"))["designs"] if x["refined"]]
+ok = len(refined) == 1
+for x in refined:
+    start = base[x["sample"]]
+    ok &= x["severity"] >= start["severity"]
+    ok &= all(0.05 <= v <= 1.0 for v in x["moments"]) and 2.05 <= x["K_rel"] <= 3.0
+    print(f"{method}: sample {x['sample']}: severity {start['severity']} -> {x['severity']}, "
+          f"moments {x['moments']}, K_rel {x['K_rel']:.4f}", file=sys.stderr)
+sys.exit(0 if ok else 1)
+PY
+done
+cmp -s nelder_mead.1.json one.json || fail "refine_method nelder_mead is the default"
+"$basin" falsify space.toml --refine-method bobyqa --json >/dev/null 2>progress.txt ||
+  fail "falsify --refine-method bobyqa (progress) exited $?"
+grep -q "refine: sample .*bobyqa" progress.txt || fail "the progress does not name bobyqa: $(cat progress.txt)"
+"$basin" falsify space.toml --refine-method simplex --quiet >/dev/null 2>err.txt
+rc=$?
+[ "$rc" -eq 2 ] || fail "--refine-method simplex: exit $rc, expected 2"
+sed 's/^fresh_runs = 150/fresh_runs = 150\nrefine_method = "powell"/' space.toml >badmethod.toml
+"$basin" falsify badmethod.toml --quiet >/dev/null 2>err.txt
+rc=$?
+[ "$rc" -eq 2 ] || fail "refine_method = \"powell\": exit $rc, expected 2"
+grep -q 'badmethod.toml:[0-9]*:[0-9]*' err.txt || fail "refine_method = \"powell\": no file:line:column: $(cat err.txt)"
 
 # Spaces falsify cannot search, and bad options: exit 2.
 sed 's/model_inertia = "exact"/model_inertia = "nominal"/' space.toml >nominal.toml

@@ -37,6 +37,30 @@ grep -q "si_defaults.toml:2:" err.txt && ok "at the line of omega0" || bad "no l
 expect 2 "run refuses it too, before any work" run si_defaults.toml -o never.h5 --quiet
 check "no journal" test ! -e never.h5.partial
 
+# The dwell plays no part where the final window judges the runs: such a study needs no dwell,
+# one judged instantaneously does (a gyro bias alone is no noise: the instantaneous rule).
+si_base='[orbit]
+omega0 = 0.00113
+[plant]
+inertia = [0.03, 0.04, 0.05]
+[control]
+n = [0.0, 0.0, 1.0]
+m = [0.0, 1.0, 0.0]
+kd = 0.001
+period = 1.0
+[initial]
+omega_rel = { dist = "normal", mean = 0.0, sigma = 1e-4 }
+[integrator]
+t_final = 30000.0'
+printf '%s\n[convergence]\nrate_tol = 1e-7\nrule = "window"\n' "$si_base" >si_window.toml
+expect 0 "an SI study judged by the window rule needs no dwell" validate si_window.toml
+printf '%s\n[sensor]\nrate_noise = 1e-6\n[convergence]\nrate_tol = 1e-7\n' "$si_base" >si_noise.toml
+expect 0 "nor one with sensor noise (the window rule under auto)" validate si_noise.toml
+printf '%s\n[sensor]\nrate_bias = [1e-6, 0.0, 0.0]\n[convergence]\nrate_tol = 1e-7\n' "$si_base" >si_bias.toml
+expect 2 "one with a gyro bias only is judged instantaneously: its dwell must be set" validate si_bias.toml
+grep -q "convergence.dwell" err.txt && ok "the message names convergence.dwell" ||
+  bad "the message lacks convergence.dwell: $(cat err.txt)"
+
 # An omega0 sweep that reaches a real orbit's rate needs the keys too.
 cat >si_sweep.toml <<'TOML'
 [control]

@@ -95,6 +95,7 @@ const std::map<std::string, Example>& examples() {
       {"falsify.configs", {"[falsify]\nconfigs = 7\n"}},
       {"falsify.runs_per_config", {"[falsify]\nruns_per_config = 8\n"}},
       {"falsify.refine", {"[falsify]\nrefine = 2\n"}},
+      {"falsify.refine_method", {"[falsify]\nrefine_method = \"sbplx\"\n"}},
       {"falsify.refine_designs", {"[falsify]\nrefine_designs = 1\n"}},
       {"falsify.fresh_runs", {"[falsify]\nfresh_runs = 9\n"}},
       {"falsify.seed", {"[falsify]\nseed = 4\n"}},

@@ -221,22 +221,25 @@ double run_study(const StudyConfig& cfg, const RunnerOptions& opt) {
 }
 }  // namespace basin
 EOF
-# The walk by hand (→ a move; [s] a stay; ↑ a climb on its return; = same file):
+# The walk by hand (→ a move; [s] a stay; ↑ a climb on its return; = same file; (r) a read of a
+# carrier's own header, model/config.hpp or study/plan.hpp: neither a move nor a stay):
 #  run_study(cfg) → plan.cpp:plan_study [s]
 #     → io/writer.cpp:write_all [s ↑ io→study]
-#        → io/schema.cpp:lambda (v[0].write) [s] → model/config.hpp:seed_of [s ↑ model→io]
-#        → io/schema.cpp:lambda (v[1].write) [s]          (local(cfg): unresolved)
+#        → io/schema.cpp:lambda (v[0].write) [s] → model/config.hpp:seed_of (r)
+#        → io/schema.cpp:lambda (v[1].write) [the same dispatch into the same file: no stay]
+#                                                           (local(cfg): unresolved)
 #  run_study(cfg) → run_study(plan, opt, execute) [=]
 #     → run_rows [=] (the parameter execute, bound to run_rows)
 #        → plan.cpp:StudyPlan::row_config [s]
 #        → perturb/registry.cpp:make_all [s ↑ perturb→study]
 #           → perturb/kind.hpp:Kind::active [s] → model/config.cpp:StudyConfig::has [s ↑]
-#           → perturb/a.cpp:A::make [s] (virtual) → model/config.hpp:seed_of [s ↑, seen]
-#           → perturb/b.cpp:B::make [s] (virtual)
-#        → study/plan.hpp:StudyPlan::seed [s]
-#     → helper [=] → study/plan.hpp:StudyPlan::seed [s, seen]
+#           → perturb/a.cpp:A::make [s] (virtual) → model/config.hpp:seed_of (r)
+#           → perturb/b.cpp:B::make [s] (virtual: another file, another stay)
+#        → study/plan.hpp:StudyPlan::seed (r)
+#     → helper [=] → study/plan.hpp:StudyPlan::seed (r)
 #     → helper [=, seen]
-# 18 moves, 14 stays, 5 climbs, 14 returns, 11 rooms, 1 unresolved call.
+# 14 moves, 9 stays, 3 climbs, 9 returns, 9 rooms (runner.cpp and the 8 files stayed in),
+# 1 unresolved call, 4 reads.
 counts() {
   "$py" - "$1" <<'EOF'
 import json, sys
@@ -244,7 +247,7 @@ d = json.load(open(sys.argv[1]))
 print(d["moves"], d["stays"], d["climbs"], d["returns"], d["rooms"], len(d["unresolved"]))
 EOF
 }
-want="18 14 5 14 11 1"
+want="14 9 3 9 9 1"
 "$py" "$walk" --source-dir "$tree" --json >planted.json 2>planted.err
 check "planted engine: the walk runs" test $? -eq 0
 got="$(counts planted.json 2>&1)"
@@ -256,16 +259,16 @@ got_all="$(counts planted_all.json 2>&1)"
 check "planted engine, every source parsed: the same counts (got $got_all)" test "$got_all" = "$want"
 "$py" "$walk" --source-dir "$tree" >planted.txt 2>/dev/null
 check "planted engine: the summary line" \
-  grep -qx "walk: 14 stays in 11 rooms, 5 climbs, 14 returns" planted.txt
+  grep -qx "walk: 9 stays in 9 rooms, 3 climbs, 9 returns (4 reads of the carriers' own headers not counted)" planted.txt
 check "planted engine: the climb back from model/config.cpp into the perturb header is marked" \
   grep -q "perturb/kind.hpp:Kind::active → model/config.cpp:StudyConfig::has  \[stay\].*↑ climb model → perturb" planted.txt
 check "planted engine: both overrides of the virtual make" \
   test "$(grep -c '(virtual)' planted.txt)" -eq 2
-"$py" "$walk" --source-dir "$tree" --max-climbs 4 --max-stays 14 >/dev/null 2>limit.err
+"$py" "$walk" --source-dir "$tree" --max-climbs 2 --max-stays 9 >/dev/null 2>limit.err
 rc=$?
-check "planted engine: 5 climbs over --max-climbs 4 exits 1 (exit $rc)" test "$rc" -eq 1
-check "planted engine: the message names the limit" grep -q -- "--max-climbs 4" limit.err
-"$py" "$walk" --source-dir "$tree" --max-climbs 5 --max-stays 14 >/dev/null 2>&1
+check "planted engine: 3 climbs over --max-climbs 2 exits 1 (exit $rc)" test "$rc" -eq 1
+check "planted engine: the message names the limit" grep -q -- "--max-climbs 2" limit.err
+"$py" "$walk" --source-dir "$tree" --max-climbs 3 --max-stays 9 >/dev/null 2>&1
 check "planted engine: at the limits exits 0" test $? -eq 0
 
 # ---- 3. The engine ------------------------------------------------------------------------------

@@ -95,7 +95,7 @@ class Planted final : public PerturbationKind {
   std::vector<RecordedField> recorded() const override {
     return {{"planted_strength", 1, "N*m", "the strength"}, {"planted_axis", 3, "", "an axis"}};
   }
-  std::shared_ptr<const Perturbation> make(const StudyConfig& /*cfg*/, std::uint64_t /*index*/,
+  std::shared_ptr<const Perturbation> make(const KindInputs& /*in*/, std::uint64_t /*index*/,
                                            Rng* /*rng*/, RecordSlots* slots) const override {
     if (slots != nullptr) {
       slots->set("planted_strength", 1.0);
@@ -128,7 +128,7 @@ class Planted final : public PerturbationKind {
 void make_into_slots(const PerturbationKind& k) {
   std::vector<double> slots(k.recorded_width(), 0.0);
   RecordSlots s(k.section(), k.recorded(), slots.data());
-  (void)k.make(StudyConfig{}, 0, nullptr, &s);
+  (void)k.make(k.inputs(StudyConfig{}), 0, nullptr, &s);
   s.check_complete();
 }
 
@@ -159,8 +159,41 @@ TEST_CASE("perturbation contract: every kind writes each recorded field once, at
     std::vector<double> slots(kPerturbationSlots, 0.0);
     Rng rng(1, 0, static_cast<std::uint64_t>(k->stream()));
     RecordSlots s(k->section(), k->recorded(), slots.data());
-    CHECK_NOTHROW(k->make(cfg, 0, &rng, &s));
+    CHECK_NOTHROW(k->make(k->inputs(cfg), 0, &rng, &s));
     CHECK_NOTHROW(s.check_complete());
+  }
+}
+
+TEST_CASE("perturbation contract: a kind's inputs hold its own parameters only",
+          "[perturb][contract]") {
+  // Every kind active at once: each kind's inputs name exactly its declared keys, set, and none
+  // of another kind's (so make() cannot read them).
+  StudyConfig all;
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    const StudyConfig one = activating(*k);
+    all.perturbation_params.insert(all.perturbation_params.end(), one.perturbation_params.begin(),
+                                   one.perturbation_params.end());
+  }
+  all.seed = 77;
+  all.omega0 = 0.5;
+  for (const PerturbationKind* k : perturbation_kinds()) {
+    INFO("kind " << k->section());
+    const KindInputs in = k->inputs(all);
+    CHECK(in.any());
+    CHECK(in.seed == 77);
+    CHECK(in.omega0 == 0.5);
+    for (const ParamDecl& p : k->params()) CHECK(in.param(p.key) == all.find_param(k->key(p.key)));
+    for (const PerturbationKind* other : perturbation_kinds()) {
+      if (other == k) continue;
+      for (const ParamDecl& p : other->params()) {
+        const bool shared_name = [&] {
+          for (const ParamDecl& q : k->params())
+            if (std::string(q.key) == p.key) return true;
+          return false;
+        }();
+        if (!shared_name) CHECK(in.param(p.key) == nullptr);
+      }
+    }
   }
 }
 

@@ -6,6 +6,7 @@ ValueError naming the key, as the command refuses them (exit 2).
 
 Usage (ctest passes both): falsify_python_test.py BASIN_EXE SCRATCH_DIR"""
 
+import json
 import os
 
 import h5py
@@ -89,10 +90,24 @@ check(conv == res.summary["fresh_converged"] and len(r.field("outcome")) == res.
       f"basin run of the study reproduces the fresh estimate: {conv}/{len(r.field('outcome'))} vs "
       f"{res.summary['fresh_converged']}/{res.summary['fresh_runs']}")
 
+# refine_method reaches the search: the JSON of `basin falsify --refine-method sbplx` and the
+# Python result agree design by design.
+p = run([exe, "falsify", toml, "--quiet", "--runs-per-config", "20", "--refine-method", "sbplx",
+         "--json"])
+check(p.returncode == 0, f"basin falsify --refine-method sbplx: {p.returncode} {p.stderr[-300:]}")
+cli = json.loads(p.stdout)["designs"] if p.returncode == 0 else []
+py = basin.falsify(toml, runs_per_config=20, refine_method="sbplx").designs
+check(len(cli) == len(py) and all(
+    c["sample"] == s and (c["severity"] == v or (c["severity"] is None and np.isnan(v)))
+    and c["moments"][1] == m
+    for c, s, v, m in zip(cli, py["sample"], py["severity"], py["moments_y"])),
+    "refine_method sbplx: basin.falsify equals basin falsify --json")
+
 for kw, key in [({"configs": 0}, "falsify.configs"), ({"fresh_runs": 0}, "falsify.fresh_runs"),
                 ({"p": 0.9}, "falsify.p"), ({"claim": "nonsense"}, "falsify.claim"),
                 ({"claim": "p_converged", "p": 1.5}, "falsify.p"),
-                ({"seed": 2**63}, "falsify.seed")]:
+                ({"seed": 2**63}, "falsify.seed"),
+                ({"refine_method": "powell"}, "falsify.refine_method")]:
     try:
         basin.falsify(toml, **kw)
         check(False, f"{kw} raises")

@@ -331,7 +331,7 @@ TEST_CASE("compare_studies: family-wise false-alarm rate and power over a sweep"
   // row, outcome probabilities (0.85, 0.07, 0.05, 0.03) and lognormal settling times. Nine
   // p-values are Holm-corrected; the probability of any "different" verdict must be ≤ alpha.
   StudyConfig cfg;
-  cfg.sweep = SweepSpec{basin::SweepParameter::K_rel, {1.0, 2.0, 3.0}};
+  cfg.sweep = SweepSpec{basin::SweepParameter::K_rel, {1.0, 2.0, 3.0}, {}};
   const std::array<double, 6> p0 = {0.85, 0.07, 0.05, 0.03, 0, 0};
   std::mt19937_64 rng(1979);
   std::lognormal_distribution<double> settle(std::log(60.0), 0.3);
