@@ -233,31 +233,39 @@ bool is_samples_scale(const std::string& name) {
   return name == kRunScale || name == kXyzScale || name == kXyzColScale;
 }
 
-const std::vector<SampleField>& sample_fields() {
-  // The one place that says which RunRecord member goes to which dataset. offsetof is valid
-  // because RunRecord is standard-layout plain data (record.hpp).
+namespace {
+// The rows of sample_fields(), in four groups by role (field_role). The macros say which
+// RunRecord member goes to which dataset; offsetof is valid because RunRecord is
+// standard-layout plain data (record.hpp).
 #define BASIN_FIELD_SINCE(since, group, member, mem, file, width, units, desc, when)               \
   SampleField {                                                                                    \
     group, #member, offsetof(RunRecord, member), MemType::mem, FileType::file, width, units, desc, \
         When::when, since                                                                          \
   }
-  // An output: a member of RunRecord::out, stored under the member's own name.
+// An output: a member of RunRecord::out, stored under the member's own name.
 #define BASIN_OUT_SINCE(since, group, member, mem, file, width, units, desc, when)               \
   SampleField {                                                                                  \
     group, #member, offsetof(RunRecord, out.member), MemType::mem, FileType::file, width, units, \
         desc, When::when, since                                                                  \
   }
-  // Fields of results format 1; later ones say which format added them.
+// Fields of results format 1; later ones say which format added them.
 #define BASIN_FIELD(...) BASIN_FIELD_SINCE(1, __VA_ARGS__)
 #define BASIN_OUT(...) BASIN_OUT_SINCE(1, __VA_ARGS__)
-  static const std::vector<SampleField> fields = {
-      // Identity and inputs.
+// Which sample a row is: the keys of its draws.
+std::vector<SampleField> identity_fields() {
+  return {
       BASIN_FIELD("samples", index, u64, i64, 1, "",
                   "sample index within its sweep row; (config, seed, sweep_index, index) "
                   "determine the sample",
                   always),
       BASIN_FIELD("samples", sweep_index, i32, i32, 1, "", "row of /sweep this sample belongs to",
                   sweep),
+  };
+}
+
+// A sample's draws: its initial state, plant and wheels, gains and target axes.
+std::vector<SampleField> input_fields() {
+  return {
       BASIN_FIELD("samples", alpha0, f64, f64, 3, "",
                   "initial alpha: unit vector of the orbital z axis (radius line), body frame",
                   always),
@@ -282,7 +290,12 @@ const std::vector<SampleField>& sample_fields() {
                         "target axis m of the run (drawn by control.target), body frame", target),
       BASIN_FIELD("samples", wheel_momentum0, f64, f64, 3, "N*m*s",
                   "initial wheel angular momentum H relative to the body", gyrostat),
-      // Outputs.
+  };
+}
+
+// What the run computed.
+std::vector<SampleField> output_fields() {
+  return {
       BASIN_OUT("samples", outcome, i32, e8, 1, "", outcome_codes_description(), always),
       BASIN_OUT("samples", certified, i32, i8, 1, "",
                 "1 when convergence was decided by the Lyapunov-level certificate", always),
@@ -333,210 +346,309 @@ const std::vector<SampleField>& sample_fields() {
                       "time with a wheel at actuator.wheel_momentum_max", gyrostat),
       BASIN_OUT("samples", n_steps, i64, i64, 1, "", "accepted integrator steps", always),
       BASIN_OUT("samples", n_rhs, i64, i64, 1, "", "right-hand side evaluations", always),
-      // Not reproducible, hence kept out of /samples.
+  };
+}
+
+// Not reproducible, hence kept out of /samples.
+std::vector<SampleField> diagnostic_fields() {
+  return {
       BASIN_FIELD("diagnostics", wall_seconds, f64, f64, 1, "s", "wall-clock time of the run",
                   always),
   };
+}
 #undef BASIN_FIELD
 #undef BASIN_OUT
 #undef BASIN_FIELD_SINCE
 #undef BASIN_OUT_SINCE
+}  // namespace
+
+const std::vector<SampleField>& sample_fields() {
+  // The groups above one after the other: every field, in file order.
+  static const std::vector<SampleField> fields = [] {
+    std::vector<SampleField> all;
+    for (const auto& group :
+         {identity_fields(), input_fields(), output_fields(), diagnostic_fields()})
+      all.insert(all.end(), group.begin(), group.end());
+    return all;
+  }();
   return fields;
 }
 
-void write_results_file(const std::string& path, const ResultsMeta& meta,
-                        const ResultsJournal& journal, const std::vector<Table>& tables,
-                        bool exclusive, const std::atomic<bool>* stop) {
-  h5::ErrorSilencer quiet;
-  // The handles live outside the try block so that the error path can release the disk space
-  // before they are closed (below).
-  struct Open {
+namespace {
+
+// The HDF5 objects of a results file being written that outlive the writing steps, so that the
+// error path (discard_failed_file) can release the disk space before they are closed.
+struct ResultsFileHandles {
+  struct OpenField {
     const SampleField* field;
     h5::Handle dset;
     hid_t mtype;  // memory type of the writes
   };
   h5::Handle file, samples, diagnostics, part_group, digest_set;
-  std::vector<Open> open;
+  std::vector<OpenField> open;
+};
+
+// The dimension scales of /samples (docs/RESULTS.md#dimensions).
+struct SampleScales {
+  h5::Handle run, xyz, xyz_col;
+};
+
+// The root's attributes: what the file is, the study that made it, and complete = 0.
+void write_root_attributes(hid_t root, const ResultsMeta& meta) {
+  // complete = 0 goes in first: a reader that finds a file cut short (the process killed
+  // while writing) sees an incomplete file, never a plausible short one.
+  h5::write_attr(root, "format", std::string(kFormat));
+  h5::write_attr(root, "format_version", std::int64_t{kFormatVersion});
+  h5::write_attr(root, "engine_version", meta.engine_version);
+  h5::write_attr(root, "created_utc", utc_now_iso8601());
+  h5::write_attr(root, "config", meta.config_text);
+  h5::write_attr(root, "config_resolved", meta.config_resolved);
+  h5::write_attr(root, "overrides", meta.overrides);
+  h5::write_attr(root, "warnings", meta.warnings);
+  h5::write_attr_u64(root, "seed", meta.seed);
+  h5::write_attr_u64(root, "n_samples", meta.n_samples);
+  if (!meta.method_resolved.empty())
+    h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
+  h5::write_attr(root, "complete", std::int64_t{0});
+}
+
+// The groups of the per-run fields, /samples and /diagnostics.
+void create_field_groups(ResultsFileHandles& h) {
+  h.samples = h5::create_group(h.file.get(), "/samples");
+  h5::write_attr(h.samples.get(), "description",
+                 std::string("one dataset per field of a run, first dimension = row"));
+  h.diagnostics = h5::create_group(h.file.get(), "/diagnostics");
+  h5::write_attr(h.diagnostics.get(), "description",
+                 std::string("per-run values that are not reproducible (timings)"));
+}
+
+// The dimension scales of /samples: `run` (the row number), `xyz` and `xyz_col` (the
+// components of vectors and of the rows and columns of 3x3 matrices), so that netCDF
+// readers and xarray see named dimensions instead of phony ones.
+SampleScales create_sample_scales(hid_t samples, std::uint64_t rows) {
+  SampleScales s;
+  s.run = h5::create_dataset(samples, kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, 4});
+  h5::set_scale(s.run.get(), kRunScale);
+  h5::write_attr(s.run.get(), "description",
+                 std::string("row number of /samples (dimension scale)"));
+  s.xyz = h5::write_string_dataset(samples, kXyzScale, {"x", "y", "z"});
+  h5::set_scale(s.xyz.get(), kXyzScale);
+  h5::write_attr(s.xyz.get(), "description",
+                 std::string("component of a vector, or row of a 3x3 matrix, body frame"));
+  s.xyz_col = h5::write_string_dataset(samples, kXyzColScale, {"x", "y", "z"});
+  h5::set_scale(s.xyz_col.get(), kXyzColScale);
+  h5::write_attr(s.xyz_col.get(), "description", std::string("column of a 3x3 matrix, body frame"));
+  return s;
+}
+
+// The empty dataset of field f over `rows` rows, with its attributes and, in /samples, its
+// dimension scales; the outcome is stored as the enum `outcome_file`, written from
+// `outcome_mem`.
+ResultsFileHandles::OpenField create_field_dataset(const ResultsFileHandles& h,
+                                                   const SampleField& f, std::uint64_t rows,
+                                                   const SampleScales& scales, hid_t outcome_file,
+                                                   hid_t outcome_mem) {
+  const bool in_samples = std::strcmp(f.group, "samples") == 0;
+  const hid_t group = in_samples ? h.samples.get() : h.diagnostics.get();
+  const bool is_enum = f.file == FileType::e8;
+  h5::Handle d = h5::create_dataset(group, f.name, is_enum ? outcome_file : file_h5type(f.file),
+                                    field_shape(f, rows), {kChunkRows, 4});
+  if (f.units[0] != '\0') h5::write_attr(d.get(), "units", std::string(f.units));
+  h5::write_attr(d.get(), "description", std::string(f.description));
+  h5::write_attr(d.get(), "role", std::string(field_role(f)));
+  if (f.perturbation != nullptr)
+    h5::write_attr(d.get(), "perturbation", std::string(f.perturbation));
+  if (in_samples) {
+    h5::attach_scale(d.get(), scales.run.get(), 0);
+    if (f.width > 1) h5::attach_scale(d.get(), scales.xyz.get(), 1);
+    if (f.width == 9) h5::attach_scale(d.get(), scales.xyz_col.get(), 2);
+  }
+  return {&f, std::move(d), is_enum ? outcome_mem : mem_h5type(f.mem)};
+}
+
+// A part file's record digests (ResultsMeta::part_blocks), beside its /part table: the keyed
+// digest of each row's stored fields and its study row, which the part blocks give.
+class PartDigests {
+ public:
+  // Creates /part/record_digest when `meta` is a part file's; else the digests are off.
+  PartDigests(ResultsFileHandles& h, const ResultsMeta& meta, std::uint64_t rows)
+      : blocks_(meta.part_blocks) {
+    if (blocks_.empty()) return;
+    h.part_group = h5::create_group(h.file.get(), "/part");
+    h.digest_set = h5::create_dataset(h.part_group.get(), "record_digest", H5T_STD_U64LE, {rows},
+                                      {kChunkRows, 4});
+    h5::write_attr(h.digest_set.get(), "description",
+                   std::string("keyed digest of each row's /samples fields and its study row "
+                               "(docs/RESULTS.md#part-files), checked by basin merge"));
+    fields_ =
+        stored_sample_fields(meta.gyrostat, meta.sweep, meta.target, meta.perturbation_fields);
+    key_ = record_key(meta.config_text, meta.seed);
+  }
+
+  // Writes to `dset` the digests of the n records from file row `first` on, the rows that
+  // follow the ones written before.
+  void write(hid_t dset, std::uint64_t first, std::size_t n, const RunRecord* recs) {
+    digests_.resize(n);
+    for (std::size_t r = 0; r < n; ++r) {
+      while (row_in_block_ >= blocks_.at(block_of_row_).second - blocks_.at(block_of_row_).first) {
+        ++block_of_row_;
+        row_in_block_ = 0;
+      }
+      const std::uint64_t study_row = blocks_[block_of_row_].first + row_in_block_++;
+      digests_[r] = stored_record_digest(key_, study_row, recs[r], fields_);
+    }
+    h5::write_rows(dset, H5T_NATIVE_UINT64, first, n, digests_.data());
+  }
+
+ private:
+  const std::vector<std::pair<std::uint64_t, std::uint64_t>>& blocks_;
+  std::vector<SampleField> fields_;
+  RecordKey key_;
+  std::size_t block_of_row_ = 0;    // the part block of the next row
+  std::uint64_t row_in_block_ = 0;  // its place in that block
+  std::vector<std::uint64_t> digests_;
+};
+
+// Each open field's column of the n records recs, written at file row `first` through the
+// buffer `column`.
+void write_field_columns(const std::vector<ResultsFileHandles::OpenField>& open,
+                         const RunRecord* recs, std::uint64_t first, std::size_t n,
+                         std::vector<unsigned char>& column) {
+  for (const ResultsFileHandles::OpenField& o : open) {
+    const SampleField& f = *o.field;
+    const std::size_t bytes = f.width * mem_size(f.mem);
+    for (std::size_t r = 0; r < n; ++r) {
+      std::memcpy(column.data() + r * bytes,
+                  reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+    }
+    h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
+  }
+}
+
+// Streams the journal through in blocks into the fields' datasets, the run scale and the part
+// digests: one block of records and one column buffer are all the memory this needs, whatever
+// the number of rows.
+void write_journal_rows(const ResultsFileHandles& h, const SampleScales& scales,
+                        PartDigests& digests, const ResultsJournal& journal,
+                        const std::string& path, const std::atomic<bool>* stop) {
+  const std::uint64_t rows = journal.rows();
+  const std::size_t block =
+      static_cast<std::size_t>(std::min<std::uint64_t>(kWriteBlockRows, rows));
+  std::vector<RunRecord> recs(block);
+  std::vector<unsigned char> column(block * 9 * sizeof(double));
+  for (std::uint64_t first = 0; first < rows; first += block) {
+    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
+    if (stop != nullptr && stop->load()) throw Interrupted(path + ": interrupted");
+    journal.read(first, n, recs.data());
+    write_field_columns(h.open, recs.data(), first, n, column);
+    std::vector<std::int64_t> run(n);
+    std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
+    h5::write_rows(scales.run.get(), H5T_NATIVE_INT64, first, n, run.data());
+    if (h.digest_set.valid()) digests.write(h.digest_set.get(), first, n, recs.data());
+  }
+}
+
+// The tables (/summary, /sweep, ...), each a group of its own outside /samples and
+// /diagnostics.
+void write_tables(hid_t root, const std::vector<Table>& tables) {
+  for (const Table& t : tables) {
+    if (t.group.empty() || t.group[0] != '/' || t.group == "/" || t.group == "/samples" ||
+        t.group == "/diagnostics") {
+      throw std::invalid_argument("table group '" + t.group +
+                                  "' must be an absolute path outside /samples, /diagnostics");
+    }
+    h5::Handle g = h5::create_group(root, t.group);
+    for (const Attr& a : t.attrs) write_attr_value(g.get(), a);
+    for (const Column& c : t.columns) write_column(g.get(), t.group, c);
+    if (t.group == "/sweep") label_sweep_table(g.get(), t);
+  }
+}
+
+// Marks the file complete, flushes and closes it, and syncs it to disk.
+void close_complete_file(ResultsFileHandles& h, const std::string& path) {
+  h5::write_attr(h.file.get(), "complete", std::int64_t{1});
+  h5::check(H5Fflush(h.file.get(), H5F_SCOPE_GLOBAL), "H5Fflush");
+  h.samples.reset();
+  h.diagnostics.reset();
+  h.file.close("closing the file");
+  // The caller renames the temporary into place; syncing first means that after a power
+  // loss the final name holds either the old file or the whole new one.
+  fsync_path(path);
+}
+
+// Everything in the created file h.file: attributes, the fields' datasets filled from the
+// journal, the part digests, the tables; then it is closed.
+void write_results_contents(ResultsFileHandles& h, const std::string& path, const ResultsMeta& meta,
+                            const ResultsJournal& journal, const std::vector<Table>& tables,
+                            const std::atomic<bool>* stop) {
+  const std::uint64_t rows = journal.rows();
+  write_root_attributes(h.file.get(), meta);
+  create_field_groups(h);
+  SampleScales scales = create_sample_scales(h.samples.get(), rows);
+
+  // Committed (a named type, /outcome_t): netCDF reads only named user-defined types.
+  const h5::Handle outcome_file = outcome_enum(H5T_STD_I8LE);
+  h5::check(H5Tcommit2(h.file.get(), kOutcomeType, outcome_file.get(), H5P_DEFAULT, H5P_DEFAULT,
+                       H5P_DEFAULT),
+            "cannot commit the outcome type");
+  const h5::Handle outcome_mem = outcome_enum(H5T_NATIVE_INT32);
+  std::vector<SampleField> fields = sample_fields();
+  fields.insert(fields.end(), meta.perturbation_fields.begin(), meta.perturbation_fields.end());
+  for (const SampleField& f : fields) {
+    if (!stored(f, meta)) continue;
+    h.open.push_back(
+        create_field_dataset(h, f, rows, scales, outcome_file.get(), outcome_mem.get()));
+  }
+
+  PartDigests digests(h, meta, rows);
+  write_journal_rows(h, scales, digests, journal, path, stop);
+  h.digest_set.reset();
+  h.part_group.reset();
+  h.open.clear();
+  scales.run.reset();
+  scales.xyz.reset();
+  scales.xyz_col.reset();
+
+  write_tables(h.file.get(), tables);
+  close_complete_file(h, path);
+}
+
+// After a failed write (a full disk), frees the file's space, closes it and removes it.
+void discard_failed_file(ResultsFileHandles& h, const std::string& path) {
+  // A failed write leaves HDF5 with data it cannot flush: its close then fails, the file
+  // stays open inside the library, and HDF5's own clean-up at exit crashes on it.
+  // Truncating the file first frees its space, so that the closes below can write their few
+  // metadata blocks and succeed; the file is useless and removed. Through HDF5's own
+  // descriptor, so that it is the file HDF5 wrote, whatever the path names now.
+  void* handle = nullptr;
+  if (h.file.valid() && H5Fget_vfd_handle(h.file.get(), H5P_DEFAULT, &handle) >= 0 &&
+      handle != nullptr) {
+    if (::ftruncate(*static_cast<int*>(handle), 0) != 0) { /* the closes may still work */
+    }
+  }
+  h.open.clear();
+  h.digest_set.reset();
+  h.part_group.reset();
+  h.samples.reset();
+  h.diagnostics.reset();
+  h.file.reset();
+  ::unlink(path.c_str());
+}
+
+}  // namespace
+
+void write_results_file(const std::string& path, const ResultsMeta& meta,
+                        const ResultsJournal& journal, const std::vector<Table>& tables,
+                        bool exclusive, const std::atomic<bool>* stop) {
+  h5::ErrorSilencer quiet;
+  ResultsFileHandles h;
   bool created = false;
   try {
-    const std::uint64_t rows = journal.rows();
-    file = h5::create_file(path, exclusive);
+    h.file = h5::create_file(path, exclusive);
     created = true;
-    const hid_t root = file.get();
-
-    // complete = 0 goes in first: a reader that finds a file cut short (the process killed
-    // while writing) sees an incomplete file, never a plausible short one.
-    h5::write_attr(root, "format", std::string(kFormat));
-    h5::write_attr(root, "format_version", std::int64_t{kFormatVersion});
-    h5::write_attr(root, "engine_version", meta.engine_version);
-    h5::write_attr(root, "created_utc", utc_now_iso8601());
-    h5::write_attr(root, "config", meta.config_text);
-    h5::write_attr(root, "config_resolved", meta.config_resolved);
-    h5::write_attr(root, "overrides", meta.overrides);
-    h5::write_attr(root, "warnings", meta.warnings);
-    h5::write_attr_u64(root, "seed", meta.seed);
-    h5::write_attr_u64(root, "n_samples", meta.n_samples);
-    if (!meta.method_resolved.empty())
-      h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
-    h5::write_attr(root, "complete", std::int64_t{0});
-
-    samples = h5::create_group(root, "/samples");
-    h5::write_attr(samples.get(), "description",
-                   std::string("one dataset per field of a run, first dimension = row"));
-    diagnostics = h5::create_group(root, "/diagnostics");
-    h5::write_attr(diagnostics.get(), "description",
-                   std::string("per-run values that are not reproducible (timings)"));
-
-    // The dimension scales of /samples: `run` (the row number), `xyz` and `xyz_col` (the
-    // components of vectors and of the rows and columns of 3x3 matrices), so that netCDF
-    // readers and xarray see named dimensions instead of phony ones.
-    h5::Handle run_scale =
-        h5::create_dataset(samples.get(), kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, 4});
-    h5::set_scale(run_scale.get(), kRunScale);
-    h5::write_attr(run_scale.get(), "description",
-                   std::string("row number of /samples (dimension scale)"));
-    h5::Handle xyz_scale = h5::write_string_dataset(samples.get(), kXyzScale, {"x", "y", "z"});
-    h5::set_scale(xyz_scale.get(), kXyzScale);
-    h5::write_attr(xyz_scale.get(), "description",
-                   std::string("component of a vector, or row of a 3x3 matrix, body frame"));
-    h5::Handle xyz_col_scale =
-        h5::write_string_dataset(samples.get(), kXyzColScale, {"x", "y", "z"});
-    h5::set_scale(xyz_col_scale.get(), kXyzColScale);
-    h5::write_attr(xyz_col_scale.get(), "description",
-                   std::string("column of a 3x3 matrix, body frame"));
-
-    // Committed (a named type, /outcome_t): netCDF reads only named user-defined types.
-    const h5::Handle outcome_file = outcome_enum(H5T_STD_I8LE);
-    h5::check(
-        H5Tcommit2(root, kOutcomeType, outcome_file.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-        "cannot commit the outcome type");
-    const h5::Handle outcome_mem = outcome_enum(H5T_NATIVE_INT32);
-    std::vector<SampleField> fields = sample_fields();
-    fields.insert(fields.end(), meta.perturbation_fields.begin(), meta.perturbation_fields.end());
-    for (const SampleField& f : fields) {
-      if (!stored(f, meta)) continue;
-      const bool in_samples = std::strcmp(f.group, "samples") == 0;
-      const hid_t group = in_samples ? samples.get() : diagnostics.get();
-      const bool is_enum = f.file == FileType::e8;
-      h5::Handle d =
-          h5::create_dataset(group, f.name, is_enum ? outcome_file.get() : file_h5type(f.file),
-                             field_shape(f, rows), {kChunkRows, 4});
-      if (f.units[0] != '\0') h5::write_attr(d.get(), "units", std::string(f.units));
-      h5::write_attr(d.get(), "description", std::string(f.description));
-      h5::write_attr(d.get(), "role", std::string(field_role(f)));
-      if (f.perturbation != nullptr)
-        h5::write_attr(d.get(), "perturbation", std::string(f.perturbation));
-      if (in_samples) {
-        h5::attach_scale(d.get(), run_scale.get(), 0);
-        if (f.width > 1) h5::attach_scale(d.get(), xyz_scale.get(), 1);
-        if (f.width == 9) h5::attach_scale(d.get(), xyz_col_scale.get(), 2);
-      }
-      open.push_back({&f, std::move(d), is_enum ? outcome_mem.get() : mem_h5type(f.mem)});
-    }
-
-    // A part file's record digests (ResultsMeta::part_blocks), beside its /part table.
-    std::vector<SampleField> digest_fields;
-    RecordKey digest_key;
-    if (!meta.part_blocks.empty()) {
-      part_group = h5::create_group(root, "/part");
-      digest_set = h5::create_dataset(part_group.get(), "record_digest", H5T_STD_U64LE, {rows},
-                                      {kChunkRows, 4});
-      h5::write_attr(digest_set.get(), "description",
-                     std::string("keyed digest of each row's /samples fields and its study row "
-                                 "(docs/RESULTS.md#part-files), checked by basin merge"));
-      digest_fields =
-          stored_sample_fields(meta.gyrostat, meta.sweep, meta.target, meta.perturbation_fields);
-      digest_key = record_key(meta.config_text, meta.seed);
-    }
-    std::size_t block_of_row = 0;    // the part block of the next row
-    std::uint64_t row_in_block = 0;  // its place in that block
-    std::vector<std::uint64_t> digests;
-
-    // Stream the journal through in blocks: one block of records and one column buffer are
-    // all the memory this needs, whatever the number of rows.
-    const std::size_t block =
-        static_cast<std::size_t>(std::min<std::uint64_t>(kWriteBlockRows, rows));
-    std::vector<RunRecord> recs(block);
-    std::vector<unsigned char> column(block * 9 * sizeof(double));
-    for (std::uint64_t first = 0; first < rows; first += block) {
-      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
-      if (stop != nullptr && stop->load()) throw Interrupted(path + ": interrupted");
-      journal.read(first, n, recs.data());
-      for (const Open& o : open) {
-        const SampleField& f = *o.field;
-        const std::size_t bytes = f.width * mem_size(f.mem);
-        for (std::size_t r = 0; r < n; ++r) {
-          std::memcpy(column.data() + r * bytes,
-                      reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
-        }
-        h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
-      }
-      std::vector<std::int64_t> run(n);
-      std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
-      h5::write_rows(run_scale.get(), H5T_NATIVE_INT64, first, n, run.data());
-      if (digest_set.valid()) {
-        digests.resize(n);
-        for (std::size_t r = 0; r < n; ++r) {
-          while (row_in_block >= meta.part_blocks.at(block_of_row).second -
-                                     meta.part_blocks.at(block_of_row).first) {
-            ++block_of_row;
-            row_in_block = 0;
-          }
-          const std::uint64_t study_row = meta.part_blocks[block_of_row].first + row_in_block++;
-          digests[r] = stored_record_digest(digest_key, study_row, recs[r], digest_fields);
-        }
-        h5::write_rows(digest_set.get(), H5T_NATIVE_UINT64, first, n, digests.data());
-      }
-    }
-    digest_set.reset();
-    part_group.reset();
-    open.clear();
-    run_scale.reset();
-    xyz_scale.reset();
-    xyz_col_scale.reset();
-
-    for (const Table& t : tables) {
-      if (t.group.empty() || t.group[0] != '/' || t.group == "/" || t.group == "/samples" ||
-          t.group == "/diagnostics") {
-        throw std::invalid_argument("table group '" + t.group +
-                                    "' must be an absolute path outside /samples, /diagnostics");
-      }
-      h5::Handle g = h5::create_group(root, t.group);
-      for (const Attr& a : t.attrs) write_attr_value(g.get(), a);
-      for (const Column& c : t.columns) write_column(g.get(), t.group, c);
-      if (t.group == "/sweep") label_sweep_table(g.get(), t);
-    }
-
-    h5::write_attr(root, "complete", std::int64_t{1});
-    h5::check(H5Fflush(root, H5F_SCOPE_GLOBAL), "H5Fflush");
-    samples.reset();
-    diagnostics.reset();
-    file.close("closing the file");
-    // The caller renames the temporary into place; syncing first means that after a power
-    // loss the final name holds either the old file or the whole new one.
-    fsync_path(path);
+    write_results_contents(h, path, meta, journal, tables, stop);
   } catch (const std::exception& e) {
-    if (created) {
-      // A failed write (a full disk) leaves HDF5 with data it cannot flush: its close then
-      // fails, the file stays open inside the library, and HDF5's own clean-up at exit
-      // crashes on it. Truncating the file first frees its space, so that the closes below
-      // can write their few metadata blocks and succeed; the file is useless and removed.
-      // Through HDF5's own descriptor, so that it is the file HDF5 wrote, whatever the path
-      // names now.
-      void* handle = nullptr;
-      if (file.valid() && H5Fget_vfd_handle(file.get(), H5P_DEFAULT, &handle) >= 0 &&
-          handle != nullptr) {
-        if (::ftruncate(*static_cast<int*>(handle), 0) != 0) { /* the closes may still work */
-        }
-      }
-      open.clear();
-      digest_set.reset();
-      part_group.reset();
-      samples.reset();
-      diagnostics.reset();
-      file.reset();
-      ::unlink(path.c_str());
-    }
+    if (created) discard_failed_file(h, path);
     if (dynamic_cast<const Interrupted*>(&e) != nullptr) throw;
     throw std::runtime_error("cannot write results file " + path + ": " + e.what());
   }
