@@ -184,11 +184,8 @@ void check_same_study(const Part& a, const Part& b) {
     differ("study row counts", std::to_string(a.study_rows), std::to_string(b.study_rows));
 }
 
-}  // namespace
-
-MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOptions& opt) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (paths.empty()) throw ConfigError("basin merge: no part files given");
+// The parts, read and checked to be parts of one study, written by this basin.
+std::vector<Part> read_parts(const std::vector<std::string>& paths) {
   std::vector<Part> parts;
   parts.reserve(paths.size());
   for (const std::string& p : paths) {
@@ -200,6 +197,184 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
     throw ConfigError(fmt::format(
         "{}: written by basin {}, this is basin {}; merge with the version that ran the shards",
         ref.path, ref.engine_version, BASIN_VERSION));
+  return parts;
+}
+
+// The parts' non-empty blocks, sorted by their first row.
+std::vector<Piece> pieces_in_row_order(const std::vector<Part>& parts) {
+  std::vector<Piece> pieces;
+  for (std::size_t i = 0; i < parts.size(); ++i)
+    for (std::size_t b = 0; b < parts[i].blocks.size(); ++b)
+      if (parts[i].blocks[b].size()) pieces.push_back({parts[i].blocks[b], i, parts[i].starts[b]});
+  std::sort(pieces.begin(), pieces.end(),
+            [](const Piece& x, const Piece& y) { return x.rows.begin < y.rows.begin; });
+  return pieces;
+}
+
+// The rows of the study no part holds, and those more than one part holds.
+struct Coverage {
+  std::vector<RowRange> missing;
+  std::vector<std::string> duplicated;  // one line per overlap, naming both parts
+};
+
+// Walks the pieces in row order: every row must be in exactly one.
+Coverage coverage_of(const std::vector<Part>& parts, const std::vector<Piece>& pieces,
+                     std::uint64_t rows_total) {
+  Coverage c;
+  std::uint64_t cursor = 0;
+  std::size_t last = 0;  // the part that covers the rows up to cursor
+  for (const Piece& p : pieces) {
+    if (p.rows.begin > cursor) c.missing.push_back({cursor, p.rows.begin});
+    if (p.rows.begin < cursor)
+      c.duplicated.push_back(fmt::format("{} are in both {} (shard {}) and {} (shard {})",
+                                         rows_text({p.rows.begin, std::min(cursor, p.rows.end)}),
+                                         parts[last].path, parts[last].shard, parts[p.part].path,
+                                         parts[p.part].shard));
+    if (p.rows.end > cursor) {
+      cursor = p.rows.end;
+      last = p.part;
+    }
+  }
+  if (cursor < rows_total) c.missing.push_back({cursor, rows_total});
+  return c;
+}
+
+constexpr std::size_t kListed = 10;  // the longest list a refusal prints
+
+// Refuses parts that hold some rows more than once, listing the overlaps.
+void refuse_overlaps(const std::vector<std::string>& duplicated) {
+  std::string msg =
+      fmt::format("the parts hold some rows more than once ({} overlaps):", duplicated.size());
+  for (std::size_t i = 0; i < std::min(kListed, duplicated.size()); ++i)
+    msg += "\n  " + duplicated[i];
+  if (duplicated.size() > kListed)
+    msg += fmt::format("\n  ... and {} more", duplicated.size() - kListed);
+  msg += "\ngive each shard's part once";
+  throw ConfigError(msg);
+}
+
+// The shards of N that hold the missing rows, by the shard rule.
+std::set<std::uint64_t> shards_holding(const std::vector<RowRange>& missing, std::uint64_t shard_n,
+                                       std::uint64_t samples) {
+  std::set<std::uint64_t> shards;
+  for (const RowRange& m : missing) {
+    for (std::uint64_t s = m.begin / samples; s * samples < m.end; ++s) {
+      const std::uint64_t lo = std::max(m.begin, s * samples) - s * samples;
+      const std::uint64_t hi = std::min(m.end, (s + 1) * samples) - s * samples;
+      const std::uint64_t k0 = shard_of_sample(lo, shard_n, samples);
+      const std::uint64_t k1 = shard_of_sample(hi - 1, shard_n, samples);
+      for (std::uint64_t k = k0; k <= k1; ++k) shards.insert(k);
+    }
+  }
+  return shards;
+}
+
+// Refuses parts that miss rows: how many and which, the shards of N (the first part's) that
+// hold them, and the commands that run those shards (with --samples when it is not the
+// config's own `default_samples`).
+void refuse_missing_rows(const std::vector<RowRange>& missing, const Part& ref,
+                         const StudyConfig& cfg, std::uint64_t rows_total,
+                         std::uint64_t default_samples) {
+  std::uint64_t n_missing = 0;
+  for (const RowRange& m : missing) n_missing += m.size();
+  const std::set<std::uint64_t> shards = shards_holding(missing, ref.shard_n, cfg.samples);
+  std::string msg = fmt::format("the parts miss {} of the study's {} rows:", n_missing, rows_total);
+  for (std::size_t i = 0; i < std::min(kListed, missing.size()); ++i)
+    msg += "\n  " + rows_text(missing[i]);
+  if (missing.size() > kListed)
+    msg += fmt::format("\n  ... and {} more ranges", missing.size() - kListed);
+  msg +=
+      fmt::format("\nthey belong to {} shard{} of {}; run {} and merge again:", shards.size(),
+                  shards.size() == 1 ? "" : "s", ref.shard_n, shards.size() == 1 ? "it" : "them");
+  const std::string samples_flag =
+      cfg.samples != default_samples ? fmt::format(" --samples {}", cfg.samples) : "";
+  std::size_t listed = 0;
+  for (std::uint64_t k : shards) {
+    if (listed++ == kListed) {
+      msg += fmt::format("\n  ... and {} more shards", shards.size() - kListed);
+      break;
+    }
+    msg += fmt::format("\n  basin run {} --shard {}/{}{} -o {}", ref.config_path, k, ref.shard_n,
+                       samples_flag, part_name_for(ref, k, cfg.name));
+  }
+  throw ConfigError(msg);
+}
+
+// Claims the merged results file, which may be none of the parts.
+OutputFile claim_merged_output(const std::vector<std::string>& paths, const MergeOptions& opt) {
+  OutputRules rules;
+  rules.what = "merged results file";
+  rules.option = "OUT.h5 (the first argument)";
+  rules.overwrite = opt.overwrite;
+  rules.inputs = paths;
+  rules.beside = {".merging"};
+  rules.stop = opt.stop;
+  return OutputFile::claim(opt.output, rules);
+}
+
+// Refuses the n records `recs` that part reader `r` holds from part row `part_row` on, for
+// study rows `g` on, unless each matches the digest its shard stored for it at its study row
+// (a part edited after it was written, an outcome changed or rows swapped, is refused) and is
+// the sample of that row.
+void check_part_records(const ResultsReader& r, std::uint64_t part_row, std::uint64_t g,
+                        std::size_t n, const RunRecord* recs, const RecordKey& key,
+                        const std::vector<SampleField>& digested, std::uint64_t samples) {
+  const std::vector<std::uint64_t> digests = r.read_rows_u64("/part/record_digest", part_row, n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const RunRecord& rec = recs[i];
+    if (digests[i] != stored_record_digest(key, g + i, rec, digested))
+      throw std::runtime_error(fmt::format(
+          "{}: part row {} (study row {}) does not match its record digest: the file was "
+          "edited or damaged after its shard wrote it; run that shard again",
+          r.path(), part_row + i, g + i));
+    if (rec.index != index_of_row(g + i, samples) ||
+        static_cast<std::size_t>(rec.sweep_index) != sweep_of_row(g + i, samples))
+      throw std::runtime_error(
+          fmt::format("{}: part row {} holds sample {} of sweep row {}, but its /part blocks place "
+                      "it at study row {}; the file is damaged",
+                      r.path(), part_row + i, rec.index, rec.sweep_index, g + i));
+  }
+}
+
+// Appends the pieces' records to `journal` in row order, in blocks, each record checked
+// (check_part_records); the parts are opened one at a time.
+void copy_records_in_row_order(ResultsJournal& journal, const std::vector<Part>& parts,
+                               const std::vector<Piece>& pieces, const StudyPlan& plan,
+                               const MergeOptions& opt) {
+  const ResultsMeta& meta = plan.meta;
+  const std::vector<SampleField>& pert = meta.perturbation_fields;
+  const std::vector<SampleField> digested =
+      stored_sample_fields(meta.gyrostat, meta.sweep, meta.target, pert);
+  const RecordKey key = record_key(parts.front().config, parts.front().seed);
+  std::vector<RunRecord> buf(kWriteBlockRows);
+  std::optional<ResultsReader> open;  // the part being read
+  std::size_t open_part = parts.size();
+  for (const Piece& p : pieces) {
+    if (p.part != open_part) {
+      open.reset();
+      open.emplace(parts[p.part].path);
+      open_part = p.part;
+    }
+    const ResultsReader& r = *open;
+    for (std::uint64_t g = p.rows.begin; g < p.rows.end; g += buf.size()) {
+      const std::size_t n =
+          static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), p.rows.end - g));
+      const std::uint64_t part_row = p.part_row + (g - p.rows.begin);
+      r.read_records(part_row, n, buf.data(), pert);
+      check_part_records(r, part_row, g, n, buf.data(), key, digested, plan.config.samples);
+      journal.append(buf.data(), n);
+      if (opt.stop != nullptr && opt.stop->load()) throw Interrupted(opt.output + ": not written");
+    }
+  }
+}
+
+}  // namespace
+
+MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (paths.empty()) throw ConfigError("basin merge: no part files given");
+  const std::vector<Part> parts = read_parts(paths);
+  const Part& ref = parts.front();
 
   const StudyConfig study = parse_study_config(ref.config, ref.config_path);
   const std::uint64_t default_samples = study.samples;
@@ -213,90 +388,18 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
     throw std::runtime_error(fmt::format("{}: /part says the study has {} rows, its config {}",
                                          ref.path, ref.study_rows, rows_total));
 
-  // Every row exactly once: walk the blocks in row order.
-  std::vector<Piece> pieces;
-  for (std::size_t i = 0; i < parts.size(); ++i)
-    for (std::size_t b = 0; b < parts[i].blocks.size(); ++b)
-      if (parts[i].blocks[b].size()) pieces.push_back({parts[i].blocks[b], i, parts[i].starts[b]});
-  std::sort(pieces.begin(), pieces.end(),
-            [](const Piece& x, const Piece& y) { return x.rows.begin < y.rows.begin; });
-  std::vector<RowRange> missing;
-  std::vector<std::string> duplicated;
-  std::uint64_t cursor = 0;
-  std::size_t last = 0;  // the part that covers the rows up to cursor
-  for (const Piece& p : pieces) {
-    if (p.rows.begin > cursor) missing.push_back({cursor, p.rows.begin});
-    if (p.rows.begin < cursor)
-      duplicated.push_back(fmt::format("{} are in both {} (shard {}) and {} (shard {})",
-                                       rows_text({p.rows.begin, std::min(cursor, p.rows.end)}),
-                                       parts[last].path, parts[last].shard, parts[p.part].path,
-                                       parts[p.part].shard));
-    if (p.rows.end > cursor) {
-      cursor = p.rows.end;
-      last = p.part;
-    }
-  }
-  if (cursor < rows_total) missing.push_back({cursor, rows_total});
-  constexpr std::size_t kListed = 10;
-  if (!duplicated.empty()) {
-    std::string msg =
-        fmt::format("the parts hold some rows more than once ({} overlaps):", duplicated.size());
-    for (std::size_t i = 0; i < std::min(kListed, duplicated.size()); ++i)
-      msg += "\n  " + duplicated[i];
-    if (duplicated.size() > kListed)
-      msg += fmt::format("\n  ... and {} more", duplicated.size() - kListed);
-    msg += "\ngive each shard's part once";
-    throw ConfigError(msg);
-  }
-  if (!missing.empty()) {
-    // The shards of N (the first part's) that hold the missing rows, by the shard rule.
-    std::uint64_t n_missing = 0;
-    std::set<std::uint64_t> shards;
-    for (const RowRange& m : missing) {
-      n_missing += m.size();
-      for (std::uint64_t s = m.begin / cfg.samples; s * cfg.samples < m.end; ++s) {
-        const std::uint64_t lo = std::max(m.begin, s * cfg.samples) - s * cfg.samples;
-        const std::uint64_t hi = std::min(m.end, (s + 1) * cfg.samples) - s * cfg.samples;
-        const std::uint64_t k0 = shard_of_sample(lo, ref.shard_n, cfg.samples);
-        const std::uint64_t k1 = shard_of_sample(hi - 1, ref.shard_n, cfg.samples);
-        for (std::uint64_t k = k0; k <= k1; ++k) shards.insert(k);
-      }
-    }
-    std::string msg =
-        fmt::format("the parts miss {} of the study's {} rows:", n_missing, rows_total);
-    for (std::size_t i = 0; i < std::min(kListed, missing.size()); ++i)
-      msg += "\n  " + rows_text(missing[i]);
-    if (missing.size() > kListed)
-      msg += fmt::format("\n  ... and {} more ranges", missing.size() - kListed);
-    msg +=
-        fmt::format("\nthey belong to {} shard{} of {}; run {} and merge again:", shards.size(),
-                    shards.size() == 1 ? "" : "s", ref.shard_n, shards.size() == 1 ? "it" : "them");
-    const std::string samples_flag =
-        cfg.samples != default_samples ? fmt::format(" --samples {}", cfg.samples) : "";
-    std::size_t listed = 0;
-    for (std::uint64_t k : shards) {
-      if (listed++ == kListed) {
-        msg += fmt::format("\n  ... and {} more shards", shards.size() - kListed);
-        break;
-      }
-      msg += fmt::format("\n  basin run {} --shard {}/{}{} -o {}", ref.config_path, k, ref.shard_n,
-                         samples_flag, part_name_for(ref, k, cfg.name));
-    }
-    throw ConfigError(msg);
-  }
+  // Every row exactly once.
+  const std::vector<Piece> pieces = pieces_in_row_order(parts);
+  const Coverage coverage = coverage_of(parts, pieces, rows_total);
+  if (!coverage.duplicated.empty()) refuse_overlaps(coverage.duplicated);
+  if (!coverage.missing.empty())
+    refuse_missing_rows(coverage.missing, ref, cfg, rows_total, default_samples);
 
   MergeReport rep;
   rep.output = opt.output;
   rep.rows = rows_total;
   rep.parts = parts.size();
-  OutputRules rules;
-  rules.what = "merged results file";
-  rules.option = "OUT.h5 (the first argument)";
-  rules.overwrite = opt.overwrite;
-  rules.inputs = paths;
-  rules.beside = {".merging"};
-  rules.stop = opt.stop;
-  OutputFile output = OutputFile::claim(opt.output, rules);
+  OutputFile output = claim_merged_output(paths, opt);
 
   // The records in row order into a journal, the single-process runner's input to the tables
   // and the results file.
@@ -310,49 +413,7 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   h.engine_version = BASIN_VERSION;
   try {
     ResultsJournal journal = ResultsJournal::create(scratch, h);
-    const ResultsMeta& meta = plan.meta;
-    const std::vector<SampleField>& pert = meta.perturbation_fields;
-    // Every record must match the digest its shard stored for it at its study row: a part
-    // edited after it was written (an outcome changed, rows swapped) is refused.
-    const std::vector<SampleField> digested =
-        stored_sample_fields(meta.gyrostat, meta.sweep, meta.target, pert);
-    const RecordKey key = record_key(ref.config, ref.seed);
-    std::vector<RunRecord> buf(kWriteBlockRows);
-    std::optional<ResultsReader> open;  // the part being read
-    std::size_t open_part = parts.size();
-    for (const Piece& p : pieces) {
-      if (p.part != open_part) {
-        open.reset();
-        open.emplace(parts[p.part].path);
-        open_part = p.part;
-      }
-      const ResultsReader& r = *open;
-      for (std::uint64_t g = p.rows.begin; g < p.rows.end; g += buf.size()) {
-        const std::size_t n =
-            static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), p.rows.end - g));
-        const std::uint64_t part_row = p.part_row + (g - p.rows.begin);
-        r.read_records(part_row, n, buf.data(), pert);
-        const std::vector<std::uint64_t> digests =
-            r.read_rows_u64("/part/record_digest", part_row, n);
-        for (std::size_t i = 0; i < n; ++i) {
-          const RunRecord& rec = buf[i];
-          if (digests[i] != stored_record_digest(key, g + i, rec, digested))
-            throw std::runtime_error(fmt::format(
-                "{}: part row {} (study row {}) does not match its record digest: the file was "
-                "edited or damaged after its shard wrote it; run that shard again",
-                r.path(), part_row + i, g + i));
-          if (rec.index != index_of_row(g + i, cfg.samples) ||
-              static_cast<std::size_t>(rec.sweep_index) != sweep_of_row(g + i, cfg.samples))
-            throw std::runtime_error(fmt::format(
-                "{}: part row {} holds sample {} of sweep row {}, but its /part blocks place "
-                "it at study row {}; the file is damaged",
-                r.path(), p.part_row + (g - p.rows.begin) + i, rec.index, rec.sweep_index, g + i));
-        }
-        journal.append(buf.data(), n);
-        if (opt.stop != nullptr && opt.stop->load())
-          throw Interrupted(opt.output + ": not written");
-      }
-    }
+    copy_records_in_row_order(journal, parts, pieces, plan, opt);
     if (!write_study_results(plan, journal, output, opt.quiet, opt.stop))
       throw Interrupted(opt.output + ": not written");
   } catch (...) {
