@@ -244,42 +244,26 @@ std::optional<Mat3> rest_attitude_near(const ClosedLoop& loop, const Mat3& R0, c
   return r.R;
 }
 
-EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& control,
-                                 const EquilibriaOptions& opt,
-                                 const PerturbationSet& perturbations) {
-  // On an eccentric orbit nothing rests in the orbital frame; the analysis is that of the
-  // circular orbit with the same mean motion (EquilibriaReport::eccentricity says so).
-  Plant plant = plant_in;
-  plant.eccentricity = 0.0;
-  const ClosedLoop loop(plant, control, perturbations);
-  const RestResidual g(loop);
-  EquilibriaReport report;
-  report.eccentricity = plant_in.eccentricity;
-  report.exact_model =
-      (control.model_inertia - plant.inertia).norm() <= 1e-12 * plant.inertia.norm();
-  // Whether the rest points are critical points of U is the law's and the perturbations' to
-  // say (dynamics/laws/, dynamics/perturbation.hpp), not an assumption of this file.
-  report.potential = report.exact_model && law_traits(control.law).potential_equilibria &&
-                     perturbations.keeps_potential(control.law);
+namespace {
 
-  const double tol_abs = opt.tol * residual_scale(loop);
+// A rest attitude found by Newton: the rotation R from the target and |g(R)|.
+struct RestPoint {
+  Mat3 R;
+  double residual;
+};
 
-  std::vector<Mat3> starts = axis_rotations();
-  std::mt19937_64 gen(opt.seed);
-  for (int i = 0; i < opt.starts; ++i) starts.push_back(random_rotation(gen));
-
-  struct Found {
-    Mat3 R;
-    double residual;
-  };
-  std::vector<Found> found;
+// Newton from every start; the converged points, one per point closer than dedup_angle (the
+// one of smallest residual). Counts the converged starts in `converged`.
+std::vector<RestPoint> distinct_rest_points(const RestResidual& g, const std::vector<Mat3>& starts,
+                                            double tol_abs, double dedup_angle, int& converged) {
+  std::vector<RestPoint> found;
   for (const Mat3& R0 : starts) {
     const NewtonResult r = newton(g, R0, tol_abs);
     if (!r.converged) continue;
-    ++report.newton_converged;
+    ++converged;
     bool duplicate = false;
-    for (Found& f : found) {
-      if (geodesic_distance(f.R, r.R) < opt.dedup_angle) {
+    for (RestPoint& f : found) {
+      if (geodesic_distance(f.R, r.R) < dedup_angle) {
         if (r.residual < f.residual) f = {r.R, r.residual};
         duplicate = true;
         break;
@@ -287,61 +271,69 @@ EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& contro
     }
     if (!duplicate) found.push_back({r.R, r.residual});
   }
+  return found;
+}
 
-  const Mat3 J = loop.body_inertia();
-  for (const Found& f : found) {
-    Equilibrium e;
-    e.alpha = f.R * control.n;
-    e.beta = f.R * control.m;
-    e.U = loop.potential(e.alpha, e.beta);
-    e.residual = f.residual;
-    e.target_distance = geodesic_distance(Mat3::Identity(), f.R);
-    if (report.potential) {
-      const Eigen::SelfAdjointEigenSolver<Mat3> es(potential_hessian(loop, f.R),
-                                                   Eigen::EigenvaluesOnly);
-      e.hessian_eigenvalues = es.eigenvalues();  // ascending
-      e.morse_index = static_cast<int>((e.hessian_eigenvalues.array() < 0.0).count());
-      const double big = e.hessian_eigenvalues.cwiseAbs().maxCoeff();
-      e.degenerate = e.hessian_eigenvalues.cwiseAbs().minCoeff() <= 1e-6 * big;
+// The Morse index of the rest point R: from the Hessian of U when the rest points are its
+// critical points (`potential`), else from the stiffness of the attitude flow.
+void set_morse_index(Equilibrium& e, const ClosedLoop& loop, const RestResidual& g, const Mat3& R,
+                     bool potential) {
+  if (potential) {
+    const Eigen::SelfAdjointEigenSolver<Mat3> es(potential_hessian(loop, R),
+                                                 Eigen::EigenvaluesOnly);
+    e.hessian_eigenvalues = es.eigenvalues();  // ascending
+    e.morse_index = static_cast<int>((e.hessian_eigenvalues.array() < 0.0).count());
+    const double big = e.hessian_eigenvalues.cwiseAbs().maxCoeff();
+    e.degenerate = e.hessian_eigenvalues.cwiseAbs().minCoeff() <= 1e-6 * big;
+  } else {
+    // S = ∂τ/∂δθ with τ = J g the torque balance: the stiffness of the attitude flow.
+    const Mat3 S = loop.body_inertia() * g.jacobian(R);
+    const Eigen::EigenSolver<Mat3> es(S, false);
+    const auto ev = es.eigenvalues();
+    std::array<double, 3> re{ev[0].real(), ev[1].real(), ev[2].real()};
+    std::sort(re.begin(), re.end());
+    e.hessian_eigenvalues = Vec3(re[0], re[1], re[2]);
+    e.morse_index =
+        static_cast<int>(std::count_if(re.begin(), re.end(), [](double x) { return x < 0.0; }));
+    const double big = ev.cwiseAbs().maxCoeff();
+    e.degenerate = ev.cwiseAbs().minCoeff() <= 1e-6 * big;
+  }
+}
+
+// The eigenvalues of the linearised loop at e and how many are unstable, stable and neutral.
+void set_linear_stability(Equilibrium& e, const ClosedLoop& loop) {
+  e.eigenvalues = sorted_eigenvalues(linearise(loop, e.alpha, e.beta));
+  double big = 0.0;
+  for (const auto& z : e.eigenvalues) big = std::max(big, std::abs(z));
+  const double eps = 1e-6 * big;
+  for (const auto& z : e.eigenvalues) {
+    if (z.real() > eps) {
+      ++e.n_unstable;
+    } else if (z.real() < -eps) {
+      ++e.n_stable;
     } else {
-      // S = ∂τ/∂δθ with τ = J g the torque balance: the stiffness of the attitude flow.
-      const Mat3 S = J * g.jacobian(f.R);
-      const Eigen::EigenSolver<Mat3> es(S, false);
-      const auto ev = es.eigenvalues();
-      std::array<double, 3> re{ev[0].real(), ev[1].real(), ev[2].real()};
-      std::sort(re.begin(), re.end());
-      e.hessian_eigenvalues = Vec3(re[0], re[1], re[2]);
-      e.morse_index =
-          static_cast<int>(std::count_if(re.begin(), re.end(), [](double x) { return x < 0.0; }));
-      const double big = ev.cwiseAbs().maxCoeff();
-      e.degenerate = ev.cwiseAbs().minCoeff() <= 1e-6 * big;
+      ++e.n_neutral;
     }
-    e.eigenvalues = sorted_eigenvalues(linearise(loop, e.alpha, e.beta));
-    double big = 0.0;
-    for (const auto& z : e.eigenvalues) big = std::max(big, std::abs(z));
-    const double eps = 1e-6 * big;
-    for (const auto& z : e.eigenvalues) {
-      if (z.real() > eps) {
-        ++e.n_unstable;
-      } else if (z.real() < -eps) {
-        ++e.n_stable;
-      } else {
-        ++e.n_neutral;
-      }
-    }
-    report.equilibria.push_back(std::move(e));
   }
+}
 
-  std::stable_sort(report.equilibria.begin(), report.equilibria.end(),
-                   [](const Equilibrium& a, const Equilibrium& b) { return a.U < b.U; });
+// The equilibrium at rest point p: its attitude, U, Morse index and linear stability.
+Equilibrium equilibrium_at(const RestPoint& p, const ClosedLoop& loop, const Controller& control,
+                           const RestResidual& g, bool potential) {
+  Equilibrium e;
+  e.alpha = p.R * control.n;
+  e.beta = p.R * control.m;
+  e.U = loop.potential(e.alpha, e.beta);
+  e.residual = p.residual;
+  e.target_distance = geodesic_distance(Mat3::Identity(), p.R);
+  set_morse_index(e, loop, g, p.R, potential);
+  set_linear_stability(e, loop);
+  return e;
+}
 
-  // The target: the equilibrium nearest to R = I, if within target_angle.
-  Equilibrium* nearest = nullptr;
-  for (Equilibrium& e : report.equilibria) {
-    if (!nearest || e.target_distance < nearest->target_distance) nearest = &e;
-  }
-  if (nearest && nearest->target_distance <= opt.target_angle) nearest->is_target = true;
-
+// Counts the equilibria by Morse index and sets c*, the lowest U of those that are not the
+// target; returns whether any is degenerate.
+bool count_indices(EquilibriaReport& report) {
   bool degenerate = false;
   for (const Equilibrium& e : report.equilibria) {
     if (e.morse_index >= 0 && e.morse_index <= 3)
@@ -349,8 +341,12 @@ EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& contro
     if (!e.is_target) report.c_star = std::min(report.c_star, e.U);
     degenerate = degenerate || e.degenerate;
   }
+  return degenerate;
+}
 
-  // The Morse check (see the header): c_k ≥ 1 and Σ(−1)^k c_k = 0.
+// The Morse check (see the header): c_k ≥ 1 and Σ(−1)^k c_k = 0, inconclusive when an
+// equilibrium is degenerate and not applicable to a discontinuous law.
+void morse_check(EquilibriaReport& report, bool degenerate, Law law) {
   const auto& c = report.index_counts;
   const int euler = c[0] - c[1] + c[2] - c[3];
   std::ostringstream msg;
@@ -380,12 +376,54 @@ EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& contro
   report.morse_message = msg.str();
   // Morse theory and Poincaré–Hopf count the zeros of a continuous vector field; a law that is
   // discontinuous on SO(3) (the quaternion sign rule) is not bound by them.
-  if (!law_traits(control.law).continuous) {
+  if (!law_traits(law).continuous) {
     report.morse_ok = true;
     report.morse_message =
         "not applicable: the law is discontinuous on SO(3) (a sign rule), so the Morse "
         "inequalities do not constrain its rest points";
   }
+}
+
+}  // namespace
+
+EquilibriaReport find_equilibria(const Plant& plant_in, const Controller& control,
+                                 const EquilibriaOptions& opt,
+                                 const PerturbationSet& perturbations) {
+  // On an eccentric orbit nothing rests in the orbital frame; the analysis is that of the
+  // circular orbit with the same mean motion (EquilibriaReport::eccentricity says so).
+  Plant plant = plant_in;
+  plant.eccentricity = 0.0;
+  const ClosedLoop loop(plant, control, perturbations);
+  const RestResidual g(loop);
+  EquilibriaReport report;
+  report.eccentricity = plant_in.eccentricity;
+  report.exact_model =
+      (control.model_inertia - plant.inertia).norm() <= 1e-12 * plant.inertia.norm();
+  // Whether the rest points are critical points of U is the law's and the perturbations' to
+  // say (dynamics/laws/, dynamics/perturbation.hpp), not an assumption of this file.
+  report.potential = report.exact_model && law_traits(control.law).potential_equilibria &&
+                     perturbations.keeps_potential(control.law);
+
+  const double tol_abs = opt.tol * residual_scale(loop);
+
+  std::vector<Mat3> starts = axis_rotations();
+  std::mt19937_64 gen(opt.seed);
+  for (int i = 0; i < opt.starts; ++i) starts.push_back(random_rotation(gen));
+  for (const RestPoint& p :
+       distinct_rest_points(g, starts, tol_abs, opt.dedup_angle, report.newton_converged))
+    report.equilibria.push_back(equilibrium_at(p, loop, control, g, report.potential));
+  std::stable_sort(report.equilibria.begin(), report.equilibria.end(),
+                   [](const Equilibrium& a, const Equilibrium& b) { return a.U < b.U; });
+
+  // The target: the equilibrium nearest to R = I, if within target_angle.
+  Equilibrium* nearest = nullptr;
+  for (Equilibrium& e : report.equilibria) {
+    if (!nearest || e.target_distance < nearest->target_distance) nearest = &e;
+  }
+  if (nearest && nearest->target_distance <= opt.target_angle) nearest->is_target = true;
+
+  const bool degenerate = count_indices(report);
+  morse_check(report, degenerate, control.law);
   return report;
 }
 
