@@ -77,6 +77,24 @@ const Keys kTopLevel = [] {
 const Keys kMapVariables = words_of<MapVariable>();
 const Keys kSweepKeys = {"parameter", "values", "range"};
 
+// The perturbations' parameters a sweep may name: each scalar one, and each component of a
+// 3-vector one. (The keys are kept in a static: Keys holds views.)
+const std::vector<std::string>& sweepable_perturbation_keys() {
+  static const std::vector<std::string> keys = [] {
+    std::vector<std::string> k;
+    for (const PerturbationKind* kind : perturbation_kinds())
+      for (const ParamDecl& d : kind->params()) {
+        if (!d.is_vector) {
+          k.push_back(kind->key(d.key));
+        } else {
+          for (const char* c : {".x", ".y", ".z"}) k.push_back(kind->key(d.key) + c);
+        }
+      }
+    return k;
+  }();
+  return keys;
+}
+
 // The parse itself: the keys of each section read by their declarations (io/config_schema.hpp)
 // in the order of a study file, around each section's rules, the checks that tie several keys
 // together. Sections that depend on others (control on plant, sweep on control and integrator)
@@ -223,144 +241,149 @@ class StudyParser {
   // The [sweep] table; after [control] and [integrator], whose values it replaces or depends on.
   void parse_sweep() {
     const Section s = r.section(root, "sweep", kSweepKeys);
-    if (s.table != nullptr) {
-      r.note(*s.table, "sweep");  // where validate()'s issues about the sweep's rows point
-      SweepSpec sw;
-      const toml::node* pn = s.get("parameter");
-      if (pn == nullptr) {
-        r.fail(*s.table, s.key("parameter"),
-               fmt::format("a sweep needs `parameter`; add parameter = one of {}",
-                           quoted_list(words_of<SweepParameter>())));
+    if (s.table == nullptr) return;
+    r.note(*s.table, "sweep");  // where validate()'s issues about the sweep's rows point
+    SweepSpec sw;
+    const std::optional<ParamDecl> swept_decl = sweep_parameter(s, sw);
+    const toml::node* vn = s.get("values");
+    const toml::node* rn = s.get("range");
+    if (vn != nullptr && rn != nullptr) {
+      const toml::node& second = later_of(*vn, *rn);
+      r.fail(second, s.key(&second == vn ? "values" : "range"),
+             "give either values or range, not both; remove one");
+    }
+    if (vn == nullptr && rn == nullptr) {
+      r.fail(*s.table, s.key("values"),
+             "a sweep needs `values = [...]` or `range = { from = ..., to = ..., count = ... }`; "
+             "add one");
+    }
+    // Each swept value must be valid for its parameter, as the literal would be.
+    const Range allowed =
+        swept_decl ? Range{swept_decl->min, swept_decl->max, swept_decl->min_open, false}
+        : sw.parameter == SweepParameter::eccentricity ? kEccentricity
+        : (sw.parameter == SweepParameter::kd || sw.parameter == SweepParameter::omega0)
+            ? kNonNegative
+            : kPositive;
+    const std::string why =
+        fmt::format("every value of {} must be {}", sw.parameter_name(), allowed.describe());
+    sw.values = vn != nullptr ? sweep_values(*vn, s.key("values"), allowed, why)
+                              : sweep_range(*rn, s.key("range"), allowed, why);
+    set_first_sweep_value(sw, swept_decl);
+    cfg.sweep = std::move(sw);
+  }
+
+  // The sweep's `parameter` into sw: one of the fixed sweep parameters, or a perturbation's
+  // scalar parameter, whose declaration is returned then.
+  std::optional<ParamDecl> sweep_parameter(const Section& s, SweepSpec& sw) const {
+    const toml::node* pn = s.get("parameter");
+    if (pn == nullptr) {
+      r.fail(*s.table, s.key("parameter"),
+             fmt::format("a sweep needs `parameter`; add parameter = one of {}",
+                         quoted_list(words_of<SweepParameter>())));
+    }
+    Keys words = words_of<SweepParameter>();
+    for (const std::string& k : sweepable_perturbation_keys()) words.emplace_back(k);
+    const std::string word = r.one_of(*pn, s.key("parameter"), words, "sweep parameter");
+    std::optional<ParamDecl> swept_decl;
+    if (const auto fixed = parse_keyword<SweepParameter>(word)) {
+      sw.parameter = *fixed;
+    } else {
+      sw.parameter = SweepParameter::perturbation;
+      sw.perturbation_key = word;
+      const std::string target = sw.perturbation_target().first;
+      for (const PerturbationKind* kind : perturbation_kinds())
+        for (const ParamDecl& d : kind->params())
+          if (kind->key(d.key) == target) swept_decl = d;
+    }
+    const toml::node* integrator = root.get("integrator");
+    const bool horizon_in_orbits = integrator != nullptr && integrator->as_table() != nullptr &&
+                                   integrator->as_table()->get("orbits") != nullptr;
+    if (sw.parameter == SweepParameter::omega0 && horizon_in_orbits) {
+      r.fail(*pn, s.key("parameter"),
+             "sweeping orbit.omega0 with [integrator] orbits would change the horizon with "
+             "every value; give t_final in seconds instead");
+    }
+    return swept_decl;
+  }
+
+  // The swept values of `values = [...]` (node vn, key `key`), each in `allowed`.
+  std::vector<double> sweep_values(const toml::node& vn, const std::string& key,
+                                   const Range& allowed, const std::string& why) const {
+    const toml::array* a = vn.as_array();
+    if (a == nullptr) {
+      r.fail(vn, key,
+             fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
+                         type_phrase(vn.type())));
+    }
+    if (a->empty()) {
+      r.fail(vn, key, "a sweep needs at least one value; list them, e.g. values = [0.5, 1.0, 2.0]");
+    }
+    std::vector<double> values;
+    for (std::size_t i = 0; i < a->size(); ++i)
+      values.push_back(r.number_in((*a)[i], fmt::format("{}[{}]", key, i), allowed, why));
+    return values;
+  }
+
+  // The swept values of `range = { from, to, count }` (node rn, key `key`), both ends in
+  // `allowed`: linear and inclusive of both ends.
+  std::vector<double> sweep_range(const toml::node& rn, const std::string& key,
+                                  const Range& allowed, const std::string& why) const {
+    const toml::table* t = rn.as_table();
+    if (t == nullptr) {
+      r.fail(rn, key,
+             fmt::format("expected a table, got {}; write range = {{ from = 0.5, to = 2.5, "
+                         "count = 5 }}",
+                         type_phrase(rn.type())));
+    }
+    r.check_keys(*t, key, {"from", "to", "count"}, "a sweep range");
+    for (const char* f : {"from", "to", "count"}) {
+      if (t->get(f) == nullptr) {
+        r.fail(rn, key, fmt::format("a sweep range needs `{}`; give from, to and count", f));
       }
-      // One of the fixed sweep parameters, or a perturbation's scalar parameter.
-      // (The keys are kept in a static: Keys holds views.)
-      static const std::vector<std::string> perturbation_keys = [] {
-        std::vector<std::string> k;
-        for (const PerturbationKind* kind : perturbation_kinds())
-          for (const ParamDecl& d : kind->params()) {
-            if (!d.is_vector) {
-              k.push_back(kind->key(d.key));
-            } else {
-              for (const char* c : {".x", ".y", ".z"}) k.push_back(kind->key(d.key) + c);
-            }
-          }
-        return k;
-      }();
-      Keys words = words_of<SweepParameter>();
-      for (const std::string& k : perturbation_keys) words.emplace_back(k);
-      const std::string word = r.one_of(*pn, s.key("parameter"), words, "sweep parameter");
-      std::optional<ParamDecl> swept_decl;
-      if (const auto fixed = parse_keyword<SweepParameter>(word)) {
-        sw.parameter = *fixed;
-      } else {
-        sw.parameter = SweepParameter::perturbation;
-        sw.perturbation_key = word;
-        const std::string target = sw.perturbation_target().first;
-        for (const PerturbationKind* kind : perturbation_kinds())
-          for (const ParamDecl& d : kind->params())
-            if (kind->key(d.key) == target) swept_decl = d;
+    }
+    const double from = r.number_in(*t->get("from"), key + ".from", allowed, why);
+    const double to = r.number_in(*t->get("to"), key + ".to", allowed, why);
+    const std::int64_t count = r.integer_in(*t->get("count"), key + ".count", 2, 1000000,
+                                            "a range has at least its two end points");
+    if (from == to) {
+      r.fail(*t->get("to"), key + ".to",
+             "from and to are equal, which would repeat one value; use values = [x] for a "
+             "single value");
+    }
+    // The last value is set exactly to `to` so that it does not carry the rounding of the step.
+    std::vector<double> values;
+    for (std::int64_t i = 0; i < count; ++i) {
+      values.push_back(from +
+                       (to - from) * static_cast<double>(i) / static_cast<double>(count - 1));
+    }
+    values.back() = to;
+    return values;
+  }
+
+  // A swept gain replaces the study's own gain, of either kind (the example of
+  // docs/MODEL.md#study-config sets K = 13 and sweeps control.K_rel): the base configuration
+  // then states the swept quantity at its first value and exactly one gain is set.
+  void set_first_sweep_value(const SweepSpec& sw, const std::optional<ParamDecl>& swept_decl) {
+    if (sw.parameter == SweepParameter::K_rel) {
+      cfg.K.reset();
+      cfg.K_rel = Distribution::literal_of(sw.values.front());
+    } else if (sw.parameter == SweepParameter::K) {
+      cfg.K_rel.reset();
+      cfg.K = Distribution::literal_of(sw.values.front());
+    } else if (sw.parameter == SweepParameter::perturbation) {
+      // A swept perturbation parameter is set by the sweep, which switches it on.
+      // (One component of a 3-vector parameter: the others stay as the study sets them, or 0.)
+      const auto [key, component] = sw.perturbation_target();
+      PerturbationParam* have = nullptr;
+      for (PerturbationParam& p : cfg.perturbation_params)
+        if (p.key == key) have = &p;
+      if (have == nullptr) {
+        have = &cfg.perturbation_params.emplace_back();
+        have->key = key;
+        have->is_vector = swept_decl && swept_decl->is_vector;
+        have->value = VectorParam::literal_of(Vec3::Zero());
       }
-      const toml::node* integrator = root.get("integrator");
-      const bool horizon_in_orbits = integrator != nullptr && integrator->as_table() != nullptr &&
-                                     integrator->as_table()->get("orbits") != nullptr;
-      if (sw.parameter == SweepParameter::omega0 && horizon_in_orbits) {
-        r.fail(*pn, s.key("parameter"),
-               "sweeping orbit.omega0 with [integrator] orbits would change the horizon with "
-               "every value; give t_final in seconds instead");
-      }
-      const toml::node* vn = s.get("values");
-      const toml::node* rn = s.get("range");
-      if (vn != nullptr && rn != nullptr) {
-        const toml::node& second = later_of(*vn, *rn);
-        r.fail(second, s.key(&second == vn ? "values" : "range"),
-               "give either values or range, not both; remove one");
-      }
-      if (vn == nullptr && rn == nullptr) {
-        r.fail(*s.table, s.key("values"),
-               "a sweep needs `values = [...]` or `range = { from = ..., to = ..., count = ... }`; "
-               "add one");
-      }
-      // Each swept value must be valid for its parameter, as the literal would be.
-      const Range allowed =
-          swept_decl ? Range{swept_decl->min, swept_decl->max, swept_decl->min_open, false}
-          : sw.parameter == SweepParameter::eccentricity ? kEccentricity
-          : (sw.parameter == SweepParameter::kd || sw.parameter == SweepParameter::omega0)
-              ? kNonNegative
-              : kPositive;
-      const std::string why =
-          fmt::format("every value of {} must be {}", sw.parameter_name(), allowed.describe());
-      if (vn != nullptr) {
-        const toml::array* a = vn->as_array();
-        if (a == nullptr) {
-          r.fail(*vn, s.key("values"),
-                 fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
-                             type_phrase(vn->type())));
-        }
-        if (a->empty()) {
-          r.fail(*vn, s.key("values"),
-                 "a sweep needs at least one value; list them, e.g. values = [0.5, 1.0, 2.0]");
-        }
-        for (std::size_t i = 0; i < a->size(); ++i) {
-          sw.values.push_back(
-              r.number_in((*a)[i], fmt::format("{}[{}]", s.key("values"), i), allowed, why));
-        }
-      } else {
-        const std::string key = s.key("range");
-        const toml::table* t = rn->as_table();
-        if (t == nullptr) {
-          r.fail(*rn, key,
-                 fmt::format("expected a table, got {}; write range = {{ from = 0.5, to = 2.5, "
-                             "count = 5 }}",
-                             type_phrase(rn->type())));
-        }
-        r.check_keys(*t, key, {"from", "to", "count"}, "a sweep range");
-        for (const char* f : {"from", "to", "count"}) {
-          if (t->get(f) == nullptr) {
-            r.fail(*rn, key, fmt::format("a sweep range needs `{}`; give from, to and count", f));
-          }
-        }
-        const double from = r.number_in(*t->get("from"), key + ".from", allowed, why);
-        const double to = r.number_in(*t->get("to"), key + ".to", allowed, why);
-        const std::int64_t count = r.integer_in(*t->get("count"), key + ".count", 2, 1000000,
-                                                "a range has at least its two end points");
-        if (from == to) {
-          r.fail(*t->get("to"), key + ".to",
-                 "from and to are equal, which would repeat one value; use values = [x] for a "
-                 "single value");
-        }
-        // Linear and inclusive of both ends; the last value is set exactly to `to` so that it
-        // does not carry the rounding of the step.
-        for (std::int64_t i = 0; i < count; ++i) {
-          sw.values.push_back(from + (to - from) * static_cast<double>(i) /
-                                         static_cast<double>(count - 1));
-        }
-        sw.values.back() = to;
-      }
-      // A swept gain replaces the study's own gain, of either kind (the example of
-      // docs/MODEL.md#study-config sets K = 13 and sweeps control.K_rel): the base configuration
-      // then states the swept quantity at its first value and exactly one gain is set.
-      if (sw.parameter == SweepParameter::K_rel) {
-        cfg.K.reset();
-        cfg.K_rel = Distribution::literal_of(sw.values.front());
-      } else if (sw.parameter == SweepParameter::K) {
-        cfg.K_rel.reset();
-        cfg.K = Distribution::literal_of(sw.values.front());
-      } else if (sw.parameter == SweepParameter::perturbation) {
-        // A swept perturbation parameter is set by the sweep, which switches it on.
-        // (One component of a 3-vector parameter: the others stay as the study sets them, or 0.)
-        const auto [key, component] = sw.perturbation_target();
-        PerturbationParam* have = nullptr;
-        for (PerturbationParam& p : cfg.perturbation_params)
-          if (p.key == key) have = &p;
-        if (have == nullptr) {
-          have = &cfg.perturbation_params.emplace_back();
-          have->key = key;
-          have->is_vector = swept_decl && swept_decl->is_vector;
-          have->value = VectorParam::literal_of(Vec3::Zero());
-        }
-        have->value.comp[component] = Distribution::literal_of(sw.values.front());
-      }
-      cfg.sweep = std::move(sw);
+      have->value.comp[component] = Distribution::literal_of(sw.values.front());
     }
   }
 
