@@ -16,7 +16,6 @@ namespace {
 
 using namespace toml_text;
 using namespace toml_read;
-using H = FieldRole;
 constexpr std::int64_t kIntMax = std::numeric_limits<std::int64_t>::max();
 
 std::string g(double v) {
@@ -204,7 +203,7 @@ KeyDecl read_by_rules(KeyDecl d) {
 void study_keys(std::vector<KeyDecl>& s) {
   KeyDecl name = key("study", "name", "",
                      "output name (`results/<name>.h5`; 1–200 letters, digits, `_`, `.`, `-`)",
-                     "`study`", H::computation);
+                     "`study`", FieldRole::computation);
   name.read = [](const KeyRead& k, StudyConfig& c) {
     c.name = k.r.string(k.node, k.key);
     if (!is_plain_name(c.name))
@@ -224,13 +223,14 @@ void study_keys(std::vector<KeyDecl>& s) {
       name, [](const StudyConfig& c) { return quoted(c.name); },
       [](const StudyConfig& c) { return c.name; }));
   s.push_back(integer(
-      key("study", "samples", "", "runs per sweep value", "1000", H::computation),
+      key("study", "samples", "", "runs per sweep value", "1000", FieldRole::computation),
       [](auto& c) -> auto& { return c.samples; }, 1, kIntMax, "a study needs at least one sample"));
   s.push_back(integer(
-      key("study", "seed", "", "master seed", "1", H::computation),
+      key("study", "seed", "", "master seed", "1", FieldRole::computation),
       [](auto& c) -> auto& { return c.seed; }, 0, kIntMax, "the seed is a non-negative integer"));
   s.push_back(number(
-      key("study", "confidence", "", "level of the summary's intervals", "0.95", H::computation),
+      key("study", "confidence", "", "level of the summary's intervals", "0.95",
+          FieldRole::computation),
       [](auto& c) -> auto& { return c.confidence; }, kOpenUnit, "a confidence level such as 0.95"));
 }
 
@@ -240,15 +240,15 @@ void orbit_keys(std::vector<KeyDecl>& s) {
           "orbital rate ω0 (the mean motion of an eccentric orbit); 1 works in orbital time units "
           "(one orbit = 2π); below 0.01 rad/s (a real orbit) the defaults marked † do not apply "
           "and the study must set those keys ([docs/MODEL.md](docs/MODEL.md#units)); at most 1e3",
-          "1", H::hypothesis),
+          "1", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.omega0; }, kNonNegative,
       "the orbital rate [rad/s] is >= 0 (0 gives a torque-free case)"));
   s.push_back(number(
-      key("orbit", "eccentricity", "", "eccentric orbit, 0 ≤ e < 1", "0", H::hypothesis),
+      key("orbit", "eccentricity", "", "eccentric orbit, 0 ≤ e < 1", "0", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.eccentricity; }, kEccentricity,
       "an elliptic orbit has 0 <= e < 1"));
   KeyDecl nu0 =
-      key("orbit", "true_anomaly0_deg", "deg", "true anomaly at t = 0", "0", H::hypothesis);
+      key("orbit", "true_anomaly0_deg", "deg", "true anomaly at t = 0", "0", FieldRole::hypothesis);
   nu0.read = [](const KeyRead& k, StudyConfig& c) {
     c.true_anomaly0 =
         k.r.number_in(k.node, k.key, Range{}, "the true anomaly at t = 0 [deg]") * kPi / 180.0;
@@ -264,7 +264,7 @@ void orbit_keys(std::vector<KeyDecl>& s) {
 
 void plant_keys(std::vector<KeyDecl>& s) {
   KeyDecl model = key("plant", "model", "", "`\"rigid\"` or `\"gyrostat\"`",
-                      "rigid (gyrostat for law = \"gyrostat\")", H::hypothesis);
+                      "rigid (gyrostat for law = \"gyrostat\")", FieldRole::hypothesis);
   s.push_back(read_by_rules(written(
       model, [](const StudyConfig& c) { return quoted(c.gyrostat ? "gyrostat" : "rigid"); },
       [](const StudyConfig& c) { return std::string(c.gyrostat ? "gyrostat" : "rigid"); })));
@@ -272,12 +272,12 @@ void plant_keys(std::vector<KeyDecl>& s) {
       key("plant", "inertia", "kg*m^2",
           "principal moments (for a gyrostat, Θ*, the total inertia); redrawn until physical "
           "(positive, triangle inequality); within [1e-12, 1e12]",
-          "[4, 5, 6]", H::hypothesis),
+          "[4, 5, 6]", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.inertia; }));
   s.push_back(optional_scalar(
       key("plant", "inertia_misalignment_deg", "deg",
           "rotation of the principal axes about a random axis by this angle", "none",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.inertia_misalignment_deg; },
       "none (principal axes on the body axes)"));
   const auto gyrostat_only = [](const char* k, std::string hint, std::optional<Range> must) {
@@ -296,7 +296,7 @@ void plant_keys(std::vector<KeyDecl>& s) {
         key("plant", k, inertia ? "kg*m^2" : "N*m*s",
             inertia ? "gyrostat only: wheel axial inertias I"
                     : "gyrostat only: initial wheel momentum H(0)",
-            "[0, 0, 0]", H::hypothesis),
+            "[0, 0, 0]", FieldRole::hypothesis),
         [inertia](auto& c) -> auto& { return inertia ? c.wheel_inertia : c.wheel_momentum0; });
     const auto read = gyrostat_only(k, inertia ? "a wheel's axial inertia is >= 0 [kg*m^2]" : "",
                                     inertia ? std::optional<Range>(kNonNegative) : std::nullopt);
@@ -315,7 +315,7 @@ void control_keys(std::vector<KeyDecl>& s) {
   KeyDecl law = key("control", "law", "",
                     "`\"full_state\"` (1.4), `\"rate_free\"` (1.21), `\"gyrostat\"` (2.5), or the "
                     "textbook baseline `\"quaternion_pd\"`",
-                    "full_state (gyrostat for a gyrostat plant)", H::hypothesis);
+                    "full_state (gyrostat for a gyrostat plant)", FieldRole::hypothesis);
   s.push_back(read_by_rules(written(
       law, [](const StudyConfig& c) { return quoted(law_name(c.law)); },
       [](const StudyConfig& c) { return std::string(law_name(c.law)); })));
@@ -326,7 +326,7 @@ void control_keys(std::vector<KeyDecl>& s) {
             is_n ? "body axis to align with the radius vector; **required** (or `target`)"
                  : "body axis to align with the orbit normal, orthogonal to n; **required** "
                    "(or `target`)",
-            "none: required", H::hypothesis);
+            "none: required", FieldRole::hypothesis);
     d.read = [is_n](const KeyRead& k, StudyConfig& c) {
       (is_n ? c.n : c.m) = k.r.literal_vec3(k.node, k.key);
     };
@@ -347,7 +347,7 @@ void control_keys(std::vector<KeyDecl>& s) {
   KeyDecl target = key("control", "target", "",
                        "instead of n, m: `\"random\"` (Haar-uniform orthonormal pair per sample) "
                        "or `\"principal\"` (signed principal axes of the sampled inertia)",
-                       "none (fixed n, m)", H::hypothesis);
+                       "none (fixed n, m)", FieldRole::hypothesis);
   target.read = [](const KeyRead& k, StudyConfig& c) {
     c.target = k.r.keyword<TargetKind>(k.node, k.key, "target sampler");
   };
@@ -368,7 +368,7 @@ void control_keys(std::vector<KeyDecl>& s) {
   // K and K_rel: one of the two (the section's rules); quaternion_pd uses K only without kp.
   const auto uses_K = [](const StudyConfig& c) { return c.law != Law::quaternion_pd || !c.kp; };
   KeyDecl K = optional_scalar(
-      key("control", "K", "kg*m^2", "the gain: λ = K ω0²", "13", H::hypothesis),
+      key("control", "K", "kg*m^2", "the gain: λ = K ω0²", "13", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.K; }, "", kPositive,
       "the gain K (lambda = K omega0^2) is positive");
   K.write = [](const StudyConfig& c) -> std::optional<std::string> {
@@ -379,17 +379,17 @@ void control_keys(std::vector<KeyDecl>& s) {
   KeyDecl Krel = optional_scalar(
       key("control", "K_rel", "",
           "instead of K: K / max principal moment of the controller's model; at most 1e6", "none",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.K_rel; }, "", kPositive,
       "the gain K_rel = K / max principal moment is positive");
   s.push_back(only_if(Krel, uses_K));
   s.push_back(scalar(
-      key("control", "kd", "N*m*s", "damping gain", "1 †", H::hypothesis),
+      key("control", "kd", "N*m*s", "damping gain", "1 †", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.kd; }, kNonNegative,
       "the damping gain kd is >= 0 (0 is undamped)"));
   KeyDecl kp = optional_scalar(
       key("control", "kp", "N*m", "`quaternion_pd` only: attitude stiffness [N·m/rad]", "λ = K ω0²",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.kp; }, "lambda = K omega0^2 (quaternion_pd only)", kPositive,
       "the attitude gain kp [N*m] is positive");
   auto read_kp = kp.read;
@@ -408,7 +408,7 @@ void control_keys(std::vector<KeyDecl>& s) {
   KeyDecl model = key("control", "model_inertia", "kg*m^2",
                       "controller's model Θ̂: `\"exact\"` (= plant, per sample), `\"nominal\"` (the "
                       "nominal plant), or principal moments (literal or distribution)",
-                      "exact", H::hypothesis);
+                      "exact", FieldRole::hypothesis);
   model.read = [](const KeyRead& k, StudyConfig& c) {
     if (k.node.is_string()) {
       c.model_inertia.kind = k.r.keyword<ModelInertiaKind>(k.node, k.key, "model_inertia");
@@ -452,7 +452,7 @@ void initial_keys(std::vector<KeyDecl>& s) {
   KeyDecl att = key("initial", "attitude", "",
                     "`\"uniform\"` (Haar measure on SO(3)) or `{ dist = \"ball\", max_angle_deg = "
                     "X }` (uniform in the geodesic ball around the target)",
-                    "uniform", H::hypothesis);
+                    "uniform", FieldRole::hypothesis);
   att.read = [](const KeyRead& k, StudyConfig& c) {
     if (k.node.is_string()) {
       k.r.one_of(k.node, k.key, {name_of(AttitudeKind::uniform)}, "attitude distribution");
@@ -501,7 +501,7 @@ void initial_keys(std::vector<KeyDecl>& s) {
   s.push_back(att);
   s.push_back(vector(
       key("initial", "omega_rel", "rad/s", "initial ω1 per component", "normal, σ = 0.1 †",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.omega_rel; }));
 }
 
@@ -511,14 +511,14 @@ void integrator_keys(std::vector<KeyDecl>& s) {
           "`\"auto\"` (the fastest measured stepper for the tolerance, "
           "[docs/PERFORMANCE.md](docs/PERFORMANCE.md)), `\"dopri5\"`, `\"rkf78\"`, "
           "`\"cash_karp54\"`, `\"dop853\"` (adaptive) or `\"rk4\"` (fixed `fixed_step`)",
-          "auto", H::computation),
+          "auto", FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.method; }, "integration method"));
   for (const char* tol : {"rtol", "atol"}) {
     const bool rel = tol[0] == 'r';
     KeyDecl d = number(
         key("integrator", tol, "",
             rel ? "relative error tolerance, below 1" : "absolute error tolerance, below 1",
-            rel ? "1e-9" : "1e-12", H::computation),
+            rel ? "1e-9" : "1e-12", FieldRole::computation),
         [rel](auto& c) -> auto& { return rel ? c.integrator.rtol : c.integrator.atol; }, kPositive,
         rel ? "a relative tolerance such as 1e-9" : "an absolute tolerance such as 1e-12");
     auto read = d.read;
@@ -538,12 +538,12 @@ void integrator_keys(std::vector<KeyDecl>& s) {
   KeyDecl tf = number(
       key("integrator", "t_final", "s",
           "horizon (or `orbits`: t_final = orbits·2π/ω0; give one of the two)", "200 †",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.integrator.t_final; }, kPositive, "the horizon in seconds");
   tf.covers = {"integrator.orbits"};
   s.push_back(tf);
   KeyDecl orbits = key("integrator", "orbits", "", "the horizon in orbits, instead of t_final",
-                       "none", H::hypothesis);
+                       "none", FieldRole::hypothesis);
   orbits.read = [](const KeyRead& k, StudyConfig& c) {
     const double n = k.r.number_in(k.node, k.key, kPositive, "the horizon in orbits");
     if (!(c.omega0 > 0.0))
@@ -554,13 +554,13 @@ void integrator_keys(std::vector<KeyDecl>& s) {
   s.push_back(orbits);  // written, compared and shown as t_final
   s.push_back(integer(
       key("integrator", "max_steps", "", "step budget (attempted steps) of a run", "2e6",
-          H::computation),
+          FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.max_steps; }, 1, kIntMax,
       "the step budget of one run"));
   KeyDecl min_step = number(
       key("integrator", "min_step", "s",
           "smallest step before `integrator_failure`; 0 means 1e-12·max(1, t_final); below t_final",
-          "0", H::computation),
+          "0", FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.min_step; }, kNonNegative,
       "the smallest step [s] before a run is an integrator_failure (0: 1e-12 t_final)");
   auto read_min = min_step.read;
@@ -576,7 +576,7 @@ void integrator_keys(std::vector<KeyDecl>& s) {
   };
   s.push_back(min_step);
   KeyDecl max_step = number(
-      key("integrator", "max_step", "s", "largest step", "inf", H::computation),
+      key("integrator", "max_step", "s", "largest step", "inf", FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.max_step; }, kPositive, "the largest step [s]",
       true);
   auto read_max = max_step.read;
@@ -591,7 +591,7 @@ void integrator_keys(std::vector<KeyDecl>& s) {
   };
   s.push_back(max_step);
   KeyDecl fixed = number(
-      key("integrator", "fixed_step", "s", "the rk4 step", "0.01", H::computation),
+      key("integrator", "fixed_step", "s", "the rk4 step", "0.01", FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.fixed_step; }, kPositive, "the rk4 step [s]");
   auto read_fixed = fixed.read;
   fixed.read = [read_fixed](const KeyRead& k, StudyConfig& c) {
@@ -615,7 +615,7 @@ void integrator_keys(std::vector<KeyDecl>& s) {
       only_if(fixed, [](const StudyConfig& c) { return c.integrator.method == Method::rk4; }));
   s.push_back(number(
       key("integrator", "max_wall_seconds", "s", "per-run wall-clock limit → `timeout`", "60",
-          H::computation),
+          FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.max_wall_seconds; }, kPositive,
       "the wall-clock limit of one run [s]", true));
 }
@@ -623,25 +623,25 @@ void integrator_keys(std::vector<KeyDecl>& s) {
 void convergence_keys(std::vector<KeyDecl>& s) {
   s.push_back(degrees_key(
       key("convergence", "angle_tol_deg", "deg", "target tolerance on err_n, err_m", "0.1",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.angle_tol; }, Range{0.0, 180.0, true, true},
       "the angle tolerance on err_n and err_m [deg], e.g. 0.1"));
   s.push_back(number(
       key("convergence", "rate_tol", "rad/s", "rest tolerance on \\|ω1\\|", "1e-4 †",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.rate_tol; }, kPositive,
       "the rate below which a run is at rest [rad/s], e.g. 1e-4"));
   s.push_back(only_if(
       number(
           key("convergence", "dwell", "s", "instantaneous rule: how long a run must stay at rest",
-              "10 †", H::hypothesis),
+              "10 †", FieldRole::hypothesis),
           [](auto& c) -> auto& { return c.convergence.dwell; }, kNonNegative,
           "how long [s] a run must stay at rest"),
       [](const StudyConfig& c) { return c.convergence.rule != ConvergenceRule::window; }));
   KeyDecl window = number(
       key("convergence", "window", "s",
           "final window for the pointing statistics and the window rule", "one orbit, 2π/ω0",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.window; }, kPositive,
       "the final window [s] over which pointing is measured (default one "
       "orbit, 2*pi/omega0)");
@@ -663,11 +663,12 @@ void convergence_keys(std::vector<KeyDecl>& s) {
       key("convergence", "rule", "",
           "`\"auto\"` (the window rule for a noisy or periodically forced loop, else "
           "instantaneous), `\"instantaneous\"`, `\"window\"`",
-          "auto", H::hypothesis),
+          "auto", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.rule; }, "convergence rule"));
   s.push_back(number(
       key("convergence", "pointing_quantile", "",
-          "window rule: the fraction of the window inside the tolerance", "0.95", H::hypothesis),
+          "window rule: the fraction of the window inside the tolerance", "0.95",
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.pointing_quantile; },
       Range{0.5, 1.0, true, false},
       "the fraction of the final window that the error must spend inside the "
@@ -676,7 +677,7 @@ void convergence_keys(std::vector<KeyDecl>& s) {
       key("convergence", "drift_fraction", "",
           "the largest trend of the error over the window or a dwell, as a "
           "fraction of the tolerance",
-          "0.5", H::hypothesis),
+          "0.5", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.drift_fraction; }, Range{0.0, 10.0, true, false},
       "the largest trend of the error over the window, as a fraction of "
       "angle_tol, that is no drift, e.g. 0.5"));
@@ -684,22 +685,22 @@ void convergence_keys(std::vector<KeyDecl>& s) {
       key("convergence", "equilibrium_margin_deg", "deg",
           "at-rest outcomes: how near a rest point (or forced orbit) of the "
           "run's own loop a run must rest",
-          "1", H::hypothesis),
+          "1", FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.equilibrium_margin; },
       Range{0.0, 90.0, true, false},
       "how near [deg] a run must rest to an equilibrium of its loop, e.g. 1"));
   s.push_back(number(
       key("convergence", "rate_bound", "rad/s", "\\|ω1\\| above it → `diverged`", "1e3",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.rate_bound; }, kPositive,
       "above this rate [rad/s] a run is diverged", true));
   s.push_back(number(
       key("convergence", "momentum_bound", "N*m*s", "\\|H\\| above it → `diverged`", "inf",
-          H::hypothesis),
+          FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.convergence.momentum_bound; }, kPositive,
       "above this wheel momentum [N*m*s] a run is diverged", true));
   KeyDecl early = key("convergence", "early_stop", "", "stop a run once its outcome is certain",
-                      "true", H::computation);
+                      "true", FieldRole::computation);
   early.read = [](const KeyRead& k, StudyConfig& c) {
     c.convergence.stop_on_certificate = c.convergence.stop_on_dwell = k.r.boolean(k.node, k.key);
   };
@@ -727,7 +728,7 @@ void sweep_keys(std::vector<KeyDecl>& s) {
                   "`control.kp`, `plant.inertia_scale`, `orbit.omega0`, `orbit.eccentricity`, or "
                   "any perturbation key (one component of a vector one, e.g. "
                   "`disturbance.torque_body.y`)",
-                  "none", H::hypothesis);
+                  "none", FieldRole::hypothesis);
   p.write = [](const StudyConfig& c) -> std::optional<std::string> {
     if (!c.sweep) return std::nullopt;
     return quoted(c.sweep->parameter_name());
@@ -739,7 +740,8 @@ void sweep_keys(std::vector<KeyDecl>& s) {
     return std::nullopt;  // shown with the values
   };
   s.push_back(p);
-  KeyDecl v = key("sweep", "values", "", "the swept values (or `range`)", "", H::hypothesis);
+  KeyDecl v =
+      key("sweep", "values", "", "the swept values (or `range`)", "", FieldRole::hypothesis);
   v.write = [](const StudyConfig& c) -> std::optional<std::string> {
     if (!c.sweep) return std::nullopt;
     return num_list(c.sweep->values);
@@ -762,34 +764,34 @@ void sweep_keys(std::vector<KeyDecl>& s) {
   v.covers = {"sweep.range"};
   s.push_back(v);
   s.push_back(key("sweep", "range", "", "instead of values: `{ from, to, count }`, linear", "",
-                  H::hypothesis));
+                  FieldRole::hypothesis));
 }
 
 void requirements_keys(std::vector<KeyDecl>& s) {
   s.push_back(optional_number(
       key("requirements", "p_converged_min", "", "`basin check`: the least P(converged)", "none",
-          H::computation),
+          FieldRole::computation),
       [](auto& c) -> auto& { return c.requirements.p_converged_min; }, kClosedUnit,
       "the least acceptable probability of convergence", "none"));
-  s.push_back(
-      only_if(number(
-                  key("requirements", "confidence", "",
-                      "`basin check`: the confidence of the bounds", "0.95", H::computation),
-                  [](auto& c) -> auto& { return c.requirements.confidence; }, kOpenUnit,
-                  "the confidence of the requirement check, e.g. 0.95"),
-              [](const StudyConfig& c) {
-                return c.requirements.p_converged_min || c.requirements.t_settle_max;
-              }));
+  s.push_back(only_if(
+      number(
+          key("requirements", "confidence", "", "`basin check`: the confidence of the bounds",
+              "0.95", FieldRole::computation),
+          [](auto& c) -> auto& { return c.requirements.confidence; }, kOpenUnit,
+          "the confidence of the requirement check, e.g. 0.95"),
+      [](const StudyConfig& c) {
+        return c.requirements.p_converged_min || c.requirements.t_settle_max;
+      }));
   s.push_back(optional_number(
       key("requirements", "t_settle_quantile", "",
           "`basin check`: the quantile of the settling time (with t_settle_max)", "none",
-          H::computation),
+          FieldRole::computation),
       [](auto& c) -> auto& { return c.requirements.t_settle_quantile; }, kOpenUnit,
       "the quantile of the settling time, e.g. 0.95", ""));
   s.push_back(optional_number(
       key("requirements", "t_settle_max", "s",
           "`basin check`: the largest acceptable settling time at that quantile", "none",
-          H::computation),
+          FieldRole::computation),
       [](auto& c) -> auto& { return c.requirements.t_settle_max; }, kPositive,
       "the largest acceptable settling time [s]", ""));
   // One comment names the pair.
@@ -801,11 +803,11 @@ void requirements_keys(std::vector<KeyDecl>& s) {
 void falsify_keys(std::vector<KeyDecl>& s) {
   s.push_back(word<FalsifyClaim>(
       key("falsify", "claim", "", "`basin falsify`: `\"unique_minimum\"` or `\"p_converged\"`",
-          "unique_minimum", H::computation),
+          "unique_minimum", FieldRole::computation),
       [](auto& c) -> auto& { return c.falsify.claim; }, "claim"));
   KeyDecl p = number(
       key("falsify", "p", "", "`basin falsify`: the claimed least P(converged) (claim p_converged)",
-          "0.99", H::computation),
+          "0.99", FieldRole::computation),
       [](auto& c) -> auto& { return c.falsify.p; }, kOpenUnit,
       "the claimed least probability of convergence, e.g. 0.99");
   auto read_p = p.read;
@@ -847,12 +849,12 @@ void falsify_keys(std::vector<KeyDecl>& s) {
     const auto member = n.member;
     s.push_back(integer(
         key("falsify", n.name, "", std::string("`basin falsify`: ") + n.meaning, n.default_text,
-            H::computation),
+            FieldRole::computation),
         [member](auto& c) -> auto& { return c.falsify.*member; }, n.lo, std::int64_t{1} << 40,
         n.hint));
   }
-  KeyDecl seed =
-      key("falsify", "seed", "", "`basin falsify`: its seed", "the study's seed", H::computation);
+  KeyDecl seed = key("falsify", "seed", "", "`basin falsify`: its seed", "the study's seed",
+                     FieldRole::computation);
   seed.read = [](const KeyRead& k, StudyConfig& c) {
     c.falsify.seed = static_cast<std::uint64_t>(
         k.r.integer_in(k.node, k.key, 0, kIntMax, "the seed is a non-negative integer"));
@@ -881,7 +883,8 @@ void perturbation_keys(std::vector<KeyDecl>& s) {
     for (const ParamDecl& p : kind->params()) {
       const std::string full = kind->key(p.key);
       const bool is_vector = p.is_vector;
-      KeyDecl d = key(kind->section(), p.key, p.units, p.meaning, "none (off)", H::hypothesis);
+      KeyDecl d =
+          key(kind->section(), p.key, p.units, p.meaning, "none (off)", FieldRole::hypothesis);
       d.perturbation = true;
       d.read = [full, is_vector](const KeyRead& k, StudyConfig& c) {
         PerturbationParam param;
@@ -936,7 +939,7 @@ void basin_map_keys(std::vector<KeyDecl>& s) {
                   "`[[basin_map]]` `name`, `x`, `x_range`, `x_bins`, `y`, `y_range`, `y_bins`: "
                   "converged fraction binned over `err_n0`, `err_m0`, `angle0` [deg], "
                   "`omega0_norm` [rad/s] or `K_rel`; without any, a default set is made",
-                  "a default set", H::computation);
+                  "a default set", FieldRole::computation);
   d.write = [](const StudyConfig& c) -> std::optional<std::string> {
     if (c.basin_maps.empty()) return std::nullopt;
     return basin_maps_toml(c);
