@@ -311,7 +311,8 @@ void plant_keys(std::vector<KeyDecl>& s) {
   }
 }
 
-void control_keys(std::vector<KeyDecl>& s) {
+// control.law, and the target: the fixed axes n and m or the sampler `target`.
+void law_and_target_keys(std::vector<KeyDecl>& s) {
   KeyDecl law = key("control", "law", "",
                     "`\"full_state\"` (1.4), `\"rate_free\"` (1.21), `\"gyrostat\"` (2.5), or the "
                     "textbook baseline `\"quaternion_pd\"`",
@@ -365,6 +366,10 @@ void control_keys(std::vector<KeyDecl>& s) {
                                                  : " (two columns of a Haar-uniform rotation)");
   };
   s.push_back(target);
+}
+
+// The gains: K or K_rel, kd, and quaternion_pd's kp.
+void gain_keys(std::vector<KeyDecl>& s) {
   // K and K_rel: one of the two (the section's rules); quaternion_pd uses K only without kp.
   const auto uses_K = [](const StudyConfig& c) { return c.law != Law::quaternion_pd || !c.kp; };
   KeyDecl K = optional_scalar(
@@ -405,6 +410,10 @@ void control_keys(std::vector<KeyDecl>& s) {
     return c.kp ? c.kp->describe(true) : std::string("lambda");
   };
   s.push_back(only_if(kp, [](const StudyConfig& c) { return c.law == Law::quaternion_pd; }));
+}
+
+// control.model_inertia, the controller's model of the inertia.
+void model_inertia_key(std::vector<KeyDecl>& s) {
   KeyDecl model = key("control", "model_inertia", "kg*m^2",
                       "controller's model Θ̂: `\"exact\"` (= plant, per sample), `\"nominal\"` (the "
                       "nominal plant), or principal moments (literal or distribution)",
@@ -446,6 +455,12 @@ void control_keys(std::vector<KeyDecl>& s) {
     return "principal moments " + c.model_inertia.principal.describe() + " kg*m^2";
   };
   s.push_back(model);
+}
+
+void control_keys(std::vector<KeyDecl>& s) {
+  law_and_target_keys(s);
+  gain_keys(s);
+  model_inertia_key(s);
 }
 
 void initial_keys(std::vector<KeyDecl>& s) {
@@ -505,7 +520,8 @@ void initial_keys(std::vector<KeyDecl>& s) {
       [](auto& c) -> auto& { return c.omega_rel; }));
 }
 
-void integrator_keys(std::vector<KeyDecl>& s) {
+// The method and its error tolerances.
+void method_keys(std::vector<KeyDecl>& s) {
   s.push_back(word<Method>(
       key("integrator", "method", "",
           "`\"auto\"` (the fastest measured stepper for the tolerance, "
@@ -535,6 +551,10 @@ void integrator_keys(std::vector<KeyDecl>& s) {
     };
     s.push_back(d);
   }
+}
+
+// The horizon, in seconds or orbits, and the step budget.
+void horizon_keys(std::vector<KeyDecl>& s) {
   KeyDecl tf = number(
       key("integrator", "t_final", "s",
           "horizon (or `orbits`: t_final = orbits·2π/ω0; give one of the two)", "200 †",
@@ -557,6 +577,10 @@ void integrator_keys(std::vector<KeyDecl>& s) {
           FieldRole::computation),
       [](auto& c) -> auto& { return c.integrator.max_steps; }, 1, kIntMax,
       "the step budget of one run"));
+}
+
+// The bounds of the adaptive step and the rk4 step.
+void step_size_keys(std::vector<KeyDecl>& s) {
   KeyDecl min_step = number(
       key("integrator", "min_step", "s",
           "smallest step before `integrator_failure`; 0 means 1e-12·max(1, t_final); below t_final",
@@ -613,6 +637,12 @@ void integrator_keys(std::vector<KeyDecl>& s) {
   };
   s.push_back(
       only_if(fixed, [](const StudyConfig& c) { return c.integrator.method == Method::rk4; }));
+}
+
+void integrator_keys(std::vector<KeyDecl>& s) {
+  method_keys(s);
+  horizon_keys(s);
+  step_size_keys(s);
   s.push_back(number(
       key("integrator", "max_wall_seconds", "s", "per-run wall-clock limit → `timeout`", "60",
           FieldRole::computation),
@@ -620,7 +650,8 @@ void integrator_keys(std::vector<KeyDecl>& s) {
       "the wall-clock limit of one run [s]", true));
 }
 
-void convergence_keys(std::vector<KeyDecl>& s) {
+// The tolerances of a converged run and the final window.
+void convergence_tolerance_keys(std::vector<KeyDecl>& s) {
   s.push_back(degrees_key(
       key("convergence", "angle_tol_deg", "deg", "target tolerance on err_n, err_m", "0.1",
           FieldRole::hypothesis),
@@ -659,6 +690,10 @@ void convergence_keys(std::vector<KeyDecl>& s) {
                           : std::string("one orbit");
   };
   s.push_back(window);
+}
+
+// The rule that decides convergence and the window rule's parameters.
+void convergence_rule_keys(std::vector<KeyDecl>& s) {
   s.push_back(word<ConvergenceRule>(
       key("convergence", "rule", "",
           "`\"auto\"` (the window rule for a noisy or periodically forced loop, else "
@@ -689,6 +724,11 @@ void convergence_keys(std::vector<KeyDecl>& s) {
       [](auto& c) -> auto& { return c.convergence.equilibrium_margin; },
       Range{0.0, 90.0, true, false},
       "how near [deg] a run must rest to an equilibrium of its loop, e.g. 1"));
+}
+
+void convergence_keys(std::vector<KeyDecl>& s) {
+  convergence_tolerance_keys(s);
+  convergence_rule_keys(s);
   s.push_back(number(
       key("convergence", "rate_bound", "rad/s", "\\|ω1\\| above it → `diverged`", "1e3",
           FieldRole::hypothesis),
