@@ -134,130 +134,158 @@ void print_text(const FalsifyReport& rep, std::size_t top) {
   }
 }
 
+// The command line of `basin falsify`.
+struct FalsifyArgs {
+  std::string study;
+  std::optional<std::uint64_t> configs, runs, refine, refine_designs, fresh_runs, seed;
+  std::optional<std::string> claim;
+  std::optional<double> p;
+  bool json = false, quiet = false, overwrite = false;
+  std::string write_study, output;
+  int threads = 0;
+  std::size_t top = 20;
+};
+
+// The options of the subcommand, into `args`.
+void add_falsify_options(CLI::App* cmd, FalsifyArgs& args) {
+  cmd->add_option("study", args.study, kStudyArgHelp)->required();
+  const std::uint64_t budget = std::uint64_t{1} << 40;  // the [falsify] keys' range
+  cmd->add_option("--configs", args.configs, "designs to sample (default [falsify] configs)")
+      ->check(integer_in(1, budget));
+  cmd->add_option("--runs-per-config", args.runs, "Monte Carlo runs per measured design")
+      ->check(integer_in(1, budget));
+  cmd->add_option("--refine", args.refine, "Nelder-Mead iterations (0: no refinement)")
+      ->check(integer_in(0, budget));
+  cmd->add_option("--refine-designs", args.refine_designs, "how many worst designs to refine")
+      ->check(integer_in(0, budget));
+  cmd->add_option("--fresh-runs", args.fresh_runs, "runs of the fresh re-estimate")
+      ->check(integer_in(1, budget));
+  cmd->add_option("--claim", args.claim, "unique_minimum or p_converged")
+      ->check(CLI::IsMember(keyword_names<FalsifyClaim>()));
+  cmd->add_option("--p", args.p, "the claimed least P(converged) (claim p_converged)")
+      ->check(number_in(0.0, 1.0, /*open=*/true));
+  // As [study] seed and [falsify] seed: below 2^63.
+  cmd->add_option("--seed", args.seed,
+                  "seed of the Monte Carlo runs (default [falsify] seed, "
+                  "else the study's)")
+      ->check(integer_in(0, (std::uint64_t{1} << 63) - 1));
+  add_threads_option(cmd, args.threads);
+  cmd->add_option("--top", args.top, "rows of the ranked table (text output)")
+      ->check(integer_in(0, budget));
+  cmd->add_flag("--json", args.json, "JSON on stdout: the designs sorted by severity");
+  cmd->add_option("--write-study", args.write_study,
+                  "write the worst design as a ready study file (basin run reproduces the fresh "
+                  "estimate)")
+      ->check(not_empty());
+  cmd->add_option("-o,--output", args.output, "write /falsify to this HDF5 file")
+      ->check(not_empty());
+  cmd->add_flag("--overwrite", args.overwrite, "let -o and --write-study replace existing files");
+  add_quiet_flag(cmd, args.quiet);
+}
+
+// The files the command writes, claimed before the search (io/output_file.hpp): one that
+// cannot be written is refused at once, not after hours of work.
+struct FalsifyOutputs {
+  OutputFile table;        // -o: the /falsify table
+  OutputFile study;        // --write-study: the worst design as a study
+  std::string study_name;  // the name of that study, its file's stem
+};
+
+FalsifyOutputs claim_falsify_outputs(const FalsifyArgs& args) {
+  FalsifyOutputs out;
+  if (!args.output.empty())
+    out.table =
+        claim_output_file(args.output, "/falsify table", "-o", args.overwrite, {args.study});
+  if (!args.write_study.empty()) {
+    std::error_code ec;
+    if (!args.output.empty() && (args.write_study == args.output ||
+                                 std::filesystem::equivalent(args.write_study, args.output, ec)))
+      throw UsageError(
+          fmt::format("{}: -o and --write-study name the same file; give two", args.write_study));
+    // The written study is named after its file: that must be a study name.
+    out.study_name = std::filesystem::path(args.write_study).stem().string();
+    if (!is_study_name(out.study_name))
+      throw UsageError(fmt::format(
+          "--write-study {}: the study is named after its file, and \"{}\" is not a study "
+          "name (1 to 200 letters, digits, '_', '.' and '-'); give another file name",
+          args.write_study,
+          out.study_name.size() > 60 ? out.study_name.substr(0, 60) + "..." : out.study_name));
+    out.study = claim_output_file(args.write_study, "study file", "--write-study", args.overwrite,
+                                  {args.study});
+  }
+  return out;
+}
+
+// Writes the worst design as a study file that reads back as a valid study, with the command
+// that reproduces it.
+void write_worst_design_study(const FalsifyReport& rep, const StudyConfig& cfg,
+                              const FalsifyArgs& args, const FalsifyOptions& opt,
+                              FalsifyOutputs& out) {
+  if (!rep.has_worst)
+    throw RuntimeFailure(fmt::format(
+        "{}: no design was measured (the census found no violation), so there is no worst "
+        "design to write",
+        args.write_study));
+  const std::string command = fmt::format(
+      "basin falsify {} --configs {} --runs-per-config {} --refine {} --seed {}", args.study,
+      opt.spec.configs, opt.spec.runs_per_config, opt.spec.refine, rep.seed);
+  const std::string text = worst_design_study(rep, cfg, out.study_name, command);
+  // The text must read back as a valid study before it is written.
+  (void)parse_study_config(text, args.write_study);
+  out.study.open();
+  out.study.write(text);
+  out.study.commit();
+}
+
+// The command itself: checks the options against the study, claims the outputs, searches,
+// prints and writes.
+void run_falsify(const FalsifyArgs& args) {
+  // Under an MPI launcher every process would run the whole search: refused on every rank.
+  const MpiLaunch launch = detect_mpi_launch();
+  if (launch.launched && (launch.size > 1 || launch.rank > 0))
+    throw UsageError(
+        "basin falsify runs in one process (its threads: --threads), but an MPI launcher "
+        "started several, each of which would run the whole search; run it without mpirun "
+        "(or with one process)");
+  const StudyConfig cfg = read_study_config(args.study);  // ConfigError → exit 2
+  FalsifyOptions opt;
+  if (args.p && args.claim.value_or(name_of(cfg.falsify.claim)) != "p_converged")
+    throw UsageError(
+        "--p is the probability of the claim p_converged; add --claim "
+        "p_converged");
+  opt.spec = falsify_spec(cfg, {args.configs, args.runs, args.refine, args.refine_designs,
+                                args.fresh_runs, args.seed, args.claim, args.p});
+  check_falsify_space(cfg);
+  FalsifyOutputs out = claim_falsify_outputs(args);
+  stop_on_signals();
+  opt.threads = args.threads;
+  opt.quiet = args.quiet;
+  opt.stop = &stop_flag();
+  const FalsifyReport rep = falsify(cfg, opt);  // Interrupted by a signal → exit 130 / 143
+  if (args.json)
+    print_json(rep, cfg);
+  else
+    print_text(rep, args.top);
+  if (out.table.claimed()) {
+    write_tables_file(out.table.reserve(), {{"config", cfg.source_text}}, {falsify_table(rep, cfg)},
+                      /*exclusive=*/true);
+    out.table.commit();
+  }
+  if (out.study.claimed()) write_worst_design_study(rep, cfg, args, opt, out);
+}
+
 }  // namespace
 
 void add_falsify_command(CLI::App& app, int& exit_code) {
-  struct Args {
-    std::string study;
-    std::optional<std::uint64_t> configs, runs, refine, refine_designs, fresh_runs, seed;
-    std::optional<std::string> claim;
-    std::optional<double> p;
-    bool json = false, quiet = false, overwrite = false;
-    std::string write_study, output;
-    int threads = 0;
-    std::size_t top = 20;
-  };
-  auto args = std::make_shared<Args>();
+  auto args = std::make_shared<FalsifyArgs>();
   CLI::App* cmd = app.add_subcommand(
       "falsify",
       "Search the study's design space (its distributions over inertia, target and gains) for "
       "counterexamples to a claim: an equilibrium census of every design, Monte Carlo on the "
       "violating ones, a Nelder-Mead refinement of the worst, and a fresh re-estimate.");
-  cmd->add_option("study", args->study, kStudyArgHelp)->required();
-  const std::uint64_t budget = std::uint64_t{1} << 40;  // the [falsify] keys' range
-  cmd->add_option("--configs", args->configs, "designs to sample (default [falsify] configs)")
-      ->check(integer_in(1, budget));
-  cmd->add_option("--runs-per-config", args->runs, "Monte Carlo runs per measured design")
-      ->check(integer_in(1, budget));
-  cmd->add_option("--refine", args->refine, "Nelder-Mead iterations (0: no refinement)")
-      ->check(integer_in(0, budget));
-  cmd->add_option("--refine-designs", args->refine_designs, "how many worst designs to refine")
-      ->check(integer_in(0, budget));
-  cmd->add_option("--fresh-runs", args->fresh_runs, "runs of the fresh re-estimate")
-      ->check(integer_in(1, budget));
-  cmd->add_option("--claim", args->claim, "unique_minimum or p_converged")
-      ->check(CLI::IsMember(keyword_names<FalsifyClaim>()));
-  cmd->add_option("--p", args->p, "the claimed least P(converged) (claim p_converged)")
-      ->check(number_in(0.0, 1.0, /*open=*/true));
-  // As [study] seed and [falsify] seed: below 2^63.
-  cmd->add_option("--seed", args->seed,
-                  "seed of the Monte Carlo runs (default [falsify] seed, "
-                  "else the study's)")
-      ->check(integer_in(0, (std::uint64_t{1} << 63) - 1));
-  add_threads_option(cmd, args->threads);
-  cmd->add_option("--top", args->top, "rows of the ranked table (text output)")
-      ->check(integer_in(0, budget));
-  cmd->add_flag("--json", args->json, "JSON on stdout: the designs sorted by severity");
-  cmd->add_option("--write-study", args->write_study,
-                  "write the worst design as a ready study file (basin run reproduces the fresh "
-                  "estimate)")
-      ->check(not_empty());
-  cmd->add_option("-o,--output", args->output, "write /falsify to this HDF5 file")
-      ->check(not_empty());
-  cmd->add_flag("--overwrite", args->overwrite, "let -o and --write-study replace existing files");
-  add_quiet_flag(cmd, args->quiet);
+  add_falsify_options(cmd, *args);
   cmd->callback([args, &exit_code] {
-    // Under an MPI launcher every process would run the whole search: refused on every rank.
-    const MpiLaunch launch = detect_mpi_launch();
-    if (launch.launched && (launch.size > 1 || launch.rank > 0))
-      throw UsageError(
-          "basin falsify runs in one process (its threads: --threads), but an MPI launcher "
-          "started several, each of which would run the whole search; run it without mpirun "
-          "(or with one process)");
-    const StudyConfig cfg = read_study_config(args->study);  // ConfigError → exit 2
-    FalsifyOptions opt;
-    if (args->p && args->claim.value_or(name_of(cfg.falsify.claim)) != "p_converged")
-      throw UsageError(
-          "--p is the probability of the claim p_converged; add --claim "
-          "p_converged");
-    opt.spec = falsify_spec(cfg, {args->configs, args->runs, args->refine, args->refine_designs,
-                                  args->fresh_runs, args->seed, args->claim, args->p});
-    check_falsify_space(cfg);
-    // The outputs are claimed before the search (io/output_file.hpp): one that cannot be
-    // written is refused now, not after hours of work.
-    OutputFile table_out, study_out;
-    std::string study_name;
-    if (!args->output.empty())
-      table_out =
-          claim_output_file(args->output, "/falsify table", "-o", args->overwrite, {args->study});
-    if (!args->write_study.empty()) {
-      std::error_code ec;
-      if (!args->output.empty() &&
-          (args->write_study == args->output ||
-           std::filesystem::equivalent(args->write_study, args->output, ec)))
-        throw UsageError(fmt::format("{}: -o and --write-study name the same file; give two",
-                                     args->write_study));
-      // The written study is named after its file: that must be a study name.
-      study_name = std::filesystem::path(args->write_study).stem().string();
-      if (!is_study_name(study_name))
-        throw UsageError(fmt::format(
-            "--write-study {}: the study is named after its file, and \"{}\" is not a study "
-            "name (1 to 200 letters, digits, '_', '.' and '-'); give another file name",
-            args->write_study,
-            study_name.size() > 60 ? study_name.substr(0, 60) + "..." : study_name));
-      study_out = claim_output_file(args->write_study, "study file", "--write-study",
-                                    args->overwrite, {args->study});
-    }
-    stop_on_signals();
-    opt.threads = args->threads;
-    opt.quiet = args->quiet;
-    opt.stop = &stop_flag();
-    const FalsifyReport rep = falsify(cfg, opt);  // Interrupted by a signal → exit 130 / 143
-    if (args->json)
-      print_json(rep, cfg);
-    else
-      print_text(rep, args->top);
-    if (table_out.claimed()) {
-      write_tables_file(table_out.reserve(), {{"config", cfg.source_text}},
-                        {falsify_table(rep, cfg)}, /*exclusive=*/true);
-      table_out.commit();
-    }
-    if (study_out.claimed()) {
-      if (!rep.has_worst)
-        throw RuntimeFailure(fmt::format(
-            "{}: no design was measured (the census found no violation), so there is no worst "
-            "design to write",
-            args->write_study));
-      const std::string command = fmt::format(
-          "basin falsify {} --configs {} --runs-per-config {} --refine {} --seed {}", args->study,
-          opt.spec.configs, opt.spec.runs_per_config, opt.spec.refine, rep.seed);
-      const std::string text = worst_design_study(rep, cfg, study_name, command);
-      // The text must read back as a valid study before it is written.
-      (void)parse_study_config(text, args->write_study);
-      study_out.open();
-      study_out.write(text);
-      study_out.commit();
-    }
+    run_falsify(*args);
     exit_code = 0;
   });
 }
