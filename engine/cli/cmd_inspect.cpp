@@ -12,7 +12,6 @@
 #include <system_error>
 #include <utility>
 
-#include "stats/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"
@@ -21,6 +20,7 @@
 #include "io/json.hpp"
 #include "io/output_file.hpp"
 #include "io/results_file.hpp"
+#include "stats/stats.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
 #include "study/trajectory.hpp"
@@ -114,7 +114,8 @@ std::vector<std::string> stored_warnings(const ResultsReader& r) {
   return out;
 }
 
-void inspect_text(const ResultsReader& r) {
+// The file, its runs by outcome and the summary over all of them, with the stored warnings.
+void print_summary_text(const ResultsReader& r) {
   fmt::print("file: {} ({}, format_version {}, engine {}, created {})\n", r.path(),
              r.complete() ? "complete" : "INCOMPLETE", r.attr_int("/", "format_version"),
              r.attr_string("/", "engine_version"), r.attr_string("/", "created_utc"));
@@ -146,92 +147,107 @@ void inspect_text(const ResultsReader& r) {
   fmt::print("cost: {:.0f} RHS evaluations, {:.0f} steps per run (mean)\n",
              r.attr_double(s, "mean_n_rhs"), r.attr_double(s, "mean_n_steps"));
   for (const std::string& w : stored_warnings(r)) fmt::print("warning: {}\n", w);
+}
 
-  if (r.exists("/sweep")) {
-    TableView t{r, "/sweep", "values"};
-    const auto v = t.f("values");
-    const auto nn = t.i("n");
-    const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"),
-               p50 = t.f("t_settle_p50");
-    // Files of older formats have fewer outcome columns (outcome_count_of_format).
-    const auto n_codes =
-        static_cast<std::size_t>(outcome_count_of_format(r.attr_int("/", "format_version")));
-    const auto counts = t.i("counts", n_codes);
-    fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..{}\n",
-               r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]",
-               n_codes - 1);
-    for (std::size_t k = 0; k < v.size(); ++k) {
-      std::string cs;
-      for (std::size_t o = 0; o < n_codes; ++o) cs += fmt::format("{:>7}", counts[k * n_codes + o]);
-      fmt::print("  {:>10.4g} {:>7} {:>9.4f}   [{:.4f}, {:.4f}] {:>9}  {}\n", v[k], nn[k], p[k],
-                 lo[k], hi[k], fmt_or_dash(p50[k]), cs);
-    }
+// The /sweep table: one line per swept value.
+void print_sweep_text(const ResultsReader& r) {
+  TableView t{r, "/sweep", "values"};
+  const auto v = t.f("values");
+  const auto nn = t.i("n");
+  const auto p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high"),
+             p50 = t.f("t_settle_p50");
+  // Files of older formats have fewer outcome columns (outcome_count_of_format).
+  const auto n_codes =
+      static_cast<std::size_t>(outcome_count_of_format(r.attr_int("/", "format_version")));
+  const auto counts = t.i("counts", n_codes);
+  fmt::print("\nsweep over {}:\n  {:>10} {:>7} {:>9} {:>21} {:>9}  counts by outcome 0..{}\n",
+             r.attr_string("/sweep", "parameter"), "value", "n", "P(conv)", "CI", "t50 [s]",
+             n_codes - 1);
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    std::string cs;
+    for (std::size_t o = 0; o < n_codes; ++o) cs += fmt::format("{:>7}", counts[k * n_codes + o]);
+    fmt::print("  {:>10.4g} {:>7} {:>9.4f}   [{:.4f}, {:.4f}] {:>9}  {}\n", v[k], nn[k], p[k],
+               lo[k], hi[k], fmt_or_dash(p50[k]), cs);
   }
-  if (r.exists("/equilibria")) {
-    TableView t{r, "/equilibria", "U"};
-    const auto a = t.f("alpha", 3), b = t.f("beta", 3), U = t.f("U");
-    const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
-               sw = t.i("sweep_index");
-    fmt::print("\nrelative equilibria of the nominal configuration{}:\n",
-               r.exists("/sweep") ? "s (per sweep row)" : "");
-    fmt::print("  {:>3} {:>5} {:>26} {:>26} {:>10} {:>6} {:>9}\n", "#", "sweep", "alpha", "beta",
-               "U [J]", "index", "unstable");
-    for (std::size_t k = 0; k < U.size(); ++k)
-      fmt::print(
-          "  {:>3} {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>10.4f} {:>6} "
-          "{:>9}{}\n",
-          k, sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2],
-          U[k], mi[k], nu[k], tg[k] ? "  target" : "");
-    if (r.has_attr("/equilibria", "morse_ok") && r.attr_int("/equilibria", "morse_ok") == 0)
-      fmt::print("  WARNING: Morse inequalities fail: {}\n",
-                 r.attr_string("/equilibria", "morse_message"));
-  }
-  if (r.exists("/forced_orbit")) {
-    TableView t{r, "/forced_orbit", "period"};
-    const auto sw = t.i("sweep_index"), ok = t.i("converged"), st = t.i("stable");
-    const auto T = t.f("period"), en = t.f("err_n_max"), em = t.f("err_m_max"),
-               mu = t.f("multiplier_max");
-    fmt::print("\nforced periodic orbit of the nominal design{} (the target's reference motion):\n",
-               r.exists("/sweep") ? "s (per sweep row)" : "");
-    fmt::print("  {:>5} {:>12} {:>14} {:>14} {:>14}\n", "sweep", "period [s]", "err_n max [deg]",
-               "err_m max [deg]", "|multiplier|");
-    for (std::size_t k = 0; k < T.size(); ++k) {
-      if (!ok[k]) {
-        fmt::print("  {:>5} {:>12.6g}  not found\n", sw[k], T[k]);
-        continue;
-      }
-      fmt::print("  {:>5} {:>12.6g} {:>14.6g} {:>14.6g} {:>14.6f}  {}\n", sw[k], T[k],
-                 en[k] * kDegPerRad, em[k] * kDegPerRad, mu[k], st[k] ? "stable" : "UNSTABLE");
-    }
-  }
-  if (r.exists("/attractors")) {
-    TableView t{r, "/attractors", "count"};
-    const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
-               hi = t.f("ci_high");
-    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
-               sw = t.i("sweep_index"), oc = t.i("outcome");
-    const auto label = [&](std::size_t k) {
-      if (tg[k]) return "  target";
-      if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_off_target))
-        return "  off target";
-      if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_on_forced_orbit))
-        return "  forced orbit";
-      return "  SPURIOUS";
-    };
-    const bool target_frame =
-        r.has_attr("/attractors", "frame") && r.attr_string("/attractors", "frame") == "target";
+}
+
+// The /equilibria table: the relative equilibria of the nominal design of each sweep row.
+void print_equilibria_text(const ResultsReader& r) {
+  TableView t{r, "/equilibria", "U"};
+  const auto a = t.f("alpha", 3), b = t.f("beta", 3), U = t.f("U");
+  const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
+             sw = t.i("sweep_index");
+  fmt::print("\nrelative equilibria of the nominal configuration{}:\n",
+             r.exists("/sweep") ? "s (per sweep row)" : "");
+  fmt::print("  {:>3} {:>5} {:>26} {:>26} {:>10} {:>6} {:>9}\n", "#", "sweep", "alpha", "beta",
+             "U [J]", "index", "unstable");
+  for (std::size_t k = 0; k < U.size(); ++k)
     fmt::print(
-        "\nattractors (where runs came to rest{}):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} "
-        "{:>5}\n",
-        target_frame ? "; alpha, beta in each run's target axes (n, m, n x m)" : "", "sweep",
-        "alpha", "beta", "count", "fraction", "CI", "eq#");
-    for (std::size_t k = 0; k < c.size(); ++k)
-      fmt::print(
-          "  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} "
-          "[{:.5f},{:.5f}] {:>5}{}\n",
-          sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], c[k],
-          fr[k], lo[k], hi[k], eq[k], label(k));
+        "  {:>3} {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>10.4f} {:>6} "
+        "{:>9}{}\n",
+        k, sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], U[k],
+        mi[k], nu[k], tg[k] ? "  target" : "");
+  if (r.has_attr("/equilibria", "morse_ok") && r.attr_int("/equilibria", "morse_ok") == 0)
+    fmt::print("  WARNING: Morse inequalities fail: {}\n",
+               r.attr_string("/equilibria", "morse_message"));
+}
+
+// The /forced_orbit table: the forced periodic orbit of each sweep row's nominal design.
+void print_forced_orbit_text(const ResultsReader& r) {
+  TableView t{r, "/forced_orbit", "period"};
+  const auto sw = t.i("sweep_index"), ok = t.i("converged"), st = t.i("stable");
+  const auto T = t.f("period"), en = t.f("err_n_max"), em = t.f("err_m_max"),
+             mu = t.f("multiplier_max");
+  fmt::print("\nforced periodic orbit of the nominal design{} (the target's reference motion):\n",
+             r.exists("/sweep") ? "s (per sweep row)" : "");
+  fmt::print("  {:>5} {:>12} {:>14} {:>14} {:>14}\n", "sweep", "period [s]", "err_n max [deg]",
+             "err_m max [deg]", "|multiplier|");
+  for (std::size_t k = 0; k < T.size(); ++k) {
+    if (!ok[k]) {
+      fmt::print("  {:>5} {:>12.6g}  not found\n", sw[k], T[k]);
+      continue;
+    }
+    fmt::print("  {:>5} {:>12.6g} {:>14.6g} {:>14.6g} {:>14.6f}  {}\n", sw[k], T[k],
+               en[k] * kDegPerRad, em[k] * kDegPerRad, mu[k], st[k] ? "stable" : "UNSTABLE");
   }
+}
+
+// The /attractors table: where the runs came to rest.
+void print_attractors_text(const ResultsReader& r) {
+  TableView t{r, "/attractors", "count"};
+  const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
+             hi = t.f("ci_high");
+  const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
+             sw = t.i("sweep_index"), oc = t.i("outcome");
+  const auto label = [&](std::size_t k) {
+    if (tg[k]) return "  target";
+    if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_off_target))
+      return "  off target";
+    if (k < oc.size() && oc[k] == static_cast<std::int64_t>(Outcome::settled_on_forced_orbit))
+      return "  forced orbit";
+    return "  SPURIOUS";
+  };
+  const bool target_frame =
+      r.has_attr("/attractors", "frame") && r.attr_string("/attractors", "frame") == "target";
+  fmt::print(
+      "\nattractors (where runs came to rest{}):\n  {:>5} {:>26} {:>26} {:>8} {:>9} {:>19} "
+      "{:>5}\n",
+      target_frame ? "; alpha, beta in each run's target axes (n, m, n x m)" : "", "sweep", "alpha",
+      "beta", "count", "fraction", "CI", "eq#");
+  for (std::size_t k = 0; k < c.size(); ++k)
+    fmt::print(
+        "  {:>5} [{:7.4f},{:7.4f},{:7.4f}] [{:7.4f},{:7.4f},{:7.4f}] {:>8} {:>9.5f} "
+        "[{:.5f},{:.5f}] {:>5}{}\n",
+        sw[k], a[3 * k], a[3 * k + 1], a[3 * k + 2], b[3 * k], b[3 * k + 1], b[3 * k + 2], c[k],
+        fr[k], lo[k], hi[k], eq[k], label(k));
+}
+
+void inspect_text(const ResultsReader& r) {
+  print_summary_text(r);
+  if (r.exists("/sweep")) print_sweep_text(r);
+  if (r.exists("/equilibria")) print_equilibria_text(r);
+  if (r.exists("/forced_orbit")) print_forced_orbit_text(r);
+  if (r.exists("/attractors")) print_attractors_text(r);
 }
 
 // The version of the JSON of `inspect --json` (docs/JSON.md): 2 added schema_version, study,
@@ -282,11 +298,9 @@ std::vector<std::vector<double>> settle_quantiles_per_row(const ResultsReader& r
   return out;
 }
 
-void inspect_json(const ResultsReader& r) {
-  const std::string s = "/summary";
-  const bool sweep = r.exists("/sweep");
-  std::string o = "{";
-  o += fmt::format("\"schema_version\":{}", kInspectSchemaVersion);
+// The file's and the study's fields of `inspect --json`, schema_version to warnings.
+std::string file_json(const ResultsReader& r) {
+  std::string o = fmt::format("\"schema_version\":{}", kInspectSchemaVersion);
   o += ",\"file\":" + jstr(r.path());
   o += ",\"study\":" + study_name_json(r);
   o += ",\"complete\":" + std::string(r.complete() ? "true" : "false");
@@ -299,8 +313,13 @@ void inspect_json(const ResultsReader& r) {
   std::string ws;
   for (const std::string& w : stored_warnings(r)) ws += (ws.empty() ? "" : ",") + jstr(w);
   o += ",\"warnings\":[" + ws + "]";
-  // The summary over all runs. With a sweep it pools rows that differ in the swept parameter,
-  // so it is given under "pooled" only, never as the study's P(converged).
+  return o;
+}
+
+// The /summary fields: the counts by outcome, P(converged) with its intervals, the settle-time
+// quantiles and the cost per run.
+std::string summary_json(const ResultsReader& r) {
+  const std::string s = "/summary";
   std::string sum = "\"counts\":{";
   for (int k = 0; k < kOutcomeCount; ++k)
     sum += fmt::format("{}\"{}\":{}", k ? "," : "", outcome_name(k), outcome_count(r, k));
@@ -311,79 +330,108 @@ void inspect_json(const ResultsReader& r) {
     sum += fmt::format(",\"{}\":{}", key, jnum(r.attr_double(s, key)));
   sum += ",\"ci_method\":" + jstr(r.attr_string(s, "ci_method"));
   sum += fmt::format(",\"count_certified\":{}", r.attr_int(s, "count_certified"));
+  return sum;
+}
+
+// `,"sweep":{...}`: the /sweep table, a row per swept value with its settle-time quantiles.
+std::string sweep_json(const ResultsReader& r) {
+  std::string o;
+  TableView t{r, "/sweep", "values"};
+  const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
+  // Files of older formats have fewer outcome columns: the JSON always has all of them.
+  const auto n_codes =
+      static_cast<std::size_t>(outcome_count_of_format(r.attr_int("/", "format_version")));
+  const auto n = t.i("n"), counts = t.i("counts", n_codes);
+  const auto quantiles = settle_quantiles_per_row(r, v.size());
+  o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    std::string cs;
+    for (std::size_t q = 0; q < static_cast<std::size_t>(kOutcomeCount); ++q)
+      cs += fmt::format("{}{}", q ? "," : "", q < n_codes ? counts[k * n_codes + q] : 0);
+    std::string qs;
+    for (std::size_t q = 0; q < kSettleQuantiles.size(); ++q)
+      qs += fmt::format(",\"{}\":{}", kSettleQuantiles[q].first, jnum(quantiles[k][q]));
+    o += fmt::format(
+        "{}{{\"sweep_index\":{},\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},"
+        "\"ci_low\":{},\"ci_high\":{}{}}}",
+        k ? "," : "", k, jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]), qs);
+  }
+  o += "]}";
+  return o;
+}
+
+// `,"equilibria":[...]`: the /equilibria table.
+std::string equilibria_json(const ResultsReader& r) {
+  std::string o;
+  TableView t{r, "/equilibria", "U"};
+  const auto a = t.f("alpha", 3), b = t.f("beta", 3), U = t.f("U");
+  const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
+             sw = t.i("sweep_index");
+  o += ",\"equilibria\":[";
+  for (std::size_t k = 0; k < U.size(); ++k)
+    o += fmt::format(
+        "{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"U\":{},\"morse_index\":{},\"n_"
+        "unstable\":{},\"is_target\":{}}}",
+        k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), jnum(U[k]), mi[k], nu[k],
+        tg[k] ? "true" : "false");
+  o += "]";
+  return o;
+}
+
+// `,"forced_orbit":[...]`: the /forced_orbit table.
+std::string forced_orbit_json(const ResultsReader& r) {
+  std::string o;
+  TableView t{r, "/forced_orbit", "period"};
+  const auto sw = t.i("sweep_index"), ok = t.i("converged"), st = t.i("stable");
+  const auto T = t.f("period"), en = t.f("err_n_max"), em = t.f("err_m_max"),
+             mu = t.f("multiplier_max");
+  o += ",\"forced_orbit\":[";
+  for (std::size_t k = 0; k < T.size(); ++k)
+    o += fmt::format(
+        "{}{{\"sweep_index\":{},\"period\":{},\"converged\":{},\"err_n_max_deg\":{},"
+        "\"err_m_max_deg\":{},\"multiplier_max\":{},\"stable\":{}}}",
+        k ? "," : "", sw[k], jnum(T[k]), ok[k] ? "true" : "false", jnum(en[k] * kDegPerRad),
+        jnum(em[k] * kDegPerRad), jnum(mu[k]), st[k] ? "true" : "false");
+  o += "]";
+  return o;
+}
+
+// `,"attractors":[...]`: the /attractors table, with its frame when it has one.
+std::string attractors_json(const ResultsReader& r) {
+  std::string o;
+  TableView t{r, "/attractors", "count"};
+  const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
+             hi = t.f("ci_high");
+  const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
+             sw = t.i("sweep_index");
+  o += ",\"attractors\":[";
+  for (std::size_t k = 0; k < c.size(); ++k)
+    o += fmt::format(
+        "{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"count\":{},\"fraction\":{},\"ci_low\":"
+        "{},\"ci_high\":{},\"equilibrium\":{},\"is_target\":{}}}",
+        k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), c[k], jnum(fr[k]), jnum(lo[k]),
+        jnum(hi[k]), eq[k], tg[k] ? "true" : "false");
+  o += "]";
+  // A sampled control.target: alpha, beta are in each run's target axes (n, m, n x m).
+  if (r.has_attr("/attractors", "frame"))
+    o += ",\"attractors_frame\":" + json::string(r.attr_string("/attractors", "frame"));
+  return o;
+}
+
+void inspect_json(const ResultsReader& r) {
+  const bool sweep = r.exists("/sweep");
+  std::string o = "{" + file_json(r);
+  // The summary over all runs. With a sweep it pools rows that differ in the swept parameter,
+  // so it is given under "pooled" only, never as the study's P(converged).
+  const std::string sum = summary_json(r);
   if (sweep)
     o += ",\"pooled\":{\"over\":\"all sweep rows\"," + sum + "}";
   else
     o += "," + sum;
-  if (sweep) {
-    TableView t{r, "/sweep", "values"};
-    const auto v = t.f("values"), p = t.f("p_converged"), lo = t.f("ci_low"), hi = t.f("ci_high");
-    // Files of older formats have fewer outcome columns: the JSON always has all of them.
-    const auto n_codes =
-        static_cast<std::size_t>(outcome_count_of_format(r.attr_int("/", "format_version")));
-    const auto n = t.i("n"), counts = t.i("counts", n_codes);
-    const auto quantiles = settle_quantiles_per_row(r, v.size());
-    o += ",\"sweep\":{\"parameter\":" + jstr(r.attr_string("/sweep", "parameter")) + ",\"rows\":[";
-    for (std::size_t k = 0; k < v.size(); ++k) {
-      std::string cs;
-      for (std::size_t q = 0; q < static_cast<std::size_t>(kOutcomeCount); ++q)
-        cs += fmt::format("{}{}", q ? "," : "", q < n_codes ? counts[k * n_codes + q] : 0);
-      std::string qs;
-      for (std::size_t q = 0; q < kSettleQuantiles.size(); ++q)
-        qs += fmt::format(",\"{}\":{}", kSettleQuantiles[q].first, jnum(quantiles[k][q]));
-      o += fmt::format(
-          "{}{{\"sweep_index\":{},\"value\":{},\"n\":{},\"counts\":[{}],\"p_converged\":{},"
-          "\"ci_low\":{},\"ci_high\":{}{}}}",
-          k ? "," : "", k, jnum(v[k]), n[k], cs, jnum(p[k]), jnum(lo[k]), jnum(hi[k]), qs);
-    }
-    o += "]}";
-  }
-  if (r.exists("/equilibria")) {
-    TableView t{r, "/equilibria", "U"};
-    const auto a = t.f("alpha", 3), b = t.f("beta", 3), U = t.f("U");
-    const auto mi = t.i("morse_index"), nu = t.i("n_unstable"), tg = t.i("is_target"),
-               sw = t.i("sweep_index");
-    o += ",\"equilibria\":[";
-    for (std::size_t k = 0; k < U.size(); ++k)
-      o += fmt::format(
-          "{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"U\":{},\"morse_index\":{},\"n_"
-          "unstable\":{},\"is_target\":{}}}",
-          k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), jnum(U[k]), mi[k], nu[k],
-          tg[k] ? "true" : "false");
-    o += "]";
-  }
-  if (r.exists("/forced_orbit")) {
-    TableView t{r, "/forced_orbit", "period"};
-    const auto sw = t.i("sweep_index"), ok = t.i("converged"), st = t.i("stable");
-    const auto T = t.f("period"), en = t.f("err_n_max"), em = t.f("err_m_max"),
-               mu = t.f("multiplier_max");
-    o += ",\"forced_orbit\":[";
-    for (std::size_t k = 0; k < T.size(); ++k)
-      o += fmt::format(
-          "{}{{\"sweep_index\":{},\"period\":{},\"converged\":{},\"err_n_max_deg\":{},"
-          "\"err_m_max_deg\":{},\"multiplier_max\":{},\"stable\":{}}}",
-          k ? "," : "", sw[k], jnum(T[k]), ok[k] ? "true" : "false", jnum(en[k] * kDegPerRad),
-          jnum(em[k] * kDegPerRad), jnum(mu[k]), st[k] ? "true" : "false");
-    o += "]";
-  }
-  if (r.exists("/attractors")) {
-    TableView t{r, "/attractors", "count"};
-    const auto a = t.f("alpha", 3), b = t.f("beta", 3), fr = t.f("fraction"), lo = t.f("ci_low"),
-               hi = t.f("ci_high");
-    const auto c = t.i("count"), eq = t.i("equilibrium"), tg = t.i("is_target"),
-               sw = t.i("sweep_index");
-    o += ",\"attractors\":[";
-    for (std::size_t k = 0; k < c.size(); ++k)
-      o += fmt::format(
-          "{}{{\"sweep_index\":{},\"alpha\":{},\"beta\":{},\"count\":{},\"fraction\":{},\"ci_low\":"
-          "{},\"ci_high\":{},\"equilibrium\":{},\"is_target\":{}}}",
-          k ? "," : "", sw[k], jvec(a, 3 * k, 3), jvec(b, 3 * k, 3), c[k], jnum(fr[k]), jnum(lo[k]),
-          jnum(hi[k]), eq[k], tg[k] ? "true" : "false");
-    o += "]";
-    // A sampled control.target: alpha, beta are in each run's target axes (n, m, n x m).
-    if (r.has_attr("/attractors", "frame"))
-      o += ",\"attractors_frame\":" + json::string(r.attr_string("/attractors", "frame"));
-  }
+  if (sweep) o += sweep_json(r);
+  if (r.exists("/equilibria")) o += equilibria_json(r);
+  if (r.exists("/forced_orbit")) o += forced_orbit_json(r);
+  if (r.exists("/attractors")) o += attractors_json(r);
   o += "}\n";
   fmt::print("{}", o);
 }
