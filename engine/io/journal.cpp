@@ -227,54 +227,119 @@ ResultsJournal ResultsJournal::create(const std::string& path, const JournalHead
   return ResultsJournal(path, fd, record_key(h.config_text, h.seed), data_offset, 0, h.rows_total);
 }
 
+namespace {
+
+// Reads and checks the header of the journal open at fd into h: its magic, format version and
+// record size, the seed, the row count and the two strings. Returns the offset of the first
+// record.
+std::uint64_t read_journal_header(int fd, const std::string& path, JournalHeader& h) {
+  unsigned char fixed[kFixedHeaderBytes];
+  if (!pread_all(fd, fixed, sizeof fixed, 0, path) ||
+      std::memcmp(fixed, kMagic, sizeof kMagic) != 0) {
+    fail(path, "not a basin results journal (bad or truncated header)", 0);
+  }
+  const std::uint32_t version = get_u32(fixed + 8);
+  if (version != kJournalVersion) {
+    fail(path,
+         "journal format version " + std::to_string(version) + " is not " +
+             std::to_string(kJournalVersion) +
+             (version < kJournalVersion
+                  ? " (format 4 keys each record's checksum to its study, which an older "
+                    "journal's checksums cannot be verified against); finish it with the "
+                    "basin that started it, or rerun the study with --overwrite"
+                  : "; rerun the study with --overwrite"),
+         0);
+  }
+  const std::uint32_t rec = get_u32(fixed + 12);
+  if (rec != kStride) {
+    // The record's layout is RunRecord's (model/record.hpp): its outputs and its
+    // kPerturbationSlots perturbation slots; a build that changed either cannot read it.
+    fail(path,
+         "written by a build with " + std::to_string(rec) + "-byte records, this build has " +
+             std::to_string(kStride) + " (" + std::to_string(kPerturbationSlots) +
+             " perturbation slots and the outputs of model/record.hpp): the record layout "
+             "changed between the two builds, so its runs cannot be read back; finish it with "
+             "the basin that started it, or rerun the study with --overwrite",
+         0);
+  }
+  h.seed = get_u64(fixed + 16);
+  h.rows_total = get_u64(fixed + 24);
+  const std::uint64_t nc = get_u64(fixed + 32), nv = get_u64(fixed + 40);
+  if (nc > kMaxHeaderString || nv > kMaxHeaderString) fail(path, "corrupt header", 0);
+  h.config_text.assign(static_cast<std::size_t>(nc), '\0');
+  h.engine_version.assign(static_cast<std::size_t>(nv), '\0');
+  if (!pread_all(fd, h.config_text.data(), h.config_text.size(),
+                 static_cast<off_t>(kFixedHeaderBytes), path) ||
+      !pread_all(fd, h.engine_version.data(), h.engine_version.size(),
+                 static_cast<off_t>(kFixedHeaderBytes + nc), path)) {
+    fail(path, "truncated header", 0);
+  }
+  return padded8(kFixedHeaderBytes + nc + nv);
+}
+
+// The records of a journal from the first on that pass their checksum and `check`.
+struct VerifiedRecords {
+  std::uint64_t rows = 0;  // how many: the records before the first bad one
+  bool misplaced = false;  // the first bad record passes its checksum but not `check`
+  RunRecord held;          // the record `check` refused
+};
+
+// Verifies the `on_disk` whole records of the journal open at fd, from data_offset on, in
+// blocks of kScanBlock, up to the first that fails.
+VerifiedRecords verify_records(int fd, const std::string& path, std::uint64_t data_offset,
+                               std::uint64_t on_disk, const RecordKey& key,
+                               const RecordCheck& check) {
+  VerifiedRecords v;
+  std::vector<unsigned char> buf(static_cast<std::size_t>(kScanBlock * kStride));
+  bool bad = false;
+  while (v.rows < on_disk && !bad) {
+    const std::uint64_t n = std::min(kScanBlock, on_disk - v.rows);
+    if (!pread_all(fd, buf.data(), static_cast<std::size_t>(n * kStride),
+                   static_cast<off_t>(data_offset + v.rows * kStride), path)) {
+      fail(path, "shorter than its size while reading (is another process truncating it?)", 0);
+    }
+    for (std::uint64_t i = 0; i < n; ++i, ++v.rows) {
+      const unsigned char* p = buf.data() + i * kStride;
+      if (get_u64(p + kRecordBytes) != record_digest(key, v.rows, p, kRecordBytes)) {
+        bad = true;
+        break;
+      }
+      if (check) {
+        std::memcpy(&v.held, p, kRecordBytes);
+        if (!check(v.rows, v.held)) {
+          bad = v.misplaced = true;
+          break;
+        }
+      }
+    }
+  }
+  return v;
+}
+
+// What opening the journal found wrong, for the user: the first bad record and what happens to
+// it and the ones after it, or a torn last record; "" when nothing.
+std::string damage_notice(const VerifiedRecords& v, std::uint64_t on_disk, std::uint64_t torn) {
+  if (v.rows < on_disk) {
+    return "record " + std::to_string(v.rows) + " of " + std::to_string(on_disk) +
+           (v.misplaced ? " passes its checksum but holds sample " + std::to_string(v.held.index) +
+                              " of sweep row " + std::to_string(v.held.sweep_index) +
+                              ", not its row's (a record was moved or copied)"
+                        : std::string(" fails its checksum (the file was damaged or edited)")) +
+           "; keeping the " + std::to_string(v.rows) + " records before it and running the other " +
+           std::to_string(on_disk - v.rows) + " again";
+  }
+  if (torn != 0) return "dropped a torn last record (" + std::to_string(torn) + " bytes)";
+  return std::string();
+}
+
+}  // namespace
+
 ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHeader& h,
                                              const RecordCheck& check) {
   const int fd = ::open(path.c_str(), O_RDWR | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) fail(path, "cannot open", errno);
   try {
-    unsigned char fixed[kFixedHeaderBytes];
-    if (!pread_all(fd, fixed, sizeof fixed, 0, path) ||
-        std::memcmp(fixed, kMagic, sizeof kMagic) != 0) {
-      fail(path, "not a basin results journal (bad or truncated header)", 0);
-    }
-    const std::uint32_t version = get_u32(fixed + 8);
-    if (version != kJournalVersion) {
-      fail(path,
-           "journal format version " + std::to_string(version) + " is not " +
-               std::to_string(kJournalVersion) +
-               (version < kJournalVersion
-                    ? " (format 4 keys each record's checksum to its study, which an older "
-                      "journal's checksums cannot be verified against); finish it with the "
-                      "basin that started it, or rerun the study with --overwrite"
-                    : "; rerun the study with --overwrite"),
-           0);
-    }
-    const std::uint32_t rec = get_u32(fixed + 12);
-    if (rec != kStride) {
-      // The record's layout is RunRecord's (model/record.hpp): its outputs and its
-      // kPerturbationSlots perturbation slots; a build that changed either cannot read it.
-      fail(path,
-           "written by a build with " + std::to_string(rec) + "-byte records, this build has " +
-               std::to_string(kStride) + " (" + std::to_string(kPerturbationSlots) +
-               " perturbation slots and the outputs of model/record.hpp): the record layout "
-               "changed between the two builds, so its runs cannot be read back; finish it with "
-               "the basin that started it, or rerun the study with --overwrite",
-           0);
-    }
-    h.seed = get_u64(fixed + 16);
-    h.rows_total = get_u64(fixed + 24);
-    const std::uint64_t nc = get_u64(fixed + 32), nv = get_u64(fixed + 40);
-    if (nc > kMaxHeaderString || nv > kMaxHeaderString) fail(path, "corrupt header", 0);
-    h.config_text.assign(static_cast<std::size_t>(nc), '\0');
-    h.engine_version.assign(static_cast<std::size_t>(nv), '\0');
-    if (!pread_all(fd, h.config_text.data(), h.config_text.size(),
-                   static_cast<off_t>(kFixedHeaderBytes), path) ||
-        !pread_all(fd, h.engine_version.data(), h.engine_version.size(),
-                   static_cast<off_t>(kFixedHeaderBytes + nc), path)) {
-      fail(path, "truncated header", 0);
-    }
-    const std::uint64_t data_offset = padded8(kFixedHeaderBytes + nc + nv);
-
+    const std::uint64_t data_offset = read_journal_header(fd, path, h);
     struct stat st {};
     if (::fstat(fd, &st) != 0) fail(path, "fstat failed", errno);
     const auto size = static_cast<std::uint64_t>(st.st_size);
@@ -285,56 +350,17 @@ ResultsJournal ResultsJournal::open_existing(const std::string& path, JournalHea
     const std::uint64_t on_disk = (size - data_offset) / kStride;
     const std::uint64_t torn = (size - data_offset) % kStride;
     const RecordKey key = record_key(h.config_text, h.seed);
-    std::uint64_t rows = 0;
-    bool misplaced = false;  // the first bad record passes its checksum but not `check`
-    RunRecord held;          // the record `check` refused
-    {
-      std::vector<unsigned char> buf(static_cast<std::size_t>(kScanBlock * kStride));
-      bool bad = false;
-      while (rows < on_disk && !bad) {
-        const std::uint64_t n = std::min(kScanBlock, on_disk - rows);
-        if (!pread_all(fd, buf.data(), static_cast<std::size_t>(n * kStride),
-                       static_cast<off_t>(data_offset + rows * kStride), path)) {
-          fail(path, "shorter than its size while reading (is another process truncating it?)", 0);
-        }
-        for (std::uint64_t i = 0; i < n; ++i, ++rows) {
-          const unsigned char* p = buf.data() + i * kStride;
-          if (get_u64(p + kRecordBytes) != record_digest(key, rows, p, kRecordBytes)) {
-            bad = true;
-            break;
-          }
-          if (check) {
-            std::memcpy(&held, p, kRecordBytes);
-            if (!check(rows, held)) {
-              bad = misplaced = true;
-              break;
-            }
-          }
-        }
-      }
-    }
-    std::string notice;
-    if (rows < on_disk) {
-      notice = "record " + std::to_string(rows) + " of " + std::to_string(on_disk) +
-               (misplaced ? " passes its checksum but holds sample " + std::to_string(held.index) +
-                                " of sweep row " + std::to_string(held.sweep_index) +
-                                ", not its row's (a record was moved or copied)"
-                          : std::string(" fails its checksum (the file was damaged or edited)")) +
-               "; keeping the " + std::to_string(rows) +
-               " records before it and running the other " + std::to_string(on_disk - rows) +
-               " again";
-    } else if (torn != 0) {
-      notice = "dropped a torn last record (" + std::to_string(torn) + " bytes)";
-    }
+    const VerifiedRecords verified = verify_records(fd, path, data_offset, on_disk, key, check);
+    std::string notice = damage_notice(verified, on_disk, torn);
     // A torn tail is cut at once (it is what a SIGKILL leaves, in any journal); damaged records
     // only by repair(), once the caller knows the journal is the one it wants to continue.
     const std::uint64_t whole = data_offset + on_disk * kStride;
     if (torn != 0 && ::ftruncate(fd, static_cast<off_t>(whole)) != 0) {
       fail(path, "cannot truncate the torn last record", errno);
     }
-    ResultsJournal j(path, fd, key, data_offset, rows, h.rows_total);
+    ResultsJournal j(path, fd, key, data_offset, verified.rows, h.rows_total);
     j.notice_ = std::move(notice);
-    j.needs_repair_ = rows != on_disk;
+    j.needs_repair_ = verified.rows != on_disk;
     return j;
   } catch (...) {
     ::close(fd);
