@@ -117,95 +117,21 @@ class Coordinator {
 
   bool operator()(const RunContext& c) {
     started_ = true;
-    const std::uint64_t total = c.plan.rows.size();
     next_ = c.journal.rows();
-    const auto stopping = [&] {
-      return halted_ || !handing_out_ || (c.opt.stop && c.opt.stop->load());
-    };
-    // Takes the next range of at most `want` journal rows (caller holds mu_).
-    const auto take = [&](std::uint64_t want) -> std::optional<std::pair<std::uint64_t, RowRange>> {
-      if (stopping() || next_ >= total) return std::nullopt;
-      const RowRange g = c.plan.rows.global(next_, want);
-      const std::uint64_t local = next_;
-      next_ += g.size();
-      return std::make_pair(local, g);
-    };
-
     // Rank 0's own share, on a second thread (only the main thread calls MPI).
     std::exception_ptr local_error;
     bool local_done = false;
-    std::thread local([&] {
-      try {
-        for (;;) {
-          std::optional<std::pair<std::uint64_t, RowRange>> job;
-          {
-            std::lock_guard<std::mutex> g(mu_);
-            job = take(rows_wanted(c.opt, c.threads));
-          }
-          if (!job) break;
-          Batch b = run_on_pool(c.plan, c.opt, job->second);
-          std::lock_guard<std::mutex> g(mu_);
-          pending_.emplace(job->first, std::move(b));
-        }
-      } catch (...) {
-        local_error = std::current_exception();
-      }
-      std::lock_guard<std::mutex> g(mu_);
-      local_done = true;
-    });
+    std::thread local([&] { run_own_share(c, local_error, local_done); });
 
     int active = ranks_ - 1;  // workers not yet sent kStop
     try {
       for (;;) {
-        bool busy = false;
-        int flag = 0;
-        MPI_Status st;
-        MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &st);
-        if (flag) {
-          busy = true;
-          int bytes = 0;
-          MPI_Get_count(&st, MPI_BYTE, &bytes);
-          std::vector<unsigned char> buf(static_cast<std::size_t>(bytes));
-          MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, st.MPI_TAG, MPI_COMM_WORLD,
-                   MPI_STATUS_IGNORE);
-          std::uint64_t want = 0;
-          std::lock_guard<std::mutex> g(mu_);
-          if (st.MPI_TAG == kReady) {
-            want = u64_at(buf, 0);
-          } else if (st.MPI_TAG == kResult) {
-            const std::uint64_t row = u64_at(buf, 0), n = u64_at(buf, 1);
-            Batch b;
-            b.interrupted = u64_at(buf, 2) != 0;
-            // A rank whose runs were stopped (SIGTERM to it) ends the hand-out at once, even
-            // while the journal still waits for rows before its range.
-            if (b.interrupted) handing_out_ = false;
-            want = u64_at(buf, 3);
-            b.records.resize(static_cast<std::size_t>(n));
-            std::memcpy(b.records.data(), buf.data() + 4 * sizeof(std::uint64_t),
-                        static_cast<std::size_t>(n) * sizeof(RunRecord));
-            pending_.emplace(row, std::move(b));
-          }
-          if (const auto job = take(want)) {
-            send_u64s({job->first, job->second.begin, job->second.end}, st.MPI_SOURCE, kWork);
-          } else {
-            send_u64s({}, st.MPI_SOURCE, kStop);
-            --active;
-          }
-        }
+        bool busy = serve_message(c, active);
         bool finished = false;
         {
           std::lock_guard<std::mutex> g(mu_);
-          // Journal strictly in row order; after an interrupted run nothing more.
-          while (!halted_ && !pending_.empty() && pending_.begin()->first == c.journal.rows()) {
-            const Batch& b = pending_.begin()->second;
-            c.journal.append(b.records.data(), b.records.size());
-            if (b.interrupted) halted_ = true;
-            pending_.erase(pending_.begin());
-            busy = true;
-          }
-          std::uint64_t done = c.journal.rows();
-          for (const auto& [row, b] : pending_) done += b.records.size();
-          c.progress.update(std::min(done, total));
+          if (journal_in_row_order(c)) busy = true;
+          update_progress(c);
           finished = local_done && active == 0;
         }
         if (finished) break;
@@ -225,6 +151,111 @@ class Coordinator {
   }
 
  private:
+  using Job = std::pair<std::uint64_t, RowRange>;  // the journal row of a range, its rows
+
+  // Whether to hand out no more ranges: the journal halted, a rank's runs were stopped, or a
+  // stop was requested.
+  bool stopping(const RunContext& c) const {
+    return halted_ || !handing_out_ || (c.opt.stop && c.opt.stop->load());
+  }
+
+  // Takes the next range of at most `want` journal rows (caller holds mu_).
+  std::optional<Job> take(const RunContext& c, std::uint64_t want) {
+    if (stopping(c) || next_ >= c.plan.rows.size()) return std::nullopt;
+    const RowRange g = c.plan.rows.global(next_, want);
+    const std::uint64_t local = next_;
+    next_ += g.size();
+    return std::make_pair(local, g);
+  }
+
+  // Rank 0's own share, the body of its second thread: takes ranges and runs them on this
+  // rank's pool until there are none; an exception is kept in `error` for the main thread.
+  void run_own_share(const RunContext& c, std::exception_ptr& error, bool& done) {
+    try {
+      for (;;) {
+        std::optional<Job> job;
+        {
+          std::lock_guard<std::mutex> g(mu_);
+          job = take(c, rows_wanted(c.opt, c.threads));
+        }
+        if (!job) break;
+        Batch b = run_on_pool(c.plan, c.opt, job->second);
+        std::lock_guard<std::mutex> g(mu_);
+        pending_.emplace(job->first, std::move(b));
+      }
+    } catch (...) {
+      error = std::current_exception();
+    }
+    std::lock_guard<std::mutex> g(mu_);
+    done = true;
+  }
+
+  // A worker's message with tag `tag` (caller holds mu_): keeps a result's records until the
+  // journal reaches them; returns the rows the worker wants next.
+  std::uint64_t accept_message(int tag, const std::vector<unsigned char>& buf) {
+    std::uint64_t want = 0;
+    if (tag == kReady) {
+      want = u64_at(buf, 0);
+    } else if (tag == kResult) {
+      const std::uint64_t row = u64_at(buf, 0), n = u64_at(buf, 1);
+      Batch b;
+      b.interrupted = u64_at(buf, 2) != 0;
+      // A rank whose runs were stopped (SIGTERM to it) ends the hand-out at once, even
+      // while the journal still waits for rows before its range.
+      if (b.interrupted) handing_out_ = false;
+      want = u64_at(buf, 3);
+      b.records.resize(static_cast<std::size_t>(n));
+      std::memcpy(b.records.data(), buf.data() + 4 * sizeof(std::uint64_t),
+                  static_cast<std::size_t>(n) * sizeof(RunRecord));
+      pending_.emplace(row, std::move(b));
+    }
+    return want;
+  }
+
+  // Serves the next worker message, if one has arrived: accepts it and answers with another
+  // range or kStop (counted off `active`). Returns whether there was one.
+  bool serve_message(const RunContext& c, int& active) {
+    int flag = 0;
+    MPI_Status st;
+    MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &st);
+    if (!flag) return false;
+    int bytes = 0;
+    MPI_Get_count(&st, MPI_BYTE, &bytes);
+    std::vector<unsigned char> buf(static_cast<std::size_t>(bytes));
+    MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, st.MPI_TAG, MPI_COMM_WORLD,
+             MPI_STATUS_IGNORE);
+    std::lock_guard<std::mutex> g(mu_);
+    const std::uint64_t want = accept_message(st.MPI_TAG, buf);
+    if (const auto job = take(c, want)) {
+      send_u64s({job->first, job->second.begin, job->second.end}, st.MPI_SOURCE, kWork);
+    } else {
+      send_u64s({}, st.MPI_SOURCE, kStop);
+      --active;
+    }
+    return true;
+  }
+
+  // Journals the pending records that continue the journal, strictly in row order; after an
+  // interrupted run nothing more (caller holds mu_). Returns whether it journaled any.
+  bool journal_in_row_order(const RunContext& c) {
+    bool appended = false;
+    while (!halted_ && !pending_.empty() && pending_.begin()->first == c.journal.rows()) {
+      const Batch& b = pending_.begin()->second;
+      c.journal.append(b.records.data(), b.records.size());
+      if (b.interrupted) halted_ = true;
+      pending_.erase(pending_.begin());
+      appended = true;
+    }
+    return appended;
+  }
+
+  // The progress bar: the rows journaled and those waiting for the journal (caller holds mu_).
+  void update_progress(const RunContext& c) {
+    std::uint64_t done = c.journal.rows();
+    for (const auto& [row, b] : pending_) done += b.records.size();
+    c.progress.update(std::min(done, c.plan.rows.size()));
+  }
+
   int ranks_;
   bool started_ = false;
   std::mutex mu_;
