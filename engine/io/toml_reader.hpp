@@ -390,6 +390,7 @@ class Reader {
     return d;
   }
 
+  // A distribution table `{ dist = "...", ... }`: its kind, then the kind's own keys.
   Distribution distribution(const toml::table& t, const std::string& key) const {
     const toml::node* dn = t.get("dist");
     if (dn == nullptr) {
@@ -397,102 +398,20 @@ class Reader {
            fmt::format("a distribution table needs `dist`; add dist = {}",
                        quoted_list(words_of<DistKind>())));
     }
-    const DistKind which = keyword<DistKind>(*dn, key + ".dist", "distribution");
-    const char* kind = name_of(which);
-    auto need = [&](std::string_view field, std::string_view all) -> const toml::node& {
-      const toml::node* f = t.get(field);
-      if (f == nullptr) {
-        fail(t, key, fmt::format("a {} distribution needs `{}`; give {}", kind, field, all));
-      }
-      return *f;
-    };
-    Distribution d;
-    switch (which) {  // no default: a new DistKind must be parsed here
+    // No default: a new DistKind must be parsed here.
+    switch (keyword<DistKind>(*dn, key + ".dist", "distribution")) {
       case DistKind::literal:
         break;  // a bare number, never a table: keywords<DistKind>() has no word for it
-      case DistKind::uniform: {
-        check_keys(t, key, {"dist", "low", "high"}, "a uniform distribution");
-        d.kind = Distribution::Kind::uniform;
-        d.low = number(need("low", "low and high"), key + ".low");
-        d.high = number(need("high", "low and high"), key + ".high");
-        if (!(d.low < d.high)) {
-          fail(*t.get("high"), key + ".high",
-               fmt::format("a uniform distribution needs low < high, got low = {:g} and high = "
-                           "{:g}; swap them, or write a literal for a fixed value",
-                           d.low, d.high));
-        }
-        break;
-      }
-      case DistKind::normal: {
-        check_keys(t, key, {"dist", "mean", "sigma", "low", "high"}, "a normal distribution");
-        d.kind = Distribution::Kind::normal;
-        d.mean = number(need("mean", "mean and sigma"), key + ".mean");
-        d.sigma =
-            number_in(need("sigma", "mean and sigma"), key + ".sigma", kPositive,
-                      "a normal distribution needs sigma > 0; write a literal for a fixed value");
-        if (const toml::node* lo = t.get("low")) d.low = number(*lo, key + ".low", true);
-        if (const toml::node* hi = t.get("high")) d.high = number(*hi, key + ".high", true);
-        if (!(d.low < d.high)) {
-          const bool has_high = t.get("high") != nullptr;
-          fail(has_high ? *t.get("high") : *t.get("low"), key + (has_high ? ".high" : ".low"),
-               fmt::format("the truncation bounds need low < high, got low = {:g} and high = {:g}; "
-                           "swap them",
-                           d.low, d.high));
-        }
-        const double mass = normal_mass(d.mean, d.sigma, d.low, d.high);
-        if (mass < kMinTruncatedMass) {
-          fail(t, key,
-               fmt::format("truncating normal(mean {:g}, sigma {:g}) to [{:g}, {:g}] keeps only "
-                           "probability {:.2g}, so drawing by redrawing would never end; move the "
-                           "bounds towards the mean (or the mean into the bounds)",
-                           d.mean, d.sigma, d.low, d.high, mass));
-        }
-        break;
-      }
-      case DistKind::lognormal: {
-        check_keys(t, key, {"dist", "median", "sigma_log"}, "a lognormal distribution");
-        d.kind = Distribution::Kind::lognormal;
-        d.median = number_in(need("median", "median and sigma_log"), key + ".median", kPositive,
-                             "the median of a lognormal distribution is positive");
-        d.sigma_log = number_in(need("sigma_log", "median and sigma_log"), key + ".sigma_log",
-                                kNonNegative, "sigma_log is the standard deviation of ln(x)");
-        // The normal draws of the sampler reach |Z| <= sqrt(2 ln 2^53) < 8.6 (Box-Muller on
-        // 53-bit uniforms), so every draw is finite and positive exactly when
-        // |ln median| + 8.6 sigma_log stays inside the range of a double's logarithm.
-        if (std::abs(std::log(d.median)) + kMaxNormalDraw * d.sigma_log > kMaxLogDraw) {
-          fail(*t.get("sigma_log"), key + ".sigma_log",
-               fmt::format("lognormal(median {:g}, sigma_log {:g}) can draw values as large as "
-                           "median*exp({:g}*sigma_log) = {:g} or as small as {:g}, which are "
-                           "not usable numbers (inf or 0); lower sigma_log (at most {:.4g} for "
-                           "this median)",
-                           d.median, d.sigma_log, kMaxNormalDraw,
-                           d.median * std::exp(kMaxNormalDraw * d.sigma_log),
-                           d.median * std::exp(-kMaxNormalDraw * d.sigma_log),
-                           (kMaxLogDraw - std::abs(std::log(d.median))) / kMaxNormalDraw));
-        }
-        break;
-      }
-      case DistKind::choice: {
-        check_keys(t, key, {"dist", "values"}, "a choice distribution");
-        d.kind = Distribution::Kind::choice;
-        const toml::node& vn = need("values", "values = [a, b, ...]");
-        const toml::array* a = vn.as_array();
-        if (a == nullptr) {
-          fail(vn, key + ".values",
-               fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
-                           type_phrase(vn.type())));
-        }
-        if (a->empty()) {
-          fail(vn, key + ".values",
-               "a choice distribution needs at least one value; write values = [1.0, 2.0]");
-        }
-        for (std::size_t i = 0; i < a->size(); ++i) {
-          d.values.push_back(number((*a)[i], fmt::format("{}.values[{}]", key, i)));
-        }
-        break;
-      }
+      case DistKind::uniform:
+        return uniform_distribution(t, key);
+      case DistKind::normal:
+        return normal_distribution(t, key);
+      case DistKind::lognormal:
+        return lognormal_distribution(t, key);
+      case DistKind::choice:
+        return choice_distribution(t, key);
     }
-    return d;
+    return Distribution{};
   }
 
   // Every value `d` can draw must lie in `r` (see scalar_param). A bound of a uniform or
@@ -591,6 +510,113 @@ class Reader {
   }
 
  private:
+  // The field `field` of distribution table t of kind `which`; `all` names the fields it needs.
+  const toml::node& need_field(const toml::table& t, const std::string& key, DistKind which,
+                               std::string_view field, std::string_view all) const {
+    const toml::node* f = t.get(field);
+    if (f == nullptr) {
+      fail(t, key,
+           fmt::format("a {} distribution needs `{}`; give {}", name_of(which), field, all));
+    }
+    return *f;
+  }
+
+  // { dist = "uniform", low, high } with low < high.
+  Distribution uniform_distribution(const toml::table& t, const std::string& key) const {
+    Distribution d;
+    check_keys(t, key, {"dist", "low", "high"}, "a uniform distribution");
+    d.kind = Distribution::Kind::uniform;
+    d.low = number(need_field(t, key, DistKind::uniform, "low", "low and high"), key + ".low");
+    d.high = number(need_field(t, key, DistKind::uniform, "high", "low and high"), key + ".high");
+    if (!(d.low < d.high)) {
+      fail(*t.get("high"), key + ".high",
+           fmt::format("a uniform distribution needs low < high, got low = {:g} and high = "
+                       "{:g}; swap them, or write a literal for a fixed value",
+                       d.low, d.high));
+    }
+    return d;
+  }
+
+  // { dist = "normal", mean, sigma } and its optional truncation [low, high], which must keep
+  // enough probability to draw from by redrawing.
+  Distribution normal_distribution(const toml::table& t, const std::string& key) const {
+    Distribution d;
+    check_keys(t, key, {"dist", "mean", "sigma", "low", "high"}, "a normal distribution");
+    d.kind = Distribution::Kind::normal;
+    d.mean = number(need_field(t, key, DistKind::normal, "mean", "mean and sigma"), key + ".mean");
+    d.sigma = number_in(need_field(t, key, DistKind::normal, "sigma", "mean and sigma"),
+                        key + ".sigma", kPositive,
+                        "a normal distribution needs sigma > 0; write a literal for a fixed value");
+    if (const toml::node* lo = t.get("low")) d.low = number(*lo, key + ".low", true);
+    if (const toml::node* hi = t.get("high")) d.high = number(*hi, key + ".high", true);
+    if (!(d.low < d.high)) {
+      const bool has_high = t.get("high") != nullptr;
+      fail(has_high ? *t.get("high") : *t.get("low"), key + (has_high ? ".high" : ".low"),
+           fmt::format("the truncation bounds need low < high, got low = {:g} and high = {:g}; "
+                       "swap them",
+                       d.low, d.high));
+    }
+    const double mass = normal_mass(d.mean, d.sigma, d.low, d.high);
+    if (mass < kMinTruncatedMass) {
+      fail(t, key,
+           fmt::format("truncating normal(mean {:g}, sigma {:g}) to [{:g}, {:g}] keeps only "
+                       "probability {:.2g}, so drawing by redrawing would never end; move the "
+                       "bounds towards the mean (or the mean into the bounds)",
+                       d.mean, d.sigma, d.low, d.high, mass));
+    }
+    return d;
+  }
+
+  // { dist = "lognormal", median, sigma_log }, whose every draw must be a usable number.
+  Distribution lognormal_distribution(const toml::table& t, const std::string& key) const {
+    Distribution d;
+    check_keys(t, key, {"dist", "median", "sigma_log"}, "a lognormal distribution");
+    d.kind = Distribution::Kind::lognormal;
+    d.median =
+        number_in(need_field(t, key, DistKind::lognormal, "median", "median and sigma_log"),
+                  key + ".median", kPositive, "the median of a lognormal distribution is positive");
+    d.sigma_log =
+        number_in(need_field(t, key, DistKind::lognormal, "sigma_log", "median and sigma_log"),
+                  key + ".sigma_log", kNonNegative, "sigma_log is the standard deviation of ln(x)");
+    // The normal draws of the sampler reach |Z| <= sqrt(2 ln 2^53) < 8.6 (Box-Muller on
+    // 53-bit uniforms), so every draw is finite and positive exactly when
+    // |ln median| + 8.6 sigma_log stays inside the range of a double's logarithm.
+    if (std::abs(std::log(d.median)) + kMaxNormalDraw * d.sigma_log > kMaxLogDraw) {
+      fail(*t.get("sigma_log"), key + ".sigma_log",
+           fmt::format("lognormal(median {:g}, sigma_log {:g}) can draw values as large as "
+                       "median*exp({:g}*sigma_log) = {:g} or as small as {:g}, which are "
+                       "not usable numbers (inf or 0); lower sigma_log (at most {:.4g} for "
+                       "this median)",
+                       d.median, d.sigma_log, kMaxNormalDraw,
+                       d.median * std::exp(kMaxNormalDraw * d.sigma_log),
+                       d.median * std::exp(-kMaxNormalDraw * d.sigma_log),
+                       (kMaxLogDraw - std::abs(std::log(d.median))) / kMaxNormalDraw));
+    }
+    return d;
+  }
+
+  // { dist = "choice", values = [a, b, ...] }, at least one value.
+  Distribution choice_distribution(const toml::table& t, const std::string& key) const {
+    Distribution d;
+    check_keys(t, key, {"dist", "values"}, "a choice distribution");
+    d.kind = Distribution::Kind::choice;
+    const toml::node& vn = need_field(t, key, DistKind::choice, "values", "values = [a, b, ...]");
+    const toml::array* a = vn.as_array();
+    if (a == nullptr) {
+      fail(vn, key + ".values",
+           fmt::format("expected an array of numbers, got {}; write values = [1.0, 2.0]",
+                       type_phrase(vn.type())));
+    }
+    if (a->empty()) {
+      fail(vn, key + ".values",
+           "a choice distribution needs at least one value; write values = [1.0, 2.0]");
+    }
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      d.values.push_back(number((*a)[i], fmt::format("{}.values[{}]", key, i)));
+    }
+    return d;
+  }
+
   std::string path_;
   HomeHint home_hint_;
   mutable std::map<std::string, toml::source_position> positions_;
