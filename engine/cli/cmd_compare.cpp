@@ -14,12 +14,12 @@
 #include <string>
 #include <system_error>
 
-#include "compare/compare.hpp"
-#include "compare/paired.hpp"
-#include "stats/stats.hpp"
 #include "cli/commands.hpp"
 #include "cli/options.hpp"
+#include "compare/compare.hpp"
+#include "compare/paired.hpp"
 #include "io/config_reader.hpp"
+#include "stats/stats.hpp"
 
 namespace basin::cli {
 
@@ -39,7 +39,7 @@ StudyData load_or_fail(const std::string& path) {
 }
 
 struct CompareArgs {
-  std::string neu, base, junit;
+  std::string new_path, base_path, junit;  // the new study under test, its baseline
   double alpha = 0.01;
   bool json = false, force = false, paired = false, overwrite = false;
   std::optional<std::size_t> list;  // --paired: discordant pairs to list
@@ -52,11 +52,11 @@ constexpr std::size_t kDefaultListed = 20;
 int run_paired(const CompareArgs& args) {
   PairedData a, b;
   PairingCheck pairing;
-  require_results_file(args.neu);
-  require_results_file(args.base);
+  require_results_file(args.new_path);
+  require_results_file(args.base_path);
   try {
-    a = load_paired_data(args.neu);
-    b = load_paired_data(args.base);
+    a = load_paired_data(args.new_path);
+    b = load_paired_data(args.base_path);
     pairing = check_pairing(a, b);
   } catch (const ConfigError&) {
     throw;
@@ -70,7 +70,7 @@ int run_paired(const CompareArgs& args) {
     fmt::print(stderr,
                "basin: error: {} and {} are not paired: {}; run both studies with the same seed "
                "and the same samples and initial conditions\n",
-               args.neu, args.base, rep.pairing.mismatch);
+               args.new_path, args.base_path, rep.pairing.mismatch);
     return 2;
   }
   return rep.significant_any ? 1 : 0;
@@ -218,8 +218,9 @@ void add_compare_command(CLI::App& app, int& exit_code) {
       "on converged / not and the Wilcoxon signed-rank test on the settling times, and the "
       "discordant samples. Exit 0 compatible, 1 a significant difference at --alpha, 2 "
       "incompatible or unpaired studies or bad usage, 3 I/O error. See docs/STATISTICS.md.");
-  cmd->add_option("new", args->neu, "results file under test (A with --paired)")->required();
-  cmd->add_option("baseline", args->base, "baseline results file (B with --paired)")->required();
+  cmd->add_option("new", args->new_path, "results file under test (A with --paired)")->required();
+  cmd->add_option("baseline", args->base_path, "baseline results file (B with --paired)")
+      ->required();
   cmd->add_option("--alpha", args->alpha,
                   "family-wise significance level of the comparison (default 0.01)")
       ->check(number_in(0.0, 1.0, /*open=*/true));
@@ -252,28 +253,28 @@ void add_compare_command(CLI::App& app, int& exit_code) {
       return;
     }
     if (args->list) throw UsageError("compare: --list applies only to --paired");
-    require_results_file(args->neu);
-    require_results_file(args->base);
-    OutputFile junit = claim_junit(args->junit, args->overwrite, {args->neu, args->base});
-    const StudyData neu = load_or_fail(args->neu);
-    const StudyData base = load_or_fail(args->base);
+    require_results_file(args->new_path);
+    require_results_file(args->base_path);
+    OutputFile junit = claim_junit(args->junit, args->overwrite, {args->new_path, args->base_path});
+    const StudyData new_study = load_or_fail(args->new_path);
+    const StudyData base = load_or_fail(args->base_path);
     // The tests assume two independent samples. The same file, or two files of one seed,
     // share their random draws sample for sample: legal, but the verdict means little.
     std::error_code ec;
-    if (std::filesystem::equivalent(args->neu, args->base, ec) && !ec) {
+    if (std::filesystem::equivalent(args->new_path, args->base_path, ec) && !ec) {
       fmt::print(stderr,
                  "basin: warning: {} and {} are the same file: its samples are compared with "
                  "themselves, so the comparison cannot find anything; compare a new run with "
                  "a baseline\n",
-                 args->neu, args->base);
-    } else if (neu.config.seed == base.config.seed) {
+                 args->new_path, args->base_path);
+    } else if (new_study.config.seed == base.config.seed) {
       fmt::print(stderr,
                  "basin: warning: {} and {} were run with the same seed ({}): their samples "
                  "share random numbers and are not independent, so the tests' false-alarm "
                  "rates do not hold; run one of them with another [study] seed\n",
-                 args->neu, args->base, neu.config.seed);
+                 args->new_path, args->base_path, new_study.config.seed);
     }
-    const CompareReport rep = compare_studies(neu, base, args->alpha, args->force);
+    const CompareReport rep = compare_studies(new_study, base, args->alpha, args->force);
     if (args->json) {
       fmt::print("{}", report_json(rep));
       for (const Difference& d : rep.differences) {
@@ -285,7 +286,7 @@ void add_compare_command(CLI::App& app, int& exit_code) {
       fmt::print("{}", format_report(rep));
     }
     if (junit.claimed())
-      write_junit(junit, fmt::format("basin compare {} {}", args->neu, args->base),
+      write_junit(junit, fmt::format("basin compare {} {}", args->new_path, args->base_path),
                   compare_cases(rep));
     if (!rep.compatible) {
       bool structural = false;
@@ -293,7 +294,7 @@ void add_compare_command(CLI::App& app, int& exit_code) {
       fmt::print(stderr,
                  "basin: error: {} and {} ran different studies (see the differences above); "
                  "rerun the baseline with the new config{}\n",
-                 args->neu, args->base,
+                 args->new_path, args->base_path,
                  args->force || structural
                      ? ""
                      : ", or pass --force to compare the configurations anyway");

@@ -159,19 +159,19 @@ std::vector<Difference> config_differences(const StudyConfig& a, const StudyConf
 
 // ---- compare ------------------------------------------------------------------------------
 
-CompareReport compare_studies(const StudyData& neu, const StudyData& base, double alpha,
+CompareReport compare_studies(const StudyData& new_study, const StudyData& base, double alpha,
                               bool force) {
   if (!(alpha > 0.0 && alpha < 1.0)) {
     throw std::invalid_argument(
         fmt::format("compare_studies: alpha must be in (0, 1), got {}", alpha));
   }
   CompareReport rep;
-  rep.new_path = neu.path;
+  rep.new_path = new_study.path;
   rep.base_path = base.path;
   rep.alpha = alpha;
   rep.confidence = 1.0 - alpha;
   rep.forced = force;
-  rep.differences = config_differences(neu.config, base.config);
+  rep.differences = config_differences(new_study.config, base.config);
   bool fatal = false, structural = false;
   for (const Difference& d : rep.differences) {
     fatal = fatal || d.fatal;
@@ -179,18 +179,18 @@ CompareReport compare_studies(const StudyData& neu, const StudyData& base, doubl
   }
   // Data that disagrees with its own config (e.g. sweep rows) is as incomparable as a
   // structural config difference.
-  if (neu.sweep_values.size() != base.sweep_values.size()) structural = true;
+  if (new_study.sweep_values.size() != base.sweep_values.size()) structural = true;
   rep.compatible = !structural && (!fatal || force);
-  if (neu.config.sweep) rep.sweep_parameter = neu.config.sweep->parameter_name();
+  if (new_study.config.sweep) rep.sweep_parameter = new_study.config.sweep->parameter_name();
   if (!rep.compatible) return rep;
 
-  const std::vector<Row> rn = split_rows(neu), rb = split_rows(base);
-  const bool sweep = !neu.sweep_values.empty();
-  for (std::size_t s = 0; s < rn.size(); ++s) {
+  const std::vector<Row> rows_new = split_rows(new_study), rows_base = split_rows(base);
+  const bool sweep = !new_study.sweep_values.empty();
+  for (std::size_t s = 0; s < rows_new.size(); ++s) {
     const int idx = sweep ? static_cast<int>(s) : -1;
-    const double value = sweep ? neu.sweep_values[s] : kNotANumber;
-    const Row& a = rn[s];
-    const Row& b = rb[s];
+    const double value = sweep ? new_study.sweep_values[s] : kNotANumber;
+    const Row& a = rows_new[s];
+    const Row& b = rows_base[s];
     const std::uint64_t na = a.n(), nb = b.n();
 
     ProportionRow pr;

@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "stats/stats.hpp"
 #include "model/config.hpp"
+#include "stats/stats.hpp"
 
 namespace basin {
 
@@ -48,7 +48,8 @@ struct Difference {
   // sweep's parameter or number of values (there is no pairing of rows).
   bool structural = false;
 };
-std::vector<Difference> config_differences(const StudyConfig& neu, const StudyConfig& base);
+std::vector<Difference> config_differences(const StudyConfig& new_config,
+                                           const StudyConfig& base_config);
 
 // One hypothesis test of a comparison.
 struct CompareTest {
@@ -92,7 +93,7 @@ struct CompareReport {
 // Runs every test of the comparison on compatible data. With incompatible configs (a fatal
 // difference and not `force`, or a structural one) it returns the report with
 // compatible = false and no tests. alpha in (0, 1).
-CompareReport compare_studies(const StudyData& neu, const StudyData& base, double alpha,
+CompareReport compare_studies(const StudyData& new_study, const StudyData& base, double alpha,
                               bool force = false);
 std::string format_report(const CompareReport& report);  // the readable verdict
 std::string report_json(const CompareReport& report);    // stable JSON, one object
