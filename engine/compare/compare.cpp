@@ -159,6 +159,98 @@ std::vector<Difference> config_differences(const StudyConfig& a, const StudyConf
 
 // ---- compare ------------------------------------------------------------------------------
 
+namespace {
+
+// P(converged) of one sweep row in both studies (a of the new study, b of the baseline), with
+// their intervals and the interval of the difference.
+ProportionRow proportion_row(int idx, double value, const Row& a, const Row& b, double confidence) {
+  const std::uint64_t na = a.n(), nb = b.n();
+  ProportionRow pr;
+  pr.sweep_index = idx;
+  pr.sweep_value = value;
+  pr.k_new = a.counts[0];
+  pr.n_new = na;
+  pr.k_base = b.counts[0];
+  pr.n_base = nb;
+  pr.ci_new = stats::clopper_pearson(pr.k_new, na, confidence);
+  pr.ci_base = stats::clopper_pearson(pr.k_base, nb, confidence);
+  pr.ci_diff = stats::newcombe_difference(pr.k_new, na, pr.k_base, nb, confidence);
+  return pr;
+}
+
+// The entries of one sweep row's tests, appended to `tests`: a test that was run, or one that
+// was skipped, saying why.
+class RowTests {
+ public:
+  RowTests(std::vector<CompareTest>& tests, int idx, double value)
+      : tests_(tests), idx_(idx), value_(value) {}
+
+  void add(const char* test, const stats::TestResult& r) {
+    CompareTest t;
+    t.test = test;
+    t.method = r.name;
+    t.sweep_index = idx_;
+    t.sweep_value = value_;
+    t.statistic = r.statistic;
+    t.p_value = r.p_value;
+    t.detail = r.detail;
+    tests_.push_back(t);
+  }
+
+  void skip(const char* test, const char* method, std::string why) {
+    CompareTest t;
+    t.test = test;
+    t.method = method;
+    t.sweep_index = idx_;
+    t.sweep_value = value_;
+    t.statistic = kNotANumber;
+    t.p_value = kNotANumber;  // not a hypothesis: Holm does not count it
+    t.detail = std::move(why);
+    tests_.push_back(t);
+  }
+
+ private:
+  std::vector<CompareTest>& tests_;
+  int idx_;
+  double value_;
+};
+
+// The tests of one sweep row (a of the new study, b of the baseline, pr their proportions):
+// P(converged), the outcome distribution and the settling time of the converged runs.
+void test_row(std::vector<CompareTest>& tests, const ProportionRow& pr, const Row& a,
+              const Row& b) {
+  RowTests row(tests, pr.sweep_index, pr.sweep_value);
+  const std::uint64_t na = pr.n_new, nb = pr.n_base;
+  if (na == 0 || nb == 0) {
+    const std::string why = "no runs in one of the studies";
+    row.skip("p_converged", "fisher_exact", why);
+    row.skip("outcomes", "outcome_homogeneity", why);
+    row.skip("t_settle", "ks_two_sample", why);
+    return;
+  }
+  // Conditional exact test of P(converged); conservative, so its false-alarm rate is at
+  // most alpha (measured in tests/stats/test_stats_statistical.cpp).
+  row.add("p_converged", stats::fisher_exact(pr.k_new, na, pr.k_base, nb));
+  // The distribution over all six outcomes. With a single outcome seen in both studies
+  // there is nothing beyond what the P(converged) test already said.
+  int categories = 0;
+  for (std::size_t c = 0; c < a.counts.size(); ++c) categories += (a.counts[c] + b.counts[c]) > 0;
+  if (categories >= 2) {
+    row.add("outcomes", stats::outcome_homogeneity(a.counts, b.counts));
+  } else {
+    row.skip("outcomes", "outcome_homogeneity",
+             "a single outcome in both studies; the P(converged) test covers it");
+  }
+  // The settling time of the converged runs.
+  if (!a.t_converged.empty() && !b.t_converged.empty()) {
+    row.add("t_settle", stats::ks_two_sample(a.t_converged, b.t_converged));
+  } else {
+    row.skip("t_settle", "ks_two_sample", "no converged runs in one of the studies");
+  }
+}
+
+}  // namespace
+
 CompareReport compare_studies(const StudyData& new_study, const StudyData& base, double alpha,
                               bool force) {
   if (!(alpha > 0.0 && alpha < 1.0)) {
@@ -189,71 +281,9 @@ CompareReport compare_studies(const StudyData& new_study, const StudyData& base,
   for (std::size_t s = 0; s < rows_new.size(); ++s) {
     const int idx = sweep ? static_cast<int>(s) : -1;
     const double value = sweep ? new_study.sweep_values[s] : kNotANumber;
-    const Row& a = rows_new[s];
-    const Row& b = rows_base[s];
-    const std::uint64_t na = a.n(), nb = b.n();
-
-    ProportionRow pr;
-    pr.sweep_index = idx;
-    pr.sweep_value = value;
-    pr.k_new = a.counts[0];
-    pr.n_new = na;
-    pr.k_base = b.counts[0];
-    pr.n_base = nb;
-    pr.ci_new = stats::clopper_pearson(pr.k_new, na, rep.confidence);
-    pr.ci_base = stats::clopper_pearson(pr.k_base, nb, rep.confidence);
-    pr.ci_diff = stats::newcombe_difference(pr.k_new, na, pr.k_base, nb, rep.confidence);
-    rep.proportions.push_back(pr);
-
-    auto push = [&](const char* test, const stats::TestResult& r) {
-      CompareTest t;
-      t.test = test;
-      t.method = r.name;
-      t.sweep_index = idx;
-      t.sweep_value = value;
-      t.statistic = r.statistic;
-      t.p_value = r.p_value;
-      t.detail = r.detail;
-      rep.tests.push_back(t);
-    };
-    auto skip = [&](const char* test, const char* method, std::string why) {
-      CompareTest t;
-      t.test = test;
-      t.method = method;
-      t.sweep_index = idx;
-      t.sweep_value = value;
-      t.statistic = kNotANumber;
-      t.p_value = kNotANumber;  // not a hypothesis: Holm does not count it
-      t.detail = std::move(why);
-      rep.tests.push_back(t);
-    };
-
-    if (na == 0 || nb == 0) {
-      const std::string why = "no runs in one of the studies";
-      skip("p_converged", "fisher_exact", why);
-      skip("outcomes", "outcome_homogeneity", why);
-      skip("t_settle", "ks_two_sample", why);
-      continue;
-    }
-    // Conditional exact test of P(converged); conservative, so its false-alarm rate is at
-    // most alpha (measured in tests/stats/test_stats_statistical.cpp).
-    push("p_converged", stats::fisher_exact(pr.k_new, na, pr.k_base, nb));
-    // The distribution over all six outcomes. With a single outcome seen in both studies
-    // there is nothing beyond what the P(converged) test already said.
-    int categories = 0;
-    for (std::size_t c = 0; c < a.counts.size(); ++c) categories += (a.counts[c] + b.counts[c]) > 0;
-    if (categories >= 2) {
-      push("outcomes", stats::outcome_homogeneity(a.counts, b.counts));
-    } else {
-      skip("outcomes", "outcome_homogeneity",
-           "a single outcome in both studies; the P(converged) test covers it");
-    }
-    // The settling time of the converged runs.
-    if (!a.t_converged.empty() && !b.t_converged.empty()) {
-      push("t_settle", stats::ks_two_sample(a.t_converged, b.t_converged));
-    } else {
-      skip("t_settle", "ks_two_sample", "no converged runs in one of the studies");
-    }
+    rep.proportions.push_back(
+        proportion_row(idx, value, rows_new[s], rows_base[s], rep.confidence));
+    test_row(rep.tests, rep.proportions.back(), rows_new[s], rows_base[s]);
   }
 
   // Holm over every p-value of the comparison (all tests × all sweep rows) keeps the
