@@ -279,62 +279,65 @@ std::string values_text(const double* v, std::size_t width) {
   return s + "]";
 }
 
-}  // namespace
+// A dataset of /samples that both studies draw alike, compared byte for byte.
+struct ComparedField {
+  std::string dataset;
+  const char* name;
+  std::size_t width;
+};
 
-PairingCheck check_pairing(const PairedData& a, const PairedData& b) {
-  PairingCheck chk;
-  auto fail = [&chk](std::string why) {
-    chk.paired = false;
-    chk.mismatch = std::move(why);
-    return chk;
-  };
+// Why the rows of A and B are not the same samples: the seeds, the sweeps, the row counts or a
+// row's (sweep_index, index) differ; "" when they are.
+std::string sample_identity_mismatch(const PairedData& a, const PairedData& b) {
   const StudyConfig& ca = a.data.config;
   const StudyConfig& cb = b.data.config;
   if (ca.seed != cb.seed) {
-    return fail(fmt::format(
+    return fmt::format(
         "the seeds differ (A {}, B {}): only studies run with the same seed draw the same "
         "inputs for the same sample (common random numbers)",
-        ca.seed, cb.seed));
+        ca.seed, cb.seed);
   }
   const std::string sweep_a = config_text(ca, "sweep.parameter");
   const std::string sweep_b = config_text(cb, "sweep.parameter");
   if (sweep_a != sweep_b) {
-    return fail(fmt::format("the sweep parameters differ (A {}, B {}): sweep rows cannot be paired",
-                            sweep_a, sweep_b));
+    return fmt::format("the sweep parameters differ (A {}, B {}): sweep rows cannot be paired",
+                       sweep_a, sweep_b);
   }
   if (a.data.sweep_values.size() != b.data.sweep_values.size()) {
-    return fail(fmt::format("the sweeps have {} and {} values: sweep rows cannot be paired",
-                            a.data.sweep_values.size(), b.data.sweep_values.size()));
+    return fmt::format("the sweeps have {} and {} values: sweep rows cannot be paired",
+                       a.data.sweep_values.size(), b.data.sweep_values.size());
   }
   const std::size_t rows = a.data.outcome.size();
   if (b.data.outcome.size() != rows) {
-    return fail(
-        fmt::format("A has {} rows and B {} (study.samples A {}, B {}): every sample needs "
-                    "its pair",
-                    rows, b.data.outcome.size(), ca.samples, cb.samples));
+    return fmt::format(
+        "A has {} rows and B {} (study.samples A {}, B {}): every sample needs "
+        "its pair",
+        rows, b.data.outcome.size(), ca.samples, cb.samples);
   }
   for (std::size_t i = 0; i < rows; ++i) {
     if (a.data.sweep_index[i] != b.data.sweep_index[i] || a.index[i] != b.index[i]) {
-      return fail(
-          fmt::format("row {} is sample {} of sweep row {} in A but sample {} of sweep row {} in B",
-                      i, a.index[i], a.data.sweep_index[i], b.index[i], b.data.sweep_index[i]));
+      return fmt::format(
+          "row {} is sample {} of sweep row {} in A but sample {} of sweep row {} in B", i,
+          a.index[i], a.data.sweep_index[i], b.index[i], b.data.sweep_index[i]);
     }
   }
+  return "";
+}
 
-  // The fields to compare byte for byte.
-  const ResultsReader ra(a.data.path), rb(b.data.path);
-  struct Compared {
-    std::string dataset;
-    const char* name;
-    std::size_t width;
-  };
-  std::vector<Compared> compared;
+// The input fields both files store and both studies draw from the same distributions, into
+// `compared` and chk.checked_fields; the others into chk.unchecked_fields with the reason.
+// Returns why the pairing fails when a file lacks a field every results file has, else "".
+std::string select_compared_fields(const ResultsReader& ra, const ResultsReader& rb,
+                                   const PairedData& a, const PairedData& b, PairingCheck& chk,
+                                   std::vector<ComparedField>& compared) {
+  const StudyConfig& ca = a.data.config;
+  const StudyConfig& cb = b.data.config;
   for (const InputField& f : input_fields(ca, cb)) {
     const std::string dataset = std::string("/samples/") + f.name;
     if (!ra.exists(dataset) || !rb.exists(dataset)) {
       if (f.keys.empty()) {
-        return fail(fmt::format("{} has no {}: not a complete results file",
-                                ra.exists(dataset) ? b.data.path : a.data.path, dataset));
+        return fmt::format("{} has no {}: not a complete results file",
+                           ra.exists(dataset) ? b.data.path : a.data.path, dataset);
       }
       if (ra.exists(dataset) || rb.exists(dataset))
         chk.unchecked_fields.push_back({f.name, "stored by one study only (plant.model differs)"});
@@ -354,12 +357,20 @@ PairingCheck check_pairing(const PairedData& a, const PairedData& b) {
     compared.push_back({dataset, f.name, field_width(f.name)});
     chk.checked_fields.push_back(f.name);
   }
-  // Block by block; in each, the first differing row over all fields (and the first field in it).
+  return "";
+}
+
+// The first of `rows` rows in which a compared field differs between A and B, read block by
+// block (in each, the first differing row over all fields, and the first field in it), as the
+// reason the pairing fails; "" when every pair is equal.
+std::string first_input_difference(const ResultsReader& ra, const ResultsReader& rb,
+                                   const PairedData& a, const std::vector<ComparedField>& compared,
+                                   std::size_t rows) {
   for (std::uint64_t first = 0; first < rows; first += kWriteBlockRows) {
     const std::size_t n = std::min<std::uint64_t>(kWriteBlockRows, rows - first);
     std::size_t bad_row = n;
     std::string message;
-    for (const Compared& f : compared) {
+    for (const ComparedField& f : compared) {
       const std::vector<double> va = ra.read_rows_f64(f.dataset, first, n);
       const std::vector<double> vb = rb.read_rows_f64(f.dataset, first, n);
       for (std::size_t i = 0; i < std::min(n, bad_row); ++i) {
@@ -377,8 +388,29 @@ PairingCheck check_pairing(const PairedData& a, const PairedData& b) {
         }
       }
     }
-    if (bad_row < n) return fail(message);
+    if (bad_row < n) return message;
   }
+  return "";
+}
+
+}  // namespace
+
+PairingCheck check_pairing(const PairedData& a, const PairedData& b) {
+  PairingCheck chk;
+  auto fail = [&chk](std::string why) {
+    chk.paired = false;
+    chk.mismatch = std::move(why);
+    return chk;
+  };
+  if (std::string why = sample_identity_mismatch(a, b); !why.empty()) return fail(std::move(why));
+  // The fields to compare byte for byte.
+  const ResultsReader ra(a.data.path), rb(b.data.path);
+  std::vector<ComparedField> compared;
+  if (std::string why = select_compared_fields(ra, rb, a, b, chk, compared); !why.empty())
+    return fail(std::move(why));
+  if (std::string why = first_input_difference(ra, rb, a, compared, a.data.outcome.size());
+      !why.empty())
+    return fail(std::move(why));
   chk.paired = true;
   return chk;
 }
@@ -512,14 +544,10 @@ const char* verdict_word(const PairedReport& rep) {
   return !rep.pairing.paired ? "unpaired" : (rep.significant_any ? "different" : "compatible");
 }
 
-}  // namespace
-
-std::string format_paired(const PairedReport& rep, std::size_t list) {
-  std::string out =
-      fmt::format("basin compare --paired\n  A: {}\n  B: {}\n", rep.a_path, rep.b_path);
-  if (!rep.pairing.paired) {
-    return out + fmt::format("\nverdict: UNPAIRED — {}.\n", rep.pairing.mismatch);
-  }
+// The pairing (how many pairs, the fields found equal in every pair, those not compared) and
+// the config differences: what the pairs compare, and what should not matter.
+std::string pairing_text(const PairedReport& rep) {
+  std::string out;
   // The last row holds every pair: the whole study, or all sweep rows pooled.
   out += fmt::format(
       "\npairing: {} pairs, seed {}, the same (sweep_index, index) in every row\n"
@@ -539,7 +567,13 @@ std::string format_paired(const PairedReport& rep, std::size_t list) {
     for (const Difference* d : warn)
       out += fmt::format("  {}: A {}, B {}\n", d->key, d->new_value, d->base_value);
   }
+  return out;
+}
 
+// P(converged) of A and B per row and the paired interval of the difference, with the pair
+// counts and the settling-time differences.
+std::string proportions_text(const PairedReport& rep) {
+  std::string out;
   const int pct = static_cast<int>(std::lround(rep.confidence * 100.0));
   out += fmt::format(
       "\nP(converged), {}% Clopper-Pearson intervals; difference A - B with its {}% Newcombe "
@@ -566,7 +600,12 @@ std::string format_paired(const PairedReport& rep, std::size_t list) {
           r.settle_pairs, r.median_difference, r.hodges_lehmann);
     }
   }
+  return out;
+}
 
+// The paired tests, Holm-adjusted, with their verdicts.
+std::string tests_text(const PairedReport& rep) {
+  std::string out;
   std::size_t m = 0;
   for (const CompareTest& t : rep.tests) m += !std::isnan(t.p_value);
   out += fmt::format("\ntests (Holm-adjusted over {} p-values, alpha = {}):\n", m, rep.alpha);
@@ -586,7 +625,12 @@ std::string format_paired(const PairedReport& rep, std::size_t list) {
                        t.p_adjusted, t.significant ? "DIFFERENT" : "no significant difference");
     out += fmt::format("      {}: {}\n", t.method, t.detail);
   }
+  return out;
+}
 
+// The discordant pairs, the first `list` of them listed.
+std::string discordant_text(const PairedReport& rep, std::size_t list) {
+  std::string out;
   if (rep.discordant.empty()) {
     out += "\ndiscordant pairs: none\n";
   } else {
@@ -605,6 +649,21 @@ std::string format_paired(const PairedReport& rep, std::size_t list) {
       out += fmt::format("  ... and {} more (--list N shows N)\n", rep.discordant.size() - shown);
     }
   }
+  return out;
+}
+
+}  // namespace
+
+std::string format_paired(const PairedReport& rep, std::size_t list) {
+  std::string out =
+      fmt::format("basin compare --paired\n  A: {}\n  B: {}\n", rep.a_path, rep.b_path);
+  if (!rep.pairing.paired) {
+    return out + fmt::format("\nverdict: UNPAIRED — {}.\n", rep.pairing.mismatch);
+  }
+  out += pairing_text(rep);
+  out += proportions_text(rep);
+  out += tests_text(rep);
+  out += discordant_text(rep, list);
   out += rep.significant_any
              ? fmt::format(
                    "\nverdict: DIFFERENT — at least one paired test is significant at alpha = {} "
