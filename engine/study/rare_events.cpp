@@ -59,7 +59,8 @@ double chain_correlation(const std::vector<char>& hit, std::size_t chains, std::
   return std::max(0.0, gamma);
 }
 
-void finish(RareEstimate& e) {
+// The estimate's confidence interval [ci_low, ci_high], from its p and c.o.v.
+void set_confidence_interval(RareEstimate& e) {
   lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
 }
 
@@ -170,7 +171,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
   }
   e.p = p_product;
   e.cov = std::sqrt(cov2);
-  finish(e);
+  set_confidence_interval(e);
   return e;
 }
 
@@ -259,7 +260,7 @@ RareEstimate cross_entropy_is(int d, const BatchScore& g, const CrossEntropyOpti
   e.thresholds.push_back(0.0);
   e.conditional.push_back(e.p);
   e.level_cov.push_back(e.cov);
-  finish(e);
+  set_confidence_interval(e);
   return e;
 }
 
