@@ -44,7 +44,7 @@ TOKEN = re.compile(
 NOT_A_NAME = {
     "alignas", "alignof", "decltype", "sizeof", "noexcept", "requires", "static_assert",
     "throw", "__attribute__", "__declspec", "if", "for", "while", "switch", "return", "typeid",
-    "co_await", "co_return", "co_yield", "explicit", "operator_cast",
+    "co_await", "co_return", "co_yield", "explicit",
 }
 
 # What may follow a function's parameter list before its body.
@@ -374,14 +374,15 @@ def classify(head):
     return "data"  # enum bodies, `Type name{...}`, lambdas at namespace scope
 
 
-def is_function_head(head):
-    """Whether `head` declares a function whose body the next `{` opens: a name, its parameter
-    list, then only qualifiers, a trailing return type, a requires clause or a constructor's
-    initialiser list (whose braces have already been folded into `{}` tokens)."""
+def parameter_list(head):
+    """The index of the `(` of the parameter list when `head` declares a function whose body
+    the next `{` opens, else None: a name, its parameter list, then only qualifiers, a trailing
+    return type, a requires clause or a constructor's initialiser list (whose braces have
+    already been folded into `{}` tokens). `head` has its operators collapsed."""
     level, closing = top_level(head)
     words = [t.text for t in head]
     if "=" in (words[k] for k in level):
-        return False
+        return None
     for k in level:
         if words[k] != "(" or k == 0 or k not in closing:
             continue
@@ -389,8 +390,12 @@ def is_function_head(head):
         if not (is_name(before) or before == ">") or before in NOT_A_NAME:
             continue
         if valid_suffix(head, closing[k] + 1):
-            return True
-    return False
+            return k
+    return None
+
+
+def is_function_head(head):
+    return parameter_list(head) is not None
 
 
 def is_name(word):
@@ -446,15 +451,8 @@ def matching(words, i):
 def function_name(head):
     """The (qualified) name before a function head's parameter list."""
     head = collapse_operators(without_prefix(head))
-    level, closing = top_level(head)
-    words = [t.text for t in head]
-    for k in level:
-        if words[k] == "(" and k > 0 and k in closing:
-            before = words[k - 1]
-            if (is_name(before) or before == ">") and before not in NOT_A_NAME:
-                if valid_suffix(head, closing[k] + 1):
-                    return qualified_name(words, k)
-    return "?"
+    k = parameter_list(head)
+    return "?" if k is None else qualified_name([t.text for t in head], k)
 
 
 def qualified_name(words, k):
@@ -534,8 +532,12 @@ def main(argv):
         return 2
     found.sort(key=lambda fn: (-fn.length, fn.path, fn.first))
     over = [fn for fn in found if fn.length > args.limit]
-    for fn in found if args.list else over:
-        print(f"{fn.length:4d} {fn.path}:{fn.first} {fn.name}")
+    try:
+        for fn in found if args.list else over:
+            print(f"{fn.length:4d} {fn.path}:{fn.first} {fn.name}")
+        sys.stdout.flush()
+    except BrokenPipeError:  # a reader such as `head` stopped early
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 1 if over else 0
 
 
