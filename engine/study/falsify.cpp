@@ -13,12 +13,12 @@
 #include <mutex>
 #include <tuple>
 
-#include "stats/stats.hpp"
 #include "dynamics/equilibria.hpp"
 #include "io/output_file.hpp"
 #include "io/validate.hpp"
 #include "model/keywords.hpp"
 #include "sampling/target.hpp"
+#include "stats/stats.hpp"
 #include "study/progress.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -377,8 +377,8 @@ FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o) {
                         std::uint64_t& into) {
     if (!v) return;
     if (*v < lo || *v > kMaxCount)
-      throw ConfigError(fmt::format("falsify.{} = {}: must be an integer in [{}, 2^40]", key, *v,
-                                    lo));
+      throw ConfigError(
+          fmt::format("falsify.{} = {}: must be an integer in [{}, 2^40]", key, *v, lo));
     into = *v;
   };
   FalsifySpec spec = cfg.falsify;

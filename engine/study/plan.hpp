@@ -35,12 +35,12 @@ struct StudyPlan {
   StudyConfig base;
   std::string overrides;  // the root attribute `overrides`: "--samples N" or ""
   std::optional<ShardSpec> shard;
-  RowPlan rows;  // the rows this invocation runs: a shard's, or all
-  std::size_t n_sweep = 1;  // sweep rows (1 without a sweep)
-  std::string output;             // the results file (a part file for a shard)
-  std::string partial;            // its journal, output + ".partial"
-  bool default_output = false;    // output was not given: results/ may be created
-  ResultsMeta meta;               // the results file's root attributes and field layout
+  RowPlan rows;                 // the rows this invocation runs: a shard's, or all
+  std::size_t n_sweep = 1;      // sweep rows (1 without a sweep)
+  std::string output;           // the results file (a part file for a shard)
+  std::string partial;          // its journal, output + ".partial"
+  bool default_output = false;  // output was not given: results/ may be created
+  ResultsMeta meta;             // the results file's root attributes and field layout
 
   std::uint64_t samples() const { return config.samples; }  // per sweep row
   std::size_t sweep_rows() const { return n_sweep; }

@@ -9,11 +9,11 @@
 #include <unordered_map>
 #include <vector>
 
-#include "stats/stats.hpp"
 #include "dynamics/equilibria.hpp"
 #include "run/forced_orbit.hpp"
 #include "run/sampled_stability.hpp"
 #include "sampling/so3.hpp"
+#include "stats/stats.hpp"
 #include "study/sample.hpp"
 
 namespace basin {
