@@ -42,6 +42,33 @@ struct ControlTiming {
 inline constexpr unsigned kTorqueLimited = 1u;
 inline constexpr unsigned kMomentumLimited = 2u;
 
+// The perturbations of a run as the lane kernels apply them (run/lane_kernel.hpp, run/lanes.cpp):
+// plain per-run parameters, which the kernels' own arithmetic, written once as a template over
+// the lane value, turns into the limited torque, the external torques and the control samples.
+// A perturbation says here what it does (Perturbation::describe_for_lanes); the runs of one that
+// does not say stay on the scalar loop of run/run.cpp.
+struct LanePerturbations {
+  // The actuator limits, in the order perturb/actuator.hpp applies them (+∞: none): per axis,
+  // of the norm, per wheel motor, and the wheel momentum, with the fraction of its range over
+  // which the speeding-up torque ramps down.
+  double torque_max = kInf, torque_max_norm = kInf, wheel_torque_max = kInf;
+  double wheel_momentum_max = kInf, momentum_ramp = 0.0;
+  // External torques on the body: constant in the body frame and in the orbital frame
+  // (T_x (β×α) + T_y β + T_z α), and amplitude_i cos(u + phase_i) at orbital rate, u the orbit's
+  // angle from periapsis (ν on an eccentric orbit, ν(0) + omega0 t on a circular one).
+  Vec3 torque_body = Vec3::Zero(), torque_orbital = Vec3::Zero();
+  Vec3 periodic_amplitude = Vec3::Zero(), periodic_phase = Vec3::Zero();
+  double periodic_omega0 = 0.0;  // the ω0 of that angle (the plant's)
+  bool periodic_eccentric = false;
+  // Sampled-data control (period > 0).
+  ControlTiming timing;
+  // The measurement at a control sample: the true state plus `rate_bias` (`measure_is_bias`),
+  // which the kernels may add themselves; otherwise (random noise) the lane driver calls
+  // measure() for every sample, the same code as run/run.cpp's loop.
+  Vec3 rate_bias = Vec3::Zero();
+  bool measure_is_bias = true;
+};
+
 class Perturbation {
  public:
   virtual ~Perturbation() = default;
@@ -92,6 +119,11 @@ class Perturbation {
   // (so Morse indices may come from U's Hessian). False is always safe: the equilibria are
   // then found from the full rest condition and classified by the stiffness.
   virtual bool keeps_potential(Law /*law*/) const { return false; }
+
+  // Adds what the perturbation does to `out`, for the lane kernels, and returns true; false (the
+  // default, always safe) keeps the run on the scalar loop. Whatever it describes, the lane
+  // arithmetic must apply (run/lane_kernel.hpp), and test_lanes must cover it.
+  virtual bool describe_for_lanes(LanePerturbations& /*out*/) const { return false; }
 };
 
 // The perturbations active in one run, shared by the loop and its copies.
@@ -141,6 +173,12 @@ struct PerturbationSet {
   bool keeps_potential(Law law) const {
     for (const auto& p : items)
       if (!p->keeps_potential(law)) return false;
+    return true;
+  }
+  // Every perturbation's lane description in `out`; false when one has none.
+  bool describe_for_lanes(LanePerturbations& out) const {
+    for (const auto& p : items)
+      if (!p->describe_for_lanes(out)) return false;
     return true;
   }
 };

@@ -42,6 +42,14 @@ class ActuatorLimit final : public Perturbation {
   explicit ActuatorLimit(const ActuatorLimits& limits) : limits_(limits) {}
   const char* name() const override { return "actuator"; }
   unsigned limit_torque(const State& x, Vec3& torque) const override;
+  bool describe_for_lanes(LanePerturbations& out) const override {
+    out.torque_max = limits_.torque_max;
+    out.torque_max_norm = limits_.torque_max_norm;
+    out.wheel_torque_max = limits_.wheel_torque_max;
+    out.wheel_momentum_max = limits_.wheel_momentum_max;
+    out.momentum_ramp = kMomentumRamp;
+    return true;
+  }
   const ActuatorLimits& limits() const { return limits_; }
 
  private:

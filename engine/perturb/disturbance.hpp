@@ -52,6 +52,15 @@ class DisturbanceTorque final : public Perturbation {
   // the rest points.
   void add_mean_external_torque(const State& x, Vec3& torque) const override;
   double forcing_period() const override { return periodic_ ? kTwoPi / orbit_.omega0 : 0.0; }
+  bool describe_for_lanes(LanePerturbations& out) const override {
+    out.torque_body = body_;
+    out.torque_orbital = orbital_;
+    out.periodic_amplitude = periodic_ ? amplitude_ : Vec3::Zero();
+    out.periodic_phase = phase_;
+    out.periodic_omega0 = orbit_.omega0;
+    out.periodic_eccentric = orbit_.eccentric;
+    return true;
+  }
   const Vec3& body() const { return body_; }
   const Vec3& orbital() const { return orbital_; }
 

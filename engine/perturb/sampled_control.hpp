@@ -23,6 +23,10 @@ class SampledControlTiming final : public Perturbation {
   explicit SampledControlTiming(const ControlTiming& timing) : timing_(timing) {}
   const char* name() const override { return "sampled_control"; }
   ControlTiming timing() const override { return timing_; }
+  bool describe_for_lanes(LanePerturbations& out) const override {
+    out.timing = timing_;
+    return true;
+  }
   bool keeps_certificate(Law /*law*/) const override { return !timing_.sampled(); }
   bool keeps_potential(Law /*law*/) const override { return !timing_.sampled(); }
 

@@ -38,6 +38,12 @@ class SensorNoise final : public Perturbation {
   void measure(std::uint64_t step, Measurement& y) const override;
   void steady_measurement(Measurement& y) const override { y.omega_rel += e_.rate_bias; }
   bool stochastic() const override { return e_.attitude_sigma > 0.0 || e_.rate_sigma > 0.0; }
+  // measure() adds the bias and, with noise, draws: the lane driver then calls it per sample.
+  bool describe_for_lanes(LanePerturbations& out) const override {
+    out.rate_bias = e_.rate_bias;
+    out.measure_is_bias = !stochastic();
+    return true;
+  }
   // A constant rate bias still lets a run come to rest, but moves the rest point.
   bool keeps_certificate(Law /*law*/) const override { return false; }
   bool keeps_potential(Law /*law*/) const override { return false; }

@@ -10,12 +10,15 @@
 
 namespace basin::lanes {
 
-// What selects a kernel: the law, the Runge–Kutta pair, and principal-axes inertia.
+// What selects a kernel: the law (the gyrostat law with its wheels), the Runge–Kutta pair,
+// principal-axes inertia, and the orbit (an eccentric one integrates the true anomaly ν). The
+// perturbations are per-lane data of every kernel (Slots).
 enum class Pair : std::uint8_t { dopri5, dop853 };
 struct Kind {
   Law law = Law::full_state;
   Pair pair = Pair::dop853;
   bool principal = true;
+  bool eccentric = false;
 };
 
 template <std::size_t W>

@@ -1,6 +1,9 @@
 // The arithmetic of runs integrated in SIMD lanes (run/lanes.hpp): one attempted step of an
 // embedded Runge–Kutta pair for W runs at once, each lane with its own state, step size,
-// constants and tolerances, and the quantities the monitor needs at the step's end.
+// constants, perturbations and tolerances, and the quantities the monitor needs at the step's
+// end. The loop (law, wheels, orbit) is fixed per kernel (Spec); the perturbations — actuator
+// limits, external torques, a held torque of sampled-data control — are per-lane data, each
+// computed when some lane of the batch has it and taken by every lane by its own flag.
 //
 // Everything is a template over the lane value V: `double` (one run, the scalar path of
 // integrate_run and of basin replay) or an xsimd batch of W doubles (the runner's path). Only
@@ -11,7 +14,7 @@
 // any batch, at any width, and alone. The fused multiply-adds are the hardware's (AVX-512,
 // AVX2 with FMA3, or a scalar unit with FMA) or, on a CPU without FMA, libm's fma, which is
 // exactly rounded too. There is no other libm call (the step-size controller's fractional
-// powers are square roots and a polynomial).
+// powers are square roots and a polynomial; sin and cos of orbit angles are lane_sincos).
 //
 // The kernels are compiled once per instruction set (lanes_avx512.cpp, lanes_avx2.cpp,
 // lanes_fma.cpp, lanes_base.cpp), each unit with its own -m flags. So that no unit's copy of a
@@ -253,69 +256,354 @@ template <class V, bool kPrincipal, std::size_t W>
   return m;
 }
 
+// sin x and cos x, for |x| below about 1e6 (orbit angles), with exactly rounded operations only:
+// x = q·π/2 + r, q the integer nearest x·2/π, r reduced by three parts of π/2 (fdlibm's pio2_1,
+// pio2_2, pio2_3; each q·part is exact for |q| < 2^20, and fused into the subtraction), and on
+// |r| ≤ π/4 the polynomials of fdlibm's __kernel_sin and __kernel_cos. The quadrant q mod 4 is
+// read off the fraction of q/4 (0, 1/4, ±1/2, −1/4). Accurate to about an ulp; libm's sin and cos
+// are not the same on every machine, and not vectorised.
+template <class V>
+[[gnu::always_inline]] inline void lane_sincos(const V& x, V& sin_x, V& cos_x) {
+  constexpr double kTwoOverPi = 6.36619772367581382433e-01;
+  constexpr double kPio2_1 = 1.57079632673412561417e+00;
+  constexpr double kPio2_2 = 6.07710050650619224932e-11;
+  constexpr double kPio2_3 = 2.02226624879595063154e-21;
+  constexpr double kRound =
+      6755399441055744.0;  // 1.5·2^52: (v + it) − it is v rounded to an integer
+  const V q = (x * V(kTwoOverPi) + V(kRound)) - V(kRound);
+  V r = vfma(-q, V(kPio2_1), x);
+  r = vfma(-q, V(kPio2_2), r);
+  r = vfma(-q, V(kPio2_3), r);
+  const V z = r * r;
+  V ps = vfma(z, V(1.58969099521155010221e-10), V(-2.50507602534068634195e-08));
+  ps = vfma(z, ps, V(2.75573137070700676789e-06));
+  ps = vfma(z, ps, V(-1.98412698298579493134e-04));
+  ps = vfma(z, ps, V(8.33333333332248946124e-03));
+  ps = vfma(z, ps, V(-1.66666666666666324348e-01));
+  const V s = vfma(z * r, ps, r);  // r + r³ S(z)
+  V pc = vfma(z, V(-1.13596475577881948265e-11), V(2.08757232129817482790e-09));
+  pc = vfma(z, pc, V(-2.75573143513906633035e-07));
+  pc = vfma(z, pc, V(2.48015872894767294178e-05));
+  pc = vfma(z, pc, V(-1.38888888888741095749e-03));
+  pc = vfma(z, pc, V(4.16666666666666019037e-02));
+  const V c = vfma(z, vfma(z, pc, V(-0.5)), V(1.0));  // 1 − z/2 + z² C(z)
+  const V q4 = q * V(0.25);
+  const V f = q4 - ((q4 + V(kRound)) - V(kRound));  // q ≡ 0, 1, 2, 3 (mod 4): 0, 1/4, ±1/2, −1/4
+  const V af = vabs(f);
+  const auto swap = af == V(0.25);
+  const auto half = af == V(0.5);
+  const V ss = vselect<V>(swap, c, s), cc = vselect<V>(swap, s, c);
+  sin_x = vselect<V>(half || f == V(-0.25), -ss, ss);
+  cos_x = vselect<V>(half || f == V(0.25), -cc, cc);
+}
+
 // ---- The closed loop ---------------------------------------------------------------------
 
-// The constants of the loops in the lanes, loaded once per step.
-template <class V, bool kPrincipal>
+// The loop a kernel integrates, fixed at compile time: the law (the gyrostat law with its
+// wheels), principal-axes inertia (Θ and Θ⁻¹ diagonal, or J = Θ* − I for a gyrostat), and an
+// eccentric orbit. The state: ω1, α, β, then H (wheels), then ν (eccentric), kN components.
+template <Law kLaw_, bool kPrincipal_, bool kEccentric_>
+struct Spec {
+  static constexpr Law kLaw = kLaw_;
+  static constexpr bool kPrincipal = kPrincipal_;
+  static constexpr bool kEccentric = kEccentric_;
+  static constexpr bool kWheels = kLaw_ == Law::gyrostat;
+  static constexpr std::size_t kH = 9;                  // H, with wheels
+  static constexpr std::size_t kNu = kWheels ? 12 : 9;  // ν, on an eccentric orbit
+  static constexpr std::size_t kN = 9 + (kWheels ? 3 : 0) + (kEccentric ? 1 : 0);
+};
+
+template <class V>
+struct V3Masked {
+  V3<V> v;
+  V flag;  // 1 where a limit acted
+};
+
+// The constants of the loops in the lanes, loaded once per step; the perturbations' parameters
+// are read from the slots where a feature is in use.
+template <class V, class S, std::size_t W>
 struct Loop {
+  static constexpr bool kPrincipal = S::kPrincipal;
+  const Slots<W>& s;
+  std::size_t lane;
+  unsigned features;
   M3<V, kPrincipal> theta, j_inv, J;
   V w0, w0sq, plus_3w0sq, lambda, kd;
   V3<V> p, q, m, n, gyro;
 
-  template <std::size_t W>
-  [[gnu::always_inline]] Loop(const Slots<W>& s, std::size_t lane)
-      : theta(load33<V, kPrincipal>(s.theta, lane)),
-        j_inv(load33<V, kPrincipal>(s.j_inv, lane)),
-        J(load33<V, kPrincipal>(s.J, lane)),
-        w0(vload<V>(&s.w0[lane])),
-        w0sq(vload<V>(&s.w0sq[lane])),
-        plus_3w0sq(vload<V>(&s.plus_3w0sq[lane])),
-        lambda(vload<V>(&s.lambda[lane])),
-        kd(vload<V>(&s.kd[lane])),
-        p(load3<V>(s.p, lane)),
-        q(load3<V>(s.q, lane)),
-        m(load3<V>(s.m, lane)),
-        n(load3<V>(s.n, lane)),
-        gyro(kPrincipal ? load3<V>(s.gyro, lane) : V3<V>{V(0.0), V(0.0), V(0.0)}) {}
+  [[gnu::always_inline]] Loop(const Slots<W>& slots, std::size_t l)
+      : s(slots),
+        lane(l),
+        features(slots.features),
+        theta(load33<V, kPrincipal>(s.theta, l)),
+        j_inv(load33<V, kPrincipal>(s.j_inv, l)),
+        J(load33<V, kPrincipal>(s.J, l)),
+        w0(vload<V>(&s.w0[l])),
+        w0sq(vload<V>(&s.w0sq[l])),
+        plus_3w0sq(vload<V>(&s.plus_3w0sq[l])),
+        lambda(vload<V>(&s.lambda[l])),
+        kd(vload<V>(&s.kd[l])),
+        p(load3<V>(s.p, l)),
+        q(load3<V>(s.q, l)),
+        m(load3<V>(s.m, l)),
+        n(load3<V>(s.n, l)),
+        gyro(kPrincipal ? load3<V>(s.gyro, l) : V3<V>{V(0.0), V(0.0), V(0.0)}) {}
 
-  // The law's torque M (dynamics/closed_loop.hpp, law_torque): the seed's common terms
-  // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β = α×p + β×q and the law's damping.
-  template <Law kLaw>
-  [[gnu::always_inline]] V3<V> torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b) const {
-    V3<V> M = cross(a, p) + cross(b, q);  // the products fused inside each cross product
-    if constexpr (kLaw == Law::full_state) {
-      M = fma3(V(-kd), w1, M);  // (1.4): −kd ω1
+  [[gnu::always_inline]] V at(const double (&p_)[W]) const { return vload<V>(&p_[lane]); }
+  [[gnu::always_inline]] auto on(const double (&p_)[W]) const { return at(p_) != V(0.0); }
+
+  // The law's torque M (dynamics/closed_loop.hpp, law_torque) at the measured ω1, α, β, H: the
+  // seed's common terms −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β = α×p + β×q and the law's own; the
+  // quaternion PD law's is all its own (dynamics/laws/quaternion_pd.hpp).
+  [[gnu::always_inline]] V3<V> law_torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b,
+                                          const V3<V>& H) const {
+    constexpr Law kLaw = S::kLaw;
+    if constexpr (kLaw == Law::quaternion_pd) {
+      return pd_torque(w1, a, b);
     } else {
-      static_assert(kLaw == Law::rate_free, "lane kernels exist for laws (1.4) and (1.21)");
-      M = fma3(kd, cross(b, cross(b, w1)), M);  // (1.21): kd β×β', β' = β×ω1
+      V3<V> M = cross(a, p) + cross(b, q);  // the products fused inside each cross product
+      if constexpr (kLaw == Law::full_state) {
+        M = fma3(V(-kd), w1, M);  // (1.4): −kd ω1
+      } else if constexpr (kLaw == Law::rate_free) {
+        M = fma3(kd, cross(b, cross(b, w1)), M);  // (1.21): kd β×β', β' = β×ω1
+      } else {
+        static_assert(kLaw == Law::gyrostat, "lane kernels: laws (1.4), (1.21), (2.5), PD");
+        // (2.5): −kd ω1 − ω0 I(β×ω1) + ω0 β×H
+        M = fma3(V(-kd), w1, M);
+        M = fma3(load3<V>(s.minus_w0_I, lane), cross(b, w1), M);
+        M = fma3(w0, cross(b, H), M);
+      }
+      return M;
     }
-    return M;
   }
 
-  // dx/dt of the rigid plant on its circular orbit (dynamics/closed_loop.hpp, RigidLoopSystem):
-  // Θω1' = M − ω×Θω + 3ω0² α×Θα − ω0Θ(β×ω1), α' = α×ω1, β' = β×ω1.
-  // `torque`, if given, receives M at x.
-  template <Law kLaw>
-  [[gnu::always_inline]] void rhs(const V* x, V* dx, V3<V>* torque = nullptr) const {
-    const V3<V> w1{x[0], x[1], x[2]}, a{x[3], x[4], x[5]}, b{x[6], x[7], x[8]};
-    const V3<V> M = this->template torque<kLaw>(w1, a, b);
-    if (torque != nullptr) *torque = M;
-    const V3<V> b_cross_w1 = cross(b, w1);
+  // M = 2 kp sgn(q0) q_v − kd ω1 + ω×Θ̂ω − 3ω0² α×Θ̂α, ω = ω1 + ω0 β, (q0, q_v) the unit
+  // quaternion of R = [α β α×β][n m n×m]ᵀ, from R as Eigen's Quaternion(Matrix3) takes it (the
+  // trace branch, else the largest diagonal element), with selections instead of branches.
+  // Out of line, as the limits and external torques below: inlined into every stage of every
+  // kernel they made the kernel units take minutes to compile.
+  [[gnu::noinline]] V3<V> pd_torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b) const {
+    const V3<V> c = cross(a, b), l = load3<V>(s.l, lane);
+    // R_ij = a_i n_j + b_i m_j + c_i l_j.
+    const auto R = [&](const V& ai, const V& bi, const V& ci, const V& nj, const V& mj, const V& lj)
+        __attribute__((always_inline)) {
+      return vfma(ai, nj, vfma(bi, mj, ci * lj));
+    };
+    const V r00 = R(a.x, b.x, c.x, n.x, m.x, l.x), r01 = R(a.x, b.x, c.x, n.y, m.y, l.y),
+            r02 = R(a.x, b.x, c.x, n.z, m.z, l.z);
+    const V r10 = R(a.y, b.y, c.y, n.x, m.x, l.x), r11 = R(a.y, b.y, c.y, n.y, m.y, l.y),
+            r12 = R(a.y, b.y, c.y, n.z, m.z, l.z);
+    const V r20 = R(a.z, b.z, c.z, n.x, m.x, l.x), r21 = R(a.z, b.z, c.z, n.y, m.y, l.y),
+            r22 = R(a.z, b.z, c.z, n.z, m.z, l.z);
+    const V one(1.0), half(0.5);
+    const V tr = (r00 + r11) + r22;
+    const auto by_trace = tr > V(0.0);
+    const auto i1 = r11 > r00;
+    const auto i2 = r22 > vselect<V>(i1, r11, r00);  // i = 2, else i = 1 where i1, else i = 0
+    const auto i1_only = i1 && !i2;
+    const auto i0 = !i1 && !i2;
+    // The argument of the square root: 1 + tr, or 1 + R_ii − R_jj − R_kk.
+    const V arg = vselect<V>(
+        by_trace, tr + one,
+        vselect<V>(i0, ((r00 - r11) - r22) + one,
+                   vselect<V>(i1_only, ((r11 - r22) - r00) + one, ((r22 - r00) - r11) + one)));
+    const V root = vsqrt(arg);
+    const V big = half * root, f = half / root;
+    // The trace branch: w = ½√(1 + tr), v = (R21 − R12, R02 − R20, R10 − R01) f.
+    const V d0 = r21 - r12, d1 = r02 - r20, d2 = r10 - r01;
+    const V s01 = r10 + r01, s02 = r20 + r02, s12 = r21 + r12;
+    const V qw = vselect<V>(by_trace, big, (vselect<V>(i0, d0, vselect<V>(i1_only, d1, d2))) * f);
+    const V qx =
+        vselect<V>(by_trace, d0 * f, vselect<V>(i0, big, (vselect<V>(i1_only, s01, s02)) * f));
+    const V qy =
+        vselect<V>(by_trace, d1 * f, vselect<V>(i1_only, big, (vselect<V>(i0, s01, s12)) * f));
+    const V qz = vselect<V>(by_trace, d2 * f,
+                            vselect<V>(!i0 && !i1_only, big, (vselect<V>(i0, s02, s12)) * f));
+    const V gain = vselect<V>(qw >= V(0.0), vload<V>(&s.two_kp[lane]), -vload<V>(&s.two_kp[lane]));
+    const M3<V, false> model = load33<V, false>(s.model_theta, lane);
     const V3<V> w = fma3(w0, b, w1);
+    V3<V> M{gain * qx, gain * qy, gain * qz};
+    M = fma3(V(-kd), w1, M);
+    M = M + cross(w, model * w);
+    return fma3(V(-plus_3w0sq), cross(a, model * a), M);
+  }
+
+  // The actuator limits that depend on the torque alone (perturb/actuator.hpp, in its order):
+  // per axis, of the norm, per wheel motor, each where the lane has it.
+  [[gnu::noinline]] V3Masked<V> limit_torque(V3<V> M) const {
+    V acted(0.0);
+    const auto clip = [&](const double(&flag)[W], const double(&limit)[W])
+        __attribute__((always_inline)) {
+      const auto lane_on = on(flag);
+      const V lim = at(limit);
+      V* c[3] = {&M.x, &M.y, &M.z};
+      for (V* ci : c) {
+        const auto over = lane_on && vabs(*ci) > lim;
+        *ci = vselect<V>(over, vselect<V>(*ci < V(0.0), -lim, lim), *ci);
+        acted = vselect<V>(over, V(1.0), acted);
+      }
+    };
+    clip(s.on_axis_limit, s.axis_limit);
+    {
+      const V norm = vsqrt(dot(M, M)), lim = at(s.norm_limit);
+      const auto over = on(s.on_norm_limit) && norm > lim;
+      const V scale = lim / norm;
+      M = {vselect<V>(over, M.x * scale, M.x), vselect<V>(over, M.y * scale, M.y),
+           vselect<V>(over, M.z * scale, M.z)};
+      acted = vselect<V>(over, V(1.0), acted);
+    }
+    clip(s.on_wheel_limit, s.wheel_limit);
+    return {M, acted};
+  }
+
+  // The wheel momentum limit: the motor torque −M_i that would speed wheel i up falls linearly
+  // to zero over the last kMomentumRamp of the range (perturb/actuator.hpp).
+  [[gnu::noinline]] V3Masked<V> limit_momentum(V3<V> M, const V3<V>& H) const {
+    V acted(0.0);
+    const auto lane_on = on(s.on_momentum_limit);
+    const V h_max = at(s.momentum_limit), ramp = at(s.momentum_ramp);
+    const auto limit = [&](V & Mi, const V& Hi) __attribute__((always_inline)) {
+      const V room = (h_max - vabs(Hi)) / ramp;
+      const auto act = lane_on && !((-Mi) * Hi <= V(0.0)) && !(room >= V(1.0));
+      Mi = vselect<V>(act, Mi * vmax(V(0.0), room), Mi);
+      acted = vselect<V>(act, V(1.0), acted);
+    };
+    limit(M.x, H.x);
+    limit(M.y, H.y);
+    limit(M.z, H.z);
+    return {M, acted};
+  }
+
+  // The torque the actuators apply at a state: the law's (through the torque limits) or the
+  // held one, then the momentum limit; with the limits that acted.
+  struct Applied {
+    V3<V> M;
+    V torque_limited, momentum_limited;
+  };
+  [[gnu::always_inline]] Applied applied_torque(const V3<V>& w1, const V3<V>& a, const V3<V>& b,
+                                                const V3<V>& H) const {
+    Applied r{{V(0.0), V(0.0), V(0.0)}, V(0.0), V(0.0)};
+    if (features & lanes::kLawTorque) {
+      r.M = law_torque(w1, a, b, H);
+      if (features & lanes::kTorqueLimits) {
+        const V3Masked<V> lim = limit_torque(r.M);
+        r.M = lim.v;
+        r.torque_limited = lim.flag;
+      }
+    }
+    if (features & lanes::kHeldTorque) {
+      const auto held = on(s.held_on);
+      const V3<V> Mh = load3<V>(s.held, lane);
+      r.M = {vselect<V>(held, Mh.x, r.M.x), vselect<V>(held, Mh.y, r.M.y),
+             vselect<V>(held, Mh.z, r.M.z)};
+      r.torque_limited = vselect<V>(held, at(s.held_limited), r.torque_limited);
+    }
+    if constexpr (S::kWheels) {
+      if (features & lanes::kMomentumLimit) {
+        const V3Masked<V> lim = limit_momentum(r.M, H);
+        r.M = lim.v;
+        r.momentum_limited = lim.flag;
+      }
+    }
+    return r;
+  }
+
+  // The external torque at time t (dynamics/closed_loop.hpp, plant_rhs: the perturbations'
+  // add_external_torque), added to r where the lane has one; u is the orbit's angle.
+  [[gnu::always_inline]] void add_external(V3<V>& r, const V3<V>& a, const V3<V>& b, const V& t,
+                                           const V& nu) const {
+    if (features & (lanes::kConstTorque | lanes::kPeriodicTorque))
+      add_external_torque(r, a, b, t, nu);
+  }
+  [[gnu::noinline]] void add_external_torque(V3<V>& r, const V3<V>& a, const V3<V>& b, const V& t,
+                                             const V& nu) const {
+    V3<V> T{V(0.0), V(0.0), V(0.0)};
+    if (features & lanes::kConstTorque) {
+      // body + T_x (β×α) + T_y β + T_z α (perturb/disturbance.hpp).
+      const V3<V> o = load3<V>(s.torque_orbital, lane);
+      const V3<V> c =
+          fma3(o.z, a, fma3(o.y, b, fma3(o.x, cross(b, a), load3<V>(s.torque_body, lane))));
+      const auto lane_on = on(s.on_const_torque);
+      T = {vselect<V>(lane_on, c.x, T.x), vselect<V>(lane_on, c.y, T.y),
+           vselect<V>(lane_on, c.z, T.z)};
+    }
+    if (features & lanes::kPeriodicTorque) {
+      // amplitude_i cos(u + phase_i), u = ν (eccentric) or ν0 + ω0 t.
+      V u;
+      if constexpr (S::kEccentric)
+        u = nu;
+      else
+        u = vfma(w0, t, at(s.nu0));
+      const V3<V> A = load3<V>(s.periodic_amplitude, lane), P = load3<V>(s.periodic_phase, lane);
+      V sx, cx, sy, cy, sz, cz;
+      lane_sincos(u + P.x, sx, cx);
+      lane_sincos(u + P.y, sy, cy);
+      lane_sincos(u + P.z, sz, cz);
+      const auto lane_on = on(s.on_periodic);
+      T = {vselect<V>(lane_on, vfma(A.x, cx, T.x), T.x),
+           vselect<V>(lane_on, vfma(A.y, cy, T.y), T.y),
+           vselect<V>(lane_on, vfma(A.z, cz, T.z), T.z)};
+    }
+    const auto lane_on = on(s.on_external);
+    r = {vselect<V>(lane_on, r.x + T.x, r.x), vselect<V>(lane_on, r.y + T.y, r.y),
+         vselect<V>(lane_on, r.z + T.z, r.z)};
+  }
+
+  // dx/dt at (t, x) (dynamics/closed_loop.hpp, plant_rhs): Θω1' = M − ω×(Θω + H) + 3ω0² α×Θα
+  // − ω0Θ(β×ω1) (+ the external torque), α' = α×ω1, β' = β×ω1, and with wheels
+  // H' = −M − I ω' (ω' the body's absolute angular acceleration); on an eccentric orbit ν' and
+  // ν'' of the true anomaly and 3μ/r³ in place of ω0 and 3ω0². `torque`, if given, receives the
+  // applied torque at x and the limits acting there. The time is t + c·dt (a stage's).
+  [[gnu::always_inline]] void rhs(const V& t0, double c, const V& dt, const V* x, V* dx,
+                                  Applied* torque = nullptr) const {
+    const V3<V> w1{x[0], x[1], x[2]}, a{x[3], x[4], x[5]}, b{x[6], x[7], x[8]};
+    V3<V> H{V(0.0), V(0.0), V(0.0)};
+    if constexpr (S::kWheels) H = {x[S::kH], x[S::kH + 1], x[S::kH + 2]};
+    const Applied applied = applied_torque(w1, a, b, H);
+    const V3<V>& M = applied.M;
+    if (torque != nullptr) *torque = applied;
+    const V3<V> b_cross_w1 = cross(b, w1);
+    V nu_dot = w0, nu_ddot(0.0), gg = plus_3w0sq, nu(0.0);
+    if constexpr (S::kEccentric) {
+      // q = 1 + e cos ν, ν' = ecc_rate q², ν'' = −2e sin ν ecc_rate q ν', 3μ/r³ = ecc_gg q³.
+      nu = x[S::kNu];
+      V sin_nu, cos_nu;
+      lane_sincos(nu, sin_nu, cos_nu);
+      const V qq = vfma(at(s.ecc_e), cos_nu, V(1.0));
+      const V rate_q = at(s.ecc_rate) * qq;
+      nu_dot = rate_q * qq;
+      nu_ddot = ((at(s.minus_2e) * sin_nu) * rate_q) * nu_dot;
+      gg = (at(s.ecc_gg) * qq) * (qq * qq);
+    }
+    const V3<V> w = fma3(nu_dot, b, w1);
     V3<V> r;
     if constexpr (kPrincipal) {
       const V3<V> aa{a.y * a.z, a.z * a.x, a.x * a.y};
-      const V3<V> g{vfms(w.y, w.z, plus_3w0sq * aa.x), vfms(w.z, w.x, plus_3w0sq * aa.y),
-                    vfms(w.x, w.y, plus_3w0sq * aa.z)};  // ωω − 3ω0² αα
+      const V3<V> g{vfms(w.y, w.z, gg * aa.x), vfms(w.z, w.x, gg * aa.y),
+                    vfms(w.x, w.y, gg * aa.z)};  // ωω − 3ω0² αα
       r = fma3(gyro, g, M);
+      if constexpr (S::kWheels) r = r - cross(w, H);
     } else {
-      r = (M - cross(w, theta * w)) + plus_3w0sq * cross(a, theta * a);
+      V3<V> tw = theta * w;
+      if constexpr (S::kWheels) tw = tw + H;
+      r = (M - cross(w, tw)) + gg * cross(a, theta * a);
     }
-    const V3<V> w1_dot = fma3(V(-w0), b_cross_w1, j_inv * r);
+    add_external(r, a, b, vfma(V(c), dt, t0), nu);
+    V3<V> w1_dot = fma3(V(-nu_dot), b_cross_w1, j_inv * r);
+    if constexpr (S::kEccentric) w1_dot = fma3(V(-nu_ddot), b, w1_dot);
     const V3<V> a_dot = cross(a, w1);
     dx[0] = w1_dot.x, dx[1] = w1_dot.y, dx[2] = w1_dot.z;
     dx[3] = a_dot.x, dx[4] = a_dot.y, dx[5] = a_dot.z;
     dx[6] = b_cross_w1.x, dx[7] = b_cross_w1.y, dx[8] = b_cross_w1.z;
+    if constexpr (S::kWheels) {
+      V3<V> accel = fma3(nu_dot, b_cross_w1, w1_dot);  // ω' = ω1' + ν'(β×ω1) + ν''β
+      if constexpr (S::kEccentric) accel = fma3(nu_ddot, b, accel);
+      const V3<V> I = load3<V>(s.wheel_I, lane);
+      dx[S::kH] = vfms(V(-I.x), accel.x, M.x);
+      dx[S::kH + 1] = vfms(V(-I.y), accel.y, M.y);
+      dx[S::kH + 2] = vfms(V(-I.z), accel.z, M.z);
+    }
+    if constexpr (S::kEccentric) dx[S::kNu] = nu_dot;
   }
 };
 
@@ -329,6 +617,7 @@ struct Dopri5Tableau {
   static constexpr int kOrder = 5, kErrorOrder = 4;  // as odeint's controller reads them
   static constexpr int kRhsPerStep = 6;
   static constexpr bool kHairerControl = false;  // odeint's rule, as for odeint's dopri5
+  static constexpr double c[kStages] = {0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0};
   static constexpr double a[kStages][kStages] = {
       {},
       {1.0 / 5.0},
@@ -363,6 +652,14 @@ constexpr double coef_a(std::size_t s, std::size_t j) {
   else
     return Tab::a[s][j];
 }
+// The node c_s of stage s (its time t + c_s dt).
+template <class Tab>
+constexpr double coef_c(std::size_t s) {
+  if constexpr (std::is_same_v<Tab, Dop853Tableau>)
+    return dop853::c[s];
+  else
+    return Tab::c[s];
+}
 
 // Σ_{j ∈ J} w(j) k_j[i] over the nonzero weights, in two chains of fused multiply-adds (the
 // even and the odd terms, so that the chain of dependent operations is half as long) added at
@@ -375,8 +672,8 @@ constexpr auto nonzero_terms(std::index_sequence<J...>) {
   ((Wt{}(J) != 0.0 ? (idx[at++] = J, 0) : 0), ...);
   return idx;
 }
-template <class V, std::size_t N, class Wt, std::size_t... J>
-[[gnu::always_inline]] inline V weighted(const V (&k)[N][9], std::size_t i, Wt /*weights*/,
+template <class V, std::size_t Sg, std::size_t N, class Wt, std::size_t... J>
+[[gnu::always_inline]] inline V weighted(const V (&k)[Sg][N], std::size_t i, Wt /*weights*/,
                                          std::index_sequence<J...> js) {
   static constexpr auto idx = nonzero_terms<Wt>(js);
   constexpr std::size_t n = idx.size();
@@ -418,77 +715,91 @@ struct Dopri5E {
 };
 
 // One step of size dt from x (derivative k1): the end state xn, its derivative kn, the torque
-// M_end there, and the error estimate xerr (per component, before scaling).
-template <class Tab, Law kLaw, class V, bool kPrincipal>
-[[gnu::always_inline]] inline void rk_step(const Loop<V, kPrincipal>& f, const V* x, const V* k1,
-                                           const V& dt, V* xn, V* kn, V3<V>& M_end, V* xerr) {
-  constexpr std::size_t S = Tab::kStages;
-  V k[S][9];
-  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) k[0][i] = k1[i];
+// One step of size dt from x at t0 (derivative k1): the end state xn, its derivative kn, the
+// applied torque M_end there with the limits acting, and the error estimate xerr (per
+// component, before scaling).
+template <class Tab, class V, class S, std::size_t W>
+[[gnu::always_inline]] inline void rk_step(const Loop<V, S, W>& f, const V& t0, const V* x,
+                                           const V* k1, const V& dt, V* xn, V* kn,
+                                           typename Loop<V, S, W>::Applied& M_end, V* xerr) {
+  constexpr std::size_t St = Tab::kStages, N = S::kN;
+  V k[St][N];
+  _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) k[0][i] = k1[i];
   [&]<std::size_t... Ss>(std::index_sequence<Ss...>) __attribute__((always_inline)) {
     (([&]() __attribute__((always_inline)) {
        constexpr std::size_t s = Ss + 1;
-       V tmp[9];
-       _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) tmp[i] =
+       V tmp[S::kN];  // (S::kN, not N: GCC 12 fails on a captured constant here)
+       _Pragma("GCC unroll 13") for (std::size_t i = 0; i < S::kN; ++i) tmp[i] =
            vfma(dt, weighted(k, i, StageWeights<Tab, s>{}, std::make_index_sequence<s>{}), x[i]);
-       f.template rhs<kLaw>(tmp, k[s], Tab::kFsal && s == S - 1 ? &M_end : nullptr);
-       if constexpr (Tab::kFsal && s == S - 1)
-         _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xn[i] =
+       f.rhs(t0, coef_c<Tab>(s), dt, tmp, k[s],
+             Tab::kFsal && s == Tab::kStages - 1 ? &M_end : nullptr);
+       if constexpr (Tab::kFsal && s == Tab::kStages - 1)
+         _Pragma("GCC unroll 13") for (std::size_t i = 0; i < S::kN; ++i) xn[i] =
              tmp[i];  // the last stage is at the end
      }()),
      ...);
   }
-  (std::make_index_sequence<S - 1>{});
+  (std::make_index_sequence<St - 1>{});
   if constexpr (Tab::kFsal) {
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) kn[i] = k[S - 1][i];
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xerr[i] =
-        dt * weighted(k, i, Dopri5E{}, std::make_index_sequence<S>{});
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) kn[i] = k[St - 1][i];
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) xerr[i] =
+        dt * weighted(k, i, Dopri5E{}, std::make_index_sequence<St>{});
   } else {
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xn[i] =
-        vfma(dt, weighted(k, i, Dop853B{}, std::make_index_sequence<S>{}), x[i]);
-    f.template rhs<kLaw>(xn, kn, &M_end);
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) xn[i] =
+        vfma(dt, weighted(k, i, Dop853B{}, std::make_index_sequence<St>{}), x[i]);
+    f.rhs(t0, 1.0, dt, xn, kn, &M_end);
     // err = err5 · ‖err5‖ / √(‖err5‖² + 0.01 ‖err3‖²) (run/dop853.hpp).
-    V s5[9], n5(0.0), n3(0.0);
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
-      s5[i] = weighted(k, i, Dop853E5{}, std::make_index_sequence<S>{});
-      const V s3 = weighted(k, i, Dop853E3{}, std::make_index_sequence<S>{});
+    V s5[N], n5(0.0), n3(0.0);
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
+      s5[i] = weighted(k, i, Dop853E5{}, std::make_index_sequence<St>{});
+      const V s3 = weighted(k, i, Dop853E3{}, std::make_index_sequence<St>{});
       n5 = vfma(s5[i], s5[i], n5);
       n3 = vfma(s3, s3, n3);
     }
     const V den = vsqrt(vfma(V(0.01), n3, n5));
     const V factor = vselect<V>(den > V(0.0), vsqrt(n5) / den, V(1.0));
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) xerr[i] = dt * s5[i] * factor;
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) xerr[i] = dt * s5[i] * factor;
   }
 }
 
+// The monitor's and the torque statistics' quantities at a step's end state (run/monitor.hpp).
+template <class V>
+struct StepEnd {
+  V drift, rate, momentum, sn, cn, sm, cm, lyapunov;
+  V torque_norm, torque_limited, momentum_limited;
+  V3<V> torque_abs, momentum_abs;
+};
+
 // The quiet steps of the lanes that take them (Slots, "Quiet steps"): an accepted step with a
-// usable next step size that ends before the horizon and stays within the monitor's quiet
-// bounds (Monitor::quiet_bounds), or a rejected one whose shrunk step stays usable, when no
-// check of the guarded loop is due (quiet_left). The lane's time, step size, counters and
-// running quantities move on exactly as the driver's after() and prepare(), the monitor's
-// observe_parts and ActuatorStats::step_parts would move them; every other active lane is
-// flagged an event. The driver's step-by-step path (every step an event) is the reference:
-// tests/run/test_lanes.cpp checks that both give the same bits.
+// usable next step size that ends before the horizon and before the next control event and
+// stays within the monitor's quiet bounds (Monitor::quiet_bounds), or a rejected one whose
+// shrunk step stays usable, when no check of the guarded loop is due (quiet_left). The lane's
+// time, step size, counters and running quantities move on exactly as the driver's after() and
+// prepare(), the monitor's observe_parts and ActuatorStats::step_parts would move them; every
+// other active lane is flagged an event. The driver's step-by-step path (every step an event)
+// is the reference: tests/run/test_lanes.cpp checks that both give the same bits.
 template <class V, bool kHairer, std::size_t W, class M>
 [[gnu::always_inline]] inline void quiet_step(Slots<W>& s, std::size_t lane, const M& accepted,
                                               const V& err, const V& dt, const V& dt_accept,
-                                              const V& dt_reject, const V& rate, const V& drift,
-                                              const V& sn, const V& cn, const V& sm, const V& cm,
-                                              const V& lyapunov, const V& torque_norm,
-                                              const V3<V>& torque_abs) {
+                                              const V& dt_reject, const StepEnd<V>& q) {
   const V zero(0.0), one(1.0);
   const auto usable = [&](const V& h) __attribute__((always_inline)) {
     return h > zero && is_finite(h);
   };
   const V t0 = vload<V>(&s.t[lane]);
-  const V t1 = t0 + dt;
   const V t_final = vload<V>(&s.t_final[lane]), max_step = vload<V>(&s.max_step[lane]);
   const V quiet_left = vload<V>(&s.quiet_left[lane]);
   const V was_rejected = vload<V>(&s.rejected[lane]);
+  const V t_event = vload<V>(&s.t_event[lane]);
   const auto may = (vload<V>(&s.quiet_ok[lane]) != zero) && quiet_left > V(0.5);
   // DOP853's controller does not grow the step that follows a rejection (the driver's after()).
   V dt_next = dt_accept;
   if constexpr (kHairer) dt_next = vselect<V>(was_rejected != zero, vmin(dt_accept, dt), dt_accept);
+  // A step cut to end on a control event ends exactly there, and the cut says nothing about the
+  // step size (run.cpp's guarded loop).
+  const auto to_event = vload<V>(&s.to_event[lane]) != zero;
+  const V t1 = vselect<V>(to_event, t_event, t0 + dt);
+  dt_next = vselect<V>(to_event, vmax(dt_next, vload<V>(&s.dt_free[lane])), dt_next);
 
   // ToleranceTest::side of each error: −1 surely inside (neg), +1 surely outside (pos), else
   // undecided; the parts of a finite state are finite unless they overflow, which is undecided.
@@ -499,20 +810,23 @@ template <class V, bool kHairer, std::size_t W, class M>
     return std::pair(finite && c_pos && sv < cv * lo,
                      finite && ((c_pos && sv > cv * hi) || (!c_pos && (cv < zero || sv > zero))));
   };
-  const auto [neg_n, pos_n] = side(sn, cn);
-  const auto [neg_m, pos_m] = side(sm, cm);
+  const auto [neg_n, pos_n] = side(q.sn, q.cn);
+  const auto [neg_m, pos_m] = side(q.sm, q.cm);
   const auto inside = neg_n && neg_m;
   const auto outside = (pos_n || pos_m) && (neg_n || pos_n) && (neg_m || pos_m);
   const auto was_inside = vload<V>(&s.was_inside[lane]) != zero;
   const auto at_rest = vload<V>(&s.at_rest[lane]) != zero;
-  const auto rest_now = rate < vload<V>(&s.rate_tol[lane]);
+  const auto rest_now = q.rate < vload<V>(&s.rate_tol[lane]);
   const auto monitor_ok = ((was_inside && inside) || (!was_inside && outside)) &&
                           ((at_rest && rest_now) || (!at_rest && !rest_now)) &&
-                          rate <= vload<V>(&s.rate_bound[lane]) &&
-                          !(was_inside && lyapunov < vload<V>(&s.cert_level[lane])) &&
+                          q.rate <= vload<V>(&s.rate_bound[lane]) &&
+                          q.momentum <= vload<V>(&s.momentum_bound[lane]) &&
+                          !(was_inside && q.lyapunov < vload<V>(&s.cert_level[lane])) &&
                           !(t1 - vload<V>(&s.rest_since[lane]) >= vload<V>(&s.dwell[lane]));
-  // The guarded loop's after() and prepare() of an accepted step and of a rejected one.
-  const auto take = may && accepted && usable(dt_next) && t1 < t_final && monitor_ok;
+  // The guarded loop's after() and prepare() of an accepted step and of a rejected one; an
+  // accepted step that reaches the next control event is an event (its sample or switch).
+  const auto take =
+      may && accepted && usable(dt_next) && t1 < t_final && monitor_ok && !(t1 >= t_event);
   const auto reject =
       may && err > one && dt_reject >= vload<V>(&s.min_step[lane]) && is_finite(dt_reject);
   const auto quiet = take || reject;
@@ -520,10 +834,14 @@ template <class V, bool kHairer, std::size_t W, class M>
   const auto update = [&](double* p, const auto& mask, const V& v) __attribute__((always_inline)) {
     vstore(p, vselect<V>(mask, v, vload<V>(p)));
   };
-  // prepare(): dt = min(dt, max_step, t_final − t).
-  update(&s.dt[lane], quiet,
-         vselect<V>(take, vmin(vmin(dt_next, max_step), t_final - t1),
-                    vmin(vmin(dt_reject, max_step), t_final - t0)));
+  // prepare(): dt = min(dt, max_step, t_final − t), then cut to end on the next control event.
+  const V t_start = vselect<V>(take, t1, t0);
+  const V h = vmin(vmin(vselect<V>(take, dt_next, dt_reject), max_step), t_final - t_start);
+  const V to_next = t_event - t_start;
+  const auto cut = to_next <= h;
+  update(&s.dt[lane], quiet, vselect<V>(cut, to_next, h));
+  update(&s.dt_free[lane], quiet, h);
+  update(&s.to_event[lane], quiet, vselect<V>(cut, one, zero));
   update(&s.t[lane], take, t1);
   update(&s.rejected[lane], quiet, vselect<V>(take, zero, one));
   update(&s.quiet_left[lane], quiet, quiet_left - one);
@@ -532,28 +850,42 @@ template <class V, bool kHairer, std::size_t W, class M>
   // ActuatorStats::step_parts over [t0, t1].
   const V half_h = V(0.5) * (t1 - t0);
   const V nl = vload<V>(&s.left_norm[lane]);
-  update(&s.effort[lane], take, vload<V>(&s.effort[lane]) + half_h * (nl + torque_norm));
+  update(&s.effort[lane], take, vload<V>(&s.effort[lane]) + half_h * (nl + q.torque_norm));
   update(&s.square[lane], take,
-         vload<V>(&s.square[lane]) + half_h * (nl * nl + torque_norm * torque_norm));
-  update(&s.torque_peak[0][lane], take, vmax(vload<V>(&s.torque_peak[0][lane]), torque_abs.x));
-  update(&s.torque_peak[1][lane], take, vmax(vload<V>(&s.torque_peak[1][lane]), torque_abs.y));
-  update(&s.torque_peak[2][lane], take, vmax(vload<V>(&s.torque_peak[2][lane]), torque_abs.z));
-  update(&s.left_norm[lane], take, torque_norm);
+         vload<V>(&s.square[lane]) + half_h * (nl * nl + q.torque_norm * q.torque_norm));
+  const V left_tl = vload<V>(&s.left_torque_limited[lane]);
+  const V left_ml = vload<V>(&s.left_momentum_limited[lane]);
+  const V left_any = vselect<V>(left_tl != zero || left_ml != zero, one, zero);
+  const V right_any = vselect<V>(q.torque_limited != zero || q.momentum_limited != zero, one, zero);
+  update(&s.saturated[lane], take, vload<V>(&s.saturated[lane]) + half_h * (left_any + right_any));
+  update(&s.at_momentum_limit[lane], take,
+         vload<V>(&s.at_momentum_limit[lane]) + half_h * (left_ml + q.momentum_limited));
+  const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
+  const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
+  for (std::size_t i = 0; i < 3; ++i) {
+    update(&s.torque_peak[i][lane], take, vmax(vload<V>(&s.torque_peak[i][lane]), *tabs[i]));
+    update(&s.momentum_peak[i][lane], take, vmax(vload<V>(&s.momentum_peak[i][lane]), *habs[i]));
+  }
+  update(&s.left_norm[lane], take, q.torque_norm);
+  update(&s.left_torque_limited[lane], take, q.torque_limited);
+  update(&s.left_momentum_limited[lane], take, q.momentum_limited);
   // Monitor::observe_parts.
-  update(&s.drift_max[lane], take, vmax(vload<V>(&s.drift_max[lane]), drift));
-  update(&s.rate_max[lane], take, vmax(vload<V>(&s.rate_max[lane]), rate));
+  update(&s.drift_max[lane], take, vmax(vload<V>(&s.drift_max[lane]), q.drift));
+  update(&s.rate_max[lane], take, vmax(vload<V>(&s.rate_max[lane]), q.rate));
+  update(&s.momentum_max[lane], take, vmax(vload<V>(&s.momentum_max[lane]), q.momentum));
   update(&s.last_above[lane], take && !was_inside, t1);
-  update(&s.e_last[0][lane], take, sn);
-  update(&s.e_last[1][lane], take, cn);
-  update(&s.e_last[2][lane], take, sm);
-  update(&s.e_last[3][lane], take, cm);
+  update(&s.e_last[0][lane], take, q.sn);
+  update(&s.e_last[1][lane], take, q.cn);
+  update(&s.e_last[2][lane], take, q.sm);
+  update(&s.e_last[3][lane], take, q.cm);
   // The window's point, staged; NaN in a row that holds none of the lane's.
   vstore(&s.stage_t[s.row][lane],
          vselect<V>(take, t1, V(std::numeric_limits<double>::quiet_NaN())));
-  vstore(&s.stage_e[s.row][0][lane], sn);
-  vstore(&s.stage_e[s.row][1][lane], cn);
-  vstore(&s.stage_e[s.row][2][lane], sm);
-  vstore(&s.stage_e[s.row][3][lane], cm);
+  vstore(&s.stage_e[s.row][0][lane], q.sn);
+  vstore(&s.stage_e[s.row][1][lane], q.cn);
+  vstore(&s.stage_e[s.row][2][lane], q.sm);
+  vstore(&s.stage_e[s.row][3][lane], q.cm);
+  vstore(&s.stage_rate[s.row][lane], q.rate);
   vstore(&s.event[lane], vselect<V>(quiet, zero, one));
 }
 
@@ -567,28 +899,28 @@ template <class V, bool kHairer, std::size_t W, class M>
 //   rejected: dt · max(1/3, 0.9 err^(−1/8)),  accepted: dt · min(6, max(1/3, 0.9 err^(−1/8))),
 // no growth on the step after a rejection (run/dop853.hpp, Dop853StepAdjuster). The lanes'
 // accept/reject logic is the driver's (run/lanes.cpp), and for quiet steps quiet_step's.
-template <class V, Law kLaw, class Tab, bool kPrincipal, std::size_t W>
+template <class V, class S, class Tab, std::size_t W>
 void step_lanes(Slots<W>& s) {
-  constexpr std::size_t kV = width_of<V>();
+  constexpr std::size_t kV = width_of<V>(), N = S::kN;
   static_assert(W % kV == 0);
   for (std::size_t lane = 0; lane < W; lane += kV) {
-    const Loop<V, kPrincipal> f(s, lane);
-    V x[9], k1[9], xn[9], kn[9], xerr[9];
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
+    const Loop<V, S, W> f(s, lane);
+    V x[N], k1[N], xn[N], kn[N], xerr[N];
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
       x[i] = vload<V>(&s.x[i][lane]);
       k1[i] = vload<V>(&s.k[i][lane]);
     }
-    const V dt = vload<V>(&s.dt[lane]);
-    V3<V> M;  // the torque at the end state, for the actuator statistics
-    rk_step<Tab, kLaw>(f, x, k1, dt, xn, kn, M, xerr);
+    const V dt = vload<V>(&s.dt[lane]), t0 = vload<V>(&s.t[lane]);
+    typename Loop<V, S, W>::Applied M;  // the torque at the end state, for the statistics
+    rk_step<Tab>(f, t0, x, k1, dt, xn, kn, M, xerr);
 
     const V atol = vload<V>(&s.atol[lane]), rtol = vload<V>(&s.rtol[lane]);
     const V abs_dt = vabs(dt);
     // The largest ratio num_i / den_i, found by comparing cross products (num_i den < num den_i)
-    // and divided once: one division instead of nine. A NaN ratio never wins, as in odeint's
+    // and divided once: one division instead of N. A NaN ratio never wins, as in odeint's
     // maximum.
     V num(0.0), den(1.0), fin(1.0);
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
       const V num_i = vabs(xerr[i]);
       const V den_i = vfma(rtol, vfma(abs_dt, vabs(k1[i]), vabs(x[i])), atol);
       const auto larger = num * den_i < num_i * den;
@@ -600,7 +932,7 @@ void step_lanes(Slots<W>& s) {
     // The accepted lanes move on (the driver, run/lanes.cpp, accepts by the same rule).
     const auto accepted =
         (vload<V>(&s.integrating[lane]) != V(0.0)) && !(err > V(1.0)) && (fin != V(0.0));
-    _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) {
+    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
       vstore(&s.xp[i][lane], x[i]);
       vstore(&s.kp[i][lane], k1[i]);
       vstore(&s.x[i][lane], vselect<V>(accepted, xn[i], x[i]));
@@ -635,69 +967,134 @@ void step_lanes(Slots<W>& s) {
     // The monitor's quantities at the end state (run/monitor.hpp).
     const V3<V> w1{xn[0], xn[1], xn[2]}, a{xn[3], xn[4], xn[5]}, b{xn[6], xn[7], xn[8]};
     const V one(1.0);
-    const V drift =
+    StepEnd<V> q;
+    q.drift =
         vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b)));
-    const V rate = vsqrt(dot(w1, w1));
-    vstore(&s.drift[lane], drift);
-    vstore(&s.rate[lane], rate);
+    q.rate = vsqrt(dot(w1, w1));
+    q.momentum = V(0.0);
+    q.momentum_abs = {V(0.0), V(0.0), V(0.0)};
+    if constexpr (S::kWheels) {
+      const V3<V> H{xn[S::kH], xn[S::kH + 1], xn[S::kH + 2]};
+      q.momentum = vsqrt(dot(H, H));
+      q.momentum_abs = {vabs(H.x), vabs(H.y), vabs(H.z)};
+    }
+    vstore(&s.drift[lane], q.drift);
+    vstore(&s.rate[lane], q.rate);
+    vstore(&s.momentum[lane], q.momentum);
     const V3<V> axn = cross(a, f.n), bxm = cross(b, f.m);
-    const V sn = vsqrt(dot(axn, axn)), cn = dot(a, f.n);
-    const V sm = vsqrt(dot(bxm, bxm)), cm = dot(b, f.m);
-    vstore(&s.sn[lane], sn);
-    vstore(&s.cn[lane], cn);
-    vstore(&s.sm[lane], sm);
-    vstore(&s.cm[lane], cm);
+    q.sn = vsqrt(dot(axn, axn)), q.cn = dot(a, f.n);
+    q.sm = vsqrt(dot(bxm, bxm)), q.cm = dot(b, f.m);
+    vstore(&s.sn[lane], q.sn);
+    vstore(&s.cn[lane], q.cn);
+    vstore(&s.sm[lane], q.sm);
+    vstore(&s.cm[lane], q.cm);
     // V = ½ ω1ᵀJω1 + U, 2U = 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|², needed only by
     // a lane with a certificate whose errors may both be inside the tolerance (run/monitor.hpp
     // asks for V only then): skipped when no lane is such; NaN then.
     const V t_out = vload<V>(&s.tan_outside[lane]);
-    const auto may_need_V =
-        (vload<V>(&s.has_certificate[lane]) != V(0.0)) && !(sn > cn * t_out) && !(sm > cm * t_out);
-    V lyapunov(std::numeric_limits<double>::quiet_NaN());
+    const auto may_need_V = (vload<V>(&s.has_certificate[lane]) != V(0.0)) &&
+                            !(q.sn > q.cn * t_out) && !(q.sm > q.cm * t_out);
+    q.lyapunov = V(std::numeric_limits<double>::quiet_NaN());
     if (any_of(may_need_V)) {
       const V3<V> da = a - f.n, db = b - f.m;
       const V U =
           V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
                     f.lambda * dot(db, db));
-      lyapunov = V(0.5) * dot(w1, f.J * w1) + U;
+      q.lyapunov = V(0.5) * dot(w1, f.J * w1) + U;
     }
-    vstore(&s.V[lane], lyapunov);
-    const V torque_norm = vsqrt(dot(M, M));
-    const V3<V> torque_abs{vabs(M.x), vabs(M.y), vabs(M.z)};
-    vstore(&s.torque_norm[lane], torque_norm);
-    vstore(&s.torque_abs[0][lane], torque_abs.x);
-    vstore(&s.torque_abs[1][lane], torque_abs.y);
-    vstore(&s.torque_abs[2][lane], torque_abs.z);
+    vstore(&s.V[lane], q.lyapunov);
+    q.torque_norm = vsqrt(dot(M.M, M.M));
+    q.torque_abs = {vabs(M.M.x), vabs(M.M.y), vabs(M.M.z)};
+    q.torque_limited = M.torque_limited;
+    q.momentum_limited = M.momentum_limited;
+    vstore(&s.torque_norm[lane], q.torque_norm);
+    vstore(&s.torque_limited[lane], q.torque_limited);
+    vstore(&s.momentum_limited[lane], q.momentum_limited);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
+      const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
+      vstore(&s.torque_abs[i][lane], *tabs[i]);
+      vstore(&s.momentum_abs[i][lane], *habs[i]);
+    }
 
     // dt_reject from the slot: a dopri5 lane that is not rejected may not have computed it.
     quiet_step<V, Tab::kHairerControl>(s, lane, accepted, err, dt, dt_accept,
-                                       vload<V>(&s.dt_reject[lane]), rate, drift, sn, cn, sm, cm,
-                                       lyapunov, torque_norm, torque_abs);
+                                       vload<V>(&s.dt_reject[lane]), q);
   }
 }
 
-// The derivative at x of one lane's loop, by the same arithmetic as the steps (a run's first
-// derivative, computed when the run enters its lane).
-template <Law kLaw, bool kPrincipal, std::size_t W>
+// ---- For the driver (run/lanes.cpp): the same arithmetic, one lane at a time --------------
+
+// The derivative of lane `lane`'s loop at its state x and time t (a run's first derivative,
+// and the derivative after its held torque changed), by the same arithmetic as the steps.
+template <class S, std::size_t W>
 void derivative_of_lane(const Slots<W>& s, std::size_t lane, double* dx) {
-  const Loop<double, kPrincipal> f(s, lane);
-  double x[9];
-  _Pragma("GCC unroll 9") for (std::size_t i = 0; i < 9; ++i) x[i] = s.x[i][lane];
-  f.template rhs<kLaw>(x, dx);
+  const Loop<double, S, W> f(s, lane);
+  double x[S::kN];
+  for (std::size_t i = 0; i < S::kN; ++i) x[i] = s.x[i][lane];
+  f.rhs(s.t[lane], 0.0, 0.0, x, dx);
+}
+
+// The applied torque of lane `lane` at its state, with the limits acting there (1: acted).
+template <class S, std::size_t W>
+void applied_torque_of_lane(const Slots<W>& s, std::size_t lane, double* M, double& torque_limited,
+                            double& momentum_limited) {
+  const Loop<double, S, W> f(s, lane);
+  const auto v3 = [&](std::size_t i) {
+    return V3<double>{s.x[i][lane], s.x[i + 1][lane], s.x[i + 2][lane]};
+  };
+  const V3<double> H = S::kWheels ? v3(S::kH) : V3<double>{0.0, 0.0, 0.0};
+  const auto r = f.applied_torque(v3(0), v3(3), v3(6), H);
+  M[0] = r.M.x, M[1] = r.M.y, M[2] = r.M.z;
+  torque_limited = r.torque_limited;
+  momentum_limited = r.momentum_limited;
+}
+
+// The torque lane `lane`'s law commands for the measured ω1, α, β, H (a control sample).
+template <class S, std::size_t W>
+void law_torque_of_lane(const Slots<W>& s, std::size_t lane, const double* w1, const double* a,
+                        const double* b, const double* H, double* M) {
+  const Loop<double, S, W> f(s, lane);
+  const auto v3 = [](const double* p) { return V3<double>{p[0], p[1], p[2]}; };
+  const V3<double> r = f.law_torque(v3(w1), v3(a), v3(b), v3(H));
+  M[0] = r.x, M[1] = r.y, M[2] = r.z;
+}
+
+// A held torque through the limits that depend on the torque alone; true when one acted.
+template <std::size_t W>
+bool limit_torque_of_lane(const Slots<W>& s, std::size_t lane, double* M) {
+  const Loop<double, Spec<Law::full_state, false, false>, W> f(s, lane);
+  const V3Masked<double> r = f.limit_torque({M[0], M[1], M[2]});
+  M[0] = r.v.x, M[1] = r.v.y, M[2] = r.v.z;
+  return r.flag != 0.0;
 }
 
 // The kernel of `k` over the lane value V (W doubles): each unit's step_fn_* (lane_arch.hpp).
 template <class V, std::size_t W>
 lanes::StepFn<W> step_fn_for(const lanes::Kind& k) {
-  const auto pick = [&]<Law kLaw>() -> lanes::StepFn<W> {
-    if (k.pair == lanes::Pair::dopri5)
-      return k.principal ? &step_lanes<V, kLaw, Dopri5Tableau, true, W>
-                         : &step_lanes<V, kLaw, Dopri5Tableau, false, W>;
-    return k.principal ? &step_lanes<V, kLaw, Dop853Tableau, true, W>
-                       : &step_lanes<V, kLaw, Dop853Tableau, false, W>;
+  const auto by_pair = [&]<class S>() -> lanes::StepFn<W> {
+    return k.pair == lanes::Pair::dopri5 ? &step_lanes<V, S, Dopri5Tableau, W>
+                                         : &step_lanes<V, S, Dop853Tableau, W>;
   };
-  return k.law == Law::full_state ? pick.template operator()<Law::full_state>()
-                                  : pick.template operator()<Law::rate_free>();
+  const auto by_orbit = [&]<Law kLaw, bool kPrincipal>() -> lanes::StepFn<W> {
+    return k.eccentric ? by_pair.template operator()<Spec<kLaw, kPrincipal, true>>()
+                       : by_pair.template operator()<Spec<kLaw, kPrincipal, false>>();
+  };
+  const auto by_axes = [&]<Law kLaw>() -> lanes::StepFn<W> {
+    return k.principal ? by_orbit.template operator()<kLaw, true>()
+                       : by_orbit.template operator()<kLaw, false>();
+  };
+  switch (k.law) {
+    case Law::full_state:
+      return by_axes.template operator()<Law::full_state>();
+    case Law::rate_free:
+      return by_axes.template operator()<Law::rate_free>();
+    case Law::gyrostat:
+      return by_axes.template operator()<Law::gyrostat>();
+    case Law::quaternion_pd:
+      return by_axes.template operator()<Law::quaternion_pd>();
+  }
+  return nullptr;
 }
 
 }  // namespace basin::BASIN_LANE_NS

@@ -11,6 +11,7 @@
 #include <vector>
 #include <xsimd/xsimd.hpp>
 
+#include "run/control_clock.hpp"
 #include "run/lane_arch.hpp"
 #include "run/lane_kernel.hpp"  // the baseline unit's kernels, namespace lanes_base
 #include "run/monitor.hpp"
@@ -22,30 +23,86 @@ namespace {
 
 using namespace run_detail;
 using lanes::Kind;
+using lanes::kMaxState;
 using lanes::Pair;
 using lanes::Slots;
 using lanes::StepFn;
 using Clock = std::chrono::steady_clock;
 
-// The kernel kind of a run, or nothing when it does not run in lanes (lanes.hpp).
-std::optional<Kind> kind_of(const RunInput& in, const LoopConstants& c) {
-  // The window rule judges a run by statistics the lanes do not keep (monitor.hpp).
-  if (!in.perturbations.empty() || !is_rigid_circular(in, c) || uses_window_rule(in))
+// A run as the lanes take it: its kernel kind and its perturbations' parameters.
+struct LaneRun {
+  Kind kind;
+  LanePerturbations p;
+  unsigned features = 0;  // lanes::Feature bits the run uses
+};
+
+// The lanes::Feature bits of a run with perturbations p.
+unsigned features_of(const LanePerturbations& p, bool wheels) {
+  unsigned f = p.timing.sampled() ? lanes::kHeldTorque : lanes::kLawTorque;
+  const bool torque_limits = std::isfinite(p.torque_max) || std::isfinite(p.torque_max_norm) ||
+                             std::isfinite(p.wheel_torque_max);
+  if (torque_limits && !p.timing.sampled()) f |= lanes::kTorqueLimits;
+  if (wheels && std::isfinite(p.wheel_momentum_max)) f |= lanes::kMomentumLimit;
+  if (p.torque_body != Vec3::Zero() || p.torque_orbital != Vec3::Zero()) f |= lanes::kConstTorque;
+  if (p.periodic_amplitude != Vec3::Zero()) f |= lanes::kPeriodicTorque;
+  return f;
+}
+
+// The lane run of `in`, or nothing when it does not run in lanes (lanes.hpp).
+std::optional<LaneRun> lane_run_of(const RunInput& in, const LoopConstants& c) {
+  LaneRun r;
+  if (!in.perturbations.describe_for_lanes(r.p)) return std::nullopt;
+  const Law law = in.control.law;
+  // The gyrostat law drives the wheels of a gyrostat plant; a rigid plant has none (and no
+  // momentum of them).
+  if (c.has_wheels != (law == Law::gyrostat)) return std::nullopt;
+  if (!c.has_wheels)
+    for (std::size_t i = 0; i < 3; ++i)
+      if (in.x0[9 + i] != 0.0) return std::nullopt;
+  // A periodic torque follows the plant's own orbit.
+  if (r.p.periodic_amplitude != Vec3::Zero() &&
+      (r.p.periodic_omega0 != in.plant.omega0 || r.p.periodic_eccentric != c.eccentric))
     return std::nullopt;
-  Kind k;
-  if (in.control.law == Law::full_state || in.control.law == Law::rate_free)
-    k.law = in.control.law;
-  else
-    return std::nullopt;
+  r.kind.law = law;
   const Method m = resolved_method(in);
   if (m == Method::dopri5)
-    k.pair = Pair::dopri5;
+    r.kind.pair = Pair::dopri5;
   else if (m == Method::dop853)
-    k.pair = Pair::dop853;
+    r.kind.pair = Pair::dop853;
   else
     return std::nullopt;
-  k.principal = principal_axes(c);
-  return k;
+  r.kind.principal = principal_axes(c);
+  r.kind.eccentric = c.eccentric;
+  r.features = features_of(r.p, c.has_wheels);
+  return r;
+}
+
+// The kernels' loop types (lane_kernel.hpp, Spec) by kind: f.template operator()<S>().
+template <class F>
+decltype(auto) with_spec(const Kind& k, F&& f) {
+  const auto by_orbit = [&]<Law kLaw, bool kPrincipal>() -> decltype(auto) {
+    return k.eccentric ? f.template operator()<lanes_base::Spec<kLaw, kPrincipal, true>>()
+                       : f.template operator()<lanes_base::Spec<kLaw, kPrincipal, false>>();
+  };
+  const auto by_axes = [&]<Law kLaw>() -> decltype(auto) {
+    return k.principal ? by_orbit.template operator()<kLaw, true>()
+                       : by_orbit.template operator()<kLaw, false>();
+  };
+  switch (k.law) {
+    case Law::rate_free:
+      return by_axes.template operator()<Law::rate_free>();
+    case Law::gyrostat:
+      return by_axes.template operator()<Law::gyrostat>();
+    case Law::quaternion_pd:
+      return by_axes.template operator()<Law::quaternion_pd>();
+    case Law::full_state:
+      break;
+  }
+  return by_axes.template operator()<Law::full_state>();
+}
+
+std::size_t state_size(const Kind& k) {
+  return 9 + (k.law == Law::gyrostat ? 3 : 0) + (k.eccentric ? 1 : 0);
 }
 
 int rhs_per_step(const Kind& k) {
@@ -53,39 +110,33 @@ int rhs_per_step(const Kind& k) {
                                 : lanes_base::Dop853Tableau::kRhsPerStep;
 }
 
-// The first derivative of a lane's run (scalar arithmetic, the same as the kernel's).
-template <std::size_t W>
-void lane_derivative(const Kind& k, const Slots<W>& s, std::size_t lane, double* dx) {
-  const auto pick = [&]<Law kLaw>() {
-    if (k.principal)
-      lanes_base::derivative_of_lane<kLaw, true>(s, lane, dx);
-    else
-      lanes_base::derivative_of_lane<kLaw, false>(s, lane, dx);
-  };
-  if (k.law == Law::full_state)
-    pick.template operator()<Law::full_state>();
-  else
-    pick.template operator()<Law::rate_free>();
-}
-
 // Runs one kind of runs through W lanes. Each lane goes through exactly the states of
 // run.cpp's guarded odeint loop (integrate_adaptive_guarded: the step budget, the stop flag,
-// the wall-clock limit, rejected and non-finite steps, the monitor, the settling-time
-// search in the crossing step), with the kernel's controlled step in place of odeint's.
+// the wall-clock limit, rejected and non-finite steps, steps cut to end on control events, the
+// monitor and the torque statistics, the samples and switches of sampled-data control, the
+// settling-time search in the crossing step), with the kernel's controlled step in place of
+// odeint's.
 template <std::size_t W>
 class LaneDriver {
  public:
   LaneDriver(StepFn<W> step, const Kind& kind, std::span<const RunInput* const> in,
-             std::span<RunResult* const> out, const StepObserver* observer, bool quiet)
+             std::span<const LaneRun* const> lane_runs, std::span<RunResult* const> out,
+             const StepObserver* observer, bool quiet)
       : step_(step),
         kind_(kind),
+        n_(state_size(kind)),
+        nu_index_(kind.law == Law::gyrostat ? 12 : 9),
         rhs_per_step_(rhs_per_step(kind)),
         hairer_(kind.pair == Pair::dop853),
         in_(in),
+        lane_runs_(lane_runs),
         out_(out),
         observer_(observer),
         quiet_(quiet && (observer == nullptr || !*observer)),
-        s_(std::make_unique<Slots<W>>()) {}
+        s_(std::make_unique<Slots<W>>()) {
+    // Every feature some run of the batch uses (each lane takes its own by its flags).
+    for (const LaneRun* r : lane_runs_) s_->features |= r->features;
+  }
 
   void run() {
     Slots<W>& s = *s_;
@@ -120,17 +171,27 @@ class LaneDriver {
     std::optional<ToleranceTest> tol_test;
     ActuatorStats act;
     RunResult r;
-    double t = 0.0, dt = 0.0, dt_tried = 0.0, t_final = 0.0, min_step = 0.0, max_step = 0.0;
+    double t = 0.0, dt = 0.0, dt_tried = 0.0, dt_free = 0.0, t_final = 0.0, min_step = 0.0,
+           max_step = 0.0;
+    bool to_event = false;  // the step in flight was cut to end on the next control event
     double nu0 = 0.0, left_norm = 0.0;
+    unsigned left_limits = 0;
     std::int64_t attempts = 0, rhs = 0;
     bool decided = false;
     bool rejected = false;  // the last attempt was rejected by the error test
     Clock::time_point start{};
+    // Sampled-data control (run.cpp's SampledControl): the clock, the torques of the last two
+    // samples, and the last measured β (for a law that measures β').
+    bool sampled = false;
+    ControlClock clock;
+    Vec3 pending[2] = {Vec3::Zero(), Vec3::Zero()};
+    Vec3 beta_prev = Vec3::Zero();
     // The settling-time search in the crossing step [t0, t0 + h], every trial from its start
-    // state (x, k) (next_trial).
+    // state (x, k) with the torque held during that step (next_trial).
     double lo = 0.0, hi = 0.0, mid = 0.0, bound = 0.0, cross_t0 = 0.0;
     int it = 0;
-    double cross_x[9] = {}, cross_k[9] = {};
+    double cross_x[kMaxState] = {}, cross_k[kMaxState] = {};
+    double cross_held[3] = {}, cross_held_limited = 0.0;
     // The crossing search's tangent excess at both ends, and which end its last trial moved
     // (1: lo, 2: hi); the pointing error at the lane's current state.
     double g_lo = 0.0, g_hi = 0.0;
@@ -141,6 +202,7 @@ class LaneDriver {
   };
 
   const RunInput& input(const Lane& L) const { return *in_[L.run]; }
+  const LaneRun& lane_run(const Lane& L) const { return *lane_runs_[L.run]; }
 
   // Quiet steps (Slots, lane_kernel.hpp's quiet_step): push() hands a lane's state to the
   // kernel after every event, pull() takes back what its quiet steps since then changed before
@@ -162,7 +224,6 @@ class LaneDriver {
     if (std::isfinite(in.integrator.max_wall_seconds))
       n = std::min<std::int64_t>(n, 255 - (L.attempts & 255));
     s.quiet_left[l] = static_cast<double>(n);
-    s.t[l] = L.t;
     s.rejected[l] = L.rejected ? 1.0 : 0.0;
     s.was_inside[l] = b.inside ? 1.0 : 0.0;
     s.at_rest[l] = b.at_rest ? 1.0 : 0.0;
@@ -170,19 +231,27 @@ class LaneDriver {
     s.tan_hi[l] = b.tan_hi;
     s.rate_tol[l] = b.rate_tol;
     s.rate_bound[l] = b.rate_bound;
+    s.momentum_bound[l] = b.momentum_bound;
     s.rest_since[l] = b.rest_since;
     s.dwell[l] = b.dwell;
     s.cert_level[l] = b.cert_level;
     const Monitor::Running m = L.mon->running();
     s.drift_max[l] = m.drift;
     s.rate_max[l] = m.rate_max;
+    s.momentum_max[l] = m.momentum_max;
     s.last_above[l] = m.last_above;
     const ActuatorStats::Running a = L.act.running();
     s.effort[l] = a.effort;
     s.square[l] = a.square;
-    for (std::size_t i = 0; i < 3; ++i)
+    s.saturated[l] = a.saturated;
+    s.at_momentum_limit[l] = a.at_momentum_limit;
+    for (std::size_t i = 0; i < 3; ++i) {
       s.torque_peak[i][l] = a.torque_peak[static_cast<Eigen::Index>(i)];
+      s.momentum_peak[i][l] = a.momentum_peak[static_cast<Eigen::Index>(i)];
+    }
     s.left_norm[l] = L.left_norm;
+    s.left_torque_limited[l] = (L.left_limits & kTorqueLimited) != 0 ? 1.0 : 0.0;
+    s.left_momentum_limited[l] = (L.left_limits & kMomentumLimited) != 0 ? 1.0 : 0.0;
   }
 
   void pull(std::size_t l) {
@@ -195,12 +264,17 @@ class LaneDriver {
     L.r.n_steps += static_cast<std::int64_t>(s.quiet_steps[l]);
     L.t = s.t[l];
     L.dt = L.dt_tried = s.dt[l];
+    L.dt_free = s.dt_free[l];
+    L.to_event = s.to_event[l] != 0.0;
     L.rejected = s.rejected[l] != 0.0;
     L.left_norm = s.left_norm[l];
+    L.left_limits = (s.left_torque_limited[l] != 0.0 ? kTorqueLimited : 0u) |
+                    (s.left_momentum_limited[l] != 0.0 ? kMomentumLimited : 0u);
     L.last_e = {{s.e_last[0][l], s.e_last[1][l]}, {s.e_last[2][l], s.e_last[3][l]}};
-    L.mon->set_running({s.drift_max[l], s.rate_max[l], s.last_above[l]});
-    L.act.set_running({s.effort[l], s.square[l],
-                       Vec3(s.torque_peak[0][l], s.torque_peak[1][l], s.torque_peak[2][l])});
+    L.mon->set_running({s.drift_max[l], s.rate_max[l], s.momentum_max[l], s.last_above[l]});
+    L.act.set_running({s.effort[l], s.square[l], s.saturated[l], s.at_momentum_limit[l],
+                       Vec3(s.torque_peak[0][l], s.torque_peak[1][l], s.torque_peak[2][l]),
+                       Vec3(s.momentum_peak[0][l], s.momentum_peak[1][l], s.momentum_peak[2][l])});
     flush(l);  // push(), which follows every pull, starts the counts again
   }
 
@@ -212,7 +286,7 @@ class LaneDriver {
     for (std::size_t r = L.flushed; r < s.row && r < Slots<W>::kStageRows; ++r)
       if (!std::isnan(s.stage_t[r][l]))
         L.mon->add_window_point(s.stage_t[r][l], s.stage_e[r][0][l], s.stage_e[r][1][l],
-                                s.stage_e[r][2][l], s.stage_e[r][3][l]);
+                                s.stage_e[r][2][l], s.stage_e[r][3][l], s.stage_rate[r][l]);
     L.flushed = s.row;
   }
 
@@ -232,11 +306,43 @@ class LaneDriver {
     }
   }
 
+  // The lane's perturbations into the slots (lane_kernel.hpp applies them).
+  void set_perturbations(std::size_t l, const LanePerturbations& p) {
+    Slots<W>& s = *s_;
+    const auto flag = [](bool on) { return on ? 1.0 : 0.0; };
+    s.on_axis_limit[l] = flag(std::isfinite(p.torque_max));
+    s.axis_limit[l] = p.torque_max;
+    s.on_norm_limit[l] = flag(std::isfinite(p.torque_max_norm));
+    s.norm_limit[l] = p.torque_max_norm;
+    s.on_wheel_limit[l] = flag(std::isfinite(p.wheel_torque_max));
+    s.wheel_limit[l] = p.wheel_torque_max;
+    s.on_momentum_limit[l] =
+        flag(kind_.law == Law::gyrostat && std::isfinite(p.wheel_momentum_max));
+    s.momentum_limit[l] = p.wheel_momentum_max;
+    s.momentum_ramp[l] = p.momentum_ramp * p.wheel_momentum_max;
+    const bool constant = p.torque_body != Vec3::Zero() || p.torque_orbital != Vec3::Zero();
+    const bool periodic = p.periodic_amplitude != Vec3::Zero();
+    s.on_const_torque[l] = flag(constant);
+    s.on_periodic[l] = flag(periodic);
+    s.on_external[l] = flag(constant || periodic);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const auto e = static_cast<Eigen::Index>(i);
+      s.torque_body[i][l] = p.torque_body[e];
+      s.torque_orbital[i][l] = p.torque_orbital[e];
+      s.periodic_amplitude[i][l] = p.periodic_amplitude[e];
+      s.periodic_phase[i][l] = p.periodic_phase[e];
+      s.held[i][l] = 0.0;
+    }
+    s.held_on[l] = flag(p.timing.sampled());
+    s.held_limited[l] = 0.0;
+  }
+
   void start(std::size_t l, std::size_t run) {
     Lane& L = lanes_[l];
     Slots<W>& s = *s_;
     const RunInput& in = *in_[run];
     L.run = run;
+    const LaneRun& lr = lane_run(L);
     L.start = Clock::now();
     L.loop.emplace(in.plant, in.control, in.perturbations);
     L.mon.emplace(in, *L.loop);
@@ -263,12 +369,6 @@ class LaneDriver {
     const State& full = in.x0;
     const ClosedLoop& loop = *L.loop;
     L.r.V0 = loop.lyapunov(full);
-    L.mon->start(full);
-    L.last_e = error_parts(full, in.control);
-    TorqueSample left;
-    left.M = loop.torque(omega_rel_of(full), alpha_of(full), beta_of(full), Vec3::Zero());
-    L.left_norm = left.M.norm();
-    L.act.start(left, full);
 
     // The lane's constants and first state.
     const LoopConstants& c = loop.constants();
@@ -278,35 +378,74 @@ class LaneDriver {
         s.theta[ij][l] = c.theta(i, j);
         s.j_inv[ij][l] = c.J_inv(i, j);
         s.J[ij][l] = c.J(i, j);
+        s.model_theta[ij][l] = c.model_theta(i, j);
       }
     s.w0[l] = c.w0;
     s.w0sq[l] = c.w0sq;
     s.plus_3w0sq[l] = 3.0 * c.w0sq;
     s.lambda[l] = c.lambda;
     s.kd[l] = c.kd;
+    s.two_kp[l] = 2.0 * c.kp;
+    const Vec3 target_l = c.n.cross(c.m);
     for (std::size_t i = 0; i < 3; ++i) {
       const auto e = static_cast<Eigen::Index>(i);
       s.p[i][l] = -3.0 * c.w0sq * c.model_n[e];
       s.q[i][l] = c.w0sq * c.model_m[e] - c.lambda * c.m[e];
       s.m[i][l] = c.m[e];
       s.n[i][l] = c.n[e];
+      s.l[i][l] = target_l[e];
+      s.wheel_I[i][l] = c.I[e];
+      s.minus_w0_I[i][l] = -c.w0 * c.I[e];
     }
     s.gyro[0][l] = c.theta(1, 1) - c.theta(2, 2);
     s.gyro[1][l] = c.theta(2, 2) - c.theta(0, 0);
     s.gyro[2][l] = c.theta(0, 0) - c.theta(1, 1);
+    s.ecc_e[l] = c.e;
+    s.minus_2e[l] = -2.0 * c.e;
+    s.ecc_rate[l] = c.ecc_rate;
+    s.ecc_gg[l] = c.ecc_gg;
+    s.nu0[l] = L.nu0;
     const double tol = in.convergence.angle_tol;
     s.has_certificate[l] = certificate_level(loop, in.convergence) > 0.0 ? 1.0 : 0.0;
     s.tan_outside[l] = tol > 0.0 && tol < 1.5 ? L.tan_tol * (1.0 + 1e-3) : kInf;
     s.atol[l] = opt.atol;
     s.rtol[l] = opt.rtol;
+    set_perturbations(l, lr.p);
+    for (std::size_t i = 0; i < kMaxState; ++i) s.x[i][l] = 0.0;
     for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
-    double k1[9];
-    lane_derivative(kind_, s, l, k1);
-    for (std::size_t i = 0; i < 9; ++i) s.k[i][l] = k1[i];
+    if (kind_.law == Law::gyrostat)
+      for (std::size_t i = 9; i < 12; ++i) s.x[i][l] = full[i];
+    if (kind_.eccentric) s.x[nu_index_][l] = full[kNuIndex];
+    L.t = 0.0;
+    s.t[l] = 0.0;
+
+    // As run.cpp's StepBook: the control's first samples, the monitor, the torque at x0.
+    L.sampled = lr.p.timing.sampled();
+    L.clock = ControlClock(lr.p.timing);
+    L.pending[0] = L.pending[1] = L.beta_prev = Vec3::Zero();
+    if (L.sampled) process_samples(l, 0.0, full);
+    L.mon->start(full);
+    L.last_e = error_parts(full, in.control);
+    // The torque at x0 as run.cpp's loop has it (a continuous law's through the perturbations'
+    // limits); a held one is the kernel's.
+    TorqueSample left;
+    if (L.sampled) {
+      left.M = applied_torque(l, left.limits);
+    } else {
+      left.M =
+          loop.torque(omega_rel_of(full), alpha_of(full), beta_of(full), wheel_momentum_of(full));
+      left.limits = in.perturbations.limit_torque(full, left.M);
+    }
+    L.left_norm = left.M.norm();
+    L.left_limits = left.limits;
+    L.act.start(left, full);
+
+    double k1[kMaxState];
+    lane_derivative(l, k1);
+    for (std::size_t i = 0; i < kMaxState; ++i) s.k[i][l] = i < n_ ? k1[i] : 0.0;
     L.rhs = 1;
     if (observer_ != nullptr && *observer_) (*observer_)(0.0, full);
 
-    L.t = 0.0;
     L.dt = std::min({L.max_step, 1e-3 * L.t_final, 0.1});
     if (!all_finite(full)) {
       L.mon->set_outcome(Outcome::integrator_failure);
@@ -319,9 +458,67 @@ class LaneDriver {
     }
   }
 
-  // The head of the guarded loop: end the run, or set the lane's next step size.
+  // The derivative of lane l at its state, time and torque (the kernel's arithmetic).
+  void lane_derivative(std::size_t l, double* dx) const {
+    with_spec(kind_, [&]<class S>() { lanes_base::derivative_of_lane<S>(*s_, l, dx); });
+  }
+
+  // The torque the actuators apply in lane l at its state, and the limits acting there.
+  Vec3 applied_torque(std::size_t l, unsigned& limits) const {
+    double M[3], tl = 0.0, ml = 0.0;
+    with_spec(kind_, [&]<class S>() { lanes_base::applied_torque_of_lane<S>(*s_, l, M, tl, ml); });
+    limits = (tl != 0.0 ? kTorqueLimited : 0u) | (ml != 0.0 ? kMomentumLimited : 0u);
+    return Vec3(M[0], M[1], M[2]);
+  }
+
+  // Sampled-data control at time t, state x (run.cpp's SampledControl::process): each sample's
+  // torque from the measured state (the perturbations' measure(), then the law by the kernel's
+  // arithmetic), each switch to the held torque through the limits that depend on it alone.
+  // True when any sample or switch was due.
+  bool process_samples(std::size_t l, double t, const State& x) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
+    const RunInput& in = input(L);
+    const auto sample = [&](std::uint64_t k) {
+      Measurement y;
+      y.omega_rel = omega_rel_of(x);
+      y.alpha = alpha_of(x);
+      y.beta = beta_of(x);
+      y.H = wheel_momentum_of(x);
+      in.perturbations.measure(k, y);
+      double w1[3] = {y.omega_rel[0], y.omega_rel[1], y.omega_rel[2]};
+      const double a[3] = {y.alpha[0], y.alpha[1], y.alpha[2]};
+      const double b[3] = {y.beta[0], y.beta[1], y.beta[2]};
+      const double H[3] = {y.H[0], y.H[1], y.H[2]};
+      if (law_traits(in.control.law).measures_beta_rate) {
+        // β' as the backward difference of the last two attitude samples (zero at t_0); the
+        // law reads ω1 only through β×ω1, and β'×β gives β×ω1 = β' (its part normal to β).
+        const double period = L.clock.timing().period;
+        lanes_base::V3<double> rate{0.0, 0.0, 0.0};
+        if (k != 0)
+          rate = {(b[0] - L.beta_prev[0]) / period, (b[1] - L.beta_prev[1]) / period,
+                  (b[2] - L.beta_prev[2]) / period};
+        L.beta_prev = y.beta;
+        const lanes_base::V3<double> w = lanes_base::cross(rate, {b[0], b[1], b[2]});
+        w1[0] = w.x, w1[1] = w.y, w1[2] = w.z;
+      }
+      double M[3];
+      with_spec(kind_, [&]<class S>() { lanes_base::law_torque_of_lane<S>(s, l, w1, a, b, H, M); });
+      L.pending[k & 1u] = Vec3(M[0], M[1], M[2]);
+    };
+    const auto switch_to = [&](std::uint64_t k) {
+      double M[3] = {L.pending[k & 1u][0], L.pending[k & 1u][1], L.pending[k & 1u][2]};
+      s.held_limited[l] = lanes_base::limit_torque_of_lane(s, l, M) ? 1.0 : 0.0;
+      for (std::size_t i = 0; i < 3; ++i) s.held[i][l] = M[i];
+    };
+    return L.clock.process(t, sample, switch_to);
+  }
+
+  // The head of the guarded loop: end the run, or set the lane's next step size (cut to end on
+  // the next control event).
   void prepare(std::size_t l) {
     Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
     const IntegratorOptions& opt = input(L).integrator;
     if (L.decided || !(L.t < L.t_final)) return end_run(l);
     if (L.attempts >= opt.max_steps) {
@@ -339,8 +536,16 @@ class LaneDriver {
     }
     ++L.attempts;
     L.dt = std::min({L.dt, L.max_step, L.t_final - L.t});
+    L.dt_free = L.dt;
+    const double t_event = L.sampled ? L.clock.next_event() : kInf;
+    L.to_event = t_event - L.t <= L.dt;
+    if (L.to_event) L.dt = t_event - L.t;
     L.dt_tried = L.dt;
-    s_->dt[l] = L.dt;
+    s.dt[l] = L.dt;
+    s.t[l] = L.t;
+    s.t_event[l] = t_event;
+    s.to_event[l] = L.to_event ? 1.0 : 0.0;
+    s.dt_free[l] = L.dt_free;
   }
 
   // After the kernel's step of lane l.
@@ -394,31 +599,53 @@ class LaneDriver {
     L.dt = s.dt_accept[l];
     // DOP853's controller does not grow the step that follows a rejection.
     if (hairer_ && L.rejected) L.dt = std::min(L.dt, L.dt_tried);
+    if (L.to_event) {
+      // Exactly on the event, and the cut says nothing about the step size.
+      L.t = s.t_event[l];
+      L.dt = std::max(L.dt, L.dt_free);
+    }
     L.rejected = false;
     ++L.r.n_steps;
     const double norm = s.torque_norm[l];
-    L.act.step_parts(L.t - t_prev, L.left_norm, norm, 0, 0,
+    const unsigned right_limits = (s.torque_limited[l] != 0.0 ? kTorqueLimited : 0u) |
+                                  (s.momentum_limited[l] != 0.0 ? kMomentumLimited : 0u);
+    L.act.step_parts(L.t - t_prev, L.left_norm, norm, L.left_limits, right_limits,
                      Vec3(s.torque_abs[0][l], s.torque_abs[1][l], s.torque_abs[2][l]),
-                     Vec3::Zero());
+                     Vec3(s.momentum_abs[0][l], s.momentum_abs[1][l], s.momentum_abs[2][l]));
     L.left_norm = norm;
+    L.left_limits = right_limits;
     const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
     const ErrorParts e_start = L.last_e;  // the pointing error at the step's start
     L.last_e = e;
     const double V = s.V[l];
-    const bool decided =
-        L.mon->observe_parts(t_prev, L.t, s.drift[l], s.rate[l], 0.0, e, [V] { return V; },
-                             [&] { return full_state(l); });
-    // The kernel has moved the lane to the step's end; its start is in xp, kp.
+    const bool decided = L.mon->observe_parts(
+        t_prev, L.t, s.drift[l], s.rate[l], s.momentum[l], e, [V] { return V; },
+        [&] { return full_state(l); });
+    // The kernel has moved the lane to the step's end; its start is in xp, kp, and the torque
+    // held during the step is still in the slots.
     if (L.mon->crossing_started()) {
-      for (std::size_t i = 0; i < 9; ++i) {
+      for (std::size_t i = 0; i < n_; ++i) {
         L.cross_x[i] = s.xp[i][l];
         L.cross_k[i] = s.kp[i][l];
       }
+      for (std::size_t i = 0; i < 3; ++i) L.cross_held[i] = s.held[i][l];
+      L.cross_held_limited = s.held_limited[l];
       L.g_lo = excess(L, e_start);
       L.g_hi = excess(L, e);
     }
     if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
-    if (decided) L.decided = true;
+    if (decided) {
+      L.decided = true;
+    } else if (L.sampled && L.t >= L.clock.next_event() && process_samples(l, L.t, full_state(l))) {
+      // The held torque changed at t: the torque there and the derivative are the new one's
+      // (odeint's FSAL cache is dropped in run.cpp).
+      s.t[l] = L.t;
+      L.left_norm = applied_torque(l, L.left_limits).norm();
+      double k1[kMaxState];
+      lane_derivative(l, k1);
+      for (std::size_t i = 0; i < n_; ++i) s.k[i][l] = k1[i];
+      ++L.rhs;
+    }
     if (!std::isfinite(L.dt) || L.dt <= 0.0) {
       L.mon->set_outcome(Outcome::integrator_failure);
       return end_run(l);
@@ -429,7 +656,9 @@ class LaneDriver {
   State full_state(std::size_t l) const {
     State x{};
     for (std::size_t i = 0; i < 9; ++i) x[i] = s_->x[i][l];
-    x[kNuIndex] = lanes_[l].nu0;
+    if (kind_.law == Law::gyrostat)
+      for (std::size_t i = 9; i < 12; ++i) x[i] = s_->x[i][l];
+    x[kNuIndex] = kind_.eccentric ? s_->x[nu_index_][l] : lanes_[l].nu0;
     return x;
   }
 
@@ -441,22 +670,30 @@ class LaneDriver {
       mon.classify_at_horizon(L.t, full_state(l));
     finish_outputs(L.r, mon, L.act, *L.loop, input(L), L.t, full_state(l));
     if (L.r.outcome == Outcome::converged) {
-      if (std::isnan(mon.last_above())) {
+      if (!std::isnan(mon.window_t_settle())) {
+        L.r.t_settle = mon.window_t_settle();
+      } else if (std::isnan(mon.last_above())) {
         L.r.t_settle = 0.0;
       } else if (mon.crossing_valid()) {
-        // Search the crossing step, every trial one step from its start (next_trial).
+        // Search the crossing step, every trial one step from its start (next_trial), with the
+        // torque held during it.
+        Slots<W>& s = *s_;
         L.mode = Mode::refine;
-        s_->integrating[l] = 0.0;  // its trials all start from the crossing step's start
+        s.integrating[l] = 0.0;  // its trials all start from the crossing step's start
         L.lo = 0.0;
         L.hi = mon.cross_dt();
         L.it = 0;
         L.moved = 0;
         L.cross_t0 = mon.cross_t0();
         L.bound = 1e-13 * std::max(1.0, L.cross_t0 + mon.cross_dt());
-        for (std::size_t i = 0; i < 9; ++i) {
-          s_->x[i][l] = L.cross_x[i];
-          s_->k[i][l] = L.cross_k[i];
+        for (std::size_t i = 0; i < n_; ++i) {
+          s.x[i][l] = L.cross_x[i];
+          s.k[i][l] = L.cross_k[i];
         }
+        for (std::size_t i = 0; i < 3; ++i) s.held[i][l] = L.cross_held[i];
+        s.held_limited[l] = L.cross_held_limited;
+        s.t[l] = L.cross_t0;
+        s.to_event[l] = 0.0;
         return next_trial(l);
       } else {
         L.r.t_settle = mon.last_above();
@@ -513,14 +750,19 @@ class LaneDriver {
     L.mode = Mode::idle;
     s_->dt[l] = 0.0;  // an idle lane steps by nothing
     s_->integrating[l] = 0.0;
+    s_->t_event[l] = kInf;
+    s_->to_event[l] = 0.0;
     --active_;
   }
 
   StepFn<W> step_;
   Kind kind_;
+  std::size_t n_;         // the components of the lanes' state
+  std::size_t nu_index_;  // ν's, on an eccentric orbit
   int rhs_per_step_;
   bool hairer_;  // DOP853's step-size controller (lane_kernel.hpp)
   std::span<const RunInput* const> in_;
+  std::span<const LaneRun* const> lane_runs_;
   std::span<RunResult* const> out_;
   const StepObserver* observer_;
   bool quiet_;  // lanes may take quiet steps (not for the step-by-step reference, nor observed)
@@ -532,9 +774,9 @@ class LaneDriver {
 
 template <std::size_t W>
 void drive(StepFn<W> step, const Kind& kind, std::span<const RunInput* const> in,
-           std::span<RunResult* const> out, const StepObserver* observer = nullptr,
-           bool quiet = true) {
-  LaneDriver<W>(step, kind, in, out, observer, quiet).run();
+           std::span<const LaneRun* const> lane_runs, std::span<RunResult* const> out,
+           const StepObserver* observer = nullptr, bool quiet = true) {
+  LaneDriver<W>(step, kind, in, lane_runs, out, observer, quiet).run();
 }
 
 struct Isa {
@@ -570,20 +812,22 @@ StepFn<1> scalar_step(const Kind& kind) {
 }
 
 void drive_width(int width, const Kind& kind, std::span<const RunInput* const> in,
-                 std::span<RunResult* const> out) {
+                 std::span<const LaneRun* const> lane_runs, std::span<RunResult* const> out) {
   // The baseline lane takes every step through the driver: the reference for the quiet steps.
   if (width == kBaselineLane)
-    return drive<1>(lanes::step_fn_base(kind), kind, in, out, nullptr, false);
+    return drive<1>(lanes::step_fn_base(kind), kind, in, lane_runs, out, nullptr, false);
   const auto avail = xsimd::available_architectures();
-  if (width >= 8 && avail.avx512f) return drive<8>(lanes::step_fn_avx512(kind), kind, in, out);
-  if (width >= 4 && avail.fma3_avx2) return drive<4>(lanes::step_fn_avx2(kind), kind, in, out);
-  drive<1>(scalar_step(kind), kind, in, out);
+  if (width >= 8 && avail.avx512f)
+    return drive<8>(lanes::step_fn_avx512(kind), kind, in, lane_runs, out);
+  if (width >= 4 && avail.fma3_avx2)
+    return drive<4>(lanes::step_fn_avx2(kind), kind, in, lane_runs, out);
+  drive<1>(scalar_step(kind), kind, in, lane_runs, out);
 }
 
 }  // namespace
 
 bool runs_in_lanes(const RunInput& in) {
-  return kind_of(in, LoopConstants(in.plant, in.control)).has_value();
+  return lane_run_of(in, LoopConstants(in.plant, in.control)).has_value();
 }
 
 int lane_width() {
@@ -595,33 +839,40 @@ std::string lane_isa() {
 
 void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results, int width) {
   if (width <= 0 && width != kBaselineLane) width = default_isa().width;
-  // The runs by kernel kind, in their order; the others one by one.
-  std::vector<std::pair<int, std::size_t>> by_kind;  // (kind code, run)
-  std::vector<Kind> kinds(runs.size());
+  // The runs by kernel kind and features, in their order; the others one by one.
+  std::vector<std::pair<unsigned, std::size_t>> by_kind;  // (kind code, run)
+  std::vector<LaneRun> lane_runs(runs.size());
   for (std::size_t i = 0; i < runs.size(); ++i) {
-    const auto k = kind_of(runs[i], LoopConstants(runs[i].plant, runs[i].control));
-    if (!k) {
+    const auto r = lane_run_of(runs[i], LoopConstants(runs[i].plant, runs[i].control));
+    if (!r) {
       results[i] = integrate_run(runs[i]);
       continue;
     }
-    kinds[i] = *k;
-    by_kind.emplace_back(
-        static_cast<int>(k->law) * 4 + static_cast<int>(k->pair) * 2 + (k->principal ? 1 : 0), i);
+    lane_runs[i] = *r;
+    const Kind& k = r->kind;
+    const unsigned code = (static_cast<unsigned>(k.law) * 8u + static_cast<unsigned>(k.pair) * 4u +
+                           (k.principal ? 2u : 0u) + (k.eccentric ? 1u : 0u)) *
+                              64u +
+                          r->features;
+    by_kind.emplace_back(code, i);
   }
   std::stable_sort(by_kind.begin(), by_kind.end(),
                    [](const auto& a, const auto& b) { return a.first < b.first; });
   std::vector<const RunInput*> in;
+  std::vector<const LaneRun*> lr;
   std::vector<RunResult*> out;
   for (std::size_t b = 0; b < by_kind.size();) {
     std::size_t e = b;
     in.clear();
+    lr.clear();
     out.clear();
     while (e < by_kind.size() && by_kind[e].first == by_kind[b].first) {
       in.push_back(&runs[by_kind[e].second]);
+      lr.push_back(&lane_runs[by_kind[e].second]);
       out.push_back(&results[by_kind[e].second]);
       ++e;
     }
-    drive_width(width, kinds[by_kind[b].second], in, out);
+    drive_width(width, lane_runs[by_kind[b].second].kind, in, lr, out);
     b = e;
   }
 }
@@ -629,12 +880,14 @@ void integrate_runs(std::span<const RunInput> runs, std::span<RunResult> results
 namespace run_detail {
 
 std::optional<RunResult> integrate_in_lane(const RunInput& in, const StepObserver& observer) {
-  const auto kind = kind_of(in, LoopConstants(in.plant, in.control));
-  if (!kind) return std::nullopt;
+  const auto lr = lane_run_of(in, LoopConstants(in.plant, in.control));
+  if (!lr) return std::nullopt;
   RunResult r;
   const RunInput* pin = &in;
+  const LaneRun* plr = &*lr;
   RunResult* pout = &r;
-  drive<1>(scalar_step(*kind), *kind, std::span(&pin, 1), std::span(&pout, 1), &observer);
+  drive<1>(scalar_step(lr->kind), lr->kind, std::span(&pin, 1), std::span(&plr, 1),
+           std::span(&pout, 1), &observer);
   return r;
 }
 

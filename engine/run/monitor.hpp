@@ -30,10 +30,14 @@ RestPoint rest_point_of(const RunInput& in, const ClosedLoop& loop, const State&
 
 inline Outcome at_rest_outcome(RestPoint p) {
   switch (p) {
-    case RestPoint::off_target: return Outcome::settled_off_target;
-    case RestPoint::spurious: return Outcome::spurious_equilibrium;
-    case RestPoint::none: return Outcome::drifting;
-    case RestPoint::approaching: break;
+    case RestPoint::off_target:
+      return Outcome::settled_off_target;
+    case RestPoint::spurious:
+      return Outcome::spurious_equilibrium;
+    case RestPoint::none:
+      return Outcome::drifting;
+    case RestPoint::approaching:
+      break;
   }
   return Outcome::not_settled;
 }
@@ -162,9 +166,9 @@ inline double window_length(const RunInput& in) {
 // docs/MODEL.md#outcomes), with the errors and |ω1| taken as linear in time between accepted
 // steps, time-weighted.
 struct WindowStats {
-  double span = 0.0;             // the time covered [s]
+  double span = 0.0;                  // the time covered [s]
   double rms_n = kNaN, rms_m = kNaN;  // RMS of err_n, err_m [rad]
-  double inside_fraction = 0.0;  // fraction of the time with max(err_n, err_m) < tol
+  double inside_fraction = 0.0;       // fraction of the time with max(err_n, err_m) < tol
   // The least-squares trend of err_n, err_m: slope × W [rad].
   double trend_n = kNaN, trend_m = kNaN;
   double rate_rms = kNaN;  // RMS of |ω1| [rad/s]
@@ -265,7 +269,7 @@ class PointingWindow {
   struct Stored {
     double t;
     ErrorParts e;
-    double rate;   // |ω1| (NaN when not given)
+    double rate;    // |ω1| (NaN when not given)
     double an, am;  // the angles, kept for the window rule only
     Errors angles() const { return e.angles(); }
   };
@@ -355,17 +359,22 @@ class ActuatorStats {
     torque_peak_ = torque_peak_.cwiseMax(M_abs);
     momentum_peak_ = momentum_peak_.cwiseMax(H_abs);
   }
-  // What step_parts changes for a rigid plant (no limits, no wheels): for a loop that takes
-  // such steps itself (the lanes' quiet steps, lanes.cpp).
+  // What step_parts changes: for a loop that takes such steps itself (the lanes' quiet steps,
+  // lanes.cpp).
   struct Running {
-    double effort, square;
-    Vec3 torque_peak;
+    double effort, square, saturated, at_momentum_limit;
+    Vec3 torque_peak, momentum_peak;
   };
-  Running running() const { return {effort_, square_, torque_peak_}; }
+  Running running() const {
+    return {effort_, square_, saturated_, at_momentum_limit_, torque_peak_, momentum_peak_};
+  }
   void set_running(const Running& r) {
     effort_ = r.effort;
     square_ = r.square;
+    saturated_ = r.saturated;
+    at_momentum_limit_ = r.at_momentum_limit;
     torque_peak_ = r.torque_peak;
+    momentum_peak_ = r.momentum_peak;
   }
 
   void finish(double t_end, RunOutputs& r) const {
@@ -499,47 +508,56 @@ class Monitor {
   }
 
   // Quiet steps (the lanes' vector path, lanes.cpp): while the quantities at a step's end stay
-  // within these bounds, observe_parts (with momentum 0) would change nothing but the running
-  // maxima, last_above and the window, so a loop may take the step without it, updating those
-  // itself (running, set_running, add_window_point), and call observe_parts for any other
-  // step. The bounds: the tolerance test decided quickly (ToleranceTest::lo, hi) on the same
-  // side as the last step (`inside`); rate <= rate_bound; (rate < rate_tol) == at_rest; not
-  // (inside and V < cert_level); not (t − rest_since >= dwell). `possible` is false when no step
-  // can be quiet (a decided run, a tolerance without the quick test, a momentum bound that 0
-  // fails, the window rule).
+  // within these bounds, observe_parts would change nothing but the running maxima, last_above
+  // and the window, so a loop may take the step without it, updating those itself (running,
+  // set_running, add_window_point), and call observe_parts for any other step. The bounds: the
+  // tolerance test decided quickly (ToleranceTest::lo, hi) on the same side as the last step
+  // (`inside`); rate <= rate_bound and momentum <= momentum_bound; (rate < rate_tol) == at_rest;
+  // not (inside and V < cert_level); not (t − rest_since >= dwell). Under the window rule there
+  // is no rest (rate_tol is −∞), and the next check of the window is that last bound (rest_since
+  // = the check's time, dwell = 0; NaN without early stop). `possible` is false when no step can
+  // be quiet (a decided run, a tolerance without the quick test).
   struct QuietBounds {
     bool possible, inside, at_rest;
-    double tan_lo, tan_hi, rate_tol, rate_bound, rest_since, dwell, cert_level;
+    double tan_lo, tan_hi, rate_tol, rate_bound, momentum_bound, rest_since, dwell, cert_level;
   };
   QuietBounds quiet_bounds() const {
     QuietBounds b{};
-    b.possible = outcome_ == Outcome::not_settled && !std::isnan(tol_test_.lo()) &&
-                 0.0 <= conv_.momentum_bound && momentum_max_ >= 0.0 && !window_rule_;
+    b.possible = outcome_ == Outcome::not_settled && !std::isnan(tol_test_.lo());
     b.inside = was_inside_;
-    b.at_rest = !std::isnan(rest_since_);
     b.tan_lo = tol_test_.lo();
     b.tan_hi = tol_test_.hi();
-    b.rate_tol = conv_.rate_tol;
     b.rate_bound = conv_.rate_bound;
-    b.rest_since = rest_since_;  // NaN when not at rest: t − NaN >= dwell never holds
-    // The dwell's end is an event whether or not it may stop the run (observe_parts judges the
-    // rest there either way).
-    b.dwell = dwell_;
+    b.momentum_bound = conv_.momentum_bound;
+    if (window_rule_) {
+      b.at_rest = false;
+      b.rate_tol = -kInf;
+      b.rest_since = conv_.stop_on_dwell ? next_check_ : kNaN;
+      b.dwell = 0.0;
+    } else {
+      b.at_rest = !std::isnan(rest_since_);
+      b.rate_tol = conv_.rate_tol;
+      b.rest_since = rest_since_;  // NaN when not at rest: t − NaN >= dwell never holds
+      // The dwell's end is an event whether or not it may stop the run (observe_parts judges
+      // the rest there either way).
+      b.dwell = dwell_;
+    }
     // Once certified (and not stopped by it), V no longer matters.
     b.cert_level = cert_level_ > 0.0 && !certified_ ? cert_level_ : -kInf;
     return b;
   }
   struct Running {
-    double drift, rate_max, last_above;
+    double drift, rate_max, momentum_max, last_above;
   };
-  Running running() const { return {drift_, rate_max_, last_above_}; }
+  Running running() const { return {drift_, rate_max_, momentum_max_, last_above_}; }
   void set_running(const Running& r) {
     drift_ = r.drift;
     rate_max_ = r.rate_max;
+    momentum_max_ = r.momentum_max;
     last_above_ = r.last_above;
   }
-  void add_window_point(double t, double sn, double cn, double sm, double cm) {
-    window_.add(t, sn, cn, sm, cm);
+  void add_window_point(double t, double sn, double cn, double sm, double cm, double rate) {
+    window_.add(t, sn, cn, sm, cm, rate);
   }
 
   // Classification at the horizon t, x the final state, for a run that was not stopped early.
@@ -636,10 +654,10 @@ class Monitor {
   double drift_ = 0.0, rate_max_ = 0.0, momentum_max_ = 0.0;
   double last_above_ = kNaN;  // last step end with err ≥ tol
   double rest_since_ = kNaN, target_since_ = kNaN;
-  Errors rest_err_{kNaN, kNaN};  // the errors where the rest (or its last dwell) began
-  bool rest_renewed_ = false;    // rest_since_ is the end of a dwell judged at rest
-  bool rest_trending_ = false;   // that dwell's error changed by more than the drift bound
-  double next_check_ = 0.0;      // window rule: the next time the window is judged
+  Errors rest_err_{kNaN, kNaN};    // the errors where the rest (or its last dwell) began
+  bool rest_renewed_ = false;      // rest_since_ is the end of a dwell judged at rest
+  bool rest_trending_ = false;     // that dwell's error changed by more than the drift bound
+  double next_check_ = 0.0;        // window rule: the next time the window is judged
   double next_orbit_check_ = 0.0;  // forced loop: the earliest next orbit shooting
   double window_t_settle_ = kNaN;
   bool crossing_valid_ = false;

@@ -9,6 +9,7 @@
 
 #include "dynamics/equilibria.hpp"
 #include "model/so3.hpp"
+#include "run/control_clock.hpp"
 #include "run/forced_orbit.hpp"
 #include "run/lanes.hpp"
 #include "run/monitor.hpp"
@@ -46,9 +47,12 @@ double certificate_level(const ClosedLoop& loop, const ConvergenceOptions& conv)
 
 bool uses_window_rule(const RunInput& in) {
   switch (in.convergence.rule) {
-    case ConvergenceRule::window: return true;
-    case ConvergenceRule::instantaneous: return false;
-    case ConvergenceRule::auto_: break;
+    case ConvergenceRule::window:
+      return true;
+    case ConvergenceRule::instantaneous:
+      return false;
+    case ConvergenceRule::auto_:
+      break;
   }
   return in.perturbations.stochastic() || forcing_period(in) > 0.0;
 }
@@ -125,38 +129,22 @@ template <class LawT>
 class SampledControl {
  public:
   SampledControl(const LoopConstants& c, const PerturbationSet& p, const ControlTiming& timing)
-      : c_(c), p_(p), timing_(timing) {}
+      : c_(c), p_(p), clock_(timing) {}
 
   const Vec3* held() const { return &held_; }
   void start(const State& x0) { process(0.0, x0); }
-  double next_event() const {
-    const double ts = sample_time(next_sample_);
-    return next_switch_ < next_sample_ ? std::min(ts, switch_time(next_switch_)) : ts;
-  }
+  double next_event() const { return clock_.next_event(); }
   // Takes every sample and makes every switch due at time t; true when any was.
   bool process(double t, const State& x) {
-    bool any = false;
-    for (;;) {
-      if (next_switch_ < next_sample_ && switch_time(next_switch_) <= t) {
-        held_ = pending_[next_switch_ & 1u];
-        ++next_switch_;
-      } else if (sample_time(next_sample_) <= t) {
-        pending_[next_sample_ & 1u] = command(next_sample_, x);
-        ++next_sample_;
-      } else {
-        return any;
-      }
-      any = true;
-    }
+    return clock_.process(
+        t, [&](std::uint64_t k) { pending_[k & 1u] = command(k, x); },
+        [&](std::uint64_t k) { held_ = pending_[k & 1u]; });
   }
   // The held torque of a step that the run may integrate again later (refine_crossing).
   void remember() { remembered_ = held_; }
   void recall() { held_ = remembered_; }
 
  private:
-  double sample_time(std::uint64_t k) const { return static_cast<double>(k) * timing_.period; }
-  double switch_time(std::uint64_t k) const { return sample_time(k) + timing_.delay; }
-
   Vec3 command(std::uint64_t k, const State& x) {
     Measurement y;
     y.omega_rel = omega_rel_of(x);
@@ -166,7 +154,8 @@ class SampledControl {
     p_.measure(k, y);
     Vec3 w1 = y.omega_rel;
     if constexpr (LawT::measures_beta_rate) {
-      const Vec3 beta_rate = k == 0 ? Vec3::Zero() : Vec3((y.beta - beta_prev_) / timing_.period);
+      const Vec3 beta_rate =
+          k == 0 ? Vec3::Zero() : Vec3((y.beta - beta_prev_) / clock_.timing().period);
       beta_prev_ = y.beta;
       // The law reads ω1 only through β×ω1; this ω1 gives β×ω1 = β' (its part normal to β).
       w1 = beta_rate.cross(y.beta);
@@ -176,11 +165,10 @@ class SampledControl {
 
   const LoopConstants& c_;
   const PerturbationSet& p_;
-  ControlTiming timing_;
+  ControlClock clock_;
   Vec3 held_ = Vec3::Zero(), remembered_ = Vec3::Zero();
   Vec3 pending_[2] = {Vec3::Zero(), Vec3::Zero()};
   Vec3 beta_prev_ = Vec3::Zero();
-  std::uint64_t next_sample_ = 0, next_switch_ = 0;
 };
 
 }  // namespace

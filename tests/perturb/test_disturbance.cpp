@@ -19,6 +19,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -203,25 +204,35 @@ TEST_CASE("a zero disturbance reproduces the unperturbed records bit for bit",
 
 TEST_CASE("a zero disturbance agrees with the lane-integrated loop to the integration tolerance",
           "[perturb][disturbance]") {
-  // With dopri5 the unperturbed loop runs in the lane kernels and the zero-disturbed one through
-  // odeint's dopri5: the same pair and tolerances, not the same operations, so the two agree to
-  // the integration error, not bit for bit.
+  // With dopri5 both loops run in the lane kernels, where a zero disturbance adds nothing: the
+  // records are the same bit for bit (a nominal model: no certificate either way). Against the
+  // same loop through odeint's dopri5 (a perturbation without a lane description keeps its runs
+  // on the scalar loop): the same pair and tolerances, not the same operations, so the two agree
+  // to the integration error, not bit for bit.
   const StudyConfig plain = parse(dispersed_study("", "\"nominal\"", true, "dopri5"));
   const StudyConfig zero = parse(dispersed_study("[disturbance]\ntorque_body = [0.0, 0.0, 0.0]\n",
                                                  "\"nominal\"", true, "dopri5"));
   REQUIRE(runs_in_lanes(draw_sample(plain, 0)));
-  REQUIRE_FALSE(runs_in_lanes(draw_sample(zero, 0)));
+  REQUIRE(runs_in_lanes(draw_sample(zero, 0)));
+  struct ScalarOnly final : Perturbation {
+    const char* name() const override { return "scalar_only"; }
+  };
   for (std::uint64_t i = 0; i < plain.samples; ++i) {
     INFO("sample " << i);
     const RunRecord a = run_sample(plain, 0, i);
     const RunRecord b = run_sample(zero, 0, i);
     CHECK(same_drawn_inputs(a, b));
-    CHECK(a.out.outcome == b.out.outcome);
+    CHECK(std::memcmp(&a.out, &b.out, sizeof(RunOutputs)) == 0);
+    RunInput scalar = draw_sample(plain, i);
+    scalar.perturbations.items.push_back(std::make_shared<ScalarOnly>());
+    REQUIRE_FALSE(runs_in_lanes(scalar));
+    const RunResult c = integrate_run(scalar);
+    CHECK(a.out.outcome == c.outcome);
     for (int k = 0; k < 3; ++k) {
-      CHECK(std::abs(a.out.alpha_final[k] - b.out.alpha_final[k]) < 1e-4);
-      CHECK(std::abs(a.out.beta_final[k] - b.out.beta_final[k]) < 1e-4);
+      CHECK(std::abs(a.out.alpha_final[k] - c.alpha_final[k]) < 1e-4);
+      CHECK(std::abs(a.out.beta_final[k] - c.beta_final[k]) < 1e-4);
     }
-    CHECK(std::abs(a.out.t_end - b.out.t_end) < 1.0);
+    CHECK(std::abs(a.out.t_end - c.t_end) < 1.0);
   }
 }
 
