@@ -43,6 +43,15 @@ class ControlClock {
     }
   }
 
+  // The next sample's and switch's indices, for a loop that keeps the clock elsewhere for a
+  // while (the lane kernels' quiet steps) and hands it back.
+  std::uint64_t next_sample() const { return next_sample_; }
+  std::uint64_t next_switch() const { return next_switch_; }
+  void set_next(std::uint64_t sample, std::uint64_t switch_) {
+    next_sample_ = sample;
+    next_switch_ = switch_;
+  }
+
   double sample_time(std::uint64_t k) const { return static_cast<double>(k) * timing_.period; }
   double switch_time(std::uint64_t k) const { return sample_time(k) + timing_.delay; }
 

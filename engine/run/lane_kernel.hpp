@@ -48,11 +48,19 @@ using lanes::Slots;
 
 template <class V>
 inline constexpr bool kScalar = std::is_same_v<V, double>;
+// A one-lane value type of its own, which brings its operations (found by argument-dependent
+// lookup: lane_fma, lane_sqrt, lane_abs, lane_select, lane_load, lane_store; its comparisons
+// give bool): the benchmark's instrumented number, which counts the kernel's operations
+// (bench/bench_flops.cpp).
+template <class V>
+inline constexpr bool kCustom = requires(const V& v) {
+  lane_fma(v, v, v);
+};
 
 // The number of lanes in one V.
 template <class V>
 constexpr std::size_t width_of() {
-  if constexpr (kScalar<V>)
+  if constexpr (kScalar<V> || kCustom<V>)
     return 1;
   else
     return V::size;
@@ -64,6 +72,8 @@ template <class V>
 [[gnu::always_inline]] inline V vfma(const V& a, const V& b, const V& c) {
   if constexpr (kScalar<V>)
     return __builtin_fma(a, b, c);
+  else if constexpr (kCustom<V>)
+    return lane_fma(a, b, c);
   else if constexpr (V::size == 8)
     return V(_mm512_fmadd_pd(a, b, c));
   else if constexpr (V::size == 4)
@@ -80,6 +90,8 @@ template <class V>
 [[gnu::always_inline]] inline V vload(const double* p) {
   if constexpr (kScalar<V>)
     return *p;
+  else if constexpr (kCustom<V>)
+    return lane_load(V(), p);  // V() only picks the overload
   else
     return V::load_unaligned(p);
 }
@@ -87,6 +99,8 @@ template <class V>
 [[gnu::always_inline]] inline void vstore(double* p, const V& v) {
   if constexpr (kScalar<V>)
     *p = v;
+  else if constexpr (kCustom<V>)
+    lane_store(p, v);
   else
     v.store_unaligned(p);
 }
@@ -94,6 +108,8 @@ template <class V, class M>
 [[gnu::always_inline]] inline V vselect(const M& mask, const V& a, const V& b) {
   if constexpr (kScalar<V>)
     return mask ? a : b;
+  else if constexpr (kCustom<V>)
+    return lane_select(mask, a, b);
   else
     return xsimd::select(mask, a, b);
 }
@@ -110,6 +126,8 @@ template <class V>
 [[gnu::always_inline]] inline V vsqrt(const V& a) {
   if constexpr (kScalar<V>)
     return __builtin_sqrt(a);
+  else if constexpr (kCustom<V>)
+    return lane_sqrt(a);
   else
     return xsimd::sqrt(a);
 }
@@ -117,6 +135,8 @@ template <class V>
 [[gnu::always_inline]] inline V vabs(const V& a) {
   if constexpr (kScalar<V>)
     return __builtin_fabs(a);
+  else if constexpr (kCustom<V>)
+    return lane_abs(a);
   else
     return xsimd::abs(a);
 }
@@ -256,6 +276,17 @@ template <class V, bool kPrincipal, std::size_t W>
   return m;
 }
 
+// 1.5·2^52: (v + kRound) − kRound is v rounded to the nearest integer (ties to even), exactly,
+// for |v| < 2^51.
+inline constexpr double kRound = 6755399441055744.0;
+
+// True where the integer k (a double) is odd.
+template <class V>
+[[gnu::always_inline]] inline auto is_odd(const V& k) {
+  const V h = k * V(0.5);
+  return h != (h + V(kRound)) - V(kRound);
+}
+
 // sin x and cos x, for |x| below about 1e6 (orbit angles), with exactly rounded operations only:
 // x = q·π/2 + r, q the integer nearest x·2/π, r reduced by three parts of π/2 (fdlibm's pio2_1,
 // pio2_2, pio2_3; each q·part is exact for |q| < 2^20, and fused into the subtraction), and on
@@ -268,8 +299,6 @@ template <class V>
   constexpr double kPio2_1 = 1.57079632673412561417e+00;
   constexpr double kPio2_2 = 6.07710050650619224932e-11;
   constexpr double kPio2_3 = 2.02226624879595063154e-21;
-  constexpr double kRound =
-      6755399441055744.0;  // 1.5·2^52: (v + it) − it is v rounded to an integer
   const V q = (x * V(kTwoOverPi) + V(kRound)) - V(kRound);
   V r = vfma(-q, V(kPio2_1), x);
   r = vfma(-q, V(kPio2_2), r);
@@ -778,10 +807,97 @@ struct StepEnd {
 // prepare(), the monitor's observe_parts and ActuatorStats::step_parts would move them; every
 // other active lane is flagged an event. The driver's step-by-step path (every step an event)
 // is the reference: tests/run/test_lanes.cpp checks that both give the same bits.
-template <class V, bool kHairer, std::size_t W, class M>
-[[gnu::always_inline]] inline void quiet_step(Slots<W>& s, std::size_t lane, const M& accepted,
-                                              const V& err, const V& dt, const V& dt_accept,
-                                              const V& dt_reject, const StepEnd<V>& q) {
+// Sampled-data control in the kernel, for the lanes `due` whose accepted quiet step ended at t1
+// on their next control event and whose measurement is the state plus a bias (kernel_samples):
+// the samples and switches due at t1 exactly as the driver's process_samples (lanes.cpp) and
+// ControlClock take them — each sample's torque by the law at the measured state, each switch
+// to the held torque through the limits that depend on it alone — then, where any was due, the
+// derivative and the applied torque at t1 with the torque now held (run.cpp restarts its stepper
+// there). Returns the next control event of every lane (t_event where none was due).
+template <class V, class S, std::size_t W, class M>
+[[gnu::noinline]] V take_samples(const Loop<V, S, W>& f, Slots<W>& s, std::size_t lane,
+                                 const M& due, const V& t1, const V& t_event) {
+  const V zero(0.0), one(1.0);
+  V x[S::kN];
+  for (std::size_t i = 0; i < S::kN; ++i) x[i] = vload<V>(&s.x[i][lane]);
+  const V3<V> w1{x[0], x[1], x[2]}, a{x[3], x[4], x[5]}, b{x[6], x[7], x[8]};
+  V3<V> H{zero, zero, zero};
+  if constexpr (S::kWheels) H = {x[S::kH], x[S::kH + 1], x[S::kH + 2]};
+  const V period = vload<V>(&s.period[lane]), delay = vload<V>(&s.delay[lane]);
+  V ns = vload<V>(&s.next_sample[lane]), nw = vload<V>(&s.next_switch[lane]);
+  V3<V> pend[2] = {load3<V>(s.pending[0], lane), load3<V>(s.pending[1], lane)};
+  V3<V> bprev = load3<V>(s.beta_prev, lane), held = load3<V>(s.held, lane);
+  const auto sel3 =
+      [](const auto& m, const V3<V>& p, const V3<V>& q) __attribute__((always_inline)) {
+    return V3<V>{vselect<V>(m, p.x, q.x), vselect<V>(m, p.y, q.y), vselect<V>(m, p.z, q.z)};
+  };
+  auto switched = due && zero != zero;
+  auto restart = switched;
+  // At most a switch, a sample and its switch are due at one time (delay ≤ period).
+  for (int it = 0; it < 4; ++it) {
+    const auto sw = due && nw < ns && (nw * period) + delay <= t1;
+    const auto sm = due && !sw && ns * period <= t1;
+    if (!any_of(sw || sm)) break;
+    held = sel3(sw, sel3(is_odd(nw), pend[1], pend[0]), held);
+    nw = vselect<V>(sw, nw + one, nw);
+    if (any_of(sm)) {
+      // The measured state: the true one plus the rate bias (SensorNoise::measure without noise).
+      const auto biased = vload<V>(&s.has_bias[lane]) != zero;
+      V3<V> w1m = sel3(biased, w1 + load3<V>(s.rate_bias, lane), w1);
+      if constexpr (S::kLaw == Law::rate_free) {
+        // β' as the backward difference of the last two attitude samples (zero at t_0); the law
+        // reads ω1 only through β×ω1, and β'×β gives β×ω1 = β'.
+        const V3<V> rate{(b.x - bprev.x) / period, (b.y - bprev.y) / period,
+                         (b.z - bprev.z) / period};
+        w1m = cross(sel3(ns == zero, V3<V>{zero, zero, zero}, rate), b);
+        bprev = sel3(sm, b, bprev);
+      }
+      const V3<V> command = f.law_torque(w1m, a, b, H);
+      const auto odd_s = is_odd(ns);
+      pend[1] = sel3(sm && odd_s, command, pend[1]);
+      pend[0] = sel3(sm && !odd_s, command, pend[0]);
+      ns = vselect<V>(sm, ns + one, ns);
+    }
+    switched = switched || sw;
+    restart = restart || sw || sm;
+  }
+  const auto store3 = [&](double(&p)[3][W], const V3<V>& v) __attribute__((always_inline)) {
+    vstore(&p[0][lane], v.x);
+    vstore(&p[1][lane], v.y);
+    vstore(&p[2][lane], v.z);
+  };
+  if (any_of(switched)) {
+    const V3Masked<V> lim = f.limit_torque(held);
+    store3(s.held, sel3(switched, lim.v, load3<V>(s.held, lane)));
+    vstore(&s.held_limited[lane], vselect<V>(switched, lim.flag, vload<V>(&s.held_limited[lane])));
+  }
+  store3(s.pending[0], pend[0]);
+  store3(s.pending[1], pend[1]);
+  store3(s.beta_prev, bprev);
+  vstore(&s.next_sample[lane], ns);
+  vstore(&s.next_switch[lane], nw);
+  if (any_of(restart)) {
+    V k[S::kN];
+    typename Loop<V, S, W>::Applied applied;
+    f.rhs(t1, 0.0, zero, x, k, &applied);
+    const auto keep = [&](double* p, const V& v) __attribute__((always_inline)) {
+      vstore(p, vselect<V>(restart, v, vload<V>(p)));
+    };
+    for (std::size_t i = 0; i < S::kN; ++i) keep(&s.k[i][lane], k[i]);
+    keep(&s.left_norm[lane], vsqrt(dot(applied.M, applied.M)));
+    keep(&s.left_torque_limited[lane], applied.torque_limited);
+    keep(&s.left_momentum_limited[lane], applied.momentum_limited);
+    keep(&s.quiet_restarts[lane], vload<V>(&s.quiet_restarts[lane]) + one);
+  }
+  const V ts = ns * period;
+  return vselect<V>(due, vselect<V>(nw < ns, vmin(ts, (nw * period) + delay), ts), t_event);
+}
+
+template <class V, bool kHairer, class F, std::size_t W, class M>
+[[gnu::always_inline]] inline void quiet_step(const F& f, Slots<W>& s, std::size_t lane,
+                                              const M& accepted, const V& err, const V& dt,
+                                              const V& dt_accept, const V& dt_reject,
+                                              const StepEnd<V>& q) {
   const V zero(0.0), one(1.0);
   const auto usable = [&](const V& h) __attribute__((always_inline)) {
     return h > zero && is_finite(h);
@@ -824,9 +940,11 @@ template <class V, bool kHairer, std::size_t W, class M>
                           !(was_inside && q.lyapunov < vload<V>(&s.cert_level[lane])) &&
                           !(t1 - vload<V>(&s.rest_since[lane]) >= vload<V>(&s.dwell[lane]));
   // The guarded loop's after() and prepare() of an accepted step and of a rejected one; an
-  // accepted step that reaches the next control event is an event (its sample or switch).
-  const auto take =
-      may && accepted && usable(dt_next) && t1 < t_final && monitor_ok && !(t1 >= t_event);
+  // accepted step that reaches the next control event is an event (its sample or switch) unless
+  // the kernel may take the lane's samples itself.
+  const auto at_event = t1 >= t_event;
+  const auto take = may && accepted && usable(dt_next) && t1 < t_final && monitor_ok &&
+                    (!at_event || vload<V>(&s.kernel_samples[lane]) != zero);
   const auto reject =
       may && err > one && dt_reject >= vload<V>(&s.min_step[lane]) && is_finite(dt_reject);
   const auto quiet = take || reject;
@@ -834,20 +952,8 @@ template <class V, bool kHairer, std::size_t W, class M>
   const auto update = [&](double* p, const auto& mask, const V& v) __attribute__((always_inline)) {
     vstore(p, vselect<V>(mask, v, vload<V>(p)));
   };
-  // prepare(): dt = min(dt, max_step, t_final − t), then cut to end on the next control event.
-  const V t_start = vselect<V>(take, t1, t0);
-  const V h = vmin(vmin(vselect<V>(take, dt_next, dt_reject), max_step), t_final - t_start);
-  const V to_next = t_event - t_start;
-  const auto cut = to_next <= h;
-  update(&s.dt[lane], quiet, vselect<V>(cut, to_next, h));
-  update(&s.dt_free[lane], quiet, h);
-  update(&s.to_event[lane], quiet, vselect<V>(cut, one, zero));
-  update(&s.t[lane], take, t1);
-  update(&s.rejected[lane], quiet, vselect<V>(take, zero, one));
-  update(&s.quiet_left[lane], quiet, quiet_left - one);
-  update(&s.quiet_attempts[lane], quiet, vload<V>(&s.quiet_attempts[lane]) + one);
-  update(&s.quiet_steps[lane], take, vload<V>(&s.quiet_steps[lane]) + one);
-  // ActuatorStats::step_parts over [t0, t1].
+  // ActuatorStats::step_parts over [t0, t1], with the torque at the step's end (the one held
+  // during it).
   const V half_h = V(0.5) * (t1 - t0);
   const V nl = vload<V>(&s.left_norm[lane]);
   update(&s.effort[lane], take, vload<V>(&s.effort[lane]) + half_h * (nl + q.torque_norm));
@@ -886,6 +992,27 @@ template <class V, bool kHairer, std::size_t W, class M>
   vstore(&s.stage_e[s.row][2][lane], q.sm);
   vstore(&s.stage_e[s.row][3][lane], q.cm);
   vstore(&s.stage_rate[s.row][lane], q.rate);
+  // The samples and switches at t1 (run.cpp's StepBook::accepted after the monitor), which
+  // change the torque from there on.
+  V t_next_event = t_event;
+  if (f.features & lanes::kKernelSamples) {
+    const auto due = take && at_event;
+    if (any_of(due)) t_next_event = take_samples(f, s, lane, due, t1, t_event);
+  }
+  // prepare(): dt = min(dt, max_step, t_final − t), then cut to end on the next control event.
+  const V t_start = vselect<V>(take, t1, t0);
+  const V h = vmin(vmin(vselect<V>(take, dt_next, dt_reject), max_step), t_final - t_start);
+  const V to_next = t_next_event - t_start;
+  const auto cut = to_next <= h;
+  update(&s.dt[lane], quiet, vselect<V>(cut, to_next, h));
+  update(&s.dt_free[lane], quiet, h);
+  update(&s.to_event[lane], quiet, vselect<V>(cut, one, zero));
+  update(&s.t_event[lane], take, t_next_event);
+  update(&s.t[lane], take, t1);
+  update(&s.rejected[lane], quiet, vselect<V>(take, zero, one));
+  update(&s.quiet_left[lane], quiet, quiet_left - one);
+  update(&s.quiet_attempts[lane], quiet, vload<V>(&s.quiet_attempts[lane]) + one);
+  update(&s.quiet_steps[lane], take, vload<V>(&s.quiet_steps[lane]) + one);
   vstore(&s.event[lane], vselect<V>(quiet, zero, one));
 }
 
@@ -1018,7 +1145,7 @@ void step_lanes(Slots<W>& s) {
     }
 
     // dt_reject from the slot: a dopri5 lane that is not rejected may not have computed it.
-    quiet_step<V, Tab::kHairerControl>(s, lane, accepted, err, dt, dt_accept,
+    quiet_step<V, Tab::kHairerControl>(f, s, lane, accepted, err, dt, dt_accept,
                                        vload<V>(&s.dt_reject[lane]), q);
   }
 }
@@ -1035,10 +1162,11 @@ void derivative_of_lane(const Slots<W>& s, std::size_t lane, double* dx) {
   f.rhs(s.t[lane], 0.0, 0.0, x, dx);
 }
 
-// The applied torque of lane `lane` at its state, with the limits acting there (1: acted).
+// The applied torque of lane `lane` at its state, with the limits acting there (1: acted);
+// returns its norm.
 template <class S, std::size_t W>
-void applied_torque_of_lane(const Slots<W>& s, std::size_t lane, double* M, double& torque_limited,
-                            double& momentum_limited) {
+double applied_torque_of_lane(const Slots<W>& s, std::size_t lane, double* M,
+                              double& torque_limited, double& momentum_limited) {
   const Loop<double, S, W> f(s, lane);
   const auto v3 = [&](std::size_t i) {
     return V3<double>{s.x[i][lane], s.x[i + 1][lane], s.x[i + 2][lane]};
@@ -1048,6 +1176,7 @@ void applied_torque_of_lane(const Slots<W>& s, std::size_t lane, double* M, doub
   M[0] = r.M.x, M[1] = r.M.y, M[2] = r.M.z;
   torque_limited = r.torque_limited;
   momentum_limited = r.momentum_limited;
+  return vsqrt(dot(r.M, r.M));
 }
 
 // The torque lane `lane`'s law commands for the measured ω1, α, β, H (a control sample).

@@ -15,12 +15,13 @@ inline constexpr std::size_t kMaxState = 13;
 // compute a feature only when some lane needs it, and every lane takes its result or not by its
 // own flag, so that a lane's arithmetic never depends on its neighbours.
 enum Feature : unsigned {
-  kLawTorque = 1u,       // some lane's torque is its law's at the state (continuous control)
-  kHeldTorque = 2u,      // some lane's torque is held (sampled-data control)
-  kTorqueLimits = 4u,    // some continuous lane has a limit that depends on the torque alone
-  kMomentumLimit = 8u,   // some lane has a wheel momentum limit (depends on the state)
-  kConstTorque = 16u,    // some lane has a constant external torque (body or orbital frame)
-  kPeriodicTorque = 32u  // some lane has an external torque at orbital rate
+  kLawTorque = 1u,        // some lane's torque is its law's at the state (continuous control)
+  kHeldTorque = 2u,       // some lane's torque is held (sampled-data control)
+  kTorqueLimits = 4u,     // some continuous lane has a limit that depends on the torque alone
+  kMomentumLimit = 8u,    // some lane has a wheel momentum limit (depends on the state)
+  kConstTorque = 16u,     // some lane has a constant external torque (body or orbital frame)
+  kPeriodicTorque = 32u,  // some lane has an external torque at orbital rate
+  kKernelSamples = 64u    // some lane's control samples may be taken by the kernel (quiet_step)
 };
 
 template <std::size_t W>
@@ -65,6 +66,12 @@ struct Slots {
   // Sampled-data control: 1 where the torque is held; the held torque after the limits that
   // depend on the torque alone, and whether they acted (1) or not (0).
   double held_on[W], held[3][W], held_limited[W];
+  // The control clock (run/control_clock.hpp) of a lane whose samples the kernel may take
+  // itself (kernel_samples = 1: its measurement is the state plus a rate bias, has_bias): the
+  // next sample and switch indices, the torques of the samples not yet switched in (by the
+  // index's parity), the last measured β (a law that measures β'), the period and delay.
+  double kernel_samples[W], has_bias[W], rate_bias[3][W];
+  double next_sample[W], next_switch[W], pending[2][3][W], beta_prev[3][W], period[W], delay[W];
   unsigned features = 0;  // Feature bits: what some lane of the batch uses
 
   // Outputs: x and k of an integrating lane whose step is accepted (err ≤ 1, end state finite)
@@ -93,6 +100,7 @@ struct Slots {
   // flight: 1 when it was cut to end on that event, and the step it would have been otherwise.
   double t_event[W], to_event[W], dt_free[W];
   double quiet_left[W], quiet_attempts[W], quiet_steps[W];  // checks away; attempts, accepted
+  double quiet_restarts[W];  // right-hand sides at the kernel's control samples
   double was_inside[W], at_rest[W], tan_lo[W], tan_hi[W], rate_tol[W], rate_bound[W],
       momentum_bound[W], rest_since[W], dwell[W], cert_level[W];
   // Running: the monitor's (Monitor::Running), the torque statistics' (ActuatorStats::Running),

@@ -1,7 +1,10 @@
 #include "run/lanes.hpp"
 
+#include <x86intrin.h>
+
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -29,6 +32,10 @@ using lanes::Slots;
 using lanes::StepFn;
 using Clock = std::chrono::steady_clock;
 
+// run_detail::time_lane_kernels (for the benchmark).
+std::atomic<bool> g_time_kernels{false};
+std::atomic<std::uint64_t> g_kernel_ticks{0};
+
 // A run as the lanes take it: its kernel kind and its perturbations' parameters.
 struct LaneRun {
   Kind kind;
@@ -45,6 +52,7 @@ unsigned features_of(const LanePerturbations& p, bool wheels) {
   if (wheels && std::isfinite(p.wheel_momentum_max)) f |= lanes::kMomentumLimit;
   if (p.torque_body != Vec3::Zero() || p.torque_orbital != Vec3::Zero()) f |= lanes::kConstTorque;
   if (p.periodic_amplitude != Vec3::Zero()) f |= lanes::kPeriodicTorque;
+  if (p.timing.sampled() && p.measure_is_bias) f |= lanes::kKernelSamples;
   return f;
 }
 
@@ -145,7 +153,13 @@ class LaneDriver {
       push(l);
     }
     while (active_ > 0) {
-      step_(s);
+      if (g_time_kernels.load(std::memory_order_relaxed)) {
+        const std::uint64_t t0 = __rdtsc();
+        step_(s);
+        g_kernel_ticks.fetch_add(__rdtsc() - t0, std::memory_order_relaxed);
+      } else {
+        step_(s);
+      }
       for (std::size_t l = 0; l < W; ++l) {
         if (lanes_[l].mode == Mode::idle || s.event[l] == 0.0) continue;  // idle, or quiet
         pull(l);
@@ -252,6 +266,16 @@ class LaneDriver {
     s.left_norm[l] = L.left_norm;
     s.left_torque_limited[l] = (L.left_limits & kTorqueLimited) != 0 ? 1.0 : 0.0;
     s.left_momentum_limited[l] = (L.left_limits & kMomentumLimited) != 0 ? 1.0 : 0.0;
+    s.quiet_restarts[l] = 0.0;
+    if (L.sampled) {
+      s.next_sample[l] = static_cast<double>(L.clock.next_sample());
+      s.next_switch[l] = static_cast<double>(L.clock.next_switch());
+      for (std::size_t j = 0; j < 2; ++j)
+        for (std::size_t i = 0; i < 3; ++i)
+          s.pending[j][i][l] = L.pending[j][static_cast<Eigen::Index>(i)];
+      for (std::size_t i = 0; i < 3; ++i)
+        s.beta_prev[i][l] = L.beta_prev[static_cast<Eigen::Index>(i)];
+    }
   }
 
   void pull(std::size_t l) {
@@ -275,6 +299,15 @@ class LaneDriver {
     L.act.set_running({s.effort[l], s.square[l], s.saturated[l], s.at_momentum_limit[l],
                        Vec3(s.torque_peak[0][l], s.torque_peak[1][l], s.torque_peak[2][l]),
                        Vec3(s.momentum_peak[0][l], s.momentum_peak[1][l], s.momentum_peak[2][l])});
+    if (L.sampled) {
+      // The samples the kernel took (quiet_step, take_samples).
+      L.rhs += static_cast<std::int64_t>(s.quiet_restarts[l]);
+      L.clock.set_next(static_cast<std::uint64_t>(s.next_sample[l]),
+                       static_cast<std::uint64_t>(s.next_switch[l]));
+      for (std::size_t j = 0; j < 2; ++j)
+        L.pending[j] = Vec3(s.pending[j][0][l], s.pending[j][1][l], s.pending[j][2][l]);
+      L.beta_prev = Vec3(s.beta_prev[0][l], s.beta_prev[1][l], s.beta_prev[2][l]);
+    }
     flush(l);  // push(), which follows every pull, starts the counts again
   }
 
@@ -335,6 +368,12 @@ class LaneDriver {
     }
     s.held_on[l] = flag(p.timing.sampled());
     s.held_limited[l] = 0.0;
+    s.kernel_samples[l] = flag(p.timing.sampled() && p.measure_is_bias);
+    s.has_bias[l] = flag(p.rate_bias != Vec3::Zero());
+    for (std::size_t i = 0; i < 3; ++i)
+      s.rate_bias[i][l] = p.rate_bias[static_cast<Eigen::Index>(i)];
+    s.period[l] = p.timing.period;
+    s.delay[l] = p.timing.delay;
   }
 
   void start(std::size_t l, std::size_t run) {
@@ -429,14 +468,16 @@ class LaneDriver {
     // The torque at x0 as run.cpp's loop has it (a continuous law's through the perturbations'
     // limits); a held one is the kernel's.
     TorqueSample left;
+    double left_norm = 0.0;
     if (L.sampled) {
-      left.M = applied_torque(l, left.limits);
+      left.M = applied_torque(l, left.limits, left_norm);
     } else {
       left.M =
           loop.torque(omega_rel_of(full), alpha_of(full), beta_of(full), wheel_momentum_of(full));
       left.limits = in.perturbations.limit_torque(full, left.M);
+      left_norm = left.M.norm();
     }
-    L.left_norm = left.M.norm();
+    L.left_norm = left_norm;
     L.left_limits = left.limits;
     L.act.start(left, full);
 
@@ -463,10 +504,12 @@ class LaneDriver {
     with_spec(kind_, [&]<class S>() { lanes_base::derivative_of_lane<S>(*s_, l, dx); });
   }
 
-  // The torque the actuators apply in lane l at its state, and the limits acting there.
-  Vec3 applied_torque(std::size_t l, unsigned& limits) const {
+  // The torque the actuators apply in lane l at its state, the limits acting there, and its
+  // norm (by the kernel's arithmetic, as take_samples has it).
+  Vec3 applied_torque(std::size_t l, unsigned& limits, double& norm) const {
     double M[3], tl = 0.0, ml = 0.0;
-    with_spec(kind_, [&]<class S>() { lanes_base::applied_torque_of_lane<S>(*s_, l, M, tl, ml); });
+    with_spec(kind_,
+              [&]<class S>() { norm = lanes_base::applied_torque_of_lane<S>(*s_, l, M, tl, ml); });
     limits = (tl != 0.0 ? kTorqueLimited : 0u) | (ml != 0.0 ? kMomentumLimited : 0u);
     return Vec3(M[0], M[1], M[2]);
   }
@@ -640,7 +683,7 @@ class LaneDriver {
       // The held torque changed at t: the torque there and the derivative are the new one's
       // (odeint's FSAL cache is dropped in run.cpp).
       s.t[l] = L.t;
-      L.left_norm = applied_torque(l, L.left_limits).norm();
+      applied_torque(l, L.left_limits, L.left_norm);
       double k1[kMaxState];
       lane_derivative(l, k1);
       for (std::size_t i = 0; i < n_; ++i) s.k[i][l] = k1[i];
@@ -889,6 +932,32 @@ std::optional<RunResult> integrate_in_lane(const RunInput& in, const StepObserve
   drive<1>(scalar_step(lr->kind), lr->kind, std::span(&pin, 1), std::span(&plr, 1),
            std::span(&pout, 1), &observer);
   return r;
+}
+
+bool integrate_runs_with(std::span<const RunInput> runs, std::span<RunResult> results,
+                         LaneKernelPick pick) {
+  std::vector<LaneRun> lane_runs;
+  for (const RunInput& in : runs) {
+    const auto lr = lane_run_of(in, LoopConstants(in.plant, in.control));
+    if (!lr || pick(lr->kind) == nullptr) return false;
+    lane_runs.push_back(*lr);
+  }
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const RunInput* pin = &runs[i];
+    const LaneRun* plr = &lane_runs[i];
+    RunResult* pout = &results[i];
+    drive<1>(pick(plr->kind), plr->kind, std::span(&pin, 1), std::span(&plr, 1),
+             std::span(&pout, 1));
+  }
+  return true;
+}
+
+void time_lane_kernels(bool on) {
+  if (on) g_kernel_ticks.store(0);
+  g_time_kernels.store(on);
+}
+std::uint64_t lane_kernel_ticks() {
+  return g_kernel_ticks.load();
 }
 
 }  // namespace run_detail

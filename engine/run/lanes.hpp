@@ -16,6 +16,7 @@
 #include <span>
 #include <string>
 
+#include "run/lane_arch.hpp"
 #include "run/run.hpp"
 
 namespace basin {
@@ -42,6 +43,16 @@ namespace run_detail {
 // integrate_run of a run that runs in lanes: the kernel for one lane (scalar arithmetic);
 // nothing for a run that does not.
 std::optional<RunResult> integrate_in_lane(const RunInput& in, const StepObserver& observer);
+
+// For the benchmark's operation count (bench/bench_flops.cpp): integrate_runs in one lane with
+// the one-lane kernel `pick` gives for each kind (an instrumented one); false, and the runs left
+// alone, when one runs outside the lanes or `pick` has no kernel for its kind.
+using LaneKernelPick = lanes::StepFn<1> (*)(const lanes::Kind&);
+bool integrate_runs_with(std::span<const RunInput> runs, std::span<RunResult> results,
+                         LaneKernelPick pick);
+// While on, the lanes count the time-stamp-counter ticks spent in their kernel calls.
+void time_lane_kernels(bool on);
+std::uint64_t lane_kernel_ticks();
 }  // namespace run_detail
 
 }  // namespace basin

@@ -231,7 +231,7 @@ torque_periodic = { amplitude = [0.02, 0.05, 0.03], phase_deg = [0.0, { dist = "
       "period = 0.05\ndelay = { dist = \"uniform\", low = 0.0, high = 0.02 }\n";
   const std::string bias = R"(
 [sensor]
-rate_bias = { dist = "normal", mean = 0.0, sigma = 2e-3 }
+rate_bias = { dist = "normal", mean = 0.0, sigma = 2e-4 }
 )";
   const std::string noise = R"(
 [sensor]
@@ -264,6 +264,12 @@ wheel_torque_max = 4.0
       {"sampled with sensor noise (window rule), misaligned, dopri5",
        kind_study("noise", 160, misaligned + seed_law + hold + noise, "dopri5", 40.0, window),
        false, false, true},
+      {"rate-free law sampled with a delay, no noise (the kernel's samples), dopri5",
+       kind_study("rf_zoh", 160, misaligned + rate_free + hold, "dopri5", 40.0, ""), false, false,
+       false},
+      {"quaternion PD sampled with a delay and a disturbance, no noise, auto",
+       kind_study("pd_zoh", 160, rigid + pd + hold + disturbance, "auto", 40.0, ""), false, false,
+       false},
       {"rate-free law sampled, attitude noise, auto",
        kind_study(
            "rf", 120,
