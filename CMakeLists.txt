@@ -146,7 +146,8 @@ add_executable(basin engine/cli/main.cpp)
 target_link_libraries(basin PRIVATE basin_engine)
 target_compile_options(basin PRIVATE ${BASIN_WARNINGS})
 
-add_executable(basin_bench bench/bench_run.cpp)
+add_executable(basin_bench bench/bench_run.cpp bench/bench_kinds.cpp bench/bench_flops.cpp)
+target_include_directories(basin_bench SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
 target_link_libraries(basin_bench PRIVATE basin_engine)
 target_compile_options(basin_bench PRIVATE ${BASIN_WARNINGS})
 

@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -39,6 +40,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_common.hpp"
 #include "dynamics/closed_loop.hpp"
 #include "io/config_reader.hpp"
 #include "perturb/sampled_control.hpp"
@@ -51,50 +53,7 @@
 namespace {
 
 namespace odeint = boost::numeric::odeint;
-using basin::Mat3;
-using basin::State;
-using basin::Vec3;
-
-constexpr double kRtol = 1e-10, kAtol = 1e-12, kTFinal = 200.0;
-constexpr double kA = 4.0, kB = 5.0, kC = 6.0, kW0 = 1.0, kKd = 1.0, kLambda = 13.0;
-
-basin::RunInput nominal_input() {
-  basin::RunInput in;
-  in.plant.omega0 = kW0;
-  in.plant.inertia = Vec3(kA, kB, kC).asDiagonal();
-  in.control.law = basin::Law::full_state;
-  in.control.n = Vec3::UnitZ();
-  in.control.m = Vec3::UnitY();
-  in.control.lambda = kLambda;  // λ = K ω0²
-  in.control.kd = kKd;
-  in.control.model_inertia = in.plant.inertia;
-  in.integrator.rtol = kRtol;
-  in.integrator.atol = kAtol;
-  in.integrator.t_final = kTFinal;
-  return in;
-}
-
-// Uniform attitudes (α = R n, β = R m with R Haar-uniform: a normalised Gaussian quaternion is
-// uniform on S³) and normal ω1, from a fixed-seed generator.
-std::vector<State> draw_states(std::size_t n, std::uint64_t seed, double omega_sigma,
-                               const basin::Controller& c) {
-  std::mt19937_64 gen(seed);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  std::vector<State> xs;
-  xs.reserve(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const double w = normal(gen), x = normal(gen), y = normal(gen), z = normal(gen);
-    const Mat3 R = Eigen::Quaterniond(w, x, y, z).normalized().toRotationMatrix();
-    const double w1 = normal(gen), w2 = normal(gen), w3 = normal(gen);
-    xs.push_back(basin::make_state(omega_sigma * Vec3(w1, w2, w3), R * c.n, R * c.m));
-  }
-  return xs;
-}
-
-struct RunStats {
-  std::int64_t steps = 0, rhs = 0;
-  int outcome = 0;
-};
+using namespace bench;
 
 // The plain loop's state and right-hand side, written by hand for this case (n = e3, m = e2,
 // Θ = Θ̂ = diag(A, B, C)): x = (ω1, α, β), ω = ω1 + ω0 β,
@@ -133,97 +92,14 @@ struct PlainRhs {
 
 // The baseline: odeint used the plain way, to the full horizon.
 RunStats baseline_run(const State& x0, double angle_tol) {
-  RunStats s;
   std::int64_t rhs = 0;
   Plain x{};
   std::copy(x0.begin(), x0.begin() + 9, x.begin());
-  double last_above = 0.0;
-  bool finite = true;
-  auto observer = [&](const Plain& y, double t) {
-    ++s.steps;
-    for (double v : y) finite = finite && std::isfinite(v);
-    const Vec3 a(y[3], y[4], y[5]), b(y[6], y[7], y[8]);
-    const double err =
-        std::max(basin::angle_between(a, Vec3::UnitZ()), basin::angle_between(b, Vec3::UnitY()));
-    if (err >= angle_tol) last_above = t;
-  };
+  PlainWatch watch{angle_tol};
   odeint::integrate_adaptive(
       odeint::make_controlled(kAtol, kRtol, odeint::runge_kutta_dopri5<Plain>()), PlainRhs{&rhs}, x,
-      0.0, kTFinal, 0.1, observer);
-  s.steps -= 1;  // the observer also sees the initial state
-  s.rhs = rhs;
-  s.outcome = !finite                ? static_cast<int>(basin::Outcome::integrator_failure)
-              : last_above < kTFinal ? static_cast<int>(basin::Outcome::converged)
-                                     : static_cast<int>(basin::Outcome::not_settled);
-  return s;
-}
-
-struct Variant {
-  std::string name;
-  std::function<RunStats(const State&)> run;                                  // one run, or
-  std::function<std::vector<RunStats>(const std::vector<State>&)> run_all{};  // all at once
-};
-
-struct Measured {
-  double us_per_run = 0.0;
-  double steps = 0.0, rhs = 0.0;
-  std::array<int, basin::kOutcomeCount> counts{};
-};
-
-// One timing of v over all of xs (seconds); its runs' statistics in `out`.
-double time_once(const Variant& v, const std::vector<State>& xs, std::vector<RunStats>& out) {
-  out.resize(xs.size());
-  const auto t0 = std::chrono::steady_clock::now();
-  if (v.run_all)
-    out = v.run_all(xs);
-  else
-    for (std::size_t i = 0; i < xs.size(); ++i) out[i] = v.run(xs[i]);
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-Measured measured(double best_seconds, const std::vector<RunStats>& out) {
-  Measured m;
-  m.us_per_run = 1e6 * best_seconds / static_cast<double>(out.size());
-  for (const RunStats& s : out) {
-    m.steps += static_cast<double>(s.steps);
-    m.rhs += static_cast<double>(s.rhs);
-    ++m.counts[static_cast<std::size_t>(s.outcome)];
-  }
-  m.steps /= static_cast<double>(out.size());
-  m.rhs /= static_cast<double>(out.size());
-  return m;
-}
-
-// Every variant timed `repeat` times in interleaved rounds (each round times each variant
-// once), the fastest timing of each kept: on a shared machine whose speed drifts over seconds,
-// every variant then gets its timings from the same stretches of time as the others, so a slow
-// stretch cannot fall on one variant alone and skew the ratios between them.
-std::vector<Measured> measure_rounds(const std::vector<const Variant*>& vs,
-                                     const std::vector<State>& xs, int repeat) {
-  std::vector<double> best(vs.size(), 1e300);
-  std::vector<std::vector<RunStats>> out(vs.size());
-  for (int r = 0; r < repeat; ++r)
-    for (std::size_t i = 0; i < vs.size(); ++i)
-      best[i] = std::min(best[i], time_once(*vs[i], xs, out[i]));
-  std::vector<Measured> m;
-  for (std::size_t i = 0; i < vs.size(); ++i) m.push_back(measured(best[i], out[i]));
-  return m;
-}
-
-// One variant, the fastest of `repeat` timings.
-Measured measure(const Variant& v, const std::vector<State>& xs, int repeat) {
-  return measure_rounds({&v}, xs, repeat).front();
-}
-
-// "converged 990, not_settled 10": the outcomes that occurred, with their counts.
-std::string outcome_list(const Measured& m) {
-  std::string out;
-  for (int k = 0; k < basin::kOutcomeCount; ++k) {
-    if (m.counts[static_cast<std::size_t>(k)] == 0) continue;
-    out += std::string(out.empty() ? "" : ", ") + basin::outcome_name(k) + " " +
-           std::to_string(m.counts[static_cast<std::size_t>(k)]);
-  }
-  return out;
+      0.0, kTFinal, 0.1, [&watch](const Plain& y, double t) { watch(y, t); });
+  return watch.stats(rhs, 1);
 }
 
 // The same case as a study for the real runner (the method left to the default when empty).
@@ -259,6 +135,18 @@ double time_study(const basin::StudyConfig& cfg, const std::string& out, int thr
   return 1e6 * best / static_cast<double>(cfg.samples);
 }
 
+// Wall time of the whole `basin run` process (start-up, runs, tables, file) on `toml` with
+// `threads` threads; < 0 when it failed.
+double time_basin_run(const std::string& basin, const std::string& toml, const std::string& out,
+                      int threads) {
+  const std::string cmd = "'" + basin + "' run '" + toml + "' -o '" + out +
+                          "' --overwrite --quiet -j " + std::to_string(threads) + " > /dev/null";
+  const auto t0 = std::chrono::steady_clock::now();
+  const int rc = std::system(cmd.c_str());
+  const std::chrono::duration<double> el = std::chrono::steady_clock::now() - t0;
+  return rc == 0 ? el.count() : -1.0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -266,8 +154,9 @@ int main(int argc, char** argv) {
   int runs = 2000, repeat = 3;
   std::uint64_t seed = 1979;
   double omega_sigma = 0.0;
-  int study_samples = 2000, sampled_runs = 0;
-  std::string only;
+  int study_samples = 2000, sampled_runs = 0, kind_runs = 200, whole_rows = 20000;
+  bool flops = true;
+  std::string only, kind_only;
   bool method_table = false;
   app.add_option("--runs", runs, "number of runs (random initial states)")
       ->check(CLI::PositiveNumber);
@@ -281,6 +170,15 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--sampled-runs", sampled_runs, "runs of the sampled-data table (0: leave it out)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--kind-runs", kind_runs,
+                 "runs of each loop kind in the loop-kinds table (0: leave it out)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--kind", kind_only, "time only the loop kinds whose name contains this text");
+  app.add_option("--whole-rows", whole_rows,
+                 "rows of the whole `basin run` of the reference case, 1 and 2 threads (0: leave "
+                 "it out)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--flops", flops, "the lane kernel's FLOP rate against the FMA peak (true/false)");
   app.add_option("--only", only,
                  "time only the variants whose name contains this text (the plain loop always)");
   app.add_flag("--method-table", method_table,
@@ -365,6 +263,46 @@ int main(int argc, char** argv) {
       "(each round times each once), its fastest kept. The plain loop's outcome is 'converged'\n"
       "if its last error above tolerance is before the horizon (no rest or certificate logic).\n",
       repeat);
+
+  if (kind_runs > 0) kinds_table(kind_runs, repeat, seed, kind_only);
+
+  if (whole_rows > 0) {
+    // The whole `basin run` process of the reference case (start-up, runs, tables, the HDF5
+    // file), 1 and 2 threads in interleaved rounds, the fastest of each.
+    namespace fs = std::filesystem;
+    const fs::path dir =
+        fs::temp_directory_path() / ("basin_bench_run_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    const std::string toml = (dir / "whole.toml").string(), h5 = (dir / "whole.h5").string();
+    std::ofstream(toml) << study_toml(static_cast<std::uint64_t>(whole_rows), omega_sigma, "");
+    const std::string basin = (fs::absolute(fs::path(argv[0])).parent_path() / "basin").string();
+    double best[2] = {1e300, 1e300};
+    for (int r = 0; r < repeat; ++r)
+      for (const int threads : {1, 2}) {
+        const double sec = time_basin_run(basin, toml, h5, threads);
+        if (sec > 0.0) best[threads - 1] = std::min(best[threads - 1], sec);
+      }
+    std::printf(
+        "\nbasin run (the whole process: start-up, runs, tables, HDF5 file), %d rows of the "
+        "reference case,\ndefault method; best of %d interleaved rounds\n",
+        whole_rows, repeat);
+    std::printf("| %-44s | %9s | %7s | %8s |\n", "basin run", "us/row", "ratio", "scaling");
+    std::printf("| --- | ---: | ---: | ---: |\n");
+    for (const int threads : {1, 2}) {
+      const double us = 1e6 * best[threads - 1] / whole_rows;
+      const std::string name = "basin run, " + std::to_string(whole_rows) + " rows, " +
+                               std::to_string(threads) + " thread" + (threads > 1 ? "s" : "");
+      std::printf("| %-44s | %9.1f | %6.2fx | %7.2fx |\n", name.c_str(), us, baseline_us / us,
+                  best[0] / best[threads - 1]);
+    }
+    std::printf(
+        "\nus/row = wall time / rows; ratio = the plain loop's us/run (table 1) / us/row; scaling "
+        "=\n1-thread time / this time.\n");
+    std::fflush(stdout);
+    fs::remove_all(dir);
+  }
+
+  if (flops) flops_table(std::min(runs, 400), repeat, seed);
 
   if (study_samples > 0) {
     namespace fs = std::filesystem;
