@@ -35,6 +35,7 @@
 #include "run/dop853_tableau.hpp"
 #include "run/lane_arch.hpp"
 #include "run/lane_slots.hpp"
+#include "run/monitor_arith.hpp"
 
 #ifndef BASIN_LANE_NS
 #define BASIN_LANE_NS lanes_base
@@ -43,6 +44,9 @@
 namespace basin::BASIN_LANE_NS {
 
 using lanes::Slots;
+
+// This unit's tag for the shared monitor arithmetic (run/monitor_arith.hpp).
+struct Unit {};
 
 // ---- Lane math ---------------------------------------------------------------------------
 
@@ -920,14 +924,8 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
   // ToleranceTest::side of each error: −1 surely inside (neg), +1 surely outside (pos), else
   // undecided; the parts of a finite state are finite unless they overflow, which is undecided.
   const V lo = vload<V>(&s.tan_lo[lane]), hi = vload<V>(&s.tan_hi[lane]);
-  const auto side = [&](const V& sv, const V& cv) __attribute__((always_inline)) {
-    const auto finite = is_finite(sv) && is_finite(cv) && sv >= zero;
-    const auto c_pos = cv > zero;
-    return std::pair(finite && c_pos && sv < cv * lo,
-                     finite && ((c_pos && sv > cv * hi) || (!c_pos && (cv < zero || sv > zero))));
-  };
-  const auto [neg_n, pos_n] = side(q.sn, q.cn);
-  const auto [neg_m, pos_m] = side(q.sm, q.cm);
+  const auto [neg_n, pos_n] = run_detail::tolerance_sides<Unit>(q.sn, q.cn, lo, hi);
+  const auto [neg_m, pos_m] = run_detail::tolerance_sides<Unit>(q.sm, q.cm, lo, hi);
   const auto inside = neg_n && neg_m;
   const auto outside = (pos_n || pos_m) && (neg_n || pos_n) && (neg_m || pos_m);
   const auto was_inside = vload<V>(&s.was_inside[lane]) != zero;
@@ -954,18 +952,19 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
   };
   // ActuatorStats::step_parts over [t0, t1], with the torque at the step's end (the one held
   // during it).
-  const V half_h = V(0.5) * (t1 - t0);
-  const V nl = vload<V>(&s.left_norm[lane]);
-  update(&s.effort[lane], take, vload<V>(&s.effort[lane]) + half_h * (nl + q.torque_norm));
-  update(&s.square[lane], take,
-         vload<V>(&s.square[lane]) + half_h * (nl * nl + q.torque_norm * q.torque_norm));
   const V left_tl = vload<V>(&s.left_torque_limited[lane]);
   const V left_ml = vload<V>(&s.left_momentum_limited[lane]);
   const V left_any = vselect<V>(left_tl != zero || left_ml != zero, one, zero);
   const V right_any = vselect<V>(q.torque_limited != zero || q.momentum_limited != zero, one, zero);
-  update(&s.saturated[lane], take, vload<V>(&s.saturated[lane]) + half_h * (left_any + right_any));
-  update(&s.at_momentum_limit[lane], take,
-         vload<V>(&s.at_momentum_limit[lane]) + half_h * (left_ml + q.momentum_limited));
+  V effort = vload<V>(&s.effort[lane]), square = vload<V>(&s.square[lane]);
+  V saturated = vload<V>(&s.saturated[lane]), at_limit = vload<V>(&s.at_momentum_limit[lane]);
+  run_detail::add_torque_step<Unit>(effort, square, saturated, at_limit, t1 - t0,
+                                    vload<V>(&s.left_norm[lane]), q.torque_norm, left_any,
+                                    right_any, left_ml, q.momentum_limited);
+  update(&s.effort[lane], take, effort);
+  update(&s.square[lane], take, square);
+  update(&s.saturated[lane], take, saturated);
+  update(&s.at_momentum_limit[lane], take, at_limit);
   const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
   const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
   for (std::size_t i = 0; i < 3; ++i) {

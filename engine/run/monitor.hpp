@@ -9,9 +9,13 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "run/monitor_arith.hpp"
 #include "run/run.hpp"
 
 namespace basin::run_detail {
+
+// The tag of the scalar monitor's instantiations of monitor_arith.hpp.
+struct Scalar {};
 
 // True when the relative equilibrium of the run's nominal loop nearest to the attitude of x is
 // the target (run.cpp).
@@ -136,14 +140,9 @@ class ToleranceTest {
     return n < 0 && m < 0 ? -1 : 0;
   }
   int side(const AngleParts& p) const {
-    if (!(std::isfinite(p.s) && std::isfinite(p.c) && p.s >= 0.0) || std::isnan(tan_lo_)) return 0;
-    if (p.c > 0.0) {
-      if (p.s < p.c * tan_lo_) return -1;
-      if (p.s > p.c * tan_hi_) return 1;
-      return 0;
-    }
-    if (p.c < 0.0 || p.s > 0.0) return 1;  // at least 90 degrees
-    return 0;
+    if (std::isnan(tan_lo_)) return 0;
+    const auto [inside, outside] = tolerance_sides<Scalar>(p.s, p.c, tan_lo_, tan_hi_);
+    return inside ? -1 : outside ? 1 : 0;
   }
   double tol_, tan_lo_, tan_hi_;
 };
@@ -350,12 +349,11 @@ class ActuatorStats {
   // |M| and |H| at the right end.
   void step_parts(double dt, double nl, double nr, unsigned left_limits, unsigned right_limits,
                   const Vec3& M_abs, const Vec3& H_abs) {
-    effort_ += 0.5 * dt * (nl + nr);
-    square_ += 0.5 * dt * (nl * nl + nr * nr);
-    saturated_ += 0.5 * dt * ((left_limits != 0 ? 1.0 : 0.0) + (right_limits != 0 ? 1.0 : 0.0));
-    at_momentum_limit_ += 0.5 * dt *
-                          (((left_limits & kMomentumLimited) != 0 ? 1.0 : 0.0) +
-                           ((right_limits & kMomentumLimited) != 0 ? 1.0 : 0.0));
+    const auto flag = [](bool on) { return on ? 1.0 : 0.0; };
+    add_torque_step<Scalar>(effort_, square_, saturated_, at_momentum_limit_, dt, nl, nr,
+                            flag(left_limits != 0), flag(right_limits != 0),
+                            flag((left_limits & kMomentumLimited) != 0),
+                            flag((right_limits & kMomentumLimited) != 0));
     torque_peak_ = torque_peak_.cwiseMax(M_abs);
     momentum_peak_ = momentum_peak_.cwiseMax(H_abs);
   }
