@@ -42,6 +42,37 @@ inline basin::RunInput nominal_input() {
   return in;
 }
 
+// Law (1.4) for n = e3, m = e2, Θ̂ = Θ = diag(A, B, C): M = −kd ω1 − 3ω0² α×Θn + ω0² β×Θm
+// + λ m×β, with Θn = (0, 0, C), Θm = (0, B, 0).
+inline Vec3 law14(const double* x) {
+  const double w1x = x[0], w1y = x[1], w1z = x[2], ax = x[3], ay = x[4], bx = x[6], bz = x[8];
+  const double g = 3.0 * kW0 * kW0, q = kW0 * kW0;
+  return {-kKd * w1x - g * (ay * kC) + q * (-bz * kB) + kLambda * bz, -kKd * w1y - g * (-ax * kC),
+          -kKd * w1z + q * (bx * kB) - kLambda * bx};
+}
+
+// The rigid plant on its circular orbit for the applied torque M:
+//   Θ ω1' = M − ω×Θω + 3ω0² α×Θα − ω0 Θ(β×ω1),  α' = α×ω1,  β' = β×ω1,  ω = ω1 + ω0 β.
+inline void rigid_rates(const double* x, const Vec3& M, double* d) {
+  const double w1x = x[0], w1y = x[1], w1z = x[2], ax = x[3], ay = x[4], az = x[5];
+  const double bx = x[6], by = x[7], bz = x[8];
+  const double wx = w1x + kW0 * bx, wy = w1y + kW0 * by, wz = w1z + kW0 * bz;
+  const double g = 3.0 * kW0 * kW0;
+  const double Tx = M[0] - (wy * kC * wz - wz * kB * wy) + g * (ay * kC * az - az * kB * ay);
+  const double Ty = M[1] - (wz * kA * wx - wx * kC * wz) + g * (az * kA * ax - ax * kC * az);
+  const double Tz = M[2] - (wx * kB * wy - wy * kA * wx) + g * (ax * kB * ay - ay * kA * ax);
+  const double cx = by * w1z - bz * w1y, cy = bz * w1x - bx * w1z, cz = bx * w1y - by * w1x;
+  d[0] = Tx / kA - kW0 * cx;
+  d[1] = Ty / kB - kW0 * cy;
+  d[2] = Tz / kC - kW0 * cz;
+  d[3] = ay * w1z - az * w1y;
+  d[4] = az * w1x - ax * w1z;
+  d[5] = ax * w1y - ay * w1x;
+  d[6] = cx;
+  d[7] = cy;
+  d[8] = cz;
+}
+
 // Uniform attitudes (α = R n, β = R m with R Haar-uniform: a normalised Gaussian quaternion is
 // uniform on S³) and normal ω1, from a fixed-seed generator.
 inline std::vector<State> draw_states(std::size_t n, std::uint64_t seed, double omega_sigma,

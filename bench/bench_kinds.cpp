@@ -50,40 +50,18 @@ constexpr double kWheelInertia = 0.1, kWheelSigma = 0.5;
 constexpr double kEccentricity = 0.01, kEccTolDeg = 2.0, kEccRateTol = 0.05;
 constexpr double kKp = 13.0;
 
-// Law (1.4) for n = e3, m = e2, Θ̂ = Θ = diag(A, B, C): M = −kd ω1 − 3ω0² α×Θn + ω0² β×Θm
-// + λ m×β, with Θn = (0, 0, C), Θm = (0, B, 0).
-Vec3 law14(const double* x) {
-  const double w1x = x[0], w1y = x[1], w1z = x[2], ax = x[3], ay = x[4], bx = x[6], bz = x[8];
-  const double g = 3.0 * kW0 * kW0, q = kW0 * kW0;
-  return {-kKd * w1x - g * (ay * kC) + q * (-bz * kB) + kLambda * bz, -kKd * w1y - g * (-ax * kC),
-          -kKd * w1z + q * (bx * kB) - kLambda * bx};
-}
-
 Vec3 clip(Vec3 M, double limit) {
   for (int i = 0; i < 3; ++i) M[i] = std::clamp(M[i], -limit, limit);
   return M;
 }
 
-// The rigid plant on its circular orbit for the applied torque M:
-//   Θ ω1' = M − ω×Θω + 3ω0² α×Θα − ω0 Θ(β×ω1),  α' = α×ω1,  β' = β×ω1,  ω = ω1 + ω0 β.
-void rigid_rates(const double* x, const Vec3& M, double* d) {
-  const double w1x = x[0], w1y = x[1], w1z = x[2], ax = x[3], ay = x[4], az = x[5];
-  const double bx = x[6], by = x[7], bz = x[8];
-  const double wx = w1x + kW0 * bx, wy = w1y + kW0 * by, wz = w1z + kW0 * bz;
-  const double g = 3.0 * kW0 * kW0;
-  const double Tx = M[0] - (wy * kC * wz - wz * kB * wy) + g * (ay * kC * az - az * kB * ay);
-  const double Ty = M[1] - (wz * kA * wx - wx * kC * wz) + g * (az * kA * ax - ax * kC * az);
-  const double Tz = M[2] - (wx * kB * wy - wy * kA * wx) + g * (ax * kB * ay - ay * kA * ax);
-  const double cx = by * w1z - bz * w1y, cy = bz * w1x - bx * w1z, cz = bx * w1y - by * w1x;
-  d[0] = Tx / kA - kW0 * cx;
-  d[1] = Ty / kB - kW0 * cy;
-  d[2] = Tz / kC - kW0 * cz;
-  d[3] = ay * w1z - az * w1y;
-  d[4] = az * w1x - ax * w1z;
-  d[5] = ax * w1y - ay * w1x;
-  d[6] = cx;
-  d[7] = cy;
-  d[8] = cz;
+// ω1', α', β' into d[0..8].
+void store_rates(double* d, const Vec3& w1_dot, const Vec3& a_dot, const Vec3& b_dot) {
+  for (int i = 0; i < 3; ++i) {
+    d[i] = w1_dot[i];
+    d[3 + i] = a_dot[i];
+    d[6 + i] = b_dot[i];
+  }
 }
 
 using P9 = std::array<double, 9>;
@@ -153,14 +131,8 @@ struct GyrostatRhs {
         M - w.cross(theta.cwiseProduct(w) + H) + 3.0 * kW0 * kW0 * a.cross(theta.cwiseProduct(a));
     const Vec3 w1_dot = T.cwiseQuotient(theta - I) - kW0 * bxw1;
     const Vec3 H_dot = -M - I.cwiseProduct(w1_dot + kW0 * bxw1);
-    const Vec3 a_dot = a.cross(w1);
-    for (int i = 0; i < 3; ++i) {
-      const auto k = static_cast<std::size_t>(i);
-      d[k] = w1_dot[i];
-      d[3 + k] = a_dot[i];
-      d[6 + k] = bxw1[i];
-      d[9 + k] = H_dot[i];
-    }
+    store_rates(d.data(), w1_dot, a.cross(w1), bxw1);
+    for (std::size_t i = 0; i < 3; ++i) d[9 + i] = H_dot[static_cast<int>(i)];
   }
 };
 
@@ -183,13 +155,7 @@ struct EccentricRhs {
     const Vec3 T = law14(x.data()) - w.cross(theta.cwiseProduct(w)) +
                    ggc * q * q * q * a.cross(theta.cwiseProduct(a));
     const Vec3 w1_dot = T.cwiseQuotient(theta) - nu_dot * bxw1 - nu_ddot * b;
-    const Vec3 a_dot = a.cross(w1);
-    for (int i = 0; i < 3; ++i) {
-      const auto k = static_cast<std::size_t>(i);
-      d[k] = w1_dot[i];
-      d[3 + k] = a_dot[i];
-      d[6 + k] = bxw1[i];
-    }
+    store_rates(d.data(), w1_dot, a.cross(w1), bxw1);
     d[9] = nu_dot;
   }
 };

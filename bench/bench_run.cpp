@@ -65,28 +65,7 @@ struct PlainRhs {
   std::int64_t* count;
   void operator()(const Plain& x, Plain& d, double /*t*/) const {
     ++*count;
-    const double w1x = x[0], w1y = x[1], w1z = x[2];
-    const double ax = x[3], ay = x[4], az = x[5];
-    const double bx = x[6], by = x[7], bz = x[8];
-    const double wx = w1x + kW0 * bx, wy = w1y + kW0 * by, wz = w1z + kW0 * bz;
-    const double g = 3.0 * kW0 * kW0;
-    // α×Θn with Θn = (0, 0, C); β×Θm with Θm = (0, B, 0); m×β with m = e2.
-    const double Mx = -kKd * w1x - g * (ay * kC) + kW0 * kW0 * (-bz * kB) + kLambda * bz;
-    const double My = -kKd * w1y - g * (-ax * kC);
-    const double Mz = -kKd * w1z + kW0 * kW0 * (bx * kB) - kLambda * bx;
-    const double Tx = Mx - (wy * kC * wz - wz * kB * wy) + g * (ay * kC * az - az * kB * ay);
-    const double Ty = My - (wz * kA * wx - wx * kC * wz) + g * (az * kA * ax - ax * kC * az);
-    const double Tz = Mz - (wx * kB * wy - wy * kA * wx) + g * (ax * kB * ay - ay * kA * ax);
-    const double cx = by * w1z - bz * w1y, cy = bz * w1x - bx * w1z, cz = bx * w1y - by * w1x;
-    d[0] = Tx / kA - kW0 * cx;
-    d[1] = Ty / kB - kW0 * cy;
-    d[2] = Tz / kC - kW0 * cz;
-    d[3] = ay * w1z - az * w1y;
-    d[4] = az * w1x - ax * w1z;
-    d[5] = ax * w1y - ay * w1x;
-    d[6] = cx;
-    d[7] = cy;
-    d[8] = cz;
+    rigid_rates(x.data(), law14(x.data()), d.data());
   }
 };
 

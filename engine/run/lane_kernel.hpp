@@ -1197,32 +1197,38 @@ bool limit_torque_of_lane(const Slots<W>& s, std::size_t lane, double* M) {
   return r.flag != 0.0;
 }
 
-// The kernel of `k` over the lane value V (W doubles): each unit's step_fn_* (lane_arch.hpp).
-template <class V, std::size_t W>
-lanes::StepFn<W> step_fn_for(const lanes::Kind& k) {
-  const auto by_pair = [&]<class S>() -> lanes::StepFn<W> {
-    return k.pair == lanes::Pair::dopri5 ? &step_lanes<V, S, Dopri5Tableau, W>
-                                         : &step_lanes<V, S, Dop853Tableau, W>;
+// f.template operator()<S>() for the loop type S (Spec) of kernel kind `k`: the one dispatch
+// from a run-time kind to the kernels' compile-time loops.
+template <class F>
+decltype(auto) with_spec(const lanes::Kind& k, F&& f) {
+  const auto by_orbit = [&]<Law kLaw, bool kPrincipal>() -> decltype(auto) {
+    return k.eccentric ? f.template operator()<Spec<kLaw, kPrincipal, true>>()
+                       : f.template operator()<Spec<kLaw, kPrincipal, false>>();
   };
-  const auto by_orbit = [&]<Law kLaw, bool kPrincipal>() -> lanes::StepFn<W> {
-    return k.eccentric ? by_pair.template operator()<Spec<kLaw, kPrincipal, true>>()
-                       : by_pair.template operator()<Spec<kLaw, kPrincipal, false>>();
-  };
-  const auto by_axes = [&]<Law kLaw>() -> lanes::StepFn<W> {
+  const auto by_axes = [&]<Law kLaw>() -> decltype(auto) {
     return k.principal ? by_orbit.template operator()<kLaw, true>()
                        : by_orbit.template operator()<kLaw, false>();
   };
   switch (k.law) {
-    case Law::full_state:
-      return by_axes.template operator()<Law::full_state>();
     case Law::rate_free:
       return by_axes.template operator()<Law::rate_free>();
     case Law::gyrostat:
       return by_axes.template operator()<Law::gyrostat>();
     case Law::quaternion_pd:
       return by_axes.template operator()<Law::quaternion_pd>();
+    case Law::full_state:
+      break;
   }
-  return nullptr;
+  return by_axes.template operator()<Law::full_state>();
+}
+
+// The kernel of `k` over the lane value V (W doubles): each unit's step_fn_* (lane_arch.hpp).
+template <class V, std::size_t W>
+lanes::StepFn<W> step_fn_for(const lanes::Kind& k) {
+  return with_spec(k, [&]<class S>() -> lanes::StepFn<W> {
+    return k.pair == lanes::Pair::dopri5 ? &step_lanes<V, S, Dopri5Tableau, W>
+                                         : &step_lanes<V, S, Dop853Tableau, W>;
+  });
 }
 
 }  // namespace basin::BASIN_LANE_NS

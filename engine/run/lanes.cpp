@@ -85,29 +85,7 @@ std::optional<LaneRun> lane_run_of(const RunInput& in, const LoopConstants& c) {
   return r;
 }
 
-// The kernels' loop types (lane_kernel.hpp, Spec) by kind: f.template operator()<S>().
-template <class F>
-decltype(auto) with_spec(const Kind& k, F&& f) {
-  const auto by_orbit = [&]<Law kLaw, bool kPrincipal>() -> decltype(auto) {
-    return k.eccentric ? f.template operator()<lanes_base::Spec<kLaw, kPrincipal, true>>()
-                       : f.template operator()<lanes_base::Spec<kLaw, kPrincipal, false>>();
-  };
-  const auto by_axes = [&]<Law kLaw>() -> decltype(auto) {
-    return k.principal ? by_orbit.template operator()<kLaw, true>()
-                       : by_orbit.template operator()<kLaw, false>();
-  };
-  switch (k.law) {
-    case Law::rate_free:
-      return by_axes.template operator()<Law::rate_free>();
-    case Law::gyrostat:
-      return by_axes.template operator()<Law::gyrostat>();
-    case Law::quaternion_pd:
-      return by_axes.template operator()<Law::quaternion_pd>();
-    case Law::full_state:
-      break;
-  }
-  return by_axes.template operator()<Law::full_state>();
-}
+using lanes_base::with_spec;
 
 std::size_t state_size(const Kind& k) {
   return 9 + (k.law == Law::gyrostat ? 3 : 0) + (k.eccentric ? 1 : 0);
