@@ -1,26 +1,29 @@
-// basin_bench: the speed comparison of issue 12 on the reference case of
+// basin_bench: the cost of closed-loop runs against plain odeint loops, on the reference case of
 // docs/MODEL.md#reference-case: law (1.4), Θ = diag(4,5,6), ω0 = 1, kd = 1, K = 13, n = e3,
-// m = e2, Haar-uniform attitudes, ω1(0) ~ N(0, σ²) per component (σ = 0 by default, as in the
-// issue), τ = 200, rtol 1e-10, atol 1e-12.
+// m = e2, Haar-uniform attitudes, ω1(0) ~ N(0, σ²) per component (σ = 0 by default), τ = 200,
+// rtol 1e-10, atol 1e-12.
 //
-// The baseline is the plain loop of the issue: a hand-written 9-component right-hand side
-// (ω1, α, β) integrated by odeint's integrate_adaptive(make_controlled(1e-12, 1e-10,
-// runge_kutta_dopri5)) to the horizon, with an observer that computes the two angle errors and
-// checks for non-finite values; compiled in this file with the flags of the engine. Every
-// variant is timed over all the runs (whole-loop wall time, the states drawn before timing),
-// `--repeat` times, the fastest repetition reported, and every ratio is to the baseline of the
-// same invocation (the machine may be shared: compare ratios, not microseconds across runs).
+// The baseline is the plain loop: a hand-written 9-component right-hand side (ω1, α, β)
+// integrated by odeint's integrate_adaptive(make_controlled(1e-12, 1e-10, runge_kutta_dopri5))
+// to the horizon, with an observer that computes the two angle errors and |ω1| and checks for
+// non-finite values (bench_common.hpp, PlainWatch); compiled with the flags of the engine. Every
+// variant is timed over all the runs (whole-loop wall time, the states drawn before timing), in
+// `--repeat` interleaved rounds, the fastest of each kept, and every ratio is to the baseline of
+// the same invocation (the machine may be shared: compare ratios, not microseconds across runs).
 //
-// Table 1: integrate_run per method, early stop on (a study's default) and, for dopri5, off.
-// Table 2: the real runner (run_study: sampling, the journal, HDF5) on a study of the same case
-// with 1 and 2 threads, whole wall time of run_study, and its 2-thread scaling.
-// Table 3 (--sampled-runs): sampled-data control ([control] period, perturb/sampled_control.hpp):
-// rkf78 to the full horizon, continuous and with a zero-order hold at periods from 1 s down to
-// 0.01 s. Every sample ends a step, so the cost grows like 1/period once the period is below the
-// continuous step size.
+// Table 1: integrate_run per method, early stop on (a study's default) and, for dopri5, off, and
+// integrate_runs (the runs in SIMD lanes) at each width.
+// Table 2 (--kind-runs): every other loop kind (sampled, saturated, gyrostat, eccentric, PD), each
+// with its own plain loop (bench_kinds.cpp).
+// Table 3 (--whole-rows): the whole `basin run` process of the reference case, 1 and 2 threads.
+// Table 4 (--flops): the lane kernel's FLOP rate against the FMA peak (bench_flops.cpp).
+// Table 5 (--study-samples): the runner run_study in this process with 1 and 2 threads.
+// Table 6 (--method-table): every adaptive method at rtol 1e-3 ... 1e-13.
+// Table 7 (--sampled-runs): sampled-data control with rkf78 at periods from 1 s to 0.01 s.
 //
-//   basin_bench [--runs N] [--repeat R] [--seed S] [--omega-sigma SIGMA] [--study-samples M]
-//               [--sampled-runs M] [--only TEXT]
+//   basin_bench [--runs N] [--repeat R] [--seed S] [--omega-sigma SIGMA] [--only TEXT]
+//               [--kind-runs M] [--kind TEXT] [--whole-rows M] [--flops true|false]
+//               [--study-samples M] [--method-table] [--sampled-runs M]
 #include <tbb/global_control.h>
 #include <unistd.h>
 
@@ -129,7 +132,7 @@ double time_basin_run(const std::string& basin, const std::string& toml, const s
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"basin_bench: cost of one closed-loop run against a plain odeint loop (issue 12)"};
+  CLI::App app{"basin_bench: cost of closed-loop runs against plain odeint loops"};
   int runs = 2000, repeat = 3;
   std::uint64_t seed = 1979;
   double omega_sigma = 0.0;
