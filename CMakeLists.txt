@@ -20,6 +20,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)  # the results file compresses its chunks itself (io/h5.cpp)
 # xsimd (header-only) for the lane kernels (engine/run/lanes.hpp). Its CMake package names an
 # xtl target that Debian's libxsimd-dev does not need, so only the header is looked up.
 find_path(XSIMD_INCLUDE_DIR xsimd/xsimd.hpp REQUIRED)
@@ -116,7 +117,8 @@ if(BASIN_SANITIZE)
   endforeach()
 endif()
 basin_layer(perturb DEPS dynamics sampling)
-basin_layer(io DEPS perturb LIBS ${HDF5_C_HL_LIBRARIES} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus)
+basin_layer(io DEPS perturb LIBS ${HDF5_C_HL_LIBRARIES} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus
+            ZLIB::ZLIB)
 file(GLOB BASIN_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/study/*.cpp)
 if(NOT BASIN_MPI)
   list(FILTER BASIN_STUDY_SOURCES EXCLUDE REGEX ".*/study/mpi_runner\\.cpp$")

@@ -1,6 +1,7 @@
 #include "io/h5.hpp"
 
 #include <hdf5_hl.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cstring>
@@ -255,6 +256,65 @@ void write_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, const void* b
   if (n == 0) return;
   auto [fspace, mspace] = row_selection(dset, first, n);
   check(H5Dwrite(dset, mtype, mspace.get(), fspace.get(), H5P_DEFAULT, buf), "H5Dwrite");
+}
+
+ChunkLayout chunk_layout(hid_t dset, hid_t mtype) {
+  ChunkLayout c;
+  Handle dcpl(check(H5Dget_create_plist(dset), "H5Dget_create_plist"));
+  if (H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return c;
+  const std::vector<hsize_t> shape = dataset_shape(dset);
+  std::vector<hsize_t> chunk(shape.size());
+  if (shape.empty() || H5Pget_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()) !=
+                           static_cast<int>(shape.size()))
+    return c;
+  for (std::size_t i = 1; i < shape.size(); ++i)
+    if (chunk[i] != shape[i]) return c;
+  if (H5Pget_nfilters(dcpl.get()) != 2) return c;
+  unsigned flags = 0, cd[4] = {};
+  std::size_t n_cd = 4;
+  char name[32];
+  if (H5Pget_filter2(dcpl.get(), 0, &flags, &n_cd, cd, sizeof name, name, nullptr) !=
+      H5Z_FILTER_SHUFFLE)
+    return c;
+  n_cd = 4;
+  if (H5Pget_filter2(dcpl.get(), 1, &flags, &n_cd, cd, sizeof name, name, nullptr) !=
+          H5Z_FILTER_DEFLATE ||
+      n_cd < 1)
+    return c;
+  Handle ftype(check(H5Dget_type(dset), "H5Dget_type"));
+  if (H5Tequal(ftype.get(), mtype) <= 0) return c;
+  c.type_size = H5Tget_size(ftype.get());
+  c.row_bytes = c.type_size;
+  for (std::size_t i = 1; i < shape.size(); ++i) c.row_bytes *= shape[i];
+  c.chunk_rows = chunk[0];
+  c.deflate_level = static_cast<int>(cd[0]);
+  c.direct = c.type_size > 0;
+  return c;
+}
+
+std::vector<unsigned char> filter_chunk(const ChunkLayout& layout, const unsigned char* rows,
+                                        std::size_t n_rows) {
+  const std::size_t bytes = static_cast<std::size_t>(layout.chunk_rows) * layout.row_bytes;
+  const std::size_t s = layout.type_size, n = bytes / s;
+  // Shuffle (H5Z_FILTER_SHUFFLE): byte b of element i goes to b·n + i; the padding is zero.
+  std::vector<unsigned char> shuffled(bytes, 0);
+  const std::size_t given = n_rows * layout.row_bytes / s;
+  for (std::size_t i = 0; i < given; ++i)
+    for (std::size_t b = 0; b < s; ++b) shuffled[b * n + i] = rows[i * s + b];
+  uLongf z = compressBound(static_cast<uLong>(bytes));
+  std::vector<unsigned char> out(z);
+  if (compress2(out.data(), &z, shuffled.data(), static_cast<uLong>(bytes), layout.deflate_level) !=
+      Z_OK)
+    throw std::runtime_error("deflate failed");
+  out.resize(z);
+  return out;
+}
+
+void write_filtered_chunk(hid_t dset, hsize_t first, const std::vector<unsigned char>& bytes) {
+  std::vector<hsize_t> offset(dataset_shape(dset).size(), 0);
+  offset[0] = first;
+  check(H5Dwrite_chunk(dset, H5P_DEFAULT, 0, offset.data(), bytes.size(), bytes.data()),
+        "H5Dwrite_chunk");
 }
 
 void read_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, void* buf) {

@@ -86,6 +86,27 @@ std::vector<hsize_t> dataset_shape(hid_t dset);
 void write_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, const void* buf);
 void read_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, void* buf);
 
+// Chunks filtered by the caller and written as they are (H5Dwrite_chunk), for a writer that
+// compresses the chunks of its datasets itself, on several threads (results_file.cpp). A dataset
+// allows it when it is chunked along its rows into whole-row chunks with exactly the filters
+// create_dataset gives it (shuffle, then deflate) and is written from memory of its own file
+// type; the file then reads exactly as if H5Dwrite had filtered the same rows.
+struct ChunkLayout {
+  bool direct = false;        // the dataset allows it
+  hsize_t chunk_rows = 0;     // rows per chunk
+  std::size_t row_bytes = 0;  // bytes of one row
+  std::size_t type_size = 0;  // bytes of one element (the shuffle's unit)
+  int deflate_level = 0;
+};
+ChunkLayout chunk_layout(hid_t dset, hid_t mtype);
+// The filtered bytes of one chunk from its first `n_rows` rows at `rows` (a partial last chunk
+// is padded with zeros): shuffled, then deflated, as HDF5's filters do. No HDF5 call: safe on
+// any thread.
+std::vector<unsigned char> filter_chunk(const ChunkLayout& layout, const unsigned char* rows,
+                                        std::size_t n_rows);
+// Writes the filtered bytes of the chunk whose first row is `first`.
+void write_filtered_chunk(hid_t dset, hsize_t first, const std::vector<unsigned char>& bytes);
+
 // Scalar attributes. Strings are variable-length UTF-8, which h5py reads as `str`.
 void write_attr(hid_t obj, const std::string& name, std::int64_t v);
 void write_attr(hid_t obj, const std::string& name, double v);

@@ -317,17 +317,75 @@ const std::vector<SampleField>& sample_fields() {
   return fields;
 }
 
+namespace {
+
+// A /samples or /diagnostics dataset being written.
+struct OpenField {
+  const SampleField* field;
+  h5::Handle dset;
+  hid_t mtype;  // memory type of the writes
+};
+
+// One block of the journal's rows, [first, first + n), into every open dataset, the chunks of
+// each filtered (shuffle, deflate) through `parallel` and written as they are; a dataset that
+// does not allow it, or a block that does not fall on its chunks, through H5Dwrite.
+void write_block_parallel(std::uint64_t first, std::size_t n, const std::vector<RunRecord>& recs,
+                          const std::vector<OpenField>& open, const ParallelFor& parallel) {
+  struct Job {
+    std::size_t field;
+    std::uint64_t row;  // the chunk's first row, relative to the block
+    std::size_t rows;
+    std::vector<unsigned char> out;
+  };
+  std::vector<std::vector<unsigned char>> columns(open.size());
+  std::vector<h5::ChunkLayout> layouts(open.size());
+  std::vector<Job> jobs;
+  for (std::size_t k = 0; k < open.size(); ++k) {
+    const SampleField& f = *open[k].field;
+    const std::size_t bytes = f.width * mem_size(f.mem);
+    columns[k].resize(n * bytes);
+    for (std::size_t r = 0; r < n; ++r)
+      std::memcpy(columns[k].data() + r * bytes,
+                  reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+    layouts[k] = h5::chunk_layout(open[k].dset.get(), open[k].mtype);
+    const h5::ChunkLayout& c = layouts[k];
+    if (!c.direct || c.row_bytes != bytes || first % c.chunk_rows != 0) {
+      layouts[k].direct = false;
+      continue;
+    }
+    for (std::uint64_t r = 0; r < n; r += c.chunk_rows)
+      jobs.push_back(
+          {k, r, static_cast<std::size_t>(std::min<std::uint64_t>(c.chunk_rows, n - r)), {}});
+  }
+  parallel(jobs.size(), [&](std::size_t i) {
+    Job& j = jobs[i];
+    const h5::ChunkLayout& c = layouts[j.field];
+    j.out = h5::filter_chunk(c, columns[j.field].data() + j.row * c.row_bytes, j.rows);
+  });
+  for (const Job& j : jobs)
+    h5::write_filtered_chunk(open[j.field].dset.get(), first + j.row, j.out);
+  for (std::size_t k = 0; k < open.size(); ++k)
+    if (!layouts[k].direct)
+      h5::write_rows(open[k].dset.get(), open[k].mtype, first, n, columns[k].data());
+}
+
+}  // namespace
+
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
                         bool exclusive) {
+  write_results_file(
+      path, meta, journal, [&tables] { return tables; }, exclusive, nullptr);
+}
+
+void write_results_file(const std::string& path, const ResultsMeta& meta,
+                        const ResultsJournal& journal,
+                        const std::function<std::vector<Table>()>& tables_of, bool exclusive,
+                        const ParallelFor* parallel) {
   h5::ErrorSilencer quiet;
   // The handles live outside the try block so that the error path can release the disk space
   // before they are closed (below).
-  struct Open {
-    const SampleField* field;
-    h5::Handle dset;
-    hid_t mtype;  // memory type of the writes
-  };
+  using Open = OpenField;
   h5::Handle file, samples, diagnostics;
   std::vector<Open> open;
   bool created = false;
@@ -404,8 +462,8 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
       open.push_back({&f, std::move(d), is_enum ? outcome_mem.get() : mem_h5type(f.mem)});
     }
 
-    // Stream the journal through in blocks: one block of records and one column buffer are
-    // all the memory this needs, whatever the number of rows.
+    // Stream the journal through in blocks: one block of records and its columns are all the
+    // memory this needs, whatever the number of rows.
     const std::size_t block =
         static_cast<std::size_t>(std::min<std::uint64_t>(kWriteBlockRows, rows));
     std::vector<RunRecord> recs(block);
@@ -413,14 +471,18 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     for (std::uint64_t first = 0; first < rows; first += block) {
       const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
       journal.read(first, n, recs.data());
-      for (const Open& o : open) {
-        const SampleField& f = *o.field;
-        const std::size_t bytes = f.width * mem_size(f.mem);
-        for (std::size_t r = 0; r < n; ++r) {
-          std::memcpy(column.data() + r * bytes,
-                      reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+      if (parallel != nullptr) {
+        write_block_parallel(first, n, recs, open, *parallel);
+      } else {
+        for (const Open& o : open) {
+          const SampleField& f = *o.field;
+          const std::size_t bytes = f.width * mem_size(f.mem);
+          for (std::size_t r = 0; r < n; ++r) {
+            std::memcpy(column.data() + r * bytes,
+                        reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+          }
+          h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
         }
-        h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
       }
       std::vector<std::int64_t> run(n);
       std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
@@ -431,6 +493,7 @@ void write_results_file(const std::string& path, const ResultsMeta& meta,
     xyz_scale.reset();
     xyz_col_scale.reset();
 
+    const std::vector<Table> tables = tables_of();
     for (const Table& t : tables) {
       if (t.group.empty() || t.group[0] != '/' || t.group == "/" || t.group == "/samples" ||
           t.group == "/diagnostics") {

@@ -9,6 +9,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <variant>
@@ -107,6 +108,19 @@ struct ResultsMeta {
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
                         bool exclusive = false);
+
+// Runs job(0) … job(n − 1), in any order, possibly at once on several threads (the caller's
+// pool: this layer starts no threads of its own).
+using ParallelFor = std::function<void(std::size_t n, const std::function<void(std::size_t)>& job)>;
+
+// The same file, for a caller that builds the tables while /samples is written: `tables` is
+// called once, after /samples and /diagnostics are written and before the tables are, from this
+// thread. With `parallel`, each block's chunks are compressed through it (h5::filter_chunk) and
+// written as they are; the file reads the same.
+void write_results_file(const std::string& path, const ResultsMeta& meta,
+                        const ResultsJournal& journal,
+                        const std::function<std::vector<Table>()>& tables, bool exclusive,
+                        const ParallelFor* parallel);
 
 // Writes `tables` (and root attributes format, format_version, engine_version, created_utc,
 // plus `root_attrs`) to a new HDF5 file at PATH (overwritten): the output of commands that

@@ -3,7 +3,9 @@
 #include <fmt/core.h>
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/parallel_pipeline.h>
+#include <oneapi/tbb/task_group.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -12,7 +14,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <system_error>
 #include <vector>
@@ -297,6 +301,50 @@ void write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
   fs::remove(journal.path());
 }
 
+// The same on this process's threads (the TBB arena the runner set up): the tables are built on
+// one while the file's /samples are written, and the chunks of /samples are compressed on all.
+// The study's last serial part, which set how far a study scaled on two threads
+// (docs/PERFORMANCE.md). Returns false, writing nothing, when the stop flag interrupts the
+// tables.
+bool write_via_temporary_parallel(const StudyConfig& cfg, const ResultsMeta& meta,
+                                  const ResultsJournal& journal, const std::string& output,
+                                  bool quiet, const std::atomic<bool>* stop) {
+  std::vector<Table> tables;
+  bool interrupted = false;
+  std::exception_ptr failed;
+  oneapi::tbb::task_group building;
+  building.run([&] {
+    try {
+      tables = build_tables(cfg, journal, quiet, stop);
+    } catch (const TablesInterrupted&) {
+      interrupted = true;
+    } catch (...) {
+      failed = std::current_exception();
+    }
+  });
+  const ParallelFor parallel = [](std::size_t n, const std::function<void(std::size_t)>& job) {
+    oneapi::tbb::parallel_for(std::size_t{0}, n, job);
+  };
+  const auto built = [&]() -> std::vector<Table> {
+    building.wait();
+    if (failed) std::rethrow_exception(failed);
+    if (interrupted) throw std::runtime_error("interrupted while building the tables");
+    return std::move(tables);
+  };
+  const std::string tmp = output + ".tmp";
+  try {
+    remove_stale_temporary(tmp);
+    write_results_file(tmp, meta, journal, built, /*exclusive=*/true, &parallel);
+  } catch (...) {
+    building.wait();
+    if (interrupted) return false;  // every row is journaled; a resume writes the file
+    throw;
+  }
+  fs::rename(tmp, output);
+  fs::remove(journal.path());
+  return true;
+}
+
 }  // namespace
 
 OutputLock claim_output(const StudyConfig& cfg, const std::string& output, bool overwrite) {
@@ -322,6 +370,14 @@ bool write_study_results(const StudyConfig& cfg, const ResultsJournal& journal,
   // Complete: derive the tables from the journal, write the HDF5 file beside the output and
   // rename it into place, so that the output name only ever holds a complete file.
   const std::uint64_t rows_total = cfg.samples * sweep_count(cfg);
+  if (oneapi::tbb::global_control::active_value(
+          oneapi::tbb::global_control::max_allowed_parallelism) > 1) {
+    if (journal.rows() != rows_total)
+      throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
+                                           journal.path(), journal.rows(), rows_total, output));
+    return write_via_temporary_parallel(cfg, study_meta(cfg, rows_total, overrides), journal,
+                                        output, quiet, stop);
+  }
   std::vector<Table> tables;
   try {
     tables = build_tables(cfg, journal, quiet, stop);

@@ -528,6 +528,51 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
   }
 }
 
+TEST_CASE("results file: chunks compressed through a ParallelFor read as H5Dwrite writes them") {
+  // The runner's path on several threads (write_results_file with `parallel`): each block's
+  // chunks shuffled and deflated by h5::filter_chunk, in any order, and written as they are.
+  // 9000 rows: two whole chunks and a partial last one (padded), in two blocks.
+  Scratch s;
+  const std::size_t n = 9000;
+  const std::string jp = s.file("pc.partial");
+  make_journal(jp, n);
+  JournalHeader h;
+  const ResultsJournal j = ResultsJournal::open_existing(jp, h);
+  const ResultsMeta meta = meta_for(n, true, true, true);
+  write_results_file(s.file("serial.h5"), meta, j, some_tables());
+  int jobs = 0;
+  const ParallelFor backwards = [&jobs](std::size_t count,
+                                        const std::function<void(std::size_t)>& job) {
+    for (std::size_t i = count; i-- > 0;) job(i);
+    jobs += static_cast<int>(count);
+  };
+  bool called = false;
+  write_results_file(
+      s.file("parallel.h5"), meta, j,
+      [&] {
+        called = true;
+        return some_tables();
+      },
+      false, &backwards);
+  CHECK(called);
+  CHECK(jobs > 0);  // some datasets took the direct path
+  const ResultsReader a(s.file("serial.h5")), b(s.file("parallel.h5"));
+  for (const std::string group : {"/samples", "/diagnostics"}) {
+    for (const std::string& name : a.list(group)) {
+      INFO(group << "/" << name);
+      const std::string ds = group + "/" + name;
+      REQUIRE(b.exists(ds));
+      CHECK(a.shape(ds) == b.shape(ds));
+      if (name == "xyz" || name == "xyz_col") continue;  // string labels
+      const std::vector<double> va = a.read_f64(ds), vb = b.read_f64(ds);
+      REQUIRE(va.size() == vb.size());
+      CHECK(std::memcmp(va.data(), vb.data(), va.size() * sizeof(double)) == 0);
+    }
+  }
+  CHECK(b.attr_int("/summary", "count_converged") == a.attr_int("/summary", "count_converged"));
+  CHECK(b.complete());
+}
+
 TEST_CASE("results file: the field table covers every byte of RunRecord but pad_") {
   // A member added to RunRecord without a row in sample_fields() would silently not be
   // stored; this catches it. The perturbation slots are stored by perturbation_fields(), which
