@@ -525,12 +525,57 @@ void write_field_columns(const std::vector<ResultsFileHandles::OpenField>& open,
   }
 }
 
+// The same for a block on `parallel`'s threads: the chunks of each dataset filtered (shuffle,
+// deflate) at once and written as they are; a dataset that does not allow it, or a block that
+// does not start on its chunks, through H5Dwrite.
+void write_field_columns_parallel(const std::vector<ResultsFileHandles::OpenField>& open,
+                                  const RunRecord* recs, std::uint64_t first, std::size_t n,
+                                  const ParallelFor& parallel) {
+  struct Job {
+    std::size_t field;
+    std::uint64_t row;  // the chunk's first row, relative to the block
+    std::size_t rows;
+    std::vector<unsigned char> out;
+  };
+  std::vector<std::vector<unsigned char>> columns(open.size());
+  std::vector<h5::ChunkLayout> layouts(open.size());
+  std::vector<Job> jobs;
+  for (std::size_t k = 0; k < open.size(); ++k) {
+    const SampleField& f = *open[k].field;
+    const std::size_t bytes = f.width * mem_size(f.mem);
+    columns[k].resize(n * bytes);
+    for (std::size_t r = 0; r < n; ++r)
+      std::memcpy(columns[k].data() + r * bytes,
+                  reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+    layouts[k] = h5::chunk_layout(open[k].dset.get(), open[k].mtype);
+    const h5::ChunkLayout& c = layouts[k];
+    if (!c.direct || c.row_bytes != bytes || first % c.chunk_rows != 0) {
+      layouts[k].direct = false;
+      continue;
+    }
+    for (std::uint64_t r = 0; r < n; r += c.chunk_rows)
+      jobs.push_back(
+          {k, r, static_cast<std::size_t>(std::min<std::uint64_t>(c.chunk_rows, n - r)), {}});
+  }
+  parallel(jobs.size(), [&](std::size_t i) {
+    Job& j = jobs[i];
+    const h5::ChunkLayout& c = layouts[j.field];
+    j.out = h5::filter_chunk(c, columns[j.field].data() + j.row * c.row_bytes, j.rows);
+  });
+  for (const Job& j : jobs)
+    h5::write_filtered_chunk(open[j.field].dset.get(), first + j.row, j.out);
+  for (std::size_t k = 0; k < open.size(); ++k)
+    if (!layouts[k].direct)
+      h5::write_rows(open[k].dset.get(), open[k].mtype, first, n, columns[k].data());
+}
+
 // Streams the journal through in blocks into the fields' datasets, the run scale and the part
-// digests: one block of records and one column buffer are all the memory this needs, whatever
-// the number of rows.
+// digests: one block of records and its columns are all the memory this needs, whatever the
+// number of rows.
 void write_journal_rows(const ResultsFileHandles& h, const SampleScales& scales,
                         PartDigests& digests, const ResultsJournal& journal,
-                        const std::string& path, const std::atomic<bool>* stop) {
+                        const std::string& path, const std::atomic<bool>* stop,
+                        const ParallelFor* parallel) {
   const std::uint64_t rows = journal.rows();
   const std::size_t block =
       static_cast<std::size_t>(std::min<std::uint64_t>(kWriteBlockRows, rows));
@@ -540,7 +585,10 @@ void write_journal_rows(const ResultsFileHandles& h, const SampleScales& scales,
     const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
     if (stop != nullptr && stop->load()) throw Interrupted(path + ": interrupted");
     journal.read(first, n, recs.data());
-    write_field_columns(h.open, recs.data(), first, n, column);
+    if (parallel != nullptr)
+      write_field_columns_parallel(h.open, recs.data(), first, n, *parallel);
+    else
+      write_field_columns(h.open, recs.data(), first, n, column);
     std::vector<std::int64_t> run(n);
     std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
     h5::write_rows(scales.run.get(), H5T_NATIVE_INT64, first, n, run.data());
@@ -579,8 +627,9 @@ void close_complete_file(ResultsFileHandles& h, const std::string& path) {
 // Everything in the created file h.file: attributes, the fields' datasets filled from the
 // journal, the part digests, the tables; then it is closed.
 void write_results_contents(ResultsFileHandles& h, const std::string& path, const ResultsMeta& meta,
-                            const ResultsJournal& journal, const std::vector<Table>& tables,
-                            const std::atomic<bool>* stop) {
+                            const ResultsJournal& journal,
+                            const std::function<std::vector<Table>()>& tables_of,
+                            const std::atomic<bool>* stop, const ParallelFor* parallel) {
   const std::uint64_t rows = journal.rows();
   write_root_attributes(h.file.get(), meta);
   create_field_groups(h);
@@ -601,7 +650,7 @@ void write_results_contents(ResultsFileHandles& h, const std::string& path, cons
   }
 
   PartDigests digests(h, meta, rows);
-  write_journal_rows(h, scales, digests, journal, path, stop);
+  write_journal_rows(h, scales, digests, journal, path, stop, parallel);
   h.digest_set.reset();
   h.part_group.reset();
   h.open.clear();
@@ -609,7 +658,7 @@ void write_results_contents(ResultsFileHandles& h, const std::string& path, cons
   scales.xyz.reset();
   scales.xyz_col.reset();
 
-  write_tables(h.file.get(), tables);
+  write_tables(h.file.get(), tables_of());
   close_complete_file(h, path);
 }
 
@@ -640,13 +689,21 @@ void discard_failed_file(ResultsFileHandles& h, const std::string& path) {
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
                         bool exclusive, const std::atomic<bool>* stop) {
+  write_results_file(
+      path, meta, journal, [&tables] { return tables; }, exclusive, stop, nullptr);
+}
+
+void write_results_file(const std::string& path, const ResultsMeta& meta,
+                        const ResultsJournal& journal,
+                        const std::function<std::vector<Table>()>& tables, bool exclusive,
+                        const std::atomic<bool>* stop, const ParallelFor* parallel) {
   h5::ErrorSilencer quiet;
   ResultsFileHandles h;
   bool created = false;
   try {
     h.file = h5::create_file(path, exclusive);
     created = true;
-    write_results_contents(h, path, meta, journal, tables, stop);
+    write_results_contents(h, path, meta, journal, tables, stop, parallel);
   } catch (const std::exception& e) {
     if (created) discard_failed_file(h, path);
     if (dynamic_cast<const Interrupted*>(&e) != nullptr) throw;

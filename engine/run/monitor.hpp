@@ -9,9 +9,13 @@
 #include <vector>
 
 #include "dynamics/closed_loop.hpp"
+#include "run/monitor_arith.hpp"
 #include "run/run.hpp"
 
 namespace basin::run_detail {
+
+// The tag of the scalar monitor's instantiations of monitor_arith.hpp.
+struct Scalar {};
 
 // True when the relative equilibrium of the run's nominal loop nearest to the attitude of x is
 // the target (run.cpp).
@@ -136,14 +140,9 @@ class ToleranceTest {
     return n < 0 && m < 0 ? -1 : 0;
   }
   int side(const AngleParts& p) const {
-    if (!(std::isfinite(p.s) && std::isfinite(p.c) && p.s >= 0.0) || std::isnan(tan_lo_)) return 0;
-    if (p.c > 0.0) {
-      if (p.s < p.c * tan_lo_) return -1;
-      if (p.s > p.c * tan_hi_) return 1;
-      return 0;
-    }
-    if (p.c < 0.0 || p.s > 0.0) return 1;  // at least 90 degrees
-    return 0;
+    if (std::isnan(tan_lo_)) return 0;
+    const auto [inside, outside] = tolerance_sides<Scalar>(p.s, p.c, tan_lo_, tan_hi_);
+    return inside ? -1 : outside ? 1 : 0;
   }
   double tol_, tan_lo_, tan_hi_;
 };
@@ -350,26 +349,30 @@ class ActuatorStats {
   // |M| and |H| at the right end.
   void step_parts(double dt, double nl, double nr, unsigned left_limits, unsigned right_limits,
                   const Vec3& M_abs, const Vec3& H_abs) {
-    effort_ += 0.5 * dt * (nl + nr);
-    square_ += 0.5 * dt * (nl * nl + nr * nr);
-    saturated_ += 0.5 * dt * ((left_limits != 0 ? 1.0 : 0.0) + (right_limits != 0 ? 1.0 : 0.0));
-    at_momentum_limit_ += 0.5 * dt *
-                          (((left_limits & kMomentumLimited) != 0 ? 1.0 : 0.0) +
-                           ((right_limits & kMomentumLimited) != 0 ? 1.0 : 0.0));
+    const auto flag = [](bool on) { return on ? 1.0 : 0.0; };
+    add_torque_step<Scalar>(effort_, square_, saturated_, at_momentum_limit_, dt, nl, nr,
+                            flag(left_limits != 0), flag(right_limits != 0),
+                            flag((left_limits & kMomentumLimited) != 0),
+                            flag((right_limits & kMomentumLimited) != 0));
     torque_peak_ = torque_peak_.cwiseMax(M_abs);
     momentum_peak_ = momentum_peak_.cwiseMax(H_abs);
   }
-  // What step_parts changes for a rigid plant (no limits, no wheels): for a loop that takes
-  // such steps itself (the lanes' quiet steps, lanes.cpp).
+  // What step_parts changes: for a loop that takes such steps itself (the lanes' quiet steps,
+  // lanes.cpp).
   struct Running {
-    double effort, square;
-    Vec3 torque_peak;
+    double effort, square, saturated, at_momentum_limit;
+    Vec3 torque_peak, momentum_peak;
   };
-  Running running() const { return {effort_, square_, torque_peak_}; }
+  Running running() const {
+    return {effort_, square_, saturated_, at_momentum_limit_, torque_peak_, momentum_peak_};
+  }
   void set_running(const Running& r) {
     effort_ = r.effort;
     square_ = r.square;
+    saturated_ = r.saturated;
+    at_momentum_limit_ = r.at_momentum_limit;
     torque_peak_ = r.torque_peak;
+    momentum_peak_ = r.momentum_peak;
   }
 
   void finish(double t_end, RunOutputs& r) const {
@@ -503,47 +506,56 @@ class Monitor {
   }
 
   // Quiet steps (the lanes' vector path, lanes.cpp): while the quantities at a step's end stay
-  // within these bounds, observe_parts (with momentum 0) would change nothing but the running
-  // maxima, last_above and the window, so a loop may take the step without it, updating those
-  // itself (running, set_running, add_window_point), and call observe_parts for any other
-  // step. The bounds: the tolerance test decided quickly (ToleranceTest::lo, hi) on the same
-  // side as the last step (`inside`); rate <= rate_bound; (rate < rate_tol) == at_rest; not
-  // (inside and V < cert_level); not (t − rest_since >= dwell). `possible` is false when no step
-  // can be quiet (a decided run, a tolerance without the quick test, a momentum bound that 0
-  // fails, the window rule).
+  // within these bounds, observe_parts would change nothing but the running maxima, last_above
+  // and the window, so a loop may take the step without it, updating those itself (running,
+  // set_running, add_window_point), and call observe_parts for any other step. The bounds: the
+  // tolerance test decided quickly (ToleranceTest::lo, hi) on the same side as the last step
+  // (`inside`); rate <= rate_bound and momentum <= momentum_bound; (rate < rate_tol) == at_rest;
+  // not (inside and V < cert_level); not (t − rest_since >= dwell). Under the window rule there
+  // is no rest (rate_tol is −∞), and the next check of the window is that last bound (rest_since
+  // = the check's time, dwell = 0; NaN without early stop). `possible` is false when no step can
+  // be quiet (a decided run, a tolerance without the quick test).
   struct QuietBounds {
     bool possible, inside, at_rest;
-    double tan_lo, tan_hi, rate_tol, rate_bound, rest_since, dwell, cert_level;
+    double tan_lo, tan_hi, rate_tol, rate_bound, momentum_bound, rest_since, dwell, cert_level;
   };
   QuietBounds quiet_bounds() const {
     QuietBounds b{};
-    b.possible = outcome_ == Outcome::not_settled && !std::isnan(tol_test_.lo()) &&
-                 0.0 <= conv_.momentum_bound && momentum_max_ >= 0.0 && !window_rule_;
+    b.possible = outcome_ == Outcome::not_settled && !std::isnan(tol_test_.lo());
     b.inside = was_inside_;
-    b.at_rest = !std::isnan(rest_since_);
     b.tan_lo = tol_test_.lo();
     b.tan_hi = tol_test_.hi();
-    b.rate_tol = conv_.rate_tol;
     b.rate_bound = conv_.rate_bound;
-    b.rest_since = rest_since_;  // NaN when not at rest: t − NaN >= dwell never holds
-    // The dwell's end is an event whether or not it may stop the run (observe_parts judges the
-    // rest there either way).
-    b.dwell = dwell_;
+    b.momentum_bound = conv_.momentum_bound;
+    if (window_rule_) {
+      b.at_rest = false;
+      b.rate_tol = -kInf;
+      b.rest_since = conv_.stop_on_dwell ? next_check_ : kNaN;
+      b.dwell = 0.0;
+    } else {
+      b.at_rest = !std::isnan(rest_since_);
+      b.rate_tol = conv_.rate_tol;
+      b.rest_since = rest_since_;  // NaN when not at rest: t − NaN >= dwell never holds
+      // The dwell's end is an event whether or not it may stop the run (observe_parts judges
+      // the rest there either way).
+      b.dwell = dwell_;
+    }
     // Once certified (and not stopped by it), V no longer matters.
     b.cert_level = cert_level_ > 0.0 && !certified_ ? cert_level_ : -kInf;
     return b;
   }
   struct Running {
-    double drift, rate_max, last_above;
+    double drift, rate_max, momentum_max, last_above;
   };
-  Running running() const { return {drift_, rate_max_, last_above_}; }
+  Running running() const { return {drift_, rate_max_, momentum_max_, last_above_}; }
   void set_running(const Running& r) {
     drift_ = r.drift;
     rate_max_ = r.rate_max;
+    momentum_max_ = r.momentum_max;
     last_above_ = r.last_above;
   }
-  void add_window_point(double t, double sn, double cn, double sm, double cm) {
-    window_.add(t, sn, cn, sm, cm);
+  void add_window_point(double t, double sn, double cn, double sm, double cm, double rate) {
+    window_.add(t, sn, cn, sm, cm, rate);
   }
 
   // Classification at the horizon t, x the final state, for a run that was not stopped early.

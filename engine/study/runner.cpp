@@ -3,12 +3,16 @@
 #include <fmt/core.h>
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/parallel_pipeline.h>
+#include <oneapi/tbb/task_group.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -250,6 +254,51 @@ bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
   return true;
 }
 
+// The same on this process's threads (the TBB arena the runner set up): the tables are built on
+// one while the file's /samples are written, and the chunks of /samples are compressed on all.
+// The study's last serial part, which set how far a study scaled on two threads
+// (docs/PERFORMANCE.md). Returns false, writing nothing, when the stop flag interrupts the
+// tables or the rows.
+bool write_via_temporary_parallel(const StudyPlan& plan, const ResultsJournal& journal,
+                                  OutputFile& output, bool quiet, const std::atomic<bool>* stop) {
+  std::vector<Table> tables;
+  bool interrupted = false;
+  std::exception_ptr failed;
+  oneapi::tbb::task_group building;
+  building.run([&] {
+    try {
+      tables = build_tables(plan, journal, quiet, stop);
+    } catch (const TablesInterrupted&) {
+      interrupted = true;
+    } catch (...) {
+      failed = std::current_exception();
+    }
+  });
+  const ParallelFor parallel = [](std::size_t n, const std::function<void(std::size_t)>& job) {
+    oneapi::tbb::parallel_for(std::size_t{0}, n, job);
+  };
+  const auto built = [&]() -> std::vector<Table> {
+    building.wait();
+    if (failed) std::rethrow_exception(failed);
+    if (interrupted) throw Interrupted(output.path() + ": interrupted while building the tables");
+    return std::move(tables);
+  };
+  try {
+    write_results_file(output.reserve(), plan.meta, journal, built, /*exclusive=*/true, stop,
+                       &parallel);
+    output.commit();
+  } catch (const Interrupted&) {
+    building.wait();
+    output.discard();
+    return false;  // every row is journaled; a resume writes the file
+  } catch (...) {
+    building.wait();  // the task refers to this frame
+    throw;
+  }
+  fs::remove(journal.path());
+  return true;
+}
+
 }  // namespace
 
 OutputRules results_output_rules(const StudyPlan& plan, bool overwrite,
@@ -268,16 +317,21 @@ bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, O
                          bool quiet, const std::atomic<bool>* stop) {
   // Complete: derive the tables from the journal, write the HDF5 file beside the output and
   // rename it into place, so that the output name only ever holds a complete file.
+  if (journal.rows() != plan.study_rows())
+    throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
+                                         journal.path(), journal.rows(), plan.study_rows(),
+                                         output.path()));
+  // With more than one thread, the tables and the compression of /samples run at once; one
+  // thread keeps the serial path (the same file).
+  if (oneapi::tbb::global_control::active_value(
+          oneapi::tbb::global_control::max_allowed_parallelism) > 1)
+    return write_via_temporary_parallel(plan, journal, output, quiet, stop);
   std::vector<Table> tables;
   try {
     tables = build_tables(plan, journal, quiet, stop);
   } catch (const TablesInterrupted&) {
     return false;  // every row is journaled; a resume only builds the tables and writes the file
   }
-  if (journal.rows() != plan.study_rows())
-    throw std::runtime_error(fmt::format("{}: holds {} rows, the study has {}; not writing {}",
-                                         journal.path(), journal.rows(), plan.study_rows(),
-                                         output.path()));
   return write_via_temporary(plan.meta, journal, tables, output, stop);
 }
 
