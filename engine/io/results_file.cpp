@@ -127,7 +127,7 @@ void write_column(hid_t group, const std::string& table, const Column& c) {
                                 std::to_string(product));
   }
   h5::Handle d = h5::create_dataset(group, c.name, integer ? H5T_STD_I64LE : H5T_IEEE_F64LE, shape,
-                                    {kChunkRows, 4});
+                                    {kChunkRows, kDeflateLevel});
   if (size > 0) {
     const void* data = integer ? static_cast<const void*>(c.i64.data()) : c.f64.data();
     h5::check(H5Dwrite(d.get(), integer ? H5T_NATIVE_INT64 : H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
@@ -427,7 +427,7 @@ void create_field_groups(ResultsFileHandles& h) {
 // readers and xarray see named dimensions instead of phony ones.
 SampleScales create_sample_scales(hid_t samples, std::uint64_t rows) {
   SampleScales s;
-  s.run = h5::create_dataset(samples, kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, 4});
+  s.run = h5::create_dataset(samples, kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, kDeflateLevel});
   h5::set_scale(s.run.get(), kRunScale);
   h5::write_attr(s.run.get(), "description",
                  std::string("row number of /samples (dimension scale)"));
@@ -452,7 +452,7 @@ ResultsFileHandles::OpenField create_field_dataset(const ResultsFileHandles& h,
   const hid_t group = in_samples ? h.samples.get() : h.diagnostics.get();
   const bool is_enum = f.file == FileType::e8;
   h5::Handle d = h5::create_dataset(group, f.name, is_enum ? outcome_file : file_h5type(f.file),
-                                    field_shape(f, rows), {kChunkRows, 4});
+                                    field_shape(f, rows), {kChunkRows, kDeflateLevel});
   if (f.units[0] != '\0') h5::write_attr(d.get(), "units", std::string(f.units));
   h5::write_attr(d.get(), "description", std::string(f.description));
   h5::write_attr(d.get(), "role", std::string(field_role(f)));
@@ -476,7 +476,7 @@ class PartDigests {
     if (blocks_.empty()) return;
     h.part_group = h5::create_group(h.file.get(), "/part");
     h.digest_set = h5::create_dataset(h.part_group.get(), "record_digest", H5T_STD_U64LE, {rows},
-                                      {kChunkRows, 4});
+                                      {kChunkRows, kDeflateLevel});
     h5::write_attr(h.digest_set.get(), "description",
                    std::string("keyed digest of each row's /samples fields and its study row "
                                "(docs/RESULTS.md#part-files), checked by basin merge"));

@@ -445,7 +445,7 @@ TEST_CASE("results file: 20000-row round trip of every field, bit-exact") {
       REQUIRE(!L.chunk.empty());
       CHECK(L.chunk[0] == 4096);
       CHECK(L.deflate);
-      CHECK(L.deflate_level == 4);
+      CHECK(L.deflate_level == static_cast<unsigned>(kDeflateLevel));
       CHECK(L.shuffle);
       CHECK(r.has_attr(p, "description"));
     }
