@@ -427,7 +427,8 @@ void create_field_groups(ResultsFileHandles& h) {
 // readers and xarray see named dimensions instead of phony ones.
 SampleScales create_sample_scales(hid_t samples, std::uint64_t rows) {
   SampleScales s;
-  s.run = h5::create_dataset(samples, kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, kDeflateLevel});
+  s.run =
+      h5::create_dataset(samples, kRunScale, H5T_STD_I64LE, {rows}, {kChunkRows, kDeflateLevel});
   h5::set_scale(s.run.get(), kRunScale);
   h5::write_attr(s.run.get(), "description",
                  std::string("row number of /samples (dimension scale)"));

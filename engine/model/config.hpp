@@ -154,10 +154,10 @@ struct IntegratorOptions {
   double atol = 1e-12;
   double t_final = 200.0;            // horizon [s]
   std::int64_t max_steps = 2000000;  // budget of attempted steps (accepted + rejected)
-  double min_step = 0.0;             // [s]; 0 → 1e-12·max(1, t_final). Below it: integrator_failure
-  double max_step = kInf;            // [s]
-  double fixed_step = 0.0;           // [s]; rk4 only
-  double max_wall_seconds = kInf;    // per-run wall-clock limit → timeout
+  double min_step = 0.0;    // [s]; 0 → 1e-12·max(1, t_final). Below it: integrator_failure
+  double max_step = kInf;   // [s]
+  double fixed_step = 0.0;  // [s]; rk4 only
+  double max_wall_seconds = kInf;  // per-run wall-clock limit → timeout
 };
 
 struct ConvergenceOptions {
