@@ -897,6 +897,122 @@ template <class V, class S, std::size_t W, class M>
   return vselect<V>(due, vselect<V>(nw < ns, vmin(ts, (nw * period) + delay), ts), t_event);
 }
 
+// p[lane...] = v where mask holds; the rest of p unchanged.
+template <class V, class M>
+[[gnu::always_inline]] inline void store_where(double* p, const M& mask, const V& v) {
+  vstore(p, vselect<V>(mask, v, vload<V>(p)));
+}
+
+// Whether the monitor would let the step ending at t1 with quantities q pass unobserved
+// (Monitor::quiet_bounds): both errors stay on the side of the tolerance they were on
+// (was_inside), the rest state does not change, the rate and momentum stay within their bounds,
+// a lane inside the tolerance stays above its certificate level, and no dwell time is reached.
+template <class V, std::size_t W, class M>
+[[gnu::always_inline]] inline auto quiet_monitor_ok(const Slots<W>& s, std::size_t lane,
+                                                    const StepEnd<V>& q, const V& t1,
+                                                    const M& was_inside) {
+  const V zero(0.0);
+  // ToleranceTest::side of each error: −1 surely inside (neg), +1 surely outside (pos), else
+  // undecided; the parts of a finite state are finite unless they overflow, which is undecided.
+  const V lo = vload<V>(&s.tan_lo[lane]), hi = vload<V>(&s.tan_hi[lane]);
+  const auto [neg_n, pos_n] = run_detail::tolerance_sides<Unit>(q.sn, q.cn, lo, hi);
+  const auto [neg_m, pos_m] = run_detail::tolerance_sides<Unit>(q.sm, q.cm, lo, hi);
+  const auto inside = neg_n && neg_m;
+  const auto outside = (pos_n || pos_m) && (neg_n || pos_n) && (neg_m || pos_m);
+  const auto at_rest = vload<V>(&s.at_rest[lane]) != zero;
+  const auto rest_now = q.rate < vload<V>(&s.rate_tol[lane]);
+  return ((was_inside && inside) || (!was_inside && outside)) &&
+         ((at_rest && rest_now) || (!at_rest && !rest_now)) &&
+         q.rate <= vload<V>(&s.rate_bound[lane]) &&
+         q.momentum <= vload<V>(&s.momentum_bound[lane]) &&
+         !(was_inside && q.lyapunov < vload<V>(&s.cert_level[lane])) &&
+         !(t1 - vload<V>(&s.rest_since[lane]) >= vload<V>(&s.dwell[lane]));
+}
+
+// ActuatorStats::step_parts over [t0, t1] for the lanes that take their quiet step, with the
+// torque at the step's end (the one held during it): the effort, its square, the saturated
+// time, the time at the momentum limit, the peaks, and the step's end as the next one's start.
+template <class V, std::size_t W, class M>
+[[gnu::always_inline]] inline void add_quiet_torque_step(Slots<W>& s, std::size_t lane,
+                                                         const M& take, const StepEnd<V>& q,
+                                                         const V& t0, const V& t1) {
+  const V zero(0.0), one(1.0);
+  const V left_tl = vload<V>(&s.left_torque_limited[lane]);
+  const V left_ml = vload<V>(&s.left_momentum_limited[lane]);
+  const V left_any = vselect<V>(left_tl != zero || left_ml != zero, one, zero);
+  const V right_any = vselect<V>(q.torque_limited != zero || q.momentum_limited != zero, one, zero);
+  V effort = vload<V>(&s.effort[lane]), square = vload<V>(&s.square[lane]);
+  V saturated = vload<V>(&s.saturated[lane]), at_limit = vload<V>(&s.at_momentum_limit[lane]);
+  run_detail::add_torque_step<Unit>(effort, square, saturated, at_limit, t1 - t0,
+                                    vload<V>(&s.left_norm[lane]), q.torque_norm, left_any,
+                                    right_any, left_ml, q.momentum_limited);
+  store_where(&s.effort[lane], take, effort);
+  store_where(&s.square[lane], take, square);
+  store_where(&s.saturated[lane], take, saturated);
+  store_where(&s.at_momentum_limit[lane], take, at_limit);
+  const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
+  const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
+  for (std::size_t i = 0; i < 3; ++i) {
+    store_where(&s.torque_peak[i][lane], take, vmax(vload<V>(&s.torque_peak[i][lane]), *tabs[i]));
+    store_where(&s.momentum_peak[i][lane], take,
+                vmax(vload<V>(&s.momentum_peak[i][lane]), *habs[i]));
+  }
+  store_where(&s.left_norm[lane], take, q.torque_norm);
+  store_where(&s.left_torque_limited[lane], take, q.torque_limited);
+  store_where(&s.left_momentum_limited[lane], take, q.momentum_limited);
+}
+
+// Monitor::observe_parts of the quiet step ending at t1 for the lanes that take it, and the
+// window's point staged in this row (NaN in a lane that takes none).
+template <class V, std::size_t W, class M, class I>
+[[gnu::always_inline]] inline void observe_quiet_step(Slots<W>& s, std::size_t lane, const M& take,
+                                                      const I& was_inside, const StepEnd<V>& q,
+                                                      const V& t1) {
+  store_where(&s.drift_max[lane], take, vmax(vload<V>(&s.drift_max[lane]), q.drift));
+  store_where(&s.rate_max[lane], take, vmax(vload<V>(&s.rate_max[lane]), q.rate));
+  store_where(&s.momentum_max[lane], take, vmax(vload<V>(&s.momentum_max[lane]), q.momentum));
+  store_where(&s.last_above[lane], take && !was_inside, t1);
+  store_where(&s.e_last[0][lane], take, q.sn);
+  store_where(&s.e_last[1][lane], take, q.cn);
+  store_where(&s.e_last[2][lane], take, q.sm);
+  store_where(&s.e_last[3][lane], take, q.cm);
+  vstore(&s.stage_t[s.row][lane],
+         vselect<V>(take, t1, V(std::numeric_limits<double>::quiet_NaN())));
+  vstore(&s.stage_e[s.row][0][lane], q.sn);
+  vstore(&s.stage_e[s.row][1][lane], q.cn);
+  vstore(&s.stage_e[s.row][2][lane], q.sm);
+  vstore(&s.stage_e[s.row][3][lane], q.cm);
+  vstore(&s.stage_rate[s.row][lane], q.rate);
+}
+
+// The driver's prepare() after the quiet steps (taken where `take`, retried smaller where only
+// `quiet`): dt = min(dt, max_step, t_final − t), then cut to end on the next control event; the
+// lane's time, event, rejection flag and counters move on; every other lane is an event.
+template <class V, std::size_t W, class M, class Q>
+[[gnu::always_inline]] inline void prepare_after_quiet_step(Slots<W>& s, std::size_t lane,
+                                                            const M& take, const Q& quiet,
+                                                            const V& t0, const V& t1,
+                                                            const V& dt_next, const V& dt_reject,
+                                                            const V& t_next_event) {
+  const V zero(0.0), one(1.0);
+  const V t_final = vload<V>(&s.t_final[lane]), max_step = vload<V>(&s.max_step[lane]);
+  const V quiet_left = vload<V>(&s.quiet_left[lane]);
+  const V t_start = vselect<V>(take, t1, t0);
+  const V h = vmin(vmin(vselect<V>(take, dt_next, dt_reject), max_step), t_final - t_start);
+  const V to_next = t_next_event - t_start;
+  const auto cut = to_next <= h;
+  store_where(&s.dt[lane], quiet, vselect<V>(cut, to_next, h));
+  store_where(&s.dt_free[lane], quiet, h);
+  store_where(&s.to_event[lane], quiet, vselect<V>(cut, one, zero));
+  store_where(&s.t_event[lane], take, t_next_event);
+  store_where(&s.t[lane], take, t1);
+  store_where(&s.rejected[lane], quiet, vselect<V>(take, zero, one));
+  store_where(&s.quiet_left[lane], quiet, quiet_left - one);
+  store_where(&s.quiet_attempts[lane], quiet, vload<V>(&s.quiet_attempts[lane]) + one);
+  store_where(&s.quiet_steps[lane], take, vload<V>(&s.quiet_steps[lane]) + one);
+  vstore(&s.event[lane], vselect<V>(quiet, zero, one));
+}
+
 template <class V, bool kHairer, class F, std::size_t W, class M>
 [[gnu::always_inline]] inline void quiet_step(const F& f, Slots<W>& s, std::size_t lane,
                                               const M& accepted, const V& err, const V& dt,
@@ -907,7 +1023,7 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
     return h > zero && is_finite(h);
   };
   const V t0 = vload<V>(&s.t[lane]);
-  const V t_final = vload<V>(&s.t_final[lane]), max_step = vload<V>(&s.max_step[lane]);
+  const V t_final = vload<V>(&s.t_final[lane]);
   const V quiet_left = vload<V>(&s.quiet_left[lane]);
   const V was_rejected = vload<V>(&s.rejected[lane]);
   const V t_event = vload<V>(&s.t_event[lane]);
@@ -921,22 +1037,8 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
   const V t1 = vselect<V>(to_event, t_event, t0 + dt);
   dt_next = vselect<V>(to_event, vmax(dt_next, vload<V>(&s.dt_free[lane])), dt_next);
 
-  // ToleranceTest::side of each error: −1 surely inside (neg), +1 surely outside (pos), else
-  // undecided; the parts of a finite state are finite unless they overflow, which is undecided.
-  const V lo = vload<V>(&s.tan_lo[lane]), hi = vload<V>(&s.tan_hi[lane]);
-  const auto [neg_n, pos_n] = run_detail::tolerance_sides<Unit>(q.sn, q.cn, lo, hi);
-  const auto [neg_m, pos_m] = run_detail::tolerance_sides<Unit>(q.sm, q.cm, lo, hi);
-  const auto inside = neg_n && neg_m;
-  const auto outside = (pos_n || pos_m) && (neg_n || pos_n) && (neg_m || pos_m);
   const auto was_inside = vload<V>(&s.was_inside[lane]) != zero;
-  const auto at_rest = vload<V>(&s.at_rest[lane]) != zero;
-  const auto rest_now = q.rate < vload<V>(&s.rate_tol[lane]);
-  const auto monitor_ok = ((was_inside && inside) || (!was_inside && outside)) &&
-                          ((at_rest && rest_now) || (!at_rest && !rest_now)) &&
-                          q.rate <= vload<V>(&s.rate_bound[lane]) &&
-                          q.momentum <= vload<V>(&s.momentum_bound[lane]) &&
-                          !(was_inside && q.lyapunov < vload<V>(&s.cert_level[lane])) &&
-                          !(t1 - vload<V>(&s.rest_since[lane]) >= vload<V>(&s.dwell[lane]));
+  const auto monitor_ok = quiet_monitor_ok(s, lane, q, t1, was_inside);
   // The guarded loop's after() and prepare() of an accepted step and of a rejected one; an
   // accepted step that reaches the next control event is an event (its sample or switch) unless
   // the kernel may take the lane's samples itself.
@@ -947,50 +1049,8 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
       may && err > one && dt_reject >= vload<V>(&s.min_step[lane]) && is_finite(dt_reject);
   const auto quiet = take || reject;
 
-  const auto update = [&](double* p, const auto& mask, const V& v) __attribute__((always_inline)) {
-    vstore(p, vselect<V>(mask, v, vload<V>(p)));
-  };
-  // ActuatorStats::step_parts over [t0, t1], with the torque at the step's end (the one held
-  // during it).
-  const V left_tl = vload<V>(&s.left_torque_limited[lane]);
-  const V left_ml = vload<V>(&s.left_momentum_limited[lane]);
-  const V left_any = vselect<V>(left_tl != zero || left_ml != zero, one, zero);
-  const V right_any = vselect<V>(q.torque_limited != zero || q.momentum_limited != zero, one, zero);
-  V effort = vload<V>(&s.effort[lane]), square = vload<V>(&s.square[lane]);
-  V saturated = vload<V>(&s.saturated[lane]), at_limit = vload<V>(&s.at_momentum_limit[lane]);
-  run_detail::add_torque_step<Unit>(effort, square, saturated, at_limit, t1 - t0,
-                                    vload<V>(&s.left_norm[lane]), q.torque_norm, left_any,
-                                    right_any, left_ml, q.momentum_limited);
-  update(&s.effort[lane], take, effort);
-  update(&s.square[lane], take, square);
-  update(&s.saturated[lane], take, saturated);
-  update(&s.at_momentum_limit[lane], take, at_limit);
-  const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
-  const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
-  for (std::size_t i = 0; i < 3; ++i) {
-    update(&s.torque_peak[i][lane], take, vmax(vload<V>(&s.torque_peak[i][lane]), *tabs[i]));
-    update(&s.momentum_peak[i][lane], take, vmax(vload<V>(&s.momentum_peak[i][lane]), *habs[i]));
-  }
-  update(&s.left_norm[lane], take, q.torque_norm);
-  update(&s.left_torque_limited[lane], take, q.torque_limited);
-  update(&s.left_momentum_limited[lane], take, q.momentum_limited);
-  // Monitor::observe_parts.
-  update(&s.drift_max[lane], take, vmax(vload<V>(&s.drift_max[lane]), q.drift));
-  update(&s.rate_max[lane], take, vmax(vload<V>(&s.rate_max[lane]), q.rate));
-  update(&s.momentum_max[lane], take, vmax(vload<V>(&s.momentum_max[lane]), q.momentum));
-  update(&s.last_above[lane], take && !was_inside, t1);
-  update(&s.e_last[0][lane], take, q.sn);
-  update(&s.e_last[1][lane], take, q.cn);
-  update(&s.e_last[2][lane], take, q.sm);
-  update(&s.e_last[3][lane], take, q.cm);
-  // The window's point, staged; NaN in a row that holds none of the lane's.
-  vstore(&s.stage_t[s.row][lane],
-         vselect<V>(take, t1, V(std::numeric_limits<double>::quiet_NaN())));
-  vstore(&s.stage_e[s.row][0][lane], q.sn);
-  vstore(&s.stage_e[s.row][1][lane], q.cn);
-  vstore(&s.stage_e[s.row][2][lane], q.sm);
-  vstore(&s.stage_e[s.row][3][lane], q.cm);
-  vstore(&s.stage_rate[s.row][lane], q.rate);
+  add_quiet_torque_step(s, lane, take, q, t0, t1);
+  observe_quiet_step(s, lane, take, was_inside, q, t1);
   // The samples and switches at t1 (run.cpp's StepBook::accepted after the monitor), which
   // change the torque from there on.
   V t_next_event = t_event;
@@ -998,21 +1058,145 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
     const auto due = take && at_event;
     if (any_of(due)) t_next_event = take_samples(f, s, lane, due, t1, t_event);
   }
-  // prepare(): dt = min(dt, max_step, t_final − t), then cut to end on the next control event.
-  const V t_start = vselect<V>(take, t1, t0);
-  const V h = vmin(vmin(vselect<V>(take, dt_next, dt_reject), max_step), t_final - t_start);
-  const V to_next = t_next_event - t_start;
-  const auto cut = to_next <= h;
-  update(&s.dt[lane], quiet, vselect<V>(cut, to_next, h));
-  update(&s.dt_free[lane], quiet, h);
-  update(&s.to_event[lane], quiet, vselect<V>(cut, one, zero));
-  update(&s.t_event[lane], take, t_next_event);
-  update(&s.t[lane], take, t1);
-  update(&s.rejected[lane], quiet, vselect<V>(take, zero, one));
-  update(&s.quiet_left[lane], quiet, quiet_left - one);
-  update(&s.quiet_attempts[lane], quiet, vload<V>(&s.quiet_attempts[lane]) + one);
-  update(&s.quiet_steps[lane], take, vload<V>(&s.quiet_steps[lane]) + one);
-  vstore(&s.event[lane], vselect<V>(quiet, zero, one));
+  prepare_after_quiet_step(s, lane, take, quiet, t0, t1, dt_next, dt_reject, t_next_event);
+}
+
+// odeint's error norm of a step from x (derivative k1) to xn with error estimate xerr: the
+// largest ratio num_i / den_i, found by comparing cross products (num_i den < num den_i) and
+// divided once: one division instead of N. A NaN ratio never wins, as in odeint's maximum.
+// fin is 1 where every component of xn is finite, else 0.
+template <class V, std::size_t N>
+[[gnu::always_inline]] inline V error_norm(const V (&x)[N], const V (&k1)[N], const V (&xn)[N],
+                                           const V (&xerr)[N], const V& dt, const V& atol,
+                                           const V& rtol, V& fin) {
+  const V abs_dt = vabs(dt);
+  V num(0.0), den(1.0);
+  fin = V(1.0);
+  _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
+    const V num_i = vabs(xerr[i]);
+    const V den_i = vfma(rtol, vfma(abs_dt, vabs(k1[i]), vabs(x[i])), atol);
+    const auto larger = num * den_i < num_i * den;
+    num = vselect<V>(larger, num_i, num);
+    den = vselect<V>(larger, den_i, den);
+    fin = fin * finite01(xn[i]);
+  }
+  return num / den;
+}
+
+// The step's start (x, k1) into xp, kp, and its end (xn, kn) as the state where accepted.
+template <class V, std::size_t N, std::size_t W, class M>
+[[gnu::always_inline]] inline void move_accepted(Slots<W>& s, std::size_t lane, const M& accepted,
+                                                 const V (&x)[N], const V (&k1)[N],
+                                                 const V (&xn)[N], const V (&kn)[N]) {
+  _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
+    vstore(&s.xp[i][lane], x[i]);
+    vstore(&s.kp[i][lane], k1[i]);
+    vstore(&s.x[i][lane], vselect<V>(accepted, xn[i], x[i]));
+    vstore(&s.k[i][lane], vselect<V>(accepted, kn[i], k1[i]));
+  }
+}
+
+// The pair's next step sizes after a step of size dt with error err (see step_lanes): an
+// accepted lane's, into dt_accept and returned, and a rejected one's, into dt_reject.
+template <class V, class Tab, std::size_t W>
+[[gnu::always_inline]] inline V next_step_sizes(Slots<W>& s, std::size_t lane, const V& err,
+                                                const V& dt) {
+  V dt_accept;
+  if constexpr (Tab::kHairerControl) {
+    // DOP853's own controller (Hairer's code: safety 0.9, exponent 1/8, factors within
+    // [1/3, 6]); the driver caps the growth at 1 after a rejected attempt.
+    const V fac = V(0.9) * grow_root<8>(err);
+    dt_accept = dt * vmin(V(6.0), vmax(V(1.0 / 3.0), fac));
+    vstore(&s.dt_reject[lane], dt * vmax(V(1.0 / 3.0), fac));
+  } else {
+    constexpr double kMinError = [] {
+      double r = 1.0;
+      for (int i = 0; i < Tab::kOrder; ++i) r /= 5.0;
+      return r;
+    }();
+    const V grow = V(0.9) * grow_root<Tab::kOrder>(vmax(V(kMinError), err));
+    dt_accept = vselect<V>(err < V(0.5), dt * grow, dt);
+    // Only a rejected lane reads its shrunk step, so the roots are taken only when one is.
+    // The root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
+    if (any_of(err > V(1.0))) {
+      const V shrink = V(0.9) * inv_root<Tab::kErrorOrder - 1>(vmin(err, V(1e300)));
+      vstore(&s.dt_reject[lane], dt * vmax(shrink, V(0.2)));
+    }
+  }
+  vstore(&s.dt_accept[lane], dt_accept);
+  return dt_accept;
+}
+
+// V = ½ ω1ᵀJω1 + U, 2U = 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|², needed only by a lane
+// with a certificate whose errors (in q) may both be inside the tolerance (run/monitor.hpp asks
+// for V only then): skipped when no lane is such; NaN then.
+template <class V, class S, std::size_t W>
+[[gnu::always_inline]] inline V lyapunov_where_needed(const Loop<V, S, W>& f, const Slots<W>& s,
+                                                      std::size_t lane, const V3<V>& w1,
+                                                      const V3<V>& a, const V3<V>& b,
+                                                      const StepEnd<V>& q) {
+  const V t_out = vload<V>(&s.tan_outside[lane]);
+  const auto may_need_V = (vload<V>(&s.has_certificate[lane]) != V(0.0)) &&
+                          !(q.sn > q.cn * t_out) && !(q.sm > q.cm * t_out);
+  V lyapunov = V(std::numeric_limits<double>::quiet_NaN());
+  if (any_of(may_need_V)) {
+    const V3<V> da = a - f.n, db = b - f.m;
+    const V U = V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
+                          f.lambda * dot(db, db));
+    lyapunov = V(0.5) * dot(w1, f.J * w1) + U;
+  }
+  return lyapunov;
+}
+
+// The monitor's quantities at the end state xn (run/monitor.hpp), into q and the slots: the
+// invariants' drift, the rate, the wheel momentum, the pointing errors' parts and V.
+template <class V, class S, std::size_t W>
+[[gnu::always_inline]] inline void monitor_quantities(const Loop<V, S, W>& f, Slots<W>& s,
+                                                      std::size_t lane, const V (&xn)[S::kN],
+                                                      StepEnd<V>& q) {
+  const V3<V> w1{xn[0], xn[1], xn[2]}, a{xn[3], xn[4], xn[5]}, b{xn[6], xn[7], xn[8]};
+  const V one(1.0);
+  q.drift = vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b)));
+  q.rate = vsqrt(dot(w1, w1));
+  q.momentum = V(0.0);
+  q.momentum_abs = {V(0.0), V(0.0), V(0.0)};
+  if constexpr (S::kWheels) {
+    const V3<V> H{xn[S::kH], xn[S::kH + 1], xn[S::kH + 2]};
+    q.momentum = vsqrt(dot(H, H));
+    q.momentum_abs = {vabs(H.x), vabs(H.y), vabs(H.z)};
+  }
+  vstore(&s.drift[lane], q.drift);
+  vstore(&s.rate[lane], q.rate);
+  vstore(&s.momentum[lane], q.momentum);
+  const V3<V> axn = cross(a, f.n), bxm = cross(b, f.m);
+  q.sn = vsqrt(dot(axn, axn)), q.cn = dot(a, f.n);
+  q.sm = vsqrt(dot(bxm, bxm)), q.cm = dot(b, f.m);
+  vstore(&s.sn[lane], q.sn);
+  vstore(&s.cn[lane], q.cn);
+  vstore(&s.sm[lane], q.sm);
+  vstore(&s.cm[lane], q.cm);
+  q.lyapunov = lyapunov_where_needed(f, s, lane, w1, a, b, q);
+  vstore(&s.V[lane], q.lyapunov);
+}
+
+// The torque statistics' quantities of the torque applied at the end state, into q and the
+// slots.
+template <class V, std::size_t W, class A>
+[[gnu::always_inline]] inline void torque_quantities(Slots<W>& s, std::size_t lane,
+                                                     const A& applied, StepEnd<V>& q) {
+  q.torque_norm = vsqrt(dot(applied.M, applied.M));
+  q.torque_abs = {vabs(applied.M.x), vabs(applied.M.y), vabs(applied.M.z)};
+  q.torque_limited = applied.torque_limited;
+  q.momentum_limited = applied.momentum_limited;
+  vstore(&s.torque_norm[lane], q.torque_norm);
+  vstore(&s.torque_limited[lane], q.torque_limited);
+  vstore(&s.momentum_limited[lane], q.momentum_limited);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
+    const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
+    vstore(&s.torque_abs[i][lane], *tabs[i]);
+    vstore(&s.momentum_abs[i][lane], *habs[i]);
+  }
 }
 
 // One attempted step of every lane of `s`, with odeint's error norm (controlled_runge_kutta,
@@ -1040,109 +1224,20 @@ void step_lanes(Slots<W>& s) {
     typename Loop<V, S, W>::Applied M;  // the torque at the end state, for the statistics
     rk_step<Tab>(f, t0, x, k1, dt, xn, kn, M, xerr);
 
-    const V atol = vload<V>(&s.atol[lane]), rtol = vload<V>(&s.rtol[lane]);
-    const V abs_dt = vabs(dt);
-    // The largest ratio num_i / den_i, found by comparing cross products (num_i den < num den_i)
-    // and divided once: one division instead of N. A NaN ratio never wins, as in odeint's
-    // maximum.
-    V num(0.0), den(1.0), fin(1.0);
-    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
-      const V num_i = vabs(xerr[i]);
-      const V den_i = vfma(rtol, vfma(abs_dt, vabs(k1[i]), vabs(x[i])), atol);
-      const auto larger = num * den_i < num_i * den;
-      num = vselect<V>(larger, num_i, num);
-      den = vselect<V>(larger, den_i, den);
-      fin = fin * finite01(xn[i]);
-    }
-    const V err = num / den;
+    V fin;
+    const V err =
+        error_norm(x, k1, xn, xerr, dt, vload<V>(&s.atol[lane]), vload<V>(&s.rtol[lane]), fin);
     // The accepted lanes move on (the driver, run/lanes.cpp, accepts by the same rule).
     const auto accepted =
         (vload<V>(&s.integrating[lane]) != V(0.0)) && !(err > V(1.0)) && (fin != V(0.0));
-    _Pragma("GCC unroll 13") for (std::size_t i = 0; i < N; ++i) {
-      vstore(&s.xp[i][lane], x[i]);
-      vstore(&s.kp[i][lane], k1[i]);
-      vstore(&s.x[i][lane], vselect<V>(accepted, xn[i], x[i]));
-      vstore(&s.k[i][lane], vselect<V>(accepted, kn[i], k1[i]));
-    }
+    move_accepted(s, lane, accepted, x, k1, xn, kn);
     vstore(&s.err[lane], err);
     vstore(&s.finite[lane], fin);
-    V dt_accept;
-    if constexpr (Tab::kHairerControl) {
-      // DOP853's own controller (Hairer's code: safety 0.9, exponent 1/8, factors within
-      // [1/3, 6]); the driver caps the growth at 1 after a rejected attempt.
-      const V fac = V(0.9) * grow_root<8>(err);
-      dt_accept = dt * vmin(V(6.0), vmax(V(1.0 / 3.0), fac));
-      vstore(&s.dt_reject[lane], dt * vmax(V(1.0 / 3.0), fac));
-    } else {
-      constexpr double kMinError = [] {
-        double r = 1.0;
-        for (int i = 0; i < Tab::kOrder; ++i) r /= 5.0;
-        return r;
-      }();
-      const V grow = V(0.9) * grow_root<Tab::kOrder>(vmax(V(kMinError), err));
-      dt_accept = vselect<V>(err < V(0.5), dt * grow, dt);
-      // Only a rejected lane reads its shrunk step, so the roots are taken only when one is.
-      // The root of a huge error only needs to reach the 0.2 floor: clamp it to stay finite.
-      if (any_of(err > V(1.0))) {
-        const V shrink = V(0.9) * inv_root<Tab::kErrorOrder - 1>(vmin(err, V(1e300)));
-        vstore(&s.dt_reject[lane], dt * vmax(shrink, V(0.2)));
-      }
-    }
-    vstore(&s.dt_accept[lane], dt_accept);
+    const V dt_accept = next_step_sizes<V, Tab>(s, lane, err, dt);
 
-    // The monitor's quantities at the end state (run/monitor.hpp).
-    const V3<V> w1{xn[0], xn[1], xn[2]}, a{xn[3], xn[4], xn[5]}, b{xn[6], xn[7], xn[8]};
-    const V one(1.0);
     StepEnd<V> q;
-    q.drift =
-        vmax(vmax(vabs(vsqrt(dot(a, a)) - one), vabs(vsqrt(dot(b, b)) - one)), vabs(dot(a, b)));
-    q.rate = vsqrt(dot(w1, w1));
-    q.momentum = V(0.0);
-    q.momentum_abs = {V(0.0), V(0.0), V(0.0)};
-    if constexpr (S::kWheels) {
-      const V3<V> H{xn[S::kH], xn[S::kH + 1], xn[S::kH + 2]};
-      q.momentum = vsqrt(dot(H, H));
-      q.momentum_abs = {vabs(H.x), vabs(H.y), vabs(H.z)};
-    }
-    vstore(&s.drift[lane], q.drift);
-    vstore(&s.rate[lane], q.rate);
-    vstore(&s.momentum[lane], q.momentum);
-    const V3<V> axn = cross(a, f.n), bxm = cross(b, f.m);
-    q.sn = vsqrt(dot(axn, axn)), q.cn = dot(a, f.n);
-    q.sm = vsqrt(dot(bxm, bxm)), q.cm = dot(b, f.m);
-    vstore(&s.sn[lane], q.sn);
-    vstore(&s.cn[lane], q.cn);
-    vstore(&s.sm[lane], q.sm);
-    vstore(&s.cm[lane], q.cm);
-    // V = ½ ω1ᵀJω1 + U, 2U = 3ω0²(α−n)ᵀΘ(α−n) − ω0²(β−m)ᵀΘ(β−m) + λ|β−m|², needed only by
-    // a lane with a certificate whose errors may both be inside the tolerance (run/monitor.hpp
-    // asks for V only then): skipped when no lane is such; NaN then.
-    const V t_out = vload<V>(&s.tan_outside[lane]);
-    const auto may_need_V = (vload<V>(&s.has_certificate[lane]) != V(0.0)) &&
-                            !(q.sn > q.cn * t_out) && !(q.sm > q.cm * t_out);
-    q.lyapunov = V(std::numeric_limits<double>::quiet_NaN());
-    if (any_of(may_need_V)) {
-      const V3<V> da = a - f.n, db = b - f.m;
-      const V U =
-          V(0.5) * ((f.plus_3w0sq * dot(da, f.theta * da) - f.w0sq * dot(db, f.theta * db)) +
-                    f.lambda * dot(db, db));
-      q.lyapunov = V(0.5) * dot(w1, f.J * w1) + U;
-    }
-    vstore(&s.V[lane], q.lyapunov);
-    q.torque_norm = vsqrt(dot(M.M, M.M));
-    q.torque_abs = {vabs(M.M.x), vabs(M.M.y), vabs(M.M.z)};
-    q.torque_limited = M.torque_limited;
-    q.momentum_limited = M.momentum_limited;
-    vstore(&s.torque_norm[lane], q.torque_norm);
-    vstore(&s.torque_limited[lane], q.torque_limited);
-    vstore(&s.momentum_limited[lane], q.momentum_limited);
-    for (std::size_t i = 0; i < 3; ++i) {
-      const V* tabs[3] = {&q.torque_abs.x, &q.torque_abs.y, &q.torque_abs.z};
-      const V* habs[3] = {&q.momentum_abs.x, &q.momentum_abs.y, &q.momentum_abs.z};
-      vstore(&s.torque_abs[i][lane], *tabs[i]);
-      vstore(&s.momentum_abs[i][lane], *habs[i]);
-    }
-
+    monitor_quantities(f, s, lane, xn, q);
+    torque_quantities(s, lane, M, q);
     // dt_reject from the slot: a dopri5 lane that is not rejected may not have computed it.
     quiet_step<V, Tab::kHairerControl>(f, s, lane, accepted, err, dt, dt_accept,
                                        vload<V>(&s.dt_reject[lane]), q);
