@@ -358,8 +358,27 @@ class LaneDriver {
     Lane& L = lanes_[l];
     Slots<W>& s = *s_;
     const RunInput& in = *in_[run];
+    open_lane(l, run);
+    set_step_limits(l, in.integrator);
+    L.nu0 = in.x0[kNuIndex] + 0.0;  // −0 becomes +0, as after a step of State
+    const State& full = in.x0;
+    L.r.V0 = L.loop->lyapunov(full);
+    set_loop_constants(l, L.loop->constants());
+    s.nu0[l] = L.nu0;
+    set_tolerances(l, in);
+    set_perturbations(l, lane_run(L).p);
+    set_first_state(l, full);
+    start_step_book(l, full);
+    start_derivative(l, full);
+    L.dt = std::min({L.max_step, 1e-3 * L.t_final, 0.1});
+    decide_at_start(l, full);
+  }
+
+  // Lane l takes run `run`: its loop, monitor, tolerance test and statistics afresh, integrating.
+  void open_lane(std::size_t l, std::size_t run) {
+    Lane& L = lanes_[l];
+    const RunInput& in = *in_[run];
     L.run = run;
-    const LaneRun& lr = lane_run(L);
     L.start = Clock::now();
     L.loop.emplace(in.plant, in.control, in.perturbations);
     L.mon.emplace(in, *L.loop);
@@ -372,23 +391,25 @@ class LaneDriver {
     L.decided = false;
     L.rejected = false;
     L.mode = Mode::integrate;
-    s.integrating[l] = 1.0;
+    s_->integrating[l] = 1.0;
     ++active_;
+  }
 
-    const IntegratorOptions& opt = in.integrator;
+  // The run's horizon and its smallest and largest step, in the lane and its slots.
+  void set_step_limits(std::size_t l, const IntegratorOptions& opt) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
     L.t_final = opt.t_final;
     L.min_step = opt.min_step > 0.0 ? opt.min_step : 1e-12 * std::max(1.0, L.t_final);
     L.max_step = std::min(opt.max_step, L.t_final);
     s.t_final[l] = L.t_final;
     s.max_step[l] = L.max_step;
     s.min_step[l] = L.min_step;
-    L.nu0 = in.x0[kNuIndex] + 0.0;  // −0 becomes +0, as after a step of State
-    const State& full = in.x0;
-    const ClosedLoop& loop = *L.loop;
-    L.r.V0 = loop.lyapunov(full);
+  }
 
-    // The lane's constants and first state.
-    const LoopConstants& c = loop.constants();
+  // The loop's constants into the slots (lane_kernel.hpp's Loop loads them).
+  void set_loop_constants(std::size_t l, const LoopConstants& c) {
+    Slots<W>& s = *s_;
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j) {
         const auto ij = static_cast<std::size_t>(3 * i + j);
@@ -421,22 +442,37 @@ class LaneDriver {
     s.minus_2e[l] = -2.0 * c.e;
     s.ecc_rate[l] = c.ecc_rate;
     s.ecc_gg[l] = c.ecc_gg;
-    s.nu0[l] = L.nu0;
+  }
+
+  // The tolerances into the slots: the monitor's (whether the run has a certificate, the
+  // tangent beyond which an error is surely outside) and the error test's.
+  void set_tolerances(std::size_t l, const RunInput& in) {
+    const Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
     const double tol = in.convergence.angle_tol;
-    s.has_certificate[l] = certificate_level(loop, in.convergence) > 0.0 ? 1.0 : 0.0;
+    s.has_certificate[l] = certificate_level(*L.loop, in.convergence) > 0.0 ? 1.0 : 0.0;
     s.tan_outside[l] = tol > 0.0 && tol < 1.5 ? L.tan_tol * (1.0 + 1e-3) : kInf;
-    s.atol[l] = opt.atol;
-    s.rtol[l] = opt.rtol;
-    set_perturbations(l, lr.p);
+    s.atol[l] = in.integrator.atol;
+    s.rtol[l] = in.integrator.rtol;
+  }
+
+  // The first state into the slots (the kernel's components of it), at t = 0.
+  void set_first_state(std::size_t l, const State& full) {
+    Slots<W>& s = *s_;
     for (std::size_t i = 0; i < kMaxState; ++i) s.x[i][l] = 0.0;
     for (std::size_t i = 0; i < 9; ++i) s.x[i][l] = full[i];
     if (kind_.law == Law::gyrostat)
       for (std::size_t i = 9; i < 12; ++i) s.x[i][l] = full[i];
     if (kind_.eccentric) s.x[nu_index_][l] = full[kNuIndex];
-    L.t = 0.0;
+    lanes_[l].t = 0.0;
     s.t[l] = 0.0;
+  }
 
-    // As run.cpp's StepBook: the control's first samples, the monitor, the torque at x0.
+  // As run.cpp's StepBook: the control's first samples, the monitor, the torque at x0.
+  void start_step_book(std::size_t l, const State& full) {
+    Lane& L = lanes_[l];
+    const RunInput& in = input(L);
+    const LaneRun& lr = lane_run(L);
     L.sampled = lr.p.timing.sampled();
     L.clock = ControlClock(lr.p.timing);
     L.pending[0] = L.pending[1] = L.beta_prev = Vec3::Zero();
@@ -450,28 +486,35 @@ class LaneDriver {
     if (L.sampled) {
       left.M = applied_torque(l, left.limits, left_norm);
     } else {
-      left.M =
-          loop.torque(omega_rel_of(full), alpha_of(full), beta_of(full), wheel_momentum_of(full));
+      left.M = L.loop->torque(omega_rel_of(full), alpha_of(full), beta_of(full),
+                              wheel_momentum_of(full));
       left.limits = in.perturbations.limit_torque(full, left.M);
       left_norm = left.M.norm();
     }
     L.left_norm = left_norm;
     L.left_limits = left.limits;
     L.act.start(left, full);
+  }
 
+  // The first derivative into the slots (one evaluation), and the observer at t = 0.
+  void start_derivative(std::size_t l, const State& full) {
+    Slots<W>& s = *s_;
     double k1[kMaxState];
     lane_derivative(l, k1);
     for (std::size_t i = 0; i < kMaxState; ++i) s.k[i][l] = i < n_ ? k1[i] : 0.0;
-    L.rhs = 1;
+    lanes_[l].rhs = 1;
     if (observer_ != nullptr && *observer_) (*observer_)(0.0, full);
+  }
 
-    L.dt = std::min({L.max_step, 1e-3 * L.t_final, 0.1});
+  // A run decided before any step: a non-finite first state fails, and one that already
+  // satisfies the certificate at t = 0 (when it stops on the certificate) has converged.
+  void decide_at_start(std::size_t l, const State& full) {
+    Lane& L = lanes_[l];
     if (!all_finite(full)) {
       L.mon->set_outcome(Outcome::integrator_failure);
       L.decided = true;
     }
-    // A run that already satisfies the certificate at t = 0 is decided before any step.
-    if (!L.decided && in.convergence.stop_on_certificate && L.mon->certificate_holds()) {
+    if (!L.decided && input(L).convergence.stop_on_certificate && L.mon->certificate_holds()) {
       L.mon->set_outcome(Outcome::converged);
       L.decided = true;
     }
@@ -572,49 +615,69 @@ class LaneDriver {
   // After the kernel's step of lane l.
   void after(std::size_t l) {
     Lane& L = lanes_[l];
-    Slots<W>& s = *s_;
+    const Slots<W>& s = *s_;
     L.rhs += rhs_per_step_;
-    if (L.mode == Mode::refine) {
-      ++L.it;
-      const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
-      const double g = excess(L, e);
-      // Illinois: when the same end moves twice in a row, the other end's value is halved, so
-      // that the next secant point falls beyond the root and the bracket closes from both
-      // sides.
-      if (L.tol_test->at_or_above(e)) {
-        L.lo = L.mid;
-        L.g_lo = g;
-        if (L.moved == 1) L.g_hi *= 0.5;
-        L.moved = 1;
-      } else {
-        L.hi = L.mid;
-        L.g_hi = g;
-        if (L.moved == 2) L.g_lo *= 0.5;
-        L.moved = 2;
-      }
-      return next_trial(l);
+    if (L.mode == Mode::refine) return after_trial(l);
+    if (s.err[l] > 1.0) return after_rejected(l);
+    if (s.finite[l] == 0.0) return after_non_finite(l);
+    after_accepted(l);
+  }
+
+  // After a trial step of the settling-time search: the bracket moves to the trial's end.
+  void after_trial(std::size_t l) {
+    Lane& L = lanes_[l];
+    const Slots<W>& s = *s_;
+    ++L.it;
+    const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
+    const double g = excess(L, e);
+    // Illinois: when the same end moves twice in a row, the other end's value is halved, so
+    // that the next secant point falls beyond the root and the bracket closes from both
+    // sides.
+    if (L.tol_test->at_or_above(e)) {
+      L.lo = L.mid;
+      L.g_lo = g;
+      if (L.moved == 1) L.g_hi *= 0.5;
+      L.moved = 1;
+    } else {
+      L.hi = L.mid;
+      L.g_hi = g;
+      if (L.moved == 2) L.g_lo *= 0.5;
+      L.moved = 2;
     }
-    if (s.err[l] > 1.0) {  // rejected
-      L.dt = s.dt_reject[l];
-      L.rejected = true;
-      if (!(L.dt >= L.min_step) || !std::isfinite(L.dt)) {
-        L.mon->set_outcome(Outcome::integrator_failure);  // step size collapse
-        return end_run(l);
-      }
-      return prepare(l);
+    next_trial(l);
+  }
+
+  // After a step the error test rejected: retry with the shrunk step, unless it collapsed.
+  void after_rejected(std::size_t l) {
+    Lane& L = lanes_[l];
+    L.dt = s_->dt_reject[l];
+    L.rejected = true;
+    if (!(L.dt >= L.min_step) || !std::isfinite(L.dt)) {
+      L.mon->set_outcome(Outcome::integrator_failure);  // step size collapse
+      return end_run(l);
     }
-    if (s.finite[l] == 0.0) {
-      // A step whose error estimate is NaN passes the error test; reject it here and shrink the
-      // step that was tried (run.cpp says why). odeint's controller took the step for an accepted
-      // one, and so does DOP853's here.
-      L.rejected = false;
-      L.dt = 0.25 * L.dt_tried;
-      if (!(L.dt >= L.min_step)) {
-        L.mon->set_outcome(Outcome::integrator_failure);  // non-finite state
-        return end_run(l);
-      }
-      return prepare(l);
+    prepare(l);
+  }
+
+  // After a step whose error estimate is NaN: it passes the error test; reject it here and
+  // shrink the step that was tried (run.cpp says why). odeint's controller took the step for an
+  // accepted one, and so does DOP853's here.
+  void after_non_finite(std::size_t l) {
+    Lane& L = lanes_[l];
+    L.rejected = false;
+    L.dt = 0.25 * L.dt_tried;
+    if (!(L.dt >= L.min_step)) {
+      L.mon->set_outcome(Outcome::integrator_failure);  // non-finite state
+      return end_run(l);
     }
+    prepare(l);
+  }
+
+  // After an accepted step: the lane moves to its end, the torque statistics and the monitor
+  // observe it, then the samples and switches due there; then the next step.
+  void after_accepted(std::size_t l) {
+    Lane& L = lanes_[l];
+    Slots<W>& s = *s_;
     const double t_prev = L.t;
     L.t += L.dt_tried;
     L.dt = s.dt_accept[l];
@@ -627,6 +690,32 @@ class LaneDriver {
     }
     L.rejected = false;
     ++L.r.n_steps;
+    const bool decided = observe_step(l, t_prev);
+    if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
+    if (decided) {
+      L.decided = true;
+    } else if (L.sampled && L.t >= L.clock.next_event() && process_samples(l, L.t, full_state(l))) {
+      // The held torque changed at t: the torque there and the derivative are the new one's
+      // (odeint's FSAL cache is dropped in run.cpp).
+      s.t[l] = L.t;
+      applied_torque(l, L.left_limits, L.left_norm);
+      double k1[kMaxState];
+      lane_derivative(l, k1);
+      for (std::size_t i = 0; i < n_; ++i) s.k[i][l] = k1[i];
+      ++L.rhs;
+    }
+    if (!std::isfinite(L.dt) || L.dt <= 0.0) {
+      L.mon->set_outcome(Outcome::integrator_failure);
+      return end_run(l);
+    }
+    prepare(l);
+  }
+
+  // The accepted step (t_prev, L.t] to the torque statistics and the monitor, and the crossing
+  // search's start when the step crosses the tolerance. True when the outcome is decided.
+  bool observe_step(std::size_t l, double t_prev) {
+    Lane& L = lanes_[l];
+    const Slots<W>& s = *s_;
     const double norm = s.torque_norm[l];
     const unsigned right_limits = (s.torque_limited[l] != 0.0 ? kTorqueLimited : 0u) |
                                   (s.momentum_limited[l] != 0.0 ? kMomentumLimited : 0u);
@@ -654,24 +743,7 @@ class LaneDriver {
       L.g_lo = excess(L, e_start);
       L.g_hi = excess(L, e);
     }
-    if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
-    if (decided) {
-      L.decided = true;
-    } else if (L.sampled && L.t >= L.clock.next_event() && process_samples(l, L.t, full_state(l))) {
-      // The held torque changed at t: the torque there and the derivative are the new one's
-      // (odeint's FSAL cache is dropped in run.cpp).
-      s.t[l] = L.t;
-      applied_torque(l, L.left_limits, L.left_norm);
-      double k1[kMaxState];
-      lane_derivative(l, k1);
-      for (std::size_t i = 0; i < n_; ++i) s.k[i][l] = k1[i];
-      ++L.rhs;
-    }
-    if (!std::isfinite(L.dt) || L.dt <= 0.0) {
-      L.mon->set_outcome(Outcome::integrator_failure);
-      return end_run(l);
-    }
-    prepare(l);
+    return decided;
   }
 
   State full_state(std::size_t l) const {
