@@ -545,6 +545,44 @@ class StepBook {
   double next_event_ = kInf;
 };
 
+// A run decided before any step: a non-finite initial state fails, and one that already
+// satisfies the certificate at t = 0 (when it stops on the certificate) has converged.
+bool decided_at_start(const RunInput& in, const State& x0, Monitor& mon) {
+  if (!all_finite(x0)) {
+    mon.set_outcome(Outcome::integrator_failure);
+    return true;
+  }
+  if (in.convergence.stop_on_certificate && mon.certificate_holds()) {
+    mon.set_outcome(Outcome::converged);
+    return true;
+  }
+  return false;
+}
+
+// The guarded loop's checks before its next attempt: the step budget, the stop flag (every 64
+// attempts) and the wall-clock limit (every 256). True when the loop must end (the outcome set,
+// or the run marked interrupted).
+bool attempt_refused(const RunInput& in, std::int64_t attempts,
+                     std::chrono::steady_clock::time_point wall_start, Monitor& mon, RunResult& r) {
+  const IntegratorOptions& opt = in.integrator;
+  if (attempts >= opt.max_steps) {
+    mon.set_outcome(Outcome::integrator_failure);  // step budget exhausted
+    return true;
+  }
+  if ((attempts & 63) == 63 && stop_requested(in)) {
+    r.interrupted = true;
+    return true;
+  }
+  if ((attempts & 255) == 255 && std::isfinite(opt.max_wall_seconds)) {
+    const std::chrono::duration<double> el = std::chrono::steady_clock::now() - wall_start;
+    if (el.count() > opt.max_wall_seconds) {
+      mon.set_outcome(Outcome::timeout);
+      return true;
+    }
+  }
+  return false;
+}
+
 template <class ErrorStepper, class System, class Control>
 RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
                                      const System& system, Control& control,
@@ -574,34 +612,10 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
   std::int64_t attempts = 0;
   const auto wall_start = std::chrono::steady_clock::now();
   X x_prev{};
-  bool decided = false;
-
-  if (!all_finite(full)) {
-    mon.set_outcome(Outcome::integrator_failure);
-    decided = true;
-  }
-  // A run that already satisfies the certificate at t = 0 is decided before any step.
-  if (!decided && in.convergence.stop_on_certificate && mon.certificate_holds()) {
-    mon.set_outcome(Outcome::converged);
-    decided = true;
-  }
+  bool decided = decided_at_start(in, full, mon);
 
   while (!decided && t < t_final) {
-    if (attempts >= opt.max_steps) {
-      mon.set_outcome(Outcome::integrator_failure);  // step budget exhausted
-      break;
-    }
-    if ((attempts & 63) == 63 && stop_requested(in)) {
-      r.interrupted = true;
-      break;
-    }
-    if ((attempts & 255) == 255 && std::isfinite(opt.max_wall_seconds)) {
-      const std::chrono::duration<double> el = std::chrono::steady_clock::now() - wall_start;
-      if (el.count() > opt.max_wall_seconds) {
-        mon.set_outcome(Outcome::timeout);
-        break;
-      }
-    }
+    if (attempt_refused(in, attempts, wall_start, mon, r)) break;
     ++attempts;
     dt = std::min({dt, max_step, t_final - t});
     // A step never crosses a control event: it ends on it, exactly.
