@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # No function in engine/ is longer than 100 lines, from the first line of its signature to its
 # closing brace (scripts/function_lengths.py). Part (a) measures engine/ and fails naming every
-# offender outside the allow-list below; part (b) checks the measuring script itself on a planted
-# file whose functions' lengths are known: a 101-line function is caught and a 100-line one is
-# not, a long member defined inside a class is caught under the class's name, a lambda counts as
-# part of its enclosing function, and namespaces, classes, tables, comments and strings are not
-# functions.
+# offender; nothing is exempt (a long function is split into named steps). Part (b) checks the
+# measuring script itself on a planted file whose functions' lengths are known: a 101-line
+# function is caught and a 100-line one is not, a long member defined inside a class is caught
+# under the class's name, a lambda counts as part of its enclosing function, and namespaces,
+# classes, tables, comments and strings are not functions.
 #
 # Usage (ctest passes both): function_length_test.sh BASIN_EXE SCRATCH_DIR
 set -u
@@ -14,45 +14,16 @@ enter_scratch "$2"
 src="${BASIN_SOURCE_DIR:?BASIN_SOURCE_DIR is not set}"
 lengths=(/usr/bin/python3 -I "$src/scripts/function_lengths.py")
 
-# Files whose long functions are skipped, each with why. Nothing else belongs here: split the
-# function instead.
-allowed=(
-  engine/run/run.cpp          # the run loops: being rewritten in another branch
-  engine/run/lane_kernel.hpp  # the SIMD lane kernels: being rewritten in another branch
-  'engine/run/lanes*.cpp'     # the lane driver and its builds: being rewritten in another branch
-  engine/run/monitor.hpp      # the outcome monitor: being rewritten in another branch
-)
-
-is_allowed() {
-  local pattern
-  for pattern in "${allowed[@]}"; do
-    # shellcheck disable=SC2053  # the pattern is a glob on purpose
-    [[ $1 == $pattern ]] && return 0
-  done
-  return 1
-}
-
 # ---- (a) engine/ --------------------------------------------------------------------------------
 (cd "$src" && "${lengths[@]}" --limit 100 engine) >engine.txt 2>engine_err.txt
 rc=$?
 if ((rc > 1)); then
   bad "function_lengths.py failed on engine/ (exit $rc): $(head -c 300 engine_err.txt)"
+elif ((rc == 0)) && [[ ! -s engine.txt ]]; then
+  ok "no function in engine/ is longer than 100 lines"
 else
-  offenders=()
-  while read -r length location name; do
-    file=${location%:*}
-    if is_allowed "$file"; then
-      echo "allowed: $length $location $name"
-    else
-      offenders+=("$length $location $name")
-    fi
-  done <engine.txt
-  if ((${#offenders[@]} == 0)); then
-    ok "no function in engine/ is longer than 100 lines (outside the allow-list)"
-  else
-    bad "functions in engine/ longer than 100 lines; split them into named steps:"
-    printf '  %s\n' "${offenders[@]}"
-  fi
+  bad "functions in engine/ longer than 100 lines; split them into named steps:"
+  sed 's/^ */  /' engine.txt
 fi
 
 # ---- (b) the script on planted input -----------------------------------------------------------
