@@ -258,12 +258,19 @@ int main(int argc, char** argv) {
     const std::string toml = (dir / "whole.toml").string(), h5 = (dir / "whole.h5").string();
     std::ofstream(toml) << study_toml(static_cast<std::uint64_t>(whole_rows), omega_sigma, "");
     const std::string basin = (fs::absolute(fs::path(argv[0])).parent_path() / "basin").string();
-    double best[2] = {1e300, 1e300};
-    for (int r = 0; r < repeat; ++r)
+    // The plain loop is timed again in the same rounds (each round: the plain loop over the
+    // runs of table 1, then basin run with 1 and 2 threads), so that the ratio compares
+    // timings from the same stretches of the machine's time, as in the other tables.
+    double best[2] = {1e300, 1e300}, plain_best = 1e300;
+    std::vector<RunStats> plain_out;
+    for (int r = 0; r < repeat; ++r) {
+      plain_best = std::min(plain_best, time_once(variants.front(), xs, plain_out));
       for (const int threads : {1, 2}) {
         const double sec = time_basin_run(basin, toml, h5, threads);
         if (sec > 0.0) best[threads - 1] = std::min(best[threads - 1], sec);
       }
+    }
+    const double plain_us = 1e6 * plain_best / static_cast<double>(xs.size());
     std::printf(
         "\nbasin run (the whole process: start-up, runs, tables, HDF5 file), %d rows of the "
         "reference case,\ndefault method; best of %d interleaved rounds\n",
@@ -274,12 +281,13 @@ int main(int argc, char** argv) {
       const double us = 1e6 * best[threads - 1] / whole_rows;
       const std::string name = "basin run, " + std::to_string(whole_rows) + " rows, " +
                                std::to_string(threads) + " thread" + (threads > 1 ? "s" : "");
-      std::printf("| %-44s | %9.1f | %6.2fx | %7.2fx |\n", name.c_str(), us, baseline_us / us,
+      std::printf("| %-44s | %9.1f | %6.2fx | %7.2fx |\n", name.c_str(), us, plain_us / us,
                   best[0] / best[threads - 1]);
     }
     std::printf(
-        "\nus/row = wall time / rows; ratio = the plain loop's us/run (table 1) / us/row; scaling "
-        "=\n1-thread time / this time.\n");
+        "\nus/row = wall time / rows; ratio = the plain loop's us/run, timed in the same rounds "
+        "(%.1f us/run) / us/row;\nscaling = 1-thread time / this time.\n",
+        plain_us);
     std::fflush(stdout);
     fs::remove_all(dir);
   }

@@ -110,6 +110,9 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
                                    double* record_slots) {
   assert(record_slots != nullptr);
   PerturbationSet set;
+  // A study that sets no perturbation parameter has no active kind: the ideal loop's runs skip
+  // building every kind's inputs (about 1 % of a whole `basin run` of the ideal loop).
+  if (cfg.perturbation_params.empty()) return set;
   std::size_t offset = 0;
   for (const PerturbationKind* k : perturbation_kinds()) {
     const KindInputs in = k->inputs(cfg);

@@ -649,7 +649,7 @@ struct Dopri5Tableau {
   static constexpr bool kFsal = true;
   static constexpr int kOrder = 5, kErrorOrder = 4;  // as odeint's controller reads them
   static constexpr int kRhsPerStep = 6;
-  static constexpr bool kHairerControl = false;  // odeint's rule, as for odeint's dopri5
+  static constexpr bool kDop853Controller = false;  // odeint's rule, as for odeint's dopri5
   static constexpr double c[kStages] = {0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0};
   static constexpr double a[kStages][kStages] = {
       {},
@@ -674,8 +674,8 @@ struct Dop853Tableau {
   static constexpr std::size_t kStages = dop853::kStages;
   static constexpr bool kFsal = false;
   static constexpr int kOrder = 8, kErrorOrder = 7;
-  static constexpr int kRhsPerStep = 12;        // 11 stages and the derivative at the step's end
-  static constexpr bool kHairerControl = true;  // DOP853's controller (run/dop853.hpp)
+  static constexpr int kRhsPerStep = 12;           // 11 stages and the derivative at the step's end
+  static constexpr bool kDop853Controller = true;  // DOP853's controller (run/dop853.hpp)
 };
 
 template <class Tab>
@@ -1013,7 +1013,7 @@ template <class V, std::size_t W, class M, class Q>
   vstore(&s.event[lane], vselect<V>(quiet, zero, one));
 }
 
-template <class V, bool kHairer, class F, std::size_t W, class M>
+template <class V, bool kDop853Controller, class F, std::size_t W, class M>
 [[gnu::always_inline]] inline void quiet_step(const F& f, Slots<W>& s, std::size_t lane,
                                               const M& accepted, const V& err, const V& dt,
                                               const V& dt_accept, const V& dt_reject,
@@ -1030,7 +1030,8 @@ template <class V, bool kHairer, class F, std::size_t W, class M>
   const auto may = (vload<V>(&s.quiet_ok[lane]) != zero) && quiet_left > V(0.5);
   // DOP853's controller does not grow the step that follows a rejection (the driver's after()).
   V dt_next = dt_accept;
-  if constexpr (kHairer) dt_next = vselect<V>(was_rejected != zero, vmin(dt_accept, dt), dt_accept);
+  if constexpr (kDop853Controller)
+    dt_next = vselect<V>(was_rejected != zero, vmin(dt_accept, dt), dt_accept);
   // A step cut to end on a control event ends exactly there, and the cut says nothing about the
   // step size (run.cpp's guarded loop).
   const auto to_event = vload<V>(&s.to_event[lane]) != zero;
@@ -1102,7 +1103,7 @@ template <class V, class Tab, std::size_t W>
 [[gnu::always_inline]] inline V next_step_sizes(Slots<W>& s, std::size_t lane, const V& err,
                                                 const V& dt) {
   V dt_accept;
-  if constexpr (Tab::kHairerControl) {
+  if constexpr (Tab::kDop853Controller) {
     // DOP853's own controller (Hairer's code: safety 0.9, exponent 1/8, factors within
     // [1/3, 6]); the driver caps the growth at 1 after a rejected attempt.
     const V fac = V(0.9) * grow_root<8>(err);
@@ -1239,8 +1240,8 @@ void step_lanes(Slots<W>& s) {
     monitor_quantities(f, s, lane, xn, q);
     torque_quantities(s, lane, M, q);
     // dt_reject from the slot: a dopri5 lane that is not rejected may not have computed it.
-    quiet_step<V, Tab::kHairerControl>(f, s, lane, accepted, err, dt, dt_accept,
-                                       vload<V>(&s.dt_reject[lane]), q);
+    quiet_step<V, Tab::kDop853Controller>(f, s, lane, accepted, err, dt, dt_accept,
+                                          vload<V>(&s.dt_reject[lane]), q);
   }
 }
 

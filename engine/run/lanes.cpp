@@ -179,15 +179,18 @@ class LaneDriver {
     Vec3 pending[2] = {Vec3::Zero(), Vec3::Zero()};
     Vec3 beta_prev = Vec3::Zero();
     // The settling-time search in the crossing step [t0, t0 + h], every trial from its start
-    // state (x, k) with the torque held during that step (next_trial).
-    double lo = 0.0, hi = 0.0, mid = 0.0, bound = 0.0, cross_t0 = 0.0;
-    int it = 0;
+    // state (x, k) with the torque held during that step (next_trial): the bracket's ends as
+    // times after t0 (error ≥ tol at dt_above, < tol at dt_below), the trial inside it, its
+    // closing width and the trials made.
+    double dt_above = 0.0, dt_below = 0.0, dt_trial = 0.0, bound = 0.0, cross_t0 = 0.0;
+    int trials = 0;
     double cross_x[kMaxState] = {}, cross_k[kMaxState] = {};
     double cross_held[3] = {}, cross_held_limited = 0.0;
     // The crossing search's tangent excess at both ends, and which end its last trial moved
-    // (1: lo, 2: hi); the pointing error at the lane's current state.
-    double g_lo = 0.0, g_hi = 0.0;
-    int moved = 0;
+    // (1: dt_above, 2: dt_below; Illinois halves the other end's excess on a repeat); the
+    // pointing error at the lane's current state.
+    double excess_above = 0.0, excess_below = 0.0;
+    int last_moved = 0;
     ErrorParts last_e{};
     double tan_tol = 0.0;
     std::size_t flushed = 0;  // the first staging row not yet in the lane's window
@@ -627,22 +630,22 @@ class LaneDriver {
   void after_trial(std::size_t l) {
     Lane& L = lanes_[l];
     const Slots<W>& s = *s_;
-    ++L.it;
+    ++L.trials;
     const ErrorParts e{{s.sn[l], s.cn[l]}, {s.sm[l], s.cm[l]}};
     const double g = excess(L, e);
     // Illinois: when the same end moves twice in a row, the other end's value is halved, so
     // that the next secant point falls beyond the root and the bracket closes from both
     // sides.
     if (L.tol_test->at_or_above(e)) {
-      L.lo = L.mid;
-      L.g_lo = g;
-      if (L.moved == 1) L.g_hi *= 0.5;
-      L.moved = 1;
+      L.dt_above = L.dt_trial;
+      L.excess_above = g;
+      if (L.last_moved == 1) L.excess_below *= 0.5;
+      L.last_moved = 1;
     } else {
-      L.hi = L.mid;
-      L.g_hi = g;
-      if (L.moved == 2) L.g_lo *= 0.5;
-      L.moved = 2;
+      L.dt_below = L.dt_trial;
+      L.excess_below = g;
+      if (L.last_moved == 2) L.excess_above *= 0.5;
+      L.last_moved = 2;
     }
     next_trial(l);
   }
@@ -740,8 +743,8 @@ class LaneDriver {
       }
       for (std::size_t i = 0; i < 3; ++i) L.cross_held[i] = s.held[i][l];
       L.cross_held_limited = s.held_limited[l];
-      L.g_lo = excess(L, e_start);
-      L.g_hi = excess(L, e);
+      L.excess_above = excess(L, e_start);
+      L.excess_below = excess(L, e);
     }
     return decided;
   }
@@ -773,10 +776,10 @@ class LaneDriver {
         Slots<W>& s = *s_;
         L.mode = Mode::refine;
         s.integrating[l] = 0.0;  // its trials all start from the crossing step's start
-        L.lo = 0.0;
-        L.hi = mon.cross_dt();
-        L.it = 0;
-        L.moved = 0;
+        L.dt_above = 0.0;
+        L.dt_below = mon.cross_dt();
+        L.trials = 0;
+        L.last_moved = 0;
         L.cross_t0 = mon.cross_t0();
         L.bound = 1e-13 * std::max(1.0, L.cross_t0 + mon.cross_dt());
         for (std::size_t i = 0; i < n_; ++i) {
@@ -795,28 +798,28 @@ class LaneDriver {
     complete(l);
   }
 
-  // The next trial of the crossing search: the bracket [lo, hi] (error ≥ tol at lo, < tol at
-  // hi, every trial one step from the crossing step's start) closed to the same width as
-  // run.cpp's bisection (refine_crossing), by regula falsi with the Illinois rule on the
-  // tangent excess below. A secant point outside the bracket (or from values of the wrong
-  // sign, near rounding) is replaced by the midpoint.
+  // The next trial of the crossing search: the bracket [dt_above, dt_below] (error ≥ tol at
+  // dt_above, < tol at dt_below, every trial one step from the crossing step's start) closed to the
+  // same width as run.cpp's bisection (refine_crossing), by regula falsi with the Illinois rule on
+  // the tangent excess below. A secant point outside the bracket (or from values of the wrong sign,
+  // near rounding) is replaced by the midpoint.
   void next_trial(std::size_t l) {
     Lane& L = lanes_[l];
-    if (L.it < 60 && L.hi - L.lo > L.bound) {
-      const double w = L.hi - L.lo;
-      double mid = 0.5 * (L.lo + L.hi);
-      if (L.g_lo > 0.0 && L.g_hi < 0.0) {
-        const double secant = L.lo + w * (L.g_lo / (L.g_lo - L.g_hi));
-        if (secant > L.lo && secant < L.hi) mid = secant;
+    if (L.trials < 60 && L.dt_below - L.dt_above > L.bound) {
+      const double w = L.dt_below - L.dt_above;
+      double mid = 0.5 * (L.dt_above + L.dt_below);
+      if (L.excess_above > 0.0 && L.excess_below < 0.0) {
+        const double secant = L.dt_above + w * (L.excess_above / (L.excess_above - L.excess_below));
+        if (secant > L.dt_above && secant < L.dt_below) mid = secant;
       }
       // Within the closing width of an end, step to just past it, so the bracket closes.
-      if (mid - L.lo < 0.5 * L.bound) mid = L.lo + 0.5 * L.bound;
-      if (L.hi - mid < 0.5 * L.bound) mid = L.hi - 0.5 * L.bound;
-      L.mid = mid;
-      s_->dt[l] = L.mid;
+      if (mid - L.dt_above < 0.5 * L.bound) mid = L.dt_above + 0.5 * L.bound;
+      if (L.dt_below - mid < 0.5 * L.bound) mid = L.dt_below - 0.5 * L.bound;
+      L.dt_trial = mid;
+      s_->dt[l] = L.dt_trial;
       return;
     }
-    L.r.t_settle = L.cross_t0 + L.lo;
+    L.r.t_settle = L.cross_t0 + L.dt_above;
     complete(l);
   }
 

@@ -215,7 +215,7 @@ class PointingWindow {
   }
 
   // RMS and max over [max(0, t_end − length), t_end]; t_end is the last point's time.
-  void finish(RunOutputs& r) const {
+  void write_outputs(RunOutputs& r) const {
     if (size_ == 0) return;
     const double t_end = at(size_ - 1).t;
     const double start = std::max(0.0, t_end - length_);
@@ -375,7 +375,7 @@ class ActuatorStats {
     momentum_peak_ = r.momentum_peak;
   }
 
-  void finish(double t_end, RunOutputs& r) const {
+  void write_outputs(double t_end, RunOutputs& r) const {
     store(torque_peak_, r.torque_peak);
     store(momentum_peak_, r.wheel_momentum_peak);
     r.control_effort = effort_;

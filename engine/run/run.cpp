@@ -425,8 +425,8 @@ void finish_outputs(RunResult& r, const Monitor& mon, const ActuatorStats& act,
   r.invariant_drift = mon.drift();
   r.omega_rel_max = mon.rate_max();
   r.wheel_momentum_max = mon.momentum_max();
-  mon.window().finish(r);
-  act.finish(t, r);
+  mon.window().write_outputs(r);
+  act.write_outputs(t, r);
   const Errors e = angle_errors(x, in.control);
   r.err_n_final = e.n;
   r.err_m_final = e.m;
