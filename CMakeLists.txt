@@ -9,6 +9,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 option(BASIN_WERROR "Treat warnings as errors" OFF)
 option(BASIN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(BASIN_BENCH "Build the benchmark basin_bench" ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the static layers link into the Python module
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -140,10 +141,14 @@ add_executable(basin engine/cli/main.cpp)
 target_link_libraries(basin PRIVATE basin_engine)
 target_compile_options(basin PRIVATE ${BASIN_WARNINGS})
 
-add_executable(basin_bench bench/bench_run.cpp bench/bench_kinds.cpp bench/bench_flops.cpp)
-target_include_directories(basin_bench SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
-target_link_libraries(basin_bench PRIVATE basin_engine)
-target_compile_options(basin_bench PRIVATE ${BASIN_WARNINGS})
+# The benchmark (bench/README.md). No test runs it; the sanitizer build leaves it out, where its
+# instrumented-number kernels (bench_flops.cpp) took a tenth of the build.
+if(BASIN_BENCH)
+  add_executable(basin_bench bench/bench_run.cpp bench/bench_kinds.cpp bench/bench_flops.cpp)
+  target_include_directories(basin_bench SYSTEM PRIVATE ${XSIMD_INCLUDE_DIR})
+  target_link_libraries(basin_bench PRIVATE basin_engine)
+  target_compile_options(basin_bench PRIVATE ${BASIN_WARNINGS})
+endif()
 
 add_subdirectory(python)
 include(cmake/BasinInstall.cmake)  # cmake --install: headers, libraries, basinConfig.cmake

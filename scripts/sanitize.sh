@@ -48,7 +48,10 @@ echo "sanitize: ASAN_OPTIONS=$ASAN_OPTIONS UBSAN_OPTIONS=$UBSAN_OPTIONS"
 # Debug (assertions on, no NDEBUG) but -O1: at -O0 the Eigen/odeint tests run 10-50x slower
 # under the sanitizers (two hit ctest's 900 s timeout); -O1 is what ASan's docs recommend.
 # -g1 (line tables: every report's stack still has file:line) builds ~30% faster than -g.
-configure=(-DCMAKE_BUILD_TYPE=Debug -DBASIN_SANITIZE=ON "-DCMAKE_CXX_FLAGS_DEBUG=-g1 -O1")
+# The benchmark is left out (-DBASIN_BENCH=OFF): no test runs it, and its instrumented kernels
+# took about 3 of the build's 13 minutes.
+configure=(-DCMAKE_BUILD_TYPE=Debug -DBASIN_SANITIZE=ON -DBASIN_BENCH=OFF
+  "-DCMAKE_CXX_FLAGS_DEBUG=-g1 -O1")
 if [[ ! -f $dir/CMakeCache.txt ]] && command -v ninja >/dev/null; then
   configure+=(-G Ninja)
 fi
