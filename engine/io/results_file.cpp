@@ -510,18 +510,24 @@ class PartDigests {
   std::vector<std::uint64_t> digests_;
 };
 
+// Field f's column of the n records recs into `column` (n rows of its bytes); returns the
+// bytes of one row.
+std::size_t copy_column(const SampleField& f, const RunRecord* recs, std::size_t n,
+                        unsigned char* column) {
+  const std::size_t bytes = f.width * mem_size(f.mem);
+  for (std::size_t r = 0; r < n; ++r)
+    std::memcpy(column + r * bytes, reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset,
+                bytes);
+  return bytes;
+}
+
 // Each open field's column of the n records recs, written at file row `first` through the
 // buffer `column`.
 void write_field_columns(const std::vector<ResultsFileHandles::OpenField>& open,
                          const RunRecord* recs, std::uint64_t first, std::size_t n,
                          std::vector<unsigned char>& column) {
   for (const ResultsFileHandles::OpenField& o : open) {
-    const SampleField& f = *o.field;
-    const std::size_t bytes = f.width * mem_size(f.mem);
-    for (std::size_t r = 0; r < n; ++r) {
-      std::memcpy(column.data() + r * bytes,
-                  reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
-    }
+    copy_column(*o.field, recs, n, column.data());
     h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
   }
 }
@@ -543,11 +549,8 @@ void write_field_columns_parallel(const std::vector<ResultsFileHandles::OpenFiel
   std::vector<Job> jobs;
   for (std::size_t k = 0; k < open.size(); ++k) {
     const SampleField& f = *open[k].field;
-    const std::size_t bytes = f.width * mem_size(f.mem);
-    columns[k].resize(n * bytes);
-    for (std::size_t r = 0; r < n; ++r)
-      std::memcpy(columns[k].data() + r * bytes,
-                  reinterpret_cast<const unsigned char*>(&recs[r]) + f.offset, bytes);
+    columns[k].resize(n * f.width * mem_size(f.mem));
+    const std::size_t bytes = copy_column(f, recs, n, columns[k].data());
     layouts[k] = h5::chunk_layout(open[k].dset.get(), open[k].mtype);
     const h5::ChunkLayout& c = layouts[k];
     if (!c.direct || c.row_bytes != bytes || first % c.chunk_rows != 0) {
