@@ -238,13 +238,16 @@ bool run_pipeline(const RunContext& c) {
   return halted;
 }
 
-// Writes `tables` and the journal's rows into the output's temporary, commits it, then removes
-// the journal. Returns false when a signal stopped the write (the journal is kept).
+// Writes the journal's rows and the tables `tables_of` gives (called once, after /samples)
+// into the output's temporary, commits it, then removes the journal; with `parallel`, the
+// chunks of /samples are compressed through it. Returns false when a signal stopped the write
+// (the journal is kept: a resume writes the file).
 bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
-                         const std::vector<Table>& tables, OutputFile& output,
-                         const std::atomic<bool>* stop) {
+                         const std::function<std::vector<Table>()>& tables_of, OutputFile& output,
+                         const std::atomic<bool>* stop, const ParallelFor* parallel = nullptr) {
   try {
-    write_results_file(output.reserve(), meta, journal, tables, /*exclusive=*/true, stop);
+    write_results_file(output.reserve(), meta, journal, tables_of, /*exclusive=*/true, stop,
+                       parallel);
     output.commit();
   } catch (const Interrupted&) {
     output.discard();
@@ -252,6 +255,13 @@ bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
   }
   fs::remove(journal.path());
   return true;
+}
+
+bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
+                         const std::vector<Table>& tables, OutputFile& output,
+                         const std::atomic<bool>* stop) {
+  return write_via_temporary(
+      meta, journal, [&tables] { return tables; }, output, stop);
 }
 
 // The same on this process's threads (the TBB arena the runner set up): the tables are built on
@@ -274,6 +284,11 @@ bool write_via_temporary_parallel(const StudyPlan& plan, const ResultsJournal& j
       failed = std::current_exception();
     }
   });
+  // The task refers to this frame: however the write ends, it is waited for first.
+  struct WaitFor {
+    oneapi::tbb::task_group& g;
+    ~WaitFor() { g.wait(); }
+  } wait_for_building{building};
   const ParallelFor parallel = [](std::size_t n, const std::function<void(std::size_t)>& job) {
     oneapi::tbb::parallel_for(std::size_t{0}, n, job);
   };
@@ -283,20 +298,7 @@ bool write_via_temporary_parallel(const StudyPlan& plan, const ResultsJournal& j
     if (interrupted) throw Interrupted(output.path() + ": interrupted while building the tables");
     return std::move(tables);
   };
-  try {
-    write_results_file(output.reserve(), plan.meta, journal, built, /*exclusive=*/true, stop,
-                       &parallel);
-    output.commit();
-  } catch (const Interrupted&) {
-    building.wait();
-    output.discard();
-    return false;  // every row is journaled; a resume writes the file
-  } catch (...) {
-    building.wait();  // the task refers to this frame
-    throw;
-  }
-  fs::remove(journal.path());
-  return true;
+  return write_via_temporary(plan.meta, journal, built, output, stop, &parallel);
 }
 
 }  // namespace
