@@ -292,6 +292,58 @@ ChunkLayout chunk_layout(hid_t dset, hid_t mtype) {
   return c;
 }
 
+namespace {
+
+// Whether a shuffled byte plane is too close to uniform random bytes to be worth deflating:
+// its collision count Σ c_v² (c_v = how often byte value v occurs) is below 1.25 times that of
+// uniform bytes, n²/256. Then its Rényi entropy is above 8 − log2 1.25 = 7.68 bits per byte, so
+// Huffman coding could save at most 4 % of it, and it is stored as it is. Integer arithmetic:
+// the choice, and so the file, is the same on every machine.
+bool looks_random(const unsigned char* plane, std::size_t n) {
+  std::uint64_t count[256] = {};
+  for (std::size_t i = 0; i < n; ++i) ++count[plane[i]];
+  std::uint64_t collisions = 0;
+  for (const std::uint64_t c : count) collisions += c * c;
+  return collisions * 256 * 4 < static_cast<std::uint64_t>(n) * n * 5;
+}
+
+// Room for at least `need` more output bytes of the stream in `out`.
+void make_room(z_stream& z, std::vector<unsigned char>& out, std::size_t need) {
+  if (z.avail_out >= need) return;
+  const std::size_t used = out.size() - z.avail_out;
+  out.resize(std::max(2 * out.size(), used + need));
+  z.next_out = out.data() + used;
+  z.avail_out = static_cast<uInt>(out.size() - used);
+}
+
+// Feeds `n` bytes to the deflate stream (Z_NO_FLUSH), or finishes it (Z_FINISH), growing
+// `out` whenever its room runs out.
+void deflate_into(z_stream& z, std::vector<unsigned char>& out, const unsigned char* in,
+                  std::size_t n, int flush) {
+  z.next_in = const_cast<unsigned char*>(in);
+  z.avail_in = static_cast<uInt>(n);
+  int rc = Z_OK;
+  do {
+    make_room(z, out, 64);
+    rc = deflate(&z, flush);
+    if (rc == Z_STREAM_ERROR) throw std::runtime_error("deflate failed");
+  } while (flush == Z_FINISH ? rc != Z_STREAM_END : z.avail_in > 0 || z.avail_out == 0);
+}
+
+// Switches the stream to `level`; zlib first deflates what it holds at the old level, and asks
+// for more room if that does not fit.
+void set_level(z_stream& z, std::vector<unsigned char>& out, int level) {
+  for (std::size_t room = 1024;; room *= 2) {
+    make_room(z, out, room);
+    const int rc = deflateParams(&z, level, Z_DEFAULT_STRATEGY);
+    if (rc == Z_OK) return;
+    if (rc != Z_BUF_ERROR || room > out.size() + (std::size_t{1} << 24))
+      throw std::runtime_error("deflate failed");
+  }
+}
+
+}  // namespace
+
 std::vector<unsigned char> filter_chunk(const ChunkLayout& layout, const unsigned char* rows,
                                         std::size_t n_rows) {
   const std::size_t bytes = static_cast<std::size_t>(layout.chunk_rows) * layout.row_bytes;
@@ -301,12 +353,29 @@ std::vector<unsigned char> filter_chunk(const ChunkLayout& layout, const unsigne
   const std::size_t given = n_rows * layout.row_bytes / s;
   for (std::size_t i = 0; i < given; ++i)
     for (std::size_t b = 0; b < s; ++b) shuffled[b * n + i] = rows[i * s + b];
-  uLongf z = compressBound(static_cast<uLong>(bytes));
-  std::vector<unsigned char> out(z);
-  if (compress2(out.data(), &z, shuffled.data(), static_cast<uLong>(bytes), layout.deflate_level) !=
-      Z_OK)
-    throw std::runtime_error("deflate failed");
-  out.resize(z);
+  // One zlib stream, as HDF5's deflate filter reads it; each byte plane deflated at the
+  // dataset's level or, when its bytes look random (the low bytes of the mantissas), stored:
+  // deflate would spend most of its time on them for next to nothing.
+  z_stream z{};
+  if (deflateInit(&z, layout.deflate_level) != Z_OK) throw std::runtime_error("deflate failed");
+  std::vector<unsigned char> out(compressBound(static_cast<uLong>(bytes)) + 64 * s);
+  z.next_out = out.data();
+  z.avail_out = static_cast<uInt>(out.size());
+  int level = layout.deflate_level;
+  try {
+    for (std::size_t b = 0; b < s; ++b) {
+      const unsigned char* plane = shuffled.data() + b * n;
+      const int want = looks_random(plane, n) ? 0 : layout.deflate_level;
+      if (want != level) set_level(z, out, level = want);
+      deflate_into(z, out, plane, n, Z_NO_FLUSH);
+    }
+    deflate_into(z, out, nullptr, 0, Z_FINISH);
+  } catch (...) {
+    deflateEnd(&z);
+    throw;
+  }
+  out.resize(z.total_out);
+  deflateEnd(&z);
   return out;
 }
 

@@ -90,7 +90,8 @@ void read_rows(hid_t dset, hid_t mtype, hsize_t first, hsize_t n, void* buf);
 // compresses the chunks of its datasets itself, on several threads (results_file.cpp). A dataset
 // allows it when it is chunked along its rows into whole-row chunks with exactly the filters
 // create_dataset gives it (shuffle, then deflate) and is written from memory of its own file
-// type; the file then reads exactly as if H5Dwrite had filtered the same rows.
+// type; the file then reads exactly as if H5Dwrite had filtered the same rows (the compressed
+// bytes differ: see filter_chunk).
 struct ChunkLayout {
   bool direct = false;        // the dataset allows it
   hsize_t chunk_rows = 0;     // rows per chunk
@@ -100,8 +101,11 @@ struct ChunkLayout {
 };
 ChunkLayout chunk_layout(hid_t dset, hid_t mtype);
 // The filtered bytes of one chunk from its first `n_rows` rows at `rows` (a partial last chunk
-// is padded with zeros): shuffled, then deflated, as HDF5's filters do. No HDF5 call: safe on
-// any thread.
+// is padded with zeros): shuffled as HDF5's filter does, then one zlib stream, as HDF5's deflate
+// filter reads it, in which each byte plane is deflated at the layout's level or, when its
+// bytes look random (the low bytes of the mantissas of drawn inputs and computed outputs),
+// stored: about as small as deflating every plane and several times faster. A pure function of
+// the rows. No HDF5 call: safe on any thread.
 std::vector<unsigned char> filter_chunk(const ChunkLayout& layout, const unsigned char* rows,
                                         std::size_t n_rows);
 // Writes the filtered bytes of the chunk whose first row is `first`.

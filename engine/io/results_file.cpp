@@ -521,23 +521,13 @@ std::size_t copy_column(const SampleField& f, const RunRecord* recs, std::size_t
   return bytes;
 }
 
-// Each open field's column of the n records recs, written at file row `first` through the
-// buffer `column`.
+// Each open field's column of the n records recs, written at file row `first`: the chunks of
+// each dataset filtered (shuffle, deflate: h5::filter_chunk) on `parallel`'s threads and written
+// as they are; a dataset that does not allow it, or a block that does not start on its chunks,
+// through H5Dwrite.
 void write_field_columns(const std::vector<ResultsFileHandles::OpenField>& open,
                          const RunRecord* recs, std::uint64_t first, std::size_t n,
-                         std::vector<unsigned char>& column) {
-  for (const ResultsFileHandles::OpenField& o : open) {
-    copy_column(*o.field, recs, n, column.data());
-    h5::write_rows(o.dset.get(), o.mtype, first, n, column.data());
-  }
-}
-
-// The same for a block on `parallel`'s threads: the chunks of each dataset filtered (shuffle,
-// deflate) at once and written as they are; a dataset that does not allow it, or a block that
-// does not start on its chunks, through H5Dwrite.
-void write_field_columns_parallel(const std::vector<ResultsFileHandles::OpenField>& open,
-                                  const RunRecord* recs, std::uint64_t first, std::size_t n,
-                                  const ParallelFor& parallel) {
+                         const ParallelFor& parallel) {
   struct Job {
     std::size_t field;
     std::uint64_t row;  // the chunk's first row, relative to the block
@@ -584,15 +574,14 @@ void write_journal_rows(const ResultsFileHandles& h, const SampleScales& scales,
   const std::size_t block =
       static_cast<std::size_t>(std::min<std::uint64_t>(kWriteBlockRows, rows));
   std::vector<RunRecord> recs(block);
-  std::vector<unsigned char> column(block * 9 * sizeof(double));
+  const ParallelFor serial = [](std::size_t count, const std::function<void(std::size_t)>& job) {
+    for (std::size_t i = 0; i < count; ++i) job(i);
+  };
   for (std::uint64_t first = 0; first < rows; first += block) {
     const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(block, rows - first));
     if (stop != nullptr && stop->load()) throw Interrupted(path + ": interrupted");
     journal.read(first, n, recs.data());
-    if (parallel != nullptr)
-      write_field_columns_parallel(h.open, recs.data(), first, n, *parallel);
-    else
-      write_field_columns(h.open, recs.data(), first, n, column);
+    write_field_columns(h.open, recs.data(), first, n, parallel != nullptr ? *parallel : serial);
     std::vector<std::int64_t> run(n);
     std::iota(run.begin(), run.end(), static_cast<std::int64_t>(first));
     h5::write_rows(scales.run.get(), H5T_NATIVE_INT64, first, n, run.data());

@@ -37,7 +37,9 @@ inline constexpr std::size_t kWriteBlockRows = 8192;  // rows read from the jour
 inline constexpr std::size_t kChunkRows = 4096;       // chunk length along the sample axis
 inline constexpr int kDeflateLevel = 1;  // deflate level of every chunked dataset, after shuffle:
 // level 1 writes a study about 12 % faster than level 4 on one thread, for a file 0.9 % larger
-// (20 000 rows of the benchmark case; the doubles of /samples hardly compress beyond that)
+// (20 000 rows of the benchmark case; the doubles of /samples hardly compress beyond that).
+// The chunks of /samples and /diagnostics go through h5::filter_chunk, which stores the byte
+// planes that look random instead of deflating them.
 
 // One per-sample field of /samples (or /diagnostics): where it lives in a RunRecord, how it is
 // stored, and what it means.
