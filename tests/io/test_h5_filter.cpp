@@ -60,9 +60,8 @@ std::vector<double> uniform_doubles(std::size_t n, std::uint64_t seed) {
 TEST_CASE("filter_chunk: random doubles are stored but for their exponents, and inflate exactly") {
   const h5::ChunkLayout c = layout_of(sizeof(double), 3);
   const std::vector<double> v = uniform_doubles(3 * kRows, 7);
-  const std::vector<unsigned char> z = h5::filter_chunk(c, reinterpret_cast<const unsigned char*>(
-                                                                v.data()),
-                                                        kRows);
+  const std::vector<unsigned char> z =
+      h5::filter_chunk(c, reinterpret_cast<const unsigned char*>(v.data()), kRows);
   const std::size_t bytes = kRows * c.row_bytes;
   CHECK(inflated(z, bytes) == shuffled(c, v.data(), kRows));
   // Six of the eight planes are uniform random bytes: stored, they cost 6/8 of the chunk and a
@@ -114,9 +113,9 @@ TEST_CASE("filter_chunk: HDF5 reads the chunks written as they are as the rows g
   REQUIRE(c.chunk_rows == kRows);
   const auto* bytes = reinterpret_cast<const unsigned char*>(v.data());
   for (std::size_t first = 0; first < rows; first += kRows)
-    h5::write_filtered_chunk(d.get(), first,
-                             h5::filter_chunk(c, bytes + first * c.row_bytes,
-                                              std::min(kRows, rows - first)));
+    h5::write_filtered_chunk(
+        d.get(), first,
+        h5::filter_chunk(c, bytes + first * c.row_bytes, std::min(kRows, rows - first)));
   std::vector<double> back(v.size());
   h5::read_rows(d.get(), H5T_NATIVE_DOUBLE, 0, rows, back.data());
   CHECK(std::memcmp(back.data(), v.data(), v.size() * sizeof(double)) == 0);
