@@ -2,6 +2,7 @@
 // own file and calls the engine. This file maps failures to exit codes and messages
 // (docs/MODEL.md#exit-codes).
 #include <fmt/core.h>
+#include <malloc.h>
 
 #include <CLI/CLI.hpp>
 #include <csignal>
@@ -32,6 +33,11 @@ namespace {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // The writers and readers take and give back buffers of a few MB many times over (a block of
+  // records, a chunk's columns); glibc would hand the top of the heap back to the kernel after
+  // each and fault it in, zeroed, on the next (a few % of a short `basin run`). Keep up to 64 MB.
+  mallopt(M_TRIM_THRESHOLD, 64 << 20);
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
   // A file-size limit (`ulimit -f`) then makes a write fail with EFBIG, which is reported
   // ("File too large", exit 3), instead of killing basin without a word (cli/signals.hpp).
   std::signal(SIGXFSZ, SIG_IGN);

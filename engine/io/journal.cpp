@@ -19,6 +19,7 @@ constexpr std::size_t kFixedHeaderBytes = 48;
 constexpr off_t kRowsTotalOffset = 24;
 constexpr std::uint64_t kRecordBytes = sizeof(RunRecord);
 constexpr std::uint64_t kStride = kRecordBytes + kJournalChecksumBytes;  // bytes per stored record
+constexpr std::size_t kReadPieceRows = 64;  // records per pread of read()
 // Records verified per pread when a journal is opened.
 constexpr std::uint64_t kScanBlock = 1024;
 
@@ -387,22 +388,29 @@ void ResultsJournal::read(std::uint64_t first, std::size_t n, RunRecord* out) co
                             std::to_string(first + n) + ") past its " + std::to_string(rows_) +
                             " rows");
   }
-  if (n == 0) return;
-  std::vector<unsigned char> buf(n * static_cast<std::size_t>(kStride));
-  const auto off = static_cast<off_t>(data_offset_ + first * kStride);
-  if (!pread_all(fd_, buf.data(), buf.size(), off, path_)) {
-    fail(path_, "shorter than its row count (was it truncated by another process?)", 0);
-  }
-  for (std::size_t i = 0; i < n; ++i) {
-    const unsigned char* p = buf.data() + i * kStride;
-    if (get_u64(p + kRecordBytes) != record_digest(key_, first + i, p, kRecordBytes)) {
-      fail(path_,
-           "record " + std::to_string(first + i) +
-               " fails its checksum (the file was damaged after it was opened); run the study "
-               "again with --resume",
-           0);
+  // Read in pieces of kReadPieceRows through one small buffer: a buffer for a whole block of a
+  // writer (8192 records, 7 MB) would be fresh memory, page-faulted in, on every call.
+  std::vector<unsigned char> buf(std::min<std::size_t>(n, kReadPieceRows) *
+                                 static_cast<std::size_t>(kStride));
+  for (std::size_t done = 0; done < n;) {
+    const std::size_t m = std::min<std::size_t>(n - done, kReadPieceRows);
+    const std::uint64_t row = first + done;
+    const auto off = static_cast<off_t>(data_offset_ + row * kStride);
+    if (!pread_all(fd_, buf.data(), m * kStride, off, path_)) {
+      fail(path_, "shorter than its row count (was it truncated by another process?)", 0);
     }
-    std::memcpy(&out[i], p, kRecordBytes);
+    for (std::size_t i = 0; i < m; ++i) {
+      const unsigned char* p = buf.data() + i * kStride;
+      if (get_u64(p + kRecordBytes) != record_digest(key_, row + i, p, kRecordBytes)) {
+        fail(path_,
+             "record " + std::to_string(row + i) +
+                 " fails its checksum (the file was damaged after it was opened); run the study "
+                 "again with --resume",
+             0);
+      }
+      std::memcpy(&out[done + i], p, kRecordBytes);
+    }
+    done += m;
   }
 }
 
