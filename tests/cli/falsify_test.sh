@@ -10,6 +10,7 @@
 set -u
 basin="$1"
 scratch="$2"
+studies="$(cd "$(dirname "$0")/../data/studies" && pwd)"
 rm -rf "$scratch"
 mkdir -p "$scratch"
 cd "$scratch" || exit 1
@@ -19,29 +20,7 @@ fail() {
   failed=$((failed + 1))
 }
 
-cat >space.toml <<'TOML'
-[study]
-name = "space"
-seed = 8
-[plant]
-inertia = { dist = "uniform", low = 0.05, high = 1.0 }
-[control]
-law = "full_state"
-target = "principal"
-K_rel = { dist = "uniform", low = 2.05, high = 3.0 }
-kd = 1.0
-model_inertia = "exact"
-[initial]
-attitude = "uniform"
-[integrator]
-t_final = 400
-[falsify]
-configs = 40
-runs_per_config = 30
-refine = 4
-refine_designs = 1
-fresh_runs = 150
-TOML
+cp "$studies/falsify_space.toml" space.toml || exit 1
 
 "$basin" falsify space.toml --threads 1 --json --quiet >one.json || fail "falsify --threads 1 exited $?"
 "$basin" falsify space.toml --threads 2 --json --quiet -o out.h5 --write-study worst.toml >two.json ||

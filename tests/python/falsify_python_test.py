@@ -8,6 +8,7 @@ Usage (ctest passes both): falsify_python_test.py BASIN_EXE SCRATCH_DIR"""
 
 import json
 import os
+import shutil
 
 import h5py
 import numpy as np
@@ -17,32 +18,8 @@ from pysupport import check, finish, run, setup
 exe, scratch, src = setup()
 import basin  # noqa: E402
 
-STUDY = """
-[study]
-name = "space"
-seed = 8
-[plant]
-inertia = { dist = "uniform", low = 0.05, high = 1.0 }
-[control]
-law = "full_state"
-target = "principal"
-K_rel = { dist = "uniform", low = 2.05, high = 3.0 }
-kd = 1.0
-model_inertia = "exact"
-[initial]
-attitude = "uniform"
-[integrator]
-t_final = 400
-[falsify]
-configs = 40
-runs_per_config = 30
-refine = 4
-refine_designs = 1
-fresh_runs = 150
-"""
 toml = os.path.join(scratch, "space.toml")
-with open(toml, "w") as fh:
-    fh.write(STUDY)
+shutil.copy(os.path.join(src, "tests", "data", "studies", "falsify_space.toml"), toml)
 out = os.path.join(scratch, "cli.h5")
 worst_cli = os.path.join(scratch, "worst.toml")
 p = run([exe, "falsify", toml, "--quiet", "--threads", "2", "--runs-per-config", "20",
