@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -131,11 +132,22 @@ class PerturbationKind {
   std::string key(const char* param) const { return std::string(section()) + "." + param; }
   // Active when the study sets any of its parameters.
   bool active(const StudyConfig& cfg) const { return inputs(cfg).any(); }
-  std::size_t recorded_width() const {
-    std::size_t w = 0;
-    for (const RecordedField& f : recorded()) w += f.width;
-    return w;
-  }
+  std::size_t recorded_width() const { return declarations().recorded_width; }
+
+  // params(), their dotted keys and recorded(), built once per kind (its declarations never
+  // change): what inputs() and the registry read for every sample, without building the
+  // declarations and their strings anew each time.
+  struct Declarations {
+    std::vector<ParamDecl> params;
+    std::vector<std::string> keys;  // key(params[i].key)
+    std::vector<RecordedField> recorded;
+    std::size_t recorded_width = 0;
+  };
+  const Declarations& declarations() const;
+
+ private:
+  mutable std::once_flag declared_;
+  mutable Declarations declarations_;
 };
 
 }  // namespace basin

@@ -24,9 +24,22 @@ const std::vector<const PerturbationKind*>& perturbation_kinds() {
   return kinds;
 }
 
+const PerturbationKind::Declarations& PerturbationKind::declarations() const {
+  std::call_once(declared_, [this] {
+    declarations_.params = params();
+    for (const ParamDecl& p : declarations_.params) declarations_.keys.push_back(key(p.key));
+    declarations_.recorded = recorded();
+    for (const RecordedField& f : declarations_.recorded) declarations_.recorded_width += f.width;
+  });
+  return declarations_;
+}
+
 KindInputs PerturbationKind::inputs(const StudyConfig& cfg) const {
   KindInputs in;
-  for (const ParamDecl& p : params()) in.params_.emplace_back(p.key, cfg.find_param(key(p.key)));
+  const Declarations& d = declarations();
+  in.params_.reserve(d.params.size());
+  for (std::size_t i = 0; i < d.params.size(); ++i)
+    in.params_.emplace_back(d.params[i].key, cfg.find_param(d.keys[i]));
   in.omega0 = cfg.omega0;
   in.eccentric = cfg.eccentricity > 0.0;
   in.seed = cfg.seed;
@@ -118,7 +131,7 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
     const KindInputs in = k->inputs(cfg);
     if (!in.any()) continue;
     Rng rng(in.seed, index, static_cast<std::uint64_t>(k->stream()));
-    RecordSlots slots(k->section(), k->recorded(), record_slots + offset);
+    RecordSlots slots(k->section(), k->declarations().recorded, record_slots + offset);
     set.items.push_back(k->make(in, index, &rng, &slots));
     slots.check_complete();
     offset += k->recorded_width();
