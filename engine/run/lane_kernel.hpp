@@ -803,6 +803,12 @@ struct StepEnd {
   V3<V> torque_abs, momentum_abs;
 };
 
+// p[lane...] = v where mask holds; the rest of p unchanged.
+template <class V, class M>
+[[gnu::always_inline]] inline void store_where(double* p, const M& mask, const V& v) {
+  vstore(p, vselect<V>(mask, v, vload<V>(p)));
+}
+
 // The quiet steps of the lanes that take them (Slots, "Quiet steps"): an accepted step with a
 // usable next step size that ends before the horizon and before the next control event and
 // stays within the monitor's quiet bounds (Monitor::quiet_bounds), or a rejected one whose
@@ -884,23 +890,14 @@ template <class V, class S, std::size_t W, class M>
     V k[S::kN];
     typename Loop<V, S, W>::Applied applied;
     f.rhs(t1, 0.0, zero, x, k, &applied);
-    const auto keep = [&](double* p, const V& v) __attribute__((always_inline)) {
-      vstore(p, vselect<V>(restart, v, vload<V>(p)));
-    };
-    for (std::size_t i = 0; i < S::kN; ++i) keep(&s.k[i][lane], k[i]);
-    keep(&s.left_norm[lane], vsqrt(dot(applied.M, applied.M)));
-    keep(&s.left_torque_limited[lane], applied.torque_limited);
-    keep(&s.left_momentum_limited[lane], applied.momentum_limited);
-    keep(&s.quiet_restarts[lane], vload<V>(&s.quiet_restarts[lane]) + one);
+    for (std::size_t i = 0; i < S::kN; ++i) store_where(&s.k[i][lane], restart, k[i]);
+    store_where(&s.left_norm[lane], restart, vsqrt(dot(applied.M, applied.M)));
+    store_where(&s.left_torque_limited[lane], restart, applied.torque_limited);
+    store_where(&s.left_momentum_limited[lane], restart, applied.momentum_limited);
+    store_where(&s.quiet_restarts[lane], restart, vload<V>(&s.quiet_restarts[lane]) + one);
   }
   const V ts = ns * period;
   return vselect<V>(due, vselect<V>(nw < ns, vmin(ts, (nw * period) + delay), ts), t_event);
-}
-
-// p[lane...] = v where mask holds; the rest of p unchanged.
-template <class V, class M>
-[[gnu::always_inline]] inline void store_where(double* p, const M& mask, const V& v) {
-  vstore(p, vselect<V>(mask, v, vload<V>(p)));
 }
 
 // Whether the monitor would let the step ending at t1 with quantities q pass unobserved
