@@ -8,6 +8,7 @@
 #include <array>
 #include <cerrno>
 #include <cstddef>
+#include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <functional>
@@ -405,12 +406,46 @@ void write_root_attributes(hid_t root, const ResultsMeta& meta) {
   h5::write_attr(root, "config_resolved", meta.config_resolved);
   h5::write_attr(root, "overrides", meta.overrides);
   h5::write_attr(root, "warnings", meta.warnings);
+  h5::write_attr(root, "command_line", meta.command_line);
   h5::write_attr_u64(root, "seed", meta.seed);
   h5::write_attr_u64(root, "n_samples", meta.n_samples);
   if (!meta.method_resolved.empty())
     h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
   h5::write_attr(root, "complete", std::int64_t{0});
 }
+
+}  // namespace
+
+std::string process_command_line() {
+  std::FILE* f = std::fopen("/proc/self/cmdline", "rb");
+  if (f == nullptr) return {};
+  std::string raw;
+  char buf[4096];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) raw.append(buf, n);
+  std::fclose(f);
+  std::string out;
+  std::size_t start = 0;
+  while (start < raw.size()) {
+    std::size_t end = raw.find('\0', start);
+    if (end == std::string::npos) end = raw.size();
+    const std::string arg = raw.substr(start, end - start);
+    const bool plain = !arg.empty() && arg.find_first_not_of(
+                                           "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                           "0123456789_@%+=:,./-") == std::string::npos;
+    if (!out.empty()) out += ' ';
+    if (plain) {
+      out += arg;
+    } else {  // 'it'\''s': a single quote closes, is escaped, and reopens
+      out += '\'';
+      for (char c : arg) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+      out += '\'';
+    }
+    start = end + 1;
+  }
+  return out;
+}
+
+namespace {
 
 // The groups of the per-run fields, /samples and /diagnostics.
 void create_field_groups(ResultsFileHandles& h) {

@@ -106,11 +106,17 @@ std::vector<SampleField> stored_sample_fields(bool gyrostat, bool sweep, bool ta
 std::uint64_t stored_record_digest(const RecordKey& key, std::uint64_t row, const RunRecord& rec,
                                    const std::vector<SampleField>& fields);
 
+// The command line of this process as a POSIX shell would take it back: the arguments of
+// /proc/self/cmdline, each one single-quoted when it holds anything but letters, digits and
+// _@%+=:,./-, separated by spaces; "" where the system does not say (no /proc).
+std::string process_command_line();
+
 struct ResultsMeta {
   std::string config_text;      // the study file as the user wrote it (root attribute config)
   std::string config_resolved;  // every key with its value (io/config_writer.hpp)
   std::string overrides;        // command-line overrides of the config, e.g. "--samples 100"
   std::string warnings;         // what `basin validate` warns about, one per line (format 4)
+  std::string command_line;     // the command that wrote the file (process_command_line)
   std::uint64_t seed = 0;
   std::uint64_t n_samples = 0;
   std::string engine_version;
@@ -130,7 +136,7 @@ struct ResultsMeta {
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a
 // temporary): root attrs format="basin-results", format_version, engine_version, created_utc
-// (ISO 8601 Z), config, config_resolved, overrides, seed, n_samples, complete=0; /samples/* from
+// (ISO 8601 Z), config, config_resolved, overrides, command_line, seed, n_samples, complete=0; /samples/* from
 // the journal's rows in row order, read and written in blocks of at most kWriteBlockRows rows
 // (memory stays flat for 10^6 rows); every table; /diagnostics/wall_seconds; then sets complete=1,
 // flushes, closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O

@@ -37,6 +37,7 @@ ResultsMeta study_meta(const StudyPlan& p) {
   meta.config_text = cfg.source_text;
   meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
   meta.overrides = p.overrides;
+  meta.command_line = process_command_line();
   for (const std::string& w : study_warnings(p)) meta.warnings += w + "\n";
   meta.seed = cfg.seed;
   meta.n_samples = p.rows.size();

@@ -2,8 +2,9 @@
 #
 #   same_results A.h5 B.h5   passes when /samples of both files are byte-identical (dtype,
 #                            shape, raw bytes) and every other dataset and attribute is equal,
-#                            except /diagnostics (wall times) and the root attribute
-#                            created_utc; prints what differs to stderr.
+#                            except /diagnostics (wall times) and the root attributes
+#                            created_utc and command_line (the command that wrote the file);
+#                            prints what differs to stderr.
 #   require_mpi BASIN_EXE    exits 77 (ctest: skipped), saying why, unless mpirun exists and
 #                            BASIN_EXE was built with MPI; then lets Open MPI run as root
 py=/usr/bin/python3
@@ -49,7 +50,7 @@ def resolve_refs(f, key, value):
 
 def walk(a, b, where):
     for k in sorted(set(a.attrs) | set(b.attrs)):
-        if where == "/" and k == "created_utc":
+        if where == "/" and k in ("created_utc", "command_line"):
             continue
         if k not in a.attrs or k not in b.attrs:
             bad.append(f"{where} attribute {k}: only in one file")

@@ -14,6 +14,7 @@ Prints "N passed, M failed" and exits 1 if anything failed.
 
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -101,8 +102,8 @@ def main():
     os.makedirs(scratch, exist_ok=True)
     out = os.path.join(scratch, "q.h5")
 
-    proc = subprocess.run([exe, "run", study, "-o", out, "--samples", str(N), "--overwrite",
-                           "--quiet"], capture_output=True, text=True, timeout=600)
+    argv = [exe, "run", study, "-o", out, "--samples", str(N), "--overwrite", "--quiet"]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     check(proc.returncode == 0, f"basin run exited {proc.returncode}: {proc.stderr.strip()}")
     if proc.returncode != 0 or not os.path.exists(out):
         finish()
@@ -114,6 +115,9 @@ def main():
 
     with h5py.File(out, "r") as h:
         check_root(h, config_bytes.decode(), config)
+        # The command that wrote the file, as a shell takes it back.
+        cmd = as_str(h.attrs.get("command_line", ""))
+        check(shlex.split(cmd) == argv, f"command_line is the command ({cmd!r})")
         check_samples(h)
         check_summary(h)
         check_tables(h)

@@ -21,7 +21,7 @@ import h5py
 import numpy as np
 
 # Attributes that legitimately differ between two runs of one study.
-VOLATILE_ATTRS = {"created_utc", "engine_version"}
+VOLATILE_ATTRS = {"created_utc", "engine_version", "command_line"}
 # Groups whose content depends on wall-clock time, not on the physics.
 VOLATILE_GROUPS = {"diagnostics"}
 
