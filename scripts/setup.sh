@@ -13,6 +13,7 @@ packages=(
   clang-format
   python3-numpy python3-h5py python3-matplotlib python3-scipy
   pybind11-dev python3-dev python3-pandas python3-xarray python3-venv chromium  # python/ (docs/PYTHON.md)
+  python3-plotly  # the report's interactive figures, plotly.js inlined (docs/PLOTS.md#interactive)
   openmpi-bin libopenmpi-dev  # optional for the build: `mpirun -n P basin run` (docs/CLUSTER.md)
   python3-h5netcdf python3-netcdf4  # named dimensions of results format 3
   python3-clang-14  # libclang for scripts/config_walk.py (tests/layers/config_walk_test.sh)

@@ -1,6 +1,6 @@
-// `basin report FILE.h5 [-o report.html] [--format png|svg]`: the self-contained HTML study
-// report, written by the Python package (python/basin/report.py); this file finds a Python
-// with numpy, h5py, matplotlib, pandas and the package and runs it (run_python_module).
+// `basin report FILE.h5 [-o report.html] [--format png|svg] [--static]`: the self-contained
+// HTML study report, written by the Python package (python/basin/report.py); this file finds a
+// Python with numpy, h5py, matplotlib, pandas and the package and runs it (run_python_module).
 #include <fcntl.h>
 #include <fmt/core.h>
 #include <sys/wait.h>
@@ -163,21 +163,24 @@ std::string default_report_path(const std::string& file) {
 void add_report_command(CLI::App& app, int& exit_code) {
   struct Args {
     std::string file, output, format = "png";
-    bool overwrite = false;
+    bool overwrite = false, static_figures = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
       "report",
-      "Write one self-contained HTML report of a results file: study, outcomes with CIs, "
-      "sweep curves with CI bands and thresholds, basin maps, census, settle-time CDF, "
+      "Write one self-contained HTML report of a results file: every parameter the study set, "
+      "outcomes with CIs, sweep curves with CI bands and thresholds, basin maps, census, the "
+      "CDFs of pointing, torque, saturation and settle time with the requirements, the "
       "requirements verdict, what drives failure, provenance (needs Python with numpy, h5py, "
-      "matplotlib, pandas; docs/PYTHON.md).");
+      "matplotlib, pandas; interactive figures with plotly; docs/PYTHON.md).");
   cmd->add_option("file", args->file, "results file (HDF5) or .partial journal")->required();
   cmd->add_option("-o,--output", args->output,
                   "HTML file (default: FILE with suffix .html); - writes it to stdout")
       ->check(not_empty());
-  cmd->add_option("--format", args->format, "figures embedded as png or svg")
+  cmd->add_option("--format", args->format, "static figures embedded as png or svg")
       ->check(CLI::IsMember({"png", "svg"}));
+  cmd->add_flag("--static", args->static_figures,
+                "static figures only (matplotlib), even when plotly is installed");
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing HTML file");
   cmd->callback([args, &exit_code] {
     require_results_file(args->file);  // exit 2, as for every command that reads results
@@ -189,9 +192,10 @@ void add_report_command(CLI::App& app, int& exit_code) {
         args->output.empty() ? "-o (the default is FILE with suffix .html)" : "-o", args->overwrite,
         {args->file}, /*allow_stdout=*/true);
     const int fd = html.open();
-    exit_code = run_python_module(
-        "basin.report",
-        {args->file, "--format", args->format, "-o", out, "--output-fd", std::to_string(fd)}, fd);
+    std::vector<std::string> argv = {args->file, "--format", args->format, "-o", out,
+                                     "--output-fd", std::to_string(fd)};
+    if (args->static_figures) argv.emplace_back("--static");
+    exit_code = run_python_module("basin.report", argv, fd);
     if (exit_code != 0) return;  // the temporary is removed with `html`
     html.commit();
     if (!html.to_stdout()) fmt::print("{}\n", out);

@@ -16,8 +16,9 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name):
-    # plots, report and sensitivity import matplotlib; load them when first used.
-    if name in ("plots", "report", "sensitivity", "derived"):
+    # plots, report, interactive and sensitivity import matplotlib; load them when first used.
+    if name in ("plots", "report", "sensitivity", "derived", "interactive", "metrics",
+                "summary"):
         import importlib
 
         return importlib.import_module(f".{name}", __name__)

@@ -1,11 +1,13 @@
 """Figures of a basin Results (matplotlib): basin maps (per sweep row), the map on the attitude
 sphere, the sweep curve with CI band and the seed's thresholds, per-row metrics, the settle-time
-CDF with the requirement line, and the attractor census. Each function returns a Figure;
+CDF with the requirement line, the CDF of every per-run metric with its requirement lines, and
+the attractor census (the top rest points and the rest pooled). Each function returns a Figure;
 `figures(r)` returns all that apply as (name, Figure) pairs and `save(fig, path)` writes one as
 SVG, PDF or PNG (by the file's suffix or `format`)."""
 
 import math
 import os
+import textwrap
 
 import matplotlib
 
@@ -17,6 +19,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
 from . import derived  # noqa: E402
+from . import metrics as _metrics  # noqa: E402
 from . import stats as _stats  # noqa: E402
 from .config import PARAMETER_LABELS, QUANTITY_LABELS, seed_thresholds, with_units  # noqa: E402
 
@@ -24,10 +27,12 @@ FORMATS = ("png", "svg", "pdf")
 MAX_CURVES = 8  # curves in one axes before rows are picked evenly
 MAX_PANELS = 12  # panels of small multiples before rows are picked evenly
 MAX_SPHERE_POINTS = 20000
+MAX_ATTRACTOR_BARS = 8  # rest points with a bar of their own in a census panel
 
 COLOR_TARGET = "#2a9d4b"
 COLOR_SPURIOUS = "#d1495b"
 COLOR_OTHER = "#8d8d8d"
+COLOR_OTHER_REST = "#e8a0aa"
 OUTCOME_COLORS = ["#2a9d4b", "#d1495b", "#e9a03b", "#6a3d9a", "#000000", "#8d8d8d", "#1f78b4",
                   "#b15928", "#33a02c"]
 
@@ -49,12 +54,13 @@ def save(fig, path, format=None, dpi=110, overwrite=True, inputs=()):  # noqa: A
     needed unless png)."""
     try:
         if hasattr(path, "write"):
-            fig.savefig(path, format=format or "png", dpi=dpi)
+            fig.savefig(path, format=format or "png", dpi=dpi, bbox_inches="tight")
             return path
         from . import output
 
         fmt = plot_format(path, format)
-        return output.write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi),
+        return output.write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi,
+                                                          bbox_inches="tight"),
                             overwrite=overwrite, inputs=inputs, what="figure", binary=True)
     finally:
         plt.close(fig)
@@ -70,6 +76,12 @@ def title(r):
         tgt = f", n = {_vec(n)}, m = {_vec(m)}"
     part = " (unfinished: journal)" if r.partial else ""
     return f"{name}{part}: law {law}{tgt}"
+
+
+def wrap_title(text, width_in, fontsize=9):
+    """text with each line wrapped to fit a figure width_in inches wide at fontsize points."""
+    chars = max(30, int(width_in * 72.0 / (0.55 * fontsize)))
+    return "\n".join(textwrap.fill(line, chars) for line in text.split("\n"))
 
 
 def _vec(v):
@@ -284,7 +296,8 @@ def attitude_sphere(r):
     rows = _pick(_rows_sorted(r), 6)
     ncol = min(len(rows), 3)
     nrow = int(math.ceil(len(rows) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.3 * ncol, 4.3 * nrow + 0.9), squeeze=False)
+    width = max(6.4, 4.3 * ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(width, 4.3 * nrow + 1.3), squeeze=False)
     rng = np.random.default_rng(0)
     present = sorted(set(code.tolist()))
     for ax, s in zip(axes.flat, rows):
@@ -315,10 +328,13 @@ def attitude_sphere(r):
         ax.set_visible(False)
     handles = [Line2D([], [], marker="o", linestyle="", color=OUTCOME_COLORS[c % len(OUTCOME_COLORS)],
                       label=f"{r.outcome_names[c]} ({int(np.sum(code == c))})") for c in present]
-    fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=8)
-    fig.suptitle(f"{title(r)}\ninitial pointing of n in the orbital frame (equal-area, centre = "
-                 "target, rim = opposite; circles: angle from the target)", fontsize=9)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=min(max(2, int(width // 2.2)),
+                                                              len(handles)), fontsize=8)
+    fig.suptitle(wrap_title(f"{title(r)}\ninitial pointing of n in the orbital frame "
+                            "(equal-area, centre = target, rim = opposite; circles: angle from "
+                            "the target)", width), fontsize=9)
+    legend_rows = math.ceil(len(handles) / min(max(2, int(width // 2.2)), len(handles)))
+    fig.tight_layout(rect=(0, 0.03 + 0.035 * legend_rows, 1, 0.95 if nrow == 1 else 0.97))
     return fig
 
 
@@ -503,10 +519,116 @@ def settle_cdf(r):
     return fig
 
 
-def attractors(r):
+def cdf_curves(r, metric):
+    """The empirical CDF of a metric (basin.metrics.Metric) per sweep row (at most MAX_CURVES,
+    spread evenly) as [(sweep row, label, x, F, rows)]: x the row's finite values in the shown
+    unit, sorted; F the fraction of ALL the row's runs at or below x (a run without a value,
+    t_settle of a run that did not converge, never counts, so the curve ends below 1); rows
+    the /samples row of each point (what `basin replay FILE ROW` re-runs)."""
+    v = _metrics.values(r, metric.name)
+    sw = r.samples["sweep_index"].to_numpy()
+    out = []
+    for s in _pick(_rows_sorted(r), MAX_CURVES):
+        idx = np.flatnonzero(sw == s)
+        ok = idx[np.isfinite(v[idx])]
+        order = ok[np.argsort(v[ok], kind="stable")]
+        x = v[order] * metric.scale
+        frac = np.arange(1, order.size + 1) / max(1, idx.size)
+        lab = f"{r.sweep_label(s)}: {order.size} of {idx.size} runs"
+        out.append((s, lab, x, frac, order))
+    return out
+
+
+def metric_axis(metric):
+    return with_units(f"{metric.name}: {metric.label}", metric.unit)
+
+
+def metric_cdf(r, metric, reqs=()):
+    """The CDF of one per-run metric over all runs, one step curve per sweep row, with a red
+    dashed line at the bound of each requirement on it and a dotted one at its quantile."""
+    curves = cdf_curves(r, metric)
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    colors = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, max(1, len(curves))))
+    for c, (_, lab, x, frac, _) in zip(colors, curves):
+        if x.size:
+            ax.step(np.concatenate([[x[0]], x]), np.concatenate([[0.0], frac]), where="post",
+                    color=c, label=lab)
+    pos = np.concatenate([cv[2] for cv in curves]) if curves else np.array([])
+    pos = pos[pos > 0]
+    if pos.size and pos.max() / pos.min() > 300.0:
+        ax.set_xscale("log")
+    for q in reqs:
+        ax.axvline(q.shown_bound(), color="#d1495b", linestyle="--", linewidth=1.3,
+                   label=f"requirement {q.text}")
+        if q.quantile is not None:
+            ax.axhline(q.quantile, color="#d1495b", linestyle=":", linewidth=1.0)
+    if not pos.size and not any(cv[2].size for cv in curves):
+        ax.text(0.5, 0.5, "no run has a value", transform=ax.transAxes, ha="center",
+                va="center", fontsize=13, color="0.4")
+    ax.set_xlabel(metric_axis(metric))
+    ax.set_ylabel("fraction of all runs ≤ x")
+    ax.set_ylim(0.0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    ax.set_title(wrap_title(f"{title(r)}\nCDF of {metric.name} over all runs", 8), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def _attractor_label(row, at, eq):
+    kind = ("target" if row["is_target"] else
+            "off target" if "outcome" in at and row["outcome"] == 6 else "spurious")
+    e = int(row["equilibrium"])
+    if e < 0:
+        return f"{kind}\nno equilibrium\nmatched"
+    extra = f"eq {e}"
+    if eq is not None and e < len(eq):
+        extra += f", index {int(eq['morse_index'].iloc[e])}\nU = {eq['U'].iloc[e]:.3g}"
+    return f"{kind}\n{extra}"
+
+
+def attractor_bars(r, s, top=MAX_ATTRACTOR_BARS):
+    """The bars of sweep row s's census as (label, fraction, ci_low, ci_high, colour): its `top`
+    most populated rest points (the target always among them when runs reached it), one bar
+    "other rest points" pooling the rest, and one for the runs never at rest (outcomes 2–5);
+    fractions of the row's runs with Wilson intervals, so the bars add up to 1."""
     at, eq = r.attractors, r.equilibria
     have = at is not None and "count" in at
     out = r.field("outcome")
+    sw = r.samples["sweep_index"].to_numpy()
+    n_run = int(np.sum(sw == s))
+    conf = r.confidence
+    sel = []
+    if have:
+        sel = list(at.index[at["sweep_index"] == s] if "sweep_index" in at else at.index)
+    sel.sort(key=lambda i: (-int(at.loc[i, "count"]), not bool(at.loc[i, "is_target"])))
+    keep = sel[:top]
+    target = [i for i in sel if at.loc[i, "is_target"]]
+    if target and target[0] not in keep:
+        keep = keep[:top - 1] + [target[0]] if top > 0 else [target[0]]
+    rest = [i for i in sel if i not in keep]
+    bars = []
+    for i in keep:
+        row = at.loc[i]
+        bars.append((_attractor_label(row, at, eq), float(row["fraction"]), float(row["ci_low"]),
+                     float(row["ci_high"]), COLOR_TARGET if row["is_target"] else COLOR_SPURIOUS))
+
+    def pooled(k, label, color):
+        if k > 0 and n_run > 0:
+            lo, hi = _stats.wilson(k, n_run, conf)
+            bars.append((label, k / n_run, lo, hi, color))
+
+    pooled(int(sum(int(at.loc[i, "count"]) for i in rest)),
+           f"other rest points\n({len(rest)} more)", COLOR_OTHER_REST)
+    pooled(int(np.sum((sw == s) & (out >= 2) & (out <= 5))), "not at rest\n(outcomes 2–5)",
+           COLOR_OTHER)
+    return bars
+
+
+def attractors(r, top=MAX_ATTRACTOR_BARS):
+    """One panel per sweep row (at most MAX_PANELS) of attractor_bars: the `top` rest points,
+    the others pooled, and the runs never at rest."""
+    have = r.attractors is not None and "count" in r.attractors
     sw = r.samples["sweep_index"].to_numpy()
     rows = _rows_sorted(r)
     shown = _pick(rows, MAX_PANELS)
@@ -520,61 +642,42 @@ def attractors(r):
             ax.set_visible(False)
             continue
         s = shown[k]
-        n_run = int(np.sum(sw == s))
-        labels, vals, errs, colors = [], [], [], []
-        sel = at.index[at["sweep_index"] == s] if have and "sweep_index" in at else (
-            at.index if have else [])
-        for i in sel:
-            row = at.loc[i]
-            kind = ("target" if row["is_target"] else
-                    "off target" if "outcome" in at and row["outcome"] == 6 else "spurious")
-            e = int(row["equilibrium"])
-            if e >= 0:
-                extra = f"eq {e}"
-                if eq is not None and e < len(eq):
-                    extra += f", index {int(eq['morse_index'].iloc[e])}\nU = {eq['U'].iloc[e]:.3g}"
-            else:
-                extra = "no equilibrium\nmatched"
-            labels.append(f"{kind}\n{extra}")
-            vals.append(row["fraction"])
-            errs.append((row["fraction"] - row["ci_low"], row["ci_high"] - row["fraction"]))
-            colors.append(COLOR_TARGET if row["is_target"] else COLOR_SPURIOUS)
-        other = int(np.sum((sw == s) & (out >= 2) & (out <= 5)))
-        if other > 0 and n_run > 0:
-            lo, hi = _stats.wilson(other, n_run, conf)
-            labels.append("not at rest\n(outcomes 2–5)")
-            vals.append(other / n_run)
-            errs.append((other / n_run - lo, hi - other / n_run))
-            colors.append(COLOR_OTHER)
-        if vals:
-            xs = np.arange(len(vals))
-            ax.bar(xs, vals, color=colors, yerr=np.array(errs).T, capsize=4, ecolor="k", width=0.7)
-            for x_, v, (_, up) in zip(xs, vals, errs):
+        bars = attractor_bars(r, s, top)
+        if bars:
+            xs = np.arange(len(bars))
+            vals = np.array([b[1] for b in bars])
+            errs = np.array([(b[1] - b[2], b[3] - b[1]) for b in bars]).T
+            ax.bar(xs, vals, color=[b[4] for b in bars], yerr=errs, capsize=4, ecolor="k",
+                   width=0.7)
+            for x_, v, up in zip(xs, vals, errs[1]):
                 ax.text(x_, min(v + up + 0.015, 1.04), f"{v:.2f}", ha="center", va="bottom",
                         fontsize=7)
             ax.set_xticks(xs)
-            ax.set_xticklabels(labels, fontsize=7)
-            ax.set_xlim(-0.6, len(vals) - 0.4)
+            ax.set_xticklabels([b[0] for b in bars], fontsize=7, rotation=30 if len(bars) > 5
+                               else 0, ha="right" if len(bars) > 5 else "center")
+            ax.set_xlim(-0.6, len(bars) - 0.4)
         else:
             msg = "no runs came to rest" if have else "no /attractors table"
             ax.text(0.5, 0.5, msg, transform=ax.transAxes, ha="center", va="center", color="0.4")
             ax.set_xticks([])
         ax.set_ylim(0.0, 1.12)
         ax.grid(axis="y", alpha=0.3)
-        ax.set_title(f"{r.sweep_label(s)} ({n_run} runs)", fontsize=9)
+        ax.set_title(f"{r.sweep_label(s)} ({int(np.sum(sw == s))} runs)", fontsize=9)
         if k % ncol == 0:
             ax.set_ylabel("fraction of runs")
     handles = [Patch(color=COLOR_TARGET, label="target"),
-               Patch(color=COLOR_SPURIOUS, label="spurious equilibrium"),
+               Patch(color=COLOR_SPURIOUS, label="spurious or off-target rest point"),
+               Patch(color=COLOR_OTHER_REST, label=f"other rest points (beyond the top {top})"),
                Patch(color=COLOR_OTHER, label="not at rest"),
                Line2D([], [], color="k", label=f"{conf:.0%} Wilson CI")]
-    fig.legend(handles=handles, loc="lower center", fontsize=8, ncol=4, framealpha=0.9)
-    t_ = (f"{title(r)}\nattractor census: fraction of runs per rest point\n"
-          "eq = row of /equilibria, index = its Morse index, U = its potential")
+    fig.legend(handles=handles, loc="lower center", fontsize=8, ncol=3, framealpha=0.9)
+    t_ = (f"{title(r)}\nattractor census: fraction of runs per rest point (the {top} most "
+          "populated, the rest pooled)\neq = row of /equilibria, index = its Morse index, "
+          "U = its potential")
     if len(shown) < len(rows):
         t_ += f"\n{len(shown)} of {len(rows)} sweep rows shown"
     fig.suptitle(t_, fontsize=9)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
     return fig
 
 
@@ -597,6 +700,11 @@ def figures(r):
         out.append((f"basin_map_{safe_name(name)}", lambda rr, nm=name: basin_map(rr, nm)))
     out.append(("attitude_sphere", attitude_sphere))
     out.append(("settle_cdf", settle_cdf))
+    reqs = _metrics.requirements(r.config)
+    for m in _metrics.available(r):
+        if not m.settle:  # settle_cdf draws t_settle
+            out.append((f"metric_{m.name}", lambda rr, mm=m: metric_cdf(
+                rr, mm, [q for q in reqs if q.metric == mm.name])))
     if not r.partial:
         out.append(("attractors", attractors))
     return out

@@ -1,10 +1,15 @@
 """The study report: one self-contained HTML file (`basin report FILE.h5 -o report.html`,
-`python -m basin.report`). Every figure is embedded as a data: URI (PNG or SVG), so the file
-can be mailed or archived alone. Sections: study, outcomes with CIs, sweep (curve with CI band
-and thresholds, per-row metrics), basin maps and the attitude sphere, the attractor census and
-equilibria, the settle-time CDF with the requirement line, the requirements verdict (`basin
-check --json` of the basin executable), what drives failure (basin.sensitivity), provenance
-(engine version, creation time, the overrides, the config as run and resolved)."""
+`python -m basin.report`), which can be mailed or archived alone. Figures are interactive
+(basin.interactive: plotly, plotly.js inlined once, each point a run with its row for `basin
+replay`) when plotly is installed, else static matplotlib images embedded as data: URIs (PNG
+or SVG), and the page says which. Sections: study (every parameter the resolved config sets,
+basin.summary), outcomes with CIs, sweep (curve with CI band and thresholds, per-row metrics),
+basin maps and the attitude sphere, the attractor census (top rest points and the rest
+pooled) and equilibria, the CDFs of the per-run metrics (final-window pointing, torque,
+saturation) and of the settle time with the requirement lines (basin.metrics), the
+requirements verdict (`basin check --json` of the basin executable, and per metric), what
+drives failure (basin.sensitivity), provenance (engine version, creation time, the command
+that wrote the file, the config as run and resolved)."""
 
 import argparse
 import base64
@@ -19,8 +24,11 @@ import sys
 
 import numpy as np
 
+from . import interactive as _interactive
+from . import metrics as _metrics_mod
 from . import output, plots
 from . import sensitivity as _sens
+from . import summary as _summary
 from .results import InvalidResults, open as open_results, require_runs
 
 CSS = """
@@ -52,7 +60,7 @@ def _f(x, spec=".4g"):
 def embed(fig, fmt="png"):
     """A Figure as an <img> with a data: URI (PNG at 110 dpi or SVG); closes the figure."""
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=110)
+    fig.savefig(buf, format=fmt, dpi=110, bbox_inches="tight")  # nothing cut off
     plots.plt.close(fig)
     mime = "image/svg+xml" if fmt == "svg" else "image/png"
     data = base64.b64encode(buf.getvalue()).decode("ascii")
@@ -68,18 +76,6 @@ def _table(headers, rows, left=1):
     body = "".join("<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{c}</td>'
                                     for i, c in enumerate(row)) + "</tr>" for row in rows)
     return f"<table><tr>{h}</tr>{body}</table>"
-
-
-def _value(v):
-    """A config value for reading: distributions as uniform(low, high), normal(mean, σ)…"""
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict) and "dist" in v:
-        args = ", ".join(f"{k} = {_value(x)}" for k, x in v.items() if k != "dist")
-        return f"{v['dist']}({args})"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + "}"
-    return str(v)
 
 
 def find_basin():
@@ -126,14 +122,43 @@ def requirements_verdict(r, basin_exe):
                           "estimate", "bound", "verdict"], rows)
 
 
-def build(r, fmt="png", basin_exe=None):
-    """The report of Results r as an HTML string."""
-    cfg = r.config or {}
-    c = cfg.get("control", {})
-    out = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
-           f"<title>basin report: {_e(r.name)}</title><style>{CSS}</style></head><body>",
-           f"<h1>basin report: {_e(r.name)}</h1>",
-           f"<p>{_e(os.path.abspath(r.path))}</p>"]
+class Figures:
+    """How the report draws: interactive plotly figures when plotly is there and not refused
+    (`static`), else matplotlib images embedded as `fmt` (png or svg). `note` says which."""
+
+    def __init__(self, fmt="png", static=False):
+        self.fmt = fmt
+        self.interactive = not static and _interactive.available()
+        self.count = 0
+        if self.interactive:
+            self.note = (f"Interactive figures (plotly {_interactive.version()}, plotly.js inlined "
+                         "once in this page): hover a point for its run row, which "
+                         "<code>basin replay FILE ROW</code> re-runs; drag to zoom, double-click "
+                         "to reset.")
+        elif static:
+            self.note = f"Static figures ({fmt.upper()}, matplotlib), as asked (--static)."
+        else:
+            self.note = (f"Static figures ({fmt.upper()}, matplotlib): plotly is not installed, "
+                         "so the figures are not interactive and carry no run index (Debian: "
+                         "<code>apt-get install python3-plotly</code>).")
+
+    def head(self):
+        return _interactive.script() if self.interactive else ""
+
+    def static(self, fig, caption):
+        return _figure(fig, caption, self.fmt)
+
+    def either(self, make_interactive, make_static, caption):
+        """An interactive figure when possible, else the static one."""
+        if not self.interactive:
+            return _figure(make_static(), caption, self.fmt)
+        self.count += 1
+        body = _interactive.div(make_interactive(), f"basin-plot-{self.count}")
+        return f"<figure>{body}<figcaption>{_e(caption)}</figcaption></figure>"
+
+
+def _header(r):
+    out = [f"<h1>basin report: {_e(r.name)}</h1>", f"<p>{_e(os.path.abspath(r.path))}</p>"]
     if r.partial:
         out.append(f"<p class=note>Unfinished study: this is the journal of a running or "
                    f"interrupted study, {r.n_rows} of {r.n_total} runs; tables and the "
@@ -141,23 +166,19 @@ def build(r, fmt="png", basin_exe=None):
     elif not r.complete:
         out.append("<p class=note>The file is marked incomplete (complete = 0): do not trust "
                    "it.</p>")
-    # ---- study
-    out.append("<h2>Study</h2>")
-    plant = cfg.get("plant", {})
-    per_row = r.n_rows // max(1, r.n_sweep)
-    info = [("law", c.get("law", "?")), ("target n, m", f"{_value(c.get('n'))}, {_value(c.get('m'))}"),
-            ("plant", plant.get("model", "rigid")), ("inertia", _value(plant.get("inertia"))),
-            ("gains", ", ".join(f"{k} = {_value(c[k])}" for k in ("K", "K_rel", "kd", "kp") if k in c)),
-            ("initial attitude, rate", f"{_value(cfg.get('initial', {}).get('attitude'))}, "
-             f"{_value(cfg.get('initial', {}).get('omega_rel'))}"),
-            ("runs", r.n_rows), ("runs per sweep value", per_row),
-            ("seed", r.seed), ("sweep", r.sweep_parameter or "none"),
-            ("integrator", cfg.get("integrator", {}).get("method")),
-            ("horizon t_final", cfg.get("integrator", {}).get("t_final")),
-            ("convergence", ", ".join(f"{k} = {_value(v)}" for k, v in cfg.get("convergence", {}).items()
-                                      if k in ("rule", "angle_tol_deg", "rate_tol", "dwell", "window",
-                                               "pointing_quantile", "drift_fraction")))]
-    out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in info], left=2))
+    return out
+
+
+def _study(r):
+    out = ["<h2>Study</h2>"]
+    if not r.config_resolved_text:
+        out.append("<p class=note>The file has no resolved config (written before results "
+                   "format 3): the table shows the config as written, without its defaults.</p>")
+    rows = []
+    for group, items in _summary.study_table(r):
+        rows.append([f"<b>{_e(group)}</b>", ""])
+        rows += [[f"&nbsp;&nbsp;{_e(k)}", _e(v)] for k, v in items]
+    out.append(_table(["parameter", "value (as run: config_resolved)"], rows, left=2))
     for w in r.warnings:
         out.append(f"<p class=note>basin validate warned: {_e(w)}</p>")
     if r.forced_orbit is not None and len(r.forced_orbit):
@@ -171,8 +192,11 @@ def build(r, fmt="png", basin_exe=None):
         out.append("<h3>Forced periodic orbit (the target's reference motion)</h3>")
         out.append(_table(["sweep row", "period [s]", "err_n max [deg]", "err_m max [deg]",
                            "largest |Floquet multiplier|"], rows))
-    # ---- outcomes
-    out.append("<h2>Outcomes</h2>")
+    return out
+
+
+def _outcomes(r):
+    out = ["<h2>Outcomes</h2>"]
     conf = r.confidence
     rows = []
     for name, row in r.summary.iterrows():
@@ -187,62 +211,152 @@ def build(r, fmt="png", basin_exe=None):
                    f"{_f(sa.get('t_settle_max'))} {_e(sa.get('t_settle_units', 's'))}"
                    + (" (all sweep rows pooled; per row below)" if r.sweep is not None else "")
                    + ".</p>")
-    # ---- sweep
-    figs = dict(plots.figures(r))
-    if r.sweep is not None and "p_converged" in r.sweep:
-        out.append(f"<h2>Sweep over {_e(r.sweep_parameter)}</h2>")
-        out.append(_figure(figs["sweep"](r), "P(converged) per swept value with its CI band and "
-                           "the thresholds that apply (seed's bounds, critical period).", fmt))
-        rows = []
-        for _, row in r.sweep.iterrows():
-            rows.append([_f(row["value"], "g"), _e(int(row["n"])), _f(row["p_converged"], ".4f"),
-                         f"[{_f(row['ci_low'], '.4f')}, {_f(row['ci_high'], '.4f')}]",
-                         _f(row.get("t_settle_p50", float("nan"))),
-                         _f(row.get("t_settle_p95", float("nan")))])
-        out.append(_table(["value", "n", "P(converged)", f"{conf:.0%} Wilson CI",
-                           "t_settle p50", "t_settle p95"], rows))
-        if "sweep_metrics" in figs:
-            out.append(_figure(figs["sweep_metrics"](r), "Per swept value: settling time, "
-                               "final-window pointing, time at actuator limits.", fmt))
-    # ---- basin maps
-    out.append("<h2>Basin maps</h2>")
+    return out
+
+
+def _sweep(r, figs):
+    if r.sweep is None or "p_converged" not in r.sweep:
+        return []
+    conf = r.confidence
+    made = dict(plots.figures(r))
+    out = [f"<h2>Sweep over {_e(r.sweep_parameter)}</h2>",
+           figs.static(made["sweep"](r), "P(converged) per swept value with its CI band and "
+                       "the thresholds that apply (seed's bounds, critical period).")]
+    rows = []
+    for _, row in r.sweep.iterrows():
+        rows.append([_f(row["value"], "g"), _e(int(row["n"])), _f(row["p_converged"], ".4f"),
+                     f"[{_f(row['ci_low'], '.4f')}, {_f(row['ci_high'], '.4f')}]",
+                     _f(row.get("t_settle_p50", float("nan"))),
+                     _f(row.get("t_settle_p95", float("nan")))])
+    out.append(_table(["value", "n", "P(converged)", f"{conf:.0%} Wilson CI",
+                       "t_settle p50", "t_settle p95"], rows))
+    if "sweep_metrics" in made:
+        out.append(figs.static(made["sweep_metrics"](r), "Per swept value: settling time, "
+                               "final-window pointing, time at actuator limits."))
+    return out
+
+
+def _maps(r, figs):
+    out = ["<h2>Basin maps</h2>"]
     for name in sorted(r.basin_maps):
-        out.append(_figure(plots.basin_map(r, name), f"basin map {name}: P(converged) over "
-                           "initial conditions" + (", per sweep row" if r.sweep is not None
-                                                   else ""), fmt))
-    out.append(_figure(plots.attitude_sphere(r), "Initial pointing direction of n in the "
-                       "orbital frame, coloured by outcome.", fmt))
-    # ---- census
-    if not r.partial:
-        out.append("<h2>Attractor census</h2>")
-        out.append(_figure(plots.attractors(r), "Where runs came to rest, per sweep row.", fmt))
-        if r.equilibria is not None and len(r.equilibria):
-            eq = r.equilibria
-            rows = []
-            col = lambda k, i: eq[k].iloc[i] if k in eq else 0  # noqa: E731
-            for i in range(min(len(eq), 24)):
-                rows.append([_e(i), _e(int(col("sweep_index", i))),
-                             "(" + ", ".join(_f(col(f"alpha_{a}", i), ".3f") for a in "xyz") + ")",
-                             "(" + ", ".join(_f(col(f"beta_{a}", i), ".3f") for a in "xyz") + ")",
-                             _f(col("U", i)), _e(int(col("morse_index", i))),
-                             _e(int(col("n_unstable", i))), "yes" if col("is_target", i) else ""])
-            out.append(_table(["#", "sweep row", "alpha", "beta", "U", "Morse index",
-                               "unstable", "target"], rows, left=4))
-            if len(eq) > 24:
-                out.append(f"<p>{len(eq) - 24} more rows in /equilibria.</p>")
-    # ---- settle time
+        out.append(figs.static(plots.basin_map(r, name), f"basin map {name}: P(converged) over "
+                               "initial conditions" + (", per sweep row" if r.sweep is not None
+                                                       else "")))
+    caption = "Initial pointing direction of n in the orbital frame, coloured by outcome."
+    if r.sweep is None:
+        out.append(figs.either(lambda: _interactive.attitude_sphere(r),
+                               lambda: plots.attitude_sphere(r), caption))
+    else:
+        out.append(figs.static(plots.attitude_sphere(r), caption + " One panel per sweep row."))
+    return out
+
+
+def _census(r, figs):
+    if r.partial:
+        return []
+    out = ["<h2>Attractor census</h2>",
+           figs.static(plots.attractors(r), f"Where runs came to rest, per sweep row: the "
+                       f"{plots.MAX_ATTRACTOR_BARS} most populated rest points, the others "
+                       "pooled, and the runs never at rest.")]
+    eq = r.equilibria
+    if eq is not None and len(eq):
+        rows = []
+        col = lambda k, i: eq[k].iloc[i] if k in eq else 0  # noqa: E731
+        for i in range(min(len(eq), 24)):
+            rows.append([_e(i), _e(int(col("sweep_index", i))),
+                         "(" + ", ".join(_f(col(f"alpha_{a}", i), ".3f") for a in "xyz") + ")",
+                         "(" + ", ".join(_f(col(f"beta_{a}", i), ".3f") for a in "xyz") + ")",
+                         _f(col("U", i)), _e(int(col("morse_index", i))),
+                         _e(int(col("n_unstable", i))), "yes" if col("is_target", i) else ""])
+        out.append(_table(["#", "sweep row", "alpha", "beta", "U", "Morse index",
+                           "unstable", "target"], rows, left=4))
+        if len(eq) > 24:
+            out.append(f"<p>{len(eq) - 24} more rows in /equilibria.</p>")
+    return out
+
+
+def _metric_figure(r, figs, m, reqs):
+    mine = [q for q in reqs if q.metric == m.name]
+    caption = (f"{m.label}: fraction of all runs at or below x, per sweep row"
+               + (", with the requirement (dashed: bound, dotted: quantile)" if mine else "")
+               + (". A run that did not converge never settles, so the curve ends at "
+                  "P(converged)." if m.settle else "."))
+    return figs.either(lambda: _interactive.metric_cdf(r, m, mine),
+                       lambda: plots.metric_cdf(r, m, mine), caption)
+
+
+def _metrics(r, figs, reqs):
+    ms = _metrics_mod.available(r)
+    out = ["<h2>Pointing, torque and saturation</h2>",
+           "<p>Per-run metrics over all runs (the final window is the last "
+           "<code>convergence.window</code> of each run; docs/RESULTS.md).</p>",
+           _distribution_table(r, ms)]
+    for m in ms:
+        if not m.settle:
+            out.append(_metric_figure(r, figs, m, reqs))
     out.append("<h2>Settling time</h2>")
-    out.append(_figure(plots.settle_cdf(r), "Fraction of all runs settled by t, per sweep row, "
-                       "with the settle-time requirement when the study states one.", fmt))
-    # ---- requirements
-    out.append("<h2>Requirements</h2>")
-    out.append(requirements_verdict(r, basin_exe))
-    # ---- sensitivity
-    out.append("<h2>What drives failure</h2>")
+    settle = _metrics_mod.BY_NAME["t_settle"]
+    if any(m.name == "t_settle" for m in ms):
+        out.append(_metric_figure(r, figs, settle, reqs))
+    return out
+
+
+QUANTILES = (("mean", None), ("p50", 0.5), ("p95", 0.95), ("p99", 0.99), ("p99.73", 0.9973),
+             ("max", 1.0))
+
+
+def _distribution_table(r, ms):
+    """mean, p50, p95, p99, p99.73, max of each metric over the runs that have a value."""
+    rows = []
+    for m in ms:
+        v = _metrics_mod.values(r, m.name)
+        v = v[np.isfinite(v)] * m.scale
+        cells = [f"<code>{_e(m.name)}</code>", _e(m.unit), _e(v.size)]
+        for name, q in QUANTILES:
+            if not v.size:
+                cells.append("–")
+            elif q is None:
+                cells.append(_f(np.mean(v)))
+            else:
+                cells.append(_f(np.quantile(v, q, method="inverted_cdf")))
+        rows.append(cells)
+    return _table(["metric", "unit", "runs with a value"] + [n for n, _ in QUANTILES], rows)
+
+
+def _requirements(r, reqs, basin_exe):
+    out = ["<h2>Requirements</h2>", requirements_verdict(r, basin_exe)]
+    if not reqs:
+        return out
+    conf = float((r.config or {}).get("requirements", {}).get("confidence", 0.95))
+    rows = []
+    for q in reqs:
+        m = _metrics_mod.BY_NAME.get(q.metric)
+        x = _metrics_mod.values(r, q.metric)
+        if x is None or m is None:
+            rows.append([_e(q.text), "", "", "", "", "metric not in the file"])
+            continue
+        est, bound, ok = _metrics_mod.evaluate(q, x, conf)
+        verdict = ("–" if ok is None else
+                   f'<span class="{"pass" if ok else "fail"}">{"pass" if ok else "FAIL"}</span>')
+        rows.append([_e(q.text), _e(x.size), _f(est * m.scale), _f(bound * m.scale),
+                     _e(m.unit), verdict])
+    out.append(f"<p>Per metric, all sweep rows pooled: the sample statistic and, for a "
+               f"quantile, its one-sided order-statistic bound at {conf:g} confidence "
+               "(distribution-free; a run without a value counts as above every bound). "
+               "<code>basin check</code> above decides the study.</p>")
+    out.append(_table(["requirement", "runs", "estimate", f"{conf:g} bound", "unit",
+                       "verdict"], rows))
+    return out
+
+
+def _drivers(r, figs):
+    out = ["<h2>What drives failure</h2>"]
     df = _sens.analyse(r)
+    conf = r.confidence
     if len(df) and df.attrs["n_converged"] and df.attrs["n_failed"]:
-        out.append(_figure(_sens.figure(r, df), "AUC of each sampled input between converged and "
-                           "failed runs (DeLong CI) and P(converged) along the strongest.", fmt))
+        out.append(figs.static(_sens.figure(r, df), "AUC of each sampled input between "
+                               "converged and failed runs (DeLong CI) and P(converged) along the "
+                               "strongest."))
         rows = [[_e(row.input), _f(row.auc, ".3f"),
                  f"[{_f(row.ci_low, '.3f')}, {_f(row.ci_high, '.3f')}]",
                  "yes" if row.separates else "", _e(row.direction)]
@@ -250,30 +364,53 @@ def build(r, fmt="png", basin_exe=None):
         out.append(_table(["input", "AUC", f"{conf:.0%} CI", "separates", "direction"], rows))
     else:
         out.append("<p>Every run has the same outcome class; no input separates them.</p>")
-    # ---- provenance
-    out.append("<h2>Provenance</h2>")
+    return out
+
+
+def _provenance(r, figs):
+    if r.command_line:
+        command = r.command_line
+    elif r.partial:
+        command = "not recorded in a journal (the complete file records it)"
+    else:
+        command = "not recorded (a file written before basin recorded its command line)"
     prov = [("engine version", r.engine_version), ("results format", r.format_version),
             ("created (UTC)", r.created_utc), ("seed", r.seed),
             ("command-line overrides", r.overrides or "none recorded"),
-            ("command", f"basin run STUDY.toml -o {os.path.basename(r.path)}"
-             + (f" {r.overrides}" if r.overrides else "")),
+            ("command", command),
             ("report by", f"basin Python package, {sys.executable}")]
-    out.append(_table(["", ""], [[_e(k), _e(v)] for k, v in prov], left=2))
-    out.append("<h3>Config as run</h3><pre>" + _e(r.config_text) + "</pre>")
+    out = ["<h2>Provenance</h2>",
+           _table(["", ""], [[_e(k), _e(v)] for k, v in prov], left=2),
+           f"<p>{figs.note}</p>",
+           "<h3>Config as run</h3><pre>" + _e(r.config_text) + "</pre>"]
     if r.config_resolved_text:
         out.append("<h3>Resolved config (every default written out)</h3><pre>"
                    + _e(r.config_resolved_text) + "</pre>")
-    out.append("</body></html>\n")
-    return "\n".join(out)
+    return out
 
 
-def write(r, path, fmt="png", basin_exe=None, overwrite=True):
+def build(r, fmt="png", basin_exe=None, static=False):
+    """The report of Results r as an HTML string: interactive figures (plotly) unless `static`
+    or plotly is missing, else matplotlib images as fmt (png or svg)."""
+    figs = Figures(fmt, static)
+    reqs = _metrics_mod.requirements(r.config)
+    body = _header(r) + [f"<p class=figs>{figs.note}</p>"]
+    body += _study(r) + _outcomes(r) + _sweep(r, figs) + _maps(r, figs) + _census(r, figs)
+    body += _metrics(r, figs, reqs) + _requirements(r, reqs, basin_exe) + _drivers(r, figs)
+    body += _provenance(r, figs)
+    head = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
+            f"<title>basin report: {_e(r.name)}</title><style>{CSS}</style>",
+            figs.head() if figs.count else "", "</head><body>"]
+    return "\n".join(head + body + ["</body></html>\n"])
+
+
+def write(r, path, fmt="png", basin_exe=None, overwrite=True, static=False):
     """Writes the report of r (a Results or a path) to path through basin.output (a temporary
     beside it, renamed into place when whole; never through a link, never onto r's file or a
     non-regular file); returns path. overwrite=False refuses an existing file."""
     if not hasattr(r, "samples"):
         r = open_results(r)
-    text = build(r, fmt, basin_exe if basin_exe is not None else find_basin())
+    text = build(r, fmt, basin_exe if basin_exe is not None else find_basin(), static)
     return output.write(path, lambda fh: fh.write(text), overwrite=overwrite, inputs=(r.path,),
                         what="HTML report")
 
@@ -286,7 +423,9 @@ def main(argv=None):
     ap.add_argument("-o", "--output", metavar="report.html",
                     help="output file (default: FILE with the suffix .html)")
     ap.add_argument("--format", choices=["png", "svg"], default="png",
-                    help="how figures are embedded (default png)")
+                    help="how static figures are embedded (default png)")
+    ap.add_argument("--static", action="store_true", help="static figures only (matplotlib), "
+                    "even when plotly is installed")
     ap.add_argument("--basin", metavar="EXE", help="basin executable for the requirements "
                     "verdict (default: BASIN_EXE, else basin on PATH)")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing output file")
@@ -310,7 +449,7 @@ def _run(args):
     except ImportError as e:
         sys.stderr.write(f"basin report: error: {e}\n")
         return 3
-    text = build(r, args.format, args.basin or find_basin())
+    text = build(r, args.format, args.basin or find_basin(), args.static)
     if args.output_fd is not None:
         output.write_fd(args.output_fd, lambda fh: fh.write(text))
         return 0

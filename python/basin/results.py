@@ -123,7 +123,8 @@ class BasinMap:
 
 class Results:
     """One study's results. Attributes: path, partial (True for a `.partial` journal), complete,
-    format_version, engine_version, config_text, config (dict), overrides, warnings (what
+    format_version, engine_version, config_text, config (dict), overrides, command_line (the
+    command that wrote the file, None for a file without it or a journal), warnings (what
     `basin validate` warned about, results format 4), seed, n_rows, n_total (rows the study will
     have), outcome_names; DataFrames samples, summary, sweep, attractors, equilibria,
     forced_orbit, diagnostics (None when the file has no such table); basin_maps (dict name →
@@ -140,6 +141,7 @@ class Results:
         self.config_resolved_text = ""
         self.config = None
         self.overrides = ""
+        self.command_line = None  # the command that wrote the file; None when not recorded
         self.warnings = []
         self.seed = None
         self.n_rows = 0
@@ -398,6 +400,7 @@ def _read_open_h5(path, f):
     r.config_resolved_text = _attr(a, "config_resolved", path, str, "")
     r.config = _config.parse(r.config_resolved_text) or _config.parse(r.config_text)
     r.overrides = _attr(a, "overrides", path, str, "")
+    r.command_line = _attr(a, "command_line", path, str, None)
     r.warnings = [w for w in _attr(a, "warnings", path, str, "").split("\n") if w]
     r.seed = _attr(a, "seed", path, int, None)
     s = f["samples"]

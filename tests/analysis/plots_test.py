@@ -176,6 +176,9 @@ def main():
     expected = [os.path.join(out, f"t_basin_map_{m}.png") for m in map_names]
     expected += [os.path.join(out, f"t_{k}.png")
                  for k in ("sweep", "sweep_metrics", "attitude_sphere", "settle_cdf", "attractors")]
+    expected += [os.path.join(out, f"t_metric_{m}.png")
+                 for m in ("err_n_rms_window", "err_m_rms_window", "err_n_max_window",
+                           "err_m_max_window", "torque_peak", "torque_rms", "saturated_fraction")]
     listed = [line.strip() for line in r.stdout.splitlines() if line.strip()]
     check(sorted(listed) == sorted(expected),
           f"stdout lists exactly the {len(expected)} expected files")
