@@ -192,8 +192,8 @@ void add_report_command(CLI::App& app, int& exit_code) {
         args->output.empty() ? "-o (the default is FILE with suffix .html)" : "-o", args->overwrite,
         {args->file}, /*allow_stdout=*/true);
     const int fd = html.open();
-    std::vector<std::string> argv = {args->file, "--format", args->format, "-o", out,
-                                     "--output-fd", std::to_string(fd)};
+    std::vector<std::string> argv = {args->file, "--format", args->format, "-o", out};
+    argv.insert(argv.end(), {"--output-fd", std::to_string(fd)});
     if (args->static_figures) argv.emplace_back("--static");
     exit_code = run_python_module("basin.report", argv, fd);
     if (exit_code != 0) return;  // the temporary is removed with `html`

@@ -136,14 +136,14 @@ struct ResultsMeta {
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a
 // temporary): root attrs format="basin-results", format_version, engine_version, created_utc
-// (ISO 8601 Z), config, config_resolved, overrides, command_line, seed, n_samples, complete=0; /samples/* from
-// the journal's rows in row order, read and written in blocks of at most kWriteBlockRows rows
-// (memory stays flat for 10^6 rows); every table; /diagnostics/wall_seconds; then sets complete=1,
-// flushes, closes and fsyncs the file. Throws std::runtime_error naming PATH on any HDF5 or I/O
-// error. With `exclusive`, PATH must not exist (H5F_ACC_EXCL: O_CREAT | O_EXCL, so a symbolic link
-// at PATH, even a dangling one, is never followed) — how the runner creates its temporary.
-// With `stop`, a block of rows is written only while it is unset: once set, PATH is removed
-// and Interrupted (io/output_file.hpp) thrown.
+// (ISO 8601 Z), config, config_resolved, overrides, command_line, seed, n_samples, complete=0;
+// /samples/* from the journal's rows in row order, read and written in blocks of at most
+// kWriteBlockRows rows (memory stays flat for 10^6 rows); every table; /diagnostics/wall_seconds;
+// then sets complete=1, flushes, closes and fsyncs the file. Throws std::runtime_error naming PATH
+// on any HDF5 or I/O error. With `exclusive`, PATH must not exist (H5F_ACC_EXCL: O_CREAT | O_EXCL,
+// so a symbolic link at PATH, even a dangling one, is never followed) — how the runner creates its
+// temporary. With `stop`, a block of rows is written only while it is unset: once set, PATH is
+// removed and Interrupted (io/output_file.hpp) thrown.
 void write_results_file(const std::string& path, const ResultsMeta& meta,
                         const ResultsJournal& journal, const std::vector<Table>& tables,
                         bool exclusive = false, const std::atomic<bool>* stop = nullptr);
