@@ -156,6 +156,22 @@ def binom_cdf(k, n, q):
     return np.minimum(np.cumsum(np.exp(logpmf)), 1.0)
 
 
+def quantile(x, q):
+    """The sample q-quantile with linear interpolation between order statistics (Hyndman–Fan
+    type 7, as the engine's stats::quantile and `basin inspect`); NaN values are left out, +inf
+    is a value like any other; NaN for an empty sample."""
+    x = np.sort(np.asarray(x, float)[~np.isnan(np.asarray(x, float))])
+    if x.size == 0:
+        return math.nan
+    h = (x.size - 1) * q
+    lo = int(math.floor(h))
+    if lo + 1 >= x.size or h == lo:
+        return float(x[lo])
+    if math.isinf(x[lo + 1]):
+        return math.inf
+    return float(x[lo] + (h - lo) * (x[lo + 1] - x[lo]))
+
+
 def quantile_upper_bound(x, q, confidence):
     """The order-statistic upper confidence bound of the q-quantile of x (finite values; NaN
     counts as +inf: a run that never settles is above every bound), inf when n is too small."""
@@ -170,8 +186,9 @@ def quantile_upper_bound(x, q, confidence):
 
 def evaluate(req, x, confidence):
     """(estimate, bound, verdict) of a requirement on the metric values x of the runs it covers
-    (stored units). A quantile: the sample quantile and its one-sided order-statistic bound (the
-    upper bound for <=, the lower for >=); max, min, mean: the sample value, bound = estimate.
+    (stored units; NaN, a run that never settled, counts as +inf). A quantile: the sample
+    quantile (type 7) and its one-sided order-statistic bound (the upper bound for <=, the lower
+    for >=); max, min, mean: the sample value, bound = estimate.
     verdict is True, False, or None when nothing can be said (no runs)."""
     x = np.asarray(x, float)
     if x.size == 0:
@@ -180,7 +197,7 @@ def evaluate(req, x, confidence):
     upper = req.op in ("<=", "<")
     q = req.quantile
     if q is not None:
-        est = float(np.quantile(xs, q, method="inverted_cdf"))
+        est = quantile(xs, q)
         bound = (quantile_upper_bound(xs, q, confidence) if upper
                  else -quantile_upper_bound(-xs, 1.0 - q, confidence))
     else:

@@ -306,7 +306,8 @@ QUANTILES = (("mean", None), ("p50", 0.5), ("p95", 0.95), ("p99", 0.99), ("p99.7
 
 
 def _distribution_table(r, ms):
-    """mean, p50, p95, p99, p99.73, max of each metric over the runs that have a value."""
+    """mean, p50, p95, p99, p99.73, max of each metric over the runs that have a value (type 7
+    quantiles, as `basin inspect`)."""
     rows = []
     for m in ms:
         v = _metrics_mod.values(r, m.name)
@@ -318,7 +319,7 @@ def _distribution_table(r, ms):
             elif q is None:
                 cells.append(_f(np.mean(v)))
             else:
-                cells.append(_f(np.quantile(v, q, method="inverted_cdf")))
+                cells.append(_f(_metrics_mod.quantile(v, q)))
         rows.append(cells)
     return _table(["metric", "unit", "runs with a value"] + [n for n, _ in QUANTILES], rows)
 

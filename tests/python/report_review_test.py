@@ -7,8 +7,8 @@ delay, sensor noise and bias, a disturbance, requirements):
   sensors, the disturbance, the rule that decides the study (the window rule under noise, with
   its window and not the unused dwell), the horizon;
 * one CDF per per-run metric (final-window pointing, torque, saturation, settle time), the
-  settle-time requirement drawn on its CDF, and a verdict per requirement whose bound equals
-  `basin check`'s;
+  settle-time requirement drawn on its CDF, and a verdict per requirement whose estimate and
+  bound equal `basin check`'s;
 * the command row is the command that wrote the file (root attribute command_line);
 * the page is self-contained (plotly.js inlined once, nothing fetched) and in headless Chromium
   every figure draws without a script error, every point carrying its run row;
@@ -102,8 +102,9 @@ settle = [v for v in chk["verdicts"] if v.get("quantile") is not None][0]
 req = metrics.requirements(r.config)
 check([q.text for q in req] == ["t_settle.p95 <= 60 s"], f"requirements parsed: {req}")
 est, bound, ok = metrics.evaluate(req[0], metrics.values(r, "t_settle"), 0.95)
-check(math.isclose(bound, settle["bound"], rel_tol=1e-12) and ok == settle["pass"],
-      f"the per-metric bound is basin check's ({bound} vs {settle['bound']}, {ok})")
+check(math.isclose(bound, settle["bound"], rel_tol=1e-12) and ok == settle["pass"]
+      and math.isclose(est, settle["estimate"], rel_tol=1e-12),
+      f"the per-metric estimate and bound are basin check's ({est}, {bound} vs {settle})")
 verdict_part = html.split("<h2>Requirements</h2>", 1)[-1].split("<h2>", 1)[0]
 check(f"{bound:.4g}" in verdict_part and ("FAIL" in verdict_part) == (not settle["pass"]),
       "the report shows the per-metric bound and verdict")
