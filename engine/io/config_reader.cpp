@@ -490,22 +490,6 @@ struct TimeScaleKey {
   const char* suggestion;  // with {0} = omega0
 };
 
-// Whether the final window judges the study's runs (run/run.hpp, uses_window_rule: the rule
-// says so, or under "auto" the loop is noisy or periodically forced), judged on sample 0 of the
-// study without its sweep, the lowest eccentricity of an eccentricity sweep. The dwell then
-// plays no part in a verdict.
-bool judged_by_window(const StudyConfig& cfg) {
-  if (cfg.convergence.rule != ConvergenceRule::auto_)
-    return cfg.convergence.rule == ConvergenceRule::window;
-  double e = cfg.eccentricity;
-  if (cfg.sweep && cfg.sweep->parameter == SweepParameter::eccentricity)
-    e = *std::min_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
-  if (e > 0.0) return true;
-  double slots[kPerturbationSlots] = {};
-  const PerturbationSet p = make_perturbations(cfg, 0, slots);
-  return p.stochastic() || p.forcing_period() > 0.0;
-}
-
 void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
                                const std::string& source_path) {
   double w = cfg.omega0;
@@ -708,6 +692,18 @@ std::string describe_study(const StudyConfig& cfg) {
   out += fmt::format("{:<13}{} run(s) = {} sweep row(s) x {} samples\n", "would run",
                      static_cast<std::uint64_t>(rows) * cfg.samples, rows, cfg.samples);
   return out;
+}
+
+bool judged_by_window(const StudyConfig& cfg) {
+  if (cfg.convergence.rule != ConvergenceRule::auto_)
+    return cfg.convergence.rule == ConvergenceRule::window;
+  double e = cfg.eccentricity;
+  if (cfg.sweep && cfg.sweep->parameter == SweepParameter::eccentricity)
+    e = *std::min_element(cfg.sweep->values.begin(), cfg.sweep->values.end());
+  if (e > 0.0) return true;
+  double slots[kPerturbationSlots] = {};
+  const PerturbationSet p = make_perturbations(cfg, 0, slots);
+  return p.stochastic() || p.forcing_period() > 0.0;
 }
 
 }  // namespace basin

@@ -407,6 +407,7 @@ void write_root_attributes(hid_t root, const ResultsMeta& meta) {
   h5::write_attr(root, "overrides", meta.overrides);
   h5::write_attr(root, "warnings", meta.warnings);
   h5::write_attr(root, "command_line", meta.command_line);
+  h5::write_attr(root, "convergence_rule", meta.convergence_rule);
   h5::write_attr_u64(root, "seed", meta.seed);
   h5::write_attr_u64(root, "n_samples", meta.n_samples);
   if (!meta.method_resolved.empty())

@@ -114,11 +114,12 @@ std::uint64_t stored_record_digest(const RecordKey& key, std::uint64_t row, cons
 std::string process_command_line();
 
 struct ResultsMeta {
-  std::string config_text;      // the study file as the user wrote it (root attribute config)
-  std::string config_resolved;  // every key with its value (io/config_writer.hpp)
-  std::string overrides;        // command-line overrides of the config, e.g. "--samples 100"
-  std::string warnings;         // what `basin validate` warns about, one per line (format 4)
-  std::string command_line;     // the command that wrote the file (process_command_line)
+  std::string config_text;       // the study file as the user wrote it (root attribute config)
+  std::string config_resolved;   // every key with its value (io/config_writer.hpp)
+  std::string overrides;         // command-line overrides of the config, e.g. "--samples 100"
+  std::string warnings;          // what `basin validate` warns about, one per line (format 4)
+  std::string command_line;      // the command that wrote the file (process_command_line)
+  std::string convergence_rule;  // the rule that judged the runs: "window" or "instantaneous"
   std::uint64_t seed = 0;
   std::uint64_t n_samples = 0;
   std::string engine_version;

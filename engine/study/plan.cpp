@@ -2,6 +2,7 @@
 
 #include <fmt/core.h>
 
+#include "io/config_reader.hpp"
 #include "io/config_writer.hpp"
 #include "perturb/registry.hpp"
 #include "study/sample.hpp"
@@ -38,6 +39,7 @@ ResultsMeta study_meta(const StudyPlan& p) {
   meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
   meta.overrides = p.overrides;
   meta.command_line = process_command_line();
+  meta.convergence_rule = judged_by_window(cfg) ? "window" : "instantaneous";
   for (const std::string& w : study_warnings(p)) meta.warnings += w + "\n";
   meta.seed = cfg.seed;
   meta.n_samples = p.rows.size();

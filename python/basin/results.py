@@ -124,8 +124,9 @@ class BasinMap:
 class Results:
     """One study's results. Attributes: path, partial (True for a `.partial` journal), complete,
     format_version, engine_version, config_text, config (dict), overrides, command_line (the
-    command that wrote the file, None for a file without it or a journal), warnings (what
-    `basin validate` warned about, results format 4), seed, n_rows, n_total (rows the study will
+    command that wrote the file, None for a file without it or a journal), convergence_rule
+    ("window" or "instantaneous": the rule that judged the runs; None when not recorded),
+    warnings (what `basin validate` warned about, results format 4), seed, n_rows, n_total (rows the study will
     have), outcome_names; DataFrames samples, summary, sweep, attractors, equilibria,
     forced_orbit, diagnostics (None when the file has no such table); basin_maps (dict name →
     BasinMap)."""
@@ -142,6 +143,7 @@ class Results:
         self.config = None
         self.overrides = ""
         self.command_line = None  # the command that wrote the file; None when not recorded
+        self.convergence_rule = None  # "window" or "instantaneous"; None when not recorded
         self.warnings = []
         self.seed = None
         self.n_rows = 0
@@ -401,6 +403,7 @@ def _read_open_h5(path, f):
     r.config = _config.parse(r.config_resolved_text) or _config.parse(r.config_text)
     r.overrides = _attr(a, "overrides", path, str, "")
     r.command_line = _attr(a, "command_line", path, str, None)
+    r.convergence_rule = _attr(a, "convergence_rule", path, str, None)
     r.warnings = [w for w in _attr(a, "warnings", path, str, "").split("\n") if w]
     r.seed = _attr(a, "seed", path, int, None)
     s = f["samples"]

@@ -59,14 +59,19 @@ def _nonzero(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and v != 0
 
 
-def resolved_rule(cfg):
-    """(rule, why): the convergence rule the runs used, as the engine resolves `auto` (the
-    window rule for a noisy loop, a [sensor] sigma > 0, or a periodically forced one, an
-    eccentric orbit or a torque_periodic; else instantaneous)."""
+def resolved_rule(cfg, stored=None):
+    """(rule, why): the convergence rule the runs used. `stored` is the file's root attribute
+    convergence_rule, the engine's own resolution of `auto`; a file written before it has none,
+    and `auto` is resolved here as the engine does it (the window rule for a noisy loop, a
+    [sensor] sigma > 0, or a periodically forced one, an eccentric orbit or a torque_periodic;
+    else instantaneous)."""
     conv = cfg.get("convergence", {})
     rule = conv.get("rule", "auto")
     if rule != "auto":
         return rule, "set by convergence.rule"
+    if stored in ("window", "instantaneous"):
+        return stored, "auto: " + ("the loop is noisy or periodically forced" if stored == "window"
+                                   else "a noise-free, unforced loop")
     sensor = cfg.get("sensor", {})
     if _nonzero(sensor.get("attitude_noise_deg", 0)) or _nonzero(sensor.get("rate_noise", 0)):
         return "window", "auto: sensor noise"
@@ -183,9 +188,9 @@ def _initial_and_horizon(cfg):
     return rows
 
 
-def _convergence(cfg):
+def _convergence(cfg, stored_rule=None):
     conv = cfg.get("convergence", {})
-    rule, why = resolved_rule(cfg)
+    rule, why = resolved_rule(cfg, stored_rule)
     rows = [("rule", f"{rule} ({why})"),
             ("angle_tol_deg", _with(conv.get("angle_tol_deg"), "deg"))]
     w = conv.get("window")
@@ -234,6 +239,6 @@ def study_table(r):
               ("control", _control(cfg)), ("actuator", _actuator(cfg)),
               ("sensors", _sensor(cfg)), ("disturbances", _disturbance(cfg)),
               ("initial conditions, integrator, horizon", _initial_and_horizon(cfg)),
-              ("convergence criteria", _convergence(cfg)),
+              ("convergence criteria", _convergence(cfg, getattr(r, "convergence_rule", None))),
               ("requirements", _requirements(cfg))]
     return [(g, rows) for g, rows in groups if rows]

@@ -118,6 +118,8 @@ def main():
         # The command that wrote the file, as a shell takes it back.
         cmd = as_str(h.attrs.get("command_line", ""))
         check(shlex.split(cmd) == argv, f"command_line is the command ({cmd!r})")
+        rule = as_str(h.attrs.get("convergence_rule", ""))
+        check(rule in ("window", "instantaneous"), f"convergence_rule is a rule ({rule!r})")
         check_samples(h)
         check_summary(h)
         check_tables(h)

@@ -48,6 +48,8 @@ check(p.returncode == 0, f"basin run ({p.returncode}) {p.stderr}")
 r = basin.open(h5)
 check(r.command_line is not None and shlex.split(r.command_line) == argv,
       f"command_line is the command that wrote the file ({r.command_line!r})")
+check(r.convergence_rule == "window",
+      f"the noisy study was judged by the window rule (convergence_rule {r.convergence_rule!r})")
 
 out = os.path.join(scratch, "review.html")
 p = run([exe, "report", h5, "-o", out])
@@ -68,7 +70,8 @@ expect = {"omega0": "1 rad/s", "eccentricity": "0", "model": "rigid", "inertia":
           "delay": "0.01 s", "torque_max": "uniform(low = 4, high = 8) N*m",
           "attitude_noise_deg": "0.005 deg (1σ per axis)",
           "rate_noise": "0.0001 rad/s (1σ per axis)", "torque_body": "[0.001, 0, 0] N*m",
-          "rule": "window (auto: sensor noise)", "window": "10 s", "angle_tol_deg": "0.5 deg",
+          "rule": "window (auto: the loop is noisy or periodically forced)", "window": "10 s",
+          "angle_tol_deg": "0.5 deg",
           "pointing_quantile": "0.95", "horizon t_final": "120 s", "t_settle_max": "60",
           "p_converged_min": "0.9"}
 for k, v in expect.items():
@@ -77,13 +80,14 @@ check("rate_bias" in rows and "normal(" in rows["rate_bias"], f"rate_bias {rows.
 check("kp" not in rows and "dwell" not in rows,
       "only the law's gains (no kp), and the window rule's criteria (no unused dwell)")
 
-# The same table under the instantaneous rule, and for quaternion_pd (no K).
+# The same table under the instantaneous rule, and for quaternion_pd (no K), as for a file
+# without the stored rule (convergence_rule None: resolved from the config).
 cfg = json.loads(json.dumps(r.config))
 cfg["sensor"] = {}
 cfg["control"]["law"] = "quaternion_pd"
-saved, r.config = r.config, cfg
+saved, r.config, r.convergence_rule = r.config, cfg, None
 got = {k: v for _, items in summary.study_table(r) for k, v in items}
-r.config = saved
+r.config, r.convergence_rule = saved, "window"
 check(got.get("rule") == "instantaneous (auto: noise-free, unforced loop)" and "dwell" in got
       and "K" not in got and got.get("kp", "").startswith("not set: λ = K ω0² = 13"),
       f"instantaneous rule with its dwell; quaternion_pd shows kp, not K ({got})")
