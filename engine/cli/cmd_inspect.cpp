@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "cli/commands.hpp"
+#include "cli/estimate.hpp"
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"
 #include "cli/signals.hpp"
@@ -544,7 +545,7 @@ class CsvOut {
 void add_replay_command(CLI::App& app, int& exit_code) {
   struct Args {
     std::string file, trajectory, row;
-    bool overwrite = false;
+    bool overwrite = false, estimate = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -559,8 +560,15 @@ void add_replay_command(CLI::App& app, int& exit_code) {
                   "write t, omega_rel, alpha, beta, H, V, errors as CSV (a new file)")
       ->check(not_empty());
   cmd->add_flag("--overwrite", args->overwrite, "let --trajectory replace an existing file");
+  cmd->add_flag("--estimate", args->estimate,
+                "FILE is a basin estimate -o file and INDEX a row of /estimate/failures")
+      ->excludes("--trajectory");
   cmd->callback([args, &exit_code] {
     const std::uint64_t row = parse_row_index(args->row);
+    if (args->estimate) {
+      exit_code = replay_estimate_row(args->file, row);
+      return;
+    }
     // The trajectory's file is claimed before the run (io/output_file.hpp).
     OutputFile trajectory;
     if (!args->trajectory.empty())

@@ -30,5 +30,6 @@ void add_report_command(CLI::App& app, int& exit_code);       // cmd_report.cpp
 void add_sensitivity_command(CLI::App& app, int& exit_code);  // cmd_sensitivity.cpp
 void add_merge_command(CLI::App& app, int& exit_code);        // cmd_merge.cpp
 void add_falsify_command(CLI::App& app, int& exit_code);
+void add_estimate_command(CLI::App& app, int& exit_code);  // cmd_estimate.cpp
 
 }  // namespace basin::cli

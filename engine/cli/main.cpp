@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
   basin::cli::add_sensitivity_command(app, exit_code);
   basin::cli::add_merge_command(app, exit_code);
   basin::cli::add_falsify_command(app, exit_code);
+  basin::cli::add_estimate_command(app, exit_code);
   // After every add_*: `--version` on the app and on each subcommand (cli/options.hpp).
   basin::cli::add_version_flags(app, std::string("basin ") + BASIN_VERSION);
   try {

@@ -151,6 +151,7 @@ enum class Stream : std::uint64_t {
   subset_chain = 201,    // subset simulation, the chains
   cross_entropy = 202,   // cross-entropy importance sampling, the levels
   cross_entropy_final = 203,
+  physical_fraction = 204,  // P(physical moments) of the standard-normal image (normal_image.cpp)
 };
 
 inline constexpr Stream kStreams[] = {Stream::inertia,        Stream::misalignment,
@@ -162,7 +163,8 @@ inline constexpr Stream kStreams[] = {Stream::inertia,        Stream::misalignme
                                       Stream::actuator,       Stream::control_timing,
                                       Stream::sensor,         Stream::sensor_noise,
                                       Stream::subset_start,   Stream::subset_chain,
-                                      Stream::cross_entropy,  Stream::cross_entropy_final};
+                                      Stream::cross_entropy,  Stream::cross_entropy_final,
+                                      Stream::physical_fraction};
 
 constexpr bool distinct_streams() {
   for (std::size_t i = 0; i < std::size(kStreams); ++i)

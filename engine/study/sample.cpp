@@ -14,10 +14,19 @@ namespace basin {
 
 namespace {
 
+// The three components of `p` from `source`, in the order 0, 1, 2 (draw(VectorParam)'s).
+Vec3 draw_vector(const InputSource& source, const VectorParam& p, Rng& rng, DrawnKey key) {
+  const double x = source.value(p.comp[0], rng, key, 0);
+  const double y = source.value(p.comp[1], rng, key, 1);
+  const double z = source.value(p.comp[2], rng, key, 2);
+  return {x, y, z};
+}
+
 // Principal moments drawn until physical (positive, triangle inequality; docs/MODEL.md#physics).
-Vec3 draw_principal(const VectorParam& p, Rng& rng, const char* what) {
+Vec3 draw_principal(const InputSource& source, const VectorParam& p, Rng& rng, DrawnKey key,
+                    const char* what) {
   for (int attempt = 0; attempt < 100000; ++attempt) {
-    const Vec3 v = draw(p, rng);
+    const Vec3 v = draw_vector(source, p, rng, key);
     if (physical_principal_moments(v)) return v;
   }
   throw std::runtime_error(std::string("could not draw a physical ") + what +
@@ -111,17 +120,33 @@ RunInput nominal_input(const StudyConfig& cfg) {
   return in;
 }
 
+double InputSource::value(const Distribution& d, Rng& rng, DrawnKey, int) const {
+  return draw(d, rng);
+}
+
+Mat3 InputSource::attitude(const AttitudeSpec& a, Rng& rng) const {
+  return a.kind == AttitudeSpec::Kind::uniform ? uniform_rotation(rng)
+                                               : ball_rotation(rng, a.max_angle);
+}
+
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record) {
+  return draw_sample(cfg, index, InputSource{}, record);
+}
+
+RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSource& source,
+                     RunRecord* record) {
   RunInput in = base_input(cfg);
   const std::uint64_t seed = cfg.seed;
 
   // Plant inertia: principal moments, then an optional misalignment of the principal axes.
   Rng r_inertia = make_rng(seed, index, Stream::inertia);
-  const Vec3 principal = draw_principal(cfg.inertia, r_inertia, "plant inertia");
+  const Vec3 principal = draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia");
   Mat3 theta = principal.asDiagonal();
   if (cfg.inertia_misalignment_deg) {
     Rng r = make_rng(seed, index, Stream::misalignment);
-    const double angle = draw(*cfg.inertia_misalignment_deg, r) * kPi / 180.0;
+    const double angle =
+        source.value(*cfg.inertia_misalignment_deg, r, DrawnKey::inertia_misalignment_deg, 0) *
+        kPi / 180.0;
     const Mat3 Rm = axis_angle(uniform_unit_vector(r), angle);
     theta = Rm * theta * Rm.transpose();
     theta = 0.5 * (theta + theta.transpose()).eval();  // exactly symmetric
@@ -137,9 +162,9 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   Vec3 H0 = Vec3::Zero();
   if (cfg.gyrostat) {
     Rng r_wi = make_rng(seed, index, Stream::wheel_inertia);
-    in.plant.wheel_inertia = draw(cfg.wheel_inertia, r_wi);
+    in.plant.wheel_inertia = draw_vector(source, cfg.wheel_inertia, r_wi, DrawnKey::wheel_inertia);
     Rng r_wm = make_rng(seed, index, Stream::wheel_momentum);
-    H0 = draw(cfg.wheel_momentum0, r_wm);
+    H0 = draw_vector(source, cfg.wheel_momentum0, r_wm, DrawnKey::wheel_momentum0);
   }
 
   // The controller's model Θ̂ of the inertia.
@@ -153,19 +178,23 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
     case ModelInertiaSpec::Kind::given: {
       Rng r = make_rng(seed, index, Stream::model_inertia);
       in.control.model_inertia =
-          draw_principal(cfg.model_inertia.principal, r, "model inertia").asDiagonal();
+          draw_principal(source, cfg.model_inertia.principal, r, DrawnKey::model_inertia,
+                         "model inertia")
+              .asDiagonal();
       break;
     }
   }
   Rng r_K = make_rng(seed, index, Stream::gain_K);
   const double K =
-      gain_K(cfg, in.control.model_inertia, [&](const Distribution& d) { return draw(d, r_K); });
+      gain_K(cfg, in.control.model_inertia, [&](const Distribution& d) {
+        return source.value(d, r_K, cfg.K_rel ? DrawnKey::K_rel : DrawnKey::K, 0);
+      });
   in.control.lambda = K * cfg.omega0 * cfg.omega0;  // λ = K ω0²
   Rng r_kd = make_rng(seed, index, Stream::gain_kd);
-  in.control.kd = draw(cfg.kd, r_kd);
+  in.control.kd = source.value(cfg.kd, r_kd, DrawnKey::kd, 0);
   if (cfg.kp) {
     Rng r_kp = make_rng(seed, index, Stream::gain_kp);
-    in.control.kp = draw(*cfg.kp, r_kp);
+    in.control.kp = source.value(*cfg.kp, r_kp, DrawnKey::kp, 0);
   } else {
     in.control.kp = in.control.lambda;  // the default: the seed's stiffness scale
   }
@@ -173,13 +202,11 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* rec
   // Initial attitude: α0 = R n, β0 = R m, so that R = I is the target and the rotation angle
   // of R is the geodesic distance from it.
   Rng r_att = make_rng(seed, index, Stream::attitude);
-  const Mat3 R = cfg.attitude.kind == AttitudeSpec::Kind::uniform
-                     ? uniform_rotation(r_att)
-                     : ball_rotation(r_att, cfg.attitude.max_angle);
+  const Mat3 R = source.attitude(cfg.attitude, r_att);
   const Vec3 alpha0 = R * n;
   const Vec3 beta0 = R * m;
   Rng r_w = make_rng(seed, index, Stream::omega_rel);
-  const Vec3 omega0 = draw(cfg.omega_rel, r_w);
+  const Vec3 omega0 = draw_vector(source, cfg.omega_rel, r_w, DrawnKey::omega_rel);
   in.x0 = make_state(omega0, alpha0, beta0, H0, cfg.true_anomaly0);
 
   // Perturbations draw from streams of their own (perturb/registry.cpp).

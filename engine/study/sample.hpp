@@ -10,6 +10,7 @@
 #include "model/config.hpp"
 #include "model/record.hpp"
 #include "run/run.hpp"
+#include "sampling/rng.hpp"
 
 namespace basin {
 
@@ -31,6 +32,37 @@ RunInput nominal_input(const StudyConfig& cfg);
 // Draws sample `index` of `cfg` (already specialised to one sweep row). Fills the input
 // fields of `record` too when it is given.
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
+
+// The study keys whose values a sample draws from a distribution, in the order draw_sample
+// draws them (each with its components 0, 1, 2).
+enum class DrawnKey {
+  inertia,
+  inertia_misalignment_deg,
+  wheel_inertia,
+  wheel_momentum0,
+  model_inertia,
+  K,
+  K_rel,
+  kd,
+  kp,
+  omega_rel,
+};
+
+// Where draw_sample takes the drawn keys and the initial attitude from: by default the
+// sample's own streams (`rng`, the stream of that key for the sample); the standard-normal
+// image of study/normal_image.hpp takes them from a point u instead and ignores `rng`.
+// Everything else (a sampled target, the misalignment axis, the perturbations) is always
+// drawn from the sample's streams.
+class InputSource {
+ public:
+  virtual ~InputSource() = default;
+  virtual double value(const Distribution& d, Rng& rng, DrawnKey key, int component) const;
+  virtual Mat3 attitude(const AttitudeSpec& a, Rng& rng) const;
+};
+
+// draw_sample with the drawn keys and the attitude from `source`.
+RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSource& source,
+                     RunRecord* record = nullptr);
 
 // The target axes (n, m) of a run: the ones its record stores for a sampled control.target,
 // else the study's fixed control.n, control.m.

@@ -8,6 +8,7 @@
 // variation within 30 % of the spread of the 20 estimates. For calibrated intervals (a) fails
 // with probability P(Bin(20, 0.95) ≤ 17) = 0.075 and (b) with about 0.05 over the choice of
 // seeds; the seeds are fixed, so the test is deterministic.
+#include <boost/math/distributions/chi_squared.hpp>
 #include <boost/math/distributions/normal.hpp>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -36,6 +37,14 @@ BatchScore half_space(int d, double beta) {
 BatchScore series_system(double beta) {
   return [beta](const std::vector<Point>& u, std::vector<double>& g) {
     for (std::size_t i = 0; i < u.size(); ++i) g[i] = std::max(u[i][0], u[i][1]) - beta;
+  };
+}
+
+// g(u) = |u|² − c: failure outside a ball, P = P(χ²_d ≥ c), a nonlinear limit state with no
+// design point (every direction fails alike).
+BatchScore sum_of_squares(double c) {
+  return [c](const std::vector<Point>& u, std::vector<double>& g) {
+    for (std::size_t i = 0; i < u.size(); ++i) g[i] = u[i].squaredNorm() - c;
   };
 }
 
@@ -117,6 +126,23 @@ TEST_CASE("cross-entropy importance sampling: a half-space at 1e-4, 1e-6 and 1e-
       CrossEntropyOptions o;
       o.seed = seed;
       return cross_entropy_is(10, half_space(10, beta), o);
+    });
+  }
+}
+
+TEST_CASE("subset simulation: a chi-square tail (sum of squares) at 1e-6 and 1e-9",
+          "[statistical][rare]") {
+  // A limit state of another shape than the half-spaces: the complement of a ball in 6
+  // dimensions, P = P(χ²_6 ≥ c). Cross-entropy with one Gaussian cannot fit a failure region
+  // that surrounds the origin (its limit, docs/STATISTICS.md#rare-failures), subset
+  // simulation does not need to.
+  const boost::math::chi_squared chi2(6.0);
+  for (const double target : {1e-6, 1e-9}) {
+    const double c = boost::math::quantile(boost::math::complement(chi2, target));
+    check_repetitions(target, 10000, [&](std::uint64_t seed) {
+      SubsetOptions o;
+      o.seed = seed;
+      return subset_simulation(6, sum_of_squares(c), o);
     });
   }
 }
