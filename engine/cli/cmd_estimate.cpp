@@ -15,8 +15,9 @@
 #include "cli/options.hpp"
 #include "cli/signals.hpp"
 #include "io/config_reader.hpp"
+#include "io/estimate_file.hpp"
 #include "io/json.hpp"
-#include "io/results_file.hpp"
+#include "io/results_file.hpp"  // write_tables_file
 #include "study/estimate.hpp"
 
 namespace basin::cli {
@@ -161,47 +162,44 @@ bool same_bits(double a, double b) {
   return std::memcmp(&a, &b, sizeof a) == 0;
 }
 
+// The stored row, read as input: a missing file or row is exit 2, an unreadable file exit 3.
+EstimateRow stored_row(const std::string& file, std::uint64_t row) {
+  require_results_file(file);
+  try {
+    return read_estimate_row(file, row);
+  } catch (const std::out_of_range& e) {
+    throw UsageError(e.what());
+  } catch (const std::exception& e) {
+    throw RuntimeFailure(fmt::format("{}: cannot read: {}", file, e.what()));
+  }
+}
+
 }  // namespace
 
 int replay_estimate_row(const std::string& file, std::uint64_t row) {
-  const ResultsReader r = open_results_file(file);
-  if (!r.exists("/estimate/failures"))
-    throw UsageError(fmt::format("{}: no /estimate group; --estimate replays a row of the file "
-                                 "basin estimate -o writes",
-                                 file));
-  const std::vector<double> score = r.read_f64("/estimate/failures/score");
-  if (row >= score.size())
-    throw UsageError(fmt::format("{}: row {} out of range: /estimate/failures has {} rows", file,
-                                 row, score.size()));
-  const StudyConfig cfg = parse_study_config(r.attr_string("/", "config"), file + ":config");
-  const FailureCondition failure = parse_failure(r.attr_string("/estimate", "failure"), cfg);
+  const EstimateRow stored = stored_row(file, row);
+  const StudyConfig cfg = parse_study_config(stored.config, file + ":config");
+  const FailureCondition failure = parse_failure(stored.failure, cfg);
   const NormalImage image = normal_image(cfg);
-  const auto d = static_cast<std::size_t>(image.dimension());
-  const std::vector<double> u = r.read_rows_f64("/estimate/failures/u", row, 1);
-  if (u.size() != d)
+  if (stored.u.size() != static_cast<std::size_t>(image.dimension()))
     throw RuntimeFailure(fmt::format("{}: /estimate/failures/u has {} coordinates, the study {}",
-                                     file, u.size(), d));
-  const auto index = static_cast<std::uint64_t>(r.attr_int("/estimate", "index"));
-  double again = 0.0;
+                                     file, stored.u.size(), image.dimension()));
+  double score = 0.0;
   const RunRecord rec = run_at_point(
-      cfg, image, Eigen::Map<const Eigen::VectorXd>(u.data(), static_cast<Eigen::Index>(d)), index,
-      failure, &again);
-  const double metric = r.read_f64("/estimate/failures/metric")[row];
-  const auto outcome = r.read_i64("/estimate/failures/outcome")[row];
+      cfg, image, Eigen::Map<const Eigen::VectorXd>(stored.u.data(), image.dimension()),
+      stored.index, failure, &score);
+  const double metric = failure_metric(failure, rec.out);
   fmt::print("row {}: {} (score {:.17g}, metric {:.17g}, t_settle {} s)\n", row,
-             outcome_name(rec.out.outcome), again, failure_metric(failure, rec.out),
-             rec.out.t_settle);
-  const bool same = same_bits(again, score[row]) &&
-                    same_bits(failure_metric(failure, rec.out), metric) &&
-                    static_cast<std::int64_t>(rec.out.outcome) == outcome;
-  if (same) {
+             outcome_name(rec.out.outcome), score, metric, rec.out.t_settle);
+  if (same_bits(score, stored.score) && same_bits(metric, stored.metric) &&
+      static_cast<std::int64_t>(rec.out.outcome) == stored.outcome) {
     fmt::print("reproduced: the score, the metric and the outcome are bit-identical\n");
     return 0;
   }
   fmt::print(stderr,
              "basin: replay of estimate row {} did NOT reproduce it: stored score {:.17g}, "
              "metric {:.17g}, outcome {}\n",
-             row, score[row], metric, outcome_name(static_cast<int>(outcome)));
+             row, stored.score, stored.metric, outcome_name(static_cast<int>(stored.outcome)));
   return 1;
 }
 

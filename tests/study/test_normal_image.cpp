@@ -63,7 +63,8 @@ double ks(std::vector<double> a, std::vector<double> b) {
     const double x = std::min(a[i], b[j]);
     while (i < a.size() && a[i] <= x) ++i;
     while (j < b.size() && b[j] <= x) ++j;
-    d = std::max(d, std::abs(static_cast<double>(i) / a.size() - static_cast<double>(j) / b.size()));
+    d = std::max(d, std::abs(static_cast<double>(i) / static_cast<double>(a.size()) -
+                             static_cast<double>(j) / static_cast<double>(b.size())));
   }
   return d;
 }
@@ -147,7 +148,7 @@ TEST_CASE("what the image cannot map is refused, naming the key", "[normal_image
   refused(choice, "control.kd");
   refused(std::string(kStudy) + "\n[actuator]\ntorque_max = { dist = \"uniform\", low = 1.0, high = 2.0 }\n",
           "actuator.torque_max");
-  refused(std::string(kStudy) + "\n[sweep]\nparameter = \"K_rel\"\nvalues = [1.5, 2.0]\n", "[sweep]");
+  refused(std::string(kStudy) + "\n[sweep]\nparameter = \"orbit.omega0\"\nvalues = [1.0, 2.0]\n", "[sweep]");
 }
 
 TEST_CASE("the image's inputs have draw_sample's distribution", "[normal_image]") {
@@ -201,8 +202,8 @@ TEST_CASE("physical_fraction is P_u(physical moments)", "[normal_image]") {
     for (int k = 0; k < im.dimension(); ++k) u[k] = rng.normal();
     in += physical_at_point(cfg, im, u) ? 1 : 0;
   }
-  const double p = static_cast<double>(in) / n;
-  CHECK(std::abs(p - q) < 4.0 * std::sqrt(q * (1 - q) / n));  // 4σ: false alarm < 1e-4
+  const double p = static_cast<double>(in) / static_cast<double>(n);
+  CHECK(std::abs(p - q) < 4.0 * std::sqrt(q * (1 - q) / static_cast<double>(n)));  // 4σ: false alarm < 1e-4
   // A box whose every vector is physical needs no draws.
   const StudyConfig fixed = parse_study_config("[plant]\ninertia = [4.0, 5.0, 6.0]\n", "f.toml");
   CHECK(physical_fraction(fixed, 5, 10, &cov) == 1.0);
