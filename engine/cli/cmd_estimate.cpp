@@ -95,8 +95,8 @@ void print_json(const EstimateReport& rep, const EstimateOptions& opt) {
       jnum(rep.confidence), rep.image.dimension(), coords, jnum(rep.physical),
       jnum(rep.physical_cov));
   for (std::size_t i = 0; i < rep.estimates.size(); ++i)
-    s += (i ? "," : "") + estimate_json(rep.estimates[i], rep.runs[i],
-                                        failures_of(rep, rep.estimates[i].method));
+    s += (i ? "," : "") +
+         estimate_json(rep.estimates[i], rep.runs[i], failures_of(rep, rep.estimates[i].method));
   fmt::print("{}]}}\n", s);
 }
 
@@ -140,12 +140,13 @@ void run_estimate(const EstimateArgs& a) {
   opt.threads = a.threads;
   opt.stop = &stop_flag();
   if (std::llround(opt.p0 * static_cast<double>(opt.samples_per_level)) < 1 ||
-      opt.samples_per_level % static_cast<std::uint64_t>(
-                                  std::llround(opt.p0 * static_cast<double>(opt.samples_per_level)))
-              != 0)
-    throw UsageError(fmt::format("--samples-per-level {} and --p0 {}: N·p0 must be a whole divisor "
-                                 "of N (e.g. N = 1000, p0 = 0.1)",
-                                 opt.samples_per_level, opt.p0));
+      opt.samples_per_level % static_cast<std::uint64_t>(std::llround(
+                                  opt.p0 * static_cast<double>(opt.samples_per_level))) !=
+          0)
+    throw UsageError(
+        fmt::format("--samples-per-level {} and --p0 {}: N·p0 must be a whole divisor "
+                    "of N (e.g. N = 1000, p0 = 0.1)",
+                    opt.samples_per_level, opt.p0));
   const EstimateReport rep = estimate_failure(cfg, failure, opt);
   if (a.json)
     print_json(rep, opt);

@@ -21,8 +21,9 @@ T read_one(hid_t file, const std::string& name, hid_t mtype, std::uint64_t row) 
 EstimateRow read_estimate_row(const std::string& path, std::uint64_t row) {
   const h5::Handle f = h5::open_file_readonly(path);
   if (!h5::link_exists(f.get(), "/estimate/failures"))
-    throw std::runtime_error(path + ": no /estimate/failures; --estimate replays a row of the "
-                                    "file basin estimate -o writes");
+    throw std::runtime_error(path +
+                             ": no /estimate/failures; --estimate replays a row of the "
+                             "file basin estimate -o writes");
   EstimateRow r;
   r.config = h5::read_attr_string(f.get(), "config");
   const h5::Handle g = h5::open_group(f.get(), "/estimate");

@@ -1,7 +1,7 @@
 // The one way basin writes a file (docs/MODEL.md#failure-behaviour). Every command that writes
 // (run, merge, replay --trajectory, falsify -o and --write-study, estimate -o, report, check
-// and compare --junit, sensitivity --plot) claims its output with OutputFile::claim before its work starts,
-// writes the content into a temporary beside it and commits it:
+// and compare --junit, sensitivity --plot) claims its output with OutputFile::claim before its work
+// starts, writes the content into a temporary beside it and commits it:
 //
 //   claim    refuses, before any work, an output that is one of the command's inputs (by device
 //            and inode, so through symbolic and hard links too), a directory, a device, a FIFO

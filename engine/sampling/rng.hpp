@@ -154,16 +154,16 @@ enum class Stream : std::uint64_t {
   physical_fraction = 204,  // P(physical moments) of the standard-normal image (normal_image.cpp)
 };
 
-inline constexpr Stream kStreams[] = {Stream::inertia,        Stream::misalignment,
-                                      Stream::model_inertia,  Stream::gain_K,
-                                      Stream::gain_kd,        Stream::attitude,
-                                      Stream::omega_rel,      Stream::wheel_inertia,
-                                      Stream::wheel_momentum, Stream::gain_kp,
-                                      Stream::target,         Stream::disturbance,
-                                      Stream::actuator,       Stream::control_timing,
-                                      Stream::sensor,         Stream::sensor_noise,
-                                      Stream::subset_start,   Stream::subset_chain,
-                                      Stream::cross_entropy,  Stream::cross_entropy_final,
+inline constexpr Stream kStreams[] = {Stream::inertia,          Stream::misalignment,
+                                      Stream::model_inertia,    Stream::gain_K,
+                                      Stream::gain_kd,          Stream::attitude,
+                                      Stream::omega_rel,        Stream::wheel_inertia,
+                                      Stream::wheel_momentum,   Stream::gain_kp,
+                                      Stream::target,           Stream::disturbance,
+                                      Stream::actuator,         Stream::control_timing,
+                                      Stream::sensor,           Stream::sensor_noise,
+                                      Stream::subset_start,     Stream::subset_chain,
+                                      Stream::cross_entropy,    Stream::cross_entropy_final,
                                       Stream::physical_fraction};
 
 constexpr bool distinct_streams() {

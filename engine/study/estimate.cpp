@@ -57,8 +57,7 @@ class StudyScore {
     for (std::size_t k = 0; k < at.size(); ++k) {
       if (results[k].interrupted) throw Interrupted("the estimate stopped");
       g[at[k]] = failure_score(f_, results[k], cfg_);
-      memo_.by_point[RunMemo::key(u[at[k]])] = {failure_metric(f_, results[k]),
-                                                results[k].outcome};
+      memo_.by_point[RunMemo::key(u[at[k]])] = {failure_metric(f_, results[k]), results[k].outcome};
     }
     memo_.runs += at.size();
   }
@@ -125,6 +124,7 @@ EstimateReport estimate_failure(const StudyConfig& cfg, const FailureCondition& 
     SubsetOptions so;
     so.samples_per_level = opt.samples_per_level;
     so.p0 = opt.p0;
+    so.adapt_proposal = true;  // a study's failure sets are narrow (docs/STATISTICS.md)
     so.seed = opt.seed;
     so.confidence = cfg.confidence;
     finish(subset_simulation(d, StudyScore(cfg, rep.image, failure, opt, memo), so), memo);

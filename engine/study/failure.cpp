@@ -95,8 +95,8 @@ const Metric& find_metric(const std::string& name, const std::string& expr) {
     if (name == m.name) return m;
   std::string known;
   for (const Metric& m : kMetrics) known += std::string(known.empty() ? "" : ", ") + m.name;
-  throw ConfigError(fmt::format("--failure \"{}\": no per-run metric \"{}\"; one of {}", expr,
-                                name, known));
+  throw ConfigError(
+      fmt::format("--failure \"{}\": no per-run metric \"{}\"; one of {}", expr, name, known));
 }
 
 double unit_factor(const Metric& m, const std::string& unit, const std::string& expr,

@@ -74,8 +74,7 @@ void add_key(NormalImage& im, DrawnKey key, const Distribution* comps, int n) {
   for (int c = 0; c < n; ++c) {
     const Distribution& d = comps[c];
     if (d.is_literal()) continue;
-    const std::string name =
-        n == 1 ? key_name(key) : fmt::format("{}.{}", key_name(key), "xyz"[c]);
+    const std::string name = n == 1 ? key_name(key) : fmt::format("{}.{}", key_name(key), "xyz"[c]);
     if (d.kind == Distribution::Kind::choice)
       throw ConfigError(fmt::format(
           "{}: a choice distribution is discrete, and the standard-normal image of a study "
@@ -114,9 +113,9 @@ void add_attitude(NormalImage& im, const AttitudeSpec& a) {
   im.attitude = im.dimension();
   const bool ball = a.kind == AttitudeSpec::Kind::ball;
   for (const char* c : {"0", "1", "2", "3"})
-    im.names.push_back(ball && c[0] == '3'   ? std::string("initial.attitude.angle")
-                       : ball                ? fmt::format("initial.attitude.axis{}", c)
-                                             : fmt::format("initial.attitude.q{}", c));
+    im.names.push_back(ball && c[0] == '3' ? std::string("initial.attitude.angle")
+                       : ball              ? fmt::format("initial.attitude.axis{}", c)
+                                           : fmt::format("initial.attitude.q{}", c));
 }
 
 // The inputs from a point u: the drawn keys through their marginals, the attitude as above.
@@ -227,13 +226,11 @@ RunInput input_at_point(const StudyConfig& cfg, const NormalImage& image, const 
   return draw_sample(cfg, index, PointSource(image, u), record);
 }
 
-bool physical_at_point(const StudyConfig& cfg, const NormalImage& image,
-                       const Eigen::VectorXd& u) {
+bool physical_at_point(const StudyConfig& cfg, const NormalImage& image, const Eigen::VectorXd& u) {
   if (!physical_principal_moments(moments_at(image, cfg.inertia, DrawnKey::inertia, u)))
     return false;
-  return !given_model(cfg) ||
-         physical_principal_moments(
-             moments_at(image, cfg.model_inertia.principal, DrawnKey::model_inertia, u));
+  return !given_model(cfg) || physical_principal_moments(moments_at(
+                                  image, cfg.model_inertia.principal, DrawnKey::model_inertia, u));
 }
 
 double physical_fraction(const StudyConfig& cfg, std::uint64_t seed, std::uint64_t draws,

@@ -100,6 +100,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
   g(u, s);
   e.evaluations += N;
   double p_product = 1.0, cov2 = 0.0;
+  double sd = opt.proposal_sd;  // the proposal's scale at this level (adapted when asked)
   std::vector<char> hit(N, 0);  // the previous level's indicator, in chain order
   for (int level = 0;; ++level) {
     double b = threshold_of(s, chains);
@@ -110,7 +111,10 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
       hit[i] = s[i] >= b ? 1 : 0;
       above += static_cast<std::size_t>(hit[i]);
     }
-    const double pi = last ? static_cast<double>(above) / static_cast<double>(N) : opt.p0;
+    // The fraction at or above b: p0 when the scores are distinct, more when points tie at
+    // the cut, as the chains' repeated points (rejected moves) do in a narrow level; taking p0
+    // there would bias P down by the share of the ties at every level.
+    const double pi = static_cast<double>(above) / static_cast<double>(N);
     // Level 0 is independent sampling; later levels are correlated along the chains.
     const double gamma = level == 0 ? 0.0 : chain_correlation(hit, chains, steps, pi);
     const double cov_i =
@@ -142,6 +146,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
     // The chains advance in lockstep: one batch of candidates per step, one per chain.
     std::vector<Point> cand(chains);
     std::vector<double> cand_s(chains);
+    std::size_t accepted = 0;  // candidates inside the level
     for (std::size_t step = 1; step < steps; ++step) {
       for (std::size_t j = 0; j < chains; ++j) {
         Rng rng(opt.seed, j, kSubsetChain,
@@ -151,7 +156,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
         // Modified Metropolis: each coordinate moves by its own accept/reject against the
         // standard normal density, so the chain keeps N(0, I) restricted to the level.
         for (int k = 0; k < d; ++k) {
-          const double xi = cur[k] + opt.proposal_sd * rng.normal();
+          const double xi = cur[k] + sd * rng.normal();
           const double ratio = std::exp(0.5 * (cur[k] * cur[k] - xi * xi));
           if (rng.uniform01() < ratio) c[k] = xi;
         }
@@ -162,12 +167,20 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
       for (std::size_t j = 0; j < chains; ++j) {
         const std::size_t at = j * steps + step;
         const bool in = cand_s[j] >= b;
+        accepted += in && cand[j] != next[at - 1] ? 1 : 0;  // moved, inside the level
         next[at] = in ? cand[j] : next[at - 1];
         next_s[at] = in ? cand_s[j] : next_s[at - 1];
       }
     }
     u = std::move(next);
     s = std::move(next_s);
+    if (opt.adapt_proposal) {
+      // Towards the acceptance 0.44 of a one-dimensional random walk (Papaioannou et al.,
+      // Prob. Eng. Mech. 41 (2015) 89): a chain that never moves repeats its seed, and the
+      // level then holds a tenth of the distinct points it should.
+      const double a = static_cast<double>(accepted) / static_cast<double>(chains * (steps - 1));
+      sd = std::clamp(sd * std::exp(2.0 * (a - 0.44)), 0.05, opt.proposal_sd);
+    }
   }
   e.p = p_product;
   e.cov = std::sqrt(cov2);

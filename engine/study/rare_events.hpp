@@ -55,6 +55,10 @@ struct SubsetOptions {
   // choice, gave the best-calibrated c.o.v. of 0.5, 1, 1.5, 2 and 3 on the half-spaces of
   // tests/study/test_rare_events_statistical.cpp (an adaptive scale did worse there).
   double proposal_sd = 1.0;
+  // Shrink the proposal, level by level, while fewer than 44 % of the candidates land inside
+  // the level (never below 0.05, never above proposal_sd): a narrow failure set of a study,
+  // where chains at scale 1 stop moving. Off by default (the half-spaces need no adaptation).
+  bool adapt_proposal = false;
   std::uint64_t seed = 1;
   double confidence = 0.95;
 };

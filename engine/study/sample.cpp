@@ -140,7 +140,8 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSou
 
   // Plant inertia: principal moments, then an optional misalignment of the principal axes.
   Rng r_inertia = make_rng(seed, index, Stream::inertia);
-  const Vec3 principal = draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia");
+  const Vec3 principal =
+      draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia");
   Mat3 theta = principal.asDiagonal();
   if (cfg.inertia_misalignment_deg) {
     Rng r = make_rng(seed, index, Stream::misalignment);
@@ -177,18 +178,16 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSou
       break;
     case ModelInertiaSpec::Kind::given: {
       Rng r = make_rng(seed, index, Stream::model_inertia);
-      in.control.model_inertia =
-          draw_principal(source, cfg.model_inertia.principal, r, DrawnKey::model_inertia,
-                         "model inertia")
-              .asDiagonal();
+      in.control.model_inertia = draw_principal(source, cfg.model_inertia.principal, r,
+                                                DrawnKey::model_inertia, "model inertia")
+                                     .asDiagonal();
       break;
     }
   }
   Rng r_K = make_rng(seed, index, Stream::gain_K);
-  const double K =
-      gain_K(cfg, in.control.model_inertia, [&](const Distribution& d) {
-        return source.value(d, r_K, cfg.K_rel ? DrawnKey::K_rel : DrawnKey::K, 0);
-      });
+  const double K = gain_K(cfg, in.control.model_inertia, [&](const Distribution& d) {
+    return source.value(d, r_K, cfg.K_rel ? DrawnKey::K_rel : DrawnKey::K, 0);
+  });
   in.control.lambda = K * cfg.omega0 * cfg.omega0;  // λ = K ω0²
   Rng r_kd = make_rng(seed, index, Stream::gain_kd);
   in.control.kd = source.value(cfg.kd, r_kd, DrawnKey::kd, 0);

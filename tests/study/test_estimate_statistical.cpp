@@ -88,8 +88,8 @@ Repetitions repeat(bool subset, const std::string& failure, double exact) {
   WARN((subset ? "subset" : "cross-entropy")
        << " on " << failure << ": brute force " << exact << ", mean estimate " << r.mean
        << " (standard error " << r.se << "), intervals covering " << r.covered_plain
-       << "/20 (widened by brute force's c.o.v.: " << r.covered << "/20), reported c.o.v. " << r.reported << ", spread " << r.spread << ", runs <= "
-       << r.runs);
+       << "/20 (widened by brute force's c.o.v.: " << r.covered << "/20), reported c.o.v. "
+       << r.reported << ", spread " << r.spread << ", runs <= " << r.runs);
   return r;
 }
 

@@ -36,8 +36,8 @@ TEST_CASE("failure conditions read their metric, bound and unit", "[failure]") {
   CHECK(parse_failure("saturated_fraction > 0.1", c).bound == 0.1);
   CHECK(parse_failure("wheel_momentum_peak > 0.02 N*m*s", c).bound == 0.02);
   CHECK(parse_failure("outcome != converged", c).outcome);
-  for (const char* bad : {"t_settle > 300", "t_settle > 300 deg", "t_settl > 3 s",
-                          "t_settle = 3 s", "outcome != diverged", "t_settle > nan s", ""}) {
+  for (const char* bad : {"t_settle > 300", "t_settle > 300 deg", "t_settl > 3 s", "t_settle = 3 s",
+                          "outcome != diverged", "t_settle > nan s", ""}) {
     INFO(bad);
     CHECK_THROWS_AS(parse_failure(bad, c), ConfigError);
   }

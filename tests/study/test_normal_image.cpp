@@ -4,9 +4,9 @@
 // draw_sample's in distribution (two-sample Kolmogorov-Smirnov at α = 0.001 per statistic,
 // 6 statistics: a false alarm with probability below 0.006 over the choice of seeds; the
 // seeds are fixed, so the test is deterministic).
+#include <algorithm>
 #include <boost/math/distributions/normal.hpp>
 #include <catch2/catch.hpp>
-#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -118,11 +118,13 @@ TEST_CASE("from_standard_normal is the marginal's quantile of Phi(u)", "[normal_
 TEST_CASE("a study's coordinates are its dispersed keys in draw order", "[normal_image]") {
   const NormalImage im = normal_image(study());
   const std::vector<std::string> expected = {
-      "plant.inertia.x",     "plant.inertia.y",     "plant.inertia.z",
-      "plant.inertia_misalignment_deg",
-      "control.K_rel",       "control.kd",          "initial.attitude.q0",
-      "initial.attitude.q1", "initial.attitude.q2", "initial.attitude.q3",
-      "initial.omega_rel.x", "initial.omega_rel.y", "initial.omega_rel.z"};
+      "plant.inertia.x",     "plant.inertia.y",
+      "plant.inertia.z",     "plant.inertia_misalignment_deg",
+      "control.K_rel",       "control.kd",
+      "initial.attitude.q0", "initial.attitude.q1",
+      "initial.attitude.q2", "initial.attitude.q3",
+      "initial.omega_rel.x", "initial.omega_rel.y",
+      "initial.omega_rel.z"};
   CHECK(im.names == expected);
   CHECK(im.dimension() == 13);
   std::string text = kStudy;
@@ -143,12 +145,15 @@ TEST_CASE("what the image cannot map is refused, naming the key", "[normal_image
     }
   };
   std::string choice = kStudy;
-  choice.replace(choice.find("kd = {"), choice.find('\n', choice.find("kd = {")) - choice.find("kd = {"),
+  choice.replace(choice.find("kd = {"),
+                 choice.find('\n', choice.find("kd = {")) - choice.find("kd = {"),
                  "kd = { dist = \"choice\", values = [1.0, 2.0] }");
   refused(choice, "control.kd");
-  refused(std::string(kStudy) + "\n[actuator]\ntorque_max = { dist = \"uniform\", low = 1.0, high = 2.0 }\n",
+  refused(std::string(kStudy) +
+              "\n[actuator]\ntorque_max = { dist = \"uniform\", low = 1.0, high = 2.0 }\n",
           "actuator.torque_max");
-  refused(std::string(kStudy) + "\n[sweep]\nparameter = \"orbit.omega0\"\nvalues = [1.0, 2.0]\n", "[sweep]");
+  refused(std::string(kStudy) + "\n[sweep]\nparameter = \"orbit.omega0\"\nvalues = [1.0, 2.0]\n",
+          "[sweep]");
 }
 
 TEST_CASE("the image's inputs have draw_sample's distribution", "[normal_image]") {
@@ -203,7 +208,8 @@ TEST_CASE("physical_fraction is P_u(physical moments)", "[normal_image]") {
     in += physical_at_point(cfg, im, u) ? 1 : 0;
   }
   const double p = static_cast<double>(in) / static_cast<double>(n);
-  CHECK(std::abs(p - q) < 4.0 * std::sqrt(q * (1 - q) / static_cast<double>(n)));  // 4σ: false alarm < 1e-4
+  CHECK(std::abs(p - q) <
+        4.0 * std::sqrt(q * (1 - q) / static_cast<double>(n)));  // 4σ: false alarm < 1e-4
   // A box whose every vector is physical needs no draws.
   const StudyConfig fixed = parse_study_config("[plant]\ninertia = [4.0, 5.0, 6.0]\n", "f.toml");
   CHECK(physical_fraction(fixed, 5, 10, &cov) == 1.0);
