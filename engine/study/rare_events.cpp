@@ -59,6 +59,19 @@ double chain_correlation(const std::vector<char>& hit, std::size_t chains, std::
   return std::max(0.0, gamma);
 }
 
+// Modified Metropolis (Au & Beck 2001): each coordinate of `cur` moves by its own
+// accept/reject against the standard normal density, so a chain keeps N(0, I) restricted to
+// its level once the caller keeps only candidates inside it.
+Point metropolis_candidate(const Point& cur, double sd, Rng& rng) {
+  Point c = cur;
+  for (Eigen::Index k = 0; k < cur.size(); ++k) {
+    const double xi = cur[k] + sd * rng.normal();
+    const double ratio = std::exp(0.5 * (cur[k] * cur[k] - xi * xi));
+    if (rng.uniform01() < ratio) c[k] = xi;
+  }
+  return c;
+}
+
 // The estimate's confidence interval [ci_low, ci_high], from its p and c.o.v.
 void set_confidence_interval(RareEstimate& e) {
   lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
@@ -151,16 +164,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
       for (std::size_t j = 0; j < chains; ++j) {
         Rng rng(opt.seed, j, kSubsetChain,
                 (static_cast<std::uint64_t>(level) << 32) | static_cast<std::uint64_t>(step));
-        const Point& cur = next[j * steps + step - 1];
-        Point c = cur;
-        // Modified Metropolis: each coordinate moves by its own accept/reject against the
-        // standard normal density, so the chain keeps N(0, I) restricted to the level.
-        for (int k = 0; k < d; ++k) {
-          const double xi = cur[k] + sd * rng.normal();
-          const double ratio = std::exp(0.5 * (cur[k] * cur[k] - xi * xi));
-          if (rng.uniform01() < ratio) c[k] = xi;
-        }
-        cand[j] = std::move(c);
+        cand[j] = metropolis_candidate(next[j * steps + step - 1], sd, rng);
       }
       g(cand, cand_s);
       e.evaluations += chains;
