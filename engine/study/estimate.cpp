@@ -85,7 +85,7 @@ class StudyScore {
 // P(fail) = P_u(fail and physical) / P_u(physical): the estimate divided, the c.o.v.s added.
 void condition_on_physical(RareEstimate& e, double q, double q_cov) {
   if (q >= 1.0) return;
-  e.p /= q;
+  e.p = std::min(1.0, e.p / q);  // a sample may hold no unphysical point: P_u(fail, S) ≤ q
   e.cov = std::sqrt(e.cov * e.cov + q_cov * q_cov);
   lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
 }
