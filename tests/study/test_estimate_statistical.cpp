@@ -111,3 +111,24 @@ TEST_CASE("subset simulation is unbiased on the engine near 1e-4", "[statistical
   CHECK(std::abs(r.mean - exact) <= 3.0 * se);
   CHECK(r.runs <= 10000);
 }
+
+TEST_CASE("cross-entropy IS estimates a failure near 1e-6 at c.o.v. <= 0.3 with <= 1e4 runs",
+          "[statistical][estimate]") {
+  // "V0 > 52.2 J": brute force saw 3 failures in 10^6 runs (Wilson [1.02e-6, 8.82e-6]). The
+  // estimate's interval must meet that one (two calibrated 95 % intervals of one value miss
+  // each other with probability below 0.01), at c.o.v. <= 0.3 and with at most 1e4 runs.
+  const StudyConfig cfg = read_study_config(kStudy);
+  EstimateOptions opt;
+  opt.subset = false;
+  opt.samples_per_level = 1000;
+  opt.seed = 7000;
+  const EstimateReport r = estimate_failure(cfg, parse_failure("V0 > 52.2 J", cfg), opt);
+  const RareEstimate& e = r.estimates.at(0);
+  INFO("p " << e.p << " [" << e.ci_low << ", " << e.ci_high << "], c.o.v. " << e.cov << ", runs "
+            << r.runs[0]);
+  CHECK(e.cov <= 0.3);
+  CHECK(r.runs[0] <= 10000);
+  CHECK(e.ci_high >= 1.02e-6);
+  CHECK(e.ci_low <= 8.82e-6);
+  CHECK(brute_force_p("V0_high") == 3.0e-6);
+}
