@@ -2,8 +2,8 @@
 // docs/STATISTICS.md#the-standard-normal-image): the marginal transforms against their
 // quantile functions, the coordinates of a study, the refusals, and the image's inputs against
 // draw_sample's in distribution (two-sample Kolmogorov-Smirnov at α = 0.001 per statistic,
-// 6 statistics: a false alarm with probability below 0.006 over the choice of seeds; the
-// seeds are fixed, so the test is deterministic).
+// 8 statistics, 2 of them for a ball attitude: a false alarm with probability below 0.008 over
+// the choice of seeds; the seeds are fixed, so the test is deterministic).
 #include <algorithm>
 #include <boost/math/distributions/normal.hpp>
 #include <catch2/catch.hpp>
@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "io/config_reader.hpp"
+#include "model/math.hpp"
 #include "sampling/rng.hpp"
 #include "study/normal_image.hpp"
 #include "study/sample.hpp"
@@ -190,6 +191,36 @@ TEST_CASE("the image's inputs have draw_sample's distribution", "[normal_image]"
     INFO("statistic " << s);
     CHECK(ks(a[s], b[s]) < critical);
   }
+}
+
+TEST_CASE("a ball attitude's image has the ball sampler's distribution", "[normal_image]") {
+  // Two statistics of the initial attitude R (α0 = R n, β0 = R m, target n = e3, m = e2): the
+  // cosines α0·n and β0·m, by two-sample Kolmogorov-Smirnov at α = 0.001 each.
+  std::string text = kStudy;
+  text.replace(text.find("\"uniform\"\n"), 10, "{ dist = \"ball\", max_angle_deg = 40 }\n");
+  const StudyConfig cfg = parse_study_config(text, "ball.toml");
+  const NormalImage im = normal_image(cfg);
+  std::vector<double> a[2], b[2];
+  for (std::uint64_t i = 0; i < 4000; ++i) {
+    RunRecord r;
+    (void)draw_sample(cfg, i, &r);
+    a[0].push_back(r.alpha0[2]);
+    a[1].push_back(r.beta0[1]);
+  }
+  for (std::uint64_t i = 0; b[0].size() < 4000; ++i) {
+    Rng rng(4321, i, 997);
+    Eigen::VectorXd u(im.dimension());
+    for (int k = 0; k < im.dimension(); ++k) u[k] = rng.normal();
+    if (!physical_at_point(cfg, im, u)) continue;
+    RunRecord r;
+    (void)input_at_point(cfg, im, u, 0, &r);
+    b[0].push_back(r.alpha0[2]);
+    b[1].push_back(r.beta0[1]);
+    CHECK(r.alpha0[2] >= std::cos(40.0 * kPi / 180.0) - 1e-12);  // inside the ball
+  }
+  const double critical = 1.95 * std::sqrt(2.0 / 4000.0);
+  CHECK(ks(a[0], b[0]) < critical);
+  CHECK(ks(a[1], b[1]) < critical);
 }
 
 TEST_CASE("physical_fraction is P_u(physical moments)", "[normal_image]") {
