@@ -2,7 +2,6 @@
 
 #include <fmt/core.h>
 
-#include "io/config_reader.hpp"
 #include "io/config_writer.hpp"
 #include "perturb/registry.hpp"
 #include "study/sample.hpp"
@@ -39,7 +38,9 @@ ResultsMeta study_meta(const StudyPlan& p) {
   meta.config_resolved = resolved_config_toml(cfg);  // with the overrides applied
   meta.overrides = p.overrides;
   meta.command_line = process_command_line();
-  meta.convergence_rule = judged_by_window(cfg) ? "window" : "instantaneous";
+  // The rule sample 0 of the first row is judged by (run/run.hpp, uses_window_rule).
+  meta.convergence_rule =
+      uses_window_rule(draw_sample(p.row_config(0), 0)) ? "window" : "instantaneous";
   for (const std::string& w : study_warnings(p)) meta.warnings += w + "\n";
   meta.seed = cfg.seed;
   meta.n_samples = p.rows.size();
