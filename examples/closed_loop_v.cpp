@@ -30,8 +30,8 @@ kd = 1.0
   const basin::ClosedLoop loop(in.plant, in.control, in.perturbations);
 
   int step = 0;
-  const basin::StepObserver print_v = [&](double t, const basin::State& x) {
-    if (step++ % 25 == 0) std::printf("%.6f %.12e\n", t, loop.lyapunov(x));
+  const basin::StepObserver print_v = [&](const basin::ObservedStep& s) {
+    if (step++ % 25 == 0) std::printf("%.6f %.12e\n", s.t, loop.lyapunov(s.x));
   };
   const basin::RunRecord r = basin::run_sample(cfg, 0, 0, print_v);
   std::printf("V0 = %.12e, V_end = %.12e, outcome = %s, steps = %lld\n", r.out.V0, r.out.V_final,

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dynamics/equilibria.hpp"
@@ -142,9 +143,15 @@ py::dict trajectory(const std::string& toml_text, const std::string& source, std
   column("V", [](const TrajectoryPoint& p) { return p.V; });
   column("err_n", [](const TrajectoryPoint& p) { return p.err_n; });
   column("err_m", [](const TrajectoryPoint& p) { return p.err_m; });
-  for (int i = 0; i < 3; ++i)
-    column((std::string("torque_") + xyz[i]).c_str(),
-           [=](const TrajectoryPoint& p) { return p.torque[i]; });
+  const std::pair<const char*, Vec3 TrajectoryPoint::*> controls[4] = {
+      {"torque_", &TrajectoryPoint::torque},
+      {"omega_rel_meas_", &TrajectoryPoint::omega_rel_meas},
+      {"alpha_meas_", &TrajectoryPoint::alpha_meas},
+      {"beta_meas_", &TrajectoryPoint::beta_meas}};
+  for (const auto& [prefix, member] : controls)
+    for (int i = 0; i < 3; ++i)
+      column((std::string(prefix) + xyz[i]).c_str(),
+             [=](const TrajectoryPoint& p) { return (p.*member)[i]; });
   py::dict result;
   result["columns"] = cols;
   result["record"] = record_dict(rec, cfg);

@@ -178,6 +178,7 @@ class LaneDriver {
     ControlClock clock;
     Vec3 pending[2] = {Vec3::Zero(), Vec3::Zero()};
     Vec3 beta_prev = Vec3::Zero();
+    Measurement measured;  // the last sample's (for the observer)
     // The settling-time search in the crossing step [t0, t0 + h], every trial from its start
     // state (x, k) with the torque held during that step (next_trial): the bracket's ends as
     // times after t0 (error ≥ tol at dt_above, < tol at dt_below), the trial inside it, its
@@ -506,7 +507,19 @@ class LaneDriver {
     lane_derivative(l, k1);
     for (std::size_t i = 0; i < kMaxState; ++i) s.k[i][l] = i < n_ ? k1[i] : 0.0;
     lanes_[l].rhs = 1;
-    if (observer_ != nullptr && *observer_) (*observer_)(0.0, full);
+    notify(l, 0.0, full);
+  }
+
+  // Tells the observer, if any, lane l's state x at t and the control acting from t on (after
+  // the events due at t): the torque the actuators apply, by the kernel's arithmetic, and the
+  // controller's last measurement (run.cpp's StepBook::notify).
+  void notify(std::size_t l, double t, const State& x) const {
+    if (observer_ == nullptr || !*observer_) return;
+    unsigned limits = 0;
+    double norm = 0.0;
+    const Vec3 M = applied_torque(l, limits, norm);
+    const Lane& L = lanes_[l];
+    (*observer_)(ObservedStep{t, x, M, L.sampled ? L.measured : true_measurement(x)});
   }
 
   // A run decided before any step: a non-finite first state fails, and one that already
@@ -547,12 +560,9 @@ class LaneDriver {
     Slots<W>& s = *s_;
     const RunInput& in = input(L);
     const auto sample = [&](std::uint64_t k) {
-      Measurement y;
-      y.omega_rel = omega_rel_of(x);
-      y.alpha = alpha_of(x);
-      y.beta = beta_of(x);
-      y.H = wheel_momentum_of(x);
+      Measurement y = true_measurement(x);
       in.perturbations.measure(k, y);
+      L.measured = y;
       double w1[3] = {y.omega_rel[0], y.omega_rel[1], y.omega_rel[2]};
       const double a[3] = {y.alpha[0], y.alpha[1], y.alpha[2]};
       const double b[3] = {y.beta[0], y.beta[1], y.beta[2]};
@@ -694,7 +704,6 @@ class LaneDriver {
     L.rejected = false;
     ++L.r.n_steps;
     const bool decided = observe_step(l, t_prev);
-    if (observer_ != nullptr && *observer_) (*observer_)(L.t, full_state(l));
     if (decided) {
       L.decided = true;
     } else if (L.sampled && L.t >= L.clock.next_event() && process_samples(l, L.t, full_state(l))) {
@@ -707,6 +716,7 @@ class LaneDriver {
       for (std::size_t i = 0; i < n_; ++i) s.k[i][l] = k1[i];
       ++L.rhs;
     }
+    notify(l, L.t, full_state(l));
     if (!std::isfinite(L.dt) || L.dt <= 0.0) {
       L.mon->set_outcome(Outcome::integrator_failure);
       return end_run(l);

@@ -116,6 +116,7 @@ struct ContinuousControl {
   bool process(double /*t*/, const State& /*x*/) { return false; }
   void remember() {}
   void recall() {}
+  Measurement measured(const State& x) const { return true_measurement(x); }
 };
 
 // Sampled-data control with a zero-order hold (docs/MODEL.md#sampled-data-control). At
@@ -143,15 +144,14 @@ class SampledControl {
   // The held torque of a step that the run may integrate again later (refine_crossing).
   void remember() { remembered_ = held_; }
   void recall() { held_ = remembered_; }
+  // The measurement of the last sample (for the observer).
+  Measurement measured(const State& /*x*/) const { return measured_; }
 
  private:
   Vec3 command(std::uint64_t k, const State& x) {
-    Measurement y;
-    y.omega_rel = omega_rel_of(x);
-    y.alpha = alpha_of(x);
-    y.beta = beta_of(x);
-    y.H = wheel_momentum_of(x);
+    Measurement y = true_measurement(x);
     p_.measure(k, y);
+    measured_ = y;
     Vec3 w1 = y.omega_rel;
     if constexpr (LawT::measures_beta_rate) {
       const Vec3 beta_rate =
@@ -169,6 +169,7 @@ class SampledControl {
   Vec3 held_ = Vec3::Zero(), remembered_ = Vec3::Zero();
   Vec3 pending_[2] = {Vec3::Zero(), Vec3::Zero()};
   Vec3 beta_prev_ = Vec3::Zero();
+  Measurement measured_;
 };
 
 }  // namespace
@@ -535,6 +536,13 @@ class StepBook {
     if (mon.crossing_valid()) control_.recall();
   }
 
+  // Tells `observer` the state x at t and the control acting from t on (after the events due
+  // at t): the torque the statistics take next, and the controller's last measurement.
+  void notify(const StepObserver& observer, double t, const State& x) const {
+    if (!observer) return;
+    observer(ObservedStep{t, x, left_.M, control_.measured(x)});
+  }
+
   Monitor mon;
   ActuatorStats act;
 
@@ -604,7 +612,7 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
   r.V0 = loop.lyapunov(full);
   StepBook<System, Control> book(in, loop, system, control, full);
   Monitor& mon = book.mon;
-  if (observer) observer(0.0, full);
+  book.notify(observer, 0.0, full);
 
   auto controlled = odeint::make_controlled(opt.atol, opt.rtol, ErrorStepper());
   double t = 0.0;
@@ -656,9 +664,9 @@ RunResult integrate_adaptive_guarded(const RunInput& in, const ClosedLoop& loop,
     ++r.n_steps;
     full_prev = full;
     full = widen_from(x, nu0);
-    if (observer) observer(t, full);
     bool restart = false;
     if (book.accepted(t_prev, full_prev, t, full, restart)) decided = true;
+    book.notify(observer, t, full);
     if (restart) reset_fsal(controlled);  // the right-hand side changed at t
     if (!std::isfinite(dt) || dt <= 0.0) {
       mon.set_outcome(Outcome::integrator_failure);
@@ -687,7 +695,7 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
   r.V0 = loop.lyapunov(x);
   StepBook<System, Control> book(in, loop, system, control, x);
   Monitor& mon = book.mon;
-  if (observer) observer(0.0, x);
+  book.notify(observer, 0.0, x);
   double t = 0.0;
   bool decided = false;
   // As in the adaptive path: a non-finite initial state fails before any step, and a run that
@@ -744,9 +752,9 @@ RunResult integrate_fixed_rk4(const RunInput& in, const ClosedLoop& loop, const 
       break;
     }
     ++r.n_steps;
-    if (observer) observer(t, x);
     bool restart = false;
     decided = book.accepted(t_prev, x_prev, t, x, restart);
+    book.notify(observer, t, x);
   }
   if (!decided && !r.interrupted) mon.classify_at_horizon(t, x);
   book.before_finish();

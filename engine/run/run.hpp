@@ -33,9 +33,33 @@ struct RunResult : RunOutputs {
   double wall_seconds = kNaN;
 };
 
-// Optional per-step observer (t, x) for trajectories; called at t = 0 and after every
-// accepted step. Not used on the hot path of a study.
-using StepObserver = std::function<void(double, const State&)>;
+// What a step observer sees at t = 0 and after every accepted step (after the control samples
+// and switches due there): the state and the control acting from t on.
+struct ObservedStep {
+  double t = 0.0;  // [s]
+  const State& x;
+  // The torque the actuators apply from t on [N*m], the value the run's torque statistics take
+  // (RunOutputs::torque_peak): the law's through the actuator limits, or under sampled-data
+  // control the held one through them, zero before the first switch.
+  Vec3 torque = Vec3::Zero();
+  // What the controller measured last: under sampled-data control the measurement of the last
+  // sample (sensor noise and bias included); under continuous control the true state.
+  Measurement measured;
+};
+
+// Optional per-step observer for trajectories. Not used on the hot path of a study; it never
+// changes the run.
+using StepObserver = std::function<void(const ObservedStep&)>;
+
+// The measurement of a controller that reads the true state.
+inline Measurement true_measurement(const State& x) {
+  Measurement y;
+  y.omega_rel = omega_rel_of(x);
+  y.alpha = alpha_of(x);
+  y.beta = beta_of(x);
+  y.H = wheel_momentum_of(x);
+  return y;
+}
 
 // The V-level below which a run provably stays within the angle tolerance forever; 0 when no
 // certificate applies to the loop (ClosedLoop::certificate_applies;

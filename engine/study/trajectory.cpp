@@ -16,9 +16,21 @@ void complete_point(const ClosedLoop& loop, const RunInput& in, TrajectoryPoint&
   p.V = loop.lyapunov(p.x);
   p.err_n = angle_between(alpha_of(p.x), in.control.n);
   p.err_m = angle_between(beta_of(p.x), in.control.m);
+}
+
+void set_control(TrajectoryPoint& p, const Vec3& torque, const Measurement& y) {
+  p.torque = torque;
+  p.omega_rel_meas = y.omega_rel;
+  p.alpha_meas = y.alpha;
+  p.beta_meas = y.beta;
+}
+
+// The control of continuous control at an interpolated state: the law's torque through the
+// actuator limits (as the run's torque_at), measured at the true state.
+void continuous_control(const ClosedLoop& loop, TrajectoryPoint& p) {
   Vec3 M = loop.torque(omega_rel_of(p.x), alpha_of(p.x), beta_of(p.x), wheel_momentum_of(p.x));
   loop.perturbations().limit_torque(p.x, M);
-  p.torque = M;
+  set_control(p, M, true_measurement(p.x));
 }
 
 void renormalise(State& x) {
@@ -38,11 +50,12 @@ RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_in
   const ClosedLoop loop(in.plant, in.control, in.perturbations);
   StepObserver obs;
   if (sink) {
-    obs = [&](double t, const State& x) {
+    obs = [&](const ObservedStep& step) {
       TrajectoryPoint p;
-      p.t = t;
-      p.x = x;
+      p.t = step.t;
+      p.x = step.x;
       complete_point(loop, in, p);
+      set_control(p, step.torque, step.measured);
       sink(p);
     };
   }
@@ -69,29 +82,37 @@ std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::u
   std::size_t k = 0;  // steps[k].t <= t < steps[k + 1].t
   auto point_at = [&](double t) {
     while (k + 1 < steps.size() && steps[k + 1].t <= t) ++k;
+    // On a step (the last one included: the grid ends at its time), that step's point.
+    if (k + 1 >= steps.size() || t == steps[k].t) {
+      out.push_back(steps[k]);
+      return;
+    }
     TrajectoryPoint p;
     p.t = t;
-    if (k + 1 >= steps.size() || t == steps[k].t) {
-      p.x = steps[std::min(k, steps.size() - 1)].x;
+    const TrajectoryPoint& a = steps[k];
+    const TrajectoryPoint& b = steps[k + 1];
+    const double h = b.t - a.t;
+    const double s = (t - a.t) / h;
+    if (linear) {
+      for (std::size_t i = 0; i < kStateSize; ++i) p.x[i] = (1.0 - s) * a.x[i] + s * b.x[i];
     } else {
-      const TrajectoryPoint& a = steps[k];
-      const TrajectoryPoint& b = steps[k + 1];
-      const double h = b.t - a.t;
-      const double s = (t - a.t) / h;
-      if (linear) {
-        for (std::size_t i = 0; i < kStateSize; ++i) p.x[i] = (1.0 - s) * a.x[i] + s * b.x[i];
-      } else {
-        State fa{}, fb{};
-        loop(a.x, fa, a.t);
-        loop(b.x, fb, b.t);
-        const double s2 = s * s, s3 = s2 * s;
-        const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2,
-                     h11 = s3 - s2;
-        for (std::size_t i = 0; i < kStateSize; ++i)
-          p.x[i] = h00 * a.x[i] + h10 * h * fa[i] + h01 * b.x[i] + h11 * h * fb[i];
-      }
-      renormalise(p.x);
+      State fa{}, fb{};
+      loop(a.x, fa, a.t);
+      loop(b.x, fb, b.t);
+      const double s2 = s * s, s3 = s2 * s;
+      const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2,
+                   h11 = s3 - s2;
+      for (std::size_t i = 0; i < kStateSize; ++i)
+        p.x[i] = h00 * a.x[i] + h10 * h * fa[i] + h01 * b.x[i] + h11 * h * fb[i];
     }
+    renormalise(p.x);
+    // Sampled control holds its torque and measurement from a's time to b's (a switch or a
+    // sample is always a step); continuous control's follow the state.
+    if (linear)
+      set_control(p, a.torque,
+                  Measurement{a.omega_rel_meas, a.alpha_meas, a.beta_meas, Vec3::Zero()});
+    else
+      continuous_control(loop, p);
     complete_point(loop, in, p);
     out.push_back(p);
   };

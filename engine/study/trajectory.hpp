@@ -1,6 +1,7 @@
 // The trajectory of one sample of a study: the states of its run at the accepted steps, with
-// the derived quantities a user plots (orbit angle, V, pointing errors, the torque), and the
-// same on a uniform time grid. `basin replay --trajectory` writes the accepted steps as CSV;
+// the derived quantities a user plots (orbit angle, V, pointing errors) and the control as
+// applied (the actuators' torque, the controller's measurement), and the same on a uniform time
+// grid. `basin replay --trajectory` writes the accepted steps as CSV;
 // the Python bindings (python/basin_core.cpp) return the uniform grid as a DataFrame.
 #pragma once
 
@@ -23,16 +24,24 @@ struct TrajectoryPoint {
   double V = 0.0;      // Lyapunov function [J] (ClosedLoop::lyapunov)
   double err_n = 0.0;  // angle between alpha and n [rad]
   double err_m = 0.0;  // angle between beta and m [rad]
-  // The actuator torque [N*m] the law gives at this state through the actuator limits. For
-  // sampled-data control it is the continuous law's torque at this instant, not the value
-  // held since the last control sample (the observer sees states only).
+  // The torque the actuators apply from t on [N*m] (ObservedStep::torque): the law's through
+  // the actuator limits, or under sampled-data control the held torque through them, zero
+  // before the first switch at t = delay. Between two points it is constant under sampled
+  // control (every switch is a point).
   Vec3 torque = Vec3::Zero();
+  // What the controller measured last (ObservedStep::measured): under sampled-data control the
+  // last sample's rate ω1 [rad/s] and attitude α, β, sensor noise and bias included; under
+  // continuous control the true ones.
+  Vec3 omega_rel_meas = Vec3::Zero();
+  Vec3 alpha_meas = Vec3::Zero();
+  Vec3 beta_meas = Vec3::Zero();
 };
 
 using TrajectorySink = std::function<void(const TrajectoryPoint&)>;
 
 // Runs sample `index` of sweep row `sweep_index` of `row_cfg` (already specialised to that row
-// with config_for_sweep), calling `sink` at t = 0 and after every accepted step. Returns the
+// with config_for_sweep), calling `sink` at t = 0 and after every accepted step (after the
+// control samples and switches due there). Returns the
 // run's record, identical to run_sample's (the observer does not change the run). With `stop`,
 // the run polls it as run_sample does; `*interrupted` then says whether it was stopped (its
 // record is no result).
@@ -45,9 +54,11 @@ RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_in
 // it is not on the grid). Between accepted steps the state is a cubic Hermite interpolant with
 // the slopes of the continuous closed loop (ClosedLoop::operator()), fourth-order accurate like
 // the integrator; for sampled-data control, whose right-hand side jumps at the samples, it is
-// linear. alpha and beta are renormalised; nu, V, err_n, err_m and torque are recomputed at the
-// interpolated state. Throws std::invalid_argument for dt <= 0 or not finite, or when the grid
-// would have more than `max_points` points.
+// linear. alpha and beta are renormalised; nu, V, err_n and err_m are recomputed at the
+// interpolated state, and so are the torque and the measurement (the true state) of continuous
+// control; under sampled control those are the last step's (held between the steps). A grid
+// time that is a step's time gets that step's point. Throws std::invalid_argument for dt <= 0 or
+// not finite, or when the grid would have more than `max_points` points.
 std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::uint64_t index,
                                               const std::vector<TrajectoryPoint>& steps, double dt,
                                               std::size_t max_points = 10'000'000);

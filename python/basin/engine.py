@@ -41,7 +41,8 @@ def simulate(study, index, sweep_index=0):
 
 TRAJECTORY_UNITS = {
     "t": "s", "omega_rel": "rad/s", "alpha": "", "beta": "", "H": "N*m*s", "nu": "rad",
-    "V": "J", "err_n": "rad", "err_m": "rad", "torque": "N*m",
+    "V": "J", "err_n": "rad", "err_m": "rad", "torque": "N*m", "omega_rel_meas": "rad/s",
+    "alpha_meas": "", "beta_meas": "",
 }
 
 
@@ -49,8 +50,12 @@ def trajectory(study, index, dt, sweep_index=0, steps=False):
     """The trajectory of sample `index` of sweep row `sweep_index` on a uniform grid of step
     `dt` (from t = 0 to the run's end; `steps=True` gives the integrator's accepted steps
     instead), as a DataFrame with columns t, omega_rel_x.., alpha_x.., beta_x.., H_x.., nu, V,
-    err_n, err_m, torque_x..; df.attrs["units"] maps each column to its unit (SI; a study with
-    omega0 = 1 works in orbital time units) and df.attrs["record"] is the run's record."""
+    err_n, err_m, torque_x.. (the torque the actuators apply from t on: under sampled-data
+    control the held torque through the limits, zero before the first switch), omega_rel_meas_x..,
+    alpha_meas_x.., beta_meas_x.. (what the controller measured last: its last sample, sensor
+    noise included; the true state under continuous control); df.attrs["units"] maps each
+    column to its unit (SI; a study with omega0 = 1 works in orbital time units) and
+    df.attrs["record"] is the run's record."""
     text, source, user = study_text(study)
     out = core().trajectory(text, source, int(index), int(sweep_index), float(dt), bool(steps),
                             user)
