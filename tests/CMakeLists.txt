@@ -59,8 +59,9 @@ foreach(script ${BASIN_PY_TESTS})
   else()
     set(py_labels "script")
   endif()
+  # Exit 77: the interpreter lacks a package the test needs (numpy, h5py): skipped, not passed.
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
-                                           LABELS "${py_labels}")
+                                           LABELS "${py_labels}" SKIP_RETURN_CODE 77)
 endforeach()
 
 # Cluster tests (tests/cluster/, docs/CLUSTER.md) exit 77 when the build or the machine has no

@@ -242,12 +242,34 @@ void print_attractors_text(const ResultsReader& r) {
         fr[k], lo[k], hi[k], eq[k], label(k));
 }
 
+// The /trajectories group: the time series the study kept ([output] trajectories).
+void print_trajectories_text(const ResultsReader& r) {
+  const std::vector<std::int64_t> rows = r.read_i64("/trajectories/rows");
+  fmt::print("\nkept trajectories (/trajectories, select \"{}\": {} of {} matching runs{}):\n",
+             r.attr_string("/trajectories", "select"), r.attr_int("/trajectories", "kept"),
+             r.attr_int("/trajectories", "matched"),
+             r.has_attr("/trajectories", "dt")
+                 ? fmt::format(", every {:g} s", r.attr_double("/trajectories", "dt"))
+                 : std::string(", at the accepted steps"));
+  fmt::print("  {:>8} {:>8} {:>5} {:>24} {:>8} {:>12}\n", "row", "sample", "sweep", "outcome",
+             "points", "t_end [s]");
+  for (const std::int64_t row : rows) {
+    const std::string g = fmt::format("/trajectories/row_{}", row);
+    const std::vector<std::size_t> n = r.shape(g + "/t");
+    const double t_end = n.empty() || n[0] == 0 ? kNaN : r.read_rows_f64(g + "/t", n[0] - 1, 1)[0];
+    fmt::print("  {:>8} {:>8} {:>5} {:>24} {:>8} {:>12.6g}\n", row, r.attr_int(g, "index"),
+               r.attr_int(g, "sweep_index"), r.attr_string(g, "outcome"), r.attr_int(g, "points"),
+               t_end);
+  }
+}
+
 void inspect_text(const ResultsReader& r) {
   print_summary_text(r);
   if (r.exists("/sweep")) print_sweep_text(r);
   if (r.exists("/equilibria")) print_equilibria_text(r);
   if (r.exists("/forced_orbit")) print_forced_orbit_text(r);
   if (r.exists("/attractors")) print_attractors_text(r);
+  if (r.exists("/trajectories")) print_trajectories_text(r);
 }
 
 // The version of the JSON of `inspect --json` (docs/JSON.md): 2 added schema_version, study,
@@ -556,7 +578,8 @@ void add_replay_command(CLI::App& app, int& exit_code) {
   // a number wrapped around to 2^64 - 1.
   cmd->add_option("index", args->row, "row of /samples")->required();
   cmd->add_option("--trajectory", args->trajectory,
-                  "write t, omega_rel, alpha, beta, H, V, errors as CSV (a new file)")
+                  "write t, omega_rel, alpha, beta, H, V, errors, the applied torque and the "
+                  "measured rate and attitude as CSV (a new file)")
       ->check(not_empty());
   cmd->add_flag("--overwrite", args->overwrite, "let --trajectory replace an existing file");
   cmd->callback([args, &exit_code] {
@@ -591,12 +614,16 @@ void add_replay_command(CLI::App& app, int& exit_code) {
       csv = std::make_unique<CsvOut>(trajectory);
       csv->write(
           "t,omega_rel_x,omega_rel_y,omega_rel_z,alpha_x,alpha_y,alpha_z,beta_x,beta_y,beta_z,"
-          "H_x,H_y,H_z,nu,V,err_n,err_m\n");
+          "H_x,H_y,H_z,nu,V,err_n,err_m,torque_x,torque_y,torque_z,omega_rel_meas_x,"
+          "omega_rel_meas_y,omega_rel_meas_z,alpha_meas_x,alpha_meas_y,alpha_meas_z,beta_meas_x,"
+          "beta_meas_y,beta_meas_z\n");
       sink = [&](const TrajectoryPoint& p) {
         std::string line = fmt::format("{:.17g}", p.t);
         for (std::size_t i = 0; i < kNuIndex; ++i) line += fmt::format(",{:.17g}", p.x[i]);
-        line += fmt::format(",{:.17g},{:.17g},{:.17g},{:.17g}\n", p.nu, p.V, p.err_n, p.err_m);
-        csv->write(line);
+        line += fmt::format(",{:.17g},{:.17g},{:.17g},{:.17g}", p.nu, p.V, p.err_n, p.err_m);
+        for (const Vec3* v : {&p.torque, &p.omega_rel_meas, &p.alpha_meas, &p.beta_meas})
+          line += fmt::format(",{:.17g},{:.17g},{:.17g}", (*v)[0], (*v)[1], (*v)[2]);
+        csv->write(line + "\n");
       };
     }
     bool interrupted = false;

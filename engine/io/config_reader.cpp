@@ -113,6 +113,7 @@ class StudyParser {
     parse_perturbations();
     parse_sweep();
     parse_section("requirements");
+    parse_section("output");
     parse_basin_maps();
     parse_section("falsify");
     // The checks that need more than one value, or the sampler: io/validate.cpp.

@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <map>
 
+#include "io/results_file.hpp"
 #include "io/toml_reader.hpp"
 #include "io/toml_text.hpp"
 #include "perturb/registry.hpp"
@@ -840,6 +842,164 @@ void requirements_keys(std::vector<KeyDecl>& s) {
   };
 }
 
+// ---- [output] trajectories ------------------------------------------------------------------
+
+// The words of a `select`, split at blanks.
+std::vector<std::string> words(const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  while (i < text.size()) {
+    while (i < text.size() && text[i] == ' ') ++i;
+    const std::size_t j = std::min(text.find(' ', i), text.size());
+    if (j > i) out.push_back(text.substr(i, j - i));
+    i = j;
+  }
+  return out;
+}
+
+// "rows 3,17,42" (blanks after the commas allowed): ascending, distinct.
+std::vector<std::uint64_t> parse_rows(const KeyRead& k, const std::string& list) {
+  std::vector<std::uint64_t> rows;
+  std::size_t i = 0;
+  while (i <= list.size()) {
+    const std::size_t j = std::min(list.find(',', i), list.size());
+    std::string item = list.substr(i, j - i);
+    item.erase(0, item.find_first_not_of(' '));
+    item.erase(item.find_last_not_of(' ') + 1);
+    const bool digits = !item.empty() && item.size() <= 18 &&
+                        item.find_first_not_of("0123456789") == std::string::npos;
+    if (!digits)
+      k.r.fail(
+          k.node, k.key,
+          fmt::format("\"{}\" in the row list is not a row number; write e.g. \"rows 3,17,42\"",
+                      item));
+    rows.push_back(std::stoull(item));
+    i = j + 1;
+  }
+  std::sort(rows.begin(), rows.end());
+  rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+  if (rows.size() > kMaxKeptRuns)
+    k.r.fail(k.node, k.key,
+             fmt::format("names {} rows; a study keeps at most {} trajectories", rows.size(),
+                         kMaxKeptRuns));
+  return rows;
+}
+
+// "worst 20 by err_n_rms_window", "best 5 by t_settle".
+void parse_ranked(const KeyRead& k, const std::vector<std::string>& w, TrajectoryKeep& keep) {
+  const std::string usage = "write e.g. \"worst 20 by err_n_rms_window\"";
+  if (w.size() != 4 || w[2] != "by")
+    k.r.fail(k.node, k.key, fmt::format("\"{}\" is not a ranking; {}", keep.select, usage));
+  const bool digits = w[1].size() <= 6 && w[1].find_first_not_of("0123456789") == std::string::npos;
+  const std::uint64_t n = digits ? std::stoull(w[1]) : 0;
+  if (n < 1 || n > kMaxKeptRuns)
+    k.r.fail(
+        k.node, k.key,
+        fmt::format("\"{}\" is not a count of runs from 1 to {}; {}", w[1], kMaxKeptRuns, usage));
+  if (ranking_field(w[3]) == nullptr) {
+    const std::vector<std::string> names = ranking_metric_names();
+    std::string list;
+    for (const std::string& m : names) {
+      if (!list.empty()) list += ", ";
+      list += m;
+    }
+    k.r.fail(k.node, k.key,
+             fmt::format("\"{}\" is no per-run metric;{} the metrics are {}", w[3],
+                         suggestion(w[3], Keys(names.begin(), names.end())), list));
+  }
+  keep.by = w[0] == "worst" ? TrajectoryKeep::By::worst : TrajectoryKeep::By::best;
+  keep.count = n;
+  keep.metric = w[3];
+}
+
+// The `select` of [output] trajectories (docs/RESULTS.md#trajectories).
+void parse_select(const KeyRead& k, TrajectoryKeep& keep) {
+  const std::vector<std::string> w = words(keep.select);
+  if (w.empty())
+    k.r.fail(k.node, k.key, "select is empty; write e.g. \"failed\" or \"worst 20 by t_settle\"");
+  if (w[0] == "worst" || w[0] == "best") return parse_ranked(k, w, keep);
+  if (w[0] == "rows") {
+    keep.by = TrajectoryKeep::By::rows;
+    keep.rows = parse_rows(k, keep.select.substr(keep.select.find("rows") + 4));
+    return;
+  }
+  if (w.size() == 1 && w[0] == "failed") {
+    keep.by = TrajectoryKeep::By::failed;
+    return;
+  }
+  Keys choices = {"failed", "worst", "best", "rows"};
+  for (const auto& kw : keywords<Outcome>()) {
+    choices.emplace_back(kw.name);
+    if (w.size() == 1 && w[0] == kw.name) {
+      keep.by = TrajectoryKeep::By::outcome;
+      keep.outcome = kw.value;
+      return;
+    }
+  }
+  k.r.fail(
+      k.node, k.key,
+      fmt::format("\"{}\" selects nothing;{} write \"failed\", an outcome name (\"converged\", "
+                  "\"diverged\", ...), \"worst N by METRIC\", \"best N by METRIC\" or "
+                  "\"rows 3,17,42\"",
+                  keep.select, suggestion(w[0], choices)));
+}
+
+std::string trajectories_toml(const TrajectoryKeep& t) {
+  if (!t.dt) return fmt::format("{{ select = {} }}", quoted(t.select));
+  return fmt::format("{{ select = {}, dt = {} }}", quoted(t.select), num(*t.dt));
+}
+
+void output_keys(std::vector<KeyDecl>& s) {
+  KeyDecl d = key("output", "trajectories", "",
+                  "`{ select = \"...\", dt = X }`: the time series kept in `/trajectories` of "
+                  "the runs selected by `\"failed\"`, an outcome name, `\"worst N by METRIC\"`, "
+                  "`\"best N by METRIC\"` or `\"rows 3,17,42\"` (at most 100 runs), "
+                  "re-simulated after the study; `dt` [s] a uniform grid (at most 100 000 "
+                  "points), absent: the accepted steps",
+                  "none", FieldRole::computation);
+  d.read = [](const KeyRead& k, StudyConfig& c) {
+    const toml::table* t = k.node.as_table();
+    if (t == nullptr)
+      k.r.fail(k.node, k.key,
+               fmt::format("expected {{ select = \"...\", dt = ... }}, got {}",
+                           type_phrase(k.node.type())));
+    k.r.check_keys(*t, k.key, {"select", "dt"}, "the kept trajectories");
+    const toml::node* sel = t->get("select");
+    if (sel == nullptr)
+      k.r.fail(k.node, k.key, "needs `select`; write e.g. { select = \"worst 20 by t_settle\" }");
+    TrajectoryKeep keep;
+    keep.select = k.r.string(*sel, k.key + ".select");
+    parse_select(KeyRead{k.r, *sel, k.key + ".select"}, keep);
+    if (const toml::node* dt = t->get("dt")) {
+      keep.dt = k.r.number_in(*dt, k.key + ".dt", kPositive,
+                              "the step [s] of the uniform time grid of the kept series");
+      const double points = std::floor(c.integrator.t_final / *keep.dt) + 1.0;
+      if (points > static_cast<double>(kMaxKeptPoints))
+        k.r.fail(*dt, k.key + ".dt",
+                 fmt::format("gives {:.0f} points over integrator.t_final = {:g} s; a kept series "
+                             "has at most {}: choose dt >= {:g} s",
+                             points, c.integrator.t_final, kMaxKeptPoints,
+                             c.integrator.t_final / static_cast<double>(kMaxKeptPoints - 1)));
+    }
+    c.trajectories = std::move(keep);
+  };
+  d.write = [](const StudyConfig& c) -> std::optional<std::string> {
+    if (!c.trajectories) return std::nullopt;
+    return trajectories_toml(*c.trajectories);
+  };
+  d.unset = [](const StudyConfig&) { return std::string("trajectories: none kept"); };
+  d.text = [](const StudyConfig& c) {
+    return c.trajectories ? trajectories_toml(*c.trajectories) : std::string("(unset)");
+  };
+  d.shown = [](const StudyConfig& c) -> std::optional<std::string> {
+    if (!c.trajectories) return std::nullopt;
+    const TrajectoryKeep& t = *c.trajectories;
+    return fmt::format("{}, {}", t.select,
+                       t.dt ? fmt::format("every {:g} s", *t.dt) : std::string("accepted steps"));
+  };
+  s.push_back(d);
+}
+
 void falsify_keys(std::vector<KeyDecl>& s) {
   s.push_back(word<FalsifyClaim>(
       key("falsify", "claim", "", "`basin falsify`: `\"unique_minimum\"` or `\"p_converged\"`",
@@ -1022,6 +1182,7 @@ std::vector<KeyDecl> build_schema() {
   convergence_keys(s);
   sweep_keys(s);
   requirements_keys(s);
+  output_keys(s);
   falsify_keys(s);
   perturbation_keys(s);
   basin_map_keys(s);

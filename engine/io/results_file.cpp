@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <cmath>
 #include <cstddef>
 #include <cstring>
 #include <ctime>
@@ -1149,6 +1150,34 @@ RunRecord ResultsReader::read_record(std::uint64_t row,
   RunRecord r{};
   read_records(row, 1, &r, perturbation);
   return r;
+}
+
+namespace {
+bool is_ranking_field(const SampleField& f) {
+  if (std::strcmp(field_role(f), "output") != 0 || f.mem != SampleField::MemType::f64) return false;
+  const std::string_view name = f.name;
+  return f.width == 1 || (f.width == 3 && name.size() > 5 && name.ends_with("_peak"));
+}
+}  // namespace
+
+const SampleField* ranking_field(std::string_view name) {
+  for (const SampleField& f : sample_fields())
+    if (name == f.name && is_ranking_field(f)) return &f;
+  return nullptr;
+}
+
+std::vector<std::string> ranking_metric_names() {
+  std::vector<std::string> out;
+  for (const SampleField& f : sample_fields())
+    if (is_ranking_field(f)) out.emplace_back(f.name);
+  return out;
+}
+
+double ranking_value(const SampleField& f, const RunRecord& rec) {
+  double v[3];
+  std::memcpy(v, reinterpret_cast<const char*>(&rec) + f.offset, f.width * sizeof(double));
+  if (f.width == 1) return v[0];
+  return std::max({std::abs(v[0]), std::abs(v[1]), std::abs(v[2])});
 }
 
 const char* field_role(const SampleField& f) {

@@ -13,6 +13,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <variant>
 #include <vector>
@@ -69,6 +70,15 @@ const char* field_role(const SampleField& f);
 // Every stored RunRecord field, in file order. RunRecord::pad_ and RunRecord::perturbation are
 // the only members not listed: the perturbation slots are stored by the fields below.
 const std::vector<SampleField>& sample_fields();
+
+// The per-run metrics a selection of kept trajectories ranks by ([output] trajectories): the
+// /samples outputs of type f64 with one value per run, and the per-axis peaks (torque_peak,
+// wheel_momentum_peak), ranked by their largest axis. nullptr for any other name.
+const SampleField* ranking_field(std::string_view name);
+std::vector<std::string> ranking_metric_names();
+// The value of a ranking field in `rec` (NaN when the run has none, e.g. t_settle of a run that
+// did not converge).
+double ranking_value(const SampleField& f, const RunRecord& rec);
 
 // The dimension scales of /samples (format 3: `run`, `xyz`, `xyz_col`; docs/RESULTS.md), which
 // sit beside the fields: a reader that lists /samples skips them with this.

@@ -115,6 +115,26 @@ struct RequirementsSpec {
   std::optional<double> t_settle_max;       // [s]
 };
 
+// Optional: the runs whose time series the results file keeps ([output] trajectories;
+// docs/RESULTS.md#trajectories). They are chosen from the finished study's records and
+// re-simulated, bit-identical, when the file is written.
+// A study keeps at most kMaxKeptRuns series of at most kMaxKeptPoints points each (a run with
+// more accepted steps keeps every s-th, the last always: memory stays bounded).
+inline constexpr std::uint64_t kMaxKeptRuns = 100;
+inline constexpr std::uint64_t kMaxKeptPoints = 100'000;
+struct TrajectoryKeep {
+  // failed: every outcome but converged; outcome: one outcome; worst, best: the `count` runs
+  // with the largest or smallest `metric`; rows: the study rows `rows`.
+  enum class By : std::uint8_t { failed, outcome, worst, best, rows };
+  By by = By::failed;
+  std::string select;                    // as written: "worst 20 by err_n_rms_window"
+  Outcome outcome = Outcome::converged;  // By::outcome
+  std::string metric;                    // By::worst, best: a per-run output of /samples
+  std::uint64_t count = 0;               // By::worst, best
+  std::vector<std::uint64_t> rows;       // By::rows, ascending and distinct
+  std::optional<double> dt;              // [s] the uniform grid; none: the accepted steps
+};
+
 // Optional: the claim `basin falsify` searches counterexamples to, and its budget
 // (study/falsify.hpp). The command line overrides each.
 struct FalsifySpec {
@@ -251,7 +271,8 @@ struct StudyConfig {
   std::optional<SweepSpec> sweep;
   RequirementsSpec requirements;
   std::vector<BasinMapSpec> basin_maps;
-  FalsifySpec falsify;  // [falsify]: read by `basin falsify` only
+  std::optional<TrajectoryKeep> trajectories;  // [output]
+  FalsifySpec falsify;                         // [falsify]: read by `basin falsify` only
 
   // Where it came from: the full TOML text is stored in every results file.
   std::string source_path;

@@ -53,6 +53,16 @@ ResultsMeta study_meta(const StudyPlan& p) {
   return meta;
 }
 
+// The rows [output] trajectories names must be rows of the study (with its --samples).
+void check_kept_rows(const StudyPlan& p) {
+  const auto& keep = p.config.trajectories;
+  if (!keep || keep->by != TrajectoryKeep::By::rows || keep->rows.back() < p.study_rows()) return;
+  throw ConfigError(fmt::format(
+      "{}: output.trajectories.select names row {}, but the study has {} rows (0 to {}); name "
+      "rows of the study",
+      p.config.source_path, keep->rows.back(), p.study_rows(), p.study_rows() - 1));
+}
+
 }  // namespace
 
 StudyPlan plan_study(const StudyConfig& cfg, const PlanRequest& req) {
@@ -70,6 +80,7 @@ StudyPlan plan_study(const StudyConfig& cfg, const PlanRequest& req) {
              : p.shard           ? default_part_path(cfg, *p.shard)
                                  : default_output_path(cfg);
   p.partial = p.output + ".partial";
+  check_kept_rows(p);
   if (req.results_file) p.meta = study_meta(p);
   return p;
 }

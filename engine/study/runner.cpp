@@ -19,6 +19,7 @@
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "run/lanes.hpp"
+#include "study/kept_trajectories.hpp"
 #include "study/progress.hpp"
 #include "study/sample.hpp"
 #include "study/tables.hpp"
@@ -155,7 +156,8 @@ ResultsJournal open_journal(const StudyPlan& p, const RunnerOptions& opt) {
 
 }  // namespace
 
-Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop) {
+Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop,
+                const ObserverFactory* observe) {
   const std::uint64_t samples = plan.samples();
   const auto start = std::chrono::steady_clock::now();
   Batch b;
@@ -180,7 +182,12 @@ Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* s
     inputs[i].stop = stop;
   }
   std::vector<RunResult> results(n);
-  integrate_runs(inputs, results);
+  if (observe != nullptr) {
+    for (std::size_t i = 0; i < n; ++i)
+      results[i] = integrate_run(inputs[i], (*observe)(inputs[i]));
+  } else {
+    integrate_runs(inputs, results);
+  }
   const double share =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() /
       static_cast<double>(std::max<std::size_t>(n, 1));
@@ -238,6 +245,44 @@ bool run_pipeline(const RunContext& c) {
   return halted;
 }
 
+// The /trajectories tables of the plan's study ([output] trajectories;
+// study/kept_trajectories.hpp): the rows its selection picks from the journal, each re-run by
+// run_range with a trajectory observer, on any thread into its own slot (the same tables on 1 and N
+// threads). Throws TablesInterrupted when `stop` interrupts a run.
+std::vector<Table> kept_trajectory_tables(const StudyPlan& plan, const ResultsJournal& journal,
+                                          const std::atomic<bool>* stop) {
+  const std::optional<TrajectoryKeep>& keep = plan.config.trajectories;
+  if (!keep) return {};
+  const KeptRows kept = select_kept_rows(*keep, journal);
+  std::vector<RunRecord> recs(kept.rows.size());
+  for (std::size_t i = 0; i < recs.size(); ++i) journal.read(kept.rows[i], 1, &recs[i]);
+  std::vector<Table> tables(1 + recs.size());
+  tables[0] = kept_head_table(*keep, kept);
+  oneapi::tbb::parallel_for(std::size_t{0}, recs.size(), [&](std::size_t i) {
+    PointKeeper keeper(!keep->dt);
+    std::optional<RunInput> input;
+    const ObserverFactory observe = [&](const RunInput& in) {
+      input = in;
+      return trajectory_observer(in, [&keeper](const TrajectoryPoint& p) { keeper.add(p); });
+    };
+    const Batch b = run_range(plan, plan.rows.global(kept.rows[i], 1), stop, &observe);
+    if (b.interrupted || b.records.size() != 1) throw TablesInterrupted{};
+    std::vector<TrajectoryPoint> pts = keeper.finish();
+    if (keep->dt) pts = resample_uniform(*input, pts, *keep->dt, kMaxKeptPoints);
+    tables[1 + i] = kept_series_table(kept.rows[i], recs[i], b.records[0], pts, keeper.stride(),
+                                      *keep, plan.config.gyrostat);
+  });
+  return tables;
+}
+
+// build_tables and the kept trajectories.
+std::vector<Table> study_tables(const StudyPlan& plan, const ResultsJournal& journal, bool quiet,
+                                const std::atomic<bool>* stop) {
+  std::vector<Table> tables = build_tables(plan, journal, quiet, stop);
+  for (Table& t : kept_trajectory_tables(plan, journal, stop)) tables.push_back(std::move(t));
+  return tables;
+}
+
 // Writes the journal's rows and the tables `tables_of` gives (called once, after /samples)
 // into the output's temporary, commits it, then removes the journal; with `parallel`, the
 // chunks of /samples are compressed through it. Returns false when a signal stopped the write
@@ -277,7 +322,7 @@ bool write_via_temporary_parallel(const StudyPlan& plan, const ResultsJournal& j
   oneapi::tbb::task_group building;
   building.run([&] {
     try {
-      tables = build_tables(plan, journal, quiet, stop);
+      tables = study_tables(plan, journal, quiet, stop);
     } catch (const TablesInterrupted&) {
       interrupted = true;
     } catch (...) {
@@ -330,7 +375,7 @@ bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, O
     return write_via_temporary_parallel(plan, journal, output, quiet, stop);
   std::vector<Table> tables;
   try {
-    tables = build_tables(plan, journal, quiet, stop);
+    tables = study_tables(plan, journal, quiet, stop);
   } catch (const TablesInterrupted&) {
     return false;  // every row is journaled; a resume only builds the tables and writes the file
   }

@@ -14,6 +14,7 @@
 #include "io/output_file.hpp"
 #include "model/config.hpp"
 #include "model/record.hpp"
+#include "run/run.hpp"
 #include "study/plan.hpp"
 #include "study/shard.hpp"
 
@@ -79,7 +80,11 @@ struct Batch {
 // The per-range work of every runner: global rows [rows.begin, rows.end) of the study, each
 // the same record as run_sample's on the configuration of its sweep row
 // (StudyPlan::row_config). Serial; callers run ranges in parallel.
-Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop);
+// With `observe`, each run is integrated alone (integrate_run: the same result as in the lanes)
+// with the observer it makes of the run's input: how the kept trajectories are re-run.
+using ObserverFactory = std::function<StepObserver(const RunInput&)>;
+Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop,
+                const ObserverFactory* observe = nullptr);
 
 class ResultsJournal;
 class Progress;

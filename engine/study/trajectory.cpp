@@ -1,6 +1,7 @@
 #include "study/trajectory.hpp"
 
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -11,11 +12,12 @@ namespace basin {
 namespace {
 
 // The derived quantities of a point whose t and x are set.
-void complete_point(const ClosedLoop& loop, const RunInput& in, TrajectoryPoint& p) {
-  p.nu = in.plant.eccentricity > 0.0 ? p.x[kNuIndex] : p.x[kNuIndex] + in.plant.omega0 * p.t;
+void complete_point(const ClosedLoop& loop, TrajectoryPoint& p) {
+  const Plant& plant = loop.plant();
+  p.nu = plant.eccentricity > 0.0 ? p.x[kNuIndex] : p.x[kNuIndex] + plant.omega0 * p.t;
   p.V = loop.lyapunov(p.x);
-  p.err_n = angle_between(alpha_of(p.x), in.control.n);
-  p.err_m = angle_between(beta_of(p.x), in.control.m);
+  p.err_n = angle_between(alpha_of(p.x), loop.controller().n);
+  p.err_m = angle_between(beta_of(p.x), loop.controller().m);
 }
 
 void set_control(TrajectoryPoint& p, const Vec3& torque, const Measurement& y) {
@@ -43,26 +45,33 @@ void renormalise(State& x) {
 
 }  // namespace
 
+StepObserver trajectory_observer(const RunInput& in, const TrajectorySink& sink) {
+  if (!sink) return nullptr;
+  const auto loop = std::make_shared<const ClosedLoop>(in.plant, in.control, in.perturbations);
+  return [loop, sink](const ObservedStep& step) {
+    TrajectoryPoint p;
+    p.t = step.t;
+    p.x = step.x;
+    complete_point(*loop, p);
+    set_control(p, step.torque, step.measured);
+    sink(p);
+  };
+}
+
 RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_index,
                                 std::uint64_t index, const TrajectorySink& sink,
                                 const std::atomic<bool>* stop, bool* interrupted) {
-  const RunInput in = draw_sample(row_cfg, index);
-  const ClosedLoop loop(in.plant, in.control, in.perturbations);
-  StepObserver obs;
-  if (sink) {
-    obs = [&](const ObservedStep& step) {
-      TrajectoryPoint p;
-      p.t = step.t;
-      p.x = step.x;
-      complete_point(loop, in, p);
-      set_control(p, step.torque, step.measured);
-      sink(p);
-    };
-  }
+  const StepObserver obs = trajectory_observer(draw_sample(row_cfg, index), sink);
   return run_sample(row_cfg, sweep_index, index, obs, stop, interrupted);
 }
 
 std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::uint64_t index,
+                                              const std::vector<TrajectoryPoint>& steps, double dt,
+                                              std::size_t max_points) {
+  return resample_uniform(draw_sample(row_cfg, index), steps, dt, max_points);
+}
+
+std::vector<TrajectoryPoint> resample_uniform(const RunInput& in,
                                               const std::vector<TrajectoryPoint>& steps, double dt,
                                               std::size_t max_points) {
   if (!(dt > 0.0) || !std::isfinite(dt))
@@ -74,7 +83,6 @@ std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::u
   if (n_grid > static_cast<double>(max_points))
     throw std::invalid_argument("dt gives " + std::to_string(static_cast<long long>(n_grid)) +
                                 " points over the run; choose a larger dt");
-  const RunInput in = draw_sample(row_cfg, index);
   const ClosedLoop loop(in.plant, in.control, in.perturbations);
   const bool linear = in.perturbations.timing().sampled();
   const auto n = static_cast<std::size_t>(n_grid);
@@ -113,7 +121,7 @@ std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::u
                   Measurement{a.omega_rel_meas, a.alpha_meas, a.beta_meas, Vec3::Zero()});
     else
       continuous_control(loop, p);
-    complete_point(loop, in, p);
+    complete_point(loop, p);
     out.push_back(p);
   };
   for (std::size_t i = 0; i < n; ++i) point_at(static_cast<double>(i) * dt);

@@ -45,6 +45,10 @@ using TrajectorySink = std::function<void(const TrajectoryPoint&)>;
 // run's record, identical to run_sample's (the observer does not change the run). With `stop`,
 // the run polls it as run_sample does; `*interrupted` then says whether it was stopped (its
 // record is no result).
+// The step observer that turns the steps of the run of `in` into points for `sink` (what
+// run_sample_trajectory observes with); nullptr without a sink.
+StepObserver trajectory_observer(const RunInput& in, const TrajectorySink& sink);
+
 RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_index,
                                 std::uint64_t index, const TrajectorySink& sink,
                                 const std::atomic<bool>* stop = nullptr,
@@ -60,6 +64,10 @@ RunRecord run_sample_trajectory(const StudyConfig& row_cfg, std::size_t sweep_in
 // time that is a step's time gets that step's point. Throws std::invalid_argument for dt <= 0 or
 // not finite, or when the grid would have more than `max_points` points.
 std::vector<TrajectoryPoint> resample_uniform(const StudyConfig& row_cfg, std::uint64_t index,
+                                              const std::vector<TrajectoryPoint>& steps, double dt,
+                                              std::size_t max_points = 10'000'000);
+// The same for the run of `in` (draw_sample's input of that sample).
+std::vector<TrajectoryPoint> resample_uniform(const RunInput& in,
                                               const std::vector<TrajectoryPoint>& steps, double dt,
                                               std::size_t max_points = 10'000'000);
 

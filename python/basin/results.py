@@ -127,7 +127,8 @@ class Results:
     `basin validate` warned about, results format 4), seed, n_rows, n_total (rows the study will
     have), outcome_names; DataFrames samples, summary, sweep, attractors, equilibria,
     forced_orbit, diagnostics (None when the file has no such table); basin_maps (dict name →
-    BasinMap)."""
+    BasinMap); trajectories (dict row → DataFrame of the time series the study kept,
+    /trajectories; empty when it kept none) and trajectories_attrs (the selection)."""
 
     def __init__(self):
         self.path = None
@@ -155,6 +156,9 @@ class Results:
         self.forced_orbit = None
         self.diagnostics = None
         self.basin_maps = {}
+        self.trajectories = {}
+        self.trajectories_attrs = {}
+        self._trajectory_arrays = {}
         self.units = {}
         self.descriptions = {}
         self.roles = {}            # field -> "identity", "input", "output" (format 4)
@@ -262,7 +266,27 @@ class Results:
                 data[f"sweep_{col}"] = xr.Variable(("sweep",), self.sweep[col].to_numpy())
         attrs = {"format_version": self.format_version or 0, "engine_version": self.engine_version,
                  "config": self.config_text, "partial": int(self.partial)}
+        if self.trajectories:
+            attrs["trajectory_rows"] = np.asarray(sorted(self.trajectories), dtype=np.int64)
         return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def trajectory_xarray(self, row):
+        """The kept time series of /samples row `row` (/trajectories/row_<row>) as an xarray
+        Dataset on dimension `time` (coordinate t [s]; vectors on (`time`, `xyz`)), units and
+        descriptions as attributes, the group's attributes (index, sweep_index, outcome, grid,
+        ...) as the Dataset's. Raises KeyError when the study did not keep that row."""
+        import xarray as xr
+
+        arrays = self._trajectory_arrays[int(row)]
+        data = {}
+        for k, (a, attrs) in arrays.items():
+            if k == "t":
+                continue
+            dims = ("time",) + (("xyz",) if a.ndim == 2 else ())
+            data[k] = xr.Variable(dims, a, attrs)
+        t, t_attrs = arrays["t"]
+        coords = {"time": ("time", t, t_attrs), "xyz": list(AXES)}
+        return xr.Dataset(data, coords=coords, attrs=dict(self.trajectories[int(row)].attrs["group"]))
 
 
 # ------------------------------------------------------------------------------------------
@@ -471,8 +495,37 @@ def _read_open_h5(path, f):
                 _str(g["y_edges"].attrs.get("units")) if "y_edges" in g else "",
                 get("n"), get("converged"), get("p_converged"), get("ci_low"), get("ci_high"),
                 conf, get("n_rows"), get("converged_rows"))
+    if "trajectories" in f:
+        _read_trajectories(r, f["trajectories"])
     _finish(r)
     return r
+
+
+def _read_trajectories(r, g):
+    """/trajectories: one DataFrame per kept row (columns t, omega_rel_x.., torque_x.., ...;
+    attrs units, description and the group's attributes under "group")."""
+    r.trajectories_attrs = _attrs(g)
+    rows = g["rows"][()] if "rows" in g else []
+    for row in rows:
+        name = f"row_{int(row)}"
+        if name not in g:
+            raise InvalidResults(f"{r.path}: /trajectories lists row {int(row)} but has no "
+                                 f"group {name}; the file is damaged")
+        sub = g[name]
+        arrays = {}
+        for k, ds in sub.items():
+            if isinstance(ds, h5py.Dataset):
+                arrays[k] = (ds[()], _attrs(ds))
+        df = _table(sub)
+        df = df[["t"] + [c for c in df.columns if c != "t"]] if "t" in df.columns else df
+        units = {}
+        for k, (_a, attrs) in arrays.items():
+            for c in expand_columns(k, _a):
+                units[c] = attrs.get("units", "")
+        df.attrs["units"] = units
+        df.attrs["group"] = _attrs(sub)
+        r.trajectories[int(row)] = df
+        r._trajectory_arrays[int(row)] = arrays
 
 
 def _finish(r):

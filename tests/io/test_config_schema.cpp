@@ -90,6 +90,8 @@ const std::map<std::string, Example>& examples() {
        {"[requirements]\nt_settle_quantile = 0.9\nt_settle_max = 100.0\n"}},
       {"requirements.t_settle_max",
        {"[requirements]\nt_settle_quantile = 0.95\nt_settle_max = 80.0\n"}},
+      {"output.trajectories",
+       {"[output]\ntrajectories = { select = \"worst 20 by err_n_rms_window\", dt = 0.5 }\n"}},
       {"falsify.claim", {"[falsify]\nclaim = \"p_converged\"\n"}},
       {"falsify.p", {"[falsify]\nclaim = \"p_converged\"\np = 0.95\n"}},
       {"falsify.configs", {"[falsify]\nconfigs = 7\n"}},

@@ -57,8 +57,8 @@ TEST_CASE("a sampled trajectory carries the held, limited torque and the measure
       const RunInput in = draw_sample(cfg, index);
       const ClosedLoop loop(in.plant, in.control, in.perturbations);
       const State& x0 = pts.front().x;
-      CHECK(loop.torque(omega_rel_of(x0), alpha_of(x0), beta_of(x0), wheel_momentum_of(x0))
-                .norm() > 0.0);
+      CHECK(loop.torque(omega_rel_of(x0), alpha_of(x0), beta_of(x0), wheel_momentum_of(x0)).norm() >
+            0.0);
       std::size_t before_delay = 0, switches = 0;
       Vec3 peak = Vec3::Zero();
       for (std::size_t i = 0; i < pts.size(); ++i) {
