@@ -162,10 +162,10 @@ void check_lyapunov_along_runs(Law law, std::uint64_t seed) {
     const Case c = make_case(law, i, rng);
     const ClosedLoop loop(c.plant, c.control);
     std::vector<Sample> traj;
-    const auto r =
-        basin::integrate_run(run_input(c, basin::Method::dopri5), [&](double t, const State& x) {
-          traj.push_back({t, x});
-        });
+    const auto r = basin::integrate_run(run_input(c, basin::Method::dopri5),
+                                        [&](const basin::ObservedStep& s) {
+                                          traj.push_back({s.t, s.x});
+                                        });
     INFO("law " << basin::law_name(law) << ", case " << i << ", outcome "
                 << basin::outcome_name(r.outcome));
     REQUIRE(r.outcome != basin::Outcome::integrator_failure);

@@ -178,7 +178,8 @@ TEST_CASE("torque-free rigid body conserves energy and angular momentum (dopri5 
       double worst_T = 0.0, worst_L = 0.0, worst_Lvec = 0.0;
       long steps = 0;
       const auto r = basin::integrate_run(
-          torque_free_input(loop, x0, method, 200.0), [&](double, const State& x) {
+          torque_free_input(loop, x0, method, 200.0), [&](const basin::ObservedStep& s) {
+            const State& x = s.x;
             ++steps;
             worst_T = std::max(worst_T, std::abs(energy(x) / T0 - 1.0));
             worst_L = std::max(worst_L, std::abs((Th * seg(x, 0)).norm() / L0.norm() - 1.0));
@@ -222,10 +223,11 @@ TEST_CASE("torque-free gyrostat conserves total energy and total angular momentu
       const double T0 = energy(x0);
       const Vec3 L0 = L_inertial(x0);
       double worst_T = 0.0, worst_L = 0.0;
-      basin::integrate_run(torque_free_input(loop, x0, method, 200.0), [&](double, const State& x) {
-        worst_T = std::max(worst_T, std::abs(energy(x) / T0 - 1.0));
-        worst_L = std::max(worst_L, (L_inertial(x) - L0).norm() / L0.norm());
-      });
+      basin::integrate_run(torque_free_input(loop, x0, method, 200.0),
+                           [&](const basin::ObservedStep& s) {
+                             worst_T = std::max(worst_T, std::abs(energy(s.x) / T0 - 1.0));
+                             worst_L = std::max(worst_L, (L_inertial(s.x) - L0).norm() / L0.norm());
+                           });
       INFO(basin::method_name(method)
            << " case " << i << ": rel drift T " << worst_T << ", L " << worst_L);
       CHECK(worst_T <= 1e-9);

@@ -238,7 +238,7 @@ TEST_CASE("sampled-data control: the steps end on every sample and switch", "[pe
   // first actuation waits for the delay (zero torque before it).
   std::vector<double> times;
   RunInput in = input_with(sampled(0.5, 0.2), tumbling_start(), 5.0);
-  integrate_run(in, [&](double t, const State&) { times.push_back(t); });
+  integrate_run(in, [&](const ObservedStep& s) { times.push_back(s.t); });
   for (int k = 0; k < 10; ++k) {
     for (const double e : {0.5 * k, 0.5 * k + 0.2}) {
       bool hit = false;

@@ -72,8 +72,8 @@ void check_early_stop(Law law, std::uint64_t seed, int n_samples) {
     const auto early = basin::integrate_run(in);
     in.convergence.stop_on_certificate = in.convergence.stop_on_dwell = false;
     std::vector<std::pair<double, State>> traj;
-    const auto full =
-        basin::integrate_run(in, [&](double t, const State& x) { traj.emplace_back(t, x); });
+    const auto full = basin::integrate_run(
+        in, [&](const basin::ObservedStep& s) { traj.emplace_back(s.t, s.x); });
     INFO(basin::law_name(law) << " sample " << i << ": early " << basin::outcome_name(early.outcome)
                               << " t_settle " << early.t_settle << " t_end " << early.t_end
                               << "; full " << basin::outcome_name(full.outcome) << " t_settle "

@@ -113,8 +113,8 @@ TEST_CASE("a study keeps its 20 worst runs, re-simulated bit for bit", "[study][
   CHECK(rows == order);
   for (const std::int64_t row : rows) check_final_state(r, row);
   // The torque is held between switches: a series has far fewer distinct torques than points.
-  const std::vector<double> M = r.read_f64("/trajectories/row_" + std::to_string(rows[0]) +
-                                           "/torque");
+  const std::vector<double> M =
+      r.read_f64("/trajectories/row_" + std::to_string(rows[0]) + "/torque");
   std::size_t changes = 0;
   for (std::size_t i = 3; i < M.size(); i += 3) changes += M[i] != M[i - 3];
   CHECK(changes < M.size() / 3);
@@ -191,7 +191,8 @@ TEST_CASE("a bad trajectory selection is refused, naming the key", "[config][tra
       CHECK(what.find(says) != std::string::npos);
     }
   };
-  refused("trajectories = { select = \"worst 20 by err_n_rms_windw\" }", "did you mean `err_n_rms_window`");
+  refused("trajectories = { select = \"worst 20 by err_n_rms_windw\" }",
+          "did you mean `err_n_rms_window`");
   refused("trajectories = { select = \"worst 0 by t_settle\" }", "count of runs");
   refused("trajectories = { select = \"worst 500 by t_settle\" }", "count of runs");
   refused("trajectories = { select = \"worst 5 of t_settle\" }", "not a ranking");
