@@ -62,8 +62,8 @@ KeptRows ranked_rows(const TrajectoryKeep& keep, const ResultsJournal& journal) 
   return out;
 }
 
-Column series_column(std::string name, std::vector<double> v, std::size_t width,
-                     std::string units, std::string description) {
+Column series_column(std::string name, std::vector<double> v, std::size_t width, std::string units,
+                     std::string description) {
   Column c;
   c.name = std::move(name);
   const std::size_t n = v.size() / width;
