@@ -59,7 +59,8 @@ foreach(script ${BASIN_PY_TESTS})
   else()
     set(py_labels "script")
   endif()
-  # Exit 77, as for the script tests: a tool the test needs (chromium, plotly) is missing.
+  # Exit 77, as for the script tests: the interpreter lacks a package (numpy, h5py) or a tool
+  # (chromium, plotly) the test needs: skipped, not passed.
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "BASIN_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
                                            LABELS "${py_labels}" SKIP_RETURN_CODE 77)
 endforeach()
