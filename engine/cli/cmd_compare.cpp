@@ -87,14 +87,17 @@ struct CheckArgs {
 //   t_settle_pQ <= T        quantile Q % of t_settle <= T s → t_settle_quantile = Q/100,
 //                                                             t_settle_max = T
 //   confidence = C          the confidence of the bounds    → confidence = C
+//   METRIC.STAT <= V UNIT   a bound on any metric           → an entry of metrics
+//                           (model/metrics.hpp: "err_n_rms_window.p99.73 <= 0.05 deg")
 // Spaces are optional. Each is turned into its [requirements] key and the whole set is read by
 // the config reader's own [requirements] parser, so the ranges and messages are the same as in
-// a study file.
+// a study file; a metric bound is parsed by the reader's own parse_metric_bound.
 RequirementsSpec parse_required(const std::vector<std::string>& items, double stored_confidence) {
   static const std::regex p_re(R"(^\s*p_converged\s*>=\s*(\S+)\s*$)");
   static const std::regex t_re(R"(^\s*t_settle_p([0-9]+(?:\.[0-9]+)?)\s*<=\s*(\S+)\s*$)");
   static const std::regex c_re(R"(^\s*confidence\s*=\s*(\S+)\s*$)");
   std::string toml = "[requirements]\n";
+  std::vector<MetricBound> metrics;
   bool confidence = false;
   for (const std::string& item : items) {
     std::smatch m;
@@ -106,26 +109,49 @@ RequirementsSpec parse_required(const std::vector<std::string>& items, double st
     } else if (std::regex_match(item, m, c_re)) {
       toml += fmt::format("confidence = {}\n", m[1].str());
       confidence = true;
+    } else if (item.find('.') != std::string::npos && item.find("<=") != std::string::npos) {
+      std::string error;
+      const std::optional<MetricBound> b = parse_metric_bound(item, error);
+      if (!b) throw UsageError(fmt::format("check: --require {}", error));
+      metrics.push_back(*b);
     } else {
       throw UsageError(
           fmt::format("check: --require \"{}\" is not a requirement; write \"p_converged>=0.99\", "
-                      "\"t_settle_p95<=120\" (quantile 95% of the settling time <= 120 s) or "
-                      "\"confidence=0.95\"",
+                      "\"t_settle_p95<=120\" (quantile 95% of the settling time <= 120 s), a "
+                      "bound on a metric such as \"err_n_rms_window.p99.73 <= 0.05 deg\" or "
+                      "\"torque_peak.max <= 0.05 N*m\", or \"confidence=0.95\"",
                       item));
     }
   }
   // The stored confidence applies unless the command line gives one.
   if (!confidence) toml += fmt::format("confidence = {}\n", stored_confidence);
-  return parse_study_config(toml, fmt::format("--require {}", fmt::join(items, " "))).requirements;
+  RequirementsSpec req =
+      parse_study_config(toml, fmt::format("--require {}", fmt::join(items, " "))).requirements;
+  req.metrics = std::move(metrics);
+  return req;
 }
 
 std::string check_case_name(const CheckReport& rep, const RequirementVerdict& v) {
-  std::string name = v.requirement == "p_converged_min"
+  std::string name = v.requirement == "metric" ? v.text
+                     : v.requirement == "p_converged_min"
                          ? fmt::format("p_converged >= {}", v.required)
                          : fmt::format("t_settle quantile {} <= {} s", v.quantile_q, v.required);
   if (v.sweep_index >= 0)
     name += fmt::format(" [{}]", row_label(rep.sweep_parameter, v.sweep_index, v.sweep_value));
   return name;
+}
+
+// What decided a bound on a metric, for its JUnit testcase.
+std::string metric_case_detail(const RequirementVerdict& v, double confidence) {
+  const std::string u = v.units.empty() ? "" : " " + v.units;
+  if (v.quantile_q >= 1.0)
+    return fmt::format("{}: sample max {:.6g}{}, {} of {} runs above {}{} (no confidence)", v.text,
+                       v.estimate, u, v.exceedances, v.n, v.required, u);
+  return fmt::format(
+      "{}: estimate {:.6g}{}, one-sided {:g}% upper bound {:.6g}{}; {} of {} runs above {}{}, "
+      "at most {} may be (P(Binom(n, 1 - q) <= exceedances) = {:.4g})",
+      v.text, v.estimate, u, 100 * confidence, v.bound, u, v.exceedances, v.n, v.required, u,
+      v.any_allowed ? fmt::format("{}", v.allowed) : std::string("none"), v.p_value);
 }
 
 // One testcase per requirement and sweep row; a failed requirement is a <failure> whose
@@ -141,7 +167,8 @@ std::vector<JUnitCase> check_cases(const CheckReport& rep, const std::string& st
     c.classname = fmt::format("basin.check.{}", study);
     c.name = check_case_name(rep, v);
     const std::string what =
-        v.requirement == "p_converged_min"
+        v.requirement == "metric" ? metric_case_detail(v, rep.confidence)
+        : v.requirement == "p_converged_min"
             ? fmt::format(
                   "P(converged) estimate {:.6g} ({}/{}), one-sided {:g}% lower bound "
                   "{:.6g}, required >= {}",
@@ -317,10 +344,11 @@ void add_check_command(CLI::App& app, int& exit_code) {
   cmd->add_option("file", args->file, "results file")->required();
   cmd->add_flag("--json", args->json, "print the verdicts as JSON on stdout");
   add_junit_option(cmd, args->junit, args->overwrite);
-  cmd->add_option("--require", args->require,
-                  "a requirement instead of the stored [requirements] (repeatable): "
-                  "\"p_converged>=P\", \"t_settle_pQ<=T\" (quantile Q% of t_settle <= T s), "
-                  "\"confidence=C\"");
+  cmd->add_option(
+      "--require", args->require,
+      "a requirement instead of the stored [requirements] (repeatable): "
+      "\"p_converged>=P\", \"t_settle_pQ<=T\" (quantile Q% of t_settle <= T s), "
+      "\"METRIC.STAT<=V UNIT\" (e.g. \"err_n_rms_window.p99.73<=0.05 deg\"), \"confidence=C\"");
   cmd->callback([args, &exit_code] {
     require_results_file(args->file);
     OutputFile junit = claim_junit(args->junit, args->overwrite, {args->file});
@@ -328,7 +356,12 @@ void add_check_command(CLI::App& app, int& exit_code) {
     const RequirementsSpec req =
         args->require.empty() ? data.config.requirements
                               : parse_required(args->require, data.config.requirements.confidence);
-    const CheckReport rep = check_requirements(data, req);
+    CheckReport rep;
+    try {
+      rep = check_requirements(data, req);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(fmt::format("check: {}", e.what()));
+    }
     if (junit.claimed() && rep.has_requirements)
       write_junit(junit, fmt::format("basin check {}", args->file),
                   check_cases(rep, data.config.name));

@@ -13,6 +13,7 @@
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
 #include "io/results_file.hpp"
+#include "stats/distribution.hpp"
 
 namespace basin {
 namespace {
@@ -117,6 +118,7 @@ StudyData load_study_data(const std::string& h5_path) {
   } else {
     d.sweep_index.assign(n, 0);
   }
+  d.metrics = read_metric_columns(reader, n);
   return d;
 }
 
@@ -249,6 +251,51 @@ void test_row(std::vector<CompareTest>& tests, const ProportionRow& pr, const Ro
   }
 }
 
+// The two-sample test of every continuous metric both files store in sweep row s (t_settle
+// has its Kolmogorov–Smirnov test above): Mann–Whitney over the runs where it is defined, and
+// the bootstrap intervals of the differences of the median and of p95.
+void test_metrics(std::vector<CompareTest>& tests, const StudyData& a, const StudyData& b,
+                  std::size_t s, int idx, double value, double confidence) {
+  for (const MetricColumn& ca : a.metrics) {
+    const MetricColumn* cb = find_column(b.metrics, ca.decl->name);
+    if (cb == nullptr || ca.decl->converged_only) continue;
+    std::vector<double> xa = row_values(ca, a.sweep_index, s),
+                        xb = row_values(*cb, b.sweep_index, s);
+    const auto drop_nan = [](std::vector<double>& v) {
+      v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());
+    };
+    drop_nan(xa);
+    drop_nan(xb);
+    CompareTest t;
+    t.test = ca.decl->name;
+    t.method = "mann_whitney";
+    t.sweep_index = idx;
+    t.sweep_value = value;
+    t.units = si_unit(ca.decl->dim);
+    t.n_new = xa.size();
+    t.n_base = xb.size();
+    if (xa.size() < stats::kMinPerGroup || xb.size() < stats::kMinPerGroup) {
+      t.statistic = t.p_value = kNotANumber;
+      t.detail = fmt::format(
+          "fewer than {} runs with the metric defined in one of the studies "
+          "({} new, {} baseline)",
+          stats::kMinPerGroup, xa.size(), xb.size());
+      tests.push_back(t);
+      continue;
+    }
+    const stats::TestResult r = stats::mann_whitney(xa, xb);
+    t.statistic = r.statistic;
+    t.p_value = r.p_value;
+    t.detail = r.detail;
+    for (const double p : {0.5, 0.95}) {
+      const stats::Interval ci = stats::bootstrap_quantile_difference(xa, xb, p, confidence);
+      t.shifts.push_back(
+          {quantile_label(p), stats::quantile(xa, p) - stats::quantile(xb, p), ci.low, ci.high});
+    }
+    tests.push_back(t);
+  }
+}
+
 }  // namespace
 
 CompareReport compare_studies(const StudyData& new_study, const StudyData& base, double alpha,
@@ -264,6 +311,8 @@ CompareReport compare_studies(const StudyData& new_study, const StudyData& base,
   rep.confidence = 1.0 - alpha;
   rep.forced = force;
   rep.differences = config_differences(new_study.config, base.config);
+  rep.criteria_new = criteria_text(new_study.config);
+  rep.criteria_base = criteria_text(base.config);
   bool fatal = false, structural = false;
   for (const Difference& d : rep.differences) {
     fatal = fatal || d.fatal;
@@ -284,6 +333,8 @@ CompareReport compare_studies(const StudyData& new_study, const StudyData& base,
     rep.proportions.push_back(
         proportion_row(idx, value, rows_new[s], rows_base[s], rep.confidence));
     test_row(rep.tests, rep.proportions.back(), rows_new[s], rows_base[s]);
+    if (rep.proportions.back().n_new > 0 && rep.proportions.back().n_base > 0)
+      test_metrics(rep.tests, new_study, base, s, idx, value, rep.confidence);
   }
 
   // Holm over every p-value of the comparison (all tests × all sweep rows) keeps the
@@ -305,9 +356,49 @@ bool holm_verdicts(std::vector<CompareTest>& tests, double alpha) {
   return any;
 }
 
+std::string criteria_text(const StudyConfig& cfg) {
+  const ConvergenceOptions& c = cfg.convergence;
+  if (judged_by_window(cfg))
+    return fmt::format(
+        "window rule over the final {:g} s (angle_tol {:g} deg, pointing quantile {:g})",
+        c.window > 0.0 ? c.window : kTwoPi / cfg.omega0, c.angle_tol * kDegPerRad,
+        c.pointing_quantile);
+  return fmt::format(
+      "instantaneous rule: inside and at rest for the dwell of {:g} s (angle_tol {:g} deg, "
+      "rate_tol {:g} rad/s)",
+      c.dwell, c.angle_tol * kDegPerRad, c.rate_tol);
+}
+
+std::string shifts_text(const CompareTest& t, double confidence, const char* what) {
+  const MetricDecl* d = find_metric(t.test);
+  const double scale = d ? display_scale(d->dim) : 1.0;
+  const char* unit = d ? display_unit(d->dim) : "";
+  std::string out = fmt::format("      {} ({} and {} runs", what, t.n_new, t.n_base);
+  out += fmt::format(", {:g}% intervals, {}{}):", 100.0 * confidence, *unit ? "in " : "unitless",
+                     unit);
+  for (const CompareTest::Shift& s : t.shifts)
+    out += fmt::format(" {} {:+.4g} [{:+.4g}, {:+.4g}]", s.what, s.estimate * scale, s.low * scale,
+                       s.high * scale);
+  return out + "\n";
+}
+
+std::string shifts_json(const CompareTest& t) {
+  if (!t.metric()) return "";
+  std::string o = fmt::format(",\"units\":{},\"n_new\":{},\"n_baseline\":{},\"differences\":[",
+                              jstr(t.units), t.n_new, t.n_base);
+  for (std::size_t i = 0; i < t.shifts.size(); ++i)
+    o += fmt::format("{}{{\"of\":{},\"estimate\":{},\"ci_low\":{},\"ci_high\":{}}}", i ? "," : "",
+                     jstr(t.shifts[i].what), jnum(t.shifts[i].estimate), jnum(t.shifts[i].low),
+                     jnum(t.shifts[i].high));
+  return o + "]";
+}
+
 std::string format_report(const CompareReport& rep) {
   std::string out =
       fmt::format("basin compare\n  new:      {}\n  baseline: {}\n", rep.new_path, rep.base_path);
+  out += fmt::format("  decided by: {}\n", rep.criteria_new);
+  if (rep.criteria_base != rep.criteria_new)
+    out += fmt::format("  baseline decided by: {}\n", rep.criteria_base);
   std::vector<const Difference*> fatal, warn;
   for (const Difference& d : rep.differences) (d.fatal ? fatal : warn).push_back(&d);
   if (!fatal.empty()) {
@@ -366,11 +457,13 @@ std::string format_report(const CompareReport& rep) {
     }
     const char* stat_name = t.method == "fisher_exact"          ? "diff"
                             : t.method == "outcome_homogeneity" ? "X2"
+                            : t.method == "mann_whitney"        ? "P(new>base)"
                                                                 : "D";
     out += fmt::format("{}  {} = {:.4g}  p = {:.3g}  p_holm = {:.3g}  {}\n", head, stat_name,
                        t.statistic, t.p_value, t.p_adjusted,
                        t.significant ? "DIFFERENT" : "no significant difference");
     out += fmt::format("      {}: {}\n", t.method, t.detail);
+    if (t.metric()) out += shifts_text(t, rep.confidence, "new - baseline");
   }
   out += rep.significant_any
              ? fmt::format(
@@ -398,6 +491,8 @@ std::string report_json(const CompareReport& rep) {
   // keys it overrode are listed (docs/JSON.md).
   o += fmt::format("\"compatible\":{},\"forced\":{},", jbool(rep.compatible && !rep.forced),
                    jbool(rep.forced));
+  o += fmt::format("\"criteria\":{{\"new\":{},\"baseline\":{}}},", jstr(rep.criteria_new),
+                   jstr(rep.criteria_base));
   o += "\"overridden\":[";
   bool first_override = true;
   for (const Difference& d : rep.differences) {
@@ -439,11 +534,12 @@ std::string report_json(const CompareReport& rep) {
     const CompareTest& t = rep.tests[i];
     o += fmt::format(
         "{}{{\"test\":{},\"method\":{},\"sweep_index\":{},\"sweep_value\":{},\"statistic\":{},"
-        "\"p_value\":{},\"p_adjusted\":{},\"tested\":{},\"significant\":{},\"detail\":{}}}",
+        "\"p_value\":{},\"p_adjusted\":{},\"tested\":{},\"significant\":{},\"detail\":{}{}}}",
         i ? "," : "", jstr(t.test), jstr(t.method),
         t.sweep_index < 0 ? "null" : fmt::format("{}", t.sweep_index),
         t.sweep_index < 0 ? "null" : jnum(t.sweep_value), jnum(t.statistic), jnum(t.p_value),
-        jnum(t.p_adjusted), jbool(!std::isnan(t.p_value)), jbool(t.significant), jstr(t.detail));
+        jnum(t.p_adjusted), jbool(!std::isnan(t.p_value)), jbool(t.significant), jstr(t.detail),
+        shifts_json(t));
   }
   const char* verdict = !rep.compatible       ? "incompatible"
                         : rep.significant_any ? "different"
@@ -456,11 +552,48 @@ std::string report_json(const CompareReport& rep) {
 
 // ---- check --------------------------------------------------------------------------------
 
+namespace {
+
+// The verdict of one bound on a metric in sweep row `s` (base: the row's n and k).
+RequirementVerdict metric_verdict(const StudyData& data, const MetricBound& b, std::size_t s,
+                                  const RequirementVerdict& base, double confidence) {
+  const MetricColumn* column = find_column(data.metrics, b.metric);
+  if (column == nullptr)
+    throw std::invalid_argument(fmt::format(
+        "requirement \"{}\": {} does not store the metric {} (a file of an older format, or a "
+        "metric of the wheels of a plant without them)",
+        b.text, data.path, b.metric));
+  const double factor = *unit_factor(column->decl->dim, b.unit, orbit_period(data.config, s));
+  RequirementVerdict v = base;
+  v.requirement = "metric";
+  v.metric = b.metric;
+  v.text = b.text;
+  v.units = b.unit;
+  v.quantile_q = b.q;
+  v.required = b.value;
+  // In the bound's unit; an undefined value (NaN: t_settle of a run that never settled) is
+  // the worst case, +inf, as in the exceedance count.
+  std::vector<double> x = row_values(*column, data.sweep_index, s);
+  for (double& e : x) e = std::isnan(e) ? kInfinity : e / factor;
+  const stats::ExceedanceTest t = stats::quantile_bound_test(x, b.q, b.value, confidence);
+  v.exceedances = t.exceedances;
+  v.allowed = t.allowed;
+  v.any_allowed = t.any_allowed;
+  v.p_value = t.p_value;
+  v.pass = t.pass;
+  v.estimate = stats::quantile(x, b.q);
+  v.bound = b.q >= 1.0 ? v.estimate
+                       : (x.empty() ? kInfinity : stats::quantile_upper_bound(x, b.q, confidence));
+  return v;
+}
+
+}  // namespace
+
 CheckReport check_requirements(const StudyData& data, const RequirementsSpec& req) {
   CheckReport rep;
   rep.path = data.path;
   rep.confidence = req.confidence;
-  rep.has_requirements = req.p_converged_min.has_value() || req.t_settle_max.has_value();
+  rep.has_requirements = req.any();
   if (data.config.sweep) rep.sweep_parameter = data.config.sweep->parameter_name();
   if (!rep.has_requirements) return rep;
   const std::vector<Row> rows = split_rows(data);
@@ -498,9 +631,46 @@ CheckReport check_requirements(const StudyData& data, const RequirementsSpec& re
       rep.verdicts.push_back(v);
       rep.pass_all = rep.pass_all && v.pass;
     }
+    for (const MetricBound& b : req.metrics) {
+      rep.verdicts.push_back(metric_verdict(data, b, s, base, req.confidence));
+      rep.pass_all = rep.pass_all && rep.verdicts.back().pass;
+    }
   }
   return rep;
 }
+
+namespace {
+
+// The lines of one bound on a metric in `format_check`.
+std::string format_metric_verdict(const RequirementVerdict& v, double confidence) {
+  const auto value = [&](double x) {
+    if (std::isnan(x)) return std::string("-");
+    if (std::isinf(x)) return std::string("inf");
+    return v.units.empty() ? fmt::format("{:.4g}", x) : fmt::format("{:.4g} {}", x, v.units);
+  };
+  const char* verdict = v.pass ? "PASS" : "FAIL";
+  std::string out;
+  if (v.quantile_q >= 1.0) {
+    out = fmt::format(
+        "    {}: sample max {} ({} of {} runs above; the maximum is decided without a "
+        "confidence)  {}\n",
+        v.text, value(v.estimate), v.exceedances, v.n, verdict);
+  } else {
+    out = fmt::format(
+        "    {}: estimate {}, {:g}% upper bound {}; {} of {} runs above, at most {} may be  {}\n",
+        v.text, value(v.estimate), 100.0 * confidence, value(v.bound), v.exceedances, v.n,
+        v.any_allowed ? fmt::format("{}", v.allowed) : std::string("none"), verdict);
+    if (!v.any_allowed && v.n > 0)
+      out += fmt::format(
+          "      (n = {} is too small: even no run above would not show quantile {} at {:g}%; "
+          "that needs n >= {})\n",
+          v.n, v.quantile_q, 100.0 * confidence, stats::plan_runs(v.quantile_q, confidence, 0));
+  }
+  if (v.metric == "t_settle") out += "      (runs that did not converge count as never settling)\n";
+  return out;
+}
+
+}  // namespace
 
 std::string format_check(const CheckReport& rep) {
   std::string out = fmt::format("basin check {}\n", rep.path);
@@ -517,7 +687,9 @@ std::string format_check(const CheckReport& rep) {
     }
     last_row = v.sweep_index;
     const char* verdict = v.pass ? "PASS" : "FAIL";
-    if (v.requirement == "p_converged_min") {
+    if (v.requirement == "metric") {
+      out += format_metric_verdict(v, rep.confidence);
+    } else if (v.requirement == "p_converged_min") {
       out += fmt::format(
           "    P(converged) >= {}: estimate {:.4f} ({}/{}), {} lower bound {:.4f}  {}\n",
           v.required, v.estimate, v.k, v.n, conf, v.bound, verdict);
@@ -564,9 +736,18 @@ std::string check_json(const CheckReport& rep) {
         i ? "," : "", jstr(v.requirement),
         v.sweep_index < 0 ? "null" : fmt::format("{}", v.sweep_index),
         v.sweep_index < 0 ? "null" : jnum(v.sweep_value), v.n, v.k, jnum(v.required),
-        v.requirement == "t_settle_max" ? jnum(v.quantile_q) : "null", jnum(v.estimate),
+        v.requirement != "p_converged_min" ? jnum(v.quantile_q) : "null", jnum(v.estimate),
         // null: no finite value (an estimate or bound of +inf, i.e. the quantile is not bounded).
         jnum(v.bound), jbool(v.pass));
+    if (v.requirement == "metric") {
+      o.pop_back();  // the object's closing brace: the bound's own fields follow
+      o += fmt::format(
+          ",\"metric\":{},\"text\":{},\"units\":{},\"statistic\":{},\"exceedances\":{},"
+          "\"allowed\":{},\"p_value\":{}}}",
+          jstr(v.metric), jstr(v.text), jstr(v.units), jstr(quantile_label(v.quantile_q)),
+          v.exceedances, v.any_allowed ? fmt::format("{}", v.allowed) : std::string("null"),
+          jnum(v.p_value));
+    }
   }
   o += fmt::format("],\"pass\":{}}}\n", jbool(rep.pass_all));
   return o;

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "compare/metric_data.hpp"
 #include "model/config.hpp"
 #include "stats/stats.hpp"
 
@@ -22,6 +23,7 @@ struct StudyData {
   std::vector<double> t_settle;           // [s], NaN unless converged
   std::vector<std::int64_t> sweep_index;  // row of /sweep per sample; all 0 without a sweep
   std::vector<double> sweep_values;       // /sweep/values; empty without a sweep
+  std::vector<MetricColumn> metrics;      // every per-run metric the file stores
 };
 
 // Reads a complete results file. Throws std::runtime_error naming the file if it cannot be
@@ -62,6 +64,17 @@ struct CompareTest {
   double p_adjusted = 1.0;   // Holm over every test of the comparison
   bool significant = false;  // p_adjusted ≤ alpha
   std::string detail;
+  // The test of a continuous metric (model/metrics.hpp): its SI unit, the defined values on
+  // each side and the differences new − baseline (A − B paired) with their intervals at the
+  // report's confidence: "p50" and "p95" (bootstrap, two-sample) or "hodges_lehmann" (paired).
+  struct Shift {
+    std::string what;
+    double estimate = 0.0, low = 0.0, high = 0.0;
+  };
+  std::string units;
+  std::uint64_t n_new = 0, n_base = 0;
+  std::vector<Shift> shifts;
+  bool metric() const { return !shifts.empty() || !units.empty(); }
 };
 
 // P(converged) of both studies in one sweep row, with exact CIs and the CI of the difference.
@@ -73,6 +86,17 @@ struct ProportionRow {
   stats::Interval ci_diff;          // Newcombe hybrid score of p_new − p_base at `confidence`
 };
 
+// What decides a run's outcome in a study, for people: "window rule over the final 5400 s
+// (angle_tol 0.5 deg, pointing quantile 0.95)" or "instantaneous rule: inside and at rest for
+// the dwell of 10 s (angle_tol 0.1 deg, rate_tol 0.0001 rad/s)" (io judged_by_window).
+std::string criteria_text(const StudyConfig& cfg);
+
+// The differences of a metric's test for people: "      new - baseline (N and M runs, 99%
+// intervals, in deg): p50 +0.01 [...]" (`what` names the difference), in the display unit of
+// the metric; and its JSON fields (`,"units":...,"differences":[...]`, "" for another test).
+std::string shifts_text(const CompareTest& t, double confidence, const char* what);
+std::string shifts_json(const CompareTest& t);
+
 // Holm-adjusts the p-values of `tests` together (untested ones, p_value NaN, do not count) and
 // marks each significant when its adjusted p-value is ≤ alpha. Returns whether any is.
 bool holm_verdicts(std::vector<CompareTest>& tests, double alpha);
@@ -83,7 +107,8 @@ struct CompareReport {
   double confidence = 0.99;  // of the intervals: 1 − alpha
   bool forced = false;       // fatal differences were overridden
   std::vector<Difference> differences;
-  bool compatible = true;  // no fatal difference (or forced and no structural one)
+  bool compatible = true;                   // no fatal difference (or forced and no structural one)
+  std::string criteria_new, criteria_base;  // criteria_text of each study
   std::string sweep_parameter;
   std::vector<ProportionRow> proportions;
   std::vector<CompareTest> tests;
@@ -110,6 +135,14 @@ struct RequirementVerdict {
   double estimate = 0.0;    // the point estimate: k/n, or the sample q-quantile
   double bound = 0.0;       // one-sided bound at `confidence` that the verdict compares
   bool pass = false;
+  // requirement "metric": a bound on a metric ([requirements] metrics). required, estimate and
+  // bound are in the bound's `units`; the verdict is the exceedance test
+  // (stats::quantile_bound_test), whose outcome equals bound <= required.
+  std::string metric, text, units;
+  std::uint64_t exceedances = 0;  // runs above the bound (or with the metric undefined)
+  std::uint64_t allowed = 0;      // the most exceedances that pass
+  bool any_allowed = false;       // false: n is too small for even 0 exceedances to pass
+  double p_value = 1.0;           // P(Binom(n, 1 - q) <= exceedances)
 };
 
 struct CheckReport {

@@ -490,10 +490,8 @@ struct TimeScaleKey {
   const char* suggestion;  // with {0} = omega0
 };
 
-// Whether the final window judges the study's runs (run/run.hpp, uses_window_rule: the rule
-// says so, or under "auto" the loop is noisy or periodically forced), judged on sample 0 of the
-// study without its sweep, the lowest eccentricity of an eccentricity sweep. The dwell then
-// plays no part in a verdict.
+}  // namespace
+
 bool judged_by_window(const StudyConfig& cfg) {
   if (cfg.convergence.rule != ConvergenceRule::auto_)
     return cfg.convergence.rule == ConvergenceRule::window;
@@ -505,6 +503,8 @@ bool judged_by_window(const StudyConfig& cfg) {
   const PerturbationSet p = make_perturbations(cfg, 0, slots);
   return p.stochastic() || p.forcing_period() > 0.0;
 }
+
+namespace {
 
 void check_time_scale_defaults(const toml::table& root, const StudyConfig& cfg,
                                const std::string& source_path) {

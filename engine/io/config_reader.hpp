@@ -42,4 +42,10 @@ bool is_study_name(const std::string& name);
 // A human-readable multi-line summary of what the study would run, for `basin validate`.
 std::string describe_study(const StudyConfig& cfg);
 
+// Whether the final window judges the study's runs (run/run.hpp, uses_window_rule: the rule
+// says so, or under "auto" the loop is noisy or periodically forced), judged on sample 0 of the
+// study without its sweep, the lowest eccentricity of an eccentricity sweep. The dwell then
+// plays no part in a verdict, and describe_study does not show it.
+bool judged_by_window(const StudyConfig& cfg);
+
 }  // namespace basin

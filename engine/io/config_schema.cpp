@@ -1,11 +1,13 @@
 #include "io/config_schema.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <limits>
 #include <map>
 
+#include "io/config_reader.hpp"
 #include "io/toml_reader.hpp"
 #include "io/toml_text.hpp"
 #include "perturb/registry.hpp"
@@ -668,7 +670,8 @@ void convergence_tolerance_keys(std::vector<KeyDecl>& s) {
               "10 †", FieldRole::hypothesis),
           [](auto& c) -> auto& { return c.convergence.dwell; }, kNonNegative,
           "how long [s] a run must stay at rest"),
-      [](const StudyConfig& c) { return c.convergence.rule != ConvergenceRule::window; }));
+      // Under the window rule (also "auto" with noise or forcing) the dwell decides nothing.
+      [](const StudyConfig& c) { return !judged_by_window(c); }));
   KeyDecl window = number(
       key("convergence", "window", "s",
           "final window for the pointing statistics and the window rule", "one orbit, 2π/ω0",
@@ -807,6 +810,46 @@ void sweep_keys(std::vector<KeyDecl>& s) {
                   FieldRole::hypothesis));
 }
 
+// [requirements] metrics: bounds on quantiles of any per-run metric (model/metrics.hpp), one
+// string each, e.g. ["err_n_rms_window.p99.73 <= 0.05 deg", "torque_peak.max <= 0.05 N*m"].
+KeyDecl metric_bounds_key() {
+  KeyDecl d = key("requirements", "metrics", "",
+                  "`basin check`: bounds on metric quantiles, e.g. `[\"err_n_rms_window.p99.73 "
+                  "<= 0.05 deg\"]`",
+                  "none", FieldRole::computation);
+  d.read = [](const KeyRead& k, StudyConfig& c) {
+    const toml::array* a = k.node.as_array();
+    if (a == nullptr)
+      k.r.fail(k.node, k.key,
+               "expected an array of strings, e.g. [\"err_n_rms_window.p99.73 <= 0.05 deg\"]");
+    c.requirements.metrics.clear();
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      const std::string item_key = fmt::format("{}[{}]", k.key, i);
+      const std::string text = k.r.string((*a)[i], item_key);
+      std::string error;
+      const std::optional<MetricBound> b = parse_metric_bound(text, error);
+      if (!b) k.r.fail((*a)[i], item_key, error);
+      c.requirements.metrics.push_back(*b);
+    }
+  };
+  const auto text = [](const StudyConfig& c) {
+    std::vector<std::string> items;
+    for (const MetricBound& b : c.requirements.metrics) items.push_back(quoted(b.text));
+    return "[" + fmt::format("{}", fmt::join(items, ", ")) + "]";
+  };
+  d.write = [text](const StudyConfig& c) -> std::optional<std::string> {
+    if (c.requirements.metrics.empty()) return std::nullopt;
+    return text(c);
+  };
+  d.unset = [](const StudyConfig&) { return std::string("metrics: none"); };
+  d.text = text;
+  d.shown = [text](const StudyConfig& c) -> std::optional<std::string> {
+    if (c.requirements.metrics.empty()) return std::nullopt;
+    return text(c);
+  };
+  return d;
+}
+
 void requirements_keys(std::vector<KeyDecl>& s) {
   s.push_back(optional_number(
       key("requirements", "p_converged_min", "", "`basin check`: the least P(converged)", "none",
@@ -819,9 +862,7 @@ void requirements_keys(std::vector<KeyDecl>& s) {
               "0.95", FieldRole::computation),
           [](auto& c) -> auto& { return c.requirements.confidence; }, kOpenUnit,
           "the confidence of the requirement check, e.g. 0.95"),
-      [](const StudyConfig& c) {
-        return c.requirements.p_converged_min || c.requirements.t_settle_max;
-      }));
+      [](const StudyConfig& c) { return c.requirements.any(); }));
   s.push_back(optional_number(
       key("requirements", "t_settle_quantile", "",
           "`basin check`: the quantile of the settling time (with t_settle_max)", "none",
@@ -838,6 +879,7 @@ void requirements_keys(std::vector<KeyDecl>& s) {
   s[s.size() - 2].unset = [](const StudyConfig&) {
     return std::string("t_settle_quantile, t_settle_max: none");
   };
+  s.push_back(metric_bounds_key());
 }
 
 void falsify_keys(std::vector<KeyDecl>& s) {

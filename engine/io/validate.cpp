@@ -324,11 +324,26 @@ void check_sweep_rows(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   }
 }
 
+// A bound on a wheel metric needs wheels: a rigid plant's results do not store it.
+void check_metric_bounds(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  for (std::size_t i = 0; i < cfg.requirements.metrics.size(); ++i) {
+    const MetricBound& b = cfg.requirements.metrics[i];
+    const MetricDecl* d = find_metric(b.metric);
+    if (d != nullptr && d->gyrostat && !cfg.gyrostat)
+      out.push_back({"requirements.metrics",
+                     fmt::format("\"{}\": {} is a metric of the wheels, and [plant] model = "
+                                 "\"rigid\" has none; remove the bound or use model = "
+                                 "\"gyrostat\"",
+                                 b.text, b.metric)});
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
   std::vector<ConfigIssue> out;
   check_law_and_plant(cfg, out);
+  check_metric_bounds(cfg, out);
   if (auto p = physical_inertia_problem(cfg.inertia)) out.push_back({"plant.inertia", *p});
   check_wheels(cfg, out);
   check_target(cfg, out);

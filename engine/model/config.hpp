@@ -15,6 +15,7 @@
 
 #include "model/keywords.hpp"
 #include "model/math.hpp"
+#include "model/metrics.hpp"
 
 namespace basin {
 
@@ -113,6 +114,9 @@ struct RequirementsSpec {
   double confidence = 0.95;
   std::optional<double> t_settle_quantile;  // e.g. 0.95
   std::optional<double> t_settle_max;       // [s]
+  // Bounds on quantiles of any per-run metric ("err_n_rms_window.p99.73 <= 0.05 deg").
+  std::vector<MetricBound> metrics;
+  bool any() const { return p_converged_min || t_settle_max || !metrics.empty(); }
 };
 
 // Optional: the claim `basin falsify` searches counterexamples to, and its budget

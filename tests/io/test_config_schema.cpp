@@ -90,6 +90,9 @@ const std::map<std::string, Example>& examples() {
        {"[requirements]\nt_settle_quantile = 0.9\nt_settle_max = 100.0\n"}},
       {"requirements.t_settle_max",
        {"[requirements]\nt_settle_quantile = 0.95\nt_settle_max = 80.0\n"}},
+      {"requirements.metrics",
+       {"[requirements]\nmetrics = [\"err_n_rms_window.p99.73 <= 0.05 deg\", "
+        "\"torque_peak.max<=5 mN*m\", \"t_settle.p95 <= 2 orbit\"]\n"}},
       {"falsify.claim", {"[falsify]\nclaim = \"p_converged\"\n"}},
       {"falsify.p", {"[falsify]\nclaim = \"p_converged\"\np = 0.95\n"}},
       {"falsify.configs", {"[falsify]\nconfigs = 7\n"}},
