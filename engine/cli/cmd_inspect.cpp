@@ -16,10 +16,13 @@
 #include "cli/inspect.hpp"
 #include "cli/options.hpp"
 #include "cli/signals.hpp"
+#include "compare/compare.hpp"
+#include "compare/metric_data.hpp"
 #include "io/config_reader.hpp"
 #include "io/json.hpp"
 #include "io/output_file.hpp"
 #include "io/results_file.hpp"
+#include "stats/distribution.hpp"
 #include "stats/stats.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -242,8 +245,92 @@ void print_attractors_text(const ResultsReader& r) {
         fr[k], lo[k], hi[k], eq[k], label(k));
 }
 
+// The metric distributions of every sweep row (one row without a sweep): the metrics the
+// file stores, each summarised over the row's runs at the summary's confidence.
+struct MetricRows {
+  double confidence = 0.95;
+  std::vector<MetricColumn> columns;
+  std::vector<double> values;  // the swept value per row; empty without a sweep
+  std::string parameter;       // the swept key; "" without a sweep
+  std::vector<std::vector<stats::MetricSummary>> rows;  // [row][column]
+};
+
+MetricRows metric_rows(const ResultsReader& r) {
+  MetricRows m;
+  m.confidence = r.attr_double("/summary", "confidence");
+  const std::size_t n = r.n_rows();
+  try {
+    m.columns = read_metric_columns(r, n);
+  } catch (const std::runtime_error& e) {
+    throw RuntimeFailure(e.what());
+  }
+  std::vector<std::int64_t> sweep(n, 0);
+  if (r.exists("/sweep")) {
+    m.values = r.read_f64("/sweep/values");
+    m.parameter = r.attr_string("/sweep", "parameter");
+    sweep = r.read_i64("/samples/sweep_index");
+    for (std::size_t i = 0; i < n; ++i)
+      if (sweep[i] < 0 || static_cast<std::size_t>(sweep[i]) >= m.values.size())
+        throw RuntimeFailure(fmt::format(
+            "{}: /samples/sweep_index[{}] = {} is not a row of /sweep; the file is damaged",
+            r.path(), i, sweep[i]));
+  }
+  const std::size_t rows = std::max<std::size_t>(1, m.values.size());
+  m.rows.resize(rows);
+  for (std::size_t k = 0; k < rows; ++k)
+    for (const MetricColumn& c : m.columns)
+      m.rows[k].push_back(stats::summarize(row_values(c, sweep, k), m.confidence));
+  return m;
+}
+
+// "0.0123 [0.0119, 0.0127]" in the display unit; an end the sample cannot bound is "-".
+std::string quantile_text(const stats::QuantileCI& q, double scale) {
+  const auto v = [&](double x, bool ok) { return ok ? fmt::format("{:.4g}", x * scale) : "-"; };
+  return fmt::format("{} [{}, {}]", v(q.estimate, std::isfinite(q.estimate)),
+                     v(q.low, q.low_bounded), v(q.high, q.high_bounded));
+}
+
+void print_metric_row_text(const MetricRows& m, std::size_t k) {
+  for (std::size_t c = 0; c < m.columns.size(); ++c) {
+    const MetricDecl& d = *m.columns[c].decl;
+    const stats::MetricSummary& s = m.rows[k][c];
+    const double scale = display_scale(d.dim);
+    const std::string n =
+        s.n_undefined ? fmt::format("{}/{}", s.n, s.n + s.n_undefined) : fmt::format("{}", s.n);
+    std::string line = fmt::format("  {:<22} {:<6} {:>11} {:>10}", d.name, display_unit(d.dim), n,
+                                   fmt_or_dash(s.mean * scale));
+    for (const stats::QuantileCI& q : s.quantiles)
+      line += fmt::format("  {:<28}", quantile_text(q, scale));
+    fmt::print("{}{:>10}\n", line, fmt_or_dash(s.max * scale));
+  }
+}
+
+// The table of every metric's distribution, per sweep row.
+void print_metrics_text(const ResultsReader& r) {
+  const MetricRows m = metric_rows(r);
+  if (m.columns.empty()) return;
+  const int pct = static_cast<int>(std::lround(100 * m.confidence));
+  fmt::print(
+      "\nmetrics per run (quantiles with their {}% order-statistic intervals, - where the runs "
+      "are too few to bound that end; angles in deg, rates in deg/s; n: the runs it is defined "
+      "for, t_settle the converged ones):\n",
+      pct);
+  std::string head = fmt::format("  {:<22} {:<6} {:>11} {:>10}", "metric", "unit", "n", "mean");
+  for (double p : stats::kReportedQuantiles) head += fmt::format("  {:<28}", quantile_label(p));
+  fmt::print("{}{:>10}\n", head, "max");
+  for (std::size_t k = 0; k < m.rows.size(); ++k) {
+    if (!m.values.empty())
+      fmt::print("  [{}]\n", row_label(m.parameter, static_cast<int>(k), m.values[k]));
+    print_metric_row_text(m, k);
+  }
+  fmt::print("  (a two-sided {}% interval of p99.73 needs n >= {} runs, of p99 n >= {})\n", pct,
+             stats::min_n_two_sided(0.9973, m.confidence),
+             stats::min_n_two_sided(0.99, m.confidence));
+}
+
 void inspect_text(const ResultsReader& r) {
   print_summary_text(r);
+  print_metrics_text(r);
   if (r.exists("/sweep")) print_sweep_text(r);
   if (r.exists("/equilibria")) print_equilibria_text(r);
   if (r.exists("/forced_orbit")) print_forced_orbit_text(r);
@@ -418,6 +505,36 @@ std::string attractors_json(const ResultsReader& r) {
   return o;
 }
 
+// `,"metrics":{...}`: every metric's distribution per sweep row (docs/JSON.md).
+std::string metrics_json(const ResultsReader& r) {
+  const MetricRows m = metric_rows(r);
+  std::string o = fmt::format(",\"metrics\":{{\"confidence\":{},\"interval\":{},\"rows\":[",
+                              jnum(m.confidence), jstr("order_statistic"));
+  for (std::size_t k = 0; k < m.rows.size(); ++k) {
+    const bool sweep = !m.values.empty();
+    o += fmt::format("{}{{\"sweep_index\":{},\"sweep_value\":{},\"metrics\":[", k ? "," : "",
+                     sweep ? fmt::format("{}", k) : "null", sweep ? jnum(m.values[k]) : "null");
+    for (std::size_t c = 0; c < m.columns.size(); ++c) {
+      const MetricDecl& d = *m.columns[c].decl;
+      const stats::MetricSummary& s = m.rows[k][c];
+      o += fmt::format(
+          "{}{{\"name\":{},\"units\":{},\"over\":{},\"n\":{},\"n_undefined\":{},\"mean\":{},"
+          "\"max\":{}",
+          c ? "," : "", jstr(d.name), jstr(si_unit(d.dim)),
+          jstr(d.converged_only ? "converged runs" : "all runs"), s.n, s.n_undefined, jnum(s.mean),
+          jnum(s.max));
+      for (const stats::QuantileCI& q : s.quantiles)
+        o +=
+            fmt::format(",\"{}\":{{\"estimate\":{},\"ci_low\":{},\"ci_high\":{}}}",
+                        quantile_label(q.p), jnum(q.estimate), q.low_bounded ? jnum(q.low) : "null",
+                        q.high_bounded ? jnum(q.high) : "null");
+      o += "}";
+    }
+    o += "]}";
+  }
+  return o + "]}";
+}
+
 void inspect_json(const ResultsReader& r) {
   const bool sweep = r.exists("/sweep");
   std::string o = "{" + file_json(r);
@@ -429,6 +546,7 @@ void inspect_json(const ResultsReader& r) {
   else
     o += "," + sum;
   if (sweep) o += sweep_json(r);
+  o += metrics_json(r);
   if (r.exists("/equilibria")) o += equilibria_json(r);
   if (r.exists("/forced_orbit")) o += forced_orbit_json(r);
   if (r.exists("/attractors")) o += attractors_json(r);

@@ -16,6 +16,7 @@
 #include "io/config_fields.hpp"
 #include "io/json.hpp"
 #include "io/results_file.hpp"
+#include "stats/distribution.hpp"
 
 namespace basin {
 namespace {
@@ -217,6 +218,36 @@ double hodges_lehmann(std::vector<double> d) {
   const std::uint64_t m = n * (n + 1) / 2;  // Walsh averages
   if (m % 2 == 1) return 0.5 * kth_walsh_sum(d, (m + 1) / 2);
   return 0.5 * (0.5 * kth_walsh_sum(d, m / 2) + 0.5 * kth_walsh_sum(d, m / 2 + 1));
+}
+
+stats::Interval hodges_lehmann_interval(std::vector<double> d, double confidence) {
+  d = without_nan(d);
+  if (d.empty()) return {kNotANumber, kNotANumber};
+  std::sort(d.begin(), d.end());
+  const std::uint64_t n = d.size();
+  const std::uint64_t total = n * (n + 1) / 2;  // Walsh averages, and the largest W+
+  const double tail = 0.5 * (1.0 - confidence);
+  std::uint64_t k = 0;  // the largest rank with P(W+ ≤ k − 1) ≤ tail; 0: none
+  if (n <= kWilcoxonExactLimit) {
+    // Null distribution of W+ over the 2^n sign assignments of the ranks 1..n.
+    std::vector<double> p(total + 1, 0.0);
+    p[0] = 1.0;
+    for (std::uint64_t rk = 1; rk <= n; ++rk) {
+      for (std::uint64_t s = total; s >= rk; --s) p[s] = 0.5 * (p[s] + p[s - rk]);
+      for (std::uint64_t s = 0; s < rk; ++s) p[s] *= 0.5;
+    }
+    double cdf = 0.0;
+    while (k < total && cdf + p[k] <= tail) cdf += p[k++];  // cdf = P(W+ ≤ k − 1)
+  } else {
+    const double nd = static_cast<double>(n);
+    const double sigma = std::sqrt(nd * (nd + 1.0) * (2.0 * nd + 1.0) / 24.0);
+    const double z = boost::math::quantile(boost::math::normal_distribution<double>(), 1.0 - tail);
+    k = static_cast<std::uint64_t>(
+        std::max(0.0, std::floor(0.5 * static_cast<double>(total) - z * sigma)));
+  }
+  if (k == 0)
+    return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+  return {0.5 * kth_walsh_sum(d, k), 0.5 * kth_walsh_sum(d, total - k + 1)};
 }
 
 }  // namespace paired
@@ -425,6 +456,69 @@ struct PairCounts {
   std::vector<double> d;  // t_A − t_B over the pairs where both converged
 };
 
+// The paired test of one metric over the differences d = A − B of one row.
+CompareTest paired_metric_test(const MetricDecl& decl, const std::vector<double>& d, int row,
+                               double value, double confidence) {
+  CompareTest t;
+  t.test = decl.name;
+  t.method = "wilcoxon_signed_rank";
+  t.sweep_index = row;
+  t.sweep_value = value;
+  t.units = si_unit(decl.dim);
+  t.n_new = t.n_base = d.size();
+  const bool nonzero = std::any_of(d.begin(), d.end(), [](double x) { return x != 0.0; });
+  if (d.size() < stats::kMinPerGroup || !nonzero) {
+    t.statistic = t.p_value = kNotANumber;
+    t.detail = nonzero ? fmt::format("fewer than {} pairs with the metric defined in both ({})",
+                                     stats::kMinPerGroup, d.size())
+                       : fmt::format("the metric is equal in all {} pairs", d.size());
+    return t;
+  }
+  const stats::TestResult w = paired::wilcoxon_signed_rank(d);
+  t.statistic = w.statistic;
+  t.p_value = w.p_value;
+  t.detail = w.detail;
+  const stats::Interval ci = paired::hodges_lehmann_interval(d, confidence);
+  t.shifts.push_back({"hodges_lehmann", paired::hodges_lehmann(d), ci.low, ci.high});
+  t.shifts.push_back({"median", stats::quantile(d, 0.5), kNotANumber, kNotANumber});
+  return t;
+}
+
+// Every metric's paired test, per sweep row (and pooled), into rep.metric_tests.
+void paired_metric_tests(PairedReport& rep, const StudyData& a, const StudyData& b,
+                         std::size_t sweep_rows, bool pooled) {
+  const std::size_t rows = std::max<std::size_t>(1, sweep_rows) + (pooled ? 1 : 0);
+  for (const MetricColumn& ca : a.metrics) {
+    const MetricColumn* cb = find_column(b.metrics, ca.decl->name);
+    if (cb == nullptr || ca.decl->converged_only) continue;
+    std::vector<std::vector<double>> d(rows);
+    for (std::size_t i = 0; i < ca.values.size(); ++i) {
+      const double x = ca.values[i], y = cb->values[i];
+      if (std::isnan(x) || std::isnan(y)) continue;
+      d[static_cast<std::size_t>(a.sweep_index[i])].push_back(x - y);
+      if (pooled) d.back().push_back(x - y);
+    }
+    for (std::size_t r = 0; r < rows; ++r) {
+      const bool is_pooled = pooled && r + 1 == rows;
+      const int idx = sweep_rows == 0 || is_pooled ? -1 : static_cast<int>(r);
+      rep.metric_tests.push_back(paired_metric_test(
+          *ca.decl, d[r], idx, idx < 0 ? kNotANumber : a.sweep_values[r], rep.confidence));
+    }
+  }
+}
+
+// Holm over every row's two tests (and the pooled ones) and every metric's: the family-wise
+// rate stays ≤ alpha. Returns whether any is significant.
+bool holm_all(PairedReport& rep, double alpha) {
+  std::vector<CompareTest> all = rep.tests;
+  all.insert(all.end(), rep.metric_tests.begin(), rep.metric_tests.end());
+  const bool any = holm_verdicts(all, alpha);
+  const auto split = all.begin() + static_cast<std::ptrdiff_t>(rep.tests.size());
+  std::copy(all.begin(), split, rep.tests.begin());
+  std::copy(split, all.end(), rep.metric_tests.begin());
+  return any;
+}
+
 }  // namespace
 
 PairedReport compare_paired(const PairedData& a, const PairedData& b, double alpha,
@@ -441,6 +535,8 @@ PairedReport compare_paired(const PairedData& a, const PairedData& b, double alp
   rep.seed = a.data.config.seed;
   rep.pairing = std::move(pairing);
   rep.differences = config_differences(a.data.config, b.data.config);
+  rep.criteria_a = criteria_text(a.data.config);
+  rep.criteria_b = criteria_text(b.data.config);
   if (a.data.config.sweep) rep.sweep_parameter = a.data.config.sweep->parameter_name();
   if (!rep.pairing.paired) return rep;
 
@@ -516,8 +612,8 @@ PairedReport compare_paired(const PairedData& a, const PairedData& b, double alp
                     : fmt::format("the settling times are equal in all {} pairs", c.d.size()));
   }
 
-  // Holm over every row's two tests (and the pooled ones): the family-wise rate stays ≤ alpha.
-  rep.significant_any = holm_verdicts(rep.tests, alpha);
+  paired_metric_tests(rep, a.data, b.data, sweep_rows, pooled);
+  rep.significant_any = holm_all(rep, alpha);
   return rep;
 }
 
@@ -628,6 +724,34 @@ std::string tests_text(const PairedReport& rep) {
   return out;
 }
 
+// The paired tests of the metrics, Holm-adjusted with the others, with A − B.
+std::string metric_tests_text(const PairedReport& rep) {
+  if (rep.metric_tests.empty()) return "";
+  const int pct = static_cast<int>(std::lround(rep.confidence * 100.0));
+  std::string out = fmt::format(
+      "\nmetrics, A - B over the pairs (Wilcoxon signed-rank; Hodges-Lehmann estimate with its "
+      "{}% interval; angles in deg, rates in deg/s; Holm-adjusted with the tests above):\n",
+      pct);
+  for (const CompareTest& t : rep.metric_tests) {
+    const std::string label = paired_label(rep, t.sweep_index, t.sweep_value, t.sweep_value);
+    const std::string head = fmt::format("  {:<22}{}", t.test, label.empty() ? "" : " " + label);
+    if (std::isnan(t.p_value)) {
+      out += fmt::format("{}  not tested: {}\n", head, t.detail);
+      continue;
+    }
+    const MetricDecl* d = find_metric(t.test);
+    const double scale = d ? display_scale(d->dim) : 1.0;
+    const std::string unit =
+        d && *display_unit(d->dim) ? std::string(" ") + display_unit(d->dim) : "";
+    const CompareTest::Shift& hl = t.shifts.front();
+    out += fmt::format(
+        "{}  {:+.4g}{} [{:+.4g}, {:+.4g}]  p = {:.3g}  p_holm = {:.3g}  {}  ({} pairs)\n", head,
+        hl.estimate * scale, unit, hl.low * scale, hl.high * scale, t.p_value, t.p_adjusted,
+        t.significant ? "DIFFERENT" : "no significant difference", t.n_new);
+  }
+  return out;
+}
+
 // The discordant pairs, the first `list` of them listed.
 std::string discordant_text(const PairedReport& rep, std::size_t list) {
   std::string out;
@@ -660,9 +784,12 @@ std::string format_paired(const PairedReport& rep, std::size_t list) {
   if (!rep.pairing.paired) {
     return out + fmt::format("\nverdict: UNPAIRED — {}.\n", rep.pairing.mismatch);
   }
+  out += fmt::format("  A decided by: {}\n", rep.criteria_a);
+  if (rep.criteria_b != rep.criteria_a) out += fmt::format("  B decided by: {}\n", rep.criteria_b);
   out += pairing_text(rep);
   out += proportions_text(rep);
   out += tests_text(rep);
+  out += metric_tests_text(rep);
   out += discordant_text(rep, list);
   out += rep.significant_any
              ? fmt::format(
@@ -683,6 +810,8 @@ std::string paired_json(const PairedReport& rep, std::optional<std::size_t> list
       "\"paired\":{},\"mismatch\":{},",
       jstr(rep.a_path), jstr(rep.b_path), jnum(rep.alpha), jnum(rep.confidence), rep.seed,
       jbool(rep.pairing.paired), rep.pairing.paired ? "null" : jstr(rep.pairing.mismatch));
+  o += fmt::format("\"criteria\":{{\"a\":{},\"b\":{}}},", jstr(rep.criteria_a),
+                   jstr(rep.criteria_b));
   o += "\"checked_fields\":[";
   for (std::size_t i = 0; i < rep.pairing.checked_fields.size(); ++i)
     o += fmt::format("{}{}", i ? "," : "", jstr(rep.pairing.checked_fields[i]));
@@ -733,6 +862,17 @@ std::string paired_json(const PairedReport& rep, std::optional<std::size_t> list
         jbool(t.sweep_index < 0 && !rep.sweep_parameter.empty()), jnum(t.statistic),
         jnum(t.p_value), jnum(t.p_adjusted), jbool(!std::isnan(t.p_value)), jbool(t.significant),
         jstr(t.detail));
+  }
+  o += "],\"metric_tests\":[";
+  for (std::size_t i = 0; i < rep.metric_tests.size(); ++i) {
+    const CompareTest& t = rep.metric_tests[i];
+    o += fmt::format(
+        "{}{{\"test\":{},\"method\":{},\"sweep_index\":{},\"pooled\":{},\"statistic\":{},"
+        "\"p_value\":{},\"p_adjusted\":{},\"tested\":{},\"significant\":{},\"detail\":{}{}}}",
+        i ? "," : "", jstr(t.test), jstr(t.method), index_or_null(t.sweep_index),
+        jbool(t.sweep_index < 0 && !rep.sweep_parameter.empty()), jnum(t.statistic),
+        jnum(t.p_value), jnum(t.p_adjusted), jbool(!std::isnan(t.p_value)), jbool(t.significant),
+        jstr(t.detail), shifts_json(t));
   }
   const std::size_t shown = std::min(list.value_or(rep.discordant.size()), rep.discordant.size());
   o += fmt::format("],\"discordant_total\":{},\"discordant\":[", rep.discordant.size());

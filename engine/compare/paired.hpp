@@ -61,6 +61,15 @@ stats::TestResult wilcoxon_signed_rank(const std::vector<double>& d);
 // sample; NaN values are dropped.
 double hodges_lehmann(std::vector<double> d);
 
+// Distribution-free interval of the centre of a symmetric distribution that goes with the
+// Hodges–Lehmann estimate (Hollander & Wolfe, Nonparametric Statistical Methods, 3.2): with the
+// N = n(n + 1)/2 ordered Walsh averages W_(1) ≤ … ≤ W_(N) and k the largest rank with
+// P(W+ ≤ k − 1) ≤ (1 − c)/2 under the null distribution of the signed-rank statistic (exact for
+// n ≤ kWilcoxonExactLimit, otherwise k = ⌊N/2 − z σ⌋ with σ² = n(n+1)(2n+1)/24), the interval
+// is [W_(k), W_(N−k+1)]. Without such a k (n ≤ 5 at 95 %) it is [−inf, +inf]. Zeros are kept, as
+// for the estimate; NaN values are dropped; an empty sample gives [NaN, NaN].
+stats::Interval hodges_lehmann_interval(std::vector<double> d, double confidence);
+
 }  // namespace paired
 
 // What the paired comparison reads from one results file: the outcome data of `compare` and
@@ -125,6 +134,7 @@ struct PairedReport {
   PairingCheck pairing;
   // Every config field that differs: what the pair compares (or a warning for computation).
   std::vector<Difference> differences;
+  std::string criteria_a, criteria_b;  // criteria_text of each study
   std::string sweep_parameter;
   // One row per sweep row; with a sweep also the pooled row (sweep_index -1) last.
   std::vector<PairedRow> rows;
@@ -132,6 +142,11 @@ struct PairedReport {
   // adjusted together; sweep_index -1 is the whole study or the pooled rows.
   std::vector<CompareTest> tests;
   std::vector<DiscordantPair> discordant;  // every discordant pair, in row order
+  // The Wilcoxon signed-rank test of every continuous metric but t_settle (model/metrics.hpp)
+  // over the pairs where both runs define it, per row as `rows`, with the Hodges–Lehmann
+  // estimate of A − B and its interval (CompareTest::shifts, "hodges_lehmann"); Holm-adjusted
+  // together with `tests`.
+  std::vector<CompareTest> metric_tests;
   bool significant_any = false;
 };
 
