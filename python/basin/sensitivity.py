@@ -11,7 +11,17 @@ Inputs are ranked by |AUC − 0.5|. "Failed" is every outcome other than converg
 
 Each interval covers 0.5 with probability about `confidence` for an input unrelated to the
 outcome, so among m unrelated inputs about (1 − confidence)·m are flagged by chance (the
-false-alarm rate per input, measured in tests/python/sensitivity_test.py)."""
+false-alarm rate per input, measured in tests/python/sensitivity_test.py). The Wald interval
+needs both groups to be large enough: with fewer than MIN_PER_CLASS runs in either class no
+input is flagged and the output says why (with 1 converged run against 1999 failed, DeLong's
+variance of one placement value is 0 and nearly every input would be "significant").
+
+With `--metric NAME` (a continuous per-run metric: err_n_rms_window, torque_peak, t_settle,
+…, docs/STATISTICS.md) it ranks the inputs by their Spearman rank correlation with the metric
+over the runs where the metric is defined, with the partial rank correlation (PRCC, each input
+given all the others) beside it, both with percentile-bootstrap intervals from a fixed seed
+(basin.stats.rank_correlations). An input is flagged when the interval of ρ excludes 0; fewer
+than MIN_RUNS_METRIC runs flag nothing."""
 
 import argparse
 import json
@@ -25,15 +35,112 @@ from . import derived
 from . import stats as _stats
 
 
+# The fewest runs per outcome class for which the AUC's interval is used to flag an input.
+MIN_PER_CLASS = 10
+# The fewest runs with the metric defined for which rank correlations flag an input.
+MIN_RUNS_METRIC = 20
+
+# The continuous per-run metrics (as engine/model/metrics.cpp declares them): name →
+# (/samples field, column or None, "max" for the largest of three columns, SI unit, over).
+METRICS = {
+    "err_n_final": ("err_n_final", None, "rad"),
+    "err_m_final": ("err_m_final", None, "rad"),
+    "err_n_rms_window": ("err_n_rms_window", None, "rad"),
+    "err_m_rms_window": ("err_m_rms_window", None, "rad"),
+    "err_n_max_window": ("err_n_max_window", None, "rad"),
+    "err_m_max_window": ("err_m_max_window", None, "rad"),
+    "t_settle": ("t_settle", None, "s"),
+    "torque_peak": ("torque_peak", "max", "N*m"),
+    "torque_peak_x": ("torque_peak", 0, "N*m"),
+    "torque_peak_y": ("torque_peak", 1, "N*m"),
+    "torque_peak_z": ("torque_peak", 2, "N*m"),
+    "torque_rms": ("torque_rms", None, "N*m"),
+    "control_effort": ("control_effort", None, "N*m*s"),
+    "saturated_fraction": ("saturated_fraction", None, ""),
+    "omega_rel_max": ("omega_rel_max", None, "rad/s"),
+    "wheel_momentum_max": ("wheel_momentum_max", None, "N*m*s"),
+    "wheel_momentum_peak": ("wheel_momentum_peak", "max", "N*m*s"),
+    "wheel_momentum_peak_x": ("wheel_momentum_peak", 0, "N*m*s"),
+    "wheel_momentum_peak_y": ("wheel_momentum_peak", 1, "N*m*s"),
+    "wheel_momentum_peak_z": ("wheel_momentum_peak", 2, "N*m*s"),
+    "momentum_limit_time": ("momentum_limit_time", None, "s"),
+}
+
+
+def metric_values(r, name):
+    """The values of metric `name` per run [SI], NaN where it is not defined; raises KeyError
+    for an unknown name and InvalidResults when the file does not store it."""
+    field, col, _ = METRICS[name]
+    v = np.asarray(r.field(field), dtype=float)
+    if col == "max":
+        return v.max(axis=1)
+    return v[:, col] if col is not None else v
+
+
+def analyse_metric(r, metric, confidence=0.95, replicates=None):
+    """A DataFrame, one row per input ranked by |ρ|: input, label, units, rho, rho_low,
+    rho_high, prcc, prcc_low, prcc_high, flagged (the interval of ρ excludes 0), direction;
+    df.attrs: metric, n (runs with the metric defined), guard (why nothing is flagged, or
+    None)."""
+    import warnings
+
+    y = metric_values(r, metric)
+    ins = derived.inputs(r)
+    x = np.column_stack([v for _, v, _, _ in ins]) if ins else np.empty((y.size, 0))
+    kw = {} if replicates is None else {"replicates": replicates}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        c = _stats.rank_correlations(x, y, confidence, **kw)
+    guard = None
+    if c["n"] < MIN_RUNS_METRIC:
+        guard = (f"only {c['n']} runs have {metric} defined (and every input finite); at least "
+                 f"{MIN_RUNS_METRIC} are needed to flag an input")
+    rows = []
+    for j, (name, _, units, label) in enumerate(ins):
+        rho = float(c["rho"][j])
+        flagged = bool(guard is None and np.isfinite(rho)
+                       and (c["rho_low"][j] > 0.0 or c["rho_high"][j] < 0.0))
+        direction = ("" if not np.isfinite(rho) else
+                     f"higher → larger {metric}" if rho > 0 else
+                     f"higher → smaller {metric}" if rho < 0 else "none")
+        rows.append(dict(input=name, label=label, units=units, rho=rho,
+                         rho_low=float(c["rho_low"][j]), rho_high=float(c["rho_high"][j]),
+                         prcc=float(c["prcc"][j]), prcc_low=float(c["prcc_low"][j]),
+                         prcc_high=float(c["prcc_high"][j]), flagged=flagged,
+                         direction=direction))
+    cols = ["input", "label", "units", "rho", "rho_low", "rho_high", "prcc", "prcc_low",
+            "prcc_high", "flagged", "direction"]
+    df = pd.DataFrame(rows, columns=cols)
+    if len(df):
+        df["strength"] = df["rho"].abs()
+        df = df.sort_values("strength", ascending=False, na_position="last", kind="mergesort")
+        df = df.drop(columns="strength").reset_index(drop=True)
+    df.attrs.update(metric=metric, units=METRICS[metric][2], n=c["n"], n_runs=int(y.size),
+                    guard=guard, confidence=confidence)
+    return df
+
+
+def auc_guard(n_converged, n_failed):
+    """Why the AUC of no input may be flagged at these group sizes, or None."""
+    if n_converged == 0 or n_failed == 0:
+        return "every run has the same outcome class (all converged or all failed)"
+    if min(n_converged, n_failed) < MIN_PER_CLASS:
+        return (f"too few runs in one class ({n_converged} converged, {n_failed} failed; at "
+                f"least {MIN_PER_CLASS} of each are needed): no input is flagged")
+    return None
+
+
 def analyse(r, bins=10, confidence=0.95):
     """A DataFrame, one row per input ranked by |AUC − 0.5|: input, label, units, auc, ci_low,
     ci_high, se, n_converged, n_failed, separates (the CI excludes 0.5), direction; and in
     df.attrs["binned"] {input: DataFrame of binned P(converged)}."""
     conv = r.field("outcome") == 0
+    guard = auc_guard(int(conv.sum()), int((~conv).sum()))
     rows, binned = [], {}
     for name, v, units, label in derived.inputs(r):
         a = _stats.auc_delong(v[conv], v[~conv], confidence)
-        sep = bool(np.isfinite(a["auc"]) and (a["ci_low"] > 0.5 or a["ci_high"] < 0.5))
+        sep = bool(guard is None and np.isfinite(a["auc"])
+                   and (a["ci_low"] > 0.5 or a["ci_high"] < 0.5))
         direction = ("" if not np.isfinite(a["auc"]) else
                      "higher → converged" if a["auc"] > 0.5 else
                      "lower → converged" if a["auc"] < 0.5 else "none")
@@ -51,6 +158,7 @@ def analyse(r, bins=10, confidence=0.95):
     df.attrs["confidence"] = confidence
     df.attrs["n_converged"] = int(conv.sum())
     df.attrs["n_failed"] = int((~conv).sum())
+    df.attrs["guard"] = guard
     return df
 
 
@@ -63,7 +171,7 @@ def to_json(r, df):
            "study": r.name, "partial": bool(r.partial), "confidence": df.attrs["confidence"],
            "auc_definition": "P(X_converged > X_failed) + 0.5 P(tie); CI: DeLong, Wald",
            "n_converged": df.attrs["n_converged"], "n_failed": df.attrs["n_failed"],
-           "inputs": []}
+           "min_per_class": MIN_PER_CLASS, "guard": df.attrs.get("guard"), "inputs": []}
     for rank, row in enumerate(df.itertuples(index=False), start=1):
         b = df.attrs["binned"][row.input]
         out["inputs"].append({
@@ -84,8 +192,8 @@ def to_text(r, df):
              + (" (unfinished study: the journal's runs so far)" if r.partial else ""),
              f"AUC = P(input of a converged run > that of a failed run); {c:.0%} DeLong CI; "
              "* = CI excludes 0.5", ""]
-    if df.attrs["n_converged"] == 0 or df.attrs["n_failed"] == 0:
-        lines.append("no AUC: every run has the same outcome class (all converged or all failed)")
+    if df.attrs.get("guard"):
+        lines.append(f"not flagged: {df.attrs['guard']}")
     hdr = f"{'rank':>4}  {'input':28s} {'AUC':>6}  {'CI':>15}  direction"
     lines += [hdr, "-" * len(hdr)]
     for i, row in enumerate(df.itertuples(index=False), start=1):
@@ -95,6 +203,46 @@ def to_text(r, df):
         mark = "*" if row.separates else " "
         lines.append(f"{i:>4}  {row.input:28s} {row.auc:6.3f}{mark} [{row.ci_low:.3f}, "
                      f"{row.ci_high:.3f}]  {row.direction}")
+    return "\n".join(lines) + "\n"
+
+
+def metric_to_json(r, df):
+    out = {"schema": "basin-sensitivity", "schema_version": 1, "file": r.path,
+           "study": r.name, "partial": bool(r.partial), "confidence": df.attrs["confidence"],
+           "metric": df.attrs["metric"], "units": df.attrs["units"], "n": df.attrs["n"],
+           "n_runs": df.attrs["n_runs"], "min_runs": MIN_RUNS_METRIC, "guard": df.attrs["guard"],
+           "method": "Spearman rank correlation and partial rank correlation; percentile "
+                     f"bootstrap, {_stats.BOOTSTRAP_REPLICATES} resamples, seed "
+                     f"{_stats.BOOTSTRAP_SEED}",
+           "inputs": []}
+    for rank, row in enumerate(df.itertuples(index=False), start=1):
+        out["inputs"].append({
+            "rank": rank, "input": row.input, "label": row.label, "units": row.units,
+            **{k: _num(float(getattr(row, k))) for k in
+               ("rho", "rho_low", "rho_high", "prcc", "prcc_low", "prcc_high")},
+            "flagged": bool(row.flagged), "direction": row.direction})
+    return json.dumps(out, indent=1, allow_nan=False) + "\n"
+
+
+def metric_to_text(r, df):
+    c, m = df.attrs["confidence"], df.attrs["metric"]
+    lines = [f"{r.path}: which sampled inputs drive {m}",
+             f"{df.attrs['n']} of {df.attrs['n_runs']} runs with {m} defined"
+             + (" (unfinished study: the journal's runs so far)" if r.partial else ""),
+             f"rho: Spearman rank correlation; PRCC: partial rank correlation given the other "
+             f"inputs; {c:.0%} bootstrap CIs; * = CI of rho excludes 0", ""]
+    if df.attrs["guard"]:
+        lines.append(f"not flagged: {df.attrs['guard']}")
+    hdr = f"{'rank':>4}  {'input':28s} {'rho':>6}  {'CI':>15}  {'PRCC':>6}  {'CI':>15}  direction"
+    lines += [hdr, "-" * len(hdr)]
+    for i, row in enumerate(df.itertuples(index=False), start=1):
+        if not math.isfinite(row.rho):
+            lines.append(f"{i:>4}  {row.input:28s}      -")
+            continue
+        mark = "*" if row.flagged else " "
+        lines.append(f"{i:>4}  {row.input:28s} {row.rho:+6.3f}{mark} [{row.rho_low:+.3f}, "
+                     f"{row.rho_high:+.3f}]  {row.prcc:+6.3f}  [{row.prcc_low:+.3f}, "
+                     f"{row.prcc_high:+.3f}]  {row.direction}")
     return "\n".join(lines) + "\n"
 
 
@@ -161,6 +309,9 @@ def main(argv=None):
     ap.add_argument("--overwrite", action="store_true", help="let --plot replace an existing file")
     ap.add_argument("--bins", type=int, default=10, help="quantile bins per input (default 10)")
     ap.add_argument("--confidence", type=float, default=0.95, help="CI level (default 0.95)")
+    ap.add_argument("--metric", metavar="NAME", choices=sorted(METRICS),
+                    help="rank the inputs by their rank correlation with this continuous "
+                    "metric instead of the AUC between converged and failed runs")
     # `basin sensitivity` claims the figure's file itself and passes its temporary's descriptor.
     ap.add_argument("--plot-fd", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -195,6 +346,18 @@ def _run(args):
     except ImportError as e:
         sys.stderr.write(f"basin sensitivity: error: {e}\n")
         return 3
+    if args.metric:
+        if args.plot:
+            sys.stderr.write("basin sensitivity: error: --plot is not drawn for --metric\n")
+            return 2
+        try:
+            df = analyse_metric(r, args.metric, args.confidence)
+        except InvalidResults as e:
+            sys.stderr.write(f"basin sensitivity: error: {e} (the metric {args.metric} is not "
+                             "stored in this file)\n")
+            return 2
+        sys.stdout.write(metric_to_json(r, df) if args.json else metric_to_text(r, df))
+        return 0
     df = analyse(r, args.bins, args.confidence)
     if args.plot:
         from .plots import save

@@ -129,3 +129,91 @@ def binned_fraction(x, success, bins=10, confidence=0.95):
         res["ci_low"].append(lo)
         res["ci_high"].append(hi)
     return res
+
+
+def _rank_columns(a):
+    """Midranks along axis −2 of an array [..., n, k] (ties get their mean rank)."""
+    try:
+        from scipy.stats import rankdata
+
+        return rankdata(a, axis=-2)
+    except ImportError:  # the package needs only numpy; scipy is faster
+        flat = a.reshape(-1, a.shape[-2], a.shape[-1])
+        out = np.empty(flat.shape)
+        for b in range(flat.shape[0]):
+            for j in range(flat.shape[2]):
+                out[b, :, j] = _midranks(flat[b, :, j])
+        return out.reshape(a.shape)
+
+
+def _rank_correlations_batch(ranks):
+    """For ranks [B, n, k + 1] (the metric last): Spearman ρ of each input with the metric and
+    the partial rank correlation (PRCC) of each input given every other input, −P_jy /
+    sqrt(P_jj P_yy) with P the inverse of the rank correlation matrix; arrays [B, k], NaN where
+    a column is constant or the matrix is singular."""
+    bsz, n, k1 = ranks.shape
+    k = k1 - 1
+    z = ranks - ranks.mean(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = z / np.sqrt((z * z).sum(axis=1, keepdims=True))
+        c = np.einsum("bni,bnj->bij", z, z)
+    rho = c[:, :k, k]
+    prcc = np.full((bsz, k), math.nan)
+    good = np.all(np.isfinite(c), axis=(1, 2))
+    if n > k + 2 and good.any():
+        cg = c[good]
+        # A singular matrix (an input that is a function of the others) gives no PRCC.
+        ok = np.linalg.cond(cg) < 1e12
+        if ok.any():
+            p = np.linalg.inv(cg[ok])
+            diag = np.einsum("bii->bi", p)
+            with np.errstate(invalid="ignore"):
+                vals = -p[:, :k, k] / np.sqrt(diag[:, :k] * diag[:, k:])
+            idx = np.flatnonzero(good)[ok]
+            prcc[idx] = vals
+    return rho, prcc
+
+
+BOOTSTRAP_REPLICATES = 1000
+BOOTSTRAP_SEED = 20261224
+
+
+def rank_correlations(x, y, confidence=0.95, replicates=BOOTSTRAP_REPLICATES,
+                      seed=BOOTSTRAP_SEED):
+    """Spearman rank correlation and partial rank correlation of each input column of x
+    (shape [n, k]) with the metric y (shape [n]), over the rows where every value is finite,
+    with percentile-bootstrap intervals at `confidence`: `replicates` resamples of the rows with
+    replacement, ranks recomputed in each, generated from a fixed seed (so an analysis is
+    reproducible). Returns dict(n, rho, rho_low, rho_high, prcc, prcc_low, prcc_high), arrays of
+    length k."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y) & np.all(np.isfinite(x), axis=1)
+    data = np.column_stack([x[ok], y[ok]])
+    n, k = data.shape[0], x.shape[1]
+    nan = np.full(k, math.nan)
+    out = dict(n=int(n), rho=nan, rho_low=nan, rho_high=nan, prcc=nan, prcc_low=nan,
+               prcc_high=nan)
+    if n < 3 or k == 0:
+        return out
+    rho, prcc = _rank_correlations_batch(_rank_columns(data[None]))
+    rng = np.random.default_rng(seed)
+    lo_q, hi_q = 0.5 * (1.0 - confidence), 0.5 * (1.0 + confidence)
+    boot_rho, boot_prcc = [], []
+    chunk = max(1, min(replicates, 2_000_000 // max(1, n * (k + 1))))  # bounded memory
+    done = 0
+    while done < replicates:
+        b = min(chunk, replicates - done)
+        sample = data[rng.integers(0, n, (b, n))]
+        r_b, p_b = _rank_correlations_batch(_rank_columns(sample))
+        boot_rho.append(r_b)
+        boot_prcc.append(p_b)
+        done += b
+    boot_rho, boot_prcc = np.concatenate(boot_rho), np.concatenate(boot_prcc)
+    with np.errstate(invalid="ignore"):
+        out.update(rho=rho[0], prcc=prcc[0],
+                   rho_low=np.nanquantile(boot_rho, lo_q, axis=0),
+                   rho_high=np.nanquantile(boot_rho, hi_q, axis=0),
+                   prcc_low=np.nanquantile(boot_prcc, lo_q, axis=0),
+                   prcc_high=np.nanquantile(boot_prcc, hi_q, axis=0))
+    return out
