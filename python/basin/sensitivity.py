@@ -240,9 +240,10 @@ def metric_to_text(r, df):
             lines.append(f"{i:>4}  {row.input:28s}      -")
             continue
         mark = "*" if row.flagged else " "
+        prcc = (f"{row.prcc:+6.3f}  [{row.prcc_low:+.3f}, {row.prcc_high:+.3f}]"
+                if math.isfinite(row.prcc) else f"{'-':>6}  {'(a function of another)':>16}")
         lines.append(f"{i:>4}  {row.input:28s} {row.rho:+6.3f}{mark} [{row.rho_low:+.3f}, "
-                     f"{row.rho_high:+.3f}]  {row.prcc:+6.3f}  [{row.prcc_low:+.3f}, "
-                     f"{row.prcc_high:+.3f}]  {row.direction}")
+                     f"{row.rho_high:+.3f}]  {prcc}  {row.direction}")
     return "\n".join(lines) + "\n"
 
 

@@ -174,6 +174,24 @@ def _rank_correlations_batch(ranks):
     return rho, prcc
 
 
+def _independent_columns(ranks):
+    """A mask of the columns of ranks [n, k] that are not (to 1e-9) a monotone function of an
+    earlier kept column."""
+    k = ranks.shape[1]
+    keep = np.ones(k, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = np.corrcoef(ranks, rowvar=False).reshape(k, k)
+    for j in range(k):
+        if not np.isfinite(c[j, j]):
+            keep[j] = False
+            continue
+        for i in range(j):
+            if keep[i] and abs(c[i, j]) > 1.0 - 1e-9:
+                keep[j] = False
+                break
+    return keep
+
+
 BOOTSTRAP_REPLICATES = 1000
 BOOTSTRAP_SEED = 20261224
 
@@ -196,7 +214,16 @@ def rank_correlations(x, y, confidence=0.95, replicates=BOOTSTRAP_REPLICATES,
                prcc_high=nan)
     if n < 3 or k == 0:
         return out
-    rho, prcc = _rank_correlations_batch(_rank_columns(data[None]))
+    ranks = _rank_columns(data[None])
+    # The partial correlation given an input that is a function of another (K and K_rel at a
+    # fixed inertia, a plant moment and K under K_rel) is undefined: such an input (its rank
+    # correlation with an earlier one is ±1 to 1e-9) is left out of every PRCC and has none.
+    keep = _independent_columns(ranks[0, :, :k])
+    cols = np.append(np.flatnonzero(keep), k)
+    rho, _ = _rank_correlations_batch(ranks)
+    _, prcc_kept = _rank_correlations_batch(ranks[:, :, cols])
+    prcc = np.full((1, k), math.nan)
+    prcc[:, keep] = prcc_kept
     rng = np.random.default_rng(seed)
     lo_q, hi_q = 0.5 * (1.0 - confidence), 0.5 * (1.0 + confidence)
     boot_rho, boot_prcc = [], []
@@ -205,7 +232,10 @@ def rank_correlations(x, y, confidence=0.95, replicates=BOOTSTRAP_REPLICATES,
     while done < replicates:
         b = min(chunk, replicates - done)
         sample = data[rng.integers(0, n, (b, n))]
-        r_b, p_b = _rank_correlations_batch(_rank_columns(sample))
+        rb = _rank_columns(sample)
+        r_b, _ = _rank_correlations_batch(rb)
+        p_b = np.full((b, k), math.nan)
+        p_b[:, keep] = _rank_correlations_batch(rb[:, :, cols])[1]
         boot_rho.append(r_b)
         boot_prcc.append(p_b)
         done += b
