@@ -17,9 +17,10 @@ std::vector<MetricColumn> read_metric_columns(const ResultsReader& r, std::size_
     const std::vector<double> raw = r.read_f64(ds);
     const std::size_t width = d.component < 0 ? 1 : 3;
     if (raw.size() != rows * width)
-      throw std::runtime_error(fmt::format("{}: {} has {} values, expected {} ({} rows x {}); the "
-                                           "file is damaged",
-                                           r.path(), ds, raw.size(), rows * width, rows, width));
+      throw std::runtime_error(
+          fmt::format("{}: {} has {} values, expected {} ({} rows x {}); the "
+                      "file is damaged",
+                      r.path(), ds, raw.size(), rows * width, rows, width));
     MetricColumn c;
     c.decl = &d;
     c.values.resize(rows);

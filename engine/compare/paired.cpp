@@ -704,7 +704,9 @@ std::string tests_text(const PairedReport& rep) {
   std::string out;
   std::size_t m = 0;
   for (const CompareTest& t : rep.tests) m += !std::isnan(t.p_value);
-  out += fmt::format("\ntests (Holm-adjusted over {} p-values, alpha = {}):\n", m, rep.alpha);
+  for (const CompareTest& t : rep.metric_tests) m += !std::isnan(t.p_value);
+  out += fmt::format("\ntests (Holm-adjusted over {} p-values{}, alpha = {}):\n", m,
+                     rep.metric_tests.empty() ? "" : ", the metrics' below included", rep.alpha);
   for (std::size_t i = 0; i < rep.tests.size(); ++i) {
     const CompareTest& t = rep.tests[i];
     const PairedRow& r = rep.rows[i / 2];

@@ -841,7 +841,6 @@ KeyDecl metric_bounds_key() {
     if (c.requirements.metrics.empty()) return std::nullopt;
     return text(c);
   };
-  d.unset = [](const StudyConfig&) { return std::string("metrics: none"); };
   d.text = text;
   d.shown = [text](const StudyConfig& c) -> std::optional<std::string> {
     if (c.requirements.metrics.empty()) return std::nullopt;

@@ -155,7 +155,8 @@ std::optional<MetricBound> parse_metric_bound(std::string_view text, std::string
   const MetricDecl* decl = find_metric(b.metric);
   if (decl == nullptr) {
     std::string names;
-    for (const MetricDecl& d : metric_decls()) names += fmt::format("{}{}", names.empty() ? "" : ", ", d.name);
+    for (const MetricDecl& d : metric_decls())
+      names += fmt::format("{}{}", names.empty() ? "" : ", ", d.name);
     error = fmt::format("\"{}\": unknown metric `{}`; the metrics are {}", s, b.metric, names);
     return std::nullopt;
   }
@@ -163,8 +164,8 @@ std::optional<MetricBound> parse_metric_bound(std::string_view text, std::string
   if (stat != "max") {
     const double pct = std::stod(stat.substr(1));
     if (!(pct > 0.0 && pct < 100.0)) {
-      error = fmt::format("\"{}\": the quantile {} is not in (0, 100) %; e.g. p95 or p99.73", s,
-                          stat);
+      error =
+          fmt::format("\"{}\": the quantile {} is not in (0, 100) %; e.g. p95 or p99.73", s, stat);
       return std::nullopt;
     }
     b.q = pct / 100.0;

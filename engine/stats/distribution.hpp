@@ -43,9 +43,9 @@ inline constexpr std::array<double, 4> kReportedQuantiles{0.5, 0.95, 0.99, 0.997
 // The distribution of a metric over the runs where it is defined (NaN values are left out and
 // counted in n_undefined).
 struct MetricSummary {
-  std::uint64_t n = 0;            // finite or infinite values
-  std::uint64_t n_undefined = 0;  // NaN values (the metric is not defined for that run)
-  double mean = 0.0, max = 0.0;   // NaN for n = 0; mean is +inf when a value is
+  std::uint64_t n = 0;                // finite or infinite values
+  std::uint64_t n_undefined = 0;      // NaN values (the metric is not defined for that run)
+  double mean = 0.0, max = 0.0;       // NaN for n = 0; mean is +inf when a value is
   std::vector<QuantileCI> quantiles;  // at kReportedQuantiles
 };
 MetricSummary summarize(std::vector<double> values, double confidence);

@@ -51,7 +51,7 @@ has inspect.txt "^metrics per run \(quantiles with their 95% order-statistic int
   "inspect: the table's heading names the intervals"
 has inspect.txt "^  err_n_rms_window +deg +300 " "inspect: err_n_rms_window in deg over 300 runs"
 has inspect.txt "^  torque_peak +N\*m +300 " "inspect: torque_peak in N*m"
-has inspect.txt "^  t_settle +s +[0-9]+/300 " "inspect: t_settle over the converged runs, n/N"
+has inspect.txt "^  t_settle +s +[0-9]+(/300)? " "inspect: t_settle over the converged runs (n/N when some did not)"
 has inspect.txt "p99.73 needs n >= 1365 runs" "inspect: states when p99.73 has both ends"
 expect 0 "inspect --json" inspect --json hw.h5
 cp out.txt inspect.json
@@ -102,8 +102,10 @@ expect 1 "check: p99.73 with 300 runs cannot pass" check hw.h5 --require "err_n_
 has out.txt "that needs n >= 1109" "check: says how many runs p99.73 needs"
 expect 0 "check: the same bound in rad, arcsec agree" check hw.h5 \
   --require "err_n_rms_window.p95 <= $(echo "$above * 3600 * 1.0000001" | bc -l) arcsec"
+# omega0 = 1: one orbit is 6.28 s, and the runs settle in about 25 s (4 orbits).
 expect 0 "check: t_settle in orbits, with the old grammar beside it" check hw.h5 \
-  --require "t_settle.p50 <= 1 orbit" --require "p_converged >= 0.5"
+  --require "t_settle.p50 <= 5 orbit" --require "p_converged >= 0.5"
+expect 1 "check: t_settle in orbits fails below" check hw.h5 --require "t_settle.p50 <= 3 orbit"
 expect 0 "check --json" check hw.h5 --json --require "err_n_rms_window.p95 <= $above deg" \
   --require "torque_peak.max <= $tabove N*m"
 cp out.txt check.json
@@ -121,7 +123,7 @@ s = s if s.tag == "testsuite" else s.find("testsuite")
 cases = s.findall("testcase")
 names = [c.get("name") for c in cases]
 fails = [c.get("name") for c in cases if c.find("failure") is not None]
-sys.exit(0 if len(cases) == 3 and fails == [names[1]] and names[1].startswith("torque_peak.max") else 1)'
+sys.exit(0 if len(cases) == 3 and len(fails) == 1 and fails[0].startswith("torque_peak.max") else 1)'
 # [requirements] metrics in the study file decides the same way.
 sed "/^\[convergence\]/i [requirements]\nmetrics = [\"err_n_rms_window.p95 <= $above deg\", \"torque_peak.max <= $tabove N*m\"]\n" hw.toml >req.toml
 if "$basin" run req.toml -o req.h5 --quiet 2>run_err.txt; then

@@ -305,3 +305,40 @@ TEST_CASE("compare_paired: a study against itself and a clear difference", "[pai
   CHECK(unpaired.tests.empty());
   CHECK(paired_json(unpaired, std::nullopt).find("\"verdict\":\"unpaired\"") != std::string::npos);
 }
+
+TEST_CASE("Hodges-Lehmann interval: the exact ranks of the signed-rank table", "[paired]") {
+  // n = 10 at 95 %: P(W+ <= 8) = 25/1024 = 0.0244 <= 0.025 < P(W+ <= 9) = 0.0322, so k = 9 and
+  // the interval is [W_(9), W_(47)] of the 55 Walsh averages (Hollander & Wolfe's table: 47).
+  // The averages of these d were sorted by Python: W_(9) = 0.1, W_(47) = 2.2.
+  const std::vector<double> d{1.5, -0.3, 2.2, 0.7, 3.1, -1.2, 0.4, 1.9, 2.8, 0.1};
+  const basin::stats::Interval ci = basin::paired::hodges_lehmann_interval(d, 0.95);
+  CHECK(ci.low == 0.1);
+  CHECK(ci.high == 2.2);
+  const double hl = basin::paired::hodges_lehmann(d);
+  CHECK(ci.low <= hl);
+  CHECK(hl <= ci.high);
+  // n = 5: P(W+ <= 0) = 1/32 > 0.025, no finite interval.
+  const auto five = basin::paired::hodges_lehmann_interval({1, 2, 3, 4, 5}, 0.95);
+  CHECK(std::isinf(five.low));
+  CHECK(std::isinf(five.high));
+}
+
+TEST_CASE("Hodges-Lehmann interval covers the centre at least at its confidence (statistical)",
+          "[paired][statistical]") {
+  // Symmetric differences N(0.3, 1), n = 80 (the normal-approximation branch above 50) and
+  // n = 30 (exact), 1500 repetitions each, seed fixed: the miss rate must stay below 5 % + 3
+  // standard errors (0.0169); a correct implementation exceeds it with probability < 0.2 %.
+  std::mt19937_64 rng(424242);
+  std::normal_distribution<double> g(0.3, 1.0);
+  for (std::size_t n : {30u, 80u}) {
+    int miss = 0;
+    for (int r = 0; r < 1500; ++r) {
+      std::vector<double> d(n);
+      for (double& x : d) x = g(rng);
+      const auto ci = basin::paired::hodges_lehmann_interval(d, 0.95);
+      miss += !(ci.low <= 0.3 && 0.3 <= ci.high);
+    }
+    INFO("n = " << n << ": " << miss << " misses of 1500");
+    CHECK(miss <= static_cast<int>(1500 * (0.05 + 0.0169)));
+  }
+}

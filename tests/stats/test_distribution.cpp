@@ -139,9 +139,10 @@ TEST_CASE("quantile_bound_test: known counts, the maximum and undefined values",
   CHECK_FALSE(quantile_bound_test(x, 0.95, 1e9, 0.95).pass);
 }
 
-TEST_CASE("quantile_bound_test: a failing requirement passes at most 1 - c of the time "
-          "(statistical)",
-          "[stats][distribution][statistical]") {
+TEST_CASE(
+    "quantile_bound_test: a failing requirement passes at most 1 - c of the time "
+    "(statistical)",
+    "[stats][distribution][statistical]") {
   // Uniform(0, 1) with the bound at the true 0.95-quantile minus 0.002 (the requirement fails
   // slightly): the pass rate must stay below 5 %; 3000 repetitions of n = 1000, the check
   // allows 5 % + 3 standard errors (0.0119), false alarm < 0.2 %.
