@@ -155,6 +155,11 @@ std::vector<Difference> config_differences(const StudyConfig& a, const StudyConf
     } else {
       out.push_back({f.key, va, vb, fatal, false});
     }
+    // An unset optional key ("(unset)") says so itself.
+    if (f.applies) {
+      out.back().unused_new = va != "(unset)" && !f.applies(a);
+      out.back().unused_base = vb != "(unset)" && !f.applies(b);
+    }
   }
   return out;
 }
@@ -406,14 +411,14 @@ std::string format_report(const CompareReport& rep) {
                ? "\nconfig differences that change the study (--force: compared anyway):\n"
                : "\nconfig differences that change the study:\n";
     for (const Difference* d : fatal) {
-      out += fmt::format("  {}: new {}, baseline {}{}\n", d->key, d->new_value, d->base_value,
+      out += fmt::format("  {}: new {}, baseline {}{}\n", d->key, d->new_text(), d->base_text(),
                          d->structural ? "  (rows cannot be paired)" : "");
     }
   }
   if (!warn.empty()) {
     out += "\nconfig differences that should not change the results (warning):\n";
     for (const Difference* d : warn) {
-      out += fmt::format("  {}: new {}, baseline {}\n", d->key, d->new_value, d->base_value);
+      out += fmt::format("  {}: new {}, baseline {}\n", d->key, d->new_text(), d->base_text());
     }
   }
   if (!rep.compatible) {

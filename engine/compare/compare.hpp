@@ -49,6 +49,12 @@ struct Difference {
   // Differences that make the studies structurally incomparable even when forced: the
   // sweep's parameter or number of values (there is no pairing of rows).
   bool structural = false;
+  // The key plays no part in that study (ConfigField::applies): a gain its law does not use,
+  // the dwell under the window rule. The reports say "(unused)" beside the value.
+  bool unused_new = false, unused_base = false;
+  // "1 (unused)" for people.
+  std::string new_text() const { return new_value + (unused_new ? " (unused)" : ""); }
+  std::string base_text() const { return base_value + (unused_base ? " (unused)" : ""); }
 };
 std::vector<Difference> config_differences(const StudyConfig& new_config,
                                            const StudyConfig& base_config);

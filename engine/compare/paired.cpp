@@ -657,11 +657,11 @@ std::string pairing_text(const PairedReport& rep) {
   out += treatment.empty() ? "\nthe configs do not differ in what they test\n"
                            : "\nwhat the pairs compare (config differences):\n";
   for (const Difference* d : treatment)
-    out += fmt::format("  {}: A {}, B {}\n", d->key, d->new_value, d->base_value);
+    out += fmt::format("  {}: A {}, B {}\n", d->key, d->new_text(), d->base_text());
   if (!warn.empty()) {
     out += "config differences that should not change the results (warning):\n";
     for (const Difference* d : warn)
-      out += fmt::format("  {}: A {}, B {}\n", d->key, d->new_value, d->base_value);
+      out += fmt::format("  {}: A {}, B {}\n", d->key, d->new_text(), d->base_text());
   }
   return out;
 }

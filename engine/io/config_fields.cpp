@@ -18,7 +18,11 @@ const std::vector<ConfigField>& config_fields() {
   static const std::vector<ConfigField> fields = [] {
     std::vector<ConfigField> f;
     for (const KeyDecl& d : config_schema())
-      if (d.text) f.push_back({d.dotted(), d.role, d.text, d.covers});
+      if (d.text) {
+        auto shown = d.shown;
+        f.push_back({d.dotted(), d.role, d.text, d.covers,
+                     [shown](const StudyConfig& c) { return !shown || shown(c).has_value(); }});
+      }
     return f;
   }();
   return fields;

@@ -22,6 +22,10 @@ struct ConfigField {
   // Other keys whose value this field's text covers (`integrator.orbits` is another way of
   // writing `integrator.t_final`).
   std::vector<std::string> covers = {};
+  // Whether the key plays a part in `cfg` (the schema's `shown` gives a value): false for a
+  // gain the law does not use (kp of the seed's laws, K of quaternion_pd with kp), the dwell
+  // under the window rule, the wheels of a rigid plant.
+  std::function<bool(const StudyConfig&)> applies = {};
 };
 
 // Every field, the perturbations' keys included: the schema's keys with a text.
