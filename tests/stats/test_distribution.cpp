@@ -203,3 +203,22 @@ TEST_CASE("metric bounds: the grammar, units and messages", "[stats][metrics]") 
   CHECK_FALSE(basin::parse_metric_bound("t_settle.p100 <= 5 s", error));
   CHECK(basin::parse_metric_bound("saturated_fraction.p95 <= 0.1", error));
 }
+
+TEST_CASE("mann_whitney: its false-alarm rate under the null is alpha (statistical)",
+          "[stats][distribution][statistical]") {
+  // Two samples of one continuous distribution (n = 40 and 60), 4000 repetitions, seed fixed:
+  // the rejection rate at 0.05 must lie within 5 % ± 1.03 % (3 standard errors), which a correct
+  // test leaves with probability < 0.3 % (the normal approximation is good at these sizes).
+  std::mt19937_64 rng(2468);
+  std::normal_distribution<double> g(0.0, 1.0);
+  int rejections = 0;
+  const int reps = 4000;
+  for (int r = 0; r < reps; ++r) {
+    std::vector<double> a(40), b(60);
+    for (double& x : a) x = g(rng);
+    for (double& x : b) x = g(rng);
+    rejections += mann_whitney(a, b).p_value <= 0.05;
+  }
+  INFO("rejections " << rejections << " of " << reps);
+  CHECK(std::abs(rejections / static_cast<double>(reps) - 0.05) <= 0.0103);
+}
