@@ -350,9 +350,15 @@ void print_metrics_text(const ResultsReader& r) {
              stats::min_n_two_sided(0.99, m.confidence));
 }
 
-void inspect_text(const ResultsReader& r) {
+void inspect_text(const ResultsReader& r, bool metrics) {
   print_summary_text(r);
-  print_metrics_text(r);
+  if (metrics)
+    print_metrics_text(r);
+  else
+    fmt::print(
+        "\nper-run metric distributions (pointing, torque, saturation, settle time): "
+        "basin inspect {}\n",
+        r.path());
   if (r.exists("/sweep")) print_sweep_text(r);
   if (r.exists("/equilibria")) print_equilibria_text(r);
   if (r.exists("/forced_orbit")) print_forced_orbit_text(r);
@@ -624,7 +630,7 @@ std::vector<std::string> record_differences(const RunRecord& a, const RunRecord&
 
 }  // namespace
 
-void print_inspect(const std::string& path, bool json) {
+void print_inspect(const std::string& path, bool json, bool metrics) {
   const ResultsReader r = open_results(path);
   if (r.exists("/part") && !r.exists("/summary"))  // a part file of `basin run --shard`
     throw UsageError(fmt::format(
@@ -635,7 +641,7 @@ void print_inspect(const std::string& path, bool json) {
     if (json)
       inspect_json(r);
     else
-      inspect_text(r);
+      inspect_text(r, metrics);
   } catch (const RuntimeFailure&) {
     throw;
   } catch (const std::exception& e) {

@@ -49,7 +49,7 @@ void add_merge_command(CLI::App& app, int& exit_code) {
     if (!args->quiet)
       fmt::print(stderr, "basin: merged {} parts, {} runs, in {:.2f} s → {}\n", rep.parts, rep.rows,
                  rep.seconds, rep.output);
-    print_inspect(rep.output, false);
+    print_inspect(rep.output, false, /*metrics=*/false);
     exit_code = 0;
   });
 }

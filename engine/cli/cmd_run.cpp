@@ -115,7 +115,7 @@ void add_run_command(CLI::App& app, int& exit_code) {
       fmt::print("part {}: {} runs → {}{}\n", to_string(*opt.shard), rep.rows_total, rep.output,
                  rep.already_complete ? " (already complete)" : "");
     else
-      print_inspect(rep.output, false);
+      print_inspect(rep.output, false, /*metrics=*/false);  // the table is `basin inspect`'s
     exit_code = 0;
   });
 }
