@@ -43,12 +43,14 @@
 // the journal.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "model/record.hpp"
 
@@ -142,5 +144,19 @@ class ResultsJournal {
   std::string notice_;
   bool needs_repair_ = false;  // the file has bytes past the verified records
 };
+
+// Reads the journal in blocks of 8192 records and calls f(row, record) for each row in order:
+// one block is all the memory it needs, whatever the number of rows.
+template <class F>
+void for_each_journal_row(const ResultsJournal& j, F&& f) {
+  constexpr std::size_t kBlock = 8192;
+  std::vector<RunRecord> buf(static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, j.rows())));
+  for (std::uint64_t first = 0; first < j.rows(); first += kBlock) {
+    const std::size_t n =
+        static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, j.rows() - first));
+    j.read(first, n, buf.data());
+    for (std::size_t i = 0; i < n; ++i) f(first + i, static_cast<const RunRecord&>(buf[i]));
+  }
+}
 
 }  // namespace basin

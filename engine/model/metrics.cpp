@@ -23,6 +23,8 @@ const char* si_unit(MetricDimension d) {
       return "N*m";
     case MetricDimension::momentum:
       return "N*m*s";
+    case MetricDimension::energy:
+      return "J";
     case MetricDimension::fraction:
       return "";
   }
@@ -107,6 +109,7 @@ const std::vector<UnitEntry>& unit_table() {
       {D::torque, "uN*m", 1e-6},
       {D::momentum, "N*m*s", 1.0},
       {D::momentum, "mN*m*s", 1e-3},
+      {D::energy, "J", 1.0},
       {D::fraction, "", 1.0},
       {D::fraction, "%", 0.01},
   };

@@ -13,9 +13,18 @@
 namespace basin {
 
 // What a metric measures, which fixes its SI unit and the units a bound may be written in.
-enum class MetricDimension : unsigned char { angle, rate, time, torque, momentum, fraction };
+// (energy: only `basin estimate --failure` names one, "V0 > 52 J"; no metric_decls() entry.)
+enum class MetricDimension : unsigned char {
+  angle,
+  rate,
+  time,
+  torque,
+  momentum,
+  energy,
+  fraction
+};
 
-// The SI unit a metric is stored and computed in: "rad", "rad/s", "s", "N*m", "N*m*s", "".
+// The SI unit a metric is stored and computed in: "rad", "rad/s", "s", "N*m", "N*m*s", "J", "".
 const char* si_unit(MetricDimension d);
 // The unit the text of `basin inspect` shows it in ("deg" for an angle, "deg/s" for a rate,
 // otherwise the SI unit), and the factor from SI to it.
@@ -58,7 +67,7 @@ std::optional<MetricBound> parse_metric_bound(std::string_view text, std::string
 // The factor that turns a value in `unit` into the SI unit of `dim`, or nothing when the unit
 // does not measure that dimension. Angles: rad, deg, arcmin, arcsec; rates: rad/s, deg/s;
 // times: s, min, h, orbit (2π/ω0, `orbit_period` seconds); torques: N*m, mN*m, uN*m; momenta:
-// N*m*s, mN*m*s; fractions: "" or "%".
+// N*m*s, mN*m*s; energies: J; fractions: "" or "%".
 std::optional<double> unit_factor(MetricDimension dim, std::string_view unit, double orbit_period);
 // The units unit_factor accepts for `dim`, for messages: "rad, deg, arcmin, arcsec".
 std::string accepted_units(MetricDimension dim);

@@ -6,19 +6,21 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <optional>
 #include <regex>
 
 #include "model/math.hpp"
+#include "model/metrics.hpp"
 
 namespace basin {
 
 namespace {
 
-enum class Dim { time, angle, rate, torque, momentum, energy, ratio };
-
+// The per-run outputs a condition may name, read from the run's outputs (a run of `basin
+// estimate` has no file); their dimensions and units are model/metrics.hpp's.
 struct Metric {
   const char* name;
-  Dim dim;
+  MetricDimension dim;
   double (*get)(const RunOutputs&);
 };
 
@@ -26,71 +28,35 @@ double max3(const double* v) {
   return std::max({v[0], v[1], v[2]});
 }
 
-// The per-run outputs a condition may name (model/record.hpp, docs/RESULTS.md#samples).
+using D = MetricDimension;
+
+// model/record.hpp, docs/RESULTS.md#samples.
 constexpr Metric kMetrics[] = {
-    {"t_settle", Dim::time, [](const RunOutputs& o) { return o.t_settle; }},
-    {"t_end", Dim::time, [](const RunOutputs& o) { return o.t_end; }},
-    {"err_n_final", Dim::angle, [](const RunOutputs& o) { return o.err_n_final; }},
-    {"err_m_final", Dim::angle, [](const RunOutputs& o) { return o.err_m_final; }},
-    {"err_n_rms_window", Dim::angle, [](const RunOutputs& o) { return o.err_n_rms_window; }},
-    {"err_m_rms_window", Dim::angle, [](const RunOutputs& o) { return o.err_m_rms_window; }},
-    {"err_n_max_window", Dim::angle, [](const RunOutputs& o) { return o.err_n_max_window; }},
-    {"err_m_max_window", Dim::angle, [](const RunOutputs& o) { return o.err_m_max_window; }},
-    {"V0", Dim::energy, [](const RunOutputs& o) { return o.V0; }},
-    {"V_final", Dim::energy, [](const RunOutputs& o) { return o.V_final; }},
-    {"invariant_drift", Dim::ratio, [](const RunOutputs& o) { return o.invariant_drift; }},
-    {"wheel_momentum_max", Dim::momentum, [](const RunOutputs& o) { return o.wheel_momentum_max; }},
-    {"omega_rel_max", Dim::rate, [](const RunOutputs& o) { return o.omega_rel_max; }},
-    {"torque_peak", Dim::torque, [](const RunOutputs& o) { return max3(o.torque_peak); }},
-    {"torque_rms", Dim::torque, [](const RunOutputs& o) { return o.torque_rms; }},
-    {"control_effort", Dim::momentum, [](const RunOutputs& o) { return o.control_effort; }},
-    {"saturated_fraction", Dim::ratio, [](const RunOutputs& o) { return o.saturated_fraction; }},
-    {"wheel_momentum_peak", Dim::momentum,
+    {"t_settle", D::time, [](const RunOutputs& o) { return o.t_settle; }},
+    {"t_end", D::time, [](const RunOutputs& o) { return o.t_end; }},
+    {"err_n_final", D::angle, [](const RunOutputs& o) { return o.err_n_final; }},
+    {"err_m_final", D::angle, [](const RunOutputs& o) { return o.err_m_final; }},
+    {"err_n_rms_window", D::angle, [](const RunOutputs& o) { return o.err_n_rms_window; }},
+    {"err_m_rms_window", D::angle, [](const RunOutputs& o) { return o.err_m_rms_window; }},
+    {"err_n_max_window", D::angle, [](const RunOutputs& o) { return o.err_n_max_window; }},
+    {"err_m_max_window", D::angle, [](const RunOutputs& o) { return o.err_m_max_window; }},
+    {"V0", D::energy, [](const RunOutputs& o) { return o.V0; }},
+    {"V_final", D::energy, [](const RunOutputs& o) { return o.V_final; }},
+    {"invariant_drift", D::fraction, [](const RunOutputs& o) { return o.invariant_drift; }},
+    {"wheel_momentum_max", D::momentum, [](const RunOutputs& o) { return o.wheel_momentum_max; }},
+    {"omega_rel_max", D::rate, [](const RunOutputs& o) { return o.omega_rel_max; }},
+    {"torque_peak", D::torque, [](const RunOutputs& o) { return max3(o.torque_peak); }},
+    {"torque_rms", D::torque, [](const RunOutputs& o) { return o.torque_rms; }},
+    {"control_effort", D::momentum, [](const RunOutputs& o) { return o.control_effort; }},
+    {"saturated_fraction", D::fraction, [](const RunOutputs& o) { return o.saturated_fraction; }},
+    {"wheel_momentum_peak", D::momentum,
      [](const RunOutputs& o) { return max3(o.wheel_momentum_peak); }},
-    {"momentum_limit_time", Dim::time, [](const RunOutputs& o) { return o.momentum_limit_time; }},
-    {"n_steps", Dim::ratio, [](const RunOutputs& o) { return static_cast<double>(o.n_steps); }},
-    {"n_rhs", Dim::ratio, [](const RunOutputs& o) { return static_cast<double>(o.n_rhs); }},
+    {"momentum_limit_time", D::time, [](const RunOutputs& o) { return o.momentum_limit_time; }},
+    {"n_steps", D::fraction, [](const RunOutputs& o) { return static_cast<double>(o.n_steps); }},
+    {"n_rhs", D::fraction, [](const RunOutputs& o) { return static_cast<double>(o.n_rhs); }},
 };
 
-struct Unit {
-  const char* name;
-  Dim dim;
-  double factor;  // value in the study's units = number × factor (0: the orbit period)
-};
-
-constexpr Unit kUnits[] = {
-    {"s", Dim::time, 1.0},          {"min", Dim::time, 60.0},
-    {"h", Dim::time, 3600.0},       {"orbit", Dim::time, 0.0},
-    {"orbits", Dim::time, 0.0},     {"rad", Dim::angle, 1.0},
-    {"deg", Dim::angle, kPi / 180}, {"arcsec", Dim::angle, kPi / 648000},
-    {"rad/s", Dim::rate, 1.0},      {"deg/s", Dim::rate, kPi / 180},
-    {"N*m", Dim::torque, 1.0},      {"mN*m", Dim::torque, 1e-3},
-    {"N*m*s", Dim::momentum, 1.0},  {"mN*m*s", Dim::momentum, 1e-3},
-    {"J", Dim::energy, 1.0},        {"", Dim::ratio, 1.0},
-    {"%", Dim::ratio, 0.01},
-};
-
-const char* dim_units(Dim d) {
-  switch (d) {
-    case Dim::time:
-      return "s, min, h or orbit";
-    case Dim::angle:
-      return "rad, deg or arcsec";
-    case Dim::rate:
-      return "rad/s or deg/s";
-    case Dim::torque:
-      return "N*m or mN*m";
-    case Dim::momentum:
-      return "N*m*s or mN*m*s";
-    case Dim::energy:
-      return "J";
-    case Dim::ratio:
-      return "no unit or %";
-  }
-  return "";
-}
-
-const Metric& find_metric(const std::string& name, const std::string& expr) {
+const Metric& failure_metric_named(const std::string& name, const std::string& expr) {
   for (const Metric& m : kMetrics)
     if (name == m.name) return m;
   std::string known;
@@ -99,12 +65,11 @@ const Metric& find_metric(const std::string& name, const std::string& expr) {
       fmt::format("--failure \"{}\": no per-run metric \"{}\"; one of {}", expr, name, known));
 }
 
-double unit_factor(const Metric& m, const std::string& unit, const std::string& expr,
-                   const StudyConfig& cfg) {
-  for (const Unit& u : kUnits)
-    if (unit == u.name && u.dim == m.dim) return u.factor > 0.0 ? u.factor : 2.0 * kPi / cfg.omega0;
+double bound_factor(const Metric& m, const std::string& unit, const std::string& expr,
+                    const StudyConfig& cfg) {
+  if (const std::optional<double> f = unit_factor(m.dim, unit, kTwoPi / cfg.omega0)) return *f;
   throw ConfigError(fmt::format("--failure \"{}\": \"{}\" is not a unit of {} ({})", expr, unit,
-                                m.name, dim_units(m.dim)));
+                                m.name, accepted_units(m.dim)));
 }
 
 double outcome_score(const RunOutputs& out, const StudyConfig& cfg) {
@@ -141,7 +106,7 @@ FailureCondition parse_failure(const std::string& expr, const StudyConfig& cfg) 
         "<=), e.g. \"t_settle > 300 s\", \"err_n_max_window > 0.1 deg\", or \"outcome != "
         "converged\"",
         expr));
-  const Metric& metric = find_metric(m[1].str(), expr);
+  const Metric& metric = failure_metric_named(m[1].str(), expr);
   char* end = nullptr;
   const std::string number = m[3].str();
   const double value = std::strtod(number.c_str(), &end);
@@ -149,7 +114,7 @@ FailureCondition parse_failure(const std::string& expr, const StudyConfig& cfg) 
     throw ConfigError(fmt::format("--failure \"{}\": \"{}\" is not a number", expr, number));
   f.metric = metric.name;
   f.op = m[2].str();
-  const double factor = unit_factor(metric, m[4].str(), expr, cfg);
+  const double factor = bound_factor(metric, m[4].str(), expr, cfg);
   f.bound = value * factor;
   f.scale = f.bound != 0.0 ? std::abs(f.bound) : factor;
   return f;
@@ -157,7 +122,7 @@ FailureCondition parse_failure(const std::string& expr, const StudyConfig& cfg) 
 
 double failure_metric(const FailureCondition& f, const RunOutputs& out) {
   if (f.outcome) return kNaN;
-  return find_metric(f.metric, f.text).get(out);
+  return failure_metric_named(f.metric, f.text).get(out);
 }
 
 double failure_score(const FailureCondition& f, const RunOutputs& out, const StudyConfig& cfg) {

@@ -16,19 +16,6 @@ namespace basin {
 
 namespace {
 
-// Reads the journal in blocks and calls f(row, record) for each row in order.
-template <class F>
-void for_each_row(const ResultsJournal& j, F&& f) {
-  constexpr std::size_t kBlock = 8192;
-  std::vector<RunRecord> buf(kBlock);
-  for (std::uint64_t first = 0; first < j.rows(); first += kBlock) {
-    const std::size_t n =
-        static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, j.rows() - first));
-    j.read(first, n, buf.data());
-    for (std::size_t i = 0; i < n; ++i) f(first + i, buf[i]);
-  }
-}
-
 // The `count` rows of largest (worst) or smallest (best) metric, ties to the lower row.
 KeptRows ranked_rows(const TrajectoryKeep& keep, const ResultsJournal& journal) {
   const SampleField* f = ranking_field(keep.metric);
@@ -43,7 +30,7 @@ KeptRows ranked_rows(const TrajectoryKeep& keep, const ResultsJournal& journal) 
   std::vector<std::pair<double, std::uint64_t>> heap;  // the best-ranked so far, a max-heap of
                                                        // `before`: its top is the last kept
   KeptRows out;
-  for_each_row(journal, [&](std::uint64_t row, const RunRecord& rec) {
+  for_each_journal_row(journal, [&](std::uint64_t row, const RunRecord& rec) {
     const double v = ranking_value(*f, rec);
     if (std::isnan(v)) return;
     ++out.matched;
@@ -143,7 +130,7 @@ KeptRows select_kept_rows(const TrajectoryKeep& keep, const ResultsJournal& jour
     out.matched = out.rows.size();
     return out;
   }
-  for_each_row(journal, [&](std::uint64_t row, const RunRecord& rec) {
+  for_each_journal_row(journal, [&](std::uint64_t row, const RunRecord& rec) {
     const bool match = keep.by == By::failed ? rec.out.outcome != Outcome::converged
                                              : rec.out.outcome == keep.outcome;
     if (!match) return;

@@ -43,19 +43,6 @@ double attitude_distance(const Vec3& a1, const Vec3& b1, const Vec3& a2, const V
   return std::max(angle_between(a1, a2), angle_between(b1, b2));
 }
 
-// Reads the journal in blocks and calls f(record) for each row in order.
-template <class F>
-void for_each_record(const ResultsJournal& j, F&& f) {
-  constexpr std::size_t kBlock = 8192;
-  std::vector<RunRecord> buf(kBlock);
-  for (std::uint64_t first = 0; first < j.rows(); first += kBlock) {
-    const std::size_t n =
-        static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, j.rows() - first));
-    j.read(first, n, buf.data());
-    for (std::size_t i = 0; i < n; ++i) f(buf[i]);
-  }
-}
-
 struct Counts {
   std::array<std::uint64_t, kOutcomeCount> by_outcome{};
   std::uint64_t n = 0, certified = 0;
@@ -620,7 +607,7 @@ std::vector<Table> build_tables(const StudyPlan& plan, const ResultsJournal& jou
   for (Counts& c : per_sweep) c.keep_t_settle = cfg.sweep.has_value();
   AttractorCensus census(cfg);
   double omega_max = 0.0, K_rel_min = kInf, K_rel_max = -kInf;
-  for_each_record(journal, [&](const RunRecord& r) {
+  for_each_journal_row(journal, [&](std::uint64_t, const RunRecord& r) {
     all.add(r);
     per_sweep[static_cast<std::size_t>(r.sweep_index)].add(r);
     census.add(r);
@@ -650,7 +637,7 @@ std::vector<Table> build_tables(const StudyPlan& plan, const ResultsJournal& jou
           ? default_basin_maps(cfg, omega_max * (1.0 + 1e-12), K_rel_min, K_rel_max)
           : cfg.basin_maps;
   for (const BasinMapSpec& s : specs) maps.emplace_back(s, cfg.sweep ? n_sweep : 0);
-  for_each_record(journal, [&](const RunRecord& r) {
+  for_each_journal_row(journal, [&](std::uint64_t, const RunRecord& r) {
     for (BasinMap& m : maps) m.add(r, cfg);
   });
   for (const BasinMap& m : maps) tables.push_back(m.table(cfg.confidence));

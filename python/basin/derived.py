@@ -66,6 +66,19 @@ def pointing_orbital(r, which="alpha0"):
     return np.stack([ex @ n, b @ n, a @ n], axis=1)
 
 
+def equal_area(v):
+    """(X, Y): unit vectors v (rows) on the Lambert azimuthal equal-area projection centred on
+    (0, 0, 1): the centre is (0, 0, 1), the rim of radius 2 its antipode, and equal areas of the
+    sphere equal areas of the disc."""
+    z = np.clip(v[:, 2], -1.0, 1.0)
+    rho = np.sqrt(np.maximum(2.0 * (1.0 - z), 0.0))
+    h = np.hypot(v[:, 0], v[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        X = np.where(h > 0, rho * v[:, 0] / h, 0.0)
+        Y = np.where(h > 0, rho * v[:, 1] / h, 0.0)
+    return X, Y
+
+
 # /samples fields that are results of a run, never inputs (docs/RESULTS.md, "Outputs"): for
 # files before format 4, which do not say so themselves (their `role` attribute).
 OUTPUTS = {

@@ -287,12 +287,7 @@ def attitude_sphere(r):
     v = derived.pointing_orbital(r)
     code = r.field("outcome").astype(int)
     sw = r.samples["sweep_index"].to_numpy()
-    z = np.clip(v[:, 2], -1.0, 1.0)
-    rho = np.sqrt(np.maximum(2.0 * (1.0 - z), 0.0))
-    h = np.hypot(v[:, 0], v[:, 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        X = np.where(h > 0, rho * v[:, 0] / h, 0.0)
-        Y = np.where(h > 0, rho * v[:, 1] / h, 0.0)
+    X, Y = derived.equal_area(v)
     rows = _pick(_rows_sorted(r), 6)
     ncol = min(len(rows), 3)
     nrow = int(math.ceil(len(rows) / ncol))
