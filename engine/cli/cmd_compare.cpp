@@ -41,7 +41,7 @@ StudyData load_or_fail(const std::string& path) {
 struct CompareArgs {
   std::string new_path, base_path, junit;  // the new study under test, its baseline
   double alpha = 0.01;
-  bool json = false, force = false, paired = false, overwrite = false;
+  bool json = false, force = false, paired = false, overwrite = false, sequential = false;
   std::optional<std::size_t> list;  // --paired: discordant pairs to list
 };
 
@@ -234,6 +234,26 @@ struct PlanArgs {
 
 }  // namespace
 
+// The tests assume two independent samples. The same file, or two files of one seed, share
+// their random draws sample for sample: legal, but the verdict means little.
+void warn_unless_independent(const CompareArgs& args, const StudyData& new_study,
+                             const StudyData& base) {
+  std::error_code ec;
+  if (std::filesystem::equivalent(args.new_path, args.base_path, ec) && !ec) {
+    fmt::print(stderr,
+               "basin: warning: {} and {} are the same file: its samples are compared with "
+               "themselves, so the comparison cannot find anything; compare a new run with "
+               "a baseline\n",
+               args.new_path, args.base_path);
+  } else if (new_study.config.seed == base.config.seed) {
+    fmt::print(stderr,
+               "basin: warning: {} and {} were run with the same seed ({}): their samples "
+               "share random numbers and are not independent, so the tests' false-alarm "
+               "rates do not hold; run one of them with another [study] seed\n",
+               args.new_path, args.base_path, new_study.config.seed);
+  }
+}
+
 void add_compare_command(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<CompareArgs>();
   CLI::App* cmd = app.add_subcommand(
@@ -257,6 +277,10 @@ void add_compare_command(CLI::App& app, int& exit_code) {
                 "compare even when the configs differ in law, distributions, gains, horizon or "
                 "tolerances (then the test asks whether the two configurations behave "
                 "differently)");
+  cmd->add_flag("--sequential", args->sequential,
+                "anytime-valid: P(converged) by confidence sequences, valid however often the "
+                "studies were looked at (the default for a file stopped by `basin run --until`); "
+                "the fixed-sample tests are skipped");
   cmd->add_flag("--paired", args->paired,
                 "paired comparison of two studies run with the same seed (common random "
                 "numbers): refused unless every sample has the same initial conditions in both");
@@ -271,6 +295,7 @@ void add_compare_command(CLI::App& app, int& exit_code) {
     }
     if (args->paired) {
       if (!args->junit.empty()) throw UsageError("compare: --junit does not apply to --paired");
+      if (args->sequential) throw UsageError("compare: --sequential does not apply to --paired");
       if (args->force) {
         throw UsageError(
             "compare: --force does not apply to --paired (the paired comparison refuses "
@@ -285,23 +310,9 @@ void add_compare_command(CLI::App& app, int& exit_code) {
     OutputFile junit = claim_junit(args->junit, args->overwrite, {args->new_path, args->base_path});
     const StudyData new_study = load_or_fail(args->new_path);
     const StudyData base = load_or_fail(args->base_path);
-    // The tests assume two independent samples. The same file, or two files of one seed,
-    // share their random draws sample for sample: legal, but the verdict means little.
-    std::error_code ec;
-    if (std::filesystem::equivalent(args->new_path, args->base_path, ec) && !ec) {
-      fmt::print(stderr,
-                 "basin: warning: {} and {} are the same file: its samples are compared with "
-                 "themselves, so the comparison cannot find anything; compare a new run with "
-                 "a baseline\n",
-                 args->new_path, args->base_path);
-    } else if (new_study.config.seed == base.config.seed) {
-      fmt::print(stderr,
-                 "basin: warning: {} and {} were run with the same seed ({}): their samples "
-                 "share random numbers and are not independent, so the tests' false-alarm "
-                 "rates do not hold; run one of them with another [study] seed\n",
-                 args->new_path, args->base_path, new_study.config.seed);
-    }
-    const CompareReport rep = compare_studies(new_study, base, args->alpha, args->force);
+    warn_unless_independent(*args, new_study, base);
+    const CompareReport rep =
+        compare_studies(new_study, base, args->alpha, args->force, args->sequential);
     if (args->json) {
       fmt::print("{}", report_json(rep));
       for (const Difference& d : rep.differences) {

@@ -22,11 +22,35 @@ namespace basin::cli {
 namespace {
 
 struct RunArgs {
-  std::string study, output, shard;
+  std::string study, output, shard, until;
   int threads = 0;
   std::uint64_t samples = 0;
   bool resume = false, overwrite = false, quiet = false;
 };
+
+// What `basin run` prints once its study is complete (or stopped by its rule).
+void report_run(const RunArgs& args, const RunnerOptions& opt, const RunnerReport& rep) {
+  if (rep.already_complete && !args.quiet)
+    fmt::print(stderr,
+               "basin: {} is already complete (the same study: config, seed, --samples{}); "
+               "nothing to resume\n",
+               rep.output, opt.shard ? ", --shard" : "");
+  else if (!args.quiet)
+    fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_done,
+               rep.rows_run_now, rep.seconds, rep.output);
+  if (opt.until && !rep.already_complete)
+    fmt::print(stderr, "basin: {} \"{}\" after {} of at most {} runs: {}{}\n",
+               rep.until_met ? "stopped: the rule held:" : "the rule did not hold:",
+               opt.until->text, rep.rows_done, rep.rows_total, rep.until_state,
+               rep.until_met && rep.rows_done < rep.rows_total
+                   ? fmt::format(". {} keeps the runs for --resume under another rule", rep.partial)
+                   : std::string());
+  if (opt.shard)
+    fmt::print("part {}: {} runs → {}{}\n", to_string(*opt.shard), rep.rows_total, rep.output,
+               rep.already_complete ? " (already complete)" : "");
+  else
+    print_inspect(rep.output, false, /*metrics=*/false);  // the table is `basin inspect`'s
+}
 
 }  // namespace
 
@@ -50,8 +74,20 @@ void add_run_command(CLI::App& app, int& exit_code) {
                   "run only shard K of N (K/N) and write a part file for `basin merge` "
                   "(docs/CLUSTER.md)")
       ->check(not_empty());
+  cmd->add_option("--until", args->until,
+                  "stop at the first block of 100 runs where the rule holds, judged by "
+                  "anytime-valid confidence sequences: \"p_converged.halfwidth <= X\" or "
+                  "\"decided\" (every [requirements] entry passes or fails); [study] samples "
+                  "(or --samples) is the most it runs. --resume continues under a new rule "
+                  "(docs/STATISTICS.md)")
+      ->check(not_empty());
   cmd->callback([args, &exit_code] {
     RunnerOptions opt;
+    if (!args->until.empty()) {
+      std::string error;
+      opt.until = parse_stopping_rule(args->until, error);
+      if (!opt.until) throw UsageError(error);
+    }
     if (!args->shard.empty()) opt.shard = parse_shard(args->shard);
     opt.output = args->output;
     opt.threads = args->threads;
@@ -63,6 +99,10 @@ void add_run_command(CLI::App& app, int& exit_code) {
     // Under mpirun/srun with several processes: one study over all of them (docs/CLUSTER.md).
     const MpiLaunch launch = detect_mpi_launch();
     const bool use_mpi = launch.launched && launch.size != 1 && mpi_built();
+    if (use_mpi && opt.until)
+      throw UsageError(
+          "run: --until runs in one process (its stop row is decided in row order); "
+          "start it without mpirun/srun");
     if (launch.launched && launch.size > 1 && !mpi_built())
       throw ConfigError(fmt::format(
           "this basin was built without MPI (CMake found no MPI, or BASIN_MPI=OFF), but an MPI "
@@ -95,27 +135,16 @@ void add_run_command(CLI::App& app, int& exit_code) {
     if (rep.interrupted) {
       fmt::print(stderr,
                  "basin: interrupted after {} of {} runs; {} holds them. Finish with:\n"
-                 "  basin run {}{}{} --resume{}\n",
+                 "  basin run {}{}{}{} --resume{}\n",
                  rep.rows_done, rep.rows_total, rep.partial, args->study,
                  args->shard.empty() ? std::string() : fmt::format(" --shard {}", args->shard),
                  args->samples ? fmt::format(" --samples {}", args->samples) : std::string(),
+                 args->until.empty() ? std::string() : fmt::format(" --until \"{}\"", args->until),
                  args->output.empty() ? std::string() : fmt::format(" -o {}", args->output));
       exit_code = interrupted_exit_code();  // 130 SIGINT, 143 SIGTERM
       return;
     }
-    if (rep.already_complete && !args->quiet)
-      fmt::print(stderr,
-                 "basin: {} is already complete (the same study: config, seed, --samples{}); "
-                 "nothing to resume\n",
-                 rep.output, opt.shard ? ", --shard" : "");
-    else if (!args->quiet)
-      fmt::print(stderr, "basin: {} runs ({} now) in {:.1f} s → {}\n", rep.rows_total,
-                 rep.rows_run_now, rep.seconds, rep.output);
-    if (opt.shard)
-      fmt::print("part {}: {} runs → {}{}\n", to_string(*opt.shard), rep.rows_total, rep.output,
-                 rep.already_complete ? " (already complete)" : "");
-    else
-      print_inspect(rep.output, false, /*metrics=*/false);  // the table is `basin inspect`'s
+    report_run(*args, opt, rep);
     exit_code = 0;
   });
 }

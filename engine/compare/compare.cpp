@@ -14,6 +14,7 @@
 #include "io/json.hpp"
 #include "io/results_file.hpp"
 #include "stats/distribution.hpp"
+#include "stats/sequential.hpp"
 
 namespace basin {
 namespace {
@@ -79,6 +80,8 @@ StudyData load_study_data(const std::string& h5_path) {
   StudyData d;
   d.path = h5_path;
   d.config = parse_study_config(reader.attr_string("/", "config"), h5_path + " (stored config)");
+  if (reader.has_attr("/", "stopping_rules"))
+    d.stopping_rules = reader.attr_string("/", "stopping_rules");
   d.outcome = reader.read_i64("/samples/outcome");
   d.t_settle = reader.read_f64("/samples/t_settle");
   const std::size_t n = d.outcome.size();
@@ -170,7 +173,8 @@ namespace {
 
 // P(converged) of one sweep row in both studies (a of the new study, b of the baseline), with
 // their intervals and the interval of the difference.
-ProportionRow proportion_row(int idx, double value, const Row& a, const Row& b, double confidence) {
+ProportionRow proportion_row(int idx, double value, const Row& a, const Row& b, double confidence,
+                             bool sequential) {
   const std::uint64_t na = a.n(), nb = b.n();
   ProportionRow pr;
   pr.sweep_index = idx;
@@ -179,10 +183,49 @@ ProportionRow proportion_row(int idx, double value, const Row& a, const Row& b, 
   pr.n_new = na;
   pr.k_base = b.counts[0];
   pr.n_base = nb;
+  if (sequential) {
+    const double alpha = 1.0 - confidence;
+    pr.ci_new = stats::bernoulli_confidence_sequence(pr.k_new, na, alpha);
+    pr.ci_base = stats::bernoulli_confidence_sequence(pr.k_base, nb, alpha);
+    pr.ci_diff = stats::difference_confidence_sequence(pr.k_new, na, pr.k_base, nb, alpha);
+    return pr;
+  }
   pr.ci_new = stats::clopper_pearson(pr.k_new, na, confidence);
   pr.ci_base = stats::clopper_pearson(pr.k_base, nb, confidence);
   pr.ci_diff = stats::newcombe_difference(pr.k_new, na, pr.k_base, nb, confidence);
   return pr;
+}
+
+// The anytime-valid test of P(converged) new = baseline: its p-value is the least alpha whose
+// sequence of the difference (stats::difference_confidence_sequence) excludes 0, found by
+// bisection in log alpha; valid however often the studies were looked at.
+stats::TestResult sequential_difference_test(const ProportionRow& pr) {
+  const auto excludes = [&](double alpha) {
+    const stats::Interval c =
+        stats::difference_confidence_sequence(pr.k_new, pr.n_new, pr.k_base, pr.n_base, alpha);
+    return c.low > 0.0 || c.high < 0.0;
+  };
+  stats::TestResult r;
+  r.name = "confidence_sequence";
+  r.statistic = double(pr.k_new) / double(pr.n_new) - double(pr.k_base) / double(pr.n_base);
+  constexpr double floor = 1e-16, top = 1.0 - 1e-9;
+  if (!excludes(top)) {
+    r.p_value = 1.0;
+  } else if (excludes(floor)) {
+    r.p_value = floor;
+  } else {
+    double lo = std::log(floor), hi = std::log(top);  // excludes(e^hi), not excludes(e^lo)
+    for (int i = 0; i < 60; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (excludes(std::exp(mid)) ? hi : lo) = mid;
+    }
+    r.p_value = std::exp(hi);
+  }
+  r.detail = fmt::format(
+      "anytime-valid: the least alpha whose confidence sequence of the difference excludes 0 "
+      "({}/{} against {}/{})",
+      pr.k_new, pr.n_new, pr.k_base, pr.n_base);
+  return r;
 }
 
 // The entries of one sweep row's tests, appended to `tests`: a test that was run, or one that
@@ -221,6 +264,22 @@ class RowTests {
   int idx_;
   double value_;
 };
+
+// A sequential comparison's row: the anytime-valid test of P(converged); the fixed-sample
+// tests are not valid for studies looked at after every block, so they are skipped.
+void sequential_test_row(std::vector<CompareTest>& tests, const ProportionRow& pr) {
+  RowTests row(tests, pr.sweep_index, pr.sweep_value);
+  if (pr.n_new == 0 || pr.n_base == 0) {
+    row.skip("p_converged", "confidence_sequence", "no runs in one of the studies");
+    return;
+  }
+  row.add("p_converged", sequential_difference_test(pr));
+  const std::string why =
+      "a fixed-sample test is not valid for studies looked at after every block (--sequential, "
+      "or a file stopped by --until)";
+  row.skip("outcomes", "outcome_homogeneity", why);
+  row.skip("t_settle", "ks_two_sample", why);
+}
 
 // The tests of one sweep row (a of the new study, b of the baseline, pr their proportions):
 // P(converged), the outcome distribution and the settling time of the converged runs.
@@ -304,7 +363,7 @@ void test_metrics(std::vector<CompareTest>& tests, const StudyData& a, const Stu
 }  // namespace
 
 CompareReport compare_studies(const StudyData& new_study, const StudyData& base, double alpha,
-                              bool force) {
+                              bool force, bool sequential) {
   if (!(alpha > 0.0 && alpha < 1.0)) {
     throw std::invalid_argument(
         fmt::format("compare_studies: alpha must be in (0, 1), got {}", alpha));
@@ -315,6 +374,7 @@ CompareReport compare_studies(const StudyData& new_study, const StudyData& base,
   rep.alpha = alpha;
   rep.confidence = 1.0 - alpha;
   rep.forced = force;
+  rep.sequential = sequential || new_study.sequential() || base.sequential();
   rep.differences = config_differences(new_study.config, base.config);
   rep.criteria_new = criteria_text(new_study.config);
   rep.criteria_base = criteria_text(base.config);
@@ -336,7 +396,11 @@ CompareReport compare_studies(const StudyData& new_study, const StudyData& base,
     const int idx = sweep ? static_cast<int>(s) : -1;
     const double value = sweep ? new_study.sweep_values[s] : kNotANumber;
     rep.proportions.push_back(
-        proportion_row(idx, value, rows_new[s], rows_base[s], rep.confidence));
+        proportion_row(idx, value, rows_new[s], rows_base[s], rep.confidence, rep.sequential));
+    if (rep.sequential) {
+      sequential_test_row(rep.tests, rep.proportions.back());
+      continue;
+    }
     test_row(rep.tests, rep.proportions.back(), rows_new[s], rows_base[s]);
     if (rep.proportions.back().n_new > 0 && rep.proportions.back().n_base > 0)
       test_metrics(rep.tests, new_study, base, s, idx, value, rep.confidence);
@@ -432,10 +496,16 @@ std::string format_report(const CompareReport& rep) {
   }
 
   const int pct = static_cast<int>(std::lround(rep.confidence * 100.0));
-  out += fmt::format(
-      "\nP(converged), {}% Clopper-Pearson intervals; difference new - baseline "
-      "with its {}% Newcombe interval:\n",
-      pct, pct);
+  if (rep.sequential)
+    out += fmt::format(
+        "\nP(converged), {}% anytime-valid confidence sequences (valid however often the "
+        "studies were looked at); difference new - baseline with its {}% sequence:\n",
+        pct, pct);
+  else
+    out += fmt::format(
+        "\nP(converged), {}% Clopper-Pearson intervals; difference new - baseline "
+        "with its {}% Newcombe interval:\n",
+        pct, pct);
   for (const ProportionRow& r : rep.proportions) {
     const std::string label = row_label(rep.sweep_parameter, r.sweep_index, r.sweep_value);
     const double pn = r.n_new ? double(r.k_new) / double(r.n_new) : kNotANumber;
@@ -494,8 +564,8 @@ std::string report_json(const CompareReport& rep) {
                    jstr(rep.base_path), jnum(rep.alpha), jnum(rep.confidence));
   // A forced comparison ran over fatal differences: the configs are not compatible, and the
   // keys it overrode are listed (docs/JSON.md).
-  o += fmt::format("\"compatible\":{},\"forced\":{},", jbool(rep.compatible && !rep.forced),
-                   jbool(rep.forced));
+  o += fmt::format("\"compatible\":{},\"forced\":{},\"sequential\":{},",
+                   jbool(rep.compatible && !rep.forced), jbool(rep.forced), jbool(rep.sequential));
   o += fmt::format("\"criteria\":{{\"new\":{},\"baseline\":{}}},", jstr(rep.criteria_new),
                    jstr(rep.criteria_base));
   o += "\"overridden\":[";
@@ -580,13 +650,26 @@ RequirementVerdict metric_verdict(const StudyData& data, const MetricBound& b, s
   // the worst case, +inf, as in the exceedance count.
   std::vector<double> x = row_values(*column, data.sweep_index, s);
   for (double& e : x) e = std::isnan(e) ? kInfinity : e / factor;
+  v.estimate = stats::quantile(x, b.q);
+  if (data.sequential() && b.q < 1.0) {
+    // Anytime-valid: the bound of the sequence; no p-value.
+    const stats::SequentialQuantileBound sb =
+        stats::sequential_quantile_bound(x, b.q, 1.0 - confidence);
+    v.exceedances = static_cast<std::uint64_t>(
+        std::count_if(x.begin(), x.end(), [&](double e) { return !(e <= b.value); }));
+    v.any_allowed = sb.least <= x.size();
+    v.allowed = v.any_allowed ? x.size() - sb.least : 0;
+    v.p_value = kNotANumber;
+    v.bound = sb.bound;
+    v.pass = sb.bound <= b.value;
+    return v;
+  }
   const stats::ExceedanceTest t = stats::quantile_bound_test(x, b.q, b.value, confidence);
   v.exceedances = t.exceedances;
   v.allowed = t.allowed;
   v.any_allowed = t.any_allowed;
   v.p_value = t.p_value;
   v.pass = t.pass;
-  v.estimate = stats::quantile(x, b.q);
   v.bound = b.q >= 1.0 ? v.estimate
                        : (x.empty() ? kInfinity : stats::quantile_upper_bound(x, b.q, confidence));
   return v;
@@ -597,6 +680,7 @@ RequirementVerdict metric_verdict(const StudyData& data, const MetricBound& b, s
 CheckReport check_requirements(const StudyData& data, const RequirementsSpec& req) {
   CheckReport rep;
   rep.path = data.path;
+  rep.stopping_rules = data.stopping_rules;
   rep.confidence = req.confidence;
   rep.has_requirements = req.any();
   if (data.config.sweep) rep.sweep_parameter = data.config.sweep->parameter_name();
@@ -618,7 +702,9 @@ CheckReport check_requirements(const StudyData& data, const RequirementsSpec& re
       v.requirement = "p_converged_min";
       v.required = *req.p_converged_min;
       v.estimate = v.n ? double(v.k) / double(v.n) : kNotANumber;
-      v.bound = stats::clopper_pearson_lower(v.k, v.n, req.confidence);
+      v.bound = data.sequential()
+                    ? stats::bernoulli_confidence_sequence(v.k, v.n, 1.0 - req.confidence).low
+                    : stats::clopper_pearson_lower(v.k, v.n, req.confidence);
       v.pass = v.n > 0 && v.bound >= v.required;
       rep.verdicts.push_back(v);
       rep.pass_all = rep.pass_all && v.pass;
@@ -631,7 +717,10 @@ CheckReport check_requirements(const StudyData& data, const RequirementsSpec& re
       v.required = *req.t_settle_max;
       v.quantile_q = req.t_settle_quantile.value_or(0.95);
       v.estimate = stats::quantile(r.t_all, v.quantile_q);
-      v.bound = stats::quantile_upper_bound(r.t_all, v.quantile_q, req.confidence);
+      v.bound =
+          data.sequential()
+              ? stats::sequential_quantile_bound(r.t_all, v.quantile_q, 1.0 - req.confidence).bound
+              : stats::quantile_upper_bound(r.t_all, v.quantile_q, req.confidence);
       v.pass = v.bound <= v.required;
       rep.verdicts.push_back(v);
       rep.pass_all = rep.pass_all && v.pass;
@@ -683,8 +772,14 @@ std::string format_check(const CheckReport& rep) {
     return out + "  the study states no [requirements]; nothing to check.\n";
   }
   const std::string conf = fmt::format("{:g}%", rep.confidence * 100.0);
-  out += fmt::format("requirements verified with one-sided exact bounds at confidence {}:\n",
-                     rep.confidence);
+  if (rep.stopping_rules.empty())
+    out += fmt::format("requirements verified with one-sided exact bounds at confidence {}:\n",
+                       rep.confidence);
+  else
+    out += fmt::format(
+        "requirements verified with anytime-valid confidence sequences at confidence {} (the "
+        "study ran under --until {}, looked at after every block):\n",
+        rep.confidence, rep.stopping_rules);
   int last_row = -2;
   for (const RequirementVerdict& v : rep.verdicts) {
     if (v.sweep_index != last_row && v.sweep_index >= 0) {
@@ -729,9 +824,10 @@ std::string format_check(const CheckReport& rep) {
 
 std::string check_json(const CheckReport& rep) {
   std::string o = fmt::format(
-      "{{\"file\":{},\"has_requirements\":{},\"confidence\":{},\"sweep_parameter\":{},"
-      "\"verdicts\":[",
+      "{{\"file\":{},\"has_requirements\":{},\"confidence\":{},\"sequential\":{},"
+      "\"sweep_parameter\":{},\"verdicts\":[",
       jstr(rep.path), jbool(rep.has_requirements), jnum(rep.confidence),
+      jbool(!rep.stopping_rules.empty()),
       rep.sweep_parameter.empty() ? "null" : jstr(rep.sweep_parameter));
   for (std::size_t i = 0; i < rep.verdicts.size(); ++i) {
     const RequirementVerdict& v = rep.verdicts[i];

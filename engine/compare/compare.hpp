@@ -24,6 +24,11 @@ struct StudyData {
   std::vector<std::int64_t> sweep_index;  // row of /sweep per sample; all 0 without a sweep
   std::vector<double> sweep_values;       // /sweep/values; empty without a sweep
   std::vector<MetricColumn> metrics;      // every per-run metric the file stores
+  // The root attribute stopping_rules of a study run under `basin run --until` (it was looked
+  // at after every block): "" for a fixed-sample study. Non-empty makes check and compare
+  // use anytime-valid confidence sequences (docs/STATISTICS.md#studies-that-stop-when-decided).
+  std::string stopping_rules;
+  bool sequential() const { return !stopping_rules.empty(); }
 };
 
 // Reads a complete results file. Throws std::runtime_error naming the file if it cannot be
@@ -112,6 +117,10 @@ struct CompareReport {
   double alpha = 0.01;
   double confidence = 0.99;  // of the intervals: 1 − alpha
   bool forced = false;       // fatal differences were overridden
+  // Anytime-valid (compare --sequential, or a file stopped by --until): P(converged)'s
+  // intervals are confidence sequences, its test their difference's, and the fixed-sample
+  // tests are skipped.
+  bool sequential = false;
   std::vector<Difference> differences;
   bool compatible = true;                   // no fatal difference (or forced and no structural one)
   std::string criteria_new, criteria_base;  // criteria_text of each study
@@ -123,9 +132,10 @@ struct CompareReport {
 
 // Runs every test of the comparison on compatible data. With incompatible configs (a fatal
 // difference and not `force`, or a structural one) it returns the report with
-// compatible = false and no tests. alpha in (0, 1).
+// compatible = false and no tests. alpha in (0, 1). With `sequential` (or when either study
+// was stopped by --until) the comparison is anytime-valid (CompareReport::sequential).
 CompareReport compare_studies(const StudyData& new_study, const StudyData& base, double alpha,
-                              bool force = false);
+                              bool force = false, bool sequential = false);
 std::string format_report(const CompareReport& report);  // the readable verdict
 std::string report_json(const CompareReport& report);    // stable JSON, one object
 
@@ -153,6 +163,7 @@ struct RequirementVerdict {
 
 struct CheckReport {
   std::string path;
+  std::string stopping_rules;  // of a sequential study: its bounds are anytime-valid
   bool has_requirements = false;
   double confidence = 0.95;
   std::string sweep_parameter;
@@ -162,7 +173,9 @@ struct CheckReport {
 
 // Verifies `req` on the data, per sweep row: p_converged_min against the one-sided
 // Clopper–Pearson lower bound, the t_settle quantile against the order-statistic upper bound
-// with non-converged runs counted as t_settle = +inf.
+// with non-converged runs counted as t_settle = +inf. For a study stopped by --until
+// (data.sequential()) the bounds are those of the anytime-valid confidence sequence
+// (stats/sequential.hpp), and the verdicts equal the ones the runner stopped on.
 CheckReport check_requirements(const StudyData& data, const RequirementsSpec& req);
 std::string format_check(const CheckReport& report);
 std::string check_json(const CheckReport& report);

@@ -395,6 +395,17 @@ struct SampleScales {
   h5::Handle run, xyz, xyz_col;
 };
 
+void write_stopping_attributes(hid_t root, const StoppingAttributes& a) {
+  h5::write_attr(root, "stopping_rules", a.rules);
+  h5::write_attr(root, "stopping_met", std::int64_t{a.met ? 1 : 0});
+  h5::write_attr_u64(root, "stopping_block", a.block);
+  h5::write_attr_u64(root, "stopping_blocks", a.blocks);
+  h5::write_attr_u64(root, "stopping_samples_max", a.samples_max);
+  h5::write_attr(root, "stopping_confidence", a.confidence);
+  h5::write_attr(root, "stopping_p_converged_low", a.p_low);
+  h5::write_attr(root, "stopping_p_converged_high", a.p_high);
+}
+
 // The root's attributes: what the file is, the study that made it, and complete = 0.
 void write_root_attributes(hid_t root, const ResultsMeta& meta) {
   // complete = 0 goes in first: a reader that finds a file cut short (the process killed
@@ -413,6 +424,7 @@ void write_root_attributes(hid_t root, const ResultsMeta& meta) {
   h5::write_attr_u64(root, "n_samples", meta.n_samples);
   if (!meta.method_resolved.empty())
     h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
+  if (meta.stopping) write_stopping_attributes(root, *meta.stopping);
   h5::write_attr(root, "complete", std::int64_t{0});
 }
 

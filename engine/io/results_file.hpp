@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -123,6 +124,20 @@ std::uint64_t stored_record_digest(const RecordKey& key, std::uint64_t row, cons
 // _@%+=:,./-, separated by spaces; "" where the system does not say (no /proc).
 std::string process_command_line();
 
+// What a results file records of a study that ran under a stopping rule (`basin run --until`;
+// the root attributes `stopping_*`, docs/RESULTS.md#root-attributes). A file that has them was
+// looked at after every block, so `basin check` and `basin compare` judge it by anytime-valid
+// confidence sequences (docs/STATISTICS.md#studies-that-stop-when-decided).
+struct StoppingAttributes {
+  std::string rules;              // every rule the study ran under, oldest first, "; "-separated
+  bool met = false;               // the last invocation stopped because its rule held
+  std::uint64_t block = 0;        // rows per look
+  std::uint64_t blocks = 0;       // looks: ceil(rows / block)
+  std::uint64_t samples_max = 0;  // the most rows the study may run (its samples)
+  double confidence = 0.95;
+  double p_low = 0.0, p_high = 1.0;  // P(converged)'s sequence at the end
+};
+
 struct ResultsMeta {
   std::string config_text;       // the study file as the user wrote it (root attribute config)
   std::string config_resolved;   // every key with its value (io/config_writer.hpp)
@@ -145,6 +160,7 @@ struct ResultsMeta {
   // [begin, end) in journal order; non-empty makes the writer store /part/record_digest, each
   // row's stored_record_digest keyed with record_key(config_text, seed) at its study row.
   std::vector<std::pair<std::uint64_t, std::uint64_t>> part_blocks;
+  std::optional<StoppingAttributes> stopping;  // a study run with --until
 };
 
 // Writes a complete results file at PATH (overwrites PATH, which the caller names as a

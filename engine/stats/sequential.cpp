@@ -1,8 +1,11 @@
 #include "stats/sequential.hpp"
 
+#include <algorithm>
 #include <boost/math/special_functions/beta.hpp>
 #include <cmath>
 #include <stdexcept>
+
+#include "model/math.hpp"
 
 namespace basin::stats {
 
@@ -49,6 +52,45 @@ Interval difference_confidence_sequence(std::uint64_t k_a, std::uint64_t n_a, st
   const Interval a = bernoulli_confidence_sequence(k_a, n_a, 0.5 * alpha, prior);
   const Interval b = bernoulli_confidence_sequence(k_b, n_b, 0.5 * alpha, prior);
   return {a.low - b.high, a.high - b.low};
+}
+
+SequentialVerdict sequential_verdict(std::uint64_t successes, std::uint64_t n, double q,
+                                     double alpha) {
+  if (n == 0) return SequentialVerdict::undecided;
+  const stats::Interval c = bernoulli_confidence_sequence(successes, n, alpha);
+  if (c.low >= q) return SequentialVerdict::pass;
+  if (c.high < q) return SequentialVerdict::fail;
+  return SequentialVerdict::undecided;
+}
+
+const char* verdict_name(SequentialVerdict v) {
+  switch (v) {
+    case SequentialVerdict::pass:
+      return "pass";
+    case SequentialVerdict::fail:
+      return "fail";
+    case SequentialVerdict::undecided:
+      break;
+  }
+  return "undecided";
+}
+
+SequentialQuantileBound sequential_quantile_bound(std::vector<double> x, double q, double alpha) {
+  for (double& e : x)
+    if (std::isnan(e)) e = kInf;
+  std::sort(x.begin(), x.end());
+  const std::uint64_t n = x.size();
+  // The lower end of C_n(j of n) grows with j: the least j that reaches q, by bisection.
+  const auto enough = [&](std::uint64_t j) {
+    return bernoulli_confidence_sequence(j, n, alpha).low >= q;
+  };
+  if (n == 0 || !enough(n)) return {kInf, n + 1};
+  std::uint64_t lo = 0, hi = n;  // enough(hi), !enough(lo) (j = 0 never reaches q > 0)
+  while (hi - lo > 1) {
+    const std::uint64_t mid = lo + (hi - lo) / 2;
+    (enough(mid) ? hi : lo) = mid;
+  }
+  return {x[hi - 1], hi};
 }
 
 }  // namespace basin::stats

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
 
 #include "stats/stats.hpp"
 
@@ -39,5 +40,23 @@ double bernoulli_log_evidence(std::uint64_t successes, std::uint64_t n, double p
 // A sequence for p_A − p_B from two independent streams, valid at every (n_A, n_B).
 Interval difference_confidence_sequence(std::uint64_t k_a, std::uint64_t n_a, std::uint64_t k_b,
                                         std::uint64_t n_b, double alpha, MixturePrior prior = {});
+
+// What a sequence says of "P(success) >= q" after `successes` of `n` runs at level
+// 1 − alpha: passed (its lower end is at least q), failed (its upper end is below q), or not
+// decided yet (`basin run --until decided`).
+enum class SequentialVerdict : std::uint8_t { undecided, pass, fail };
+SequentialVerdict sequential_verdict(std::uint64_t successes, std::uint64_t n, double q,
+                                     double alpha);
+const char* verdict_name(SequentialVerdict v);  // "undecided", "pass", "fail"
+
+// The anytime-valid upper bound of the q-quantile of `x` (NaN counts as +inf): x_(j) for the
+// least j whose sequence C_n(j of n) has its lower end at or above q (`least` = j), +inf
+// (and `least` = n + 1) when no j is enough. "The q-quantile <= v" passes exactly when the bound
+// is <= v, which is sequential_verdict's pass for the indicator x <= v.
+struct SequentialQuantileBound {
+  double bound = 0.0;
+  std::uint64_t least = 0;
+};
+SequentialQuantileBound sequential_quantile_bound(std::vector<double> x, double q, double alpha);
 
 }  // namespace basin::stats

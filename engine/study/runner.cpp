@@ -19,6 +19,7 @@
 #include "io/journal.hpp"
 #include "io/results_file.hpp"
 #include "run/lanes.hpp"
+#include "stats/stats.hpp"
 #include "study/kept_trajectories.hpp"
 #include "study/progress.hpp"
 #include "study/sample.hpp"
@@ -154,7 +155,45 @@ ResultsJournal open_journal(const StudyPlan& p, const RunnerOptions& opt) {
   return ResultsJournal::create(partial, want);
 }
 
+// The rules a stopped study's results file records (docs/RESULTS.md#root-attributes) when `output`
+// is that file, of this study, with its journal beside it: what a --resume continues. Else none.
+std::optional<std::string> stopped_rules_of(const StudyPlan& plan) {
+  if (!fs::exists(plan.partial)) return std::nullopt;
+  try {
+    const ResultsReader r(plan.output);
+    if (!r.complete() || !r.has_attr("/", "stopping_rules") ||
+        r.attr_string("/", "config") != plan.config.source_text ||
+        r.attr_int("/", "seed") != static_cast<std::int64_t>(plan.config.seed) ||
+        r.attr_string("/", "engine_version") != BASIN_VERSION)
+      return std::nullopt;
+    return r.attr_string("/", "stopping_rules");
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+// The `overrides` a run under `until` writes: the plan's and the rule.
+std::string until_overrides(const StudyPlan& plan, const std::optional<StoppingRule>& until) {
+  if (!until) return plan.overrides;
+  const std::string rule = fmt::format("--until \"{}\"", until->text);
+  return plan.overrides.empty() ? rule : plan.overrides + " " + rule;
+}
+
 }  // namespace
+
+bool append_monitored(ResultsJournal& journal, StoppingMonitor& monitor, const RunRecord* recs,
+                      std::size_t n) {
+  std::size_t i = 0;
+  while (i < n) {
+    const std::uint64_t to_boundary = kStoppingBlock - journal.rows() % kStoppingBlock;
+    const std::size_t take = static_cast<std::size_t>(std::min<std::uint64_t>(n - i, to_boundary));
+    journal.append(recs + i, take);
+    for (std::size_t k = 0; k < take; ++k) monitor.add(recs[i + k]);
+    i += take;
+    if (journal.rows() % kStoppingBlock == 0 && monitor.met()) return true;
+  }
+  return false;
+}
 
 Batch run_range(const StudyPlan& plan, RowRange rows, const std::atomic<bool>* stop,
                 const ObserverFactory* observe) {
@@ -213,7 +252,8 @@ bool run_pipeline(const RunContext& c) {
   const std::uint64_t chunk = opt.chunk ? opt.chunk : kDefaultChunk;
   const std::uint64_t rows_total = c.plan.rows.size();
   std::uint64_t next = c.journal.rows();
-  bool halted = false;  // written by the serial journal stage only
+  bool halted = false;               // written by the serial journal stage only
+  std::atomic<bool> decided{false};  // the monitor's rule held: the input stage stops too
   // Three stages: hand out row ranges in order; run them on any thread; append the finished
   // ranges to the journal strictly in row order. The token count bounds the rows in flight,
   // so memory stays flat however many samples the study has.
@@ -222,7 +262,7 @@ bool run_pipeline(const RunContext& c) {
       oneapi::tbb::make_filter<void, RowRange>(
           oneapi::tbb::filter_mode::serial_in_order,
           [&](oneapi::tbb::flow_control& fc) -> RowRange {
-            if (next >= rows_total || (opt.stop && opt.stop->load())) {
+            if (next >= rows_total || decided.load() || (opt.stop && opt.stop->load())) {
               fc.stop();
               return {};
             }
@@ -237,9 +277,13 @@ bool run_pipeline(const RunContext& c) {
               oneapi::tbb::filter_mode::serial_in_order, [&](const Batch& b) {
                 // The journal is contiguous in row order: after a range with an interrupted
                 // run, nothing more is appended (those rows run again on resume).
-                if (halted) return;
-                c.journal.append(b.records.data(), b.records.size());
-                if (b.interrupted) halted = true;
+                if (halted || decided.load()) return;
+                if (c.monitor == nullptr)
+                  c.journal.append(b.records.data(), b.records.size());
+                else if (append_monitored(c.journal, *c.monitor, b.records.data(),
+                                          b.records.size()))
+                  decided = true;  // the rows after the boundary are dropped
+                if (b.interrupted && !decided.load()) halted = true;
                 c.progress.update(c.journal.rows());
               }));
   return halted;
@@ -289,7 +333,8 @@ std::vector<Table> study_tables(const StudyPlan& plan, const ResultsJournal& jou
 // (the journal is kept: a resume writes the file).
 bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
                          const std::function<std::vector<Table>()>& tables_of, OutputFile& output,
-                         const std::atomic<bool>* stop, const ParallelFor* parallel = nullptr) {
+                         const std::atomic<bool>* stop, const ParallelFor* parallel = nullptr,
+                         bool keep_journal = false) {
   try {
     write_results_file(output.reserve(), meta, journal, tables_of, /*exclusive=*/true, stop,
                        parallel);
@@ -298,15 +343,15 @@ bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
     output.discard();
     return false;
   }
-  fs::remove(journal.path());
+  if (!keep_journal) fs::remove(journal.path());
   return true;
 }
 
 bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
                          const std::vector<Table>& tables, OutputFile& output,
-                         const std::atomic<bool>* stop) {
+                         const std::atomic<bool>* stop, bool keep_journal = false) {
   return write_via_temporary(
-      meta, journal, [&tables] { return tables; }, output, stop);
+      meta, journal, [&tables] { return tables; }, output, stop, nullptr, keep_journal);
 }
 
 // The same on this process's threads (the TBB arena the runner set up): the tables are built on
@@ -315,7 +360,8 @@ bool write_via_temporary(const ResultsMeta& meta, const ResultsJournal& journal,
 // (docs/PERFORMANCE.md). Returns false, writing nothing, when the stop flag interrupts the
 // tables or the rows.
 bool write_via_temporary_parallel(const StudyPlan& plan, const ResultsJournal& journal,
-                                  OutputFile& output, bool quiet, const std::atomic<bool>* stop) {
+                                  OutputFile& output, bool quiet, const std::atomic<bool>* stop,
+                                  bool keep_journal) {
   std::vector<Table> tables;
   bool interrupted = false;
   std::exception_ptr failed;
@@ -343,7 +389,7 @@ bool write_via_temporary_parallel(const StudyPlan& plan, const ResultsJournal& j
     if (interrupted) throw Interrupted(output.path() + ": interrupted while building the tables");
     return std::move(tables);
   };
-  return write_via_temporary(plan.meta, journal, built, output, stop, &parallel);
+  return write_via_temporary(plan.meta, journal, built, output, stop, &parallel, keep_journal);
 }
 
 }  // namespace
@@ -361,7 +407,7 @@ OutputRules results_output_rules(const StudyPlan& plan, bool overwrite,
 }
 
 bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, OutputFile& output,
-                         bool quiet, const std::atomic<bool>* stop) {
+                         bool quiet, const std::atomic<bool>* stop, bool keep_journal) {
   // Complete: derive the tables from the journal, write the HDF5 file beside the output and
   // rename it into place, so that the output name only ever holds a complete file.
   if (journal.rows() != plan.study_rows())
@@ -372,14 +418,14 @@ bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, O
   // thread keeps the serial path (the same file).
   if (oneapi::tbb::global_control::active_value(
           oneapi::tbb::global_control::max_allowed_parallelism) > 1)
-    return write_via_temporary_parallel(plan, journal, output, quiet, stop);
+    return write_via_temporary_parallel(plan, journal, output, quiet, stop, keep_journal);
   std::vector<Table> tables;
   try {
     tables = study_tables(plan, journal, quiet, stop);
   } catch (const TablesInterrupted&) {
     return false;  // every row is journaled; a resume only builds the tables and writes the file
   }
-  return write_via_temporary(plan.meta, journal, tables, output, stop);
+  return write_via_temporary(plan.meta, journal, tables, output, stop, keep_journal);
 }
 
 StudyPlan plan_study(const StudyConfig& cfg, const RunnerOptions& opt) {
@@ -394,10 +440,62 @@ RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt) {
   return run_study(plan, opt, run_pipeline);
 }
 
+namespace {
+
+MonitoredStudy monitored_study(const StudyConfig& cfg) {
+  return {cfg.source_path, cfg.requirements, kTwoPi / cfg.omega0, cfg.gyrostat,
+          cfg.sweep.has_value()};
+}
+
+// The monitor of a run under --until, fed the rows the journal already holds (a resume), or
+// none. Throws ConfigError for a rule the study cannot follow.
+std::optional<StoppingMonitor> make_monitor(const StudyPlan& plan, const RunnerOptions& opt) {
+  if (!opt.until) return std::nullopt;
+  if (plan.shard)
+    throw ConfigError(fmt::format(
+        "{}: --until does not apply to --shard: a shard's rows are not the study's first rows, "
+        "so where to stop is not decided by them; run the study whole with --until",
+        plan.config.source_path));
+  return StoppingMonitor(*opt.until, monitored_study(plan.config));
+}
+
+// What the results file of a run under a rule records (docs/RESULTS.md#root-attributes).
+StoppingAttributes stopping_attributes(const StoppingMonitor& m, const std::string& prior_rules,
+                                       std::uint64_t rows, std::uint64_t samples_max, bool met) {
+  StoppingAttributes a;
+  a.rules = prior_rules.empty() ? m.rule().text : prior_rules + "; " + m.rule().text;
+  a.met = met;
+  a.block = kStoppingBlock;
+  a.blocks = (rows + kStoppingBlock - 1) / kStoppingBlock;
+  a.samples_max = samples_max;
+  a.confidence = 1.0 - m.alpha();
+  const stats::Interval c = m.p_converged();
+  a.p_low = c.low;
+  a.p_high = c.high;
+  return a;
+}
+
+// The plan whose results file a run under a rule writes: the rows run (all of them, or those up
+// to the stop), the overrides with the rule, and the stopping attributes. A resume without a
+// rule of a stopped study keeps its rules: the file was still looked at.
+StudyPlan monitored_plan(const StudyPlan& plan, const RunnerOptions& opt,
+                         const StoppingMonitor& monitor, const std::string& prior_rules,
+                         std::uint64_t rows, bool met) {
+  StudyPlan p = rows == plan.study_rows()
+                    ? plan
+                    : plan_study(plan.config, PlanRequest{plan.output, rows, std::nullopt});
+  p.overrides = p.meta.overrides = until_overrides(plan, opt.until);
+  p.meta.stopping = stopping_attributes(monitor, prior_rules, rows, plan.study_rows(), met);
+  return p;
+}
+
+}  // namespace
+
 RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt,
                        const RowExecutor& execute) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::uint64_t rows_total = plan.rows.size();
+  std::optional<StoppingMonitor> monitor = make_monitor(plan, opt);
   RunnerReport rep;
   rep.output = plan.output;
   rep.partial = plan.partial;
@@ -405,23 +503,34 @@ RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt,
   // --resume may find the output complete: then it must be this study's (below).
   OutputFile output = OutputFile::claim(
       rep.output, results_output_rules(plan, opt.overwrite || opt.resume, opt.stop));
+  std::string prior_rules;  // of a stopped study's file that this resume replaces
   if (!opt.overwrite && fs::exists(fs::symlink_status(rep.output))) {
-    if (opt.resume && is_complete_output_of(plan)) {
+    StudyPlan want = plan;
+    want.overrides = until_overrides(plan, opt.until);
+    if (opt.resume && is_complete_output_of(want)) {
       rep.rows_done = rows_total;
       rep.already_complete = true;
       rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       return rep;
     }
-    throw ConfigError(fmt::format(
-        "{}: output file exists{}; pass --overwrite to replace it, or -o to write elsewhere",
-        rep.output,
-        opt.resume ? " and is not a complete results file of this study (config, seed, "
-                     "--samples, --shard and basin version), so there is nothing to resume"
-                   : ""));
+    const std::optional<std::string> stopped = opt.resume ? stopped_rules_of(plan) : std::nullopt;
+    if (!stopped)
+      throw ConfigError(fmt::format(
+          "{}: output file exists{}; pass --overwrite to replace it, or -o to write elsewhere",
+          rep.output,
+          opt.resume ? " and is not a complete results file of this study (config, seed, "
+                       "--samples, --shard and basin version), so there is nothing to resume"
+                     : ""));
+    prior_rules = *stopped;
   }
 
   ResultsJournal journal = open_journal(plan, opt);
   const std::uint64_t first_row = journal.rows();
+  bool met = false;
+  if (monitor) {
+    for_each_journal_row(journal, [&](std::uint64_t, const RunRecord& rec) { monitor->add(rec); });
+    met = first_row > 0 && first_row % kStoppingBlock == 0 && monitor->met();
+  }
   const int threads =
       opt.threads > 0 ? opt.threads : static_cast<int>(oneapi::tbb::info::default_concurrency());
   oneapi::tbb::global_control gc(oneapi::tbb::global_control::max_allowed_parallelism,
@@ -430,7 +539,13 @@ RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt,
   const StudyConfig& cfg = plan.config;
   Progress progress(plan.shard ? cfg.name + " " + to_string(*plan.shard) : cfg.name, rows_total,
                     first_row, !opt.quiet);
-  const bool halted = execute(RunContext{plan, journal, progress, opt, threads});
+  bool halted = false;
+  if (!met) {
+    halted =
+        execute(RunContext{plan, journal, progress, opt, threads, monitor ? &*monitor : nullptr});
+    met = monitor && journal.rows() < rows_total && journal.rows() % kStoppingBlock == 0 &&
+          monitor->met();
+  }
   progress.finish(journal.rows());
 
   rep.rows_done = journal.rows();
@@ -440,7 +555,12 @@ RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt,
     rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return rep;
   };
-  if (rep.rows_done < rows_total || halted || (opt.stop && opt.stop->load())) return done(true);
+  if (monitor) {
+    rep.until_met = met || (rep.rows_done == rows_total && monitor->met());
+    rep.until_state = monitor->state_text();
+  }
+  if (!met && (rep.rows_done < rows_total || halted || (opt.stop && opt.stop->load())))
+    return done(true);
 
   if (plan.shard) {
     // A part file: this shard's rows and where they belong, no tables; `basin merge` builds
@@ -449,7 +569,20 @@ RunnerReport run_study(const StudyPlan& plan, const RunnerOptions& opt,
         plan.meta, journal, {part_table(cfg, *plan.shard, plan.rows)}, output, opt.stop);
     return done(!written);
   }
-  return done(!write_study_results(plan, journal, output, opt.quiet, opt.stop));
+  if (!monitor && prior_rules.empty())
+    return done(!write_study_results(plan, journal, output, opt.quiet, opt.stop));
+  if (!monitor) {
+    // A resume without a rule of a stopped study runs to the end, but the file was looked at:
+    // it keeps its rules, and its sequence.
+    monitor.emplace(StoppingRule{StoppingRule::Kind::halfwidth, 0.0, "(none: to the end)"},
+                    monitored_study(cfg));
+    for_each_journal_row(journal, [&](std::uint64_t, const RunRecord& rec) { monitor->add(rec); });
+  }
+  const StudyPlan stopped =
+      monitored_plan(plan, opt, *monitor, prior_rules, rep.rows_done, rep.until_met);
+  // Stopped before the end: the journal stays, so that --resume continues under a new rule.
+  return done(!write_study_results(stopped, journal, output, opt.quiet, opt.stop,
+                                   /*keep_journal=*/rep.rows_done < rows_total));
 }
 
 }  // namespace basin

@@ -17,6 +17,7 @@
 #include "run/run.hpp"
 #include "study/plan.hpp"
 #include "study/shard.hpp"
+#include "study/stopping.hpp"
 
 namespace basin {
 
@@ -37,6 +38,9 @@ struct RunnerOptions {
   std::atomic<bool>* stop = nullptr;
   // Run only this shard of the rows and write a part file for `basin merge` (docs/CLUSTER.md).
   std::optional<ShardSpec> shard;
+  // Stop at the first block boundary where the rule holds (study/stopping.hpp): the results
+  // file then holds the rows run, and the journal stays for a --resume under another rule.
+  std::optional<StoppingRule> until;
 };
 
 struct RunnerReport {
@@ -49,6 +53,10 @@ struct RunnerReport {
   bool interrupted = false;
   // --resume found the output complete, of the same study: nothing was run or written.
   bool already_complete = false;
+  // With --until: whether the rule held (the study stopped at rows_done < rows_total, or at
+  // its end), and the monitor's last state for people (StoppingMonitor::state_text).
+  bool until_met = false;
+  std::string until_state;
 };
 
 // Row r of a study is sample r % samples of sweep row r / samples.
@@ -98,7 +106,16 @@ struct RunContext {
   Progress& progress;
   const RunnerOptions& opt;
   int threads;
+  // With --until: the executor appends in pieces that end at block boundaries and stops once
+  // the monitor's rule holds there (append_monitored). Only the single-process executor has one.
+  StoppingMonitor* monitor = nullptr;
 };
+
+// Appends `n` records to the journal in pieces that end at the monitor's block boundaries
+// (multiples of kStoppingBlock of the journal's rows), feeding each to the monitor and asking
+// after each whole block; returns true, having appended nothing more, once the rule holds.
+bool append_monitored(ResultsJournal& journal, StoppingMonitor& monitor, const RunRecord* recs,
+                      std::size_t n);
 // Returns true when it halted on an interrupted run (nothing after it is appended).
 using RowExecutor = std::function<bool(const RunContext&)>;
 
@@ -118,7 +135,8 @@ OutputRules results_output_rules(const StudyPlan& plan, bool overwrite,
 // the HDF5 file (root attributes from plan.meta) into the temporary of `output` (claimed,
 // above), committed into place, then the journal file is removed. Returns false (nothing
 // written, the journal kept) when `stop` interrupted the tables or the write.
+// With `keep_journal` (a study stopped by --until) the journal stays for a later --resume.
 bool write_study_results(const StudyPlan& plan, const ResultsJournal& journal, OutputFile& output,
-                         bool quiet, const std::atomic<bool>* stop);
+                         bool quiet, const std::atomic<bool>* stop, bool keep_journal = false);
 
 }  // namespace basin

@@ -126,6 +126,8 @@ class Results:
     format_version, engine_version, config_text, config (dict), overrides, command_line (the
     command that wrote the file, None for a file without it or a journal), convergence_rule
     ("window" or "instantaneous": the rule that judged the runs; None when not recorded),
+    stopping (a study run under `basin run --until`: dict of the root attributes stopping_*
+    without the prefix, e.g. {"rules": ..., "met": 1, "blocks": 23, ...}; None otherwise),
     warnings (what `basin validate` warned about, results format 4), seed, n_rows, n_total (rows the study will
     have), outcome_names; DataFrames samples, summary, sweep, attractors, equilibria,
     forced_orbit, diagnostics (None when the file has no such table); basin_maps (dict name →
@@ -145,6 +147,7 @@ class Results:
         self.overrides = ""
         self.command_line = None  # the command that wrote the file; None when not recorded
         self.convergence_rule = None  # "window" or "instantaneous"; None when not recorded
+        self.stopping = None  # the stopping_* root attributes of a study run with --until
         self.warnings = []
         self.seed = None
         self.n_rows = 0
@@ -428,6 +431,10 @@ def _read_open_h5(path, f):
     r.overrides = _attr(a, "overrides", path, str, "")
     r.command_line = _attr(a, "command_line", path, str, None)
     r.convergence_rule = _attr(a, "convergence_rule", path, str, None)
+    if "stopping_rules" in a:
+        r.stopping = {k[len("stopping_"):]: (_str(v) if isinstance(v, (bytes, str, np.bytes_)) else
+                                             v.item() if hasattr(v, "item") else v)
+                      for k, v in a.items() if k.startswith("stopping_")}
     r.warnings = [w for w in _attr(a, "warnings", path, str, "").split("\n") if w]
     r.seed = _attr(a, "seed", path, int, None)
     s = f["samples"]
