@@ -20,6 +20,7 @@
 #include "model/keywords.hpp"
 #include "study/falsify.hpp"
 #include "study/falsify_output.hpp"
+#include "study/rare_events.hpp"
 #include "study/sample.hpp"
 #include "study/trajectory.hpp"
 
@@ -321,6 +322,61 @@ py::dict falsify_study(const std::string& toml_text, const std::string& source,
   return d;
 }
 
+// basin's rare-event estimators on a limit state given in Python: g(U) on an (n, d) array of
+// standard-normal points returns the n scores (failure: g >= 0). The estimators call it one
+// batch at a time (every point of a level or step at once).
+py::dict rare_event(const std::string& method, int dimension, const py::function& g,
+                    std::uint64_t samples_per_level, std::uint64_t seed, double confidence) {
+  if (dimension < 1) throw py::value_error("rare_event: dimension must be at least 1");
+  if (samples_per_level < 10) throw py::value_error("rare_event: samples_per_level must be >= 10");
+  if (!(confidence > 0.0 && confidence < 1.0))
+    throw py::value_error("rare_event: confidence must be in (0, 1)");
+  const auto d = static_cast<py::ssize_t>(dimension);
+  const BatchScore score = [&](const std::vector<Point>& u, std::vector<double>& out) {
+    py::array_t<double> a({static_cast<py::ssize_t>(u.size()), d});
+    auto w = a.mutable_unchecked<2>();
+    for (std::size_t i = 0; i < u.size(); ++i)
+      for (py::ssize_t k = 0; k < d; ++k) w(static_cast<py::ssize_t>(i), k) = u[i][k];
+    const py::array_t<double, py::array::c_style | py::array::forcecast> r = g(a);
+    if (r.ndim() != 1 || static_cast<std::size_t>(r.shape(0)) != u.size())
+      throw py::value_error("rare_event: g must return one score per point (shape (n,))");
+    const auto v = r.unchecked<1>();
+    for (std::size_t i = 0; i < u.size(); ++i) out[i] = v(static_cast<py::ssize_t>(i));
+  };
+  RareEstimate e;
+  if (method == "subset_simulation") {
+    SubsetOptions o;
+    o.samples_per_level = samples_per_level;
+    o.seed = seed;
+    o.confidence = confidence;
+    e = subset_simulation(dimension, score, o);
+  } else if (method == "cross_entropy_is") {
+    CrossEntropyOptions o;
+    o.samples_per_level = samples_per_level;
+    o.seed = seed;
+    o.confidence = confidence;
+    e = cross_entropy_is(dimension, score, o);
+  } else {
+    throw py::value_error(
+        "rare_event: method must be \"subset_simulation\" or "
+        "\"cross_entropy_is\", got \"" +
+        method + "\"");
+  }
+  py::dict out;
+  out["method"] = e.method;
+  out["p"] = e.p;
+  out["cov"] = e.cov;
+  out["ci_low"] = e.ci_low;
+  out["ci_high"] = e.ci_high;
+  out["confidence"] = e.confidence;
+  out["evaluations"] = e.evaluations;
+  out["thresholds"] = e.thresholds;
+  out["conditional"] = e.conditional;
+  out["level_cov"] = e.level_cov;
+  out["reached"] = e.reached;
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -360,6 +416,11 @@ PYBIND11_MODULE(_core, m) {
         py::arg("threads") = 0, py::arg("quiet") = true, py::arg("study_name") = "worst_design",
         "basin falsify in-process: {'columns', 'units', 'attrs'} of the /falsify table, "
         "'seconds', and 'worst_study' (the worst design as a ready study TOML, or None).");
+  m.def("rare_event", &rare_event, py::arg("method"), py::arg("dimension"), py::arg("g"),
+        py::arg("samples_per_level") = 1000, py::arg("seed") = 1, py::arg("confidence") = 0.95,
+        "basin's subset simulation or cross-entropy IS of P(g(U) >= 0), U ~ N(0, I_d), g a "
+        "Python function of an (n, d) array returning n scores: {'p', 'cov', 'ci_low', "
+        "'ci_high', 'evaluations', 'thresholds', 'conditional', 'level_cov', 'reached'}.");
   m.def("journal_record_digests", &journal_record_digests, py::arg("config_text"), py::arg("seed"),
         py::arg("first_row"), py::arg("data"),
         "The checksums (keyed digests) a format-4 journal stores after its records.");

@@ -17,6 +17,7 @@ packages=(
   openmpi-bin libopenmpi-dev  # optional for the build: `mpirun -n P basin run` (docs/CLUSTER.md)
   python3-h5netcdf python3-netcdf4  # named dimensions of results format 3
   python3-clang-14  # libclang for scripts/config_walk.py (tests/layers/config_walk_test.sh)
+  python3-openturns  # the independent reference of the rare-event estimators (tests/python/openturns_reference_test.py)
 )
 
 missing=()

@@ -9,7 +9,7 @@ See docs/PYTHON.md."""
 
 from . import config, stats  # noqa: F401
 from .config import OUTCOME_NAMES  # noqa: F401
-from .engine import equilibria, falsify, simulate, trajectory  # noqa: F401
+from .engine import equilibria, falsify, rare_event, simulate, trajectory  # noqa: F401
 from .results import BasinMap, InvalidResults, Results, open  # noqa: F401,A001
 
 __version__ = "0.1.0"

@@ -145,3 +145,17 @@ def falsify(study, configs=None, runs_per_config=None, refine=None, refine_metho
                  "p": p, "seed": seed, "refine_method": refine_method}
     return FalsifyResult(core().falsify(text, source, overrides, int(threads), bool(quiet),
                                         study_name))
+
+
+def rare_event(g, dimension, method="subset_simulation", samples_per_level=1000, seed=1,
+               confidence=0.95):
+    """basin's estimator of a small probability P(g(U) >= 0), U standard normal in R^dimension
+    (docs/STATISTICS.md#rare-failures): method "subset_simulation" or "cross_entropy_is", the
+    same code `basin estimate` runs over a study's image. g takes an (n, dimension) array and
+    returns the n scores (failure: g >= 0; make it a continuous margin). Returns a dict with p,
+    cov, ci_low, ci_high (at `confidence`), evaluations (points scored), and the levels'
+    thresholds, conditional probabilities and c.o.v. A pure function of seed."""
+    def batch(u):
+        return np.asarray(g(u), dtype=float).reshape(-1)
+    return core().rare_event(str(method), int(dimension), batch, int(samples_per_level),
+                             int(seed), float(confidence))

@@ -61,7 +61,7 @@ SimResult simulate(const MonitoredStudy& cfg, double p, std::mt19937_64& gen) {
 
 }  // namespace
 
-TEST_CASE("--until decided: wrong verdicts at most at alpha, early stops on a clear design",
+TEST_CASE("until decided: wrong verdicts at most at alpha, early stops on a clear design",
           "[statistical][stopping]") {
   const MonitoredStudy cfg = requirement_study(0.9);
   std::mt19937_64 gen(20261224);
