@@ -124,6 +124,12 @@ void print_text(const EstimateReport& rep, const EstimateOptions& opt) {
 
 void run_estimate(const EstimateArgs& a) {
   const StudyConfig cfg = read_study_config(a.study);  // ConfigError → exit 2
+  if (cfg.cases)
+    throw ConfigError(fmt::format(
+        "{}: the study fixes its runs by a case table ([cases] file = \"{}\"), but basin "
+        "estimate draws its own inputs through the standard-normal image; remove [cases] for "
+        "the estimate, or run the table with basin run",
+        a.study, cfg.cases_file));
   const FailureCondition failure = parse_failure(a.failure, cfg);
   (void)normal_image(cfg);  // an unmappable study is refused before any work
   OutputFile out;

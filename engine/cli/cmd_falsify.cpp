@@ -254,6 +254,12 @@ void run_falsify(const FalsifyArgs& args) {
         "started several, each of which would run the whole search; run it without mpirun "
         "(or with one process)");
   const StudyConfig cfg = read_study_config(args.study);  // ConfigError → exit 2
+  if (cfg.cases)
+    throw ConfigError(fmt::format(
+        "{}: the study fixes its runs by a case table ([cases] file = \"{}\"), but basin "
+        "falsify samples designs and runs of its own; remove [cases] for the search, or run the "
+        "table with basin run",
+        args.study, cfg.cases_file));
   FalsifyOptions opt;
   if (args.p && args.claim.value_or(name_of(cfg.falsify.claim)) != "p_converged")
     throw UsageError(

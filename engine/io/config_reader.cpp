@@ -15,12 +15,14 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <optional>
 #include <tuple>
 #include <utility>
 #include <vector>
 
 #include "dynamics/laws.hpp"
+#include "io/case_table.hpp"
 #include "io/config_schema.hpp"
 #include "io/toml_reader.hpp"
 #include "io/validate.hpp"
@@ -96,13 +98,256 @@ const std::vector<std::string>& sweepable_perturbation_keys() {
   return keys;
 }
 
+// ---- [cases]: the case table checked against the study (docs/MODEL.md#case-tables) ---------
+
+// Every column a case table may name: each drawn key (a 3-vector's components KEY.x, .y, .z),
+// the attitude quaternion and each perturbation parameter (a scalar, or one component).
+const std::vector<std::string>& case_column_keys() {
+  static const std::vector<std::string> keys = [] {
+    std::vector<std::string> k;
+    for (const CaseDrawnKey& d : kCaseDrawnKeys) {
+      if (!d.is_vector) {
+        k.emplace_back(d.key);
+      } else {
+        for (const char* c : {".x", ".y", ".z"}) k.push_back(std::string(d.key) + c);
+      }
+    }
+    for (const char* q : kCaseAttitudeColumns) k.emplace_back(q);
+    for (const std::string& p : sweepable_perturbation_keys()) k.push_back(p);
+    return k;
+  }();
+  return keys;
+}
+
+// The key a column belongs to and its component: "plant.inertia.y" → ("plant.inertia", 1).
+std::pair<std::string, std::size_t> column_base(const std::string& column, bool is_vector) {
+  if (!is_vector) return {column, 0};
+  return {column.substr(0, column.size() - 2), static_cast<std::size_t>(column.back() - 'x')};
+}
+
+[[noreturn]] void case_fail(const CaseTable& t, const std::string& what) {
+  throw ConfigError(fmt::format("{}: {}", t.path, what));
+}
+
+// Why the study does not draw the key `base` of a column ("" if it does): a table fixes values
+// the study draws, it does not switch parts of the model on.
+std::string not_drawn(const std::string& base, const StudyConfig& cfg) {
+  if (base.rfind("plant.wheel_", 0) == 0 && !cfg.gyrostat)
+    return "the plant is rigid (it has no wheels); use a gyrostat plant or remove the column";
+  if (base == "control.model_inertia" && cfg.model_inertia.kind != ModelInertiaSpec::Kind::given)
+    return "control.model_inertia is not given as principal moments; set it, e.g. to [4, 5, 6], "
+           "or remove the column";
+  if (base == "control.K" && cfg.K_rel)
+    return "the study sets control.K_rel, not control.K; name the column control.K_rel or set K";
+  if ((base == "control.K_rel" && !cfg.K_rel) || (base == "control.kp" && !cfg.kp) ||
+      (base == "plant.inertia_misalignment_deg" && !cfg.inertia_misalignment_deg))
+    return fmt::format(
+        "the study does not set {}; set it in the study file (the table then "
+        "fixes its value per row) or remove the column",
+        base);
+  const bool drawn_key = std::any_of(kCaseDrawnKeys.begin(), kCaseDrawnKeys.end(),
+                                     [&](const CaseDrawnKey& d) { return base == d.key; }) ||
+                         base == "initial.attitude";
+  if (!drawn_key && cfg.find_param(base) == nullptr)
+    return fmt::format(
+        "the study does not set the perturbation parameter {}; set it in the "
+        "study file (the table then fixes its value per row) or remove the column",
+        base);
+  return "";
+}
+
+// The columns' own rules: known keys, drawn by the study, the quaternion whole, not swept.
+void check_case_columns(const CaseTable& t, const StudyConfig& cfg) {
+  Keys allowed;
+  for (const std::string& k : case_column_keys()) allowed.emplace_back(k);
+  std::size_t quaternion = 0;
+  for (const std::string& col : t.columns) {
+    if (std::find(allowed.begin(), allowed.end(), col) == allowed.end()) {
+      const std::string hint = suggestion(col, allowed);
+      case_fail(t, fmt::format("header row, column {}: unknown key;{} a column names a "
+                               "drawn key (plant.inertia.x, control.K, initial.omega_rel.y, "
+                               "initial.attitude.q0 to q3) or a perturbation parameter "
+                               "(actuator.torque_max, disturbance.torque_body.y); see "
+                               "docs/MODEL.md#case-tables",
+                               col, hint.empty() ? "" : hint));
+    }
+    const bool vec = col.size() > 2 && col[col.size() - 2] == '.' &&
+                     (col.back() == 'x' || col.back() == 'y' || col.back() == 'z');
+    const std::string base = col.rfind("initial.attitude.", 0) == 0
+                                 ? std::string("initial.attitude")
+                                 : column_base(col, vec).first;
+    if (base == "initial.attitude") ++quaternion;
+    if (const std::string why = not_drawn(base, cfg); !why.empty())
+      case_fail(t, fmt::format("column {}: {}", col, why));
+    if (cfg.sweep) {
+      const std::string swept = cfg.sweep->parameter_name();
+      if (col == swept || base == swept ||
+          (cfg.sweep->parameter == SweepParameter::inertia_scale && base == "plant.inertia"))
+        case_fail(t, fmt::format("column {}: the study sweeps {}, which this column would "
+                                 "override in every sweep row; sweep another key or remove the "
+                                 "column",
+                                 col, swept));
+    }
+  }
+  if (quaternion != 0 && quaternion != 4)
+    case_fail(t,
+              "the initial attitude needs all four columns initial.attitude.q0 to q3 (the "
+              "unit quaternion (w, x, y, z)); add the missing ones");
+}
+
+// What is wrong with the value `v` of the key `decl` ("" if nothing): the reader's own checks
+// of the key (its KeyDecl's read, on the value as a literal, every component of a vector at
+// it), then validate()'s checks of the key on the study with that literal (the magnitudes).
+std::string case_value_issue(double v, const KeyDecl& decl, bool vec, const Reader& r,
+                             StudyConfig& scratch, bool with_validate) {
+  try {
+    if (vec) {
+      const toml::array a{v, v, v};
+      decl.read(KeyRead{r, a, decl.dotted()}, scratch);
+    } else {
+      const toml::value<double> x(v);
+      decl.read(KeyRead{r, x, decl.dotted()}, scratch);
+    }
+  } catch (const ConfigError& e) {
+    // "FILE:1:1: key `k`: what is wrong; what to do" → "what is wrong; what to do".
+    const std::string m = e.what();
+    const std::size_t at = m.find("`: ");
+    return at == std::string::npos ? m : m.substr(at + 3);
+  }
+  if (!with_validate) return "";
+  for (const ConfigIssue& issue : validate(scratch))
+    if (issue.key.rfind(decl.dotted(), 0) == 0) return issue.message;
+  return "";
+}
+
+// A column of a key of the fixed sections: every cell through the key's read, and the study
+// with the column's least and greatest value through validate(); the first row that fails
+// either is named.
+void check_case_column(const CaseTable& t, std::size_t col, const KeyDecl& decl, bool vec,
+                       const Reader& r, const StudyConfig& cfg) {
+  StudyConfig scratch = cfg;
+  scratch.cases.reset();
+  double lo = kInf, hi = -kInf;
+  for (std::size_t row = 0; row < t.rows; ++row) {
+    const double v = t.at(row, col);
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+    if (const std::string why = case_value_issue(v, decl, vec, r, scratch, false); !why.empty())
+      case_fail(t, fmt::format("row {}, column {}: {:.17g} is out of range: {}", row,
+                               t.columns[col], v, why));
+  }
+  bool extreme_fails = false;
+  for (const double v : {lo, hi}) {
+    scratch = cfg;
+    extreme_fails = extreme_fails || !case_value_issue(v, decl, vec, r, scratch, true).empty();
+  }
+  if (!extreme_fails) return;
+  for (std::size_t row = 0; row < t.rows; ++row) {
+    scratch = cfg;
+    const double v = t.at(row, col);
+    if (const std::string why = case_value_issue(v, decl, vec, r, scratch, true); !why.empty())
+      case_fail(t, fmt::format("row {}, column {}: {:.17g} is out of range: {}", row,
+                               t.columns[col], v, why));
+  }
+}
+
+// The declaration of the perturbation parameter `key` ("actuator.torque_max"), if it is one.
+std::optional<ParamDecl> perturbation_decl(const std::string& key) {
+  for (const PerturbationKind* kind : perturbation_kinds())
+    for (const ParamDecl& d : kind->params())
+      if (kind->key(d.key) == key) return d;
+  return std::nullopt;
+}
+
+// A perturbation parameter's cells against its declared range (what the reader checks of every
+// value it can draw and every swept value).
+void check_param_cells(const CaseTable& t, std::size_t col, const ParamDecl& p) {
+  const Range allowed{p.min, p.max, p.min_open, false};
+  for (std::size_t row = 0; row < t.rows; ++row) {
+    const double v = t.at(row, col);
+    if (!allowed.contains(v))
+      case_fail(t, fmt::format("row {}, column {}: {:.17g} is out of range: must be {} ({} [{}])",
+                               row, t.columns[col], v, allowed.describe(), p.meaning, p.units));
+  }
+}
+
+// Each row's values: in their keys' ranges, principal moments physical, a unit quaternion.
+void check_case_values(const CaseTable& t, const StudyConfig& cfg, const Reader& r) {
+  for (std::size_t col = 0; col < t.columns.size(); ++col) {
+    const std::string& name = t.columns[col];
+    if (name.rfind("initial.attitude.", 0) == 0) continue;
+    const bool vec = name.size() > 2 && name[name.size() - 2] == '.' &&
+                     std::string_view("xyz").find(name.back()) != std::string_view::npos;
+    const std::string base = column_base(name, vec).first;
+    if (const std::optional<ParamDecl> p = perturbation_decl(base)) {
+      check_param_cells(t, col, *p);
+      continue;
+    }
+    const auto decl = std::find_if(config_schema().begin(), config_schema().end(),
+                                   [&](const KeyDecl& d) { return d.dotted() == base; });
+    if (decl != config_schema().end() && decl->read) check_case_column(t, col, *decl, vec, r, cfg);
+  }
+  for (const char* key : {"plant.inertia", "control.model_inertia"}) {
+    const auto x = t.column(std::string(key) + ".x"), y = t.column(std::string(key) + ".y"),
+               z = t.column(std::string(key) + ".z");
+    if (!x || !y || !z) continue;
+    for (std::size_t row = 0; row < t.rows; ++row) {
+      const Vec3 p(t.at(row, *x), t.at(row, *y), t.at(row, *z));
+      if (!physical_principal_moments(p))
+        case_fail(t, fmt::format("row {}, columns {}.x, .y, .z: {} are no principal moments of "
+                                 "a rigid body (each positive and at most the sum of the other "
+                                 "two); fix the row",
+                                 row, key, fmt_vec(p)));
+    }
+  }
+  if (const auto q0 = t.column(kCaseAttitudeColumns[0])) {
+    for (std::size_t row = 0; row < t.rows; ++row) {
+      double n2 = 0.0;
+      for (const char* c : kCaseAttitudeColumns)
+        n2 += t.at(row, *t.column(c)) * t.at(row, *t.column(c));
+      if (std::abs(std::sqrt(n2) - 1.0) > 1e-6)
+        case_fail(t, fmt::format("row {}, columns initial.attitude.q0 to q3: |q| = {:.17g}, but "
+                                 "the attitude is a unit quaternion (w, x, y, z); normalise the "
+                                 "row",
+                                 row, std::sqrt(n2)));
+    }
+  }
+}
+
+// The table at `path` checked against `cfg` (its columns, then every value); `samples_given`:
+// the study file sets study.samples, which must then equal the rows, else it becomes them.
+void attach_cases(StudyConfig& cfg, const std::string& path, bool samples_given, const Reader& r) {
+  auto table = std::make_shared<CaseTable>(read_case_table(path));
+  check_case_columns(*table, cfg);
+  if (samples_given && cfg.samples != table->rows)
+    case_fail(*table, fmt::format("has {} rows, but study.samples = {}; a case table gives one row "
+                                  "per run: remove samples (it defaults to the rows) or make "
+                                  "them equal",
+                                  table->rows, cfg.samples));
+  cfg.samples = table->rows;
+  check_case_values(*table, cfg, r);
+  cfg.cases = std::move(table);
+}
+
+// [cases] file resolved against the directory of the study file (the working directory for a
+// config read from stdin).
+std::string resolve_case_path(const std::string& file, const std::string& source_path) {
+  const std::filesystem::path p(file);
+  if (p.is_absolute() || source_path == "<stdin>") return file;
+  return (std::filesystem::path(source_path).parent_path() / p).lexically_normal().string();
+}
+
 // The parse itself: the keys of each section read by their declarations (io/config_schema.hpp)
 // in the order of a study file, around each section's rules, the checks that tie several keys
 // together. Sections that depend on others (control on plant, sweep on control and integrator)
 // come after them.
 class StudyParser {
  public:
-  StudyParser(const toml::table& document, const Reader& reader) : root(document), r(reader) {}
+  // `load_cases`: read and check the [cases] table (a user's study file; a stored config names
+  // it only, and load_case_table attaches it).
+  StudyParser(const toml::table& document, const Reader& reader, std::string source_path,
+              bool load_cases)
+      : root(document), r(reader), source(std::move(source_path)), cases(load_cases) {}
 
   StudyConfig parse() {
     r.check_keys(root, "", kTopLevel, "the top level");
@@ -116,6 +361,8 @@ class StudyParser {
     parse_section("output");
     parse_basin_maps();
     parse_section("falsify");
+    parse_section("cases");
+    if (cases && !cfg.cases_file.empty()) parse_cases();
     // The checks that need more than one value, or the sampler: io/validate.cpp.
     if (const std::vector<ConfigIssue> issues = validate(cfg); !issues.empty())
       r.fail(issues.front());
@@ -466,8 +713,18 @@ class StudyParser {
     }
   }
 
+  // The case table of [cases] file: read once, checked against the study, samples = its rows.
+  void parse_cases() {
+    const toml::node* study = root.get("study");
+    const bool samples_given =
+        study != nullptr && study->as_table() != nullptr && study->as_table()->get("samples");
+    attach_cases(cfg, resolve_case_path(cfg.cases_file, source), samples_given, r);
+  }
+
   const toml::table& root;
   const Reader& r;
+  std::string source;
+  bool cases = false;
   StudyConfig cfg;
 };
 
@@ -599,7 +856,7 @@ StudyConfig parse_config(std::string_view toml_text, const std::string& source_p
                                   p.line, p.column, e.description()));
   }
   const Reader reader(source_path, home_of);
-  StudyConfig cfg = StudyParser(root, reader).parse();
+  StudyConfig cfg = StudyParser(root, reader, source_path, user_file).parse();
   // Checked last, so that a config with another error reports that one first.
   if (user_file) {
     check_user_config(root, source_path);
@@ -634,6 +891,20 @@ StudyConfig read_study_config(const std::string& path) {
                                   std::strerror(errno)));
   }
   return parse_config(read_bounded(in, path), path, true);
+}
+
+void load_case_table(StudyConfig& cfg, const std::string& path,
+                     const std::string& expected_sha256) {
+  const Reader reader(path, home_of);
+  attach_cases(cfg, path, false, reader);
+  if (!expected_sha256.empty() && cfg.cases->sha256 != expected_sha256) {
+    const std::string have = cfg.cases->sha256;
+    cfg.cases.reset();
+    throw ConfigError(fmt::format(
+        "{}: the case table has changed since the study ran (sha256 {}, the study's {}); "
+        "restore the table the study ran with",
+        path, have, expected_sha256));
+  }
 }
 
 bool is_study_name(const std::string& name) {

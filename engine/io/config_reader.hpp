@@ -31,6 +31,14 @@ StudyConfig parse_user_study_config(std::string_view toml_text, const std::strin
 // (named "<stdin>" in messages).
 StudyConfig read_study_config(const std::string& path);
 
+// Reads the case table at PATH ([cases] file of a stored config, resolved by the caller) into
+// cfg.cases and checks it against the study, as the reader of a study file does
+// (docs/MODEL.md#case-tables); with `expected_sha256`, refuses a table whose content hash
+// differs (a table changed since the study ran). Throws ConfigError naming the file, row and
+// column.
+void load_case_table(StudyConfig& cfg, const std::string& path,
+                     const std::string& expected_sha256 = "");
+
 // Every dotted key the reader accepts ("study.name", ..., the perturbations' keys, and
 // "basin_map" for the array of map tables); io/config_fields.hpp must have a row for each.
 std::vector<std::string> config_reader_keys();

@@ -1041,6 +1041,37 @@ void output_keys(std::vector<KeyDecl>& s) {
   s.push_back(d);
 }
 
+// [cases] file: a table of one row per run (docs/MODEL.md#case-tables). The reader of a user's
+// study file reads and checks the table itself (io/config_reader.cpp, parse_cases).
+void cases_keys(std::vector<KeyDecl>& s) {
+  KeyDecl d = key("cases", "file", "",
+                  "case table (CSV, or HDF5 `.h5`), relative to the study file: one row per run, "
+                  "one column per dotted key (`plant.inertia.x`, `control.K`, "
+                  "`initial.attitude.q0`..`q3`, `actuator.torque_max`, ...) that the row fixes "
+                  "for that run; `study.samples` defaults to its rows "
+                  "([docs/MODEL.md](docs/MODEL.md#case-tables))",
+                  "none", FieldRole::hypothesis);
+  d.read = [](const KeyRead& k, StudyConfig& c) {
+    c.cases_file = k.r.string(k.node, k.key);
+    if (c.cases_file.empty())
+      k.r.fail(k.node, k.key, "is empty; give the path of the case table, e.g. \"cases.csv\"");
+  };
+  d.write = [](const StudyConfig& c) -> std::optional<std::string> {
+    if (c.cases_file.empty()) return std::nullopt;
+    return quoted(c.cases_file);
+  };
+  d.text = [](const StudyConfig& c) {
+    if (c.cases_file.empty()) return std::string("(unset)");
+    return c.cases ? c.cases_file + " sha256 " + c.cases->sha256 : c.cases_file;
+  };
+  d.shown = [](const StudyConfig& c) -> std::optional<std::string> {
+    if (!c.cases) return c.cases_file.empty() ? std::nullopt : std::optional(c.cases_file);
+    return fmt::format("{} ({} rows, {} columns)", c.cases_file, c.cases->rows,
+                       c.cases->columns.size());
+  };
+  s.push_back(d);
+}
+
 void falsify_keys(std::vector<KeyDecl>& s) {
   s.push_back(word<FalsifyClaim>(
       key("falsify", "claim", "", "`basin falsify`: `\"unique_minimum\"` or `\"p_converged\"`",
@@ -1224,6 +1255,7 @@ std::vector<KeyDecl> build_schema() {
   sweep_keys(s);
   requirements_keys(s);
   output_keys(s);
+  cases_keys(s);
   falsify_keys(s);
   perturbation_keys(s);
   basin_map_keys(s);

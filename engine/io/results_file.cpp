@@ -413,6 +413,10 @@ void write_root_attributes(hid_t root, const ResultsMeta& meta) {
   h5::write_attr_u64(root, "n_samples", meta.n_samples);
   if (!meta.method_resolved.empty())
     h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
+  if (!meta.cases_sha256.empty()) {
+    h5::write_attr(root, "cases_file", meta.cases_file);
+    h5::write_attr(root, "cases_sha256", meta.cases_sha256);
+  }
   h5::write_attr(root, "complete", std::int64_t{0});
 }
 

@@ -141,6 +141,10 @@ struct ResultsMeta {
   // For a study with integrator.method = "auto": the stepper the runs used (root attribute
   // integrator_method_resolved); empty for a study that names its method.
   std::string method_resolved;
+  // A study with a case table ([cases] file): the table's absolute path and the SHA-256 of its
+  // bytes (root attributes cases_file, cases_sha256); empty without one.
+  std::string cases_file;
+  std::string cases_sha256;
   // A part file (docs/RESULTS.md#part-files): the study rows of the journal's rows, as blocks
   // [begin, end) in journal order; non-empty makes the writer store /part/record_digest, each
   // row's stored_record_digest keyed with record_key(config_text, seed) at its study row.

@@ -7,12 +7,14 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "model/cases.hpp"
 #include "model/keywords.hpp"
 #include "model/math.hpp"
 #include "model/metrics.hpp"
@@ -277,6 +279,12 @@ struct StudyConfig {
   std::vector<BasinMapSpec> basin_maps;
   std::optional<TrajectoryKeep> trajectories;  // [output]
   FalsifySpec falsify;                         // [falsify]: read by `basin falsify` only
+
+  // [cases] file: the case table as written (relative to the study file), "" for none. The
+  // table itself is read once, by the reader of a user's study file (or, for a stored config,
+  // io/config_reader.hpp's load_case_table), and shared by every copy of the config.
+  std::string cases_file;
+  std::shared_ptr<const CaseTable> cases;
 
   // Where it came from: the full TOML text is stored in every results file.
   std::string source_path;

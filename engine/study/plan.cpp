@@ -2,6 +2,8 @@
 
 #include <fmt/core.h>
 
+#include <filesystem>
+
 #include "io/config_writer.hpp"
 #include "perturb/registry.hpp"
 #include "study/sample.hpp"
@@ -52,6 +54,10 @@ ResultsMeta study_meta(const StudyPlan& p) {
   // The stepper auto chose (run/steppers.hpp); it does not depend on the swept parameters.
   if (cfg.integrator.method == Method::auto_)
     meta.method_resolved = method_name(resolved_method(p.nominal(0)));
+  if (cfg.cases) {
+    meta.cases_file = std::filesystem::absolute(cfg.cases->path).lexically_normal().string();
+    meta.cases_sha256 = cfg.cases->sha256;
+  }
   if (p.shard)
     for (const RowRange& b : p.rows.blocks()) meta.part_blocks.emplace_back(b.begin, b.end);
   return meta;
@@ -73,6 +79,11 @@ StudyPlan plan_study(const StudyConfig& cfg, const PlanRequest& req) {
   StudyPlan p;
   p.config = cfg;
   if (req.samples) p.config.samples = *req.samples;
+  if (cfg.cases && p.config.samples != cfg.cases->rows)
+    throw ConfigError(fmt::format(
+        "--samples {}: the study's case table {} has {} rows, one per run; run it without "
+        "--samples (or with --samples {})",
+        p.config.samples, cfg.cases->path, cfg.cases->rows, cfg.cases->rows));
   p.overrides = samples_override(cfg.samples, p.config.samples);
   p.shard = req.shard;
   p.base = sweep_base(p.config);

@@ -47,6 +47,9 @@ bool is_complete_output_of(const StudyPlan& plan) {
         r.n_rows() != plan.rows.size() || r.attr_string("/", "engine_version") != BASIN_VERSION ||
         r.exists("/part") != plan.shard.has_value())
       return false;
+    if (cfg.cases && (!r.has_attr("/", "cases_sha256") ||
+                      r.attr_string("/", "cases_sha256") != cfg.cases->sha256))
+      return false;
     if (!plan.shard) return r.attr_string("/", "overrides") == plan.overrides;
     return r.attr_int("/part", "shard_k") == static_cast<std::int64_t>(plan.shard->k) &&
            r.attr_int("/part", "shard_n") == static_cast<std::int64_t>(plan.shard->n) &&
@@ -65,12 +68,42 @@ std::string shard_line(const StudyPlan& plan) {
                      plan.samples());
 }
 
+// For a study with a case table, a comment line with the table's content hash: a journal is
+// never resumed with a changed table (docs/MODEL.md#failure-behaviour).
+std::string cases_line(const StudyConfig& cfg) {
+  if (!cfg.cases) return "";
+  return fmt::format("\n# basin: cases sha256 {}\n", cfg.cases->sha256);
+}
+
+// The hash a journal's cases line names, or "" for none.
+std::string journal_cases_hash(const std::string& config_text) {
+  const std::string tag = "\n# basin: cases sha256 ";
+  const auto at = config_text.find(tag);
+  if (at == std::string::npos) return "";
+  return config_text.substr(at + tag.size(), 64);
+}
+
+// Refuses to resume a journal of the same study file started with another case table.
+void check_journal_cases(const std::string& partial, const JournalHeader& have,
+                         const StudyConfig& cfg) {
+  const std::string had = journal_cases_hash(have.config_text);
+  const std::string now = cfg.cases ? cfg.cases->sha256 : std::string();
+  if (had == now || have.config_text.compare(0, cfg.source_text.size(), cfg.source_text) != 0)
+    return;
+  throw ConfigError(fmt::format(
+      "{}: this unfinished run was started with {}, but the case table {} now has {}; the table "
+      "has changed, so its rows are not the journal's: restore the table, or pass --overwrite to "
+      "start over",
+      partial, had.empty() ? "no case table" : "a case table of sha256 " + had,
+      cfg.cases ? cfg.cases->path : cfg.cases_file, now.empty() ? "none" : "sha256 " + now));
+}
+
 // "shard 1/2 of 1000 samples per sweep value" from a shard line, or "the whole study".
 std::string describe_run(const std::string& line) {
-  const std::string tag = "# basin: ";
+  const std::string tag = "# basin: shard";
   const auto at = line.find(tag);
   if (at == std::string::npos) return "the whole study";
-  std::string d = line.substr(at + tag.size());
+  std::string d = line.substr(at + tag.size() - 5);
   while (!d.empty() && d.back() == '\n') d.pop_back();
   return d;
 }
@@ -83,7 +116,7 @@ ResultsJournal open_journal(const StudyPlan& p, const RunnerOptions& opt) {
   const std::string& partial = p.partial;
   const std::uint64_t rows_total = plan.size();
   JournalHeader want;
-  want.config_text = cfg.source_text + shard_line(p);
+  want.config_text = cfg.source_text + cases_line(cfg) + shard_line(p);
   want.seed = cfg.seed;
   want.rows_total = rows_total;
   want.engine_version = BASIN_VERSION;
@@ -106,13 +139,15 @@ ResultsJournal open_journal(const StudyPlan& p, const RunnerOptions& opt) {
             "{}: this unfinished run was written by basin {}, this is basin {}; finish it with "
             "that version, or pass --overwrite to start over",
             partial, have.engine_version, want.engine_version));
+      check_journal_cases(partial, have, cfg);
       if (have.seed == want.seed && have.config_text != want.config_text &&
           have.config_text.compare(0, cfg.source_text.size(), cfg.source_text) == 0 &&
           (p.shard || have.config_text.size() > cfg.source_text.size()))
         throw ConfigError(fmt::format(
             "{}: this unfinished run was started as {}, this invocation is {}; resume it with "
             "the same --shard and --samples, or pass --overwrite to start over",
-            partial, describe_run(have.config_text.substr(cfg.source_text.size())),
+            partial,
+            describe_run(have.config_text.substr(cfg.source_text.size() + cases_line(cfg).size())),
             describe_run(shard_line(p))));
       if (have.config_text != want.config_text || have.seed != want.seed)
         throw ConfigError(fmt::format(

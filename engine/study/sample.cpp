@@ -1,9 +1,13 @@
 #include "study/sample.hpp"
 
+#include <array>
 #include <chrono>
+#include <optional>
 #include <stdexcept>
+#include <string>
 #include <tuple>
 
+#include "model/so3.hpp"
 #include "perturb/registry.hpp"
 #include "sampling/distributions.hpp"
 #include "sampling/rng.hpp"
@@ -55,6 +59,67 @@ void store(const Vec3& v, double* out) {
 void store(const Mat3& M, double* out) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) out[3 * r + c] = M(r, c);
+}
+
+static_assert(kCaseDrawnKeys.size() == static_cast<std::size_t>(DrawnKey::omega_rel) + 1,
+              "model/cases.hpp names every DrawnKey, in its order");
+
+// The drawn keys and the attitude of sample `row` from a case table ([cases] file): a key the
+// table has a column for takes its cell, every other is drawn. The draw is made either way, so
+// that each stream advances exactly as without the table and the keys the table leaves alone
+// take the values they take without it.
+class CaseSource final : public InputSource {
+ public:
+  CaseSource(const CaseTable& t, std::uint64_t row) : table_(t), row_(row) {
+    for (std::size_t k = 0; k < kCaseDrawnKeys.size(); ++k) {
+      const CaseDrawnKey& d = kCaseDrawnKeys[k];
+      for (int c = 0; c < (d.is_vector ? 3 : 1); ++c)
+        column_[k][static_cast<std::size_t>(c)] =
+            t.column(d.is_vector ? std::string(d.key) + "." + "xyz"[c] : std::string(d.key));
+    }
+    for (std::size_t i = 0; i < 4; ++i) quaternion_[i] = t.column(kCaseAttitudeColumns[i]);
+  }
+  double value(const Distribution& d, Rng& rng, DrawnKey key, int component) const override {
+    const double drawn = InputSource::value(d, rng, key, component);
+    const auto& col = column_[static_cast<std::size_t>(key)][static_cast<std::size_t>(component)];
+    return col ? table_.at(row_, *col) : drawn;
+  }
+  Mat3 attitude(const AttitudeSpec& a, Rng& rng) const override {
+    const Mat3 drawn = InputSource::attitude(a, rng);
+    if (!quaternion_[0]) return drawn;
+    Eigen::Vector4d q;
+    for (int i = 0; i < 4; ++i) q[i] = table_.at(row_, *quaternion_[static_cast<std::size_t>(i)]);
+    return rotation_from_quaternion(q);
+  }
+
+ private:
+  const CaseTable& table_;
+  std::uint64_t row_;
+  std::array<std::array<std::optional<std::size_t>, 3>, kCaseDrawnKeys.size()> column_{};
+  std::array<std::optional<std::size_t>, 4> quaternion_{};
+};
+
+// `cfg` with the perturbation parameters the case table fixes set to row `row`'s cells, as a
+// sweep value is set (model/config.cpp, apply_sweep_value); `cfg` itself when it fixes none.
+const StudyConfig& case_perturbations(const StudyConfig& cfg, std::uint64_t row,
+                                      StudyConfig& scratch) {
+  const CaseTable& t = *cfg.cases;
+  bool any = false;
+  for (std::size_t c = 0; c < t.columns.size(); ++c) {
+    for (const PerturbationParam& p : cfg.perturbation_params) {
+      const std::string& col = t.columns[c];
+      const bool scalar = !p.is_vector && col == p.key;
+      const bool component =
+          p.is_vector && col.size() == p.key.size() + 2 && col.compare(0, p.key.size(), p.key) == 0;
+      if (!scalar && !component) continue;
+      if (!any) scratch = cfg;
+      any = true;
+      const std::size_t i = scalar ? 0 : static_cast<std::size_t>(col.back() - 'x');
+      for (PerturbationParam& q : scratch.perturbation_params)
+        if (q.key == p.key) q.value.comp[i] = Distribution::literal_of(t.at(row, c));
+    }
+  }
+  return any ? scratch : cfg;
 }
 
 RunInput base_input(const StudyConfig& cfg) {
@@ -130,7 +195,14 @@ Mat3 InputSource::attitude(const AttitudeSpec& a, Rng& rng) const {
 }
 
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record) {
-  return draw_sample(cfg, index, InputSource{}, record);
+  if (!cfg.cases) {
+    if (!cfg.cases_file.empty())
+      throw std::logic_error("a study with a case table drawn without it (load_case_table)");
+    return draw_sample(cfg, index, InputSource{}, record);
+  }
+  StudyConfig scratch;
+  return draw_sample(case_perturbations(cfg, index, scratch), index, CaseSource(*cfg.cases, index),
+                     record);
 }
 
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSource& source,

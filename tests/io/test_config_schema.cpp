@@ -95,6 +95,7 @@ const std::map<std::string, Example>& examples() {
         "\"torque_peak.max<=5 mN*m\", \"t_settle.p95 <= 2 orbit\"]\n"}},
       {"output.trajectories",
        {"[output]\ntrajectories = { select = \"worst 20 by err_n_rms_window\", dt = 0.5 }\n"}},
+      {"cases.file", {"[cases]\nfile = \"cases.csv\"\n"}},
       {"falsify.claim", {"[falsify]\nclaim = \"p_converged\"\n"}},
       {"falsify.p", {"[falsify]\nclaim = \"p_converged\"\np = 0.95\n"}},
       {"falsify.configs", {"[falsify]\nconfigs = 7\n"}},
