@@ -29,6 +29,7 @@ namespace {
 struct Part {
   std::string path;
   std::string config, config_path, engine_version, shard;
+  std::string cases_file, cases_sha256;  // a study with a case table: where and which
   std::uint64_t seed = 0, samples = 0, study_rows = 0, shard_k = 0, shard_n = 0, rows = 0;
   std::vector<RowRange> blocks;
   std::vector<std::uint64_t> starts;  // part row of each block's first row
@@ -93,6 +94,10 @@ Part read_part(const std::string& path) {
   p.rows = r.n_rows();
   p.shard = r.attr_string("/part", "shard");
   p.config_path = r.attr_string("/part", "config_path");
+  if (r.has_attr("/", "cases_sha256")) {
+    p.cases_file = r.attr_string("/", "cases_file");
+    p.cases_sha256 = r.attr_string("/", "cases_sha256");
+  }
   p.samples = attr_u64(r, "samples_per_sweep");
   p.study_rows = attr_u64(r, "study_rows");
   p.shard_k = attr_u64(r, "shard_k");
@@ -376,7 +381,16 @@ MergeReport merge_parts(const std::vector<std::string>& paths, const MergeOption
   const std::vector<Part> parts = read_parts(paths);
   const Part& ref = parts.front();
 
-  const StudyConfig study = parse_study_config(ref.config, ref.config_path);
+  StudyConfig study = parse_study_config(ref.config, ref.config_path);
+  // A study with a case table: the table every part ran with, from where the parts read it.
+  for (const Part& p : parts)
+    if (p.cases_sha256 != ref.cases_sha256)
+      throw ConfigError(fmt::format(
+          "{}: ran with the case table of sha256 {}, but {} with {}; the parts are of different "
+          "tables: run every shard with one table",
+          p.path, p.cases_sha256.empty() ? "(none)" : p.cases_sha256, ref.path,
+          ref.cases_sha256.empty() ? "(none)" : ref.cases_sha256));
+  if (!study.cases_file.empty()) load_case_table(study, ref.cases_file, ref.cases_sha256);
   const std::uint64_t default_samples = study.samples;
   PlanRequest req;
   req.output = opt.output;

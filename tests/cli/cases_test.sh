@@ -156,6 +156,17 @@ bad = [k for k in a["samples"] if k != "wall_seconds" and a["samples"][k][()].to
 sys.exit(1 if bad else 0)
 PY
 
+# Shards of a case study merge into the whole study's file.
+expect 0 "shard 1/2 of the case study runs" run study.toml --shard 1/2 -o part1.h5 --quiet
+expect 0 "shard 2/2 too" run study.toml --shard 2/2 -o part2.h5 --quiet
+expect 0 "and the parts merge" merge merged.h5 part1.h5 part2.h5
+check "into the same /samples and hash as the whole run" $py - j1.h5 merged.h5 <<'PY'
+import sys, h5py
+a, b = h5py.File(sys.argv[1]), h5py.File(sys.argv[2])
+bad = [k for k in a["samples"] if k != "wall_seconds" and a["samples"][k][()].tobytes() != b["samples"][k][()].tobytes()]
+sys.exit(1 if bad or a.attrs["cases_sha256"] != b.attrs["cases_sha256"] else 0)
+PY
+
 # A replay needs the table the study ran with.
 cp tables/cases.csv tables/saved.csv
 sed -i '3s/^\([^,]*\),/\1 ,/' tables/cases.csv  # the same numbers, other bytes

@@ -76,7 +76,8 @@ TEST_CASE("case tables: CSV cells read exactly; bad cells name file, row and col
   CHECK(t.at(0, 0) == 0.1);
   CHECK(t.at(1, 0) == 3e-5);
   CHECK(t.at(1, 1) == 4.0);
-  CHECK(t.sha256 == sha256_hex("# comment\ncontrol.K , control.kd\n0.10000000000000001,2\n\n3e-5, 4\n"));
+  CHECK(t.sha256 ==
+        sha256_hex("# comment\ncontrol.K , control.kd\n0.10000000000000001,2\n\n3e-5, 4\n"));
 
   const auto err = [&](const std::string& text) {
     const std::string p = s.write("bad.csv", text);
@@ -127,15 +128,17 @@ TEST_CASE("case tables: the reader checks the table against the study", "[cases]
   CHECK_THAT(err("control.K,plant.inertai.x\n12,4\n"),
              Catch::Contains("cases.csv: header row, column plant.inertai.x: unknown key; did "
                              "you mean `plant.inertia.x`?"));
-  CHECK_THAT(err("control.K\n12\n-1\n"),
-             Catch::Contains("cases.csv: row 1, column control.K: -1 is out of range: must be > 0"));
+  CHECK_THAT(
+      err("control.K\n12\n-1\n"),
+      Catch::Contains("cases.csv: row 1, column control.K: -1 is out of range: must be > 0"));
   CHECK_THAT(err("plant.inertia.y\n5\n2e12\n"),
              Catch::Contains("row 1, column plant.inertia.y: 2000000000000 is out of range"));
   CHECK_THAT(err("actuator.torque_max\n1\n0\n"),
              Catch::Contains("row 1, column actuator.torque_max: 0 is out of range: must be > 0"));
   CHECK_THAT(err("actuator.torque_max_norm\n1\n"),
              Catch::Contains("column actuator.torque_max_norm: the study does not set"));
-  CHECK_THAT(err("control.K_rel\n1\n"), Catch::Contains("column control.K_rel: the study does not set"));
+  CHECK_THAT(err("control.K_rel\n1\n"),
+             Catch::Contains("column control.K_rel: the study does not set"));
   CHECK_THAT(err("plant.wheel_inertia.x\n1\n"), Catch::Contains("the plant is rigid"));
   CHECK_THAT(err("initial.attitude.q0,initial.attitude.q1\n1,0\n"),
              Catch::Contains("needs all four columns"));
