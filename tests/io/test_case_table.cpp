@@ -66,7 +66,8 @@ TEST_CASE("case tables: the content hash is SHA-256", "[cases]") {
         "41edece42d63e8d9bf515a9ba6932e1c20cbc9f5a5d134645adb5db1b9737ea3");
 }
 
-TEST_CASE("case tables: CSV cells read exactly; bad cells name file, row and column", "[cases]") {
+TEST_CASE("case tables: CSV cells read exactly, and bad cells name file, row and column",
+          "[cases]") {
   Scratch s;
   const std::string good =
       s.write("good.csv", "# comment\ncontrol.K , control.kd\n0.10000000000000001,2\n\n3e-5, 4\n");
