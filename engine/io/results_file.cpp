@@ -425,6 +425,10 @@ void write_root_attributes(hid_t root, const ResultsMeta& meta) {
   if (!meta.method_resolved.empty())
     h5::write_attr(root, "integrator_method_resolved", meta.method_resolved);
   if (meta.stopping) write_stopping_attributes(root, *meta.stopping);
+  if (!meta.cases_sha256.empty()) {
+    h5::write_attr(root, "cases_file", meta.cases_file);
+    h5::write_attr(root, "cases_sha256", meta.cases_sha256);
+  }
   h5::write_attr(root, "complete", std::int64_t{0});
 }
 
