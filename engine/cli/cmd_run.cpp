@@ -1,5 +1,6 @@
 // `basin run` and `basin validate`.
 #include <fmt/core.h>
+#include <fmt/ranges.h>
 
 #include <atomic>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "cli/signals.hpp"
 #include "io/config_reader.hpp"
 #include "io/config_schema.hpp"
+#include "study/audit.hpp"
 #include "study/mpi_runner.hpp"
 #include "study/runner.hpp"
 #include "study/sample.hpp"
@@ -120,24 +122,64 @@ void add_run_command(CLI::App& app, int& exit_code) {
   });
 }
 
+namespace {
+
+struct ValidateArgs {
+  std::string study;
+  bool keys = false, audit = false;
+  double audit_horizon = kDefaultAuditHorizon;
+};
+
+// `validate --audit`: the dispersion audit of the study's first row (study/audit.hpp); exit 1
+// naming the keys that never reach the model.
+int print_audit(const StudyPlan& plan, double horizon) {
+  const StudyConfig cfg = audit_config(plan.row_config(0), horizon);
+  const AuditReport report = run_audit(cfg, audit_keys(cfg));
+  fmt::print("{}", describe_audit(report));
+  const std::vector<std::string> dead = report.dead(), unmoved = report.unmoved();
+  if (!dead.empty())
+    fmt::print(stderr,
+               "basin: {}: dispersed key{} that never reach{} the model (no move changed the "
+               "run's outputs): {}\n",
+               plan.config.source_path, dead.size() == 1 ? "" : "s", dead.size() == 1 ? "es" : "",
+               fmt::join(dead, ", "));
+  if (!unmoved.empty())
+    fmt::print(stderr,
+               "basin: {}: dispersed key{} the audit could not move (every move left the "
+               "value unchanged or the inertia unphysical): {}\n",
+               plan.config.source_path, unmoved.size() == 1 ? "" : "s", fmt::join(unmoved, ", "));
+  return report.passed() ? 0 : 1;
+}
+
+}  // namespace
+
 void add_validate_command(CLI::App& app, int& exit_code) {
-  auto study = std::make_shared<std::string>();
-  auto keys = std::make_shared<bool>(false);
+  auto args = std::make_shared<ValidateArgs>();
   CLI::App* cmd = app.add_subcommand(
       "validate", "Check a study config and print what it would run; exit 2 if invalid.");
-  cmd->add_option("study", *study, kStudyArgHelp);
-  cmd->add_flag("--keys", *keys,
+  cmd->add_option("study", args->study, kStudyArgHelp);
+  cmd->add_flag("--keys", args->keys,
                 "print the table of every config key (README.md's, from the config schema) and "
                 "exit");
-  cmd->callback([study, keys, &exit_code] {
-    if (*keys) {
-      if (!study->empty()) throw UsageError("validate --keys takes no study");
+  CLI::Option* audit = cmd->add_flag(
+      "--audit", args->audit,
+      "also run the dispersion audit: sample 0 against the same sample with one "
+      "dispersed key moved, for each key; exit 1 naming the keys that never reach the "
+      "model");
+  cmd->add_option("--audit-horizon", args->audit_horizon,
+                  "horizon of the audit's runs in seconds (the study's t_final when shorter; "
+                  "default 50)")
+      ->check(number_in(0.0, 1e300, /*open=*/true))
+      ->needs(audit);
+  cmd->callback([args, &exit_code] {
+    if (args->keys) {
+      if (!args->study.empty()) throw UsageError("validate --keys takes no study");
       fmt::print("{}", key_table_markdown());
       exit_code = 0;
       return;
     }
-    if (study->empty()) throw UsageError("validate needs a study config (or --keys)");
-    const StudyPlan plan = plan_study(read_study_config(*study));
+    if (args->study.empty()) throw UsageError("validate needs a study config (or --keys)");
+    const StudyPlan plan = plan_study(read_study_config(args->study));
     const StudyConfig& cfg = plan.config;
     fmt::print("{}", describe_study(cfg));
     const std::size_t s = plan.sweep_rows();
@@ -172,7 +214,7 @@ void add_validate_command(CLI::App& app, int& exit_code) {
     for (const std::string& w : study_warnings(plan))
       fmt::print(stderr, "basin: warning: {}: {}\n", cfg.source_path, w);
     fmt::print("valid\n");
-    exit_code = 0;
+    exit_code = args->audit ? print_audit(plan, args->audit_horizon) : 0;
   });
 }
 

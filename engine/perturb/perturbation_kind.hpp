@@ -72,6 +72,17 @@ class RecordSlots {
 
 class PerturbationKind;
 
+// One drawn value replaced: component `component` (0 for a scalar) of the parameter `key` (the
+// full dotted key, e.g. "actuator.torque_max") takes `value` instead of its draw. The draw is
+// still made, so every other value of the sample's streams stays as drawn: what the dispersion
+// audit of `basin validate --audit` (study/audit.hpp) moves a perturbation parameter with.
+struct ParamOverride {
+  std::string key;
+  std::size_t component = 0;
+  double value = 0.0;
+  double* drawn = nullptr;  // when set, receives the value the override replaces
+};
+
 // What a kind's make() reads of the study: the values the study gives the kind's own declared
 // parameters, the orbit, and the seed (per-step noise draws from Rng(seed, index, stream,
 // step)). The registry builds it (PerturbationKind::inputs); a kind never reads the rest of the
@@ -90,6 +101,10 @@ class KindInputs {
       if (kp.second != nullptr) return true;
     return false;
   }
+  // The parameter `key` (within the section) has an override (ParamOverride).
+  bool overridden(std::string_view key) const {
+    return override_param_ != nullptr && key == override_param_;
+  }
   double omega0 = 0.0;     // rad/s
   bool eccentric = false;  // eccentricity > 0
   std::uint64_t seed = 0;  // the study's
@@ -97,6 +112,10 @@ class KindInputs {
  private:
   friend class PerturbationKind;
   std::vector<std::pair<const char*, const PerturbationParam*>> params_;
+  // The override of one of this kind's parameters (override_param_: its key within the
+  // section), or none.
+  const ParamOverride* override_ = nullptr;
+  const char* override_param_ = nullptr;
 };
 
 class PerturbationKind {
@@ -126,8 +145,9 @@ class PerturbationKind {
   static double scalar(const KindInputs& in, const char* param, Rng* rng, double fallback);
   static Vec3 vector(const KindInputs& in, const char* param, Rng* rng, const Vec3& fallback);
 
-  // What make() may read of `cfg` (KindInputs).
-  KindInputs inputs(const StudyConfig& cfg) const;
+  // What make() may read of `cfg` (KindInputs), with `override` applied when it names one of
+  // this kind's parameters.
+  KindInputs inputs(const StudyConfig& cfg, const ParamOverride* override = nullptr) const;
   // The dotted key of a declared parameter, e.g. "disturbance.torque_body".
   std::string key(const char* param) const { return std::string(section()) + "." + param; }
   // Active when the study sets any of its parameters.

@@ -34,30 +34,51 @@ const PerturbationKind::Declarations& PerturbationKind::declarations() const {
   return declarations_;
 }
 
-KindInputs PerturbationKind::inputs(const StudyConfig& cfg) const {
+KindInputs PerturbationKind::inputs(const StudyConfig& cfg, const ParamOverride* override) const {
   KindInputs in;
   const Declarations& d = declarations();
   in.params_.reserve(d.params.size());
-  for (std::size_t i = 0; i < d.params.size(); ++i)
+  for (std::size_t i = 0; i < d.params.size(); ++i) {
     in.params_.emplace_back(d.params[i].key, cfg.find_param(d.keys[i]));
+    if (override != nullptr && override->key == d.keys[i]) {
+      in.override_ = override;
+      in.override_param_ = d.params[i].key;
+    }
+  }
   in.omega0 = cfg.omega0;
   in.eccentric = cfg.eccentricity > 0.0;
   in.seed = cfg.seed;
   return in;
 }
 
+namespace {
+
+// The value an override puts in place of the draw `drawn`.
+double replace(const ParamOverride& o, double drawn) {
+  if (o.drawn != nullptr) *o.drawn = drawn;
+  return o.value;
+}
+
+}  // namespace
+
 double PerturbationKind::scalar(const KindInputs& in, const char* param, Rng* rng,
                                 double fallback) {
   const PerturbationParam* p = in.param(param);
   if (p == nullptr) return fallback;
-  return rng != nullptr ? draw(p->value.comp[0], *rng) : p->value.comp[0].nominal();
+  const double v = rng != nullptr ? draw(p->value.comp[0], *rng) : p->value.comp[0].nominal();
+  return in.overridden(param) ? replace(*in.override_, v) : v;
 }
 
 Vec3 PerturbationKind::vector(const KindInputs& in, const char* param, Rng* rng,
                               const Vec3& fallback) {
   const PerturbationParam* p = in.param(param);
   if (p == nullptr) return fallback;
-  return rng != nullptr ? draw(p->value, *rng) : p->value.nominal();
+  Vec3 v = rng != nullptr ? draw(p->value, *rng) : p->value.nominal();
+  if (in.overridden(param)) {
+    const auto c = static_cast<Eigen::Index>(in.override_->component);
+    v[c] = replace(*in.override_, v[c]);
+  }
+  return v;
 }
 
 const PerturbationKind* find_perturbation_kind(const std::string& section) {
@@ -120,7 +141,7 @@ void RecordSlots::check_complete() const {
 }
 
 PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
-                                   double* record_slots) {
+                                   double* record_slots, const ParamOverride* override) {
   assert(record_slots != nullptr);
   PerturbationSet set;
   // A study that sets no perturbation parameter has no active kind: the ideal loop's runs skip
@@ -128,7 +149,7 @@ PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
   if (cfg.perturbation_params.empty()) return set;
   std::size_t offset = 0;
   for (const PerturbationKind* k : perturbation_kinds()) {
-    const KindInputs in = k->inputs(cfg);
+    const KindInputs in = k->inputs(cfg, override);
     if (!in.any()) continue;
     Rng rng(in.seed, index, static_cast<std::uint64_t>(k->stream()));
     RecordSlots slots(k->section(), k->declarations().recorded, record_slots + offset);

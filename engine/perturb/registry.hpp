@@ -29,8 +29,9 @@ std::vector<RecordedSlot> recorded_slots(const StudyConfig& cfg);
 
 // The run-time perturbations of sample `index`, each drawn from its kind's own stream; what
 // they record goes to `record_slots` (RunRecord::perturbation, kPerturbationSlots doubles).
+// With `override`, that one drawn value is replaced (every draw is still made).
 PerturbationSet make_perturbations(const StudyConfig& cfg, std::uint64_t index,
-                                   double* record_slots);
+                                   double* record_slots, const ParamOverride* override = nullptr);
 // The perturbations of the nominal configuration (every parameter at its nominal value), for
 // `basin equilibria` and `basin validate`.
 PerturbationSet nominal_perturbations(const StudyConfig& cfg);

@@ -44,29 +44,7 @@ double truncated_standard(double a, double b, double u) {
 }
 
 const char* key_name(DrawnKey k) {
-  switch (k) {
-    case DrawnKey::inertia:
-      return "plant.inertia";
-    case DrawnKey::inertia_misalignment_deg:
-      return "plant.inertia_misalignment_deg";
-    case DrawnKey::wheel_inertia:
-      return "plant.wheel_inertia";
-    case DrawnKey::wheel_momentum0:
-      return "plant.wheel_momentum0";
-    case DrawnKey::model_inertia:
-      return "control.model_inertia";
-    case DrawnKey::K:
-      return "control.K";
-    case DrawnKey::K_rel:
-      return "control.K_rel";
-    case DrawnKey::kd:
-      return "control.kd";
-    case DrawnKey::kp:
-      return "control.kp";
-    case DrawnKey::omega_rel:
-      return "initial.omega_rel";
-  }
-  return "?";
+  return drawn_key_name(k);
 }
 
 // Gives a coordinate to each dispersed component of a key, refusing a discrete one.

@@ -120,6 +120,58 @@ RunInput nominal_input(const StudyConfig& cfg) {
   return in;
 }
 
+const char* drawn_key_name(DrawnKey k) {
+  switch (k) {
+    case DrawnKey::inertia:
+      return "plant.inertia";
+    case DrawnKey::inertia_misalignment_deg:
+      return "plant.inertia_misalignment_deg";
+    case DrawnKey::wheel_inertia:
+      return "plant.wheel_inertia";
+    case DrawnKey::wheel_momentum0:
+      return "plant.wheel_momentum0";
+    case DrawnKey::model_inertia:
+      return "control.model_inertia";
+    case DrawnKey::K:
+      return "control.K";
+    case DrawnKey::K_rel:
+      return "control.K_rel";
+    case DrawnKey::kd:
+      return "control.kd";
+    case DrawnKey::kp:
+      return "control.kp";
+    case DrawnKey::omega_rel:
+      return "initial.omega_rel";
+  }
+  return "?";
+}
+
+std::vector<DrawnValue> drawn_values(const StudyConfig& cfg) {
+  std::vector<DrawnValue> out;
+  const auto vector = [&](DrawnKey key, const VectorParam& p) {
+    for (int c = 0; c < 3; ++c) out.push_back({key, c, &p.comp[static_cast<std::size_t>(c)]});
+  };
+  const auto scalar = [&](DrawnKey key, const std::optional<Distribution>& d) {
+    if (d) out.push_back({key, 0, &*d});
+  };
+  vector(DrawnKey::inertia, cfg.inertia);
+  scalar(DrawnKey::inertia_misalignment_deg, cfg.inertia_misalignment_deg);
+  if (cfg.gyrostat) {
+    vector(DrawnKey::wheel_inertia, cfg.wheel_inertia);
+    vector(DrawnKey::wheel_momentum0, cfg.wheel_momentum0);
+  }
+  if (cfg.model_inertia.kind == ModelInertiaSpec::Kind::given)
+    vector(DrawnKey::model_inertia, cfg.model_inertia.principal);
+  if (cfg.K_rel)
+    scalar(DrawnKey::K_rel, cfg.K_rel);
+  else
+    scalar(DrawnKey::K, cfg.K);
+  out.push_back({DrawnKey::kd, 0, &cfg.kd});
+  scalar(DrawnKey::kp, cfg.kp);
+  vector(DrawnKey::omega_rel, cfg.omega_rel);
+  return out;
+}
+
 double InputSource::value(const Distribution& d, Rng& rng, DrawnKey, int) const {
   return draw(d, rng);
 }

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <utility>
+#include <vector>
 
 #include "model/config.hpp"
 #include "model/record.hpp"
@@ -47,6 +48,19 @@ enum class DrawnKey {
   kp,
   omega_rel,
 };
+inline constexpr int kDrawnKeys = 10;  // DrawnKey's members
+
+// The study key of a drawn key, e.g. "plant.inertia", "control.K_rel".
+const char* drawn_key_name(DrawnKey key);
+
+// One distribution draw_sample draws for `cfg`: its key, component (0 for a scalar) and
+// distribution (literals included), in draw_sample's order.
+struct DrawnValue {
+  DrawnKey key;
+  int component;
+  const Distribution* dist;
+};
+std::vector<DrawnValue> drawn_values(const StudyConfig& cfg);
 
 // Where draw_sample takes the drawn keys and the initial attitude from: by default the
 // sample's own streams (`rng`, the stream of that key for the sample); the standard-normal
