@@ -59,13 +59,14 @@ decltype(auto) with_law(Law id, F&& f) {
 struct LawTraits {
   const char* equation;
   bool needs_wheels, has_lyapunov, certificate, potential_equilibria, measures_beta_rate;
-  bool continuous;  // a continuous feedback (Morse theory applies to its rest points)
+  bool continuous;     // a continuous feedback (Morse theory applies to its rest points)
+  bool drives_wheels;  // it may control a gyrostat plant (its wheels realise its torque)
 };
 inline LawTraits law_traits(Law id) {
   return with_law(id, []<class L>(L) {
     return LawTraits{L::equation,    L::needs_wheels,         L::has_lyapunov,
                      L::certificate, L::potential_equilibria, L::measures_beta_rate,
-                     L::kContinuous};
+                     L::kContinuous, L::drives_wheels};
   });
 }
 

@@ -184,8 +184,9 @@ class StudyParser {
   }
 
   // plant.model and control.law first: the gyrostat law of seed §2 needs the wheels, and a
-  // gyrostat plant is only controlled by that law; when only one of the two is given the other
-  // follows from it. (Whether they fit each other is validate()'s to say.)
+  // gyrostat plant is controlled by that law or by another that drives its wheels
+  // (quaternion_pd); when only one of the two is given the other follows from it (a gyrostat
+  // plant alone takes the gyrostat law). (Whether they fit each other is validate()'s to say.)
   void plant_and_law() {
     const Section plant = r.section(root, "plant", keys_of("plant"));
     const Section control = r.section(root, "control", keys_of("control"));

@@ -267,7 +267,9 @@ void orbit_keys(std::vector<KeyDecl>& s) {
 }
 
 void plant_keys(std::vector<KeyDecl>& s) {
-  KeyDecl model = key("plant", "model", "", "`\"rigid\"` or `\"gyrostat\"`",
+  KeyDecl model = key("plant", "model", "",
+                      "`\"rigid\"` or `\"gyrostat\"` (wheels on the body axes, driven by law "
+                      "`\"gyrostat\"` or `\"quaternion_pd\"`)",
                       "rigid (gyrostat for law = \"gyrostat\")", FieldRole::hypothesis);
   s.push_back(read_by_rules(written(
       model, [](const StudyConfig& c) { return quoted(c.gyrostat ? "gyrostat" : "rigid"); },
@@ -288,8 +290,8 @@ void plant_keys(std::vector<KeyDecl>& s) {
     return [k, hint, must](const KeyRead& kr, StudyConfig& c, VectorParam& into) {
       if (!c.gyrostat)
         kr.r.fail(kr.node, kr.key,
-                  fmt::format("{} applies only to a gyrostat; set model = \"gyrostat\" (and law "
-                              "= \"gyrostat\") or remove it",
+                  fmt::format("{} applies only to a gyrostat; set model = \"gyrostat\" (with "
+                              "law = \"gyrostat\" or \"quaternion_pd\") or remove it",
                               k));
       into = kr.r.vector_param(kr.node, kr.key, must ? &*must : nullptr, hint);
     };
@@ -319,7 +321,7 @@ void plant_keys(std::vector<KeyDecl>& s) {
 void law_and_target_keys(std::vector<KeyDecl>& s) {
   KeyDecl law = key("control", "law", "",
                     "`\"full_state\"` (1.4), `\"rate_free\"` (1.21), `\"gyrostat\"` (2.5), or the "
-                    "textbook baseline `\"quaternion_pd\"`",
+                    "textbook baseline `\"quaternion_pd\"` (a rigid or a gyrostat plant)",
                     "full_state (gyrostat for a gyrostat plant)", FieldRole::hypothesis);
   s.push_back(read_by_rules(written(
       law, [](const StudyConfig& c) { return quoted(law_name(c.law)); },

@@ -95,12 +95,14 @@ std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
 
 void check_law_and_plant(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   // A law that needs the wheels needs a gyrostat plant, and a gyrostat plant is only
-  // controlled by such a law (dynamics/laws/).
-  if (cfg.gyrostat == law_traits(cfg.law).needs_wheels) return;
+  // controlled by a law that drives its wheels (dynamics/laws/).
+  const LawTraits law = law_traits(cfg.law);
+  if (cfg.gyrostat ? law.drives_wheels : !law.needs_wheels) return;
   out.push_back({"control.law",
                  cfg.gyrostat
                      ? fmt::format("law \"{}\" is for a rigid satellite but [plant] model = "
-                                   "\"gyrostat\"; use law = \"gyrostat\" or model = \"rigid\"",
+                                   "\"gyrostat\"; use law = \"gyrostat\" or \"quaternion_pd\", "
+                                   "or model = \"rigid\"",
                                    law_name(cfg.law))
                      : std::string("law \"gyrostat\" needs a plant with wheels but [plant] model "
                                    "= \"rigid\"; set model = \"gyrostat\" or choose law = "

@@ -60,8 +60,9 @@ std::vector<ConfigIssue> ActuatorKind::validate(const StudyConfig& cfg) const {
   for (const char* wheel : {"wheel_torque_max", "wheel_momentum_max"}) {
     if (!cfg.gyrostat && cfg.find_param(key(wheel)) != nullptr)
       out.push_back({key(wheel), fmt::format("{} limits the wheels of a gyrostat; this plant has "
-                                             "none (set plant.model = \"gyrostat\" and "
-                                             "control.law = \"gyrostat\", or remove the key)",
+                                             "none (set plant.model = \"gyrostat\", with "
+                                             "control.law = \"gyrostat\" or \"quaternion_pd\", "
+                                             "or remove the key)",
                                              key(wheel))});
   }
   return out;

@@ -12,6 +12,7 @@ struct FullStateLaw {
   static constexpr bool kSeedTerms = true;   // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β
   static constexpr bool kContinuous = true;  // a continuous feedback
   static constexpr bool needs_wheels = false;
+  static constexpr bool drives_wheels = false;  // it knows no wheel momentum
   // With an exact model the seed's V has V' = −kd|ω1|² ≤ 0 everywhere, so a sublevel set of V
   // inside the tolerance is never left: the V-certificate (run/run.cpp, certificate_level)
   // applies (docs/MODEL.md#certified-convergence).

@@ -13,6 +13,7 @@ struct GyrostatLaw {
   static constexpr bool kSeedTerms = true;   // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β
   static constexpr bool kContinuous = true;  // a continuous feedback
   static constexpr bool needs_wheels = true;
+  static constexpr bool drives_wheels = true;
   // V (with Θ* and the wheel-relative inertia) has V' = −kd|ω1|² with an exact model.
   static constexpr bool has_lyapunov = true;
   static constexpr bool certificate = true;

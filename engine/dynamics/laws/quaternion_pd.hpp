@@ -18,6 +18,13 @@
 // the topological obstruction that gives the seed's continuous laws their other equilibria,
 // and it is also why noise near q0 = 0 makes it chatter (and a run may unwind). sgn(0) is +1.
 // Gains: control.kp (default λ = K ω0², the seed's stiffness scale) and control.kd.
+//
+// On a gyrostat plant (plant.model = "gyrostat") the three wheels on the body axes realise M:
+// their motors exert M on the body and −M on the wheels (H' = −M − I ω'), through the wheel
+// torque and momentum limits of [actuator], and the law adds ω×H, the compensation of the
+// wheels' gyroscopic torque −ω×H, so that with an exact model Θ̂ = Θ* the loop is the rigid
+// one's. The wheels exchange momentum with the body only: the total angular momentum
+// Θ*ω + H changes by the external torques alone.
 #pragma once
 
 #include <Eigen/Geometry>
@@ -33,6 +40,10 @@ struct QuaternionPdLaw {
   static constexpr bool kSeedTerms = false;   // its torque is all its own
   static constexpr bool kContinuous = false;  // a continuous feedback
   static constexpr bool needs_wheels = false;
+  // On a gyrostat plant the wheels realise its torque (their motors exert M on the body and
+  // −M on the wheels) and it compensates their gyroscopic coupling ω×H too (H from the
+  // wheels' tachometers).
+  static constexpr bool drives_wheels = true;
   // Not the seed's V: its V' is not −kd|ω1|², so no seed certificate; and with the sign rule
   // the closed loop is discontinuous, so its rest points are not the critical points of U.
   static constexpr bool has_lyapunov = false;
@@ -42,7 +53,7 @@ struct QuaternionPdLaw {
   static constexpr bool measures_beta_rate = false;
 
   static void add_torque(const LoopConstants& c, Vec3& M, const Vec3& w1, const Vec3& a,
-                         const Vec3& b, const Vec3& /*H*/) {
+                         const Vec3& b, const Vec3& H) {
     Mat3 body_axes, target_axes;
     body_axes << a, b, a.cross(b);
     target_axes << c.n, c.m, c.n.cross(c.m);
@@ -51,6 +62,7 @@ struct QuaternionPdLaw {
     const Vec3 w = w1 + c.w0 * b;
     M += 2.0 * c.kp * sign * q.vec() - c.kd * w1 + w.cross(c.model_theta * w) -
          3.0 * c.w0sq * a.cross(c.model_theta * a);
+    if (c.has_wheels) M += w.cross(H);  // the plant's −ω×H, with Θ̂ = Θ̂* the total inertia
   }
   // No Lyapunov rate of the seed's kind: NaN.
   static double lyapunov_rate(const LoopConstants& /*c*/, const Vec3& /*w1*/, const Vec3& /*b*/) {

@@ -13,6 +13,7 @@ struct RateFreeLaw {
   static constexpr bool kSeedTerms = true;   // −3ω0² α×Θ̂n + ω0² β×Θ̂m + λ m×β
   static constexpr bool kContinuous = true;  // a continuous feedback
   static constexpr bool needs_wheels = false;
+  static constexpr bool drives_wheels = false;  // it knows no wheel momentum
   static constexpr bool has_lyapunov = true;
   // V' = −kd|ω1×β|² ≤ 0, so the sublevel-set argument would hold; but V' vanishes whenever
   // ω1 ∥ β, not only at equilibria, so the law controls rotation about axes normal to β only
