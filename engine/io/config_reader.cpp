@@ -112,6 +112,7 @@ class StudyParser {
       parse_section(s);
     parse_perturbations();
     parse_sweep();
+    parse_section("correlation");
     parse_section("requirements");
     parse_section("output");
     parse_basin_maps();
@@ -168,6 +169,15 @@ class StudyParser {
   void rules_after(std::string_view name, const Section& s) {
     if (name == "control" && !cfg.K && !cfg.K_rel) {
       cfg.K = Distribution::literal_of(kDefaultGainK);
+    } else if (name == "correlation") {
+      // A copula needs both its keys and its matrix.
+      const toml::node* kn = s.get("keys");
+      const toml::node* mn = s.get("matrix");
+      if ((kn == nullptr) != (mn == nullptr))
+        r.fail(kn != nullptr ? *kn : *mn, s.key(kn != nullptr ? "keys" : "matrix"),
+               fmt::format("[correlation] needs both `keys` and `matrix`; add `{}` (or remove "
+                           "the section)",
+                           kn != nullptr ? "matrix" : "keys"));
     } else if (name == "requirements") {
       // A settling-time requirement reads "quantile q of t_settle <= t_settle_max"; one half of
       // it means nothing.

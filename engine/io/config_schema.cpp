@@ -812,6 +812,103 @@ void sweep_keys(std::vector<KeyDecl>& s) {
                   FieldRole::hypothesis));
 }
 
+// [correlation]: the keys and the matrix of a Gaussian copula over dispersed keys
+// (docs/MODEL.md#correlated-dispersions). Each item is noted under its own key
+// ("correlation.keys[1]", "correlation.matrix[0][1]"), so that validate()'s issues about the
+// names and the entries point at them.
+std::vector<std::string> correlation_names(const KeyRead& k) {
+  const toml::array* a = k.node.as_array();
+  if (a == nullptr)
+    k.r.fail(k.node, k.key,
+             fmt::format("expected an array of key names, got {}; write e.g. keys = "
+                         "[\"plant.inertia.x\", \"control.K\"]",
+                         type_phrase(k.node.type())));
+  k.r.note(k.node, k.key);
+  std::vector<std::string> names;
+  for (std::size_t i = 0; i < a->size(); ++i)
+    names.push_back(k.r.string((*a)[i], fmt::format("{}[{}]", k.key, i)));
+  return names;
+}
+
+std::vector<std::vector<double>> correlation_rows(const KeyRead& k) {
+  const char* example = "write e.g. matrix = [[1.0, 0.5], [0.5, 1.0]]";
+  const toml::array* a = k.node.as_array();
+  if (a == nullptr)
+    k.r.fail(
+        k.node, k.key,
+        fmt::format("expected an array of rows, got {}; {}", type_phrase(k.node.type()), example));
+  k.r.note(k.node, k.key);
+  std::vector<std::vector<double>> rows;
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    const std::string row_key = fmt::format("{}[{}]", k.key, i);
+    const toml::array* row = (*a)[i].as_array();
+    if (row == nullptr)
+      k.r.fail((*a)[i], row_key,
+               fmt::format("a row must be an array of numbers, got {}; {}",
+                           type_phrase((*a)[i].type()), example));
+    k.r.note((*a)[i], row_key);
+    rows.emplace_back();
+    for (std::size_t j = 0; j < row->size(); ++j)
+      rows.back().push_back(k.r.number((*row)[j], fmt::format("{}[{}]", row_key, j)));
+  }
+  return rows;
+}
+
+std::string correlation_keys_toml(const CorrelationSpec& c) {
+  std::vector<std::string> items;
+  for (const std::string& k : c.keys) items.push_back(quoted(k));
+  return "[" + fmt::format("{}", fmt::join(items, ", ")) + "]";
+}
+
+std::string correlation_matrix_toml(const CorrelationSpec& c) {
+  std::vector<std::string> rows;
+  for (const std::vector<double>& row : c.matrix) rows.push_back(num_list(row));
+  return "[" + fmt::format("{}", fmt::join(rows, ", ")) + "]";
+}
+
+// One of the two keys: `get` its TOML text, `read` its value into the spec.
+template <class Text, class Read>
+KeyDecl correlation_key(KeyDecl d, Text text, Read read) {
+  d.read = [read](const KeyRead& k, StudyConfig& c) {
+    if (!c.correlation) c.correlation.emplace();
+    read(k, *c.correlation);
+  };
+  d.write = [text](const StudyConfig& c) -> std::optional<std::string> {
+    if (!c.correlation) return std::nullopt;
+    return text(*c.correlation);
+  };
+  d.text = [text](const StudyConfig& c) {
+    return c.correlation ? text(*c.correlation) : std::string("(none)");
+  };
+  d.shown = [text](const StudyConfig& c) -> std::optional<std::string> {
+    if (!c.correlation) return std::nullopt;
+    return text(*c.correlation);
+  };
+  return d;
+}
+
+void correlation_keys(std::vector<KeyDecl>& s) {
+  KeyDecl k = correlation_key(
+      key("correlation", "keys", "",
+          "dispersed keys drawn together through a Gaussian copula, one component each, e.g. "
+          "`[\"plant.inertia.x\", \"control.K\", \"initial.omega_rel.z\"]`; each keeps its "
+          "declared marginal",
+          "none", FieldRole::hypothesis),
+      correlation_keys_toml,
+      [](const KeyRead& r, CorrelationSpec& c) { c.keys = correlation_names(r); });
+  k.unset = [](const StudyConfig&) {
+    return std::string("correlation: none (dispersed keys are drawn independently)");
+  };
+  s.push_back(k);
+  s.push_back(correlation_key(
+      key("correlation", "matrix", "",
+          "their correlation matrix (of the copula's normals), rows in the order of `keys`: "
+          "symmetric, unit diagonal, positive definite",
+          "", FieldRole::hypothesis),
+      correlation_matrix_toml,
+      [](const KeyRead& r, CorrelationSpec& c) { c.matrix = correlation_rows(r); }));
+}
+
 // [requirements] metrics: bounds on quantiles of any per-run metric (model/metrics.hpp), one
 // string each, e.g. ["err_n_rms_window.p99.73 <= 0.05 deg", "torque_peak.max <= 0.05 N*m"].
 KeyDecl metric_bounds_key() {
@@ -1222,6 +1319,7 @@ std::vector<KeyDecl> build_schema() {
   integrator_keys(s);
   convergence_keys(s);
   sweep_keys(s);
+  correlation_keys(s);
   requirements_keys(s);
   output_keys(s);
   falsify_keys(s);

@@ -1,7 +1,9 @@
 #include "io/validate.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -26,6 +28,10 @@ using namespace checks;
 constexpr int kPilotDraws = 20000;
 constexpr int kPilotAccepted = 20;
 constexpr std::uint64_t kPilotStream = 0xfea51b1e;
+
+// The least eigenvalue of an accepted correlation matrix: below it the Cholesky factor is too
+// ill-conditioned for the copula's draws to mean the declared matrix.
+constexpr double kMinCorrelationEigenvalue = 1e-9;
 
 // Literal moments are checked exactly. Distributions are redrawn by the sampler until
 // physical, so they need a support that can ever be physical: with box [lo_i, hi_i], a
@@ -338,6 +344,104 @@ void check_metric_bounds(const StudyConfig& cfg, std::vector<ConfigIssue>& out) 
   }
 }
 
+// [correlation] names: each a dispersed, continuous component the sample draws, once, and not
+// one a sweep sets. Returns false after the first problem.
+bool check_correlation_keys(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  const CorrelationSpec& c = *cfg.correlation;
+  const auto issue = [&](std::size_t i, const std::string& what) {
+    out.push_back(
+        {fmt::format("correlation.keys[{}]", i), fmt::format("\"{}\" {}", c.keys[i], what)});
+    return false;
+  };
+  for (std::size_t i = 0; i < c.keys.size(); ++i) {
+    const std::optional<DrawnComponent> k = parse_drawn_component(c.keys[i]);
+    if (!k) {
+      std::vector<std::string> names;
+      for (const auto& w : keywords<DrawnKey>())
+        names.push_back(drawn_key_is_vector(w.value) ? std::string(w.name) + ".x|y|z" : w.name);
+      return issue(i, fmt::format("is no key a sample draws (a perturbation's parameters are "
+                                  "drawn in its own stream and cannot be correlated); name one "
+                                  "component of {}",
+                                  fmt::join(names, ", ")));
+    }
+    for (std::size_t j = 0; j < i; ++j)
+      if (parse_drawn_component(c.keys[j]) == k)
+        return issue(i, fmt::format("is named twice (also keys[{}]); name each key once", j));
+    const Distribution* d = drawn_distribution(cfg, *k);
+    if (d == nullptr)
+      return issue(i,
+                   "is not drawn by this study (unset, or it does not apply to its plant, "
+                   "law or controller model); remove it from [correlation]");
+    if (d->is_literal())
+      return issue(i, fmt::format("is the literal {:g}, not a distribution: a correlation ties "
+                                  "dispersed keys; disperse it or remove it from [correlation]",
+                                  d->value));
+    if (d->kind == Distribution::Kind::choice)
+      return issue(i,
+                   "is a choice distribution: a Gaussian copula maps continuous marginals "
+                   "only; give it a continuous distribution or remove it from [correlation]");
+    if (cfg.sweep && cfg.sweep->parameter != SweepParameter::perturbation &&
+        cfg.sweep->parameter != SweepParameter::inertia_scale &&
+        std::string(name_of(cfg.sweep->parameter)) == name_of(k->key))
+      return issue(i, "is set by [sweep] to one value per row; remove it from [correlation]");
+  }
+  return true;
+}
+
+// The matrix: square, of the keys' size, symmetric, unit diagonal, entries in [-1, 1] and
+// positive definite (the Cholesky factor the sampler uses exists), checked in that order.
+void check_correlation_matrix(const CorrelationSpec& c, std::vector<ConfigIssue>& out) {
+  const std::size_t n = c.matrix.size();
+  const auto issue = [&](const std::string& key, const std::string& what) {
+    out.push_back({key, what});
+  };
+  for (std::size_t i = 0; i < n; ++i)
+    if (c.matrix[i].size() != n)
+      return issue(fmt::format("correlation.matrix[{}]", i),
+                   fmt::format("the matrix is not square: row {} has {} entries and there are "
+                               "{} rows; give {} rows of {} entries",
+                               i, c.matrix[i].size(), n, c.keys.size(), c.keys.size()));
+  if (n != c.keys.size() || n < 2)
+    return issue("correlation.matrix",
+                 fmt::format("the matrix is {}x{} but there are {} keys; a correlation needs at "
+                             "least 2 keys and a matrix of their size",
+                             n, n, c.keys.size()));
+  for (std::size_t i = 0; i < n; ++i) {
+    if (c.matrix[i][i] != 1.0)
+      return issue(fmt::format("correlation.matrix[{}][{}]", i, i),
+                   fmt::format("the diagonal must be 1 (a key's correlation with itself), got "
+                               "{:g}",
+                               c.matrix[i][i]));
+    for (std::size_t j = 0; j < n; ++j) {
+      const double v = c.matrix[i][j];
+      if (!(v >= -1.0 && v <= 1.0))
+        return issue(fmt::format("correlation.matrix[{}][{}]", i, j),
+                     fmt::format("a correlation lies in [-1, 1], got {:g}", v));
+      if (v != c.matrix[j][i])
+        return issue(fmt::format("correlation.matrix[{}][{}]", i, j),
+                     fmt::format("the matrix is not symmetric: entry [{}][{}] = {:g} but [{}][{}] "
+                                 "= {:g}; the correlation of {} and {} is one number",
+                                 i, j, v, j, i, c.matrix[j][i], c.keys[i], c.keys[j]));
+    }
+  }
+  Eigen::MatrixXd C(n, n);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j)
+      C(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = c.matrix[i][j];
+  const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(C).eigenvalues()[0];
+  if (!(smallest > kMinCorrelationEigenvalue) || C.llt().info() != Eigen::Success)
+    issue("correlation.matrix",
+          fmt::format("the matrix is not positive definite: its smallest eigenvalue is {:.3g} "
+                      "(it must exceed {:g}); no joint distribution has these correlations, or "
+                      "a correlation of ±1 makes one key a function of others: weaken them",
+                      smallest, kMinCorrelationEigenvalue));
+}
+
+void check_correlation(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
+  if (!cfg.correlation) return;
+  if (check_correlation_keys(cfg, out)) check_correlation_matrix(*cfg.correlation, out);
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
@@ -356,6 +460,7 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
   check_perturbation_ranges(cfg, out);
   check_magnitudes(cfg, out);
   check_fixed_step_count(cfg, out);
+  check_correlation(cfg, out);
   for (const PerturbationKind* k : perturbation_kinds()) {
     if (!k->active(cfg)) continue;
     for (ConfigIssue& i : k->validate(cfg)) out.push_back(std::move(i));

@@ -140,4 +140,69 @@ void apply_sweep_value(StudyConfig& c, const StudyConfig& base, const SweepSpec&
   }
 }
 
+bool drawn_key_is_vector(DrawnKey key) {
+  switch (key) {
+    case DrawnKey::inertia:
+    case DrawnKey::wheel_inertia:
+    case DrawnKey::wheel_momentum0:
+    case DrawnKey::model_inertia:
+    case DrawnKey::omega_rel:
+      return true;
+    case DrawnKey::inertia_misalignment_deg:
+    case DrawnKey::K:
+    case DrawnKey::K_rel:
+    case DrawnKey::kd:
+    case DrawnKey::kp:
+      return false;
+  }
+  return false;
+}
+
+std::optional<DrawnComponent> parse_drawn_component(std::string_view name) {
+  if (const auto k = parse_keyword<DrawnKey>(name); k && !drawn_key_is_vector(*k))
+    return DrawnComponent{*k, 0};
+  const std::size_t n = name.size();
+  if (n < 3 || name[n - 2] != '.' || name[n - 1] < 'x' || name[n - 1] > 'z') return std::nullopt;
+  const auto k = parse_keyword<DrawnKey>(name.substr(0, n - 2));
+  if (!k || !drawn_key_is_vector(*k)) return std::nullopt;
+  return DrawnComponent{*k, name[n - 1] - 'x'};
+}
+
+std::string drawn_component_name(DrawnComponent c) {
+  if (!drawn_key_is_vector(c.key)) return name_of(c.key);
+  return fmt::format("{}.{}", name_of(c.key), "xyz"[c.component]);
+}
+
+const Distribution* drawn_distribution(const StudyConfig& cfg, DrawnComponent c) {
+  const auto in = [&](const VectorParam& p) {
+    return &p.comp[static_cast<std::size_t>(c.component)];
+  };
+  const auto opt = [](const std::optional<Distribution>& d) { return d ? &*d : nullptr; };
+  switch (c.key) {
+    case DrawnKey::inertia:
+      return in(cfg.inertia);
+    case DrawnKey::inertia_misalignment_deg:
+      return opt(cfg.inertia_misalignment_deg);
+    case DrawnKey::wheel_inertia:
+      return cfg.gyrostat ? in(cfg.wheel_inertia) : nullptr;
+    case DrawnKey::wheel_momentum0:
+      return cfg.gyrostat ? in(cfg.wheel_momentum0) : nullptr;
+    case DrawnKey::model_inertia:
+      return cfg.model_inertia.kind == ModelInertiaSpec::Kind::given
+                 ? in(cfg.model_inertia.principal)
+                 : nullptr;
+    case DrawnKey::K:
+      return cfg.K_rel ? nullptr : opt(cfg.K);
+    case DrawnKey::K_rel:
+      return opt(cfg.K_rel);
+    case DrawnKey::kd:
+      return &cfg.kd;
+    case DrawnKey::kp:
+      return opt(cfg.kp);
+    case DrawnKey::omega_rel:
+      return in(cfg.omega_rel);
+  }
+  return nullptr;
+}
+
 }  // namespace basin

@@ -10,6 +10,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -172,6 +173,28 @@ struct PerturbationParam {
   bool is_vector = true;
 };
 
+// Optional: correlated dispersions ([correlation]; docs/MODEL.md#correlated-dispersions). The
+// named components are drawn together through a Gaussian copula with this correlation matrix,
+// each keeping its declared marginal. io/validate.cpp checks the keys and the matrix.
+struct CorrelationSpec {
+  std::vector<std::string> keys;            // "plant.inertia.x", "control.K", ...
+  std::vector<std::vector<double>> matrix;  // its rows, in the order of `keys`
+};
+
+// One drawn scalar: a scalar key (component 0) or one component of a vector key.
+struct DrawnComponent {
+  DrawnKey key = DrawnKey::inertia;
+  int component = 0;
+  bool operator==(const DrawnComponent& o) const {
+    return key == o.key && component == o.component;
+  }
+};
+// Whether a drawn key is a 3-vector (named with a component, "plant.inertia.x").
+bool drawn_key_is_vector(DrawnKey key);
+// "plant.inertia.x" → (inertia, 0), "control.K" → (K, 0); nothing for any other name.
+std::optional<DrawnComponent> parse_drawn_component(std::string_view name);
+std::string drawn_component_name(DrawnComponent c);
+
 struct IntegratorOptions {
   Method method = Method::dopri5;
   double rtol = 1e-9;
@@ -273,6 +296,7 @@ struct StudyConfig {
   }
 
   std::optional<SweepSpec> sweep;
+  std::optional<CorrelationSpec> correlation;  // [correlation]
   RequirementsSpec requirements;
   std::vector<BasinMapSpec> basin_maps;
   std::optional<TrajectoryKeep> trajectories;  // [output]
@@ -289,6 +313,11 @@ struct StudyConfig {
 // base and this; validate() checks every row with it.
 void apply_sweep_value(StudyConfig& c, const StudyConfig& base, const SweepSpec& sweep,
                        std::size_t sweep_index);
+
+// The distribution a sample of `cfg` draws component `c` from, or null when the study does
+// not draw it (a wheel key of a rigid plant, the model inertia of an exact or nominal model,
+// K of a study that gives K_rel, kp unset, no misalignment).
+const Distribution* drawn_distribution(const StudyConfig& cfg, DrawnComponent c);
 
 // True when control.target draws the target per sample (random or principal).
 inline bool sampled_target(const StudyConfig& cfg) {

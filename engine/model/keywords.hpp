@@ -201,6 +201,37 @@ constexpr auto keywords<SweepParameter>() {
                     Keyword<SweepParameter>{SweepParameter::kp, "control.kp"}};
 }
 
+// The study keys whose values a sample draws from a distribution, in the order draw_sample
+// draws them (each vector one with its components 0, 1, 2 = x, y, z): what the standard-normal
+// image maps (study/normal_image.hpp) and what [correlation] names, e.g. "plant.inertia.x",
+// "control.K".
+enum class DrawnKey : std::uint8_t {
+  inertia,
+  inertia_misalignment_deg,
+  wheel_inertia,
+  wheel_momentum0,
+  model_inertia,
+  K,
+  K_rel,
+  kd,
+  kp,
+  omega_rel,
+};
+template <>
+constexpr auto keywords<DrawnKey>() {
+  return std::array{
+      Keyword<DrawnKey>{DrawnKey::inertia, "plant.inertia"},
+      Keyword<DrawnKey>{DrawnKey::inertia_misalignment_deg, "plant.inertia_misalignment_deg"},
+      Keyword<DrawnKey>{DrawnKey::wheel_inertia, "plant.wheel_inertia"},
+      Keyword<DrawnKey>{DrawnKey::wheel_momentum0, "plant.wheel_momentum0"},
+      Keyword<DrawnKey>{DrawnKey::model_inertia, "control.model_inertia"},
+      Keyword<DrawnKey>{DrawnKey::K, "control.K"},
+      Keyword<DrawnKey>{DrawnKey::K_rel, "control.K_rel"},
+      Keyword<DrawnKey>{DrawnKey::kd, "control.kd"},
+      Keyword<DrawnKey>{DrawnKey::kp, "control.kp"},
+      Keyword<DrawnKey>{DrawnKey::omega_rel, "initial.omega_rel"}};
+}
+
 // Per-sample quantities a basin map can be binned over. `omega_rel0_norm` is |ω1(0)|, the
 // initial relative rate (not the orbital rate ω0); its only word is the older "omega0_norm",
 // kept so that existing configs and files keep working.

@@ -4,12 +4,14 @@
 
 #include <algorithm>
 #include <boost/math/distributions/normal.hpp>
+#include <cassert>
 #include <cmath>
 #include <stdexcept>
 
 #include "model/math.hpp"
 #include "sampling/distributions.hpp"
 #include "sampling/so3.hpp"
+#include "study/correlation.hpp"
 
 namespace basin {
 
@@ -44,29 +46,7 @@ double truncated_standard(double a, double b, double u) {
 }
 
 const char* key_name(DrawnKey k) {
-  switch (k) {
-    case DrawnKey::inertia:
-      return "plant.inertia";
-    case DrawnKey::inertia_misalignment_deg:
-      return "plant.inertia_misalignment_deg";
-    case DrawnKey::wheel_inertia:
-      return "plant.wheel_inertia";
-    case DrawnKey::wheel_momentum0:
-      return "plant.wheel_momentum0";
-    case DrawnKey::model_inertia:
-      return "control.model_inertia";
-    case DrawnKey::K:
-      return "control.K";
-    case DrawnKey::K_rel:
-      return "control.K_rel";
-    case DrawnKey::kd:
-      return "control.kd";
-    case DrawnKey::kp:
-      return "control.kp";
-    case DrawnKey::omega_rel:
-      return "initial.omega_rel";
-  }
-  return "?";
+  return name_of(k);
 }
 
 // Gives a coordinate to each dispersed component of a key, refusing a discrete one.
@@ -118,10 +98,22 @@ void add_attitude(NormalImage& im, const AttitudeSpec& a) {
                                            : fmt::format("initial.attitude.q{}", c));
 }
 
+// The slots of a [correlation] group's components and its L (study/correlation.hpp).
+void add_correlation(NormalImage& im, const StudyConfig& cfg) {
+  if (!cfg.correlation) return;
+  const CorrelationGroup g = correlation_group(cfg);
+  for (const DrawnComponent& m : g.members) {
+    const int slot = im.slot[static_cast<int>(m.key)][m.component];
+    assert(slot >= 0);  // validate() admits dispersed continuous components only
+    im.correlated.push_back(slot);
+  }
+  im.L = g.L;
+}
+
 // The inputs from a point u: the drawn keys through their marginals, the attitude as above.
 class PointSource : public InputSource {
  public:
-  PointSource(const NormalImage& im, const Eigen::VectorXd& u) : im_(im), u_(u) {}
+  PointSource(const NormalImage& im, const Eigen::VectorXd& u) : im_(im), u_(correlated(im, u)) {}
   double value(const Distribution& d, Rng&, DrawnKey key, int c) const override {
     if (d.is_literal()) return d.value;
     return from_standard_normal(d, u_[im_.slot[static_cast<int>(key)][c]]);
@@ -145,7 +137,7 @@ class PointSource : public InputSource {
 
  private:
   const NormalImage& im_;
-  const Eigen::VectorXd& u_;
+  const Eigen::VectorXd u_;  // the correlated point z (u itself without [correlation])
 };
 
 // The principal moments of `p` at u (literal components are their values).
@@ -179,6 +171,18 @@ bool given_model(const StudyConfig& cfg) {
 }
 
 }  // namespace
+
+Eigen::VectorXd correlated(const NormalImage& image, const Eigen::VectorXd& u) {
+  Eigen::VectorXd z = u;
+  const auto n = static_cast<Eigen::Index>(image.correlated.size());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double zi = 0.0;
+    for (Eigen::Index j = 0; j <= i; ++j)  // L is lower triangular
+      zi += image.L(i, j) * u[image.correlated[static_cast<std::size_t>(j)]];
+    z[image.correlated[static_cast<std::size_t>(i)]] = zi;
+  }
+  return z;
+}
 
 double from_standard_normal(const Distribution& d, double u) {
   switch (d.kind) {
@@ -214,6 +218,7 @@ NormalImage normal_image(const StudyConfig& cfg) {
   if (cfg.kp) add_scalar(im, DrawnKey::kp, cfg.kp);
   add_attitude(im, cfg.attitude);
   add_vector(im, DrawnKey::omega_rel, cfg.omega_rel);
+  add_correlation(im, cfg);
   static_assert(kKeys == sizeof(NormalImage::slot) / sizeof(NormalImage::slot[0]));
   return im;
 }
@@ -226,7 +231,9 @@ RunInput input_at_point(const StudyConfig& cfg, const NormalImage& image, const 
   return draw_sample(cfg, index, PointSource(image, u), record);
 }
 
-bool physical_at_point(const StudyConfig& cfg, const NormalImage& image, const Eigen::VectorXd& u) {
+bool physical_at_point(const StudyConfig& cfg, const NormalImage& image,
+                       const Eigen::VectorXd& point) {
+  const Eigen::VectorXd u = correlated(image, point);
   if (!physical_principal_moments(moments_at(image, cfg.inertia, DrawnKey::inertia, u)))
     return false;
   return !given_model(cfg) || physical_principal_moments(moments_at(
@@ -240,8 +247,16 @@ double physical_fraction(const StudyConfig& cfg, std::uint64_t seed, std::uint64
   if (always_physical(cfg.inertia) && (!model || always_physical(cfg.model_inertia.principal)))
     return 1.0;
   std::uint64_t in = 0;
+  const bool tied = correlates_inertia(cfg);
+  const NormalImage image = tied ? normal_image(cfg) : NormalImage{};
   for (std::uint64_t i = 0; i < draws; ++i) {
     Rng rng = make_rng(seed, i, Stream::physical_fraction);
+    if (tied) {  // the moments are tied to each other or to other keys: draw all of u
+      Eigen::VectorXd u(image.dimension());
+      for (Eigen::Index k = 0; k < u.size(); ++k) u[k] = rng.normal();
+      in += physical_at_point(cfg, image, u) ? 1 : 0;
+      continue;
+    }
     const bool plant = physical_principal_moments(draw(cfg.inertia, rng));
     const bool given = !model || physical_principal_moments(draw(cfg.model_inertia.principal, rng));
     in += plant && given ? 1 : 0;

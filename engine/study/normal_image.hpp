@@ -12,6 +12,9 @@
 //   (exactly Haar); "ball" → the axis v/|v| of the first 3 (uniform on S²) and the angle
 //   θ = G⁻¹(Φ(u_4)), G the ball's angle CDF (exact; none for a ball of radius 0);
 //   initial.omega_rel x y z: as a dispersed scalar each.
+// With [correlation], the marginals map z = correlated(image, u) instead of u: the group's
+// coordinates become L u_c, so that its inputs have the declared copula and T(U) still has
+// exactly the study's distribution.
 // Every other input (a sampled control.target, the misalignment's axis, the perturbations'
 // draws) is the one sample `index` of the study draws: the same for every point, so that a run
 // is a function of u alone. The estimate is then conditional on those inputs.
@@ -35,8 +38,17 @@ struct NormalImage {
   // The first coordinate of each drawn key's component (-1: not a coordinate, a literal).
   int slot[10][3];
   int attitude = -1;  // the first of the attitude's 4 coordinates (-1: a ball of radius 0)
+  // [correlation]: the coordinates of its components, in the order of its keys, and the lower
+  // Cholesky factor L of its matrix (study/correlation.hpp); empty without one.
+  std::vector<int> correlated;
+  Eigen::MatrixXd L;
   int dimension() const { return static_cast<int>(names.size()); }
 };
+
+// The point z whose coordinates the marginals map: u itself, except that the coordinates of a
+// [correlation] group are z_c = L u_c, so that the group's inputs have the study's copula
+// (exactly as CorrelatedSource draws them from g = u_c).
+Eigen::VectorXd correlated(const NormalImage& image, const Eigen::VectorXd& u);
 
 // The image of `cfg`. Throws ConfigError (exit 2) naming the key when an input cannot be
 // mapped: a choice distribution (discrete), a dispersed perturbation parameter (its draws live

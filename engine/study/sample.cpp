@@ -9,6 +9,7 @@
 #include "sampling/rng.hpp"
 #include "sampling/so3.hpp"
 #include "sampling/target.hpp"
+#include "study/correlation.hpp"
 
 namespace basin {
 
@@ -32,6 +33,31 @@ Vec3 draw_principal(const InputSource& source, const VectorParam& p, Rng& rng, D
   throw std::runtime_error(std::string("could not draw a physical ") + what +
                            " in 100000 attempts: its distribution almost never satisfies the "
                            "triangle inequality; narrow it");
+}
+
+// The plant's and (a given model's) the controller's principal moments. Each is redrawn on
+// its own until physical; when [correlation] names a component of either, the two and the
+// correlated group are redrawn together instead, so that the accepted draw is the copula's
+// conditioned on both being physical (docs/MODEL.md#correlated-dispersions).
+std::pair<Vec3, Vec3> draw_moments(const StudyConfig& cfg, const InputSource& source,
+                                   std::uint64_t index) {
+  Rng r_inertia = make_rng(cfg.seed, index, Stream::inertia);
+  Rng r_model = make_rng(cfg.seed, index, Stream::model_inertia);
+  const bool given = cfg.model_inertia.kind == ModelInertiaSpec::Kind::given;
+  const VectorParam& model = cfg.model_inertia.principal;
+  if (!correlates_inertia(cfg))
+    return {draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia"),
+            given ? draw_principal(source, model, r_model, DrawnKey::model_inertia, "model inertia")
+                  : Vec3::Zero()};
+  for (int attempt = 0; attempt < 100000; ++attempt) {
+    if (attempt > 0) source.next_attempt();
+    const Vec3 p = draw_vector(source, cfg.inertia, r_inertia, DrawnKey::inertia);
+    const Vec3 m = given ? draw_vector(source, model, r_model, DrawnKey::model_inertia) : p;
+    if (physical_principal_moments(p) && physical_principal_moments(m)) return {p, m};
+  }
+  throw std::runtime_error(
+      "could not draw physical plant and model inertias in 100000 attempts: with their "
+      "[correlation] they almost never satisfy the triangle inequality; narrow them");
 }
 
 double max_eigenvalue(const Mat3& S) {
@@ -130,6 +156,7 @@ Mat3 InputSource::attitude(const AttitudeSpec& a, Rng& rng) const {
 }
 
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record) {
+  if (cfg.correlation) return draw_sample(cfg, index, CorrelatedSource(cfg, index), record);
   return draw_sample(cfg, index, InputSource{}, record);
 }
 
@@ -139,9 +166,7 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSou
   const std::uint64_t seed = cfg.seed;
 
   // Plant inertia: principal moments, then an optional misalignment of the principal axes.
-  Rng r_inertia = make_rng(seed, index, Stream::inertia);
-  const Vec3 principal =
-      draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia");
+  const auto [principal, model_principal] = draw_moments(cfg, source, index);
   Mat3 theta = principal.asDiagonal();
   if (cfg.inertia_misalignment_deg) {
     Rng r = make_rng(seed, index, Stream::misalignment);
@@ -176,13 +201,9 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSou
     case ModelInertiaSpec::Kind::nominal:
       in.control.model_inertia = cfg.inertia.nominal().asDiagonal();
       break;
-    case ModelInertiaSpec::Kind::given: {
-      Rng r = make_rng(seed, index, Stream::model_inertia);
-      in.control.model_inertia = draw_principal(source, cfg.model_inertia.principal, r,
-                                                DrawnKey::model_inertia, "model inertia")
-                                     .asDiagonal();
+    case ModelInertiaSpec::Kind::given:
+      in.control.model_inertia = model_principal.asDiagonal();
       break;
-    }
   }
   Rng r_K = make_rng(seed, index, Stream::gain_K);
   const double K = gain_K(cfg, in.control.model_inertia, [&](const Distribution& d) {

@@ -30,23 +30,11 @@ StudyConfig config_for_sweep(const StudyConfig& base, const std::optional<SweepS
 RunInput nominal_input(const StudyConfig& cfg);
 
 // Draws sample `index` of `cfg` (already specialised to one sweep row). Fills the input
-// fields of `record` too when it is given.
+// fields of `record` too when it is given. A study with [correlation] draws its group through
+// CorrelatedSource (study/correlation.hpp).
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
 
-// The study keys whose values a sample draws from a distribution, in the order draw_sample
-// draws them (each with its components 0, 1, 2).
-enum class DrawnKey {
-  inertia,
-  inertia_misalignment_deg,
-  wheel_inertia,
-  wheel_momentum0,
-  model_inertia,
-  K,
-  K_rel,
-  kd,
-  kp,
-  omega_rel,
-};
+// DrawnKey, the study keys whose values a sample draws, is model/keywords.hpp's.
 
 // Where draw_sample takes the drawn keys and the initial attitude from: by default the
 // sample's own streams (`rng`, the stream of that key for the sample); the standard-normal
@@ -58,6 +46,10 @@ class InputSource {
   virtual ~InputSource() = default;
   virtual double value(const Distribution& d, Rng& rng, DrawnKey key, int component) const;
   virtual Mat3 attitude(const AttitudeSpec& a, Rng& rng) const;
+  // Before each further attempt of the loop that redraws the principal moments until physical,
+  // when [correlation] ties them to other keys: a source that draws keys together (a
+  // correlated group, study/correlation.hpp) draws the group anew. The default does nothing.
+  virtual void next_attempt() const {}
 };
 
 // draw_sample with the drawn keys and the attitude from `source`.

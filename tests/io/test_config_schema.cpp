@@ -84,6 +84,14 @@ const std::map<std::string, Example>& examples() {
       {"sweep.values", {"[sweep]\nparameter = \"control.K\"\nvalues = [10.0, 20.0]\n"}},
       {"sweep.range",
        {"[sweep]\nparameter = \"control.K\"\nrange = { from = 10.0, to = 20.0, count = 3 }\n"}},
+      {"correlation.keys",
+       {"[correlation]\nkeys = [\"initial.omega_rel.x\", \"control.kd\"]\nmatrix = [[1.0, -0.25], "
+        "[-0.25, 1.0]]\n[control]\nn = [0.0, 0.0, 1.0]\nm = [0.0, 1.0, 0.0]\nkd = { dist = "
+        "\"uniform\", low = 0.5, high = 1.5 }\n",
+        true}},
+      {"correlation.matrix",
+       {"[correlation]\nkeys = [\"initial.omega_rel.x\", \"initial.omega_rel.z\"]\nmatrix = "
+        "[[1.0, 0.3], [0.3, 1.0]]\n"}},
       {"requirements.p_converged_min", {"[requirements]\np_converged_min = 0.99\n"}},
       {"requirements.confidence", {"[requirements]\nconfidence = 0.99\n"}},
       {"requirements.t_settle_quantile",

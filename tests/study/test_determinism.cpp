@@ -177,6 +177,21 @@ TEST_CASE("1 thread and 2 threads give identical /samples with sampled control a
   require_same_samples(tmp.file("t1.h5"), tmp.file("t2.h5"), false);
 }
 
+TEST_CASE("1 thread and 2 threads give identical /samples with [correlation]",
+          "[study][determinism]") {
+  const Scratch tmp;
+  const StudyConfig cfg = study("correlated.toml");
+  REQUIRE(cfg.correlation);
+  run_to(cfg, tmp.file("t1.h5"), 1);
+  run_to(cfg, tmp.file("t2.h5"), 2, std::nullopt, 3);
+  const auto s = read_samples(tmp.file("t1.h5"));
+  for (const char* name : {"inertia", "model_inertia", "K", "kd", "omega_rel0"}) {
+    INFO(name);
+    CHECK(distinct_rows(s.at(name)) == cfg.samples);
+  }
+  require_same_samples(tmp.file("t1.h5"), tmp.file("t2.h5"), false);
+}
+
 TEST_CASE("1 thread and 2 threads give identical /samples with a sweep", "[study][determinism]") {
   const Scratch tmp;
   const StudyConfig cfg = study("sweep.toml");

@@ -210,6 +210,20 @@ TEST_CASE("every stored record is reproduced bit for bit from the stored config"
   }
 }
 
+TEST_CASE("a study with [correlation] replays bit for bit", "[study][replay]") {
+  // The group's normals are redrawn from (seed, sample) with the redraws until physical.
+  const ResultsReader r(results_file("correlated.toml"));
+  REQUIRE(r.complete());
+  const StudyConfig cfg = parse_study_config(r.attr_string("/", "config"), "stored config");
+  REQUIRE(cfg.correlation);
+  for (std::uint64_t row = 0; row < r.n_rows(); ++row) {
+    const RunRecord stored = r.read_record(row);
+    const RunRecord again = run_sample(cfg, 0, stored.index);
+    INFO("row " << row);
+    CHECK(differing_fields(stored, again, false, false).empty());
+  }
+}
+
 TEST_CASE("sampled control with sensor noise replays bit for bit", "[study][replay]") {
   // The noise of every control step is redrawn from (seed, sample, step) on replay.
   const ResultsReader r(results_file("hardware.toml"));
