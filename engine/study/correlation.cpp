@@ -48,8 +48,7 @@ void CorrelatedSource::next_attempt() const {
   z_ = group_.L * g;  // z ~ N(0, C): Cov(L g) = L Lᵀ = C
 }
 
-double CorrelatedSource::value(const Distribution& d, Rng& rng, DrawnKey key,
-                               int component) const {
+double CorrelatedSource::value(const Distribution& d, Rng& rng, DrawnKey key, int component) const {
   const int k = group_.member(key, component);
   if (k < 0) return InputSource::value(d, rng, key, component);
   return from_standard_normal(d, z_[k]);

@@ -44,9 +44,9 @@ const char* kTwo = "matrix = [[1.0, 0.5], [0.5, 1.0]]\n";
 }  // namespace
 
 TEST_CASE("[correlation] accepts dispersed keys and a valid matrix", "[config][correlation]") {
-  const StudyConfig cfg =
-      parse("keys = [\"plant.inertia.x\", \"control.K\", \"initial.omega_rel.z\"]\n"
-            "matrix = [[1.0, 0.5, -0.2], [0.5, 1.0, 0.0], [-0.2, 0.0, 1.0]]\n");
+  const StudyConfig cfg = parse(
+      "keys = [\"plant.inertia.x\", \"control.K\", \"initial.omega_rel.z\"]\n"
+      "matrix = [[1.0, 0.5, -0.2], [0.5, 1.0, 0.0], [-0.2, 0.0, 1.0]]\n");
   REQUIRE(cfg.correlation);
   CHECK(cfg.correlation->keys.size() == 3);
   CHECK(cfg.correlation->matrix[0][2] == -0.2);
@@ -58,9 +58,9 @@ TEST_CASE("[correlation] accepts dispersed keys and a valid matrix", "[config][c
 
 TEST_CASE("[correlation] refuses a matrix that is no correlation matrix", "[config][correlation]") {
   const std::string keys = "keys = [\"plant.inertia.x\", \"control.K\", \"control.kd\"]\n";
-  refused(keys + "matrix = [[1.0, -0.6, -0.6], [-0.6, 1.0, -0.6], [-0.6, -0.6, 1.0]]\n",
-          {"c.toml:", "correlation.matrix", "not positive definite",
-           "smallest eigenvalue is -0.2"});
+  refused(
+      keys + "matrix = [[1.0, -0.6, -0.6], [-0.6, 1.0, -0.6], [-0.6, -0.6, 1.0]]\n",
+      {"c.toml:", "correlation.matrix", "not positive definite", "smallest eigenvalue is -0.2"});
   refused(keys + "matrix = [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n",
           {"not positive definite", "smallest eigenvalue is"});
   refused(keys + "matrix = [[1.0, 0.5, 0.0], [0.4, 1.0, 0.0], [0.0, 0.0, 1.0]]\n",

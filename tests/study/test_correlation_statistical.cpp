@@ -15,9 +15,9 @@
 //     the image's P(physical) against the reference's acceptance rate at 99.9 %.
 // 25 statistics at 0.001 each: a false alarm with probability below 0.025 (Bonferroni).
 #include <Eigen/Dense>
+#include <algorithm>
 #include <boost/math/distributions/normal.hpp>
 #include <catch2/catch.hpp>
-#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -133,8 +133,10 @@ struct Column {
 
 // The drawn values of the five group keys and of omega_rel.x (outside the group).
 std::vector<Column> columns(const StudyConfig& cfg) {
-  return {{"plant.inertia.x", &cfg.inertia.comp[0], {}}, {"plant.inertia.y", &cfg.inertia.comp[1], {}},
-          {"control.K", &*cfg.K, {}},                    {"control.kd", &cfg.kd, {}},
+  return {{"plant.inertia.x", &cfg.inertia.comp[0], {}},
+          {"plant.inertia.y", &cfg.inertia.comp[1], {}},
+          {"control.K", &*cfg.K, {}},
+          {"control.kd", &cfg.kd, {}},
           {"initial.omega_rel.z", &cfg.omega_rel.comp[2], {}},
           {"initial.omega_rel.x", &cfg.omega_rel.comp[0], {}}};
 }
@@ -238,11 +240,11 @@ matrix = [[1.0, 0.5, -0.7], [0.5, 1.0, 0.0], [-0.7, 0.0, 1.0]]
     K.push_back(rec.K);
   }
   // The reference: the copula drawn from another stream by rejection of unphysical moments.
-  const Eigen::MatrixXd L = Eigen::MatrixXd(
-      Eigen::Map<const Eigen::Matrix3d>(std::vector<double>{1, 0.5, -0.7, 0.5, 1, 0, -0.7, 0, 1}
-                                            .data())
-          .llt()
-          .matrixL());
+  const Eigen::MatrixXd L =
+      Eigen::MatrixXd(Eigen::Map<const Eigen::Matrix3d>(
+                          std::vector<double>{1, 0.5, -0.7, 0.5, 1, 0, -0.7, 0, 1}.data())
+                          .llt()
+                          .matrixL());
   std::vector<double> rx, rK;
   std::size_t rejected = 0;
   Rng rng(12345, 0, 999);
