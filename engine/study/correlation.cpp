@@ -39,6 +39,8 @@ bool correlates_inertia(const StudyConfig& cfg) {
 
 CorrelatedSource::CorrelatedSource(const StudyConfig& cfg, std::uint64_t index)
     : group_(correlation_group(cfg)), rng_(make_rng(cfg.seed, index, Stream::correlation)) {
+  for (const DrawnComponent& m : group_.members)
+    if (m.key == DrawnKey::inertia || m.key == DrawnKey::model_inertia) ties_moments_ = true;
   next_attempt();
 }
 

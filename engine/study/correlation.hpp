@@ -28,7 +28,8 @@ struct CorrelationGroup {
 CorrelationGroup correlation_group(const StudyConfig& cfg);
 
 // Whether [correlation] names a component of plant.inertia or control.model_inertia: then a
-// sample redraws the principal moments and the group together until physical.
+// sample redraws the principal moments and the group together until physical
+// (CorrelatedSource::ties_moments), and P_u(physical) of the image draws the whole point.
 bool correlates_inertia(const StudyConfig& cfg);
 
 // A sample's draws with its group tied (draw_sample of a study with [correlation]). The g's of
@@ -39,10 +40,12 @@ class CorrelatedSource : public InputSource {
  public:
   CorrelatedSource(const StudyConfig& cfg, std::uint64_t index);
   double value(const Distribution& d, Rng& rng, DrawnKey key, int component) const override;
+  bool ties_moments() const override { return ties_moments_; }
   void next_attempt() const override;
 
  private:
   CorrelationGroup group_;
+  bool ties_moments_ = false;
   mutable Rng rng_;
   mutable Eigen::VectorXd z_;
 };

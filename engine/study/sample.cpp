@@ -45,7 +45,7 @@ std::pair<Vec3, Vec3> draw_moments(const StudyConfig& cfg, const InputSource& so
   Rng r_model = make_rng(cfg.seed, index, Stream::model_inertia);
   const bool given = cfg.model_inertia.kind == ModelInertiaSpec::Kind::given;
   const VectorParam& model = cfg.model_inertia.principal;
-  if (!correlates_inertia(cfg))
+  if (!source.ties_moments())
     return {draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia"),
             given ? draw_principal(source, model, r_model, DrawnKey::model_inertia, "model inertia")
                   : Vec3::Zero()};

@@ -46,9 +46,10 @@ class InputSource {
   virtual ~InputSource() = default;
   virtual double value(const Distribution& d, Rng& rng, DrawnKey key, int component) const;
   virtual Mat3 attitude(const AttitudeSpec& a, Rng& rng) const;
-  // Before each further attempt of the loop that redraws the principal moments until physical,
-  // when [correlation] ties them to other keys: a source that draws keys together (a
-  // correlated group, study/correlation.hpp) draws the group anew. The default does nothing.
+  // Whether the source ties principal moments to other draws (a [correlation] group that names
+  // one, study/correlation.hpp): draw_sample then redraws the plant's and the model's moments
+  // together, calling next_attempt() before each further attempt, which draws the group anew.
+  virtual bool ties_moments() const { return false; }
   virtual void next_attempt() const {}
 };
 
