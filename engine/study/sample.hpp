@@ -31,26 +31,14 @@ StudyConfig config_for_sweep(const StudyConfig& base, const std::optional<SweepS
 RunInput nominal_input(const StudyConfig& cfg);
 
 // Draws sample `index` of `cfg` (already specialised to one sweep row). Fills the input
-// fields of `record` too when it is given.
+// fields of `record` too when it is given. A study with [correlation] draws its group through
+// CorrelatedSource (study/correlation.hpp).
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
 
-// The study keys whose values a sample draws from a distribution, in the order draw_sample
-// draws them (each with its components 0, 1, 2).
-enum class DrawnKey {
-  inertia,
-  inertia_misalignment_deg,
-  wheel_inertia,
-  wheel_momentum0,
-  model_inertia,
-  K,
-  K_rel,
-  kd,
-  kp,
-  omega_rel,
-};
+// DrawnKey, the study keys whose values a sample draws, is model/keywords.hpp's.
 inline constexpr int kDrawnKeys = 10;  // DrawnKey's members
 
-// The study key of a drawn key, e.g. "plant.inertia", "control.K_rel".
+// The study key of a drawn key, e.g. "plant.inertia", "control.K_rel" (name_of).
 const char* drawn_key_name(DrawnKey key);
 
 // One distribution draw_sample draws for `cfg`: its key, component (0 for a scalar) and
@@ -72,6 +60,11 @@ class InputSource {
   virtual ~InputSource() = default;
   virtual double value(const Distribution& d, Rng& rng, DrawnKey key, int component) const;
   virtual Mat3 attitude(const AttitudeSpec& a, Rng& rng) const;
+  // Whether the source ties principal moments to other draws (a [correlation] group that names
+  // one, study/correlation.hpp): draw_sample then redraws the plant's and the model's moments
+  // together, calling next_attempt() before each further attempt, which draws the group anew.
+  virtual bool ties_moments() const { return false; }
+  virtual void next_attempt() const {}
 };
 
 // draw_sample with the drawn keys and the attitude from `source`.
