@@ -521,9 +521,10 @@ StoppingAttributes stopping_attributes(const StoppingMonitor& m, const std::stri
 StudyPlan monitored_plan(const StudyPlan& plan, const RunnerOptions& opt,
                          const StoppingMonitor& monitor, const std::string& prior_rules,
                          std::uint64_t rows, bool met) {
-  StudyPlan p = rows == plan.study_rows()
-                    ? plan
-                    : plan_study(plan.config, PlanRequest{plan.output, rows, std::nullopt});
+  RunnerOptions rows_run;  // the same plan of `rows` samples (this file's plan_study)
+  rows_run.output = plan.output;
+  rows_run.samples = rows;
+  StudyPlan p = rows == plan.study_rows() ? plan : plan_study(plan.config, rows_run);
   p.overrides = p.meta.overrides = until_overrides(plan, opt.until);
   p.meta.stopping = stopping_attributes(monitor, prior_rules, rows, plan.study_rows(), met);
   return p;
