@@ -147,7 +147,7 @@ AuditKey drawn_key(const std::shared_ptr<const Sample0>& s, const DrawnValue& dv
                       dv.key == DrawnKey::wheel_momentum0 || dv.key == DrawnKey::model_inertia ||
                       dv.key == DrawnKey::omega_rel;
   const double v = s->values[slot(dv.key)][static_cast<std::size_t>(dv.component)];
-  AuditKey k{component_key(drawn_key_name(dv.key), dv.component, vector), number(v), {}};
+  AuditKey k{component_key(name_of(dv.key), dv.component, vector), number(v), {}};
   const bool principal = dv.key == DrawnKey::inertia || dv.key == DrawnKey::model_inertia;
   for (const ValueMove& m : value_moves(*dv.dist, v)) {
     k.moves.push_back({fmt::format("{} → {}", m.how, number(m.value)),

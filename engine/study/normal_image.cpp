@@ -17,8 +17,6 @@ namespace basin {
 
 namespace {
 
-constexpr int kKeys = 10;  // DrawnKey's members
-
 double Phi(double x) {  // the standard normal CDF, 0 and 1 at ∓∞
   return 0.5 * std::erfc(-x / std::sqrt(2.0));
 }
@@ -219,7 +217,7 @@ NormalImage normal_image(const StudyConfig& cfg) {
   add_attitude(im, cfg.attitude);
   add_vector(im, DrawnKey::omega_rel, cfg.omega_rel);
   add_correlation(im, cfg);
-  static_assert(kKeys == sizeof(NormalImage::slot) / sizeof(NormalImage::slot[0]));
+  static_assert(kDrawnKeys == sizeof(NormalImage::slot) / sizeof(NormalImage::slot[0]));
   return im;
 }
 

@@ -211,10 +211,6 @@ RunInput nominal_input(const StudyConfig& cfg) {
   return in;
 }
 
-const char* drawn_key_name(DrawnKey k) {
-  return name_of(k);
-}
-
 std::vector<DrawnValue> drawn_values(const StudyConfig& cfg) {
   std::vector<DrawnValue> out;
   const auto vector = [&](DrawnKey key, const VectorParam& p) {

@@ -36,10 +36,7 @@ RunInput nominal_input(const StudyConfig& cfg);
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, RunRecord* record = nullptr);
 
 // DrawnKey, the study keys whose values a sample draws, is model/keywords.hpp's.
-inline constexpr int kDrawnKeys = 10;  // DrawnKey's members
-
-// The study key of a drawn key, e.g. "plant.inertia", "control.K_rel" (name_of).
-const char* drawn_key_name(DrawnKey key);
+inline constexpr int kDrawnKeys = static_cast<int>(keywords<DrawnKey>().size());
 
 // One distribution draw_sample draws for `cfg`: its key, component (0 for a scalar) and
 // distribution (literals included), in draw_sample's order.
