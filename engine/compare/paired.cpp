@@ -285,7 +285,8 @@ std::vector<InputField> input_fields(const StudyConfig& a, const StudyConfig& b)
   auto sweeps_inertia = [](const StudyConfig& c) {
     return c.sweep && c.sweep->parameter == SweepParameter::inertia_scale;
   };
-  std::vector<std::string> inertia = {"plant.inertia", "plant.inertia_misalignment_deg"};
+  std::vector<std::string> inertia = {"plant.inertia", "plant.inertia_products",
+                                      "plant.inertia_misalignment_deg"};
   if (sweeps_inertia(a) || sweeps_inertia(b)) {
     inertia.push_back("sweep.parameter");
     inertia.push_back("sweep.values");

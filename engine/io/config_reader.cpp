@@ -8,6 +8,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -29,6 +30,8 @@
 #include "io/value_checks.hpp"
 #include "model/record.hpp"
 #include "perturb/registry.hpp"
+#include "sampling/distributions.hpp"
+#include "sampling/rng.hpp"
 
 namespace basin {
 namespace {
@@ -140,7 +143,8 @@ std::string not_drawn(const std::string& base, const StudyConfig& cfg) {
   if (base == "control.K" && cfg.K_rel)
     return "the study sets control.K_rel, not control.K; name the column control.K_rel or set K";
   if ((base == "control.K_rel" && !cfg.K_rel) || (base == "control.kp" && !cfg.kp) ||
-      (base == "plant.inertia_misalignment_deg" && !cfg.inertia_misalignment_deg))
+      (base == "plant.inertia_misalignment_deg" && !cfg.inertia_misalignment_deg) ||
+      (base == "plant.inertia_products" && !cfg.inertia_products))
     return fmt::format(
         "the study does not set {}; set it in the study file (the table then "
         "fixes its value per row) or remove the column",
@@ -214,9 +218,11 @@ std::string case_value_issue(double v, const KeyDecl& decl, bool vec, const Read
     const std::size_t at = m.find("`: ");
     return at == std::string::npos ? m : m.substr(at + 3);
   }
-  if (!with_validate) return "";
+  // A column of the products is no tensor alone: check_case_tensors checks the rows' tensors.
+  if (!with_validate || decl.dotted() == "plant.inertia_products") return "";
   for (const ConfigIssue& issue : validate(scratch))
-    if (issue.key.rfind(decl.dotted(), 0) == 0) return issue.message;
+    if (issue.key == decl.dotted() || issue.key.rfind(decl.dotted() + ".", 0) == 0)
+      return issue.message;
   return "";
 }
 
@@ -271,6 +277,48 @@ void check_param_cells(const CaseTable& t, std::size_t col, const ParamDecl& p) 
   }
 }
 
+// Rows of a study with products of inertia: the tensor the row's plant.inertia and
+// plant.inertia_products cells make with the study's other elements must be physical: exactly
+// when the cells and the study's literals give all six, else in at least 20 of 20000 draws of
+// the others (a fixed stream, as validate's pilot), or the sampler's redraw could never end.
+void check_case_tensors(const CaseTable& t, const StudyConfig& cfg) {
+  if (!cfg.inertia_products) return;
+  std::array<std::optional<std::size_t>, 6> col;
+  std::array<const Distribution*, 6> dist{};
+  for (std::size_t c = 0; c < 3; ++c) {
+    col[c] = t.column(fmt::format("plant.inertia.{}", "xyz"[c]));
+    col[c + 3] = t.column(fmt::format("plant.inertia_products.{}", "xyz"[c]));
+    dist[c] = &cfg.inertia.comp[c];
+    dist[c + 3] = &cfg.inertia_products->comp[c];
+  }
+  if (std::none_of(col.begin(), col.end(), [](const auto& c) { return c.has_value(); })) return;
+  bool fixed = true;
+  for (std::size_t e = 0; e < 6; ++e) fixed = fixed && (col[e] || dist[e]->is_literal());
+  constexpr int kDraws = 20000, kAccepted = 20;
+  const int need = fixed ? 1 : kAccepted;
+  for (std::size_t row = 0; row < t.rows; ++row) {
+    Rng rng(0, row, 0xfea51b1e);
+    int accepted = 0;
+    for (int k = 0; k < (fixed ? 1 : kDraws) && accepted < need; ++k) {
+      double v[6];
+      for (std::size_t e = 0; e < 6; ++e) v[e] = col[e] ? t.at(row, *col[e]) : draw(*dist[e], rng);
+      if (physical_inertia_tensor(inertia_tensor(Vec3(v[0], v[1], v[2]), Vec3(v[3], v[4], v[5]))))
+        ++accepted;
+    }
+    if (accepted >= need) continue;
+    case_fail(t, fixed ? fmt::format("row {}: the inertia tensor its plant.inertia and "
+                                     "plant.inertia_products cells make with the study's values "
+                                     "is no rigid body's (its principal moments must be positive "
+                                     "and obey the triangle inequality); fix the row",
+                                     row)
+                       : fmt::format("row {}: its plant.inertia and plant.inertia_products cells "
+                                     "almost never make a rigid body's inertia tensor with the "
+                                     "study's other elements (only {} of {} draws of them); fix "
+                                     "the row or narrow the study's distributions",
+                                     row, accepted, kDraws));
+  }
+}
+
 // Each row's values: in their keys' ranges, principal moments physical, a unit quaternion.
 void check_case_values(const CaseTable& t, const StudyConfig& cfg, const Reader& r) {
   for (std::size_t col = 0; col < t.columns.size(); ++col) {
@@ -300,6 +348,7 @@ void check_case_values(const CaseTable& t, const StudyConfig& cfg, const Reader&
                                  row, key, fmt_vec(p)));
     }
   }
+  check_case_tensors(t, cfg);
   if (const auto q0 = t.column(kCaseAttitudeColumns[0])) {
     for (std::size_t row = 0; row < t.rows; ++row) {
       double n2 = 0.0;

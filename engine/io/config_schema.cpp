@@ -158,6 +158,27 @@ KeyDecl vector(KeyDecl d, Get get, std::optional<Range> must = std::nullopt,
   return d;
 }
 
+// An optional vector parameter (std::optional<VectorParam>); unset: the comment `unset`.
+template <class Get>
+KeyDecl optional_vector(KeyDecl d, Get get, std::string unset) {
+  d.read = [=](const KeyRead& k, StudyConfig& c) {
+    get(c) = k.r.vector_param(k.node, k.key, nullptr, {});
+  };
+  d.write = [get](const StudyConfig& c) -> std::optional<std::string> {
+    if (!get(c)) return std::nullopt;
+    return vec(*get(c));
+  };
+  d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
+  d.text = [get](const StudyConfig& c) {
+    return get(c) ? get(c)->describe(true) : std::string("(unset)");
+  };
+  d.shown = [get, u = d.units](const StudyConfig& c) -> std::optional<std::string> {
+    if (!get(c)) return std::nullopt;
+    return with_units(get(c)->describe(), u);
+  };
+  return d;
+}
+
 // An optional number (std::optional<double>).
 template <class Get>
 KeyDecl optional_number(KeyDecl d, Get get, Range range, std::string hint, std::string unset) {
@@ -286,6 +307,12 @@ void plant_keys(std::vector<KeyDecl>& s) {
           FieldRole::hypothesis),
       [](auto& c) -> auto& { return c.inertia_misalignment_deg; },
       "none (principal axes on the body axes)"));
+  s.push_back(optional_vector(
+      key("plant", "inertia_products", "kg*m^2",
+          "off-diagonal elements [Θyz, Θxz, Θxy] of the inertia tensor (then `inertia` is its "
+          "diagonal); moments and products redrawn together until the tensor is physical",
+          "none", FieldRole::hypothesis),
+      [](auto& c) -> auto& { return c.inertia_products; }, "none (a diagonal tensor)"));
   const auto gyrostat_only = [](const char* k, std::string hint, std::optional<Range> must) {
     return [k, hint, must](const KeyRead& kr, StudyConfig& c, VectorParam& into) {
       if (!c.gyrostat)

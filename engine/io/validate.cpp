@@ -99,6 +99,36 @@ std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
   return std::nullopt;
 }
 
+// With products of inertia the whole tensor must be physical (model/config.hpp,
+// physical_inertia_tensor): literal ones exactly, drawn ones in enough pilot draws that the
+// sampler's joint redraw ends. The moments alone are checked by physical_inertia_problem (the
+// diagonal of a physical tensor obeys the triangle inequality too).
+std::optional<std::string> physical_tensor_problem(const StudyConfig& cfg) {
+  const VectorParam& q = *cfg.inertia_products;
+  if (cfg.inertia.is_literal() && q.is_literal()) {
+    const Mat3 t = inertia_tensor(cfg.inertia.nominal(), q.nominal());
+    if (physical_inertia_tensor(t)) return std::nullopt;
+    const Eigen::SelfAdjointEigenSolver<Mat3> es(t, Eigen::EigenvaluesOnly);
+    return fmt::format(
+        "the tensor with moments {} and products {} has principal moments {}, which no rigid "
+        "body has (each must be positive and at most the sum of the other two); make the "
+        "products smaller",
+        fmt_vec(cfg.inertia.nominal()), fmt_vec(q.nominal()), fmt_vec(es.eigenvalues()));
+  }
+  Rng rng(0, 0, kPilotStream);
+  int accepted = 0;
+  for (int k = 0; k < kPilotDraws && accepted < kPilotAccepted; ++k) {
+    const Vec3 moments = draw(cfg.inertia, rng);
+    if (physical_inertia_tensor(inertia_tensor(moments, draw(q, rng)))) ++accepted;
+  }
+  if (accepted >= kPilotAccepted) return std::nullopt;
+  return fmt::format(
+      "these moments and products almost never make a physical tensor: only {} of {} trial "
+      "draws are positive definite with principal moments that obey the triangle inequality "
+      "(at least {} are needed, so that redrawing always ends); narrow the products",
+      accepted, kPilotDraws, kPilotAccepted);
+}
+
 void check_law_and_plant(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
   // A law that needs the wheels needs a gyrostat plant, and a gyrostat plant is only
   // controlled by a law that drives its wheels (dynamics/laws/).
@@ -457,7 +487,11 @@ std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
   std::vector<ConfigIssue> out;
   check_law_and_plant(cfg, out);
   check_metric_bounds(cfg, out);
-  if (auto p = physical_inertia_problem(cfg.inertia)) out.push_back({"plant.inertia", *p});
+  if (auto p = physical_inertia_problem(cfg.inertia)) {
+    out.push_back({"plant.inertia", *p});
+  } else if (cfg.inertia_products) {
+    if (auto t = physical_tensor_problem(cfg)) out.push_back({"plant.inertia_products", *t});
+  }
   check_wheels(cfg, out);
   check_target(cfg, out);
   if (cfg.model_inertia.kind == ModelInertiaSpec::Kind::given) {

@@ -36,7 +36,7 @@ struct CaseDrawnKey {
   const char* key;
   bool is_vector;
 };
-inline constexpr std::array<CaseDrawnKey, 10> kCaseDrawnKeys = {{
+inline constexpr std::array<CaseDrawnKey, 11> kCaseDrawnKeys = {{
     {"plant.inertia", true},
     {"plant.inertia_misalignment_deg", false},
     {"plant.wheel_inertia", true},
@@ -47,6 +47,7 @@ inline constexpr std::array<CaseDrawnKey, 10> kCaseDrawnKeys = {{
     {"control.kd", false},
     {"control.kp", false},
     {"initial.omega_rel", true},
+    {"plant.inertia_products", true},
 }};
 
 // The initial attitude as a unit quaternion q = (w, x, y, z) (model/so3.hpp), in four columns.

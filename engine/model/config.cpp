@@ -140,6 +140,11 @@ void apply_sweep_value(StudyConfig& c, const StudyConfig& base, const SweepSpec&
   }
 }
 
+bool physical_inertia_tensor(const Mat3& theta) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> es(theta, Eigen::EigenvaluesOnly);
+  return es.info() == Eigen::Success && physical_principal_moments(es.eigenvalues());
+}
+
 bool drawn_key_is_vector(DrawnKey key) {
   switch (key) {
     case DrawnKey::inertia:
@@ -147,6 +152,7 @@ bool drawn_key_is_vector(DrawnKey key) {
     case DrawnKey::wheel_momentum0:
     case DrawnKey::model_inertia:
     case DrawnKey::omega_rel:
+    case DrawnKey::inertia_products:
       return true;
     case DrawnKey::inertia_misalignment_deg:
     case DrawnKey::K:
@@ -201,6 +207,8 @@ const Distribution* drawn_distribution(const StudyConfig& cfg, DrawnComponent c)
       return opt(cfg.kp);
     case DrawnKey::omega_rel:
       return in(cfg.omega_rel);
+    case DrawnKey::inertia_products:
+      return cfg.inertia_products ? in(*cfg.inertia_products) : nullptr;
   }
   return nullptr;
 }

@@ -32,6 +32,23 @@ inline bool physical_principal_moments(const Vec3& p) {
   return p.minCoeff() > 0.0 && p[0] + p[1] >= p[2] && p[1] + p[2] >= p[0] && p[0] + p[2] >= p[1];
 }
 
+// The inertia tensor of a body with moments `moments` about its body axes (the diagonal) and
+// off-diagonal elements `products`: component x is Θ_yz, y is Θ_xz, z is Θ_xy (the element
+// that couples the two axes other than the component's), so Θ_jk = −∫ r_j r_k dm.
+inline Mat3 inertia_tensor(const Vec3& moments, const Vec3& products) {
+  Mat3 t = moments.asDiagonal();
+  t(1, 2) = t(2, 1) = products[0];
+  t(0, 2) = t(2, 0) = products[1];
+  t(0, 1) = t(1, 0) = products[2];
+  return t;
+}
+
+// Whether a symmetric Θ is the inertia tensor of a rigid body: its eigenvalues (the principal
+// moments) are physical_principal_moments, i.e. Θ is positive definite and ½ tr(Θ) I − Θ, the
+// body's second moment of mass, is positive semidefinite. The diagonal of such a tensor obeys
+// the triangle inequality in every frame.
+bool physical_inertia_tensor(const Mat3& theta);
+
 // A scalar parameter: a literal or a distribution table.
 struct Distribution {
   using Kind = DistKind;
@@ -253,6 +270,9 @@ struct StudyConfig {
   VectorParam inertia = VectorParam::literal_of({4.0, 5.0, 6.0});  // principal moments
   std::optional<Distribution> inertia_misalignment_deg;  // angle of a random principal-axis
                                                          // rotation about a random axis [deg]
+  // The tensor's off-diagonal elements [Θ_yz, Θ_xz, Θ_xy] (inertia_tensor); with them
+  // `inertia` is the diagonal (moments about the body axes), not the principal moments.
+  std::optional<VectorParam> inertia_products;
   VectorParam wheel_inertia = VectorParam::literal_of(Vec3::Zero());
   VectorParam wheel_momentum0 = VectorParam::literal_of(Vec3::Zero());
 

@@ -202,9 +202,10 @@ constexpr auto keywords<SweepParameter>() {
 }
 
 // The study keys whose values a sample draws from a distribution, in the order draw_sample
-// draws them (each vector one with its components 0, 1, 2 = x, y, z): what the standard-normal
-// image maps (study/normal_image.hpp) and what [correlation] names, e.g. "plant.inertia.x",
-// "control.K".
+// draws them (each vector one with its components 0, 1, 2 = x, y, z), except the products of
+// inertia, which are drawn with the moments but come last so that the others keep their
+// numbers: what the standard-normal image maps (study/normal_image.hpp) and what [correlation]
+// names, e.g. "plant.inertia.x", "control.K".
 enum class DrawnKey : std::uint8_t {
   inertia,
   inertia_misalignment_deg,
@@ -216,6 +217,7 @@ enum class DrawnKey : std::uint8_t {
   kd,
   kp,
   omega_rel,
+  inertia_products,  // last, so that the earlier keys keep their numbers
 };
 template <>
 constexpr auto keywords<DrawnKey>() {
@@ -229,7 +231,8 @@ constexpr auto keywords<DrawnKey>() {
       Keyword<DrawnKey>{DrawnKey::K_rel, "control.K_rel"},
       Keyword<DrawnKey>{DrawnKey::kd, "control.kd"},
       Keyword<DrawnKey>{DrawnKey::kp, "control.kp"},
-      Keyword<DrawnKey>{DrawnKey::omega_rel, "initial.omega_rel"}};
+      Keyword<DrawnKey>{DrawnKey::omega_rel, "initial.omega_rel"},
+      Keyword<DrawnKey>{DrawnKey::inertia_products, "plant.inertia_products"}};
 }
 
 // Per-sample quantities a basin map can be binned over. `omega_rel0_norm` is |ω1(0)|, the

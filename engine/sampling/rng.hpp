@@ -141,29 +141,33 @@ enum class Stream : std::uint64_t {
   wheel_inertia = 8,
   wheel_momentum = 9,
   gain_kp = 10,
-  target = 11,           // control.target = "random" or "principal" (sampling/target.hpp)
-  correlation = 12,      // the independent normals of a [correlation] group (study/correlation.hpp)
-  disturbance = 100,     // [disturbance] draws (perturb/disturbance.hpp)
-  actuator = 101,        // [actuator] draws
-  control_timing = 102,  // [control] period and delay
-  sensor = 103,          // [sensor] errors of a run (the bias)
-  sensor_noise = 104,    // [sensor] noise of control step k (substream k)
-  subset_start = 200,    // subset simulation, level 0 (study/rare_events.cpp)
-  subset_chain = 201,    // subset simulation, the chains
-  cross_entropy = 202,   // cross-entropy importance sampling, the levels
+  target = 11,       // control.target = "random" or "principal" (sampling/target.hpp)
+  correlation = 12,  // the independent normals of a [correlation] group (study/correlation.hpp)
+  inertia_products = 13,  // plant.inertia_products (study/sample.cpp)
+  disturbance = 100,      // [disturbance] draws (perturb/disturbance.hpp)
+  actuator = 101,         // [actuator] draws
+  control_timing = 102,   // [control] period and delay
+  sensor = 103,           // [sensor] errors of a run (the bias)
+  sensor_noise = 104,     // [sensor] noise of control step k (substream k)
+  subset_start = 200,     // subset simulation, level 0 (study/rare_events.cpp)
+  subset_chain = 201,     // subset simulation, the chains
+  cross_entropy = 202,    // cross-entropy importance sampling, the levels
   cross_entropy_final = 203,
   physical_fraction = 204,  // P(physical moments) of the standard-normal image (normal_image.cpp)
 };
 
-inline constexpr Stream kStreams[] = {
-    Stream::inertia,          Stream::misalignment,  Stream::model_inertia,
-    Stream::gain_K,           Stream::gain_kd,       Stream::attitude,
-    Stream::omega_rel,        Stream::wheel_inertia, Stream::wheel_momentum,
-    Stream::gain_kp,          Stream::target,        Stream::correlation,
-    Stream::disturbance,      Stream::actuator,      Stream::control_timing,
-    Stream::sensor,           Stream::sensor_noise,  Stream::subset_start,
-    Stream::subset_chain,     Stream::cross_entropy, Stream::cross_entropy_final,
-    Stream::physical_fraction};
+inline constexpr Stream kStreams[] = {Stream::inertia,          Stream::misalignment,
+                                      Stream::model_inertia,    Stream::gain_K,
+                                      Stream::gain_kd,          Stream::attitude,
+                                      Stream::omega_rel,        Stream::wheel_inertia,
+                                      Stream::wheel_momentum,   Stream::gain_kp,
+                                      Stream::target,           Stream::correlation,
+                                      Stream::inertia_products, Stream::disturbance,
+                                      Stream::actuator,         Stream::control_timing,
+                                      Stream::sensor,           Stream::sensor_noise,
+                                      Stream::subset_start,     Stream::subset_chain,
+                                      Stream::cross_entropy,    Stream::cross_entropy_final,
+                                      Stream::physical_fraction};
 
 constexpr bool distinct_streams() {
   for (std::size_t i = 0; i < std::size(kStreams); ++i)

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <iterator>
 #include <memory>
 #include <stdexcept>
 
@@ -25,24 +26,56 @@ namespace {
 
 using DrawnTable = std::array<std::array<double, 3>, kDrawnKeys>;
 
+std::string number(double v) {
+  return fmt::format("{:.6g}", v);
+}
+
+std::string component_key(const std::string& key, int c, bool vector) {
+  return vector ? fmt::format("{}.{}", key, "xyz"[c]) : key;
+}
+
 std::size_t slot(DrawnKey key) {
   return static_cast<std::size_t>(key);
 }
 
-// The default draws, remembered: sample 0's drawn keys and attitude.
+// The column of a case table that fixes component c of a drawn key, if any.
+std::optional<std::size_t> case_column(const StudyConfig& cfg, DrawnKey key, int c) {
+  if (!cfg.cases) return std::nullopt;
+  return cfg.cases->column(component_key(name_of(key), c, drawn_key_is_vector(key)));
+}
+
+// Row 0's quaternion of a case table that fixes the attitude, if any.
+std::optional<Mat3> case_attitude(const StudyConfig& cfg, std::size_t row) {
+  if (!cfg.cases || !cfg.cases->column(kCaseAttitudeColumns[0])) return std::nullopt;
+  Eigen::Vector4d q;
+  for (int i = 0; i < 4; ++i)
+    q[i] =
+        cfg.cases->at(row, *cfg.cases->column(kCaseAttitudeColumns[static_cast<std::size_t>(i)]));
+  return rotation_from_quaternion(q);
+}
+
+// Sample 0's draws, remembered: its drawn keys and attitude, with a case table's row 0 in
+// place of the draws it fixes (as draw_sample's case source takes them: the draw is made, the
+// cell is used).
 class RecordingSource final : public InputSource {
  public:
+  explicit RecordingSource(const StudyConfig& cfg) : cfg_(cfg) {}
   double value(const Distribution& d, Rng& rng, DrawnKey key, int c) const override {
-    const double v = InputSource::value(d, rng, key, c);
+    double v = InputSource::value(d, rng, key, c);
+    if (const auto col = case_column(cfg_, key, c)) v = cfg_.cases->at(0, *col);
     values[slot(key)][static_cast<std::size_t>(c)] = v;
     return v;
   }
   Mat3 attitude(const AttitudeSpec& a, Rng& rng) const override {
     R = InputSource::attitude(a, rng);
+    if (const auto fixed = case_attitude(cfg_, 0)) R = *fixed;
     return R;
   }
   mutable DrawnTable values{};
   mutable Mat3 R = Mat3::Identity();
+
+ private:
+  const StudyConfig& cfg_;
 };
 
 // What sample 0 drew, remembered once for every move of the audit.
@@ -134,28 +167,28 @@ std::vector<ValueMove> value_moves(const Distribution& d, double v) {
   return out;
 }
 
-std::string number(double v) {
-  return fmt::format("{:.6g}", v);
-}
-
-std::string component_key(const std::string& key, int c, bool vector) {
-  return vector ? fmt::format("{}.{}", key, "xyz"[c]) : key;
+// Whether the inertias of `src` are physical after a move of `key` (the sampler would redraw
+// them forever otherwise): the plant's tensor, moments and products, or a given model's moments.
+bool physical_after_move(const StudyConfig& cfg, const ReplaySource& src, DrawnKey key) {
+  if (key == DrawnKey::model_inertia)
+    return physical_principal_moments(src.vector(DrawnKey::model_inertia));
+  if (key != DrawnKey::inertia && key != DrawnKey::inertia_products) return true;
+  const Vec3 moments = src.vector(DrawnKey::inertia);
+  return cfg.inertia_products ? physical_inertia_tensor(
+                                    inertia_tensor(moments, src.vector(DrawnKey::inertia_products)))
+                              : physical_principal_moments(moments);
 }
 
 AuditKey drawn_key(const std::shared_ptr<const Sample0>& s, const DrawnValue& dv) {
-  const bool vector = dv.key == DrawnKey::inertia || dv.key == DrawnKey::wheel_inertia ||
-                      dv.key == DrawnKey::wheel_momentum0 || dv.key == DrawnKey::model_inertia ||
-                      dv.key == DrawnKey::omega_rel;
   const double v = s->values[slot(dv.key)][static_cast<std::size_t>(dv.component)];
-  AuditKey k{component_key(name_of(dv.key), dv.component, vector), number(v), {}};
-  const bool principal = dv.key == DrawnKey::inertia || dv.key == DrawnKey::model_inertia;
+  AuditKey k{
+      component_key(name_of(dv.key), dv.component, drawn_key_is_vector(dv.key)), number(v), {}};
   for (const ValueMove& m : value_moves(*dv.dist, v)) {
     k.moves.push_back({fmt::format("{} → {}", m.how, number(m.value)),
-                       [s, dv, x = m.value, principal]() -> std::optional<RunInput> {
+                       [s, dv, x = m.value]() -> std::optional<RunInput> {
                          ReplaySource src(*s);
                          src.replace(dv.key, dv.component, x);
-                         if (principal && !physical_principal_moments(src.vector(dv.key)))
-                           return std::nullopt;
+                         if (!physical_after_move(s->cfg, src, dv.key)) return std::nullopt;
                          return draw_sample(s->cfg, 0, src);
                        }});
   }
@@ -203,11 +236,85 @@ AuditKey perturbation_key(const std::shared_ptr<const Sample0>& s, const Perturb
   return k;
 }
 
+// The rows of a case table whose cells in `cols` differ from row 0's and from those of every
+// row taken before (up to five, in order): the moves of a key the table fixes.
+std::vector<std::size_t> other_rows(const CaseTable& t, const std::vector<std::size_t>& cols) {
+  const auto same = [&](std::size_t r1, std::size_t r2) {
+    return std::all_of(cols.begin(), cols.end(), [&](std::size_t c) {
+      const double a = t.at(r1, c), b = t.at(r2, c);
+      return std::memcmp(&a, &b, sizeof a) == 0;
+    });
+  };
+  std::vector<std::size_t> rows;
+  for (std::size_t r = 1; r < t.rows && rows.size() < 5; ++r) {
+    if (same(0, r) ||
+        std::any_of(rows.begin(), rows.end(), [&](std::size_t o) { return same(o, r); }))
+      continue;
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// Sample 0 of a case study with row 0's cells in `cols` replaced by row `other`'s: the same
+// study with that one key moved, run through the table as `basin run` runs it.
+RunInput case_row_moved(const StudyConfig& cfg, const std::vector<std::size_t>& cols,
+                        std::size_t other) {
+  auto t = std::make_shared<CaseTable>(*cfg.cases);
+  for (const std::size_t c : cols) t->cells[c] = t->at(other, c);
+  StudyConfig moved = cfg;
+  moved.cases = t;
+  return draw_sample(moved, 0);
+}
+
+// The keys a case table fixes (docs/MODEL.md#case-tables): each column, and the attitude's four
+// together; moved to the cells of other rows.
+std::vector<AuditKey> case_keys(const std::shared_ptr<const Sample0>& s) {
+  const CaseTable& t = *s->cfg.cases;
+  std::vector<AuditKey> keys;
+  for (std::size_t c = 0; c < t.columns.size(); ++c) {
+    const std::string& name = t.columns[c];
+    if (name == kCaseAttitudeColumns[0]) {
+      std::vector<std::size_t> q;
+      for (const char* col : kCaseAttitudeColumns) q.push_back(*t.column(col));
+      AuditKey k{"initial.attitude", "row 0's quaternion", {}};
+      for (const std::size_t r : other_rows(t, q))
+        k.moves.push_back({fmt::format("row {}'s quaternion", r), [s, q, r]() {
+                             return std::optional<RunInput>(case_row_moved(s->cfg, q, r));
+                           }});
+      keys.push_back(std::move(k));
+      continue;
+    }
+    if (std::find(kCaseAttitudeColumns.begin(), kCaseAttitudeColumns.end(), name) !=
+        kCaseAttitudeColumns.end())
+      continue;
+    const std::optional<DrawnComponent> d = parse_drawn_component(name);
+    AuditKey k{name, "row 0: " + number(t.at(0, c)), {}};
+    for (const std::size_t r : other_rows(t, {c})) {
+      k.moves.push_back({fmt::format("row {}'s cell {}", r, number(t.at(r, c))),
+                         [s, d, c, r]() -> std::optional<RunInput> {
+                           if (d) {  // an inertia moved alone must stay physical
+                             ReplaySource src(*s);
+                             src.replace(d->key, d->component, s->cfg.cases->at(r, c));
+                             if (!physical_after_move(s->cfg, src, d->key)) return std::nullopt;
+                           }
+                           return case_row_moved(s->cfg, {c}, r);
+                         }});
+    }
+    keys.push_back(std::move(k));
+  }
+  return keys;
+}
+
+// Whether the case table of `cfg` fixes component c of a perturbation parameter.
+bool case_fixes(const StudyConfig& cfg, const PerturbationParam& p, int c) {
+  return cfg.cases && cfg.cases->column(component_key(p.key, c, p.is_vector));
+}
+
 std::shared_ptr<const Sample0> record_sample0(const StudyConfig& cfg) {
   auto s = std::make_shared<Sample0>();
-  s->cfg = cfg;
-  const RecordingSource rec;
-  (void)draw_sample(cfg, 0, rec);
+  s->cfg = case_row_config(cfg, 0);
+  const RecordingSource rec(s->cfg);
+  (void)draw_sample(s->cfg, 0, rec);
   s->values = rec.values;
   s->R = rec.R;
   return s;
@@ -226,14 +333,21 @@ std::vector<AuditKey> audit_keys(const StudyConfig& cfg) {
   const std::shared_ptr<const Sample0> s = record_sample0(cfg);
   std::vector<AuditKey> keys;
   for (const DrawnValue& dv : drawn_values(cfg)) {
-    if (!dv.dist->is_literal()) keys.push_back(drawn_key(s, dv));
+    if (!dv.dist->is_literal() && !case_column(cfg, dv.key, dv.component))
+      keys.push_back(drawn_key(s, dv));
   }
-  if (!(cfg.attitude.kind == AttitudeSpec::Kind::ball && !(cfg.attitude.max_angle > 0.0)))
+  if (!(cfg.attitude.kind == AttitudeSpec::Kind::ball && !(cfg.attitude.max_angle > 0.0)) &&
+      !case_attitude(cfg, 0))
     keys.push_back(attitude_key(s));
   for (const PerturbationParam& p : cfg.perturbation_params)
     for (int c = 0; c < (p.is_vector ? 3 : 1); ++c)
-      if (!p.value.comp[static_cast<std::size_t>(c)].is_literal())
+      if (!p.value.comp[static_cast<std::size_t>(c)].is_literal() && !case_fixes(cfg, p, c))
         keys.push_back(perturbation_key(s, p, c));
+  if (cfg.cases) {
+    std::vector<AuditKey> fixed = case_keys(s);
+    keys.insert(keys.end(), std::make_move_iterator(fixed.begin()),
+                std::make_move_iterator(fixed.end()));
+  }
   return keys;
 }
 
@@ -261,7 +375,7 @@ AuditReport run_audit(const StudyConfig& cfg, const std::vector<AuditKey>& keys)
   const bool lyapunov = law_traits(cfg.law).has_lyapunov;
   const RunOutputs base = integrate_run(draw_sample(cfg, 0));
   const std::shared_ptr<const Sample0> s = record_sample0(cfg);
-  if (!same_outputs(base, integrate_run(draw_sample(cfg, 0, ReplaySource(*s))), lyapunov))
+  if (!same_outputs(base, integrate_run(draw_sample(s->cfg, 0, ReplaySource(*s))), lyapunov))
     throw std::logic_error(
         "the dispersion audit's replay of sample 0 does not reproduce its run: its pairs of "
         "runs would not differ in one key alone");

@@ -4,7 +4,8 @@
 //
 // The audit is a list of AuditKey, each a key name and the ways to move it; audit_keys() builds
 // the list of a study's dispersed keys (the drawn keys of study/sample.hpp component by
-// component, the initial attitude, each dispersed perturbation parameter), and another input of
+// component, the initial attitude, each dispersed perturbation parameter, each key a case table
+// fixes), and another input of
 // the runs is audited by adding its AuditKey to that list.
 #pragma once
 
@@ -45,7 +46,9 @@ StudyConfig audit_config(const StudyConfig& row, double horizon);
 
 // The dispersed keys of `cfg` (an audit_config) with their moves: every component of a drawn
 // key whose distribution is not a literal, the initial attitude unless it is a ball of radius
-// 0, and every non-literal component of a perturbation parameter.
+// 0, and every non-literal component of a perturbation parameter; and every key a case table
+// fixes (each column, the attitude's four as one key), moved to the cells of other rows (the
+// table's own column replaces a dispersed key's draws, so it is audited as the column).
 std::vector<AuditKey> audit_keys(const StudyConfig& cfg);
 
 struct AuditKeyResult {

@@ -28,11 +28,20 @@ CorrelationGroup correlation_group(const StudyConfig& cfg) {
   return g;
 }
 
+namespace {
+
+// A key whose draws the physical-inertia redraw looks at.
+bool moment_key(DrawnKey k) {
+  return k == DrawnKey::inertia || k == DrawnKey::inertia_products || k == DrawnKey::model_inertia;
+}
+
+}  // namespace
+
 bool correlates_inertia(const StudyConfig& cfg) {
   if (!cfg.correlation) return false;
   for (const std::string& k : cfg.correlation->keys) {
     const std::optional<DrawnComponent> c = parse_drawn_component(k);
-    if (c && (c->key == DrawnKey::inertia || c->key == DrawnKey::model_inertia)) return true;
+    if (c && moment_key(c->key)) return true;
   }
   return false;
 }
@@ -40,7 +49,7 @@ bool correlates_inertia(const StudyConfig& cfg) {
 CorrelatedSource::CorrelatedSource(const StudyConfig& cfg, std::uint64_t index)
     : group_(correlation_group(cfg)), rng_(make_rng(cfg.seed, index, Stream::correlation)) {
   for (const DrawnComponent& m : group_.members)
-    if (m.key == DrawnKey::inertia || m.key == DrawnKey::model_inertia) ties_moments_ = true;
+    if (moment_key(m.key)) ties_moments_ = true;
   next_attempt();
 }
 

@@ -27,9 +27,10 @@ struct CorrelationGroup {
 // The group of `cfg`, whose [correlation] is set and valid (validate(), io/validate.hpp).
 CorrelationGroup correlation_group(const StudyConfig& cfg);
 
-// Whether [correlation] names a component of plant.inertia or control.model_inertia: then a
-// sample redraws the principal moments and the group together until physical
-// (CorrelatedSource::ties_moments), and P_u(physical) of the image draws the whole point.
+// Whether [correlation] names a component of plant.inertia, plant.inertia_products or
+// control.model_inertia: then a sample redraws the inertias and the group together until
+// physical (CorrelatedSource::ties_moments), and P_u(physical) of the image draws the whole
+// point.
 bool correlates_inertia(const StudyConfig& cfg);
 
 // A sample's draws with its group tied (draw_sample of a study with [correlation]). The g's of

@@ -386,6 +386,11 @@ void check_falsify_space(const StudyConfig& cfg) {
                       ": basin falsify needs control.model_inertia = \"exact\": the "
                       "census of a design is that of its exact model");
   if (cfg.omega0 <= 0.0) throw ConfigError(where + ": basin falsify needs an orbit (omega0 > 0)");
+  if (cfg.inertia_products)
+    throw ConfigError(where +
+                      ": basin falsify's design space is principal moments and a misalignment "
+                      "(plant.inertia_misalignment_deg); it does not search over "
+                      "plant.inertia_products, so remove them or give a misalignment instead");
 }
 
 FalsifySpec falsify_spec(const StudyConfig& cfg, const FalsifyOverrides& o) {

@@ -138,7 +138,7 @@ class PointSource : public InputSource {
   const Eigen::VectorXd u_;  // the correlated point z (u itself without [correlation])
 };
 
-// The principal moments of `p` at u (literal components are their values).
+// The three components of `p` at u (moments or products; literal components are their values).
 Vec3 moments_at(const NormalImage& im, const VectorParam& p, DrawnKey key,
                 const Eigen::VectorXd& u) {
   Vec3 v;
@@ -205,6 +205,7 @@ NormalImage normal_image(const StudyConfig& cfg) {
   for (auto& row : im.slot)
     for (int& s : row) s = -1;
   add_vector(im, DrawnKey::inertia, cfg.inertia);
+  if (cfg.inertia_products) add_vector(im, DrawnKey::inertia_products, *cfg.inertia_products);
   add_scalar(im, DrawnKey::inertia_misalignment_deg, cfg.inertia_misalignment_deg);
   if (cfg.gyrostat) {
     add_vector(im, DrawnKey::wheel_inertia, cfg.wheel_inertia);
@@ -232,7 +233,11 @@ RunInput input_at_point(const StudyConfig& cfg, const NormalImage& image, const 
 bool physical_at_point(const StudyConfig& cfg, const NormalImage& image,
                        const Eigen::VectorXd& point) {
   const Eigen::VectorXd u = correlated(image, point);
-  if (!physical_principal_moments(moments_at(image, cfg.inertia, DrawnKey::inertia, u)))
+  const Vec3 moments = moments_at(image, cfg.inertia, DrawnKey::inertia, u);
+  if (cfg.inertia_products
+          ? !physical_inertia_tensor(inertia_tensor(
+                moments, moments_at(image, *cfg.inertia_products, DrawnKey::inertia_products, u)))
+          : !physical_principal_moments(moments))
     return false;
   return !given_model(cfg) || physical_principal_moments(moments_at(
                                   image, cfg.model_inertia.principal, DrawnKey::model_inertia, u));
@@ -242,10 +247,12 @@ double physical_fraction(const StudyConfig& cfg, std::uint64_t seed, std::uint64
                          double* cov) {
   const bool model = given_model(cfg);
   *cov = 0.0;
-  if (always_physical(cfg.inertia) && (!model || always_physical(cfg.model_inertia.principal)))
+  if (!cfg.inertia_products && always_physical(cfg.inertia) &&
+      (!model || always_physical(cfg.model_inertia.principal)))
     return 1.0;
   std::uint64_t in = 0;
-  const bool tied = correlates_inertia(cfg);
+  // With products the tensor's test needs them all: draw the whole point, as when tied.
+  const bool tied = correlates_inertia(cfg) || cfg.inertia_products.has_value();
   const NormalImage image = tied ? normal_image(cfg) : NormalImage{};
   for (std::uint64_t i = 0; i < draws; ++i) {
     Rng rng = make_rng(seed, i, Stream::physical_fraction);

@@ -5,7 +5,8 @@
 //
 // The coordinates, in this order (only those of keys the study disperses):
 //   each dispersed scalar, and each dispersed component of a 3-vector key, in draw_sample's
-//   order (plant.inertia x y z, plant.inertia_misalignment_deg, plant.wheel_inertia x y z,
+//   order (plant.inertia x y z, plant.inertia_products x y z, plant.inertia_misalignment_deg,
+//   plant.wheel_inertia x y z,
 //   plant.wheel_momentum0 x y z, control.model_inertia x y z, control.K or control.K_rel,
 //   control.kd, control.kp): x = F⁻¹(Φ(u_k)) for its declared marginal;
 //   initial.attitude, 4 coordinates: "uniform" → the unit quaternion u/|u| of 4 normals
@@ -36,7 +37,7 @@ struct NormalImage {
   // The coordinates' names, e.g. "plant.inertia.x", "initial.attitude.q0" (dimension = size).
   std::vector<std::string> names;
   // The first coordinate of each drawn key's component (-1: not a coordinate, a literal).
-  int slot[10][3];
+  int slot[kDrawnKeys][3];
   int attitude = -1;  // the first of the attitude's 4 coordinates (-1: a ball of radius 0)
   // [correlation]: the coordinates of its components, in the order of its keys, and the lower
   // Cholesky factor L of its matrix (study/correlation.hpp); empty without one.

@@ -39,29 +39,66 @@ Vec3 draw_principal(const InputSource& source, const VectorParam& p, Rng& rng, D
                            "triangle inequality; narrow it");
 }
 
-// The plant's and (a given model's) the controller's principal moments. Each is redrawn on
-// its own until physical; when [correlation] names a component of either, the two and the
-// correlated group are redrawn together instead, so that the accepted draw is the copula's
-// conditioned on both being physical (docs/MODEL.md#correlated-dispersions).
-std::pair<Vec3, Vec3> draw_moments(const StudyConfig& cfg, const InputSource& source,
-                                   std::uint64_t index) {
+// The drawn inertias of a sample: the plant's moments about its body axes and its products
+// (zero unless plant.inertia_products is set), and a given model's principal moments.
+struct DrawnMoments {
+  Vec3 plant, products, model;
+};
+
+bool physical_plant(const Vec3& moments, const std::optional<Vec3>& products) {
+  return products ? physical_inertia_tensor(inertia_tensor(moments, *products))
+                  : physical_principal_moments(moments);
+}
+
+// The plant's moments, and products when the study has them, redrawn together until the
+// tensor is physical.
+std::pair<Vec3, Vec3> draw_plant(const StudyConfig& cfg, const InputSource& source, Rng& r_inertia,
+                                 Rng& r_products) {
+  if (!cfg.inertia_products)
+    return {draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia"),
+            Vec3::Zero()};
+  for (int attempt = 0; attempt < 100000; ++attempt) {
+    const Vec3 p = draw_vector(source, cfg.inertia, r_inertia, DrawnKey::inertia);
+    const Vec3 q =
+        draw_vector(source, *cfg.inertia_products, r_products, DrawnKey::inertia_products);
+    if (physical_plant(p, q)) return {p, q};
+  }
+  throw std::runtime_error(
+      "could not draw a physical plant inertia tensor in 100000 attempts: its moments and "
+      "products almost never make a positive definite tensor whose principal moments satisfy "
+      "the triangle inequality; narrow them");
+}
+
+// The plant's and (a given model's) the controller's inertias. Each is redrawn on its own
+// until physical; when [correlation] names a component of either (or of the products), the two
+// and the correlated group are redrawn together instead, so that the accepted draw is the
+// copula's conditioned on both being physical (docs/MODEL.md#correlated-dispersions).
+DrawnMoments draw_moments(const StudyConfig& cfg, const InputSource& source, std::uint64_t index) {
   Rng r_inertia = make_rng(cfg.seed, index, Stream::inertia);
+  Rng r_products = make_rng(cfg.seed, index, Stream::inertia_products);
   Rng r_model = make_rng(cfg.seed, index, Stream::model_inertia);
   const bool given = cfg.model_inertia.kind == ModelInertiaSpec::Kind::given;
   const VectorParam& model = cfg.model_inertia.principal;
-  if (!source.ties_moments())
-    return {draw_principal(source, cfg.inertia, r_inertia, DrawnKey::inertia, "plant inertia"),
+  if (!source.ties_moments()) {
+    const auto [p, q] = draw_plant(cfg, source, r_inertia, r_products);
+    return {p, q,
             given ? draw_principal(source, model, r_model, DrawnKey::model_inertia, "model inertia")
                   : Vec3::Zero()};
+  }
   for (int attempt = 0; attempt < 100000; ++attempt) {
     if (attempt > 0) source.next_attempt();
     const Vec3 p = draw_vector(source, cfg.inertia, r_inertia, DrawnKey::inertia);
+    std::optional<Vec3> q;
+    if (cfg.inertia_products)
+      q = draw_vector(source, *cfg.inertia_products, r_products, DrawnKey::inertia_products);
     const Vec3 m = given ? draw_vector(source, model, r_model, DrawnKey::model_inertia) : p;
-    if (physical_principal_moments(p) && physical_principal_moments(m)) return {p, m};
+    if (physical_plant(p, q) && physical_principal_moments(m))
+      return {p, q.value_or(Vec3::Zero()), m};
   }
   throw std::runtime_error(
       "could not draw physical plant and model inertias in 100000 attempts: with their "
-      "[correlation] they almost never satisfy the triangle inequality; narrow them");
+      "[correlation] they almost never are physical (the tensor positive definite, the "
+      "moments obeying the triangle inequality); narrow them");
 }
 
 double max_eigenvalue(const Mat3& S) {
@@ -87,7 +124,7 @@ void store(const Mat3& M, double* out) {
     for (int c = 0; c < 3; ++c) out[3 * r + c] = M(r, c);
 }
 
-static_assert(kCaseDrawnKeys.size() == static_cast<std::size_t>(DrawnKey::omega_rel) + 1,
+static_assert(kCaseDrawnKeys.size() == static_cast<std::size_t>(DrawnKey::inertia_products) + 1,
               "model/cases.hpp names every DrawnKey, in its order");
 
 // The drawn keys and the attitude of sample `row` from a case table ([cases] file): a key the
@@ -148,6 +185,22 @@ const StudyConfig& case_perturbations(const StudyConfig& cfg, std::uint64_t row,
   return any ? scratch : cfg;
 }
 
+// The nominal plant tensor: the moments' and the products' nominal values.
+Mat3 nominal_tensor(const StudyConfig& cfg) {
+  return inertia_tensor(cfg.inertia.nominal(),
+                        cfg.inertia_products ? cfg.inertia_products->nominal() : Vec3::Zero());
+}
+
+}  // namespace
+
+StudyConfig case_row_config(const StudyConfig& cfg, std::uint64_t row) {
+  if (!cfg.cases) return cfg;
+  StudyConfig scratch;
+  return case_perturbations(cfg, row, scratch);
+}
+
+namespace {
+
 RunInput base_input(const StudyConfig& cfg) {
   RunInput in;
   in.plant.omega0 = cfg.omega0;
@@ -188,8 +241,7 @@ StudyConfig config_for_sweep(const StudyConfig& base, const std::optional<SweepS
 
 RunInput nominal_input(const StudyConfig& cfg) {
   RunInput in = base_input(cfg);
-  const Vec3 principal = cfg.inertia.nominal();
-  in.plant.inertia = principal.asDiagonal();
+  in.plant.inertia = nominal_tensor(cfg);
   in.plant.wheel_inertia = cfg.gyrostat ? cfg.wheel_inertia.nominal() : Vec3::Zero();
   switch (cfg.model_inertia.kind) {
     case ModelInertiaSpec::Kind::exact:
@@ -220,6 +272,7 @@ std::vector<DrawnValue> drawn_values(const StudyConfig& cfg) {
     if (d) out.push_back({key, 0, &*d});
   };
   vector(DrawnKey::inertia, cfg.inertia);
+  if (cfg.inertia_products) vector(DrawnKey::inertia_products, *cfg.inertia_products);
   scalar(DrawnKey::inertia_misalignment_deg, cfg.inertia_misalignment_deg);
   if (cfg.gyrostat) {
     vector(DrawnKey::wheel_inertia, cfg.wheel_inertia);
@@ -264,9 +317,10 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSou
   RunInput in = base_input(cfg);
   const std::uint64_t seed = cfg.seed;
 
-  // Plant inertia: principal moments, then an optional misalignment of the principal axes.
-  const auto [principal, model_principal] = draw_moments(cfg, source, index);
-  Mat3 theta = principal.asDiagonal();
+  // Plant inertia: moments and products, then an optional misalignment of the body axes.
+  const DrawnMoments moments = draw_moments(cfg, source, index);
+  const Vec3& model_principal = moments.model;
+  Mat3 theta = inertia_tensor(moments.plant, moments.products);
   if (cfg.inertia_misalignment_deg) {
     Rng r = make_rng(seed, index, Stream::misalignment);
     const double angle =
@@ -298,7 +352,7 @@ RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSou
       in.control.model_inertia = theta;
       break;
     case ModelInertiaSpec::Kind::nominal:
-      in.control.model_inertia = cfg.inertia.nominal().asDiagonal();
+      in.control.model_inertia = nominal_tensor(cfg);
       break;
     case ModelInertiaSpec::Kind::given:
       in.control.model_inertia = model_principal.asDiagonal();

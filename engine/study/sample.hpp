@@ -68,6 +68,10 @@ class InputSource {
 RunInput draw_sample(const StudyConfig& cfg, std::uint64_t index, const InputSource& source,
                      RunRecord* record = nullptr);
 
+// `cfg` with the perturbation parameters its case table fixes set to row `row`'s cells as
+// literals, as draw_sample sets them for sample `row`; `cfg` itself without a table.
+StudyConfig case_row_config(const StudyConfig& cfg, std::uint64_t row);
+
 // The target axes (n, m) of a run: the ones its record stores for a sampled control.target,
 // else the study's fixed control.n, control.m.
 std::pair<Vec3, Vec3> run_target(const RunRecord& rec, const StudyConfig& cfg);

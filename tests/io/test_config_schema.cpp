@@ -38,6 +38,9 @@ const std::map<std::string, Example>& examples() {
       {"plant.inertia",
        {"[plant]\ninertia = [4.5, { dist = \"uniform\", low = 4.9, high = 5.1 }, 6.0]\n"}},
       {"plant.inertia_misalignment_deg", {"[plant]\ninertia_misalignment_deg = 2.5\n"}},
+      {"plant.inertia_products",
+       {"[plant]\ninertia_products = [0.1, { dist = \"normal\", mean = 0.0, sigma = 0.05 }, "
+        "-0.2]\n"}},
       {"plant.wheel_inertia", {"[plant]\nmodel = \"gyrostat\"\nwheel_inertia = [0.1, 0.2, 0.1]\n"}},
       {"plant.wheel_momentum0",
        {"[plant]\nmodel = \"gyrostat\"\nwheel_inertia = [0.1, 0.1, 0.1]\nwheel_momentum0 = "

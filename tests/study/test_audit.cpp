@@ -4,6 +4,7 @@
 // and that its perturbation hook moves one drawn value and nothing else.
 #include <catch2/catch.hpp>
 #include <cstring>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "perturb/registry.hpp"
 #include "study/audit.hpp"
 #include "study/sample.hpp"
+#include "support/scratch.hpp"
 
 using namespace basin;
 
@@ -206,4 +208,59 @@ torque_body = { dist = "normal", mean = 0.0, sigma = 0.01 }
     CHECK(plain.perturbation[i] == drawn);
   }
   CHECK(changed == 1);
+}
+
+TEST_CASE("the keys a case table fixes are audited by the cells of other rows") {
+  // quaternion_pd with kp: control.K reaches no term (above), also when the table fixes it; the
+  // phase of a zero amplitude neither. Every other column reaches the model, the attitude's four
+  // as one key, the products of inertia included.
+  const test::Scratch dir("basin_audit_cases");
+  std::ofstream(dir.file("cases.csv"))
+      << "control.K,control.kd,plant.inertia.x,plant.inertia_products.z,initial.attitude.q0,"
+         "initial.attitude.q1,initial.attitude.q2,initial.attitude.q3,"
+         "disturbance.torque_periodic.phase_deg.y,disturbance.torque_body.x\n"
+         "13,2.0,4.0,0.1,1,0,0,0,10,0.001\n"
+         "20,2.5,4.4,-0.2,0.8,0.6,0,0,50,0.002\n"
+         "20,2.5,4.4,-0.2,0.8,0.6,0,0,50,0.002\n";
+  std::ofstream(dir.file("study.toml")) << R"(
+[study]
+seed = 3
+[plant]
+model = "rigid"
+inertia_products = [0.0, 0.0, { dist = "uniform", low = -0.3, high = 0.3 }]
+[control]
+law = "quaternion_pd"
+n = [0.0, 0.0, 1.0]
+m = [0.0, 1.0, 0.0]
+kp = 2.0
+kd = { dist = "uniform", low = 2.0, high = 3.0 }
+K = 13.0
+[initial]
+omega_rel = { dist = "normal", mean = 0.0, sigma = 0.05 }
+[disturbance]
+torque_body = [0.0, 0.0, 0.0]
+torque_periodic = { amplitude = [0.0, 0.0, 0.0], phase_deg = [0.0, 0.0, 0.0] }
+[integrator]
+t_final = 10.0
+[cases]
+file = "cases.csv"
+)";
+  const StudyConfig cfg = audit_config(read_study_config(dir.file("study.toml")), 10.0);
+  REQUIRE(cfg.cases);
+  const std::vector<AuditKey> keys = audit_keys(cfg);
+  // The drawn rates first (no column fixes them), then the table's columns in its order.
+  CHECK(names(keys) == std::vector<std::string>{
+                           "initial.omega_rel.x", "initial.omega_rel.y", "initial.omega_rel.z",
+                           "control.K", "control.kd", "plant.inertia.x", "plant.inertia_products.z",
+                           "initial.attitude", "disturbance.torque_periodic.phase_deg.y",
+                           "disturbance.torque_body.x"});
+  for (const AuditKey& k : keys) {
+    INFO(k.key);
+    // Rows 1 and 2 are equal: a key of the table has one other value to move to.
+    if (k.key.rfind("initial.omega_rel", 0) != 0) CHECK(k.moves.size() == 1);
+  }
+  const AuditReport report = run_audit(cfg, keys);
+  CHECK(report.dead() ==
+        std::vector<std::string>{"control.K", "disturbance.torque_periodic.phase_deg.y"});
+  CHECK(report.unmoved().empty());
 }
