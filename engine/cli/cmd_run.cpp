@@ -193,8 +193,8 @@ void add_validate_command(CLI::App& app, int& exit_code) {
   CLI::Option* audit = cmd->add_flag(
       "--audit", args->audit,
       "also run the dispersion audit: sample 0 against the same sample with one "
-      "dispersed key moved, for each key; exit 1 naming the keys that never reach the "
-      "model");
+      "dispersed key (or case-table column) moved, for each key; exit 1 naming the keys "
+      "that never reach the model");
   cmd->add_option("--audit-horizon", args->audit_horizon,
                   "horizon of the audit's runs in seconds (the study's t_final when shorter; "
                   "default 50)")

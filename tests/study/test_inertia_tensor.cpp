@@ -264,3 +264,33 @@ TEST_CASE("a case table fixes products, and a row whose tensor is no rigid body 
   CHECK_THROWS_WITH(with_table(7),
                     Contains("row 7: the inertia tensor") && Contains("no rigid body"));
 }
+
+TEST_CASE("unknown products move law (1.4)'s rest point by the linear offset") {
+  // With the model D = diag(A, B, C) in law (1.4) (docs/MODEL.md), n = e3, m = e2 and
+  // ω0 = 1, the torque left at the target by the products is τ = (−4Θyz, 3Θxz, Θxy) (gravity
+  // gradient 3 n×Θn, gyroscopic −m×Θm; the law's Θ̂ terms vanish there). Linearised about the
+  // target, the loop's stiffness for a body rotation φ is diag(3B − C + λ, 3A, λ − A), so the
+  // run rests at φ = τ / k, with err_n = |(φx, φy)| and err_m = |(φx, φz)|. The products are
+  // small, so the offset is first order: its relative error is of the order of the products
+  // over the moments (the products also perturb k), 0.65 % at these and 0.065 % at a tenth of
+  // them: the runs must match it to 0.1 % at a tenth.
+  const Vec3 products(0.002, -0.003, 0.004);  // Θyz, Θxz, Θxy
+  const std::string plant =
+      fmt::format("inertia = [4.0, 5.0, 6.0]\ninertia_products = [{}, {}, {}]", products[0],
+                  products[1], products[2]);
+  StudyConfig cfg = parse(study(plant));
+  cfg.model_inertia.kind = ModelInertiaSpec::Kind::given;  // the law's model is diag(A, B, C)
+  cfg.model_inertia.principal = VectorParam::literal_of({4.0, 5.0, 6.0});
+  const double A = 4.0, B = 5.0, C = 6.0, lambda = 13.0;
+  const Vec3 k(3.0 * B - C + lambda, 3.0 * A, lambda - A);
+  const Vec3 phi(-4.0 * products[0] / k[0], 3.0 * products[1] / k[1], products[2] / k[2]);
+  const double err_n = std::hypot(phi[0], phi[1]), err_m = std::hypot(phi[0], phi[2]);
+  for (std::uint64_t i = 0; i < 4; ++i) {
+    RunInput in = draw_sample(cfg, i, nullptr);
+    REQUIRE(in.control.model_inertia == Mat3(Vec3(A, B, C).asDiagonal()));
+    in.convergence.stop_on_certificate = in.convergence.stop_on_dwell = false;
+    const RunResult r = integrate_run(in);
+    CHECK(r.err_n_final == Approx(err_n).epsilon(1e-3));
+    CHECK(r.err_m_final == Approx(err_m).epsilon(1e-3));
+  }
+}
