@@ -102,7 +102,7 @@ def perturbation_inputs(r):
 
 def inputs(r):
     """The sampled inputs of every run that vary in the file, as (name, values, units, label)
-    tuples: initial attitude errors, |ω1(0)|, inertia moments, K, K_rel, kd, kp, model
+    tuples: initial attitude errors, |ω1(0)|, inertia moments and products, K, K_rel, kd, kp, model
     misalignment, the initial wheel momentum, and every perturbation draw (vector draws by
     component and norm). Constant inputs (and the non-finite values of unset limits) are left
     out."""
@@ -126,6 +126,9 @@ def inputs(r):
     th = r.field("inertia")
     for i, a in enumerate("xyz"):
         add(f"inertia_{a}{a}", th[:, i, i], r.units.get("inertia", ""), f"plant inertia Θ_{a}{a}")
+    for i, j in ((1, 2), (0, 2), (0, 1)):  # the products (plant.inertia_products, misalignment)
+        a, b = "xyz"[i], "xyz"[j]
+        add(f"inertia_{a}{b}", th[:, i, j], r.units.get("inertia", ""), f"plant inertia Θ_{a}{b}")
     add("K_rel", K_rel(r), "", "K_rel = K / max eigenvalue of Θ̂")
     add("K", r.field("K"), r.units.get("K", ""), "gain K")
     add("kd", r.field("kd"), r.units.get("kd", ""), "damping gain kd")

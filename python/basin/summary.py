@@ -119,10 +119,12 @@ def _orbit(cfg):
 
 
 def _plant(cfg):
-    rows = _section(cfg, "plant", ("model", "inertia", "inertia_misalignment_deg",
-                                   "wheel_inertia", "wheel_momentum0"),
-                    {"inertia": "kg*m^2", "inertia_misalignment_deg": "deg",
-                     "wheel_inertia": "kg*m^2", "wheel_momentum0": "N*m*s"})
+    rows = _section(cfg, "plant", ("model", "inertia", "inertia_products",
+                                   "inertia_misalignment_deg", "wheel_inertia",
+                                   "wheel_momentum0"),
+                    {"inertia": "kg*m^2", "inertia_products": "kg*m^2",
+                     "inertia_misalignment_deg": "deg", "wheel_inertia": "kg*m^2",
+                     "wheel_momentum0": "N*m*s"})
     return rows
 
 
