@@ -121,16 +121,13 @@ KeyDecl scalar(KeyDecl d, Get get, std::optional<Range> must = std::nullopt,
   return d;
 }
 
-// An optional scalar parameter (std::optional<Distribution>); unset: the comment `unset`.
-template <class Get>
-KeyDecl optional_scalar(KeyDecl d, Get get, std::string unset, std::optional<Range> must = {},
-                        std::string hint = {}) {
-  d.read = [=](const KeyRead& k, StudyConfig& c) {
-    get(c) = k.r.scalar_param(k.node, k.key, must ? &*must : nullptr, hint);
-  };
-  d.write = [get](const StudyConfig& c) -> std::optional<std::string> {
+// The writer, the unset comment, the text and the shown value of an optional parameter
+// (std::optional<Distribution> or std::optional<VectorParam>), `write` giving its TOML.
+template <class Get, class Write>
+KeyDecl optional_param(KeyDecl d, Get get, std::string unset, Write write) {
+  d.write = [get, write](const StudyConfig& c) -> std::optional<std::string> {
     if (!get(c)) return std::nullopt;
-    return dist(*get(c));
+    return write(*get(c));
   };
   if (!unset.empty()) d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
   d.text = [get](const StudyConfig& c) {
@@ -141,6 +138,16 @@ KeyDecl optional_scalar(KeyDecl d, Get get, std::string unset, std::optional<Ran
     return with_units(get(c)->describe(), u);
   };
   return d;
+}
+
+// An optional scalar parameter (std::optional<Distribution>); unset: the comment `unset`.
+template <class Get>
+KeyDecl optional_scalar(KeyDecl d, Get get, std::string unset, std::optional<Range> must = {},
+                        std::string hint = {}) {
+  d.read = [=](const KeyRead& k, StudyConfig& c) {
+    get(c) = k.r.scalar_param(k.node, k.key, must ? &*must : nullptr, hint);
+  };
+  return optional_param(d, get, unset, [](const Distribution& x) { return dist(x); });
 }
 
 template <class Get>
@@ -164,19 +171,7 @@ KeyDecl optional_vector(KeyDecl d, Get get, std::string unset) {
   d.read = [=](const KeyRead& k, StudyConfig& c) {
     get(c) = k.r.vector_param(k.node, k.key, nullptr, {});
   };
-  d.write = [get](const StudyConfig& c) -> std::optional<std::string> {
-    if (!get(c)) return std::nullopt;
-    return vec(*get(c));
-  };
-  d.unset = [unset, k = d.key](const StudyConfig&) { return k + ": " + unset; };
-  d.text = [get](const StudyConfig& c) {
-    return get(c) ? get(c)->describe(true) : std::string("(unset)");
-  };
-  d.shown = [get, u = d.units](const StudyConfig& c) -> std::optional<std::string> {
-    if (!get(c)) return std::nullopt;
-    return with_units(get(c)->describe(), u);
-  };
-  return d;
+  return optional_param(d, get, unset, [](const VectorParam& x) { return vec(x); });
 }
 
 // An optional number (std::optional<double>).
