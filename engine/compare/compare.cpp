@@ -80,6 +80,8 @@ StudyData load_study_data(const std::string& h5_path) {
   StudyData d;
   d.path = h5_path;
   d.config = parse_study_config(reader.attr_string("/", "config"), h5_path + " (stored config)");
+  if (reader.has_attr("/", "cases_sha256"))  // two tables of one name are told apart by it
+    d.config.cases_recorded_sha256 = reader.attr_string("/", "cases_sha256");
   if (reader.has_attr("/", "stopping_rules"))
     d.stopping_rules = reader.attr_string("/", "stopping_rules");
   d.outcome = reader.read_i64("/samples/outcome");

@@ -1183,7 +1183,9 @@ void cases_keys(std::vector<KeyDecl>& s) {
   };
   d.text = [](const StudyConfig& c) {
     if (c.cases_file.empty()) return std::string("(unset)");
-    return c.cases ? c.cases_file + " sha256 " + c.cases->sha256 : c.cases_file;
+    if (c.cases) return c.cases_file + " sha256 " + c.cases->sha256;
+    if (!c.cases_recorded_sha256.empty()) return c.cases_file + " sha256 " + c.cases_recorded_sha256;
+    return c.cases_file;
   };
   d.shown = [](const StudyConfig& c) -> std::optional<std::string> {
     if (!c.cases) return c.cases_file.empty() ? std::nullopt : std::optional(c.cases_file);

@@ -329,6 +329,9 @@ struct StudyConfig {
   // io/config_reader.hpp's load_case_table), and shared by every copy of the config.
   std::string cases_file;
   std::shared_ptr<const CaseTable> cases;
+  // The table's SHA-256 as a results file records it, for a stored config read without its
+  // table (`basin compare`, which tells two tables apart by it); "" otherwise.
+  std::string cases_recorded_sha256;
 
   // Where it came from: the full TOML text is stored in every results file.
   std::string source_path;

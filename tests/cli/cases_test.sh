@@ -174,6 +174,23 @@ expect 2 "a replay with a changed table is refused" replay j1.h5 3
 check "naming the change" grep -q "case table has changed" err.txt
 cp tables/saved.csv tables/cases.csv
 
+# compare tells two tables of the same name apart by their content (the recorded SHA-256).
+$py - <<'PY'
+lines = open("tables/cases.csv").read().splitlines()
+row = 2  # after the comment and the header: the first row
+cells = lines[row].split(",")
+cells[0] = repr(float(cells[0]) * 1.01)  # plant.inertia.x, still physical
+lines[row] = ",".join(cells)
+open("tables/cases.csv", "w").write("\n".join(lines) + "\n")
+PY
+check "(the edit of the table worked)" bash -c '! cmp -s tables/cases.csv tables/saved.csv'
+expect 0 "the study with one cell changed runs" run study.toml -o changed.h5 -j 2 --quiet
+cp tables/saved.csv tables/cases.csv
+"$basin" compare j1.h5 changed.h5 >cmp.txt 2>&1
+check "compare names the changed table (same name, other hash)" grep -q "cases.file.*sha256" cmp.txt
+"$basin" compare j1.h5 j2.h5 >cmp_same.txt 2>&1
+check "  and not the same table" bash -c '! grep -q "cases.file" cmp_same.txt'
+
 # Bad tables: exit 2 before any work, naming the file, the row and the column.
 bad_table() {  # NAME EDIT(python over rows) FRAGMENT...
   local name=$1 edit=$2
