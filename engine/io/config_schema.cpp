@@ -1184,7 +1184,8 @@ void cases_keys(std::vector<KeyDecl>& s) {
   d.text = [](const StudyConfig& c) {
     if (c.cases_file.empty()) return std::string("(unset)");
     if (c.cases) return c.cases_file + " sha256 " + c.cases->sha256;
-    if (!c.cases_recorded_sha256.empty()) return c.cases_file + " sha256 " + c.cases_recorded_sha256;
+    if (!c.cases_recorded_sha256.empty())
+      return c.cases_file + " sha256 " + c.cases_recorded_sha256;
     return c.cases_file;
   };
   d.shown = [](const StudyConfig& c) -> std::optional<std::string> {
