@@ -216,9 +216,11 @@ void add_estimate_command(CLI::App& app, int& exit_code) {
       "estimate",
       "Estimate a small failure probability of a study by subset simulation and cross-entropy "
       "importance sampling in its standard-normal image: P, its c.o.v., an interval, the runs, "
-      "the levels and the failure samples. Checked against brute force near 1e-4 and against "
-      "closed-form limit states down to 1e-9; on dynamic metrics (t_settle) the failure sets "
-      "are thin and the estimates are not reliable (docs/STATISTICS.md#rare-failures).");
+      "the levels and the failure samples. Checked against brute force near 1e-4 (a metric of "
+      "the transient in the linear regime, an initial energy) and against closed-form limit "
+      "states down to 1e-9; subset simulation's c.o.v. runs about a quarter short there, and "
+      "where the failure set is a thin sheet (t_settle of a saturated design) the estimates "
+      "are not reliable (docs/STATISTICS.md#rare-failures).");
   add_estimate_options(cmd, *args);
   cmd->callback([args, &exit_code] {
     run_estimate(*args);
