@@ -71,10 +71,11 @@ std::string estimate_json(const RareEstimate& e, std::uint64_t runs, std::size_t
   return fmt::format(
       "{{\"method\":{},\"p\":{},\"cov\":{},\"ci_low\":{},\"ci_high\":{},\"runs\":{},"
       "\"points\":{},\"levels\":{},\"reached\":{},\"thresholds\":{},\"conditional\":{},"
-      "\"level_cov\":{},\"failures\":{}}}",
+      "\"level_cov\":{},\"cov_levels\":{},\"lineages\":{},\"failures\":{}}}",
       json::string(e.method), jnum(e.p), jnum(e.cov), jnum(e.ci_low), jnum(e.ci_high), runs,
       e.evaluations, e.thresholds.size(), e.reached ? "true" : "false", vec_json(e.thresholds),
-      vec_json(e.conditional), vec_json(e.level_cov), failures);
+      vec_json(e.conditional), vec_json(e.level_cov), jnum(e.cov_levels), jnum(e.lineages),
+      failures);
 }
 
 std::size_t failures_of(const EstimateReport& rep, const std::string& method) {
@@ -116,6 +117,11 @@ void print_text(const EstimateReport& rep, const EstimateOptions& opt) {
                e.reached ? "" : "  (level limit: not reached)");
   }
   for (const RareEstimate& e : rep.estimates) {
+    if (e.lineages > 0.0)
+      fmt::print(
+          "\n{}: c.o.v. from the genealogy, {:.1f} effective level-0 lineages (t interval "
+          "on {:.1f} degrees of freedom); Au & Beck's per-level c.o.v. {:.3f}\n",
+          e.method, e.lineages, std::max(1.0, e.lineages - 1.0), e.cov_levels);
     fmt::print("\n{} levels (threshold of the score, conditional probability):\n", e.method);
     for (std::size_t l = 0; l < e.thresholds.size(); ++l)
       fmt::print("  {:>2} {:>12.5g} {:>10.4g}\n", l, e.thresholds[l], e.conditional[l]);
@@ -218,7 +224,8 @@ void add_estimate_command(CLI::App& app, int& exit_code) {
       "importance sampling in its standard-normal image: P, its c.o.v., an interval, the runs, "
       "the levels and the failure samples. Checked against brute force near 1e-4 (a metric of "
       "the transient in the linear regime, an initial energy) and against closed-form limit "
-      "states down to 1e-9; subset simulation's c.o.v. runs about a quarter short there, and "
+      "states down to 1e-9 (subset simulation's c.o.v. from the points' genealogy, its interval a "
+      "t on the effective lineages); "
       "where the failure set is a thin sheet (t_settle of a saturated design) the estimates "
       "are not reliable (docs/STATISTICS.md#rare-failures).");
   add_estimate_options(cmd, *args);

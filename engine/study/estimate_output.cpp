@@ -33,7 +33,9 @@ Table method_table(const RareEstimate& e, std::uint64_t runs) {
              {"runs", static_cast<std::int64_t>(runs)},
              {"points", static_cast<std::int64_t>(e.evaluations)},
              {"levels", static_cast<std::int64_t>(k)},
-             {"reached", std::int64_t{e.reached ? 1 : 0}}};
+             {"reached", std::int64_t{e.reached ? 1 : 0}},
+             {"cov_levels", e.cov_levels},
+             {"lineages", e.lineages}};
   return t;
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <boost/math/distributions/normal.hpp>
+#include <boost/math/distributions/students_t.hpp>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
@@ -72,6 +73,37 @@ Point metropolis_candidate(const Point& cur, double sd, Rng& rng) {
   return c;
 }
 
+// The c.o.v. of subset simulation's P̂ = Π p̂_i from its genealogy (the estimator of splitting
+// and particle methods that groups the points by their level-0 ancestor; Chan & Lai, Ann.
+// Stat. 41 (2013) 2877; Lee & Whiteley, Biometrika 105 (2018) 609). Every point of every level
+// descends from one level-0 point r, and the N roots are independent (the thresholds taken as
+// fixed). With A_ri the points of level i above its threshold that descend from r and M_ri all
+// of r's points at level i (M_r0 = 1), p̂_i = Σ_r A_ri / N and Σ_r M_ri = N, so by the delta
+// method ln P̂ = Σ_i ln p̂_i has the variance Var_r(z_r)/N with z_r = Σ_i (A_ri/p̂_i − M_ri),
+// whose mean over the roots is 0. This counts the chains' correlation within a level and the
+// levels' correlation through their shared ancestors, which Au & Beck's δ² = Σ δ_i² leaves
+// out; with independent chains it is that δ² (each root's chain splits as a binomial).
+double lineage_cov(const std::vector<double>& z) {
+  const double n = static_cast<double>(z.size());
+  double sum2 = 0.0;
+  for (const double v : z) sum2 += v * v;
+  return std::sqrt(sum2 / (n * (n - 1.0)));
+}
+
+// Kish's effective number of level-0 ancestors among the failed points of the last level,
+// (Σ_r A_r)² / Σ_r A_r² with A_r the failed points that descend from root r: how many
+// independent lineages the estimate and its c.o.v. rest on.
+double effective_lineages(const std::vector<std::size_t>& root, const std::vector<char>& hit) {
+  std::vector<double> a(root.size(), 0.0);
+  for (std::size_t i = 0; i < root.size(); ++i) a[root[i]] += hit[i] ? 1.0 : 0.0;
+  double s1 = 0.0, s2 = 0.0;
+  for (const double x : a) {
+    s1 += x;
+    s2 += x * x;
+  }
+  return s2 > 0.0 ? s1 * s1 / s2 : 0.0;
+}
+
 // The estimate's confidence interval [ci_low, ci_high], from its p and c.o.v.
 void set_confidence_interval(RareEstimate& e) {
   lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
@@ -79,7 +111,8 @@ void set_confidence_interval(RareEstimate& e) {
 
 }  // namespace
 
-void lognormal_interval(double p, double cov, double confidence, double& low, double& high) {
+void lognormal_interval(double p, double cov, double confidence, double& low, double& high,
+                        double dof) {
   if (!(p > 0.0) || !std::isfinite(cov)) {
     low = 0.0;
     high = p > 0.0 ? 1.0 : 0.0;
@@ -88,7 +121,10 @@ void lognormal_interval(double p, double cov, double confidence, double& low, do
   // ln p̂ = ln P − σ²/2 + σZ with σ² = ln(1 + cov²) (mean P, c.o.v. cov): so P lies in
   // p̂ · exp(σ²/2 ∓ zσ) with the probability asked for.
   const double s = std::sqrt(std::log1p(cov * cov));
-  const double z = normal_quantile(0.5 + 0.5 * confidence);
+  const double q = 0.5 + 0.5 * confidence;
+  const double z = std::isfinite(dof)
+                       ? boost::math::quantile(boost::math::students_t(std::max(dof, 1.0)), q)
+                       : normal_quantile(q);
   low = p * std::exp(0.5 * s * s - z * s);
   high = std::min(1.0, p * std::exp(0.5 * s * s + z * s));
 }
@@ -113,6 +149,11 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
   g(u, s);
   e.evaluations += N;
   double p_product = 1.0, cov2 = 0.0;
+  // The genealogy: root[i] is the level-0 point that point i descends from, and z[r] the root's
+  // term of the delta method, Σ_levels (A_r/p̂ − M_r) (see lineage_cov).
+  std::vector<std::size_t> root(N);
+  for (std::size_t i = 0; i < N; ++i) root[i] = i;
+  std::vector<double> z(N, 0.0);
   double sd = opt.proposal_sd;  // the proposal's scale at this level (adapted when asked)
   std::vector<char> hit(N, 0);  // the previous level's indicator, in chain order
   for (int level = 0;; ++level) {
@@ -137,7 +178,9 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
     e.level_cov.push_back(cov_i);
     p_product *= pi;
     cov2 += cov_i * cov_i;
+    for (std::size_t i = 0; i < N && pi > 0.0; ++i) z[root[i]] += (hit[i] ? 1.0 / pi : 0.0) - 1.0;
     if (last) {
+      e.lineages = effective_lineages(root, hit);
       e.reached = threshold_of(s, chains) >= 0.0 || pi > 0.0;
       for (std::size_t i = 0; i < N; ++i)
         if (s[i] >= 0.0) {
@@ -152,9 +195,11 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
       if (s[i] >= b) seeds.push_back(i);
     std::vector<Point> next(N);
     std::vector<double> next_s(N);
+    std::vector<std::size_t> next_root(N);
     for (std::size_t j = 0; j < chains; ++j) {
       next[j * steps] = u[seeds[j]];
       next_s[j * steps] = s[seeds[j]];
+      for (std::size_t k = 0; k < steps; ++k) next_root[j * steps + k] = root[seeds[j]];
     }
     // The chains advance in lockstep: one batch of candidates per step, one per chain.
     std::vector<Point> cand(chains);
@@ -178,6 +223,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
     }
     u = std::move(next);
     s = std::move(next_s);
+    root = std::move(next_root);
     if (opt.adapt_proposal) {
       // Towards the acceptance 0.44 of a one-dimensional random walk (Papaioannou et al.,
       // Prob. Eng. Mech. 41 (2015) 89): a chain that never moves repeats its seed, and the
@@ -187,8 +233,11 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
     }
   }
   e.p = p_product;
-  e.cov = std::sqrt(cov2);
-  set_confidence_interval(e);
+  e.cov_levels = std::sqrt(cov2);
+  e.cov = p_product > 0.0 ? lineage_cov(z) : kInf;
+  // The variance rests on about `lineages` independent ancestors: a Student-t quantile with
+  // that many less one degrees of freedom (docs/STATISTICS.md#rare-failures).
+  lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high, e.lineages - 1.0);
   return e;
 }
 

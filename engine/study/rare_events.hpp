@@ -4,8 +4,10 @@
 //   * subset simulation (Au & Beck, Prob. Eng. Mech. 16 (2001) 263): P as a product of
 //     conditional probabilities p0 of nested levels {g >= b_1} ⊃ {g >= b_2} ⊃ …, each level
 //     populated by modified-Metropolis chains started from the previous level's samples above
-//     its threshold; the coefficient of variation includes the chains' correlation
-//     (δ_i² = (1 − p_i)(1 + γ_i)/(p_i N), Au & Beck eqs. 24–29);
+//     its threshold; the coefficient of variation comes from the points' genealogy (grouped by
+//     their level-0 ancestor), so it includes the chains' correlation and the levels'; Au &
+//     Beck's δ² = Σ δ_i², δ_i² = (1 − p_i)(1 + γ_i)/(p_i N) (eqs. 24–29), which leaves out the
+//     levels' correlation, is kept beside it (cov_levels);
 //   * cross-entropy importance sampling (Rubinstein & Kroese 2004; Kurtz & Song, Struct. Saf.
 //     43 (2013) 35): a Gaussian sampling density N(μ, diag σ²) adapted over levels to the
 //     failure region by minimising the cross-entropy to the optimal density, then one fresh
@@ -22,6 +24,7 @@
 #include <Eigen/Dense>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -32,9 +35,15 @@ using Point = Eigen::VectorXd;
 using BatchScore = std::function<void(const std::vector<Point>& u, std::vector<double>& g)>;
 
 struct RareEstimate {
-  std::string method;                  // "subset_simulation" or "cross_entropy_is"
-  double p = 0.0;                      // the estimate of P(g >= 0)
-  double cov = 0.0;                    // its coefficient of variation (estimated)
+  std::string method;  // "subset_simulation" or "cross_entropy_is"
+  double p = 0.0;      // the estimate of P(g >= 0)
+  double cov = 0.0;    // its coefficient of variation (estimated)
+  // Subset simulation: Au & Beck's δ = sqrt(Σ δ_i²) of the levels alone, which leaves out the
+  // levels' correlation (`cov` is the genealogy's, which counts it); 0 for cross-entropy IS.
+  double cov_levels = 0.0;
+  // Subset simulation: the effective number of level-0 ancestors of the last level's failed
+  // points (Kish), the independent lineages `cov` is estimated from; 0 for cross-entropy IS.
+  double lineages = 0.0;
   double ci_low = 0.0, ci_high = 1.0;  // at `confidence`, from a lognormal approximation
   double confidence = 0.95;
   std::uint64_t evaluations = 0;  // points at which g was evaluated (runs)
@@ -76,7 +85,10 @@ RareEstimate subset_simulation(int dimension, const BatchScore& g, const SubsetO
 RareEstimate cross_entropy_is(int dimension, const BatchScore& g, const CrossEntropyOptions& opt);
 
 // The lognormal confidence interval of an estimate p with coefficient of variation `cov`:
-// p · exp(∓z √ln(1 + cov²)) with the log-scale centre corrected so that the mean is p.
-void lognormal_interval(double p, double cov, double confidence, double& low, double& high);
+// p · exp(∓z √ln(1 + cov²)) with the log-scale centre corrected so that the mean is p; z the
+// normal quantile, or Student's t with `dof` degrees of freedom (at least 1) when the c.o.v.
+// was estimated from about dof + 1 independent groups.
+void lognormal_interval(double p, double cov, double confidence, double& low, double& high,
+                        double dof = std::numeric_limits<double>::infinity());
 
 }  // namespace basin

@@ -18,15 +18,16 @@
 // Subset simulation is unbiased here but its c.o.v. is underestimated (the failure set is two
 // narrow antipodal cones in the attitude's 4 coordinates, which its chains explore slowly,
 // docs/STATISTICS.md#rare-failures); the test requires its mean within 3 standard errors of
-// brute force (false alarm 0.003) and records its coverage.
+// brute force (false alarm 0.003) and records its coverage (19 of 20 with the t interval on
+// the effective lineages, the reported c.o.v. half the spread).
 //
 // The designed case, studies/rare_effort.toml (a metric of the transient in the linear regime,
 // brute force over 10^7 runs in tests/data/rare_effort_brute_force.toml), repeats each
 // estimator 100 times: both must be unbiased and run at most 1e4 times; cross-entropy IS must
 // meet the acceptance test on its first 20 (>= 18 plain intervals covering brute force, the
-// reported c.o.v. within 30 % of the spread) and cover it in >= 90 of 100; subset simulation
-// must have its reported c.o.v. within 30 % of the spread of the 100, and its short coverage is
-// recorded as a limit. The false-alarm rates are stated at each check. The seeds are fixed, so
+// reported c.o.v. within 30 % of the spread) and cover it in >= 90 of 100; so must subset
+// simulation, which must also have its reported c.o.v. within 30 % of the spread of the 100.
+// The false-alarm rates are stated at each check. The seeds are fixed, so
 // the test is deterministic. About two minutes on 2 cores.
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -213,11 +214,16 @@ TEST_CASE("cross-entropy IS covers brute force on a dynamic metric near 1e-4",
 TEST_CASE("subset simulation covers brute force on a dynamic metric near 1e-4",
           "[statistical][estimate]") {
   const Repetitions r = repeat_effort(true);
-  // The mean reported c.o.v. within 30 % of the spread of the 100 (false alarm about 0.001 for
-  // lognormal estimates of c.o.v. 0.3; over 20 it would be 0.12).
+  // The acceptance test on the first 20 (seeds 5000-5019), as for cross-entropy: at least 18 of
+  // the plain 95 % intervals cover brute force (false alarm 0.075), and the mean reported
+  // c.o.v. is within 30 % of the spread (false alarm about 0.12 for lognormal estimates of
+  // c.o.v. 0.3). With the genealogy's c.o.v. and the t interval on the effective lineages
+  // (docs/STATISTICS.md#rare-failures) they were 18 of 20 and 0.37 against 0.48 when this was
+  // written; Au & Beck's per-level c.o.v. gave 16 of 20 and 0.30.
+  CHECK(r.covered_plain >= 18);
+  CHECK(std::abs(r.reported20 / r.spread20 - 1.0) <= 0.3);
+  // All 100: coverage at least 90 (false alarm 0.011) and the c.o.v. within 30 % of their
+  // spread (false alarm about 0.001).
+  CHECK(r.covered_all >= 90);
   CHECK(std::abs(r.reported / r.spread - 1.0) <= 0.3);
-  // A limit (docs/STATISTICS.md): the c.o.v. is about a quarter short, so the intervals cover
-  // brute force 85 times of 100 when this was written (16 of the first 20, short of the
-  // acceptance test's 18). If this fails the c.o.v. has become honest: require >= 90.
-  CHECK(r.covered_all < 90);
 }

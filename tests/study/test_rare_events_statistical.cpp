@@ -1,13 +1,15 @@
 // The rare-event estimators (study/rare_events.hpp) on limit states whose failure probability
 // is known in closed form (docs/STATISTICS.md#rare-failures): a half-space in 10 dimensions,
 // P = Φ(−β), at 1e-4, 1e-6 and 1e-9, and for subset simulation a series system of two
-// half-spaces (two disjoint failure modes), P = 1 − Φ(β)², where its c.o.v. falls short.
+// half-spaces (two disjoint failure modes), P = 1 − Φ(β)².
 //
-// Each check repeats an estimator 20 times with independent seeds and requires (a) the exact
-// value inside at least 18 of the 20 95 % intervals and (b) the mean reported coefficient of
-// variation within 30 % of the spread of the 20 estimates. For calibrated intervals (a) fails
-// with probability P(Bin(20, 0.95) ≤ 17) = 0.075 and (b) with about 0.05 over the choice of
-// seeds; the seeds are fixed, so the test is deterministic.
+// Each check repeats an estimator with independent seeds and requires (a) the exact value
+// inside enough of the 95 % intervals and (b) the mean reported coefficient of variation within
+// 30 % of the spread of the estimates. Cross-entropy IS is repeated 20 times, (a) at least 18
+// (for calibrated intervals a false alarm with probability P(Bin(20, 0.95) ≤ 17) = 0.075);
+// subset simulation, whose estimates are skewed, 100 times, (a) at least 90 (P(Bin(100, 0.95)
+// ≤ 89) = 0.028); (b) fails with about 0.05 over the choice of seeds. The seeds are fixed, so
+// the test is deterministic.
 #include <boost/math/distributions/chi_squared.hpp>
 #include <boost/math/distributions/normal.hpp>
 #include <catch2/catch.hpp>
@@ -48,27 +50,31 @@ BatchScore sum_of_squares(double c) {
   };
 }
 
+// `reps` repetitions (seeds 1000, 1001, ...): (a) at least `min_covered` of their intervals
+// cover the exact value, (b) the mean reported c.o.v. is within 30 % of their spread.
 template <class Estimate>
-void check_repetitions(double exact, std::uint64_t max_runs, Estimate&& estimate) {
+void check_repetitions(double exact, std::uint64_t max_runs, Estimate&& estimate, int reps = 20,
+                       int min_covered = 18) {
   std::vector<double> p, cov;
   int covered = 0;
   std::uint64_t runs = 0;
-  for (std::uint64_t rep = 0; rep < 20; ++rep) {
-    const RareEstimate e = estimate(1000 + rep);
+  for (int rep = 0; rep < reps; ++rep) {
+    const RareEstimate e = estimate(1000 + static_cast<std::uint64_t>(rep));
     p.push_back(e.p);
     cov.push_back(e.cov);
     covered += e.ci_low <= exact && exact <= e.ci_high ? 1 : 0;
     runs = std::max(runs, e.evaluations);
   }
-  const double mean = std::accumulate(p.begin(), p.end(), 0.0) / 20.0;
+  const double n = static_cast<double>(reps);
+  const double mean = std::accumulate(p.begin(), p.end(), 0.0) / n;
   double var = 0.0;
   for (double x : p) var += (x - mean) * (x - mean);
-  const double spread = std::sqrt(var / 19.0) / mean;
-  const double reported = std::accumulate(cov.begin(), cov.end(), 0.0) / 20.0;
-  INFO("exact " << exact << ", mean estimate " << mean << ", intervals covering " << covered
-                << "/20, reported c.o.v. " << reported << ", spread " << spread
+  const double spread = std::sqrt(var / (n - 1.0)) / mean;
+  const double reported = std::accumulate(cov.begin(), cov.end(), 0.0) / n;
+  INFO("exact " << exact << ", mean estimate " << mean << ", intervals covering " << covered << "/"
+                << reps << ", reported c.o.v. " << reported << ", spread " << spread
                 << ", runs per estimate " << runs);
-  CHECK(covered >= 18);
+  CHECK(covered >= min_covered);
   CHECK(std::abs(reported / spread - 1.0) <= 0.3);
   CHECK(runs <= max_runs);
 }
@@ -79,42 +85,35 @@ TEST_CASE("subset simulation: a half-space at 1e-4, 1e-6 and 1e-9", "[statistica
   for (const double target : {1e-4, 1e-6, 1e-9}) {
     const double beta = -boost::math::quantile(boost::math::normal(), target);
     const double exact = Phi(-beta);
-    check_repetitions(exact, 10000, [&](std::uint64_t seed) {
-      SubsetOptions o;
-      o.seed = seed;
-      return subset_simulation(10, half_space(10, beta), o);
-    });
+    // 100 repetitions: the spread of 20 subset estimates, skewed at these levels, is too
+    // uncertain for (b) (0.32 at 1e-6 over seeds 1000-1019 against 0.51 over 400 seeds).
+    check_repetitions(
+        exact, 10000,
+        [&](std::uint64_t seed) {
+          SubsetOptions o;
+          o.seed = seed;
+          return subset_simulation(10, half_space(10, beta), o);
+        },
+        100, 90);
   }
 }
 
-TEST_CASE(
-    "subset simulation: a series system of two disconnected modes is unbiased, and its "
-    "c.o.v. is underestimated",
-    "[statistical][rare]") {
-  // A known limit of the estimator (docs/STATISTICS.md#rare-failures): the chains never cross
-  // between the two modes, so the share of each mode drawn at level 0 persists through the
-  // levels, which the per-level c.o.v. of Au & Beck does not see. The mean stays right (within
-  // 3 standard errors of the 20 estimates: false alarm 0.003), and the measured coverage of the
-  // intervals is short of 95 % (14 of 20 at 1e-4 when this was written).
+TEST_CASE("subset simulation: a series system of two disconnected modes is covered",
+          "[statistical][rare]") {
+  // The chains never cross between the two modes, so the share of each mode drawn at level 0
+  // persists through the levels: the levels' estimates are correlated through their shared
+  // ancestors. Au & Beck's per-level δ² = Σ δ_i² does not see it (its intervals covered 14 of
+  // 20 here, 316 of 400 over seeds 7000-7399); the genealogy's c.o.v. with the t interval on
+  // its effective lineages does (docs/STATISTICS.md#rare-failures).
   const double beta = 3.9;
-  const double exact = 1.0 - Phi(beta) * Phi(beta);
-  std::vector<double> p;
-  int covered = 0;
-  for (std::uint64_t rep = 0; rep < 20; ++rep) {
-    SubsetOptions o;
-    o.seed = 1000 + rep;
-    const RareEstimate e = subset_simulation(6, series_system(beta), o);
-    p.push_back(e.p);
-    covered += e.ci_low <= exact && exact <= e.ci_high ? 1 : 0;
-  }
-  const double mean = std::accumulate(p.begin(), p.end(), 0.0) / 20.0;
-  double var = 0.0;
-  for (double x : p) var += (x - mean) * (x - mean);
-  const double se = std::sqrt(var / 19.0 / 20.0);
-  INFO("exact " << exact << ", mean " << mean << ", standard error " << se << ", covered "
-                << covered << "/20");
-  CHECK(std::abs(mean - exact) <= 3.0 * se);
-  CHECK(covered < 18);  // the limit is real: if this fails, the c.o.v. has become honest
+  check_repetitions(
+      1.0 - Phi(beta) * Phi(beta), 10000,
+      [&](std::uint64_t seed) {
+        SubsetOptions o;
+        o.seed = seed;
+        return subset_simulation(6, series_system(beta), o);
+      },
+      100, 90);
 }
 
 TEST_CASE("cross-entropy importance sampling: a half-space at 1e-4, 1e-6 and 1e-9",
