@@ -373,6 +373,8 @@ py::dict rare_event(const std::string& method, int dimension, const py::function
   out["thresholds"] = e.thresholds;
   out["conditional"] = e.conditional;
   out["level_cov"] = e.level_cov;
+  out["cov_levels"] = e.cov_levels;
+  out["lineages"] = e.lineages;
   out["reached"] = e.reached;
   return out;
 }
@@ -420,7 +422,8 @@ PYBIND11_MODULE(_core, m) {
         py::arg("samples_per_level") = 1000, py::arg("seed") = 1, py::arg("confidence") = 0.95,
         "basin's subset simulation or cross-entropy IS of P(g(U) >= 0), U ~ N(0, I_d), g a "
         "Python function of an (n, d) array returning n scores: {'p', 'cov', 'ci_low', "
-        "'ci_high', 'evaluations', 'thresholds', 'conditional', 'level_cov', 'reached'}.");
+        "'ci_high', 'evaluations', 'thresholds', 'conditional', 'level_cov', 'cov_levels', "
+        "'lineages', 'reached'}.");
   m.def("journal_record_digests", &journal_record_digests, py::arg("config_text"), py::arg("seed"),
         py::arg("first_row"), py::arg("data"),
         "The checksums (keyed digests) a format-4 journal stores after its records.");
