@@ -119,7 +119,12 @@ void apply_sweep_value(StudyConfig& c, const StudyConfig& base, const SweepSpec&
     case SweepParameter::inertia_scale:
       // Scales the plant only: an exact or nominal controller model follows it, a given one
       // stays where it was (that mismatch is what such a sweep is for).
-      for (std::size_t i = 0; i < 3; ++i) c.inertia.comp[i] = base.inertia.comp[i].scaled(v);
+      // The whole tensor: the products scale with the moments.
+      for (std::size_t i = 0; i < 3; ++i) {
+        c.inertia.comp[i] = base.inertia.comp[i].scaled(v);
+        if (base.inertia_products)
+          c.inertia_products->comp[i] = base.inertia_products->comp[i].scaled(v);
+      }
       break;
     case SweepParameter::omega0:
       c.omega0 = v;

@@ -294,3 +294,12 @@ TEST_CASE("unknown products move law (1.4)'s rest point by the linear offset") {
     CHECK(r.err_m_final == Approx(err_m).epsilon(1e-3));
   }
 }
+
+TEST_CASE("an inertia-scale sweep scales the whole tensor, the products with the moments") {
+  const StudyConfig cfg =
+      parse(study("inertia = [4.0, 5.0, 6.0]\ninertia_products = [0.25, -0.5, 0.125]",
+                  "[sweep]\nparameter = \"plant.inertia_scale\"\nvalues = [1.0, 2.0]\n"));
+  const Mat3 one = draw_sample(config_for_sweep(cfg, cfg.sweep, 0), 0, nullptr).plant.inertia;
+  const Mat3 two = draw_sample(config_for_sweep(cfg, cfg.sweep, 1), 0, nullptr).plant.inertia;
+  CHECK(two == 2.0 * one);
+}
