@@ -37,6 +37,15 @@ StudyConfig parse(const std::string& toml_text, const std::string& source, bool 
   return user ? parse_user_study_config(toml_text, source) : parse_study_config(toml_text, source);
 }
 
+// A stored config with its case table ([cases] file) attached from the results file `results`
+// that holds it, as `basin replay` attaches it ("" for a study file or text).
+StudyConfig parse_run(const std::string& toml_text, const std::string& source, bool user,
+                      const std::string& results) {
+  StudyConfig cfg = parse(toml_text, source, user);
+  if (!results.empty() && !cfg.cases_file.empty()) attach_stored_cases(ResultsReader(results), cfg);
+  return cfg;
+}
+
 // The configuration of one sweep row, with the row checked against the study.
 StudyConfig row_config(const StudyConfig& cfg, std::size_t sweep_index) {
   if (sweep_index >= sweep_count(cfg))
@@ -102,8 +111,8 @@ py::dict record_dict(const RunRecord& rec, const StudyConfig& cfg) {
 }
 
 py::dict simulate(const std::string& toml_text, const std::string& source, std::uint64_t index,
-                  std::size_t sweep_index, bool user) {
-  const StudyConfig cfg = parse(toml_text, source, user);
+                  std::size_t sweep_index, bool user, const std::string& results) {
+  const StudyConfig cfg = parse_run(toml_text, source, user, results);
   const StudyConfig row = row_config(cfg, sweep_index);
   RunRecord rec;
   {
@@ -114,8 +123,9 @@ py::dict simulate(const std::string& toml_text, const std::string& source, std::
 }
 
 py::dict trajectory(const std::string& toml_text, const std::string& source, std::uint64_t index,
-                    std::size_t sweep_index, double dt, bool steps_only, bool user) {
-  const StudyConfig cfg = parse(toml_text, source, user);
+                    std::size_t sweep_index, double dt, bool steps_only, bool user,
+                    const std::string& results) {
+  const StudyConfig cfg = parse_run(toml_text, source, user, results);
   const StudyConfig row = row_config(cfg, sweep_index);
   std::vector<TrajectoryPoint> steps, grid;
   RunRecord rec;
@@ -398,12 +408,13 @@ PYBIND11_MODULE(_core, m) {
     }
   });
   m.def("simulate", &simulate, py::arg("toml_text"), py::arg("source"), py::arg("index"),
-        py::arg("sweep_index") = 0, py::arg("user") = true,
+        py::arg("sweep_index") = 0, py::arg("user") = true, py::arg("results") = "",
         "Runs one sample in-process; returns its record as {field: value} (the /samples row). "
-        "user=True checks the study as `basin run` does; False reads it as a stored config.");
+        "user=True checks the study as `basin run` does; False reads it as a stored config, "
+        "whose case table is attached from the results file `results`.");
   m.def("trajectory", &trajectory, py::arg("toml_text"), py::arg("source"), py::arg("index"),
         py::arg("sweep_index"), py::arg("dt"), py::arg("steps_only") = false,
-        py::arg("user") = true,
+        py::arg("user") = true, py::arg("results") = "",
         "Runs one sample and returns its trajectory columns on a uniform grid of step dt.");
   m.attr("record_bytes") = sizeof(RunRecord);
   m.attr("journal_version") = kJournalVersion;

@@ -594,18 +594,6 @@ std::uint64_t parse_row_index(const std::string& text) {
   return v;
 }
 
-// The case table of a stored study ([cases] file), from where the study read it (the root
-// attribute cases_file) and only with the content it had (cases_sha256): a replay's inputs are
-// the table's row.
-void attach_stored_cases(const ResultsReader& r, StudyConfig& cfg) {
-  if (!r.has_attr("/", "cases_file") || !r.has_attr("/", "cases_sha256"))
-    throw RuntimeFailure(fmt::format(
-        "{}: the study names a case table ([cases] file = \"{}\") but the file records no "
-        "cases_file and cases_sha256; the file is damaged",
-        r.path(), cfg.cases_file));
-  load_case_table(cfg, r.attr_string("/", "cases_file"), r.attr_string("/", "cases_sha256"));
-}
-
 bool same_double(double a, double b) {
   return (std::isnan(a) && std::isnan(b)) || std::memcmp(&a, &b, sizeof a) == 0;
 }

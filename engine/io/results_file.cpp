@@ -19,6 +19,7 @@
 #include <string>
 #include <type_traits>
 
+#include "io/config_reader.hpp"
 #include "io/h5.hpp"
 #include "io/output_file.hpp"
 #include "perturb/registry.hpp"
@@ -1285,6 +1286,16 @@ void ResultsReader::read_records(std::uint64_t first, std::size_t n, RunRecord* 
     }
     return 0;
   });
+}
+
+void attach_stored_cases(const ResultsReader& r, StudyConfig& cfg) {
+  if (cfg.cases_file.empty()) return;
+  if (!r.has_attr("/", "cases_file") || !r.has_attr("/", "cases_sha256"))
+    throw std::runtime_error(fmt::format(
+        "{}: the study names a case table ([cases] file = \"{}\") but the file records no "
+        "cases_file and cases_sha256; the file is damaged",
+        r.path(), cfg.cases_file));
+  load_case_table(cfg, r.attr_string("/", "cases_file"), r.attr_string("/", "cases_sha256"));
 }
 
 }  // namespace basin

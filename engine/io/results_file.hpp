@@ -280,4 +280,10 @@ class ResultsReader {
   std::unique_ptr<Impl> impl_;
 };
 
+// The case table of a stored study ([cases] file) attached to `cfg`, from where the study read
+// it (the root attribute cases_file) and only with the content it had (cases_sha256): a
+// replay's inputs are the table's row. Nothing for a study without a table. Throws
+// std::runtime_error when the file records no table, ConfigError when it changed.
+void attach_stored_cases(const ResultsReader& r, StudyConfig& cfg);
+
 }  // namespace basin

@@ -104,6 +104,50 @@ double effective_lineages(const std::vector<std::size_t>& root, const std::vecto
   return s2 > 0.0 ? s1 * s1 / s2 : 0.0;
 }
 
+// One level of subset simulation: the `chains` points of (u, s) above b, in order, seed chains
+// of `steps` points each by modified Metropolis at scale sd, which replace (u, s); `root` follows
+// the points' level-0 ancestors. Returns the candidates accepted inside the level.
+std::size_t next_level(int level, double b, std::size_t chains, std::size_t steps, double sd,
+                       const BatchScore& g, const SubsetOptions& opt, std::vector<Point>& u,
+                       std::vector<double>& s, std::vector<std::size_t>& root, RareEstimate& e) {
+  const std::size_t N = u.size();
+  std::vector<std::size_t> seeds;
+  for (std::size_t i = 0; i < N && seeds.size() < chains; ++i)
+    if (s[i] >= b) seeds.push_back(i);
+  std::vector<Point> next(N);
+  std::vector<double> next_s(N);
+  std::vector<std::size_t> next_root(N);
+  for (std::size_t j = 0; j < chains; ++j) {
+    next[j * steps] = u[seeds[j]];
+    next_s[j * steps] = s[seeds[j]];
+    for (std::size_t k = 0; k < steps; ++k) next_root[j * steps + k] = root[seeds[j]];
+  }
+  // The chains advance in lockstep: one batch of candidates per step, one per chain.
+  std::vector<Point> cand(chains);
+  std::vector<double> cand_s(chains);
+  std::size_t accepted = 0;  // candidates inside the level
+  for (std::size_t step = 1; step < steps; ++step) {
+    for (std::size_t j = 0; j < chains; ++j) {
+      Rng rng(opt.seed, j, kSubsetChain,
+              (static_cast<std::uint64_t>(level) << 32) | static_cast<std::uint64_t>(step));
+      cand[j] = metropolis_candidate(next[j * steps + step - 1], sd, rng);
+    }
+    g(cand, cand_s);
+    e.evaluations += chains;
+    for (std::size_t j = 0; j < chains; ++j) {
+      const std::size_t at = j * steps + step;
+      const bool in = cand_s[j] >= b;
+      accepted += in && cand[j] != next[at - 1] ? 1 : 0;  // moved, inside the level
+      next[at] = in ? cand[j] : next[at - 1];
+      next_s[at] = in ? cand_s[j] : next_s[at - 1];
+    }
+  }
+  u = std::move(next);
+  s = std::move(next_s);
+  root = std::move(next_root);
+  return accepted;
+}
+
 // The estimate's confidence interval [ci_low, ci_high], from its p and c.o.v.
 void set_confidence_interval(RareEstimate& e) {
   lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
@@ -189,41 +233,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
         }
       break;
     }
-    // Seeds: the `chains` points above b, in the order of the current sample.
-    std::vector<std::size_t> seeds;
-    for (std::size_t i = 0; i < N && seeds.size() < chains; ++i)
-      if (s[i] >= b) seeds.push_back(i);
-    std::vector<Point> next(N);
-    std::vector<double> next_s(N);
-    std::vector<std::size_t> next_root(N);
-    for (std::size_t j = 0; j < chains; ++j) {
-      next[j * steps] = u[seeds[j]];
-      next_s[j * steps] = s[seeds[j]];
-      for (std::size_t k = 0; k < steps; ++k) next_root[j * steps + k] = root[seeds[j]];
-    }
-    // The chains advance in lockstep: one batch of candidates per step, one per chain.
-    std::vector<Point> cand(chains);
-    std::vector<double> cand_s(chains);
-    std::size_t accepted = 0;  // candidates inside the level
-    for (std::size_t step = 1; step < steps; ++step) {
-      for (std::size_t j = 0; j < chains; ++j) {
-        Rng rng(opt.seed, j, kSubsetChain,
-                (static_cast<std::uint64_t>(level) << 32) | static_cast<std::uint64_t>(step));
-        cand[j] = metropolis_candidate(next[j * steps + step - 1], sd, rng);
-      }
-      g(cand, cand_s);
-      e.evaluations += chains;
-      for (std::size_t j = 0; j < chains; ++j) {
-        const std::size_t at = j * steps + step;
-        const bool in = cand_s[j] >= b;
-        accepted += in && cand[j] != next[at - 1] ? 1 : 0;  // moved, inside the level
-        next[at] = in ? cand[j] : next[at - 1];
-        next_s[at] = in ? cand_s[j] : next_s[at - 1];
-      }
-    }
-    u = std::move(next);
-    s = std::move(next_s);
-    root = std::move(next_root);
+    const std::size_t accepted = next_level(level, b, chains, steps, sd, g, opt, u, s, root, e);
     if (opt.adapt_proposal) {
       // Towards the acceptance 0.44 of a one-dimensional random walk (Papaioannou et al.,
       // Prob. Eng. Mech. 41 (2015) 89): a chain that never moves repeats its seed, and the

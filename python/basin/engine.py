@@ -31,12 +31,23 @@ def study_text(study):
     return s, "<string>", True
 
 
+def results_path(study):
+    """The path of `study` when it is an HDF5 results file (its stored config's case table is
+    attached from there), else ""."""
+    s = os.fspath(study) if isinstance(study, os.PathLike) else study
+    if isinstance(s, str) and "\n" not in s and os.path.isfile(s):
+        with open(s, "rb") as fh:
+            if fh.read(8) == b"\x89HDF\r\n\x1a\n":
+                return s
+    return ""
+
+
 def simulate(study, index, sweep_index=0):
     """Runs sample `index` of sweep row `sweep_index` in-process and returns its record as
     {field: value}: the same fields, shapes and bits as row sweep_index * samples + index of the
     results file `basin run` writes (Results.record(row)); outcome as its code."""
     text, source, user = study_text(study)
-    return core().simulate(text, source, int(index), int(sweep_index), user)
+    return core().simulate(text, source, int(index), int(sweep_index), user, results_path(study))
 
 
 TRAJECTORY_UNITS = {
@@ -58,7 +69,7 @@ def trajectory(study, index, dt, sweep_index=0, steps=False):
     df.attrs["record"] is the run's record."""
     text, source, user = study_text(study)
     out = core().trajectory(text, source, int(index), int(sweep_index), float(dt), bool(steps),
-                            user)
+                            user, results_path(study))
     df = pd.DataFrame({k: np.asarray(v) for k, v in out["columns"].items()})
     units = {}
     for c in df.columns:

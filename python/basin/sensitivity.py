@@ -171,7 +171,8 @@ def to_json(r, df):
            "study": r.name, "partial": bool(r.partial), "confidence": df.attrs["confidence"],
            "auc_definition": "P(X_converged > X_failed) + 0.5 P(tie); CI: DeLong, Wald",
            "n_converged": df.attrs["n_converged"], "n_failed": df.attrs["n_failed"],
-           "min_per_class": MIN_PER_CLASS, "guard": df.attrs.get("guard"), "inputs": []}
+           "min_per_class": MIN_PER_CLASS, "guard": df.attrs.get("guard"),
+           "correlated": correlated_keys(r), "inputs": []}
     for rank, row in enumerate(df.itertuples(index=False), start=1):
         b = df.attrs["binned"][row.input]
         out["inputs"].append({
@@ -185,6 +186,21 @@ def to_json(r, df):
     return json.dumps(out, indent=1, allow_nan=False) + "\n"
 
 
+def correlated_keys(r):
+    """The keys of the study's [correlation] group ([] without one): their marginal AUC and rho
+    carry the effect of the keys correlated with them (docs/STATISTICS.md)."""
+    return list(((r.config or {}).get("correlation") or {}).get("keys", []))
+
+
+def _correlation_note(r):
+    keys = correlated_keys(r)
+    if not keys:
+        return []
+    return [f"note: {', '.join(keys)} are drawn correlated ([correlation]): an input's AUC and rho "
+            "include the effect of the inputs correlated with it (PRCC, with --metric, removes "
+            "the monotone part)"]
+
+
 def to_text(r, df):
     c = df.attrs["confidence"]
     lines = [f"{r.path}: which sampled inputs separate converged from failed runs",
@@ -194,6 +210,7 @@ def to_text(r, df):
              "* = CI excludes 0.5", ""]
     if df.attrs.get("guard"):
         lines.append(f"not flagged: {df.attrs['guard']}")
+    lines += _correlation_note(r)
     hdr = f"{'rank':>4}  {'input':28s} {'AUC':>6}  {'CI':>15}  direction"
     lines += [hdr, "-" * len(hdr)]
     for i, row in enumerate(df.itertuples(index=False), start=1):
@@ -211,6 +228,7 @@ def metric_to_json(r, df):
            "study": r.name, "partial": bool(r.partial), "confidence": df.attrs["confidence"],
            "metric": df.attrs["metric"], "units": df.attrs["units"], "n": df.attrs["n"],
            "n_runs": df.attrs["n_runs"], "min_runs": MIN_RUNS_METRIC, "guard": df.attrs["guard"],
+           "correlated": correlated_keys(r),
            "method": "Spearman rank correlation and partial rank correlation; percentile "
                      f"bootstrap, {_stats.BOOTSTRAP_REPLICATES} resamples, seed "
                      f"{_stats.BOOTSTRAP_SEED}",
@@ -233,6 +251,7 @@ def metric_to_text(r, df):
              f"inputs; {c:.0%} bootstrap CIs; * = CI of rho excludes 0", ""]
     if df.attrs["guard"]:
         lines.append(f"not flagged: {df.attrs['guard']}")
+    lines += _correlation_note(r)
     hdr = f"{'rank':>4}  {'input':28s} {'rho':>6}  {'CI':>15}  {'PRCC':>6}  {'CI':>15}  direction"
     lines += [hdr, "-" * len(hdr)]
     for i, row in enumerate(df.itertuples(index=False), start=1):

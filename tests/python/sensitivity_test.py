@@ -4,7 +4,9 @@ at spurious equilibria), K_rel is ranked first with an AUC CI above 0.5 (converg
 the larger K_rel), and P(converged) rises along it; an input with no effect (a plant moment
 drawn within ±0.025 %) has a CI that covers 0.5. The DeLong interval's false-alarm rate is
 measured on 2000 synthetic null inputs of the same group sizes: it must be 5 % ± 1.5 %
-(binomial 3σ at n = 2000 is ±1.5 %). Text, JSON and figure outputs; exit codes.
+(binomial 3σ at n = 2000 is ±1.5 %). Drawn with a correlation of 0.95 to K_rel, the null input
+separates through it, and the output names the correlated keys. Text, JSON and figure outputs;
+exit codes.
 
 Usage (ctest passes both): sensitivity_test.py BASIN_EXE SCRATCH_DIR"""
 
@@ -113,6 +115,27 @@ try:
 except ValueError as e:
     check(False, f"JSON parses ({e})")
 check(os.path.isfile(svg) and open(svg).read(200).lstrip().startswith("<?xml"), "SVG figure written")
+check(j["correlated"] == [], "JSON: no correlated keys without [correlation]")
+
+# Correlated inputs: the null moment drawn with a correlation of 0.95 to K_rel now separates
+# through its partner (its marginal AUC is K_rel's effect), and the output says so.
+ctoml = os.path.join(scratch, "correlated.toml")
+with open(ctoml, "w") as fh:
+    fh.write(STUDY.replace('"sensitivity_planted"', '"sensitivity_correlated"')
+             + '\n[correlation]\nkeys = ["plant.inertia.x", "control.K_rel"]\n'
+               'matrix = [[1.0, 0.95], [0.95, 1.0]]\n')
+ch5 = os.path.join(scratch, "correlated.h5")
+p = run([exe, "run", ctoml, "-o", ch5, "--quiet"])
+if check(p.returncode == 0, f"basin run correlated ({p.returncode}) {p.stderr}"):
+    cdf = basin.sensitivity.analyse(basin.open(ch5))
+    cn = cdf[cdf["input"] == "inertia_xx"].iloc[0]
+    check(cn["separates"], f"the correlated null input separates through K_rel: {cn['auc']:.3f}")
+    p = run([exe, "sensitivity", ch5])
+    check(p.returncode == 0 and "note: plant.inertia.x, control.K_rel are drawn correlated" in p.stdout,
+          f"the text names the correlated keys\n{p.stdout}")
+    p = run([exe, "sensitivity", ch5, "--json"])
+    check(p.returncode == 0 and json.loads(p.stdout)["correlated"] == ["plant.inertia.x", "control.K_rel"],
+          "JSON lists the correlated keys")
 p = run([exe, "sensitivity", os.path.join(scratch, "missing.h5")])
 check(p.returncode == 2 and "missing.h5" in p.stderr, f"missing file: exit 2 ({p.returncode})")
 env = dict(os.environ, BASIN_PYTHON="/nonexistent/python3")

@@ -1,6 +1,7 @@
 """The compiled extension basin._core (docs/PYTHON.md): basin.simulate(study, index) returns the
 record `basin run` stores for that sample, field by field and bit for bit (rows of both sweep
-values, a rigid and a gyrostat study with perturbations); basin.trajectory gives a uniform grid
+values, a rigid and a gyrostat study with perturbations, a results file of a study with a case
+table as the study); basin.trajectory gives a uniform grid
 from 0 to the run's end with units (torque included), ends in the record's final state, equals
 `basin replay --trajectory` at the accepted steps, and V never rises along it for law (1.4)
 with an exact model (the seed's V' <= 0), interpolation included; basin.equilibria agrees with
@@ -55,6 +56,26 @@ if os.path.exists(hw):
     p = run([exe, "run", hw, "-o", h5hw, "--quiet", "--samples", "6"])
     if check(p.returncode == 0, f"basin run hardware ({p.returncode}) {p.stderr}"):
         compare(hw, h5hw, range(min(6, basin.open(h5hw).n_rows)), "hardware (perturbations)")
+# A study with a case table: the results file's stored config takes its table from where the
+# study read it (checked against the recorded SHA-256), as `basin replay` does.
+cases_dir = os.path.join(scratch, "cases")
+os.makedirs(cases_dir, exist_ok=True)
+with open(os.path.join(cases_dir, "cases.csv"), "w") as fh:
+    fh.write("plant.inertia.x,plant.inertia_products.z,control.kd\n")
+    for i in range(5):
+        fh.write(f"{4.0 + 0.1 * i!r},{0.05 * i - 0.1!r},{1.0 + 0.2 * i!r}\n")
+study_text = open(tiny).read().split("[sweep]")[0].replace("samples = 100", "samples = 5")
+study_text = study_text.replace("[plant]\n", "[plant]\ninertia_products = [0.0, 0.0, 0.0]\n", 1)
+with open(os.path.join(cases_dir, "study.toml"), "w") as fh:
+    fh.write(study_text + "\n[cases]\nfile = \"cases.csv\"\n")
+h5c = os.path.join(scratch, "cases.h5")
+p = run([exe, "run", os.path.join(cases_dir, "study.toml"), "-o", h5c, "--quiet"])
+if check(p.returncode == 0, f"basin run with a case table ({p.returncode}) {p.stderr}"):
+    compare(h5c, h5c, range(5), "case table (the results file as study)")
+    tr = basin.trajectory(h5c, 3, 0.5)
+    check(np.array_equal(tr.attrs["record"]["omega_rel_final"], basin.open(h5c).record(3)["omega_rel_final"]),
+          "case table: the trajectory ends in the record's final state")
+
 gy = os.path.join(src, "data", "reference", "ref_gyrostat.toml")
 h5gy = os.path.join(scratch, "gy.h5")
 p = run([exe, "run", gy, "-o", h5gy, "--quiet", "--samples", "4"])
