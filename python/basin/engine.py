@@ -9,6 +9,17 @@ import pandas as pd
 
 from .extension import available, core  # noqa: F401 - basin.engine.core() is public
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _file_head(s):
+    """The first 8 bytes of the file `s` names (a path, not TOML text), else None."""
+    if not isinstance(s, str) or "\n" in s or not os.path.isfile(s):
+        return None
+    with open(s, "rb") as fh:
+        return fh.read(8)
+
+
 def study_text(study):
     """(TOML text, source name, user) of a study given as a path (TOML or results file) or text:
     user is True for a study file or text, which the engine checks with every rule `basin run`
@@ -16,10 +27,9 @@ def study_text(study):
     s = os.fspath(study) if isinstance(study, os.PathLike) else study
     if not isinstance(s, str):
         raise TypeError("study must be a path or TOML text")
-    if "\n" not in s and os.path.isfile(s):
-        with open(s, "rb") as fh:
-            head = fh.read(8)
-        if head in (b"\x89HDF\r\n\x1a\n",) or head == b"BASINJNL":
+    head = _file_head(s)
+    if head is not None:
+        if head in (HDF5_SIGNATURE, b"BASINJNL"):
             from .results import open as open_results
 
             r = open_results(s)
@@ -35,11 +45,7 @@ def results_path(study):
     """The path of `study` when it is an HDF5 results file (its stored config's case table is
     attached from there), else ""."""
     s = os.fspath(study) if isinstance(study, os.PathLike) else study
-    if isinstance(s, str) and "\n" not in s and os.path.isfile(s):
-        with open(s, "rb") as fh:
-            if fh.read(8) == b"\x89HDF\r\n\x1a\n":
-                return s
-    return ""
+    return s if _file_head(s) == HDF5_SIGNATURE else ""
 
 
 def simulate(study, index, sweep_index=0):

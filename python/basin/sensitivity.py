@@ -188,7 +188,7 @@ def to_json(r, df):
 
 def correlated_keys(r):
     """The keys of the study's [correlation] group ([] without one): their marginal AUC and rho
-    carry the effect of the keys correlated with them (docs/STATISTICS.md)."""
+    carry the effect of the keys correlated with them (docs/PYTHON.md, "Correlated inputs")."""
     return list(((r.config or {}).get("correlation") or {}).get("keys", []))
 
 
