@@ -121,7 +121,7 @@ void print_text(const EstimateReport& rep, const EstimateOptions& opt) {
       fmt::print(
           "\n{}: c.o.v. from the genealogy, {:.1f} effective level-0 lineages (t interval "
           "on {:.1f} degrees of freedom); Au & Beck's per-level c.o.v. {:.3f}\n",
-          e.method, e.lineages, std::max(1.0, e.lineages - 1.0), e.cov_levels);
+          e.method, e.lineages, interval_dof(e), e.cov_levels);
     fmt::print("\n{} levels (threshold of the score, conditional probability):\n", e.method);
     for (std::size_t l = 0; l < e.thresholds.size(); ++l)
       fmt::print("  {:>2} {:>12.5g} {:>10.4g}\n", l, e.thresholds[l], e.conditional[l]);

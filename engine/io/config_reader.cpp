@@ -279,8 +279,8 @@ void check_param_cells(const CaseTable& t, std::size_t col, const ParamDecl& p) 
 
 // Rows of a study with products of inertia: the tensor the row's plant.inertia and
 // plant.inertia_products cells make with the study's other elements must be physical: exactly
-// when the cells and the study's literals give all six, else in at least 20 of 20000 draws of
-// the others (a fixed stream, as validate's pilot), or the sampler's redraw could never end.
+// when the cells and the study's literals give all six, else in validate's pilot of draws of
+// the others (pilot_physical_draws, io/validate.hpp), or the sampler's redraw could never end.
 void check_case_tensors(const CaseTable& t, const StudyConfig& cfg) {
   if (!cfg.inertia_products) return;
   std::array<std::optional<std::size_t>, 6> col;
@@ -294,18 +294,17 @@ void check_case_tensors(const CaseTable& t, const StudyConfig& cfg) {
   if (std::none_of(col.begin(), col.end(), [](const auto& c) { return c.has_value(); })) return;
   bool fixed = true;
   for (std::size_t e = 0; e < 6; ++e) fixed = fixed && (col[e] || dist[e]->is_literal());
-  constexpr int kDraws = 20000, kAccepted = 20;
-  const int need = fixed ? 1 : kAccepted;
   for (std::size_t row = 0; row < t.rows; ++row) {
-    Rng rng(0, row, 0xfea51b1e);
-    int accepted = 0;
-    for (int k = 0; k < (fixed ? 1 : kDraws) && accepted < need; ++k) {
+    const auto physical = [&](Rng& rng) {
       double v[6];
       for (std::size_t e = 0; e < 6; ++e) v[e] = col[e] ? t.at(row, *col[e]) : draw(*dist[e], rng);
-      if (physical_inertia_tensor(inertia_tensor(Vec3(v[0], v[1], v[2]), Vec3(v[3], v[4], v[5]))))
-        ++accepted;
-    }
-    if (accepted >= need) continue;
+      return physical_inertia_tensor(
+          inertia_tensor(Vec3(v[0], v[1], v[2]), Vec3(v[3], v[4], v[5])));
+    };
+    Rng no_draws(0, row, 0);  // a fixed tensor: every element a cell or a literal
+    if (fixed && physical(no_draws)) continue;
+    const int accepted = fixed ? 0 : pilot_physical_draws(physical, row);
+    if (!fixed && accepted >= kPilotAccepted) continue;
     case_fail(t, fixed ? fmt::format("row {}: the inertia tensor its plant.inertia and "
                                      "plant.inertia_products cells make with the study's values "
                                      "is no rigid body's (its principal moments must be positive "
@@ -315,7 +314,7 @@ void check_case_tensors(const CaseTable& t, const StudyConfig& cfg) {
                                      "almost never make a rigid body's inertia tensor with the "
                                      "study's other elements (only {} of {} draws of them); fix "
                                      "the row or narrow the study's distributions",
-                                     row, accepted, kDraws));
+                                     row, accepted, kPilotDraws));
   }
 }
 

@@ -1183,10 +1183,8 @@ void cases_keys(std::vector<KeyDecl>& s) {
   };
   d.text = [](const StudyConfig& c) {
     if (c.cases_file.empty()) return std::string("(unset)");
-    if (c.cases) return c.cases_file + " sha256 " + c.cases->sha256;
-    if (!c.cases_recorded_sha256.empty())
-      return c.cases_file + " sha256 " + c.cases_recorded_sha256;
-    return c.cases_file;
+    const std::string& sha = c.cases ? c.cases->sha256 : c.cases_recorded_sha256;
+    return sha.empty() ? c.cases_file : c.cases_file + " sha256 " + sha;
   };
   d.shown = [](const StudyConfig& c) -> std::optional<std::string> {
     if (!c.cases) return c.cases_file.empty() ? std::nullopt : std::optional(c.cases_file);

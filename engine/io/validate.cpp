@@ -20,14 +20,7 @@ namespace {
 
 using namespace checks;
 
-// Draw feasibility. The sampler redraws principal moments until they are physical, giving up
-// after 100000 attempts (study/sample.cpp). A box that is physical with probability p fails a
-// sample with probability (1 − p)^1e5; at p = 1e-3 that is e^-100. This many pilot draws from
-// a fixed stream estimate p, and fewer than kPilotAccepted physical ones (p below about 1e-3)
-// reject the config. The pilot stream is fixed, so the verdict is the same on every run.
-constexpr int kPilotDraws = 20000;
-constexpr int kPilotAccepted = 20;
-constexpr std::uint64_t kPilotStream = 0xfea51b1e;
+constexpr std::uint64_t kPilotStream = 0xfea51b1e;  // of pilot_physical_draws (validate.hpp)
 
 // The least eigenvalue of an accepted correlation matrix: below it the Cholesky factor is too
 // ill-conditioned for the copula's draws to mean the declared matrix.
@@ -84,11 +77,8 @@ std::optional<std::string> physical_inertia_problem(const VectorParam& p) {
           a, b, i, lo);
     }
   }
-  Rng rng(0, 0, kPilotStream);
-  int accepted = 0;
-  for (int k = 0; k < kPilotDraws && accepted < kPilotAccepted; ++k) {
-    if (physical_principal_moments(draw(p, rng))) ++accepted;
-  }
+  const int accepted =
+      pilot_physical_draws([&](Rng& rng) { return physical_principal_moments(draw(p, rng)); });
   if (accepted < kPilotAccepted) {
     return fmt::format(
         "these distributions are almost never physical: only {} of {} trial "
@@ -115,12 +105,10 @@ std::optional<std::string> physical_tensor_problem(const StudyConfig& cfg) {
         "products smaller",
         fmt_vec(cfg.inertia.nominal()), fmt_vec(q.nominal()), fmt_vec(es.eigenvalues()));
   }
-  Rng rng(0, 0, kPilotStream);
-  int accepted = 0;
-  for (int k = 0; k < kPilotDraws && accepted < kPilotAccepted; ++k) {
+  const int accepted = pilot_physical_draws([&](Rng& rng) {
     const Vec3 moments = draw(cfg.inertia, rng);
-    if (physical_inertia_tensor(inertia_tensor(moments, draw(q, rng)))) ++accepted;
-  }
+    return physical_inertia_tensor(inertia_tensor(moments, draw(q, rng)));
+  });
   if (accepted >= kPilotAccepted) return std::nullopt;
   return fmt::format(
       "these moments and products almost never make a physical tensor: only {} of {} trial "
@@ -482,6 +470,14 @@ void check_correlation(const StudyConfig& cfg, std::vector<ConfigIssue>& out) {
 }
 
 }  // namespace
+
+int pilot_physical_draws(const std::function<bool(Rng&)>& physical, std::uint64_t index) {
+  Rng rng(0, index, kPilotStream);
+  int accepted = 0;
+  for (int k = 0; k < kPilotDraws && accepted < kPilotAccepted; ++k)
+    if (physical(rng)) ++accepted;
+  return accepted;
+}
 
 std::vector<ConfigIssue> validate(const StudyConfig& cfg) {
   std::vector<ConfigIssue> out;

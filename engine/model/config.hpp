@@ -49,6 +49,13 @@ inline Mat3 inertia_tensor(const Vec3& moments, const Vec3& products) {
 // the triangle inequality in every frame.
 bool physical_inertia_tensor(const Mat3& theta);
 
+// Whether a plant's drawn inertia is physical: the tensor of `moments` (its diagonal) and
+// `products` when the study has products of inertia, else `moments` as principal moments.
+inline bool physical_plant_inertia(const Vec3& moments, const std::optional<Vec3>& products) {
+  return products ? physical_inertia_tensor(inertia_tensor(moments, *products))
+                  : physical_principal_moments(moments);
+}
+
 // A scalar parameter: a literal or a distribution table.
 struct Distribution {
   using Kind = DistKind;

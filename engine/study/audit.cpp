@@ -41,7 +41,7 @@ std::size_t slot(DrawnKey key) {
 // The column of a case table that fixes component c of a drawn key, if any.
 std::optional<std::size_t> case_column(const StudyConfig& cfg, DrawnKey key, int c) {
   if (!cfg.cases) return std::nullopt;
-  return cfg.cases->column(component_key(name_of(key), c, drawn_key_is_vector(key)));
+  return cfg.cases->column(drawn_component_name({key, c}));
 }
 
 // Row 0's quaternion of a case table that fixes the attitude, if any.
@@ -173,16 +173,14 @@ bool physical_after_move(const StudyConfig& cfg, const ReplaySource& src, DrawnK
   if (key == DrawnKey::model_inertia)
     return physical_principal_moments(src.vector(DrawnKey::model_inertia));
   if (key != DrawnKey::inertia && key != DrawnKey::inertia_products) return true;
-  const Vec3 moments = src.vector(DrawnKey::inertia);
-  return cfg.inertia_products ? physical_inertia_tensor(
-                                    inertia_tensor(moments, src.vector(DrawnKey::inertia_products)))
-                              : physical_principal_moments(moments);
+  std::optional<Vec3> products;
+  if (cfg.inertia_products) products = src.vector(DrawnKey::inertia_products);
+  return physical_plant_inertia(src.vector(DrawnKey::inertia), products);
 }
 
 AuditKey drawn_key(const std::shared_ptr<const Sample0>& s, const DrawnValue& dv) {
   const double v = s->values[slot(dv.key)][static_cast<std::size_t>(dv.component)];
-  AuditKey k{
-      component_key(name_of(dv.key), dv.component, drawn_key_is_vector(dv.key)), number(v), {}};
+  AuditKey k{drawn_component_name({dv.key, dv.component}), number(v), {}};
   for (const ValueMove& m : value_moves(*dv.dist, v)) {
     k.moves.push_back({fmt::format("{} → {}", m.how, number(m.value)),
                        [s, dv, x = m.value]() -> std::optional<RunInput> {

@@ -87,9 +87,7 @@ void condition_on_physical(RareEstimate& e, double q, double q_cov) {
   if (q >= 1.0) return;
   e.p = std::min(1.0, e.p / q);  // a sample may hold no unphysical point: P_u(fail, S) ≤ q
   e.cov = std::sqrt(e.cov * e.cov + q_cov * q_cov);
-  // Subset simulation's interval keeps its t quantile on the effective lineages.
-  const double dof = e.lineages > 0.0 ? e.lineages - 1.0 : kInf;
-  lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high, dof);
+  set_confidence_interval(e);
 }
 
 void add_failures(EstimateReport& rep, const RareEstimate& e, const RunMemo& memo) {

@@ -233,11 +233,10 @@ RunInput input_at_point(const StudyConfig& cfg, const NormalImage& image, const 
 bool physical_at_point(const StudyConfig& cfg, const NormalImage& image,
                        const Eigen::VectorXd& point) {
   const Eigen::VectorXd u = correlated(image, point);
-  const Vec3 moments = moments_at(image, cfg.inertia, DrawnKey::inertia, u);
-  if (cfg.inertia_products
-          ? !physical_inertia_tensor(inertia_tensor(
-                moments, moments_at(image, *cfg.inertia_products, DrawnKey::inertia_products, u)))
-          : !physical_principal_moments(moments))
+  std::optional<Vec3> products;
+  if (cfg.inertia_products)
+    products = moments_at(image, *cfg.inertia_products, DrawnKey::inertia_products, u);
+  if (!physical_plant_inertia(moments_at(image, cfg.inertia, DrawnKey::inertia, u), products))
     return false;
   return !given_model(cfg) || physical_principal_moments(moments_at(
                                   image, cfg.model_inertia.principal, DrawnKey::model_inertia, u));

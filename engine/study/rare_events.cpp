@@ -148,12 +148,15 @@ std::size_t next_level(int level, double b, std::size_t chains, std::size_t step
   return accepted;
 }
 
-// The estimate's confidence interval [ci_low, ci_high], from its p and c.o.v.
-void set_confidence_interval(RareEstimate& e) {
-  lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high);
+}  // namespace
+
+double interval_dof(const RareEstimate& e) {
+  return e.lineages > 0.0 ? std::max(1.0, e.lineages - 1.0) : kInf;
 }
 
-}  // namespace
+void set_confidence_interval(RareEstimate& e) {
+  lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high, interval_dof(e));
+}
 
 void lognormal_interval(double p, double cov, double confidence, double& low, double& high,
                         double dof) {
@@ -245,9 +248,7 @@ RareEstimate subset_simulation(int d, const BatchScore& g, const SubsetOptions& 
   e.p = p_product;
   e.cov_levels = std::sqrt(cov2);
   e.cov = p_product > 0.0 ? lineage_cov(z) : kInf;
-  // The variance rests on about `lineages` independent ancestors: a Student-t quantile with
-  // that many less one degrees of freedom (docs/STATISTICS.md#rare-failures).
-  lognormal_interval(e.p, e.cov, e.confidence, e.ci_low, e.ci_high, e.lineages - 1.0);
+  set_confidence_interval(e);  // a t on the effective lineages (interval_dof)
   return e;
 }
 

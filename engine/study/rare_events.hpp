@@ -84,6 +84,14 @@ struct CrossEntropyOptions {
 RareEstimate subset_simulation(int dimension, const BatchScore& g, const SubsetOptions& opt);
 RareEstimate cross_entropy_is(int dimension, const BatchScore& g, const CrossEntropyOptions& opt);
 
+// The degrees of freedom of an estimate's interval: subset simulation's variance rests on about
+// `lineages` independent ancestors, so a Student-t on that many less one (at least 1;
+// docs/STATISTICS.md#rare-failures); infinite (the normal quantile) for cross-entropy IS.
+double interval_dof(const RareEstimate& e);
+
+// [ci_low, ci_high] of `e` at its confidence, from its p, c.o.v. and interval_dof.
+void set_confidence_interval(RareEstimate& e);
+
 // The lognormal confidence interval of an estimate p with coefficient of variation `cov`:
 // p · exp(∓z √ln(1 + cov²)) with the log-scale centre corrected so that the mean is p; z the
 // normal quantile, or Student's t with `dof` degrees of freedom (at least 1) when the c.o.v.

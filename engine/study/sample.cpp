@@ -45,11 +45,6 @@ struct DrawnMoments {
   Vec3 plant, products, model;
 };
 
-bool physical_plant(const Vec3& moments, const std::optional<Vec3>& products) {
-  return products ? physical_inertia_tensor(inertia_tensor(moments, *products))
-                  : physical_principal_moments(moments);
-}
-
 // The plant's moments, and products when the study has them, redrawn together until the
 // tensor is physical.
 std::pair<Vec3, Vec3> draw_plant(const StudyConfig& cfg, const InputSource& source, Rng& r_inertia,
@@ -61,7 +56,7 @@ std::pair<Vec3, Vec3> draw_plant(const StudyConfig& cfg, const InputSource& sour
     const Vec3 p = draw_vector(source, cfg.inertia, r_inertia, DrawnKey::inertia);
     const Vec3 q =
         draw_vector(source, *cfg.inertia_products, r_products, DrawnKey::inertia_products);
-    if (physical_plant(p, q)) return {p, q};
+    if (physical_plant_inertia(p, q)) return {p, q};
   }
   throw std::runtime_error(
       "could not draw a physical plant inertia tensor in 100000 attempts: its moments and "
@@ -92,7 +87,7 @@ DrawnMoments draw_moments(const StudyConfig& cfg, const InputSource& source, std
     if (cfg.inertia_products)
       q = draw_vector(source, *cfg.inertia_products, r_products, DrawnKey::inertia_products);
     const Vec3 m = given ? draw_vector(source, model, r_model, DrawnKey::model_inertia) : p;
-    if (physical_plant(p, q) && physical_principal_moments(m))
+    if (physical_plant_inertia(p, q) && physical_principal_moments(m))
       return {p, q.value_or(Vec3::Zero()), m};
   }
   throw std::runtime_error(
